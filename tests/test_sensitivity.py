@@ -1,0 +1,373 @@
+"""Sensitivity analysis and sensor ranking; every assertion names its source of truth."""
+
+from __future__ import annotations
+
+import json
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from safetykit import fusion, model, ranking, sensitivity
+from safetykit.errors import SpecError, UsageError
+from safetykit.results import to_jsonable
+from safetykit.spec import builtin_robots, load_spec
+
+SENSORS = tuple(f"ds{i}" for i in range(9))
+
+
+@pytest.fixture(scope="module")
+def khepera():
+    return load_spec("khepera3")
+
+
+@pytest.fixture(scope="module")
+def khepera_result(khepera):
+    return sensitivity.analyse(khepera, seed=1, with_simulation=False, samples=1024)
+
+
+def sobol_st(result, output):
+    return np.array([result.outputs[output].indices[s].ST for s in SENSORS])
+
+
+def ishigami(X, a=7.0, b=0.1):
+    x1, x2, x3 = X.T
+    return {"y": np.sin(x1) + a * np.sin(x2) ** 2 + b * x3**4 * np.sin(x1)}
+
+
+# ----------------------------------------------------------------------------- SALib wiring
+def test_sobol_wrapper_reproduces_the_ishigami_indices():
+    # Analytic Ishigami indices (a = 7, b = 0.1), the reference of SALib's own tests.
+    s1, st = (0.3139, 0.4424, 0.0), (0.5576, 0.4424, 0.2437)
+    names, bounds = ("x1", "x2", "x3"), [(-math.pi, math.pi)] * 3
+    result = sensitivity.sobol_analysis(names, bounds, ishigami, 4096, seed=2024)
+    out = result.outputs["y"]
+    assert out.informative and result.evaluations == 4096 * 5
+    for name, ref_s1, ref_st in zip(names, s1, st, strict=True):
+        index = out.indices[name]
+        assert abs(index.S1 - ref_s1) <= index.S1_conf, name
+        assert abs(index.ST - ref_st) <= index.ST_conf, name
+
+
+def test_seed_makes_results_reproducible_and_a_new_seed_new_samples():
+    # ARCHITECTURE.md convention 5: explicit seeds, no global state (SALib's seed=0 is).
+    designs = []
+
+    def recording(X):
+        designs.append(X.copy())
+        return ishigami(X)
+
+    names, bounds = ("x1", "x2", "x3"), [(-math.pi, math.pi)] * 3
+    seed = np.random.SeedSequence(7)
+    first = sensitivity.sobol_analysis(names, bounds, recording, 64, seed)
+    again = sensitivity.sobol_analysis(names, bounds, recording, 64, seed)
+    other = sensitivity.sobol_analysis(names, bounds, recording, 64, np.random.SeedSequence(8))
+    assert np.array_equal(designs[0], designs[1]) and first == again
+    assert not np.allclose(designs[0], designs[2]) and first.outputs != other.outputs
+    assert first.seed == sensitivity.salib_seed(sensitivity.child_seed(seed, 0)) != 0
+
+
+@pytest.mark.parametrize("samples", [0, 3, 1000, 4097, 2.0, True])
+def test_non_power_of_two_samples_are_a_usage_error(khepera, samples):
+    # CONTRACTS.md section 2: bad usage exits 2; Sobol base samples must be powers of 2.
+    with pytest.raises(UsageError):
+        sensitivity.check_samples(samples)
+    with pytest.raises(UsageError):
+        sensitivity.analyse(khepera, with_simulation=False, samples=samples)
+
+
+def test_zero_variance_outputs_are_reported_not_informative(khepera):
+    # The brief: no silent NaN. sigma_f <= 1e-4 m against b_Y = 0.06 m: Pr(miss) = 0 exactly.
+    spec = khepera.with_values(
+        {"sensitivity.sigma_bounds": [0.0, 1e-4], "sensitivity.extra_factors": []}
+    )
+    result = sensitivity.analyse(spec, seed=3, with_simulation=False, samples=64)
+    for name in ("expected_time", "expected_collisions", "p_miss"):
+        out = result.global_model.outputs[name]
+        assert not out.informative and "zero variance" in out.note
+        assert all(i.ST is None for i in out.indices.values())
+    assert any("zero variance" in w for w in result.warnings)
+    notes: list[str] = []
+    json.dumps(to_jsonable(result.to_dict(), "", notes), allow_nan=False)
+    assert notes == []  # nothing non-finite reached the results file
+    assert all(e.rank == 1 and e.score == 0 for e in result.ranking)
+
+
+def test_convergence_check_flags_a_small_design(khepera):
+    # The brief: indices at N/2 vs N, warn when they move more than the CI or CI > 0.05.
+    result = sensitivity.analyse(khepera, seed=4, with_simulation=False, samples=16)
+    out = result.global_model.outputs["expected_collisions"]
+    assert out.informative and not out.converged and "CI half-width" in out.note
+
+
+# ----------------------------------------------------------------------------- model as a function
+@pytest.mark.parametrize("injection", ["cholesky", "scaling"])
+def test_fused_sigma_rows_equals_fusion_at_lambda_one(khepera, injection):
+    # MODEL.md "Sensor fusion": sigma_f = sqrt(w^T Cov w), Cov per injection (E11).
+    rho = fusion.resolve(khepera).correlation.matrix
+    rng = np.random.default_rng(0)
+    w, s = rng.random((5, 9)), rng.random((5, 9)) * 0.05
+    ones, zeros = np.ones(5), np.zeros(5)
+    expected = [fusion.fused_sigma(w[i], s[i], rho, injection) for i in range(5)]
+    assert np.allclose(sensitivity.fused_sigma_rows(w, s, rho, injection, ones), expected)
+    independent = [fusion.fused_sigma(w[i], s[i], np.eye(9), injection) for i in range(5)]
+    assert np.allclose(sensitivity.fused_sigma_rows(w, s, rho, injection, zeros), independent)
+
+
+@pytest.mark.parametrize(
+    ("path", "value"),
+    [
+        ("environment.obstacles.count", 22),
+        ("environment.obstacles.side", 0.3),
+        ("body.cruise_speed", 0.15),
+        ("sensors[3].weight", 0.5),
+        ("missions[0].length", 2.0),
+    ],
+)
+def test_vectorised_factors_match_the_spec_level_model(khepera, path, value):
+    # model.model_for_spec on spec.with_values is the reference for every mapped field.
+    spec = khepera.with_values({f"sensors[{i}].error.sigma": 0.04 for i in range(9)})
+    fused = fusion.resolve(spec)
+    factor = sensitivity.Factor(path, "path", (0.0, 1.0), path=path)
+    out = sensitivity.model_outputs(
+        spec, (factor,), np.array([[value]]), variant="corrected", fused=fused
+    )
+    reference = model.model_for_spec(spec.with_values({path: value}), "corrected").missions[0]
+    assert out.expected_time[0] == pytest.approx(reference.expected_time_s, rel=1e-12)
+    assert out.expected_collisions[0] == pytest.approx(reference.expected_collisions, rel=1e-12)
+
+
+def test_extra_factor_bounds_that_break_the_spec_are_spec_errors(khepera):
+    # CONTRACTS.md section 1: red < yellow (0.086 m); the error names the key path.
+    spec = khepera.with_values(
+        {"sensitivity.extra_factors": [{"path": "zones.red", "bounds": [0.01, 0.1]}]}
+    )
+    with pytest.raises(SpecError, match="extra_factors"):
+        sensitivity.factors_for_spec(spec, fusion.resolve(spec))
+
+
+def test_a_field_outside_the_model_is_a_dummy_factor(khepera):
+    # MODEL.md: the body radius does not enter Eq. 3-6, so its model indices are 0.
+    spec = khepera.with_values(
+        {"sensitivity.extra_factors": [{"path": "body.radius", "bounds": [0.05, 0.07]}]}
+    )
+    factors, notes = sensitivity.factors_for_spec(spec, fusion.resolve(spec))
+    assert "body.radius" in [f.name for f in factors] and "does not enter" in notes[0]
+
+
+# ----------------------------------------------------------------------------- indices and ranking
+def test_a_single_weighted_sensor_takes_all_the_variance(khepera):
+    # MODEL.md: sigma_f = w_4 sigma_4 when all weight sits on ds4 (cholesky, rho_44 = 1).
+    weights = {f"sensors[{i}].weight": float(i == 4) for i in range(9)}
+    spec = khepera.with_values({**weights, "sensitivity.extra_factors": []})
+    result = sensitivity.analyse(spec, seed=5, with_simulation=False, samples=512)
+    for output in ("expected_time", "expected_collisions", "p_miss"):
+        st = sobol_st(result.global_model, output)
+        assert st[4] > 0.95 and np.all(np.abs(np.delete(st, 4)) < 0.01), output
+        lam = result.global_model.outputs[output].indices[sensitivity.LAMBDA].ST
+        assert abs(lam) < 0.01
+    assert result.ranking[0].sensor == "ds4" and result.ranking[0].critical
+
+
+def test_khepera_ranks_ds3_and_ds4_first(khepera_result):
+    # Paper Exp. III (Fig. 7c): the front sensors ds3 and ds4 matter most, w = 0.233, 0.216.
+    top = [e.sensor for e in khepera_result.ranking[:2]]
+    assert set(top) == {"ds3", "ds4"} and all(e.critical for e in khepera_result.ranking[:2])
+    assert khepera_result.ranking[0].rank == 1
+    assert [e.sensor for e in khepera_result.ranking[-2:]] in (["ds7", "ds0"], ["ds0", "ds7"])
+    entries = khepera_result.to_dict()
+    assert entries["outputs"]["expected_collisions"]["ds3"]["ST"] > 0.1
+    for entry in khepera_result.ranking:
+        assert {"sensor", "rank", "score", "evidence", "critical"} <= set(entry.to_dict())
+
+
+def test_ranking_follows_the_weights(khepera):
+    # Paper Exp. III: "the sensor associated with the highest normalized weight is most
+    # sensitive": swap the weights of ds0 (0.016) and ds3 (0.233).
+    swapped = khepera.with_values({"sensors[0].weight": 0.233, "sensors[3].weight": 0.016})
+    result = sensitivity.analyse(swapped, seed=6, with_simulation=False, samples=512)
+    assert result.ranking[0].sensor == "ds0"
+    assert result.ranking[-1].sensor in ("ds3", "ds7")
+
+
+def test_morris_ordering_agrees_with_sobol(khepera_result):
+    # Campolongo et al. 2007: mu* is a proxy for the total index ST.
+    st = sobol_st(khepera_result.global_model, "expected_collisions")
+    screening = khepera_result.screening.outputs["expected_collisions"]
+    mu_star = np.array([screening[s].mu_star for s in SENSORS])
+    assert stats.spearmanr(mu_star, st).statistic > 0.9
+    assert set(np.argsort(-mu_star)[:2]) == set(np.argsort(-st)[:2]) == {3, 4}
+
+
+def test_the_lambda_factor_does_nothing_for_an_independent_spec(khepera):
+    # rho_lambda = (1 - lambda) I + lambda I = I: E[CC] cannot depend on lambda.
+    spec = khepera.with_values({"fusion.correlation": "independent"})
+    fused = fusion.resolve(spec)
+    assert sensitivity.LAMBDA not in [f.name for f in sensitivity.factors_for_spec(spec, fused)[0]]
+    factors, _ = sensitivity.factors_for_spec(spec, fused, correlation=True)
+    names, bounds = [f.name for f in factors], [f.bounds for f in factors]
+    evaluate = sensitivity.model_evaluator(spec, factors, variant="corrected", fused=fused)
+    result = sensitivity.sobol_analysis(names, bounds, evaluate, 256, seed=9)
+    for output in ("expected_collisions", "p_miss"):
+        lam = result.outputs[output].indices[sensitivity.LAMBDA]
+        assert abs(lam.ST) < 1e-12 and abs(lam.S1) < 1e-12
+
+
+def test_local_derivatives_match_the_model_and_vanish_at_perfect_sensing(khepera, khepera_result):
+    # MODEL.md item 6: dPm/dsigma_f = phi(z) z / sigma_f -> 0 as sigma_f -> 0.
+    operating, centre = khepera_result.local
+    assert all(s.collisions == 0 for m in operating.missions for s in m.values())
+    mission = centre.missions[0]
+    assert max(mission, key=lambda n: mission[n].collisions) == "ds3"
+    sigmas = khepera.with_values({f"sensors[{i}].error.sigma": 0.025 for i in range(9)})
+    reference = model.model_for_spec(sigmas, "corrected").missions[0].sensitivity
+    assert mission["ds4"].time == pytest.approx(reference["ds4"].time, rel=1e-12)
+
+
+def test_fault_rows_follow_the_injection(khepera):
+    # MODEL.md E11 and paper Sec. IV-C.4: "ds1 gets 0.8 eps" under scaling; cholesky reading.
+    rho = fusion.resolve(khepera).correlation.matrix
+    assert np.array_equal(ranking.fault_sigmas(rho, 0.05, "scaling", True), 0.05 * np.eye(9))
+    assert np.allclose(ranking.fault_sigmas(rho, 0.05, "cholesky", True)[0, :2], [0.05, 0.04])
+    assert np.array_equal(ranking.fault_sigmas(rho, 0.05, "cholesky", False), 0.05 * np.eye(9))
+
+
+def test_model_single_fault_follows_the_weights(khepera_result):
+    # Paper Exp. III: extra time is largest for the largest weight (ds3, then ds4).
+    single = khepera_result.single_fault
+    first = {e.sensor: e.extra_time_s for e in single.effects if e.mission == 0}
+    assert sorted(first, key=first.get, reverse=True)[:2] == ["ds3", "ds4"]
+    correlated = khepera_result.correlated_fault
+    assert correlated is not None and "Cholesky" in correlated.reading
+    more = {e.sensor: e.extra_collisions for e in correlated.effects if e.mission == 0}
+    assert more["ds3"] > first["ds3"]  # correlated errors raise the fused sigma
+
+
+# ----------------------------------------------------------------------------- simulator wiring
+def fake_simulate(spec, *, seed, episodes, workers=None, sigmas=None, progress=None, **_):
+    """A stand-in with the simulator's contract: per-episode outcomes keyed by (seed, episode)
+    and a response to the fused (weighted) sigma."""
+    sigmas = np.tile(spec.sigmas, (episodes, 1)) if sigmas is None else sigmas
+    world = np.array([np.random.default_rng([seed, i]).standard_normal() for i in range(episodes)])
+    signal = sigmas @ (spec.weights / spec.weights.sum())
+    missions = []
+    for mission in spec.missions:
+        times = mission.length_m / spec.body.cruise_speed + 0.3 * world + 400 * signal
+        collisions = 2e3 * signal**2 * np.exp(0.1 * world)  # a rate, not a count: smooth
+        missions.append(SimpleNamespace(times_s=times, collisions=collisions,
+                                        time_mean_s=times.mean(),
+                                        collisions_mean=collisions.mean()))  # fmt: skip
+    if progress:
+        progress(episodes * len(spec.missions))
+    return SimpleNamespace(missions=tuple(missions))
+
+
+def test_simulator_points_share_worlds_across_sobol_matrices(khepera, monkeypatch):
+    # Common random numbers: row r of A and of every AB_i sees the same episodes, so an
+    # output that only depends on the world has ST = 0 for every factor.
+    def world_only(spec, **kwargs):
+        kwargs["sigmas"] = np.zeros_like(kwargs["sigmas"])
+        return fake_simulate(spec, **kwargs)
+
+    monkeypatch.setattr("safetykit.sim.simulate", world_only, raising=False)
+    factors = sensitivity.factors_for_spec(khepera, fusion.resolve(khepera), extra=False,
+                                           correlation=False)[0]  # fmt: skip
+    result = sensitivity.simulator_analysis(khepera, factors, method="sobol", samples=16,
+                                            episodes=2, seed=1)  # fmt: skip
+    st = sobol_st(result, "expected_time")
+    assert np.allclose(st, 0.0, atol=1e-12) and result.episodes_per_point == 2
+
+
+def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, monkeypatch):
+    monkeypatch.setattr("safetykit.sim.simulate", fake_simulate, raising=False)
+    advanced = []
+    result = sensitivity.analyse(
+        khepera, seed=2, quick=True, progress=lambda stage, total: advanced.append,
+        samples=256, sim_samples=64,
+    )  # fmt: skip
+    collisions = next(a for a in result.agreement if a.output == "expected_collisions")
+    assert {"ds3", "ds4"} <= set(collisions.confirmed)
+    assert result.ranking[0].sensor in ("ds3", "ds4") and sum(advanced) > 0
+    sim = [e for e in result.single_fault.effects if e.source == "simulator"]
+    assert len(sim) == 9 and all(e.extra_time_ci95[0] <= e.extra_time_s for e in sim)
+    assert result.ranking[0].shares.keys() == {"model", "simulator", "local"}
+
+
+def test_morris_on_the_simulator_uses_the_same_wiring(khepera, monkeypatch):
+    monkeypatch.setattr("safetykit.sim.simulate", fake_simulate, raising=False)
+    result = sensitivity.analyse(khepera, seed=3, quick=True, method="morris", sim_samples=16)
+    assert result.global_model is result.screening and result.simulation.target == "simulator"
+    found = result.simulation.outputs["expected_time"]
+    assert max(found, key=lambda s: found[s].mu_star) in ("ds3", "ds4")
+
+
+# ----------------------------------------------------------------------------- the real simulator
+@pytest.fixture(scope="module")
+def small(khepera):
+    return khepera.with_values({"simulation.episodes": 6})
+
+
+def test_real_simulator_faults_are_paired_on_common_random_numbers(small):
+    # SIMULATOR.md: an episode depends only on (seed, mission, episode); a negligible fault
+    # (1e-12 m against a 0.06 m band) changes no decision, so every paired difference is 0.
+    spec = small.with_values({"sensitivity.sigma_bounds": [0.0, 1e-12]})
+    single, correlated = ranking.fault_campaigns(spec, fusion.resolve(spec), "corrected",
+                                                 seed=5, episodes=6)  # fmt: skip
+    for effect in (e for c in (single, correlated) for e in c.effects if e.source == "simulator"):
+        assert effect.extra_time_s == 0 and effect.extra_time_ci95 == (0.0, 0.0)
+        assert effect.extra_collisions == 0
+
+
+def test_real_simulator_stage_runs_and_reports_its_noise(small):
+    # The brief: per-point means are noisy; the noise enters the interpretation.
+    result = sensitivity.analyse(small, seed=6, quick=True, samples=64, sim_samples=4)
+    assert result.simulation.episodes_per_point == sensitivity.QUICK_SIM_EPISODES_PER_POINT
+    assert result.simulation.evaluations == 4 * (9 + 2)
+    texts = {a.output: a.text for a in result.agreement}
+    assert {"expected_time", "expected_collisions", "single_fault_time"} <= set(texts)
+    sim = [e for e in result.single_fault.effects if e.source == "simulator"]
+    assert len(sim) == 9 and result.single_fault.episodes == 6
+    assert all(e.extra_time_ci95[0] <= e.extra_time_s <= e.extra_time_ci95[1] for e in sim)
+
+
+def test_equal_seeds_give_equal_results_whatever_the_workers(small):
+    # CONTRACTS.md section 2: same spec + same seed = the same JSON (timestamps aside).
+    runs = [
+        json.dumps(to_jsonable(sensitivity.analyse(small, seed=np.random.SeedSequence(8),
+                                                   quick=True, workers=w).to_dict(), "", []))
+        for w in (1, None)
+    ]  # fmt: skip
+    assert runs[0] == runs[1]
+
+
+@pytest.mark.parametrize("robot", sorted(builtin_robots()))
+def test_every_builtin_robot_gets_a_ranking(robot):
+    # ARCHITECTURE.md convention 11: every shipped robots/*.yaml in a parametrised test.
+    spec = load_spec(robot)
+    result = sensitivity.analyse(spec, seed=1, with_simulation=False, samples=128)
+    assert [e.sensor for e in result.ranking] != [] and result.ranking[0].rank == 1
+    assert sorted(e.sensor for e in result.ranking) == sorted(spec.sensor_names)
+    notes: list[str] = []
+    json.dumps(to_jsonable(result.to_dict(), "", notes), allow_nan=False)
+    assert notes == []
+
+
+# ----------------------------------------------------------------------------- command line
+def test_cli_sensitivity_prints_the_ranking(capsys):
+    from safetykit.cli import main
+
+    code = main(["sensitivity", "khepera3", "--samples", "256", "--seed", "3"])
+    out, err = capsys.readouterr()
+    assert code == 0 and "sensor ranking" in out and "ds3" in out and "ranking rule" in out
+
+
+@pytest.mark.parametrize("argv", [["--samples", "1000"], ["--method", "fast"]])
+def test_cli_sensitivity_rejects_bad_usage(capsys, argv):
+    # CONTRACTS.md section 2: exit 2 and one line starting with "error:".
+    from safetykit.cli import main
+
+    code = main(["sensitivity", "khepera3", *argv])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.startswith("error:") and len(err.strip().splitlines()) == 1
