@@ -25,6 +25,7 @@ from safetykit.fusion import resolve
 from safetykit.model import model_for_spec
 from safetykit.results import Assessment, RunInfo, SpecInfo, verdict_of
 from safetykit.spec import RobotSpec, builtin_robot_dir
+from safetykit.sweep import sigma_sweep
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +68,18 @@ def versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             found[name] = "not installed"
     return found
+
+
+def cumulative(advance: Callable[[int], None]) -> Callable[[int], None]:
+    """Adapt an ``advance(increment)`` to the simulator's ``progress(done_so_far)``."""
+    done = 0
+
+    def report(total_done: int) -> None:
+        nonlocal done
+        advance(total_done - done)
+        done = total_done
+
+    return report
 
 
 def display_path(spec: RobotSpec) -> str:
@@ -127,7 +140,9 @@ def assess(
         from safetykit.sim import simulate
 
         episodes = options.episodes_for(spec)
-        advance = progress("simulation", episodes * len(spec.missions)) if progress else None
+        advance = None
+        if progress is not None:
+            advance = cumulative(progress("simulation", episodes * len(spec.missions)))
         simulation = timed(
             "simulation",
             simulate,
@@ -157,6 +172,18 @@ def assess(
         )
         ranking = sensitivity.ranking
 
+    sweep = timed(
+        "sweep",
+        sigma_sweep,
+        spec,
+        fused=fused,
+        variant=variant,
+        seed=options.seed,
+        with_simulation=options.simulate,
+        quick=options.quick,
+        workers=options.workers,
+        progress=progress,
+    )
     criteria = timed(
         "criteria", judge, spec, model, simulation, np.random.default_rng(criteria_stream)
     )
@@ -184,4 +211,5 @@ def assess(
         criteria=criteria,
         verdict=verdict_of(criteria),
         warnings=warnings,
+        sweep=sweep,
     )

@@ -229,6 +229,122 @@ def schema() -> None:
     typer.echo(json.dumps(spec_json_schema(), indent=2))
 
 
+@app.command()
+def sensitivity(
+    spec: SpecArg,
+    method: Annotated[str, typer.Option(help="sobol (with Morris screening) or morris.")] = "sobol",
+    target: Annotated[str, typer.Option(help="model, or sim: also the simulator.")] = "model",
+    samples: Annotated[
+        int | None, typer.Option(help="Base sample N (Morris: trajectories) of the target.")
+    ] = None,
+    seed: Annotated[int, typer.Option(min=0, help="Seed (the same streams as assess).")] = 0,
+) -> None:
+    """Rank the sensors by how much their errors matter: local, Morris, Sobol, faults."""
+    import numpy as np
+    from rich.markup import escape
+    from rich.table import Table
+
+    from safetykit.sensitivity import analyse, check_samples
+    from safetykit.spec import load_spec
+
+    if method not in ("sobol", "morris") or target not in ("model", "sim"):
+        raise UsageError("--method must be sobol or morris, and --target model or sim")
+    if samples is not None:
+        check_samples(samples, "--samples")
+    loaded = load_spec(spec)
+    console = _console()
+    progress, factory = _progress_factory(console)
+    sim = target == "sim"
+    with progress:
+        result = analyse(
+            loaded,
+            seed=np.random.SeedSequence(seed).spawn(2)[1],  # the stream assess gives this stage
+            with_simulation=sim,
+            method=method,
+            samples=None if sim else samples,
+            sim_samples=samples if sim else None,
+            progress=factory if sim else None,
+        )
+    index, conf = ("ST", "ST_conf") if method == "sobol" else ("mu_star", "mu_star_conf")
+    for analysis in [result.global_model] + ([result.simulation] if sim else []):
+        outputs = analysis.indices_dict()
+        table = Table(title=f"{method} {index} on the {analysis.target}")
+        for column in ("factor", *outputs):
+            table.add_column(column)
+        for factor in analysis.factors:
+            cells = [outputs[name][factor] for name in outputs]
+            text = ["-" if c[index] is None else f"{c[index]:.3g} +/- {c[conf]:.2g}" for c in cells]
+            table.add_row(escape(factor), *text)
+        console.print(table)
+    ranking = Table(title=f"{loaded.name}: sensor ranking")
+    for column in ("rank", "sensor", "score", "critical", "evidence"):
+        ranking.add_column(column)
+    for entry in result.ranking:
+        tie = f" (tied with {', '.join(entry.tied_with)})" if entry.tied_with else ""
+        critical = "yes" if entry.critical else ""
+        ranking.add_row(str(entry.rank), entry.sensor, f"{entry.score:.3f}", critical,
+                        escape(entry.evidence + tie))  # fmt: skip
+    console.print(ranking)
+    console.print(escape(f"ranking rule: {result.ranking_rule}"))
+    for note in [a.text for a in result.agreement] + [f"warning: {w}" for w in result.warnings]:
+        console.print(escape(note))
+
+
+@app.command()
+def reproduce(
+    quick: Annotated[bool, typer.Option(help="Fewer episodes per point: a fast look.")] = False,
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("reports/validation"),
+    seed: Annotated[int, typer.Option(min=0, help="Seed of every simulated episode.")] = 0,
+    episodes: Annotated[
+        int | None, typer.Option(help="Episodes per point (default 1000; 40 with --quick).")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")
+    ] = None,
+) -> None:
+    """Reproduce the paper's experiments (Sec. IV): model against simulator, claim by claim.
+
+    Writes paper-validation.pdf, .csv (one row per point and source) and .md (the summary).
+    """
+    from rich.table import Table
+
+    from safetykit import reproduce as validation
+
+    count = episodes or (validation.QUICK_EPISODES if quick else validation.FULL_EPISODES)
+    if count < 2:
+        raise UsageError(f"--episodes must be at least 2 (for confidence intervals), got {count}")
+    folder = _out_dir(out)
+    console = _console()
+    progress, factory = _progress_factory(console)
+    with progress:
+        result = validation.run_validation(
+            validation.paper_grid(),
+            seed=seed,
+            episodes=count,
+            quick=quick,
+            workers=workers,
+            progress=factory,
+            command=shlex.join(["safetykit", *sys.argv[1:]]),
+        )
+    written = validation.write_outputs(result, folder)
+    kind = "quick" if quick else "full"
+    table = Table(title=f"The paper's claims ({kind} run, {count} episodes per point)")
+    for column in ("#", "claim", "corrected", "paper"):
+        table.add_column(column)
+    for claim in result.claims:
+        table.add_row(str(claim.number), claim.text, claim.verdict, claim.verdict_paper)
+    console.print(table)
+    for e in result.errors:
+        if e.scope == "all" and e.time_mape_pct is not None:
+            console.print(
+                f"{e.variant} ({e.evaluation}): mean |time error| {e.time_mape_pct:.3g} % over "
+                f"{e.points} points"
+            )
+    console.print(f"sweep constant: {result.calibration.note}")
+    for path in written:
+        console.print(f"wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: run the app and turn every error into one ``error:`` line."""
     try:

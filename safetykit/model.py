@@ -444,6 +444,12 @@ def _mission_model(
         valid=valid,
         warnings=validity.reasons + validity.warnings,
         sensitivity=sensitivity,
+        domain={
+            "one_minus_pi_mu_O_R2": float(out.one_minus_pi_mu_R2),
+            "D": float(out.D),
+            "p_encounter": float(out.p_encounter),
+            "R_over_d": float(out.R_over_d),
+        },
     )
 
 

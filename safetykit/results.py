@@ -58,6 +58,7 @@ class MissionModel:
     valid: bool
     warnings: tuple[str, ...]
     sensitivity: Mapping[str, SensorSensitivity]
+    domain: Mapping[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -74,6 +75,7 @@ class MissionModel:
                 name: {"time": s.time, "collisions": s.collisions}
                 for name, s in self.sensitivity.items()
             },
+            "domain": dict(self.domain),
         }
 
 
@@ -156,7 +158,8 @@ class SweepMission:
     The model tuples run over :attr:`SweepResult.fused_sigma_m` (``None`` where the model is
     outside its validity domain); the ``sim_*`` tuples over :attr:`SweepResult.sim_fused_sigma_m`
     and are ``None`` when this mission was not simulated. CIs are 95 % normal intervals of the
-    per-episode mean (timed-out episodes enter at the timeout).
+    per-episode mean, clipped at 0; times are over the successful episodes only (a timeout
+    is censored), ``None`` at a point where no episode succeeded.
 
     Attributes
     ----------
@@ -172,8 +175,8 @@ class SweepMission:
     expected_time_s: tuple[float | None, ...]
     expected_collisions: tuple[float | None, ...]
     p_miss: tuple[float, ...]
-    sim_time_mean_s: tuple[float, ...] | None = None
-    sim_time_ci95: tuple[tuple[float, float], ...] | None = None
+    sim_time_mean_s: tuple[float | None, ...] | None = None
+    sim_time_ci95: tuple[tuple[float, float] | None, ...] | None = None
     sim_collisions_mean: tuple[float, ...] | None = None
     sim_collisions_ci95: tuple[tuple[float, float], ...] | None = None
     sim_success_rate: tuple[float, ...] | None = None
@@ -309,6 +312,7 @@ class Assessment:
     criteria: tuple[CriterionResult, ...]
     verdict: str
     warnings: tuple[str, ...] = ()
+    sweep: SweepResult | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -322,6 +326,7 @@ class Assessment:
             "sensitivity": None if self.sensitivity is None else self.sensitivity.to_dict(),
             "ranking": None if self.ranking is None else [r.to_dict() for r in self.ranking],
             "criteria": [c.to_dict() for c in self.criteria],
+            "sweep": None if self.sweep is None else self.sweep.to_dict(),
             "verdict": self.verdict,
             "warnings": list(self.warnings),
         }
@@ -374,6 +379,9 @@ def write_atomic(path: Path, payload: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(payload)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results are ordinary files
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -390,20 +398,33 @@ def _maybe(value: Any) -> Any:
     return None if value is None else value.to_dict()
 
 
+def _factors(names, bounds) -> list[dict[str, Any]]:
+    return [{"name": n, "bounds": list(b)} for n, b in zip(names, bounds, strict=True)]
+
+
 @dataclass(frozen=True)
 class FactorIndices:
     """Sobol indices of one factor for one output, with bootstrap CI half-widths [-].
 
     ``None`` everywhere when the output was not informative (see :class:`OutputIndices`).
+    ``noise`` (simulator only): what episode noise adds to this ST, estimated from the paired
+    episodes of the A and AB_i points (common random numbers), ``Var(e_A - e_ABi) / (2 E V)``.
     """
 
     S1: float | None
     S1_conf: float | None
     ST: float | None
     ST_conf: float | None
+    noise: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"S1": self.S1, "S1_conf": self.S1_conf, "ST": self.ST, "ST_conf": self.ST_conf}
+        return {
+            "S1": self.S1,
+            "S1_conf": self.S1_conf,
+            "ST": self.ST,
+            "ST_conf": self.ST_conf,
+            "noise": self.noise,
+        }
 
 
 @dataclass(frozen=True)
@@ -417,8 +438,8 @@ class OutputIndices:
     variance : sample variance of the output over the Sobol design [output unit^2].
     converged : the indices at N/2 and N agree within their CI (or 0.01) and every CI
         half-width is at most 0.05; ``note`` names what failed.
-    noise_fraction : simulator only: mean variance of a point's mean (episode noise) over
-        the variance of the point means [-]; near 1 the indices are mostly noise.
+    noise_floor : simulator only: the largest factor ``noise`` [-]; near 1 or above, the
+        indices are mostly episode noise.
     """
 
     output: str
@@ -427,7 +448,7 @@ class OutputIndices:
     indices: Mapping[str, FactorIndices]
     converged: bool
     note: str = ""
-    noise_fraction: float | None = None
+    noise_floor: float | None = None
 
     def info(self) -> dict[str, Any]:
         return {
@@ -435,7 +456,7 @@ class OutputIndices:
             "variance": self.variance,
             "converged": self.converged,
             "note": self.note,
-            "noise_fraction": self.noise_fraction,
+            "noise_floor": self.noise_floor,
         }
 
 
@@ -472,7 +493,7 @@ class SobolResult:
             "target": self.target,
             "samples": self.samples,
             "evaluations": self.evaluations,
-            "factors": [{"name": f, "bounds": list(b)} for f, b in zip(self.factors, self.bounds)],
+            "factors": _factors(self.factors, self.bounds),
             "mission": self.mission,
             "episodes_per_point": self.episodes_per_point,
             "seed": self.seed,
@@ -522,7 +543,7 @@ class MorrisResult:
             "target": self.target,
             "trajectories": self.trajectories,
             "levels": self.levels,
-            "factors": [{"name": f, "bounds": list(b)} for f, b in zip(self.factors, self.bounds)],
+            "factors": _factors(self.factors, self.bounds),
             "mission": self.mission,
             "episodes_per_point": self.episodes_per_point,
             "seed": self.seed,
@@ -556,7 +577,7 @@ class LocalSensitivity:
                         n: {"time": s.time, "collisions": s.collisions} for n, s in m.items()
                     },
                 }
-                for length, m in zip(self.lengths_m, self.missions)
+                for length, m in zip(self.lengths_m, self.missions, strict=True)
             ],
         }
 
@@ -580,7 +601,7 @@ class FaultEffect:
     extra_collisions_ci95: tuple[float, float] | None
 
     def to_dict(self) -> dict[str, Any]:
-        ci = (lambda c: None if c is None else list(c))  # noqa: E731
+        ci = lambda c: None if c is None else list(c)  # noqa: E731
         return {
             "sensor": self.sensor,
             "source": self.source,
@@ -683,6 +704,7 @@ class SensitivityResult:
     ``method`` is ``morris``); ``screening`` the Morris first pass; ``model_like_sim`` the
     model over the simulator's factors (the like-for-like reference of ``agreement``);
     ``simulation`` the simulator's global analysis. Sections not run are ``None``.
+    ``stage_s`` (wall times [s]) stays out of :meth:`to_dict`, so equal runs write equal files.
     """
 
     method: str
@@ -719,6 +741,145 @@ class SensitivityResult:
             "correlated_fault": _maybe(self.correlated_fault),
             "agreement": [a.to_dict() for a in self.agreement],
             "ranking_rule": self.ranking_rule,
-            "stage_s": dict(self.stage_s),
             "warnings": list(self.warnings),
         }
+
+
+# ----- simulation
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """One simulated episode kept for the report's pictures.
+
+    Attributes
+    ----------
+    mission, episode
+        Which episode (indices).
+    xy
+        ``(steps + 1, 2)`` centre positions, start first [m].
+    collision_points
+        ``(c, 2)`` positions where an obstacle entered the true red zone [m].
+    circles
+        ``(k, 3)`` cylinders of that world: centre x, y, radius [m].
+    boxes
+        ``(k, 4)`` axis-aligned boxes: x_min, y_min, x_max, y_max [m].
+    waypoints
+        ``(points, 2)`` planned waypoints, start first, goal last [m].
+    success
+        The goal was reached before the timeout.
+    """
+
+    mission: int
+    episode: int
+    xy: np.ndarray
+    collision_points: np.ndarray
+    circles: np.ndarray
+    boxes: np.ndarray
+    waypoints: np.ndarray
+    success: bool
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.waypoints[0]
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.waypoints[-1]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "mission": self.mission,
+            "episode": self.episode,
+            "xy": self.xy,
+            "collision_points": self.collision_points,
+            "circles": self.circles,
+            "boxes": self.boxes,
+            "waypoints": self.waypoints,
+            "success": self.success,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class MissionSimulation:
+    """Monte Carlo outcomes of one mission.
+
+    ``time_mean_s`` and its interval are over the successful episodes (a timeout is censored,
+    not a traversal time); ``None`` if none succeeded. ``collisions_per_km`` divides by the
+    *planned* distance ``d * episodes``. The per-episode arrays (``(episodes,)``, not in
+    :meth:`to_dict`) feed the criteria's bootstrap and the report's histograms: ``times_s``
+    holds every episode's duration, timeouts at the timeout.
+    """
+
+    length_m: float
+    episodes: int
+    successes: int
+    timeouts: int
+    time_mean_s: float | None
+    time_ci95: tuple[float, float] | None
+    collisions_mean: float
+    collisions_ci95: tuple[float, float]
+    collisions_total: int
+    collisions_per_km: float
+    distance_total_m: float
+    success_rate: float
+    contacts_total: int
+    min_clearance_m: float
+    timeout_s: float
+    times_s: np.ndarray
+    collisions: np.ndarray
+    success: np.ndarray
+    travelled_m: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "length_m": self.length_m,
+            "time_mean_s": self.time_mean_s,
+            "time_ci95": None if self.time_ci95 is None else list(self.time_ci95),
+            "collisions_mean": self.collisions_mean,
+            "collisions_ci95": list(self.collisions_ci95),
+            "collisions_per_km": self.collisions_per_km,
+            "success_rate": self.success_rate,
+            "timeouts": self.timeouts,
+            "episodes": self.episodes,
+            "successes": self.successes,
+            "collisions_total": self.collisions_total,
+            "contacts_total": self.contacts_total,
+            "distance_total_m": self.distance_total_m,
+            "min_clearance_m": self.min_clearance_m,
+            "timeout_s": self.timeout_s,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """The batched Monte Carlo simulation of every mission of a spec (SIMULATOR.md).
+
+    ``robot_steps`` counts duty cycles simulated over all episodes; ``engine`` is ``numpy``
+    or ``numba``; ``ci_method`` says how the 95 % intervals were made. ``trajectories`` are
+    left out of :meth:`to_dict` unless asked for.
+    """
+
+    episodes: int
+    robot_steps: int
+    wall_s: float
+    seed: int
+    workers: int
+    engine: str
+    ci_method: str
+    missions: tuple[MissionSimulation, ...]
+    trajectories: tuple[Trajectory, ...] = ()
+    compile_s: float = 0.0
+
+    def to_dict(self, include_trajectories: bool = False) -> dict[str, Any]:
+        data: dict[str, Any] = {
+            "episodes": self.episodes,
+            "robot_steps": self.robot_steps,
+            "wall_s": self.wall_s,
+            "missions": [m.to_dict() for m in self.missions],
+            "seed": self.seed,
+            "workers": self.workers,
+            "engine": self.engine,
+            "ci_method": self.ci_method,
+        }
+        if include_trajectories:
+            data["trajectories"] = [t.to_dict() for t in self.trajectories]
+        return data

@@ -1,0 +1,349 @@
+"""The template context of the safety-case report, built from a frozen Assessment alone.
+
+Pure data: plain dicts, lists and display strings, no HTML, no figures, no weasyprint, and
+no computation beyond formatting. Every number shown comes from the Assessment (or from the
+validated spec's own derived properties); the report never re-runs a model. Sections that
+a run switched off come out as ``None`` and the templates say "not run in this assessment".
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from safetykit.report import evidence
+from safetykit.report import sensitivity_section as sensitivity_part
+from safetykit.report.text import (
+    ASSUMPTIONS,
+    METRIC_LABELS,
+    SECTIONS,
+    VERDICT_LABELS,
+    applied_errata,
+    fmt,
+    fmt_ci,
+    limit_text,
+    mission_label,
+)
+
+
+def _sweep(assessment: Any) -> Any:
+    # Assessment gains a ``sweep`` field once assess.py runs the sweep (see sweep.py).
+    return getattr(assessment, "sweep", None)
+
+
+# ----------------------------------------------------------------------------- cover, summary
+def _cover(a: Any) -> dict[str, Any]:
+    return {
+        "robot": a.spec.name,
+        "description": a.spec.description.strip(),
+        "spec_path": a.spec_info.path,
+        "sha256": a.spec_info.sha256,
+        "tool_version": a.tool_version,
+        "date": a.run.started,
+        "seed": a.run.seed,
+        "variant": a.model.variant,
+        "wall_s": fmt(a.run.wall_s, 3),
+    }
+
+
+def criterion_rows(a: Any) -> list[dict[str, Any]]:
+    """One display row per judged criterion (metric, source, mission, limit, value, bound)."""
+    rows = []
+    for c in a.criteria:
+        if c.confidence is None:
+            bound_label = "= value"
+        else:
+            side = "upper" if c.kind == "max" else "lower"
+            bound_label = f"{c.confidence:.0%} {side}"
+        rows.append(
+            {
+                "metric": METRIC_LABELS.get(c.metric, c.metric),
+                "metric_key": c.metric,
+                "source": c.source,
+                "mission": mission_label(c.mission, c.length_m),
+                "limit": limit_text(c.kind, c.limit),
+                "value": fmt(c.value),
+                "bound": fmt(c.bound),
+                "bound_label": bound_label,
+                "passed": c.passed,
+                "result": "pass" if c.passed else "FAIL",
+                "note": c.note,
+            }
+        )
+    return rows
+
+
+def ranking_rows(a: Any) -> list[dict[str, Any]] | None:
+    """The sensor ranking as display rows, or ``None`` when it was not run."""
+    if a.ranking is None:
+        return None
+    return [
+        {
+            "rank": r.rank,
+            "sensor": r.sensor,
+            "score": fmt(r.score, 3),
+            "interval": fmt_ci(r.score_interval, 3),
+            "tied": ", ".join(r.tied_with),
+            "evidence": r.evidence,
+            "critical": bool(r.critical),
+        }
+        for r in a.ranking
+    ]
+
+
+def _summary(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    ranking = ranking_rows(a)
+    top = critical = None
+    if ranking is not None:  # the first three; the whole ranking is in the sensitivity section
+        top = ranking[:3]
+        critical = sum(r["critical"] for r in ranking)
+    return {
+        "criteria": rows,
+        "passed": sum(r["passed"] for r in rows),
+        "total": len(rows),
+        "spec_criteria": len(a.spec.acceptance),
+        "top_sensors": top,
+        "critical_count": critical,
+        "dense": len(rows) + sum(bool(r["note"]) for r in rows) > 34,
+    }
+
+
+# ----------------------------------------------------------------------------- system, domain
+def _system(a: Any) -> dict[str, Any]:
+    spec = a.spec
+    ranks = {r.sensor: r.rank for r in a.ranking} if a.ranking is not None else {}
+    body = spec.body
+    return {
+        "body": [
+            ("body radius", f"{fmt(body.radius)} m"),
+            ("drive", body.drive),
+            ("max speed", f"{fmt(body.max_speed)} m/s"),
+            ("cruise speed v", f"{fmt(body.cruise_speed)} m/s"),
+            ("duty cycle tau", f"{fmt(spec.duty_cycle)} s"),
+        ],
+        "zones": [
+            ("red zone r_R (from the outline)", f"{fmt(spec.zones.red)} m"),
+            ("yellow zone r_Y (from the outline)", f"{fmt(spec.zones.yellow)} m"),
+            ("yellow band b_Y = r_Y - r_R", f"{fmt(spec.yellow_band)} m"),
+        ],
+        "sensors": [
+            {
+                "name": s.name,
+                "kind": s.kind,
+                "pose": f"({fmt(s.x, 3)}, {fmt(s.y, 3)}) m, {fmt(s.heading_deg, 4)}°",
+                "range": fmt(s.range),
+                "beam": "1 ray" if s.fov_deg == 0 else f"{s.rays} rays over {fmt(s.fov_deg)}°",
+                "weight": fmt(s.weight, 3),
+                "sigma": fmt(s.error.sigma),
+                "bias": fmt(s.error.bias),
+                "rank": ranks.get(s.name, "-"),
+            }
+            for s in spec.sensors
+        ],
+        "fusion": [
+            ("correlation", spec.fusion.correlation_kind),
+            ("injection", spec.fusion.injection),
+            ("repair", spec.fusion.repair),
+            ("weight sum", fmt(a.model.weight_sum, 6)),
+            ("correlation min eigenvalue", fmt(a.model.correlation_min_eigenvalue)),
+            ("repair distance", fmt(a.model.correlation_repair_distance)),
+            (f"fused sigma ({a.model.variant})", f"{fmt(a.model.fused_sigma_m)} m"),
+            (f"fused bias ({a.model.variant})", f"{fmt(a.model.fused_bias_m)} m"),
+        ],
+        "has_correlation": _sweep(a) is not None,
+    }
+
+
+def _validity(result: Any) -> list[dict[str, Any]]:
+    return [
+        {
+            "mission": mission_label(i, m.length_m),
+            "valid": m.valid,
+            "state": "inside the validity domain" if m.valid else "OUTSIDE the validity domain",
+            "notes": list(m.warnings),
+        }
+        for i, m in enumerate(result.missions)
+    ]
+
+
+def _domain(a: Any) -> dict[str, Any]:
+    spec = a.spec
+    env = spec.environment
+    obstacles = env.obstacles
+    if obstacles.count is not None:
+        amount = f"{obstacles.count} obstacles"
+    else:
+        amount = f"density {fmt(obstacles.density)} per m²"
+    clustering = obstacles.clustering_k
+    return {
+        "environment": [
+            ("arena", f"{fmt(env.arena.width)} m × {fmt(env.arena.height)} m, walled"),
+            ("obstacles", f"{amount}, {obstacles.shape}, static, unknown to the planner"),
+            ("obstacle mean radius mu_R", f"{fmt(spec.obstacle_mean_radius)} m"),
+            ("obstacle density mu_O", f"{fmt(spec.obstacle_density)} per m²"),
+            ("size spread", fmt(obstacles.size_spread)),
+            (
+                "placement",
+                "Poisson (uniform)" if clustering is None else f"clustered, gamma k = {clustering}",
+            ),
+            ("region of interest R = mu_R + r_Y", f"{fmt(spec.roi_radius)} m"),
+        ],
+        "missions": [
+            {
+                "label": mission_label(i, m.length_m),
+                "kind": "straight path" if m.waypoints is None else f"{len(m.waypoints)} waypoints",
+                "length": fmt(m.length_m),
+                "waypoints": (
+                    ""
+                    if m.waypoints is None
+                    else " → ".join(f"({fmt(x, 3)}, {fmt(y, 3)})" for x, y in m.waypoints)
+                ),
+            }
+            for i, m in enumerate(spec.missions)
+        ],
+        "variant": a.model.variant,
+        "alternative": a.alternative_model.variant,
+        "validity": _validity(a.model),
+        "alternative_validity": _validity(a.alternative_model),
+        "warnings": list(a.warnings),
+    }
+
+
+# ----------------------------------------------------------------------------- analytic
+def _model_rows(result: Any) -> list[dict[str, Any]]:
+    return [
+        {
+            "mission": mission_label(i, m.length_m),
+            "t0": fmt(m.expected_time_perfect_s),
+            "time": fmt(m.expected_time_s),
+            "collisions": fmt(m.expected_collisions),
+            "p_oy": fmt(m.p_obstacle_yellow),
+            "p_miss": fmt(m.p_miss),
+            "p_miss_raw": fmt(m.p_miss_raw),
+            "valid": "yes" if m.valid else "NO",
+        }
+        for i, m in enumerate(result.missions)
+    ]
+
+
+def _local_rows(a: Any) -> dict[str, Any]:
+    missions = [
+        (mission_label(i, m.length_m), m.sensitivity) for i, m in enumerate(a.model.missions)
+    ]
+    rows = []
+    for name in a.spec.sensor_names:
+        cells = []
+        for _, table in missions:
+            entry = table.get(name)
+            cells += [
+                fmt(None if entry is None else entry.time),
+                fmt(None if entry is None else entry.collisions),
+            ]
+        rows.append({"sensor": name, "cells": cells})
+    return {"missions": [label for label, _ in missions], "rows": rows}
+
+
+def _analytic(a: Any) -> dict[str, Any]:
+    sweep = _sweep(a)
+    return {
+        "variant": a.model.variant,
+        "alternative": a.alternative_model.variant,
+        "rows": _model_rows(a.model),
+        "alternative_rows": _model_rows(a.alternative_model),
+        "sweep": None if sweep is None else evidence.sweep_summary(sweep, a.spec),
+    }
+
+
+# ----------------------------------------------------------------------------- figures
+FIGURE_ORDER = ("gsn", "robot", "correlation", "curves", "arena", "times", "sobol", "morris")
+
+
+def figure_list(a: Any) -> dict[str, dict[str, Any]]:
+    """The figures this report shows, numbered in document order, with their captions."""
+    name = a.spec.name
+    sweep, sim, sens = _sweep(a), a.simulation, a.sensitivity
+    captions = {
+        "gsn": (True, f"Safety argument for {name} in Goal Structuring Notation."),
+        "robot": (True, evidence.robot_caption(a)),
+        "correlation": (
+            sweep is not None,
+            "Correlation matrix of the sensor range errors, as used by the fusion.",
+        ),
+        "curves": (sweep is not None, evidence.curves_caption(sweep)),
+        "arena": (evidence.has_trajectories(sim), evidence.arena_caption(sim)),
+        "times": (evidence.has_times(sim), "Histogram of simulated traversal times, mission 0."),
+        "sobol": (
+            bool(sensitivity_part.sobol_results(sens)),
+            "Sobol first-order (S1) and total (ST) indices with 95 % confidence whiskers.",
+        ),
+        "morris": (
+            bool(sensitivity_part.morris_results(sens)),
+            "Morris screening: mean absolute elementary effect mu* against its spread sigma.",
+        ),
+    }
+    shown = [key for key in FIGURE_ORDER if captions[key][0]]
+    return {
+        key: {"number": n, "caption": captions[key][1], "label": f"Figure {n}"}
+        for n, key in enumerate(shown, start=1)
+    }
+
+
+# ----------------------------------------------------------------------------- whole report
+def build_context(a: Any) -> dict[str, Any]:
+    """The full template context of the safety-case report of one Assessment.
+
+    Parameters
+    ----------
+    a
+        A frozen :class:`safetykit.results.Assessment`.
+
+    Returns
+    -------
+    dict
+        Plain data for ``templates/safety_case.html.j2`` (figures are added by the renderer,
+        keyed like ``figures``).
+    """
+    rows = criterion_rows(a)
+    figures = figure_list(a)
+    return {
+        "robot": a.spec.name,
+        "verdict": VERDICT_LABELS[a.verdict],
+        "verdict_key": a.verdict,
+        "sections": SECTIONS,
+        "figures": figures,
+        "cover": _cover(a),
+        "summary": _summary(a, rows),
+        "argument": evidence.argument(a, rows, figures),
+        "system": _system(a),
+        "domain": _domain(a),
+        "analytic": _analytic(a),
+        "local": _local_rows(a),
+        "simulation": evidence.simulation(a.simulation),
+        "sensitivity": sensitivity_part.sensitivity(a.sensitivity),
+        "ranking": ranking_rows(a),
+        "limitations": {
+            "assumptions": ASSUMPTIONS,
+            "errata": applied_errata(a.model.variant),
+            "not_run": [
+                part
+                for part, result in (
+                    ("the simulation", a.simulation),
+                    ("the sensitivity analysis", a.sensitivity),
+                    ("the fused-sigma sweep", _sweep(a)),
+                )
+                if result is None
+            ],
+            "warnings": list(a.warnings),
+        },
+        "appendix": {
+            "spec_text": a.spec_info.text,
+            "spec_path": a.spec_info.path,
+            "versions": sorted(a.run.versions.items()),
+            "command": a.run.command or "(run from Python: no command line)",
+            "stages": [(k, fmt(v, 3)) for k, v in a.run.stage_s.items()],
+        },
+    }
+
+
+def build_fleet_context(assessments: list[Any]) -> dict[str, Any]:
+    """Context of the one-page fleet comparison: one row per robot."""
+    return {"rows": [evidence.fleet_row(a) for a in assessments], "count": len(assessments)}

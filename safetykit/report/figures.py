@@ -1,0 +1,398 @@
+"""The report's figures: the only module of safetykit that uses matplotlib.
+
+Each figure is drawn from frozen results with the Agg backend, saved as SVG with its text kept
+as text (``svg.fonttype: none``) and returned as a ``data:`` URI for an ``<img>``. Nothing is
+computed here beyond the geometry of the drawing; spec strings are passed to matplotlib with
+``$`` escaped so that they are never read as mathtext. Figures stay light: a few thousand
+points at most (trajectories are downsampled by the simulator's recording and again here).
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+from typing import Any
+
+MAX_PATH_POINTS = 400
+"""Largest number of points drawn per trajectory."""
+CENTRED = {"ha": "center", "va": "center"}
+SIM_STYLE = {"fmt": "o", "ms": 4, "color": "tab:red", "capsize": 3}
+
+
+RC = {
+    "svg.fonttype": "none",  # text stays text in the SVG
+    "svg.hashsalt": "safetykit",  # stable element ids: the same report twice is identical
+    "font.family": "DejaVu Sans",
+    "font.size": 8,
+    "axes.titlesize": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "text.usetex": False,
+}
+"""matplotlib settings of every figure, applied in a ``rc_context`` (never globally)."""
+
+
+class _Figures:
+    """pyplot's ``subplots`` without pyplot: the Agg canvas explicitly, no global state."""
+
+    @staticmethod
+    def subplots(nrows: int = 1, ncols: int = 1, *, figsize, **kwargs):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
+def _safe(text: str) -> str:
+    """A spec string for matplotlib: ``$`` would start mathtext."""
+    return str(text).replace("$", r"\$")
+
+
+def svg_uri(svg: str | bytes) -> str:
+    data = svg.encode("utf-8") if isinstance(svg, str) else svg
+    return "data:image/svg+xml;base64," + base64.b64encode(data).decode("ascii")
+
+
+def _finish(fig) -> str:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
+    return svg_uri(buffer.getvalue())
+
+
+def _nan(values) -> list[float]:
+    return [math.nan if v is None else float(v) for v in values]
+
+
+# ----------------------------------------------------------------------------- system
+def _criticality_colours(ranking):
+    """Sensor name -> colour by ranking score (blue low, red high), and the scale's pieces."""
+    from matplotlib import colors
+
+    scores = {r.sensor: float(r.score) for r in ranking} if ranking else {}
+    top = max(scores.values(), default=0.0)
+    norm = colors.Normalize(0.0, top if top > 0 else 1.0)
+    cmap = colors.LinearSegmentedColormap.from_list("crit", ["#4c78a8", "#f2a541", "#c62828"])
+    return {n: cmap(norm(v)) for n, v in scores.items()}, norm, cmap
+
+
+def _beam(ax, sensor, length: float, colour) -> None:
+    """One sensor's rays (at most 7 drawn per beam) and, for a field of view, its wedge."""
+    from matplotlib.patches import Wedge
+
+    mount, heading = (sensor.x, sensor.y), sensor.heading_deg
+    angles = [heading]
+    if sensor.fov_deg > 0:
+        half = sensor.fov_deg / 2
+        ax.add_patch(
+            Wedge(mount, length, heading - half, heading + half, fc=colour, alpha=0.15, ec="none")
+        )
+        n = min(sensor.rays, 7)
+        angles = [heading - half + sensor.fov_deg * k / max(n - 1, 1) for k in range(n)]
+    for angle in angles:
+        rad = math.radians(angle)
+        end = (mount[0] + length * math.cos(rad), mount[1] + length * math.sin(rad))
+        ax.plot([mount[0], end[0]], [mount[1], end[1]], color=colour, lw=1.1)
+    ax.plot(*mount, "o", color=colour, ms=4, mec="#222", mew=0.5)
+
+
+def robot_figure(spec: Any, ranking: Any) -> str:
+    """Top view of the robot: body, zone circles, sensor mounts and rays, by criticality."""
+    from matplotlib import cm
+    from matplotlib.patches import Circle
+
+    radius, red, yellow = spec.body.radius, spec.zones.red, spec.zones.yellow
+    view = 1.7 * (radius + yellow)
+    fig, ax = _Figures.subplots(figsize=(4.6, 4.0))
+    ax.add_patch(Circle((0, 0), radius + yellow, fc="#fff4c2", ec="#d4a600", ls="--", lw=1))
+    ax.add_patch(Circle((0, 0), radius + red, fc="#ffd0d0", ec="#c62828", ls="--", lw=1))
+    ax.add_patch(Circle((0, 0), radius, fc="#d9d9d9", ec="#333", lw=1.2))
+    ax.annotate("", (radius * 0.9, 0), (0, 0), arrowprops={"arrowstyle": "->", "lw": 1.2})
+    colours, norm, cmap = _criticality_colours(ranking)
+    cut, placed = False, []
+    label_r = radius + yellow + 0.3 * (view - radius - yellow)  # just outside the yellow zone
+    for sensor in spec.sensors:
+        colour = colours.get(sensor.name, "tab:blue")
+        reach = max(0.0, view - math.hypot(sensor.x, sensor.y))
+        cut = cut or sensor.range > reach
+        _beam(ax, sensor, min(sensor.range, reach), colour)
+        rad = math.radians(sensor.heading_deg)
+        x, y = label_r * math.cos(rad), label_r * math.sin(rad)
+        while any(abs(x - px) < 0.3 * view and abs(y - py) < 0.07 * view for px, py in placed):
+            y -= 0.08 * view  # sensors sharing a heading: stack their labels
+        placed.append((x, y))
+        box = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": colour, "lw": 0.6}
+        ax.annotate(_safe(sensor.name), (x, y), ha="center", va="center", fontsize=6.5, bbox=box)
+    if colours:
+        bar = fig.colorbar(cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.8)
+        bar.set_label("criticality score (ranking)")
+    title = "rays cut at the frame edge" if cut else "rays to full range"
+    ax.set(
+        xlim=(-view, view),
+        ylim=(-view, view),
+        aspect="equal",
+        xlabel="x forward [m]",
+        ylabel="y left [m]",
+        title=f"red zone {red:g} m, yellow zone {yellow:g} m; {title}",
+    )
+    return _finish(fig)
+
+
+def correlation_figure(sweep: Any) -> str:
+    """Heatmap of the sensor-error correlation matrix (as used by the pipeline)."""
+    matrix = [list(row) for row in sweep.correlation]
+    names = [_safe(n) for n in sweep.sensor_names]
+    n = len(names)
+    size = min(4.2, 1.4 + 0.3 * n)
+    fig, ax = _Figures.subplots(figsize=(size + 0.8, size))
+    image = ax.imshow(matrix, cmap="RdBu_r", vmin=-1, vmax=1)
+    ax.set_xticks(range(n), names, rotation=90 if n > 4 else 0, fontsize=7)
+    ax.set_yticks(range(n), names, fontsize=7)
+    ax.grid(False)
+    if n <= 12:
+        for i in range(n):
+            for j in range(n):
+                colour = "white" if abs(matrix[i][j]) > 0.6 else "black"
+                ax.text(
+                    j, i, f"{matrix[i][j]:.2g}", ha="center", va="center", fontsize=6, color=colour
+                )
+    fig.colorbar(image, ax=ax, shrink=0.8, label="correlation")
+    ax.set_title(f"smallest eigenvalue {sweep.correlation_min_eigenvalue:.3g}")
+    return _finish(fig)
+
+
+# ----------------------------------------------------------------------------- analytic
+def curves_figure(sweep: Any) -> str:
+    """E[T] and E[CC] against the fused sigma: model curves, simulator means with 95 % CIs."""
+    fig, axes = _Figures.subplots(1, 2, figsize=(7.2, 3.1))
+    grid = list(sweep.fused_sigma_m)
+    panels = (
+        ("expected_time_s", "sim_time_mean_s", "sim_time_ci95", "E[T] [s]"),
+        ("expected_collisions", "sim_collisions_mean", "sim_collisions_ci95", "E[CC] [-]"),
+    )
+    for ax, (model_key, sim_key, ci_key, label) in zip(axes, panels, strict=True):
+        # One mission (the simulated one): other missions' E[T] would only rescale the axis.
+        index = sweep.sim_mission or 0
+        mission = sweep.missions[index]
+        model = getattr(mission, model_key)
+        legend = f"model ({sweep.variant}), mission {index} ({mission.length_m:g} m)"
+        ax.plot(grid, _nan(model), lw=1.8, color="tab:blue", label=legend)
+        if all(v is None for v in model):
+            ax.text(0.5, 0.5, "outside the model's\nvalidity domain", **CENTRED, color="#c62828",
+                    transform=ax.transAxes)  # fmt: skip
+        means, cis = getattr(mission, sim_key), getattr(mission, ci_key)
+        if means is not None:  # a point where no episode succeeded has no mean time
+            shown = [j for j, m in enumerate(means) if m is not None and cis[j] is not None]
+            low = [means[j] - cis[j][0] for j in shown]
+            high = [cis[j][1] - means[j] for j in shown]
+            xs, ys = [sweep.sim_fused_sigma_m[j] for j in shown], [means[j] for j in shown]
+            ax.errorbar(xs, ys, yerr=[low, high], **SIM_STYLE, label="simulator mean, 95 % CI")
+        ax.axvline(sweep.yellow_band_m, color="#d4a600", ls="--", lw=1, label="yellow band b_Y")
+        ax.axvline(sweep.spec_fused_sigma_m, color="k", ls=":", lw=1, label="this spec")
+        ax.set_xlabel("fused sigma [m]")
+        ax.set_ylabel(label)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    return _finish(fig)
+
+
+# ----------------------------------------------------------------------------- simulation
+def _downsample(xy, limit: int = MAX_PATH_POINTS):
+    import numpy as np
+
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if len(xy) <= limit:
+        return xy
+    keep = np.unique(np.linspace(0, len(xy) - 1, limit).round().astype(int))
+    return xy[keep]
+
+
+def arena_figure(spec: Any, sim: Any) -> str:
+    """Sample episodes of mission 0, one panel each (every episode draws its own world)."""
+    from matplotlib.patches import Circle, Rectangle
+
+    shown = [t for t in sim.trajectories if t.mission == 0][:4]
+    width, height = spec.environment.arena.width, spec.environment.arena.height
+    columns = 2 if len(shown) > 1 else 1
+    rows = math.ceil(len(shown) / columns)
+    fig, axes = _Figures.subplots(rows, columns, figsize=(7.0, 3.3 * rows), squeeze=False)
+    for ax in axes.flat[len(shown) :]:
+        ax.set_visible(False)
+    for ax, t in zip(axes.flat, shown, strict=False):
+        ax.add_patch(Rectangle((0, 0), width, height, fill=False, ec="#333", lw=1.5))
+        for x, y, r in t.circles:
+            if 0 <= x <= width and 0 <= y <= height and r > 0:
+                ax.add_patch(Circle((x, y), r, fc="#9e9e9e", ec="#555", lw=0.5))
+        for x0, y0, x1, y1 in t.boxes:
+            if 0 <= x0 < x1 <= width and 0 <= y0 < y1 <= height:
+                ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fc="#9e9e9e", ec="#555", lw=0.5))
+        path = _downsample(t.xy)
+        ax.plot(path[:, 0], path[:, 1], color="tab:blue", lw=1.0, label="path")
+        ax.plot(*t.waypoints.T, color="0.5", ls=":", lw=0.8, label="planned")
+        ax.plot(*t.start, "o", color="tab:green", ms=5, label="start")
+        ax.plot(*t.goal, "*", color="tab:orange", ms=9, label="goal")
+        hits = _downsample(t.collision_points, 200)
+        if len(hits):
+            ax.plot(hits[:, 0], hits[:, 1], "x", color="tab:red", ms=6, mew=1.5, label="collision")
+        outcome = "reached the goal" if t.success else "timed out"
+        ax.set_title(f"episode {t.episode}: {outcome}, {len(t.collision_points)} collisions")
+        ax.set(xlim=(-0.02 * width, 1.02 * width), ylim=(-0.02 * height, 1.02 * height))
+        ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]")
+    handles = {}
+    for ax in axes.flat[: len(shown)]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    fig.legend(
+        handles.values(), handles.keys(), loc="lower center", ncol=5, fontsize=7, frameon=False
+    )
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return _finish(fig)
+
+
+def times_figure(sim: Any) -> str:
+    """Histogram of the traversal times of mission 0 (successful and timed-out episodes)."""
+    import numpy as np
+
+    mission = sim.missions[0]
+    times = np.asarray(mission.times_s, dtype=float)
+    success = np.asarray(mission.success, dtype=bool)
+    fig, ax = _Figures.subplots(figsize=(5.6, 2.6))
+    bins = np.histogram_bin_edges(times[np.isfinite(times)], bins=40)
+    ax.hist(times[success], bins=bins, color="tab:blue", label="reached the goal")
+    if (~success).any():
+        ax.hist(times[~success], bins=bins, color="tab:red", label="timed out")
+    if mission.time_mean_s is not None:
+        ax.axvline(mission.time_mean_s, color="k", ls="--", lw=1, label="mean (successful)")
+    ax.set_xlabel("traversal time [s]")
+    ax.set_ylabel("episodes")
+    ax.legend(fontsize=7)
+    return _finish(fig)
+
+
+# ----------------------------------------------------------------------------- sensitivity
+def _panels(count: int, height_each: float, width: float = 7.2, sharey: bool = False):
+    columns = min(3, count)
+    rows = math.ceil(count / columns)
+    fig, axes = _Figures.subplots(
+        rows, columns, figsize=(width, height_each * rows), squeeze=False, sharey=sharey
+    )
+    for ax in axes.flat[count:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:count])
+
+
+def _none0(value) -> float:
+    return 0.0 if value is None else float(value)
+
+
+def sobol_figure(sens: Any) -> str:
+    """Horizontal S1 / ST bars with their bootstrap CI whiskers, one panel per output."""
+    from safetykit.report.sensitivity_section import output_label, sobol_results
+
+    # The model's own analysis and the simulator's; the like-for-like model run is tabled.
+    panels = [
+        (label, result, name)
+        for label, result in sobol_results(sens)
+        if result is not sens.model_like_sim
+        for name, out in result.outputs.items()
+        if out.informative
+    ][:6]
+    factors = max((len(r.factors) for _, r, _ in panels), default=1)
+    same = len({r.factors for _, r, _ in panels}) <= 1  # one factor list: label it once
+    fig, axes = _panels(max(1, len(panels)), 0.9 + 0.2 * factors, sharey=same)
+    for ax, (label, result, name) in zip(axes, panels, strict=False):
+        out = result.outputs[name]
+        ys = list(range(len(result.factors)))
+        s1 = [_none0(out.indices[f].S1) for f in result.factors]
+        st = [_none0(out.indices[f].ST) for f in result.factors]
+        s1e = [_none0(out.indices[f].S1_conf) for f in result.factors]
+        ste = [_none0(out.indices[f].ST_conf) for f in result.factors]
+        ax.barh(
+            [y - 0.2 for y in ys],
+            s1,
+            0.4,
+            xerr=s1e,
+            color="tab:blue",
+            label="S1",
+            error_kw={"lw": 0.8, "capsize": 2},
+        )
+        ax.barh(
+            [y + 0.2 for y in ys],
+            st,
+            0.4,
+            xerr=ste,
+            color="tab:orange",
+            label="ST",
+            error_kw={"lw": 0.8, "capsize": 2},
+        )
+        ax.set_yticks(ys, [_safe(f) for f in result.factors], fontsize=6.5)
+        if not same or ax is axes[0]:
+            ax.invert_yaxis()
+        ax.set_xlim(min(0.0, min(s1) - 0.05), 1.05)
+        ax.set_title(_safe(f"{output_label(name)} ({label})"), fontsize=7.5)
+        ax.set_xlabel("index [-]")
+    if panels:
+        axes[0].legend(fontsize=6.5, loc="lower right")
+    fig.tight_layout()
+    return _finish(fig)
+
+
+def morris_figure(sens: Any) -> str:
+    """Morris mu* against sigma, one panel per output, the leading factors labelled."""
+    from safetykit.report.sensitivity_section import morris_results, output_label
+
+    panels = [
+        (label, result, name)
+        for label, result in morris_results(sens)
+        for name in result.outputs
+        if result.informative.get(name, True)
+    ][:6]
+    fig, axes = _panels(max(1, len(panels)), 2.4)
+    for ax, (label, result, name) in zip(axes, panels, strict=False):
+        stats = result.outputs[name]
+        mu = [_none0(stats[f].mu_star) for f in result.factors]
+        sigma = [_none0(stats[f].sigma) for f in result.factors]
+        ax.scatter(mu, sigma, s=14, color="tab:purple", zorder=3)
+        top = sorted(range(len(mu)), key=lambda i: -mu[i])[:3]
+        for i in top:
+            ax.annotate(
+                _safe(result.factors[i]),
+                (mu[i], sigma[i]),
+                fontsize=6,
+                xytext=(3, 3),
+                textcoords="offset points",
+            )
+        peak = max(mu + sigma + [1e-12])
+        ax.plot([0, peak], [0, peak], color="0.6", lw=0.8, ls="--", label="sigma = mu*")
+        ax.set_title(_safe(f"{output_label(name)} ({label})"), fontsize=7.5)
+        ax.set_xlabel("mu*")
+        ax.set_ylabel("sigma")
+    if panels:
+        axes[0].legend(fontsize=6.5, loc="upper left")
+    fig.tight_layout()
+    return _finish(fig)
+
+
+# ----------------------------------------------------------------------------- all
+def draw_figures(assessment: Any, figures: dict[str, Any], argument: dict[str, Any]) -> dict:
+    """Every figure listed in ``figures`` (the context's), as ``data:`` URIs keyed alike."""
+    from safetykit.report.gsn import gsn_svg
+
+    sweep = getattr(assessment, "sweep", None)
+    drawers = {
+        "gsn": lambda: svg_uri(gsn_svg(argument)),
+        "robot": lambda: robot_figure(assessment.spec, assessment.ranking),
+        "correlation": lambda: correlation_figure(sweep),
+        "curves": lambda: curves_figure(sweep),
+        "arena": lambda: arena_figure(assessment.spec, assessment.simulation),
+        "times": lambda: times_figure(assessment.simulation),
+        "sobol": lambda: sobol_figure(assessment.sensitivity),
+        "morris": lambda: morris_figure(assessment.sensitivity),
+    }
+    import matplotlib
+
+    with matplotlib.rc_context(RC):
+        return {key: drawers[key]() for key in figures}
