@@ -8,6 +8,7 @@ The public API: load a spec, run the assessment, read the frozen result.
 
 from __future__ import annotations
 
+import logging
 from typing import TYPE_CHECKING, Any
 
 from safetykit.errors import DomainError, ReportError, SafetykitError, SpecError, UsageError
@@ -25,6 +26,10 @@ __all__ = [
     "assess",
     "load_spec",
 ]
+
+# A library logs, the CLI prints: without a handler of the application's, log records are
+# dropped instead of reaching stderr through logging's last-resort handler.
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 if TYPE_CHECKING:
     from safetykit.assess import assess

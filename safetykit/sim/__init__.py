@@ -1,0 +1,15 @@
+"""The geometric Monte Carlo simulator (SIMULATOR.md).
+
+Public entry: :func:`simulate`, which returns a :class:`~safetykit.results.SimulationResult`.
+Modules: :mod:`~safetykit.sim.params` (spec -> arrays), :mod:`~safetykit.sim.world` (episode
+worlds), :mod:`~safetykit.sim.sensing` (ray casting, clearance, errors),
+:mod:`~safetykit.sim.control` (Algorithm 1, kinematics), :mod:`~safetykit.sim.batch` (random
+streams, the batched numpy step: the reference implementation),
+:mod:`~safetykit.sim.kernels_numba` and :mod:`~safetykit.sim.compiled` (the compiled step
+loop), :mod:`~safetykit.sim.parallel` (processes, Dask) and :mod:`~safetykit.sim.engine`.
+"""
+
+from safetykit.sim.engine import simulate
+from safetykit.sim.params import ControllerGains, SimParams, params_from_spec
+
+__all__ = ["ControllerGains", "SimParams", "params_from_spec", "simulate"]

@@ -1,0 +1,303 @@
+"""One chunk of episodes: random streams, worlds, and the batched numpy step loop.
+
+Random streams (the reproducibility contract): episode ``i`` of mission ``m`` under seed ``s``
+owns ``SeedSequence([s, m, i])``, spawned into three independent streams:
+
+- ``world``: start and goal of a random mission, obstacle count, sizes and positions;
+- ``noise``: the sensor errors, drawn in blocks of :data:`BLOCK_STEPS` duty cycles through
+  :func:`safetykit.fusion.sample_errors` (row ``t`` of the episode's error sequence is used
+  at step ``t``, whatever the chunk);
+- ``control``: one uniform number per duty cycle, in the same blocks, used only when the
+  trap escape of Algorithm 1 (line 5) draws a random heading at that step.
+
+Nothing else is random, so an episode's result depends only on ``(seed, mission, episode)``:
+not on the batch size, chunk size, worker count or engine. Per-episode sigmas (a sensitivity
+analysis) change the error scale but not the streams: common random numbers across settings.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from safetykit.sim import control, memory, sensing
+from safetykit.sim.params import SimParams
+from safetykit.sim.sensing import TINY
+from safetykit.sim.world import EpisodeWorld, WorldBatch, generate_world, stack_worlds
+
+#: Duty cycles per block of pre-drawn errors and uniforms.
+BLOCK_STEPS = 256
+
+
+@dataclass(frozen=True, eq=False)
+class ChunkTask:
+    """A plain, picklable unit of work: some episodes of one mission.
+
+    Attributes
+    ----------
+    params
+        The resolved spec.
+    mission
+        Mission index.
+    seed
+        The run's seed.
+    episodes
+        ``(k,)`` global episode indices.
+    sigma
+        ``(k, sensors)`` per-episode error std [m], or ``None`` for the spec's sigmas.
+    engine
+        ``"numpy"`` or ``"numba"``.
+    record
+        Global episode indices whose trajectories are kept.
+    """
+
+    params: SimParams
+    mission: int
+    seed: int
+    episodes: np.ndarray
+    sigma: np.ndarray | None
+    engine: str
+    record: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True, eq=False)
+class ChunkOutput:
+    """Per-episode outcomes of one chunk, arrays of shape ``(k,)``.
+
+    ``trajectories`` maps a recorded global episode index to ``(xy (steps + 1, 2),
+    collision_points (c, 2), world)``.
+    """
+
+    episodes: np.ndarray
+    steps: np.ndarray
+    collisions: np.ndarray
+    contacts: np.ndarray
+    success: np.ndarray
+    travelled: np.ndarray
+    min_clearance: np.ndarray
+    trajectories: dict
+
+
+def episode_streams(seed: int, mission: int, episode: int) -> list[np.random.Generator]:
+    """The ``world``, ``noise`` and ``control`` generators of one episode (module docstring)."""
+    children = np.random.SeedSequence([seed, mission, episode]).spawn(3)
+    return [np.random.Generator(np.random.PCG64(c)) for c in children]
+
+
+def escape_steps(params: SimParams) -> int:
+    """Duty cycles a random re-alignment is held (``escape_length_frac`` of travel)."""
+    length = params.gains.escape_length_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+
+
+def progress_steps(params: SimParams) -> int:
+    """Duty cycles without progress toward the waypoint before the robot counts as trapped."""
+    length = params.gains.progress_time_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+
+
+def backtrack_steps(params: SimParams) -> int:
+    """Duty cycles of backtracking out of a barricade."""
+    length = params.gains.backtrack_length_frac * (params.radius + params.r_yellow)
+    speed = params.gains.backup_speed_frac * params.cruise_speed
+    return int(math.ceil(length / (speed * params.tau)))
+
+
+def signature_steps(params: SimParams) -> int:
+    """Duty cycles after which a recurrence near the signature counts as a trap."""
+    length = params.gains.signature_time_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+
+
+def prepare(task: ChunkTask):
+    """Streams, worlds and sigmas of a chunk.
+
+    Returns ``(worlds, batch, noise_rngs, control_rngs, sigma)``.
+    """
+    worlds: list[EpisodeWorld] = []
+    noise_rngs, control_rngs = [], []
+    for i in task.episodes:
+        world_rng, noise_rng, control_rng = episode_streams(task.seed, task.mission, int(i))
+        worlds.append(generate_world(task.params, task.mission, world_rng))
+        noise_rngs.append(noise_rng)
+        control_rngs.append(control_rng)
+    k = len(worlds)
+    sigma = task.sigma if task.sigma is not None else np.tile(task.params.sigma, (k, 1))
+    return worlds, stack_worlds(worlds), noise_rngs, control_rngs, np.asarray(sigma, float)
+
+
+def noise_needed(params: SimParams, sigma: np.ndarray) -> bool:
+    """False when every error is exactly zero (perfect sensing): no errors are drawn then."""
+    return bool(np.any(sigma != 0.0) or np.any(params.bias != 0.0))
+
+
+def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, np.ndarray]:
+    """Chunk state at t = 0: at the start, facing the first waypoint, clearance measured."""
+    e = batch.waypoints.shape[0]
+    start, first = batch.waypoints[:, 0], batch.waypoints[:, 1]
+    x, y = start[:, 0].copy(), start[:, 1].copy()
+    clr = sensing.clearance(
+        x, y, params.radius, batch.circles, batch.boxes, params.arena_w, params.arena_h
+    )
+    zeros_i = np.zeros(e, dtype=np.int64)
+    return {
+        "id": np.arange(e), "x": x, "y": y,
+        "th": np.arctan2(first[:, 1] - y, first[:, 0] - x),
+        "wp": np.ones(e, dtype=np.int64), "steps": zeros_i.copy(), "coll": zeros_i.copy(),
+        "cont": zeros_i.copy(), "esc": zeros_i.copy(), "zone": zeros_i.copy(),
+        "sig_t": zeros_i.copy(), "best_t": zeros_i.copy(), "back": zeros_i.copy(),
+        "dir": np.zeros(e),
+        "best": np.full(e, np.inf),
+        "clr": clr, "min_clr": clr.copy(), "was_red": clr < params.r_red,
+        "travelled": np.zeros(e), "sig_x": np.zeros(e), "sig_y": np.zeros(e),
+        "has_sig": np.zeros(e, dtype=bool), "esc_head": np.zeros(e),
+        "circles": batch.circles, "boxes": batch.boxes, "waypoints": batch.waypoints,
+        "n_wp": batch.n_waypoints,
+        "mem": memory.empty_memory(e, params.gains.memory_slots),
+    }  # fmt: skip
+
+
+def step(s: dict, params: SimParams, t: int, errors, uniforms, n_escape: int) -> None:
+    """Advance every episode of the working state ``s`` from step ``t`` to ``t + 1`` (in place).
+
+    ``errors`` is ``(episodes, sensors)`` or ``None``; ``uniforms`` is ``(episodes,)``.
+    """
+    x, y, th = s["x"], s["y"], s["th"]
+    ox, oy, ux, uy = sensing.ray_origins(x, y, th, params)
+    reading = sensing.measured(
+        sensing.ranges_from(ox, oy, ux, uy, params, s["circles"], s["boxes"]), errors, params
+    )
+    rel = reading - params.ray_exit
+    beams = [rel, rel] + [
+        np.broadcast_to(a, rel.shape) for a in (params.ray_turn, params.ray_front, params.ray_rear)
+    ]
+    ahead = params.ray_x + reading * np.cos(params.ray_angle)
+    lateral = params.ray_y + reading * np.sin(params.ray_angle)
+    beams.append(((ahead > 0.0) & (np.abs(lateral) < params.radius + params.r_yellow)) * 1.0)
+    hold = np.zeros(x.shape[0])
+    if params.memory_stride:
+        memory.remember(s, params, t, ox, oy, ux, uy, reading, rel)
+        *extra, hold = memory.memory_beam(s, params, t, (ox, oy, ux, uy, reading))
+        beams = [np.concatenate([b, e[:, None]], axis=1) for b, e in zip(beams, extra, strict=True)]
+    zone = control.zone_of(beams[0], beams[1], params)
+    # Algorithm 1, line 5: on entering red, a signature far from the stored one replaces it;
+    # one near it (and older than the signature time) is a trap: random heading.
+    entry = (zone == control.RED) & (s["zone"] != control.RED)
+    sig_r = params.gains.signature_radius_frac * (params.radius + params.r_yellow)
+    near = s["has_sig"] & (np.hypot(x - s["sig_x"], y - s["sig_y"]) < sig_r)
+    trigger = entry & near & (t - s["sig_t"] >= signature_steps(params))
+    store = entry & (~near | trigger)
+    s["esc_head"] = np.where(trigger, math.pi * (2.0 * uniforms - 1.0), s["esc_head"])
+    s["esc"] = np.where(trigger, n_escape, s["esc"])
+    s["sig_x"] = np.where(store, x, s["sig_x"])
+    s["sig_y"] = np.where(store, y, s["sig_y"])
+    s["sig_t"] = np.where(store, t, s["sig_t"])
+    s["has_sig"] = s["has_sig"] | store
+    s["zone"] = zone
+    rows = np.arange(x.shape[0])
+    gx, gy = s["waypoints"][rows, s["wp"], 0], s["waypoints"][rows, s["wp"], 1]
+    escaping = s["esc"] > 0
+    tx = np.where(escaping, np.cos(s["esc_head"]), gx - x)
+    ty = np.where(escaping, np.sin(s["esc_head"]), gy - y)
+    norm = np.maximum(np.sqrt(tx * tx + ty * ty), TINY)
+    ct, st = np.cos(th), np.sin(th)
+    cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
+    err = control.heading_error(sin_a, cos_a)
+    backing = s["back"] > 0
+    rel, rel_act, turn, front, rear, path = beams
+    v, omega, s["dir"] = control.command(
+        rel, rel_act, turn, front, rear, path, zone, err, cos_a, backing, s["dir"], hold, params
+    )
+    s["back"] = np.maximum(s["back"] - 1, 0)
+    s["esc"] = np.where(backing, s["esc"], np.maximum(s["esc"] - 1, 0))
+    # No progress toward the waypoint for a while: trapped (the barricade of Sec. IV-B):
+    # backtrack, then a random heading (Algorithm 1, line 5).
+    dist = np.hypot(gx - x, gy - y)
+    gain = dist < s["best"] - params.gains.progress_frac * (params.radius + params.r_yellow)
+    s["best"] = np.where(gain, dist, s["best"])
+    s["best_t"] = np.where(gain, t, s["best_t"])
+    stuck = t - s["best_t"] >= progress_steps(params)
+    s["back"] = np.where(stuck, backtrack_steps(params), s["back"])
+    s["esc"] = np.where(stuck, n_escape, s["esc"])
+    s["esc_head"] = np.where(stuck, math.pi * (2.0 * uniforms - 1.0), s["esc_head"])
+    s["best"] = np.where(stuck, dist, s["best"])
+    s["best_t"] = np.where(stuck, t, s["best_t"])
+    nx, ny, s["th"] = control.integrate(x, y, th, v, omega, params.tau)
+    clr = sensing.clearance(nx, ny, params.radius, s["circles"], s["boxes"], params.arena_w,
+                            params.arena_h)  # fmt: skip
+    contact = clr < 0.0  # the move is cancelled (the turn is kept: a disc turns freely)
+    nx, ny, clr = (
+        np.where(contact, x, nx),
+        np.where(contact, y, ny),
+        np.where(contact, s["clr"], clr),
+    )
+    s["cont"] += contact
+    s["travelled"] += np.hypot(nx - x, ny - y)
+    s["x"], s["y"] = nx, ny
+    red = clr < params.r_red
+    s["coll"] += red & ~s["was_red"]
+    s["was_red"], s["clr"] = red, clr
+    s["min_clr"] = np.minimum(s["min_clr"], clr)
+    s["steps"] += 1
+    reached = np.hypot(nx - gx, ny - gy) < params.goal_tolerance
+    s["wp"] += reached
+    s["best"] = np.where(reached, np.inf, s["best"])
+
+
+def run_numpy(task: ChunkTask) -> ChunkOutput:
+    """Simulate one chunk with the batched numpy reference implementation."""
+    params = task.params
+    worlds, batch, noise_rngs, control_rngs, sigma = prepare(task)
+    max_steps = params.max_steps(task.mission)
+    n_escape = escape_steps(params)
+    draw_noise = noise_needed(params, sigma)
+    k = len(worlds)
+    out: dict[str, np.ndarray] = {n: np.zeros(k, dtype=np.int64) for n in ("steps", "coll", "cont")}
+    out.update(success=np.zeros(k, bool), travelled=np.zeros(k), min_clr=np.zeros(k))
+    record: dict[int, list] = {j: [] for j in range(k) if int(task.episodes[j]) in task.record}
+    s: dict[str, Any] = initial_state(params, batch)
+    for j in record:
+        record[j].append((s["x"][j], s["y"][j], False))
+    t = 0
+    while s["id"].size:
+        if t % BLOCK_STEPS == 0:
+            ids = s["id"]
+            s["noise"] = (
+                sensing.error_block([noise_rngs[i] for i in ids], sigma[ids], params, BLOCK_STEPS)
+                if draw_noise
+                else None
+            )
+            s["unif"] = np.stack([control_rngs[i].random(BLOCK_STEPS) for i in ids])
+        col = t % BLOCK_STEPS
+        before = s["coll"].copy()
+        errors = None if s["noise"] is None else s["noise"][:, col]
+        step(s, params, t, errors, s["unif"][:, col], n_escape)
+        t += 1
+        for row in np.flatnonzero(np.isin(s["id"], list(record))):
+            record[s["id"][row]].append((s["x"][row], s["y"][row], s["coll"][row] > before[row]))
+        success = s["wp"] >= s["n_wp"]
+        done = success | (s["steps"] >= max_steps)
+        if done.any():
+            fin, ids = np.flatnonzero(done), s["id"][done]
+            out["steps"][ids], out["coll"][ids] = s["steps"][fin], s["coll"][fin]
+            out["cont"][ids], out["success"][ids] = s["cont"][fin], success[fin]
+            out["travelled"][ids], out["min_clr"][ids] = s["travelled"][fin], s["min_clr"][fin]
+            s = {name: (v if v is None else v[~done]) for name, v in s.items()}
+    return ChunkOutput(
+        episodes=np.asarray(task.episodes), steps=out["steps"], collisions=out["coll"],
+        contacts=out["cont"], success=out["success"], travelled=out["travelled"],
+        min_clearance=out["min_clr"], trajectories=_trajectories(task, worlds, record),
+    )  # fmt: skip
+
+
+def _trajectories(task: ChunkTask, worlds, record: dict) -> dict:
+    """Recorded paths as ``{global episode: (xy, collision points, world)}``."""
+    result = {}
+    for j, rows in record.items():
+        xy = np.array([(px, py) for px, py, _ in rows], dtype=float).reshape(-1, 2)
+        hits = np.array([hit for _, _, hit in rows], dtype=bool)
+        result[int(task.episodes[j])] = (xy, xy[hits], worlds[j])
+    return result

@@ -1,0 +1,351 @@
+"""The compiled step loop: one block of duty cycles for a chunk of episodes (numba).
+
+The same simulation as :func:`safetykit.sim.batch.step`, written scalar by scalar so numba can
+compile it: one episode at a time, its state in registers, obstacles culled per step to those
+within sensor reach (the culling is exact: an obstacle whose nearest point is farther from the
+centre than the longest mount offset plus range cannot be hit). The numpy implementation is
+the reference; ``tests/test_sim_engine.py`` holds the two to the same readings (1e-12 m) and
+outcomes. Compiled with ``cache=True`` (numba's cache next to this file), so only the first
+run on a machine pays the compile time (reported by :func:`compile_seconds`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from safetykit.sim import kernels_sensing
+from safetykit.sim.kernels_sensing import TINY, _clearance, sense
+
+# Float state columns.
+X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR = range(11)
+N_FSTATE = 11
+# Integer state columns.
+WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC = range(13)
+N_ISTATE = 13
+# Float parameters.
+(P_RADIUS, P_TAU, P_RRED, P_RYEL, P_CRUISE, P_VMAX, P_AXLE, P_WMAX, P_HGAIN, P_YFRAC,
+ P_BRAKE, P_BFRAC, P_SIGR, P_GOALTOL, P_TTURN, P_W, P_H, P_REACH, P_PEPS, P_CARVE,
+ P_YHOME) = range(21)  # fmt: skip
+# The geometry kernels read a few of these columns by their own constants.
+if (P_RADIUS, P_W, P_H, P_REACH) != (
+    kernels_sensing.P_RADIUS,
+    kernels_sensing.P_W,
+    kernels_sensing.P_H,
+    kernels_sensing.P_REACH,
+):  # pragma: no cover - a guard against editing one list and not the other
+    raise ImportError("kernels_sensing parameter columns are out of date")
+# Integer parameters.
+(Q_HOLO, Q_MSTRIDE, Q_MSLOTS, Q_NESC, Q_SIGSTEPS, Q_PSTEPS, Q_BSTEPS, Q_MAXSTEPS,
+ Q_NOISE) = range(9)  # fmt: skip
+
+GREEN, YELLOW, RED = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def _store(mem, e, slot, buf, j, value):
+    mem[e, slot, 0] = buf[j, 1] + buf[j, 0] * buf[j, 4]
+    mem[e, slot, 1] = buf[j, 2] + buf[j, 0] * buf[j, 5]
+    mem[e, slot, 2] = value
+
+
+@njit(cache=True)
+def _select(mem, e, x, y, ct, st, slots, radius, band):
+    """The most pressing (smallest projected clearance) and the nearest remembered point."""
+    best_act, kb, near_d, kn = np.inf, 0, np.inf, 0
+    for m in range(4 * slots):
+        if m > 0 and mem[e, m, 2] == np.inf:
+            continue  # an empty slot lies far away and cannot beat slot 0
+        dx, dy = mem[e, m, 0] - x, mem[e, m, 1] - y
+        dist = math.sqrt(dx * dx + dy * dy)
+        rel_m = dist - radius
+        along = dx * ct + dy * st
+        passing = abs(dy * ct - dx * st) - radius if along > 0.0 else rel_m
+        act_m = max(min(rel_m, passing), rel_m - band)
+        if act_m < best_act:
+            best_act, kb = act_m, m
+        if dist < near_d:
+            near_d, kn = dist, m
+    return best_act, kb, near_d, kn
+
+
+@njit(cache=True)
+def _carve(mem, e, m, buf, eps):
+    """Forget point ``m`` if a current ray passes within ``eps`` of it and reads beyond it."""
+    for j in range(buf.shape[0]):
+        dx, dy = mem[e, m, 0] - buf[j, 1], mem[e, m, 1] - buf[j, 2]
+        along = dx * buf[j, 4] + dy * buf[j, 5]
+        if along > 0.0 and abs(dx * buf[j, 5] - dy * buf[j, 4]) < eps and buf[j, 0] > along + eps:
+            mem[e, m, 0] = 1.0e9
+            mem[e, m, 1] = 1.0e9
+            mem[e, m, 2] = np.inf
+            return True
+    return False
+
+
+@njit(cache=True)
+def _cap(gap, factor, t_turn, cap):
+    """``min(cap, gap / (factor * T_turn))`` for a beam with a positive factor [m/s]."""
+    closing = factor * t_turn
+    if closing > 0.0:
+        return min(cap, gap / closing)
+    return cap
+
+
+@njit(cache=True)
+def _command(zone, err, cos_a, backing, signal, frontal, ahead, behind, turn_dir, hold, p):
+    """Commanded (v, omega) and committed turn direction, as :func:`control.command`."""
+    wmax = p[P_WMAX]
+    if zone == GREEN:
+        omega = min(max(p[P_HGAIN] * err, -wmax), wmax)
+        v = p[P_CRUISE] * max(cos_a, 0.0)
+        if hold * omega > 0.0:
+            v, omega = p[P_CRUISE] * p[P_YFRAC], 0.0
+        turn_dir = 0.0
+    else:
+        tie = -1.0 if err < 0.0 else 1.0
+        side = 1.0 if signal > 0.0 else (-1.0 if signal < 0.0 else tie)
+        if frontal > 0.0:
+            if turn_dir == 0.0:
+                turn_dir = side
+            omega = wmax * min(max(turn_dir * max(abs(signal), frontal), -1.0), 1.0)
+        else:
+            turn_dir = 0.0
+            homing = p[P_YHOME] * min(max(p[P_HGAIN] * err, -wmax), wmax)
+            if homing * signal < 0.0 or homing * hold > 0.0:
+                homing = 0.0
+            omega = min(max(wmax * signal + homing, -wmax), wmax)
+        if zone == YELLOW:
+            v = min(p[P_CRUISE] * p[P_YFRAC], ahead)
+        else:
+            v = -min(p[P_BFRAC] * p[P_CRUISE], behind)
+    if backing:
+        v = -min(p[P_BFRAC] * p[P_CRUISE], behind)
+        omega = 0.0
+    return v, omega, turn_dir
+
+
+@njit(cache=True)
+def _limit(v, omega, p, holonomic):
+    vmax = p[P_VMAX]
+    if holonomic:
+        return min(max(v, -vmax), vmax), min(max(omega, -p[P_WMAX]), p[P_WMAX])
+    half = 0.5 * p[P_AXLE]
+    left = min(max(v - omega * half, -vmax), vmax)
+    right = min(max(v + omega * half, -vmax), vmax)
+    return 0.5 * (left + right), (right - left) / p[P_AXLE]
+
+
+@njit(cache=True)
+def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoints, n_wp, noise,
+              unif, rays, p, q, rec_slot, rec_xy, rec_hit):  # fmt: skip
+    """Advance every unfinished episode by up to ``n_steps`` duty cycles from step ``t0``.
+
+    ``fs`` ``(episodes, N_FSTATE)`` and ``ist`` ``(episodes, N_ISTATE)`` are the state (see
+    the column constants), ``mem`` ``(episodes, slots, 3)`` the obstacle memory, ``noise``
+    ``(episodes, n_steps, sensors)`` the errors (unused unless ``q[Q_NOISE]``), ``unif``
+    ``(episodes, n_steps)``; ``p``, ``q`` the float and integer parameters. Episodes with
+    ``rec_slot >= 0`` write their positions to ``rec_xy[slot, k]`` and collisions to
+    ``rec_hit[slot, k]``. Everything is updated in place.
+    """
+    n_rays = rays.shape[0]
+    band = p[P_RYEL] - p[P_RRED]
+    reach_mem = p[P_RYEL] + band
+    stride, slots = q[Q_MSTRIDE], q[Q_MSLOTS]
+    buf = np.empty((n_rays, 6))
+    cand_c = np.empty(max(circles.shape[1], 1), np.int64)
+    cand_b = np.empty(max(boxes.shape[1], 1), np.int64)
+    counts = np.zeros(2, np.int64)
+    for e in range(fs.shape[0]):
+        if ist[e, DONE]:
+            continue
+        _clearance(fs[e, X], fs[e, Y], p, circles[e], n_circ[e], boxes[e], n_box[e], cand_c,
+                   cand_b, counts)  # fmt: skip
+        for k in range(n_steps):
+            t = t0 + k
+            _one_step(e, k, t, fs, ist, mem, circles[e], n_circ[e], boxes[e], n_box[e],
+                      waypoints[e], n_wp[e], noise[e, k], unif[e, k], rays, p, q, buf, cand_c,
+                      cand_b, counts, band, reach_mem, stride, slots)  # fmt: skip
+            slot = rec_slot[e]
+            if slot >= 0:
+                rec_xy[slot, k, 0] = fs[e, X]
+                rec_xy[slot, k, 1] = fs[e, Y]
+                rec_hit[slot, k] = ist[e, WASRED] == 2
+                if ist[e, WASRED] == 2:
+                    ist[e, WASRED] = 1
+            if ist[e, DONE]:
+                break
+
+
+@njit(cache=True)
+def _one_step(e, k, t, fs, ist, mem, circ, nc, box, nb, wps, nw, noise_row, u, rays, p, q, buf,
+              cand_c, cand_b, counts, band, reach_mem, stride, slots):  # fmt: skip
+    """One duty cycle of one episode (the order of :func:`safetykit.sim.batch.step`)."""
+    x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
+    sense(x, y, th, p, rays, circ, nc, box, nb, noise_row, q[Q_NOISE] != 0, buf, cand_c, cand_b,
+          counts)  # fmt: skip
+    r_red, r_yel, t_turn, brake = p[P_RRED], p[P_RYEL], p[P_TTURN], p[P_BRAKE] * band
+    corridor = p[P_RADIUS] + p[P_RYEL]
+    min_rel, min_act = np.inf, np.inf
+    # Per side (0 left, 1 right): nearest reading and its ray, outermost ray within reach.
+    rel_l, rel_r, j_l, j_r = np.inf, np.inf, 0, 0
+    out_l, out_r, oj_l, oj_r = -1.0, -1.0, 0, 0
+    reach_mem = p[P_RYEL] + band
+    signal, frontal, ahead, behind = 0.0, 0.0, np.inf, np.inf
+    for j in range(rays.shape[0]):
+        rel = buf[j, 0] - rays[j, 5]
+        min_rel = min(min_rel, rel)
+        if rays[j, 9] == 0.0:
+            if rel < rel_l:
+                rel_l, j_l = rel, j
+            if rel < reach_mem and rays[j, 10] > out_l:
+                out_l, oj_l = rays[j, 10], j
+        else:
+            if rel < rel_r:
+                rel_r, j_r = rel, j
+            if rel < reach_mem and rays[j, 10] > out_r:
+                out_r, oj_r = rays[j, 10], j
+        act = min(max((r_yel - rel) / band, 0.0), 1.0)
+        signal += act * rays[j, 6]
+        d = buf[j, 0]
+        if rays[j, 0] + d * rays[j, 11] > 0.0 and abs(rays[j, 1] + d * rays[j, 12]) < corridor:
+            frontal = max(frontal, act)
+        gap = max(rel - r_red - brake, 0.0)
+        ahead = _cap(gap, rays[j, 7], t_turn, ahead)
+        behind = _cap(gap, rays[j, 8], t_turn, behind)
+    min_act = min_rel
+    hold = 0.0
+    if stride > 0:
+        window = (t // stride) % slots
+        if t % stride == 0:
+            for m in range(4 * window, 4 * window + 4):
+                mem[e, m, 0] = 1.0e9
+                mem[e, m, 1] = 1.0e9
+                mem[e, m, 2] = np.inf
+        base = 4 * window
+        if rel_l < reach_mem and rel_l < mem[e, base, 2]:
+            _store(mem, e, base, buf, j_l, rel_l)
+        if rel_r < reach_mem and rel_r < mem[e, base + 1, 2]:
+            _store(mem, e, base + 1, buf, j_r, rel_r)
+        if out_l >= 0.0:
+            _store(mem, e, base + 2, buf, oj_l, buf[oj_l, 0] - rays[oj_l, 5])
+        if out_r >= 0.0:
+            _store(mem, e, base + 3, buf, oj_r, buf[oj_r, 0] - rays[oj_r, 5])
+        ct, st = math.cos(th), math.sin(th)
+        best_act, kb, near_d, kn_ = _select(mem, e, x, y, ct, st, slots, p[P_RADIUS], band)
+        eps = p[P_CARVE] * band
+        carved = _carve(mem, e, kb, buf, eps)
+        carved = _carve(mem, e, kn_, buf, eps) or carved
+        if carved:
+            best_act, kb, near_d, kn_ = _select(mem, e, x, y, ct, st, slots, p[P_RADIUS], band)
+        dx, dy = mem[e, kb, 0] - x, mem[e, kb, 1] - y
+        cos_phi = (dx * ct + dy * st) / max(math.sqrt(dx * dx + dy * dy), TINY)
+        across = dy * ct - dx * st
+        front = max(cos_phi, 0.0)
+        turn = -front if across > 0.0 else (front if across < 0.0 else 0.0)
+        m_rel, m_act = near_d - p[P_RADIUS], best_act
+        ndx, ndy = mem[e, kn_, 0] - x, mem[e, kn_, 1] - y
+        n_across = ndy * ct - ndx * st
+        slot = 4 * window + (1 if n_across < 0.0 else 0)
+        if m_rel < reach_mem and ndx * ct + ndy * st > -0.5 * near_d:
+            hold = 1.0 if n_across > 0.0 else (-1.0 if n_across < 0.0 else 0.0)
+        if m_rel < reach_mem and m_rel < mem[e, slot, 2]:
+            mem[e, slot, 0] = mem[e, kn_, 0]
+            mem[e, slot, 1] = mem[e, kn_, 1]
+            mem[e, slot, 2] = m_rel
+        min_rel, min_act = min(min_rel, m_rel), min(min_act, m_act)
+        act = min(max((r_yel - m_act) / band, 0.0), 1.0)
+        signal += act * turn
+        if cos_phi > 0.0 and abs(across) < corridor:
+            frontal = max(frontal, act)
+        gap = max(m_rel - r_red - brake, 0.0)
+        ahead = _cap(gap, front, t_turn, ahead)
+        behind = _cap(gap, max(-cos_phi, 0.0), t_turn, behind)
+    zone = RED if min_rel < r_red else (YELLOW if min_act < r_yel else GREEN)
+    _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, u, fs, ist, circ, nc,
+                        box, nb, wps, nw, p, q, cand_c, cand_b, counts)  # fmt: skip
+
+
+@njit(cache=True)
+def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, u, fs, ist, circ, nc,
+                        box, nb, wps, nw, p, q, cand_c, cand_b, counts):  # fmt: skip
+    """Signature and trap logic, command, motion and events of one duty cycle."""
+    x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
+    entry = zone == RED and ist[e, ZONE] != RED
+    near = ist[e, HASSIG] != 0 and math.hypot(x - fs[e, SIGX], y - fs[e, SIGY]) < p[P_SIGR]
+    trigger = entry and near and (t - ist[e, SIGT] >= q[Q_SIGSTEPS])
+    if trigger:
+        fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
+        ist[e, ESC] = q[Q_NESC]
+    if entry and (not near or trigger):
+        fs[e, SIGX], fs[e, SIGY], ist[e, SIGT], ist[e, HASSIG] = x, y, t, 1
+    ist[e, ZONE] = zone
+    w = ist[e, WP]
+    gx, gy = wps[w, 0], wps[w, 1]
+    if ist[e, ESC] > 0:
+        tx, ty = math.cos(fs[e, ESCH]), math.sin(fs[e, ESCH])
+    else:
+        tx, ty = gx - x, gy - y
+    norm = max(math.sqrt(tx * tx + ty * ty), TINY)
+    ct, st = math.cos(th), math.sin(th)
+    cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
+    err = sin_a if cos_a >= 0.0 else (1.0 if sin_a >= 0.0 else -1.0)
+    backing = ist[e, BACK] > 0
+    v, omega, fs[e, TDIR] = _command(zone, err, cos_a, backing, signal, frontal, ahead, behind,
+                                     fs[e, TDIR], hold, p)  # fmt: skip
+    v, omega = _limit(v, omega, p, q[Q_HOLO] != 0)
+    ist[e, BACK] = max(ist[e, BACK] - 1, 0)
+    if not backing:
+        ist[e, ESC] = max(ist[e, ESC] - 1, 0)
+    dist = math.hypot(gx - x, gy - y)
+    if dist < fs[e, BEST] - p[P_PEPS]:
+        fs[e, BEST], ist[e, BESTT] = dist, t
+    if t - ist[e, BESTT] >= q[Q_PSTEPS]:
+        ist[e, BACK], ist[e, ESC] = q[Q_BSTEPS], q[Q_NESC]
+        fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
+        fs[e, BEST], ist[e, BESTT] = dist, t
+    tau = p[P_TAU]
+    mid = th + 0.5 * omega * tau
+    nx = x + v * tau * math.cos(mid)
+    ny = y + v * tau * math.sin(mid)
+    fs[e, TH] = th + omega * tau
+    clr = _clearance(nx, ny, p, circ, nc, box, nb, cand_c, cand_b, counts)
+    if clr < 0.0:  # contact: the move is cancelled, the turn kept
+        nx, ny, clr = x, y, fs[e, CLR]
+        ist[e, CONT] += 1
+        _clearance(x, y, p, circ, nc, box, nb, cand_c, cand_b, counts)  # candidates at (x, y)
+    fs[e, TRAV] += math.hypot(nx - x, ny - y)
+    fs[e, X], fs[e, Y] = nx, ny
+    red = clr < p[P_RRED]
+    if red and ist[e, WASRED] == 0:
+        ist[e, COLL] += 1
+        ist[e, WASRED] = 2  # 2 = entered this step (the recorder resets it to 1)
+    elif not red:
+        ist[e, WASRED] = 0
+    fs[e, CLR] = clr
+    fs[e, MINCLR] = min(fs[e, MINCLR], clr)
+    ist[e, STEPS] += 1
+    if math.hypot(nx - gx, ny - gy) < p[P_GOALTOL]:
+        ist[e, WP] += 1
+        fs[e, BEST] = np.inf
+    if ist[e, WP] >= nw:
+        ist[e, DONE], ist[e, SUCC] = 1, 1
+    elif ist[e, STEPS] >= q[Q_MAXSTEPS]:
+        ist[e, DONE] = 1
+
+
+def compile_seconds() -> float:
+    """Time to compile (or load from numba's cache) the kernel on a tiny problem [s]."""
+    start = time.perf_counter()
+    fs = np.zeros((1, N_FSTATE))
+    ist = np.zeros((1, N_ISTATE), np.int64)
+    ist[0, DONE] = 1
+    run_block(0, 1, fs, ist, np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), np.zeros(1, np.int64),
+              np.zeros((1, 1, 4)), np.zeros(1, np.int64), np.zeros((1, 2, 2)),
+              np.ones(1, np.int64), np.zeros((1, 1, 1)), np.zeros((1, 1)), np.zeros((1, 13)),
+              np.zeros(21), np.zeros(9, np.int64), np.full(1, -1, np.int64),
+              np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_))  # fmt: skip
+    return time.perf_counter() - start

@@ -1,0 +1,334 @@
+"""The simulator's view of a robot spec: plain arrays and numbers, resolved once.
+
+:func:`params_from_spec` turns a :class:`~safetykit.spec.RobotSpec` into :class:`SimParams`,
+the only input of the world generator, the sensing, the controller and the kernels. Everything
+the inner loops need per ray (mount point, beam angle, range, steering weight) is precomputed
+here, so the kernels never look at the spec (SIMULATOR.md, "Speed: how it is built").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+#: Extra clearance of a random start or goal from the walls, on top of body radius + r_Y [m]
+#: (the margin the built-in specs' comments rely on).
+WALL_MARGIN_EXTRA = 0.3
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Tuning of the Algorithm 1 controller (dimensionless unless stated).
+
+    The defaults were tuned so that every built-in robot with perfect sensors reaches its goal
+    without red-zone entries (``tests/test_sim_safety.py``); change them through
+    :meth:`SimParams.with_gains` and ``simulate(..., params=...)``.
+
+    Attributes
+    ----------
+    heading_gain
+        Green zone: turn rate per heading error toward the waypoint [1/s].
+    turn_rate_frac
+        Largest commanded turn rate as a fraction of the drive's limit 2 v_max / axle [-].
+    yellow_speed_frac
+        Forward speed in the yellow zone with nothing ahead, fraction of cruise speed [-].
+    brake_margin
+        Fraction of the yellow band, above r_R, at which a reading straight ahead stops the
+        forward motion [-]; the robot then only turns (a disc turning in place cannot collide).
+    backup_speed_frac
+        Red zone: backing-up speed as a fraction of cruise speed [-].
+    signature_radius_frac
+        A red-zone entry within this many (body radius + r_Y) of the stored signature is a
+        recurrence [-]: the robot re-aligns to a random heading (Algorithm 1, line 5).
+    signature_time_frac
+        Only a recurrence at least the time to travel this many (body radius + r_Y) after
+        the signature was stored counts [-] (0: any recurrence, as in Algorithm 1).
+    progress_frac, progress_time_frac
+        A robot that has not come closer to its waypoint by ``progress_frac`` (body radius +
+        r_Y) during the time to travel ``progress_time_frac`` (body radius + r_Y) is trapped
+        (the barricade of Sec. IV-B): it backtracks, then takes a random heading [-].
+    backtrack_length_frac
+        Backtracking distance, in (body radius + r_Y) [-]; 0 by default (backing up blind
+        cost red-zone entries on the robots without rear sensors).
+    escape_length_frac
+        After a random re-alignment the robot holds the random heading (instead of the
+        waypoint) for this many (body radius + r_Y) of travel [-].
+    memory_slots
+        Windows of the obstacle memory, each of ``memory_stride`` duty cycles and holding
+        four measured hit points (world frame): the nearest and the outermost beam's, left
+        and right (:mod:`safetykit.sim.memory`).
+    memory_horizon_frac
+        The memory spans this many times the time to travel body radius + r_Y at cruise
+        speed; it sets ``memory_stride``. 0 switches the memory off.
+    carve_frac
+        A remembered point is forgotten when a current ray passes within this many yellow
+        bands of it and reads beyond it (free-space carving) [-].
+    yellow_homing
+        Weight of the turn toward the waypoint in the yellow zone when nothing is ahead
+        (0: pure Braitenberg, as Algorithm 1 reads; 1: the green zone's turn, where it does
+        not turn toward the obstacle) [-].
+    gaussian_beam_frac
+        Gaussian beam weighting for sensors without steering weights: sigma as a fraction of
+        the field of view (the Webots Pioneer 3-AT controller: 36 of 180 beams = 0.2) [-].
+    goal_tolerance_frac
+        A waypoint is reached within this many body radii of the centre [-].
+    """
+
+    heading_gain: float = 3.0
+    turn_rate_frac: float = 0.5
+    yellow_speed_frac: float = 1.0
+    brake_margin: float = 0.35
+    backup_speed_frac: float = 0.5
+    signature_radius_frac: float = 1.0
+    signature_time_frac: float = 0.0
+    progress_frac: float = 0.5
+    progress_time_frac: float = 12.0
+    backtrack_length_frac: float = 0.0
+    escape_length_frac: float = 3.0
+    memory_slots: int = 16
+    memory_horizon_frac: float = 2.0
+    carve_frac: float = 0.25
+    gaussian_beam_frac: float = 0.2
+    yellow_homing: float = 1.0
+    goal_tolerance_frac: float = 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class MissionPlan:
+    """One mission as the simulator drives it.
+
+    Attributes
+    ----------
+    length_m
+        Planned path length d [m].
+    waypoints
+        ``(points, 2)`` fixed polyline [m], or ``None``: a random start and goal ``length_m``
+        apart are drawn in each episode's world.
+    """
+
+    length_m: float
+    waypoints: np.ndarray | None
+
+
+@dataclass(frozen=True, eq=False)
+class SimParams:
+    """Everything the simulator needs, as arrays (SI units, robot frame x forward, y left).
+
+    Per-ray arrays have shape ``(rays,)``, where ``rays`` is the total over all sensors;
+    per-sensor arrays have shape ``(sensors,)``.
+    """
+
+    radius: float
+    holonomic: bool
+    axle_track: float
+    max_speed: float
+    cruise_speed: float
+    tau: float
+    r_red: float
+    r_yellow: float
+    ray_x: np.ndarray
+    ray_y: np.ndarray
+    ray_angle: np.ndarray
+    ray_range: np.ndarray
+    ray_sensor: np.ndarray
+    ray_exit: np.ndarray
+    ray_turn: np.ndarray
+    ray_front: np.ndarray
+    ray_rear: np.ndarray
+    ray_side: np.ndarray
+    ray_outer: np.ndarray
+    bias: np.ndarray
+    sigma: np.ndarray
+    correlation: np.ndarray
+    injection: str
+    arena_w: float
+    arena_h: float
+    obstacle_count: float
+    count_fixed: bool
+    cylinders: bool
+    mean_radius: float
+    size_spread: float
+    clustering_k: float | None
+    missions: tuple[MissionPlan, ...]
+    episodes: int
+    max_time_factor: float
+    gains: ControllerGains = field(default_factory=ControllerGains)
+
+    @property
+    def n_sensors(self) -> int:
+        return int(self.bias.shape[0])
+
+    @property
+    def n_rays(self) -> int:
+        return int(self.ray_x.shape[0])
+
+    @property
+    def max_turn_rate(self) -> float:
+        """Largest commanded turn rate [rad/s]: a fraction of 2 v_max / axle track."""
+        return self.gains.turn_rate_frac * 2.0 * self.max_speed / self.axle_track
+
+    @property
+    def memory_stride(self) -> int:
+        """Duty cycles per memory slot (0: no memory)."""
+        g = self.gains
+        if g.memory_horizon_frac <= 0 or g.memory_slots <= 0:
+            return 0
+        horizon = g.memory_horizon_frac * (self.radius + self.r_yellow) / self.cruise_speed
+        return max(1, int(math.ceil(horizon / self.tau / g.memory_slots)))
+
+    @property
+    def turn_time(self) -> float:
+        """Time to turn a quarter circle at the largest turn rate [s] (the yellow brake)."""
+        return 0.5 * math.pi / self.max_turn_rate
+
+    @property
+    def goal_tolerance(self) -> float:
+        """Distance from a waypoint at which it counts as reached [m]."""
+        return self.gains.goal_tolerance_frac * self.radius
+
+    @property
+    def wall_margin(self) -> float:
+        """Clearance of random starts and goals from the walls [m]."""
+        return self.radius + self.r_yellow + WALL_MARGIN_EXTRA
+
+    @property
+    def perfect_sensing(self) -> bool:
+        return not (np.any(self.sigma != 0.0) or np.any(self.bias != 0.0))
+
+    def with_gains(self, **changes: Any) -> SimParams:
+        """A copy with some controller gains changed (for tuning studies)."""
+        return replace(self, gains=replace(self.gains, **changes))
+
+    def max_steps(self, mission: int) -> int:
+        """Timeout in duty cycles: ``max_time_factor * d / v / tau``, rounded up."""
+        d = self.missions[mission].length_m
+        return int(math.ceil(self.max_time_factor * d / self.cruise_speed / self.tau))
+
+
+def beam_angles(heading_deg: float, fov_deg: float, rays: int) -> np.ndarray:
+    """Beam directions of one sensor in the robot frame [rad], shape ``(rays,)``.
+
+    ``rays`` beams spread evenly over ``fov_deg`` centred on the heading, both edges included;
+    a full circle (360 deg) does not repeat its first beam.
+    """
+    if rays == 1 or fov_deg == 0:
+        return np.array([math.radians(heading_deg)])
+    end = fov_deg < 360.0
+    offsets = np.linspace(-fov_deg / 2, fov_deg / 2, rays, endpoint=end)
+    return np.radians(heading_deg + offsets)
+
+
+def exit_distance(mx: float, my: float, angle: float, radius: float) -> float:
+    """Distance from a mount point along a beam to the body outline [m].
+
+    Subtracting it from a reading gives the distance from the outline, which is what the zone
+    radii are measured from. Zero for a mount on or outside the outline.
+    """
+    ux, uy = math.cos(angle), math.sin(angle)
+    c = mx * mx + my * my - radius * radius
+    if c >= 0.0:
+        return 0.0
+    b = mx * ux + my * uy
+    return -b + math.sqrt(b * b - c)
+
+
+def _turn_weights(spec, angles: np.ndarray, ray_sensor: np.ndarray, gains) -> np.ndarray:
+    """Braitenberg turn weight per ray, positive = turn left (counter-clockwise) [-].
+
+    From a sensor's steering (left, right) wheel weights M: the Webots controller adds
+    ``-c M a`` to the wheel speeds (a = activation), so the turn rate is proportional to
+    ``M_left - M_right``; normalised by the largest such difference over the robot.
+    Without steering weights: a Gaussian over the beam angle, sign away from the beam side.
+    """
+    turn = np.zeros(angles.shape[0])
+    diffs = [abs(s.steering[0] - s.steering[1]) for s in spec.sensors if s.steering is not None]
+    scale = max(diffs) if diffs and max(diffs) > 0 else 1.0
+    for j, sensor_index in enumerate(ray_sensor):
+        sensor = spec.sensors[int(sensor_index)]
+        if sensor.steering is not None:
+            turn[j] = (sensor.steering[0] - sensor.steering[1]) / scale
+        else:
+            phi = math.atan2(math.sin(angles[j]), math.cos(angles[j]))
+            width = max(gains.gaussian_beam_frac * math.radians(max(sensor.fov_deg, 1.0)), 1e-3)
+            turn[j] = -math.copysign(1.0, phi) * math.exp(-0.5 * (phi / width) ** 2)
+            if phi == 0.0:
+                turn[j] = 0.0
+    return turn
+
+
+def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
+    """Resolve a :class:`~safetykit.spec.RobotSpec` into :class:`SimParams`.
+
+    The correlation matrix comes from :func:`safetykit.fusion.resolve` (validated and, if the
+    spec asks, repaired there).
+    """
+    from safetykit.fusion import resolve
+
+    gains = gains or ControllerGains()
+    xs, ys, angles, ranges, owner = [], [], [], [], []
+    for i, sensor in enumerate(spec.sensors):
+        a = beam_angles(sensor.heading_deg, sensor.fov_deg, sensor.rays)
+        angles.append(a)
+        xs.append(np.full(a.shape, sensor.x))
+        ys.append(np.full(a.shape, sensor.y))
+        ranges.append(np.full(a.shape, sensor.range))
+        owner.append(np.full(a.shape, i, dtype=np.int64))
+    ray_angle = np.concatenate(angles)
+    ray_x, ray_y = np.concatenate(xs), np.concatenate(ys)
+    ray_sensor = np.concatenate(owner)
+    body = spec.body
+    ray_exit = np.array(
+        [
+            exit_distance(x, y, a, body.radius)
+            for x, y, a in zip(ray_x, ray_y, ray_angle, strict=True)
+        ]
+    )
+    axle = body.axle_track if body.axle_track is not None else 2.0 * body.radius
+    obstacles = spec.environment.obstacles
+    missions = tuple(
+        MissionPlan(
+            length_m=m.length_m,
+            waypoints=None if m.waypoints is None else np.asarray(m.waypoints, dtype=float),
+        )
+        for m in spec.missions
+    )
+    return SimParams(
+        radius=body.radius,
+        holonomic=body.drive == "holonomic",
+        axle_track=axle,
+        max_speed=body.max_speed,
+        cruise_speed=body.cruise_speed,
+        tau=spec.duty_cycle,
+        r_red=spec.zones.red,
+        r_yellow=spec.zones.yellow,
+        ray_x=ray_x,
+        ray_y=ray_y,
+        ray_angle=ray_angle,
+        ray_range=np.concatenate(ranges),
+        ray_sensor=ray_sensor,
+        ray_exit=ray_exit,
+        ray_turn=_turn_weights(spec, ray_angle, ray_sensor, gains),
+        ray_front=np.maximum(np.cos(ray_angle), 0.0),
+        ray_rear=np.maximum(-np.cos(ray_angle), 0.0),
+        ray_side=(np.arctan2(np.sin(ray_angle), np.cos(ray_angle)) < 0.0).astype(np.int64),
+        ray_outer=np.abs(np.arctan2(np.sin(ray_angle), np.cos(ray_angle))),
+        bias=spec.biases,
+        sigma=spec.sigmas,
+        correlation=np.asarray(resolve(spec).correlation.matrix, dtype=float),
+        injection=spec.fusion.injection,
+        arena_w=spec.environment.arena.width,
+        arena_h=spec.environment.arena.height,
+        obstacle_count=spec.obstacle_count,
+        count_fixed=obstacles.count is not None,
+        cylinders=obstacles.shape == "cylinder",
+        mean_radius=spec.obstacle_mean_radius,
+        size_spread=obstacles.size_spread,
+        clustering_k=obstacles.clustering_k,
+        missions=missions,
+        episodes=spec.simulation.episodes,
+        max_time_factor=spec.simulation.max_time_factor,
+        gains=gains,
+    )

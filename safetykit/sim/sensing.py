@@ -1,0 +1,176 @@
+"""Closed-form ray casting, ground-truth clearance and error injection (numpy reference).
+
+Rays start at a sensor's mount point and end at the nearest surface: arena walls
+(analytically), cylinders (ray-circle) and axis-aligned boxes (slab test), capped at the
+sensor's range. Everything is batched over episodes: obstacles are padded to a fixed count
+(see :mod:`safetykit.sim.world`), so the minimum over obstacles is one array reduction.
+The numba kernels in :mod:`safetykit.sim.kernels_numba` compute the same numbers scalar by
+scalar; the tests hold the two to 1e-12 m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from safetykit.fusion import sample_errors
+
+#: Direction components smaller than this are replaced by +-TINY, so that the slab test never
+#: divides by zero (a direction error of 1e-12 rad, i.e. 1e-12 m per metre of range).
+TINY = 1e-12
+
+
+def safe_component(u: np.ndarray) -> np.ndarray:
+    """``u`` with entries of magnitude below :data:`TINY` replaced by ``+-TINY``."""
+    return np.where(np.abs(u) < TINY, np.where(u < 0.0, -TINY, TINY), u)
+
+
+def wall_distance(ox, oy, ux, uy, arena_w: float, arena_h: float) -> np.ndarray:
+    """Distance along rays from inside the walled rectangle ``[0, w] x [0, h]`` to a wall [m].
+
+    ``ux``, ``uy`` must already have passed :func:`safe_component`. Shapes broadcast.
+    """
+    tx = np.where(ux > 0.0, (arena_w - ox) / ux, -ox / ux)
+    ty = np.where(uy > 0.0, (arena_h - oy) / uy, -oy / uy)
+    return np.minimum(tx, ty)
+
+
+def circle_distance(ox, oy, ux, uy, circles: np.ndarray) -> np.ndarray:
+    """Nearest ray-circle hit over all circles [m]; ``inf`` where none is hit.
+
+    Parameters
+    ----------
+    ox, oy, ux, uy
+        ``(episodes, rays)`` ray origins [m] and unit directions.
+    circles
+        ``(episodes, c, 3)`` centre x, centre y, radius [m].
+
+    Notes
+    -----
+    With ``b = u . (c - o)`` and ``q = |c - o|^2 - r^2`` the entry distance is
+    ``b - sqrt(b^2 - q) = q / (b + sqrt(b^2 - q))``; the second form has no cancellation for
+    grazing or distant hits. An origin on or inside a circle gives 0.
+    """
+    dx = circles[:, None, :, 0] - ox[:, :, None]
+    dy = circles[:, None, :, 1] - oy[:, :, None]
+    b = ux[:, :, None] * dx + uy[:, :, None] * dy
+    q = dx * dx + dy * dy - circles[:, None, :, 2] ** 2
+    disc = b * b - q
+    hit = (disc >= 0.0) & (b >= 0.0)
+    root = np.sqrt(np.where(hit, disc, 0.0))
+    t = np.where(q > 0.0, q / np.where(hit, b + root, 1.0), 0.0)
+    return np.where(hit, t, np.inf).min(axis=2)
+
+
+def box_distance(ox, oy, ux, uy, boxes: np.ndarray) -> np.ndarray:
+    """Nearest ray-box hit over all axis-aligned boxes (slab test) [m]; ``inf`` if none.
+
+    ``boxes`` is ``(episodes, b, 4)``: x_min, y_min, x_max, y_max [m]; the other arguments are
+    ``(episodes, rays)`` with directions already through :func:`safe_component`.
+    """
+    ix, iy = (1.0 / ux)[:, :, None], (1.0 / uy)[:, :, None]
+    x0 = (boxes[:, None, :, 0] - ox[:, :, None]) * ix
+    x1 = (boxes[:, None, :, 2] - ox[:, :, None]) * ix
+    y0 = (boxes[:, None, :, 1] - oy[:, :, None]) * iy
+    y1 = (boxes[:, None, :, 3] - oy[:, :, None]) * iy
+    t_near = np.maximum(np.minimum(x0, x1), np.minimum(y0, y1))
+    t_far = np.minimum(np.maximum(x0, x1), np.maximum(y0, y1))
+    t_hit = np.maximum(t_near, 0.0)
+    return np.where(t_far >= t_hit, t_hit, np.inf).min(axis=2)
+
+
+def ray_origins(x, y, theta, params) -> tuple[np.ndarray, ...]:
+    """World-frame ray origins and directions for robots at ``(x, y, theta)``.
+
+    Returns ``ox, oy, ux, uy``, each ``(episodes, rays)``; ``ux, uy`` are safe components.
+    """
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    ox = x[:, None] + c * params.ray_x - s * params.ray_y
+    oy = y[:, None] + s * params.ray_x + c * params.ray_y
+    rc, rs = np.cos(params.ray_angle), np.sin(params.ray_angle)
+    return ox, oy, safe_component(c * rc - s * rs), safe_component(s * rc + c * rs)
+
+
+def true_ranges(x, y, theta, params, circles, boxes) -> np.ndarray:
+    """Exact distance from each ray's mount to the nearest surface, capped at its range [m].
+
+    Parameters
+    ----------
+    x, y, theta
+        ``(episodes,)`` robot poses [m, m, rad].
+    params
+        :class:`~safetykit.sim.params.SimParams`.
+    circles, boxes
+        ``(episodes, c, 3)`` and ``(episodes, b, 4)`` padded obstacles.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(episodes, rays)`` [m].
+    """
+    ox, oy, ux, uy = ray_origins(x, y, theta, params)
+    return ranges_from(ox, oy, ux, uy, params, circles, boxes)
+
+
+def ranges_from(ox, oy, ux, uy, params, circles, boxes) -> np.ndarray:
+    """:func:`true_ranges` from given ray origins and safe directions ``(episodes, rays)``."""
+    d = wall_distance(ox, oy, ux, uy, params.arena_w, params.arena_h)
+    d = np.minimum(d, circle_distance(ox, oy, ux, uy, circles))
+    d = np.minimum(d, box_distance(ox, oy, ux, uy, boxes))
+    return np.minimum(d, params.ray_range)
+
+
+def clearance(x, y, radius: float, circles, boxes, arena_w: float, arena_h: float) -> np.ndarray:
+    """Ground-truth clearance: distance from the body outline to the nearest surface [m].
+
+    Negative means the body overlaps an obstacle or a wall. Shapes: ``x, y`` ``(episodes,)``,
+    obstacles as in :func:`true_ranges`; returns ``(episodes,)``.
+    """
+    walls = np.minimum(np.minimum(x, arena_w - x), np.minimum(y, arena_h - y))
+    cdx = circles[:, :, 0] - x[:, None]
+    cdy = circles[:, :, 1] - y[:, None]
+    to_circles = (np.sqrt(cdx * cdx + cdy * cdy) - circles[:, :, 2]).min(axis=1)
+    bdx = np.maximum(np.maximum(boxes[:, :, 0] - x[:, None], x[:, None] - boxes[:, :, 2]), 0.0)
+    bdy = np.maximum(np.maximum(boxes[:, :, 1] - y[:, None], y[:, None] - boxes[:, :, 3]), 0.0)
+    to_boxes = np.sqrt(bdx * bdx + bdy * bdy).min(axis=1)
+    return np.minimum(np.minimum(walls, to_circles), to_boxes) - radius
+
+
+def measured(true: np.ndarray, errors: np.ndarray | None, params) -> np.ndarray:
+    """Readings: true range plus the owning sensor's error, clipped to ``[0, range]`` [m].
+
+    ``true`` is ``(episodes, rays)``; ``errors`` is ``(episodes, sensors)`` (every beam of a
+    sensor shares that sensor's error for the duty cycle) or ``None`` for perfect sensing.
+    """
+    if errors is None:
+        return true
+    return np.clip(true + errors[:, params.ray_sensor], 0.0, params.ray_range)
+
+
+def error_block(
+    rngs: list[np.random.Generator], sigma: np.ndarray, params, steps: int
+) -> np.ndarray:
+    """The next ``steps`` duty cycles of sensor errors for each episode [m].
+
+    Each episode draws from its own stream through :func:`safetykit.fusion.sample_errors`
+    with the spec's bias, correlation and injection, so episode ``i``'s errors at step ``t``
+    do not depend on the batch.
+
+    Parameters
+    ----------
+    rngs
+        One generator per episode (its noise stream), advanced in place.
+    sigma
+        ``(episodes, sensors)`` standard deviations [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(episodes, steps, sensors)`` [m].
+    """
+    n = params.n_sensors
+    out = np.empty((len(rngs), steps, n))
+    for i, rng in enumerate(rngs):
+        out[i] = sample_errors(
+            rng, params.bias, sigma[i], params.correlation, params.injection, steps
+        )
+    return out

@@ -1,0 +1,240 @@
+"""Episode worlds: a walled arena, static obstacles and the mission's waypoints.
+
+Every episode draws its own world from its own random stream (SIMULATOR.md, "World").
+Placement, in this order from the episode's ``rng``:
+
+1. Random missions (given as a length): a start uniform in the arena shrunk by the wall margin
+   (body radius + r_Y + 0.3 m), a uniform direction, the goal ``d`` away; redrawn until the
+   goal is inside the same margin.
+2. Obstacle count: the spec's ``count`` exactly (the paper's experiments place a fixed number);
+   with ``density`` a Poisson count of mean ``density * area``, or with ``clustering_k = k`` a
+   negative binomial count (Poisson with a Gamma(k, 1/k)-distributed mean factor), the count
+   model of MODEL.md's corrected variant.
+3. Sizes: radius ``mu_R * (1 + size_spread * U(-1, 1))``, so the mean stays ``mu_R``; a box
+   of "radius" rho has side ``2 rho``, a cylinder radius ``rho``.
+4. Positions: uniform (Poisson / binomial process), or clustered by gamma-weighted cells: the
+   arena is cut into square cells about ``4 (mu_R + r_Y)`` wide, each cell gets a weight
+   ``Gamma(k, 1)``, and each obstacle picks a cell with probability proportional to its weight
+   and a uniform point in it. Cell counts are then negative binomial with shape ``k`` (the
+   gamma-mixed intensity of MODEL.md). Obstacles lie wholly inside the arena.
+5. Start, goal and every waypoint are kept clear: an obstacle whose outline comes within the
+   wall margin (body radius + r_Y + 0.3 m) of one is moved (up to 50 tries, then dropped), so
+   every episode starts in the green zone and the robot can reach every waypoint without
+   entering the yellow zone at it.
+
+Boxes are axis-aligned. Batches pad obstacles to a fixed count with far-away, zero-size
+dummies (a branch-free mask: no ray can hit them and their clearance is huge).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from safetykit.errors import DomainError
+from safetykit.sim.params import SimParams
+
+#: Coordinate of the padding obstacles [m]; far beyond any sensor range.
+FAR = 1.0e9
+_PLACEMENT_TRIES = 50
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeWorld:
+    """One episode's world.
+
+    Attributes
+    ----------
+    circles
+        ``(c, 3)`` cylinders: centre x, centre y, radius [m].
+    boxes
+        ``(b, 4)`` axis-aligned boxes: x_min, y_min, x_max, y_max [m].
+    waypoints
+        ``(points, 2)`` start first, goal last [m].
+    """
+
+    circles: np.ndarray
+    boxes: np.ndarray
+    waypoints: np.ndarray
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.waypoints[0]
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.waypoints[-1]
+
+
+@dataclass(frozen=True, eq=False)
+class WorldBatch:
+    """Worlds of a chunk of episodes, padded to common sizes.
+
+    Attributes
+    ----------
+    circles
+        ``(episodes, c_max, 3)``, padded with zero-radius circles at ``FAR``.
+    boxes
+        ``(episodes, b_max, 4)``, padded with zero-size boxes at ``FAR``.
+    n_circles, n_boxes
+        ``(episodes,)`` real obstacle counts (the numba kernel loops only over these).
+    waypoints
+        ``(episodes, w_max, 2)``, padded by repeating the goal.
+    n_waypoints
+        ``(episodes,)``.
+    """
+
+    circles: np.ndarray
+    boxes: np.ndarray
+    n_circles: np.ndarray
+    n_boxes: np.ndarray
+    waypoints: np.ndarray
+    n_waypoints: np.ndarray
+
+
+def random_endpoints(
+    params: SimParams, length: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal ``length`` apart, both inside the arena shrunk by the wall margin [m].
+
+    Raises
+    ------
+    DomainError
+        The length does not fit inside the shrunk arena.
+    """
+    m = params.wall_margin
+    w, h = params.arena_w - 2 * m, params.arena_h - 2 * m
+    if w <= 0 or h <= 0 or length > 0.999 * math.hypot(w, h):
+        raise DomainError(
+            f"a mission of {length} m does not fit in the {params.arena_w} x {params.arena_h} m "
+            f"arena kept {m:.3g} m clear of the walls (usable diagonal "
+            f"{math.hypot(max(w, 0), max(h, 0)):.3g} m)"
+        )
+    while True:
+        start = np.array([m + w * rng.random(), m + h * rng.random()])
+        angles = rng.uniform(-math.pi, math.pi, 64)
+        gx = start[0] + length * np.cos(angles)
+        gy = start[1] + length * np.sin(angles)
+        ok = (gx >= m) & (gx <= m + w) & (gy >= m) & (gy <= m + h)
+        if ok.any():
+            j = int(np.argmax(ok))
+            return start, np.array([gx[j], gy[j]])
+
+
+def obstacle_count(params: SimParams, rng: np.random.Generator) -> int:
+    """Number of obstacles of one world (module docstring, step 2)."""
+    mean = params.obstacle_count
+    if params.count_fixed:
+        return int(round(mean))
+    if params.clustering_k is None:
+        return int(rng.poisson(mean))
+    k = params.clustering_k
+    return int(rng.poisson(mean * rng.gamma(k, 1.0 / k)))
+
+
+def _positions(
+    params: SimParams, sizes: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Centres for obstacles of the given radii, uniform or gamma-cell clustered [m]."""
+    n = sizes.shape[0]
+    lo_x, lo_y = sizes, sizes
+    span_x, span_y = params.arena_w - 2 * sizes, params.arena_h - 2 * sizes
+    if params.clustering_k is None:
+        return lo_x + span_x * rng.random(n), lo_y + span_y * rng.random(n)
+    cell = 4.0 * (params.mean_radius + params.r_yellow)
+    nx = min(max(int(round(params.arena_w / cell)), 1), 50)
+    ny = min(max(int(round(params.arena_h / cell)), 1), 50)
+    weights = rng.gamma(params.clustering_k, 1.0, nx * ny)
+    cells = rng.choice(nx * ny, size=n, p=weights / weights.sum())
+    cx, cy = cells % nx, cells // nx
+    x = (cx + rng.random(n)) * (params.arena_w / nx)
+    y = (cy + rng.random(n)) * (params.arena_h / ny)
+    return np.clip(x, lo_x, lo_x + span_x), np.clip(y, lo_y, lo_y + span_y)
+
+
+def _outline_distance(cylinders: bool, x, y, rho, px: float, py: float):
+    """Distance from the point (px, py) to obstacle outlines [m] (0 inside)."""
+    if cylinders:
+        return np.maximum(np.hypot(x - px, y - py) - rho, 0.0)
+    dx = np.maximum(np.abs(px - x) - rho, 0.0)
+    dy = np.maximum(np.abs(py - y) - rho, 0.0)
+    return np.hypot(dx, dy)
+
+
+def generate_world(params: SimParams, mission: int, rng: np.random.Generator) -> EpisodeWorld:
+    """Draw one episode's world and waypoints (module docstring, steps 1-5).
+
+    Parameters
+    ----------
+    params
+        The resolved spec.
+    mission
+        Index into ``params.missions``.
+    rng
+        The episode's world stream.
+    """
+    plan = params.missions[mission]
+    if plan.waypoints is None:
+        start, goal = random_endpoints(params, plan.length_m, rng)
+        waypoints = np.stack([start, goal])
+    else:
+        waypoints = plan.waypoints
+    n = obstacle_count(params, rng)
+    sizes = params.mean_radius * (1.0 + params.size_spread * rng.uniform(-1.0, 1.0, n))
+    sizes = np.minimum(sizes, 0.49 * min(params.arena_w, params.arena_h))
+    x, y = _positions(params, sizes, rng)
+    keep = _clear_of_waypoints(params, waypoints, sizes, x, y, rng)
+    x, y, sizes = x[keep], y[keep], sizes[keep]
+    if params.cylinders:
+        circles, boxes = np.stack([x, y, sizes], axis=1), np.zeros((0, 4))
+    else:
+        circles = np.zeros((0, 3))
+        boxes = np.stack([x - sizes, y - sizes, x + sizes, y + sizes], axis=1)
+    return EpisodeWorld(circles=circles, boxes=boxes, waypoints=waypoints)
+
+
+def _clear_of_waypoints(params, waypoints, sizes, x, y, rng) -> np.ndarray:
+    """Move obstacles too close to a waypoint (in place); return the mask of those kept."""
+    clear = params.wall_margin
+    keep = np.ones(sizes.shape[0], dtype=bool)
+
+    def blocked(idx: np.ndarray) -> np.ndarray:
+        hit = np.zeros(idx.shape[0], dtype=bool)
+        for px, py in waypoints:
+            hit |= _outline_distance(params.cylinders, x[idx], y[idx], sizes[idx], px, py) < clear
+        return hit
+
+    bad = np.flatnonzero(blocked(np.arange(sizes.shape[0])))
+    for _ in range(_PLACEMENT_TRIES):
+        if bad.size == 0:
+            return keep
+        nx, ny = _positions(params, sizes[bad], rng)
+        x[bad], y[bad] = nx, ny
+        bad = bad[blocked(bad)]
+    keep[bad] = False
+    return keep
+
+
+def stack_worlds(worlds: list[EpisodeWorld]) -> WorldBatch:
+    """Pad a list of worlds into one :class:`WorldBatch`."""
+    e = len(worlds)
+    c_max = max(1, max(w.circles.shape[0] for w in worlds))
+    b_max = max(1, max(w.boxes.shape[0] for w in worlds))
+    w_max = max(w.waypoints.shape[0] for w in worlds)
+    circles = np.zeros((e, c_max, 3))
+    circles[:, :, :2] = FAR
+    boxes = np.full((e, b_max, 4), FAR)
+    waypoints = np.zeros((e, w_max, 2))
+    n_circles = np.zeros(e, dtype=np.int64)
+    n_boxes = np.zeros(e, dtype=np.int64)
+    n_waypoints = np.zeros(e, dtype=np.int64)
+    for i, w in enumerate(worlds):
+        n_circles[i], n_boxes[i] = w.circles.shape[0], w.boxes.shape[0]
+        circles[i, : n_circles[i]] = w.circles
+        boxes[i, : n_boxes[i]] = w.boxes
+        n_waypoints[i] = w.waypoints.shape[0]
+        waypoints[i, : n_waypoints[i]] = w.waypoints
+        waypoints[i, n_waypoints[i] :] = w.waypoints[-1]
+    return WorldBatch(circles, boxes, n_circles, n_boxes, waypoints, n_waypoints)

@@ -1,0 +1,135 @@
+"""The simulator's engine: reproducibility, batching, workers, engines, results contract.
+
+Sources of truth: the reproducibility contract of SIMULATOR.md ("reproducible from (seed,
+episode index) alone, whatever the batch size or number of workers"), the numpy reference
+implementation for the compiled kernel, and the `simulation` keys of CONTRACTS.md section 3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safetykit.errors import DomainError
+from safetykit.sim import simulate
+from safetykit.sim.engine import numba_available
+from safetykit.spec import load_spec
+
+ENGINES = ["numpy"] + (["numba"] if numba_available() else [])
+CONTRACT_MISSION_KEYS = {
+    "length_m", "time_mean_s", "time_ci95", "collisions_mean", "collisions_ci95",
+    "collisions_per_km", "success_rate", "timeouts",
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def khepera():
+    return load_spec("khepera3")
+
+
+def per_episode(result):
+    return [
+        (m.times_s, m.collisions, m.success, np.round(m.travelled_m, 9)) for m in result.missions
+    ]
+
+
+def assert_same_episodes(a, b):
+    for (ta, ca, sa, da), (tb, cb, sb, db) in zip(per_episode(a), per_episode(b), strict=False):
+        np.testing.assert_array_equal(ta, tb)
+        np.testing.assert_array_equal(ca, cb)
+        np.testing.assert_array_equal(sa, sb)
+        np.testing.assert_allclose(da, db, atol=1e-9)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_results_do_not_depend_on_chunking_or_workers(khepera, engine):
+    """Same seed, different chunk sizes and worker counts: identical per-episode results."""
+    base = simulate(khepera, seed=11, episodes=12, workers=1, engine=engine, chunk_episodes=12,
+                    missions=(0,))  # fmt: skip
+    small = simulate(khepera, seed=11, episodes=12, workers=1, engine=engine, chunk_episodes=5,
+                     missions=(0,))  # fmt: skip
+    pooled = simulate(khepera, seed=11, episodes=12, workers=2, engine=engine, chunk_episodes=4,
+                      missions=(0,))  # fmt: skip
+    assert_same_episodes(base, small)
+    assert_same_episodes(base, pooled)
+    # A prefix of a bigger batch is the smaller batch.
+    bigger = simulate(khepera, seed=11, episodes=20, workers=1, engine=engine, missions=(0,))
+    np.testing.assert_array_equal(bigger.missions[0].times_s[:12], base.missions[0].times_s)
+
+
+def test_same_seed_reproduces_and_another_seed_differs(khepera):
+    a = simulate(khepera, seed=3, episodes=16, workers=1)
+    b = simulate(khepera, seed=3, episodes=16, workers=1)
+    c = simulate(khepera, seed=4, episodes=16, workers=1)
+    assert_same_episodes(a, b)
+    assert a.to_dict()["missions"] == b.to_dict()["missions"]
+    assert not np.array_equal(a.missions[0].times_s, c.missions[0].times_s)
+
+
+@pytest.mark.skipif(not numba_available(), reason="numba is not installed")
+@pytest.mark.parametrize("robot", ["khepera3", "pioneer3dx", "double3"])
+def test_numba_and_numpy_engines_give_the_same_episodes(robot):
+    """The compiled kernel reproduces the numpy reference's outcomes, perfect and noisy."""
+    spec = load_spec(robot)
+    for sigmas in (None, np.full((6, len(spec.sensors)), 0.02)):
+        a = simulate(
+            spec, seed=5, episodes=6, workers=1, engine="numpy", sigmas=sigmas, missions=(0,)
+        )
+        b = simulate(
+            spec, seed=5, episodes=6, workers=1, engine="numba", sigmas=sigmas, missions=(0,)
+        )
+        assert_same_episodes(a, b)
+
+
+def test_dask_cluster_gives_the_same_results(khepera):
+    """Chunks sent to a Dask LocalCluster come back as the local run's."""
+    distributed = pytest.importorskip("dask.distributed")
+    local = simulate(khepera, seed=8, episodes=8, workers=1, chunk_episodes=4, missions=(0,))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False) as cluster:
+        remote = simulate(khepera, seed=8, episodes=8, scheduler=cluster.scheduler_address,
+                          chunk_episodes=4, missions=(0,))  # fmt: skip
+    assert_same_episodes(local, remote)
+    assert remote.workers == 2
+
+
+def test_per_episode_sigmas_override_the_spec(khepera):
+    """Row i of `sigmas` is episode i's error scale; zeros give the perfect-sensing run."""
+    n = len(khepera.sensors)
+    perfect = simulate(khepera, seed=2, episodes=6, workers=1, missions=(0,))
+    zeros = simulate(khepera, seed=2, episodes=6, workers=1, sigmas=np.zeros((6, n)), missions=(0,))
+    assert_same_episodes(perfect, zeros)
+    noisy = simulate(khepera, seed=2, episodes=6, workers=1, sigmas=np.full((6, n), 0.04),
+                     missions=(0,))  # fmt: skip
+    assert not np.array_equal(noisy.missions[0].times_s, perfect.missions[0].times_s)
+    with pytest.raises(DomainError, match="shape"):
+        simulate(khepera, seed=2, sigmas=np.zeros((6, n + 1)))
+    with pytest.raises(DomainError, match=">= 0"):
+        simulate(khepera, seed=2, sigmas=np.full((6, n), -1.0))
+
+
+def test_result_contract_and_progress(khepera):
+    """to_dict has the CONTRACTS.md section 3 keys; trajectories only on request."""
+    seen = []
+    result = simulate(
+        khepera, seed=1, episodes=10, workers=1, chunk_episodes=4, progress=seen.append
+    )
+    assert seen[-1] == 10 * len(khepera.missions) and seen == sorted(seen)
+    data = result.to_dict()
+    assert {"episodes", "robot_steps", "wall_s", "missions"} <= set(data)
+    assert "trajectories" not in data
+    for mission, spec_mission in zip(data["missions"], khepera.missions, strict=False):
+        assert set(mission) >= CONTRACT_MISSION_KEYS
+        assert mission["length_m"] == pytest.approx(spec_mission.length_m)
+    m = result.missions[0]
+    assert result.robot_steps == sum(
+        int(round(x.times_s.sum() / khepera.duty_cycle)) for x in result.missions
+    )
+    assert m.collisions_per_km == pytest.approx(
+        m.collisions_total / (m.length_m * m.episodes / 1000)
+    )
+    assert m.successes + m.timeouts == m.episodes == 10
+    assert len(result.trajectories) == 4 * len(khepera.missions)
+    traj = result.trajectories[0]
+    np.testing.assert_allclose(traj.xy[0], traj.start)
+    assert traj.xy.shape[1] == 2 and traj.boxes.shape[1] == 4
+    assert "trajectories" in result.to_dict(include_trajectories=True)
