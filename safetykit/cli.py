@@ -107,7 +107,7 @@ def assess(
     """Assess robot specs: model, simulation, sensitivity, criteria, JSON and PDF."""
     from safetykit.assess import Options
     from safetykit.assess import assess as run_assessment
-    from safetykit.results import assessment_json, write_atomic
+    from safetykit.results import assessment_json, write_files_atomic
     from safetykit.spec import load_spec
 
     loaded = [load_spec(s) for s in specs]  # every spec is checked before any work is done
@@ -145,8 +145,11 @@ def assess(
         from safetykit.report import render_fleet_pdf
 
         outputs[folder / "fleet.pdf"] = render_fleet_pdf(assessments)
-    for path, payload in outputs.items():
-        write_atomic(path, payload)
+    try:
+        write_files_atomic(outputs)
+    except OSError as exc:
+        where = exc.filename or folder
+        raise UsageError(f"{where}: cannot write the results: {exc.strerror or exc}") from None
     _print_verdicts(console, assessments, sorted(outputs))
     failed = any(a.verdict == "fail" for a in assessments)
     raise typer.Exit(1 if failed else 0)
@@ -296,7 +299,7 @@ def reproduce(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("reports/validation"),
     seed: Annotated[int, typer.Option(min=0, help="Seed of every simulated episode.")] = 0,
     episodes: Annotated[
-        int | None, typer.Option(help="Episodes per point (default 1000; 40 with --quick).")
+        int | None, typer.Option(help="Episodes per point (default 1000; 100 with --quick).")
     ] = None,
     workers: Annotated[
         int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -139,3 +141,88 @@ def test_help_imports_no_heavy_module():
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+# ---------------------------------------------------------------------- the PDF
+def _pdf_run(capsys, spec: Path, out: Path):
+    return run(capsys, "assess", str(spec), "--out", str(out), "--no-sim", "--no-sensitivity")
+
+
+def test_assess_writes_the_pdf_beside_the_json(tmp_path, capsys):
+    spec = write(tmp_path, MINIMAL)
+    code, out, _ = _pdf_run(capsys, spec, tmp_path / "o")
+    pdf = (tmp_path / "o" / "robot.pdf").read_bytes()
+    assert pdf.startswith(b"%PDF-") and code in (0, 1)
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json", "robot.pdf"]
+
+
+def test_broken_template_is_exit_3_and_leaves_old_files(tmp_path, capsys, monkeypatch):
+    from safetykit.report import render
+
+    spec = write(tmp_path, MINIMAL)
+    out_dir = tmp_path / "o"
+    out_dir.mkdir()
+    (out_dir / "robot.pdf").write_bytes(b"old pdf")
+    (out_dir / "robot.json").write_text("old json")
+    broken = tmp_path / "templates"
+    shutil.copytree(render.templates_dir(), broken)
+    (broken / "safety_case.html.j2").write_text("{% for x in %}")
+    monkeypatch.setattr(render, "templates_dir", lambda: broken)
+    code, _, err = _pdf_run(capsys, spec, out_dir)
+    assert code == 3  # not the user's fault (CONTRACTS.md section 2)
+    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
+    assert (out_dir / "robot.pdf").read_bytes() == b"old pdf"
+    assert (out_dir / "robot.json").read_text() == "old json"
+    assert sorted(p.name for p in out_dir.iterdir()) == ["robot.json", "robot.pdf"]
+
+
+def test_unwritable_output_folder_leaves_the_old_pdf(tmp_path, capsys, monkeypatch):
+    spec = write(tmp_path, MINIMAL)
+    out_dir = tmp_path / "o"
+    out_dir.mkdir()
+    (out_dir / "robot.pdf").write_bytes(b"old pdf")
+    real_access = os.access
+    # Root passes permission bits, so the folder is made to look read-only to the check.
+
+    def access(path, mode):
+        if Path(path) == out_dir and mode & os.W_OK:
+            return False
+        return real_access(path, mode)
+
+    monkeypatch.setattr(os, "access", access)
+    code, _, err = _pdf_run(capsys, spec, out_dir)
+    assert code == 2 and err.startswith("error: ") and "not writable" in err
+    assert (out_dir / "robot.pdf").read_bytes() == b"old pdf"
+
+
+def test_failing_write_replaces_nothing(tmp_path, capsys, monkeypatch):
+    import tempfile
+
+    spec = write(tmp_path, MINIMAL)
+    out_dir = tmp_path / "o"
+    out_dir.mkdir()
+    (out_dir / "robot.pdf").write_bytes(b"old pdf")
+    (out_dir / "robot.json").write_text("old json")
+    real_mkstemp = tempfile.mkstemp
+    calls = []
+
+    def second_write_fails(*args, **kwargs):  # the JSON stages, then the disk "fills up"
+        calls.append(kwargs.get("prefix"))
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device", str(out_dir / "robot.pdf"))
+        return real_mkstemp(*args, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", second_write_fails)
+    code, _, err = _pdf_run(capsys, spec, out_dir)
+    assert code == 2 and "No space left on device" in err and len(err.strip().splitlines()) == 1
+    assert (out_dir / "robot.pdf").read_bytes() == b"old pdf"
+    assert (out_dir / "robot.json").read_text() == "old json"
+    assert sorted(p.name for p in out_dir.iterdir()) == ["robot.json", "robot.pdf"]
+
+
+def test_output_path_that_is_a_file_leaves_it_untouched(tmp_path, capsys):
+    spec = write(tmp_path, MINIMAL)
+    blocker = write(tmp_path, "keep me", "reports")
+    code, _, err = _pdf_run(capsys, spec, blocker)
+    assert code == 2 and "output folder" in err
+    assert blocker.read_text() == "keep me"

@@ -1,0 +1,54 @@
+"""Every shipped robot in robots/ loads, assesses and renders (the brief's definition of done)."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+
+import pytest
+from pypdf import PdfReader
+
+from safetykit.assess import Options, assess
+from safetykit.report import render_html, render_pdf
+from safetykit.results import assessment_json
+from safetykit.spec import builtin_robots, load_spec
+
+QUICK = Options(seed=3, episodes=16, quick=True)
+
+
+@pytest.fixture(scope="module", params=sorted(builtin_robots()))
+def assessed(request):
+    spec = load_spec(request.param)
+    return spec, assess(spec, QUICK)
+
+
+def test_assessment_is_complete_and_consistent(assessed):
+    spec, a = assessed
+    data = json.loads(assessment_json(a))
+    assert data["spec"]["path"] == f"robots/{spec.source_file.rsplit('/', 1)[-1]}"
+    assert data["simulation"]["episodes"] == 16
+    assert len(data["model"]["missions"]) == len(data["simulation"]["missions"])
+    assert {r["sensor"] for r in data["ranking"]} == set(spec.sensor_names)
+    # Perfect sensing by default: Pr(miss) = 0, and Eq. 5 then gives Eq. 3's T0 exactly.
+    for mission in data["model"]["missions"]:
+        assert mission["p_miss"] == 0.0
+        assert mission["expected_time_s"] == mission["expected_time_perfect_s"]
+        d, v = mission["length_m"], spec.body.cruise_speed
+        t0 = (d / v) / (1 - math.pi * spec.obstacle_density * spec.roi_radius**2)
+        assert mission["expected_time_s"] == pytest.approx(t0, rel=1e-12)
+    # One criterion row per criterion, mission and source that provides the metric.
+    sources = {"p_miss": 1, "success_rate": 1, "time_overhead": 2, "collisions_per_km": 2}
+    expected_rows = sum(sources[c.metric] for c in spec.acceptance) * len(spec.missions)
+    assert len(data["criteria"]) == expected_rows
+    assert data["verdict"] == ("pass" if all(c["pass"] for c in data["criteria"]) else "fail")
+
+
+def test_report_renders_with_name_verdict_and_hash(assessed):
+    spec, a = assessed
+    pdf = PdfReader(io.BytesIO(render_pdf(render_html(a))))
+    text = " ".join(page.extract_text() for page in pdf.pages)
+    assert spec.name in text
+    assert a.verdict.upper() in text
+    assert a.spec_info.sha256[:16] in text.replace("\n", "").replace(" ", "")
+    assert 6 <= len(pdf.pages) <= 40
