@@ -1,0 +1,73 @@
+"""Frozen result objects and the JSON results file (CONTRACTS.md section 3).
+
+Every stage of the pipeline returns one of these dataclasses; the report reads only them.
+One module per stage: :mod:`.analytic` (model), :mod:`.simulated` (simulator),
+:mod:`.indices` (sensitivity and ranking), :mod:`.sweeps` (fused-sigma sweep),
+:mod:`.assessment` (criteria rows and the whole run) and :mod:`.io` (the JSON file, with
+every non-finite number turned into ``null`` and a warning, and atomic writes).
+"""
+
+from safetykit.results.analytic import MissionModel, ModelResult, SensorSensitivity
+from safetykit.results.assessment import (
+    ASSESSMENT_SCHEMA,
+    Assessment,
+    CriterionResult,
+    RunInfo,
+    SpecInfo,
+    verdict_of,
+)
+from safetykit.results.indices import (
+    Agreement,
+    FactorIndices,
+    FaultCampaign,
+    FaultEffect,
+    LocalSensitivity,
+    MorrisIndices,
+    MorrisResult,
+    OutputIndices,
+    RankingEntry,
+    SensitivityResult,
+    SobolResult,
+)
+from safetykit.results.io import (
+    assessment_json,
+    to_jsonable,
+    write_atomic,
+    write_files_atomic,
+    write_json,
+)
+from safetykit.results.simulated import MissionSimulation, SimulationResult, Trajectory
+from safetykit.results.sweeps import SweepMission, SweepResult
+
+__all__ = [
+    "ASSESSMENT_SCHEMA",
+    "Agreement",
+    "Assessment",
+    "CriterionResult",
+    "FactorIndices",
+    "FaultCampaign",
+    "FaultEffect",
+    "LocalSensitivity",
+    "MissionModel",
+    "MissionSimulation",
+    "ModelResult",
+    "MorrisIndices",
+    "MorrisResult",
+    "OutputIndices",
+    "RankingEntry",
+    "RunInfo",
+    "SensitivityResult",
+    "SensorSensitivity",
+    "SimulationResult",
+    "SobolResult",
+    "SpecInfo",
+    "SweepMission",
+    "SweepResult",
+    "Trajectory",
+    "assessment_json",
+    "to_jsonable",
+    "verdict_of",
+    "write_atomic",
+    "write_files_atomic",
+    "write_json",
+]

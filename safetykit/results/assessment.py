@@ -1,0 +1,133 @@
+"""Acceptance-criteria rows and the whole :class:`Assessment` of one run."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from safetykit.results.analytic import ModelResult
+from safetykit.results.sweeps import SweepResult
+from safetykit.spec import RobotSpec
+
+ASSESSMENT_SCHEMA = "safetykit.assessment/1"
+
+
+@dataclass(frozen=True)
+class CriterionResult:
+    """One acceptance criterion judged on one source for one mission.
+
+    ``bound`` is the conservative end of the confidence interval (the upper bound for a
+    ``max`` criterion, the lower bound for a ``min`` one); for the deterministic model it
+    equals ``value``. ``passed`` is ``False`` when the value could not be computed.
+    """
+
+    metric: str
+    source: str
+    kind: str
+    limit: float
+    confidence: float | None
+    mission: int
+    length_m: float
+    value: float | None
+    bound: float | None
+    passed: bool
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "metric": self.metric,
+            "source": self.source,
+            "kind": self.kind,
+            "limit": self.limit,
+            "confidence": self.confidence,
+            "mission": self.mission,
+            "length_m": self.length_m,
+            "value": self.value,
+            "bound": self.bound,
+            "pass": self.passed,
+            "note": self.note,
+        }
+
+
+def verdict_of(criteria: tuple[CriterionResult, ...]) -> str:
+    """``pass``, ``fail`` or ``none`` (no criteria), CONTRACTS.md section 3."""
+    if not criteria:
+        return "none"
+    return "pass" if all(c.passed for c in criteria) else "fail"
+
+
+@dataclass(frozen=True)
+class SpecInfo:
+    """Where the spec came from: its name, path, sha256 and the exact text read."""
+
+    name: str
+    path: str
+    sha256: str
+    text: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "path": self.path, "sha256": self.sha256}
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """Provenance of one run. Only ``started`` and ``wall_s`` differ between equal runs."""
+
+    started: str
+    seed: int
+    wall_s: float
+    command: str
+    versions: Mapping[str, str]
+    stage_s: Mapping[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "started": self.started,
+            "seed": self.seed,
+            "wall_s": self.wall_s,
+            "command": self.command,
+            "versions": dict(self.versions),
+            "stage_s": dict(self.stage_s),
+        }
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """Everything one ``safetykit assess`` run found, as one frozen object.
+
+    ``model`` is the variant the criteria are judged on; ``alternative_model`` the other one,
+    for comparison. ``simulation``, ``sensitivity`` and ``ranking`` are ``None`` when that
+    stage was switched off. The report renders from this object alone.
+    """
+
+    tool_version: str
+    run: RunInfo
+    spec_info: SpecInfo
+    spec: RobotSpec
+    model: ModelResult
+    alternative_model: ModelResult
+    simulation: Any | None
+    sensitivity: Any | None
+    ranking: tuple[Any, ...] | None
+    criteria: tuple[CriterionResult, ...]
+    verdict: str
+    warnings: tuple[str, ...] = ()
+    sweep: SweepResult | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "schema": ASSESSMENT_SCHEMA,
+            "tool": {"name": "safetykit", "version": self.tool_version},
+            "run": self.run.to_dict(),
+            "spec": self.spec_info.to_dict(),
+            "model": self.model.to_dict(),
+            "model_alternative": self.alternative_model.to_dict(),
+            "simulation": None if self.simulation is None else self.simulation.to_dict(),
+            "sensitivity": None if self.sensitivity is None else self.sensitivity.to_dict(),
+            "ranking": None if self.ranking is None else [r.to_dict() for r in self.ranking],
+            "criteria": [c.to_dict() for c in self.criteria],
+            "sweep": None if self.sweep is None else self.sweep.to_dict(),
+            "verdict": self.verdict,
+            "warnings": list(self.warnings),
+        }
