@@ -2,32 +2,53 @@
 
 The only module that imports SALib, always inside a function so ``safetykit --help`` stays
 fast. :func:`sobol_analysis` and :func:`morris_analysis` are generic (factor names, bounds, a
-vectorised function); :func:`model_evaluator` and :func:`simulator_outputs` turn the model and
-the simulator into such functions; :func:`analyse` is the pipeline stage. The factors are every
-sensor's sigma on ``sensitivity.sigma_bounds``, the spec's ``extra_factors`` and, when the
-correlation is not independent, ``correlation_lambda`` on [0, 1], which scales the off-diagonal
-correlation: ``rho_lambda = (1 - lambda) I + lambda rho``.
+vectorised function); :func:`simulator_analysis` runs them on the simulator; :func:`analyse`
+is the pipeline stage. The factors, the design sizes and the evaluators that turn the model
+and the simulator into such functions are in :mod:`safetykit.factors` (re-exported here).
 
 The model's outputs are E[T], E[CC] and Pr(miss) of the *first* mission: d only scales E[T]
 and E[CC] (Eq. 5/6) and Pr(miss) does not depend on it, so the indices are the same for every
-mission unless a factor is a mission's length. Local derivatives, fault campaigns and the
-ranking are in :mod:`safetykit.ranking`.
+mission unless a factor is a mission's length. Local derivatives and the ranking are in
+:mod:`safetykit.ranking`, the fault campaigns in :mod:`safetykit.faults`.
 """
 
 from __future__ import annotations
 
 import logging
-import re
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from functools import partial
 
 import numpy as np
 
-from safetykit import fusion, model, ranking
-from safetykit.errors import SpecError, UsageError
+from safetykit import faults, fusion, ranking
+from safetykit.errors import UsageError
+from safetykit.factors import (  # noqa: F401 (the factors' public names, re-exported)
+    FAULT_EPISODES,
+    LAMBDA,
+    MODEL_FIELDS,
+    MORRIS_TRAJECTORIES,
+    QUICK_FAULT_EPISODES,
+    QUICK_MORRIS_TRAJECTORIES,
+    QUICK_SAMPLES,
+    QUICK_SIM_EPISODES_PER_POINT,
+    QUICK_SIM_SAMPLES,
+    SIM_EPISODES_PER_POINT,
+    SIM_SAMPLES,
+    Budget,
+    Evaluator,
+    Factor,
+    check_samples,
+    factors_for_spec,
+    fused_sigma_rows,
+    is_independent,
+    model_evaluator,
+    model_outputs,
+    paired_noise,
+    simulator_outputs,
+)
 from safetykit.results import (
     FactorIndices,
     MorrisIndices,
@@ -49,17 +70,8 @@ CONSTANT_SPREAD = 1e-9
 """An output whose range is at most this fraction of its largest magnitude is constant."""
 MIN_DIFFERING = 10
 """An output needs at least this many (and 1 %) design points off its most common value."""
-QUICK_SAMPLES = 256
-MORRIS_TRAJECTORIES, QUICK_MORRIS_TRAJECTORIES, MORRIS_LEVELS = 64, 16, 4
-SIM_SAMPLES, QUICK_SIM_SAMPLES = 64, 16
-SIM_EPISODES_PER_POINT, QUICK_SIM_EPISODES_PER_POINT = 8, 2
-FAULT_EPISODES, QUICK_FAULT_EPISODES = 200, 40
-LAMBDA = "correlation_lambda"
+MORRIS_LEVELS = 4
 METHODS = ("sobol", "morris")
-
-#: ``(points, factors)`` design -> ``{output: (points,)}``, NaN at unusable points; it may
-#: also return ``(outputs, {output: (factors,) ST noise floors})`` (the simulator).
-Evaluator = Callable[[np.ndarray], Mapping[str, np.ndarray] | tuple]
 
 
 # ----------------------------------------------------------------------------- seeds
@@ -73,15 +85,6 @@ def child_seed(seed: np.random.SeedSequence | int | None, index: int) -> np.rand
 def salib_seed(seed: np.random.SeedSequence) -> int:
     """A positive int seed for SALib (its ``seed=0`` or ``None`` falls back to global state)."""
     return int(seed.generate_state(1)[0]) or 1
-
-
-def check_samples(samples, what: str = "samples") -> int:
-    """``samples`` if it is a power of 2 >= 4 (a Sobol base sample), else :class:`UsageError`."""
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)):
-        raise UsageError(f"{what} must be an integer power of 2, got {samples!r}")
-    if samples < 4 or samples & (samples - 1):
-        raise UsageError(f"{what} must be a power of 2 (the Sobol base sample N), got {samples}")
-    return int(samples)
 
 
 # ----------------------------------------------------------------------------- SALib wrappers
@@ -268,254 +271,7 @@ def morris_analysis(
     return MorrisResult(target, trajectories, levels, *shape, found, informative, value)
 
 
-# ----------------------------------------------------------------------------- factors
-@dataclass(frozen=True)
-class Factor:
-    """One input of the global analysis: a sensor's sigma [m], a spec field, or lambda [-]."""
-
-    name: str
-    kind: str
-    bounds: tuple[float, float]
-    sensor: int | None = None
-    path: str | None = None
-
-
-#: Spec fields the vectorised model recomputes exactly, and the model quantity each sets.
-# fmt: off
-MODEL_FIELDS = {
-    "body.cruise_speed": "v", "duty_cycle": "tau", "zones.red": "r_R", "zones.yellow": "r_Y",
-    "environment.arena.width": "width", "environment.arena.height": "height",
-    "environment.obstacles.count": "count", "environment.obstacles.density": "density",
-    "environment.obstacles.side": "size", "environment.obstacles.diameter": "size",
-    "environment.obstacles.mean_radius": "mu_R", "environment.obstacles.clustering_k": "k",
-}
-# fmt: on
-_SENSOR_FIELD = re.compile(r"sensors\[(\d+)\]\.(weight|error\.bias|error\.sigma)$")
-_MISSION_LENGTH = re.compile(r"missions\[(\d+)\]\.length$")
-_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
-
-
-def is_independent(fused: fusion.FusedErrors) -> bool:
-    """True when the correlation matrix is the identity."""
-    matrix = fused.correlation.matrix
-    return bool(np.allclose(matrix, np.eye(matrix.shape[0]), rtol=0.0, atol=1e-12))
-
-
-def _typed(spec: RobotSpec, path: str, value: float):
-    """``value`` as an int where the spec's field is an int (the spec's ints are strict)."""
-    node = spec.model_dump(by_alias=True)
-    for name, index in _PART.findall(path):
-        node = node[int(index)] if index else node[name]
-    return int(round(value)) if isinstance(node, int) else float(value)
-
-
-def _check_path(spec: RobotSpec, index: int, path: str, bounds, variant, mission) -> str:
-    """Validate an extra factor's bounds; a note if it does not enter the model, else ``""``.
-
-    Raises :class:`SpecError` for bounds that make the spec invalid, a factor that duplicates
-    a sensor sigma, or a model-relevant field the vectorised model cannot vary.
-    """
-    key = f"sensitivity.extra_factors[{index}]"
-    ends = []
-    for bound in bounds:
-        try:
-            ends.append(spec.with_values({path: _typed(spec, path, bound)}))
-        except SpecError as exc:
-            raise spec.error(f"{key}.bounds", f"{path} = {bound}: {exc.message}") from None
-    sensor = _SENSOR_FIELD.match(path)
-    if sensor and sensor.group(2) == "error.sigma":
-        raise spec.error(f"{key}.path", f"{path} is already a factor (sigma_bounds)")
-    length = _MISSION_LENGTH.match(path)
-    if path in MODEL_FIELDS or sensor or (length and int(length.group(1)) == mission):
-        return ""
-    inputs = [model.model_inputs_for_spec(s, variant, mission) for s in ends]
-    if inputs[0] == inputs[1]:
-        return f"{path} does not enter the model: its model indices are 0 by construction"
-    raise spec.error(
-        f"{key}.path",
-        f"{path} changes the model inputs but is not supported as a "
-        f"model factor; supported: {', '.join(MODEL_FIELDS)}, sensors[i].weight, "
-        "sensors[i].error.bias, missions[i].length",
-    )
-
-
-def factors_for_spec(
-    spec: RobotSpec,
-    fused: fusion.FusedErrors,
-    *,
-    variant: str = "corrected",
-    correlation: bool | None = None,
-    extra: bool = True,
-    mission: int = 0,
-) -> tuple[tuple[Factor, ...], tuple[str, ...]]:
-    """The global analysis' factors of a spec, and notes about them.
-
-    Every sensor's sigma on ``sensitivity.sigma_bounds``; with ``extra`` the spec's
-    ``extra_factors``; with ``correlation`` (default: when the correlation is not the
-    identity) ``correlation_lambda`` on [0, 1].
-    """
-    sigma_bounds = tuple(map(float, spec.sensitivity.sigma_bounds))
-    factors = [Factor(n, "sigma", sigma_bounds, sensor=i) for i, n in enumerate(spec.sensor_names)]
-    notes = []
-    for i, extra_factor in enumerate(spec.sensitivity.extra_factors if extra else ()):
-        path, bounds = extra_factor.path, tuple(map(float, extra_factor.bounds))
-        if note := _check_path(spec, i, path, bounds, variant, mission):
-            notes.append(note)
-        factors.append(Factor(path, "path", bounds, path=path))
-    if correlation if correlation is not None else not is_independent(fused):
-        factors.append(Factor(LAMBDA, "lambda", (0.0, 1.0)))
-    names = [f.name for f in factors]
-    if len(set(names)) != len(names):
-        duplicate = next(n for n in names if names.count(n) > 1)
-        raise spec.error("sensitivity.extra_factors", f"factor name {duplicate!r} is used twice")
-    return tuple(factors), tuple(notes)
-
-
-# ----------------------------------------------------------------------------- model
-def fused_sigma_rows(weights, sigmas, rho, injection: str, lam) -> np.ndarray:
-    """Fused sigma [m] with per-row weights ``(m, n)``, sigmas ``(m, n)`` [m] and correlation
-    ``rho_lambda = (1 - lam) I + lam rho`` (``lam`` ``(m,)``); :func:`fusion.fused_sigma` at
-    ``lam = 1``. The variance is linear in ``lam`` for ``cholesky``."""
-    lam = np.asarray(lam, dtype=float)[..., None]
-    if injection == "cholesky":
-        u = weights * sigmas
-        variance = (1.0 - lam[..., 0]) * np.sum(u * u, -1) + lam[..., 0] * np.sum((u @ rho) * u, -1)
-    else:  # scaling: Cov = rho_l D^2 rho_l, so var = sum_i s_i^2 ((rho_l w)_i)^2
-        spread = (1.0 - lam) * weights + lam * (weights @ rho)
-        variance = np.sum((sigmas * spread) ** 2, -1)
-    return np.sqrt(np.maximum(variance, 0.0))
-
-
-def _model_state(spec: RobotSpec, mission: int, m: int) -> dict:
-    obstacles = spec.environment.obstacles
-    nan = float("nan")
-    return {
-        "d": spec.missions[mission].length_m,
-        "v": spec.body.cruise_speed,
-        "tau": spec.duty_cycle,
-        "r_R": spec.zones.red,
-        "r_Y": spec.zones.yellow,
-        "width": spec.environment.arena.width,
-        "height": spec.environment.arena.height,
-        "count": nan if obstacles.count is None else float(obstacles.count),
-        "density": nan if obstacles.density is None else obstacles.density,
-        "mu_R": spec.obstacle_mean_radius,
-        "k": obstacles.clustering_k,
-        "weights": np.tile(spec.weights, (m, 1)),
-        "biases": np.tile(spec.biases, (m, 1)),
-        "sigmas": np.tile(spec.sigmas, (m, 1)),
-        "lam": np.ones(m),
-    }
-
-
-def _apply(state: dict, factor: Factor, x: np.ndarray, mission: int) -> None:
-    if factor.kind == "sigma":
-        state["sigmas"][:, factor.sensor] = x
-    elif factor.kind == "lambda":
-        state["lam"] = x
-    elif (role := MODEL_FIELDS.get(factor.path)) is not None:
-        state["mu_R" if role == "size" else role] = x / 2.0 if role == "size" else x
-    elif match := _SENSOR_FIELD.match(factor.path):
-        state["weights" if match.group(2) == "weight" else "biases"][:, int(match.group(1))] = x
-    elif (match := _MISSION_LENGTH.match(factor.path)) and int(match.group(1)) == mission:
-        state["d"] = x
-    # any other path does not enter the model (checked by factors_for_spec)
-
-
-def model_outputs(spec, factors, X, *, variant, fused, mission: int = 0) -> model.ModelOutputs:
-    """The model (Eq. 3-6) at every row of the design ``X`` ``(m, factors)``, in one call."""
-    state = _model_state(spec, mission, X.shape[0])
-    for j, factor in enumerate(factors):
-        _apply(state, factor, np.asarray(X[:, j], dtype=float), mission)
-    count_mode = spec.environment.obstacles.count is not None
-    mu_O = state["count"] / (state["width"] * state["height"]) if count_mode else state["density"]
-    weights = state["weights"]
-    if variant == "corrected":
-        with np.errstate(divide="ignore", invalid="ignore"):
-            weights = weights / weights.sum(axis=1, keepdims=True)
-    sigma_f = fused_sigma_rows(
-        weights, state["sigmas"], fused.correlation.matrix, spec.fusion.injection, state["lam"]
-    )
-    inputs = model.ModelInputs(
-        d=state["d"],
-        v=state["v"],
-        tau=state["tau"],
-        mu_O=mu_O,
-        mu_R=state["mu_R"],
-        r_R=state["r_R"],
-        r_Y=state["r_Y"],
-        mu_f=np.sum(weights * state["biases"], axis=1),
-        sigma_f=sigma_f,
-        k=state["k"],
-    )
-    return model.evaluate(inputs, variant)
-
-
-def model_evaluator(spec, factors, *, variant, fused, mission: int = 0) -> Evaluator:
-    """E[T] [s], E[CC] [-] and Pr(miss) [-] of one mission as an :data:`Evaluator`;
-    points outside the validity domain are NaN."""
-
-    def evaluate(X: np.ndarray) -> dict[str, np.ndarray]:
-        out = model_outputs(spec, factors, X, variant=variant, fused=fused, mission=mission)
-        keep = lambda a: np.where(out.valid, a, np.nan)  # noqa: E731
-        return {
-            "expected_time": keep(out.expected_time),
-            "expected_collisions": keep(out.expected_collisions),
-            "p_miss": keep(out.p_miss),
-        }
-
-    return evaluate
-
-
 # ----------------------------------------------------------------------------- simulator
-def simulator_outputs(
-    spec, X, *, stride: int, seed: int, episodes: int, workers=None, advance=None
-) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray | None]]:
-    """Per-point mean time [s] and collisions [-] of the spec's first mission, simulated.
-
-    ``X`` is ``(points, sensors)`` sigmas [m]. The rows ``j::stride`` go into one ``simulate``
-    call, ``episodes`` episodes per row, all calls with the same seed: row ``r`` of every
-    group drives the same worlds and streams, which are common random numbers for the points
-    the Sobol (stride = factors + 2) and Morris (stride = factors + 1) estimators difference.
-    Times include timeouts at the timeout (censored: a lower bound of the time). Also returns
-    each output's ST noise floors (:func:`paired_noise`) for a Sobol design.
-    """
-    sim_spec = ranking.mission_subset(spec, [0])
-    times, collisions = np.empty((2, X.shape[0], episodes))
-    for j in range(stride):
-        rows = np.arange(j, X.shape[0], stride)
-        sigmas = np.repeat(X[rows], episodes, axis=0)
-        result = ranking.run_simulator(sim_spec, seed=seed, episodes=sigmas.shape[0],
-                                       sigmas=sigmas, workers=workers, advance=advance)  # fmt: skip
-        first = result.missions[0]
-        times[rows] = np.asarray(first.times_s, dtype=float).reshape(rows.size, episodes)
-        collisions[rows] = np.asarray(first.collisions, dtype=float).reshape(rows.size, episodes)
-    sobol = stride == X.shape[1] + 2
-    outputs, noise = {}, {}
-    for name, per_episode in (("expected_time", times), ("expected_collisions", collisions)):
-        outputs[name] = per_episode.mean(axis=1)
-        noise[name] = paired_noise(per_episode, X.shape[1]) if sobol else None
-    return outputs, noise
-
-
-def paired_noise(per_episode: np.ndarray, factors: int) -> np.ndarray | None:
-    """What episode noise adds to each factor's Sobol ST [-], ``(factors,)``.
-
-    ``per_episode`` is ``(points, episodes)`` in Saltelli order (stride factors + 2). Row r
-    of A and of AB_i share their worlds, so the episode differences ``d = y_A - y_ABi`` vary
-    about the true difference only by noise: ``mean_r Var(d) / episodes`` is the noise of a
-    point-mean difference, which Jansen's ``ST_i = E[(f_A - f_ABi)^2] / (2 V)`` gains / 2V.
-    ``None`` for one episode per point or point means without variance.
-    """
-    episodes = per_episode.shape[1]
-    variance = float(np.var(per_episode.mean(axis=1)))
-    if episodes < 2 or not variance > 0:
-        return None
-    a = per_episode[0 :: factors + 2]
-    pairs = (a - per_episode[i + 1 :: factors + 2] for i in range(factors))
-    return np.array([np.mean(d.var(axis=1, ddof=1)) for d in pairs]) / episodes / (2 * variance)
-
-
 def simulator_analysis(
     spec, factors, *, method: str, samples: int, episodes: int, seed, workers=None, advance=None
 ) -> SobolResult | MorrisResult:
@@ -543,37 +299,6 @@ def simulator_analysis(
 
 
 # ----------------------------------------------------------------------------- pipeline
-@dataclass(frozen=True)
-class Budget:
-    """Design sizes: model Sobol N, Morris trajectories, simulator N (or trajectories),
-    episodes per simulator point and per fault."""
-
-    samples: int
-    trajectories: int
-    sim_samples: int
-    episodes: int
-    fault_episodes: int
-
-    @classmethod
-    def of(cls, spec: RobotSpec, quick: bool, method: str, samples=None, sim_samples=None):
-        """Defaults (``quick`` or not) with the given overrides, checked to be powers of 2."""
-        n = min(spec.sensitivity.samples, QUICK_SAMPLES) if quick else spec.sensitivity.samples
-        n = check_samples(n if samples is None else samples, "samples")
-        trajectories = QUICK_MORRIS_TRAJECTORIES if quick else MORRIS_TRAJECTORIES
-        n_sim = sim_samples or (QUICK_SIM_SAMPLES if quick else SIM_SAMPLES)
-        return cls(
-            samples=n,
-            trajectories=n if method == "morris" and samples else trajectories,
-            sim_samples=check_samples(n_sim, "simulator samples"),
-            episodes=QUICK_SIM_EPISODES_PER_POINT if quick else SIM_EPISODES_PER_POINT,
-            fault_episodes=min(QUICK_FAULT_EPISODES if quick else FAULT_EPISODES,
-                               spec.simulation.episodes),
-        )  # fmt: skip
-
-    def simulator_episodes(self, spec, fused, method: str) -> int:
-        """Episodes the simulator stages run (the progress bar's total)."""
-        points = self.sim_samples * (len(spec.sensors) + (2 if method == "sobol" else 1))
-        return points * self.episodes + ranking.fault_runs(spec, fused) * self.fault_episodes
 
 
 def _warnings(*results) -> list[str]:
@@ -668,7 +393,7 @@ def analyse(
         reference, simulated = _simulator_stage(spec, factors, budget, method, variant, fused,
                                                 seed, run, stage_s)  # fmt: skip
     fault_seed = int(child_seed(seed, 4).generate_state(1)[0]) if with_simulation else None
-    single, correlated = _timed(stage_s, "faults", ranking.fault_campaigns, spec, fused, variant,
+    single, correlated = _timed(stage_s, "faults", faults.fault_campaigns, spec, fused, variant,
                                 seed=fault_seed, episodes=budget.fault_episodes, **run)  # fmt: skip
     agreements = ()
     if with_simulation:
