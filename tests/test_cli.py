@@ -226,3 +226,20 @@ def test_output_path_that_is_a_file_leaves_it_untouched(tmp_path, capsys):
     code, _, err = _pdf_run(capsys, spec, blocker)
     assert code == 2 and "output folder" in err
     assert blocker.read_text() == "keep me"
+
+
+def test_simulated_json_is_reproducible_whatever_the_worker_count(tmp_path, capsys):
+    # CONTRACTS.md section 2: same spec + same seed = the same JSON, byte for byte (run aside);
+    # episodes are keyed by (seed, mission, episode), so the worker count cannot matter.
+    spec = write(tmp_path, MINIMAL)
+    texts = []
+    for out, workers in (("a", "1"), ("b", "2")):
+        argv = ["assess", str(spec), "--out", str(tmp_path / out), "--seed", "11"]
+        run(capsys, *argv, "--episodes", "24", "--workers", workers, "--no-sensitivity", "--no-pdf")
+        data = json.loads((tmp_path / out / "robot.json").read_text())
+        assert data["simulation"]["episodes"] == 24
+        data.pop("run")
+        data["simulation"].pop("wall_s")
+        data["simulation"].pop("workers", None)
+        texts.append(json.dumps(data))
+    assert texts[0] == texts[1]
