@@ -77,10 +77,17 @@ class Zones(_Frozen):
 
 
 class SensorError(_Frozen):
-    """Range error N(bias, sigma^2) added to each reading [m]."""
+    """Range error N(bias, sigma^2) added to each reading [m].
+
+    ``correlation_time`` [s] makes the error persist in time (a first-order autoregressive
+    process with that time constant, the same N(bias, sigma^2) at every cycle); 0, the
+    default, draws it afresh every duty cycle (white noise). A faulty sensor's error is
+    usually persistent: a dirty or misaligned sensor reads long for seconds, not for 32 ms.
+    """
 
     sigma: NonNegative = 0.0
     bias: Finite = 0.0
+    correlation_time: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1e6)] = 0.0
 
 
 class Sensor(_Frozen):

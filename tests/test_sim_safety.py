@@ -68,7 +68,11 @@ def test_noise_on_every_khepera_sensor_costs_success_and_time():
 
     With 0.05 m errors against a 0.06 m yellow band the readings often fall into the red
     zone, so Algorithm 1 backs up and detours: the success rate drops by more than 0.1
-    (4 standard errors at 300 episodes) and traversals take longer.
+    (4 standard errors at 300 episodes) and traversals take longer. These errors are white
+    (``correlation_time`` 0, drawn afresh every 32 ms cycle): a low reading lasts one cycle
+    and only triggers a back-up, so collisions stay at the perfect-sensing level (about 0).
+    A persistent error of the same sigma does the opposite and causes collisions
+    (tests/test_sim_persistence.py).
     """
     spec = load_spec("khepera3")
     n = 300
@@ -77,3 +81,4 @@ def test_noise_on_every_khepera_sensor_costs_success_and_time():
                      sigmas=np.full((n, 9), 0.05)).missions[0]  # fmt: skip
     assert perfect.success_rate - noisy.success_rate > 0.1
     assert noisy.time_mean_s > perfect.time_mean_s
+    assert noisy.collisions_mean <= 0.05, noisy.collisions_mean

@@ -6,7 +6,9 @@ owns ``SeedSequence([s, m, i])``, spawned into three independent streams:
 - ``world``: start and goal of a random mission, obstacle count, sizes and positions;
 - ``noise``: the sensor errors, drawn in blocks of :data:`BLOCK_STEPS` duty cycles through
   :func:`safetykit.fusion.sample_errors` (row ``t`` of the episode's error sequence is used
-  at step ``t``, whatever the chunk);
+  at step ``t``, whatever the chunk); a sensor with ``correlation_time`` > 0 filters those
+  draws into an AR(1) error whose state carries over from block to block
+  (:func:`safetykit.sim.sensing.error_block`), so persistence does not depend on the blocks;
 - ``control``: one uniform number per duty cycle, in the same blocks, used only when the
   trap escape of Algorithm 1 (line 5) draws a random heading at that step.
 
@@ -115,14 +117,15 @@ def signature_steps(params: SimParams) -> int:
 def prepare(task: ChunkTask):
     """Streams, worlds and sigmas of a chunk.
 
-    Returns ``(worlds, batch, noise_rngs, control_rngs, sigma)``.
+    Returns ``(worlds, batch, noise_rngs, control_rngs, sigma)``; ``noise_rngs`` holds one
+    :class:`~safetykit.sim.sensing.ErrorStream` per episode (generator and AR state).
     """
     worlds: list[EpisodeWorld] = []
     noise_rngs, control_rngs = [], []
     for i in task.episodes:
         world_rng, noise_rng, control_rng = episode_streams(task.seed, task.mission, int(i))
         worlds.append(generate_world(task.params, task.mission, world_rng))
-        noise_rngs.append(noise_rng)
+        noise_rngs.append(sensing.ErrorStream(noise_rng))
         control_rngs.append(control_rng)
     k = len(worlds)
     sigma = task.sigma if task.sigma is not None else np.tile(task.params.sigma, (k, 1))

@@ -144,6 +144,7 @@ class SimParams:
     sigma: np.ndarray
     correlation: np.ndarray
     injection: str
+    correlation_time: np.ndarray  # (sensors,) error time constants [s]; 0: white noise
     arena_w: float
     arena_h: float
     obstacle_count: float
@@ -193,6 +194,12 @@ class SimParams:
     def wall_margin(self) -> float:
         """Clearance of random starts and goals from the walls [m]."""
         return self.radius + self.r_yellow + WALL_MARGIN_EXTRA
+
+    @property
+    def ar_coefficient(self) -> np.ndarray:
+        """Per-sensor AR(1) coefficient ``a = exp(-tau / correlation_time)``; 0 for white noise."""
+        t = np.asarray(self.correlation_time, dtype=float)
+        return np.where(t > 0.0, np.exp(-self.tau / np.where(t > 0.0, t, 1.0)), 0.0)
 
     @property
     def perfect_sensing(self) -> bool:
@@ -319,6 +326,7 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
         sigma=spec.sigmas,
         correlation=np.asarray(resolve(spec).correlation.matrix, dtype=float),
         injection=spec.fusion.injection,
+        correlation_time=np.array([s.error.correlation_time for s in spec.sensors], dtype=float),
         arena_w=spec.environment.arena.width,
         arena_h=spec.environment.arena.height,
         obstacle_count=spec.obstacle_count,

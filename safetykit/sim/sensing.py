@@ -146,8 +146,23 @@ def measured(true: np.ndarray, errors: np.ndarray | None, params) -> np.ndarray:
     return np.clip(true + errors[:, params.ray_sensor], 0.0, params.ray_range)
 
 
+class ErrorStream:
+    """One episode's sensor-error process: its noise generator and its AR(1) state.
+
+    ``state`` is ``None`` before the first draw, then the ``(sensors,)`` zero-mean error
+    ``x_t`` of the episode's last duty cycle [m] (entries of white-noise sensors unused), so
+    that a persistent error continues across blocks exactly as if drawn in one go.
+    """
+
+    __slots__ = ("rng", "state")
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self.state: np.ndarray | None = None
+
+
 def error_block(
-    rngs: list[np.random.Generator], sigma: np.ndarray, params, steps: int
+    streams: list[ErrorStream | np.random.Generator], sigma: np.ndarray, params, steps: int
 ) -> np.ndarray:
     """The next ``steps`` duty cycles of sensor errors for each episode [m].
 
@@ -155,10 +170,22 @@ def error_block(
     with the spec's bias, correlation and injection, so episode ``i``'s errors at step ``t``
     do not depend on the batch.
 
+    White noise (``correlation_time`` 0) uses the draws as they are. A sensor with
+    ``correlation_time`` T > 0 gets a first-order autoregressive (Ornstein-Uhlenbeck) error
+    ``e_t = bias + x_t``, ``x_t = a x_{t-1} + sqrt(1 - a^2) w_t``, ``a = exp(-tau / T)``,
+    driven by the same draws ``w_t ~ N(0, Sigma)`` (cross-sensor correlated, spec injection)
+    and started at the stationary ``x_0 = w_0``. Every cycle's error is then N(bias, Sigma)
+    marginally and only the persistence changes: the lag-k autocorrelation is ``a^k``. With
+    one time constant shared by the correlated sensors the cross-covariance stays ``Sigma``
+    exactly; with different ones, ``Cov(x_i, x_j)`` relaxes from ``Sigma_ij`` toward
+    ``Sigma_ij sqrt((1 - a_i^2)(1 - a_j^2)) / (1 - a_i a_j)`` (at most ``Sigma_ij``: mixed
+    time constants weaken the cross-sensor correlation; the variances stay exact).
+
     Parameters
     ----------
-    rngs
-        One generator per episode (its noise stream), advanced in place.
+    streams
+        One per episode, advanced in place: an :class:`ErrorStream` (keeps the AR state
+        between calls) or a bare generator (a persistent error then restarts stationary).
     sigma
         ``(episodes, sensors)`` standard deviations [m].
 
@@ -168,9 +195,37 @@ def error_block(
         ``(episodes, steps, sensors)`` [m].
     """
     n = params.n_sensors
-    out = np.empty((len(rngs), steps, n))
-    for i, rng in enumerate(rngs):
-        out[i] = sample_errors(
-            rng, params.bias, sigma[i], params.correlation, params.injection, steps
-        )
-    return out
+    a = params.ar_coefficient
+    if steps == 0 or not np.any(a > 0.0):
+        out = np.empty((len(streams), steps, n))
+        for i, stream in enumerate(streams):
+            rng = stream.rng if isinstance(stream, ErrorStream) else stream
+            out[i] = sample_errors(
+                rng, params.bias, sigma[i], params.correlation, params.injection, steps
+            )
+        return out
+    # Persistent errors: filter the same draws w_t, time-major so each step is contiguous.
+    # White sensors in the mix get a = 0, gain 1: x_t = 0 x_{t-1} + w_t = w_t exactly.
+    zero, gain = np.zeros(n), np.sqrt(1.0 - a * a)
+    w = np.empty((steps, len(streams), n))
+    prev = np.zeros((len(streams), n))
+    fresh = np.zeros(len(streams), dtype=bool)
+    for i, stream in enumerate(streams):
+        rng = stream.rng if isinstance(stream, ErrorStream) else stream
+        w[:, i] = sample_errors(rng, zero, sigma[i], params.correlation, params.injection, steps)
+        state = stream.state if isinstance(stream, ErrorStream) else None
+        if state is None:
+            fresh[i] = True
+        else:
+            prev[i] = state
+    # x_0 = w_0 ~ N(0, Sigma), the stationary start; later blocks continue from the state.
+    x = np.where(fresh[:, None], w[0], a * prev + gain * w[0])
+    w[0] = x
+    for t in range(1, steps):  # the AR(1) recursion, vectorised over episodes and sensors
+        x = a * x + gain * w[t]
+        w[t] = x
+    for i, stream in enumerate(streams):
+        if isinstance(stream, ErrorStream):
+            stream.state = x[i].copy()
+    w += params.bias
+    return w.transpose(1, 0, 2)
