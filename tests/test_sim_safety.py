@@ -20,14 +20,7 @@ from safetykit.spec import load_spec
 ROBOTS = [
     "khepera3",
     "pioneer3dx",
-    pytest.param(
-        "pioneer3at",
-        marks=pytest.mark.xfail(
-            strict=False,
-            reason="known shortfall: the 1.5 m yellow zone among boxes ~2.8 m apart traps the "
-            "reactive controller in ~4-6 % of episodes (success 0.94-0.96)",
-        ),
-    ),
+    "pioneer3at",
     "double3",
 ]
 

@@ -152,7 +152,7 @@ def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, np.ndarray]
         "wp": np.ones(e, dtype=np.int64), "steps": zeros_i.copy(), "coll": zeros_i.copy(),
         "cont": zeros_i.copy(), "esc": zeros_i.copy(), "zone": zeros_i.copy(),
         "sig_t": zeros_i.copy(), "best_t": zeros_i.copy(), "back": zeros_i.copy(),
-        "dir": np.zeros(e),
+        "dir": np.zeros(e), "ntrap": zeros_i.copy(),
         "best": np.full(e, np.inf),
         "clr": clr, "min_clr": clr.copy(), "was_red": clr < params.r_red,
         "travelled": np.zeros(e), "sig_x": np.zeros(e), "sig_y": np.zeros(e),
@@ -179,7 +179,7 @@ def step(s: dict, params: SimParams, t: int, errors, uniforms, n_escape: int) ->
     ]
     ahead = params.ray_x + reading * np.cos(params.ray_angle)
     lateral = params.ray_y + reading * np.sin(params.ray_angle)
-    beams.append(((ahead > 0.0) & (np.abs(lateral) < params.radius + params.r_yellow)) * 1.0)
+    beams.append(((ahead > 0.0) & (np.abs(lateral) < params.corridor)) * 1.0)
     hold = np.zeros(x.shape[0])
     if params.memory_stride:
         memory.remember(s, params, t, ox, oy, ux, uy, reading, rel)
@@ -217,14 +217,18 @@ def step(s: dict, params: SimParams, t: int, errors, uniforms, n_escape: int) ->
     s["back"] = np.maximum(s["back"] - 1, 0)
     s["esc"] = np.where(backing, s["esc"], np.maximum(s["esc"] - 1, 0))
     # No progress toward the waypoint for a while: trapped (the barricade of Sec. IV-B):
-    # backtrack, then a random heading (Algorithm 1, line 5).
+    # backtrack, then a random heading (Algorithm 1, line 5), held longer on each further
+    # trap without progress (``escape_cap``).
     dist = np.hypot(gx - x, gy - y)
     gain = dist < s["best"] - params.gains.progress_frac * (params.radius + params.r_yellow)
     s["best"] = np.where(gain, dist, s["best"])
     s["best_t"] = np.where(gain, t, s["best_t"])
+    s["ntrap"] = np.where(gain, 0, s["ntrap"])
     stuck = t - s["best_t"] >= progress_steps(params)
     s["back"] = np.where(stuck, backtrack_steps(params), s["back"])
-    s["esc"] = np.where(stuck, n_escape, s["esc"])
+    longer = n_escape * (1 + np.minimum(s["ntrap"], params.gains.escape_cap))
+    s["esc"] = np.where(stuck, longer, s["esc"])
+    s["ntrap"] = np.where(stuck, s["ntrap"] + 1, s["ntrap"])
     s["esc_head"] = np.where(stuck, math.pi * (2.0 * uniforms - 1.0), s["esc_head"])
     s["best"] = np.where(stuck, dist, s["best"])
     s["best_t"] = np.where(stuck, t, s["best_t"])
@@ -248,6 +252,7 @@ def step(s: dict, params: SimParams, t: int, errors, uniforms, n_escape: int) ->
     reached = np.hypot(nx - gx, ny - gy) < params.goal_tolerance
     s["wp"] += reached
     s["best"] = np.where(reached, np.inf, s["best"])
+    s["ntrap"] = np.where(reached, 0, s["ntrap"])
 
 
 def run_numpy(task: ChunkTask) -> ChunkOutput:

@@ -17,7 +17,7 @@ def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarra
     """The kernel's float and integer parameter vectors (column constants of the kernel)."""
     g = params.gains
     reach = float(np.max(np.hypot(params.ray_x, params.ray_y) + params.ray_range))
-    p = np.zeros(21)
+    p = np.zeros(22)
     p[kn.P_RADIUS], p[kn.P_TAU] = params.radius, params.tau
     p[kn.P_RRED], p[kn.P_RYEL] = params.r_red, params.r_yellow
     p[kn.P_CRUISE], p[kn.P_VMAX], p[kn.P_AXLE] = (
@@ -38,12 +38,14 @@ def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarra
     p[kn.P_PEPS] = g.progress_frac * (params.radius + params.r_yellow)
     p[kn.P_CARVE] = g.carve_frac
     p[kn.P_YHOME] = g.yellow_homing
-    q = np.zeros(9, dtype=np.int64)
+    p[kn.P_CORR] = params.corridor
+    q = np.zeros(10, dtype=np.int64)
     q[kn.Q_HOLO], q[kn.Q_MSTRIDE] = int(params.holonomic), params.memory_stride
     q[kn.Q_MSLOTS], q[kn.Q_NESC] = max(g.memory_slots, 1), batch.escape_steps(params)
     q[kn.Q_SIGSTEPS], q[kn.Q_PSTEPS] = batch.signature_steps(params), batch.progress_steps(params)
     q[kn.Q_BSTEPS], q[kn.Q_MAXSTEPS] = batch.backtrack_steps(params), params.max_steps(mission)
     q[kn.Q_NOISE] = int(noisy)
+    q[kn.Q_ESCCAP] = g.escape_cap
     return p, q
 
 

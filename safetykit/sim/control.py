@@ -32,7 +32,10 @@ an obstacle it is passing. The controller therefore keeps a short memory of *mea
 points (:mod:`safetykit.sim.memory`), offered as one more beam; in green it does not turn
 toward a remembered obstacle abeam (``hold``). A robot that makes no progress toward its
 waypoint for a while counts as barricaded (Sec. IV-B) and takes a random heading, as
-Algorithm 1 does on a recurring red zone.
+Algorithm 1 does on a recurring red zone, held longer on each further trap until it gets
+closer (``escape_cap``). An obstacle counts as in the path only within ``r_R`` plus a share
+of the band of the swept corridor (``corridor_frac``), so a gap the body passes without
+entering the red zone does not make it turn away.
 
 Differential drive: wheel speeds ``v -+ omega b / 2`` clipped to +-max_speed, then back to
 ``(v, omega)``. Holonomic: speed and turn rate limited independently (no wheel coupling).
@@ -89,7 +92,8 @@ def avoidance(rel, rel_act, turn, front, rear, path, err, turn_dir, hold, params
         frontal factor ``max(cos phi, 0)`` and rear factor ``max(-cos phi, 0)`` [-].
     path
         ``(episodes, beams)``: 1 where the beam's hit point lies ahead inside the corridor the
-        body sweeps, widened by r_R (lateral offset below R + r_R), else 0.
+        body sweeps, widened by r_R and a share of the band (lateral offset below
+        :attr:`~safetykit.sim.params.SimParams.corridor`), else 0.
     err
         ``(episodes,)`` heading error to the waypoint (:func:`heading_error`); breaks
         head-on ties and steers toward the waypoint when nothing is ahead.

@@ -24,12 +24,12 @@ from safetykit.sim.kernels_sensing import TINY, _clearance, sense
 X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR = range(11)
 N_FSTATE = 11
 # Integer state columns.
-WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC = range(13)
-N_ISTATE = 13
+WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC, NTRAP = range(14)
+N_ISTATE = 14
 # Float parameters.
 (P_RADIUS, P_TAU, P_RRED, P_RYEL, P_CRUISE, P_VMAX, P_AXLE, P_WMAX, P_HGAIN, P_YFRAC,
  P_BRAKE, P_BFRAC, P_SIGR, P_GOALTOL, P_TTURN, P_W, P_H, P_REACH, P_PEPS, P_CARVE,
- P_YHOME) = range(21)  # fmt: skip
+ P_YHOME, P_CORR) = range(22)  # fmt: skip
 # The geometry kernels read a few of these columns by their own constants.
 if (P_RADIUS, P_W, P_H, P_REACH) != (
     kernels_sensing.P_RADIUS,
@@ -40,7 +40,7 @@ if (P_RADIUS, P_W, P_H, P_REACH) != (
     raise ImportError("kernels_sensing parameter columns are out of date")
 # Integer parameters.
 (Q_HOLO, Q_MSTRIDE, Q_MSLOTS, Q_NESC, Q_SIGSTEPS, Q_PSTEPS, Q_BSTEPS, Q_MAXSTEPS,
- Q_NOISE) = range(9)  # fmt: skip
+ Q_NOISE, Q_ESCCAP) = range(10)  # fmt: skip
 
 GREEN, YELLOW, RED = 0, 1, 2
 
@@ -188,7 +188,7 @@ def _one_step(e, k, t, fs, ist, mem, circ, nc, box, nb, wps, nw, noise_row, u, r
     sense(x, y, th, p, rays, circ, nc, box, nb, noise_row, q[Q_NOISE] != 0, buf, cand_c, cand_b,
           counts)  # fmt: skip
     r_red, r_yel, t_turn, brake = p[P_RRED], p[P_RYEL], p[P_TTURN], p[P_BRAKE] * band
-    corridor = p[P_RADIUS] + p[P_RYEL]
+    corridor = p[P_CORR]
     min_rel, min_act = np.inf, np.inf
     # Per side (0 left, 1 right): nearest reading and its ray, outermost ray within reach.
     rel_l, rel_r, j_l, j_r = np.inf, np.inf, 0, 0
@@ -303,8 +303,10 @@ def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, u, fs,
     dist = math.hypot(gx - x, gy - y)
     if dist < fs[e, BEST] - p[P_PEPS]:
         fs[e, BEST], ist[e, BESTT] = dist, t
+        ist[e, NTRAP] = 0
     if t - ist[e, BESTT] >= q[Q_PSTEPS]:
-        ist[e, BACK], ist[e, ESC] = q[Q_BSTEPS], q[Q_NESC]
+        ist[e, BACK], ist[e, ESC] = q[Q_BSTEPS], q[Q_NESC] * (1 + min(ist[e, NTRAP], q[Q_ESCCAP]))
+        ist[e, NTRAP] += 1
         fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
         fs[e, BEST], ist[e, BESTT] = dist, t
     tau = p[P_TAU]
@@ -331,6 +333,7 @@ def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, u, fs,
     if math.hypot(nx - gx, ny - gy) < p[P_GOALTOL]:
         ist[e, WP] += 1
         fs[e, BEST] = np.inf
+        ist[e, NTRAP] = 0
     if ist[e, WP] >= nw:
         ist[e, DONE], ist[e, SUCC] = 1, 1
     elif ist[e, STEPS] >= q[Q_MAXSTEPS]:
@@ -346,6 +349,6 @@ def compile_seconds() -> float:
     run_block(0, 1, fs, ist, np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), np.zeros(1, np.int64),
               np.zeros((1, 1, 4)), np.zeros(1, np.int64), np.zeros((1, 2, 2)),
               np.ones(1, np.int64), np.zeros((1, 1, 1)), np.zeros((1, 1)), np.zeros((1, 13)),
-              np.zeros(21), np.zeros(9, np.int64), np.full(1, -1, np.int64),
+              np.zeros(22), np.zeros(10, np.int64), np.full(1, -1, np.int64),
               np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_))  # fmt: skip
     return time.perf_counter() - start

@@ -126,7 +126,7 @@ def memory_beam(s: dict, params: SimParams, t: int, rays):
     mem[rows[refresh], slot[refresh], 2] = rel[refresh]
     abeam = (rel < params.r_yellow + band) & (along[rows, near] > -0.5 * dist[rows, near])
     hold = np.where(abeam, np.sign(across[rows, near]), 0.0)
-    path = (along[rows, k] > 0.0) & (np.abs(side) < params.radius + params.r_yellow)
+    path = (along[rows, k] > 0.0) & (np.abs(side) < params.corridor)
     return rel, rel_act, turn, front, np.maximum(-cos_phi, 0.0), path * 1.0, hold
 
 

@@ -50,6 +50,11 @@ class ControllerGains:
         A robot that has not come closer to its waypoint by ``progress_frac`` (body radius +
         r_Y) during the time to travel ``progress_time_frac`` (body radius + r_Y) is trapped
         (the barricade of Sec. IV-B): it backtracks, then takes a random heading [-].
+    escape_cap
+        Each further trap before the robot gets closer to its waypoint than at the last one
+        holds the random heading one ``escape_length_frac`` longer, up to ``1 + escape_cap``
+        times as long (0: always the same length) [-]. A robot that finds itself back in the
+        same pocket of obstacles so explores farther before it homes in again.
     backtrack_length_frac
         Backtracking distance, in (body radius + r_Y) [-]; 0 by default (backing up blind
         cost red-zone entries on the robots without rear sensors).
@@ -70,6 +75,13 @@ class ControllerGains:
         Weight of the turn toward the waypoint in the yellow zone when nothing is ahead
         (0: pure Braitenberg, as Algorithm 1 reads; 1: the green zone's turn, where it does
         not turn toward the obstacle) [-].
+    corridor_frac
+        Half-width of the path corridor ahead, in which an activated beam counts as an
+        obstacle in the path (the committed turn away): body radius + r_R + this many yellow
+        bands [-]. 1 (the whole yellow zone) made the Pioneer 3-AT, with a 1.5 m yellow zone,
+        turn away from every gap between boxes ~2.8 m apart; a gap the body passes with more
+        than r_R + ``corridor_frac`` b_Y to spare on each side is left to the Braitenberg
+        signal and the turn toward the waypoint, which centre the robot in it.
     gaussian_beam_frac
         Gaussian beam weighting for sensors without steering weights: sigma as a fraction of
         the field of view (the Webots Pioneer 3-AT controller: 36 of 180 beams = 0.2) [-].
@@ -93,6 +105,8 @@ class ControllerGains:
     carve_frac: float = 0.25
     gaussian_beam_frac: float = 0.2
     yellow_homing: float = 1.0
+    corridor_frac: float = 0.35
+    escape_cap: int = 5
     goal_tolerance_frac: float = 0.5
 
 
@@ -179,6 +193,12 @@ class SimParams:
             return 0
         horizon = g.memory_horizon_frac * (self.radius + self.r_yellow) / self.cruise_speed
         return max(1, int(math.ceil(horizon / self.tau / g.memory_slots)))
+
+    @property
+    def corridor(self) -> float:
+        """Half-width of the path corridor ahead [m]: body radius + r_R + a share of the band."""
+        band = self.r_yellow - self.r_red
+        return self.radius + self.r_red + self.gains.corridor_frac * band
 
     @property
     def turn_time(self) -> float:
