@@ -11,7 +11,6 @@ from __future__ import annotations
 import difflib
 import hashlib
 import math
-import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -27,8 +26,9 @@ from pydantic import (
     model_validator,
 )
 
+from safetykit import keypaths
 from safetykit.errors import SpecError
-from safetykit.yamlsafe import YamlError, join_path, parse_yaml
+from safetykit.yamlsafe import YamlError, parse_yaml
 
 SPEC_SCHEMA = "safetykit.robot/1"
 METRICS = ("collisions_per_km", "time_overhead", "p_miss", "success_rate")
@@ -346,7 +346,7 @@ class RobotSpec(_Frozen):
 
     def locate(self, key_path: str) -> int | None:
         """The 1-based YAML line of ``key_path`` (or of its nearest present parent)."""
-        return _locate(self._lines, key_path)
+        return keypaths.locate(self._lines, key_path)
 
     def error(self, key_path: str, message: str) -> SpecError:
         """A :class:`SpecError` located at ``key_path`` of this spec's file."""
@@ -417,7 +417,7 @@ class RobotSpec(_Frozen):
         """
         data = self.model_dump(mode="json", by_alias=True, exclude_none=True)
         for path, value in updates.items():
-            _set_path(data, path, value)
+            keypaths.set_path(data, path, value)
         spec = _validate(data, self._source_file, self._lines)
         spec._text = self._text
         return spec
@@ -425,7 +425,7 @@ class RobotSpec(_Frozen):
     def numeric_value(self, path: str) -> float:
         """The number at a dotted key path (for ``sensitivity.extra_factors``)."""
         value: Any = self.model_dump(by_alias=True)
-        for part in _split_path(path):
+        for part in keypaths.split_path(path):
             try:
                 value = value[part]
             except (KeyError, IndexError, TypeError):
@@ -433,89 +433,6 @@ class RobotSpec(_Frozen):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(path, f"is not a number (found {value!r})")
         return float(value)
-
-
-# ---------------------------------------------------------------------- key paths
-_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
-
-
-def _split_path(path: str) -> list[str | int]:
-    parts: list[str | int] = []
-    for name, index in _PART.findall(path):
-        parts.append(int(index) if index else name)
-    return parts
-
-
-def _set_path(data: Any, path: str, value: Any) -> None:
-    parts = _split_path(path)
-    node = data
-    for part in parts[:-1]:
-        node = node[part]
-    node[parts[-1]] = value
-
-
-def _locate(lines: Mapping[str, int], key_path: str) -> int | None:
-    path = key_path
-    while path:
-        if path in lines:
-            return lines[path]
-        cut = max(path.rfind("."), path.rfind("["))
-        path = path[:cut] if cut > 0 else ""
-    return None
-
-
-def _loc_to_path(loc: tuple[Any, ...]) -> str:
-    path = ""
-    for part in loc:
-        if isinstance(part, str) and part.startswith(("function-", "tagged-union")):
-            continue
-        path = join_path(path, part if isinstance(part, int) else str(part))
-    return path
-
-
-def _allowed_keys(loc: tuple[Any, ...]) -> list[str]:
-    """The keys allowed at the mapping that ``loc`` (ending in the unknown key) is in."""
-    model: Any = RobotSpec
-    for part in loc[:-1]:
-        if isinstance(part, int):
-            continue
-        fields = model.model_fields
-        name = next((n for n, f in fields.items() if (f.alias or n) == part), None)
-        if name is None:
-            return []
-        model = _model_in(fields[name].annotation)
-        if model is None:
-            return []
-    return [(f.alias or n) for n, f in model.model_fields.items()]
-
-
-def _model_in(annotation: Any) -> Any:
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    for arg in getattr(annotation, "__args__", ()) or getattr(annotation, "__metadata__", ()):
-        found = _model_in(arg)
-        if found is not None:
-            return found
-    origin = getattr(annotation, "__origin__", None)
-    return _model_in(origin) if origin is not None and origin is not annotation else None
-
-
-def _message(error: Mapping[str, Any]) -> str:
-    kind = error["type"]
-    loc = tuple(error["loc"])
-    if kind == "extra_forbidden":
-        key = str(loc[-1])
-        hint = difflib.get_close_matches(key, _allowed_keys(loc), n=1)
-        return f"unknown key {key!r}" + (f" (did you mean {hint[0]!r}?)" if hint else "")
-    if kind == "missing":
-        return "required key is missing"
-    message = str(error["msg"])
-    for prefix in ("Value error, ", "Assertion failed, "):
-        message = message.removeprefix(prefix)
-    if kind not in ("value_error",) and "input" in error and not isinstance(error["input"], dict):
-        found = repr(error["input"])
-        message += f" (found {found if len(found) <= 60 else found[:57] + '...'})"
-    return message
 
 
 def _validate(data: Any, file: str, lines: dict[str, int]) -> RobotSpec:
@@ -527,10 +444,13 @@ def _validate(data: Any, file: str, lines: dict[str, int]) -> RobotSpec:
         errors = exc.errors()
         # A misspelt key shows as "unknown" and "missing": the unknown one carries the hint.
         first = min(errors, key=lambda e: e["type"] != "extra_forbidden")
-        path = _loc_to_path(tuple(first["loc"]))
+        path = keypaths.loc_to_path(tuple(first["loc"]))
         more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
         raise SpecError(
-            _message(first) + more, file=file, key=path or None, line=_locate(lines, path)
+            keypaths.message(RobotSpec, first) + more,
+            file=file,
+            key=path or None,
+            line=keypaths.locate(lines, path),
         ) from None
     spec._source_file = file
     spec._lines = lines
