@@ -33,6 +33,7 @@ app = typer.Typer(
 class Variant(StrEnum):
     corrected = "corrected"
     paper = "paper"
+    calibrated = "calibrated"
 
 
 SpecArg = Annotated[str, typer.Argument(help="A spec file, or the name of a built-in robot.")]

@@ -22,6 +22,18 @@ from safetykit.results import MissionModel, ModelResult, SensorSensitivity
 from safetykit.spec import RobotSpec
 
 VARIANTS = ("corrected", "paper")
+"""The two variants of MODEL.md, the pair an assessment compares."""
+CALIBRATED_SWEEP_CONSTANT = 0.615
+"""Sweep constant c of the ``calibrated`` variant [-]: ``corrected`` with c in place of pi in
+Eq. 3, 5 and 6, ``D = 1 - c mu_O R (R + b_Y Pr(miss))`` (MODEL.md E2). Fitted to safetykit's
+simulator (source digest bb57a94bcc15) over the paper's whole experiment grid by the full run
+of ``safetykit reproduce`` (docs/paper-validation.md). One constant is an average there
+(chi^2/dof about 150; Exp. I alone gives 0.54, Exp. II 0.92) and it moves with the simulator's
+controller (earlier simulator versions gave 1.07 and 1.45): re-fit it when the simulator
+changes."""
+CALIBRATED_SWEEP_CONSTANT_SE = 0.20
+"""Standard error of :data:`CALIBRATED_SWEEP_CONSTANT` (inflated by sqrt(chi^2/dof)) [-]."""
+ALL_VARIANTS = (*VARIANTS, "calibrated")
 R_OVER_D_WARNING = 0.1
 """R / d above this draws a warning: the model assumes R << d (MODEL.md, validity domain)."""
 
@@ -98,19 +110,32 @@ class Validity:
 
 
 def _check_variant(variant: str) -> None:
-    if variant not in VARIANTS:
-        raise ValueError(f"unknown model variant {variant!r}; use one of {VARIANTS}")
+    if variant not in ALL_VARIANTS:
+        raise ValueError(f"unknown model variant {variant!r}; use one of {ALL_VARIANTS}")
+
+
+def sweep_constant(variant: str) -> float:
+    """The constant c of ``D = 1 - c mu_O R (R + b_Y Pr(miss))`` [-] (MODEL.md E1, E2).
+
+    pi for ``corrected``, 1 for ``paper`` (Eq. 5 as printed), the fitted
+    :data:`CALIBRATED_SWEEP_CONSTANT` for ``calibrated``.
+    """
+    _check_variant(variant)
+    return {"corrected": np.pi, "paper": 1.0}.get(variant, CALIBRATED_SWEEP_CONSTANT)
 
 
 # ----------------------------------------------------------------------------- equations
-def expected_time_perfect(d: ArrayLike, v: ArrayLike, mu_O: ArrayLike, R: ArrayLike):
+def expected_time_perfect(
+    d: ArrayLike, v: ArrayLike, mu_O: ArrayLike, R: ArrayLike, constant: float = np.pi
+):
     """Perfect-sensing expected traversal time, Eq. 3: ``T0 = (d / v) / (1 - pi mu_O R^2)``.
 
     Parameters are path length d [m], speed v [m/s], density mu_O [1/m^2], RoI radius
-    R = mu_R + r_Y [m]; returns T0 [s] (meaningful only where ``1 - pi mu_O R^2 > 0``).
+    R = mu_R + r_Y [m] and the sweep constant (pi in Eq. 3; the ``calibrated`` variant's c);
+    returns T0 [s] (meaningful only where ``1 - pi mu_O R^2 > 0``).
     """
     # R * R (not R**2) rounds exactly as Eq. 5's R * (R + 0), so Pr(miss) = 0 gives T0 exactly.
-    return (d / v) / (1.0 - np.pi * mu_O * R * R)
+    return (d / v) / (1.0 - constant * mu_O * R * R)
 
 
 def p_obstacle_yellow(mu_O: ArrayLike, mu_R: ArrayLike, R: ArrayLike, k, variant: str):
@@ -154,9 +179,10 @@ def sweep_denominator(mu_O, R, b_Y, p_miss, variant: str):
     """Eq. 5/6 denominator D [-].
 
     ``corrected`` keeps the pi of Eq. 3 (erratum E1): ``1 - pi mu_O R (R + b_Y Pr(miss))``;
-    ``paper`` as printed: ``1 - mu_O R (R + b_Y Pr(miss))``.
+    ``paper`` as printed: ``1 - mu_O R (R + b_Y Pr(miss))``; ``calibrated``: the fitted
+    :data:`CALIBRATED_SWEEP_CONSTANT` in place of pi (:func:`sweep_constant`).
     """
-    factor = np.pi if variant == "corrected" else 1.0
+    factor = sweep_constant(variant)
     return 1.0 - factor * mu_O * R * (R + b_Y * p_miss)
 
 
@@ -174,7 +200,9 @@ def expected_collisions(d, mu_O, R, p_miss, D):
 def evaluate(inputs: ModelInputs, variant: str = "corrected") -> ModelOutputs:
     """Evaluate the model (MODEL.md, Eq. 3-6) at every broadcast point of ``inputs``.
 
-    ``variant`` is ``corrected`` or ``paper``. Returns raw values everywhere with
+    ``variant`` is ``corrected``, ``paper`` or ``calibrated`` (``corrected`` with the fitted
+    sweep constant in Eq. 3, 5 and 6; its T0 uses that constant too, so Pr(miss) = 0 still
+    gives T0; its validity domain is ``corrected``'s). Returns raw values everywhere with
     ``valid`` / ``valid_perfect`` flags; where a flag is false the values are not usable and
     must not be reported as results.
     """
@@ -184,9 +212,10 @@ def evaluate(inputs: ModelInputs, variant: str = "corrected") -> ModelOutputs:
     R, b_Y = mu_R + r_Y, r_Y - r_R
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         free = 1.0 - np.pi * mu_O * R * R
-        t0 = expected_time_perfect(d, v, mu_O, R)
+        t0_constant = CALIBRATED_SWEEP_CONSTANT if variant == "calibrated" else np.pi
+        t0 = expected_time_perfect(d, v, mu_O, R, t0_constant)
         p_oy = p_obstacle_yellow(mu_O, mu_R, R, k, variant)
-        if variant == "corrected":
+        if variant != "paper":
             p_raw = p_miss_corrected(b_Y, mu_f, sigma_f)
             p_used = p_raw
         else:
@@ -307,7 +336,7 @@ def local_sensitivities(
     ----------
     inputs : model inputs; ``inputs.sigma_f`` is replaced by
         ``fused_sigma(weights, sigmas, rho, injection)`` so that value and gradient agree.
-    variant : ``corrected`` or ``paper``.
+    variant : ``corrected``, ``paper`` or ``calibrated`` (exact, like ``corrected``).
     weights : ``(n,)`` weights as the variant uses them (normalised / raw) [-].
     sigmas : ``(..., n)`` per-sensor standard deviations [m], broadcast against ``inputs``.
     rho : ``(n, n)`` correlation matrix [-].
@@ -333,9 +362,10 @@ def local_sensitivities(
     positive = sigma_f > 0
     safe = np.where(positive, sigma_f, 1.0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if variant == "corrected":
-            dt_dpm = (d / v) * np.pi * mu_O * R * b_Y / D2
-            dc_dpm = 2.0 * d * mu_O * R * out.one_minus_pi_mu_R2 / D2
+        if variant != "paper":  # corrected and calibrated: exact derivatives with c
+            c = sweep_constant(variant)
+            dt_dpm = (d / v) * c * mu_O * R * b_Y / D2
+            dc_dpm = 2.0 * d * mu_O * R * (1.0 - c * mu_O * R * R) / D2
             z = (b_Y - mu_f) / safe
             dpm_ds = np.where(positive, _normal_pdf(z) * z / safe, 0.0)
             ds_dsi = fusion.fused_sigma_gradient(w, s, rho, injection)

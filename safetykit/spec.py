@@ -246,7 +246,7 @@ class Mission(_Frozen):
 
 
 class ModelConfig(_Frozen):
-    variant: Literal["corrected", "paper"] = "corrected"
+    variant: Literal["corrected", "paper", "calibrated"] = "corrected"
 
 
 class SimulationConfig(_Frozen):

@@ -1,0 +1,410 @@
+"""The paper's six checkable claims (Sec. IV-C), judged on the reported readings; the summary.
+
+Every claim gets one verdict word per model variant, ``holds``, ``partly holds`` or ``does not
+hold`` (``not evaluated`` only when its points are missing from the grid), and the numbers it
+rests on. The rules are fixed here, before any run, and stated in :attr:`Claim.test`. Claims
+5 and 6 are about the simulated experiment (which sensor's fault costs most); the model's
+ranking is shown next to them but does not enter the verdict. :func:`validation_markdown`
+writes the claims table and the variants' errors as ``paper-validation.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+HOLDS, PARTLY, NOT, UNKNOWN = "holds", "partly holds", "does not hold", "not evaluated"
+VERDICTS = (HOLDS, PARTLY, NOT, UNKNOWN)
+TREND_RHO = 0.8
+"""Claim 3: a model series follows the simulator's when their Spearman rho is at least this."""
+RANKING_RHO = 0.6
+"""Claim 6: correlated errors rank the sensors like independent ones at this Spearman rho."""
+ROBOT_NAMES = {
+    "khepera3": "Khepera III",
+    "pioneer3dx": "Pioneer 3-DX",
+    "pioneer3at": "Pioneer 3-AT",
+}
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and what this run found.
+
+    Attributes
+    ----------
+    number : 1 to 6. text : the claim. where : its place in the paper.
+    test : the rule that decides the verdict.
+    verdict : on the ``corrected`` variant. verdict_paper : on the ``paper`` variant.
+    numbers : the evidence, in words and numbers.
+    """
+
+    number: int
+    text: str
+    where: str
+    test: str
+    verdict: str
+    verdict_paper: str
+    numbers: str
+
+
+Rows = Mapping[tuple[str, str], object]
+
+
+def spearman(a: Sequence[float], b: Sequence[float]) -> float:
+    """Spearman rank correlation; NaN for fewer than 3 pairs or a constant series."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.size < 3 or np.ptp(a) == 0 or np.ptp(b) == 0:
+        return math.nan
+    return float(stats.spearmanr(a, b).statistic)
+
+
+def _points(points, figure, reported=True):
+    return [p for p in points if p.figure == figure and (p.reported or not reported)]
+
+
+def _fmt(x: float | None, digits: int = 3) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+# ----------------------------------------------------------------------------- claims 1-4
+def _claim_1(points, rows: Rows, variant: str) -> tuple[str, str]:
+    """Model underestimates T (below the simulator's CI), less on longer paths (Fig. 4a)."""
+    chosen = _points(points, "4a")
+    if not chosen:
+        return UNKNOWN, "no Fig. 4a points"
+    under = total = 0
+    parts, shrinking = [], []
+    for robot in dict.fromkeys(p.robot for p in chosen):
+        series = []
+        for p in sorted((p for p in chosen if p.robot == robot), key=lambda p: p.x_value):
+            model, sim = rows[p.key, variant], rows[p.key, "simulator"]
+            if model.time_error_pct is None:
+                continue
+            total += 1
+            under += model.time_s < sim.time_ci95[0]
+            series.append((p.x_value, model.time_error_pct))
+        if len(series) >= 2:
+            d, e = np.array(series).T
+            shrinking.append(abs(e[-1]) < abs(e[0]) and spearman(d, np.abs(e)) < 0)
+            errs = ", ".join(f"{x:+.1f} % ({di:g} m)" for di, x in series)
+            parts.append(f"{ROBOT_NAMES.get(robot, robot)}: {errs}")
+    if not total:
+        return UNKNOWN, "no comparable Fig. 4a point"
+    a, b = under == total, bool(shrinking) and all(shrinking)
+    verdict = HOLDS if a and b else PARTLY if under >= total / 2 or any(shrinking) else NOT
+    text = (
+        f"model below the simulator's 95 % CI at {under} of {total} points; |error| shrinks "
+        f"with d for {sum(shrinking)} of {len(shrinking)} robots. " + "; ".join(parts)
+    )
+    return verdict, text
+
+
+def _claim_2(points, rows: Rows, variant: str) -> tuple[str, str]:
+    """T grows with obstacle size, in the simulator and in the model (Fig. 4b clusters)."""
+    chosen = _points(points, "4b")
+    if not chosen:
+        return UNKNOWN, "no Fig. 4b points"
+    sides = sorted({p.box_side_m for p in chosen})
+    means = {}
+    for source in ("simulator", variant):
+        values = []
+        for side in sides:
+            t = [rows[p.key, source].time_s for p in chosen if p.box_side_m == side]
+            t = [x for x in t if x is not None]
+            values.append(
+                float(np.mean(t))
+                if len(t) == sum(p.box_side_m == side for p in chosen)
+                else math.nan
+            )
+        means[source] = values
+    grows = {s: bool(np.all(np.diff(v) > 0)) for s, v in means.items()}
+    a, b = grows["simulator"], grows[variant]
+    verdict = HOLDS if a and b else PARTLY if a or b else NOT
+    text = "mean time over the counts per box side: " + "; ".join(
+        f"{s:g} m: simulator {_fmt(means['simulator'][i], 4)} s, model "
+        f"{_fmt(means[variant][i], 4)} s"
+        for i, s in enumerate(sides)
+    )
+    return verdict, f"{text}. Increasing: simulator {a}, model {b}"
+
+
+def _comparable(points, figure, rows: Rows, variant: str, metric: str):
+    """``(point, model, simulator)`` values of ``metric`` where the simulator is comparable."""
+    out = []
+    for p in sorted(_points(points, figure), key=lambda p: p.x_value):
+        model, sim = rows[p.key, variant], rows[p.key, "simulator"]
+        m, s = getattr(model, metric), getattr(sim, metric)
+        if sim.valid and not sim.censored and m is not None and s is not None:
+            out.append((p, m, s))
+    return out
+
+
+def _censored(points, figures, rows: Rows) -> int:
+    chosen = [p for f in figures for p in _points(points, f)]
+    return sum(not rows[p.key, "simulator"].valid or rows[p.key, "simulator"].censored
+               for p in chosen)  # fmt: skip
+
+
+def _claim_3(points, rows: Rows, variant: str) -> tuple[str, str]:
+    """E[T] and E[CC] under single-sensor errors follow the simulator's trend (Fig. 5, 6)."""
+    follows = evaluable = 0
+    parts = []
+    for figure, axis in (("5", "d"), ("6", "sigma")):
+        for metric, name in (("time_s", "E[T]"), ("collisions", "E[CC]")):
+            pairs = _comparable(points, figure, rows, variant, metric)
+            if len(pairs) < 3:
+                parts.append(f"Fig. {figure} {name} over {axis}: {len(pairs)} comparable points")
+                continue
+            _, m, s = zip(*pairs, strict=True)
+            rho = spearman(m, s)
+            evaluable += 1
+            follows += math.isfinite(rho) and rho >= TREND_RHO
+            parts.append(f"Fig. {figure} {name} over {axis}: rho = {_fmt(rho, 2)} "
+                         f"({len(pairs)} points)")  # fmt: skip
+    if not evaluable:
+        return UNKNOWN, "fewer than three comparable points per series: " + "; ".join(parts)
+    verdict = HOLDS if follows == evaluable == 4 else PARTLY if follows else NOT
+    censored = _censored(points, ("5", "6"), rows)
+    return verdict, (
+        f"{follows} of {evaluable} evaluable series follow (Spearman rho >= {TREND_RHO}); "
+        f"{censored} points left out (timeouts > 5 %): " + "; ".join(parts)
+    )
+
+
+def _claim_4(points, rows: Rows, variant: str) -> tuple[str, str]:
+    """E[CC] matches the simulator's mean collision count after rounding (Fig. 5b, 6b)."""
+    pairs = _comparable(points, "5", rows, variant, "collisions")
+    pairs += _comparable(points, "6", rows, variant, "collisions")
+    if not pairs:
+        return UNKNOWN, "no comparable Fig. 5 or 6 point"
+    match = sum(round(m) == round(s) for _, m, s in pairs)
+    verdict = HOLDS if match == len(pairs) else PARTLY if match >= len(pairs) / 2 else NOT
+    detail = "; ".join(
+        f"Fig. {p.figure} {p.x_label} = {p.x_value:g}: model {m:.2f}, simulator {s:.2f}"
+        for p, m, s in pairs
+    )
+    censored = _censored(points, ("5", "6"), rows)
+    return verdict, (
+        f"rounded counts equal at {match} of {len(pairs)} comparable points ({censored} left "
+        f"out, timeouts > 5 %). {detail}"
+    )
+
+
+# ----------------------------------------------------------------------------- claims 5-6
+def _extra(points, rows: Rows, source="simulator"):
+    """``{sensor: (extra time, ci or None)}`` of the points, in sensor order."""
+    out = {}
+    for p in sorted(points, key=lambda p: p.x_value):
+        row = rows[p.key, source]
+        if row.extra_time_s is not None:
+            out[p.faulty] = (row.extra_time_s, row.extra_time_ci95)
+    return out
+
+
+def _ranking(extra) -> list[str]:
+    return sorted(extra, key=lambda s: -extra[s][0])
+
+
+def _listing(extra) -> str:
+    return ", ".join(f"{s} {extra[s][0]:+.3g} s" for s in _ranking(extra))
+
+
+def _faults(points, figure, reading="band", injection=None, arena="5x5"):
+    return [
+        p for p in points
+        if p.figure == figure and p.faulty and p.sigma_reading == reading and p.arena == arena
+        and p.radius == "half-side" and (injection is None or p.injection == injection)
+    ]  # fmt: skip
+
+
+def _claim_5(points, rows: Rows) -> tuple[str, str]:
+    """ds3 and ds4 cost the most extra time when faulty (Fig. 7c), as their weights predict."""
+    extra = _extra(_faults(points, "7c"), rows)
+    if len(extra) < 3:
+        return UNKNOWN, "fewer than three Fig. 7c sensors simulated"
+    top = _ranking(extra)
+    front = {"ds3", "ds4"}
+    separated = False
+    if set(top[:2]) == front:
+        low = min(extra[s][1][0] for s in top[:2])
+        separated = low > extra[top[2]][1][1]
+    in_top = len(front & set(top[:2]))
+    verdict = HOLDS if separated else PARTLY if in_top else NOT
+    model = _ranking(_extra(_faults(points, "7c"), rows, "corrected"))
+    others = []
+    for reading in ("metres", "raw"):
+        alt = _extra(_faults(points, "7c", reading), rows)
+        if alt:
+            others.append(f"{reading} reading: top {', '.join(_ranking(alt)[:2])}")
+    text = (
+        f"simulated extra time (band reading): {_listing(extra)}; top two "
+        f"{'separated from the rest by their CIs' if separated else 'not separated by the CIs'}"
+        f"; model (corrected) ranks {', '.join(model[:3])} first"
+    )
+    return verdict, text + ("; " + "; ".join(others) if others else "")
+
+
+def _claim_6(points, rows: Rows) -> tuple[str, str]:
+    """Correlated errors rank the sensors as independent ones do, ds3 most influential."""
+    independent = _extra(_faults(points, "7c"), rows)
+    parts, verdict = [], UNKNOWN
+    for injection in ("scaling", "cholesky"):
+        extra = _extra(_faults(points, "7ab", injection=injection), rows)
+        if len(extra) < 3:
+            continue
+        top = _ranking(extra)
+        common = [s for s in extra if s in independent]
+        rho = spearman([extra[s][0] for s in common], [independent[s][0] for s in common])
+        first = top[0] == "ds3"
+        separated = first and extra["ds3"][1][0] > extra[top[1]][1][1]
+        like = math.isfinite(rho) and rho >= RANKING_RHO
+        if injection == "scaling":  # the reported injection decides the verdict
+            verdict = HOLDS if separated and like else PARTLY if first or like else NOT
+        parts.append(
+            f"{injection}: {_listing(extra)}; most influential {top[0]}"
+            f"{' (separated)' if separated else ''}; rho with independent errors {_fmt(rho, 2)}"
+        )
+    if verdict == UNKNOWN:
+        return UNKNOWN, "fewer than three Fig. 7a/b sensors simulated"
+    return verdict, "; ".join(parts)
+
+
+# ----------------------------------------------------------------------------- all
+CLAIMS = (
+    (1, "The model underestimates the traversal time, less so on longer paths.",
+     "Sec. IV-C.1, Fig. 4a",
+     "holds: the model is below the simulator's 95 % CI at every point and |error| shrinks "
+     "with d (Spearman < 0, longest < shortest) for every robot; partly: at least half below "
+     "or shrinking for one robot", _claim_1),
+    (2, "The traversal time grows with the obstacle size.", "Sec. IV-C.1, Fig. 4b",
+     "holds: the per-size mean time (over the counts) increases with the box side in both the "
+     "simulator and the model; partly: in one of them", _claim_2),
+    (3, "Under single-sensor errors E[T] and E[CC] follow the simulator's trend.",
+     "Sec. IV-C.2, Fig. 5, 6",
+     f"holds: Spearman rho(model, simulator) >= {TREND_RHO} for E[T] and E[CC] in Fig. 5 "
+     "(over d) and Fig. 6 (over sigma); partly: for some of the four", _claim_3),
+    (4, "E[CC] matches the simulated collision count after rounding.", "Sec. IV-C.2, Fig. 5b",
+     "holds: round(model) = round(simulator) at every Fig. 5 and 6 point; partly: at least "
+     "half", _claim_4),
+    (5, "A faulty ds3 or ds4 (front, highest weights) costs the most extra time.",
+     "Sec. IV-C.3, Fig. 7c",
+     "holds: the two largest simulated extra times are ds3 and ds4 and their CIs lie above "
+     "the third's; partly: one of them, or both without separation (simulator only)", None),
+    (6, "Correlated errors behave like independent ones, ds3 the most influential.",
+     "Sec. IV-C.4, Fig. 7a, b",
+     f"holds (scaling injection): ds3 has the largest extra time, separated from the "
+     f"runner-up, and rho(correlated, independent extra times) >= {RANKING_RHO}; partly: "
+     "one of the two (simulator only)", None),
+)  # fmt: skip
+
+
+def judge_claims(points, rows: Rows) -> tuple[Claim, ...]:
+    """Judge the six claims on the reported readings (``rows`` keyed (point key, source))."""
+    out = []
+    for number, text, where, test, rule in CLAIMS:
+        if rule is None:
+            verdict, numbers = (_claim_5 if number == 5 else _claim_6)(points, rows)
+            verdict_paper = verdict
+        else:
+            verdict, numbers = rule(points, rows, "corrected")
+            verdict_paper, numbers_paper = rule(points, rows, "paper")
+            numbers = f"corrected: {numbers}. paper variant: {numbers_paper}"
+        out.append(Claim(number, text, where, test, verdict, verdict_paper, numbers))
+    return tuple(out)
+
+
+# ----------------------------------------------------------------------------- Markdown
+def _md(value: float | None, digits: int = 3) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
+
+
+def validation_markdown(result) -> str:
+    """``paper-validation.md``: the claims table and the variants' errors, from the result."""
+    run, cal = result.run, result.calibration
+    kind = f"QUICK run, {run.episodes}" if run.quick else f"full run, {run.episodes}"
+    lines = [
+        "# Paper validation: model against simulator",
+        "",
+        f"Generated by `{run.command or 'safetykit reproduce'}` ({kind} episodes per point, "
+        f"seed {run.seed}, started {run.started}, {run.wall_s:.0f} s, "
+        f"{run.simulated_configurations} simulated configurations, {run.robot_steps} duty "
+        f"cycles, simulator source {run.simulator_digest or 'unknown'}). Regenerate with "
+        "`safetykit reproduce --out reports/validation` and copy "
+        "`reports/validation/paper-validation.md` here; the PDF and the CSV (one row per point "
+        "and source) are written next to it.",
+        "",
+    ]
+    if run.quick:
+        lines += ["**This summary comes from a quick run: its numbers are indicative only.**", ""]
+    lines += [
+        "## The paper's claims (Sec. IV-C)",
+        "",
+        "Judged on the reported readings by fixed rules (see the PDF); verdicts for the",
+        "`corrected` variant and for the `paper` variant as printed.",
+        "",
+        "| # | claim | corrected | paper |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {c.number} | {c.text} | {c.verdict} | {c.verdict_paper} |" for c in result.claims]
+    lines += ["", "The numbers behind each verdict:", ""]
+    lines += [f"{c.number}. *{c.where}.* {c.numbers}" for c in result.claims]
+    lines += [
+        "",
+        "## The variants' errors",
+        "",
+        "Mean |time error| in % over the comparable reported points (simulated, at most 5 %",
+        "timeouts, model in its domain), time error = (model - simulator) / simulator; the",
+        "number of points in brackets. Bias = mean signed time error over all experiments;",
+        "E[CC] = mean |model - simulator| red-zone entries per mission.",
+        "",
+        "| variant | all | Exp. I | Exp. II | Exp. III | Exp. IV | bias % | E[CC] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for variant, evaluation in (("corrected", "in-sample"), ("paper", "in-sample"),
+                                ("calibrated", "in-sample"),
+                                ("calibrated", "cross-validated")):  # fmt: skip
+        cells = {e.scope: e for e in result.errors
+                 if (e.variant, e.evaluation) == (variant, evaluation)}  # fmt: skip
+        if "all" not in cells:
+            continue
+        by_scope = [
+            f"{_md(cells[s].time_mape_pct)} ({cells[s].points})" if s in cells else "-"
+            for s in ("all", "I", "II", "III", "IV")
+        ]
+        name = variant if evaluation == "in-sample" else f"{variant}, leave-one-experiment-out"
+        lines.append(
+            f"| {name} | " + " | ".join(by_scope) + f" | {_md(cells['all'].time_bias_pct)} | "
+            f"{_md(cells['all'].collisions_mae)} |"
+        )
+    verdict = (
+        "a `calibrated` variant is warranted"
+        if cal.warranted
+        else "no constant other than pi reduces the error clearly"
+    )
+    lines += [
+        "",
+        "## The sweep constant (MODEL.md E2)",
+        "",
+        f"Fitted `D = 1 - c mu_O R (R + b_Y Pr(miss))`: c = {_md(cal.constant, 4)} +- "
+        f"{_md(cal.std_error, 2)} ({cal.points} points, chi^2/dof {_md(cal.chi2_dof)}). "
+        f"Per experiment: "
+        + ", ".join(f"Exp. {e} {_md(c)} +- {_md(s, 2)} ({n})" for e, c, s, n in cal.per_experiment)
+        + f". Leave-one-experiment-out time error {_md(cal.cv_mape_pct)} % against "
+        f"{_md(cal.corrected_mape_pct)} % for corrected. Rule: {cal.rule}. Verdict: {verdict}.",
+        "",
+        "## How the paper's ambiguities are read",
+        "",
+    ]
+    lines += [f"- **{d.topic}**: reported {d.reported}. {d.why}" for d in result.decisions]
+    lines += [
+        "- **timeouts**: the simulator's time is its mean over the episodes that reached the "
+        "goal; a point with more than 5 % timeouts is flagged and left out of the model "
+        "comparisons. Fig. 7's extra times are paired differences of restricted times "
+        "(timeouts at the timeout) against the fault-free baseline in the same worlds.",
+        "",
+    ]
+    return "\n".join(lines)

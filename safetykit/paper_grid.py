@@ -1,0 +1,394 @@
+"""The paper's experiment grid (Sec. IV, Fig. 4-7) as data, with every reading of its ambiguities.
+
+:func:`paper_grid` lists every point; :data:`DECISIONS` says how each ambiguity of the paper
+is read, which reading is *reported* (used by the claims, the fit and the headline errors)
+and why. A point is a built-in robot plus ``(path, value)`` updates of its spec
+(:meth:`~safetykit.spec.RobotSpec.with_values`) and the readings that only the model sees
+(the obstacle radius of a box). :mod:`safetykit.reproduce` runs it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from safetykit.errors import SpecError
+from safetykit.spec import RobotSpec, load_spec
+
+KHEPERA_BAND = 0.086 - 0.026
+"""Khepera III yellow band b_Y [m] (Table I)."""
+RAW_IR_UNIT_M = (0.0945 - 0.0855) / (101 - 78)
+"""One raw Khepera III infrared unit in metres at the yellow-zone edge (r_Y = 0.086 m): the
+slope of the Webots lookup table between 0.0855 m -> 101 and 0.0945 m -> 78 (robots.md),
+about 0.39 mm. Reading "raw" of MODEL.md E14."""
+SIGMA_READINGS = {"band": 2.0 * KHEPERA_BAND, "metres": 1.0, "raw": RAW_IR_UNIT_M}
+"""The paper's Khepera III "sigma = 1" in metres under each reading (E14): ``band`` keeps the
+severity of the Pioneer's Exp. II, sigma / b_Y = 1 m / 0.5 m = 2 (reported); ``metres`` is
+literal; ``raw`` is one raw infrared unit."""
+ARENAS = {"5x5": (5.0, 5.0), "25x25": (25.0, 25.0)}
+RADIUS_FACTORS = {"half-side": 0.5, "half-diagonal": math.sqrt(0.5)}
+"""Obstacle mean radius of a box of side s, as a multiple of s, under each reading."""
+CIRCULANT_ROW = (1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8)
+"""The paper's Khepera III correlation, first row of the circulant matrix (MODEL.md)."""
+KHEPERA_SENSORS = tuple(f"ds{i}" for i in range(9))
+
+
+@dataclass(frozen=True)
+class Decision:
+    """How one ambiguity of the paper is read: the readings run and the one reported."""
+
+    topic: str
+    readings: tuple[str, ...]
+    reported: str
+    why: str
+
+
+DECISIONS = (
+    Decision(
+        "arena (MODEL.md E12)",
+        ("5x5 (25 m^2)", "25x25 (25 m x 25 m)"),
+        "5x5 for Khepera III, 25x25 for the Pioneers",
+        "At 25 m^2 every Pioneer setup is outside the model's domain (1 - pi mu_O R^2 < 0) and "
+        "its missions do not fit the arena; at 25 m x 25 m the Khepera III meets almost no "
+        "obstacle. The other reading is run side by side; Pioneer points at 5x5 are listed as "
+        "outside the model's domain and not simulated.",
+    ),
+    Decision(
+        "obstacle radius of a box (Exp. I)",
+        ("half-side s/2", "half-diagonal s/sqrt(2)"),
+        "half-side s/2",
+        "safetykit's spec convention (MODEL.md mu_R). The circumscribed radius is the other "
+        "reading; it changes only the model (the simulated boxes are the same), so both model "
+        "readings are compared with one simulation.",
+    ),
+    Decision(
+        "units of the Khepera III sigma = 1 (MODEL.md E14; Exp. III, IV)",
+        tuple(f"{k} ({v:.3g} m)" for k, v in SIGMA_READINGS.items()),
+        f"band (sigma = 2 b_Y = {SIGMA_READINGS['band']:.3g} m)",
+        "Chosen before any run, on physical grounds: 1 m literally is twice the 0.5 m sensor "
+        "range (readings saturate at 0 or the range), one raw infrared unit is 0.39 mm (far "
+        "below the 60 mm yellow band, no effect possible); 2 b_Y gives the Khepera the "
+        "severity sigma / b_Y = 2 of the Pioneer's Exp. II. All three are run.",
+    ),
+    Decision(
+        "correlated injection (MODEL.md E11; Exp. IV)",
+        ("scaling: e_j = C[p, j] eps", "cholesky: sigma_j = C[p, j] sigma, E_c = L E"),
+        "scaling",
+        "The paper's own worked description (ds1 gets 0.8 eps, ds2 0.6 eps, ...) is exactly "
+        "safetykit's scaling injection with only the primary sensor noisy. The Cholesky "
+        "reading gives sensor j the marginal sigma C[p, j] sigma and correlates the errors "
+        "through L; it is run side by side.",
+    ),
+    Decision(
+        "path lengths (Exp. I, II)",
+        ("Khepera III 2, 3, 4, 5 m", "Pioneers 5, 10, 15, 20 m"),
+        "as listed; Fig. 4b, 6 and 7 at the specs' first missions (3 m Khepera, 10 m Pioneer)",
+        "The paper gives no lengths. A straight 5 m path is about the longest that fits the "
+        "Khepera's 5 m x 5 m arena kept clear of the walls.",
+    ),
+)
+
+
+# ----------------------------------------------------------------------------- the grid
+@dataclass(frozen=True)
+class GridPoint:
+    """One point of the experiment grid: a robot configuration and how it is read.
+
+    Attributes
+    ----------
+    key : unique id, e.g. ``I-a/pioneer3dx/d=10/arena=25x25/r=half-side``.
+    experiment : ``I``, ``II``, ``III`` or ``IV``. figure : ``4a``, ``4b``, ``5``, ``6``,
+        ``7ab`` (Exp. IV) or ``7c`` (Exp. III).
+    robot : built-in robot name. updates : ``(path, value)`` pairs for
+        :meth:`RobotSpec.with_values`.
+    group, x_label, x_value : where the point sits in its figure (a cluster, an axis).
+    arena, radius, sigma_reading, injection : the readings (``none`` where not applicable).
+    faulty : the faulty (primary) sensor, or ``None``.
+    box_side_m : box side s [m]; the model's mu_R is ``RADIUS_FACTORS[radius] * s``.
+    baseline : key of the fault-free point whose time the extra time is measured from.
+    reported : every reading of this point is the reported one.
+    """
+
+    key: str
+    experiment: str
+    figure: str
+    robot: str
+    updates: tuple[tuple[str, Any], ...]
+    group: str
+    x_label: str
+    x_value: float
+    arena: str
+    radius: str
+    sigma_reading: str
+    injection: str
+    faulty: str | None
+    box_side_m: float
+    baseline: str | None
+    reported: bool
+
+    @property
+    def perfect(self) -> bool:
+        """Perfect sensing (Exp. I): the model's time is Eq. 3's T0 in every variant."""
+        return self.faulty is None and self.sigma_reading == "none"
+
+    @property
+    def density(self) -> float:
+        """mu_O of the point's own arena [1/m^2] (the model's input)."""
+        updates = dict(self.updates)
+        arena = updates["environment.arena"]
+        return updates["environment.obstacles.count"] / (arena["width"] * arena["height"])
+
+    @property
+    def sim_key(self) -> str:
+        """Identity of the simulated configuration (the radius reading is the model's only)."""
+        return f"{self.robot}|{self.updates!r}"
+
+
+def _environment(arena: str, count: int, side: float) -> tuple[tuple[str, Any], ...]:
+    width, height = ARENAS[arena]
+    return (
+        ("environment.arena", {"width": width, "height": height}),
+        ("environment.obstacles.count", count),
+        ("environment.obstacles.side", side),
+    )
+
+
+def _point(experiment, figure, robot, updates, *, group, x_label, x_value, arena, side,
+           radius="half-side", sigma_reading="none", injection="independent", faulty=None,
+           baseline=None, reported_arena, reported_sigma="band") -> GridPoint:  # fmt: skip
+    reported = (
+        arena == reported_arena
+        and radius == "half-side"
+        and sigma_reading in ("none", reported_sigma)
+        and injection in ("independent", "scaling")
+    )
+    what = faulty if x_label == "faulty" and faulty else f"{x_label}={x_value:g}"
+    label = "" if group in ("", robot) else group
+    parts = [f"fig{figure}", robot, label, what, f"arena={arena}", f"r={radius}"]
+    if sigma_reading != "none":
+        parts.append(f"sigma={sigma_reading}")
+    if injection != "independent":
+        parts.append(f"inj={injection}")
+    parts = [part for part in parts if part]
+    return GridPoint(
+        key="/".join(parts), experiment=experiment, figure=figure, robot=robot,
+        updates=tuple(updates), group=group, x_label=x_label, x_value=float(x_value),
+        arena=arena, radius=radius, sigma_reading=sigma_reading, injection=injection,
+        faulty=faulty, box_side_m=side, baseline=baseline, reported=reported,
+    )  # fmt: skip
+
+
+def _length(d: float) -> tuple[tuple[str, Any], ...]:
+    return (("missions", [{"length": float(d)}]),)
+
+
+def _experiment_1() -> list[GridPoint]:
+    """Fig. 4a (three robots, 20 boxes of 0.6 m, path lengths) and 4b (Khepera III sizes)."""
+    points = []
+    robots = {
+        "khepera3": ("5x5", (2.0, 3.0, 4.0, 5.0)),
+        "pioneer3dx": ("25x25", (5.0, 10.0, 15.0, 20.0)),
+        "pioneer3at": ("25x25", (5.0, 10.0, 15.0, 20.0)),
+    }
+    for robot, (home, lengths) in robots.items():
+        for arena in ARENAS:
+            for radius in RADIUS_FACTORS:
+                for d in lengths:
+                    updates = _environment(arena, 20, 0.6) + _length(d)
+                    points.append(_point("I", "4a", robot, updates, group=robot, x_label="d",
+                                         x_value=d, arena=arena, side=0.6, radius=radius,
+                                         reported_arena=home))  # fmt: skip
+    for arena in ARENAS:
+        for radius in RADIUS_FACTORS:
+            for side in (0.2, 0.4, 0.6, 0.8):
+                for count in (5, 10, 15, 20):
+                    updates = _environment(arena, count, side) + _length(3.0)
+                    points.append(_point("I", "4b", "khepera3", updates, group=f"s={side:g}",
+                                         x_label="n", x_value=count, arena=arena, side=side,
+                                         radius=radius, reported_arena="5x5"))  # fmt: skip
+    return points
+
+
+def _experiment_2() -> list[GridPoint]:
+    """Fig. 5 (Pioneer 3-DX, sigma 1 m, path lengths) and Fig. 6 (sigma 0.1 to 0.5 m)."""
+    points = []
+    for arena in ARENAS:
+        for d in (5.0, 10.0, 15.0, 20.0):
+            updates = _environment(arena, 20, 0.6) + _length(d)
+            updates += (("sensors[0].error.sigma", 1.0),)
+            points.append(_point("II", "5", "pioneer3dx", updates, group="", x_label="d",
+                                 x_value=d, arena=arena, side=0.6,
+                                 sigma_reading="metres", faulty="kinect",
+                                 reported_arena="25x25", reported_sigma="metres"))  # fmt: skip
+        for sigma in (0.1, 0.2, 0.3, 0.4, 0.5):
+            updates = _environment(arena, 15, 0.4) + _length(10.0)
+            updates += (("sensors[0].error.sigma", sigma),)
+            points.append(_point("II", "6", "pioneer3dx", updates, group="", x_label="sigma",
+                                 x_value=sigma, arena=arena, side=0.4,
+                                 sigma_reading="metres", faulty="kinect",
+                                 reported_arena="25x25", reported_sigma="metres"))  # fmt: skip
+    return points
+
+
+def _khepera_fault(experiment, figure, arena, reading, injection, primary, baseline) -> GridPoint:
+    sigma = SIGMA_READINGS[reading]
+    updates = _environment(arena, 15, 0.4) + _length(3.0)
+    p = KHEPERA_SENSORS.index(primary)
+    if injection == "independent":
+        sigmas = [sigma if i == p else 0.0 for i in range(9)]
+    elif injection == "scaling":
+        sigmas = [sigma if i == p else 0.0 for i in range(9)]
+        updates += (("fusion.injection", "scaling"),)
+    else:  # cholesky: sensor j's marginal sigma fades with its correlation to the primary
+        sigmas = [sigma * CIRCULANT_ROW[(j - p) % 9] for j in range(9)]
+        updates += (("fusion.injection", "cholesky"),)
+    if injection == "independent":
+        updates += (("fusion.correlation", "independent"),)
+    updates += tuple((f"sensors[{i}].error.sigma", float(s)) for i, s in enumerate(sigmas))
+    return _point(experiment, figure, "khepera3", updates, group=injection, x_label="faulty",
+                  x_value=p, arena=arena, side=0.4, sigma_reading=reading, injection=injection,
+                  faulty=primary, baseline=baseline, reported_arena="5x5")  # fmt: skip
+
+
+def _experiments_3_4() -> list[GridPoint]:
+    """Fig. 7c (one faulty sensor at a time) and Fig. 7a, b (correlated errors), Khepera III."""
+    points = []
+    for arena in ARENAS:
+        base = _point("III", "7c", "khepera3", _environment(arena, 15, 0.4) + _length(3.0),
+                      group="baseline", x_label="faulty", x_value=-1, arena=arena, side=0.4,
+                      reported_arena="5x5")  # fmt: skip
+        points.append(base)
+        readings = SIGMA_READINGS if arena == "5x5" else {"band": SIGMA_READINGS["band"]}
+        for reading in readings:
+            for sensor in KHEPERA_SENSORS:
+                points.append(_khepera_fault("III", "7c", arena, reading, "independent",
+                                             sensor, base.key))  # fmt: skip
+            for injection in ("scaling", "cholesky"):
+                for sensor in KHEPERA_SENSORS:
+                    points.append(_khepera_fault("IV", "7ab", arena, reading, injection,
+                                                 sensor, base.key))  # fmt: skip
+    return points
+
+
+def paper_grid() -> tuple[GridPoint, ...]:
+    """Every point of the paper's Sec. IV experiments, under every reading (:data:`DECISIONS`).
+
+    Exp. I: Fig. 4a, three robots x path lengths, 20 boxes of 0.6 m; Fig. 4b, Khepera III x box
+    sides 0.2-0.8 m x counts 5-20 at d = 3 m. Exp. II: Pioneer 3-DX, Kinect sigma 1 m x path
+    lengths (Fig. 5, 20 boxes of 0.6 m) and sigma 0.1-0.5 m at d = 10 m (Fig. 6, 15 boxes of
+    0.4 m). Exp. III: Khepera III, each sensor faulty in turn (Fig. 7c). Exp. IV: each sensor
+    primary with correlated errors, both injections (Fig. 7a, b). Exp. III and IV: 15 boxes of
+    0.4 m, d = 3 m. Returns the points in a fixed order; keys are unique.
+    """
+    points = _experiment_1() + _experiment_2() + _experiments_3_4()
+    keys = [p.key for p in points]
+    if len(set(keys)) != len(keys):  # a programming error in the grid, not user input
+        raise RuntimeError("duplicate keys in the experiment grid")
+    return tuple(points)
+
+
+def point_spec(point: GridPoint, base: RobotSpec | None = None) -> RobotSpec:
+    """The validated spec of one grid point (the built-in robot with the point's updates).
+
+    Raises
+    ------
+    SpecError
+        The point's configuration is not a valid spec (e.g. its mission does not fit the arena).
+    """
+    base = base or load_spec(point.robot)
+    return base.with_values(dict(point.updates))
+
+
+def model_spec(point: GridPoint, base: RobotSpec) -> tuple[RobotSpec | None, RobotSpec]:
+    """``(spec to simulate or None, spec to model)`` of a point.
+
+    A point whose mission does not fit its arena (a Pioneer at 25 m^2) cannot be simulated;
+    the model still is: its spec then keeps the robot's own arena, and the model's mu_O is
+    set from the point's arena (:attr:`GridPoint.density`).
+    """
+    try:
+        spec = point_spec(point, base)
+        return spec, spec
+    except SpecError:
+        updates = dict(point.updates)
+        updates["environment.arena"] = base.environment.arena.model_dump()
+        return None, base.with_values(updates)
+
+
+# ----------------------------------------------------------------------------- readings
+_EXPERIMENTS = ("I", "II", "III", "IV")
+
+
+@dataclass(frozen=True)
+class ReadingError:
+    """How one reading of an ambiguity fares (points, domain, simulated, corrected error)."""
+
+    topic: str
+    reading: str
+    reported: bool
+    points: int
+    model_invalid: int
+    simulated: int
+    censored: int
+    corrected_mape_pct: float | None
+    paper_mape_pct: float | None
+
+
+READING_FIELDS = {"arena": "arena", "radius": "radius", "sigma units": "sigma_reading",
+                  "injection": "injection"}  # fmt: skip
+
+
+def reported_reading(p: GridPoint, field: str) -> str:
+    """The reported value of one reading ``field`` for point ``p`` (:data:`DECISIONS`)."""
+    if field == "arena":
+        return "5x5" if p.robot == "khepera3" else "25x25"
+    if field == "radius":
+        return "half-side"
+    if field == "sigma_reading":
+        return (
+            "none" if p.sigma_reading == "none" else "band" if p.robot == "khepera3" else "metres"
+        )
+    return "independent" if p.injection == "independent" else "scaling"
+
+
+def reading_errors(points, rows, sims) -> tuple[ReadingError, ...]:
+    """Each reading of each ambiguity, with every other reading held at the reported one."""
+    scope = {"radius": ("I",), "sigma units": ("III", "IV"), "injection": ("IV",)}
+    out = []
+    for topic, field in READING_FIELDS.items():
+        groups: dict[str, list[GridPoint]] = {}
+        for p in points:
+            if (
+                p.experiment not in scope.get(topic, _EXPERIMENTS)
+                or p.sigma_reading == "none"
+                and (topic == "sigma units")
+            ):
+                continue
+            others = [f for f in READING_FIELDS.values() if f != field]
+            if all(getattr(p, f) == reported_reading(p, f) for f in others):
+                reading = getattr(p, field)
+                if topic == "arena":
+                    family = "Khepera III" if p.robot == "khepera3" else "Pioneers"
+                    reading = f"{family} {reading}"
+                groups.setdefault(reading, []).append(p)
+        for reading, chosen in groups.items():
+            out.append(_reading(topic, reading, chosen, rows, sims))
+    return tuple(out)
+
+
+def _reading(topic, reading, chosen, rows, sims) -> ReadingError:
+    def mape(source: str) -> float | None:
+        e = [rows[p.key, source].time_error_pct for p in chosen]
+        e = [abs(x) for x in e if x is not None]
+        return float(np.mean(e)) if e else None
+
+    return ReadingError(
+        topic=topic, reading=reading, reported=all(p.reported for p in chosen),
+        points=len(chosen), model_invalid=sum(not rows[p.key, "corrected"].valid for p in chosen),
+        simulated=sum(sims[p.key].valid for p in chosen),
+        censored=sum(sims[p.key].censored for p in chosen),
+        corrected_mape_pct=mape("corrected"), paper_mape_pct=mape("paper"),
+    )  # fmt: skip

@@ -1,0 +1,377 @@
+"""Reproduce the paper's experiments (Sec. IV, Fig. 4-7): model against simulator, point by point.
+
+The experiment grid is data (:mod:`safetykit.paper_grid`); :func:`run_validation` simulates
+every distinct configuration once, evaluates both model variants (and the ``calibrated`` sweep
+constant fitted to this run, :mod:`safetykit.calibration`) at every point, judges the paper's
+claims (:mod:`safetykit.paper_claims`) and returns one frozen :class:`ValidationResult` that
+the report, the CSV and the Markdown summary only read.
+
+Where the paper is ambiguous, every reading is a point of its own and exactly one reading per
+ambiguity is *reported* (used by the claims, the fit and the headline errors); the others are
+shown side by side (``paper_grid.DECISIONS``). Every point shares one seed, so episode ``i``
+of two points with the same arena, obstacles and path length drives through the same world:
+extra times of a faulty sensor are paired differences against the fault-free baseline.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import logging
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from safetykit.paper_grid import DECISIONS, Decision, GridPoint, model_spec, paper_grid
+from safetykit.spec import RobotSpec, load_spec
+
+log = logging.getLogger(__name__)
+
+FULL_EPISODES = 1000
+"""Episodes per simulated point in the full run (the paper ran 10)."""
+QUICK_EPISODES = 100
+"""Episodes per simulated point in ``--quick``."""
+Z95 = 1.959963984540054
+"""Two-sided 95 % standard normal quantile."""
+CENSORED_LIMIT = 0.05
+"""A simulated point with more timed-out episodes than this fraction is *censored*: the mean
+time of the episodes that arrived describes only the easier worlds, and collision counts of
+timed-out episodes cover more than one mission, so the point is shown (flagged) but left out
+of the model comparisons (errors, fit, claims 1, 3 and 4). Fixed before any run."""
+
+#: A progress reporter: called with a stage name and its total, returns an ``advance(n)``.
+ProgressFactory = Callable[[str, int], Callable[[int], None]]
+
+
+# ----------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class SourceRow:
+    """One source's numbers at one grid point (a row of ``paper-validation.csv``).
+
+    Attributes
+    ----------
+    point : the :attr:`GridPoint.key`. source : ``simulator``, ``corrected``, ``paper`` or
+        ``calibrated``.
+    valid : the model is inside its validity domain / the point was simulated.
+    censored : (simulator) more than :data:`CENSORED_LIMIT` of the episodes timed out.
+    note : why a value is missing, or what to be careful of.
+    time_s, time_ci95 : mean traversal time [s] (model: T0 of Eq. 3 at perfect sensing, else
+        E[T] of Eq. 5) and the simulator's 95 % CI.
+    collisions, collisions_ci95 : mean red-zone entries per mission [-] and CI.
+    extra_time_s, extra_time_ci95 : time over the fault-free baseline [s] (Exp. III, IV;
+        simulator: paired per-episode differences).
+    p_miss : model miss probability [-]. success_rate, timeouts, episodes : simulator only.
+    time_error_pct : (model - simulator) / simulator x 100 [%], the paper's inset.
+    collisions_error : model - simulator [-].
+    """
+
+    point: str
+    source: str
+    valid: bool
+    censored: bool
+    note: str
+    time_s: float | None
+    time_ci95: tuple[float, float] | None
+    collisions: float | None
+    collisions_ci95: tuple[float, float] | None
+    extra_time_s: float | None
+    extra_time_ci95: tuple[float, float] | None
+    p_miss: float | None
+    success_rate: float | None
+    timeouts: int | None
+    episodes: int | None
+    time_error_pct: float | None
+    collisions_error: float | None
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """Provenance of one validation run."""
+
+    started: str
+    seed: int
+    episodes: int
+    quick: bool
+    wall_s: float
+    robot_steps: int
+    simulated_configurations: int
+    command: str
+    simulator_digest: str = ""
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """Everything one ``safetykit reproduce`` run found; the report and files only read it.
+
+    ``calibration`` is a :class:`safetykit.calibration.Calibration`, ``errors`` a tuple of
+    :class:`safetykit.calibration.VariantError`, ``readings`` of
+    :class:`safetykit.calibration.ReadingError`, ``claims`` of
+    :class:`safetykit.calibration.Claim`.
+    """
+
+    points: tuple[GridPoint, ...]
+    rows: tuple[SourceRow, ...]
+    calibration: Any
+    errors: tuple[Any, ...]
+    readings: tuple[Any, ...]
+    claims: tuple[Any, ...]
+    decisions: tuple[Decision, ...]
+    run: RunSummary
+
+    def row(self, point: str, source: str) -> SourceRow:
+        """The row of one point and source."""
+        for row in self.rows:
+            if row.point == point and row.source == source:
+                return row
+        raise KeyError((point, source))
+
+
+# ----------------------------------------------------------------------------- simulation
+@dataclass(frozen=True)
+class SimOutcome:
+    """One simulated configuration: the simulator's summary and the per-episode times.
+
+    ``mission`` is the :class:`~safetykit.results.MissionSimulation` of its only mission, or
+    ``None`` when the configuration could not be simulated (``note`` says why).
+    """
+
+    mission: Any | None
+    note: str
+    robot_steps: int
+
+
+def _simulate_configurations(
+    points: tuple[GridPoint, ...],
+    specs: Mapping[str, RobotSpec | None],
+    *,
+    seed: int,
+    episodes: int,
+    workers: int | None,
+    progress: ProgressFactory | None,
+) -> dict[str, SimOutcome]:
+    """Simulate every distinct configuration once (same seed: common random numbers)."""
+    from safetykit.errors import DomainError
+    from safetykit.sim import simulate
+
+    unique = {}
+    for point in points:
+        unique.setdefault(point.sim_key, specs[point.key])
+    advance = progress("simulator", episodes * len(unique)) if progress else None
+    outcomes = {}
+    for key, spec in unique.items():
+        if spec is None:
+            note = "not simulated: the mission does not fit this arena"
+            outcomes[key] = SimOutcome(None, note, 0)
+            if advance:
+                advance(episodes)
+            continue
+        try:
+            result = simulate(spec, seed=seed, episodes=episodes, workers=workers,
+                              keep_trajectories=0, progress=_ticks(advance))  # fmt: skip
+        except DomainError as exc:
+            outcomes[key] = SimOutcome(None, f"not simulated: {exc}", 0)
+            if advance:
+                advance(episodes)
+            continue
+        outcomes[key] = SimOutcome(result.missions[0], "", int(result.robot_steps))
+    return outcomes
+
+
+def _ticks(advance: Callable[[int], None] | None) -> Callable[[int], None] | None:
+    """Turn the simulator's "episodes finished so far" calls into increments for ``advance``."""
+    if advance is None:
+        return None
+    done = [0]
+
+    def report(finished: int) -> None:
+        advance(finished - done[0])
+        done[0] = finished
+
+    return report
+
+
+def mean_ci(samples: np.ndarray) -> tuple[float, tuple[float, float]]:
+    """Mean of ``(episodes,)`` samples and its 95 % normal confidence interval."""
+    values = np.asarray(samples, dtype=float)
+    mean = float(values.mean())
+    half = Z95 * float(values.std(ddof=1)) / math.sqrt(values.size) if values.size > 1 else 0.0
+    return mean, (mean - half, mean + half)
+
+
+def restricted_times(mission: Any) -> np.ndarray:
+    """Per-episode times with every timeout at the timeout, ``(episodes,)`` [s].
+
+    Their mean is the restricted mean traversal time (horizon: the timeout), an unbiased
+    statistic under censoring at a fixed horizon; differences of two configurations over the
+    same episodes (same worlds) are paired.
+    """
+    return np.minimum(np.asarray(mission.times_s, dtype=float), float(mission.timeout_s))
+
+
+def simulator_row(point: GridPoint, outcome: SimOutcome, base: SimOutcome | None) -> SourceRow:
+    """The simulator's row of one point.
+
+    ``time_s`` is the simulator's own mean over the episodes that reached the goal, with its
+    bootstrap CI; collisions are over every episode. ``extra_time_s`` is the paired difference
+    of restricted mean times against ``base`` (:func:`restricted_times`).
+    """
+    mission = outcome.mission
+    if mission is None:
+        return SourceRow(point.key, "simulator", False, False, outcome.note, *([None] * 12))
+    censored = mission.timeouts > CENSORED_LIMIT * mission.episodes
+    extra = extra_ci = None
+    if base is not None and base.mission is not None:
+        extra, extra_ci = mean_ci(restricted_times(mission) - restricted_times(base.mission))
+    note = ""
+    if censored:
+        note = (
+            f"{mission.timeouts} of {mission.episodes} episodes timed out at "
+            f"{mission.timeout_s:.4g} s: not compared with the model"
+        )
+    return SourceRow(
+        point=point.key, source="simulator", valid=mission.time_mean_s is not None,
+        censored=censored, note=note, time_s=mission.time_mean_s,
+        time_ci95=None if mission.time_ci95 is None else tuple(mission.time_ci95),
+        collisions=mission.collisions_mean, collisions_ci95=tuple(mission.collisions_ci95),
+        extra_time_s=extra, extra_time_ci95=extra_ci, p_miss=None,
+        success_rate=mission.success_rate, timeouts=mission.timeouts,
+        episodes=mission.episodes, time_error_pct=None, collisions_error=None,
+    )  # fmt: skip
+
+
+def simulator_digest() -> str:
+    """First 12 hex digits of the sha256 of the simulator's source files (provenance)."""
+    import hashlib
+
+    from safetykit import sim
+
+    digest = hashlib.sha256()
+    for path in sorted(Path(sim.__file__).parent.glob("*.py")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+# ----------------------------------------------------------------------------- the run
+def run_validation(
+    points: tuple[GridPoint, ...] | None = None,
+    *,
+    seed: int = 0,
+    episodes: int = FULL_EPISODES,
+    quick: bool = False,
+    workers: int | None = None,
+    progress: ProgressFactory | None = None,
+    command: str = "",
+) -> ValidationResult:
+    """Run the validation study: simulate, evaluate every model variant, fit, judge the claims.
+
+    Parameters
+    ----------
+    points : the grid (default :func:`paper_grid`).
+    seed : seed of every simulated episode (one seed for all points: common random numbers).
+    episodes : simulated episodes per distinct configuration.
+    quick : recorded in the result (a quick run is labelled as such everywhere).
+    workers : simulator processes (default: the simulator's).
+    progress : optional progress reporter (one ``simulator`` stage, one tick per episode).
+    command : the command line, for the record.
+    """
+    from safetykit import calibration
+
+    start = time.time()
+    started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(start))
+    points = tuple(points if points is not None else paper_grid())
+    bases = {robot: load_spec(robot) for robot in sorted({p.robot for p in points})}
+    resolved = {p.key: model_spec(p, bases[p.robot]) for p in points}
+    sim_specs = {k: v[0] for k, v in resolved.items()}
+    outcomes = _simulate_configurations(
+        points, sim_specs, seed=seed, episodes=episodes, workers=workers, progress=progress
+    )
+    by_key = {p.key: p for p in points}
+    sim_rows = {}
+    for p in points:
+        base = outcomes[by_key[p.baseline].sim_key] if p.baseline in by_key else None
+        sim_rows[p.key] = simulator_row(p, outcomes[p.sim_key], base)
+    analysis = calibration.analyse(points, {k: v[1] for k, v in resolved.items()}, sim_rows)
+    run = RunSummary(
+        started=started, seed=seed, episodes=episodes, quick=quick,
+        wall_s=round(time.time() - start, 1),
+        robot_steps=sum(o.robot_steps for o in outcomes.values()),
+        simulated_configurations=sum(o.mission is not None for o in outcomes.values()),
+        command=command, simulator_digest=simulator_digest(),
+    )  # fmt: skip
+    return ValidationResult(
+        points=points, rows=analysis.rows, calibration=analysis.calibration,
+        errors=analysis.errors, readings=analysis.readings, claims=analysis.claims,
+        decisions=DECISIONS, run=run,
+    )  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- CSV
+CSV_COLUMNS = (
+    "experiment", "figure", "point", "robot", "reported", "arena", "radius", "sigma_reading",
+    "injection", "faulty", "group", "x_label", "x_value", "path_length_m", "obstacles",
+    "box_side_m", "source", "valid", "censored", "time_s", "time_ci_low", "time_ci_high",
+    "time_error_pct", "collisions", "collisions_ci_low", "collisions_ci_high",
+    "collisions_error", "extra_time_s", "extra_time_ci_low", "extra_time_ci_high", "p_miss",
+    "success_rate", "timeouts", "episodes", "note",
+)  # fmt: skip
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return "" if not math.isfinite(value) else f"{value:.6g}"
+    return str(value)
+
+
+def validation_csv(result: ValidationResult) -> str:
+    """``paper-validation.csv``: one row per grid point and source, :data:`CSV_COLUMNS`."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    points = {p.key: p for p in result.points}
+    for row in result.rows:
+        p = points[row.point]
+        updates = dict(p.updates)
+        ci = {
+            name: getattr(row, f"{name}_ci95") or (None, None)
+            for name in ("time", "collisions", "extra_time")
+        }
+        values = (
+            p.experiment, p.figure, p.key, p.robot, p.reported, p.arena, p.radius,
+            p.sigma_reading, p.injection, p.faulty, p.group, p.x_label, p.x_value,
+            updates["missions"][0]["length"], updates["environment.obstacles.count"],
+            p.box_side_m, row.source, row.valid, row.censored, row.time_s, *ci["time"],
+            row.time_error_pct, row.collisions, *ci["collisions"], row.collisions_error,
+            row.extra_time_s, *ci["extra_time"], row.p_miss, row.success_rate, row.timeouts,
+            row.episodes, row.note,
+        )  # fmt: skip
+        writer.writerow([_cell(v) for v in values])
+    return buffer.getvalue()
+
+
+# ----------------------------------------------------------------------------- files
+def write_outputs(result: ValidationResult, folder: Path) -> list[Path]:
+    """Render, then write ``paper-validation.{pdf,csv,md}`` atomically; the paths written.
+
+    Everything is rendered before the first byte is written, so a failure writes nothing.
+    """
+    from safetykit.paper_claims import validation_markdown
+    from safetykit.report.validation_figures import validation_pdf
+    from safetykit.results import write_atomic
+
+    payloads = {
+        folder / "paper-validation.csv": validation_csv(result).encode("utf-8"),
+        folder / "paper-validation.md": validation_markdown(result).encode("utf-8"),
+        folder / "paper-validation.pdf": validation_pdf(result),
+    }
+    for path, payload in payloads.items():
+        write_atomic(path, payload)
+    return sorted(payloads)
