@@ -70,18 +70,6 @@ def versions() -> dict[str, str]:
     return found
 
 
-def cumulative(advance: Callable[[int], None]) -> Callable[[int], None]:
-    """Adapt an ``advance(increment)`` to the simulator's ``progress(done_so_far)``."""
-    done = 0
-
-    def report(total_done: int) -> None:
-        nonlocal done
-        advance(total_done - done)
-        done = total_done
-
-    return report
-
-
 def display_path(spec: RobotSpec) -> str:
     """The spec's path as given, or ``robots/<name>.yaml`` for a built-in robot.
 
@@ -142,7 +130,7 @@ def assess(
         episodes = options.episodes_for(spec)
         advance = None
         if progress is not None:
-            advance = cumulative(progress("simulation", episodes * len(spec.missions)))
+            advance = progress("simulation", episodes * len(spec.missions))
         simulation = timed(
             "simulation",
             simulate,

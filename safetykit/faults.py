@@ -28,19 +28,11 @@ def mission_subset(spec: RobotSpec, missions: Sequence[int]) -> RobotSpec:
 
 
 def run_simulator(spec, *, seed: int, episodes: int, sigmas=None, workers=None, advance=None):
-    """One ``simulate`` call keeping no trajectories; ``advance(n)`` receives increments,
-    while ``simulate`` reports the cumulative number of finished episodes."""
+    """One ``simulate`` call keeping no trajectories; ``advance(n)`` receives increments."""
     from safetykit.sim import simulate
 
-    done = 0
-
-    def report(finished: int) -> None:
-        nonlocal done
-        advance(finished - done)
-        done = finished
-
     return simulate(spec, seed=seed, episodes=episodes, workers=workers, sigmas=sigmas,
-                    keep_trajectories=0, progress=None if advance is None else report)  # fmt: skip
+                    keep_trajectories=0, progress=advance)  # fmt: skip
 
 
 def fault_sigmas(rho: np.ndarray, sigma: float, injection: str, correlated: bool) -> np.ndarray:

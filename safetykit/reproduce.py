@@ -172,7 +172,7 @@ def _simulate_configurations(
             continue
         try:
             result = simulate(spec, seed=seed, episodes=episodes, workers=workers,
-                              keep_trajectories=0, progress=_ticks(advance))  # fmt: skip
+                              keep_trajectories=0, progress=advance)  # fmt: skip
         except DomainError as exc:
             outcomes[key] = SimOutcome(None, f"not simulated: {exc}", 0)
             if advance:
@@ -180,19 +180,6 @@ def _simulate_configurations(
             continue
         outcomes[key] = SimOutcome(result.missions[0], "", int(result.robot_steps))
     return outcomes
-
-
-def _ticks(advance: Callable[[int], None] | None) -> Callable[[int], None] | None:
-    """Turn the simulator's "episodes finished so far" calls into increments for ``advance``."""
-    if advance is None:
-        return None
-    done = [0]
-
-    def report(finished: int) -> None:
-        advance(finished - done[0])
-        done[0] = finished
-
-    return report
 
 
 def mean_ci(samples: np.ndarray) -> tuple[float, tuple[float, float]]:

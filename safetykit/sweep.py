@@ -81,18 +81,6 @@ def _mean_ci(samples: np.ndarray) -> tuple[float | None, tuple[float, float] | N
     return mean, (max(0.0, mean - half), mean + half)
 
 
-def _cumulative(advance: Callable[[int], None]) -> Callable[[int], None]:
-    """The simulator reports episodes done *so far*; a progress bar advances by increments."""
-    done = 0
-
-    def report(total_done: int) -> None:
-        nonlocal done
-        advance(total_done - done)
-        done = total_done
-
-    return report
-
-
 def _model_curves(
     spec: RobotSpec, variant: str, fused: fusion.FusedErrors, grid: np.ndarray
 ) -> list[SweepMission]:
@@ -131,7 +119,7 @@ def _simulated(
     first = spec.model_copy(update={"missions": spec.missions[:1]})
     sigmas = np.repeat(scales[:, None] * profile[None, :], episodes, axis=0)
     total = sigmas.shape[0]
-    report = _cumulative(progress("sigma sweep", total)) if progress else None
+    report = progress("sigma sweep", total) if progress else None
     result = simulate(
         first,
         seed=seed,

@@ -113,7 +113,8 @@ def test_result_contract_and_progress(khepera):
     result = simulate(
         khepera, seed=1, episodes=10, workers=1, chunk_episodes=4, progress=seen.append
     )
-    assert seen[-1] == 10 * len(khepera.missions) and seen == sorted(seen)
+    # one call per chunk of at most 4 episodes, adding up to every episode of every mission
+    assert sum(seen) == 10 * len(khepera.missions) and max(seen) <= 4 and min(seen) >= 1
     data = result.to_dict()
     assert {"episodes", "robot_steps", "wall_s", "missions"} <= set(data)
     assert "trajectories" not in data

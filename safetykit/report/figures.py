@@ -33,16 +33,21 @@ RC = {
 """matplotlib settings of every figure, applied in a ``rc_context`` (never globally)."""
 
 
-class _Figures:
-    """pyplot's ``subplots`` without pyplot: the Agg canvas explicitly, no global state."""
+class Figures:
+    """pyplot's ``figure`` and ``subplots`` without pyplot: the Agg canvas, no global state."""
 
     @staticmethod
-    def subplots(nrows: int = 1, ncols: int = 1, *, figsize, **kwargs):
+    def figure(figsize):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=figsize)
         FigureCanvasAgg(fig)
+        return fig
+
+    @staticmethod
+    def subplots(nrows: int = 1, ncols: int = 1, *, figsize, **kwargs):
+        fig = Figures.figure(figsize)
         return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
@@ -56,7 +61,8 @@ def svg_uri(svg: str | bytes) -> str:
     return "data:image/svg+xml;base64," + base64.b64encode(data).decode("ascii")
 
 
-def _finish(fig) -> str:
+def finish(fig) -> str:
+    """A figure as an SVG ``data:`` URI (no creation date, so the same figure is identical)."""
     buffer = io.BytesIO()
     fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
     return svg_uri(buffer.getvalue())
@@ -105,7 +111,7 @@ def robot_figure(spec: Any, ranking: Any) -> str:
 
     radius, red, yellow = spec.body.radius, spec.zones.red, spec.zones.yellow
     view = 1.7 * (radius + yellow)
-    fig, ax = _Figures.subplots(figsize=(4.6, 4.0))
+    fig, ax = Figures.subplots(figsize=(4.6, 4.0))
     ax.add_patch(Circle((0, 0), radius + yellow, fc="#fff4c2", ec="#d4a600", ls="--", lw=1))
     ax.add_patch(Circle((0, 0), radius + red, fc="#ffd0d0", ec="#c62828", ls="--", lw=1))
     ax.add_patch(Circle((0, 0), radius, fc="#d9d9d9", ec="#333", lw=1.2))
@@ -137,7 +143,7 @@ def robot_figure(spec: Any, ranking: Any) -> str:
         ylabel="y left [m]",
         title=f"red zone {red:g} m, yellow zone {yellow:g} m; {title}",
     )
-    return _finish(fig)
+    return finish(fig)
 
 
 def correlation_figure(sweep: Any) -> str:
@@ -146,7 +152,7 @@ def correlation_figure(sweep: Any) -> str:
     names = [_safe(n) for n in sweep.sensor_names]
     n = len(names)
     size = min(4.2, 1.4 + 0.3 * n)
-    fig, ax = _Figures.subplots(figsize=(size + 0.8, size))
+    fig, ax = Figures.subplots(figsize=(size + 0.8, size))
     image = ax.imshow(matrix, cmap="RdBu_r", vmin=-1, vmax=1)
     ax.set_xticks(range(n), names, rotation=90 if n > 4 else 0, fontsize=7)
     ax.set_yticks(range(n), names, fontsize=7)
@@ -160,13 +166,13 @@ def correlation_figure(sweep: Any) -> str:
                 )
     fig.colorbar(image, ax=ax, shrink=0.8, label="correlation")
     ax.set_title(f"smallest eigenvalue {sweep.correlation_min_eigenvalue:.3g}")
-    return _finish(fig)
+    return finish(fig)
 
 
 # ----------------------------------------------------------------------------- analytic
 def curves_figure(sweep: Any) -> str:
     """E[T] and E[CC] against the fused sigma: model curves, simulator means with 95 % CIs."""
-    fig, axes = _Figures.subplots(1, 2, figsize=(7.2, 3.1))
+    fig, axes = Figures.subplots(1, 2, figsize=(7.2, 3.1))
     grid = list(sweep.fused_sigma_m)
     panels = (
         ("expected_time_s", "sim_time_mean_s", "sim_time_ci95", "E[T] [s]"),
@@ -196,7 +202,7 @@ def curves_figure(sweep: Any) -> str:
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    return _finish(fig)
+    return finish(fig)
 
 
 # ----------------------------------------------------------------------------- simulation
@@ -218,7 +224,7 @@ def arena_figure(spec: Any, sim: Any) -> str:
     width, height = spec.environment.arena.width, spec.environment.arena.height
     columns = 2 if len(shown) > 1 else 1
     rows = math.ceil(len(shown) / columns)
-    fig, axes = _Figures.subplots(rows, columns, figsize=(7.0, 3.3 * rows), squeeze=False)
+    fig, axes = Figures.subplots(rows, columns, figsize=(7.0, 3.3 * rows), squeeze=False)
     for ax in axes.flat[len(shown) :]:
         ax.set_visible(False)
     for ax, t in zip(axes.flat, shown, strict=False):
@@ -249,7 +255,7 @@ def arena_figure(spec: Any, sim: Any) -> str:
         handles.values(), handles.keys(), loc="lower center", ncol=5, fontsize=7, frameon=False
     )
     fig.tight_layout(rect=(0, 0.05, 1, 1))
-    return _finish(fig)
+    return finish(fig)
 
 
 def times_figure(sim: Any) -> str:
@@ -259,7 +265,7 @@ def times_figure(sim: Any) -> str:
     mission = sim.missions[0]
     times = np.asarray(mission.times_s, dtype=float)
     success = np.asarray(mission.success, dtype=bool)
-    fig, ax = _Figures.subplots(figsize=(5.6, 2.6))
+    fig, ax = Figures.subplots(figsize=(5.6, 2.6))
     bins = np.histogram_bin_edges(times[np.isfinite(times)], bins=40)
     ax.hist(times[success], bins=bins, color="tab:blue", label="reached the goal")
     if (~success).any():
@@ -269,14 +275,14 @@ def times_figure(sim: Any) -> str:
     ax.set_xlabel("traversal time [s]")
     ax.set_ylabel("episodes")
     ax.legend(fontsize=7)
-    return _finish(fig)
+    return finish(fig)
 
 
 # ----------------------------------------------------------------------------- sensitivity
 def _panels(count: int, height_each: float, width: float = 7.2, sharey: bool = False):
     columns = min(3, count)
     rows = math.ceil(count / columns)
-    fig, axes = _Figures.subplots(
+    fig, axes = Figures.subplots(
         rows, columns, figsize=(width, height_each * rows), squeeze=False, sharey=sharey
     )
     for ax in axes.flat[count:]:
@@ -337,7 +343,7 @@ def sobol_figure(sens: Any) -> str:
     if panels:
         axes[0].legend(fontsize=6.5, loc="lower right")
     fig.tight_layout()
-    return _finish(fig)
+    return finish(fig)
 
 
 def morris_figure(sens: Any) -> str:
@@ -373,7 +379,7 @@ def morris_figure(sens: Any) -> str:
     if panels:
         axes[0].legend(fontsize=6.5, loc="upper left")
     fig.tight_layout()
-    return _finish(fig)
+    return finish(fig)
 
 
 # ----------------------------------------------------------------------------- all

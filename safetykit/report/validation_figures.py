@@ -9,10 +9,10 @@ embedded as ``data:`` URIs); the HTML goes through the same jinja2 environment (
 
 from __future__ import annotations
 
-import base64
-import io
 import math
 from typing import Any
+
+from safetykit.report import figures
 
 TEMPLATE = "paper_validation.html.j2"
 MODEL_STYLE = {
@@ -59,38 +59,15 @@ CAPTIONS = {
 
 
 # ----------------------------------------------------------------------------- matplotlib
-def _pyplot():
-    """pyplot on the Agg backend with the safety case's look (SVG text kept as text)."""
-    import matplotlib
+def _canvas():
+    """pyplot's figure factories without pyplot: explicit Agg canvases, no global state.
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    plt.rcParams.update(
-        {
-            "svg.fonttype": "none",
-            "svg.hashsalt": "safetykit",
-            "font.family": "DejaVu Sans",
-            "font.size": 8,
-            "axes.titlesize": 9,
-            "axes.grid": True,
-            "grid.alpha": 0.3,
-            "text.usetex": False,
-        }
-    )
-    return plt
+    The look (text kept as text in the SVG, fonts, grid) is the safety case's
+    :data:`safetykit.report.figures.RC`, applied by :func:`draw_figures` in an ``rc_context``.
+    """
+    return figures.Figures
 
 
-def _finish(fig) -> str:
-    """The figure as an SVG ``data:`` URI (closed afterwards)."""
-    plt = _pyplot()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
-    plt.close(fig)
-    return "data:image/svg+xml;base64," + base64.b64encode(buffer.getvalue()).decode("ascii")
-
-
-# ----------------------------------------------------------------------------- data access
 def _reported(result: Any, figure: str, group: str | None = None) -> list[Any]:
     points = [p for p in result.points if p.figure == figure and p.reported]
     if group is not None:
@@ -153,7 +130,7 @@ def _error_panel(ax, xs, result, points, attr="time_error_pct", label="error [%]
 
 def _axes(columns: int, width: float = 7.2, height: float = 3.6, errors=None):
     """``columns`` (main, error) axis pairs; ``errors[j]`` False leaves column j single."""
-    plt = _pyplot()
+    plt = _canvas()
     fig = plt.figure(figsize=(width, height))
     grid = fig.add_gridspec(2, columns, height_ratios=[3.0, 1.1], hspace=0.08, wspace=0.3)
     pairs = []
@@ -186,7 +163,7 @@ def fig4a(result: Any) -> str:
         err.set_xlabel("path length d [m]")
     pairs[0][0].set_ylabel("traversal time [s]")
     pairs[0][0].legend(fontsize=6, loc="upper left")
-    return _finish(fig)
+    return figures.finish(fig)
 
 
 def fig4b(result: Any) -> str:
@@ -214,7 +191,7 @@ def fig4b(result: Any) -> str:
     err.set_xlabel("obstacle count n (clusters: box side)")
     ax.set_ylabel("traversal time [s]")
     ax.legend(fontsize=6, loc="upper left")
-    return _finish(fig)
+    return figures.finish(fig)
 
 
 def _two_panel(result: Any, figure: str, xlabel: str) -> str:
@@ -235,11 +212,11 @@ def _two_panel(result: Any, figure: str, xlabel: str) -> str:
         err.set_xlabel(xlabel)
         ax.set_title(tag, loc="left")
     b.legend(fontsize=6)
-    return _finish(fig)
+    return figures.finish(fig)
 
 
 def fig7ab(result: Any) -> str:
-    plt = _pyplot()
+    plt = _canvas()
     rows = _rows(result)
     fig, (a, b) = plt.subplots(1, 2, figsize=(7.2, 3.0))
     panels = ((a, "extra_time_s", "extra_time_ci95"), (b, "collisions", "collisions_ci95"))
@@ -267,11 +244,11 @@ def fig7ab(result: Any) -> str:
         ax.set_ylabel(label)
         ax.set_title(tag, loc="left")
     b.legend(fontsize=6)
-    return _finish(fig)
+    return figures.finish(fig)
 
 
 def fig7c(result: Any) -> str:
-    plt = _pyplot()
+    plt = _canvas()
     rows = _rows(result)
     points = [p for p in _reported(result, "7c") if p.faulty]
     xs = [p.x_value for p in points]
@@ -285,11 +262,11 @@ def fig7c(result: Any) -> str:
     ax.set_xlabel("faulty sensor")
     ax.set_ylabel("extra traversal time [s]")
     ax.legend(fontsize=6)
-    return _finish(fig)
+    return figures.finish(fig)
 
 
 def calibration_figure(result: Any) -> str:
-    plt = _pyplot()
+    plt = _canvas()
     cal = result.calibration
     fig, ax = plt.subplots(figsize=(5.0, 3.2))
     colours = {"I": "#1f77b4", "II": "#d62728", "III": "#2ca02c", "IV": "#9467bd"}
@@ -307,11 +284,18 @@ def calibration_figure(result: Any) -> str:
     ax.set_xlabel("x = mu_O R (R + b_Y Pr(miss))")
     ax.set_ylabel("y = 1 - (d/v) / T_sim")
     ax.legend(fontsize=6)
-    return _finish(fig)
+    return figures.finish(fig)
 
 
 def draw_figures(result: Any) -> dict[str, str]:
     """Every figure of the validation document as a ``data:`` URI, keyed as :data:`CAPTIONS`."""
+    import matplotlib
+
+    with matplotlib.rc_context(figures.RC):
+        return _draw_all(result)
+
+
+def _draw_all(result: Any) -> dict[str, str]:
     return {
         "fig4a": fig4a(result),
         "fig4b": fig4b(result),

@@ -86,7 +86,8 @@ def simulate(
     keep_trajectories
         Paths kept for the first this many episodes of each mission.
     progress
-        Called with the number of episodes finished so far (over all missions).
+        Called after each chunk with the number of episodes it finished (an increment;
+        the calls add up to the episodes of all missions).
     engine
         ``"numba"`` (default when importable) or ``"numpy"`` (the reference implementation).
     chunk_episodes

@@ -41,27 +41,25 @@ def run_tasks(
 ) -> list[ChunkOutput]:
     """Run every task; results come back in task order.
 
-    ``progress`` is called with the number of episodes finished so far, after each chunk.
+    ``progress`` is called after each chunk with the number of episodes it finished (an
+    increment, as a progress bar's ``advance`` takes it).
     """
     if scheduler is not None:
         return _run_dask(tasks, scheduler, progress)
     results: list[ChunkOutput | None] = [None] * len(tasks)
-    done = 0
     if workers == 1 or len(tasks) <= 1:
         for i, task in enumerate(tasks):
             results[i] = run_chunk(task)
-            done += len(task.episodes)
             if progress:
-                progress(done)
+                progress(len(task.episodes))
         return results  # type: ignore[return-value]
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
         futures = {pool.submit(run_chunk, task): i for i, task in enumerate(tasks)}
         for future in as_completed(futures):
             i = futures[future]
             results[i] = future.result()
-            done += len(tasks[i].episodes)
             if progress:
-                progress(done)
+                progress(len(tasks[i].episodes))
     return results  # type: ignore[return-value]
 
 
@@ -78,13 +76,11 @@ def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
     with Client(scheduler) as client:
         futures = client.map(run_chunk, list(tasks), pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
-        done = 0
         for future in dask_completed(futures):
             i = index[future.key]
             results[i] = future.result()
-            done += len(tasks[i].episodes)
             if progress:
-                progress(done)
+                progress(len(tasks[i].episodes))
     return results  # type: ignore[return-value]
 
 
