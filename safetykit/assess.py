@@ -175,7 +175,8 @@ def assess(
     criteria = timed(
         "criteria", judge, spec, model, simulation, np.random.default_rng(criteria_stream)
     )
-    warnings = tuple(dict.fromkeys(fused.warnings + model.warnings))
+    stage_warnings = sensitivity.warnings if sensitivity is not None else ()
+    warnings = tuple(dict.fromkeys(fused.warnings + model.warnings + tuple(stage_warnings)))
     run = RunInfo(
         started=started,
         seed=options.seed,
