@@ -17,12 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from safetykit.paper_text import CLAIM_TEXTS, PERSISTENCE_S, RANKING_RHO, TREND_RHO
+
 HOLDS, PARTLY, NOT, UNKNOWN = "holds", "partly holds", "does not hold", "not evaluated"
 VERDICTS = (HOLDS, PARTLY, NOT, UNKNOWN)
-TREND_RHO = 0.8
-"""Claim 3: a model series follows the simulator's when their Spearman rho is at least this."""
-RANKING_RHO = 0.6
-"""Claim 6: correlated errors rank the sensors like independent ones at this Spearman rho."""
 ROBOT_NAMES = {
     "khepera3": "Khepera III",
     "pioneer3dx": "Pioneer 3-DX",
@@ -213,12 +211,23 @@ def _listing(extra) -> str:
     return ", ".join(f"{s} {extra[s][0]:+.3g} s" for s in _ranking(extra))
 
 
-def _faults(points, figure, reading="band", injection=None, arena="5x5"):
+def _faults(points, figure, reading="band", injection=None, arena="5x5", persistence="white"):
     return [
         p for p in points
         if p.figure == figure and p.faulty and p.sigma_reading == reading and p.arena == arena
         and p.radius == "half-side" and (injection is None or p.injection == injection)
+        and p.persistence == persistence
     ]  # fmt: skip
+
+
+def _rule_5(extra) -> tuple[str, list[str], bool]:
+    """Claim 5's rule on one reading's extra times: ``(verdict, ranking, separated)``."""
+    top, front = _ranking(extra), {"ds3", "ds4"}
+    separated = False
+    if set(top[:2]) == front:
+        separated = min(extra[s][1][0] for s in top[:2]) > extra[top[2]][1][1]
+    verdict = HOLDS if separated else PARTLY if front & set(top[:2]) else NOT
+    return verdict, top, separated
 
 
 def _claim_5(points, rows: Rows) -> tuple[str, str]:
@@ -226,14 +235,7 @@ def _claim_5(points, rows: Rows) -> tuple[str, str]:
     extra = _extra(_faults(points, "7c"), rows)
     if len(extra) < 3:
         return UNKNOWN, "fewer than three Fig. 7c sensors simulated"
-    top = _ranking(extra)
-    front = {"ds3", "ds4"}
-    separated = False
-    if set(top[:2]) == front:
-        low = min(extra[s][1][0] for s in top[:2])
-        separated = low > extra[top[2]][1][1]
-    in_top = len(front & set(top[:2]))
-    verdict = HOLDS if separated else PARTLY if in_top else NOT
+    verdict, _, separated = _rule_5(extra)
     model = _ranking(_extra(_faults(points, "7c"), rows, "corrected"))
     others = []
     for reading in ("metres", "raw"):
@@ -241,64 +243,72 @@ def _claim_5(points, rows: Rows) -> tuple[str, str]:
         if alt:
             others.append(f"{reading} reading: top {', '.join(_ranking(alt)[:2])}")
     text = (
-        f"simulated extra time (band reading): {_listing(extra)}; top two "
+        f"simulated extra time (band reading, white errors): {_listing(extra)}; top two "
         f"{'separated from the rest by their CIs' if separated else 'not separated by the CIs'}"
         f"; model (corrected) ranks {', '.join(model[:3])} first"
     )
-    return verdict, text + ("; " + "; ".join(others) if others else "")
+    text += "; " + "; ".join(others) if others else ""
+    persistent = _extra(_faults(points, "7c", persistence="persistent"), rows)
+    if len(persistent) >= 3:
+        alt_verdict, top, alt_separated = _rule_5(persistent)
+        text += (
+            f". Persistent errors (correlation_time {PERSISTENCE_S:g} s, side by side, not "
+            f"the reported reading): {_listing(persistent)}; top two {', '.join(top[:2])} "
+            f"({'separated' if alt_separated else 'not separated'}); the same rule gives "
+            f"'{alt_verdict}'"
+        )
+    return verdict, text
 
 
-def _claim_6(points, rows: Rows) -> tuple[str, str]:
-    """Correlated errors rank the sensors as independent ones do, ds3 most influential."""
-    independent = _extra(_faults(points, "7c"), rows)
+def _rule_6(extra, independent) -> tuple[str, list[str], bool, float]:
+    """Claim 6's rule on one injection: ``(verdict, ranking, separated, rho)``."""
+    top = _ranking(extra)
+    common = [s for s in extra if s in independent]
+    rho = spearman([extra[s][0] for s in common], [independent[s][0] for s in common])
+    first = top[0] == "ds3"
+    separated = first and extra["ds3"][1][0] > extra[top[1]][1][1]
+    like = math.isfinite(rho) and rho >= RANKING_RHO
+    return HOLDS if separated and like else PARTLY if first or like else NOT, top, separated, rho
+
+
+def _claim_6_reading(points, rows: Rows, persistence: str) -> tuple[str, list[str]]:
+    """Claim 6's verdict (scaling injection) and text per injection for one persistence."""
+    independent = _extra(_faults(points, "7c", persistence=persistence), rows)
     parts, verdict = [], UNKNOWN
     for injection in ("scaling", "cholesky"):
-        extra = _extra(_faults(points, "7ab", injection=injection), rows)
+        extra = _extra(_faults(points, "7ab", injection=injection, persistence=persistence), rows)
         if len(extra) < 3:
             continue
-        top = _ranking(extra)
-        common = [s for s in extra if s in independent]
-        rho = spearman([extra[s][0] for s in common], [independent[s][0] for s in common])
-        first = top[0] == "ds3"
-        separated = first and extra["ds3"][1][0] > extra[top[1]][1][1]
-        like = math.isfinite(rho) and rho >= RANKING_RHO
+        rule, top, separated, rho = _rule_6(extra, independent)
         if injection == "scaling":  # the reported injection decides the verdict
-            verdict = HOLDS if separated and like else PARTLY if first or like else NOT
+            verdict = rule
         parts.append(
             f"{injection}: {_listing(extra)}; most influential {top[0]}"
             f"{' (separated)' if separated else ''}; rho with independent errors {_fmt(rho, 2)}"
         )
+    return verdict, parts
+
+
+def _claim_6(points, rows: Rows) -> tuple[str, str]:
+    """Correlated errors rank the sensors as independent ones do, ds3 most influential."""
+    verdict, parts = _claim_6_reading(points, rows, "white")
     if verdict == UNKNOWN:
         return UNKNOWN, "fewer than three Fig. 7a/b sensors simulated"
-    return verdict, "; ".join(parts)
+    text = "white errors: " + "; ".join(parts)
+    alt_verdict, alt = _claim_6_reading(points, rows, "persistent")
+    if alt:
+        text += (
+            f". Persistent errors (correlation_time {PERSISTENCE_S:g} s, side by side, not the "
+            f"reported reading): " + "; ".join(alt) + f"; the same rule gives '{alt_verdict}'"
+        )
+    return verdict, text
 
 
 # ----------------------------------------------------------------------------- all
-CLAIMS = (
-    (1, "The model underestimates the traversal time, less so on longer paths.",
-     "Sec. IV-C.1, Fig. 4a",
-     "holds: the model is below the simulator's 95 % CI at every point and |error| shrinks "
-     "with d (Spearman < 0, longest < shortest) for every robot; partly: at least half below "
-     "or shrinking for one robot", _claim_1),
-    (2, "The traversal time grows with the obstacle size.", "Sec. IV-C.1, Fig. 4b",
-     "holds: the per-size mean time (over the counts) increases with the box side in both the "
-     "simulator and the model; partly: in one of them", _claim_2),
-    (3, "Under single-sensor errors E[T] and E[CC] follow the simulator's trend.",
-     "Sec. IV-C.2, Fig. 5, 6",
-     f"holds: Spearman rho(model, simulator) >= {TREND_RHO} for E[T] and E[CC] in Fig. 5 "
-     "(over d) and Fig. 6 (over sigma); partly: for some of the four", _claim_3),
-    (4, "E[CC] matches the simulated collision count after rounding.", "Sec. IV-C.2, Fig. 5b",
-     "holds: round(model) = round(simulator) at every Fig. 5 and 6 point; partly: at least "
-     "half", _claim_4),
-    (5, "A faulty ds3 or ds4 (front, highest weights) costs the most extra time.",
-     "Sec. IV-C.3, Fig. 7c",
-     "holds: the two largest simulated extra times are ds3 and ds4 and their CIs lie above "
-     "the third's; partly: one of them, or both without separation (simulator only)", None),
-    (6, "Correlated errors behave like independent ones, ds3 the most influential.",
-     "Sec. IV-C.4, Fig. 7a, b",
-     f"holds (scaling injection): ds3 has the largest extra time, separated from the "
-     f"runner-up, and rho(correlated, independent extra times) >= {RANKING_RHO}; partly: "
-     "one of the two (simulator only)", None),
+CLAIMS = tuple(
+    (*texts, rule)
+    for texts, rule in zip(CLAIM_TEXTS, (_claim_1, _claim_2, _claim_3, _claim_4, None, None),
+                           strict=True)
 )  # fmt: skip
 
 

@@ -1,8 +1,8 @@
 """The paper's experiment grid (Sec. IV, Fig. 4-7) as data, with every reading of its ambiguities.
 
-:func:`paper_grid` lists every point; :data:`DECISIONS` says how each ambiguity of the paper
-is read, which reading is *reported* (used by the claims, the fit and the headline errors)
-and why. A point is a built-in robot plus ``(path, value)`` updates of its spec
+:func:`paper_grid` lists every point; ``paper_text.DECISIONS`` says how each ambiguity of
+the paper is read, which reading is *reported* (used by the claims, the fit and the headline
+errors) and why. A point is a built-in robot plus ``(path, value)`` updates of its spec
 (:meth:`~safetykit.spec.RobotSpec.with_values`) and the readings that only the model sees
 (the obstacle radius of a box). :mod:`safetykit.reproduce` runs it.
 """
@@ -16,80 +16,15 @@ from typing import Any
 import numpy as np
 
 from safetykit.errors import SpecError
+from safetykit.paper_text import PERSISTENCE_S, SIGMA_READINGS
 from safetykit.spec import RobotSpec, load_spec
 
-KHEPERA_BAND = 0.086 - 0.026
-"""Khepera III yellow band b_Y [m] (Table I)."""
-RAW_IR_UNIT_M = (0.0945 - 0.0855) / (101 - 78)
-"""One raw Khepera III infrared unit in metres at the yellow-zone edge (r_Y = 0.086 m): the
-slope of the Webots lookup table between 0.0855 m -> 101 and 0.0945 m -> 78 (robots.md),
-about 0.39 mm. Reading "raw" of MODEL.md E14."""
-SIGMA_READINGS = {"band": 2.0 * KHEPERA_BAND, "metres": 1.0, "raw": RAW_IR_UNIT_M}
-"""The paper's Khepera III "sigma = 1" in metres under each reading (E14): ``band`` keeps the
-severity of the Pioneer's Exp. II, sigma / b_Y = 1 m / 0.5 m = 2 (reported); ``metres`` is
-literal; ``raw`` is one raw infrared unit."""
 ARENAS = {"5x5": (5.0, 5.0), "25x25": (25.0, 25.0)}
 RADIUS_FACTORS = {"half-side": 0.5, "half-diagonal": math.sqrt(0.5)}
 """Obstacle mean radius of a box of side s, as a multiple of s, under each reading."""
 CIRCULANT_ROW = (1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8)
 """The paper's Khepera III correlation, first row of the circulant matrix (MODEL.md)."""
 KHEPERA_SENSORS = tuple(f"ds{i}" for i in range(9))
-
-
-@dataclass(frozen=True)
-class Decision:
-    """How one ambiguity of the paper is read: the readings run and the one reported."""
-
-    topic: str
-    readings: tuple[str, ...]
-    reported: str
-    why: str
-
-
-DECISIONS = (
-    Decision(
-        "arena (MODEL.md E12)",
-        ("5x5 (25 m^2)", "25x25 (25 m x 25 m)"),
-        "5x5 for Khepera III, 25x25 for the Pioneers",
-        "At 25 m^2 every Pioneer setup is outside the model's domain (1 - pi mu_O R^2 < 0) and "
-        "its missions do not fit the arena; at 25 m x 25 m the Khepera III meets almost no "
-        "obstacle. The other reading is run side by side; Pioneer points at 5x5 are listed as "
-        "outside the model's domain and not simulated.",
-    ),
-    Decision(
-        "obstacle radius of a box (Exp. I)",
-        ("half-side s/2", "half-diagonal s/sqrt(2)"),
-        "half-side s/2",
-        "safetykit's spec convention (MODEL.md mu_R). The circumscribed radius is the other "
-        "reading; it changes only the model (the simulated boxes are the same), so both model "
-        "readings are compared with one simulation.",
-    ),
-    Decision(
-        "units of the Khepera III sigma = 1 (MODEL.md E14; Exp. III, IV)",
-        tuple(f"{k} ({v:.3g} m)" for k, v in SIGMA_READINGS.items()),
-        f"band (sigma = 2 b_Y = {SIGMA_READINGS['band']:.3g} m)",
-        "Chosen before any run, on physical grounds: 1 m literally is twice the 0.5 m sensor "
-        "range (readings saturate at 0 or the range), one raw infrared unit is 0.39 mm (far "
-        "below the 60 mm yellow band, no effect possible); 2 b_Y gives the Khepera the "
-        "severity sigma / b_Y = 2 of the Pioneer's Exp. II. All three are run.",
-    ),
-    Decision(
-        "correlated injection (MODEL.md E11; Exp. IV)",
-        ("scaling: e_j = C[p, j] eps", "cholesky: sigma_j = C[p, j] sigma, E_c = L E"),
-        "scaling",
-        "The paper's own worked description (ds1 gets 0.8 eps, ds2 0.6 eps, ...) is exactly "
-        "safetykit's scaling injection with only the primary sensor noisy. The Cholesky "
-        "reading gives sensor j the marginal sigma C[p, j] sigma and correlates the errors "
-        "through L; it is run side by side.",
-    ),
-    Decision(
-        "path lengths (Exp. I, II)",
-        ("Khepera III 2, 3, 4, 5 m", "Pioneers 5, 10, 15, 20 m"),
-        "as listed; Fig. 4b, 6 and 7 at the specs' first missions (3 m Khepera, 10 m Pioneer)",
-        "The paper gives no lengths. A straight 5 m path is about the longest that fits the "
-        "Khepera's 5 m x 5 m arena kept clear of the walls.",
-    ),
-)
 
 
 # ----------------------------------------------------------------------------- the grid
@@ -105,7 +40,8 @@ class GridPoint:
     robot : built-in robot name. updates : ``(path, value)`` pairs for
         :meth:`RobotSpec.with_values`.
     group, x_label, x_value : where the point sits in its figure (a cluster, an axis).
-    arena, radius, sigma_reading, injection : the readings (``none`` where not applicable).
+    arena, radius, sigma_reading, injection, persistence : the readings (``none`` where not
+        applicable; persistence ``white`` or ``persistent`` where a sensor errs).
     faulty : the faulty (primary) sensor, or ``None``.
     box_side_m : box side s [m]; the model's mu_R is ``RADIUS_FACTORS[radius] * s``.
     baseline : key of the fault-free point whose time the extra time is measured from.
@@ -124,6 +60,7 @@ class GridPoint:
     radius: str
     sigma_reading: str
     injection: str
+    persistence: str
     faulty: str | None
     box_side_m: float
     baseline: str | None
@@ -158,12 +95,14 @@ def _environment(arena: str, count: int, side: float) -> tuple[tuple[str, Any], 
 
 def _point(experiment, figure, robot, updates, *, group, x_label, x_value, arena, side,
            radius="half-side", sigma_reading="none", injection="independent", faulty=None,
-           baseline=None, reported_arena, reported_sigma="band") -> GridPoint:  # fmt: skip
+           persistence="none", baseline=None, reported_arena,
+           reported_sigma="band") -> GridPoint:  # fmt: skip
     reported = (
         arena == reported_arena
         and radius == "half-side"
         and sigma_reading in ("none", reported_sigma)
         and injection in ("independent", "scaling")
+        and persistence in ("none", "white")
     )
     what = faulty if x_label == "faulty" and faulty else f"{x_label}={x_value:g}"
     label = "" if group in ("", robot) else group
@@ -172,12 +111,15 @@ def _point(experiment, figure, robot, updates, *, group, x_label, x_value, arena
         parts.append(f"sigma={sigma_reading}")
     if injection != "independent":
         parts.append(f"inj={injection}")
+    if persistence == "persistent":
+        parts.append("err=persistent")
     parts = [part for part in parts if part]
     return GridPoint(
         key="/".join(parts), experiment=experiment, figure=figure, robot=robot,
         updates=tuple(updates), group=group, x_label=x_label, x_value=float(x_value),
         arena=arena, radius=radius, sigma_reading=sigma_reading, injection=injection,
-        faulty=faulty, box_side_m=side, baseline=baseline, reported=reported,
+        persistence=persistence, faulty=faulty, box_side_m=side, baseline=baseline,
+        reported=reported,
     )  # fmt: skip
 
 
@@ -221,19 +163,20 @@ def _experiment_2() -> list[GridPoint]:
             updates += (("sensors[0].error.sigma", 1.0),)
             points.append(_point("II", "5", "pioneer3dx", updates, group="", x_label="d",
                                  x_value=d, arena=arena, side=0.6,
-                                 sigma_reading="metres", faulty="kinect",
+                                 sigma_reading="metres", faulty="kinect", persistence="white",
                                  reported_arena="25x25", reported_sigma="metres"))  # fmt: skip
         for sigma in (0.1, 0.2, 0.3, 0.4, 0.5):
             updates = _environment(arena, 15, 0.4) + _length(10.0)
             updates += (("sensors[0].error.sigma", sigma),)
             points.append(_point("II", "6", "pioneer3dx", updates, group="", x_label="sigma",
                                  x_value=sigma, arena=arena, side=0.4,
-                                 sigma_reading="metres", faulty="kinect",
+                                 sigma_reading="metres", faulty="kinect", persistence="white",
                                  reported_arena="25x25", reported_sigma="metres"))  # fmt: skip
     return points
 
 
-def _khepera_fault(experiment, figure, arena, reading, injection, primary, baseline) -> GridPoint:
+def _khepera_fault(experiment, figure, arena, reading, injection, primary, baseline,
+                   persistence="white") -> GridPoint:  # fmt: skip
     sigma = SIGMA_READINGS[reading]
     updates = _environment(arena, 15, 0.4) + _length(3.0)
     p = KHEPERA_SENSORS.index(primary)
@@ -248,9 +191,13 @@ def _khepera_fault(experiment, figure, arena, reading, injection, primary, basel
     if injection == "independent":
         updates += (("fusion.correlation", "independent"),)
     updates += tuple((f"sensors[{i}].error.sigma", float(s)) for i, s in enumerate(sigmas))
+    if persistence == "persistent":  # every sensor that errs: with correlation, all nine
+        erring = [p] if injection == "independent" else range(9)
+        updates += tuple((f"sensors[{i}].error.correlation_time", PERSISTENCE_S) for i in erring)
     return _point(experiment, figure, "khepera3", updates, group=injection, x_label="faulty",
                   x_value=p, arena=arena, side=0.4, sigma_reading=reading, injection=injection,
-                  faulty=primary, baseline=baseline, reported_arena="5x5")  # fmt: skip
+                  faulty=primary, persistence=persistence, baseline=baseline,
+                  reported_arena="5x5")  # fmt: skip
 
 
 def _experiments_3_4() -> list[GridPoint]:
@@ -261,27 +208,28 @@ def _experiments_3_4() -> list[GridPoint]:
                       group="baseline", x_label="faulty", x_value=-1, arena=arena, side=0.4,
                       reported_arena="5x5")  # fmt: skip
         points.append(base)
-        readings = SIGMA_READINGS if arena == "5x5" else {"band": SIGMA_READINGS["band"]}
-        for reading in readings:
-            for sensor in KHEPERA_SENSORS:
-                points.append(_khepera_fault("III", "7c", arena, reading, "independent",
-                                             sensor, base.key))  # fmt: skip
-            for injection in ("scaling", "cholesky"):
+        readings = [(r, "white") for r in SIGMA_READINGS] if arena == "5x5" else []
+        readings = readings + [("band", "persistent" if arena == "5x5" else "white")]
+        for reading, persistence in readings:
+            for experiment, figure, injection in (("III", "7c", "independent"),
+                                                  ("IV", "7ab", "scaling"),
+                                                  ("IV", "7ab", "cholesky")):  # fmt: skip
                 for sensor in KHEPERA_SENSORS:
-                    points.append(_khepera_fault("IV", "7ab", arena, reading, injection,
-                                                 sensor, base.key))  # fmt: skip
+                    points.append(_khepera_fault(experiment, figure, arena, reading, injection,
+                                                 sensor, base.key, persistence))  # fmt: skip
     return points
 
 
 def paper_grid() -> tuple[GridPoint, ...]:
-    """Every point of the paper's Sec. IV experiments, under every reading (:data:`DECISIONS`).
+    """Every point of the paper's Sec. IV experiments, under every reading (paper_text).
 
     Exp. I: Fig. 4a, three robots x path lengths, 20 boxes of 0.6 m; Fig. 4b, Khepera III x box
     sides 0.2-0.8 m x counts 5-20 at d = 3 m. Exp. II: Pioneer 3-DX, Kinect sigma 1 m x path
     lengths (Fig. 5, 20 boxes of 0.6 m) and sigma 0.1-0.5 m at d = 10 m (Fig. 6, 15 boxes of
     0.4 m). Exp. III: Khepera III, each sensor faulty in turn (Fig. 7c). Exp. IV: each sensor
     primary with correlated errors, both injections (Fig. 7a, b). Exp. III and IV: 15 boxes of
-    0.4 m, d = 3 m. Returns the points in a fixed order; keys are unique.
+    0.4 m, d = 3 m; white errors, and persistent ones at 5x5 and sigma = 2 b_Y. Returns the
+    points in a fixed order; keys are unique.
     """
     points = _experiment_1() + _experiment_2() + _experiments_3_4()
     keys = [p.key for p in points]
@@ -338,15 +286,17 @@ class ReadingError:
 
 
 READING_FIELDS = {"arena": "arena", "radius": "radius", "sigma units": "sigma_reading",
-                  "injection": "injection"}  # fmt: skip
+                  "injection": "injection", "persistence": "persistence"}  # fmt: skip
 
 
 def reported_reading(p: GridPoint, field: str) -> str:
-    """The reported value of one reading ``field`` for point ``p`` (:data:`DECISIONS`)."""
+    """The reported value of one reading ``field`` for point ``p`` (``paper_text.DECISIONS``)."""
     if field == "arena":
         return "5x5" if p.robot == "khepera3" else "25x25"
     if field == "radius":
         return "half-side"
+    if field == "persistence":
+        return "none" if p.faulty is None else "white"
     if field == "sigma_reading":
         return (
             "none" if p.sigma_reading == "none" else "band" if p.robot == "khepera3" else "metres"
@@ -356,7 +306,8 @@ def reported_reading(p: GridPoint, field: str) -> str:
 
 def reading_errors(points, rows, sims) -> tuple[ReadingError, ...]:
     """Each reading of each ambiguity, with every other reading held at the reported one."""
-    scope = {"radius": ("I",), "sigma units": ("III", "IV"), "injection": ("IV",)}
+    scope = {"radius": ("I",), "sigma units": ("III", "IV"), "injection": ("IV",),
+             "persistence": ("III", "IV")}  # fmt: skip
     out = []
     for topic, field in READING_FIELDS.items():
         groups: dict[str, list[GridPoint]] = {}
@@ -364,7 +315,7 @@ def reading_errors(points, rows, sims) -> tuple[ReadingError, ...]:
             if (
                 p.experiment not in scope.get(topic, _EXPERIMENTS)
                 or p.sigma_reading == "none"
-                and (topic == "sigma units")
+                and topic in ("sigma units", "persistence")
             ):
                 continue
             others = [f for f in READING_FIELDS.values() if f != field]

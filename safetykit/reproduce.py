@@ -8,7 +8,7 @@ the report, the CSV and the Markdown summary only read.
 
 Where the paper is ambiguous, every reading is a point of its own and exactly one reading per
 ambiguity is *reported* (used by the claims, the fit and the headline errors); the others are
-shown side by side (``paper_grid.DECISIONS``). Every point shares one seed, so episode ``i``
+shown side by side (``paper_text.DECISIONS``). Every point shares one seed, so episode ``i``
 of two points with the same arena, obstacles and path length drives through the same world:
 extra times of a faulty sensor are paired differences against the fault-free baseline.
 """
@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from safetykit.paper_grid import DECISIONS, Decision, GridPoint, model_spec, paper_grid
+from safetykit.paper_grid import GridPoint, model_spec, paper_grid
+from safetykit.paper_text import DECISIONS, Decision
 from safetykit.spec import RobotSpec, load_spec
 
 log = logging.getLogger(__name__)
@@ -300,9 +301,9 @@ def run_validation(
 # ----------------------------------------------------------------------------- CSV
 CSV_COLUMNS = (
     "experiment", "figure", "point", "robot", "reported", "arena", "radius", "sigma_reading",
-    "injection", "faulty", "group", "x_label", "x_value", "path_length_m", "obstacles",
-    "box_side_m", "source", "valid", "censored", "time_s", "time_ci_low", "time_ci_high",
-    "time_error_pct", "collisions", "collisions_ci_low", "collisions_ci_high",
+    "injection", "persistence", "faulty", "group", "x_label", "x_value", "path_length_m",
+    "obstacles", "box_side_m", "source", "valid", "censored", "time_s", "time_ci_low",
+    "time_ci_high", "time_error_pct", "collisions", "collisions_ci_low", "collisions_ci_high",
     "collisions_error", "extra_time_s", "extra_time_ci_low", "extra_time_ci_high", "p_miss",
     "success_rate", "timeouts", "episodes", "note",
 )  # fmt: skip
@@ -333,7 +334,7 @@ def validation_csv(result: ValidationResult) -> str:
         }
         values = (
             p.experiment, p.figure, p.key, p.robot, p.reported, p.arena, p.radius,
-            p.sigma_reading, p.injection, p.faulty, p.group, p.x_label, p.x_value,
+            p.sigma_reading, p.injection, p.persistence, p.faulty, p.group, p.x_label, p.x_value,
             updates["missions"][0]["length"], updates["environment.obstacles.count"],
             p.box_side_m, row.source, row.valid, row.censored, row.time_s, *ci["time"],
             row.time_error_pct, row.collisions, *ci["collisions"], row.collisions_error,

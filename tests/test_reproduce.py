@@ -166,6 +166,11 @@ def test_csv_has_one_row_per_point_and_source(small_run):
     assert len(pairs) == len(set(pairs)) == 4 * len(points)
     assert {s for _, s in pairs} == SOURCES
     assert set(table[0]) == set(reproduce.CSV_COLUMNS)
+    # Exp. III and IV run white (reported) and persistent errors side by side
+    for experiment in ("III", "IV"):
+        kinds = {(r["persistence"], r["reported"]) for r in table
+                 if r["experiment"] == experiment and r["faulty"]}  # fmt: skip
+        assert {("white", "true"), ("persistent", "false")} <= kinds
     # the Pioneer at 25 m^2 is reported as outside the model's domain, not dropped
     out = [r for r in table if r["robot"] == "pioneer3dx" and r["arena"] == "5x5"]
     assert out and all(r["valid"] == "false" and r["note"] for r in out)

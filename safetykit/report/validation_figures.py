@@ -222,7 +222,8 @@ def fig7ab(result: Any) -> str:
     panels = ((a, "extra_time_s", "extra_time_ci95"), (b, "collisions", "collisions_ci95"))
     for injection, shift, face in (("scaling", -0.15, None), ("cholesky", 0.15, "white")):
         points = [p for p in result.points if p.figure == "7ab" and p.injection == injection
-                  and p.arena == "5x5" and p.sigma_reading == "band"]  # fmt: skip
+                  and p.arena == "5x5" and p.sigma_reading == "band"
+                  and p.persistence == "white"]  # fmt: skip
         points.sort(key=lambda p: p.x_value)
         xs = [p.x_value + shift for p in points]
         for ax, attr, ci in panels:
