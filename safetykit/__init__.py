@@ -32,7 +32,7 @@ __all__ = [
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 if TYPE_CHECKING:
-    from safetykit.assess import assess
+    from safetykit.pipeline import assess
     from safetykit.results import Assessment
     from safetykit.spec import load_spec
 
@@ -44,7 +44,7 @@ def __getattr__(name: str) -> Any:
 
         return load_spec
     if name == "assess":
-        from safetykit.assess import assess
+        from safetykit.pipeline import assess
 
         return assess
     if name == "Assessment":

@@ -1,6 +1,6 @@
 """The ``safetykit`` command line: the only module that talks to the console.
 
-It parses arguments, calls :func:`safetykit.assess.assess` and the report renderer, and owns
+It parses arguments, calls :func:`safetykit.pipeline.assess` and the report renderer, and owns
 the exit codes of CONTRACTS.md section 2: 0 all criteria passed (or none given), 1 at least
 one failed, 2 bad input or usage (one ``error:`` line, nothing written), 3 anything else.
 Heavy modules are imported inside the commands, so ``safetykit --help`` starts fast.
@@ -106,8 +106,8 @@ def assess(
     ] = None,
 ) -> None:
     """Assess robot specs: model, simulation, sensitivity, criteria, JSON and PDF."""
-    from safetykit.assess import Options
-    from safetykit.assess import assess as run_assessment
+    from safetykit.pipeline import Options
+    from safetykit.pipeline import assess as run_assessment
     from safetykit.results import assessment_json, write_files_atomic
     from safetykit.spec import load_spec
 
@@ -248,7 +248,7 @@ def sensitivity(
     from rich.markup import escape
     from rich.table import Table
 
-    from safetykit.sensitivity import analyse, check_samples
+    from safetykit.sensitivity.analysis import analyse, check_samples
     from safetykit.spec import load_spec
 
     if method not in ("sobol", "morris") or target not in ("model", "sim"):
@@ -312,7 +312,7 @@ def reproduce(
     """
     from rich.table import Table
 
-    from safetykit import reproduce as validation
+    from safetykit.paper import run as validation
 
     count = episodes or (validation.QUICK_EPISODES if quick else validation.FULL_EPISODES)
     if count < 2:

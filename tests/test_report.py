@@ -14,9 +14,9 @@ from typing import Any
 
 import pytest
 
-from safetykit.assess import Options, assess
 from safetykit.errors import ReportError
 from safetykit.fusion import resolve
+from safetykit.pipeline import Options, assess
 from safetykit.report import check_url, make_url_fetcher, render_html, render_pdf, templates_dir
 from safetykit.report.context import build_context, build_fleet_context, criterion_rows
 from safetykit.report.render import RefusedURL, render_fleet_pdf
@@ -34,8 +34,8 @@ from safetykit.results import (
     SensorSensitivity,
     SobolResult,
 )
+from safetykit.sensitivity.sweep import sigma_sweep
 from safetykit.spec import builtin_robots, load_spec, parse_spec
-from safetykit.sweep import sigma_sweep
 
 pypdf = pytest.importorskip("pypdf")
 

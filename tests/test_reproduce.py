@@ -17,8 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from safetykit import calibration, paper_claims, paper_grid, reproduce
 from safetykit.cli import main
+from safetykit.paper import calibration
+from safetykit.paper import claims as paper_claims
+from safetykit.paper import grid as paper_grid
+from safetykit.paper import results as paper_results
+from safetykit.paper import run as reproduce
 from safetykit.spec import load_spec
 
 SOURCES = {"simulator", "corrected", "paper", "calibrated"}
@@ -100,10 +104,10 @@ def test_fit_of_nothing_is_nan_not_an_error():
 
 # ----------------------------------------------------------------------------- claims
 def _row(key, source, **values):
-    fields = {f.name: None for f in dataclasses.fields(reproduce.SourceRow)}
+    fields = {f.name: None for f in dataclasses.fields(paper_results.SourceRow)}
     fields.update(point=key, source=source, valid=True, censored=False, note="")
     fields.update(values)
-    return reproduce.SourceRow(**fields)
+    return paper_results.SourceRow(**fields)
 
 
 def test_claim_rules_give_a_verdict_word_on_synthetic_rows():

@@ -9,7 +9,7 @@ import math
 import pytest
 from pypdf import PdfReader
 
-from safetykit.assess import Options, assess
+from safetykit.pipeline import Options, assess
 from safetykit.report import render_html, render_pdf
 from safetykit.results import assessment_json
 from safetykit.spec import builtin_robots, load_spec

@@ -10,9 +10,12 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from safetykit import fusion, model, ranking, sensitivity
+from safetykit import fusion, model
 from safetykit.errors import SpecError, UsageError
 from safetykit.results import to_jsonable
+from safetykit.sensitivity import analysis as sensitivity
+from safetykit.sensitivity import factors as sk_factors
+from safetykit.sensitivity import faults
 from safetykit.spec import builtin_robots, load_spec
 
 SENSORS = tuple(f"ds{i}" for i in range(9))
@@ -73,7 +76,7 @@ def test_seed_makes_results_reproducible_and_a_new_seed_new_samples():
 def test_non_power_of_two_samples_are_a_usage_error(khepera, samples):
     # CONTRACTS.md section 2: bad usage exits 2; Sobol base samples must be powers of 2.
     with pytest.raises(UsageError):
-        sensitivity.check_samples(samples)
+        sk_factors.check_samples(samples)
     with pytest.raises(UsageError):
         sensitivity.analyse(khepera, with_simulation=False, samples=samples)
 
@@ -111,9 +114,9 @@ def test_fused_sigma_rows_equals_fusion_at_lambda_one(khepera, injection):
     w, s = rng.random((5, 9)), rng.random((5, 9)) * 0.05
     ones, zeros = np.ones(5), np.zeros(5)
     expected = [fusion.fused_sigma(w[i], s[i], rho, injection) for i in range(5)]
-    assert np.allclose(sensitivity.fused_sigma_rows(w, s, rho, injection, ones), expected)
+    assert np.allclose(sk_factors.fused_sigma_rows(w, s, rho, injection, ones), expected)
     independent = [fusion.fused_sigma(w[i], s[i], np.eye(9), injection) for i in range(5)]
-    assert np.allclose(sensitivity.fused_sigma_rows(w, s, rho, injection, zeros), independent)
+    assert np.allclose(sk_factors.fused_sigma_rows(w, s, rho, injection, zeros), independent)
 
 
 @pytest.mark.parametrize(
@@ -130,8 +133,8 @@ def test_vectorised_factors_match_the_spec_level_model(khepera, path, value):
     # model.model_for_spec on spec.with_values is the reference for every mapped field.
     spec = khepera.with_values({f"sensors[{i}].error.sigma": 0.04 for i in range(9)})
     fused = fusion.resolve(spec)
-    factor = sensitivity.Factor(path, "path", (0.0, 1.0), path=path)
-    out = sensitivity.model_outputs(
+    factor = sk_factors.Factor(path, "path", (0.0, 1.0), path=path)
+    out = sk_factors.model_outputs(
         spec, (factor,), np.array([[value]]), variant="corrected", fused=fused
     )
     reference = model.model_for_spec(spec.with_values({path: value}), "corrected").missions[0]
@@ -145,7 +148,7 @@ def test_extra_factor_bounds_that_break_the_spec_are_spec_errors(khepera):
         {"sensitivity.extra_factors": [{"path": "zones.red", "bounds": [0.01, 0.1]}]}
     )
     with pytest.raises(SpecError, match="extra_factors"):
-        sensitivity.factors_for_spec(spec, fusion.resolve(spec))
+        sk_factors.factors_for_spec(spec, fusion.resolve(spec))
 
 
 def test_a_field_outside_the_model_is_a_dummy_factor(khepera):
@@ -153,7 +156,7 @@ def test_a_field_outside_the_model_is_a_dummy_factor(khepera):
     spec = khepera.with_values(
         {"sensitivity.extra_factors": [{"path": "body.radius", "bounds": [0.05, 0.07]}]}
     )
-    factors, notes = sensitivity.factors_for_spec(spec, fusion.resolve(spec))
+    factors, notes = sk_factors.factors_for_spec(spec, fusion.resolve(spec))
     assert "body.radius" in [f.name for f in factors] and "does not enter" in notes[0]
 
 
@@ -166,7 +169,7 @@ def test_a_single_weighted_sensor_takes_all_the_variance(khepera):
     for output in ("expected_time", "expected_collisions", "p_miss"):
         st = sobol_st(result.global_model, output)
         assert st[4] > 0.95 and np.all(np.abs(np.delete(st, 4)) < 0.01), output
-        lam = result.global_model.outputs[output].indices[sensitivity.LAMBDA].ST
+        lam = result.global_model.outputs[output].indices[sk_factors.LAMBDA].ST
         assert abs(lam) < 0.01
     assert result.ranking[0].sensor == "ds4" and result.ranking[0].critical
 
@@ -205,13 +208,13 @@ def test_the_lambda_factor_does_nothing_for_an_independent_spec(khepera):
     # rho_lambda = (1 - lambda) I + lambda I = I: E[CC] cannot depend on lambda.
     spec = khepera.with_values({"fusion.correlation": "independent"})
     fused = fusion.resolve(spec)
-    assert sensitivity.LAMBDA not in [f.name for f in sensitivity.factors_for_spec(spec, fused)[0]]
-    factors, _ = sensitivity.factors_for_spec(spec, fused, correlation=True)
+    assert sk_factors.LAMBDA not in [f.name for f in sk_factors.factors_for_spec(spec, fused)[0]]
+    factors, _ = sk_factors.factors_for_spec(spec, fused, correlation=True)
     names, bounds = [f.name for f in factors], [f.bounds for f in factors]
-    evaluate = sensitivity.model_evaluator(spec, factors, variant="corrected", fused=fused)
+    evaluate = sk_factors.model_evaluator(spec, factors, variant="corrected", fused=fused)
     result = sensitivity.sobol_analysis(names, bounds, evaluate, 256, seed=9)
     for output in ("expected_collisions", "p_miss"):
-        lam = result.outputs[output].indices[sensitivity.LAMBDA]
+        lam = result.outputs[output].indices[sk_factors.LAMBDA]
         assert abs(lam.ST) < 1e-12 and abs(lam.S1) < 1e-12
 
 
@@ -229,9 +232,9 @@ def test_local_derivatives_match_the_model_and_vanish_at_perfect_sensing(khepera
 def test_fault_rows_follow_the_injection(khepera):
     # MODEL.md E11 and paper Sec. IV-C.4: "ds1 gets 0.8 eps" under scaling; cholesky reading.
     rho = fusion.resolve(khepera).correlation.matrix
-    assert np.array_equal(ranking.fault_sigmas(rho, 0.05, "scaling", True), 0.05 * np.eye(9))
-    assert np.allclose(ranking.fault_sigmas(rho, 0.05, "cholesky", True)[0, :2], [0.05, 0.04])
-    assert np.array_equal(ranking.fault_sigmas(rho, 0.05, "cholesky", False), 0.05 * np.eye(9))
+    assert np.array_equal(faults.fault_sigmas(rho, 0.05, "scaling", True), 0.05 * np.eye(9))
+    assert np.allclose(faults.fault_sigmas(rho, 0.05, "cholesky", True)[0, :2], [0.05, 0.04])
+    assert np.array_equal(faults.fault_sigmas(rho, 0.05, "cholesky", False), 0.05 * np.eye(9))
 
 
 def test_model_single_fault_follows_the_weights(khepera_result):
@@ -272,7 +275,7 @@ def test_simulator_points_share_worlds_across_sobol_matrices(khepera, monkeypatc
         return fake_simulate(spec, **kwargs)
 
     monkeypatch.setattr("safetykit.sim.simulate", world_only, raising=False)
-    factors = sensitivity.factors_for_spec(khepera, fusion.resolve(khepera), extra=False,
+    factors = sk_factors.factors_for_spec(khepera, fusion.resolve(khepera), extra=False,
                                            correlation=False)[0]  # fmt: skip
     result = sensitivity.simulator_analysis(khepera, factors, method="sobol", samples=16,
                                             episodes=2, seed=1)  # fmt: skip
@@ -313,7 +316,7 @@ def test_real_simulator_faults_are_paired_on_common_random_numbers(small):
     # SIMULATOR.md: an episode depends only on (seed, mission, episode); a negligible fault
     # (1e-12 m against a 0.06 m band) changes no decision, so every paired difference is 0.
     spec = small.with_values({"sensitivity.sigma_bounds": [0.0, 1e-12]})
-    single, correlated = ranking.fault_campaigns(spec, fusion.resolve(spec), "corrected",
+    single, correlated = faults.fault_campaigns(spec, fusion.resolve(spec), "corrected",
                                                  seed=5, episodes=6)  # fmt: skip
     for effect in (e for c in (single, correlated) for e in c.effects if e.source == "simulator"):
         assert effect.extra_time_s == 0 and effect.extra_time_ci95 == (0.0, 0.0)
@@ -323,7 +326,7 @@ def test_real_simulator_faults_are_paired_on_common_random_numbers(small):
 def test_real_simulator_stage_runs_and_reports_its_noise(small):
     # The brief: per-point means are noisy; the noise enters the interpretation.
     result = sensitivity.analyse(small, seed=6, quick=True, samples=64, sim_samples=4)
-    assert result.simulation.episodes_per_point == sensitivity.QUICK_SIM_EPISODES_PER_POINT
+    assert result.simulation.episodes_per_point == sk_factors.QUICK_SIM_EPISODES_PER_POINT
     assert result.simulation.evaluations == 4 * (9 + 2)
     texts = {a.output: a.text for a in result.agreement}
     assert {"expected_time", "expected_collisions", "single_fault_time"} <= set(texts)

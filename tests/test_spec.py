@@ -23,7 +23,7 @@ from safetykit.spec import (
     parse_spec,
     spec_json_schema,
 )
-from safetykit.yamlsafe import MAX_SPEC_BYTES
+from safetykit.spec.yamlsafe import MAX_SPEC_BYTES
 
 DATA = Path(__file__).parent / "data"
 MINIMAL = (DATA / "minimal.yaml").read_text()

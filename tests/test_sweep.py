@@ -1,4 +1,4 @@
-"""The fused-sigma sweep (safetykit.sweep): the pipeline's curves for the report.
+"""The fused-sigma sweep (safetykit.sensitivity.sweep): the pipeline's curves for the report.
 
 Sources of truth: MODEL.md (Pr(miss) = 1 - Phi(b_Y / sigma_f) for unbiased errors, E[T] = T0
 at Pr(miss) = 0, E[CC] growing with Pr(miss)) and the spec's own model result at its sigmas.
@@ -14,8 +14,14 @@ from scipy import stats
 
 from safetykit import fusion
 from safetykit.model import model_for_spec
+from safetykit.sensitivity.sweep import (
+    MODEL_POINTS,
+    SIM_POINTS,
+    TOP_OVER_BAND,
+    sigma_profile,
+    sigma_sweep,
+)
 from safetykit.spec import load_spec
-from safetykit.sweep import MODEL_POINTS, SIM_POINTS, TOP_OVER_BAND, sigma_profile, sigma_sweep
 
 
 @pytest.fixture(scope="module")

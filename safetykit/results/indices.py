@@ -281,7 +281,7 @@ class Agreement:
 
 @dataclass(frozen=True)
 class RankingEntry:
-    """One sensor's place in the combined ranking (safetykit.ranking).
+    """One sensor's place in the combined ranking (safetykit.sensitivity.ranking).
 
     ``score`` is the mean, over the evidence sources, of the sensor's share of that source's
     total [-]; ``score_interval`` carries the sources' CIs; ``rank`` is 1 + the number of
@@ -313,7 +313,7 @@ class RankingEntry:
 
 @dataclass(frozen=True)
 class SensitivityResult:
-    """Every sensitivity analysis of one spec (safetykit.sensitivity.analyse).
+    """Every sensitivity analysis of one spec (safetykit.sensitivity.analysis.analyse).
 
     ``global_model`` is the primary global analysis on the model (Sobol, or Morris when
     ``method`` is ``morris``); ``screening`` the Morris first pass; ``model_like_sim`` the

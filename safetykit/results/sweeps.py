@@ -1,4 +1,4 @@
-"""Results of the fused-sigma sweep (:mod:`safetykit.sweep`)."""
+"""Results of the fused-sigma sweep (:mod:`safetykit.sensitivity.sweep`)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Any
 
 @dataclass(frozen=True)
 class SweepMission:
-    """One mission's metrics along a fused-sigma sweep (:func:`safetykit.sweep.sigma_sweep`).
+    """One mission's metrics along a fused-sigma sweep (``sigma_sweep``).
 
     The model tuples run over :attr:`SweepResult.fused_sigma_m` (``None`` where the model is
     outside its validity domain); the ``sim_*`` tuples over :attr:`SweepResult.sim_fused_sigma_m`

@@ -22,9 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safetykit import model, paper_grid
-from safetykit.paper_claims import Claim, judge_claims
-from safetykit.reproduce import Z95, SourceRow
+from safetykit import model
+from safetykit.paper import grid as paper_grid
+from safetykit.paper.claims import Claim, judge_claims
+from safetykit.paper.results import Z95, SourceRow
 from safetykit.spec import RobotSpec
 
 MODEL_SOURCES = ("corrected", "paper", "calibrated")

@@ -5,8 +5,8 @@ The factors are every sensor's sigma on ``sensitivity.sigma_bounds``, the spec's
 ``correlation_lambda`` on [0, 1], which scales the off-diagonal correlation:
 ``rho_lambda = (1 - lambda) I + lambda rho``. :func:`model_evaluator` and
 :func:`simulator_outputs` turn the model and the simulator into :data:`Evaluator` functions
-for :mod:`safetykit.sensitivity` (the only module that imports SALib); :class:`Budget` holds
-the design sizes of its stage.
+for :mod:`safetykit.sensitivity.analysis` (the only module that imports SALib);
+:class:`Budget` holds the design sizes of its stage.
 """
 
 from __future__ import annotations
@@ -17,8 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safetykit import faults, fusion, model
+from safetykit import fusion, model
 from safetykit.errors import SpecError, UsageError
+from safetykit.sensitivity import faults
 from safetykit.spec import RobotSpec
 
 QUICK_SAMPLES = 256

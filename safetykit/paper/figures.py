@@ -1,6 +1,6 @@
 """The paper-validation document: Fig. 4-7 redrawn, its HTML and PDF, its Markdown summary.
 
-Everything here reads a frozen :class:`safetykit.reproduce.ValidationResult` and formats or
+Everything here reads a frozen :class:`safetykit.paper.run.ValidationResult` and formats or
 draws it; nothing is recomputed (the error percentages, the fit and the verdicts are all in
 the result). Figures use the safety case's matplotlib setup (Agg, SVG with text kept as text,
 embedded as ``data:`` URIs); the HTML goes through the same jinja2 environment (autoescape,

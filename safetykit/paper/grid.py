@@ -4,7 +4,7 @@
 the paper is read, which reading is *reported* (used by the claims, the fit and the headline
 errors) and why. A point is a built-in robot plus ``(path, value)`` updates of its spec
 (:meth:`~safetykit.spec.RobotSpec.with_values`) and the readings that only the model sees
-(the obstacle radius of a box). :mod:`safetykit.reproduce` runs it.
+(the obstacle radius of a box). :mod:`safetykit.paper.run` runs it.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from safetykit.errors import SpecError
-from safetykit.paper_text import PERSISTENCE_S, SIGMA_READINGS
+from safetykit.paper.texts import PERSISTENCE_S, SIGMA_READINGS
 from safetykit.spec import RobotSpec, load_spec
 
 ARENAS = {"5x5": (5.0, 5.0), "25x25": (25.0, 25.0)}

@@ -2,7 +2,7 @@
 
 The experiment grid is data (:mod:`safetykit.paper_grid`); :func:`run_validation` simulates
 every distinct configuration once, evaluates both model variants (and the ``calibrated`` sweep
-constant fitted to this run, :mod:`safetykit.calibration`) at every point, judges the paper's
+constant fitted to this run, :mod:`safetykit.paper.calibration`) at every point, judges the paper's
 claims (:mod:`safetykit.paper_claims`) and returns one frozen :class:`ValidationResult` that
 the report, the CSV and the Markdown summary only read.
 
@@ -27,8 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from safetykit.paper_grid import GridPoint, model_spec, paper_grid
-from safetykit.paper_text import DECISIONS, Decision
+from safetykit.paper import calibration
+from safetykit.paper.grid import GridPoint, model_spec, paper_grid
+from safetykit.paper.results import Z95, RunSummary, SourceRow, ValidationResult
+from safetykit.paper.texts import DECISIONS
 from safetykit.spec import RobotSpec, load_spec
 
 log = logging.getLogger(__name__)
@@ -37,8 +39,6 @@ FULL_EPISODES = 1000
 """Episodes per simulated point in the full run (the paper ran 10)."""
 QUICK_EPISODES = 100
 """Episodes per simulated point in ``--quick``."""
-Z95 = 1.959963984540054
-"""Two-sided 95 % standard normal quantile."""
 CENSORED_LIMIT = 0.05
 """A simulated point with more timed-out episodes than this fraction is *censored*: the mean
 time of the episodes that arrived describes only the easier worlds, and collision counts of
@@ -47,89 +47,6 @@ of the model comparisons (errors, fit, claims 1, 3 and 4). Fixed before any run.
 
 #: A progress reporter: called with a stage name and its total, returns an ``advance(n)``.
 ProgressFactory = Callable[[str, int], Callable[[int], None]]
-
-
-# ----------------------------------------------------------------------------- results
-@dataclass(frozen=True)
-class SourceRow:
-    """One source's numbers at one grid point (a row of ``paper-validation.csv``).
-
-    Attributes
-    ----------
-    point : the :attr:`GridPoint.key`. source : ``simulator``, ``corrected``, ``paper`` or
-        ``calibrated``.
-    valid : the model is inside its validity domain / the point was simulated.
-    censored : (simulator) more than :data:`CENSORED_LIMIT` of the episodes timed out.
-    note : why a value is missing, or what to be careful of.
-    time_s, time_ci95 : mean traversal time [s] (model: T0 of Eq. 3 at perfect sensing, else
-        E[T] of Eq. 5) and the simulator's 95 % CI.
-    collisions, collisions_ci95 : mean red-zone entries per mission [-] and CI.
-    extra_time_s, extra_time_ci95 : time over the fault-free baseline [s] (Exp. III, IV;
-        simulator: paired per-episode differences).
-    p_miss : model miss probability [-]. success_rate, timeouts, episodes : simulator only.
-    time_error_pct : (model - simulator) / simulator x 100 [%], the paper's inset.
-    collisions_error : model - simulator [-].
-    """
-
-    point: str
-    source: str
-    valid: bool
-    censored: bool
-    note: str
-    time_s: float | None
-    time_ci95: tuple[float, float] | None
-    collisions: float | None
-    collisions_ci95: tuple[float, float] | None
-    extra_time_s: float | None
-    extra_time_ci95: tuple[float, float] | None
-    p_miss: float | None
-    success_rate: float | None
-    timeouts: int | None
-    episodes: int | None
-    time_error_pct: float | None
-    collisions_error: float | None
-
-
-@dataclass(frozen=True)
-class RunSummary:
-    """Provenance of one validation run."""
-
-    started: str
-    seed: int
-    episodes: int
-    quick: bool
-    wall_s: float
-    robot_steps: int
-    simulated_configurations: int
-    command: str
-    simulator_digest: str = ""
-
-
-@dataclass(frozen=True)
-class ValidationResult:
-    """Everything one ``safetykit reproduce`` run found; the report and files only read it.
-
-    ``calibration`` is a :class:`safetykit.calibration.Calibration`, ``errors`` a tuple of
-    :class:`safetykit.calibration.VariantError`, ``readings`` of
-    :class:`safetykit.calibration.ReadingError`, ``claims`` of
-    :class:`safetykit.calibration.Claim`.
-    """
-
-    points: tuple[GridPoint, ...]
-    rows: tuple[SourceRow, ...]
-    calibration: Any
-    errors: tuple[Any, ...]
-    readings: tuple[Any, ...]
-    claims: tuple[Any, ...]
-    decisions: tuple[Decision, ...]
-    run: RunSummary
-
-    def row(self, point: str, source: str) -> SourceRow:
-        """The row of one point and source."""
-        for row in self.rows:
-            if row.point == point and row.source == source:
-                return row
-        raise KeyError((point, source))
 
 
 # ----------------------------------------------------------------------------- simulation
@@ -267,8 +184,6 @@ def run_validation(
     progress : optional progress reporter (one ``simulator`` stage, one tick per episode).
     command : the command line, for the record.
     """
-    from safetykit import calibration
-
     start = time.time()
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(start))
     points = tuple(points if points is not None else paper_grid())
@@ -351,8 +266,8 @@ def write_outputs(result: ValidationResult, folder: Path) -> list[Path]:
 
     Everything is rendered before the first byte is written, so a failure writes nothing.
     """
-    from safetykit.paper_claims import validation_markdown
-    from safetykit.report.validation_figures import validation_pdf
+    from safetykit.paper.claims import validation_markdown
+    from safetykit.paper.figures import validation_pdf
     from safetykit.results import write_atomic
 
     payloads = {

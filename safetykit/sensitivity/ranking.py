@@ -1,8 +1,8 @@
 """Evidence about each sensor and the combined ranking (paper Sec. III-E, Exp. III and IV).
 
 Local derivatives of the model, how the simulator's global indices and single-fault deltas
-(:mod:`safetykit.faults`) agree with the model's, and one ordered list of sensors.
-:mod:`safetykit.sensitivity` runs the global analyses and calls these.
+(:mod:`safetykit.sensitivity.faults`) agree with the model's, and one ordered list of sensors.
+:mod:`safetykit.sensitivity.analysis` runs the global analyses and calls these.
 
 Ranking rule (:func:`rank_sensors`): every evidence source gives each sensor a share of that
 source's total over the sensors (negative values count as 0); the score is the mean share
@@ -22,13 +22,6 @@ import numpy as np
 from scipy import stats
 
 from safetykit import fusion, model
-from safetykit.faults import (  # noqa: F401 (moved to safetykit.faults, re-exported)
-    fault_campaigns,
-    fault_runs,
-    fault_sigmas,
-    mission_subset,
-    run_simulator,
-)
 from safetykit.results import (
     Agreement,
     FaultCampaign,

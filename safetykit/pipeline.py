@@ -24,8 +24,8 @@ from safetykit.criteria import judge
 from safetykit.fusion import resolve
 from safetykit.model import model_for_spec
 from safetykit.results import Assessment, RunInfo, SpecInfo, verdict_of
+from safetykit.sensitivity.sweep import sigma_sweep
 from safetykit.spec import RobotSpec, builtin_robot_dir
-from safetykit.sweep import sigma_sweep
 
 log = logging.getLogger(__name__)
 
@@ -144,7 +144,7 @@ def assess(
 
     sensitivity = ranking = None
     if options.sensitivity:
-        from safetykit.sensitivity import analyse
+        from safetykit.sensitivity.analysis import analyse
 
         sensitivity = timed(
             "sensitivity",

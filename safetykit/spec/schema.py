@@ -1,4 +1,4 @@
-"""The robot spec (CONTRACTS.md section 1): frozen pydantic models and :func:`load_spec`.
+"""The robot spec's schema: frozen pydantic models and their cross-field checks.
 
 Parse, then trust: every field is validated here once, unknown keys are rejected with a
 "did you mean" hint, and every error is one :class:`~safetykit.errors.SpecError` naming the
@@ -8,11 +8,9 @@ are properties of :class:`RobotSpec`, computed from the validated fields.
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import math
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -26,9 +24,8 @@ from pydantic import (
     model_validator,
 )
 
-from safetykit import keypaths
 from safetykit.errors import SpecError
-from safetykit.yamlsafe import YamlError, parse_yaml
+from safetykit.spec import keypaths
 
 SPEC_SCHEMA = "safetykit.robot/1"
 METRICS = ("collisions_per_km", "time_overhead", "p_miss", "success_rate")
@@ -510,79 +507,6 @@ def _check_consistency(spec: RobotSpec) -> None:
             spec.numeric_value(factor.path)
         except SpecError as exc:
             raise spec.error(key, f"{factor.path!r} {exc.message}") from None
-
-
-# ---------------------------------------------------------------------- loading
-def builtin_robot_dir() -> Path:
-    """The folder of the built-in robots, in an installed wheel or a source checkout."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here / "robots", here.parent / "robots"):
-        if candidate.is_dir():
-            return candidate
-    return here / "robots"
-
-
-def builtin_robots() -> dict[str, Path]:
-    """Built-in robot names (file stems) and their spec files."""
-    return {p.stem: p for p in sorted(builtin_robot_dir().glob("*.yaml"))}
-
-
-def resolve_spec_path(spec: str | Path) -> Path:
-    """A spec path, or the file of a built-in robot named instead of a path."""
-    path = Path(spec)
-    if path.exists() or path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
-        return path
-    robots = builtin_robots()
-    if str(spec) in robots:
-        return robots[str(spec)]
-    hint = difflib.get_close_matches(str(spec), list(robots), n=1)
-    known = ", ".join(robots) or "none"
-    raise SpecError(
-        "no such file, and no built-in robot of that name"
-        + (f" (did you mean {hint[0]!r}?)" if hint else f" (built-in robots: {known})"),
-        file=str(spec),
-    )
-
-
-def read_spec_text(spec: str | Path) -> tuple[Path, str]:
-    """Resolve a spec argument and read its text, as a :class:`SpecError` on failure."""
-    path = resolve_spec_path(spec)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise SpecError("no such file", file=str(path)) from None
-    except IsADirectoryError:
-        raise SpecError("is a folder, not a spec file", file=str(path)) from None
-    except OSError as exc:
-        raise SpecError(f"cannot read the file: {exc.strerror or exc}", file=str(path)) from None
-    try:
-        return path, raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise SpecError(f"the file is not UTF-8 text (byte {exc.start})", file=str(path)) from None
-
-
-def parse_spec(text: str, file: str = "<spec>") -> RobotSpec:
-    """Validate a spec given as YAML text; errors name ``file``."""
-    try:
-        parsed = parse_yaml(text)
-    except YamlError as exc:
-        raise SpecError(exc.message, file=file, key=exc.key or None, line=exc.line) from None
-    spec = _validate(parsed.data, file, parsed.lines)
-    spec._text = text
-    return spec
-
-
-def load_spec(spec: str | Path) -> RobotSpec:
-    """Load and validate a robot spec from a path or a built-in robot name.
-
-    Raises
-    ------
-    SpecError
-        For a missing or unreadable file, malformed or hostile YAML, or a spec that does not
-        validate; the message names the file, the key path and the line.
-    """
-    path, text = read_spec_text(spec)
-    return parse_spec(text, str(path))
 
 
 def spec_json_schema() -> dict[str, Any]:

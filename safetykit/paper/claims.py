@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from safetykit.paper_text import CLAIM_TEXTS, PERSISTENCE_S, RANKING_RHO, TREND_RHO
+from safetykit.paper.texts import CLAIM_TEXTS, PERSISTENCE_S, RANKING_RHO, TREND_RHO
 
 HOLDS, PARTLY, NOT, UNKNOWN = "holds", "partly holds", "does not hold", "not evaluated"
 VERDICTS = (HOLDS, PARTLY, NOT, UNKNOWN)

@@ -4,12 +4,13 @@ The only module that imports SALib, always inside a function so ``safetykit --he
 fast. :func:`sobol_analysis` and :func:`morris_analysis` are generic (factor names, bounds, a
 vectorised function); :func:`simulator_analysis` runs them on the simulator; :func:`analyse`
 is the pipeline stage. The factors, the design sizes and the evaluators that turn the model
-and the simulator into such functions are in :mod:`safetykit.factors` (re-exported here).
+and the simulator into such functions are in
+:mod:`safetykit.sensitivity.factors`.
 
 The model's outputs are E[T], E[CC] and Pr(miss) of the *first* mission: d only scales E[T]
 and E[CC] (Eq. 5/6) and Pr(miss) does not depend on it, so the indices are the same for every
 mission unless a factor is a mission's length. Local derivatives and the ranking are in
-:mod:`safetykit.ranking`, the fault campaigns in :mod:`safetykit.faults`.
+:mod:`safetykit.sensitivity.ranking`, the fault campaigns in :mod:`safetykit.sensitivity.faults`.
 """
 
 from __future__ import annotations
@@ -23,32 +24,8 @@ from functools import partial
 
 import numpy as np
 
-from safetykit import faults, fusion, ranking
+from safetykit import fusion
 from safetykit.errors import UsageError
-from safetykit.factors import (  # noqa: F401 (the factors' public names, re-exported)
-    FAULT_EPISODES,
-    LAMBDA,
-    MODEL_FIELDS,
-    MORRIS_TRAJECTORIES,
-    QUICK_FAULT_EPISODES,
-    QUICK_MORRIS_TRAJECTORIES,
-    QUICK_SAMPLES,
-    QUICK_SIM_EPISODES_PER_POINT,
-    QUICK_SIM_SAMPLES,
-    SIM_EPISODES_PER_POINT,
-    SIM_SAMPLES,
-    Budget,
-    Evaluator,
-    Factor,
-    check_samples,
-    factors_for_spec,
-    fused_sigma_rows,
-    is_independent,
-    model_evaluator,
-    model_outputs,
-    paired_noise,
-    simulator_outputs,
-)
 from safetykit.results import (
     FactorIndices,
     MorrisIndices,
@@ -56,6 +33,15 @@ from safetykit.results import (
     OutputIndices,
     SensitivityResult,
     SobolResult,
+)
+from safetykit.sensitivity import faults, ranking
+from safetykit.sensitivity.factors import (
+    Budget,
+    Evaluator,
+    check_samples,
+    factors_for_spec,
+    model_evaluator,
+    simulator_outputs,
 )
 from safetykit.spec import RobotSpec
 

@@ -13,7 +13,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from safetykit.yamlsafe import join_path
+from safetykit.spec.yamlsafe import join_path
 
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 

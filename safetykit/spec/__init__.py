@@ -1,0 +1,40 @@
+"""The robot spec: schema (frozen pydantic models), loading, safe YAML and key paths.
+
+Parse, then trust: a spec is validated once, here, and every error is one
+:class:`~safetykit.errors.SpecError` naming the file, the key path and the YAML line.
+The fields are documented in ``docs/spec-reference.md``.
+"""
+
+from safetykit.spec.loading import (
+    builtin_robot_dir,
+    builtin_robots,
+    load_spec,
+    parse_spec,
+    read_spec_text,
+    resolve_spec_path,
+)
+from safetykit.spec.schema import (
+    METRICS,
+    SPEC_SCHEMA,
+    Criterion,
+    Mission,
+    RobotSpec,
+    Sensor,
+    spec_json_schema,
+)
+
+__all__ = [
+    "METRICS",
+    "SPEC_SCHEMA",
+    "Criterion",
+    "Mission",
+    "RobotSpec",
+    "Sensor",
+    "builtin_robot_dir",
+    "builtin_robots",
+    "load_spec",
+    "parse_spec",
+    "read_spec_text",
+    "resolve_spec_path",
+    "spec_json_schema",
+]
