@@ -1,6 +1,6 @@
 """Throughput of the closed-form model: vectorised numpy versus a plain Python loop.
 
-Run ``python benchmarks/model_throughput.py``. The case is Khepera III (MODEL.md worked
+Run ``python benchmarks/model_throughput.py``. The case is Khepera III (docs/model.md worked
 numbers: d = 10 m, v = 0.21 m/s, 15 boxes of 0.4 m in 25 m^2, zones 0.026 / 0.086 m), the
 ``corrected`` variant, the paper's circulant correlation, Cholesky injection and normalised
 paper weights. Each evaluation takes one vector of 9 sensor sigmas (as the Sobol analysis
@@ -37,7 +37,7 @@ def vectorised(sigmas, weights, rho, sensitivities: bool):
 
 
 def scalar(sigmas, weights, rho, sensitivities: bool):
-    """The same formulas (MODEL.md, corrected, Eq. 3-7) as a plain Python loop, math module."""
+    """The same formulas (docs/model.md, corrected, Eq. 3-7) as a plain Python loop, math module."""
     d, v, mu_O, mu_R, r_R, r_Y, mu_f = (
         CASE[k] for k in ("d", "v", "mu_O", "mu_R", "r_R", "r_Y", "mu_f")
     )

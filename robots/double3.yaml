@@ -16,8 +16,8 @@
 #            depth field of view about 87 deg x 58 deg, best depth quality up to about 3 m
 #   [press]  Vice (2016) and IEEE Spectrum on the older Double 2: "power drive" of 1.6 mph
 #            (0.72 m/s), 80 % faster than its normal drive (about 0.4 m/s)
-#   [MODEL]  shared/design/MODEL.md (validity domain)
-#   [SIM]    shared/design/SIMULATOR.md
+#   [MODEL]  docs/model.md (validity domain)
+#   [SIM]    docs/simulator.md
 #   [choice] an engineering choice made for this spec, with the reason next to it
 # ESTIMATE marks a number that is not taken from a published source; replace it with a
 # measured value before relying on the assessment.

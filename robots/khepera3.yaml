@@ -4,9 +4,9 @@
 #   [T1]     the paper (Biswas, Paul, Bagchi), Table I
 #   [SecIV]  the paper, Sec. IV (experiments I-IV, Fig. 4, 7)
 #   [proto]  Webots projects/robots/k-team/khepera3/protos/Khepera3.proto and
-#            Khepera3_DistanceSensor.proto (values as collected in shared/data/robots.md)
+#            Khepera3_DistanceSensor.proto (values as collected in docs/robots.md)
 #   [brait]  Webots projects/default/controllers/braitenberg/braitenberg.c
-#   [MODEL]  shared/design/MODEL.md (errata E10-E14, validity domain)
+#   [MODEL]  docs/model.md (errata E10-E14, validity domain)
 #   [choice] an engineering choice made for this spec, with the reason next to it
 schema: safetykit.robot/1
 name: Khepera III

@@ -5,10 +5,10 @@
 #   [T1]     the paper (Biswas, Paul, Bagchi), Table I
 #   [SecIV]  the paper, Sec. IV (experiment I, Fig. 4a; Exp. II "similar trend" for the 3-AT)
 #   [proto]  Webots projects/robots/adept/pioneer3/protos/Pioneer3at.proto (values as
-#            collected in shared/data/robots.md)
-#   [sick]   Webots projects/devices/sick/protos/SickLms291.proto (shared/data/robots.md)
-#   [MODEL]  shared/design/MODEL.md (erratum E12, validity domain)
-#   [SIM]    shared/design/SIMULATOR.md
+#            collected in docs/robots.md)
+#   [sick]   Webots projects/devices/sick/protos/SickLms291.proto (docs/robots.md)
+#   [MODEL]  docs/model.md (erratum E12, validity domain)
+#   [SIM]    docs/simulator.md
 #   [choice] an engineering choice made for this spec, with the reason next to it
 schema: safetykit.robot/1
 name: Pioneer 3-AT

@@ -5,10 +5,10 @@
 #   [T1]     the paper (Biswas, Paul, Bagchi), Table I
 #   [SecIV]  the paper, Sec. IV (experiments I and II, Fig. 4a, 5, 6)
 #   [proto]  Webots projects/robots/adept/pioneer3/protos/Pioneer3dx.proto (values as
-#            collected in shared/data/robots.md)
-#   [kinect] Webots projects/devices/microsoft/protos/Kinect.proto (shared/data/robots.md)
-#   [MODEL]  shared/design/MODEL.md (erratum E12, validity domain)
-#   [SIM]    shared/design/SIMULATOR.md
+#            collected in docs/robots.md)
+#   [kinect] Webots projects/devices/microsoft/protos/Kinect.proto (docs/robots.md)
+#   [MODEL]  docs/model.md (erratum E12, validity domain)
+#   [SIM]    docs/simulator.md
 #   [choice] an engineering choice made for this spec, with the reason next to it
 schema: safetykit.robot/1
 name: Pioneer 3-DX

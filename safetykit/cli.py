@@ -1,7 +1,7 @@
 """The ``safetykit`` command line: the only module that talks to the console.
 
 It parses arguments, calls :func:`safetykit.pipeline.assess` and the report renderer, and owns
-the exit codes of CONTRACTS.md section 2: 0 all criteria passed (or none given), 1 at least
+the exit codes of docs/cli.md: 0 all criteria passed (or none given), 1 at least
 one failed, 2 bad input or usage (one ``error:`` line, nothing written), 3 anything else.
 Heavy modules are imported inside the commands, so ``safetykit --help`` starts fast.
 """

@@ -156,5 +156,5 @@ def judge(
 
 
 def exit_code(criteria: tuple[CriterionResult, ...]) -> int:
-    """CONTRACTS.md section 2: 0 if every criterion passed (or none were given), else 1."""
+    """docs/cli.md: 0 if every criterion passed (or none were given), else 1."""
     return 0 if all(c.passed for c in criteria) else 1

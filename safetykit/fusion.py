@@ -1,8 +1,8 @@
 """Fused sensor error: correlation forms, PSD check and repair, fused statistics, sampling.
 
 Fused error ``e = sum_i w_i e_i``, sensor errors of mean ``mu_i`` (bias) and std ``sigma_i``
-correlated through ``rho`` (MODEL.md "Sensor fusion"; paper Sec. III-E, IV-C.4). Two
-injections (MODEL.md E11), ``D = diag(sigma)``, ``z ~ N(0, I)``:
+correlated through ``rho`` (docs/model.md "Sensor fusion"; paper Sec. III-E, IV-C.4). Two
+injections (docs/model.md E11), ``D = diag(sigma)``, ``z ~ N(0, I)``:
 ``cholesky``: ``e = mu + sigma * (L z)``, ``L L^T = rho``, ``Cov = D rho D`` (``E_c = L E``);
 ``scaling``: sensor i's draw ``sigma_i z_i`` reaches sensor j as ``rho[i, j] sigma_i z_i``,
 ``Cov = rho D^2 rho`` (one faulty sensor p: ``e_j = rho[p, j] eps``, "ds1 gets 0.8 eps").
@@ -29,7 +29,7 @@ SYMMETRY_TOL = 1e-9
 PSD_TOL = 1e-10
 """A matrix whose smallest eigenvalue is below ``-PSD_TOL`` is not positive semi-definite."""
 WEIGHT_SUM_TOL = 1e-3
-"""Weights whose sum is further than this from 1 get a warning (MODEL.md, item 6)."""
+"""Weights whose sum is further than this from 1 get a warning (docs/model.md, item 6)."""
 
 
 class CorrelationError(ValueError):
@@ -257,7 +257,7 @@ def correlation_factor(rho: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- weights
 def normalised_weights(weights: np.ndarray) -> tuple[np.ndarray, float]:
-    """``(w / sum(w), sum(w))`` for ``(n,)`` non-negative weights [-] (MODEL.md, item 6)."""
+    """``(w / sum(w), sum(w))`` for ``(n,)`` non-negative weights [-] (docs/model.md, item 6)."""
     raw = np.asarray(weights, dtype=float)
     total = float(raw.sum())
     return raw / total, total
@@ -266,7 +266,7 @@ def normalised_weights(weights: np.ndarray) -> tuple[np.ndarray, float]:
 def weight_sum_warning(weight_sum: float) -> str | None:
     """A warning naming the sum when it is further than ``WEIGHT_SUM_TOL`` from 1, else None.
 
-    The paper's Khepera III weights sum to 0.996 (MODEL.md E10).
+    The paper's Khepera III weights sum to 0.996 (docs/model.md E10).
     """
     if abs(weight_sum - 1.0) <= WEIGHT_SUM_TOL:
         return None
@@ -283,7 +283,7 @@ def _check_injection(injection: str) -> None:
 
 
 def error_covariance(sigma: np.ndarray, rho: np.ndarray, injection: str) -> np.ndarray:
-    """Covariance ``(..., n, n)`` [m^2] of the sensor errors (MODEL.md E11).
+    """Covariance ``(..., n, n)`` [m^2] of the sensor errors (docs/model.md E11).
 
     ``sigma`` is ``(..., n)`` [m], ``rho`` ``(n, n)`` [-]; ``injection`` ``cholesky`` gives
     ``D rho D``, ``scaling`` gives ``rho D^2 rho``, ``D = diag(sigma)``.
@@ -296,7 +296,7 @@ def error_covariance(sigma: np.ndarray, rho: np.ndarray, injection: str) -> np.n
 
 
 def fused_bias(weights: np.ndarray, bias: np.ndarray) -> np.ndarray:
-    """Fused error mean ``mu_f = w . mu`` [m] (MODEL.md, "Sensor fusion").
+    """Fused error mean ``mu_f = w . mu`` [m] (docs/model.md, "Sensor fusion").
 
     ``bias`` is ``(..., n)`` [m]; the result is ``(...)``.
     """
@@ -323,14 +323,14 @@ def fused_variance(
 
 
 def fused_sigma(weights: np.ndarray, sigma: np.ndarray, rho: np.ndarray, injection: str):
-    """Fused error standard deviation ``sigma_f = sqrt(w^T Cov w)`` [m] (MODEL.md, E9).
+    """Fused error standard deviation ``sigma_f = sqrt(w^T Cov w)`` [m] (docs/model.md, E9).
 
     Parameters
     ----------
     weights : ``(n,)`` fusion weights [-] (normalised or raw, as the model variant says).
     sigma : ``(..., n)`` per-sensor standard deviations [m].
     rho : ``(n, n)`` correlation matrix [-].
-    injection : ``cholesky`` or ``scaling`` (MODEL.md E11).
+    injection : ``cholesky`` or ``scaling`` (docs/model.md E11).
 
     Returns
     -------
@@ -343,7 +343,7 @@ def fused_sigma(weights: np.ndarray, sigma: np.ndarray, rho: np.ndarray, injecti
 def fused_sigma_gradient(
     weights: np.ndarray, sigma: np.ndarray, rho: np.ndarray, injection: str
 ) -> np.ndarray:
-    """Exact ``d sigma_f / d sigma_i`` [-], ``(..., n)`` (MODEL.md, corrected item 6).
+    """Exact ``d sigma_f / d sigma_i`` [-], ``(..., n)`` (docs/model.md, corrected item 6).
 
     ``cholesky``: ``w_i (rho (w*s))_i / sigma_f``; ``scaling``: ``s_i (rho w)_i^2 / sigma_f``.
     At ``sigma_f = 0`` (not differentiable) the one-sided derivative towards increasing
@@ -375,7 +375,7 @@ def sample_errors(
     injection: str,
     size: int,
 ) -> np.ndarray:
-    """Draw correlated Gaussian sensor errors (MODEL.md E11).
+    """Draw correlated Gaussian sensor errors (docs/model.md E11).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The closed-form traversal model (MODEL.md; paper Sec. III and IV-A), array in, array out.
+"""The closed-form traversal model (docs/model.md; paper Sec. III and IV-A), array in, array out.
 
 Two variants: ``corrected`` (the default, errata E1-E9 fixed) and ``paper`` (the equations as
 printed). :func:`evaluate` broadcasts every input together and never loops in Python, so the
@@ -22,10 +22,10 @@ from safetykit.results import MissionModel, ModelResult, SensorSensitivity
 from safetykit.spec import RobotSpec
 
 VARIANTS = ("corrected", "paper")
-"""The two variants of MODEL.md, the pair an assessment compares."""
+"""The two variants of docs/model.md, the pair an assessment compares."""
 CALIBRATED_SWEEP_CONSTANT = 0.615
 """Sweep constant c of the ``calibrated`` variant [-]: ``corrected`` with c in place of pi in
-Eq. 3, 5 and 6, ``D = 1 - c mu_O R (R + b_Y Pr(miss))`` (MODEL.md E2). Fitted to safetykit's
+Eq. 3, 5 and 6, ``D = 1 - c mu_O R (R + b_Y Pr(miss))`` (docs/model.md E2). Fitted to safetykit's
 simulator (source digest bb57a94bcc15) over the paper's whole experiment grid by the full run
 of ``safetykit reproduce`` (docs/paper-validation.md). One constant is an average there
 (chi^2/dof about 150; Exp. I alone gives 0.54, Exp. II 0.92) and it moves with the simulator's
@@ -35,7 +35,7 @@ CALIBRATED_SWEEP_CONSTANT_SE = 0.20
 """Standard error of :data:`CALIBRATED_SWEEP_CONSTANT` (inflated by sqrt(chi^2/dof)) [-]."""
 ALL_VARIANTS = (*VARIANTS, "calibrated")
 R_OVER_D_WARNING = 0.1
-"""R / d above this draws a warning: the model assumes R << d (MODEL.md, validity domain)."""
+"""R / d above this draws a warning: the model assumes R << d (docs/model.md, validity domain)."""
 
 ArrayLike = float | np.ndarray
 
@@ -52,7 +52,7 @@ class ModelInputs:
     mu_f, sigma_f : fused error mean and standard deviation [m] (the ``paper`` variant
         assumes zero-mean errors and ignores ``mu_f``, Eq. 8).
     k : gamma shape of obstacle clustering [-]; ``None`` is Poisson placement in
-        ``corrected`` and k = 1 in ``paper`` (MODEL.md).
+        ``corrected`` and k = 1 in ``paper`` (docs/model.md).
     """
 
     d: ArrayLike
@@ -115,7 +115,7 @@ def _check_variant(variant: str) -> None:
 
 
 def sweep_constant(variant: str) -> float:
-    """The constant c of ``D = 1 - c mu_O R (R + b_Y Pr(miss))`` [-] (MODEL.md E1, E2).
+    """The constant c of ``D = 1 - c mu_O R (R + b_Y Pr(miss))`` [-] (docs/model.md E1, E2).
 
     pi for ``corrected``, 1 for ``paper`` (Eq. 5 as printed), the fitted
     :data:`CALIBRATED_SWEEP_CONSTANT` for ``calibrated``.
@@ -141,7 +141,7 @@ def expected_time_perfect(
 def p_obstacle_yellow(mu_O: ArrayLike, mu_R: ArrayLike, R: ArrayLike, k, variant: str):
     """Probability of an obstacle in the yellow band of area ``A_Y = 2 pi mu_R R`` (Sec. III-D).
 
-    ``corrected`` (MODEL.md item 2, erratum E5): Poisson ``1 - exp(-mu_O A_Y)``, or negative
+    ``corrected`` (docs/model.md item 2, erratum E5): Poisson ``1 - exp(-mu_O A_Y)``, or negative
     binomial ``1 - (1 + mu_O A_Y / k)^(-k)`` for clustering shape k. ``paper`` (Sec. IV-A,
     Eq. 8): Gamma(shape k, scale mu_O / k) CDF at A_Y, k = 1 when ``None``. Returns [-].
     """
@@ -155,7 +155,7 @@ def p_obstacle_yellow(mu_O: ArrayLike, mu_R: ArrayLike, R: ArrayLike, k, variant
 
 
 def p_miss_corrected(b_Y: ArrayLike, mu_f: ArrayLike, sigma_f: ArrayLike):
-    """Miss probability, MODEL.md item 3: ``P(e > b_Y) = 1 - Phi((b_Y - mu_f) / sigma_f)``.
+    """Miss probability, docs/model.md item 3: ``P(e > b_Y) = 1 - Phi((b_Y - mu_f) / sigma_f)``.
 
     Computed as ``ndtr((mu_f - b_Y) / sigma_f)``, accurate far into the upper tail. At
     ``sigma_f = 0`` the limit: 1 if ``mu_f > b_Y`` else 0. Inputs [m], result [-].
@@ -198,7 +198,7 @@ def expected_collisions(d, mu_O, R, p_miss, D):
 
 # ----------------------------------------------------------------------------- evaluation
 def evaluate(inputs: ModelInputs, variant: str = "corrected") -> ModelOutputs:
-    """Evaluate the model (MODEL.md, Eq. 3-6) at every broadcast point of ``inputs``.
+    """Evaluate the model (docs/model.md, Eq. 3-6) at every broadcast point of ``inputs``.
 
     ``variant`` is ``corrected``, ``paper`` or ``calibrated`` (``corrected`` with the fitted
     sweep constant in Eq. 3, 5 and 6; its T0 uses that constant too, so Pr(miss) = 0 still
@@ -261,7 +261,7 @@ def _broadcast(inputs: ModelInputs) -> tuple[dict[str, np.ndarray], np.ndarray |
 def validity_reasons(outputs: ModelOutputs) -> Validity:
     """Human-readable reasons why one model point is invalid, and warnings that are not.
 
-    Invalid (MODEL.md, validity domain): ``1 - pi mu_O R^2 <= 0``, ``D <= 0``,
+    Invalid (docs/model.md, validity domain): ``1 - pi mu_O R^2 <= 0``, ``D <= 0``,
     ``p = pi v tau R mu_O > 1``, non-finite results. Warnings: ``R / d > 0.1``, a clipped
     ``paper`` miss probability.
 
@@ -319,7 +319,7 @@ def local_sensitivities(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Local sensitivities ``dE[T]/dsigma_i`` [s/m] and ``dE[CC]/dsigma_i`` [1/m] per sensor.
 
-    ``corrected`` (MODEL.md item 6, Eq. 7 corrected): the exact derivatives,
+    ``corrected`` (docs/model.md item 6, Eq. 7 corrected): the exact derivatives,
     ``dM/dsigma_i = dM/dPm * dPm/dsigma_f * dsigma_f/dsigma_i`` with
     ``dE[T]/dPm = (d/v) pi mu_O R b_Y / D^2``, ``dE[CC]/dPm = 2 d mu_O R (1 - pi mu_O R^2) / D^2``,
     ``dPm/dsigma_f = phi(z) z / sigma_f`` (0 at ``sigma_f = 0``, its limit from above) and the
@@ -340,7 +340,7 @@ def local_sensitivities(
     weights : ``(n,)`` weights as the variant uses them (normalised / raw) [-].
     sigmas : ``(..., n)`` per-sensor standard deviations [m], broadcast against ``inputs``.
     rho : ``(n, n)`` correlation matrix [-].
-    injection : ``cholesky`` or ``scaling`` (MODEL.md E11); unused by ``paper``.
+    injection : ``cholesky`` or ``scaling`` (docs/model.md E11); unused by ``paper``.
 
     Returns
     -------
@@ -414,7 +414,7 @@ def model_inputs_for_spec(
 def model_for_spec(
     spec: RobotSpec, variant: str | None = None, fused: fusion.FusedErrors | None = None
 ) -> ModelResult:
-    """The closed-form model of every mission of a spec (MODEL.md), one variant.
+    """The closed-form model of every mission of a spec (docs/model.md), one variant.
 
     ``variant`` defaults to ``spec.model.variant``; ``fused`` (the spec's
     :func:`safetykit.fusion.resolve`) is computed if not given. Missions outside the validity

@@ -21,5 +21,5 @@ fi
 PYTHON="${PYTHON:-python3}"
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e ".[test,fast,dist]"
+.venv/bin/python -m pip install -q -e ".[test,dist]"
 echo "setup: done; the command line is .venv/bin/safetykit"

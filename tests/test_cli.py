@@ -35,7 +35,7 @@ def test_validate_prints_the_derived_values(capsys):
     assert code == 0
     # 15 boxes in 25 m^2 (robots/khepera3.yaml): mu_O = 0.6, mu_R = 0.2, R = 0.286, b_Y = 0.06
     assert "0.6 1/m^2" in out and "0.286 m" in out and "0.06 m" in out
-    assert "0.996" in out  # the paper's weights sum warning (MODEL.md E10)
+    assert "0.996" in out  # the paper's weights sum warning (docs/model.md E10)
 
 
 def test_robots_lists_the_builtins(capsys):
@@ -60,7 +60,7 @@ def test_assess_writes_the_contract_json(tmp_path, capsys):
     assert data["spec"]["sha256"] == __import__("hashlib").sha256(MINIMAL.encode()).hexdigest()
     (row,) = data["criteria"]
     assert row["metric"] == "p_miss" and row["source"] == "model" and row["kind"] == "max"
-    # exit 0 iff every criterion passed (CONTRACTS.md section 2)
+    # exit 0 iff every criterion passed (docs/cli.md)
     assert code == (0 if row["pass"] else 1)
     assert data["verdict"] == ("pass" if row["pass"] else "fail")
     assert "NaN" not in (tmp_path / "o" / "robot.json").read_text()
@@ -169,7 +169,7 @@ def test_broken_template_is_exit_3_and_leaves_old_files(tmp_path, capsys, monkey
     (broken / "safety_case.html.j2").write_text("{% for x in %}")
     monkeypatch.setattr(render, "templates_dir", lambda: broken)
     code, _, err = _pdf_run(capsys, spec, out_dir)
-    assert code == 3  # not the user's fault (CONTRACTS.md section 2)
+    assert code == 3  # not the user's fault (docs/cli.md)
     assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
     assert (out_dir / "robot.pdf").read_bytes() == b"old pdf"
     assert (out_dir / "robot.json").read_text() == "old json"
@@ -229,7 +229,7 @@ def test_output_path_that_is_a_file_leaves_it_untouched(tmp_path, capsys):
 
 
 def test_simulated_json_is_reproducible_whatever_the_worker_count(tmp_path, capsys):
-    # CONTRACTS.md section 2: same spec + same seed = the same JSON, byte for byte (run aside);
+    # docs/cli.md: same spec + same seed = the same JSON, byte for byte (run aside);
     # episodes are keyed by (seed, mission, episode), so the worker count cannot matter.
     spec = write(tmp_path, MINIMAL)
     texts = []

@@ -1,6 +1,6 @@
 """Tests of safetykit.fusion. Each test names its source of truth.
 
-MODEL.md = shared/design/MODEL.md ("Sensor fusion", E9-E11); the paper = Biswas, Paul,
+docs/model.md ("Sensor fusion", E9-E11); the paper = Biswas, Paul,
 Bagchi, Sec. IV-C.3 and IV-C.4; Higham 2002 = "Computing the nearest correlation matrix".
 """
 
@@ -18,11 +18,11 @@ from safetykit import fusion
 from safetykit.errors import SpecError
 from safetykit.fusion import CorrelationError
 
-# The paper's Khepera III circulant row, diagonal first (MODEL.md, "Sensor fusion").
+# The paper's Khepera III circulant row, diagonal first (docs/model.md, "Sensor fusion").
 KHEPERA_ROW = [1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8]
 # The paper's printed representative row rho_5 (Sec. IV-C.4).
 RHO_5 = [0.2, 0.4, 0.6, 0.8, 1.0, 0.8, 0.6, 0.4, 0.2]
-# The paper's Khepera III fusion weights (Sec. IV-C.3), summing to 0.996 (MODEL.md E10).
+# The paper's Khepera III fusion weights (Sec. IV-C.3), summing to 0.996 (docs/model.md E10).
 KHEPERA_WEIGHTS = np.array([0.016, 0.1, 0.133, 0.233, 0.216, 0.149, 0.1, 0.016, 0.033])
 SIGMAS = np.array([0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09])
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
@@ -35,7 +35,7 @@ def khepera_rho() -> np.ndarray:
 
 # ----------------------------------------------------------------------------- forms
 def test_khepera_circulant_is_pd_with_paper_eigenvalues(khepera_rho):
-    # MODEL.md: "it is PD (eigenvalues 0.0566 ... 5.0)".
+    # docs/model.md: "it is PD (eigenvalues 0.0566 ... 5.0)".
     eigenvalues = np.linalg.eigvalsh(khepera_rho)
     assert eigenvalues[0] == pytest.approx(0.0566, abs=1e-4)
     assert eigenvalues[-1] == pytest.approx(5.0, abs=1e-12)
@@ -45,14 +45,14 @@ def test_khepera_circulant_is_pd_with_paper_eigenvalues(khepera_rho):
 
 
 def test_circulant_definition(khepera_rho):
-    # MODEL.md: C[i, j] = row[(j - i) mod n].
+    # docs/model.md: C[i, j] = row[(j - i) mod n].
     for i in range(9):
         for j in range(9):
             assert khepera_rho[i, j] == KHEPERA_ROW[(j - i) % 9]
 
 
 def test_toeplitz_definition():
-    # MODEL.md / brief: C[i, j] = row[|i - j|].
+    # docs/model.md / brief: C[i, j] = row[|i - j|].
     row = [1.0, 0.5, 0.25, 0.125]
     matrix = fusion.correlation_matrix("toeplitz", row, 4)
     expected = [[row[abs(i - j)] for j in range(4)] for i in range(4)]
@@ -64,7 +64,7 @@ def test_independent_is_identity():
 
 
 def test_roll_pitfall_matrix_is_rejected():
-    # MODEL.md: roll(rho_5, i) "gives a 0.2 diagonal and a non-symmetric matrix".
+    # docs/model.md: roll(rho_5, i) "gives a 0.2 diagonal and a non-symmetric matrix".
     rolled = [np.roll(RHO_5, i).tolist() for i in range(9)]
     with pytest.raises(CorrelationError, match="diagonal") as info:
         fusion.correlation_matrix("matrix", rolled, 9)
@@ -72,7 +72,7 @@ def test_roll_pitfall_matrix_is_rejected():
 
 
 def test_paper_rho5_as_circulant_row_is_rejected_with_hint():
-    # MODEL.md: the circulant row starts with the diagonal; rho_5 peaks mid-way.
+    # docs/model.md: the circulant row starts with the diagonal; rho_5 peaks mid-way.
     with pytest.raises(CorrelationError, match="roll"):
         fusion.correlation_matrix("circulant", RHO_5, 9)
 
@@ -112,7 +112,7 @@ NOT_PSD_NEAREST = np.array([[1.0, 0.7607, 0.1573], [0.7607, 1.0, 0.7607], [0.157
 
 
 def test_not_psd_is_an_error_without_repair():
-    # MODEL.md: "a non-PSD matrix is an error unless the spec asks for repair: nearest".
+    # docs/model.md: "a non-PSD matrix is an error unless the spec asks for repair: nearest".
     with pytest.raises(CorrelationError, match="not positive semi-definite"):
         fusion.check_correlation(NOT_PSD, "none")
 
@@ -131,7 +131,7 @@ def test_nearest_repair_matches_higham_example():
 
 
 def test_nearest_repair_of_a_random_indefinite_matrix_is_a_correlation_matrix():
-    # Definition of a correlation matrix (MODEL.md): symmetric, unit diagonal, PSD.
+    # Definition of a correlation matrix (docs/model.md): symmetric, unit diagonal, PSD.
     rng = np.random.default_rng(7)
     upper = np.triu(rng.uniform(-1, 1, (8, 8)), 1)
     matrix = upper + upper.T + np.eye(8)
@@ -151,7 +151,7 @@ def test_nearest_repair_is_identity_on_a_valid_matrix(khepera_rho):
 
 # ----------------------------------------------------------------------------- weights
 def test_weight_sum_warning_names_0_996():
-    # MODEL.md E10: the paper's Khepera III weights sum to 0.996.
+    # docs/model.md E10: the paper's Khepera III weights sum to 0.996.
     normalised, total = fusion.normalised_weights(KHEPERA_WEIGHTS)
     assert total == pytest.approx(0.996)
     assert normalised.sum() == pytest.approx(1.0)
@@ -159,14 +159,14 @@ def test_weight_sum_warning_names_0_996():
 
 
 def test_no_weight_sum_warning_within_1e_3():
-    # MODEL.md item 6: warn only when the weights are off by more than 1e-3.
+    # docs/model.md item 6: warn only when the weights are off by more than 1e-3.
     assert fusion.weight_sum_warning(1.0009) is None
     assert fusion.weight_sum_warning(1.0011) is not None
 
 
 # ----------------------------------------------------------------------------- statistics
 def test_fused_sigma_special_cases():
-    # MODEL.md "Sensor fusion": sigma_f = sqrt(w^T Sigma w); independent -> sqrt(sum w^2 s^2),
+    # docs/model.md "Sensor fusion": sigma_f = sqrt(w^T Sigma w); independent -> sqrt(sum w^2 s^2),
     # fully correlated -> sum w s.
     w = np.array([0.25, 0.75])
     s = np.array([0.2, 0.4])
@@ -177,7 +177,7 @@ def test_fused_sigma_special_cases():
 
 
 def test_e9_perfect_sensors_have_zero_fused_sigma(khepera_rho):
-    # MODEL.md E9: the printed IV-C.4 formula gives 0.47 m for perfect sensors; the correct
+    # docs/model.md E9: the printed IV-C.4 formula gives 0.47 m for perfect sensors; the correct
     # form gives 0.
     w, _ = fusion.normalised_weights(KHEPERA_WEIGHTS)
     for injection in fusion.INJECTIONS:
@@ -186,7 +186,7 @@ def test_e9_perfect_sensors_have_zero_fused_sigma(khepera_rho):
 
 @pytest.mark.parametrize("injection", fusion.INJECTIONS)
 def test_fused_sigma_equals_quadratic_form_of_covariance(khepera_rho, injection):
-    # MODEL.md E11 / brief: cholesky Cov = D rho D, scaling Cov = rho D^2 rho.
+    # docs/model.md E11 / brief: cholesky Cov = D rho D, scaling Cov = rho D^2 rho.
     w, _ = fusion.normalised_weights(KHEPERA_WEIGHTS)
     cov = fusion.error_covariance(SIGMAS, khepera_rho, injection)
     d = np.diag(SIGMAS)
@@ -255,7 +255,7 @@ def correlation_problems(draw):
 @given(correlation_problems())
 def test_fused_sigma_is_bounded_for_any_psd_correlation(problem):
     # Cauchy-Schwarz: |rho_ij| <= 1 gives 0 <= sigma_f <= sum_i w_i sigma_i (cholesky);
-    # scaling equals sqrt(w^T rho D^2 rho w) (MODEL.md E11).
+    # scaling equals sqrt(w^T rho D^2 rho w) (docs/model.md E11).
     rho, w, s = problem
     sigma_f = fusion.fused_sigma(w, s, rho, "cholesky")
     assert 0.0 <= sigma_f <= w @ s * (1 + 1e-9) + 1e-12
@@ -279,7 +279,7 @@ def _assert_moments(errors, mean, cov, n_se=6.0):
 @pytest.mark.parametrize("seed", [0, 1, 2024])
 @pytest.mark.parametrize("injection", fusion.INJECTIONS)
 def test_sample_covariance_matches_model(khepera_rho, injection, seed):
-    # MODEL.md E11: Cov = D rho D (cholesky), rho D^2 rho (scaling); 200k draws, 6 SE.
+    # docs/model.md E11: Cov = D rho D (cholesky), rho D^2 rho (scaling); 200k draws, 6 SE.
     bias = np.linspace(-0.01, 0.01, 9)
     errors = fusion.sample_errors(
         np.random.default_rng(seed), bias, SIGMAS, khepera_rho, injection, 200_000
@@ -344,7 +344,7 @@ def _khepera_spec(correlation_line=None, sigma=None, repair=None):
 
 
 def test_resolve_khepera3_spec():
-    # robots/khepera3.yaml: circulant row (MODEL.md), paper weights summing to 0.996 (E10).
+    # robots/khepera3.yaml: circulant row (docs/model.md), paper weights summing to 0.996 (E10).
     spec, _ = _khepera_spec(sigma="0.02")
     fused = fusion.resolve(spec)
     assert fused.correlation.min_eigenvalue == pytest.approx(0.0566, abs=1e-4)
@@ -360,7 +360,7 @@ def test_resolve_khepera3_spec():
 
 
 def test_resolve_turns_correlation_error_into_located_spec_error():
-    # CONTRACTS.md section 2: errors name the file, the key path and the line.
+    # docs/cli.md: errors name the file, the key path and the line.
     rolled = [np.roll(RHO_5, i).tolist() for i in range(9)]
     spec, text = _khepera_spec(correlation_line=f"  correlation: {rolled}")
     with pytest.raises(SpecError) as info:
@@ -373,7 +373,7 @@ def test_resolve_turns_correlation_error_into_located_spec_error():
 
 
 def test_resolve_reports_repair():
-    # MODEL.md: with repair: nearest "the repair and its Frobenius distance are reported".
+    # docs/model.md: with repair: nearest "the repair and its Frobenius distance are reported".
     row = "[1.0, 0.9, 0.9, -0.9, 0.9, 0.9, -0.9, 0.9, 0.9]"
     spec, _ = _khepera_spec(correlation_line=f"  correlation: {{circulant: {row}}}")
     with pytest.raises(SpecError, match="not positive semi-definite"):

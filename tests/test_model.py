@@ -1,6 +1,6 @@
 """Tests of safetykit.model. Each test names its source of truth.
 
-MODEL.md = shared/design/MODEL.md (variants, errata, validity domain, worked numbers); the
+docs/model.md (variants, errata, validity domain, worked numbers); the
 paper = Biswas, Paul, Bagchi, Sec. III and IV.
 """
 
@@ -23,10 +23,10 @@ ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 KHEPERA_ROW = [1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8]
 KHEPERA_WEIGHTS = np.array([0.016, 0.1, 0.133, 0.233, 0.216, 0.149, 0.1, 0.016, 0.033])
 
-# MODEL.md worked numbers, inputs as MODEL.md states them: d = 10 m, mu_R = half the box
+# docs/model.md worked numbers, inputs as docs/model.md states them: d = 10 m, mu_R = half the box
 # side, sigma_f = 1 m. Khepera III: v 0.21, zones 0.026 / 0.086, 15 boxes of 0.4 m in
 # 25 m^2, k = 1. Pioneer 3-DX: v 0.45, zones 0.5 / 1.0, 20 boxes of 0.6 m in 625 m^2, k = 2.
-# tau (not in MODEL.md's numbers; it enters only the validity check p) = 32 ms.
+# tau (not in docs/model.md's numbers; it enters only the validity check p) = 32 ms.
 KHEPERA_PAPER = ModelInputs(
     d=10.0, v=0.21, tau=0.032, mu_O=15 / 25, mu_R=0.2, r_R=0.026, r_Y=0.086,
     mu_f=0.0, sigma_f=1.0, k=1.0,
@@ -47,7 +47,7 @@ def khepera_rho():
 
 # ----------------------------------------------------------------------------- worked numbers
 def test_khepera_paper_worked_numbers():
-    # MODEL.md, worked numbers (variant paper): Pr(O_Y) 0.4506, raw Pr(miss) 1.0565 clipped
+    # docs/model.md, worked numbers (variant paper): Pr(O_Y) 0.4506, raw Pr(miss) 1.0565 clipped
     # to 1, T0 56.299 s, E[T] 50.625 s, E[CC] 3.6486.
     out = model.evaluate(KHEPERA_PAPER, "paper")
     assert out.p_obstacle_yellow == pytest.approx(0.4506, abs=5e-5)
@@ -60,7 +60,7 @@ def test_khepera_paper_worked_numbers():
 
 
 def test_pioneer_paper_worked_numbers():
-    # MODEL.md, worked numbers (variant paper): Pr(miss) 0.30854, T0 26.770 s,
+    # docs/model.md, worked numbers (variant paper): Pr(miss) 0.30854, T0 26.770 s,
     # E[T] 23.653 s, E[CC] 0.2732.
     out = model.evaluate(PIONEER_PAPER, "paper")
     assert out.p_miss == pytest.approx(0.30854, abs=5e-6)
@@ -71,7 +71,7 @@ def test_pioneer_paper_worked_numbers():
 
 
 def test_e1_paper_time_with_errors_is_below_perfect_time():
-    # MODEL.md E1: printed E[T] with imperfect sensing is *below* T0 (50.6 s vs 56.3 s);
+    # docs/model.md E1: printed E[T] with imperfect sensing is *below* T0 (50.6 s vs 56.3 s);
     # the corrected variant keeps the pi and gives E[T] >= T0.
     paper = model.evaluate(KHEPERA_PAPER, "paper")
     assert paper.expected_time < paper.expected_time_perfect
@@ -82,7 +82,7 @@ def test_e1_paper_time_with_errors_is_below_perfect_time():
 
 
 def test_e6_paper_miss_probability_is_raw_gamma_ratio():
-    # MODEL.md variant paper: Pr(miss)_raw = (1 - Phi(b_Y / sigma_f)) / Pr(O_Y) with Pr(O_Y) the
+    # docs/model.md, paper: Pr(miss)_raw = (1 - Phi(b_Y / sigma_f)) / Pr(O_Y) with Pr(O_Y) the
     # Gamma(k, mu_O / k) CDF at A_Y = 2 pi mu_R R.
     area = 2 * math.pi * 0.2 * 0.286
     p_oy = special.gammainc(1.0, area / 0.6)
@@ -92,7 +92,7 @@ def test_e6_paper_miss_probability_is_raw_gamma_ratio():
 
 
 def test_corrected_occupancy_poisson_and_negative_binomial():
-    # MODEL.md corrected item 2: Poisson 1 - exp(-mu_O A_Y); with k, 1 - (1 + mu_O A_Y / k)^-k.
+    # docs/model.md corrected item 2: Poisson 1 - exp(-mu_O A_Y); with k, 1 - (1 + mu_O A_Y / k)^-k.
     area = 2 * math.pi * 0.2 * 0.286
     poisson = model.evaluate(dataclasses.replace(KHEPERA_PAPER, k=None), "corrected")
     assert poisson.p_obstacle_yellow == pytest.approx(1 - math.exp(-0.6 * area), rel=1e-12)
@@ -102,7 +102,7 @@ def test_corrected_occupancy_poisson_and_negative_binomial():
 
 # ----------------------------------------------------------------------------- Eq. 3 limit
 def test_eq3_limit_zero_miss_gives_perfect_time_exactly():
-    # MODEL.md corrected item 4: "At Pr(miss) = 0 this equals T0, as it must" (exactly).
+    # docs/model.md corrected item 4: "At Pr(miss) = 0 this equals T0, as it must" (exactly).
     rng = np.random.default_rng(11)
     inputs = ModelInputs(
         d=rng.uniform(1, 100, 1000), v=rng.uniform(0.1, 2, 1000), tau=0.032,
@@ -116,7 +116,7 @@ def test_eq3_limit_zero_miss_gives_perfect_time_exactly():
 
 
 def test_sigma_zero_limit_of_miss_probability():
-    # MODEL.md corrected item 3: for sigma_f = 0, Pr(miss) = 1 if mu_f > b_Y else 0.
+    # docs/model.md corrected item 3: for sigma_f = 0, Pr(miss) = 1 if mu_f > b_Y else 0.
     base = dataclasses.replace(KHEPERA_PAPER, sigma_f=0.0)
     assert model.evaluate(dataclasses.replace(base, mu_f=0.061), "corrected").p_miss == 1.0
     assert model.evaluate(dataclasses.replace(base, mu_f=0.059), "corrected").p_miss == 0.0
@@ -124,7 +124,7 @@ def test_sigma_zero_limit_of_miss_probability():
 
 # ----------------------------------------------------------------------------- vectorisation
 def _scalar_reference(p: dict, variant: str) -> tuple[float, float, float, float]:
-    """MODEL.md written out with the math module, one point at a time: T0, Pm, E[T], E[CC]."""
+    """docs/model.md written out with the math module, one point at a time: T0, Pm, E[T], E[CC]."""
     R, b = p["mu_R"] + p["r_Y"], p["r_Y"] - p["r_R"]
     t0 = (p["d"] / p["v"]) / (1 - math.pi * p["mu_O"] * R * R)
     if variant == "corrected":
@@ -139,7 +139,7 @@ def _scalar_reference(p: dict, variant: str) -> tuple[float, float, float, float
 
 @pytest.mark.parametrize("variant", model.VARIANTS)
 def test_vectorised_evaluate_equals_scalar_loop(variant):
-    # MODEL.md formulas, evaluated point by point with the math module.
+    # docs/model.md formulas, evaluated point by point with the math module.
     rng = np.random.default_rng(2)
     m = 300
     points = {
@@ -176,7 +176,7 @@ def _edge(variant="corrected", **changes):
 
 @pytest.mark.parametrize("side", [-1, 1])
 def test_validity_edge_of_eq3_denominator(side):
-    # MODEL.md validity domain: 1 - pi mu_O R^2 > 0.
+    # docs/model.md validity domain: 1 - pi mu_O R^2 > 0.
     mu_O = (1 + side * 1e-9) / (math.pi * 0.286**2)
     out = _edge(mu_O=mu_O, sigma_f=0.0, tau=1e-4)
     inside = side < 0
@@ -187,7 +187,7 @@ def test_validity_edge_of_eq3_denominator(side):
 
 @pytest.mark.parametrize("side", [-1, 1])
 def test_validity_edge_of_eq5_denominator(side):
-    # MODEL.md validity domain: D > 0 (here with 1 - pi mu_O R^2 > 0 and Pr(miss) = 1).
+    # docs/model.md validity domain: D > 0 (here with 1 - pi mu_O R^2 > 0 and Pr(miss) = 1).
     R, b_Y = 0.286, 0.06
     mu_O = (1 + side * 1e-9) / (math.pi * R * (R + b_Y))
     out = _edge(mu_O=mu_O, sigma_f=0.0, mu_f=1.0, tau=1e-4)
@@ -199,7 +199,7 @@ def test_validity_edge_of_eq5_denominator(side):
 
 @pytest.mark.parametrize("side", [-1, 1])
 def test_validity_edge_of_encounter_count(side):
-    # MODEL.md validity domain: p = pi v tau R mu_O <= 1.
+    # docs/model.md validity domain: p = pi v tau R mu_O <= 1.
     tau = (1 + side * 1e-9) / (math.pi * 0.21 * 0.286 * 0.6)
     out = _edge(tau=tau)
     assert bool(out.valid) is (side < 0)
@@ -208,7 +208,7 @@ def test_validity_edge_of_encounter_count(side):
 
 
 def test_r_over_d_is_a_warning_not_invalidity():
-    # MODEL.md validity domain: "R << d (warn at R / d > 0.1)".
+    # docs/model.md validity domain: "R << d (warn at R / d > 0.1)".
     out = _edge(d=0.286 / 0.11)
     validity = model.validity_reasons(out)
     assert bool(out.valid) and not validity.reasons
@@ -217,7 +217,7 @@ def test_r_over_d_is_a_warning_not_invalidity():
 
 
 def test_clipped_miss_probability_is_a_warning():
-    # MODEL.md variant paper: raw Pr(miss) above 1 is reported, clipped and flagged.
+    # docs/model.md variant paper: raw Pr(miss) above 1 is reported, clipped and flagged.
     validity = model.validity_reasons(model.evaluate(KHEPERA_PAPER, "paper"))
     assert not validity.reasons and any("clipped" in w for w in validity.warnings)
 
@@ -256,7 +256,7 @@ def _richardson_difference(function, x, i, h=1e-4):
 @pytest.mark.parametrize("correlation", ["independent", "circulant"])
 @pytest.mark.parametrize("injection", fusion.INJECTIONS)
 def test_corrected_sensitivities_match_central_differences(correlation, injection):
-    # MODEL.md corrected item 6 (exact local sensitivities) vs central finite differences of
+    # docs/model.md corrected item 6 (exact local sensitivities) vs central finite differences of
     # E[T] and E[CC] in each sensor's sigma, relative tolerance 1e-6.
     rho = fusion.correlation_matrix(
         correlation, KHEPERA_ROW if correlation != "independent" else None, 9
@@ -295,7 +295,7 @@ def test_local_sensitivities_are_vectorised(khepera_rho):
 
 
 def test_corrected_sensitivities_vanish_at_perfect_sensing(khepera_rho):
-    # MODEL.md item 6: dPm/dsigma_f = phi(z) z / sigma_f -> 0 as sigma_f -> 0 (b_Y > mu_f).
+    # docs/model.md item 6: dPm/dsigma_f = phi(z) z / sigma_f -> 0 as sigma_f -> 0 (b_Y > mu_f).
     w, _ = fusion.normalised_weights(KHEPERA_WEIGHTS)
     inputs = _khepera_point(np.zeros(9), biases=np.zeros(9))
     d_time, d_collisions = model.local_sensitivities(
@@ -314,7 +314,7 @@ def _pioneer_single_faulty_sensor():
 
 
 def test_paper_eq7_is_its_printed_closed_form():
-    # MODEL.md variant paper, Eq. 7 as printed: w_i E[T]^2 v mu_O R / d * dPm/dsigma_f with
+    # docs/model.md variant paper, Eq. 7 as printed: w_i E[T]^2 v mu_O R / d * dPm/dsigma_f with
     # dPm/dsigma_f = b_Y phi(b_Y / sigma_f) / (sigma_f^2 Pr(O_Y)).
     inputs, weights, sigmas = _pioneer_single_faulty_sensor()
     d_time, _ = model.local_sensitivities(inputs, "paper", weights, sigmas, np.eye(9), "cholesky")
@@ -327,7 +327,7 @@ def test_paper_eq7_is_its_printed_closed_form():
 
 
 def test_paper_eq7_is_not_the_derivative():
-    # MODEL.md E7, E8: the printed Eq. 7 lacks the factor b_Y and uses w_i for
+    # docs/model.md E7, E8: the printed Eq. 7 lacks the factor b_Y and uses w_i for
     # dsigma_f/dsigma_i. For the faulty sensor (independent errors, dsigma_f/dsigma_3 = w_3)
     # the true derivative is b_Y times the printed one; for the perfect sensors it is 0.
     inputs, weights, sigmas = _pioneer_single_faulty_sensor()
@@ -346,7 +346,7 @@ def test_paper_eq7_is_not_the_derivative():
 
 
 def test_paper_sensitivities_are_zero_where_clipped():
-    # MODEL.md variant paper: "derivative 0 where clipped" (Khepera III: raw Pr(miss) 1.0565).
+    # docs/model.md variant paper: "derivative 0 where clipped" (Khepera III: raw Pr(miss) 1.0565).
     weights, sigmas = KHEPERA_WEIGHTS, np.zeros(9)
     sigmas[3] = 1.0 / weights[3]
     d_time, d_collisions = model.local_sensitivities(
@@ -364,7 +364,7 @@ def test_paper_sensitivities_are_zero_where_clipped():
     d=st.floats(0.5, 100.0),
 )
 def test_corrected_time_is_never_below_perfect_time(mu_O, sigma_f, mu_f, d):
-    # MODEL.md corrected item 4: D <= 1 - pi mu_O R^2 since Pr(miss) >= 0, so E[T] >= T0
+    # docs/model.md corrected item 4: D <= 1 - pi mu_O R^2 since Pr(miss) >= 0, so E[T] >= T0
     # wherever the model is valid (the property E1 breaks in the paper variant).
     out = _edge(mu_O=mu_O, sigma_f=sigma_f, mu_f=mu_f, d=d, k=None)
     assert 0.0 <= out.p_miss <= 1.0
@@ -384,7 +384,7 @@ def _khepera_spec(sigma="0.0", count="15"):
 
 
 def test_model_for_spec_khepera3():
-    # robots/khepera3.yaml through MODEL.md: corrected by default, one mission model each,
+    # robots/khepera3.yaml through docs/model.md: corrected by default, one mission model each,
     # sensitivities keyed by sensor name, weight-sum warning (E10) in the result.
     spec = _khepera_spec(sigma="0.03")
     result = model.model_for_spec(spec)
@@ -408,7 +408,7 @@ def test_model_for_spec_khepera3():
 
 
 def test_model_for_spec_outside_validity_domain_is_none_with_reasons():
-    # MODEL.md validity domain: outside it "values are not silently returned as if usable".
+    # docs/model.md validity domain: outside it "values are not silently returned as if usable".
     spec = _khepera_spec(count="100")  # mu_O = 4 / m^2: 1 - pi mu_O R^2 = -0.03
     result = model.model_for_spec(spec)
     for mission in result.missions:

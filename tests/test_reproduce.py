@@ -1,7 +1,7 @@
 """The paper-validation study (safetykit reproduce): grid, sweep-constant fit, claims, outputs.
 
-Sources of truth: the paper's Sec. IV experiment list (shared/data/robots.md, "The paper's
-experiments"), MODEL.md E2 (the sweep constant), E11/E12/E14 (the readings run side by side),
+Sources of truth: the paper's Sec. IV experiment list (docs/robots.md, "The paper's
+experiments"), docs/model.md E2 (the sweep constant), E11/E12/E14 (the readings run side by side),
 and the model itself (the fit must recover a constant it generated). The end-to-end run uses
 a reduced grid and a handful of episodes; the full run is not part of CI.
 """
@@ -73,7 +73,7 @@ def test_correlated_readings_follow_the_papers_description():
 
 # ----------------------------------------------------------------------------- the fit
 def test_fit_recovers_a_constant_the_model_generated():
-    """MODEL.md E2: data from the model with c = 2.5 give back 2.5 within the fit's error."""
+    """docs/model.md E2: data from the model with c = 2.5 give back 2.5 within the fit's error."""
     rng = np.random.default_rng(20261213)
     points = [p for p in paper_grid.paper_grid() if p.reported and p.robot != "khepera3"]
     points += [p for p in paper_grid.paper_grid() if p.figure == "4b" and p.reported]
@@ -225,7 +225,7 @@ def test_cli_rejects_bad_options_with_one_line(tmp_path, capsys):
 # ----------------------------------------------------------------------------- the variant
 def test_calibrated_variant_is_corrected_with_the_fitted_constant():
     """model.evaluate(..., "calibrated") is the formula the validation fit uses, and T0 at
-    Pr(miss) = 0 (MODEL.md: a miss probability of zero gives back T0)."""
+    Pr(miss) = 0 (docs/model.md: a miss probability of zero gives back T0)."""
     model = calibration.model
     spec = load_spec("pioneer3dx").with_values({"sensors[0].error.sigma": 0.4})
     inputs = model.model_inputs_for_spec(spec, "corrected")

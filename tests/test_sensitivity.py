@@ -74,7 +74,7 @@ def test_seed_makes_results_reproducible_and_a_new_seed_new_samples():
 
 @pytest.mark.parametrize("samples", [0, 3, 1000, 4097, 2.0, True])
 def test_non_power_of_two_samples_are_a_usage_error(khepera, samples):
-    # CONTRACTS.md section 2: bad usage exits 2; Sobol base samples must be powers of 2.
+    # docs/cli.md: bad usage exits 2; Sobol base samples must be powers of 2.
     with pytest.raises(UsageError):
         sk_factors.check_samples(samples)
     with pytest.raises(UsageError):
@@ -108,7 +108,7 @@ def test_convergence_check_flags_a_small_design(khepera):
 # ----------------------------------------------------------------------------- model as a function
 @pytest.mark.parametrize("injection", ["cholesky", "scaling"])
 def test_fused_sigma_rows_equals_fusion_at_lambda_one(khepera, injection):
-    # MODEL.md "Sensor fusion": sigma_f = sqrt(w^T Cov w), Cov per injection (E11).
+    # docs/model.md "Sensor fusion": sigma_f = sqrt(w^T Cov w), Cov per injection (E11).
     rho = fusion.resolve(khepera).correlation.matrix
     rng = np.random.default_rng(0)
     w, s = rng.random((5, 9)), rng.random((5, 9)) * 0.05
@@ -143,7 +143,7 @@ def test_vectorised_factors_match_the_spec_level_model(khepera, path, value):
 
 
 def test_extra_factor_bounds_that_break_the_spec_are_spec_errors(khepera):
-    # CONTRACTS.md section 1: red < yellow (0.086 m); the error names the key path.
+    # docs/spec-reference.md: red < yellow (0.086 m); the error names the key path.
     spec = khepera.with_values(
         {"sensitivity.extra_factors": [{"path": "zones.red", "bounds": [0.01, 0.1]}]}
     )
@@ -152,7 +152,7 @@ def test_extra_factor_bounds_that_break_the_spec_are_spec_errors(khepera):
 
 
 def test_a_field_outside_the_model_is_a_dummy_factor(khepera):
-    # MODEL.md: the body radius does not enter Eq. 3-6, so its model indices are 0.
+    # docs/model.md: the body radius does not enter Eq. 3-6, so its model indices are 0.
     spec = khepera.with_values(
         {"sensitivity.extra_factors": [{"path": "body.radius", "bounds": [0.05, 0.07]}]}
     )
@@ -162,7 +162,7 @@ def test_a_field_outside_the_model_is_a_dummy_factor(khepera):
 
 # ----------------------------------------------------------------------------- indices and ranking
 def test_a_single_weighted_sensor_takes_all_the_variance(khepera):
-    # MODEL.md: sigma_f = w_4 sigma_4 when all weight sits on ds4 (cholesky, rho_44 = 1).
+    # docs/model.md: sigma_f = w_4 sigma_4 when all weight sits on ds4 (cholesky, rho_44 = 1).
     weights = {f"sensors[{i}].weight": float(i == 4) for i in range(9)}
     spec = khepera.with_values({**weights, "sensitivity.extra_factors": []})
     result = sensitivity.analyse(spec, seed=5, with_simulation=False, samples=512)
@@ -219,7 +219,7 @@ def test_the_lambda_factor_does_nothing_for_an_independent_spec(khepera):
 
 
 def test_local_derivatives_match_the_model_and_vanish_at_perfect_sensing(khepera, khepera_result):
-    # MODEL.md item 6: dPm/dsigma_f = phi(z) z / sigma_f -> 0 as sigma_f -> 0.
+    # docs/model.md item 6: dPm/dsigma_f = phi(z) z / sigma_f -> 0 as sigma_f -> 0.
     operating, centre = khepera_result.local
     assert all(s.collisions == 0 for m in operating.missions for s in m.values())
     mission = centre.missions[0]
@@ -230,7 +230,7 @@ def test_local_derivatives_match_the_model_and_vanish_at_perfect_sensing(khepera
 
 
 def test_fault_rows_follow_the_injection(khepera):
-    # MODEL.md E11 and paper Sec. IV-C.4: "ds1 gets 0.8 eps" under scaling; cholesky reading.
+    # docs/model.md E11 and paper Sec. IV-C.4: "ds1 gets 0.8 eps" under scaling; cholesky reading.
     rho = fusion.resolve(khepera).correlation.matrix
     assert np.array_equal(faults.fault_sigmas(rho, 0.05, "scaling", True), 0.05 * np.eye(9))
     assert np.allclose(faults.fault_sigmas(rho, 0.05, "cholesky", True)[0, :2], [0.05, 0.04])
@@ -313,7 +313,7 @@ def small(khepera):
 
 
 def test_real_simulator_faults_are_paired_on_common_random_numbers(small):
-    # SIMULATOR.md: an episode depends only on (seed, mission, episode); a negligible fault
+    # docs/simulator.md: an episode depends only on (seed, mission, episode); a negligible fault
     # (1e-12 m against a 0.06 m band) changes no decision, so every paired difference is 0.
     spec = small.with_values({"sensitivity.sigma_bounds": [0.0, 1e-12]})
     single, correlated = faults.fault_campaigns(spec, fusion.resolve(spec), "corrected",
@@ -336,7 +336,7 @@ def test_real_simulator_stage_runs_and_reports_its_noise(small):
 
 
 def test_equal_seeds_give_equal_results_whatever_the_workers(small):
-    # CONTRACTS.md section 2: same spec + same seed = the same JSON (timestamps aside).
+    # docs/cli.md: same spec + same seed = the same JSON (timestamps aside).
     runs = [
         json.dumps(to_jsonable(sensitivity.analyse(small, seed=np.random.SeedSequence(8),
                                                    quick=True, workers=w).to_dict(), "", []))
@@ -368,7 +368,7 @@ def test_cli_sensitivity_prints_the_ranking(capsys):
 
 @pytest.mark.parametrize("argv", [["--samples", "1000"], ["--method", "fast"]])
 def test_cli_sensitivity_rejects_bad_usage(capsys, argv):
-    # CONTRACTS.md section 2: exit 2 and one line starting with "error:".
+    # docs/cli.md: exit 2 and one line starting with "error:".
     from safetykit.cli import main
 
     code = main(["sensitivity", "khepera3", *argv])

@@ -1,8 +1,8 @@
 """The simulator's engine: reproducibility, batching, workers, engines, results contract.
 
-Sources of truth: the reproducibility contract of SIMULATOR.md ("reproducible from (seed,
+Sources of truth: the reproducibility contract of docs/simulator.md ("reproducible from (seed,
 episode index) alone, whatever the batch size or number of workers"), the numpy reference
-implementation for the compiled kernel, and the `simulation` keys of CONTRACTS.md section 3.
+implementation for the compiled kernel, and the `simulation` keys of docs/results.md.
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def test_per_episode_sigmas_override_the_spec(khepera):
 
 
 def test_result_contract_and_progress(khepera):
-    """to_dict has the CONTRACTS.md section 3 keys; trajectories only on request."""
+    """to_dict has the docs/results.md keys; trajectories only on request."""
     seen = []
     result = simulate(
         khepera, seed=1, episodes=10, workers=1, chunk_episodes=4, progress=seen.append

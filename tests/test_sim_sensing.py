@@ -1,7 +1,7 @@
 """Ray casting, clearance and error injection of the simulator (safetykit.sim.sensing).
 
 Sources of truth: a brute-force sphere-traced ray march on the exact signed distance of the
-scene (walls, boxes, cylinders); the spec's correlation matrix (MODEL.md, fusion); the
+scene (walls, boxes, cylinders); the spec's correlation matrix (docs/model.md, fusion); the
 numpy reference implementation for the compiled kernel.
 """
 
@@ -102,7 +102,7 @@ def test_ray_casting_matches_a_brute_force_ray_march(which):
 
 
 def test_padding_obstacles_change_nothing():
-    """Zero-size padding far away (the mask of SIMULATOR.md) leaves every range unchanged."""
+    """Zero-size padding far away (the mask of docs/simulator.md) leaves every range unchanged."""
     rng = np.random.default_rng(1)
     circles, boxes = random_scene(rng)
     ox, oy = np.full((1, 50), 2.5), np.full((1, 50), 2.0)
@@ -178,7 +178,7 @@ def test_injected_errors_have_the_spec_correlation():
 
 
 def test_readings_are_clipped_to_the_sensor_range():
-    """Measured readings stay within [0, range] (SIMULATOR.md, Robot and sensing)."""
+    """Measured readings stay within [0, range] (docs/simulator.md, Robot and sensing)."""
     params = params_from_spec(load_spec("khepera3"))
     true = np.full((3, params.n_rays), 0.02)
     true[1] = params.ray_range

@@ -1,7 +1,7 @@
 """Episode worlds (safetykit.sim.world): counts, placement, clear start and goal.
 
-Sources of truth: the spec (CONTRACTS.md section 1), SIMULATOR.md "World", and the
-negative binomial count model of MODEL.md (gamma-mixed intensity with shape k).
+Sources of truth: the spec (docs/spec-reference.md), docs/simulator.md "World", and the
+negative binomial count model of docs/model.md (gamma-mixed intensity with shape k).
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def test_cylinders_with_size_spread(khepera):
 
 
 def test_density_with_clustering_gives_negative_binomial_counts(khepera):
-    """Var/mean of counts is 1 + mean/k for a gamma-mixed Poisson (MODEL.md); 4 SE bounds."""
+    """Var/mean of counts is 1 + mean/k for a gamma-mixed Poisson (docs/model.md); 4 SE bounds."""
     params = dataclasses.replace(khepera, count_fixed=False, clustering_k=2.0, obstacle_count=15.0)
     rng = np.random.default_rng()
     counts = np.array([obstacle_count(params, rng) for _ in range(4000)])

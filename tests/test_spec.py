@@ -1,4 +1,4 @@
-"""The spec loader: CONTRACTS.md section 1 and the brief's bad-input rules.
+"""The spec loader: docs/spec-reference.md and the brief's bad-input rules.
 
 Every bad input must raise one SpecError naming the file, the key path and the line; the
 property-based tests feed the loader arbitrary YAML and accept only a RobotSpec or a SpecError.
@@ -40,7 +40,7 @@ def line_of(text: str, needle: str) -> int:
 
 def test_minimal_spec_derived_values():
     spec = parse_spec(MINIMAL, "minimal.yaml")
-    # MODEL.md symbols: mu_O = count / area, mu_R = diameter / 2, R = mu_R + r_Y, b_Y = r_Y - r_R
+    # docs/model.md: mu_O = count / area, mu_R = diameter / 2, R = mu_R + r_Y, b_Y = r_Y - r_R
     assert spec.obstacle_density == pytest.approx(10 / 25)
     assert spec.obstacle_mean_radius == pytest.approx(0.15)
     assert spec.roi_radius == pytest.approx(0.25)
@@ -246,7 +246,7 @@ def test_unknown_builtin_name_suggests_the_nearest():
 def test_every_builtin_robot_loads(name):
     spec = load_spec(name)
     assert isinstance(spec, RobotSpec)
-    # The model's validity domain (MODEL.md) holds for every shipped default environment.
+    # The model's validity domain (docs/model.md) holds for every shipped default environment.
     assert 1 - math.pi * spec.obstacle_density * spec.roi_radius**2 > 0
     assert spec.sha256 == __import__("hashlib").sha256(spec.source_text.encode()).hexdigest()
 

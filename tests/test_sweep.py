@@ -1,6 +1,6 @@
 """The fused-sigma sweep (safetykit.sensitivity.sweep): the pipeline's curves for the report.
 
-Sources of truth: MODEL.md (Pr(miss) = 1 - Phi(b_Y / sigma_f) for unbiased errors, E[T] = T0
+Sources of truth: docs/model.md (Pr(miss) = 1 - Phi(b_Y / sigma_f) for unbiased errors, E[T] = T0
 at Pr(miss) = 0, E[CC] growing with Pr(miss)) and the spec's own model result at its sigmas.
 """
 

@@ -1,6 +1,6 @@
-"""The validation study's analysis: model rows, the sweep constant fit (MODEL.md E2), errors.
+"""The validation study's analysis: model rows, the sweep constant fit (docs/model.md E2), errors.
 
-MODEL.md E2 leaves open which sweep width a simulator supports. Every variant's denominator
+docs/model.md E2 leaves open which sweep width a simulator supports. Every variant's denominator
 has the form ``D = 1 - c mu_O R (R + b_Y Pr(miss))`` (``corrected``: c = pi, Eq. 3 and 5;
 ``paper``: c = 1 with the printed Pr(miss)). Solving ``T = (d / v) / D`` for c turns each
 simulated point into a linear observation through the origin,

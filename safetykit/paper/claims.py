@@ -397,7 +397,7 @@ def validation_markdown(result) -> str:
     )
     lines += [
         "",
-        "## The sweep constant (MODEL.md E2)",
+        "## The sweep constant (docs/model.md E2)",
         "",
         f"Fitted `D = 1 - c mu_O R (R + b_Y Pr(miss))`: c = {_md(cal.constant, 4)} +- "
         f"{_md(cal.std_error, 2)} ({cal.points} points, chi^2/dof {_md(cal.chi2_dof)}). "

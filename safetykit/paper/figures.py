@@ -52,7 +52,7 @@ CAPTIONS = {
     "fig7c": "Fig. 7c redrawn: Khepera III, one faulty sensor at a time (sigma = 2 b_Y): extra "
     "time over the fault-free baseline. Simulator: paired difference of restricted mean "
     "times (timeouts at the timeout) with its 95 % CI; models: E[T] - E[T] of the baseline.",
-    "calibration": "Sweep constant fit (MODEL.md E2): y = 1 - (d/v)/T_sim against "
+    "calibration": "Sweep constant fit (docs/model.md E2): y = 1 - (d/v)/T_sim against "
     "x = mu_O R (R + b_Y Pr(miss)) at every comparable reported point; the slope is c. "
     "Lines: the fit, pi (corrected) and 1 (paper).",
 }

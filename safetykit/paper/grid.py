@@ -23,7 +23,7 @@ ARENAS = {"5x5": (5.0, 5.0), "25x25": (25.0, 25.0)}
 RADIUS_FACTORS = {"half-side": 0.5, "half-diagonal": math.sqrt(0.5)}
 """Obstacle mean radius of a box of side s, as a multiple of s, under each reading."""
 CIRCULANT_ROW = (1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8)
-"""The paper's Khepera III correlation, first row of the circulant matrix (MODEL.md)."""
+"""The paper's Khepera III correlation, first row of the circulant matrix (docs/model.md)."""
 KHEPERA_SENSORS = tuple(f"ds{i}" for i in range(9))
 
 

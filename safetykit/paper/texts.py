@@ -13,8 +13,8 @@ KHEPERA_BAND = 0.086 - 0.026
 """Khepera III yellow band b_Y [m] (Table I)."""
 RAW_IR_UNIT_M = (0.0945 - 0.0855) / (101 - 78)
 """One raw Khepera III infrared unit in metres at the yellow-zone edge (r_Y = 0.086 m): the
-slope of the Webots lookup table between 0.0855 m -> 101 and 0.0945 m -> 78 (robots.md),
-about 0.39 mm. Reading "raw" of MODEL.md E14."""
+slope of the Webots lookup table between 0.0855 m -> 101 and 0.0945 m -> 78 (docs/robots.md),
+about 0.39 mm. Reading "raw" of docs/model.md E14."""
 SIGMA_READINGS = {"band": 2.0 * KHEPERA_BAND, "metres": 1.0, "raw": RAW_IR_UNIT_M}
 """The paper's Khepera III "sigma = 1" in metres under each reading (E14): ``band`` keeps the
 severity of the Pioneer's Exp. II, sigma / b_Y = 1 m / 0.5 m = 2 (reported); ``metres`` is
@@ -39,7 +39,7 @@ class Decision:
 
 DECISIONS = (
     Decision(
-        "arena (MODEL.md E12)",
+        "arena (docs/model.md E12)",
         ("5x5 (25 m^2)", "25x25 (25 m x 25 m)"),
         "5x5 for Khepera III, 25x25 for the Pioneers",
         "At 25 m^2 every Pioneer setup is outside the model's domain (1 - pi mu_O R^2 < 0) and "
@@ -51,12 +51,12 @@ DECISIONS = (
         "obstacle radius of a box (Exp. I)",
         ("half-side s/2", "half-diagonal s/sqrt(2)"),
         "half-side s/2",
-        "safetykit's spec convention (MODEL.md mu_R). The circumscribed radius is the other "
+        "safetykit's spec convention (docs/model.md mu_R). The circumscribed radius is the other "
         "reading; it changes only the model (the simulated boxes are the same), so both model "
         "readings are compared with one simulation.",
     ),
     Decision(
-        "units of the Khepera III sigma = 1 (MODEL.md E14; Exp. III, IV)",
+        "units of the Khepera III sigma = 1 (docs/model.md E14; Exp. III, IV)",
         tuple(f"{k} ({v:.3g} m)" for k, v in SIGMA_READINGS.items()),
         f"band (sigma = 2 b_Y = {SIGMA_READINGS['band']:.3g} m)",
         "Chosen before any run, on physical grounds: 1 m literally is twice the 0.5 m sensor "
@@ -65,7 +65,7 @@ DECISIONS = (
         "severity sigma / b_Y = 2 of the Pioneer's Exp. II. All three are run.",
     ),
     Decision(
-        "correlated injection (MODEL.md E11; Exp. IV)",
+        "correlated injection (docs/model.md E11; Exp. IV)",
         ("scaling: e_j = C[p, j] eps", "cholesky: sigma_j = C[p, j] sigma, E_c = L E"),
         "scaling",
         "The paper's own worked description (ds1 gets 0.8 eps, ds2 0.6 eps, ...) is exactly "

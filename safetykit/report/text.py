@@ -1,6 +1,6 @@
 """Fixed wording of the report and the number formatting it uses (no computation).
 
-The assumptions and errata are those of the design note MODEL.md (the model's validity
+The assumptions and errata are those of the design note docs/model.md (the model's validity
 domain and the known errata of the paper's printed equations); which errata a run applied
 follows from the model variant alone.
 """

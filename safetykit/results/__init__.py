@@ -1,4 +1,4 @@
-"""Frozen result objects and the JSON results file (CONTRACTS.md section 3).
+"""Frozen result objects and the JSON results file (docs/results.md).
 
 Every stage of the pipeline returns one of these dataclasses; the report reads only them.
 One module per stage: :mod:`.analytic` (model), :mod:`.simulated` (simulator),

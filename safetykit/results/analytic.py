@@ -9,7 +9,7 @@ from typing import Any
 
 @dataclass(frozen=True)
 class SensorSensitivity:
-    """Exact local sensitivity of one sensor (MODEL.md, Eq. 7 corrected).
+    """Exact local sensitivity of one sensor (docs/model.md, Eq. 7 corrected).
 
     Attributes
     ----------

@@ -51,7 +51,7 @@ class CriterionResult:
 
 
 def verdict_of(criteria: tuple[CriterionResult, ...]) -> str:
-    """``pass``, ``fail`` or ``none`` (no criteria), CONTRACTS.md section 3."""
+    """``pass``, ``fail`` or ``none`` (no criteria), docs/results.md."""
     if not criteria:
         return "none"
     return "pass" if all(c.passed for c in criteria) else "fail"

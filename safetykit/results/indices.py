@@ -170,7 +170,7 @@ class MorrisResult:
 
 @dataclass(frozen=True)
 class LocalSensitivity:
-    """Exact local derivatives (MODEL.md item 6) at one sigma point, for every mission.
+    """Exact local derivatives (docs/model.md item 6) at one sigma point, for every mission.
 
     ``missions[i]`` maps sensor name to dE[T]/dsigma [s/m] and dE[CC]/dsigma [1/m]; it is
     empty where the model is outside its validity domain.

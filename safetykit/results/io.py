@@ -1,4 +1,4 @@
-"""The JSON results file (CONTRACTS.md section 3) and atomic writes of output files."""
+"""The JSON results file (docs/results.md) and atomic writes of output files."""
 
 from __future__ import annotations
 
@@ -85,5 +85,5 @@ def write_files_atomic(outputs: Mapping[Path, bytes]) -> None:
 
 
 def write_json(assessment: Assessment, path: Path) -> None:
-    """Write the results file of CONTRACTS.md section 3 atomically."""
+    """Write the results file of docs/results.md atomically."""
     write_atomic(path, assessment_json(assessment).encode("utf-8"))

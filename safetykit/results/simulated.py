@@ -113,7 +113,7 @@ class MissionSimulation:
 
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
-    """The batched Monte Carlo simulation of every mission of a spec (SIMULATOR.md).
+    """The batched Monte Carlo simulation of every mission of a spec (docs/simulator.md).
 
     ``robot_steps`` counts duty cycles simulated over all episodes; ``engine`` is ``numpy``
     or ``numba``; ``ci_method`` says how the 95 % intervals were made. ``trajectories`` are

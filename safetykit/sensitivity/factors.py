@@ -196,7 +196,7 @@ def model_outputs(spec, factors, X, *, variant, fused, mission: int = 0) -> mode
     count_mode = spec.environment.obstacles.count is not None
     mu_O = state["count"] / (state["width"] * state["height"]) if count_mode else state["density"]
     weights = state["weights"]
-    if variant != "paper":  # the paper variant uses the weights as printed (MODEL.md)
+    if variant != "paper":  # the paper variant uses the weights as printed (docs/model.md)
         with np.errstate(divide="ignore", invalid="ignore"):
             weights = weights / weights.sum(axis=1, keepdims=True)
     sigma_f = fused_sigma_rows(

@@ -48,7 +48,7 @@ LABELS = {"expected_collisions": "E[CC]", "p_miss": "Pr(miss)", "expected_time":
 
 # ----------------------------------------------------------------------------- local
 def local_tables(spec: RobotSpec, fused, variant: str) -> tuple[LocalSensitivity, ...]:
-    """Exact dE[T]/dsigma_i [s/m] and dE[CC]/dsigma_i [1/m] (MODEL.md item 6), per mission,
+    """Exact dE[T]/dsigma_i [s/m] and dE[CC]/dsigma_i [1/m] (docs/model.md item 6), per mission,
     at the spec's sigmas and at the centre of the sigma box (every sensor at the mean of
     ``sigma_bounds``): at perfect sensing every derivative is 0, since dPm/dsigma_f -> 0."""
     weights = fused.weights_raw if variant == "paper" else fused.weights_normalised

@@ -2,7 +2,7 @@
 
 The report's "curves against the fused sigma" are computed here, in the pipeline, so the
 report only draws them. Every sensor's sigma is scaled by one factor ``s``; the fused sigma is
-homogeneous of degree one in the sigmas (``sigma_f(s * sigma) = s * sigma_f(sigma)``, MODEL.md
+homogeneous of degree one in the sigmas (``sigma_f(s * sigma) = s * sigma_f(sigma)``, docs/model.md
 "Sensor fusion"), so the factors are chosen to put the fused sigma on an even grid from 0 to
 ``TOP_OVER_BAND * b_Y``, where the miss probability is substantial (about 0.25 for unbiased
 errors in the ``corrected`` variant). A spec whose sigmas are all zero (perfect sensing) is

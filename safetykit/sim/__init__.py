@@ -1,4 +1,4 @@
-"""The geometric Monte Carlo simulator (SIMULATOR.md).
+"""The geometric Monte Carlo simulator (docs/simulator.md).
 
 Public entry: :func:`simulate`, which returns a :class:`~safetykit.results.SimulationResult`.
 Modules: :mod:`~safetykit.sim.params` (spec -> arrays), :mod:`~safetykit.sim.world` (episode

@@ -30,7 +30,7 @@ from safetykit.sim.params import SimParams, params_from_spec
 
 log = logging.getLogger(__name__)
 
-#: Episodes per chunk for each engine (temporaries stay in cache; SIMULATOR.md).
+#: Episodes per chunk for each engine (temporaries stay in cache; docs/simulator.md).
 CHUNK_EPISODES = {"numba": 256, "numpy": 128}
 BOOTSTRAP_RESAMPLES = 2000
 CI_METHOD = (
@@ -65,7 +65,7 @@ def simulate(
     params: SimParams | None = None,
     missions: tuple[int, ...] | None = None,
 ) -> SimulationResult:
-    """Simulate every mission of ``spec`` (SIMULATOR.md) and summarise the outcomes.
+    """Simulate every mission of ``spec`` (docs/simulator.md) and summarise the outcomes.
 
     Parameters
     ----------

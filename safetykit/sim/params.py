@@ -3,7 +3,7 @@
 :func:`params_from_spec` turns a :class:`~safetykit.spec.RobotSpec` into :class:`SimParams`,
 the only input of the world generator, the sensing, the controller and the kernels. Everything
 the inner loops need per ray (mount point, beam angle, range, steering weight) is precomputed
-here, so the kernels never look at the spec (SIMULATOR.md, "Speed: how it is built").
+here, so the kernels never look at the spec (docs/simulator.md, "Speed: how it is built").
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Episode worlds: a walled arena, static obstacles and the mission's waypoints.
 
-Every episode draws its own world from its own random stream (SIMULATOR.md, "World").
+Every episode draws its own world from its own random stream (docs/simulator.md, "World").
 Placement, in this order from the episode's ``rng``:
 
 1. Random missions (given as a length): a start uniform in the arena shrunk by the wall margin
@@ -9,14 +9,14 @@ Placement, in this order from the episode's ``rng``:
 2. Obstacle count: the spec's ``count`` exactly (the paper's experiments place a fixed number);
    with ``density`` a Poisson count of mean ``density * area``, or with ``clustering_k = k`` a
    negative binomial count (Poisson with a Gamma(k, 1/k)-distributed mean factor), the count
-   model of MODEL.md's corrected variant.
+   model of docs/model.md's corrected variant.
 3. Sizes: radius ``mu_R * (1 + size_spread * U(-1, 1))``, so the mean stays ``mu_R``; a box
    of "radius" rho has side ``2 rho``, a cylinder radius ``rho``.
 4. Positions: uniform (Poisson / binomial process), or clustered by gamma-weighted cells: the
    arena is cut into square cells about ``4 (mu_R + r_Y)`` wide, each cell gets a weight
    ``Gamma(k, 1)``, and each obstacle picks a cell with probability proportional to its weight
    and a uniform point in it. Cell counts are then negative binomial with shape ``k`` (the
-   gamma-mixed intensity of MODEL.md). Obstacles lie wholly inside the arena.
+   gamma-mixed intensity of docs/model.md). Obstacles lie wholly inside the arena.
 5. Start, goal and every waypoint are kept clear: an obstacle whose outline comes within the
    wall margin (body radius + r_Y + 0.3 m) of one is moved (up to 50 tries, then dropped), so
    every episode starts in the green zone and the robot can reach every waypoint without

@@ -378,7 +378,7 @@ class RobotSpec(_Frozen):
 
     @property
     def roi_radius(self) -> float:
-        """R = mu_R + r_Y [m], the region-of-interest radius (MODEL.md)."""
+        """R = mu_R + r_Y [m], the region-of-interest radius (docs/model.md)."""
         return self.obstacle_mean_radius + self.zones.yellow
 
     @property
