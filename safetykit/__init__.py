@@ -11,13 +11,23 @@ from __future__ import annotations
 import logging
 from typing import TYPE_CHECKING, Any
 
-from safetykit.errors import DomainError, ReportError, SafetykitError, SpecError, UsageError
+from safetykit.errors import (
+    BudgetError,
+    DomainError,
+    OptionError,
+    ReportError,
+    SafetykitError,
+    SpecError,
+    UsageError,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Assessment",
+    "BudgetError",
     "DomainError",
+    "OptionError",
     "ReportError",
     "SafetykitError",
     "SpecError",

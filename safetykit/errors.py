@@ -1,8 +1,9 @@
 """The one exception tree of safetykit.
 
 The command line catches :class:`SafetykitError` once and turns it into a single ``error:``
-line and an exit code: 2 for the user's input (:class:`SpecError`, :class:`UsageError`),
-3 for failures that are not the user's fault (:class:`ReportError`, anything else).
+line and an exit code: 2 for the user's input (:class:`SpecError`, :class:`OptionError`,
+:class:`UsageError`), 3 for failures that are not the user's fault (:class:`ReportError`,
+anything else).
 """
 
 from __future__ import annotations
@@ -54,8 +55,22 @@ class SpecError(SafetykitError):
         return f"{where}: {self.message}"
 
 
+class OptionError(SafetykitError):
+    """A library call with an option outside what it accepts (sample size, episodes, workers,
+    scheduler address): the caller's input, so exit code 2 at the command line."""
+
+    exit_code = 2
+
+
+class BudgetError(OptionError):
+    """The estimated work of a run (robot-steps, memory, wall time) is above the accepted limit."""
+
+
 class UsageError(SafetykitError):
-    """A command line that cannot be carried out as given (bad option, unwritable folder)."""
+    """A command line that cannot be carried out as given (bad option, unwritable folder).
+
+    Raised by the command line only; library code raises :class:`OptionError`.
+    """
 
     exit_code = 2
 

@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 from safetykit import fusion, model
-from safetykit.errors import SpecError, UsageError
+from safetykit.errors import OptionError, SpecError
 from safetykit.results import to_jsonable
 from safetykit.sensitivity import analysis as sensitivity
 from safetykit.sensitivity import factors as sk_factors
@@ -75,9 +75,9 @@ def test_seed_makes_results_reproducible_and_a_new_seed_new_samples():
 @pytest.mark.parametrize("samples", [0, 3, 1000, 4097, 2.0, True])
 def test_non_power_of_two_samples_are_a_usage_error(khepera, samples):
     # docs/cli.md: bad usage exits 2; Sobol base samples must be powers of 2.
-    with pytest.raises(UsageError):
+    with pytest.raises(OptionError):
         sk_factors.check_samples(samples)
-    with pytest.raises(UsageError):
+    with pytest.raises(OptionError):
         sensitivity.analyse(khepera, with_simulation=False, samples=samples)
 
 

@@ -25,7 +25,7 @@ from functools import partial
 import numpy as np
 
 from safetykit import fusion
-from safetykit.errors import UsageError
+from safetykit.errors import OptionError
 from safetykit.results import (
     FactorIndices,
     MorrisIndices,
@@ -200,7 +200,7 @@ def sobol_analysis(
     evaluate
         An :data:`Evaluator`, called once with the whole design.
     samples
-        Base sample N, a power of 2 (:class:`UsageError` otherwise); N (factors + 2) points
+        Base sample N, a power of 2 (:class:`OptionError` otherwise); N (factors + 2) points
         (Saltelli's design, first-order and total indices only).
     seed
         Seeds the Sobol scrambling and the bootstrap: the same seed, the same result.
@@ -355,10 +355,10 @@ def analyse(
     ``advance(n)`` is called once, for the simulator work; ``method`` is ``sobol`` (Morris
     as the screening pass) or ``morris`` alone; ``samples`` and ``sim_samples`` override
     the Sobol base N (or Morris trajectories) of the model and the simulator: powers of 2,
-    else :class:`UsageError`. Defaults: ``sensitivity.samples`` and :data:`SIM_SAMPLES`.
+    else :class:`OptionError`. Defaults: ``sensitivity.samples`` and :data:`SIM_SAMPLES`.
     """
     if method not in METHODS:
-        raise UsageError(f"unknown sensitivity method {method!r}; use one of {METHODS}")
+        raise OptionError(f"unknown sensitivity method {method!r}; use one of {METHODS}")
     fused, variant = fused or fusion.resolve(spec), variant or spec.model.variant
     budget, stage_s = Budget.of(spec, quick, method, samples, sim_samples), {}
     factors, notes = factors_for_spec(spec, fused, variant=variant)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from safetykit import fusion, model
-from safetykit.errors import SpecError, UsageError
+from safetykit.errors import OptionError, SpecError
 from safetykit.sensitivity import faults
 from safetykit.spec import RobotSpec
 
@@ -284,11 +284,11 @@ def paired_noise(per_episode: np.ndarray, factors: int) -> np.ndarray | None:
 
 # ----------------------------------------------------------------------------- design
 def check_samples(samples, what: str = "samples") -> int:
-    """``samples`` if it is a power of 2 >= 4 (a Sobol base sample), else :class:`UsageError`."""
+    """``samples`` if it is a power of 2 >= 4 (a Sobol base sample), else :class:`OptionError`."""
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)):
-        raise UsageError(f"{what} must be an integer power of 2, got {samples!r}")
+        raise OptionError(f"{what} must be an integer power of 2, got {samples!r}")
     if samples < 4 or samples & (samples - 1):
-        raise UsageError(f"{what} must be a power of 2 (the Sobol base sample N), got {samples}")
+        raise OptionError(f"{what} must be a power of 2 (the Sobol base sample N), got {samples}")
     return int(samples)
 
 

@@ -13,7 +13,7 @@ import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-from safetykit.errors import UsageError
+from safetykit.errors import OptionError
 from safetykit.sim.batch import ChunkOutput, ChunkTask
 
 
@@ -69,7 +69,7 @@ def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
         from dask.distributed import Client
         from dask.distributed import as_completed as dask_completed
     except ImportError as exc:  # the optional extra is missing
-        raise UsageError(
+        raise OptionError(
             f"scheduler {scheduler!r} needs dask.distributed: pip install 'safetykit[dist]'"
         ) from exc
     results: list[ChunkOutput | None] = [None] * len(tasks)
