@@ -26,7 +26,6 @@ from safetykit.paper import run as reproduce
 from safetykit.spec import load_spec
 
 SOURCES = {"simulator", "corrected", "paper", "calibrated"}
-VERDICT_WORDS = {"holds", "partly holds", "does not hold"}
 
 
 # ----------------------------------------------------------------------------- the grid
@@ -110,27 +109,80 @@ def _row(key, source, **values):
     return paper_results.SourceRow(**fields)
 
 
-def test_claim_rules_give_a_verdict_word_on_synthetic_rows():
-    """Every claim is judged from rows alone; a model that tracks the simulator passes 1-4."""
-    grid = [p for p in paper_grid.paper_grid() if p.reported]
+# Constructed rows whose verdicts follow from the rules in safetykit/paper/claims.py, one case
+# per verdict word. The simulator's time t = 10 + x + 10 side grows with d, sigma and the box
+# side (flat at 20 s on Fig. 4b in the "does not hold" case), its E[CC] is x / 10 with a CI
+# of +/- 0.1 s on the time and +/- 0.5 s on the extra times.
+_MODEL = {
+    # (time, E[CC]) of the model from the simulator's (t, cc) at x, per figure
+    "holds": {
+        "4a": lambda t, cc, x: (t * (0.9 + 0.002 * x), cc),  # below its CI, less so with d
+        "4b": lambda t, cc, x: (0.9 * t, cc),  # grows with the box side as the simulator
+        "5": lambda t, cc, x: (0.95 * t, cc),  # same trends, same rounded counts
+        "6": lambda t, cc, x: (0.95 * t, cc),
+    },
+    "partly holds": {
+        "4a": lambda t, cc, x: (t * (0.9 - 0.002 * x), cc),  # below, but |error| grows with d
+        "4b": lambda t, cc, x: (20.0, cc),  # flat: only the simulator grows
+        "5": lambda t, cc, x: (0.95 * t, cc + 3),  # trends follow, counts 3 apart
+        "6": lambda t, cc, x: (100 - x, cc),  # E[T] falls (1 of 4 series off), counts equal
+    },
+    "does not hold": {
+        "4a": lambda t, cc, x: (t * (1.1 + 0.002 * x), cc),  # above, |error| grows with d
+        "4b": lambda t, cc, x: (20.0, cc),  # flat, and so is the simulator
+        "5": lambda t, cc, x: (100 - x, 100 - cc),  # every trend reversed, no count equal
+        "6": lambda t, cc, x: (100 - x, 100 - cc),
+    },
+}
+_EXTRA = {
+    # simulated extra time [s] per faulty sensor, (Fig. 7c, Fig. 7a/b); 1 s if not listed
+    "holds": ({"ds3": 9.0, "ds4": 7.0},) * 2,  # ds3, ds4 on top, separated by their CIs
+    # ds3, ds4 on top, but the CIs overlap the third (7c) and each other (7a/b)
+    "partly holds": ({"ds3": 9.0, "ds4": 8.0, "ds0": 7.9}, {"ds3": 9.0, "ds4": 8.0}),
+    # ds0, ds1 cost most; correlated errors rank ds1 last (rank correlation < 0.8)
+    "does not hold": (
+        {"ds0": 9.0, "ds1": 8.0},
+        {"ds0": 20.0, "ds1": 1.0, **{f"ds{i}": float(i) for i in range(2, 9)}},
+    ),
+}
+
+
+def _constructed_rows(grid, case):
     rows = {}
     for p in grid:
-        truth = 10.0 + p.x_value + p.box_side_m * 10  # grows with d, sigma, size, sensor
-        extra = {"ds3": 9.0, "ds4": 8.0}.get(p.faulty, 1.0) if p.faulty else None
+        flat = case == "does not hold" and p.figure == "4b"
+        truth, cc = (20.0 if flat else 10.0 + p.x_value + 10 * p.box_side_m), p.x_value / 10
+        extra = None
+        if p.figure in ("7c", "7ab") and p.faulty:
+            extra = _EXTRA[case][p.figure == "7ab"].get(p.faulty, 1.0)
         rows[p.key, "simulator"] = _row(p.key, "simulator", time_s=truth,
-                                        time_ci95=(truth - 0.1, truth + 0.1),
-                                        collisions=p.x_value / 10, extra_time_s=extra,
+                                        time_ci95=(truth - 0.1, truth + 0.1), collisions=cc,
+                                        extra_time_s=extra,
                                         extra_time_ci95=None if extra is None else
                                         (extra - 0.5, extra + 0.5))  # fmt: skip
+        rule = _MODEL[case].get(p.figure, lambda t, cc, x: (t, cc))
+        model, model_cc = rule(truth, cc, p.x_value)
         for source in ("corrected", "paper"):
-            model = truth * (0.9 + 0.002 * p.x_value)  # below, less so on longer paths
-            rows[p.key, source] = _row(p.key, source, time_s=model, collisions=p.x_value / 10,
+            rows[p.key, source] = _row(p.key, source, time_s=model, collisions=model_cc,
                                        time_error_pct=100 * (model - truth) / truth)  # fmt: skip
-    claims = paper_claims.judge_claims(grid, rows)
+    return rows
+
+
+@pytest.mark.parametrize("case", ["holds", "partly holds", "does not hold"])
+def test_claim_rules_give_the_constructed_verdict(case):
+    """Each rule of claims.py on rows built to meet it fully, in part, or not at all: all six
+    claims get that verdict in both variants (5 and 6 judge the simulator alone)."""
+    grid = [p for p in paper_grid.paper_grid() if p.reported]
+    claims = paper_claims.judge_claims(grid, _constructed_rows(grid, case))
     assert [c.number for c in claims] == [1, 2, 3, 4, 5, 6]
-    assert all(c.verdict in VERDICT_WORDS and c.verdict_paper in VERDICT_WORDS for c in claims)
-    assert [c.verdict for c in claims[:5]] == ["holds"] * 5
+    assert [(c.verdict, c.verdict_paper) for c in claims] == [(case, case)] * 6
     assert all(c.numbers for c in claims)
+
+
+def test_claim_rules_say_not_evaluated_without_their_points():
+    grid = [p for p in paper_grid.paper_grid() if p.reported and p.figure in ("4a", "4b")]
+    claims = paper_claims.judge_claims(grid, _constructed_rows(grid, "holds"))
+    assert [c.verdict for c in claims] == ["holds", "holds"] + [paper_claims.UNKNOWN] * 4
 
 
 # ----------------------------------------------------------------------------- end to end
@@ -181,9 +233,33 @@ def test_csv_has_one_row_per_point_and_source(small_run):
 
 
 def test_claims_and_errors_in_the_result(small_run):
-    _, result, _ = small_run
-    assert [c.number for c in result.claims] == [1, 2, 3, 4, 5, 6]
+    """What the reduced grid decides by construction; the rest is four episodes of noise, so
+    the verdicts of claims 1, 3 and 4 are only checked to be the rules applied to the rows."""
+    points, result, _ = small_run
+    claims = {c.number: c for c in result.claims}
+    assert list(claims) == [1, 2, 3, 4, 5, 6]
+    rows = {(r.point, r.source): r for r in result.rows}
+    assert paper_claims.judge_claims(points, rows) == result.claims
     assert all(c.verdict in paper_claims.VERDICTS for c in result.claims)
+    # Fig. 4b at two box sides, Fig. 7c with ds0, ds3, ds4 faulty and Fig. 7a/b (scaling) with
+    # them primary, all in the Khepera's 5 x 5 m arena, which always simulates: claims 2, 5 and
+    # 6 are judged. Claims 5 and 6 rest on the simulator alone: one verdict for both variants.
+    for number in (2, 5, 6):
+        assert claims[number].verdict != paper_claims.UNKNOWN
+    for number in (5, 6):
+        assert claims[number].verdict_paper == claims[number].verdict
+    # The model's E[T] grows with the box side in both variants (larger obstacles: longer
+    # detours), so claim 2 holds at least in part whatever the simulator's noise.
+    sides = sorted({p.box_side_m for p in points if p.figure == "4b"})
+    assert len(sides) == 2
+    for variant in ("corrected", "paper"):
+        small, large = (
+            np.mean([rows[p.key, variant].time_s for p in points
+                     if p.figure == "4b" and p.box_side_m == side])
+            for side in sides
+        )  # fmt: skip
+        assert large > small
+    assert paper_claims.NOT not in (claims[2].verdict, claims[2].verdict_paper)
     assert {e.variant for e in result.errors} == {"corrected", "paper", "calibrated"}
     assert result.calibration.rule and result.run.quick
 
@@ -240,6 +316,20 @@ def test_calibrated_variant_is_corrected_with_the_fitted_constant():
     assert float(perfect.expected_time) == float(perfect.expected_time_perfect)
     assert model.sweep_constant("corrected") == math.pi and model.sweep_constant("paper") == 1
     assert model.CALIBRATED_SWEEP_CONSTANT_SE > 0
+
+
+def test_calibration_constant_was_fitted_on_todays_simulator():
+    """The ``calibrated`` variant's constant is only the fit of the simulator it names."""
+    recorded = calibration.model.CALIBRATION_SIMULATOR_DIGEST
+    today = reproduce.simulator_digest()
+    assert len(today) == 12 and today == recorded, (
+        f"safetykit.model.CALIBRATED_SWEEP_CONSTANT was fitted on simulator source {recorded}, "
+        f"today's simulator is {today}. Re-fit: run `.venv/bin/safetykit reproduce --out "
+        "reports/validation` (the full run, not --quick), copy c and its standard error from "
+        "the 'sweep constant' section of reports/validation/paper-validation.md into "
+        "CALIBRATED_SWEEP_CONSTANT and CALIBRATED_SWEEP_CONSTANT_SE, its 'simulator source' "
+        "digest into CALIBRATION_SIMULATOR_DIGEST, and the file to docs/paper-validation.md."
+    )
 
 
 def test_calibrated_sensitivities_are_the_exact_derivatives():

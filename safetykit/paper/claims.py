@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from safetykit.paper.results import SourceRow
 from safetykit.paper.texts import CLAIM_TEXTS, PERSISTENCE_S, RANKING_RHO, TREND_RHO
 
 HOLDS, PARTLY, NOT, UNKNOWN = "holds", "partly holds", "does not hold", "not evaluated"
@@ -49,15 +50,15 @@ class Claim:
     numbers: str
 
 
-Rows = Mapping[tuple[str, str], object]
+Rows = Mapping[tuple[str, str], SourceRow]
 
 
 def spearman(a: Sequence[float], b: Sequence[float]) -> float:
     """Spearman rank correlation; NaN for fewer than 3 pairs or a constant series."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    if a.size < 3 or np.ptp(a) == 0 or np.ptp(b) == 0:
+    x, y = np.asarray(a, float), np.asarray(b, float)
+    if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
         return math.nan
-    return float(stats.spearmanr(a, b).statistic)
+    return float(stats.spearmanr(x, y).statistic)
 
 
 def _points(points, figure, reported=True):
@@ -80,7 +81,7 @@ def _claim_1(points, rows: Rows, variant: str) -> tuple[str, str]:
         series = []
         for p in sorted((p for p in chosen if p.robot == robot), key=lambda p: p.x_value):
             model, sim = rows[p.key, variant], rows[p.key, "simulator"]
-            if model.time_error_pct is None:
+            if model.time_error_pct is None or model.time_s is None or sim.time_ci95 is None:
                 continue
             total += 1
             under += model.time_s < sim.time_ci95[0]
@@ -111,8 +112,8 @@ def _claim_2(points, rows: Rows, variant: str) -> tuple[str, str]:
     for source in ("simulator", variant):
         values = []
         for side in sides:
-            t = [rows[p.key, source].time_s for p in chosen if p.box_side_m == side]
-            t = [x for x in t if x is not None]
+            times = [rows[p.key, source].time_s for p in chosen if p.box_side_m == side]
+            t = [x for x in times if x is not None]
             values.append(
                 float(np.mean(t))
                 if len(t) == sum(p.box_side_m == side for p in chosen)

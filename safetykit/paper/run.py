@@ -76,7 +76,7 @@ def _simulate_configurations(
     from safetykit.errors import DomainError
     from safetykit.sim import simulate
 
-    unique = {}
+    unique: dict[str, RobotSpec | None] = {}
     for point in points:
         unique.setdefault(point.sim_key, specs[point.key])
     advance = progress("simulator", episodes * len(unique)) if progress else None
@@ -149,15 +149,37 @@ def simulator_row(point: GridPoint, outcome: SimOutcome, base: SimOutcome | None
     )  # fmt: skip
 
 
+def _code_without_docstrings(source: str) -> str:
+    """The module's code as ``ast.dump`` without docstrings: comments, docstrings and layout
+    do not change what it simulates, so they do not change the digest."""
+    import ast
+
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+            body = node.body
+            first = body[0].value if body and isinstance(body[0], ast.Expr) else None
+            if isinstance(first, ast.Constant) and isinstance(first.value, str):
+                node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree)
+
+
 def simulator_digest() -> str:
-    """First 12 hex digits of the sha256 of the simulator's source files (provenance)."""
+    """First 12 hex digits of the sha256 of the code that decides simulated outcomes.
+
+    That is every module of :mod:`safetykit.sim` and :mod:`safetykit.fusion` (which draws the
+    sensors' errors), each as its syntax tree without docstrings, so a change of wording
+    keeps the digest and any change of code moves it (provenance of the calibration).
+    """
     import hashlib
 
-    from safetykit import sim
+    from safetykit import fusion, sim
 
+    files = sorted(Path(sim.__file__).parent.glob("*.py")) + [Path(fusion.__file__)]
     digest = hashlib.sha256()
-    for path in sorted(Path(sim.__file__).parent.glob("*.py")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    for path in files:
+        code = _code_without_docstrings(path.read_text(encoding="utf-8"))
+        digest.update(path.name.encode() + b"\0" + code.encode())
     return digest.hexdigest()[:12]
 
 

@@ -12,7 +12,10 @@ from __future__ import annotations
 import base64
 import io
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 MAX_PATH_POINTS = 400
 """Largest number of points drawn per trajectory."""
@@ -20,7 +23,7 @@ CENTRED = {"ha": "center", "va": "center"}
 SIM_STYLE = {"fmt": "o", "ms": 4, "color": "tab:red", "capsize": 3}
 
 
-RC = {
+RC: dict[RcKeyType, Any] = {
     "svg.fonttype": "none",  # text stays text in the SVG
     "svg.hashsalt": "safetykit",  # stable element ids: the same report twice is identical
     "font.family": "DejaVu Sans",
@@ -117,7 +120,8 @@ def robot_figure(spec: Any, ranking: Any) -> str:
     ax.add_patch(Circle((0, 0), radius, fc="#d9d9d9", ec="#333", lw=1.2))
     ax.annotate("", (radius * 0.9, 0), (0, 0), arrowprops={"arrowstyle": "->", "lw": 1.2})
     colours, norm, cmap = _criticality_colours(ranking)
-    cut, placed = False, []
+    cut = False
+    placed: list[tuple[float, float]] = []
     label_r = radius + yellow + 0.3 * (view - radius - yellow)  # just outside the yellow zone
     for sensor in spec.sensors:
         colour = colours.get(sensor.name, "tab:blue")
@@ -247,7 +251,7 @@ def arena_figure(spec: Any, sim: Any) -> str:
         ax.set_title(f"episode {t.episode}: {outcome}, {len(t.collision_points)} collisions")
         ax.set(xlim=(-0.02 * width, 1.02 * width), ylim=(-0.02 * height, 1.02 * height))
         ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]")
-    handles = {}
+    handles: dict[str, Any] = {}
     for ax in axes.flat[: len(shown)]:
         for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, handle)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +70,7 @@ def is_independent(fused: fusion.FusedErrors) -> bool:
 
 def _typed(spec: RobotSpec, path: str, value: float):
     """``value`` as an int where the spec's field is an int (the spec's ints are strict)."""
-    node = spec.model_dump(by_alias=True)
+    node: Any = spec.model_dump(by_alias=True)
     for name, index in _PART.findall(path):
         node = node[int(index)] if index else node[name]
     return int(round(value)) if isinstance(node, int) else float(value)
@@ -120,11 +121,13 @@ def factors_for_spec(
     ``extra_factors``; with ``correlation`` (default: when the correlation is not the
     identity) ``correlation_lambda`` on [0, 1].
     """
-    sigma_bounds = tuple(map(float, spec.sensitivity.sigma_bounds))
+    low, high = spec.sensitivity.sigma_bounds
+    sigma_bounds = (float(low), float(high))
     factors = [Factor(n, "sigma", sigma_bounds, sensor=i) for i, n in enumerate(spec.sensor_names)]
     notes = []
     for i, extra_factor in enumerate(spec.sensitivity.extra_factors if extra else ()):
-        path, bounds = extra_factor.path, tuple(map(float, extra_factor.bounds))
+        path, (low, high) = extra_factor.path, extra_factor.bounds
+        bounds = (float(low), float(high))
         if note := _check_path(spec, i, path, bounds, variant, mission):
             notes.append(note)
         factors.append(Factor(path, "path", bounds, path=path))
@@ -179,6 +182,8 @@ def _apply(state: dict, factor: Factor, x: np.ndarray, mission: int) -> None:
         state["sigmas"][:, factor.sensor] = x
     elif factor.kind == "lambda":
         state["lam"] = x
+    elif factor.path is None:  # every other kind is "path", which always has one
+        raise ValueError(f"factor {factor.name!r} of kind {factor.kind!r} has no path")
     elif (role := MODEL_FIELDS.get(factor.path)) is not None:
         state["mu_R" if role == "size" else role] = x / 2.0 if role == "size" else x
     elif match := _SENSOR_FIELD.match(factor.path):

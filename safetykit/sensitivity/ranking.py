@@ -57,7 +57,7 @@ def local_tables(spec: RobotSpec, fused, variant: str) -> tuple[LocalSensitivity
     centre = np.full(len(spec.sensors), float(np.mean(spec.sensitivity.sigma_bounds)))
     tables = []
     for point, sigmas in (("operating point", spec.sigmas), ("sigma box centre", centre)):
-        missions = []
+        missions: list[dict[str, SensorSensitivity]] = []
         for i in range(len(spec.missions)):
             inputs = model.model_inputs_for_spec(spec, variant, i, fused)
             sigma_f = fusion.fused_sigma(weights, sigmas, rho, injection)
@@ -101,7 +101,7 @@ def global_values(result, output: str, sensors: Sequence[str]):
         )
     if isinstance(result, MorrisResult) and result.informative.get(output):
         found = result.outputs[output]
-        scale = max(i.mu_star for i in found.values()) or 1.0
+        scale = max(i.mu_star or 0.0 for i in found.values()) or 1.0
         return (
             np.array([found[s].mu_star for s in sensors]) / scale,
             np.array([found[s].mu_star_conf for s in sensors]) / scale,
@@ -246,7 +246,9 @@ def fault_agreement(single: FaultCampaign, attr: str, sensors) -> Agreement | No
 def agreement(reference, simulated, single, sensors: Sequence[str]) -> tuple[Agreement, ...]:
     """Every comparison of the simulator with the model: global indices per output, then the
     single-fault deltas (when the simulator ran the campaign)."""
-    found = [global_agreement(reference, simulated, o, sensors) for o in SIM_OUTPUTS]
+    found: list[Agreement | None] = [
+        global_agreement(reference, simulated, o, sensors) for o in SIM_OUTPUTS
+    ]
     if single is not None:
         found += [fault_agreement(single, a, sensors) for a in ("extra_collisions", "extra_time_s")]
     return tuple(a for a in found if a is not None)

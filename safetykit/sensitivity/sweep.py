@@ -19,6 +19,7 @@ import dataclasses
 import logging
 import math
 from collections.abc import Callable
+from typing import TypedDict
 
 import numpy as np
 
@@ -76,6 +77,11 @@ def _mean_ci(samples: np.ndarray) -> tuple[float | None, tuple[float, float] | N
     values = np.asarray(samples, dtype=float)
     if values.size == 0:
         return None, None
+    return _filled_mean_ci(values)
+
+
+def _filled_mean_ci(values: np.ndarray) -> tuple[float, tuple[float, float]]:
+    """:func:`_mean_ci` of at least one sample."""
     mean = float(values.mean())
     half = Z95 * float(values.std(ddof=1)) / math.sqrt(values.size) if values.size > 1 else 0.0
     return mean, (max(0.0, mean - half), mean + half)
@@ -100,6 +106,16 @@ def _model_curves(
     return missions
 
 
+class _SimulatedStats(TypedDict):
+    """The ``sim_*`` fields of a :class:`SweepMission`, from :func:`_simulated`."""
+
+    sim_time_mean_s: tuple[float | None, ...]
+    sim_time_ci95: tuple[tuple[float, float] | None, ...]
+    sim_collisions_mean: tuple[float, ...]
+    sim_collisions_ci95: tuple[tuple[float, float], ...]
+    sim_success_rate: tuple[float, ...]
+
+
 def _simulated(
     spec: RobotSpec,
     profile: np.ndarray,
@@ -109,7 +125,7 @@ def _simulated(
     episodes: int,
     workers: int | None,
     progress: ProgressFactory | None,
-) -> dict[str, tuple]:
+) -> _SimulatedStats:
     """Simulate the first mission at every factor of ``scales`` in one batched call.
 
     Episode block ``j`` (``episodes`` rows) runs with sigmas ``scales[j] * profile``.
@@ -136,7 +152,7 @@ def _simulated(
     # As in the simulator's own summary, times are over the successful episodes only: a
     # timeout is censored, not a traversal time.
     time_stats = [_mean_ci(row[ok]) for row, ok in zip(times, success, strict=True)]
-    collision_stats = [_mean_ci(row) for row in collisions]
+    collision_stats = [_filled_mean_ci(row) for row in collisions]  # episodes >= 2 per row
     return {
         "sim_time_mean_s": tuple(m for m, _ in time_stats),
         "sim_time_ci95": tuple(ci for _, ci in time_stats),
