@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from safetykit.errors import DomainError
+from safetykit.sim import world
 from safetykit.sim.batch import episode_streams
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import generate_world, obstacle_count
@@ -78,3 +79,19 @@ def test_density_with_clustering_gives_negative_binomial_counts(khepera):
     poisson = dataclasses.replace(params, clustering_k=None)
     counts = np.array([obstacle_count(poisson, rng) for _ in range(4000)])
     assert counts.var() / counts.mean() == pytest.approx(1.0, rel=0.15)
+
+
+@pytest.mark.parametrize("robot", ["khepera3", "pioneer3dx", "pioneer3at", "double3"])
+def test_builtin_missions_never_need_the_direct_endpoint_sampler(robot, monkeypatch):
+    """The built-in robots' straight missions (at most 0.71 of the usable diagonal) are placed
+    within the first redraws, so their episodes keep the random streams they always had."""
+
+    def refuse(*args):
+        raise AssertionError("the direct sampler was used")
+
+    monkeypatch.setattr(world, "_fitting_endpoints", refuse)
+    params = params_from_spec(load_spec(robot))
+    for mission, plan in enumerate(params.missions):
+        if plan.waypoints is None:
+            for i in range(200):
+                generate_world(params, mission, episode_streams(3, mission, i)[0])

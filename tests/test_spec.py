@@ -7,14 +7,18 @@ property-based tests feed the loader arbitrary YAML and accept only a RobotSpec 
 from __future__ import annotations
 
 import contextlib
+import json
 import math
+import re
 from pathlib import Path
 
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from pydantic import BaseModel
 
+from safetykit.cli import main
 from safetykit.errors import SpecError
 from safetykit.spec import (
     RobotSpec,
@@ -23,6 +27,7 @@ from safetykit.spec import (
     parse_spec,
     spec_json_schema,
 )
+from safetykit.spec import schema as schema_module
 from safetykit.spec.yamlsafe import MAX_SPEC_BYTES
 
 DATA = Path(__file__).parent / "data"
@@ -92,7 +97,7 @@ def test_yaml_12_exponent_floats_are_numbers():
         ("    weight: 0.6", "    weight: true", "sensors[0].weight", "weight: true", "number"),
         ("sigma: 0.02}", "sigma: -0.02}", "sensors[1].error.sigma", "sigma: -0.02", "greater"),
         ("{red: 0.03, yellow: 0.1}", "{red: 0.1, yellow: 0.03}", "zones", "zones:", "smaller"),
-        ("radius: 0.1", "radius: 0", "body.radius", "radius: 0", "greater than 0"),
+        ("radius: 0.1", "radius: 0", "body.radius", "radius: 0", "greater than or equal to 0.001"),
         ("cruise_speed: 0.25", "cruise_speed: 0.9", "body", "body:", "exceeds max_speed"),
         ("count: 10,", "count: 10.5,", "environment.obstacles.count", "count: 10.5", "integer"),
         ("count: 10,", 'count: "10",', "environment.obstacles.count", 'count: "10"', "integer"),
@@ -270,6 +275,70 @@ def test_json_schema_names_the_contract_keys():
     assert schema["$id"] == "safetykit.robot/1"
     for key in ("schema", "body", "zones", "sensors", "fusion", "environment", "missions"):
         assert key in schema["properties"]
+
+
+SCHEMA_MODELS = sorted(
+    (name, model)
+    for name, model in vars(schema_module).items()
+    if isinstance(model, type)
+    and issubclass(model, BaseModel)
+    and model.__module__ == schema_module.__name__
+    and not name.startswith("_")
+)
+
+
+@pytest.mark.parametrize(("name", "model"), SCHEMA_MODELS, ids=[n for n, _ in SCHEMA_MODELS])
+def test_every_field_has_a_description_starting_with_its_unit(name, model):
+    """The generated reference (docs/spec-reference.md) reads the unit from "[unit] ..."."""
+    for field, info in model.model_fields.items():
+        assert re.match(r"^\[[^\]]+\] [A-Z`]", info.description or ""), f"{name}.{field}"
+
+
+def test_safetykit_schema_prints_the_json_schema(capsys):
+    assert main(["schema"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads(json.dumps(spec_json_schema()))
+    radius = printed["$defs"]["Body"]["properties"]["radius"]
+    assert radius["description"].startswith("[m] ")
+    assert (radius["minimum"], radius["maximum"]) == (1e-3, 1e4)
+    assert radius["examples"] == [0.064, 0.308]
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key", "words"),
+    [
+        # docs/spec-reference.md: every number has a physical range
+        ("duty_cycle: 0.05", "duty_cycle: 1e-5", "duty_cycle", "greater than or equal to 0.0001"),
+        ("width: 5.0", "width: 1e5", "environment.arena.width", "less than or equal to 10000"),
+        ("max_speed: 0.5", "max_speed: 1000", "body.max_speed", "less than or equal to 100"),
+        ("sigma: 0.01", "sigma: 1e300", "sensors[0].error.sigma", "less than or equal to 10000"),
+        ("[[1.0, 0.5], [0.5, 1.0]]", "[[1.0, 1.5], [1.5, 1.0]]", "fusion.correlation", "[-1, 1]"),
+        ("    x: 0.1\n", "    x: 0.2\n", "sensors[0].x", "outside the body"),
+        ("    x: 0.1\n", "    x: 0.11\n", None, None),  # 10 % outside the outline: allowed
+        ("axle_track: 0.1", "axle_track: 0.3", "body.axle_track", "outside the disc footprint"),
+        ("diameter: 0.3}", "diameter: 4.95}", "environment.obstacles.diameter", "does not fit"),
+        ("count: 10,", "count: 400,", "environment.obstacles.count", "do not fit side by side"),
+        ("yellow: 0.1}", "yellow: 2.45}", "zones.yellow", "yellow zone everywhere"),
+    ],
+)
+def test_numbers_outside_their_physical_range_are_refused(old, new, key, words):
+    text = replace(old, new)
+    if key is None:
+        assert isinstance(parse_spec(text), RobotSpec)
+        return
+    with pytest.raises(SpecError) as caught:
+        parse_spec(text, "robot.yaml")
+    assert caught.value.key == key
+    assert words in caught.value.message
+    assert caught.value.line == line_of(text, new.strip()[:12])
+
+
+def test_with_values_reports_an_integer_too_long_to_print():
+    """Python refuses repr() of an int over 4300 digits; the message must not need it."""
+    spec = parse_spec(MINIMAL, "minimal.yaml")
+    with pytest.raises(SpecError, match="found an integer of about 5000 digits") as caught:
+        spec.with_values({"environment.obstacles.count": 10**4999})
+    assert caught.value.key == "environment.obstacles.count"
 
 
 def test_schema_version_mismatch_is_refused():

@@ -4,8 +4,12 @@ Every episode draws its own world from its own random stream (docs/simulator.md,
 Placement, in this order from the episode's ``rng``:
 
 1. Random missions (given as a length): a start uniform in the arena shrunk by the wall margin
-   (body radius + r_Y + 0.3 m), a uniform direction, the goal ``d`` away; redrawn until the
-   goal is inside the same margin.
+   (body radius + r_Y + 0.3 m, :func:`safetykit.spec.geometry.wall_margin`), 64 uniform
+   directions, the goal ``d`` away along the first that keeps it inside the same margin;
+   redrawn until one does. A mission close to the usable diagonal (the spec allows up to
+   :data:`~safetykit.spec.geometry.ENDPOINT_FIT` of it) would need millions of redraws, so
+   after :data:`ENDPOINT_TRIES` of them the start and direction are drawn directly, uniform over
+   every placement that fits (which is what the redraws converge to when few placements fit).
 2. Obstacle count: the spec's ``count`` exactly (the paper's experiments place a fixed number);
    with ``density`` a Poisson count of mean ``density * area``, or with ``clustering_k = k`` a
    negative binomial count (Poisson with a Gamma(k, 1/k)-distributed mean factor), the count
@@ -35,10 +39,15 @@ import numpy as np
 
 from safetykit.errors import DomainError
 from safetykit.sim.params import SimParams
+from safetykit.spec import geometry
 
 #: Coordinate of the padding obstacles [m]; far beyond any sensor range.
 FAR = 1.0e9
 _PLACEMENT_TRIES = 50
+#: Redraws of a random start before :func:`random_endpoints` samples the fitting placements
+#: directly. The built-in robots' missions need at most about a dozen, so their episodes never
+#: get there (and keep their random streams).
+ENDPOINT_TRIES = 1000
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,14 +114,14 @@ def random_endpoints(
         The length does not fit inside the shrunk arena.
     """
     m = params.wall_margin
-    w, h = params.arena_w - 2 * m, params.arena_h - 2 * m
-    if w <= 0 or h <= 0 or length > 0.999 * math.hypot(w, h):
+    w, h = geometry.usable_rectangle(params.arena_w, params.arena_h, m)
+    longest = geometry.max_straight_length(params.arena_w, params.arena_h, m)
+    if length > longest:
         raise DomainError(
             f"a mission of {length} m does not fit in the {params.arena_w} x {params.arena_h} m "
-            f"arena kept {m:.3g} m clear of the walls (usable diagonal "
-            f"{math.hypot(max(w, 0), max(h, 0)):.3g} m)"
+            f"arena kept {m:.3g} m clear of the walls (at most {longest:.3g} m)"
         )
-    while True:
+    for _ in range(ENDPOINT_TRIES):
         start = np.array([m + w * rng.random(), m + h * rng.random()])
         angles = rng.uniform(-math.pi, math.pi, 64)
         gx = start[0] + length * np.cos(angles)
@@ -121,6 +130,34 @@ def random_endpoints(
         if ok.any():
             j = int(np.argmax(ok))
             return start, np.array([gx[j], gy[j]])
+    return _fitting_endpoints(m, w, h, length, rng)
+
+
+def _fitting_endpoints(
+    m: float, w: float, h: float, length: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal ``length`` apart, uniform over every (start, direction) that fits [m].
+
+    The usable rectangle is ``[m, m + w] x [m, m + h]``, and ``0 < length < hypot(w, h)``. A
+    direction at angle ``a`` from the x axis leaves ``(w - length |cos a|) (h - length |sin a|)``
+    of room for the start; ``a`` is drawn with that density (rejection from the range of
+    angles with room, about 1 in 6 accepted at worst), then the start uniformly in that room.
+    """
+    low = math.acos(w / length) if length > w else 0.0
+    high = math.asin(h / length) if length > h else 0.5 * math.pi
+    ceiling = (w - length * math.cos(high)) * (h - length * math.sin(low))
+    while True:
+        a = rng.uniform(low, high)
+        room_x, room_y = w - length * math.cos(a), h - length * math.sin(a)
+        if room_x > 0.0 and room_y > 0.0 and rng.random() * ceiling <= room_x * room_y:
+            break
+    dx = length * math.cos(a) * (1.0 if rng.random() < 0.5 else -1.0)
+    dy = length * math.sin(a) * (1.0 if rng.random() < 0.5 else -1.0)
+    start = np.array(
+        [m + max(0.0, -dx) + room_x * rng.random(), m + max(0.0, -dy) + room_y * rng.random()]
+    )
+    goal = np.clip(start + np.array([dx, dy]), [m, m], [m + w, m + h])  # rounding only
+    return start, goal
 
 
 def obstacle_count(params: SimParams, rng: np.random.Generator) -> int:
@@ -183,7 +220,8 @@ def generate_world(params: SimParams, mission: int, rng: np.random.Generator) ->
         waypoints = plan.waypoints
     n = obstacle_count(params, rng)
     sizes = params.mean_radius * (1.0 + params.size_spread * rng.uniform(-1.0, 1.0, n))
-    sizes = np.minimum(sizes, 0.49 * min(params.arena_w, params.arena_h))
+    # A valid spec's obstacles already fit (safetykit.spec.geometry); this bounds direct params.
+    sizes = np.minimum(sizes, geometry.max_obstacle_radius(params.arena_w, params.arena_h))
     x, y = _positions(params, sizes, rng)
     keep = _clear_of_waypoints(params, waypoints, sizes, x, y, rng)
     x, y, sizes = x[keep], y[keep], sizes[keep]

@@ -97,6 +97,17 @@ def message(root: type[BaseModel], error: Mapping[str, Any]) -> str:
     for prefix in ("Value error, ", "Assertion failed, "):
         message = message.removeprefix(prefix)
     if kind not in ("value_error",) and "input" in error and not isinstance(error["input"], dict):
-        found = repr(error["input"])
+        found = _shown(error["input"])
         message += f" (found {found if len(found) <= 60 else found[:57] + '...'})"
     return message
+
+
+def _shown(value: Any) -> str:
+    """``repr`` of an input, or a description where Python refuses one (an int of more than
+    4300 digits, from :meth:`RobotSpec.with_values` or a mapping; YAML refuses it earlier)."""
+    try:
+        return repr(value)
+    except ValueError:
+        if isinstance(value, int):
+            return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+        return "a value holding an integer too long to show"
