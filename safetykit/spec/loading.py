@@ -1,17 +1,52 @@
-"""Loading a robot spec: built-in names, files read safely, YAML parsed with line numbers.
+"""Loading a robot spec: built-in names, files read safely, YAML parsed with line numbers,
+and mappings built in Python.
 
-Every failure is one :class:`~safetykit.errors.SpecError` naming the file, the key path and
-the YAML line; validation itself is :mod:`safetykit.spec.schema`'s.
+Every failure is one :class:`~safetykit.errors.SpecError` naming the file (``<dict>`` for a
+mapping), the key path and, for YAML, the line; validation itself is
+:mod:`safetykit.spec.schema`'s. A spec file is read only if it is a regular file, and at most
+:data:`~safetykit.spec.yamlsafe.MAX_SPEC_BYTES` + 1 bytes of it: devices (``/dev/zero``),
+FIFOs, sockets and folders are refused before they are opened, so nothing blocks or reads
+without end. Errors about a file's content never quote it.
 """
 
 from __future__ import annotations
 
 import difflib
+import errno
+import json
+import numbers
+import os
+import re
+import stat
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from safetykit.errors import SpecError
 from safetykit.spec.schema import RobotSpec, _validate
-from safetykit.spec.yamlsafe import YamlError, parse_yaml
+from safetykit.spec.yamlsafe import (
+    MAX_DEPTH,
+    MAX_INTEGER,
+    MAX_SPEC_BYTES,
+    YamlError,
+    join_path,
+    parse_yaml,
+)
+
+#: The file name errors and ``source_file`` give a spec built from a mapping.
+DICT_SOURCE = "<dict>"
+
+_TOO_LARGE = f"the file is larger than {MAX_SPEC_BYTES // 1024} KiB"
+# What PyYAML refuses to read (its Reader.NON_PRINTABLE): C0 and C1 controls but tab, line
+# feed, carriage return and NEL, DEL, surrogates and the non-characters U+FFFE and U+FFFF.
+_NOT_TEXT = re.compile("[^\t\n\r\x20-\x7e\x85\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+_SPECIAL_FILES = (
+    (stat.S_ISDIR, "is a folder, not a spec file"),
+    (stat.S_ISFIFO, "is a FIFO (named pipe), not a regular spec file"),
+    (stat.S_ISSOCK, "is a socket, not a regular spec file"),
+    (stat.S_ISCHR, "is a character device, not a regular spec file"),
+    (stat.S_ISBLK, "is a block device, not a regular spec file"),
+)
 
 
 def builtin_robot_dir() -> Path:
@@ -28,10 +63,17 @@ def builtin_robots() -> dict[str, Path]:
     return {p.stem: p for p in sorted(builtin_robot_dir().glob("*.yaml"))}
 
 
-def resolve_spec_path(spec: str | Path) -> Path:
+def resolve_spec_path(spec: str | os.PathLike[str]) -> Path:
     """A spec path, or the file of a built-in robot named instead of a path."""
+    name = os.fspath(spec)
+    if isinstance(name, str) and "\0" in name:
+        raise SpecError("the path contains a NUL character", file=repr(name))
     path = Path(spec)
-    if path.exists() or path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
+    try:
+        exists = path.exists()
+    except OSError as exc:  # e.g. a name too long for the file system
+        raise SpecError(_os_reason(exc), file=str(path)) from None
+    if exists or path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
         return path
     robots = builtin_robots()
     if str(spec) in robots:
@@ -45,21 +87,58 @@ def resolve_spec_path(spec: str | Path) -> Path:
     )
 
 
-def read_spec_text(spec: str | Path) -> tuple[Path, str]:
-    """Resolve a spec argument and read its text, as a :class:`SpecError` on failure."""
+def _os_reason(exc: OSError) -> str:
+    """What an OS error on the spec path means, in the user's terms (never the content)."""
+    if exc.errno == errno.ENOENT:
+        return "no such file"
+    if exc.errno == errno.ENOTDIR:
+        return "no such file (a part of the path is a file, not a folder)"
+    if exc.errno == errno.EISDIR:
+        return "is a folder, not a spec file"
+    return f"cannot read the file: {exc.strerror or type(exc).__name__}"
+
+
+def read_spec_text(spec: str | os.PathLike[str]) -> tuple[Path, str]:
+    """Resolve a spec argument and read its text, as a :class:`SpecError` on failure.
+
+    Only a regular file is opened (checked with ``stat`` first, so a FIFO never blocks, and
+    again on the open descriptor); at most ``MAX_SPEC_BYTES + 1`` bytes are read. The text
+    must be UTF-8 without the control characters YAML refuses (a binary file).
+    """
     path = resolve_spec_path(spec)
+    file = str(path)
     try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise SpecError("no such file", file=str(path)) from None
-    except IsADirectoryError:
-        raise SpecError("is a folder, not a spec file", file=str(path)) from None
+        _refuse_special(os.stat(path).st_mode, file)
+        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+        fd = os.open(path, flags | getattr(os, "O_CLOEXEC", 0))
+        with os.fdopen(fd, "rb") as handle:
+            _refuse_special(os.fstat(handle.fileno()).st_mode, file)  # replaced since stat?
+            raw = handle.read(MAX_SPEC_BYTES + 1)
     except OSError as exc:
-        raise SpecError(f"cannot read the file: {exc.strerror or exc}", file=str(path)) from None
+        raise SpecError(_os_reason(exc), file=file) from None
+    if len(raw) > MAX_SPEC_BYTES:
+        raise SpecError(_TOO_LARGE, file=file)
     try:
-        return path, raw.decode("utf-8")
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise SpecError(f"the file is not UTF-8 text (byte {exc.start})", file=str(path)) from None
+        raise SpecError(f"the file is not UTF-8 text (byte {exc.start})", file=file) from None
+    bad = _NOT_TEXT.search(text)
+    if bad is not None:
+        offset = len(text[: bad.start()].encode("utf-8"))
+        raise SpecError(
+            f"the file is binary, not YAML text (control character "
+            f"U+{ord(bad.group()):04X} at byte {offset})",
+            file=file,
+        )
+    return path, text
+
+
+def _refuse_special(mode: int, file: str) -> None:
+    for is_kind, message in _SPECIAL_FILES:
+        if is_kind(mode):
+            raise SpecError(message, file=file)
+    if not stat.S_ISREG(mode):
+        raise SpecError("is not a regular file", file=file)
 
 
 def parse_spec(text: str, file: str = "<spec>") -> RobotSpec:
@@ -73,14 +152,79 @@ def parse_spec(text: str, file: str = "<spec>") -> RobotSpec:
     return spec
 
 
-def load_spec(spec: str | Path) -> RobotSpec:
-    """Load and validate a robot spec from a path or a built-in robot name.
+def spec_from_mapping(data: Mapping[str, Any], file: str = DICT_SOURCE) -> RobotSpec:
+    """Validate a spec given as a mapping shaped like the YAML (what the YAML would parse to).
+
+    The values must be plain data: mappings with string keys, lists or tuples, strings,
+    booleans, integers, real numbers and ``None`` (numpy scalars count as numbers). The
+    spec's text (``source_text``, hashed by ``sha256`` and listed in the report) is the
+    canonical JSON of that data: sorted keys, two-space indents, so equal mappings give equal
+    digests; it is also a YAML document that loads back to the same spec.
+    """
+    plain = _plain(data, "", 0, file)
+    text = json.dumps(plain, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+    if len(text.encode("utf-8")) > MAX_SPEC_BYTES:
+        raise SpecError(f"the spec is larger than {MAX_SPEC_BYTES // 1024} KiB", file=file)
+    spec = _validate(plain, file, {})
+    spec._text = text
+    return spec
+
+
+def _plain(value: Any, path: str, depth: int, file: str) -> Any:
+    """``value`` as the plain data the YAML layer produces, or a :class:`SpecError` at ``path``."""
+    if depth > MAX_DEPTH:
+        raise SpecError(f"nesting deeper than {MAX_DEPTH} levels", file=file, key=path or None)
+    if value is None or isinstance(value, (str, bool)):
+        return value
+    if isinstance(value, numbers.Integral):
+        if abs(int(value)) > MAX_INTEGER:  # as the YAML layer: never a field's, nor printable
+            message = (
+                f"the integer is out of range for any field of a spec (at most {MAX_INTEGER:.0e})"
+            )
+            raise SpecError(message, file=file, key=path or None)
+        return int(value)
+    if isinstance(value, numbers.Real):
+        try:
+            return float(value)
+        except (OverflowError, ValueError):  # a Fraction beyond any float
+            raise SpecError("the number is out of range", file=file, key=path or None) from None
+    if isinstance(value, Mapping):
+        out: dict[str, Any] = {}
+        for key, item in value.items():
+            if not isinstance(key, str):
+                found = f"found a key of type {type(key).__name__}"
+                raise SpecError(f"keys must be strings, {found}", file=file, key=path or None)
+            out[key] = _plain(item, join_path(path, key), depth + 1, file)
+        return out
+    if isinstance(value, (list, tuple)):
+        return [_plain(item, join_path(path, i), depth + 1, file) for i, item in enumerate(value)]
+    raise SpecError(
+        f"a value of type {type(value).__name__} is not spec data (use a mapping, list, "
+        "string, number, bool or None)",
+        file=file,
+        key=path or None,
+    )
+
+
+def load_spec(spec: str | os.PathLike[str] | Mapping[str, Any] | RobotSpec) -> RobotSpec:
+    """Load and validate a robot spec from a path, a built-in robot name or a mapping.
+
+    A mapping is validated exactly as the parsed YAML would be; its errors name ``<dict>`` as
+    the file and the key path (there is no line). A :class:`RobotSpec` is returned as it is.
 
     Raises
     ------
     SpecError
-        For a missing or unreadable file, malformed or hostile YAML, or a spec that does not
-        validate; the message names the file, the key path and the line.
+        For a missing, unreadable, special or binary file, malformed or hostile YAML, or a
+        spec that does not validate; the message names the file, the key path and the line.
     """
+    if isinstance(spec, RobotSpec):
+        return spec
+    if isinstance(spec, Mapping):
+        return spec_from_mapping(spec)
+    if not isinstance(spec, (str, os.PathLike)):
+        raise TypeError(
+            f"load_spec takes a path, a built-in robot name or a mapping, not {type(spec).__name__}"
+        )
     path, text = read_spec_text(spec)
     return parse_spec(text, str(path))

@@ -1,0 +1,249 @@
+"""An :class:`~safetykit.results.Assessment` as tidy pandas tables (``Assessment.to_frames``).
+
+One row per record, one column per value, units in the column names (``time_mean_s``,
+``length_m``; no suffix for a dimensionless value or a count). Intervals are split into
+``*_lo`` and ``*_hi`` columns; a missing value is ``NaN`` (``None`` in an object column).
+Every frame is always present: a stage that was switched off gives an empty frame with its
+columns, so scripts can select columns without checking what ran. The tables are read from
+the results objects only, nothing is recomputed (docs/results.md names the fields).
+
+Frames
+------
+criteria : one row per criterion, mission and source (the fields of ``CriterionResult``).
+ranking : one row per sensor, in rank order.
+model, model_alternative : one row per mission, the judged and the other model variant.
+local_sensitivity : one row per mission and sensor: the judged variant's exact derivatives.
+simulation : one row per simulated mission.
+sobol, morris : long format, one row per analysis, output and factor.
+faults : one row per fault campaign, sensor, source and mission.
+sweep : long format, one row per mission, source (model or simulation) and sweep point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import TYPE_CHECKING, Any
+
+import pandas as pd
+
+from safetykit.results.analytic import ModelResult
+from safetykit.results.indices import MorrisResult, SensitivityResult, SobolResult
+from safetykit.results.simulated import SimulationResult
+from safetykit.results.sweeps import SweepResult
+
+if TYPE_CHECKING:
+    from safetykit.results.assessment import Assessment
+
+MODEL_COLUMNS = (
+    "variant", "mission", "length_m", "expected_time_perfect_s", "expected_time_s",
+    "expected_collisions", "p_obstacle_yellow", "p_miss", "p_miss_raw", "valid", "warnings",
+)  # fmt: skip
+LOCAL_COLUMNS = (
+    "variant", "mission", "length_m", "sensor", "dtime_dsigma_s_per_m", "dcollisions_dsigma_per_m",
+)  # fmt: skip
+SIMULATION_COLUMNS = (
+    "mission", "length_m", "episodes", "successes", "timeouts", "success_rate", "time_mean_s",
+    "time_ci95_lo_s", "time_ci95_hi_s", "collisions_mean", "collisions_ci95_lo",
+    "collisions_ci95_hi", "collisions_total", "collisions_per_km", "contacts_total",
+    "distance_total_m", "min_clearance_m", "timeout_s",
+)  # fmt: skip
+RANKING_COLUMNS = (
+    "rank", "sensor", "score", "score_lo", "score_hi", "critical", "tied_with", "evidence",
+)  # fmt: skip
+SOBOL_COLUMNS = (
+    "analysis", "target", "mission", "samples", "output", "factor", "S1", "S1_conf", "ST",
+    "ST_conf", "noise", "informative", "converged",
+)  # fmt: skip
+MORRIS_COLUMNS = (
+    "analysis", "target", "mission", "trajectories", "output", "factor", "mu_star",
+    "mu_star_conf", "sigma", "informative",
+)  # fmt: skip
+FAULT_COLUMNS = (
+    "campaign", "sigma_m", "sensor", "source", "mission", "length_m", "extra_time_s",
+    "extra_time_ci95_lo_s", "extra_time_ci95_hi_s", "extra_collisions",
+    "extra_collisions_ci95_lo", "extra_collisions_ci95_hi",
+)  # fmt: skip
+SWEEP_COLUMNS = (
+    "mission", "length_m", "source", "scale", "fused_sigma_m", "time_s", "time_ci95_lo_s",
+    "time_ci95_hi_s", "collisions", "collisions_ci95_lo", "collisions_ci95_hi", "p_miss",
+    "success_rate",
+)  # fmt: skip
+_MODEL_VALUES = MODEL_COLUMNS[MODEL_COLUMNS.index("expected_time_perfect_s") : -2]
+_SIMULATION_TOTALS = SIMULATION_COLUMNS[SIMULATION_COLUMNS.index("collisions_total") :]
+#: The analyses of a SensitivityResult, by the name its JSON gives them.
+ANALYSES = ("model", "screening", "model_like_sim", "simulation")
+
+
+def assessment_frames(assessment: Assessment) -> dict[str, pd.DataFrame]:
+    """Every table of ``assessment`` by name (see the module docstring for the columns)."""
+    from safetykit.results.assessment import CriterionResult
+
+    criteria_columns = tuple(f.name for f in fields(CriterionResult))
+    sensitivity = assessment.sensitivity
+    return {
+        "criteria": _frame([_record(c) for c in assessment.criteria], criteria_columns),
+        "ranking": _frame(_ranking_rows(assessment.ranking), RANKING_COLUMNS),
+        "model": _frame(_model_rows(assessment.model), MODEL_COLUMNS),
+        "model_alternative": _frame(_model_rows(assessment.alternative_model), MODEL_COLUMNS),
+        "local_sensitivity": _frame(_local_rows(assessment.model), LOCAL_COLUMNS),
+        "simulation": _frame(_simulation_rows(assessment.simulation), SIMULATION_COLUMNS),
+        "sobol": _frame(_sobol_rows(sensitivity), SOBOL_COLUMNS),
+        "morris": _frame(_morris_rows(sensitivity), MORRIS_COLUMNS),
+        "faults": _frame(_fault_rows(sensitivity), FAULT_COLUMNS),
+        "sweep": _frame(_sweep_rows(assessment.sweep), SWEEP_COLUMNS),
+    }
+
+
+def _frame(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> pd.DataFrame:
+    """The rows as a frame: the fixed columns first, then any a row adds (``share_*``)."""
+    extra = [k for row in rows for k in row if k not in columns]
+    return pd.DataFrame.from_records(rows, columns=[*columns, *dict.fromkeys(extra)])
+
+
+def _record(obj: Any) -> dict[str, Any]:
+    return {f.name: getattr(obj, f.name) for f in fields(obj)}
+
+
+def _interval(prefix: str, ci: Any, unit: str = "") -> dict[str, Any]:
+    lo, hi = (None, None) if ci is None else ci
+    return {f"{prefix}_lo{unit}": lo, f"{prefix}_hi{unit}": hi}
+
+
+def _model_rows(model: ModelResult) -> list[dict[str, Any]]:
+    rows = []
+    for index, m in enumerate(model.missions):
+        row = {"variant": model.variant, "mission": index, "length_m": m.length_m}
+        row |= {c: getattr(m, c) for c in _MODEL_VALUES}
+        row |= {"valid": m.valid, "warnings": "; ".join(m.warnings)}
+        row |= {f"domain_{k}": v for k, v in m.domain.items()}
+        rows.append(row)
+    return rows
+
+
+def _local_rows(model: ModelResult) -> list[dict[str, Any]]:
+    return [
+        {
+            "variant": model.variant,
+            "mission": index,
+            "length_m": m.length_m,
+            "sensor": sensor,
+            "dtime_dsigma_s_per_m": s.time,
+            "dcollisions_dsigma_per_m": s.collisions,
+        }
+        for index, m in enumerate(model.missions)
+        for sensor, s in m.sensitivity.items()
+    ]
+
+
+def _simulation_rows(simulation: SimulationResult | None) -> list[dict[str, Any]]:
+    if simulation is None:
+        return []
+    rows = []
+    for index, m in enumerate(simulation.missions):
+        row: dict[str, Any] = {"mission": index, "length_m": m.length_m, "episodes": m.episodes}
+        row |= {"successes": m.successes, "timeouts": m.timeouts, "success_rate": m.success_rate}
+        row |= {"time_mean_s": m.time_mean_s, **_interval("time_ci95", m.time_ci95, "_s")}
+        row |= {"collisions_mean": m.collisions_mean}
+        row |= _interval("collisions_ci95", m.collisions_ci95)
+        row |= {c: getattr(m, c) for c in _SIMULATION_TOTALS}
+        rows.append(row)
+    return rows
+
+
+def _ranking_rows(ranking: Any) -> list[dict[str, Any]]:
+    rows = []
+    for entry in ranking or ():
+        row = {"rank": entry.rank, "sensor": entry.sensor, "score": entry.score}
+        row |= {"score_lo": entry.score_interval[0], "score_hi": entry.score_interval[1]}
+        row |= {"critical": entry.critical, "tied_with": ", ".join(entry.tied_with)}
+        row |= {"evidence": entry.evidence}
+        row |= {f"share_{source}": share for source, share in entry.shares.items()}
+        rows.append(row)
+    return rows
+
+
+def _analyses(sensitivity: SensitivityResult | None) -> list[tuple[str, Any]]:
+    if sensitivity is None:
+        return []
+    found = {
+        "model": sensitivity.global_model,
+        "screening": sensitivity.screening,
+        "model_like_sim": sensitivity.model_like_sim,
+        "simulation": sensitivity.simulation,
+    }
+    return [(name, found[name]) for name in ANALYSES if found[name] is not None]
+
+
+def _sobol_rows(sensitivity: SensitivityResult | None) -> list[dict[str, Any]]:
+    rows = []
+    for name, result in _analyses(sensitivity):
+        if not isinstance(result, SobolResult):
+            continue
+        head = {"analysis": name, "target": result.target, "mission": result.mission}
+        head["samples"] = result.samples
+        for output, out in result.outputs.items():
+            for factor, ix in out.indices.items():
+                row = {**head, "output": output, "factor": factor}
+                row |= {"S1": ix.S1, "S1_conf": ix.S1_conf, "ST": ix.ST, "ST_conf": ix.ST_conf}
+                row |= {"noise": ix.noise, "informative": out.informative}
+                rows.append(row | {"converged": out.converged})
+    return rows
+
+
+def _morris_rows(sensitivity: SensitivityResult | None) -> list[dict[str, Any]]:
+    rows = []
+    for name, result in _analyses(sensitivity):
+        if not isinstance(result, MorrisResult):
+            continue
+        head = {"analysis": name, "target": result.target, "mission": result.mission}
+        head["trajectories"] = result.trajectories
+        for output, per_factor in result.outputs.items():
+            for factor, ix in per_factor.items():
+                row = {**head, "output": output, "factor": factor, "mu_star": ix.mu_star}
+                row |= {"mu_star_conf": ix.mu_star_conf, "sigma": ix.sigma}
+                rows.append(row | {"informative": result.informative.get(output)})
+    return rows
+
+
+def _fault_rows(sensitivity: SensitivityResult | None) -> list[dict[str, Any]]:
+    if sensitivity is None:
+        return []
+    rows = []
+    for name in ("single_fault", "correlated_fault"):
+        campaign = getattr(sensitivity, name)
+        for e in () if campaign is None else campaign.effects:
+            row = {"campaign": name, "sigma_m": campaign.sigma_m, "sensor": e.sensor}
+            row |= {"source": e.source, "mission": e.mission, "length_m": e.length_m}
+            row |= {"extra_time_s": e.extra_time_s}
+            row |= _interval("extra_time_ci95", e.extra_time_ci95, "_s")
+            row |= {"extra_collisions": e.extra_collisions}
+            rows.append(row | _interval("extra_collisions_ci95", e.extra_collisions_ci95))
+    return rows
+
+
+def _sweep_rows(sweep: SweepResult | None) -> list[dict[str, Any]]:
+    if sweep is None:
+        return []
+    rows = []
+    for index, m in enumerate(sweep.missions):
+        head = {"mission": index, "length_m": m.length_m}
+        for point, (scale, sigma) in enumerate(zip(sweep.scale, sweep.fused_sigma_m, strict=True)):
+            row = {**head, "source": "model", "scale": scale, "fused_sigma_m": sigma}
+            row |= {"time_s": m.expected_time_s[point]}
+            row |= {"collisions": m.expected_collisions[point], "p_miss": m.p_miss[point]}
+            rows.append(row)
+        if m.sim_time_mean_s is None or sweep.sim_scale is None or sweep.sim_fused_sigma_m is None:
+            continue
+        points = zip(sweep.sim_scale, sweep.sim_fused_sigma_m, strict=True)
+        for point, (scale, sigma) in enumerate(points):
+            row = {**head, "source": "simulation", "scale": scale, "fused_sigma_m": sigma}
+            row |= {"time_s": m.sim_time_mean_s[point]}
+            row |= _interval("time_ci95", _at(m.sim_time_ci95, point), "_s")
+            row |= {"collisions": _at(m.sim_collisions_mean, point)}
+            row |= _interval("collisions_ci95", _at(m.sim_collisions_ci95, point))
+            rows.append(row | {"success_rate": _at(m.sim_success_rate, point)})
+    return rows
+
+
+def _at(values: tuple[Any, ...] | None, index: int) -> Any:
+    return None if values is None else values[index]
