@@ -1,0 +1,246 @@
+"""The work budget: a closed-form count of a run's robot-steps, tests, memory and time.
+
+Sources of truth: the simulator's timeout ``ceil(max_time_factor d / v / tau)``
+(:meth:`SimParams.max_steps`) counted by hand; the design sizes of
+:mod:`safetykit.sensitivity.factors` and :mod:`safetykit.sensitivity.sweep`; the probes of
+issue 10 (runs that passed validation and ran past 120 s with no estimate); a real small run's
+``simulation.robot_steps``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+
+from safetykit import budget
+from safetykit.budget import check_budget, estimate_sensitivity, estimate_work
+from safetykit.errors import BudgetError
+from safetykit.fusion import resolve
+from safetykit.pipeline import Options, run
+from safetykit.sensitivity import faults, sweep
+from safetykit.sensitivity.analysis import analyse
+from safetykit.sensitivity.factors import SIM_EPISODES_PER_POINT, SIM_SAMPLES
+from safetykit.spec import builtin_robots, load_spec
+
+SIM_ONLY = Options(sensitivity=False)
+
+
+@pytest.fixture(scope="module")
+def khepera():
+    return load_spec("khepera3")
+
+
+@pytest.fixture(scope="module")
+def small(khepera):
+    """Khepera III with one 3 m mission and 10 episodes."""
+    return khepera.with_values({"missions": [{"length": 3.0}], "simulation.episodes": 10})
+
+
+def stage(estimate, name):
+    return next(s for s in estimate.stages if s.name == name)
+
+
+# ----------------------------------------------------------------------------- the count
+def test_simulation_steps_are_episodes_times_the_timeout(small):
+    # 3 m at 0.21 m/s, tau = 0.032 s, max_time_factor 5: the simulator stops at the timeout.
+    timeout = math.ceil(5.0 * 3.0 / 0.21 / 0.032)
+    traversal = math.ceil(3.0 / 0.21 / 0.032)
+    assert (timeout, traversal) == (2233, 447)
+    found = estimate_work(small, SIM_ONLY)
+    assert [s.name for s in found.stages] == ["simulation", "sweep"]
+    sim = stage(found, "simulation")
+    assert (sim.episodes, sim.robot_steps, sim.typical_steps) == (10, 10 * 2233, 10 * 447)
+    # The sweep: SIM_POINTS points x min(SIM_EPISODES, spec episodes), first mission.
+    sweep_stage = stage(found, "sweep")
+    assert sweep_stage.episodes == sweep.SIM_POINTS * 10 == 50
+    assert sweep_stage.robot_steps == 50 * 2233
+    assert found.robot_steps == 60 * 2233 and found.typical_steps == 60 * 447
+    # 15 obstacles and 9 single rays: well under the reference cost, so unweighted.
+    assert found.weighted_steps == found.robot_steps
+
+
+def test_episodes_option_and_every_mission_count(khepera):
+    found = estimate_work(khepera, Options(episodes=7, sensitivity=False))
+    timeouts = [math.ceil(5.0 * m.length_m / 0.21 / 0.032) for m in khepera.missions]
+    assert stage(found, "simulation").robot_steps == 7 * sum(timeouts)
+    assert stage(found, "simulation").episodes == 7 * len(khepera.missions)
+
+
+def test_sensitivity_stage_counts_the_design(small):
+    # Sobol on the simulator: SIM_SAMPLES (sensors + 2) points x episodes per point; faults:
+    # the campaigns' runs as faults.fault_runs counts them (the progress bar's total),
+    # min(FAULT_EPISODES, spec episodes) = 10 episodes each.
+    found = estimate_work(small, Options())
+    points = SIM_SAMPLES * (9 + 2)
+    assert stage(found, "sensitivity: simulator").episodes == points * SIM_EPISODES_PER_POINT
+    assert stage(found, "sensitivity: simulator").robot_steps == 5632 * 2233
+    runs = faults.fault_runs(small, resolve(small))
+    assert runs >= 1 + 2 * 9  # a baseline, a single and a correlated fault per sensor, ...
+    assert stage(found, "sensitivity: faults").episodes == runs * 10
+    assert [s.name for s in found.stages] == [
+        "simulation", "sensitivity: model", "sensitivity: model, sensor sigmas",
+        "sensitivity: simulator", "sensitivity: faults", "sweep",
+    ]  # fmt: skip
+
+
+def test_rays_and_obstacles_weigh_a_step(khepera):
+    # 9 single rays; 15 obstacles in 25 m^2; reach 0.5 m + mount offset 0.064 m.
+    assert budget.ray_count(khepera) == 9
+    reach = max(math.hypot(s.x, s.y) + s.range for s in khepera.sensors)
+    near = 15 * math.pi * (reach + 0.2) ** 2 / 25.0
+    assert budget.obstacles_near(khepera) == pytest.approx(near)
+    assert budget.tests_per_step(khepera) == pytest.approx(15 + 9 * (1 + near))
+    lidar = khepera.with_values({"sensors[0].fov_deg": 360.0, "sensors[0].rays": 4096})
+    assert budget.ray_count(lidar) == 4096 + 8
+
+
+# ----------------------------------------------------------------------------- probes
+def _waypoints(n: int, low: float, high: float) -> list[list[float]]:
+    """A zig-zag polyline of ``n`` points between the corners of a square."""
+    return [[low + (high - low) * ((i // 2) % 2), low + (high - low) * (i % 2)] for i in range(n)]
+
+
+def _lidars(count: int, rays: int) -> list[dict]:
+    """``count`` plain 360-degree lidars of ``rays`` rays each."""
+    return [
+        {"name": f"lidar{i}", "kind": "lidar", "x": 0.0, "y": 0.0, "range": 0.5,
+         "fov_deg": 360.0, "rays": rays, "weight": 1.0}
+        for i in range(count)
+    ]  # fmt: skip
+
+
+PROBES = {
+    "duty_cycle": lambda k: k.with_values({"duty_cycle": 1e-4}),
+    "1e6 m mission": lambda k: k.with_values(
+        {
+            "environment.arena": {"width": 10000.0, "height": 10000.0},
+            "missions": [
+                {"waypoints": [[10.0 + 9980.0 * (i % 2), 10.0 + 99.0 * i] for i in range(101)]}
+            ],
+        }
+    ),  # fmt: skip
+    "10,000 waypoints": lambda k: k.with_values(
+        {"missions": [{"waypoints": _waypoints(10_000, 0.8, 4.2)}]}
+    ),
+    "100,000 obstacles": lambda k: k.with_values(
+        {
+            "environment.arena": {"width": 1000.0, "height": 1000.0},
+            "environment.obstacles.count": 100_000,
+        }
+    ),  # fmt: skip
+    "256 sensors x 4,096 rays": lambda k: k.with_values(
+        {
+            "sensors": _lidars(256, 4096),
+            "fusion.correlation": "independent",
+            "controller.braitenberg": None,  # it steers with lookup-table sensors only
+        }
+    ),  # fmt: skip
+}
+
+
+@pytest.fixture(scope="module", params=sorted(PROBES))
+def probe(request, khepera):
+    return request.param, PROBES[request.param](khepera)
+
+
+def test_probe_is_refused_naming_the_option(probe):
+    name, spec = probe
+    found = estimate_work(spec, Options())
+    with pytest.raises(BudgetError, match="--max-robot-steps") as caught:
+        check_budget(found)
+    # The message states the estimate, and the number it names is the one that accepts it.
+    accepting = int(re.search(r"--max-robot-steps (\d+)", str(caught.value)).group(1))
+    assert accepting == found.weighted_steps > budget.DEFAULT_MAX_ROBOT_STEPS, name
+    # (The memory limit lifted: a 1e6 m path kept for the arena figure needs 70 GB as well.)
+    assert check_budget(found, max_robot_steps=accepting, memory_limit_bytes=2**62) is found
+
+
+def test_probe_stops_the_pipeline_before_any_work(probe, monkeypatch):
+    # "Quickly" without a clock: the pipeline raises before the model or the simulator runs.
+    import safetykit.pipeline
+    import safetykit.sim
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("work started before the budget check")
+
+    monkeypatch.setattr(safetykit.pipeline, "model_for_spec", forbidden)
+    monkeypatch.setattr(safetykit.pipeline, "resolve", forbidden)
+    monkeypatch.setattr(safetykit.sim, "simulate", forbidden)
+    with pytest.raises(BudgetError) as caught:
+        run(probe[1], Options())
+    assert caught.value.exit_code == 2
+
+
+def test_heavy_steps_count_as_several(probe):
+    name, spec = probe
+    found = estimate_work(spec, Options())
+    if name in ("100,000 obstacles", "256 sensors x 4,096 rays"):
+        # Ordinary step counts (a few 1e7), each step costing 1e5 or more tests.
+        assert found.robot_steps < budget.DEFAULT_MAX_ROBOT_STEPS
+        assert budget.tests_per_step(spec) > 100_000
+        assert found.weighted_steps > 300 * found.robot_steps
+    else:
+        assert found.weighted_steps == found.robot_steps > budget.DEFAULT_MAX_ROBOT_STEPS
+
+
+def test_sobol_memory_above_the_machine_is_refused_naming_samples(khepera, monkeypatch):
+    # N = 2**20: SALib's bootstrap alone holds (N, 200) index and float arrays, about 15 GB.
+    huge = khepera.with_values({"sensitivity.samples": 2**20})
+    found = estimate_work(huge, Options(simulate=False))
+    assert 14 * 2**30 < found.memory_bytes < 17 * 2**30
+    monkeypatch.setattr(budget, "physical_memory", lambda: 16 * 2**30)  # half of it: 8 GB
+    with pytest.raises(BudgetError, match="--samples"):
+        check_budget(found)
+    with pytest.raises(BudgetError, match="--samples"):
+        analyse(khepera, with_simulation=False, samples=2**20)
+    # The default design of the spec (N = 4096) needs a few hundred MB.
+    assert estimate_work(khepera, Options(simulate=False)).memory_bytes < 2**30
+
+
+def test_explicit_memory_limit(khepera):
+    found = estimate_work(khepera, Options(simulate=False))
+    with pytest.raises(BudgetError, match="memory"):
+        check_budget(found, memory_limit_bytes=found.memory_bytes - 1)
+    assert check_budget(found, memory_limit_bytes=found.memory_bytes) is found
+
+
+def test_analyse_checks_its_own_design(khepera):
+    # The simulator Sobol design of 2**20 points x 11 x 8 episodes: about 2e11 steps.
+    found = estimate_sensitivity(khepera, with_simulation=True, sim_samples=2**20)
+    assert found.weighted_steps > 100 * budget.DEFAULT_MAX_ROBOT_STEPS
+    with pytest.raises(BudgetError, match="--max-robot-steps"):
+        analyse(khepera, with_simulation=True, sim_samples=2**20)
+
+
+# ----------------------------------------------------------------------------- accepted
+@pytest.mark.parametrize("robot", sorted(builtin_robots()))
+@pytest.mark.parametrize("quick", [False, True])
+def test_every_builtin_default_run_is_accepted_with_room(robot, quick):
+    spec = load_spec(robot)
+    found = check_budget(estimate_work(spec, Options(quick=quick)))
+    # At least five times below the default limit, so edits of a built-in stay accepted.
+    assert 5 * found.weighted_steps < budget.DEFAULT_MAX_ROBOT_STEPS
+    assert found.memory_bytes < 2**30
+    assert found.typical_steps < found.robot_steps
+
+
+def test_estimate_bounds_a_real_run(small):
+    options = Options(episodes=20, sensitivity=False, workers=1)
+    found = estimate_work(small, options)
+    a = run(small, options)
+    actual = a.to_dict()["simulation"]["robot_steps"]
+    assert actual == a.simulation.robot_steps > 0
+    sim = stage(found, "simulation")
+    assert actual <= sim.robot_steps  # no episode runs past its timeout
+    # An unobstructed traversal is the fastest an episode can be (less the goal tolerance
+    # of half a body radius, 0.032 m of 3 m): detours and timeouts only add steps.
+    assert actual >= 0.98 * sim.typical_steps
+
+
+def test_summary_states_both_ends(small):
+    found = estimate_work(small, SIM_ONLY)
+    text = found.summary()
+    assert f"{found.typical_steps:.3g} to {found.robot_steps:.3g} robot-steps" in text
+    assert found.wall_s_typical <= found.wall_s
