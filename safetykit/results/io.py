@@ -1,18 +1,30 @@
-"""The JSON results file (docs/results.md) and atomic writes of output files."""
+"""The JSON results files (docs/results.md), output names, and publishing them as one set.
+
+docs/cli.md, "Output names": every spec's outputs are ``<stem>.json``, ``.pdf``, ``.html``
+(``<stem>.sensitivity.json`` for the sensitivity command), :func:`check_outputs` refuses
+clashing names before any work, and :func:`publish` writes a run's files together.
+"""
 
 from __future__ import annotations
 
 import json
 import math
 import os
+import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager, contextmanager, nullcontext, suppress
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from safetykit.results.assessment import Assessment
+from safetykit.errors import OptionError
+from safetykit.results.assessment import Assessment, SpecInfo
+from safetykit.results.indices import SensitivityResult
+
+#: The ``schema`` of the file ``safetykit sensitivity --out`` writes.
+SENSITIVITY_SCHEMA = "safetykit.sensitivity/1"
 
 
 def to_jsonable(value: Any, path: str, warnings: list[str]) -> Any:
@@ -51,6 +63,219 @@ def assessment_json(assessment: Assessment) -> str:
     return json.dumps(data, indent=2, allow_nan=False) + "\n"
 
 
+#: The longest file name (bytes) most file systems take (POSIX NAME_MAX on Linux and macOS).
+NAME_MAX = 255
+#: Prefix of the staging folders and temporary files: short, so that any legal output name
+#: fits beside them (temporary names never derive from an output's name).
+TEMP_PREFIX = ".sk-"
+#: What a spec's outputs are called: ``<stem><suffix>`` in the output folder (docs/cli.md).
+ASSESS_SUFFIXES = (".json", ".pdf", ".html")
+SENSITIVITY_SUFFIXES = (".sensitivity.json",)
+FLEET_REPORT = "fleet.pdf"
+
+
+def output_stem(source_file: str) -> str:
+    """The name a spec's outputs share: the spec file's name without its last extension.
+
+    ``dir/robot.v1.yaml`` -> ``robot.v1``; ``robot`` -> ``robot``; a built-in robot's
+    ``robots/khepera3.yaml`` -> ``khepera3`` (docs/cli.md, "Output names").
+    """
+    name = Path(source_file).name
+    stem, dot, _ = name.rpartition(".")
+    return stem if dot and stem else name
+
+
+def check_outputs(
+    folder: Path, sets: Sequence[tuple[str, Sequence[str]]], inputs: Sequence[str | Path]
+) -> None:
+    """Refuse output names that collide, do not fit or would replace an input.
+
+    Parameters
+    ----------
+    folder
+        The output folder (it may not exist yet).
+    sets
+        For each spec, in order, how the user named it and the file names of its output set
+        (the same spec given twice is two sets, and clashes).
+    inputs
+        The files the run reads (spec files); no output may replace one.
+
+    Raises
+    ------
+    OptionError
+        Two specs share an output name (compared case-insensitively, as some file systems
+        do), a name is longer than :data:`NAME_MAX` bytes, an output would replace an input
+        or a path that is not a regular file.
+    """
+    owner: dict[str, tuple[int, str, str]] = {}
+    for index, (spec, names) in enumerate(sets):
+        for name in names:
+            if len(os.fsencode(name)) > NAME_MAX:
+                raise OptionError(
+                    f"{spec}: its output name {name[:40]}... is longer than {NAME_MAX} bytes; "
+                    "rename the spec file"
+                )
+            key = name.casefold()
+            if key in owner and owner[key][0] != index:
+                _, first, taken = owner[key]
+                hint = (
+                    f"'{Path(FLEET_REPORT).stem}' is the fleet report's name when several "
+                    "specs are assessed: rename the spec file"
+                    if name == FLEET_REPORT
+                    else "give the spec files different names (or use different --out folders)"
+                )
+                raise OptionError(f"{first} and {spec} would both write {folder / taken}; {hint}")
+            owner[key] = (index, spec, name)
+    sources = {_identity(Path(p)) for p in inputs}
+    for _, spec, name in owner.values():
+        target = folder / name
+        if _identity(target) in sources:
+            raise OptionError(
+                f"{target}: the results of {spec} would replace an input file; choose another "
+                "--out folder or rename the spec"
+            )
+        if target.exists() and not target.is_file():
+            raise OptionError(f"{target}: an output path that is not a regular file is in the way")
+
+
+def _identity(path: Path) -> tuple[int, int] | str:
+    """(device, inode) of an existing file, else its absolute normalised path."""
+    try:
+        info = path.stat()
+    except OSError:
+        return os.path.normcase(os.path.abspath(path))
+    return (info.st_dev, info.st_ino)
+
+
+@contextmanager
+def created_folder(path: Path) -> Iterator[Path]:
+    """The output folder ``path``, created (with its parents) for the block.
+
+    If the block fails (any exception: a bad input found late, an internal error, an
+    interrupt), the folders this call created are removed again, deepest first, as long as
+    they are empty; a folder that was there before is never removed.
+
+    Raises
+    ------
+    OptionError
+        ``path`` cannot be created or is not a writable folder (before any work is done).
+    """
+    missing: list[Path] = []
+    parent = path
+    while not os.path.lexists(parent) and parent != parent.parent:
+        missing.append(parent)
+        parent = parent.parent
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _remove_empty(missing)
+        raise OptionError(f"{path}: cannot create the output folder: {exc.strerror}") from None
+    if not path.is_dir() or not os.access(path, os.W_OK | os.X_OK):
+        _remove_empty(missing)
+        raise OptionError(f"{path}: the output folder is not writable")
+    try:
+        yield path
+    except BaseException:
+        _remove_empty(missing)
+        raise
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove ``folders`` (deepest first) while they are empty."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:  # not empty (another run wrote there) or already gone
+            return
+
+
+def publish(
+    folder: Path,
+    files: Mapping[str, bytes],
+    *,
+    stale: Sequence[str] = (),
+    commit: Callable[[], AbstractContextManager[object]] = nullcontext,
+) -> list[Path]:
+    """Write ``files`` (name -> bytes) into ``folder`` as one set, under a lock on the folder.
+
+    Every payload is written and flushed into a staging folder inside ``folder`` first; then,
+    holding an exclusive lock on ``folder`` (``flock``), the staged files are renamed into
+    place and the ``stale`` names (members of the same sets that this run does not write,
+    e.g. an older PDF beside a ``--no-pdf`` JSON) are removed. Two runs publishing into one
+    folder therefore never leave a mix of both; a failure before the renames leaves the
+    folder as it was and no staging folder behind. ``commit`` wraps the renames (the command
+    line defers signals there).
+
+    Returns
+    -------
+    list of Path
+        The files written, in the order of ``files``.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=folder))
+    try:
+        for name, payload in files.items():
+            _write_staged(stage / name, payload)
+        with _folder_lock(folder), commit():
+            for name in files:
+                os.replace(stage / name, folder / name)
+            for name in stale:
+                if name not in files:
+                    with suppress(IsADirectoryError):  # made a folder since the names' check
+                        (folder / name).unlink(missing_ok=True)
+            _fsync_folder(folder)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return [folder / name for name in files]
+
+
+def _write_staged(path: Path, payload: bytes) -> None:
+    """Write one staged file and flush it to disk (mode as for a new file under the umask)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    with os.fdopen(fd, "wb") as handle:
+        handle.write(payload)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def _fsync_folder(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems do not sync folders; the renames are done anyway
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextmanager
+def _folder_lock(folder: Path) -> Iterator[None]:
+    """An exclusive ``flock`` on the folder itself (no lock file is left behind).
+
+    Where a file system refuses locks on folders, a ``.safetykit.lock`` file in it is
+    locked instead (and stays, as lock files must to be safe).
+    """
+    try:
+        import fcntl
+    except ImportError:  # no flock on this platform: publish without a lock
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError:
+            os.close(fd)
+            fd = os.open(folder / ".safetykit.lock", os.O_RDWR | os.O_CREAT, 0o666)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
 def write_atomic(path: Path, payload: bytes) -> None:
     """Write ``payload`` to ``path`` through a temporary file and an atomic rename.
 
@@ -62,8 +287,9 @@ def write_atomic(path: Path, payload: bytes) -> None:
 def write_files_atomic(outputs: Mapping[Path, bytes]) -> None:
     """Write several files so that either all of them are replaced or none is.
 
-    Every payload goes to a temporary file beside its target first; only when all are
-    written are they renamed into place. A failure leaves the old files and no temporary.
+    Every payload goes to a temporary file beside its target first (a short name,
+    :data:`TEMP_PREFIX`, whatever the target's); only when all are written are they renamed
+    into place. A failure leaves the old files and no temporary.
     """
     staged: list[tuple[str, Path]] = []
     umask = os.umask(0)
@@ -71,7 +297,7 @@ def write_files_atomic(outputs: Mapping[Path, bytes]) -> None:
     try:
         for path, payload in outputs.items():
             path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".tmp", dir=path.parent)
             staged.append((tmp, path))
             with os.fdopen(fd, "wb") as handle:
                 handle.write(payload)
@@ -82,6 +308,28 @@ def write_files_atomic(outputs: Mapping[Path, bytes]) -> None:
         for tmp, _ in staged:
             Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def sensitivity_json(result: SensitivityResult, spec: SpecInfo, run: Mapping[str, Any]) -> str:
+    """The ``sensitivity --out`` file (docs/results.md): the analysis and its ranking.
+
+    Non-finite numbers become null with a warning, as in :func:`assessment_json`.
+    """
+    from safetykit import __version__
+
+    notes: list[str] = []
+    body = {
+        "schema": SENSITIVITY_SCHEMA,
+        "tool": {"name": "safetykit", "version": __version__},
+        "run": dict(run),
+        "spec": spec.to_dict(),
+        "sensitivity": result.to_dict(),
+        "ranking": [entry.to_dict() for entry in result.ranking],
+    }
+    data = to_jsonable(body, "", notes)
+    if notes:
+        data["warnings"] = notes
+    return json.dumps(data, indent=2, allow_nan=False) + "\n"
 
 
 def write_json(assessment: Assessment, path: Path) -> None:

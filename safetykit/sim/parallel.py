@@ -5,16 +5,39 @@ depends only on its episodes, so where it runs changes nothing but the wall time
 chunks go to a :class:`concurrent.futures.ProcessPoolExecutor` (``workers=None`` uses every
 core, ``workers=1`` runs in this process); with ``scheduler="tcp://host:port"`` they go to an
 existing Dask distributed cluster (the optional ``dist`` extra, imported only then).
+
+Interruption (docs/cli.md, "Interrupting a run"): at most :data:`LOOKAHEAD` chunks per worker
+are queued at a time, so nothing waits behind a long queue. Any exception in the caller's
+thread while chunks run (``KeyboardInterrupt``, the command line's signal exceptions, a chunk
+that failed) cancels what is queued and kills the worker processes before it propagates;
+on Dask it cancels the futures. Workers ignore SIGINT (the parent alone decides what an
+interrupt means) and die with their parent: ``PR_SET_PDEATHSIG`` on Linux, and everywhere a
+watchdog thread that exits once the parent is gone.
 """
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
 import os
+import re
+import signal
+import sys
+import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
 from safetykit.errors import OptionError
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+
+#: Chunks queued per worker process beyond the one it runs (bounds the work an interrupt
+#: has to throw away, and the memory of queued results).
+LOOKAHEAD = 2
+#: Seconds to wait for a Dask scheduler to answer before the address is refused.
+CONNECT_TIMEOUT_S = 5.0
+#: Seconds the watchdog of a worker waits between checks that its parent is alive.
+WATCHDOG_PERIOD_S = 0.5
+_SCHEDULER = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]\S*$")
 
 
 def run_chunk(task: ChunkTask) -> ChunkOutput:
@@ -53,27 +76,158 @@ def run_tasks(
             if progress:
                 progress(len(task.episodes))
         return results  # type: ignore[return-value]
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
-        futures = {pool.submit(run_chunk, task): i for i, task in enumerate(tasks)}
-        for future in as_completed(futures):
-            i = futures[future]
-            results[i] = future.result()
-            if progress:
-                progress(len(tasks[i].episodes))
+    return _run_pool(tasks, min(workers, len(tasks)), progress)
+
+
+def _run_pool(tasks, workers: int, progress) -> list[ChunkOutput]:
+    """Run ``tasks`` on ``workers`` local processes, keeping a bounded queue."""
+    results: list[ChunkOutput | None] = [None] * len(tasks)
+    # PR_SET_PDEATHSIG fires when the *thread* that forked a worker ends; only the main
+    # thread lives as long as the process, so only then is it safe to ask for it.
+    pdeathsig = threading.current_thread() is threading.main_thread()
+    context = multiprocessing.get_context()
+    # A forked worker's parent is this process; with spawn or forkserver it is not.
+    creator = os.getpid() if context.get_start_method() == "fork" else None
+    pool = ProcessPoolExecutor(
+        workers, mp_context=context, initializer=_worker_init, initargs=(pdeathsig, creator)
+    )
+    pending: dict[Future[ChunkOutput], int] = {}
+    queue = iter(enumerate(tasks))
+    try:
+        while True:
+            while len(pending) < workers * (1 + LOOKAHEAD):
+                item = next(queue, None)
+                if item is None:
+                    break
+                pending[pool.submit(run_chunk, item[1])] = item[0]
+            if not pending:
+                break
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                i = pending.pop(future)
+                results[i] = future.result()
+                if progress:
+                    progress(len(tasks[i].episodes))
+        pool.shutdown(wait=True)
+    except BaseException:
+        _kill_pool(pool, pending)
+        raise
     return results  # type: ignore[return-value]
 
 
-def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
-    """Submit the tasks to an existing Dask cluster at ``scheduler``."""
+def _kill_pool(pool: ProcessPoolExecutor, pending) -> None:
+    """Cancel the queued chunks and kill the workers now (their work is thrown away)."""
+    for future in pending:
+        future.cancel()
+    # No public way to stop running workers before Python 3.14 (kill_workers); the
+    # executor's own process table is the one it joins, so kill exactly those.
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        with contextlib.suppress(OSError, ValueError):  # already gone or already closed
+            process.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            process.join(timeout=2.0)
+
+
+def _worker_init(pdeathsig: bool, creator: int | None) -> None:
+    """Set up a worker: ignore SIGINT, die on SIGTERM, die with the parent.
+
+    ``creator`` is the pid of the process that forked this one (``None`` when the worker
+    was not forked from it); a different parent by now means the creator is already gone.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if hasattr(signal, "SIGHUP"):
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    parent = os.getppid()
+    if pdeathsig and sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent or (creator is not None and parent != creator):
+        os._exit(1)  # the parent died before the request held
+    threading.Thread(target=_watchdog, args=(parent,), name="parent-watchdog", daemon=True).start()
+
+
+def _watchdog(parent: int) -> None:
+    """Exit this worker once ``parent`` is gone (it is re-parented and the pid changes)."""
+    stop = threading.Event()
+    while not stop.wait(WATCHDOG_PERIOD_S):
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def scheduler_address(scheduler: str) -> str:
+    """``scheduler`` without surrounding blanks if it looks like a Dask address
+    (``tcp://host:port``, also ``tls``, ``inproc``, ``ucx``, ``ws``, ``wss``), else
+    :class:`OptionError`; nothing is contacted."""
+    address = scheduler.strip()
+    if not _SCHEDULER.match(address):
+        shown = scheduler if len(scheduler) <= 80 else scheduler[:77] + "..."
+        raise OptionError(
+            f"scheduler {shown!r} is not a Dask scheduler address such as tcp://host:8786"
+        )
+    return address
+
+
+def check_scheduler(scheduler: str, timeout: float = CONNECT_TIMEOUT_S) -> int:
+    """Connect to the Dask scheduler at ``scheduler`` and return its worker thread count.
+
+    Raises
+    ------
+    OptionError
+        The address is not a scheduler URL (``tcp://host:port``), dask.distributed is not
+        installed, nothing answers within ``timeout`` seconds, or the cluster has no workers.
+    """
+    address = scheduler_address(scheduler)
+    Client = _dask_client(address)
+    try:
+        client = Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise OptionError(
+            f"scheduler {address}: no Dask scheduler answered within {timeout:g} s ({reason})"
+        ) from None
+    try:
+        threads = int(sum(client.nthreads().values()))
+    finally:
+        client.close(timeout=timeout)
+    if threads < 1:
+        raise OptionError(f"scheduler {address}: the cluster has no workers")
+    return threads
+
+
+def _dask_client(scheduler: str):
     try:
         from dask.distributed import Client
-        from dask.distributed import as_completed as dask_completed
     except ImportError as exc:  # the optional extra is missing
         raise OptionError(
             f"scheduler {scheduler!r} needs dask.distributed: pip install 'safetykit[dist]'"
         ) from exc
+    return Client
+
+
+def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
+    """Submit the tasks to an existing Dask cluster at ``scheduler``.
+
+    An exception while waiting (an interrupt) cancels every future before it propagates.
+    """
+    scheduler = scheduler_address(scheduler)
+    Client = _dask_client(scheduler)
+    from dask.distributed import as_completed as dask_completed
+
     results: list[ChunkOutput | None] = [None] * len(tasks)
-    with Client(scheduler) as client:
+    try:
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise OptionError(f"scheduler {scheduler}: cannot connect ({exc})") from None
+    futures = []
+    try:
         futures = client.map(run_chunk, list(tasks), pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         for future in dask_completed(futures):
@@ -81,12 +235,16 @@ def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
             results[i] = future.result()
             if progress:
                 progress(len(tasks[i].episodes))
+    except BaseException:
+        try:
+            client.cancel(futures, force=True)
+        finally:
+            client.close(timeout=1)
+        raise
+    client.close(timeout=CONNECT_TIMEOUT_S)
     return results  # type: ignore[return-value]
 
 
 def cluster_workers(scheduler: str) -> int:
     """Number of worker threads of the Dask cluster at ``scheduler`` (for the report)."""
-    from dask.distributed import Client
-
-    with Client(scheduler) as client:
-        return int(sum(client.nthreads().values()))
+    return check_scheduler(scheduler)
