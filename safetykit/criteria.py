@@ -1,58 +1,240 @@
-"""Acceptance criteria: each metric judged per mission and per source, on a confidence bound.
+"""Acceptance criteria, three-valued: each metric judged per mission and source on both bounds.
 
-One :class:`~safetykit.results.CriterionResult` per criterion, mission and source. The model
-is deterministic, so its bound is its value. The simulator's bounds are one-sided at the
-criterion's confidence and always the conservative end:
+One :class:`~safetykit.results.CriterionResult` per criterion, mission and source
+(docs/results.md, ``criteria``). Every row gets two one-sided bounds at the criterion's
+confidence ``c``: the *conservative* one (``bound``: the upper bound for a ``max``
+criterion, the lower for a ``min``) and the *opposite* one. Its ``status`` is
 
-- ``success_rate``: Clopper-Pearson lower bound (exact binomial).
-- ``collisions_per_km``: the larger of the exact Poisson upper bound on the total count and a
-  bootstrap percentile upper bound of the per-episode mean (collisions come in bursts, so a
-  pure Poisson bound can be too narrow).
-- ``time_overhead``: bootstrap percentile upper bound of the mean traversal time. Timed-out
-  episodes enter at the timeout, which understates their time: such rows say so.
+- ``pass`` when the conservative bound meets the limit,
+- ``fail`` when the opposite bound violates it (for ``max`` at ``c``: the lower bound at
+  ``c`` lies above the limit, so the metric exceeds the limit with confidence ``c``),
+- ``inconclusive`` otherwise: the evidence neither passes nor fails, and so is every row
+  that could not be evaluated (the simulator switched off, the model out of its domain).
 
-A criterion that a source cannot evaluate (the simulator switched off, the model outside its
-validity domain) does not pass: it gets ``value = None`` and a note.
+The model is a point value: both bounds are its value, so its rows pass or fail by value.
+The simulator's bounds, per metric:
+
+- ``success_rate``: exact Clopper-Pearson bounds of the binomial proportion.
+- ``collisions_per_km``: the exact Poisson bounds of the total count (chi-square form), and
+  the percentile bootstrap of the per-episode mean; the upper bound is the larger of the two
+  upper bounds and the lower the smaller of the two lower ones (collisions come in bursts,
+  so a pure Poisson interval can be too narrow).
+- ``time_overhead``: percentile bootstrap bounds of the mean. Timed-out episodes enter at the
+  timeout, which understates their time: such rows say so.
+
+An inconclusive simulator row gets ``episodes_needed``: the smallest number of episodes per
+mission (same design, the episodes already run included) at which the same bounds, computed
+with the observed rate, proportion or mean and spread unchanged, would decide, by the search
+of :func:`smallest_deciding_n` over :func:`success_bounds_at`, :func:`collision_bounds_at`
+and :func:`mean_bounds_at`. ``None`` when no number of episodes decides (the estimate lies on
+the limit, or beyond :data:`MAX_EPISODES_NEEDED`) or the row was not evaluated.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable, Iterable
+
 import numpy as np
 from scipy import stats
 
-from safetykit.results import CriterionResult, ModelResult
+from safetykit.results import CriterionResult, ModelResult, verdict_of
 from safetykit.spec import Criterion, RobotSpec
 
 MODEL_METRICS = ("p_miss", "time_overhead", "collisions_per_km")
 SIMULATION_METRICS = ("success_rate", "time_overhead", "collisions_per_km")
 BOOTSTRAP_RESAMPLES = 2000
+#: Beyond this many episodes per mission ``episodes_needed`` is ``None`` (more episodes
+#: than any campaign runs: the estimate is, for practical purposes, on the limit).
+MAX_EPISODES_NEEDED = 10**9
+#: docs/cli.md, "Exit codes": of a verdict.
+EXIT_CODES = {"pass": 0, "none": 0, "fail": 1, "inconclusive": 4}
+
+#: ``(lower, upper)`` one-sided bounds at the criterion's confidence, for ``n`` episodes.
+BoundsAt = Callable[[int], tuple[float, float]]
+
+
+# ----------------------------------------------------------------------------- status rules
+def meets(kind: str, limit: float, x: float) -> bool:
+    """Whether ``x`` satisfies a ``max`` (``x <= limit``) or ``min`` (``x >= limit``) limit."""
+    return x <= limit if kind == "max" else x >= limit
 
 
 def passes(kind: str, limit: float, bound: float | None) -> bool:
-    """Whether a conservative bound meets a ``max`` or ``min`` limit."""
-    if bound is None:
-        return False
-    return bound <= limit if kind == "max" else bound >= limit
+    """Whether a conservative bound meets a ``max`` or ``min`` limit (``None``: no)."""
+    return bound is not None and not math.isnan(bound) and meets(kind, limit, bound)
 
 
-def _row(criterion: Criterion, source: str, mission: int, length: float, value, bound, note=""):
+def ends(kind: str, lower: float, upper: float) -> tuple[float, float]:
+    """``(conservative, opposite)`` of a one-sided pair: the upper bound first for ``max``."""
+    return (upper, lower) if kind == "max" else (lower, upper)
+
+
+def status_of(kind: str, limit: float, bound: float | None, opposite: float | None) -> str:
+    """``pass`` if ``bound`` meets the limit, ``fail`` if ``opposite`` strictly violates it,
+    else ``inconclusive`` (also when either bound is missing)."""
+    if bound is None or opposite is None or math.isnan(bound) or math.isnan(opposite):
+        return "inconclusive"
+    if meets(kind, limit, bound):
+        return "pass"
+    return "inconclusive" if meets(kind, limit, opposite) else "fail"
+
+
+# ----------------------------------------------------------------------------- exact bounds
+def poisson_upper(count: float, confidence: float) -> float:
+    """Exact one-sided upper bound of a Poisson mean given ``count`` events:
+    ``chi2.ppf(c, 2 k + 2) / 2`` (``-ln(1 - c)`` for ``k = 0``); ``count`` may be fractional
+    (an expected count, for planning)."""
+    return float(stats.chi2.ppf(confidence, 2 * count + 2) / 2)
+
+
+def poisson_lower(count: float, confidence: float) -> float:
+    """Exact one-sided lower bound of a Poisson mean: ``chi2.ppf(1 - c, 2 k) / 2``, 0 at 0."""
+    if count <= 0:
+        return 0.0
+    return float(stats.chi2.ppf(1 - confidence, 2 * count) / 2)
+
+
+def clopper_pearson_lower(successes: float, trials: float, confidence: float) -> float:
+    """Exact one-sided lower bound of a binomial proportion: ``beta.ppf(1 - c, k, n - k + 1)``."""
+    if successes <= 0:
+        return 0.0
+    return float(stats.beta.ppf(1 - confidence, successes, trials - successes + 1))
+
+
+def clopper_pearson_upper(successes: float, trials: float, confidence: float) -> float:
+    """Exact one-sided upper bound of a binomial proportion: ``beta.ppf(c, k + 1, n - k)``."""
+    if successes >= trials:
+        return 1.0
+    return float(stats.beta.ppf(confidence, successes + 1, trials - successes))
+
+
+def _bootstrap_bounds(
+    samples: np.ndarray, confidence: float, rng: np.random.Generator
+) -> tuple[float, float]:
+    """One-sided percentile bootstrap lower and upper bounds of the mean at ``confidence``
+    (scipy.stats.bootstrap; both read from the same bootstrap distribution)."""
+    if samples.size < 2 or np.all(samples == samples[0]):
+        mean = float(samples.mean()) if samples.size else float("nan")
+        return mean, mean
+    result = stats.bootstrap(
+        (samples,),
+        np.mean,
+        confidence_level=confidence,
+        alternative="less",
+        method="percentile",
+        n_resamples=BOOTSTRAP_RESAMPLES,
+        rng=rng,
+    )
+    lower = float(stats.quantile(result.bootstrap_distribution, 1 - confidence))
+    return lower, float(result.confidence_interval.high)
+
+
+# ----------------------------------------------------------------------------- planning
+def success_bounds_at(rate: float, confidence: float) -> BoundsAt:
+    """Clopper-Pearson bounds at ``n`` episodes with the observed success ``rate`` kept
+    (``rate * n`` successes, fractional)."""
+    return lambda n: (
+        clopper_pearson_lower(rate * n, n, confidence),
+        clopper_pearson_upper(rate * n, n, confidence),
+    )
+
+
+def mean_bounds_at(mean: float, sd: float, confidence: float) -> BoundsAt:
+    """The normal approximation of the bootstrap bounds of a mean at ``n`` episodes with the
+    observed mean and standard deviation kept: ``mean -/+ z_c sd / sqrt(n)``."""
+    z = float(stats.norm.ppf(confidence))
+    return lambda n: (mean - z * sd / math.sqrt(n), mean + z * sd / math.sqrt(n))
+
+
+def collision_bounds_at(
+    per_episode: float, length_m: float, sd_per_km: float, confidence: float
+) -> BoundsAt:
+    """Collisions-per-km bounds at ``n`` episodes of ``length_m`` with the observed rate of
+    ``per_episode`` collisions and per-km spread kept: the exact Poisson bounds of
+    ``per_episode * n`` events over ``n d`` metres combined (outer ends) with the normal
+    approximation of the bootstrap (:func:`mean_bounds_at`)."""
+    rate_per_km = per_episode / (length_m / 1000)
+    normal = mean_bounds_at(rate_per_km, sd_per_km, confidence)
+
+    def bounds(n: int) -> tuple[float, float]:
+        km = n * length_m / 1000
+        low, high = normal(n)
+        count = per_episode * n
+        return (
+            min(poisson_lower(count, confidence) / km, low),
+            max(poisson_upper(count, confidence) / km, high),
+        )
+
+    return bounds
+
+
+def smallest_deciding_n(kind: str, limit: float, bounds_at: BoundsAt, start: int) -> int | None:
+    """The smallest ``n >= start`` whose bounds decide (:func:`status_of` is not
+    ``inconclusive``), or ``None`` up to :data:`MAX_EPISODES_NEEDED`.
+
+    Doubling then bisection: the bounds narrow as ``n`` grows, so once decided, decided.
+    """
+
+    def decides(n: int) -> bool:
+        return status_of(kind, limit, *ends(kind, *bounds_at(n))) != "inconclusive"
+
+    low, high = start - 1, max(start, 1)
+    while not decides(high):
+        if high >= MAX_EPISODES_NEEDED:
+            return None
+        low, high = high, min(2 * high, MAX_EPISODES_NEEDED)
+    while high - low > 1:
+        mid = (low + high) // 2
+        low, high = (low, mid) if decides(mid) else (mid, high)
+    return high
+
+
+# ----------------------------------------------------------------------------- rows
+def _row(
+    criterion: Criterion,
+    source: str,
+    mission: int,
+    length: float,
+    value: float | None,
+    interval: tuple[float, float] | None,
+    note: str = "",
+    planning: BoundsAt | None = None,
+    episodes: int = 0,
+) -> CriterionResult:
+    """A row from the estimate and its ``(lower, upper)`` bounds (``None``: not evaluated).
+
+    ``planning`` (bounds at ``n`` episodes) gives ``episodes_needed`` of an inconclusive row.
+    """
+    kind, limit = criterion.kind, criterion.limit
+    bound = opposite = None
+    if interval is not None:
+        bound, opposite = (float(x) for x in ends(kind, *interval))
+    status = "inconclusive" if value is None else status_of(kind, limit, bound, opposite)
+    needed = None
+    if status == "inconclusive" and planning is not None:
+        needed = smallest_deciding_n(kind, limit, planning, episodes + 1)
     return CriterionResult(
         metric=criterion.metric,
         source=source,
-        kind=criterion.kind,
-        limit=criterion.limit,
+        kind=kind,
+        limit=limit,
         confidence=None if source == "model" else criterion.confidence,
         mission=mission,
         length_m=length,
         value=None if value is None else float(value),
-        bound=None if bound is None else float(bound),
-        passed=passes(criterion.kind, criterion.limit, bound),
+        bound=bound,
+        opposite_bound=opposite,
+        status=status,
+        passed=status == "pass",
+        episodes_needed=needed,
         note=note,
     )
 
 
 def model_rows(spec: RobotSpec, model: ModelResult) -> list[CriterionResult]:
-    """Rows for the metrics the closed-form model provides (``source: model``)."""
+    """Rows for the metrics the closed-form model provides (``source: model``): a point
+    value, so pass or fail by value; inconclusive outside the validity domain."""
     rows = []
     for criterion in spec.acceptance:
         if criterion.metric not in MODEL_METRICS:
@@ -69,43 +251,15 @@ def model_rows(spec: RobotSpec, model: ModelResult) -> list[CriterionResult]:
                 value = mission.expected_time_s / (d / spec.body.cruise_speed) - 1
             else:
                 value = mission.expected_collisions / (d / 1000)  # type: ignore[operator]
-            rows.append(_row(criterion, "model", i, d, value, value))
+            rows.append(_row(criterion, "model", i, d, value, (value, value)))
     return rows
-
-
-def _bootstrap_upper(samples: np.ndarray, confidence: float, rng: np.random.Generator) -> float:
-    """One-sided percentile bootstrap upper bound of the mean (scipy.stats.bootstrap)."""
-    if samples.size < 2 or np.all(samples == samples[0]):
-        return float(samples.mean()) if samples.size else float("nan")
-    result = stats.bootstrap(
-        (samples,),
-        np.mean,
-        confidence_level=confidence,
-        alternative="less",
-        method="percentile",
-        n_resamples=BOOTSTRAP_RESAMPLES,
-        rng=rng,
-    )
-    return float(result.confidence_interval.high)
-
-
-def poisson_upper(count: int, confidence: float) -> float:
-    """Exact one-sided upper confidence bound of a Poisson mean given ``count`` events."""
-    return float(stats.chi2.ppf(confidence, 2 * count + 2) / 2)
-
-
-def clopper_pearson_lower(successes: int, trials: int, confidence: float) -> float:
-    """Exact one-sided lower confidence bound of a binomial proportion."""
-    if successes == 0:
-        return 0.0
-    return float(stats.beta.ppf(1 - confidence, successes, trials - successes + 1))
 
 
 def simulation_rows(spec: RobotSpec, simulation, rng: np.random.Generator) -> list[CriterionResult]:
     """Rows for the metrics the simulator measures (``source: simulation``).
 
     ``simulation`` is a :class:`~safetykit.results.SimulationResult` or ``None`` (switched
-    off: every simulator criterion is then reported as not evaluated).
+    off: every simulator criterion is then inconclusive, not evaluated).
     """
     rows = []
     for criterion in spec.acceptance:
@@ -121,31 +275,41 @@ def simulation_rows(spec: RobotSpec, simulation, rng: np.random.Generator) -> li
     return rows
 
 
+def _sd(samples: np.ndarray) -> float:
+    return float(samples.std(ddof=1)) if samples.size > 1 else 0.0
+
+
 def _simulation_row(spec, criterion, index, mission, rng) -> CriterionResult:
     c = criterion.confidence
     d = mission.length_m
     n = int(mission.episodes)
-    note = ""
     if criterion.metric == "success_rate":
-        value = mission.successes / n
-        bound = clopper_pearson_lower(int(mission.successes), n, c)
-        note = f"Clopper-Pearson lower bound, {mission.successes}/{n} episodes"
+        k = int(mission.successes)
+        value = k / n
+        interval = (clopper_pearson_lower(k, n, c), clopper_pearson_upper(k, n, c))
+        planning = success_bounds_at(value, c)
+        note = f"Clopper-Pearson bounds, {k}/{n} episodes"
     elif criterion.metric == "collisions_per_km":
         km = n * d / 1000
         total = int(mission.collisions_total)
         value = total / km
         per_km = np.asarray(mission.collisions, dtype=float) / (d / 1000)
-        bound = max(poisson_upper(total, c) / km, _bootstrap_upper(per_km, c, rng))
-        note = f"{total} collisions in {km:.3g} km planned; max of exact Poisson and bootstrap"
+        low, high = _bootstrap_bounds(per_km, c, rng)
+        interval = (min(poisson_lower(total, c) / km, low), max(poisson_upper(total, c) / km, high))
+        planning = collision_bounds_at(total / n, d, _sd(per_km), c)
+        note = (
+            f"{total} collisions in {km:.3g} km planned; outer bounds of exact Poisson, bootstrap"
+        )
     else:
         nominal = d / spec.body.cruise_speed
         overhead = np.asarray(mission.times_s, dtype=float) / nominal - 1
         value = float(overhead.mean())
-        bound = _bootstrap_upper(overhead, c, rng)
-        note = "bootstrap percentile bound of the mean"
+        interval = _bootstrap_bounds(overhead, c, rng)
+        planning = mean_bounds_at(value, _sd(overhead), c)
+        note = "bootstrap percentile bounds of the mean"
         if mission.timeouts:
             note += f"; {mission.timeouts} timed-out episodes enter at the timeout (understated)"
-    return _row(criterion, "simulation", index, d, value, bound, note)
+    return _row(criterion, "simulation", index, d, value, interval, note, planning, n)
 
 
 def judge(
@@ -156,5 +320,12 @@ def judge(
 
 
 def exit_code(criteria: tuple[CriterionResult, ...]) -> int:
-    """docs/cli.md: 0 if every criterion passed (or none were given), else 1."""
-    return 0 if all(c.passed for c in criteria) else 1
+    """docs/cli.md: 0 pass (or no criteria), 1 a row fails, 4 inconclusive."""
+    return EXIT_CODES[verdict_of(criteria)]
+
+
+def fleet_exit_code(verdicts: Iterable[str]) -> int:
+    """The exit code of several specs' verdicts: 1 if any fails, else 4 if any is
+    inconclusive, else 0."""
+    codes = {EXIT_CODES[v] for v in verdicts}
+    return 1 if 1 in codes else 4 if 4 in codes else 0

@@ -1,0 +1,99 @@
+"""Context of the fleet report (``fleet.pdf``): every robot, every mission, every criterion.
+
+Like :mod:`safetykit.report.context`, pure data read from the frozen Assessments: an
+overview row per robot, then per robot one row per mission (model and simulator side by
+side) and one row per criterion row, with the criterion stated in full (metric, limit,
+confidence) and its status. Nothing here computes a metric.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from safetykit.report.text import (
+    METRIC_LABELS,
+    STATUS_LABELS,
+    VERDICT_LABELS,
+    fmt,
+    limit_text,
+    mission_label,
+)
+
+
+def criterion_statement(c: Any) -> str:
+    """A criterion row's criterion in full, e.g. ``collisions per km ≤ 2 at 95 % confidence``."""
+    text = f"{METRIC_LABELS.get(c.metric, c.metric)} {limit_text(c.kind, c.limit)}"
+    return text if c.confidence is None else f"{text} at {c.confidence:.0%} confidence"
+
+
+def _needed(c: Any) -> str:
+    if c.status != "inconclusive":
+        return ""
+    if c.value is None:
+        return "not evaluated"
+    return "–" if c.episodes_needed is None else f"{c.episodes_needed:,}"
+
+
+def _criteria(a: Any) -> list[dict[str, Any]]:
+    return [
+        {
+            "criterion": criterion_statement(c),
+            "source": c.source,
+            "mission": mission_label(c.mission, c.length_m),
+            "value": fmt(c.value),
+            "bound": fmt(c.bound),
+            "opposite": fmt(c.opposite_bound),
+            "status": c.status,
+            "result": STATUS_LABELS[c.status],
+            "needed": _needed(c),
+        }
+        for c in a.criteria
+    ]
+
+
+def _missions(a: Any) -> list[dict[str, Any]]:
+    sim = a.simulation.missions if a.simulation is not None else None
+    rows = []
+    for i, (planned, model) in enumerate(zip(a.spec.missions, a.model.missions, strict=True)):
+        simulated = sim[i] if sim is not None else None
+        rows.append(
+            {
+                "label": mission_label(i, model.length_m),
+                "kind": "straight" if planned.waypoints is None else "waypoints",
+                "time": fmt(model.expected_time_s),
+                "collisions": fmt(model.expected_collisions),
+                "p_miss": fmt(model.p_miss),
+                "valid": model.valid,
+                "sim_time": "not run" if simulated is None else fmt(simulated.time_mean_s),
+                "sim_per_km": "not run" if simulated is None else fmt(simulated.collisions_per_km),
+                "sim_success": "not run" if simulated is None else fmt(simulated.success_rate, 4),
+            }
+        )
+    return rows
+
+
+def fleet_robot(a: Any) -> dict[str, Any]:
+    """One robot of the fleet report: the overview fields, its missions and its criteria."""
+    statuses = [c.status for c in a.criteria]
+    return {
+        "robot": a.spec.name,
+        "spec": a.spec_info.path,
+        "sha": a.spec_info.sha256[:12],
+        "verdict": VERDICT_LABELS[a.verdict],
+        "verdict_key": a.verdict,
+        "passed": statuses.count("pass"),
+        "failed": statuses.count("fail"),
+        "inconclusive": statuses.count("inconclusive"),
+        "total": len(statuses),
+        "fused_sigma": fmt(a.model.fused_sigma_m),
+        "top_sensor": a.ranking[0].sensor if a.ranking else "not run",
+        "simulated": "not run" if a.simulation is None else f"{a.simulation.episodes:,}",
+        "valid": all(m.valid for m in a.model.missions),
+        "missions": _missions(a),
+        "criteria": _criteria(a),
+    }
+
+
+def fleet_context(assessments: list[Any]) -> dict[str, Any]:
+    """The fleet report's context (not yet made literal: the caller does that)."""
+    return {"rows": [fleet_robot(a) for a in assessments], "count": len(assessments)}
