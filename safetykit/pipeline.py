@@ -1,6 +1,9 @@
 """The assessment pipeline as one plain function: spec in, frozen :class:`Assessment` out.
 
-It reads like the recipe of ARCHITECTURE.md: resolve the fused errors, evaluate the model in
+:func:`assess` is the public entry (``safetykit.assess``: keywords, a spec or its path, name
+or mapping); :func:`run` is the same pipeline over prepared :class:`Options` (the CLI's).
+
+It reads as a recipe (docs/README.md, "The pipeline"): resolve the fused errors, evaluate the model in
 both variants, simulate, analyse sensitivity, judge the criteria. All randomness comes from
 one seed: the simulator keys every episode by (seed, mission, episode); the other stages get
 independent streams spawned from ``numpy.random.SeedSequence(seed)``.
@@ -9,23 +12,28 @@ independent streams spawned from ``numpy.random.SeedSequence(seed)``.
 from __future__ import annotations
 
 import logging
+import operator
+import os
 import platform
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from safetykit import __version__
+from safetykit.budget import check_budget, estimate_work
 from safetykit.criteria import judge
+from safetykit.errors import OptionError
 from safetykit.fusion import resolve
-from safetykit.model import model_for_spec
+from safetykit.model import ALL_VARIANTS, model_for_spec
 from safetykit.results import Assessment, RunInfo, SpecInfo, verdict_of
 from safetykit.sensitivity.sweep import sigma_sweep
-from safetykit.spec import RobotSpec, builtin_robot_dir
+from safetykit.spec import RobotSpec, builtin_robot_dir, load_spec
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +57,7 @@ class Options:
     workers: int | None = None
     scheduler: str | None = None
     command: str = ""
+    max_robot_steps: int | None = None
 
     def episodes_for(self, spec: RobotSpec) -> int:
         """Episodes per mission: the option, else the spec's (capped in a quick run)."""
@@ -83,12 +92,13 @@ def display_path(spec: RobotSpec) -> str:
     return spec.source_file
 
 
-def assess(
+def run(
     spec: RobotSpec,
     options: Options | None = None,
     progress: ProgressFactory | None = None,
 ) -> Assessment:
-    """Run the whole assessment of one robot spec.
+    """Run the whole assessment of one robot spec with prepared :class:`Options` (the CLI's
+    entry; from Python, :func:`assess` takes the options as keywords).
 
     Parameters
     ----------
@@ -105,6 +115,8 @@ def assess(
         One frozen object holding every result; the report renders from it alone.
     """
     options = options or Options()
+    # Refuse what cannot finish (or fit) before any work: closed form, milliseconds.
+    check_budget(estimate_work(spec, options), options.max_robot_steps)
     started = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     clock = time.perf_counter()
     stage_s: dict[str, float] = {}
@@ -157,6 +169,7 @@ def assess(
             quick=options.quick,
             workers=options.workers,
             progress=progress,
+            max_robot_steps=options.max_robot_steps,
         )
         ranking = sensitivity.ranking
 
@@ -175,9 +188,14 @@ def assess(
     criteria = timed(
         "criteria", judge, spec, model, simulation, np.random.default_rng(criteria_stream)
     )
-    stage_warnings = sensitivity.warnings if sensitivity is not None else ()
-    warnings = tuple(dict.fromkeys(fused.warnings + model.warnings + tuple(stage_warnings)))
-    run = RunInfo(
+    stage_warnings = tuple(sensitivity.warnings) if sensitivity is not None else ()
+    if simulation is not None and simulation.engine == "numpy":
+        from safetykit.sim.engine import NUMPY_FALLBACK_WARNING
+
+        # The pipeline never asks for an engine: numpy here means numba could not load.
+        stage_warnings += (NUMPY_FALLBACK_WARNING,)
+    warnings = tuple(dict.fromkeys(fused.warnings + model.warnings + stage_warnings))
+    run_info = RunInfo(
         started=started,
         seed=options.seed,
         wall_s=round(time.perf_counter() - clock, 3),
@@ -187,7 +205,7 @@ def assess(
     )
     return Assessment(
         tool_version=__version__,
-        run=run,
+        run=run_info,
         spec_info=SpecInfo(
             name=spec.name, path=display_path(spec), sha256=spec.sha256, text=spec.source_text
         ),
@@ -202,3 +220,97 @@ def assess(
         warnings=warnings,
         sweep=sweep,
     )
+
+
+def assess(
+    spec: RobotSpec | str | os.PathLike[str] | Mapping[str, Any],
+    *,
+    seed: int = 0,
+    simulate: bool = True,
+    sensitivity: bool = True,
+    episodes: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: ProgressFactory | None = None,
+    quick: bool = False,
+    variant: str | None = None,
+    max_robot_steps: int | None = None,
+) -> Assessment:
+    """Assess one robot spec: model, simulation, sensitivity and criteria (``safetykit.assess``).
+
+    Parameters
+    ----------
+    spec
+        A :class:`~safetykit.spec.RobotSpec`, or anything :func:`safetykit.load_spec` takes:
+        a spec file, a built-in robot name or a mapping shaped like the YAML.
+    seed
+        Root of every random stream; the same spec and seed give the same results.
+    simulate, sensitivity
+        Run the Monte Carlo simulator, the sensitivity analysis (both on by default).
+    episodes
+        Simulated episodes per mission [-]; default the spec's ``simulation.episodes``
+        (at most 200 with ``quick``).
+    workers, scheduler
+        Simulator processes (default every core; 1 runs in this process), or the address
+        of a Dask scheduler (``tcp://host:port``) to run on instead.
+    progress
+        Optional reporter: called with a stage name and its total, returns ``advance(n)``.
+    quick
+        Fewer episodes and samples: a fast look, not evidence.
+    variant
+        Model variant the criteria are judged on (default the spec's ``model.variant``).
+    max_robot_steps
+        Work budget: the weighted robot-steps accepted (default :mod:`safetykit.budget`'s);
+        a larger estimated run raises :class:`~safetykit.errors.BudgetError` before any work.
+
+    Returns
+    -------
+    Assessment
+        The frozen result; ``to_dict()`` is the JSON, ``to_frames()`` pandas tables.
+
+    Raises
+    ------
+    SpecError
+        The spec cannot be read or does not validate.
+    OptionError
+        A keyword outside what it accepts (negative seed, zero episodes, unknown variant),
+        or a run above the work budget (:class:`~safetykit.errors.BudgetError`).
+    """
+    loaded = spec if isinstance(spec, RobotSpec) else load_spec(spec)
+    chosen: dict[str, Any] = {
+        "seed": _count("seed", seed, minimum=0),
+        "episodes": None if episodes is None else _count("episodes", episodes, minimum=1),
+        "simulate": bool(simulate),
+        "sensitivity": bool(sensitivity),
+        "variant": _variant(variant),
+        "quick": bool(quick),
+        "workers": None if workers is None else _count("workers", workers, minimum=1),
+        "scheduler": scheduler,
+        "max_robot_steps": None
+        if max_robot_steps is None
+        else _count("max_robot_steps", max_robot_steps, minimum=1),
+    }
+    # Provenance for the results file's run section: the call, with its non-default keywords.
+    default = Options()
+    keywords = [f"{k}={v!r}" for k, v in chosen.items() if v != getattr(default, k)]
+    command = f"safetykit.assess({', '.join([repr(display_path(loaded)), *keywords])})"
+    return run(loaded, Options(**chosen, command=command), progress)
+
+
+def _count(name: str, value: Any, *, minimum: int) -> int:
+    """``value`` as an int of at least ``minimum``, else :class:`OptionError`."""
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        number = operator.index(value)
+    except TypeError:
+        raise OptionError(f"{name} must be an integer, got {value!r}") from None
+    if number < minimum:
+        raise OptionError(f"{name} must be at least {minimum}, got {number}")
+    return number
+
+
+def _variant(variant: str | None) -> str | None:
+    if variant is not None and variant not in ALL_VARIANTS:
+        raise OptionError(f"unknown model variant {variant!r}; use one of {ALL_VARIANTS}")
+    return variant

@@ -1,21 +1,36 @@
-"""The command line in-process: exit codes, one-line errors, nothing written on bad input."""
+"""The command line in-process: exit codes, one-line errors, nothing written on bad input.
+
+Also issue 10's console and exit-code probes (spec text shown literally, tables that never cut
+a number, bad option values, a closed stdout) and issue 9's exact exit codes. Interruption is
+in test_signals.py, output names and publishing in test_outputs.py.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import json
+import math
 import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+from scipy.stats import norm
 
 from safetykit.cli import main
 
 DATA = Path(__file__).parent / "data"
 MINIMAL = (DATA / "minimal.yaml").read_text()
 FAST = ["--no-sim", "--no-sensitivity", "--no-pdf"]
+# MINIMAL's p_miss (corrected model, erratum E6): P(e > b_Y) for the fused error
+# e ~ N(0, sigma_f^2), sigma_f^2 = w' Sigma w with w = (0.6, 0.4), sigmas (0.01, 0.02) m and
+# correlation 0.5, b_Y = yellow - red = 0.07 m: z = 5.75, p_miss = 4.36e-9 < 0.01, a PASS.
+MINIMAL_SIGMA_F = math.sqrt(0.6**2 * 0.01**2 + 0.4**2 * 0.02**2 + 2 * 0.6 * 0.4 * 0.5 * 0.01 * 0.02)
+MINIMAL_P_MISS = float(norm.sf(0.07 / MINIMAL_SIGMA_F))
 
 
 def run(capsys, *argv):
@@ -60,9 +75,9 @@ def test_assess_writes_the_contract_json(tmp_path, capsys):
     assert data["spec"]["sha256"] == __import__("hashlib").sha256(MINIMAL.encode()).hexdigest()
     (row,) = data["criteria"]
     assert row["metric"] == "p_miss" and row["source"] == "model" and row["kind"] == "max"
-    # exit 0 iff every criterion passed (docs/cli.md)
-    assert code == (0 if row["pass"] else 1)
-    assert data["verdict"] == ("pass" if row["pass"] else "fail")
+    assert row["value"] == pytest.approx(MINIMAL_P_MISS, rel=1e-6) and row["pass"] is True
+    # exit 0: every criterion passed (docs/cli.md)
+    assert code == 0 and data["verdict"] == "pass"
     assert "NaN" not in (tmp_path / "o" / "robot.json").read_text()
 
 
@@ -72,6 +87,43 @@ def test_failing_criterion_exits_1(tmp_path, capsys):
     data = json.loads((tmp_path / "robot.json").read_text())
     assert data["criteria"][0]["value"] > 0.01  # sigma_f of 0.12 m against b_Y = 0.07 m
     assert code == 1 and data["verdict"] == "fail" and "FAIL" in out
+    assert data["criteria"][0]["status"] == "fail" and data["criteria"][0]["pass"] is False
+
+
+def test_no_sim_with_a_simulator_criterion_is_inconclusive_exit_4(tmp_path, capsys):
+    # The model passes p_miss; success_rate needs the simulator, switched off: not evidence
+    # of failure, so inconclusive (docs/cli.md: exit 4), with no episodes_needed to state.
+    success = "  - {metric: success_rate, min: 0.9}\n"
+    text = MINIMAL + success
+    code, out, _ = run(capsys, "assess", str(write(tmp_path, text)), "--out", str(tmp_path), *FAST)
+    data = json.loads((tmp_path / "robot.json").read_text())
+    assert code == 4 and data["verdict"] == "inconclusive" and "INCONCLUSIVE" in out
+    model, sim = data["criteria"]
+    assert model["status"] == "pass" and model["pass"] is True
+    assert sim["status"] == "inconclusive" and sim["pass"] is False
+    assert sim["value"] is None and sim["episodes_needed"] is None
+
+
+def test_quick_khepera3_is_inconclusive_with_episodes_needed(tmp_path, capsys):
+    # 200 episodes per mission (--quick) are too few to bound collisions below 2 per km on the
+    # short missions: zero collisions over 0.6 km bound the rate at -ln(0.05) / 0.6 = 5 per km.
+    # That is lack of evidence, not failure: exit 4, and each such row states the episodes
+    # that would decide it, n = ceil(-ln(1 - c) / (limit d)) for a zero count (500 at 3 m).
+    code, out, _ = run(capsys, "assess", "khepera3", "--quick", "--no-pdf", "--out", str(tmp_path))
+    data = json.loads((tmp_path / "khepera3.json").read_text())
+    rows = data["criteria"]
+    failed = [r for r in rows if r["status"] == "fail"]
+    assert code == 4 and data["verdict"] == "inconclusive", failed
+    assert "INCONCLUSIVE" in out and "episodes needed" in out
+    inconclusive = [r for r in rows if r["status"] == "inconclusive"]
+    assert inconclusive and all(r["episodes_needed"] > 200 for r in inconclusive)
+    assert all(r["pass"] == (r["status"] == "pass") for r in rows)
+    for r in inconclusive:
+        if r["metric"] == "collisions_per_km" and r["value"] == 0:
+            km = data["simulation"]["episodes"] * r["length_m"] / 1000
+            assert r["bound"] == pytest.approx(-math.log(1 - r["confidence"]) / km)
+            needed = -math.log(1 - r["confidence"]) / (r["limit"] * r["length_m"] / 1000)
+            assert r["episodes_needed"] == math.ceil(needed)
 
 
 def test_same_seed_same_json_timestamps_aside(tmp_path, capsys):
@@ -152,7 +204,8 @@ def test_assess_writes_the_pdf_beside_the_json(tmp_path, capsys):
     spec = write(tmp_path, MINIMAL)
     code, out, _ = _pdf_run(capsys, spec, tmp_path / "o")
     pdf = (tmp_path / "o" / "robot.pdf").read_bytes()
-    assert pdf.startswith(b"%PDF-") and code in (0, 1)
+    # MINIMAL passes its one criterion (p_miss 4.4e-9 against 0.01, MINIMAL_P_MISS): exit 0.
+    assert pdf.startswith(b"%PDF-") and code == 0
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json", "robot.pdf"]
 
 
@@ -196,23 +249,21 @@ def test_unwritable_output_folder_leaves_the_old_pdf(tmp_path, capsys, monkeypat
 
 
 def test_failing_write_replaces_nothing(tmp_path, capsys, monkeypatch):
-    import tempfile
+    from safetykit.results import io as results_io
 
     spec = write(tmp_path, MINIMAL)
     out_dir = tmp_path / "o"
     out_dir.mkdir()
     (out_dir / "robot.pdf").write_bytes(b"old pdf")
     (out_dir / "robot.json").write_text("old json")
-    real_mkstemp = tempfile.mkstemp
-    calls = []
+    real = results_io._write_staged
 
-    def second_write_fails(*args, **kwargs):  # the JSON stages, then the disk "fills up"
-        calls.append(kwargs.get("prefix"))
-        if len(calls) == 2:
-            raise OSError(28, "No space left on device", str(out_dir / "robot.pdf"))
-        return real_mkstemp(*args, **kwargs)
+    def disk_full_on_the_pdf(path, payload):  # the JSON stages, then the disk "fills up"
+        if path.name == "robot.pdf":
+            raise OSError(28, "No space left on device", str(path))
+        real(path, payload)
 
-    monkeypatch.setattr(tempfile, "mkstemp", second_write_fails)
+    monkeypatch.setattr(results_io, "_write_staged", disk_full_on_the_pdf)
     code, _, err = _pdf_run(capsys, spec, out_dir)
     assert code == 2 and "No space left on device" in err and len(err.strip().splitlines()) == 1
     assert (out_dir / "robot.pdf").read_bytes() == b"old pdf"
@@ -243,3 +294,154 @@ def test_simulated_json_is_reproducible_whatever_the_worker_count(tmp_path, caps
         data["simulation"].pop("workers", None)
         texts.append(json.dumps(data))
     assert texts[0] == texts[1]
+
+
+# ---------------------------------------------------------------------- bad option values
+def one_error(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    return lines[0]
+
+
+def test_a_trillion_episodes_is_refused_by_the_budget(tmp_path, capsys):
+    argv = ["assess", "khepera3", "--episodes", str(10**12), "--no-sensitivity", "--no-pdf"]
+    start = time.perf_counter()
+    code, _, err = run(capsys, *argv, "--out", str(tmp_path / "o"))
+    line = one_error(err)
+    assert code == 2 and "robot-steps" in line and "--max-robot-steps" in line
+    assert time.perf_counter() - start < 60  # refused before the simulator starts
+    assert not (tmp_path / "o").exists()
+
+
+def test_max_robot_steps_reaches_the_budget_check(tmp_path, capsys):
+    spec = write(tmp_path, MINIMAL)
+    out = ["--out", str(tmp_path / "o")]
+    argv = ["assess", str(spec), "--episodes", "8", "--no-sensitivity", "--no-pdf", *out]
+    code, _, err = run(capsys, *argv, "--max-robot-steps", "1")
+    assert code == 2 and "the limit is 1" in one_error(err) and not (tmp_path / "o").exists()
+    code, _, err = run(capsys, "sensitivity", str(spec), "--target", "sim", "--samples", "4",
+                       "--max-robot-steps", "1", *out)  # fmt: skip
+    assert code == 2 and "the limit is 1" in one_error(err) and not (tmp_path / "o").exists()
+
+
+def test_sensitivity_samples_two_to_the_40_is_refused(tmp_path, capsys):
+    argv = ["sensitivity", "khepera3", "--samples", str(2**40), "--out", str(tmp_path / "o")]
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and "memory" in one_error(err) and "--samples" in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("address", ["not a url", "", "tcp://", "127.0.0.1:8786"])
+def test_scheduler_values_that_are_no_address_are_usage_errors(tmp_path, capsys, address):
+    argv = ["assess", "khepera3", "--quick", "--no-pdf", "--scheduler", address]
+    code, _, err = run(capsys, *argv, "--out", str(tmp_path / "o"))
+    assert code == 2 and "is not a Dask scheduler address" in one_error(err)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_scheduler_nothing_answers_on_is_exit_2_after_the_connect_timeout(tmp_path, capsys):
+    from safetykit.sim.parallel import CONNECT_TIMEOUT_S
+
+    argv = ["assess", "khepera3", "--quick", "--no-pdf", "--scheduler", "tcp://127.0.0.1:1"]
+    start = time.perf_counter()
+    code, _, err = run(capsys, *argv, "--out", str(tmp_path / "o"))
+    assert code == 2 and "tcp://127.0.0.1:1" in one_error(err)
+    assert time.perf_counter() - start < CONNECT_TIMEOUT_S + 20  # not dask's default 30 s
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("sigma", "expected"), [("0.01", 0), ("0.2", 1)])
+def test_a_closed_stdout_keeps_the_verdicts_exit_code(tmp_path, sigma, expected):
+    # `safetykit assess ... | head -1`: the reader goes away; the verdict's code stands.
+    spec = write(tmp_path, MINIMAL.replace("sigma: 0.01,", f"sigma: {sigma},"))
+    exe = Path(sys.executable).with_name("safetykit")
+    argv = [str(exe), "assess", str(spec), *FAST, "--out", str(tmp_path / "o")]
+    child = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert child.stdout is not None and child.stderr is not None
+    child.stdout.close()  # before the child prints anything
+    err = child.stderr.read().decode()
+    assert child.wait(timeout=120) == expected and err == ""
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json"]
+
+
+# ---------------------------------------------------------------------- spec text, literally
+ESCAPES = "Bad\\e]0;pwned\\a\\e[2J\\e[31mred\\u202egnp.exe :warning:"
+
+
+@pytest.mark.parametrize("command", ["validate", "assess", "sensitivity"])
+def test_rich_markup_in_a_name_is_shown_as_typed(tmp_path, capsys, command):
+    spec = write(tmp_path, MINIMAL.replace("name: Test robot", 'name: "R [/bold]"'))
+    extra = {"validate": [], "assess": [*FAST, "--out", str(tmp_path / "o")],
+             "sensitivity": ["--samples", "16"]}[command]  # fmt: skip
+    code, out, err = run(capsys, command, str(spec), *extra)
+    assert code == 0 and err == "" and "R [/bold]" in out
+
+
+def test_a_name_cannot_hide_the_verdict(tmp_path, capsys):
+    text = MINIMAL.replace("sigma: 0.01,", "sigma: 0.2,")
+    spec = write(
+        tmp_path, text.replace("name: Test robot", 'name: "Robot: PASS[conceal black on black]"')
+    )
+    code, out, _ = run(capsys, "assess", str(spec), *FAST, "--out", str(tmp_path / "o"))
+    assert code == 1 and "Robot: PASS[conceal black on black]: FAIL" in out
+
+
+@pytest.mark.parametrize("command", ["validate", "assess", "sensitivity"])
+def test_terminal_escapes_in_names_are_shown_as_escapes(tmp_path, capsys, command):
+    text = MINIMAL.replace("name: Test robot", f'name: "{ESCAPES}"')
+    spec = write(tmp_path, text.replace("  - name: front", '  - name: "fr\\e[1mont\\nx"'))
+    extra = {"validate": [], "assess": [*FAST, "--out", str(tmp_path / "o")],
+             "sensitivity": ["--samples", "16"]}[command]  # fmt: skip
+    code, out, err = run(capsys, command, str(spec), *extra)
+    assert code == 0 and err == ""
+    assert "\x1b" not in out and "\x07" not in out and "\u202e" not in out
+    assert r"Bad\x1b]0;pwned\x07\x1b[2J\x1b[31mred\u202egnp.exe :warning:" in out
+    if command == "sensitivity":
+        assert r"fr\x1b[1mont\nx" in out  # a sensor name, in the factor and ranking tables
+
+
+def test_an_error_line_quoting_the_spec_shows_escapes_on_one_line(tmp_path, capsys):
+    spec = write(tmp_path, MINIMAL + '"evil\\e[2J\\nkey": 1\n')
+    code, _, err = run(capsys, "validate", str(spec))
+    line = one_error(err)
+    assert code == 2 and "\x1b" not in err and r"evil\x1b[2J\nkey" in line
+
+
+# ---------------------------------------------------------------------- tables
+def _verdict_output(width: int, values: list[float]) -> str:
+    from rich.console import Console
+
+    from safetykit.cli import _print_verdicts
+    from safetykit.pipeline import Options
+    from safetykit.pipeline import run as run_pipeline
+    from safetykit.spec import load_spec
+
+    assessment = run_pipeline(load_spec(DATA / "minimal.yaml"), Options(simulate=False,
+                              sensitivity=False))  # fmt: skip
+    (row,) = assessment.criteria
+    rows = tuple(dataclasses.replace(row, value=v, bound=v * 1.5) for v in values)
+    assessment = dataclasses.replace(assessment, criteria=rows)
+    buffer = io.StringIO()
+    console = Console(file=buffer, width=width, markup=False, emoji=False, highlight=False)
+    _print_verdicts(console, [assessment], [])
+    return buffer.getvalue()
+
+
+@pytest.mark.parametrize("width", [20, 40, 60, 120])
+def test_the_verdict_table_never_cuts_a_number(width):
+    out = _verdict_output(width, [8.341e-266, 1.23456e-5, -0.0123456, 12345.678])
+    assert "…" not in out
+    for number in ("1.235e-05", "1.852e-05", "-0.01235", "-0.01852", "1.235e+04", "1.852e+04"):
+        assert any(number in line for line in out.splitlines()), (number, out)
+
+
+def test_numbers_below_the_display_floor_print_as_0():
+    # 8.341e-266 underflows no criterion: below DISPLAY_FLOOR it prints as 0, the limit (a
+    # spec's own number) stays as written.
+    from safetykit.report.text import DISPLAY_FLOOR
+
+    out = _verdict_output(120, [8.341e-266])
+    row = next(line for line in out.splitlines() if "p_miss" in line)
+    cells = [c.strip() for c in row.split("│")[1:-1]]
+    assert cells[3:6] == ["max 0.01", "0", "0"] and DISPLAY_FLOOR > 8.341e-266 * 1.5
+    assert "e-266" not in out

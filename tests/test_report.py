@@ -8,7 +8,6 @@ from __future__ import annotations
 import dataclasses
 import re
 import shutil
-import time
 from io import BytesIO
 from typing import Any
 
@@ -16,9 +15,10 @@ import pytest
 
 from safetykit.errors import ReportError
 from safetykit.fusion import resolve
-from safetykit.pipeline import Options, assess
+from safetykit.pipeline import Options, run
 from safetykit.report import check_url, make_url_fetcher, render_html, render_pdf, templates_dir
 from safetykit.report.context import build_context, build_fleet_context, criterion_rows
+from safetykit.report.fleet import criterion_statement
 from safetykit.report.render import RefusedURL, render_fleet_pdf
 from safetykit.results import (
     Assessment,
@@ -44,20 +44,12 @@ HOSTILE_NAME = "<b>{{ 7*7 }}</b>"
 
 # ----------------------------------------------------------------------------- helpers
 def quick_assessment(spec) -> Assessment:
-    return assess(spec, Options(simulate=False, sensitivity=False))
+    return run(spec, Options(simulate=False, sensitivity=False))
 
 
-def with_sweep(a: Assessment, sweep) -> Any:
-    """The Assessment with a sweep: the field if the lead has added it, else a subclass."""
-    if "sweep" in {f.name for f in dataclasses.fields(Assessment)}:
-        return dataclasses.replace(a, sweep=sweep)
-
-    @dataclasses.dataclass(frozen=True)
-    class AssessmentWithSweep(Assessment):
-        sweep: Any = None
-
-    values = {f.name: getattr(a, f.name) for f in dataclasses.fields(a)}
-    return AssessmentWithSweep(**values, sweep=sweep)
+def with_sweep(a: Assessment, sweep) -> Assessment:
+    """The Assessment with its ``sweep`` field set."""
+    return dataclasses.replace(a, sweep=sweep)
 
 
 def fake_sensitivity(spec) -> SensitivityResult:
@@ -193,7 +185,7 @@ def bare_pdf(khepera) -> tuple[str, int]:
 def test_context_holds_the_assessment_values_without_weasyprint(khepera):
     ctx = build_context(khepera)
     assert ctx["robot"] == "Khepera III"
-    assert ctx["verdict"] == "FAIL"  # simulator criteria are not evaluated with --no-sim
+    assert ctx["verdict"] == "INCONCLUSIVE"  # simulator criteria not evaluated (--no-sim)
     assert ctx["cover"]["sha256"] == khepera.spec_info.sha256
     assert len(ctx["summary"]["criteria"]) == len(khepera.criteria) == 18
     assert ctx["summary"]["passed"] == sum(c.passed for c in khepera.criteria) == 9
@@ -229,14 +221,36 @@ def test_criterion_rows_state_limit_and_bound(khepera):
         "pass",
     )
     sim = [r for r in rows if r["source"] == "simulation"]
-    assert all(r["result"] == "FAIL" and r["value"] == "–" for r in sim)
+    assert all(r["result"] == "inconclusive" and r["value"] == "–" for r in sim)
     assert sim[-1]["bound_label"] == "95% lower"
+
+
+def test_page_1_states_inconclusive_rows_with_the_episodes_needed(khepera):
+    # A simulated row with no collision yet: the bound 4.993/km (200 x 3 m) does not meet 2/km
+    # and the opposite bound 0 does not violate it; 500 episodes would decide (criteria.py).
+    rows = list(khepera.criteria)
+    k = next(i for i, c in enumerate(rows) if c.source == "simulation")
+    note = "0 collisions in 0.6 km planned"
+    rows[k] = dataclasses.replace(
+        rows[k], value=0.0, bound=4.993, opposite_bound=0.0, episodes_needed=500, note=note
+    )
+    a = dataclasses.replace(khepera, criteria=tuple(rows))
+    page_1 = flat(pypdf.PdfReader(BytesIO(render_pdf(render_html(a)))).pages[0].extract_text())
+    assert "INCONCLUSIVE" in page_1
+    assert "95% upper bound 4.993 against ≤ 2" in page_1
+    assert "about 500 episodes per mission would decide" in page_1
+    # The rows the --no-sim run could not evaluate: one sentence with their reason.
+    assert "8 rows not evaluated (the simulation was switched off)" in page_1
 
 
 def test_fleet_context_has_one_row_per_robot(khepera):
     ctx = build_fleet_context([khepera, khepera])
     assert ctx["count"] == 2
-    assert ctx["rows"][0]["robot"] == "Khepera III" and ctx["rows"][0]["verdict"] == "FAIL"
+    assert ctx["rows"][0]["robot"] == "Khepera III"
+    assert ctx["rows"][0]["verdict"] == "INCONCLUSIVE"  # --no-sim: simulator rows undecided
+    # Every mission and every criterion row of the robot, not only mission 0.
+    assert len(ctx["rows"][0]["missions"]) == len(khepera.spec.missions) == 3
+    assert len(ctx["rows"][0]["criteria"]) == len(khepera.criteria) == 18
     assert ctx["rows"][0]["top_sensor"] == "not run"
 
 
@@ -379,24 +393,29 @@ def test_a_missing_templates_folder_raises_report_error(tmp_path, khepera):
         render_html(khepera, tmp_path / "nowhere")
 
 
-def test_fleet_pdf_is_one_page_with_every_robot(khepera):
+def test_fleet_pdf_states_every_criterion_of_every_mission_in_full(khepera):
     other = quick_assessment(load_spec("pioneer3dx"))
     text, pages = pdf_text(render_fleet_pdf([khepera, other]))
-    assert pages == 1
     lines = flat(text)
     assert "Khepera III" in lines and "Pioneer 3-DX" in lines and "Fleet comparison" in lines
-    assert "FAIL 9 / 18 0 (3 m)" in lines  # verdict, criteria passed, mission of Khepera III
-    assert "simulation: collisions/km, time overhead, success rate" in lines
+    assert "INCONCLUSIVE 9 0 9" in lines  # verdict, rows passed, failed, inconclusive
+    # Every criterion row, stated in full (metric, limit, confidence), with its mission:
+    # none is cut at the page edge, and every mission is covered, not only mission 0.
+    for a in (khepera, other):
+        for c in a.criteria:
+            assert f"{criterion_statement(c)} {c.source} {c.mission} ({c.length_m:g} m)" in lines
+    assert "success rate ≥ 0.95 at 95% confidence simulation 2 (7.6 m)" in lines
 
 
 @pytest.mark.parametrize("robot", sorted(builtin_robots()))
-def test_every_builtin_robot_renders_fast(robot):
+def test_every_builtin_robot_renders_with_its_whole_spec(robot):
+    """Every built-in robot renders, and the appendix lists its spec file line by line."""
     a = quick_assessment(load_spec(robot))
-    start = time.perf_counter()
-    pdf = render_pdf(render_html(a))
-    assert time.perf_counter() - start < 10.0
-    text, pages = pdf_text(pdf)
+    text, pages = pdf_text(render_pdf(render_html(a)))
     assert a.spec.name in text and 6 <= pages <= 40
+    listed = flat(text)
+    lines = [flat(line).strip() for line in a.spec_info.text.splitlines() if line.strip()]
+    assert len(lines) > 50 and [line for line in lines if line not in listed] == []
 
 
 # ----------------------------------------------------------------------------- full pipeline
@@ -404,7 +423,7 @@ def test_every_builtin_robot_renders_fast(robot):
 def simulated() -> Any:
     """A small but complete Khepera III run: simulator, sensitivity, sweep with simulation."""
     spec = load_spec("khepera3")
-    a = assess(spec, Options(episodes=40, quick=True))
+    a = run(spec, Options(episodes=40, quick=True))
     if getattr(a, "sweep", None) is not None:
         return a
     sweep = sigma_sweep(
@@ -455,3 +474,132 @@ def test_no_criteria_and_outside_the_domain_still_render():
     assert "NO CRITERIA" in lines and "OUTSIDE the validity domain" in lines
     assert "the analytical model does not apply here" in lines
     assert "No acceptance criteria were given" in lines
+
+
+# ----------------------------------------------------------------------------- literal, long
+LONG_NAME = "R [/bold] <b>x</b> " + "N" * 181  # 200 characters: the longest name a spec takes
+LONG_SENSOR = "S" * 200
+ESCAPES = "esc\x1b[2J\x1b]0;title\x07 rtl\u202eabc nul\x00"
+HIDDEN = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u200b-\u200f\u2028-\u202e\u2066-\u2069\ufeff]")
+
+
+def long_names_spec(comment: int = 0):
+    """Khepera III with 200-character names, markup, escapes, a 10,000-character description
+    and, optionally, a comment line of ``comment`` characters."""
+    import json
+
+    text = load_spec("khepera3").source_text
+    text = text.replace("name: Khepera III", f"name: {json.dumps(LONG_NAME)}", 1)
+    start = text.index("description: >-")
+    end = text.index("\n\n", start)
+    description = "word " * 1000 + "D" * 5000
+    text = text[:start] + f"description: {json.dumps(description)}" + text[end:]
+    for old, new in (
+        ("ds0", LONG_SENSOR),
+        ("ds1", "<b>x</b>"),
+        ("ds2", "[/bold]"),
+        ("ds3", ESCAPES),
+    ):
+        text = text.replace(f"- name: {old}", f"- name: {json.dumps(new)}", 1)
+    if comment:
+        text = text.replace("schema:", f"# {'c' * comment}\nschema:", 1)
+    return parse_spec(text, "long.yaml")
+
+
+@pytest.fixture(scope="module")
+def long_names() -> tuple[Assessment, str, bytes]:
+    a = quick_assessment(long_names_spec())
+    html = render_html(a)
+    return a, html, render_pdf(html)
+
+
+def text_origins(pdf: bytes) -> list[tuple[int, float, float, str]]:
+    """(page, x [pt], page width [pt], text) of every text run pypdf finds."""
+    found = []
+    for number, page in enumerate(pypdf.PdfReader(BytesIO(pdf)).pages, start=1):
+        width = float(page.mediabox.width)
+
+        def visit(text, cm, tm, font, size, number=number, width=width):
+            if text.strip():
+                found.append((number, tm[4] * cm[0] + tm[5] * cm[2] + cm[4], width, text))
+
+        page.extract_text(visitor_text=visit)
+    return found
+
+
+def test_spec_strings_are_shown_literally_in_the_pdf(long_names):
+    a, html, pdf = long_names
+    assert a.spec.sensor_names[:4] == (LONG_SENSOR, "<b>x</b>", "[/bold]", ESCAPES)
+    text, _ = pdf_text(pdf)
+    assert "<b>x</b>" in text and "[/bold]" in text  # markup of HTML and of rich, as text
+    # Terminal escapes, bell, NUL and the right-to-left override as visible escapes:
+    assert r"esc\x1b[2J\x1b]0;title\x07 rtl\u202eabc nul\x00" in flat(text)
+    assert HIDDEN.findall(html) == [] and HIDDEN.findall(text) == []
+    # The 200-character names wrap inside their cells and lines; joined again they are whole.
+    joined = re.sub(r"\s+|↪", "", text)
+    assert LONG_SENSOR in joined and LONG_NAME.replace(" ", "") in joined
+    # The description is cut on the cover with a note; the listing has all of it.
+    assert "description cut: 600 of 10,000 characters shown" in flat(text)
+
+
+def test_tables_stay_on_the_page_whatever_the_name_lengths(long_names):
+    _, html, pdf = long_names
+    text, pages = pdf_text(pdf)
+    assert 6 <= pages <= 40
+    # No text run starts off the page (the sensor and derivative tables pushed their number
+    # columns to x > 1000 pt before). The GSN figure's page is left out: its SVG text has
+    # coordinates in the figure's own frame.
+    origins = text_origins(pdf)
+    gsn_page = next(p for p, _, _, t in origins if "Safety argument" in t)
+    off = [(p, round(x), t) for p, x, width, t in origins if p != gsn_page and not 0 <= x < width]
+    assert off == []
+    # The long names forced fixed column widths on the sensor table; numbers never wrap.
+    assert '<table class="data compact fixed">' in html
+    assert "0.016 0 0" in flat(text)  # ds0's weight, sigma and bias, each whole
+
+
+def test_listing_is_wrapped_and_capped_so_rendering_stays_linear():
+    from html import unescape
+
+    from safetykit.report.text import CONTINUATION, LISTING_MAX_LINES, LISTING_WIDTH
+
+    # A comment line of n characters adds at most n characters to the HTML (and at most
+    # the listing cap); and no line of the listing is longer than LISTING_WIDTH plus the
+    # continuation mark, so the renderer never breaks a long word (quadratic in weasyprint:
+    # 100,000 characters added 43 s, 1,000,000 never finished).
+    sizes = {}
+    for n in (0, 10_000, 100_000, 1_000_000):
+        html = render_html(quick_assessment(long_names_spec(n)))
+        listing = unescape(html.split('<pre class="listing">', 1)[1].split("</pre>", 1)[0])
+        assert max(len(line) for line in listing.split("\n")) <= LISTING_WIDTH + len(CONTINUATION)
+        sizes[n] = len(html)
+    cap = LISTING_MAX_LINES * (LISTING_WIDTH + len(CONTINUATION) + 1)
+    for n in (10_000, 100_000, 1_000_000):
+        assert 0 < sizes[n] - sizes[0] <= min(1.05 * n, cap), n
+    # 1,000,000 characters make 10,001 listing lines, the rest of the spec a few hundred:
+    assert re.search(r"listing cut: the first 1,200 of 10,\d{3} lines shown", html)
+
+
+def test_numbers_below_the_floor_print_as_zero():
+    from safetykit.report.text import DISPLAY_FLOOR, fmt, limit_text
+
+    assert DISPLAY_FLOOR == 1e-12
+    assert fmt(8.341e-266) == "0" and fmt(-3e-17) == "0" and fmt(0.0) == "0"
+    assert fmt(1e-12) == "1e-12" and fmt(-2.5e-9) == "-2.5e-09" and fmt(0.012345678) == "0.01235"
+    assert fmt(None) == "–" and fmt(float("nan")) == "–" and fmt(7) == "7" and fmt(True) == "yes"
+    assert fmt(1e-13, floor=0.0) == "1e-13"
+    assert limit_text("max", 1e-15) == "≤ 1e-15"  # a spec's limit is shown as given
+
+
+def test_literal_makes_hidden_characters_visible_and_keeps_the_rest():
+    from safetykit.report.text import listing, literal, literal_copy
+
+    assert literal("a\x1b[31mb\x00\u202ec\td\ne") == "a\\x1b[31mb\\x00\\u202ec\td\ne"
+    plain = "Khepera III — ds0 <b>x</b> [/bold] $x$"
+    assert literal(plain) is plain
+    spec = load_spec("khepera3")
+    assert literal_copy(spec) is spec  # nothing to change: the same object
+    shown = literal_copy(spec.with_values({"sensors[3].name": "a\x07b"}))
+    assert shown.sensor_names[3] == "a\\x07b" and shown.sensor_names[2] == "ds2"
+    text, note = listing("x" * 250 + "\r\ny", width=100, max_lines=10)
+    assert text.split("\n") == ["x" * 100, "↪ " + "x" * 100, "↪ " + "x" * 50, "y"] and not note

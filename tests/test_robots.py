@@ -9,7 +9,7 @@ import math
 import pytest
 from pypdf import PdfReader
 
-from safetykit.pipeline import Options, assess
+from safetykit.pipeline import Options, run
 from safetykit.report import render_html, render_pdf
 from safetykit.results import assessment_json
 from safetykit.spec import builtin_robots, load_spec
@@ -20,7 +20,7 @@ QUICK = Options(seed=3, episodes=16, quick=True)
 @pytest.fixture(scope="module", params=sorted(builtin_robots()))
 def assessed(request):
     spec = load_spec(request.param)
-    return spec, assess(spec, QUICK)
+    return spec, run(spec, QUICK)
 
 
 def test_assessment_is_complete_and_consistent(assessed):
@@ -41,7 +41,10 @@ def test_assessment_is_complete_and_consistent(assessed):
     sources = {"p_miss": 1, "success_rate": 1, "time_overhead": 2, "collisions_per_km": 2}
     expected_rows = sum(sources[c.metric] for c in spec.acceptance) * len(spec.missions)
     assert len(data["criteria"]) == expected_rows
-    assert data["verdict"] == ("pass" if all(c["pass"] for c in data["criteria"]) else "fail")
+    statuses = {c["status"] for c in data["criteria"]}  # fail, else inconclusive, else pass
+    expected = next(v for v in ("fail", "inconclusive", "pass") if v in statuses | {"pass"})
+    assert data["verdict"] == expected
+    assert all(c["pass"] == (c["status"] == "pass") for c in data["criteria"])
 
 
 def test_report_renders_with_name_verdict_and_hash(assessed):

@@ -152,9 +152,10 @@ def test_extra_factor_bounds_that_break_the_spec_are_spec_errors(khepera):
 
 
 def test_a_field_outside_the_model_is_a_dummy_factor(khepera):
-    # docs/model.md: the body radius does not enter Eq. 3-6, so its model indices are 0.
+    # docs/model.md: the body radius does not enter Eq. 3-6, so its model indices are 0 (bounds
+    # kept where the infrared mounts, 0.0674 m out, stay within 10 % of the body radius).
     spec = khepera.with_values(
-        {"sensitivity.extra_factors": [{"path": "body.radius", "bounds": [0.05, 0.07]}]}
+        {"sensitivity.extra_factors": [{"path": "body.radius", "bounds": [0.062, 0.07]}]}
     )
     factors, notes = sk_factors.factors_for_spec(spec, fusion.resolve(spec))
     assert "body.radius" in [f.name for f in factors] and "does not enter" in notes[0]
@@ -274,7 +275,7 @@ def test_simulator_points_share_worlds_across_sobol_matrices(khepera, monkeypatc
         kwargs["sigmas"] = np.zeros_like(kwargs["sigmas"])
         return fake_simulate(spec, **kwargs)
 
-    monkeypatch.setattr("safetykit.sim.simulate", world_only, raising=False)
+    monkeypatch.setattr("safetykit.sim.simulate", world_only)
     factors = sk_factors.factors_for_spec(khepera, fusion.resolve(khepera), extra=False,
                                            correlation=False)[0]  # fmt: skip
     result = sensitivity.simulator_analysis(khepera, factors, method="sobol", samples=16,
@@ -284,7 +285,7 @@ def test_simulator_points_share_worlds_across_sobol_matrices(khepera, monkeypatc
 
 
 def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, monkeypatch):
-    monkeypatch.setattr("safetykit.sim.simulate", fake_simulate, raising=False)
+    monkeypatch.setattr("safetykit.sim.simulate", fake_simulate)
     advanced = []
     result = sensitivity.analyse(
         khepera, seed=2, quick=True, progress=lambda stage, total: advanced.append,
@@ -299,7 +300,7 @@ def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, m
 
 
 def test_morris_on_the_simulator_uses_the_same_wiring(khepera, monkeypatch):
-    monkeypatch.setattr("safetykit.sim.simulate", fake_simulate, raising=False)
+    monkeypatch.setattr("safetykit.sim.simulate", fake_simulate)
     result = sensitivity.analyse(khepera, seed=3, quick=True, method="morris", sim_samples=16)
     assert result.global_model is result.screening and result.simulation.target == "simulator"
     found = result.simulation.outputs["expected_time"]

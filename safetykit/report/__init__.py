@@ -12,6 +12,8 @@ from __future__ import annotations
 from safetykit.report.render import (
     check_url,
     make_url_fetcher,
+    render_compare_html,
+    render_compare_pdf,
     render_fleet_html,
     render_fleet_pdf,
     render_html,
@@ -22,6 +24,8 @@ from safetykit.report.render import (
 __all__ = [
     "check_url",
     "make_url_fetcher",
+    "render_compare_html",
+    "render_compare_pdf",
     "render_fleet_html",
     "render_fleet_pdf",
     "render_html",

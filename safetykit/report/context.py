@@ -14,13 +14,22 @@ from safetykit.report import evidence
 from safetykit.report import sensitivity_section as sensitivity_part
 from safetykit.report.text import (
     ASSUMPTIONS,
+    DESCRIPTION_MAX,
+    DISPLAY_FLOOR,
+    LONG_WORD,
     METRIC_LABELS,
+    RUNNING_TITLE_MAX,
     SECTIONS,
+    STATUS_LABELS,
     VERDICT_LABELS,
+    WAYPOINTS_SHOWN,
     applied_errata,
+    cut,
     fmt,
     fmt_ci,
     limit_text,
+    listing,
+    literal_tree,
     mission_label,
 )
 
@@ -32,9 +41,12 @@ def _sweep(assessment: Any) -> Any:
 
 # ----------------------------------------------------------------------------- cover, summary
 def _cover(a: Any) -> dict[str, Any]:
+    description, note = cut(a.spec.description.strip(), DESCRIPTION_MAX, "description")
+    inconclusive = inconclusive_lines(a)
     return {
         "robot": a.spec.name,
-        "description": a.spec.description.strip(),
+        "description": description,
+        "description_note": note + "; the spec listing (appendix) has it all" if note else "",
         "spec_path": a.spec_info.path,
         "sha256": a.spec_info.sha256,
         "tool_version": a.tool_version,
@@ -42,6 +54,8 @@ def _cover(a: Any) -> dict[str, Any]:
         "seed": a.run.seed,
         "variant": a.model.variant,
         "wall_s": fmt(a.run.wall_s, 3),
+        "inconclusive": inconclusive[:INCONCLUSIVE_SHOWN],
+        "inconclusive_more": max(0, len(inconclusive) - INCONCLUSIVE_SHOWN),
     }
 
 
@@ -65,11 +79,57 @@ def criterion_rows(a: Any) -> list[dict[str, Any]]:
                 "bound": fmt(c.bound),
                 "bound_label": bound_label,
                 "passed": c.passed,
-                "result": "pass" if c.passed else "FAIL",
+                "status": c.status,
+                "result": STATUS_LABELS[c.status],
+                "episodes_needed": _episodes_needed(c),
                 "note": c.note,
             }
         )
     return rows
+
+
+def _episodes_needed(c: Any) -> str:
+    """An inconclusive row's episodes per mission to decide, as text (empty if decided)."""
+    if c.status != "inconclusive" or c.value is None:
+        return ""
+    if c.episodes_needed is None:
+        return "more episodes would not decide"
+    return f"{c.episodes_needed:,} episodes needed"
+
+
+INCONCLUSIVE_SHOWN = 8
+"""Inconclusive rows listed on the cover; the summary table has them all."""
+
+
+def inconclusive_lines(a: Any) -> list[str]:
+    """Page 1's sentences on the inconclusive rows: per evaluated row its bound against the
+    limit and the episodes per mission that would decide it; the rows not evaluated grouped
+    by their reason, one sentence per reason."""
+    lines = []
+    unevaluated: dict[str, list[str]] = {}
+    for c in a.criteria:
+        if c.status != "inconclusive":
+            continue
+        metric = METRIC_LABELS.get(c.metric, c.metric)
+        if c.value is None:
+            reason = c.note.removeprefix("not evaluated: ") or "not evaluated"
+            unevaluated.setdefault(reason, []).append(f"{metric} ({c.source}, mission {c.mission})")
+            continue
+        side = "upper" if c.kind == "max" else "lower"
+        level = "" if c.confidence is None else f"{c.confidence:.0%} "
+        text = (
+            f"{metric}, {c.source}, mission {mission_label(c.mission, c.length_m)}: {level}{side} "
+            f"bound {fmt(c.bound)} against {limit_text(c.kind, c.limit)} (value {fmt(c.value)}, "
+            f"opposite bound {fmt(c.opposite_bound)}); "
+        )
+        if c.episodes_needed is None:
+            text += "more episodes would not decide (the estimate is at the limit)"
+        else:
+            text += f"about {c.episodes_needed:,} episodes per mission would decide"
+        lines.append(text)
+    for reason, rows in unevaluated.items():
+        lines.append(f"{len(rows)} rows not evaluated ({reason}): {', '.join(rows)}")
+    return lines
 
 
 def ranking_rows(a: Any) -> list[dict[str, Any]] | None:
@@ -99,6 +159,8 @@ def _summary(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
     return {
         "criteria": rows,
         "passed": sum(r["passed"] for r in rows),
+        "failed": sum(r["status"] == "fail" for r in rows),
+        "inconclusive": sum(r["status"] == "inconclusive" for r in rows),
         "total": len(rows),
         "spec_criteria": len(a.spec.acceptance),
         "top_sensors": top,
@@ -150,6 +212,9 @@ def _system(a: Any) -> dict[str, Any]:
             (f"fused bias ({a.model.variant})", f"{fmt(a.model.fused_bias_m)} m"),
         ],
         "has_correlation": _sweep(a) is not None,
+        "fixed_layout": any(
+            len(word) > LONG_WORD for s in spec.sensors for word in f"{s.name} {s.kind}".split()
+        ),
     }
 
 
@@ -163,6 +228,16 @@ def _validity(result: Any) -> list[dict[str, Any]]:
         }
         for i, m in enumerate(result.missions)
     ]
+
+
+def _waypoints(points: Any) -> str:
+    """A mission's waypoints as text: the first :data:`WAYPOINTS_SHOWN` and the count."""
+    if points is None:
+        return ""
+    text = " → ".join(f"({fmt(x, 3)}, {fmt(y, 3)})" for x, y in points[:WAYPOINTS_SHOWN])
+    if len(points) > WAYPOINTS_SHOWN:
+        text += f" → … ({len(points):,} waypoints in all; the spec listing has them)"
+    return text
 
 
 def _domain(a: Any) -> dict[str, Any]:
@@ -192,11 +267,7 @@ def _domain(a: Any) -> dict[str, Any]:
                 "label": mission_label(i, m.length_m),
                 "kind": "straight path" if m.waypoints is None else f"{len(m.waypoints)} waypoints",
                 "length": fmt(m.length_m),
-                "waypoints": (
-                    ""
-                    if m.waypoints is None
-                    else " → ".join(f"({fmt(x, 3)}, {fmt(y, 3)})" for x, y in m.waypoints)
-                ),
+                "waypoints": _waypoints(m.waypoints),
             }
             for i, m in enumerate(spec.missions)
         ],
@@ -304,8 +375,10 @@ def build_context(a: Any) -> dict[str, Any]:
     """
     rows = criterion_rows(a)
     figures = figure_list(a)
-    return {
+    spec_text, listing_note = listing(a.spec_info.text)
+    context = {
         "robot": a.spec.name,
+        "running_title": cut(a.spec.name, RUNNING_TITLE_MAX, "name")[0],
         "verdict": VERDICT_LABELS[a.verdict],
         "verdict_key": a.verdict,
         "sections": SECTIONS,
@@ -335,15 +408,22 @@ def build_context(a: Any) -> dict[str, Any]:
             "warnings": list(a.warnings),
         },
         "appendix": {
-            "spec_text": a.spec_info.text,
+            "spec_text": spec_text,
+            "listing_note": listing_note,
+            "display_floor": f"{DISPLAY_FLOOR:g}",
             "spec_path": a.spec_info.path,
             "versions": sorted(a.run.versions.items()),
             "command": a.run.command or "(run from Python: no command line)",
             "stages": [(k, fmt(v, 3)) for k, v in a.run.stage_s.items()],
         },
     }
+    # Every string shown literally: invisible and control characters as visible escapes.
+    return literal_tree(context)
 
 
 def build_fleet_context(assessments: list[Any]) -> dict[str, Any]:
-    """Context of the one-page fleet comparison: one row per robot."""
-    return {"rows": [evidence.fleet_row(a) for a in assessments], "count": len(assessments)}
+    """Context of the fleet report: an overview row per robot, then each robot's missions
+    and every criterion row in full (:mod:`safetykit.report.fleet`)."""
+    from safetykit.report.fleet import fleet_context
+
+    return literal_tree(fleet_context(assessments))

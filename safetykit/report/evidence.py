@@ -1,4 +1,4 @@
-"""Context parts of the report: the safety argument, the evidence sections, the fleet rows.
+"""Context parts of the report: the safety argument and the evidence sections.
 
 Like :mod:`safetykit.report.context`, pure data read from the frozen results: nothing here
 computes a metric, it only selects, groups and formats what the pipeline produced.
@@ -21,11 +21,15 @@ from safetykit.report.text import (
 
 # ----------------------------------------------------------------------------- argument
 def _claim_status(rows: list[dict[str, Any]]) -> str:
+    """``not met`` if a row fails, ``met`` if all pass, ``not evaluated`` if every other row
+    was not evaluated, else ``inconclusive``."""
+    if any(r["status"] == "fail" for r in rows):
+        return "not met"
     if all(r["passed"] for r in rows):
         return "met"
     if all(r["passed"] or r["value"] == "–" for r in rows):
         return "not evaluated"
-    return "not met"
+    return "inconclusive"
 
 
 def argument(a: Any, rows: list[dict[str, Any]], figures: dict[str, Any]) -> dict[str, Any]:
@@ -228,46 +232,4 @@ def simulation(sim: Any) -> dict[str, Any] | None:
         "seed": sim.seed,
         "ci_method": sim.ci_method,
         "rows": rows,
-    }
-
-
-# ----------------------------------------------------------------------------- fleet
-SHORT_METRICS = {
-    "collisions_per_km": "collisions/km",
-    "time_overhead": "time overhead",
-    "p_miss": "Pr(miss)",
-    "success_rate": "success rate",
-}
-
-
-def _failing(criteria: Any) -> str:
-    """The failing metrics grouped by source, e.g. ``simulation: success rate``."""
-    by_source: dict[str, dict[str, None]] = {}
-    for c in criteria:
-        if not c.passed:
-            by_source.setdefault(c.source, {})[SHORT_METRICS.get(c.metric, c.metric)] = None
-    return "; ".join(f"{source}: {', '.join(names)}" for source, names in by_source.items())
-
-
-def fleet_row(a: Any) -> dict[str, Any]:
-    """One robot of the fleet comparison: verdict, key metrics of mission 0, top sensor."""
-    first = a.model.missions[0]
-    sim = a.simulation.missions[0] if a.simulation is not None else None
-    top = a.ranking[0].sensor if a.ranking else "not run"
-    return {
-        "robot": a.spec.name,
-        "spec": a.spec_info.path,
-        "sha": a.spec_info.sha256[:12],
-        "verdict": VERDICT_LABELS[a.verdict],
-        "verdict_key": a.verdict,
-        "criteria": f"{sum(c.passed for c in a.criteria)} / {len(a.criteria)}",
-        "failing": _failing(a.criteria),
-        "mission": mission_label(0, first.length_m),
-        "time": fmt(first.expected_time_s),
-        "collisions": fmt(first.expected_collisions),
-        "p_miss": fmt(first.p_miss),
-        "fused_sigma": fmt(a.model.fused_sigma_m),
-        "success": "not run" if sim is None else fmt(sim.success_rate, 4),
-        "top_sensor": top,
-        "valid": all(m.valid for m in a.model.missions),
     }

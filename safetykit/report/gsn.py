@@ -17,7 +17,12 @@ WIDTH = 1000
 FONT = 13
 LINE = 16
 CHAR_W = 0.56 * FONT  # average DejaVu Sans glyph width at FONT, for wrapping
-COLOURS = {"met": "#1a7f37", "not met": "#c62828", "not evaluated": "#b26a00"}
+COLOURS = {
+    "met": "#1a7f37",
+    "not met": "#c62828",
+    "not evaluated": "#b26a00",
+    "inconclusive": "#b26a00",
+}
 
 
 def _lines(text: str, width_px: float, max_lines: int = 6) -> list[str]:
@@ -172,10 +177,10 @@ def gsn_svg(arg: dict[str, Any]) -> str:
     solutions = arg["solutions"]
     spacing = WIDTH / (len(solutions) + 1)
     centres = {s["id"]: (spacing * (i + 1), y_sol) for i, s in enumerate(solutions)}
-    for (cx, bottom), claim in zip(positions, claims, strict=True):
+    for (px, bottom), claim in zip(positions, claims, strict=True):
         for node in claim["evidence"]:
             sx, sy = centres[node["id"]]
-            parts.append(_arrow(cx, bottom, sx, sy - radius))
+            parts.append(_arrow(px, bottom, sx, sy - radius))
     for node in solutions:
         parts.append(_solution(*centres[node["id"]], radius, node))
     height = y_sol + radius + 10

@@ -1,7 +1,8 @@
 """Render the safety case: jinja2 HTML from the report context, then weasyprint PDF.
 
 Safe by construction: the jinja2 environment autoescapes and uses ``StrictUndefined``; spec
-strings only ever enter as data, never as template source. weasyprint gets ``base_url`` =
+strings only ever enter as data, never as template source, and with their invisible
+characters made visible (:func:`safetykit.report.text.literal`). weasyprint gets ``base_url`` =
 the templates folder and a URL fetcher that serves only ``data:`` URIs and files inside that
 folder, and refuses everything else (``file://`` elsewhere, ``http(s)://``, ...). Every
 failure of a template or of the renderer is raised as :class:`~safetykit.errors.ReportError`
@@ -22,6 +23,7 @@ log = logging.getLogger(__name__)
 
 REPORT_TEMPLATE = "safety_case.html.j2"
 FLEET_TEMPLATE = "fleet.html.j2"
+COMPARE_TEMPLATE = "compare.html.j2"
 
 
 class RefusedURL(ValueError):
@@ -120,11 +122,14 @@ def render_html(assessment: Any, templates: Path | None = None) -> str:
     """
     from safetykit.report.context import build_context
     from safetykit.report.figures import draw_figures
+    from safetykit.report.text import FIGURE_LABEL_MAX, literal_copy
 
     folder = templates or templates_dir()
     try:
         context = build_context(assessment)
-        context["figure_uris"] = draw_figures(assessment, context["figures"], context["argument"])
+        # The figures read names from the Assessment: literal ones, cut to fit a plot.
+        shown = literal_copy(assessment, FIGURE_LABEL_MAX)
+        context["figure_uris"] = draw_figures(shown, context["figures"], context["argument"])
     except ReportError:
         raise
     except Exception as exc:  # a figure or context bug: still the report's failure
@@ -169,3 +174,19 @@ def render_fleet_html(assessments: list[Any], templates: Path | None = None) -> 
 def render_fleet_pdf(assessments: list[Any], templates: Path | None = None) -> bytes:
     """The one-page fleet comparison of several assessments, as PDF bytes."""
     return render_pdf(render_fleet_html(assessments, templates), templates)
+
+
+def render_compare_html(comparison: Any, templates: Path | None = None) -> str:
+    """The comparison of design options (a :class:`safetykit.compare.Comparison`), as HTML."""
+    from safetykit.report.compare_section import compare_context
+
+    try:
+        context = compare_context(comparison)
+    except Exception as exc:
+        raise ReportError(f"cannot build the comparison: {type(exc).__name__}: {exc}") from exc
+    return _render(COMPARE_TEMPLATE, templates or templates_dir(), context)
+
+
+def render_compare_pdf(comparison: Any, templates: Path | None = None) -> bytes:
+    """The comparison of design options, as PDF bytes (``compare.pdf``)."""
+    return render_pdf(render_compare_html(comparison, templates), templates)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from safetykit.report import ablation_section
 from safetykit.report.text import fmt, fmt_ci, mission_label
 from safetykit.results import MorrisResult, SobolResult
 
@@ -172,6 +173,7 @@ def sensitivity(sens: Any) -> dict[str, Any] | None:
         "morris": [_morris_table(label, r) for label, r in morris_results(sens)],
         "single_fault": _faults(sens.single_fault),
         "correlated_fault": _faults(sens.correlated_fault),
+        "fault_modes": ablation_section.fault_modes(sens.fault_modes),
         "agreement": [{"output": output_label(g.output), "text": g.text} for g in sens.agreement],
         "ranking_rule": sens.ranking_rule,
         "warnings": [w for w in sens.warnings if not any(note in w for note in shown)],

@@ -7,9 +7,11 @@ One module per stage: :mod:`.analytic` (model), :mod:`.simulated` (simulator),
 every non-finite number turned into ``null`` and a warning, and atomic writes).
 """
 
+from safetykit.results.ablation import ConfigurationRanking, FaultModeEffect, FaultModeStudy
 from safetykit.results.analytic import MissionModel, ModelResult, SensorSensitivity
 from safetykit.results.assessment import (
     ASSESSMENT_SCHEMA,
+    STATUSES,
     Assessment,
     CriterionResult,
     RunInfo,
@@ -41,12 +43,16 @@ from safetykit.results.sweeps import SweepMission, SweepResult
 
 __all__ = [
     "ASSESSMENT_SCHEMA",
+    "STATUSES",
     "Agreement",
     "Assessment",
     "CriterionResult",
+    "ConfigurationRanking",
     "FactorIndices",
     "FaultCampaign",
     "FaultEffect",
+    "FaultModeEffect",
+    "FaultModeStudy",
     "LocalSensitivity",
     "MissionModel",
     "MissionSimulation",

@@ -4,13 +4,20 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from safetykit.results.analytic import ModelResult
 from safetykit.results.sweeps import SweepResult
 from safetykit.spec import RobotSpec
 
+if TYPE_CHECKING:
+    import pandas as pd
+
 ASSESSMENT_SCHEMA = "safetykit.assessment/1"
+
+
+#: The three outcomes of a criterion row (docs/results.md, ``criteria``).
+STATUSES = ("pass", "fail", "inconclusive")
 
 
 @dataclass(frozen=True)
@@ -18,8 +25,14 @@ class CriterionResult:
     """One acceptance criterion judged on one source for one mission.
 
     ``bound`` is the conservative end of the confidence interval (the upper bound for a
-    ``max`` criterion, the lower bound for a ``min`` one); for the deterministic model it
-    equals ``value``. ``passed`` is ``False`` when the value could not be computed.
+    ``max`` criterion, the lower bound for a ``min`` one) and ``opposite_bound`` the other
+    one-sided bound at the same confidence; for the deterministic model both equal
+    ``value``. ``status`` is ``pass`` (``bound`` meets the limit), ``fail``
+    (``opposite_bound`` violates it) or ``inconclusive`` (neither, or not evaluated:
+    ``value`` is then ``None``). ``passed`` is ``status == "pass"``. ``episodes_needed`` is
+    set only for an inconclusive row: the episodes per mission at which the observed
+    estimate's bounds would decide, or ``None`` when more episodes cannot decide it
+    (not evaluated, the estimate on the limit, more than the search's cap).
     """
 
     metric: str
@@ -31,7 +44,10 @@ class CriterionResult:
     length_m: float
     value: float | None
     bound: float | None
+    opposite_bound: float | None
+    status: str
     passed: bool
+    episodes_needed: int | None
     note: str = ""
 
     def to_dict(self) -> dict[str, Any]:
@@ -45,16 +61,23 @@ class CriterionResult:
             "length_m": self.length_m,
             "value": self.value,
             "bound": self.bound,
+            "opposite_bound": self.opposite_bound,
+            "status": self.status,
             "pass": self.passed,
+            "episodes_needed": self.episodes_needed,
             "note": self.note,
         }
 
 
 def verdict_of(criteria: tuple[CriterionResult, ...]) -> str:
-    """``pass``, ``fail`` or ``none`` (no criteria), docs/results.md."""
+    """The run's verdict from its rows (docs/results.md): ``fail`` if any row fails, else
+    ``inconclusive`` if any row is inconclusive, else ``pass``; ``none`` without criteria."""
     if not criteria:
         return "none"
-    return "pass" if all(c.passed for c in criteria) else "fail"
+    statuses = {c.status for c in criteria}
+    if "fail" in statuses:
+        return "fail"
+    return "inconclusive" if "inconclusive" in statuses else "pass"
 
 
 @dataclass(frozen=True)
@@ -131,3 +154,15 @@ class Assessment:
             "verdict": self.verdict,
             "warnings": list(self.warnings),
         }
+
+    def to_frames(self) -> dict[str, pd.DataFrame]:
+        """The results as tidy pandas tables, one row per record, units in column names.
+
+        Keys: ``criteria``, ``ranking``, ``model``, ``model_alternative``,
+        ``local_sensitivity``, ``simulation``, ``sobol``, ``morris``, ``faults`` and
+        ``sweep`` (columns in :mod:`safetykit.results.frames`). A stage that was switched
+        off gives an empty frame with its columns, never a missing key.
+        """
+        from safetykit.results.frames import assessment_frames  # pandas only when asked
+
+        return assessment_frames(self)

@@ -21,12 +21,14 @@ import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from functools import partial
+from typing import TypedDict
 
 import numpy as np
 
 from safetykit import fusion
 from safetykit.errors import OptionError
 from safetykit.results import (
+    Agreement,
     FactorIndices,
     MorrisIndices,
     MorrisResult,
@@ -168,10 +170,13 @@ def sobol_output(
         return OutputIndices(name, False, variance, blank, False, reason)
     full = _sobol(problem, y, seed, conf_level, resamples)
     problems = _convergence(problem, y, samples, full, seed, conf_level, resamples)
-    keys = ("S1", "S1_conf", "ST", "ST_conf")
     indices = {
         factor: FactorIndices(
-            *(float(full[k][j]) for k in keys), noise=None if noise is None else float(noise[j])
+            float(full["S1"][j]),
+            float(full["S1_conf"][j]),
+            float(full["ST"][j]),
+            float(full["ST_conf"][j]),
+            noise=None if noise is None else float(noise[j]),
         )
         for j, factor in enumerate(problem["names"])
     }
@@ -219,7 +224,7 @@ def sobol_analysis(
         )
         for name, y in outputs.items()
     }
-    shape = tuple(names), tuple(map(tuple, bounds))
+    shape = tuple(names), tuple((float(low), float(high)) for low, high in bounds)
     return SobolResult(target, samples, X.shape[0], *shape, found, value, conf_level, num_resamples)
 
 
@@ -299,7 +304,14 @@ def _warnings(*results) -> list[str]:
     return found
 
 
-def _timed(stage_s: dict, name: str, fn, *args, **kwargs):
+class _SimRun(TypedDict):
+    """The simulator keywords shared by the global analysis and the fault campaigns."""
+
+    workers: int | None
+    advance: Callable[[int], None] | None
+
+
+def _timed(stage_s: dict[str, float], name: str, fn, *args, **kwargs):
     start = time.perf_counter()
     value = fn(*args, **kwargs)
     stage_s[name] = round(time.perf_counter() - start, 3)
@@ -345,6 +357,7 @@ def analyse(
     method: str = "sobol",
     samples: int | None = None,
     sim_samples: int | None = None,
+    max_robot_steps: int | None = None,
 ) -> SensitivityResult:
     """The sensitivity stage: local, Morris, Sobol (model and simulator), faults, ranking.
 
@@ -356,11 +369,21 @@ def analyse(
     as the screening pass) or ``morris`` alone; ``samples`` and ``sim_samples`` override
     the Sobol base N (or Morris trajectories) of the model and the simulator: powers of 2,
     else :class:`OptionError`. Defaults: ``sensitivity.samples`` and :data:`SIM_SAMPLES`.
+    ``max_robot_steps`` is the work budget (:func:`safetykit.budget.check_budget`): a
+    design that needs more, or more memory than the machine has, raises
+    :class:`~safetykit.errors.BudgetError` before any work.
     """
     if method not in METHODS:
         raise OptionError(f"unknown sensitivity method {method!r}; use one of {METHODS}")
+    from safetykit.budget import check_budget, estimate_sensitivity
+
+    work = estimate_sensitivity(spec, fused=fused, quick=quick, with_simulation=with_simulation,
+                                method=method, samples=samples, sim_samples=sim_samples,
+                                workers=workers)  # fmt: skip
+    check_budget(work, max_robot_steps)
     fused, variant = fused or fusion.resolve(spec), variant or spec.model.variant
-    budget, stage_s = Budget.of(spec, quick, method, samples, sim_samples), {}
+    budget = Budget.of(spec, quick, method, samples, sim_samples)
+    stage_s: dict[str, float] = {}
     factors, notes = factors_for_spec(spec, fused, variant=variant)
     names, bounds = [f.name for f in factors], [f.bounds for f in factors]
     evaluate = model_evaluator(spec, factors, variant=variant, fused=fused)
@@ -372,7 +395,7 @@ def analyse(
         primary = _timed(stage_s, "sobol", sobol_analysis, names, bounds, evaluate,
                          budget.samples, child_seed(seed, 1), target="model")  # fmt: skip
     reference = simulated = None
-    run = {"workers": workers, "advance": None}
+    run: _SimRun = {"workers": workers, "advance": None}
     if with_simulation:
         if progress is not None:
             run["advance"] = progress("sensitivity", budget.simulator_episodes(spec, fused, method))
@@ -381,7 +404,10 @@ def analyse(
     fault_seed = int(child_seed(seed, 4).generate_state(1)[0]) if with_simulation else None
     single, correlated = _timed(stage_s, "faults", faults.fault_campaigns, spec, fused, variant,
                                 seed=fault_seed, episodes=budget.fault_episodes, **run)  # fmt: skip
-    agreements = ()
+    # The declared fault modes, with every add-on and each one off (docs/sensors.md).
+    modes = _timed(stage_s, "fault_modes", faults.fault_mode_study, spec, seed=fault_seed,
+                   episodes=budget.fault_episodes, **run)  # fmt: skip
+    agreements: tuple[Agreement, ...] = ()
     if with_simulation:
         agreements = ranking.agreement(reference, simulated, single, spec.sensor_names)
     entries, rule = _rank(spec, primary, single, simulated, local)
@@ -394,4 +420,5 @@ def analyse(
         global_model=primary, model_like_sim=reference, simulation=simulated,
         single_fault=single, correlated_fault=correlated, agreement=agreements,
         ranking=entries, ranking_rule=rule, stage_s=stage_s, warnings=found,
+        fault_modes=modes,
     )  # fmt: skip
