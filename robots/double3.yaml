@@ -13,7 +13,10 @@
 #            We could not read it while writing this file; values said to come from it are
 #            from memory and are marked ESTIMATE.
 #   [intel]  Intel RealSense D400-series datasheet: the D430 is the depth module of the D435,
-#            depth field of view about 87 deg x 58 deg, best depth quality up to about 3 m
+#            depth field of view about 87 deg x 58 deg, best depth quality up to about 3 m,
+#            depth RMS error below 2 % at 2 m (a stereo camera's error grows with the square
+#            of the distance)
+#   [SENS]   docs/sensors.md (measurement models, fault modes, controller add-ons)
 #   [press]  Vice (2016) and IEEE Spectrum on the older Double 2: "power drive" of 1.6 mph
 #            (0.72 m/s), 80 % faster than its normal drive (about 0.4 m/s)
 #   [MODEL]  docs/model.md (validity domain)
@@ -26,7 +29,8 @@ name: Double 3
 description: >-
   Double Robotics Double 3 telepresence robot (self-balancing, two wheels) with its two Intel
   RealSense D430 depth sensors (front and floor) and five ultrasonic rangers, in an office
-  room with chairs and bins; perfect sensing by default, as in the paper's Fig. 4c.
+  room with chairs and bins; nominal depth and ultrasonic noise (the paper's Fig. 4c assumed
+  perfect sensing).
 
 body:
   radius: 0.2            # m, ESTIMATE: a disc enclosing the wheel base, with some margin for the
@@ -57,7 +61,12 @@ zones:
 # model cannot capture that head-height ultrasonic sensors may miss low obstacles.
 # Weights: [choice] the two depth sensors carry most of the fused proximity reading (0.35 each)
 # and the five ultrasonic rangers share the rest (0.06 each); the sum is exactly 1.00.
-# Errors: sigma 0, bias 0 = perfect sensing by default, as the paper used the robot [choice].
+# Responses: the D430's depth noise grows with the square of the range, below 2 % at 2 m
+#   [intel]: sigma(d) = c d^2 with c = 0.01 per metre (4 cm at 2 m, the datasheet's bound, so
+#   conservative). The ultrasonic rangers: 1 % of the range plus 3 mm, typical of small
+#   ultrasonic rangers [ESTIMATE]. The paper's Fig. 4c assumed perfect sensing; set the
+#   responses to {kind: range} to reproduce it.
+# Errors: sigma 0, bias 0: no error beyond the responses' noise [choice].
 # No steering weights: for depth cameras the simulator steers with a Gaussian weighting over
 # the beams [SIM]; the ultrasonic rangers only contribute to the zone decision and fusion.
 sensors:
@@ -72,6 +81,7 @@ sensors:
     rays: 32             # [choice] one image row sampled by 32 rays (2.7 deg apart); a 0.5 m
                          #   bin at 3 m spans 9.5 deg, i.e. 3 or more rays
     weight: 0.35
+    response: {kind: range_proportional, a: 0.0, b: 0.0, c: 0.01}
     error: {sigma: 0.0, bias: 0.0}
   - name: depth_floor
     kind: depth_camera
@@ -83,6 +93,7 @@ sensors:
     fov_deg: 87.0        # [intel] same D430 module as the front sensor
     rays: 32             # [choice] as for depth_front
     weight: 0.35
+    response: {kind: range_proportional, a: 0.0, b: 0.0, c: 0.01}
     error: {sigma: 0.0, bias: 0.0}
   # Five ultrasonic rangers [sdk: indices 0-4, index 2 the centre one]. Headings, range and
   # beam width are ESTIMATES: a fan over the front at 30 deg steps, 2.5 m range and a 25 deg
@@ -96,6 +107,7 @@ sensors:
     fov_deg: 25.0
     rays: 5
     weight: 0.06
+    response: {kind: range_proportional, a: 0.003, b: 0.01, c: 0.0}
     error: {sigma: 0.0, bias: 0.0}
   - name: us1
     kind: sonar
@@ -106,6 +118,7 @@ sensors:
     fov_deg: 25.0
     rays: 5
     weight: 0.06
+    response: {kind: range_proportional, a: 0.003, b: 0.01, c: 0.0}
     error: {sigma: 0.0, bias: 0.0}
   - name: us2
     kind: sonar
@@ -116,6 +129,7 @@ sensors:
     fov_deg: 25.0
     rays: 5
     weight: 0.06
+    response: {kind: range_proportional, a: 0.003, b: 0.01, c: 0.0}
     error: {sigma: 0.0, bias: 0.0}
   - name: us3
     kind: sonar
@@ -126,6 +140,7 @@ sensors:
     fov_deg: 25.0
     rays: 5
     weight: 0.06
+    response: {kind: range_proportional, a: 0.003, b: 0.01, c: 0.0}
     error: {sigma: 0.0, bias: 0.0}
   - name: us4
     kind: sonar
@@ -136,8 +151,17 @@ sensors:
     fov_deg: 25.0
     rays: 5
     weight: 0.06
+    response: {kind: range_proportional, a: 0.003, b: 0.01, c: 0.0}
     error: {sigma: 0.0, bias: 0.0}
 # Every range (1.5 m or more) exceeds the 0.5 m yellow zone plus the 0.2 m body radius.
+
+controller:
+  # Stated explicitly [SENS]: Algorithm 1 decides the zone from the nearest reading; the yellow
+  # zone steers with a Gaussian weighting over the beams [SIM]. Every add-on beyond Algorithm 1
+  # is on [choice: the controller the built-in robots were tuned with]; the report's ablation
+  # shows which result depends on which add-on. addons: [] is the paper's Algorithm 1 exactly.
+  perception: nearest
+  addons: [memory, speed_cap, turn_commit, progress_escape]
 
 fusion:
   correlation: independent  # [choice] no data on shared error between these sensors; a

@@ -7,13 +7,14 @@
 #            Khepera3_DistanceSensor.proto (values as collected in docs/robots.md)
 #   [brait]  Webots projects/default/controllers/braitenberg/braitenberg.c
 #   [MODEL]  docs/model.md (errata E10-E14, validity domain)
+#   [SENS]   docs/sensors.md (measurement models, fault modes, controller add-ons)
 #   [choice] an engineering choice made for this spec, with the reason next to it
 schema: safetykit.robot/1
 name: Khepera III
 description: >-
   K-Team Khepera III (Webots model) with its ring of 9 infrared proximity sensors ds0-ds8
-  and the Webots Braitenberg avoidance weights; the paper's Exp. III/IV setup, perfect
-  sensing by default.
+  and the Webots Braitenberg avoidance weights; the paper's Exp. III/IV setup. Nominal
+  sensing is realistic: the Webots infrared lookup table with its own relative noise.
 
 body:
   radius: 0.064          # [proto] body cylinder radius 0.064 m
@@ -45,9 +46,23 @@ zones:
 #   [brait] divided by their total (10k, 60k, 80k, 140k, 130k, 90k, 60k, 10k, 20k out of 600k),
 #   truncated to three decimals, so they sum to 0.996, not 1 ([MODEL] E10). Kept as printed:
 #   safetykit normalises them to 1 and warns about the sum.
-# error: sigma 0, bias 0 = perfect sensing by default [choice]; faults are explored through the
-#   sensitivity study below or by editing these lines. (The paper's sigma = 1 is probably in raw
-#   IR units, not metres: [MODEL] E14.)
+# response: the Webots infrared response of every ds sensor [proto, Khepera3_DistanceSensor.proto,
+#   "calibrated using data collected from a real Khepera III", Vishay TCRT5000]: rows of
+#   (distance from the sensor in m, raw value, noise standard deviation as a fraction of the
+#   value). The controller receives these raw values (about 100 at r_Y = 0.086 m, 1500 at
+#   r_R = 0.026 m); the zone thresholds are mapped through the same table [SENS]. The noise
+#   column is the sensor's nominal noise: the default assessment is of this realistically
+#   imperfect robot. No quantisation: the Webots model has none (resolution -1).
+# error: sigma 0, bias 0 (units: m, the default): no error beyond the table's own noise
+#   [choice]. (The paper's Exp. III sigma = 1 is probably in raw IR units: error {sigma: 1,
+#   units: raw}, 0.39 mm at r_Y, has no measurable effect [MODEL] E14, [SENS].)
+# faults: what the fault campaigns inject, one at a time [SENS, choice]: a persistent error
+#   of 0.05 m (T = 1 s: a dirty or misaligned sensor), a bias reading the whole yellow band
+#   b_Y = 0.06 m long, the reading stuck far (0.5 m: sees nothing), half the readings lost
+#   (no return) in bursts of about 0.5 s, and a noisy receiver, 30 raw units white (12 mm at
+#   r_Y, but decimetres where the table is flat). (A reading stuck near, 0 m, on any sensor
+#   holds this `nearest` robot in the red zone for good: it never arrives [SENS]; left out
+#   here because it does so on every sensor alike.)
 sensors:
   - name: ds0
     kind: infrared
@@ -60,6 +75,21 @@ sensors:
     weight: 0.016
     steering: [-5000, -5000]
     error: {sigma: 0.0, bias: 0.0}
+    response:
+      kind: lookup_table
+      table: [[0.0, 3983, 0.0015], [0.0045, 3967, 0.0010], [0.0090, 3947, 0.0024],
+              [0.0135, 3561, 0.0955], [0.0180, 2645, 0.1913], [0.0225, 1945, 0.2228],
+              [0.0270, 1426, 0.2336], [0.0315, 1093, 0.2315], [0.0360, 841, 0.2403],
+              [0.0405, 653, 0.2669], [0.0495, 420, 0.2315], [0.0585, 284, 0.2059],
+              [0.0675, 193, 0.1462], [0.0765, 138, 0.1477], [0.0855, 101, 0.1195],
+              [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
+              [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
+    faults:
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
+      - {mode: bias, value: 0.06}
+      - {mode: stuck, value: 0.5}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}
+      - {mode: noise, sigma: 30, units: raw}
   - name: ds1
     kind: infrared
     x: 0.0148
@@ -71,6 +101,21 @@ sensors:
     weight: 0.1
     steering: [-20000, 40000]
     error: {sigma: 0.0, bias: 0.0}
+    response:
+      kind: lookup_table
+      table: [[0.0, 3983, 0.0015], [0.0045, 3967, 0.0010], [0.0090, 3947, 0.0024],
+              [0.0135, 3561, 0.0955], [0.0180, 2645, 0.1913], [0.0225, 1945, 0.2228],
+              [0.0270, 1426, 0.2336], [0.0315, 1093, 0.2315], [0.0360, 841, 0.2403],
+              [0.0405, 653, 0.2669], [0.0495, 420, 0.2315], [0.0585, 284, 0.2059],
+              [0.0675, 193, 0.1462], [0.0765, 138, 0.1477], [0.0855, 101, 0.1195],
+              [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
+              [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
+    faults:
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
+      - {mode: bias, value: 0.06}
+      - {mode: stuck, value: 0.5}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}
+      - {mode: noise, sigma: 30, units: raw}
   - name: ds2
     kind: infrared
     x: 0.0488
@@ -82,6 +127,21 @@ sensors:
     weight: 0.133
     steering: [-30000, 50000]
     error: {sigma: 0.0, bias: 0.0}
+    response:
+      kind: lookup_table
+      table: [[0.0, 3983, 0.0015], [0.0045, 3967, 0.0010], [0.0090, 3947, 0.0024],
+              [0.0135, 3561, 0.0955], [0.0180, 2645, 0.1913], [0.0225, 1945, 0.2228],
+              [0.0270, 1426, 0.2336], [0.0315, 1093, 0.2315], [0.0360, 841, 0.2403],
+              [0.0405, 653, 0.2669], [0.0495, 420, 0.2315], [0.0585, 284, 0.2059],
+              [0.0675, 193, 0.1462], [0.0765, 138, 0.1477], [0.0855, 101, 0.1195],
+              [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
+              [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
+    faults:
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
+      - {mode: bias, value: 0.06}
+      - {mode: stuck, value: 0.5}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}
+      - {mode: noise, sigma: 30, units: raw}
   - name: ds3
     kind: infrared
     x: 0.0656
@@ -93,6 +153,21 @@ sensors:
     weight: 0.233
     steering: [-70000, 70000]
     error: {sigma: 0.0, bias: 0.0}
+    response:
+      kind: lookup_table
+      table: [[0.0, 3983, 0.0015], [0.0045, 3967, 0.0010], [0.0090, 3947, 0.0024],
+              [0.0135, 3561, 0.0955], [0.0180, 2645, 0.1913], [0.0225, 1945, 0.2228],
+              [0.0270, 1426, 0.2336], [0.0315, 1093, 0.2315], [0.0360, 841, 0.2403],
+              [0.0405, 653, 0.2669], [0.0495, 420, 0.2315], [0.0585, 284, 0.2059],
+              [0.0675, 193, 0.1462], [0.0765, 138, 0.1477], [0.0855, 101, 0.1195],
+              [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
+              [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
+    faults:
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
+      - {mode: bias, value: 0.06}
+      - {mode: stuck, value: 0.5}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}
+      - {mode: noise, sigma: 30, units: raw}
   - name: ds4
     kind: infrared
     x: 0.0656
@@ -104,6 +179,21 @@ sensors:
     weight: 0.216
     steering: [70000, -60000]
     error: {sigma: 0.0, bias: 0.0}
+    response:
+      kind: lookup_table
+      table: [[0.0, 3983, 0.0015], [0.0045, 3967, 0.0010], [0.0090, 3947, 0.0024],
+              [0.0135, 3561, 0.0955], [0.0180, 2645, 0.1913], [0.0225, 1945, 0.2228],
+              [0.0270, 1426, 0.2336], [0.0315, 1093, 0.2315], [0.0360, 841, 0.2403],
+              [0.0405, 653, 0.2669], [0.0495, 420, 0.2315], [0.0585, 284, 0.2059],
+              [0.0675, 193, 0.1462], [0.0765, 138, 0.1477], [0.0855, 101, 0.1195],
+              [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
+              [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
+    faults:
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
+      - {mode: bias, value: 0.06}
+      - {mode: stuck, value: 0.5}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}
+      - {mode: noise, sigma: 30, units: raw}
   - name: ds5
     kind: infrared
     x: 0.0488
@@ -115,6 +205,21 @@ sensors:
     weight: 0.149
     steering: [50000, -40000]
     error: {sigma: 0.0, bias: 0.0}
+    response:
+      kind: lookup_table
+      table: [[0.0, 3983, 0.0015], [0.0045, 3967, 0.0010], [0.0090, 3947, 0.0024],
+              [0.0135, 3561, 0.0955], [0.0180, 2645, 0.1913], [0.0225, 1945, 0.2228],
+              [0.0270, 1426, 0.2336], [0.0315, 1093, 0.2315], [0.0360, 841, 0.2403],
+              [0.0405, 653, 0.2669], [0.0495, 420, 0.2315], [0.0585, 284, 0.2059],
+              [0.0675, 193, 0.1462], [0.0765, 138, 0.1477], [0.0855, 101, 0.1195],
+              [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
+              [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
+    faults:
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
+      - {mode: bias, value: 0.06}
+      - {mode: stuck, value: 0.5}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}
+      - {mode: noise, sigma: 30, units: raw}
   - name: ds6
     kind: infrared
     x: 0.0148
@@ -126,6 +231,21 @@ sensors:
     weight: 0.1
     steering: [40000, -20000]
     error: {sigma: 0.0, bias: 0.0}
+    response:
+      kind: lookup_table
+      table: [[0.0, 3983, 0.0015], [0.0045, 3967, 0.0010], [0.0090, 3947, 0.0024],
+              [0.0135, 3561, 0.0955], [0.0180, 2645, 0.1913], [0.0225, 1945, 0.2228],
+              [0.0270, 1426, 0.2336], [0.0315, 1093, 0.2315], [0.0360, 841, 0.2403],
+              [0.0405, 653, 0.2669], [0.0495, 420, 0.2315], [0.0585, 284, 0.2059],
+              [0.0675, 193, 0.1462], [0.0765, 138, 0.1477], [0.0855, 101, 0.1195],
+              [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
+              [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
+    faults:
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
+      - {mode: bias, value: 0.06}
+      - {mode: stuck, value: 0.5}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}
+      - {mode: noise, sigma: 30, units: raw}
   - name: ds7
     kind: infrared
     x: -0.0404
@@ -137,6 +257,21 @@ sensors:
     weight: 0.016
     steering: [-5000, -5000]
     error: {sigma: 0.0, bias: 0.0}
+    response:
+      kind: lookup_table
+      table: [[0.0, 3983, 0.0015], [0.0045, 3967, 0.0010], [0.0090, 3947, 0.0024],
+              [0.0135, 3561, 0.0955], [0.0180, 2645, 0.1913], [0.0225, 1945, 0.2228],
+              [0.0270, 1426, 0.2336], [0.0315, 1093, 0.2315], [0.0360, 841, 0.2403],
+              [0.0405, 653, 0.2669], [0.0495, 420, 0.2315], [0.0585, 284, 0.2059],
+              [0.0675, 193, 0.1462], [0.0765, 138, 0.1477], [0.0855, 101, 0.1195],
+              [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
+              [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
+    faults:
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
+      - {mode: bias, value: 0.06}
+      - {mode: stuck, value: 0.5}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}
+      - {mode: noise, sigma: 30, units: raw}
   - name: ds8
     kind: infrared
     x: -0.0550
@@ -148,13 +283,40 @@ sensors:
     weight: 0.033
     steering: [-10000, -10000]
     error: {sigma: 0.0, bias: 0.0}
+    response:
+      kind: lookup_table
+      table: [[0.0, 3983, 0.0015], [0.0045, 3967, 0.0010], [0.0090, 3947, 0.0024],
+              [0.0135, 3561, 0.0955], [0.0180, 2645, 0.1913], [0.0225, 1945, 0.2228],
+              [0.0270, 1426, 0.2336], [0.0315, 1093, 0.2315], [0.0360, 841, 0.2403],
+              [0.0405, 653, 0.2669], [0.0495, 420, 0.2315], [0.0585, 284, 0.2059],
+              [0.0675, 193, 0.1462], [0.0765, 138, 0.1477], [0.0855, 101, 0.1195],
+              [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
+              [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
+    faults:
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
+      - {mode: bias, value: 0.06}
+      - {mode: stuck, value: 0.5}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}
+      - {mode: noise, sigma: 30, units: raw}
+
+controller:
+  # Stated explicitly [SENS]: Algorithm 1 decides the zone from the nearest reading; its yellow
+  # zone steers with the Webots Braitenberg vehicle on the raw values [brait]:
+  # speed_i = sum_j speed_unit M[j][i] (1 - value_j / value_range), speed_unit = 0.00053429
+  # rad/s and value_range = 2000 for the Khepera III. The add-ons beyond Algorithm 1 are all on
+  # [choice: the controller the built-in robots were tuned with]; the report's ablation shows
+  # which result depends on which of them. addons: [] is the paper's Algorithm 1 exactly.
+  perception: nearest
+  addons: [memory, speed_cap, turn_commit, progress_escape]
+  braitenberg: {speed_unit: 0.00053429, value_range: 2000}
 
 fusion:
   # [SecIV, Exp. IV] and [MODEL]: neighbouring sensors share error, fading with separation.
   # First row of the circulant matrix, diagonal first, C[i,j] = row[(j - i) mod 9]; this is the
   # paper's rho_5 = [0.2, 0.4, 0.6, 0.8, 1.0, 0.8, 0.6, 0.4, 0.2] re-centred on the diagonal.
   # It is positive definite (eigenvalues 0.0566 ... 5.0, [MODEL]), so no repair is needed.
-  # With sigma 0 everywhere it has no effect until a sigma is set.
+  # It correlates the error: terms (sigma, bias) and the correlated noise-fault campaign; the
+  # table's own noise is independent from sensor to sensor.
   correlation: {circulant: [1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8]}
   repair: none
   injection: cholesky    # [SecIV, Exp. IV] E_c = L E with C = L L^T ([MODEL] E11)
@@ -209,8 +371,9 @@ sensitivity:
   samples: 4096          # [choice] Sobol base sample (power of 2); 9 sensors + 1 extra factor
 
 acceptance:
-  # [choice] pre-deployment criteria. With the default perfect sensing the model gives
-  # p_miss = 0, zero collisions and a time overhead of 0.18, so the model criteria pass.
+  # [choice] pre-deployment criteria. The closed-form model sees the error: terms only (sigma
+  # 0 here; the table's own noise is the simulator's), so it gives p_miss = 0, zero
+  # collisions and a time overhead of 0.18, and the model criteria pass.
   # A Khepera mission is only a few metres: the collision limit is per km but judged on a 95 %
   # upper bound, and zero collisions over the 6 km of the shortest mission bounds it at
   # about 0.5/km, so the limit is set at 2 per km (one red-zone entry per 500 m driven).

@@ -9,12 +9,18 @@
 #   [sick]   Webots projects/devices/sick/protos/SickLms291.proto (docs/robots.md)
 #   [MODEL]  docs/model.md (erratum E12, validity domain)
 #   [SIM]    docs/simulator.md
+#   [SENS]   docs/sensors.md (measurement models, fault modes, controller add-ons)
+#   [LMS]    SICK LMS 200/211/221/291 Laser Measurement Systems, Technical Description,
+#            technical data: resolution 10 mm, statistical error (1 sigma) typically 10 mm
+#            (as quoted there for the mm mode at short range; check the revision for the
+#            unit in use)
 #   [choice] an engineering choice made for this spec, with the reason next to it
 schema: safetykit.robot/1
 name: Pioneer 3-AT
 description: >-
   Pioneer 3-AT (Webots model), four-wheel skid steer, with a forward 180-degree Sick LMS 291
-  lidar; the paper's Exp. I setup (20 boxes of 0.6 m in 25 m x 25 m), perfect sensing by default.
+  lidar; the paper's Exp. I setup (20 boxes of 0.6 m in 25 m x 25 m); nominal lidar noise and
+  resolution from the SICK datasheet.
 
 body:
   # [proto] footprint 0.508 m x 0.497 m. Modelled as the circumscribed disc [choice]:
@@ -56,7 +62,23 @@ sensors:
     weight: 1.0          # the only sensor carries all the fusion weight
     # no steering: for lidars the simulator steers with a Gaussian weighting over the beams
     # [SIM], as the Webots sample controller does (sigma = 36 of 180 beams).
-    error: {sigma: 0.0, bias: 0.0}  # perfect sensing by default [choice]
+    # response: statistical error 10 mm (1 sigma) per beam and scan, readings in steps of
+    #   10 mm [LMS]; the error does not grow with range over the few metres that matter here.
+    response: {kind: range_proportional, a: 0.01, b: 0.0, c: 0.0, quantisation: 0.01}
+    error: {sigma: 0.0, bias: 0.0}  # no error beyond the response's noise [choice]
+    faults:  # injected one at a time by the fault campaigns [SENS, choice]
+      - {mode: noise, sigma: 0.5, correlation_time: 1.0}  # persistent, like the Kinect's
+      - {mode: bias, value: 0.5}                          # reads the yellow band b_Y long
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}    # scans lost in bursts
+      - {mode: blind, fraction: 0.3, position: 0.5}       # a dirty window straight ahead
+
+controller:
+  # Stated explicitly [SENS]: Algorithm 1 decides the zone from the nearest reading; the yellow
+  # zone steers with a Gaussian weighting over the beams [SIM]. Every add-on beyond Algorithm 1
+  # is on [choice: the controller the built-in robots were tuned with]; the report's ablation
+  # shows which result depends on which add-on. addons: [] is the paper's Algorithm 1 exactly.
+  perception: nearest
+  addons: [memory, speed_cap, turn_commit, progress_escape]
 
 fusion:
   correlation: independent  # a single sensor: nothing to correlate

@@ -9,12 +9,16 @@
 #   [kinect] Webots projects/devices/microsoft/protos/Kinect.proto (docs/robots.md)
 #   [MODEL]  docs/model.md (erratum E12, validity domain)
 #   [SIM]    docs/simulator.md
+#   [SENS]   docs/sensors.md (measurement models, fault modes, controller add-ons)
+#   [KE12]   K. Khoshelham, S. O. Elberink, "Accuracy and resolution of Kinect depth data for
+#            indoor mapping applications", Sensors 12(2):1437-1454, 2012
 #   [choice] an engineering choice made for this spec, with the reason next to it
 schema: safetykit.robot/1
 name: Pioneer 3-DX
 description: >-
   Pioneer 3-DX (Webots model) with one Microsoft Kinect depth camera looking forward;
-  the paper's Exp. I/II setup (20 boxes of 0.6 m in 25 m x 25 m), perfect sensing by default.
+  the paper's Exp. I/II setup (20 boxes of 0.6 m in 25 m x 25 m); nominal Kinect depth noise
+  growing with the square of the range.
 
 body:
   # [proto] footprint 0.485 m x 0.381 m. The spec takes a disc; we use the circumscribed
@@ -55,7 +59,26 @@ sensors:
     weight: 1.0          # the only sensor carries all the fusion weight
     # no steering: for depth cameras the simulator steers with a Gaussian weighting over the
     # beams [SIM], like the Webots sample controller.
-    error: {sigma: 0.0, bias: 0.0}  # perfect sensing by default [choice]
+    # response: the Kinect's random depth error grows quadratically with range and reaches
+    #   about 4 cm at 5 m [KE12]: sigma(d) = c d^2 with c = 0.04 / 5^2 = 0.0016 per metre,
+    #   drawn per ray and cycle (0.4 mm at 0.5 m, 2.7 mm at the 1.3 m yellow threshold, 2 cm at
+    #   3.5 m). [KE12] also finds the depth resolution coarsening quadratically (about 7 cm at
+    #   5 m); a constant quantisation step cannot express that, so none is set [choice].
+    response: {kind: range_proportional, a: 0.0, b: 0.0, c: 0.0016}
+    error: {sigma: 0.0, bias: 0.0}  # no error beyond the response's noise [choice]
+    faults:  # injected one at a time by the fault campaigns [SENS, choice]
+      - {mode: noise, sigma: 0.5, correlation_time: 1.0}  # Fig. 6's range, persistent
+      - {mode: bias, value: 0.5}                          # reads the yellow band b_Y long
+      - {mode: dropout, p: 0.5, correlation_time: 0.5}    # frames lost in bursts
+      - {mode: blind, fraction: 0.5, position: 0.5}       # the central half of the row
+
+controller:
+  # Stated explicitly [SENS]: Algorithm 1 decides the zone from the nearest reading; the yellow
+  # zone steers with a Gaussian weighting over the beams [SIM]. Every add-on beyond Algorithm 1
+  # is on [choice: the controller the built-in robots were tuned with]; the report's ablation
+  # shows which result depends on which add-on. addons: [] is the paper's Algorithm 1 exactly.
+  perception: nearest
+  addons: [memory, speed_cap, turn_commit, progress_escape]
 
 fusion:
   correlation: independent  # a single sensor: nothing to correlate

@@ -60,18 +60,22 @@ def test_noise_on_every_khepera_sensor_costs_success_and_time():
     """Khepera III, sigma = 0.05 m on all nine IR sensors (correlated, robots/khepera3.yaml).
 
     With 0.05 m errors against a 0.06 m yellow band the readings often fall into the red
-    zone, so Algorithm 1 backs up and detours: the success rate drops by more than 0.1
-    (4 standard errors at 300 episodes) and traversals take longer. These errors are white
-    (``correlation_time`` 0, drawn afresh every 32 ms cycle): a low reading lasts one cycle
-    and only triggers a back-up, so collisions stay at the perfect-sensing level (about 0).
-    A persistent error of the same sigma does the opposite and causes collisions
-    (tests/test_sim_persistence.py).
+    zone, so Algorithm 1 backs up and detours: the success rate drops and traversals take
+    longer. The drop is judged on paired episodes (same worlds), at 3 standard errors of the
+    paired difference (600 episodes). (Before the Khepera III read through its Webots lookup
+    table and steered with the Webots Braitenberg wheel speeds, the drop was above 0.1; the
+    table is flat beyond about 0.15 m, so an error on a far reading now changes nothing and
+    the drop is about 0.07.) These errors are white (``correlation_time`` 0, drawn afresh
+    every 32 ms cycle): a low reading lasts one cycle and only triggers a back-up, so
+    collisions stay at the perfect-sensing level (about 0). A persistent error of the same
+    sigma does the opposite and causes collisions (tests/test_sim_persistence.py).
     """
     spec = load_spec("khepera3")
-    n = 300
+    n = 600
     perfect = simulate(spec, seed=2, episodes=n, missions=(0,), keep_trajectories=0).missions[0]
     noisy = simulate(spec, seed=2, episodes=n, missions=(0,), keep_trajectories=0,
                      sigmas=np.full((n, 9), 0.05)).missions[0]  # fmt: skip
-    assert perfect.success_rate - noisy.success_rate > 0.1
+    drop, se = _mean_and_se(perfect.success.astype(float) - noisy.success.astype(float))
+    assert drop > 3 * se, (drop, se)
     assert noisy.time_mean_s > perfect.time_mean_s
     assert noisy.collisions_mean <= 0.05, noisy.collisions_mean

@@ -130,10 +130,15 @@ def test_clearance_is_the_scene_distance_minus_the_radius():
 
 
 def test_numba_readings_equal_the_numpy_reference():
-    """The compiled kernel's readings equal the numpy reference to 1e-12 m (khepera3)."""
+    """The compiled kernel's readings equal the numpy reference to 1e-12 m: the true ranges,
+    and what the sensors deliver through their measurement models (the Khepera III's
+    lookup table with its noise; metres for the others), with errors in metres and raw units,
+    a stuck sensor and, for ``perception: fused``, the fused distances."""
     pytest.importorskip("numba")
+    from safetykit.sim import instruments
     from safetykit.sim import kernels_numba as kn
-    from safetykit.sim.compiled import pack_params, pack_rays
+    from safetykit.sim import kernels_sensing as ks
+    from safetykit.sim.compiled import pack_params, pack_rays, pack_sensors, pack_tables
 
     for robot in ("khepera3", "pioneer3at", "double3"):
         params = params_from_spec(load_spec(robot))
@@ -144,18 +149,39 @@ def test_numba_readings_equal_the_numpy_reference():
         y = rng.uniform(0.3, params.arena_h - 0.3, 20)
         th = rng.uniform(-math.pi, math.pi, 20)
         ref = sensing.true_ranges(x, y, th, params, batch.circles, batch.boxes)
+        n, r = params.n_sensors, params.n_rays
+        lookup = bool(np.any(params.instruments.lookup))
+        err_m = rng.normal(0.0, 0.01, (20, n))
+        err_raw = rng.normal(0.0, 20.0, (20, n)) if lookup else np.zeros((20, n))
+        z = rng.standard_normal((20, r))
+        override = np.full((20, n), np.nan)
+        override[::3, 0] = params.sensor_far_value[0]
         p, _ = pack_params(params, 0, noisy=False)
-        rays = pack_rays(params)
-        buf = np.empty((params.n_rays, 6))
+        rays, sens = pack_rays(params), pack_sensors(params)
+        lut, ilut = pack_tables(params)
+        buf = np.empty((r, ks.N_BUF))
         cand_c, cand_b = np.empty(64, np.int64), np.empty(64, np.int64)
         counts = np.zeros(2, np.int64)
+        hints = np.zeros((r, 2), np.int64)
+        value, estimate = instruments.deliver(ref, err_m, err_raw, z, None, override, params)
+        _, at_yellow = instruments.deliver(instruments.decision_distance(ref, params), err_m,
+                                           err_raw, z, None, override, params)  # fmt: skip
+        fused = instruments.fused_estimate(ref, at_yellow, params)
         for e in range(20):
             kn._clearance(x[e], y[e], p, batch.circles[e], batch.n_circles[e], batch.boxes[e],
                           batch.n_boxes[e], cand_c, cand_b, counts)  # fmt: skip
-            kn.sense(x[e], y[e], th[e], p, rays, batch.circles[e], batch.n_circles[e],
-                     batch.boxes[e], batch.n_boxes[e], np.zeros(params.n_sensors), False, buf,
-                     cand_c, cand_b, counts)  # fmt: skip
-            np.testing.assert_allclose(buf[:, 0], ref[e], rtol=0, atol=1e-12, err_msg=robot)
+            for flags, read in (([0] * 7, ref[e]), ([1, 1, 1, 1, 1, 0, 0], estimate[e]),
+                                ([1, 1, 1, 1, 1, 0, 1], fused[e])):  # fmt: skip
+                ks.sense(x[e], y[e], th[e], 0, p, rays, sens, lut, ilut, batch.circles[e],
+                         batch.n_circles[e], batch.boxes[e], batch.n_boxes[e], err_m[e],
+                         err_raw[e], z[e], override[e], np.array(flags, np.int64), buf, cand_c,
+                         cand_b, counts, hints)  # fmt: skip
+                np.testing.assert_allclose(buf[:, ks.B_TRUE], ref[e], rtol=0, atol=1e-12,
+                                           err_msg=robot)  # fmt: skip
+                np.testing.assert_allclose(buf[:, ks.B_READ], read, rtol=0, atol=1e-12,
+                                           err_msg=robot)  # fmt: skip
+                if flags[1]:
+                    np.testing.assert_allclose(buf[:, ks.B_VALUE], value[e], rtol=0, atol=1e-9)
 
 
 def test_injected_errors_have_the_spec_correlation():

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from safetykit.results.ablation import FaultModeStudy
 from safetykit.results.analytic import SensorSensitivity
 
 
@@ -338,6 +339,7 @@ class SensitivityResult:
     ranking_rule: str
     stage_s: Mapping[str, float] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    fault_modes: FaultModeStudy | None = None  # fault modes and their ablation (simulator)
 
     def to_dict(self) -> dict[str, Any]:
         primary = self.global_model
@@ -354,6 +356,7 @@ class SensitivityResult:
             "local": [entry.to_dict() for entry in self.local],
             "single_fault": _maybe(self.single_fault),
             "correlated_fault": _maybe(self.correlated_fault),
+            "fault_modes": _maybe(self.fault_modes),
             "agreement": [a.to_dict() for a in self.agreement],
             "ranking_rule": self.ranking_rule,
             "warnings": list(self.warnings),

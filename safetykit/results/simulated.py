@@ -68,7 +68,10 @@ class MissionSimulation:
     not a traversal time); ``None`` if none succeeded. ``collisions_per_km`` divides by the
     *planned* distance ``d * episodes``. The per-episode arrays (``(episodes,)``, not in
     :meth:`to_dict`) feed the criteria's bootstrap and the report's histograms: ``times_s``
-    holds every episode's duration, timeouts at the timeout.
+    holds every episode's duration, timeouts at the timeout. ``blocked_s`` is each episode's
+    time spent pushing against an obstacle [s]: duty cycles whose move was cancelled by
+    contact (the time counts in ``times_s``; contact never enters the safety accounting,
+    which counts red-zone entries).
     """
 
     length_m: float
@@ -90,8 +93,10 @@ class MissionSimulation:
     collisions: np.ndarray
     success: np.ndarray
     travelled_m: np.ndarray
+    blocked_s: np.ndarray | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        blocked = np.zeros(0) if self.blocked_s is None else np.asarray(self.blocked_s, float)
         return {
             "length_m": self.length_m,
             "time_mean_s": self.time_mean_s,
@@ -108,6 +113,9 @@ class MissionSimulation:
             "distance_total_m": self.distance_total_m,
             "min_clearance_m": self.min_clearance_m,
             "timeout_s": self.timeout_s,
+            "blocked_episodes": int(np.count_nonzero(blocked)),
+            "blocked_time_mean_s": float(blocked.mean()) if blocked.size else 0.0,
+            "blocked_time_max_s": float(blocked.max()) if blocked.size else 0.0,
         }
 
 

@@ -1,4 +1,5 @@
-"""Single-fault injection campaigns on the model and the simulator (paper Exp. III and IV).
+"""Fault injection campaigns on the model and the simulator (paper Exp. III and IV), and the
+fault-mode campaigns with their controller ablation (docs/sensors.md).
 
 The faulty sensor gets the top of ``sensitivity.sigma_bounds``, every other sensor is perfect
 (or, correlated, shares the fault through the spec's correlation); the simulator half is
@@ -9,12 +10,19 @@ helpers the sensitivity stage shares: :func:`mission_subset` and :func:`run_simu
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 from scipy import stats
 
 from safetykit import fusion, model
-from safetykit.results import FaultCampaign, FaultEffect
+from safetykit.results import (
+    ConfigurationRanking,
+    FaultCampaign,
+    FaultEffect,
+    FaultModeEffect,
+    FaultModeStudy,
+)
 from safetykit.spec import RobotSpec
 
 
@@ -141,7 +149,7 @@ def fault_campaigns(
     if seed is not None:
         base = run_simulator(mission_subset(single_spec, sim_missions), seed=seed,
                              episodes=episodes, workers=workers, advance=advance)  # fmt: skip
-    campaigns = []
+    campaigns: list[FaultCampaign | None] = []
     for kind, case, reading in (
         ("single", single_spec, readings[0]),
         ("correlated", correlated_spec, readings[1]),
@@ -177,10 +185,205 @@ def fault_campaigns(
                 kind, sigma, reading, episodes if base else None, seed, baseline, tuple(effects)
             )
         )
-    return campaigns[0], campaigns[1]
+    single, correlated = campaigns
+    assert single is not None  # only the correlated campaign is skipped
+    return single, correlated
 
 
 def fault_runs(spec: RobotSpec, fused) -> int:
-    """Simulator runs of :func:`fault_campaigns`: the baseline and one per (campaign, sensor)."""
+    """Simulator runs of :func:`fault_campaigns` (the baseline and one per campaign and
+    sensor) and of :func:`fault_mode_study` (per configuration, a baseline and one per fault)."""
     independent = bool(np.allclose(fused.correlation.matrix, np.eye(len(spec.sensors))))
-    return 1 + len(spec.sensors) * (1 if independent else 2)
+    sigma_runs = 1 + len(spec.sensors) * (1 if independent else 2)
+    configurations = 1 + len(spec.controller.addons)
+    return sigma_runs + configurations * (1 + len(declared_faults(spec)))
+
+
+# ----------------------------------------------------------------------------- fault modes
+#: Rank correlation below which switching an add-on off counts as changing the ranking.
+DEPENDENCE_RHO = 0.7
+#: The effects that may rank the sensors, in order of preference (safety, availability, time).
+MODE_METRICS = ("extra_collisions", "success_loss", "extra_time_s")
+#: Each of these ranks the sensors when some fault moves it measurably (95 % interval above 0)
+#: in some configuration; the time only when neither does.
+RANKED_METRICS = ("extra_collisions", "success_loss")
+METRIC_LABELS = {
+    "extra_collisions": "extra red-zone entries per mission",
+    "success_loss": "loss of success rate",
+    "extra_time_s": "extra mission time (s)",
+}
+
+
+def declared_faults(spec: RobotSpec) -> list[tuple[int, object]]:
+    """``(sensor index, fault)`` for every fault the spec lists; a sensor listing none gets
+    white noise at the top of ``sensitivity.sigma_bounds`` (today's single fault)."""
+    from safetykit.spec.sensors import NoiseFault
+
+    sigma = float(spec.sensitivity.sigma_bounds[1])
+    found: list[tuple[int, object]] = []
+    for i, sensor in enumerate(spec.sensors):
+        listed = sensor.faults or (NoiseFault(mode="noise", sigma=sigma),)
+        found += [(i, f) for f in listed]
+    return found
+
+
+def configurations(spec: RobotSpec) -> list[tuple[str, tuple[str, ...]]]:
+    """``(label, add-ons)``: every declared add-on on, then each one switched off."""
+    on: tuple[str, ...] = tuple(spec.controller.addons)
+    return [("all add-ons", on)] + [(f"without {a}", tuple(x for x in on if x != a)) for a in on]
+
+
+def _effect(sensor, fault, label, mission, length, run, base) -> FaultModeEffect:
+    from safetykit.spec.sensors import fault_label
+
+    dc = np.asarray(run.collisions, float) - np.asarray(base.collisions, float)
+    dt = np.asarray(run.times_s, float) - np.asarray(base.times_s, float)
+    ds = np.asarray(run.success, float) - np.asarray(base.success, float)
+    (mc, cc), (mt, ct), (ms, cs) = _paired(dc), _paired(dt), _paired(ds)
+    blocked = 0.0 if run.blocked_s is None else float(np.mean(run.blocked_s))
+    return FaultModeEffect(sensor, fault_label(fault), fault.mode, label, mission, length,
+                           mc, cc, mt, ct, ms, cs, blocked)  # fmt: skip
+
+
+def _score(effect: FaultModeEffect, metric: str) -> tuple[float, float, float]:
+    """(value, lower, upper 95 % bound) of one effect on a ranking metric (larger = worse)."""
+    if metric == "extra_collisions":
+        return (effect.extra_collisions, *effect.extra_collisions_ci95)
+    if metric == "success_loss":
+        low, high = effect.success_change_ci95
+        return -effect.success_change, -high, -low
+    return (effect.extra_time_s, *effect.extra_time_ci95)
+
+
+def _ranking(label, addons, base, effects, sensors, metric) -> ConfigurationRanking:
+    """Sensors by their worst fault; overlapping 95 % intervals share a rank."""
+    scores, worst, bounds = {}, {}, {}
+    for sensor in sensors:
+        mine = [e for e in effects if e.sensor == sensor]
+        top = max(mine, key=lambda e: _score(e, metric)[0])
+        value, low, high = _score(top, metric)
+        scores[sensor], worst[sensor], bounds[sensor] = value, top.fault, (low, high)
+    order = tuple(sorted(sensors, key=lambda s: -scores[s]))  # stable: ties keep spec order
+    ranks = {s: 1 + sum(bounds[o][0] > bounds[s][1] for o in sensors) for s in sensors}
+    baseline = {
+        "time_s": float(np.mean(base.times_s)),
+        "collisions": float(base.collisions_mean),
+        "success_rate": float(base.success_rate),
+        "blocked_s": 0.0 if base.blocked_s is None else float(np.mean(base.blocked_s)),
+    }
+    resolved = any(bounds[s][0] > 0 for s in sensors)
+    return ConfigurationRanking(label, addons, baseline, order, scores, worst, ranks=ranks,
+                                intervals=bounds, resolved=resolved)  # fmt: skip
+
+
+def _top(r: ConfigurationRanking) -> set[str]:
+    return {s for s, k in r.ranks.items() if k == 1} if r.resolved else set()
+
+
+def _names(found: set[str], sensors: list[str], most: int = 4) -> str:
+    """Sensor names in spec order, at most ``most`` of them ("none resolved" if empty)."""
+    ordered = sorted(found, key=sensors.index)
+    if not ordered:
+        return "none resolved"
+    more = len(ordered) - most
+    return ", ".join(ordered[:most]) + (f" and {more} more" if more > 0 else "")
+
+
+def _dependence(rankings: list[ConfigurationRanking], metric: str) -> tuple[list, str]:
+    """Compare each ablated ranking with the all-add-ons one; the sentence that says so.
+
+    An ablated ranking departs when either is resolved (some fault's interval above 0) and a
+    most harmful sensor of the all-add-ons ranking (rank 1: no other sensor's interval
+    wholly above) is not among the ablated ranking's most harmful (another sensor's interval
+    now lies wholly above it), or the rank correlation of the scores is below
+    :data:`DEPENDENCE_RHO`.
+    """
+    from scipy import stats as _stats
+
+    full = rankings[0]
+    sensors = list(full.order)
+    out, depends = [full], []
+    for r in rankings[1:]:
+        a = np.array([full.scores[s] for s in sensors])
+        b = np.array([r.scores[s] for s in sensors])
+        rho = float(_stats.spearmanr(a, b).statistic) if np.ptp(a) > 0 and np.ptp(b) > 0 else None
+        moved = not _top(full) <= _top(r)  # a most harmful sensor is overtaken
+        low = rho is not None and rho < DEPENDENCE_RHO
+        changed = (full.resolved or r.resolved) and (moved or low)
+        out.append(replace(r, rank_correlation=rho, depends=changed))
+        if changed:
+            top = f"most harmful {_names(_top(r), sensors)}"
+            top += f" instead of {_names(_top(full), sensors)}" if moved else ""
+            corr = "" if rho is None else f", rank correlation {rho:.2f}"
+            depends.append(f"{r.configuration.removeprefix('without ')} ({top}{corr})")
+    what = METRIC_LABELS[metric]
+    lead = _names(_top(full), sensors)
+    if not (full.resolved or any(r.resolved for r in rankings)):
+        text = (
+            f"No fault changes the {what} measurably in any configuration: the ranking "
+            "is not resolved, and nothing can be said about which add-on it depends on."
+        )
+    elif not depends:
+        text = (f"The ranking by {what} (most harmful: {lead}) does not depend on any single "
+                "add-on: switching each off keeps the most harmful sensors and the order "
+                f"(rank correlation >= {DEPENDENCE_RHO:g}).")  # fmt: skip
+    else:
+        text = (f"The ranking by {what} (most harmful: {lead}) depends on: "
+                f"{'; '.join(depends)}.")  # fmt: skip
+    return out, text
+
+
+def fault_mode_study(
+    spec: RobotSpec,
+    *,
+    seed: int | None,
+    episodes: int,
+    workers: int | None = None,
+    advance: Callable[[int], None] | None = None,
+    mission: int = 0,
+) -> FaultModeStudy | None:
+    """Every declared fault alone, under every controller configuration (the ablation).
+
+    For each configuration of :func:`configurations` one fault-free baseline run of the
+    nominal robot and one run per fault of :func:`declared_faults` (``episodes`` each, the
+    same seed: paired worlds and streams), on ``mission``. ``None`` without a seed (no
+    simulator). The sensors are ranked by the worst of their faults on each metric of
+    :data:`RANKED_METRICS` that some fault moves measurably in some configuration (safety:
+    extra red-zone entries; availability: lost successes), else on the extra time; the
+    first ranked metric is the study's ``metric``.
+    """
+    if seed is None:
+        return None
+    from safetykit.sim.campaign import simulate_variants
+    from safetykit.sim.params import params_from_spec
+
+    nominal = params_from_spec(mission_subset(spec, [mission]))
+    faults = declared_faults(spec)
+    configs = configurations(spec)
+    variants = []
+    for _, addons in configs:
+        params = nominal.with_controller(addons=addons)
+        variants += [params] + [params.with_faults([(i, f)]) for i, f in faults]
+    runs = simulate_variants(variants, seed=seed, episodes=episodes, workers=workers,
+                             progress=advance)  # fmt: skip
+    length = float(spec.missions[mission].length_m)
+    per_config, width = [], 1 + len(faults)
+    for k, (label, addons) in enumerate(configs):
+        base, faulty = runs[k * width], runs[k * width + 1 : (k + 1) * width]
+        effects = [_effect(spec.sensor_names[i], f, label, mission, length, run, base)
+                   for (i, f), run in zip(faults, faulty, strict=True)]  # fmt: skip
+        per_config.append((label, addons, base, effects))
+    every = [e for *_, effects in per_config for e in effects]
+    metrics = [m for m in RANKED_METRICS if any(_score(e, m)[1] > 0 for e in every)]
+    rankings, texts = {}, {}
+    for metric in metrics or [MODE_METRICS[-1]]:
+        ranked = [_ranking(label, addons, base, effects, spec.sensor_names, metric)
+                  for label, addons, base, effects in per_config]  # fmt: skip
+        found, texts[metric] = _dependence(ranked, metric)
+        rankings[metric] = tuple(found)
+    metric = next(iter(rankings))
+    return FaultModeStudy(
+        metric=metric, mission=mission, episodes=episodes, seed=seed,
+        configurations=rankings[metric], effects=tuple(every), dependence=texts[metric],
+        threshold=DEPENDENCE_RHO, rankings=rankings, dependences=texts,
+    )  # fmt: skip

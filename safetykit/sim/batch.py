@@ -1,7 +1,7 @@
 """One chunk of episodes: random streams, worlds, and the batched numpy step loop.
 
 Random streams (the reproducibility contract): episode ``i`` of mission ``m`` under seed ``s``
-owns ``SeedSequence([s, m, i])``, spawned into three independent streams:
+owns ``SeedSequence([s, m, i])``, spawned into five independent streams:
 
 - ``world``: start and goal of a random mission, obstacle count, sizes and positions;
 - ``noise``: the sensor errors, drawn in blocks of :data:`BLOCK_STEPS` duty cycles through
@@ -10,9 +10,15 @@ owns ``SeedSequence([s, m, i])``, spawned into three independent streams:
   draws into an AR(1) error whose state carries over from block to block
   (:func:`safetykit.sim.sensing.error_block`), so persistence does not depend on the blocks;
 - ``control``: one uniform number per duty cycle, in the same blocks, used only when the
-  trap escape of Algorithm 1 (line 5) draws a random heading at that step.
+  trap escape of Algorithm 1 (line 5) draws a random heading at that step;
+- ``response``: one standard normal per ray and duty cycle when a measurement model has
+  noise (Webots' relative noise, range-proportional noise; :mod:`safetykit.sim.instruments`);
+- ``fault``: the injected faults' processes (:mod:`safetykit.sim.faultmodes`), drawn only
+  when a fault is injected, the same draws whichever fault it is.
 
-Nothing else is random, so an episode's result depends only on ``(seed, mission, episode)``:
+The first three are the streams of earlier versions (``spawn`` is deterministic per child),
+so adding the others changed no existing draw. Nothing else is random, so an episode's
+result depends only on ``(seed, mission, episode)``:
 not on the batch size, chunk size, worker count or engine. Per-episode sigmas (a sensitivity
 analysis) change the error scale but not the streams: common random numbers across settings.
 """
@@ -25,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from safetykit.sim import control, memory, sensing
+from safetykit.sim import control, instruments, memory, sensing
+from safetykit.sim.faultmodes import FaultState, fault_block, no_return_mask
 from safetykit.sim.params import SimParams
 from safetykit.sim.sensing import TINY
 from safetykit.sim.world import EpisodeWorld, WorldBatch, generate_world, stack_worlds
@@ -83,10 +90,86 @@ class ChunkOutput:
     trajectories: dict
 
 
+def episode_seeds(seed: int, mission: int, episode: int) -> list[np.random.SeedSequence]:
+    """The seed sequences of the ``world``, ``noise``, ``control``, ``response`` and
+    ``fault`` streams of one episode (module docstring)."""
+    return np.random.SeedSequence([seed, mission, episode]).spawn(5)
+
+
 def episode_streams(seed: int, mission: int, episode: int) -> list[np.random.Generator]:
-    """The ``world``, ``noise`` and ``control`` generators of one episode (module docstring)."""
-    children = np.random.SeedSequence([seed, mission, episode]).spawn(3)
-    return [np.random.Generator(np.random.PCG64(c)) for c in children]
+    """The ``world``, ``noise``, ``control``, ``response`` and ``fault`` generators of one
+    episode (module docstring)."""
+    return [np.random.Generator(np.random.PCG64(c)) for c in episode_seeds(seed, mission, episode)]
+
+
+@dataclass(eq=False)
+class EpisodeSensing:
+    """One episode's sensing streams and states, advanced block by block."""
+
+    error: sensing.ErrorStream
+    response: np.random.Generator
+    fault: FaultState
+
+
+@dataclass(eq=False)
+class SensingBlock:
+    """``BLOCK_STEPS`` cycles of every sensing input of a chunk's live episodes.
+
+    ``err_m``, ``err_raw``, ``override``: ``(episodes, steps, sensors)`` additive errors in
+    metres and raw units and stuck or lost values (NaN: none); ``z``: ``(episodes, steps,
+    rays)`` response normals. Each is ``None`` when not needed.
+    """
+
+    err_m: np.ndarray | None
+    err_raw: np.ndarray | None
+    z: np.ndarray | None
+    override: np.ndarray | None
+
+    def at(self, col: int):
+        """The rows of cycle ``col`` of the block: ``(err_m, err_raw, z, override)``."""
+        return tuple(None if a is None else a[:, col] for a in
+                     (self.err_m, self.err_raw, self.z, self.override))  # fmt: skip
+
+    def keep(self, mask: np.ndarray) -> SensingBlock:
+        return SensingBlock(*(None if a is None else a[mask] for a in
+                              (self.err_m, self.err_raw, self.z, self.override)))  # fmt: skip
+
+
+def sensing_block(params: SimParams, streams: list[EpisodeSensing], sigma: np.ndarray,
+                  t0: int, steps: int, draw_noise: bool, z_into=None) -> SensingBlock:  # fmt: skip
+    """The next ``steps`` cycles of sensing inputs for the given episodes (both engines).
+
+    ``sigma`` is ``(episodes, sensors)`` in the sensors' own error units; ``draw_noise``
+    (:func:`noise_needed`) says whether the nominal errors are drawn at all. The response
+    normals are float32 (``(steps, rays)`` per episode and block: half the memory traffic;
+    both engines read the same numbers). ``z_into = (array, rows)`` writes them straight into
+    ``array[rows[k]]`` for the compiled engine instead (the block's ``z`` is then ``None``).
+    """
+    ins = params.instruments
+    err_m = err_raw = z = override = None
+    if draw_noise:
+        errors = sensing.error_block([s.error for s in streams], sigma, params, steps)
+        if np.any(ins.error_raw):
+            err_raw = np.where(ins.error_raw, errors, 0.0)
+            err_m = np.where(ins.error_raw, 0.0, errors)
+        else:
+            err_m = errors
+    if ins.response_noise:
+        if z_into is None:
+            z = np.empty((len(streams), steps, params.n_rays), dtype=np.float32)
+            target, rows = z, range(len(streams))
+        else:
+            target, rows = z_into
+        for k, st in zip(rows, streams, strict=True):
+            st.response.standard_normal(out=target[k], dtype=np.float32)
+    if params.faults:
+        add_m, add_raw, override = fault_block(params, [s.fault for s in streams], t0, steps)
+        err_m = add_m if err_m is None else err_m + add_m
+        if np.any(add_raw != 0.0) or err_raw is not None:
+            err_raw = add_raw if err_raw is None else err_raw + add_raw
+        if np.all(np.isnan(override)):
+            override = None
+    return SensingBlock(err_m, err_raw, z, override)
 
 
 def escape_steps(params: SimParams) -> int:
@@ -117,23 +200,33 @@ def signature_steps(params: SimParams) -> int:
 def prepare(task: ChunkTask):
     """Streams, worlds and sigmas of a chunk.
 
-    Returns ``(worlds, batch, noise_rngs, control_rngs, sigma)``; ``noise_rngs`` holds one
-    :class:`~safetykit.sim.sensing.ErrorStream` per episode (generator and AR state).
+    Returns ``(worlds, batch, sensing_streams, control_rngs, sigma)``: one
+    :class:`EpisodeSensing` per episode (generators and AR states) and ``sigma``
+    ``(episodes, sensors)`` in the sensors' own error units (a ``sigmas`` override is in
+    metres, range-equivalent, and is converted by the table's slope at r_Y for a sensor
+    whose errors are raw).
     """
     worlds: list[EpisodeWorld] = []
-    noise_rngs, control_rngs = [], []
+    streams, control_rngs = [], []
     for i in task.episodes:
-        world_rng, noise_rng, control_rng = episode_streams(task.seed, task.mission, int(i))
+        seqs = episode_seeds(task.seed, task.mission, int(i))
+        world_rng, noise_rng, control_rng, response_rng = (
+            np.random.Generator(np.random.PCG64(c)) for c in seqs[:4]
+        )
         worlds.append(generate_world(task.params, task.mission, world_rng))
-        noise_rngs.append(sensing.ErrorStream(noise_rng))
+        streams.append(EpisodeSensing(sensing.ErrorStream(noise_rng), response_rng,
+                                      FaultState(seqs[4])))  # fmt: skip
         control_rngs.append(control_rng)
     k = len(worlds)
-    sigma = task.sigma if task.sigma is not None else np.tile(task.params.sigma, (k, 1))
-    return worlds, stack_worlds(worlds), noise_rngs, control_rngs, np.asarray(sigma, float)
+    if task.sigma is None:
+        sigma = np.tile(task.params.sigma, (k, 1))
+    else:
+        sigma = np.asarray(task.sigma, float) * task.params.instruments.raw_per_metre
+    return worlds, stack_worlds(worlds), streams, control_rngs, np.asarray(sigma, float)
 
 
 def noise_needed(params: SimParams, sigma: np.ndarray) -> bool:
-    """False when every error is exactly zero (perfect sensing): no errors are drawn then."""
+    """False when every nominal error is exactly zero: no nominal errors are drawn then."""
     return bool(np.any(sigma != 0.0) or np.any(params.bias != 0.0))
 
 
@@ -163,16 +256,39 @@ def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, np.ndarray]
     }  # fmt: skip
 
 
-def step(s: dict, params: SimParams, t: int, errors, uniforms, n_escape: int) -> None:
-    """Advance every episode of the working state ``s`` from step ``t`` to ``t + 1`` (in place).
+def perceive(s: dict, params: SimParams, t: int, inputs):
+    """Ray origins and directions, the controller's distances and the delivered values.
 
-    ``errors`` is ``(episodes, sensors)`` or ``None``; ``uniforms`` is ``(episodes,)``.
+    ``inputs`` is ``(err_m, err_raw, z, override)``, this cycle's rows of a
+    :class:`SensingBlock` (or ``None`` for a noiseless, faultless cycle). Returns
+    ``(ox, oy, ux, uy, reading, value)``, each ``(episodes, rays)``: ``reading`` is the
+    distance the controller uses (the fused one under ``perception: fused``), ``value``
+    what the sensors deliver (raw values for lookup-table sensors).
     """
     x, y, th = s["x"], s["y"], s["th"]
     ox, oy, ux, uy = sensing.ray_origins(x, y, th, params)
-    reading = sensing.measured(
-        sensing.ranges_from(ox, oy, ux, uy, params, s["circles"], s["boxes"]), errors, params
-    )
+    true = sensing.ranges_from(ox, oy, ux, uy, params, s["circles"], s["boxes"])
+    err_m, err_raw, z, override = inputs if inputs is not None else (None,) * 4
+    no_return = no_return_mask(params, t, x.shape[0]) if params.faults else None
+    value, reading = instruments.deliver(true, err_m, err_raw, z, no_return, override, params)
+    if params.perception == "fused":
+        near = instruments.decision_distance(true, params)
+        _, at_yellow = instruments.deliver(near, err_m, err_raw, z, no_return, override, params)
+        reading = instruments.fused_estimate(true, at_yellow, params)
+    return ox, oy, ux, uy, reading, value
+
+
+def step(s: dict, params: SimParams, t: int, inputs, uniforms, n_escape: int) -> None:
+    """Advance every episode of the working state ``s`` from step ``t`` to ``t + 1`` (in place).
+
+    ``inputs`` as in :func:`perceive`; ``uniforms`` is ``(episodes,)``. The add-ons of
+    ``controller.addons`` switch parts on: ``memory`` (the remembered beam and the green
+    ``hold``), ``progress_escape`` (the no-progress trap and a signature that follows the
+    latest red entry); ``speed_cap`` and ``turn_commit`` act in :func:`control.command`.
+    """
+    x, y, th = s["x"], s["y"], s["th"]
+    ox, oy, ux, uy, reading, value = perceive(s, params, t, inputs)
+    wheels = control.webots_wheels(value, params) if params.instruments.webots else None
     rel = reading - params.ray_exit
     beams = [rel, rel] + [
         np.broadcast_to(a, rel.shape) for a in (params.ray_turn, params.ray_front, params.ray_rear)
@@ -186,13 +302,15 @@ def step(s: dict, params: SimParams, t: int, errors, uniforms, n_escape: int) ->
         *extra, hold = memory.memory_beam(s, params, t, (ox, oy, ux, uy, reading))
         beams = [np.concatenate([b, e[:, None]], axis=1) for b, e in zip(beams, extra, strict=True)]
     zone = control.zone_of(beams[0], beams[1], params)
-    # Algorithm 1, line 5: on entering red, a signature far from the stored one replaces it;
-    # one near it (and older than the signature time) is a trap: random heading.
+    # Algorithm 1, line 5: on entering red, the first signature is stored; a red entry near
+    # it (and older than the signature time) is a trap: random heading, and the signature is
+    # updated. With progress_escape, a red entry far from it replaces it too.
     entry = (zone == control.RED) & (s["zone"] != control.RED)
     sig_r = params.gains.signature_radius_frac * (params.radius + params.r_yellow)
     near = s["has_sig"] & (np.hypot(x - s["sig_x"], y - s["sig_y"]) < sig_r)
     trigger = entry & near & (t - s["sig_t"] >= signature_steps(params))
-    store = entry & (~near | trigger)
+    escape = params.has("progress_escape")
+    store = entry & ((~near if escape else ~s["has_sig"]) | trigger)
     s["esc_head"] = np.where(trigger, math.pi * (2.0 * uniforms - 1.0), s["esc_head"])
     s["esc"] = np.where(trigger, n_escape, s["esc"])
     s["sig_x"] = np.where(store, x, s["sig_x"])
@@ -212,19 +330,20 @@ def step(s: dict, params: SimParams, t: int, errors, uniforms, n_escape: int) ->
     backing = s["back"] > 0
     rel, rel_act, turn, front, rear, path = beams
     v, omega, s["dir"] = control.command(
-        rel, rel_act, turn, front, rear, path, zone, err, cos_a, backing, s["dir"], hold, params
-    )
+        rel, rel_act, turn, front, rear, path, zone, err, cos_a, backing, s["dir"], hold, params,
+        wheels,
+    )  # fmt: skip
     s["back"] = np.maximum(s["back"] - 1, 0)
     s["esc"] = np.where(backing, s["esc"], np.maximum(s["esc"] - 1, 0))
-    # No progress toward the waypoint for a while: trapped (the barricade of Sec. IV-B):
-    # backtrack, then a random heading (Algorithm 1, line 5), held longer on each further
-    # trap without progress (``escape_cap``).
+    # progress_escape: no progress toward the waypoint for a while: trapped (the barricade
+    # of Sec. IV-B): backtrack, then a random heading (Algorithm 1, line 5), held longer on
+    # each further trap without progress (``escape_cap``).
     dist = np.hypot(gx - x, gy - y)
     gain = dist < s["best"] - params.gains.progress_frac * (params.radius + params.r_yellow)
     s["best"] = np.where(gain, dist, s["best"])
     s["best_t"] = np.where(gain, t, s["best_t"])
     s["ntrap"] = np.where(gain, 0, s["ntrap"])
-    stuck = t - s["best_t"] >= progress_steps(params)
+    stuck = (t - s["best_t"] >= progress_steps(params)) & escape
     s["back"] = np.where(stuck, backtrack_steps(params), s["back"])
     longer = n_escape * (1 + np.minimum(s["ntrap"], params.gains.escape_cap))
     s["esc"] = np.where(stuck, longer, s["esc"])
@@ -258,7 +377,7 @@ def step(s: dict, params: SimParams, t: int, errors, uniforms, n_escape: int) ->
 def run_numpy(task: ChunkTask) -> ChunkOutput:
     """Simulate one chunk with the batched numpy reference implementation."""
     params = task.params
-    worlds, batch, noise_rngs, control_rngs, sigma = prepare(task)
+    worlds, batch, streams, control_rngs, sigma = prepare(task)
     max_steps = params.max_steps(task.mission)
     n_escape = escape_steps(params)
     draw_noise = noise_needed(params, sigma)
@@ -273,16 +392,12 @@ def run_numpy(task: ChunkTask) -> ChunkOutput:
     while s["id"].size:
         if t % BLOCK_STEPS == 0:
             ids = s["id"]
-            s["noise"] = (
-                sensing.error_block([noise_rngs[i] for i in ids], sigma[ids], params, BLOCK_STEPS)
-                if draw_noise
-                else None
-            )
+            block = sensing_block(params, [streams[i] for i in ids], sigma[ids], t, BLOCK_STEPS,
+                                  draw_noise)  # fmt: skip
             s["unif"] = np.stack([control_rngs[i].random(BLOCK_STEPS) for i in ids])
         col = t % BLOCK_STEPS
         before = s["coll"].copy()
-        errors = None if s["noise"] is None else s["noise"][:, col]
-        step(s, params, t, errors, s["unif"][:, col], n_escape)
+        step(s, params, t, block.at(col), s["unif"][:, col], n_escape)
         t += 1
         for row in np.flatnonzero(np.isin(s["id"], list(record))):
             record[s["id"][row]].append((s["x"][row], s["y"][row], s["coll"][row] > before[row]))
@@ -294,6 +409,7 @@ def run_numpy(task: ChunkTask) -> ChunkOutput:
             out["cont"][ids], out["success"][ids] = s["cont"][fin], success[fin]
             out["travelled"][ids], out["min_clr"][ids] = s["travelled"][fin], s["min_clr"][fin]
             s = {name: (v if v is None else v[~done]) for name, v in s.items()}
+            block = block.keep(~done)
     return ChunkOutput(
         episodes=np.asarray(task.episodes), steps=out["steps"], collisions=out["coll"],
         contacts=out["cont"], success=out["success"], travelled=out["travelled"],

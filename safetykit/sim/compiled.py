@@ -8,16 +8,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from safetykit.sim import batch, sensing
+from safetykit.sim import batch
 from safetykit.sim import kernels_numba as kn
+from safetykit.sim import kernels_sensing as ks
 from safetykit.sim.params import SimParams
 
 
 def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The kernel's float and integer parameter vectors (column constants of the kernel)."""
+    """The kernel's float and integer parameter vectors (column constants of the kernel).
+
+    ``noisy``: the chunk draws nominal errors (:func:`safetykit.sim.batch.noise_needed`).
+    """
     g = params.gains
+    ins = params.instruments
     reach = float(np.max(np.hypot(params.ray_x, params.ray_y) + params.ray_range))
-    p = np.zeros(22)
+    p = np.zeros(kn.N_PARAMS)
     p[kn.P_RADIUS], p[kn.P_TAU] = params.radius, params.tau
     p[kn.P_RRED], p[kn.P_RYEL] = params.r_red, params.r_yellow
     p[kn.P_CRUISE], p[kn.P_VMAX], p[kn.P_AXLE] = (
@@ -39,24 +44,64 @@ def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarra
     p[kn.P_CARVE] = g.carve_frac
     p[kn.P_YHOME] = g.yellow_homing
     p[kn.P_CORR] = params.corridor
-    q = np.zeros(10, dtype=np.int64)
+    p[kn.P_SUNIT], p[kn.P_VRANGE] = params.speed_unit, params.value_range
+    p[kn.P_WHEELR] = params.wheel_radius
+    q = np.zeros(kn.N_QPARAMS, dtype=np.int64)
     q[kn.Q_HOLO], q[kn.Q_MSTRIDE] = int(params.holonomic), params.memory_stride
     q[kn.Q_MSLOTS], q[kn.Q_NESC] = max(g.memory_slots, 1), batch.escape_steps(params)
     q[kn.Q_SIGSTEPS], q[kn.Q_PSTEPS] = batch.signature_steps(params), batch.progress_steps(params)
     q[kn.Q_BSTEPS], q[kn.Q_MAXSTEPS] = batch.backtrack_steps(params), params.max_steps(mission)
-    q[kn.Q_NOISE] = int(noisy)
+    faulty = bool(params.faults)
+    q[kn.Q_NOISE] = int(noisy or faulty)
+    q[kn.Q_SHAPED], q[kn.Q_ZNOISE] = int(ins.shaped), int(ins.response_noise)
+    q[kn.Q_RAW] = int((noisy and bool(np.any(ins.error_raw))) or _raw_faults(params))
+    q[kn.Q_OVERRIDE] = int(any(f.mode in ("stuck", "dropout") for f in params.faults))
+    q[kn.Q_BLIND] = int(any(f.mode == "blind" for f in params.faults))
+    q[kn.Q_FUSED] = int(params.perception == "fused")
     q[kn.Q_ESCCAP] = g.escape_cap
+    q[kn.Q_WEBOTS] = int(ins.webots)
+    q[kn.Q_CAP], q[kn.Q_COMMIT] = int(params.has("speed_cap")), int(params.has("turn_commit"))
+    q[kn.Q_ESCAPE] = int(params.has("progress_escape"))
     return p, q
 
 
+def _raw_faults(params: SimParams) -> bool:
+    return any(getattr(f.fault, "units", "m") == "raw" for f in params.faults)
+
+
 def pack_rays(params: SimParams) -> np.ndarray:
-    """``(rays, 13)``: mount x, y, angle, range, sensor, exit, turn, front, rear, side, outer,
-    cos(angle), sin(angle)."""
+    """``(rays, N_RAY_COLS)`` in the order of the ``R_*`` constants of
+    :mod:`safetykit.sim.kernels_sensing`: mount x, y, angle, range, sensor, exit, turn, front,
+    rear, side, outer, cos(angle), sin(angle), then the measurement model (lookup flag, noise
+    a, b, c, quantisation, min range, table start and rows, no-return value and sign, output
+    range, Webots wheel weights) and the blind-sector flag and window."""
+    ins = params.instruments
+    blind, blind_start, blind_end = params.blind
     cols = (params.ray_x, params.ray_y, params.ray_angle, params.ray_range, params.ray_sensor,
             params.ray_exit, params.ray_turn, params.ray_front, params.ray_rear,
             params.ray_side, params.ray_outer, np.cos(params.ray_angle),
-            np.sin(params.ray_angle))  # fmt: skip
-    return np.ascontiguousarray(np.stack([np.asarray(c, float) for c in cols], axis=1))
+            np.sin(params.ray_angle), ins.lookup, ins.noise_a, ins.noise_b, ins.noise_c,
+            ins.quant, ins.min_range, ins.lut_start, ins.lut_n, ins.far_value, ins.far_sign,
+            ins.out_lo, ins.out_hi, ins.webots_l, ins.webots_r, blind, blind_start,
+            blind_end)  # fmt: skip
+    rays = np.stack([np.asarray(c, float) for c in cols], axis=1)
+    assert rays.shape[1] == ks.N_RAY_COLS
+    return np.ascontiguousarray(rays)
+
+
+def pack_sensors(params: SimParams) -> np.ndarray:
+    """``(sensors, 3)``: normalised fusion weight, first ray, ray count."""
+    return np.ascontiguousarray(np.stack(
+        [params.fused_weights, params.sensor_ray_start, params.sensor_ray_count], axis=1
+    ).astype(float))  # fmt: skip
+
+
+def pack_tables(params: SimParams) -> tuple[np.ndarray, np.ndarray]:
+    """The lookup rows and their inverse, at least two rows each (the kernel's types)."""
+    ins = params.instruments
+    lut = ins.lut if ins.lut.shape[0] else np.zeros((2, 5))
+    ilut = ins.ilut if ins.ilut.shape[0] else np.zeros((2, 3))
+    return np.ascontiguousarray(lut), np.ascontiguousarray(ilut)
 
 
 def _initial(params: SimParams, world_batch) -> tuple[np.ndarray, np.ndarray]:
@@ -73,10 +118,11 @@ def _initial(params: SimParams, world_batch) -> tuple[np.ndarray, np.ndarray]:
 def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
     """Simulate one chunk with the compiled kernel (same results as the numpy reference)."""
     params = task.params
-    worlds, wb, noise_rngs, control_rngs, sigma = batch.prepare(task)
+    worlds, wb, streams, control_rngs, sigma = batch.prepare(task)
     noisy = batch.noise_needed(params, sigma)
     p, q = pack_params(params, task.mission, noisy)
-    rays = pack_rays(params)
+    rays, sens = pack_rays(params), pack_sensors(params)
+    lut, ilut = pack_tables(params)
     fs, ist = _initial(params, wb)
     e, k_steps = fs.shape[0], batch.BLOCK_STEPS
     mem = np.full((e, 4 * max(params.gains.memory_slots, 1), 3), 1.0e9)
@@ -86,21 +132,34 @@ def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
     rec_slot[rec_ids] = np.arange(len(rec_ids))
     paths = {j: [fs[j : j + 1, [kn.X, kn.Y]].copy()] for j in rec_ids}
     hits = {j: [np.zeros(1, bool)] for j in rec_ids}
-    noise = np.zeros((e, k_steps, params.n_sensors))
+    n = params.n_sensors
+    inputs = {
+        "err_m": (kn.Q_NOISE, n, 0.0), "err_raw": (kn.Q_RAW, n, 0.0),
+        "override": (kn.Q_OVERRIDE, n, np.nan),
+    }  # fmt: skip
+    arrays = {name: np.full((e, k_steps if q[flag] else 1, width), fill)
+              for name, (flag, width, fill) in inputs.items()}  # fmt: skip
+    z = np.zeros((e, k_steps if q[kn.Q_ZNOISE] else 1, params.n_rays), dtype=np.float32)
     t0 = 0
     while not ist[:, kn.DONE].all():
         live = np.flatnonzero(ist[:, kn.DONE] == 0)
-        if noisy:
-            live_rngs = [noise_rngs[i] for i in live]
-            noise[live] = sensing.error_block(live_rngs, sigma[live], params, k_steps)
+        block = batch.sensing_block(params, [streams[i] for i in live], sigma[live], t0, k_steps,
+                                    noisy, z_into=(z, live))  # fmt: skip
+        for name in inputs:
+            found = getattr(block, name)
+            if found is not None:
+                arrays[name][live] = found
+            elif q[inputs[name][0]]:
+                arrays[name][live] = inputs[name][2]
         unif = np.zeros((e, k_steps))
         unif[live] = np.stack([control_rngs[i].random(k_steps) for i in live])
         before = ist[:, kn.STEPS].copy()
         rec_xy = np.zeros((len(rec_ids), k_steps, 2))
         rec_hit = np.zeros((len(rec_ids), k_steps), dtype=np.bool_)
         kn.run_block(t0, k_steps, fs, ist, mem, wb.circles, wb.n_circles, wb.boxes, wb.n_boxes,
-                     wb.waypoints, wb.n_waypoints, noise, unif, rays, p, q, rec_slot, rec_xy,
-                     rec_hit)  # fmt: skip
+                     wb.waypoints, wb.n_waypoints, arrays["err_m"], arrays["err_raw"],
+                     z, arrays["override"], unif, rays, sens, lut, ilut, p, q,
+                     rec_slot, rec_xy, rec_hit)  # fmt: skip
         for j in rec_ids:
             n = int(ist[j, kn.STEPS] - before[j])
             paths[j].append(rec_xy[rec_slot[j], :n])

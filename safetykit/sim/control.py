@@ -1,41 +1,42 @@
-"""The zone controller of Algorithm 1 and the drive kinematics (numpy reference).
+"""The zone controller of Algorithm 1, its add-ons, and the drive kinematics (numpy reference).
 
-Per duty cycle, from the *measured* readings relative to the body outline
+What the spec declares (``controller``, docs/sensors.md): the perception rule and the
+add-ons beyond Algorithm 1, each a switch (``SimParams.has``). Per duty cycle, from the
+controller's distance estimates relative to the body outline
 (``rel = reading - exit distance of the beam``):
 
 - zone: red if any ``rel < r_R``, yellow if any ``rel < r_Y``, else green (Alg. 1, SENSE);
+  under ``perception: fused`` the readings carry the weighted fused error
+  (:func:`safetykit.sim.instruments.fused_estimate`);
 - green: turn toward the next waypoint, ``omega = k_h * err`` with the heading error
   ``err = sin alpha`` (alpha the angle to the waypoint; +-1 when it is behind), and move
   forward at cruise speed, scaled by ``max(cos alpha, 0)`` so the robot turns on the spot
   toward a waypoint behind it (Alg. 1, line 3). The sine form needs no arctangent, so the
   numpy and compiled engines compute it bit for bit alike;
-- yellow: Braitenberg avoidance (Alg. 1, line 4). Each beam has an activation
-  ``a = clip((r_Y - rel) / b_Y, 0, 1)``, 0 at the yellow edge and 1 at the red edge (the metric
-  analogue of Webots' ``value / 2000``, which grows as the obstacle nears). The turn signal is
-  ``S = sum_j turn_j a_j`` with ``turn_j`` from the steering weights (``M_left - M_right``,
-  normalised) or, for lidar and depth beams, a Gaussian over the beam angle pointing away from
-  the beam's side. With an obstacle in the path ahead the robot turns by at least that
-  beam's activation, in a direction committed when the obstacle appeared (the goal's side on
-  a tie, as for a head-on obstacle where ``S ~ 0``); with nothing ahead it turns by ``S``
-  plus the green turn toward the waypoint where that does not turn it toward the obstacle.
-  Speeds are capped so that nothing seen is approached faster than the robot can turn away:
-  forward motion stops ``brake_margin * b_Y`` above r_R (:func:`avoidance`). The yellow
-  speed is otherwise the cruise speed, like Webots' Braitenberg vehicle.
-- red: back up (Alg. 1, "Move backward"), still turning away, no faster than the rear
-  readings allow; the signature (Alg. 1 line 5) and trap logic live in
-  :mod:`safetykit.sim.batch`.
+- yellow: the Braitenberg vehicle (Alg. 1, line 4) on what the sensors deliver: for
+  lookup-table sensors with steering weights, Webots' wheel speeds on the raw values
+  (:func:`webots_wheels`); for metre-valued beams the activation
+  ``a = clip((r_Y - rel) / b_Y, 0, 1)`` (0 at the yellow edge, 1 at the red edge) and the turn
+  ``w_max S``, ``S = sum_j turn_j a_j`` with ``turn_j`` from the steering weights
+  (``M_left - M_right``, normalised) or, for lidar and depth beams, a Gaussian over the beam
+  angle pointing away from the beam's side, at the cruise speed;
+- red: move straight backward (Alg. 1, "Move backward"); the signature (Alg. 1 line 5) lives
+  in :mod:`safetykit.sim.batch`.
 
-Decisions where Algorithm 1 is silent (all documented in :class:`~safetykit.sim.params.
-ControllerGains`): single-ray infrared sensors leave blind sectors of 27-52 deg between beams,
-where a box corner reads up to 40 % farther than it is, and a 57 deg depth camera cannot see
-an obstacle it is passing. The controller therefore keeps a short memory of *measured* hit
-points (:mod:`safetykit.sim.memory`), offered as one more beam; in green it does not turn
-toward a remembered obstacle abeam (``hold``). A robot that makes no progress toward its
-waypoint for a while counts as barricaded (Sec. IV-B) and takes a random heading, as
-Algorithm 1 does on a recurring red zone, held longer on each further trap until it gets
-closer (``escape_cap``). An obstacle counts as in the path only within ``r_R`` plus a share
-of the band of the swept corridor (``corridor_frac``), so a gap the body passes without
-entering the red zone does not make it turn away.
+The add-ons (all on by default, the controller the built-in robots were tuned with):
+``turn_commit`` (:func:`committed_turn`: with an obstacle in the path ahead the robot turns
+by at least that beam's activation, in a direction committed when the obstacle appeared;
+with nothing ahead it adds the green turn toward the waypoint where that does not turn it
+toward the obstacle; it keeps turning while backing out of red), ``speed_cap``
+(:func:`speed_caps`: nothing seen is approached faster than the robot can turn away), and
+in :mod:`safetykit.sim.batch` ``memory`` (:mod:`safetykit.sim.memory`: measured hit points
+offered as one more beam, for the blind sectors between single-ray sensors and beside a
+forward camera; in green the robot does not turn toward a remembered obstacle abeam,
+``hold``) and ``progress_escape`` (a robot without progress toward its waypoint counts as
+barricaded, Sec. IV-B, and takes a random heading, held longer on each further trap). An
+obstacle counts as in the path only within ``r_R`` plus a share of the band of the swept
+corridor (``corridor_frac``), so a gap the body passes without entering the red zone does not
+make it turn away. The gains are in :class:`~safetykit.sim.params.ControllerGains`.
 
 Differential drive: wheel speeds ``v -+ omega b / 2`` clipped to +-max_speed, then back to
 ``(v, omega)``. Holonomic: speed and turn rate limited independently (no wheel coupling).
@@ -79,53 +80,47 @@ def green_command(err, cos_a, hold, params) -> tuple[np.ndarray, np.ndarray]:
     return v, np.where(held, 0.0, omega)
 
 
-def avoidance(rel, rel_act, turn, front, rear, path, err, turn_dir, hold, params):
-    """Braitenberg avoidance shared by the yellow and red zones.
-
-    Parameters
-    ----------
-    rel, rel_act
-        ``(episodes, beams)`` outline-relative readings [m] (the rays, then the memory beam):
-        distances, which cap the speeds, and the readings that drive the activation.
-    turn, front, rear
-        ``(episodes, beams)`` or ``(beams,)``: Braitenberg turn weight (positive = left),
-        frontal factor ``max(cos phi, 0)`` and rear factor ``max(-cos phi, 0)`` [-].
-    path
-        ``(episodes, beams)``: 1 where the beam's hit point lies ahead inside the corridor the
-        body sweeps, widened by r_R and a share of the band (lateral offset below
-        :attr:`~safetykit.sim.params.SimParams.corridor`), else 0.
-    err
-        ``(episodes,)`` heading error to the waypoint (:func:`heading_error`); breaks
-        head-on ties and steers toward the waypoint when nothing is ahead.
-    turn_dir
-        ``(episodes,)`` committed turn direction (+1 left, -1 right, 0 none yet).
-    hold
-        ``(episodes,)`` side of a remembered obstacle abeam (see :func:`green_command`).
-
-    Returns
-    -------
-    omega, v_ahead, v_back, turn_dir
-        ``(episodes,)``: Braitenberg turn rate [rad/s]; the largest safe forward and backward
-        speeds [m/s]: for every beam at most ``gap / (factor * T_turn)`` with
-        ``gap = rel - r_R - brake_margin * b_Y`` and ``T_turn`` the time to turn a quarter
-        circle, so the robot never closes on what it sees faster than it can turn away;
-        the (possibly new) committed direction.
-
-    Notes
-    -----
-    With something ahead (an activated beam in the path corridor) the turn's size is
-    ``max(|S|, frontal)``
-    and its direction the sign of ``S`` (the goal's side on a tie) when the obstacle first
-    appears ahead, then kept while anything is ahead: the commitment stops the left-right
-    dithering of a Braitenberg vehicle between two obstacles, where ``S`` changes sign from
-    one cycle to the next. With nothing ahead the turn is the Braitenberg ``S`` plus the
-    green zone's turn toward the waypoint, unless that turn is toward the obstacle (against
-    ``S``, or toward a remembered obstacle abeam): the robot slides along an obstacle toward
-    its goal instead of following it away.
-    """
+def activation(rel_act, params) -> np.ndarray:
+    """Metric Braitenberg activation ``clip((r_Y - rel) / b_Y, 0, 1)`` per beam [-]."""
     band = params.r_yellow - params.r_red
-    act = np.clip((params.r_yellow - rel_act) / band, 0.0, 1.0)
-    signal = np.cumsum(act * turn, axis=1)[:, -1]  # sequential, as the compiled loop
+    return np.clip((params.r_yellow - rel_act) / band, 0.0, 1.0)
+
+
+def webots_wheels(value: np.ndarray, params) -> tuple[np.ndarray, np.ndarray]:
+    """Webots' Braitenberg wheel speeds from the delivered raw values [rad/s].
+
+    ``speed_i = sum_j speed_unit M[j][i] (1 - value_j / value_range)`` over the steered
+    lookup-table rays (Webots braitenberg.c; values unclipped), summed ray by ray.
+    ``value`` is ``(episodes, rays)``; returns the left and right ``(episodes,)``.
+    """
+    ins = params.instruments
+    scaled = 1.0 - value / params.value_range
+    left = np.cumsum((params.speed_unit * ins.webots_l) * scaled, axis=1)[:, -1]
+    right = np.cumsum((params.speed_unit * ins.webots_r) * scaled, axis=1)[:, -1]
+    return left, right
+
+
+def braitenberg_motion(wheels, params) -> tuple[np.ndarray | float, np.ndarray | float]:
+    """Forward speed [m/s] and turn rate [rad/s] of the Webots wheel speeds ``(left, right)``
+    [rad/s], or the metric form's cruise speed and no turn when ``wheels`` is None."""
+    if wheels is None:
+        return params.cruise_speed * params.gains.yellow_speed_frac, 0.0
+    left, right = wheels[0] * params.wheel_radius, wheels[1] * params.wheel_radius
+    return 0.5 * (left + right), (right - left) / params.axle_track
+
+
+def committed_turn(act, signal, path, err, turn_dir, hold, params):
+    """The ``turn_commit`` add-on's turn rate [rad/s] and committed direction.
+
+    With something ahead (an activated beam in the path corridor) the turn's size is
+    ``max(|S|, frontal)`` and its direction the sign of ``S`` (the goal's side on a tie) when
+    the obstacle first appears ahead, then kept while anything is ahead: the commitment stops
+    the left-right dithering of a Braitenberg vehicle between two obstacles, where ``S``
+    changes sign from one cycle to the next. With nothing ahead the turn is the Braitenberg
+    ``S`` plus the green zone's turn toward the waypoint, unless that turn is toward the
+    obstacle (against ``S``, or toward a remembered obstacle abeam): the robot slides along an
+    obstacle toward its goal instead of following it away.
+    """
     frontal = (act * path).max(axis=1)
     tie = np.where(err < 0.0, -1.0, 1.0)
     side = np.where(signal > 0.0, 1.0, np.where(signal < 0.0, -1.0, tie))
@@ -136,9 +131,20 @@ def avoidance(rel, rel_act, turn, front, rear, path, err, turn_dir, hold, params
     homing = params.gains.yellow_homing * np.clip(params.gains.heading_gain * err, -w, w)
     homing = np.where((homing * signal < 0.0) | (homing * hold > 0.0), 0.0, homing)
     omega = np.where(ahead, w * np.clip(turn_dir * size, -1.0, 1.0), w * signal + homing)
-    omega = np.clip(omega, -w, w)
+    return np.clip(omega, -w, w), turn_dir
+
+
+def speed_caps(rel, front, rear, params) -> tuple[np.ndarray, np.ndarray]:
+    """The ``speed_cap`` add-on: largest safe forward and backward speeds [m/s].
+
+    For every beam at most ``gap / (factor * T_turn)`` with ``gap = rel - r_R - brake_margin
+    * b_Y`` and ``T_turn`` the time to turn a quarter circle, so the robot never closes on
+    what it sees faster than it can turn away (forward motion stops ``brake_margin * b_Y``
+    above r_R).
+    """
+    band = params.r_yellow - params.r_red
     gap = np.maximum(rel - params.r_red - params.gains.brake_margin * band, 0.0)
-    return omega, _speed_cap(gap, front, params), _speed_cap(gap, rear, params), turn_dir
+    return _speed_cap(gap, front, params), _speed_cap(gap, rear, params)
 
 
 def _speed_cap(gap, factor, params) -> np.ndarray:
@@ -160,23 +166,60 @@ def limit(v: np.ndarray, omega: np.ndarray, params) -> tuple[np.ndarray, np.ndar
 
 
 def command(
-    rel, rel_act, turn, front, rear, path, zone, err, cos_a, backing, turn_dir, hold, params
-):
+    rel, rel_act, turn, front, rear, path, zone, err, cos_a, backing, turn_dir, hold, params,
+    wheels=None,
+):  # fmt: skip
     """Commanded and limited ``(v, omega)`` and the committed turn direction, per episode.
 
-    ``backing`` ``(episodes,)`` marks a trap escape's backtrack (straight back, whatever the
-    zone); ``hold`` as in :func:`green_command`; the other arguments are as in
-    :func:`avoidance`. Green clears the commitment.
+    Algorithm 1 (no add-ons): green aligns with the waypoint and drives
+    (:func:`green_command`); yellow applies the Braitenberg vehicle: the Webots wheel speeds
+    ``wheels`` (raw-valued sensors) plus the metric turn ``w_max S`` at the cruise speed;
+    red moves straight backward at ``backup_speed_frac`` of the cruise speed. The add-ons:
+    ``turn_commit`` replaces the yellow turn by :func:`committed_turn` (on
+    ``S + omega_webots / w_max``) and keeps turning while backing out of red; ``speed_cap``
+    caps both speeds by :func:`speed_caps`. ``backing`` ``(episodes,)`` marks a
+    ``progress_escape`` backtrack (straight back, whatever the zone); ``hold`` as in
+    :func:`green_command`. Green clears the commitment.
+
+    Parameters
+    ----------
+    rel, rel_act
+        ``(episodes, beams)`` outline-relative readings [m] (the rays, then the memory beam):
+        distances, which cap the speeds, and the readings that drive the activation.
+    turn, front, rear
+        ``(episodes, beams)`` or ``(beams,)``: metric Braitenberg turn weight (positive =
+        left), frontal factor ``max(cos phi, 0)`` and rear factor ``max(-cos phi, 0)`` [-].
+    path
+        ``(episodes, beams)``: 1 where the beam's hit point lies ahead inside the corridor the
+        body sweeps, widened by r_R and a share of the band, else 0.
+    err, cos_a
+        ``(episodes,)`` heading error to the target (:func:`heading_error`) and the cosine of
+        the angle to it.
+    turn_dir
+        ``(episodes,)`` committed turn direction (+1 left, -1 right, 0 none yet).
+    wheels
+        Webots wheel speeds ``(left, right)`` [rad/s] (:func:`webots_wheels`) or None.
     """
     gv, gw = green_command(err, cos_a, hold, params)
-    aw, ahead, behind, turn_dir = avoidance(
-        rel, rel_act, turn, front, rear, path, err, turn_dir, hold, params
-    )
+    act = activation(rel_act, params)
+    signal = np.cumsum(act * turn, axis=1)[:, -1]  # sequential, as the compiled loop
+    yellow_v, webots_w = braitenberg_motion(wheels, params)
+    w = params.max_turn_rate
+    if params.has("turn_commit"):
+        aw, turn_dir = committed_turn(act, signal + webots_w / w, path, err, turn_dir, hold,
+                                      params)  # fmt: skip
+        red_w = aw
+    else:
+        aw, turn_dir, red_w = np.clip(w * signal, -w, w) + webots_w, np.zeros_like(err), 0.0
+    back_speed = params.gains.backup_speed_frac * params.cruise_speed
+    if params.has("speed_cap"):
+        ahead, behind = speed_caps(rel, front, rear, params)
+        yv, back = np.minimum(yellow_v, ahead), -np.minimum(back_speed, behind)
+    else:
+        yv, back = yellow_v + np.zeros_like(err), -back_speed + np.zeros_like(err)
     turn_dir = np.where(zone == GREEN, 0, turn_dir)
-    yv = np.minimum(params.cruise_speed * params.gains.yellow_speed_frac, ahead)
-    back = -np.minimum(params.gains.backup_speed_frac * params.cruise_speed, behind)
     v = np.where(zone == GREEN, gv, np.where(zone == YELLOW, yv, back))
-    omega = np.where(zone == GREEN, gw, aw)
+    omega = np.where(zone == GREEN, gw, np.where(zone == YELLOW, aw, red_w))
     v, omega = np.where(backing, back, v), np.where(backing, 0.0, omega)
     return (*limit(v, omega, params), turn_dir)
 

@@ -41,13 +41,42 @@ CI_METHOD = (
 _CI_KEY = 2**31 - 1
 
 
+#: Shown (log and the assessment's warnings) when the compiled engine could not load.
+NUMPY_FALLBACK_WARNING = (
+    "the compiled simulator engine (numba) could not be loaded, so the numpy reference engine "
+    "ran instead: about 30x slower (same results); install numba (`pip install numba`)"
+)
+_default_engine: str | None = None  # decided once per process by default_engine()
+
+
 def numba_available() -> bool:
-    """True when numba can be imported (the optional ``fast`` extra)."""
+    """True when numba can be imported (a core dependency)."""
     try:
         import numba  # noqa: F401
     except ImportError:
         return False
     return True
+
+
+def default_engine() -> str:
+    """``numba`` when the compiled kernel imports and compiles here, else ``numpy``.
+
+    Decided once per process; the fallback is logged once as a warning (the pipeline also
+    adds :data:`NUMPY_FALLBACK_WARNING` to the assessment, which the CLI prints).
+    """
+    global _default_engine
+    if _default_engine is None:
+        reason = None if numba_available() else "numba is not installed"
+        if reason is None:
+            try:
+                _warm_up("numba")
+            except Exception as exc:  # numba's compile errors share no base class outside numba
+                first = (str(exc).splitlines() or [""])[0][:200]
+                reason = f"its kernel failed to compile ({type(exc).__name__}: {first})"
+        _default_engine = "numba" if reason is None else "numpy"
+        if reason is not None:
+            log.warning("%s; %s", NUMPY_FALLBACK_WARNING, reason)
+    return _default_engine
 
 
 def simulate(
@@ -93,7 +122,8 @@ def simulate(
     chunk_episodes
         Episodes per chunk (speed only; results do not depend on it).
     params
-        Pre-resolved parameters (e.g. changed controller gains); default from ``spec``.
+        Pre-resolved parameters (e.g. changed controller gains, ``with_controller`` for an
+        ablation, ``with_faults`` for injected faults); default from ``spec``.
     missions
         Indices of the missions to simulate (default all); the result lists them in order.
 
@@ -105,7 +135,7 @@ def simulate(
     """
     start = time.perf_counter()
     params = params or params_from_spec(spec)
-    engine = engine or ("numba" if numba_available() else "numpy")
+    engine = engine or default_engine()
     if engine not in CHUNK_EPISODES:
         raise DomainError(f"unknown simulation engine {engine!r}; use 'numba' or 'numpy'")
     n = _episode_count(params, episodes, sigmas)
@@ -210,6 +240,7 @@ def _summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed
         contacts_total=int(contacts.sum()), min_clearance_m=float(clearance.min()),
         timeout_s=params.max_steps(mission) * params.tau, times_s=times,
         collisions=collisions, success=success, travelled_m=travelled,
+        blocked_s=contacts * params.tau,
     )  # fmt: skip
 
 

@@ -18,7 +18,17 @@ import numpy as np
 from numba import njit
 
 from safetykit.sim import kernels_sensing
-from safetykit.sim.kernels_sensing import TINY, _clearance, sense
+from safetykit.sim.kernels_sensing import (
+    B_VALUE,
+    N_BUF,
+    N_RAY_COLS,
+    R_WL,
+    R_WR,
+    TINY,
+    _clearance,
+    sense,
+    sense_plain,
+)
 
 # Float state columns.
 X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR = range(11)
@@ -29,18 +39,23 @@ N_ISTATE = 14
 # Float parameters.
 (P_RADIUS, P_TAU, P_RRED, P_RYEL, P_CRUISE, P_VMAX, P_AXLE, P_WMAX, P_HGAIN, P_YFRAC,
  P_BRAKE, P_BFRAC, P_SIGR, P_GOALTOL, P_TTURN, P_W, P_H, P_REACH, P_PEPS, P_CARVE,
- P_YHOME, P_CORR) = range(22)  # fmt: skip
+ P_YHOME, P_CORR, P_SUNIT, P_VRANGE, P_WHEELR) = range(25)  # fmt: skip
+N_PARAMS = 25
 # The geometry kernels read a few of these columns by their own constants.
-if (P_RADIUS, P_W, P_H, P_REACH) != (
+if (P_RADIUS, P_RYEL, P_W, P_H, P_REACH) != (
     kernels_sensing.P_RADIUS,
+    kernels_sensing.P_RYEL,
     kernels_sensing.P_W,
     kernels_sensing.P_H,
     kernels_sensing.P_REACH,
 ):  # pragma: no cover - a guard against editing one list and not the other
     raise ImportError("kernels_sensing parameter columns are out of date")
 # Integer parameters.
+# Q_NOISE .. Q_FUSED are the sensing flags of kernels_sensing.sense, in its order.
 (Q_HOLO, Q_MSTRIDE, Q_MSLOTS, Q_NESC, Q_SIGSTEPS, Q_PSTEPS, Q_BSTEPS, Q_MAXSTEPS,
- Q_NOISE, Q_ESCCAP) = range(10)  # fmt: skip
+ Q_NOISE, Q_SHAPED, Q_ZNOISE, Q_RAW, Q_OVERRIDE, Q_BLIND, Q_FUSED, Q_ESCCAP, Q_WEBOTS,
+ Q_CAP, Q_COMMIT, Q_ESCAPE) = range(20)  # fmt: skip
+N_QPARAMS = 20
 
 GREEN, YELLOW, RED = 0, 1, 2
 
@@ -96,9 +111,11 @@ def _cap(gap, factor, t_turn, cap):
 
 
 @njit(cache=True)
-def _command(zone, err, cos_a, backing, signal, frontal, ahead, behind, turn_dir, hold, p):
+def _command(zone, err, cos_a, backing, signal, frontal, ahead, behind, turn_dir, hold, yv_base,
+             webots_w, p, q):  # fmt: skip
     """Commanded (v, omega) and committed turn direction, as :func:`control.command`."""
     wmax = p[P_WMAX]
+    back_speed = p[P_BFRAC] * p[P_CRUISE]
     if zone == GREEN:
         omega = min(max(p[P_HGAIN] * err, -wmax), wmax)
         v = p[P_CRUISE] * max(cos_a, 0.0)
@@ -106,24 +123,33 @@ def _command(zone, err, cos_a, backing, signal, frontal, ahead, behind, turn_dir
             v, omega = p[P_CRUISE] * p[P_YFRAC], 0.0
         turn_dir = 0.0
     else:
-        tie = -1.0 if err < 0.0 else 1.0
-        side = 1.0 if signal > 0.0 else (-1.0 if signal < 0.0 else tie)
-        if frontal > 0.0:
-            if turn_dir == 0.0:
-                turn_dir = side
-            omega = wmax * min(max(turn_dir * max(abs(signal), frontal), -1.0), 1.0)
+        if q[Q_COMMIT] != 0:
+            total = signal + webots_w / wmax
+            tie = -1.0 if err < 0.0 else 1.0
+            side = 1.0 if total > 0.0 else (-1.0 if total < 0.0 else tie)
+            if frontal > 0.0:
+                if turn_dir == 0.0:
+                    turn_dir = side
+                omega = wmax * min(max(turn_dir * max(abs(total), frontal), -1.0), 1.0)
+            else:
+                turn_dir = 0.0
+                homing = p[P_YHOME] * min(max(p[P_HGAIN] * err, -wmax), wmax)
+                if homing * total < 0.0 or homing * hold > 0.0:
+                    homing = 0.0
+                omega = wmax * total + homing
+            omega = min(max(omega, -wmax), wmax)
+            red_omega = omega
         else:
             turn_dir = 0.0
-            homing = p[P_YHOME] * min(max(p[P_HGAIN] * err, -wmax), wmax)
-            if homing * signal < 0.0 or homing * hold > 0.0:
-                homing = 0.0
-            omega = min(max(wmax * signal + homing, -wmax), wmax)
+            omega = min(max(wmax * signal, -wmax), wmax) + webots_w
+            red_omega = 0.0
         if zone == YELLOW:
-            v = min(p[P_CRUISE] * p[P_YFRAC], ahead)
+            v = min(yv_base, ahead) if q[Q_CAP] != 0 else yv_base
         else:
-            v = -min(p[P_BFRAC] * p[P_CRUISE], behind)
+            v = -min(back_speed, behind) if q[Q_CAP] != 0 else -back_speed
+            omega = red_omega
     if backing:
-        v = -min(p[P_BFRAC] * p[P_CRUISE], behind)
+        v = -min(back_speed, behind) if q[Q_CAP] != 0 else -back_speed
         omega = 0.0
     return v, omega, turn_dir
 
@@ -140,22 +166,26 @@ def _limit(v, omega, p, holonomic):
 
 
 @njit(cache=True)
-def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoints, n_wp, noise,
-              unif, rays, p, q, rec_slot, rec_xy, rec_hit):  # fmt: skip
+def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoints, n_wp, err_m,
+              err_raw, z, override, unif, rays, sens, lut, ilut, p, q, rec_slot, rec_xy,
+              rec_hit):  # fmt: skip
     """Advance every unfinished episode by up to ``n_steps`` duty cycles from step ``t0``.
 
     ``fs`` ``(episodes, N_FSTATE)`` and ``ist`` ``(episodes, N_ISTATE)`` are the state (see
-    the column constants), ``mem`` ``(episodes, slots, 3)`` the obstacle memory, ``noise``
-    ``(episodes, n_steps, sensors)`` the errors (unused unless ``q[Q_NOISE]``), ``unif``
-    ``(episodes, n_steps)``; ``p``, ``q`` the float and integer parameters. Episodes with
-    ``rec_slot >= 0`` write their positions to ``rec_xy[slot, k]`` and collisions to
+    the column constants), ``mem`` ``(episodes, slots, 3)`` the obstacle memory; ``err_m``,
+    ``err_raw``, ``override`` ``(episodes, n_steps, sensors)`` and ``z`` ``(episodes, n_steps,
+    rays)`` (float32) the sensing inputs of :class:`safetykit.sim.batch.SensingBlock` (each
+    read only when its flag in ``q`` is set; an unused one may have a single step); ``unif``
+    ``(episodes, n_steps)``; ``rays``, ``sens``, ``lut``, ``ilut`` as in
+    :func:`kernels_sensing.sense`; ``p``, ``q`` the float and integer parameters. Episodes
+    with ``rec_slot >= 0`` write their positions to ``rec_xy[slot, k]`` and collisions to
     ``rec_hit[slot, k]``. Everything is updated in place.
     """
     n_rays = rays.shape[0]
-    band = p[P_RYEL] - p[P_RRED]
-    reach_mem = p[P_RYEL] + band
-    stride, slots = q[Q_MSTRIDE], q[Q_MSLOTS]
-    buf = np.empty((n_rays, 6))
+    buf = np.empty((n_rays, N_BUF))
+    hints = np.zeros((n_rays, 2), np.int64)
+    flags = q[Q_NOISE : Q_FUSED + 1].copy()
+    m_on, raw_on, z_on, o_on = q[Q_NOISE] != 0, q[Q_RAW] != 0, q[Q_ZNOISE] != 0, q[Q_OVERRIDE] != 0
     cand_c = np.empty(max(circles.shape[1], 1), np.int64)
     cand_b = np.empty(max(boxes.shape[1], 1), np.int64)
     counts = np.zeros(2, np.int64)
@@ -166,9 +196,15 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
                    cand_b, counts)  # fmt: skip
         for k in range(n_steps):
             t = t0 + k
-            _one_step(e, k, t, fs, ist, mem, circles[e], n_circ[e], boxes[e], n_box[e],
-                      waypoints[e], n_wp[e], noise[e, k], unif[e, k], rays, p, q, buf, cand_c,
-                      cand_b, counts, band, reach_mem, stride, slots)  # fmt: skip
+            # At most 30 arguments and no expressions in the call: beyond that CPython passes
+            # them as one tuple (CALL_FUNCTION_EX), which numba builds and unpacks every step.
+            k_m, k_raw, k_z, k_o = (k if m_on else 0), (k if raw_on else 0), (k if z_on else 0), (
+                k if o_on else 0)  # fmt: skip
+            em_row, er_row, z_row, o_row = err_m[e, k_m], err_raw[e, k_raw], z[e, k_z], override[
+                e, k_o]  # fmt: skip
+            _one_step(e, t, fs, ist, mem, circles[e], n_circ[e], boxes[e], n_box[e],
+                      waypoints[e], n_wp[e], em_row, er_row, z_row, o_row, flags, unif[e, k],
+                      rays, sens, lut, ilut, p, q, buf, cand_c, cand_b, counts, hints)  # fmt: skip
             slot = rec_slot[e]
             if slot >= 0:
                 rec_xy[slot, k, 0] = fs[e, X]
@@ -180,13 +216,30 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
                 break
 
 
-@njit(cache=True)
-def _one_step(e, k, t, fs, ist, mem, circ, nc, box, nb, wps, nw, noise_row, u, rays, p, q, buf,
-              cand_c, cand_b, counts, band, reach_mem, stride, slots):  # fmt: skip
+@njit(cache=True, inline="always")
+def _one_step(e, t, fs, ist, mem, circ, nc, box, nb, wps, nw, em_row, er_row, z_row, o_row,
+              flags, u, rays, sens, lut, ilut, p, q, buf, cand_c, cand_b, counts,
+              hints):  # fmt: skip
     """One duty cycle of one episode (the order of :func:`safetykit.sim.batch.step`)."""
+    band = p[P_RYEL] - p[P_RRED]
+    stride, slots = q[Q_MSTRIDE], q[Q_MSLOTS]
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
-    sense(x, y, th, p, rays, circ, nc, box, nb, noise_row, q[Q_NOISE] != 0, buf, cand_c, cand_b,
-          counts)  # fmt: skip
+    if q[Q_SHAPED] or q[Q_RAW] or q[Q_OVERRIDE] or q[Q_BLIND]:
+        sense(x, y, th, t, p, rays, sens, lut, ilut, circ, nc, box, nb, em_row, er_row, z_row,
+              o_row, flags, buf, cand_c, cand_b, counts, hints)  # fmt: skip
+    else:
+        sense_plain(x, y, th, p, rays, sens, circ, nc, box, nb, em_row, q[Q_NOISE] != 0,
+                    q[Q_FUSED] != 0, buf, cand_c, cand_b, counts)  # fmt: skip
+    # Webots' Braitenberg wheel speeds from the delivered raw values (control.webots_wheels).
+    yv_base, webots_w = p[P_CRUISE] * p[P_YFRAC], 0.0
+    if q[Q_WEBOTS] != 0:
+        wl, wr = 0.0, 0.0
+        for j in range(rays.shape[0]):
+            scaled = 1.0 - buf[j, B_VALUE] / p[P_VRANGE]
+            wl += p[P_SUNIT] * rays[j, R_WL] * scaled
+            wr += p[P_SUNIT] * rays[j, R_WR] * scaled
+        left, right = wl * p[P_WHEELR], wr * p[P_WHEELR]
+        yv_base, webots_w = 0.5 * (left + right), (right - left) / p[P_AXLE]
     r_red, r_yel, t_turn, brake = p[P_RRED], p[P_RYEL], p[P_TTURN], p[P_BRAKE] * band
     corridor = p[P_CORR]
     min_rel, min_act = np.inf, np.inf
@@ -265,22 +318,26 @@ def _one_step(e, k, t, fs, ist, mem, circ, nc, box, nb, wps, nw, noise_row, u, r
         ahead = _cap(gap, front, t_turn, ahead)
         behind = _cap(gap, max(-cos_phi, 0.0), t_turn, behind)
     zone = RED if min_rel < r_red else (YELLOW if min_act < r_yel else GREEN)
-    _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, u, fs, ist, circ, nc,
-                        box, nb, wps, nw, p, q, cand_c, cand_b, counts)  # fmt: skip
+    _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_base, webots_w, u,
+                        fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b,
+                        counts)  # fmt: skip
 
 
-@njit(cache=True)
-def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, u, fs, ist, circ, nc,
-                        box, nb, wps, nw, p, q, cand_c, cand_b, counts):  # fmt: skip
+@njit(cache=True, inline="always")
+def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_base, webots_w, u,
+                        fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b,
+                        counts):  # fmt: skip
     """Signature and trap logic, command, motion and events of one duty cycle."""
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
+    escape = q[Q_ESCAPE] != 0
     entry = zone == RED and ist[e, ZONE] != RED
     near = ist[e, HASSIG] != 0 and math.hypot(x - fs[e, SIGX], y - fs[e, SIGY]) < p[P_SIGR]
     trigger = entry and near and (t - ist[e, SIGT] >= q[Q_SIGSTEPS])
     if trigger:
         fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
         ist[e, ESC] = q[Q_NESC]
-    if entry and (not near or trigger):
+    fresh = (not near) if escape else ist[e, HASSIG] == 0
+    if entry and (fresh or trigger):
         fs[e, SIGX], fs[e, SIGY], ist[e, SIGT], ist[e, HASSIG] = x, y, t, 1
     ist[e, ZONE] = zone
     w = ist[e, WP]
@@ -295,7 +352,7 @@ def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, u, fs,
     err = sin_a if cos_a >= 0.0 else (1.0 if sin_a >= 0.0 else -1.0)
     backing = ist[e, BACK] > 0
     v, omega, fs[e, TDIR] = _command(zone, err, cos_a, backing, signal, frontal, ahead, behind,
-                                     fs[e, TDIR], hold, p)  # fmt: skip
+                                     fs[e, TDIR], hold, yv_base, webots_w, p, q)  # fmt: skip
     v, omega = _limit(v, omega, p, q[Q_HOLO] != 0)
     ist[e, BACK] = max(ist[e, BACK] - 1, 0)
     if not backing:
@@ -304,7 +361,7 @@ def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, u, fs,
     if dist < fs[e, BEST] - p[P_PEPS]:
         fs[e, BEST], ist[e, BESTT] = dist, t
         ist[e, NTRAP] = 0
-    if t - ist[e, BESTT] >= q[Q_PSTEPS]:
+    if escape and t - ist[e, BESTT] >= q[Q_PSTEPS]:
         ist[e, BACK], ist[e, ESC] = q[Q_BSTEPS], q[Q_NESC] * (1 + min(ist[e, NTRAP], q[Q_ESCCAP]))
         ist[e, NTRAP] += 1
         fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
@@ -346,9 +403,11 @@ def compile_seconds() -> float:
     fs = np.zeros((1, N_FSTATE))
     ist = np.zeros((1, N_ISTATE), np.int64)
     ist[0, DONE] = 1
+    one = np.zeros((1, 1, 1))
     run_block(0, 1, fs, ist, np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), np.zeros(1, np.int64),
               np.zeros((1, 1, 4)), np.zeros(1, np.int64), np.zeros((1, 2, 2)),
-              np.ones(1, np.int64), np.zeros((1, 1, 1)), np.zeros((1, 1)), np.zeros((1, 13)),
-              np.zeros(22), np.zeros(10, np.int64), np.full(1, -1, np.int64),
+              np.ones(1, np.int64), one, one, one.astype(np.float32), one, np.zeros((1, 1)),
+              np.zeros((1, N_RAY_COLS)), np.zeros((1, 3)), np.zeros((2, 5)), np.zeros((2, 3)),
+              np.zeros(N_PARAMS), np.zeros(N_QPARAMS, np.int64), np.full(1, -1, np.int64),
               np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_))  # fmt: skip
     return time.perf_counter() - start

@@ -10,13 +10,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
-#: Extra clearance of a random start or goal from the walls, on top of body radius + r_Y [m]
-#: (the margin the built-in specs' comments rely on).
-WALL_MARGIN_EXTRA = 0.3
+from safetykit.errors import DomainError
+from safetykit.sim.faultmodes import ActiveFault, blind_mask, check_faults
+from safetykit.sim.instruments import Instruments, pack_instruments
+from safetykit.spec import geometry
+from safetykit.spec.sensors import ADDONS
+from safetykit.spec.sensors import exit_distance as sensor_exit_distance
 
 
 @dataclass(frozen=True)
@@ -170,7 +174,17 @@ class SimParams:
     missions: tuple[MissionPlan, ...]
     episodes: int
     max_time_factor: float
+    instruments: Instruments  # per-ray measurement models (safetykit.sim.instruments)
+    sensor_ray_start: np.ndarray  # (sensors,) first ray of each sensor
+    sensor_ray_count: np.ndarray  # (sensors,) rays of each sensor
+    fused_weights: np.ndarray  # (sensors,) normalised fusion weights [-]
+    perception: str  # "nearest" or "fused" (controller.perception)
+    addons: tuple[str, ...]  # controller.addons, canonical order
+    speed_unit: float  # Webots Braitenberg speed unit [rad/s]; 0 when not used
+    value_range: float  # Webots Braitenberg value range [raw]; 1 when not used
+    wheel_radius: float  # [m]
     gains: ControllerGains = field(default_factory=ControllerGains)
+    faults: tuple[ActiveFault, ...] = ()  # injected faults (safetykit.sim.faultmodes)
 
     @property
     def n_sensors(self) -> int:
@@ -187,9 +201,9 @@ class SimParams:
 
     @property
     def memory_stride(self) -> int:
-        """Duty cycles per memory slot (0: no memory)."""
+        """Duty cycles per memory slot (0: no memory, also when the add-on is off)."""
         g = self.gains
-        if g.memory_horizon_frac <= 0 or g.memory_slots <= 0:
+        if "memory" not in self.addons or g.memory_horizon_frac <= 0 or g.memory_slots <= 0:
             return 0
         horizon = g.memory_horizon_frac * (self.radius + self.r_yellow) / self.cruise_speed
         return max(1, int(math.ceil(horizon / self.tau / g.memory_slots)))
@@ -212,8 +226,9 @@ class SimParams:
 
     @property
     def wall_margin(self) -> float:
-        """Clearance of random starts and goals from the walls [m]."""
-        return self.radius + self.r_yellow + WALL_MARGIN_EXTRA
+        """Clearance of random starts and goals from the walls, and of obstacles from every
+        mission point [m]: the spec's own check (:func:`safetykit.spec.geometry.wall_margin`)."""
+        return geometry.wall_margin(self.radius, self.r_yellow)
 
     @property
     def ar_coefficient(self) -> np.ndarray:
@@ -223,11 +238,50 @@ class SimParams:
 
     @property
     def perfect_sensing(self) -> bool:
-        return not (np.any(self.sigma != 0.0) or np.any(self.bias != 0.0))
+        """No nominal error, no response noise and no injected fault."""
+        errors = np.any(self.sigma != 0.0) or np.any(self.bias != 0.0)
+        return not (errors or self.instruments.response_noise or self.faults)
+
+    def has(self, addon: str) -> bool:
+        """The controller uses this add-on (``controller.addons``)."""
+        return addon in self.addons
+
+    @property
+    def sensor_far_value(self) -> np.ndarray:
+        """``(sensors,)`` what a no return delivers (the value at the maximum range)."""
+        return self.instruments.far_value[self.sensor_ray_start]
+
+    @cached_property
+    def blind(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-ray blind flag and window (steps) of the active blind faults."""
+        return blind_mask(self)
 
     def with_gains(self, **changes: Any) -> SimParams:
         """A copy with some controller gains changed (for tuning studies)."""
         return replace(self, gains=replace(self.gains, **changes))
+
+    def with_controller(
+        self, *, perception: str | None = None, addons: tuple[str, ...] | None = None
+    ) -> SimParams:
+        """A copy with another perception rule or set of add-ons (an ablation)."""
+        unknown = set(addons or ()) - set(ADDONS)
+        if unknown:
+            raise DomainError(f"unknown add-on(s) {sorted(unknown)}; known: {list(ADDONS)}")
+        if perception not in (None, "nearest", "fused"):
+            raise DomainError(f"unknown perception {perception!r}; use 'nearest' or 'fused'")
+        return replace(
+            self,
+            perception=perception or self.perception,
+            addons=self.addons if addons is None else tuple(a for a in ADDONS if a in addons),
+        )
+
+    def with_faults(self, faults) -> SimParams:
+        """A copy with these faults injected: ``(sensor index, spec fault)`` pairs or
+        :class:`~safetykit.sim.faultmodes.ActiveFault` (docs/sensors.md, "Fault modes")."""
+        active = tuple(f if isinstance(f, ActiveFault) else ActiveFault(int(f[0]), f[1])
+                       for f in faults)  # fmt: skip
+        check_faults(active, self.n_sensors)
+        return replace(self, faults=active)
 
     def max_steps(self, mission: int) -> int:
         """Timeout in duty cycles: ``max_time_factor * d / v / tau``, rounded up."""
@@ -254,12 +308,7 @@ def exit_distance(mx: float, my: float, angle: float, radius: float) -> float:
     Subtracting it from a reading gives the distance from the outline, which is what the zone
     radii are measured from. Zero for a mount on or outside the outline.
     """
-    ux, uy = math.cos(angle), math.sin(angle)
-    c = mx * mx + my * my - radius * radius
-    if c >= 0.0:
-        return 0.0
-    b = mx * ux + my * uy
-    return -b + math.sqrt(b * b - c)
+    return sensor_exit_distance(mx, my, angle, radius)
 
 
 def _turn_weights(spec, angles: np.ndarray, ray_sensor: np.ndarray, gains) -> np.ndarray:
@@ -271,11 +320,17 @@ def _turn_weights(spec, angles: np.ndarray, ray_sensor: np.ndarray, gains) -> np
     Without steering weights: a Gaussian over the beam angle, sign away from the beam side.
     """
     turn = np.zeros(angles.shape[0])
-    diffs = [abs(s.steering[0] - s.steering[1]) for s in spec.sensors if s.steering is not None]
+    webots = spec.controller.braitenberg is not None
+    steered = [s for s in spec.sensors if s.steering is not None]
+    if webots:  # lookup-table sensors then steer through Webots' wheel speeds instead
+        steered = [s for s in steered if s.response.kind != "lookup_table"]
+    diffs = [abs(s.steering[0] - s.steering[1]) for s in steered]
     scale = max(diffs) if diffs and max(diffs) > 0 else 1.0
     for j, sensor_index in enumerate(ray_sensor):
         sensor = spec.sensors[int(sensor_index)]
-        if sensor.steering is not None:
+        if webots and sensor.steering is not None and sensor.response.kind == "lookup_table":
+            turn[j] = 0.0
+        elif sensor.steering is not None:
             turn[j] = (sensor.steering[0] - sensor.steering[1]) / scale
         else:
             phi = math.atan2(math.sin(angles[j]), math.cos(angles[j]))
@@ -292,7 +347,7 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
     The correlation matrix comes from :func:`safetykit.fusion.resolve` (validated and, if the
     spec asks, repaired there).
     """
-    from safetykit.fusion import resolve
+    from safetykit.fusion import normalised_weights, resolve
 
     gains = gains or ControllerGains()
     xs, ys, angles, ranges, owner = [], [], [], [], []
@@ -314,6 +369,8 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
         ]
     )
     axle = body.axle_track if body.axle_track is not None else 2.0 * body.radius
+    controller = spec.controller
+    webots = controller.braitenberg
     obstacles = spec.environment.obstacles
     missions = tuple(
         MissionPlan(
@@ -342,8 +399,9 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
         ray_rear=np.maximum(-np.cos(ray_angle), 0.0),
         ray_side=(np.arctan2(np.sin(ray_angle), np.cos(ray_angle)) < 0.0).astype(np.int64),
         ray_outer=np.abs(np.arctan2(np.sin(ray_angle), np.cos(ray_angle))),
-        bias=spec.biases,
-        sigma=spec.sigmas,
+        # In each sensor's own error units (metres, or raw for `units: raw`).
+        bias=np.array([s.error.bias for s in spec.sensors], dtype=float),
+        sigma=np.array([s.error.sigma for s in spec.sensors], dtype=float),
         correlation=np.asarray(resolve(spec).correlation.matrix, dtype=float),
         injection=spec.fusion.injection,
         correlation_time=np.array([s.error.correlation_time for s in spec.sensors], dtype=float),
@@ -358,5 +416,14 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
         missions=missions,
         episodes=spec.simulation.episodes,
         max_time_factor=spec.simulation.max_time_factor,
+        instruments=pack_instruments(spec, ray_sensor, body.radius),
+        sensor_ray_start=np.cumsum([0] + [s.rays for s in spec.sensors])[:-1].astype(np.int64),
+        sensor_ray_count=np.array([s.rays for s in spec.sensors], dtype=np.int64),
+        fused_weights=normalised_weights(spec.weights)[0],
+        perception=controller.perception,
+        addons=controller.addons,
+        speed_unit=0.0 if webots is None else webots.speed_unit,
+        value_range=1.0 if webots is None else webots.value_range,
+        wheel_radius=body.wheel_radius if body.wheel_radius is not None else body.radius,
         gains=gains,
     )

@@ -25,15 +25,74 @@ from pydantic import (
 )
 
 from safetykit.errors import SpecError
-from safetykit.spec import keypaths
+from safetykit.spec import geometry, keypaths
+from safetykit.spec import sensors as instruments
 
 SPEC_SCHEMA = "safetykit.robot/1"
 METRICS = ("collisions_per_km", "time_overhead", "p_miss", "success_rate")
 
-Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-Positive = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
-NonNegative = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0)]
+
+# Physical ranges (docs/spec-reference.md). Every number of a spec has one, so that no value
+# that validates can overflow, underflow or exhaust the model or the simulator (1e300 obstacles
+# per m^2, a speed of 1e-300 m/s, weights of 1e308 summing to inf).
+MIN_LENGTH = 1e-3
+"""Shortest length of a spec [m]: a millimetre, below what a proximity sensor resolves."""
+MAX_LENGTH = 1e4
+"""Longest length of a spec [m]: 10 km, far beyond any site, and far below the simulator's
+padding coordinate (1e9 m), so that float arithmetic on positions keeps millimetres exact."""
+MIN_SPEED, MAX_SPEED = 1e-3, 100.0
+"""Speeds [m/s]: from 1 mm/s (slower than that, a mission's timeout is astronomically many
+duty cycles) to 100 m/s (faster than any ground robot)."""
+MAX_WEIGHT = 1e6
+"""Largest raw fusion weight (before normalisation) [-]; the sum of 256 such weights, and its
+square, stay far from overflow."""
+MIN_WEIGHT = 1e-6
+"""Smallest positive raw fusion weight [-]: with a few weights this small alone, squares in the
+fused variance would underflow to 0 / 0. A weight may also be exactly 0 (sensor not fused)."""
+MAX_STEERING = 1e9
+"""Largest magnitude of a Braitenberg steering weight [-] (the Webots Khepera III controller
+uses up to 7e4); differences of two stay finite."""
+MIN_CLUSTERING_K, MAX_CLUSTERING_K = 0.05, 1e6
+"""Gamma shape of obstacle clustering [-]. Below 0.05 the simulator's gamma cell weights
+underflow to exactly 0 (half of all draws at k = 1e-3), so a one-cell arena has no cell to put
+an obstacle in; above 1e6 the count variance factor 1 + 1/k differs from Poisson's 1 by less
+than 1e-6 (use null), and the gamma draws lose precision."""
+MAX_DENSITY = 1e4
+"""Largest obstacle density [1/m^2]: one per square centimetre. The cross-field checks then
+bound it by what fits side by side and by the count the world generator places
+(safetykit.spec.geometry)."""
+MAX_LIMIT = 1e6
+"""Largest acceptance limit [metric unit]: a million collisions per km (one per mm) or a time
+overhead of a million is no limit at all."""
+
+# Finite floats (ints accepted, bools not) within their ranges. Steering weights and the bounds
+# of a sensitivity factor (each bound is checked against its field when the factor is used):
+Bounded = Annotated[
+    float, Field(strict=True, allow_inf_nan=False, ge=-MAX_STEERING, le=MAX_STEERING)
+]
 Probability = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, lt=1)]
+Length = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=MIN_LENGTH, le=MAX_LENGTH)]
+Coordinate = Annotated[
+    float, Field(strict=True, allow_inf_nan=False, ge=-MAX_LENGTH, le=MAX_LENGTH)
+]
+Speed = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=MIN_SPEED, le=MAX_SPEED)]
+ErrorSize = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=MAX_LENGTH)]
+# Up to about 11.6 days: longer than any mission, so effectively a constant error.
+CorrelationTime = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1e6)]
+Angle = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-360, le=360)]
+FieldOfView = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=360)]
+Weight = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=MAX_WEIGHT)]
+Density = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=MAX_DENSITY)]
+Spread = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, lt=1)]
+ClusteringK = Annotated[
+    float,
+    Field(strict=True, allow_inf_nan=False, ge=MIN_CLUSTERING_K, le=MAX_CLUSTERING_K),
+]
+# Above 1 so a robot on a free path can arrive; 1000 times the free-path time is no limit.
+TimeFactor = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=1, le=1000)]
+Limit = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=MAX_LIMIT)]
+# From 0.1 ms (a 10 kHz loop, faster than any mobile robot's avoidance) to 10 s.
+DutyCycle = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=1e-4, le=10)]
 Name = Annotated[str, Field(strict=True, min_length=1, max_length=200)]
 
 
@@ -44,12 +103,34 @@ class _Frozen(BaseModel):
 class Body(_Frozen):
     """Disc footprint and drive of the robot [m, m/s]."""
 
-    radius: Positive
-    drive: Literal["differential", "holonomic"] = "differential"
-    wheel_radius: Positive | None = None
-    axle_track: Positive | None = None
-    max_speed: Positive
-    cruise_speed: Positive
+    radius: Length = Field(
+        description="[m] Body radius of the disc footprint: the disc that encloses the robot; "
+        "the zones are measured from its outline.",
+        examples=[0.064, 0.308],
+    )
+    drive: Literal["differential", "holonomic"] = Field(
+        default="differential",
+        description="[-] Drive kind: `differential` (two driven wheels, turns by their speed "
+        "difference) or `holonomic` (moves in any direction).",
+    )
+    wheel_radius: Length | None = Field(
+        default=None,
+        description="[m] Radius of the driven wheels; required for a differential drive.",
+        examples=[0.0212],
+    )
+    axle_track: Length | None = Field(
+        default=None,
+        description="[m] Distance between the two driven wheels; required for a differential "
+        "drive, at most the footprint's diameter. Sets the largest turn rate 2 v_max / track.",
+        examples=[0.0916],
+    )
+    max_speed: Speed = Field(
+        description="[m/s] Largest forward speed of the drive.", examples=[0.3]
+    )
+    cruise_speed: Speed = Field(
+        description="[m/s] Forward speed on a free path, v in the model; at most max_speed.",
+        examples=[0.21],
+    )
 
     @model_validator(mode="after")
     def _speeds(self) -> Body:
@@ -63,8 +144,16 @@ class Body(_Frozen):
 class Zones(_Frozen):
     """Red and yellow zone radii measured from the body outline [m]."""
 
-    red: Positive
-    yellow: Positive
+    red: Length = Field(
+        description="[m] Red zone r_R from the body outline: an obstacle this close counts as "
+        "a collision.",
+        examples=[0.026],
+    )
+    yellow: Length = Field(
+        description="[m] Yellow zone r_Y from the body outline, larger than red: an obstacle "
+        "this close makes the controller avoid it.",
+        examples=[0.086],
+    )
 
     @model_validator(mode="after")
     def _order(self) -> Zones:
@@ -82,25 +171,104 @@ class SensorError(_Frozen):
     usually persistent: a dirty or misaligned sensor reads long for seconds, not for 32 ms.
     """
 
-    sigma: NonNegative = 0.0
-    bias: Finite = 0.0
-    correlation_time: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1e6)] = 0.0
+    sigma: ErrorSize = Field(
+        default=0.0,
+        description="[m] Standard deviation of the reading error; 0 = noise-free.",
+        examples=[0.0, 0.02],
+    )
+    bias: Coordinate = Field(
+        default=0.0,
+        description="[m] Mean of the reading error (positive reads long).",
+        examples=[0.0],
+    )
+    correlation_time: CorrelationTime = Field(
+        default=0.0,
+        description="[s] Time constant of the error's first-order autoregressive persistence; "
+        "0 = white noise, drawn afresh every duty cycle.",
+        examples=[0.0, 1.0],
+    )
+    units: Literal["m", "raw"] = Field(
+        default="m",
+        description="[-] Units of sigma and bias: m (range-equivalent, added to the distance) "
+        "or raw (added to a lookup-table sensor's raw value; docs/sensors.md).",
+    )
 
 
 class Sensor(_Frozen):
     """One proximity sensor: mount pose, beam, fusion weight, steering and error."""
 
-    name: Name
-    kind: Name = "infrared"
-    x: Finite = 0.0
-    y: Finite = 0.0
-    heading_deg: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-360, le=360)] = 0.0
-    range: Positive
-    fov_deg: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=360)] = 0.0
-    rays: Annotated[int, Field(strict=True, ge=1, le=4096)] = 1
-    weight: NonNegative
-    steering: tuple[Finite, Finite] | None = None
-    error: SensorError = SensorError()
+    name: Name = Field(
+        description="[-] Unique name of the sensor; the sensor's order is its index in "
+        "fusion.correlation.",
+        examples=["ds0", "lidar"],
+    )
+    kind: Name = Field(
+        default="infrared",
+        description="[-] Kind of sensor, free text shown in the report.",
+        examples=["infrared", "sonar", "lidar", "depth_camera"],
+    )
+    x: Coordinate = Field(
+        default=0.0,
+        description="[m] Mount point, forward of the body centre (robot frame); the mount must "
+        "lie on the body, within 10 % of the radius outside the outline.",
+        examples=[-0.0404],
+    )
+    y: Coordinate = Field(
+        default=0.0,
+        description="[m] Mount point, left of the body centre (robot frame).",
+        examples=[0.0496],
+    )
+    heading_deg: Angle = Field(
+        default=0.0,
+        description="[deg] Beam axis: 0 = forward, counter-clockwise positive.",
+        examples=[129.2],
+    )
+    range: Length = Field(
+        description="[m] Largest distance the sensor reads, from its mount; must exceed the "
+        "yellow zone.",
+        examples=[0.5, 80.0],
+    )
+    fov_deg: FieldOfView = Field(
+        default=0.0,
+        description="[deg] Field of view; 0 = a single ray, else `rays` beams spread over it.",
+        examples=[0.0, 180.0],
+    )
+    # At most 4096 rays per sensor: a 360-degree scan at 0.09 degrees, finer than any lidar.
+    rays: Annotated[int, Field(strict=True, ge=1, le=4096)] = Field(
+        default=1, description="[-] Number of beams over the field of view.", examples=[1, 91]
+    )
+    weight: Weight = Field(
+        description="[-] Fusion weight w_i before normalisation: 0 (not fused) or from 1e-6 "
+        "to 1e6; the weights must not all be 0.",
+        examples=[0.016, 1.0],
+    )
+    steering: tuple[Bounded, Bounded] | None = Field(
+        default=None,
+        description="[-] Braitenberg (left, right) wheel weights of the reading; default: a "
+        "Gaussian weighting over the beam angle.",
+        examples=[[-5000, -5000]],
+    )
+    error: SensorError = Field(
+        default=SensorError(), description="[m] Reading error N(bias, sigma^2) and its persistence."
+    )
+    response: instruments.Response = Field(
+        default=instruments.RangeResponse(),
+        description="[-] Measurement model: range (metres, default), range_proportional or "
+        "lookup_table (docs/sensors.md).",
+    )
+    faults: tuple[instruments.Fault, ...] = Field(
+        default=(),
+        description="[-] Fault modes the fault campaigns inject into this sensor, one at a time "
+        "(noise, bias, drift, stuck, dropout, blind); none = noise at sensitivity.sigma_bounds' "
+        "top.",
+    )
+
+    @field_validator("weight")
+    @classmethod
+    def _weight(cls, value: float) -> float:
+        if 0 < value < MIN_WEIGHT:
+            raise ValueError(f"a fusion weight must be 0 or at least {MIN_WEIGHT:g}, got {value}")
+        return value
 
     @model_validator(mode="after")
     def _beam(self) -> Sensor:
@@ -112,9 +280,23 @@ class Sensor(_Frozen):
 class Fusion(_Frozen):
     """Correlation of sensor errors and how correlated errors are injected."""
 
-    correlation: Any = "independent"
-    repair: Literal["none", "nearest"] = "none"
-    injection: Literal["cholesky", "scaling"] = "cholesky"
+    correlation: Any = Field(
+        default="independent",
+        description="[-] Correlation of the sensors' errors: `independent`, a full n x n "
+        "matrix, {circulant: [row]} or {toeplitz: [row]}, one entry per sensor, each in "
+        "[-1, 1].",
+        examples=["independent", {"circulant": [1.0, 0.5, 0.5]}],
+    )
+    repair: Literal["none", "nearest"] = Field(
+        default="none",
+        description="[-] `nearest` replaces a matrix that is not positive semi-definite by the "
+        "nearest correlation matrix; `none` refuses it.",
+    )
+    injection: Literal["cholesky", "scaling"] = Field(
+        default="cholesky",
+        description="[-] How correlated errors are drawn: `cholesky` (covariance D C D) or "
+        "`scaling` (the paper's E_c = C E); docs/model.md.",
+    )
 
     @field_validator("correlation", mode="before")
     @classmethod
@@ -147,8 +329,10 @@ def _finite_row(row: Any, what: str) -> tuple[float, ...]:
     for value in row:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{what} must hold numbers, found {value!r}")
-        if not math.isfinite(value):
-            raise ValueError(f"{what} must hold finite numbers, found {value!r}")
+        # A correlation lies in [-1, 1]; compare before float() so a huge int cannot overflow.
+        if not (isinstance(value, int) or math.isfinite(value)) or not -1 <= value <= 1:
+            shown = repr(value) if abs(value) < 1e12 else f"{float(value):.3g}"
+            raise ValueError(f"{what} must hold correlations in [-1, 1], found {shown}")
         out.append(float(value))
     return tuple(out)
 
@@ -172,21 +356,55 @@ def _parse_correlation(value: Any) -> Any:
 class Arena(_Frozen):
     """Walled rectangle [m]; the origin is its lower-left corner."""
 
-    width: Positive
-    height: Positive
+    width: Length = Field(description="[m] Extent of the arena along x.", examples=[5.0])
+    height: Length = Field(description="[m] Extent of the arena along y.", examples=[5.0])
 
 
 class Obstacles(_Frozen):
     """Unknown static obstacles: how many, what shape, how big, how placed."""
 
-    count: Annotated[int, Field(strict=True, ge=0, le=100_000)] | None = None
-    density: NonNegative | None = None
-    shape: Literal["box", "cylinder"] = "box"
-    side: Positive | None = None
-    diameter: Positive | None = None
-    mean_radius: Positive | None = None
-    size_spread: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, lt=1)] = 0.0
-    clustering_k: Positive | None = None
+    count: Annotated[int, Field(strict=True, ge=0, le=geometry.MAX_OBSTACLES)] | None = Field(
+        default=None,
+        description="[-] Number of obstacles in every episode (exactly one of count and "
+        "density); they must fit side by side on the floor.",
+        examples=[15],
+    )
+    density: Density | None = Field(
+        default=None,
+        description="[1/m^2] Mean number of obstacles per square metre, mu_O; the simulator "
+        "draws a Poisson (or, with clustering_k, negative binomial) count. At most what fits "
+        "side by side, and at most 100,000 expected in the arena.",
+        examples=[0.6],
+    )
+    shape: Literal["box", "cylinder"] = Field(
+        default="box", description="[-] Obstacle shape: axis-aligned `box` or `cylinder`."
+    )
+    side: Length | None = Field(
+        default=None,
+        description="[m] Side of a box obstacle (mu_R = side / 2); the largest obstacle must fit "
+        "in the arena.",
+        examples=[0.4],
+    )
+    diameter: Length | None = Field(
+        default=None,
+        description="[m] Diameter of a cylinder obstacle (mu_R = diameter / 2).",
+        examples=[0.5],
+    )
+    mean_radius: Length | None = Field(
+        default=None, description="[m] Obstacle mean radius mu_R, given directly.", examples=[0.2]
+    )
+    size_spread: Spread = Field(
+        default=0.0,
+        description="[-] Relative spread of sizes in the simulator: radius mu_R (1 + "
+        "size_spread U(-1, 1)); below 1 so that no obstacle has size 0.",
+        examples=[0.0, 0.3],
+    )
+    clustering_k: ClusteringK | None = Field(
+        default=None,
+        description="[-] Gamma shape k of obstacle clustering, in [0.05, 1e6] (count variance "
+        "factor 1 + mean / k); null = Poisson placement.",
+        examples=[None, 2.0],
+    )
 
     @model_validator(mode="after")
     def _one_of(self) -> Obstacles:
@@ -212,18 +430,31 @@ class Obstacles(_Frozen):
 
 
 class Environment(_Frozen):
-    arena: Arena
-    obstacles: Obstacles
+    """Where the robot drives: a walled arena with unknown static obstacles."""
+
+    arena: Arena = Field(description="[m] The walled rectangle.")
+    obstacles: Obstacles = Field(description="[-] The unknown static obstacles.")
 
 
-Point = tuple[Finite, Finite]
+Point = tuple[Coordinate, Coordinate]
 
 
 class Mission(_Frozen):
     """A straight planned path of a given length, or a polyline of waypoints [m]."""
 
-    length: Positive | None = None
-    waypoints: Annotated[tuple[Point, ...], Field(min_length=2)] | None = None
+    length: Length | None = Field(
+        default=None,
+        description="[m] Length d of a straight planned path between a random start and goal "
+        "(exactly one of length and waypoints); start and goal keep body radius + r_Y + 0.3 m "
+        "from the walls.",
+        examples=[3.0],
+    )
+    waypoints: Annotated[tuple[Point, ...], Field(min_length=2)] | None = Field(
+        default=None,
+        description="[m] Polyline [[x, y], ...] in the arena frame, start first, goal last; "
+        "every point keeps body radius + r_Y from the walls.",
+        examples=[[[0.6, 0.6], [4.4, 0.6], [4.4, 4.4]]],
+    )
 
     @model_validator(mode="after")
     def _one_of(self) -> Mission:
@@ -243,23 +474,56 @@ class Mission(_Frozen):
 
 
 class ModelConfig(_Frozen):
-    variant: Literal["corrected", "paper", "calibrated"] = "corrected"
+    """Which closed-form model variant the assessment reports."""
+
+    variant: Literal["corrected", "paper", "calibrated"] = Field(
+        default="corrected",
+        description="[-] Model variant: `corrected` (errata fixed), `paper` (as published) or "
+        "`calibrated` (docs/model.md).",
+    )
 
 
 class SimulationConfig(_Frozen):
-    episodes: Annotated[int, Field(strict=True, ge=1, le=10_000_000)] = 2000
-    max_time_factor: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=1, le=1000)] = 5.0
+    """How many Monte Carlo episodes, and when an episode times out."""
+
+    episodes: Annotated[int, Field(strict=True, ge=1, le=10_000_000)] = Field(
+        default=2000, description="[-] Simulated episodes per mission.", examples=[2000]
+    )
+    max_time_factor: TimeFactor = Field(
+        default=5.0,
+        description="[-] Episode timeout as a multiple of the free-path time d / v.",
+        examples=[5.0],
+    )
 
 
 class ExtraFactor(_Frozen):
-    path: Name
-    bounds: tuple[Finite, Finite]
+    """A further numeric spec field varied by the sensitivity analysis."""
+
+    path: Name = Field(
+        description="[-] Dotted key path of a numeric field of the robot or its environment.",
+        examples=["environment.obstacles.count"],
+    )
+    # Each bound must itself be a valid value of the field (checked when the factor is used).
+    bounds: tuple[Bounded, Bounded] = Field(
+        description="[field unit] Range [low, high] of the factor, low < high.",
+        examples=[[5, 25]],
+    )
 
 
 class SensitivityConfig(_Frozen):
-    sigma_bounds: tuple[NonNegative, NonNegative] = (0.0, 0.05)
-    extra_factors: tuple[ExtraFactor, ...] = ()
-    samples: Annotated[int, Field(strict=True, ge=8, le=1 << 20)] = 1024
+    """The sensitivity analysis: sigma range, extra factors, Sobol sample size."""
+
+    sigma_bounds: tuple[ErrorSize, ErrorSize] = Field(
+        default=(0.0, 0.05),
+        description="[m] Range [low, high] of every sensor's sigma as a Sobol factor.",
+        examples=[[0.0, 0.05]],
+    )
+    extra_factors: tuple[ExtraFactor, ...] = Field(
+        default=(), description="[-] Further numeric spec fields to vary, each with its bounds."
+    )
+    samples: Annotated[int, Field(strict=True, ge=8, le=1 << 20)] = Field(
+        default=1024, description="[-] Sobol base sample N, a power of 2.", examples=[1024]
+    )
 
     @model_validator(mode="after")
     def _check(self) -> SensitivityConfig:
@@ -279,10 +543,25 @@ class SensitivityConfig(_Frozen):
 class Criterion(_Frozen):
     """One acceptance criterion: a metric and its ``max`` or ``min`` limit."""
 
-    metric: Literal["collisions_per_km", "time_overhead", "p_miss", "success_rate"]
-    max: NonNegative | None = None
-    min: NonNegative | None = None
-    confidence: Probability = 0.95
+    metric: Literal["collisions_per_km", "time_overhead", "p_miss", "success_rate"] = Field(
+        description="[-] The metric judged: collisions_per_km [1/km], time_overhead E[T] / "
+        "(d / v) - 1 [-], p_miss [-] or success_rate [-].",
+        examples=["p_miss"],
+    )
+    max: Limit | None = Field(
+        default=None,
+        description="[metric unit] Upper limit (exactly one of max and min); at most 1 for a "
+        "probability.",
+        examples=[0.01],
+    )
+    min: Limit | None = Field(
+        default=None, description="[metric unit] Lower limit.", examples=[0.99]
+    )
+    confidence: Probability = Field(
+        default=0.95,
+        description="[-] Confidence of the one-sided bound the limit is judged on, in (0, 1).",
+        examples=[0.95],
+    )
 
     @model_validator(mode="after")
     def _one_of(self) -> Criterion:
@@ -306,20 +585,51 @@ class RobotSpec(_Frozen):
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
-    schema_: Literal["safetykit.robot/1"] | None = Field(default=None, alias="schema")
-    name: Name
-    description: Annotated[str, Field(strict=True, max_length=10_000)] = ""
-    body: Body
-    duty_cycle: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=10)]
-    zones: Zones
-    sensors: Annotated[tuple[Sensor, ...], Field(min_length=1, max_length=256)]
-    fusion: Fusion = Fusion()
-    environment: Environment
-    missions: Annotated[tuple[Mission, ...], Field(min_length=1, max_length=100)]
-    model: ModelConfig = ModelConfig()
-    simulation: SimulationConfig = SimulationConfig()
-    sensitivity: SensitivityConfig = SensitivityConfig()
-    acceptance: tuple[Criterion, ...] = ()
+    schema_: Literal["safetykit.robot/1"] | None = Field(
+        default=None,
+        alias="schema",
+        description="[-] Spec format version; optional, and if present must match.",
+        examples=["safetykit.robot/1"],
+    )
+    name: Name = Field(description="[-] Name of the robot configuration.", examples=["Khepera III"])
+    description: Annotated[str, Field(strict=True, max_length=10_000)] = Field(
+        default="", description="[-] Free text shown in the report."
+    )
+    body: Body = Field(description="[m] Disc footprint, drive and speeds.")
+    duty_cycle: DutyCycle = Field(
+        description="[s] Period tau of the sense-decide-act loop; one simulated step.",
+        examples=[0.032],
+    )
+    zones: Zones = Field(description="[m] Red and yellow zone radii from the body outline.")
+    sensors: Annotated[tuple[Sensor, ...], Field(min_length=1, max_length=256)] = Field(
+        description="[-] The proximity sensors, 1 to 256; their order is the index in "
+        "fusion.correlation."
+    )
+    fusion: Fusion = Field(
+        default=Fusion(), description="[-] Correlation of the sensor errors and how it is injected."
+    )
+    environment: Environment = Field(description="[m] Arena and obstacles.")
+    missions: Annotated[tuple[Mission, ...], Field(min_length=1, max_length=100)] = Field(
+        description="[-] The missions, 1 to 100: each a straight length or a waypoint polyline."
+    )
+    model: ModelConfig = Field(
+        default=ModelConfig(), description="[-] The closed-form model's variant."
+    )
+    simulation: SimulationConfig = Field(
+        default=SimulationConfig(), description="[-] Monte Carlo episodes and timeout."
+    )
+    sensitivity: SensitivityConfig = Field(
+        default=SensitivityConfig(),
+        description="[-] The sensitivity analysis' factors and sample size.",
+    )
+    acceptance: tuple[Criterion, ...] = Field(
+        default=(), description="[-] Pre-deployment acceptance criteria; any subset, or none."
+    )
+    controller: instruments.Controller = Field(
+        default=instruments.Controller(),
+        description="[-] Perception rule and add-ons beyond Algorithm 1; default: nearest "
+        "reading, every add-on (docs/sensors.md).",
+    )
 
     _source_file: str = PrivateAttr(default="<spec>")
     _lines: dict[str, int] = PrivateAttr(default_factory=dict)
@@ -397,13 +707,29 @@ class RobotSpec(_Frozen):
 
     @property
     def sigmas(self) -> np.ndarray:
-        """Error standard deviations sigma_i [m], shape (sensors,)."""
-        return np.array([s.error.sigma for s in self.sensors], dtype=float)
+        """Error standard deviations sigma_i [m], shape (sensors,); a raw-unit error is
+        converted by the lookup table's slope at r_Y (docs/sensors.md)."""
+        return np.array([s.error.sigma / self._raw_per_metre(s) for s in self.sensors])
 
     @property
     def biases(self) -> np.ndarray:
-        """Error means mu_i [m], shape (sensors,)."""
-        return np.array([s.error.bias for s in self.sensors], dtype=float)
+        """Error means mu_i [m], shape (sensors,) (raw units converted as for sigmas; a raw
+        value reading high means a distance reading short on a decreasing table)."""
+        return np.array([self._range_bias(s) for s in self.sensors], dtype=float)
+
+    def _raw_per_metre(self, sensor: Sensor) -> float:
+        if sensor.error.units != "raw":
+            return 1.0
+        return instruments.raw_per_metre(sensor, self.body.radius, self.zones.yellow)
+
+    def _range_bias(self, sensor: Sensor) -> float:
+        if sensor.error.units != "raw":
+            return sensor.error.bias
+        slope = instruments.table_slope(
+            sensor.response.table,  # type: ignore[union-attr]
+            instruments.yellow_distance(sensor, self.body.radius, self.zones.yellow),
+        )
+        return sensor.error.bias / slope
 
     # ------------------------------------------------------------------ variations
     def with_values(self, updates: Mapping[str, Any]) -> RobotSpec:
@@ -461,12 +787,6 @@ def _check_consistency(spec: RobotSpec) -> None:
     for i, name in enumerate(names):
         if name in names[:i]:
             raise spec.error(f"sensors[{i}].name", f"duplicate sensor name {name!r}")
-    for i, sensor in enumerate(spec.sensors):
-        if sensor.range <= spec.zones.yellow:
-            raise spec.error(
-                f"sensors[{i}].range",
-                f"range {sensor.range} m does not reach the yellow zone ({spec.zones.yellow} m)",
-            )
     if spec.weights.sum() <= 0:
         raise spec.error("sensors", "the fusion weights sum to 0: at least one must be positive")
     kind, values = spec.fusion.correlation_kind, spec.fusion.correlation_values
@@ -478,27 +798,11 @@ def _check_consistency(spec: RobotSpec) -> None:
         )
     if kind == "matrix" and (len(values) != n or any(len(r) != n for r in values)):  # type: ignore[arg-type,union-attr]
         raise spec.error("fusion.correlation", f"the matrix must be {n} x {n}, one row per sensor")
-    arena = spec.environment.arena
-    margin = spec.body.radius + spec.zones.yellow
-    for i, mission in enumerate(spec.missions):
-        if mission.waypoints is not None:
-            for j, (x, y) in enumerate(mission.waypoints):
-                if not (
-                    margin <= x <= arena.width - margin and margin <= y <= arena.height - margin
-                ):
-                    raise spec.error(
-                        f"missions[{i}].waypoints[{j}]",
-                        f"waypoint ({x}, {y}) is not inside the arena with a margin of "
-                        f"{margin:.3g} m (body radius + yellow zone)",
-                    )
-        else:
-            usable = math.hypot(arena.width - 2 * margin, arena.height - 2 * margin)
-            if mission.length_m > usable:
-                raise spec.error(
-                    f"missions[{i}].length",
-                    f"a straight path of {mission.length_m} m does not fit in the arena "
-                    f"(at most {usable:.3g} m with the margin of body radius + yellow zone)",
-                )
+    # Body, sensor mounts, obstacles and missions against the arena: the simulator's own
+    # margins (safetykit.spec.geometry), so that a spec that validates can be simulated.
+    problem = next(geometry.problems(spec), None) or next(instruments.problems(spec), None)
+    if problem is not None:
+        raise spec.error(*problem)
     for i, factor in enumerate(spec.sensitivity.extra_factors):
         key = f"sensitivity.extra_factors[{i}].path"
         if factor.path.startswith("sensitivity") or factor.path.startswith("acceptance"):

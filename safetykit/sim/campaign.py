@@ -1,0 +1,72 @@
+"""Many variants of one spec in one parallel batch (fault campaigns, ablations).
+
+A fault campaign simulates the same episodes under dozens of parameter sets (one fault, one
+controller configuration each). Run one by one, each would be a single chunk on a single
+core; :func:`simulate_variants` cuts every variant into chunks and sends them all to the
+same pool, so the cores stay busy. Each variant's episodes are keyed exactly as in
+:func:`safetykit.sim.simulate` (``SeedSequence([seed, mission, episode])``): a variant's
+result is what ``simulate(spec, params=variant, ...)`` returns for that mission, and two
+variants see the same worlds and streams (paired comparisons).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from safetykit.errors import DomainError
+from safetykit.results import MissionSimulation
+from safetykit.sim.batch import ChunkTask
+from safetykit.sim.engine import CHUNK_EPISODES, _summarise, _warm_up, default_engine
+from safetykit.sim.parallel import resolve_workers, run_tasks
+from safetykit.sim.params import SimParams
+
+#: Episodes per chunk of a campaign: smaller than a plain run's, so that a variant of a
+#: few hundred episodes still spreads over the cores.
+CAMPAIGN_CHUNK = 64
+
+
+def simulate_variants(
+    variants: Sequence[SimParams],
+    *,
+    seed: int,
+    episodes: int,
+    mission: int = 0,
+    workers: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    engine: str | None = None,
+) -> list[MissionSimulation]:
+    """One mission of every variant, ``episodes`` episodes each, as one parallel batch.
+
+    Parameters
+    ----------
+    variants
+        Resolved parameters (:func:`~safetykit.sim.params.params_from_spec`, then
+        ``with_faults`` / ``with_controller``), all of the same spec's missions.
+    seed, episodes, mission
+        As in :func:`safetykit.sim.simulate` (episode ``i`` keyed by ``(seed, mission, i)``).
+    workers, progress, engine
+        As in :func:`safetykit.sim.simulate`; ``progress`` receives increments.
+
+    Returns
+    -------
+    list of MissionSimulation
+        In the order of ``variants``.
+    """
+    engine = engine or default_engine()
+    if engine not in CHUNK_EPISODES:
+        raise DomainError(f"unknown simulation engine {engine!r}; use 'numba' or 'numpy'")
+    if episodes < 1:
+        raise DomainError(f"episodes must be at least 1, got {episodes}")
+    if engine == "numba":
+        _warm_up(engine)
+    size = min(CAMPAIGN_CHUNK, CHUNK_EPISODES[engine])
+    splits = np.array_split(np.arange(episodes), max(1, -(-episodes // size)))
+    tasks = [ChunkTask(p, mission, seed, idx, None, engine) for p in variants for idx in splits]
+    outputs = run_tasks(tasks, resolve_workers(workers), None, progress)
+    per = len(splits)
+    return [
+        _summarise(p, mission, outputs[k * per : (k + 1) * per], seed)
+        for k, p in enumerate(variants)
+    ]

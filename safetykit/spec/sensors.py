@@ -1,0 +1,374 @@
+"""Sensors as instruments: measurement models, fault modes and the declared controller.
+
+The spec models of docs/sensors.md, referenced from :mod:`safetykit.spec.schema`:
+
+- :data:`Response` (``sensors[i].response``): how a true distance becomes what the sensor
+  delivers: ``range`` (metres), ``range_proportional`` (metres, noise growing with range) or
+  ``lookup_table`` (raw values through a distance -> value table with relative noise, the
+  Webots ``DistanceSensor`` form), each with quantisation and a minimum range (no return);
+- :data:`Fault` (``sensors[i].faults``): what a fault campaign injects, in the sensor's own
+  terms (noise, bias, drift, stuck, dropout, blind sector), each with a severity and a
+  persistence (an onset, a duration and, for noise and dropout, a correlation time);
+- :class:`Controller` (``controller``): the perception rule and the add-ons beyond the
+  paper's Algorithm 1.
+
+Also the table arithmetic every layer shares (:func:`table_value`, :func:`table_slope`) and
+the cross-field checks (:func:`problems`), so the spec and the simulator agree on them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+#: Largest magnitude of any raw sensor value or table entry [raw] (a 32-bit ADC is 4e9).
+MAX_RAW = 1e9
+#: Longest length or time accepted here [m] or [s] (as the rest of the spec: 10 km).
+MAX_SIZE = 1e4
+Addon = Literal["memory", "speed_cap", "turn_commit", "progress_escape"]
+#: The add-ons beyond Algorithm 1, in their canonical order (docs/sensors.md, "Controller").
+ADDONS: tuple[Addon, ...] = ("memory", "speed_cap", "turn_commit", "progress_escape")
+
+# Finite floats (ints accepted, bools not) within bounds.
+Size = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=MAX_SIZE)]
+Signed = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-MAX_RAW, le=MAX_RAW)]
+Fraction = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=10)]
+RelativeNoise = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=100)]
+Duration = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=1e6)]
+CorrelationTime = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1e6)]
+Severity = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=MAX_RAW)]
+Share = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=1)]
+Position = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)]
+Gain = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=1e6)]
+RawRange = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=MAX_RAW)]
+Units = Literal["m", "raw"]
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# ----------------------------------------------------------------------------- responses
+class _ResponseBase(_Frozen):
+    quantisation: Size = Field(
+        default=0.0,
+        description="[m or raw] Resolution: every delivered value is rounded to a multiple of "
+        "this step (metres for range responses, raw units for a lookup table); 0 = none.",
+        examples=[0.0, 0.01],
+    )
+    min_range: Size = Field(
+        default=0.0,
+        description="[m] Nearest measurable distance from the mount: a nearer surface gives no "
+        "return, which reads as the maximum range (nothing seen); 0 = none.",
+        examples=[0.0, 0.5],
+    )
+
+
+class RangeResponse(_ResponseBase):
+    """Readings in metres: the true distance plus the sensor's error (the default)."""
+
+    kind: Literal["range"] = Field(default="range", description="[-] Measurement model: metres.")
+
+
+class RangeProportionalResponse(_ResponseBase):
+    """Readings in metres with noise ``sigma(d) = a + b d + c d^2`` per ray (lidar, depth)."""
+
+    kind: Literal["range_proportional"] = Field(
+        description="[-] Measurement model: metres, noise growing with the range."
+    )
+    a: Size = Field(default=0.0, description="[m] Noise standard deviation at zero range.")
+    b: Fraction = Field(
+        default=0.0, description="[-] Noise standard deviation per metre of range (a fraction)."
+    )
+    c: Fraction = Field(
+        default=0.0,
+        description="[1/m] Noise standard deviation per square metre of range (the quadratic "
+        "growth of triangulating depth cameras).",
+    )
+
+
+class LookupTableResponse(_ResponseBase):
+    """Raw values from a distance -> value table with a relative-noise column (Webots form)."""
+
+    kind: Literal["lookup_table"] = Field(
+        description="[-] Measurement model: raw values through a lookup table."
+    )
+    table: Annotated[
+        tuple[tuple[Size, Signed, RelativeNoise], ...], Field(min_length=2, max_length=1000)
+    ] = Field(
+        description="[m, raw, -] Rows (distance from the mount, raw value, noise standard "
+        "deviation as a fraction of the value), distances increasing from 0, values strictly "
+        "monotone; linear interpolation between rows, flat beyond the last.",
+        examples=[[[0.0, 3983, 0.0015], [0.0045, 3967, 0.001]]],
+    )
+
+    @field_validator("table")
+    @classmethod
+    def _monotone(cls, table):
+        xs, ys = [row[0] for row in table], [row[1] for row in table]
+        if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
+            raise ValueError("the table's distances must increase strictly from row to row")
+        steps = [b - a for a, b in zip(ys, ys[1:], strict=False)]
+        if not (all(s < 0 for s in steps) or all(s > 0 for s in steps)):
+            raise ValueError(
+                "the table's raw values must be strictly monotone (all decreasing or all "
+                "increasing), so that the controller can map a value back to a distance"
+            )
+        return table
+
+
+Response = Annotated[
+    RangeResponse | RangeProportionalResponse | LookupTableResponse, Field(discriminator="kind")
+]
+
+
+# ----------------------------------------------------------------------------- faults
+class _FaultBase(_Frozen):
+    onset: Size = Field(
+        default=0.0,
+        description="[s] Time from the start of the episode at which the fault appears.",
+    )
+    duration: Duration | None = Field(
+        default=None, description="[s] How long the fault lasts once it appears; null = to the end."
+    )
+
+
+class NoiseFault(_FaultBase):
+    """Extra zero-mean Gaussian error, white or persistent (first-order autoregressive)."""
+
+    mode: Literal["noise"] = Field(description="[-] Fault mode: extra noise.")
+    sigma: Severity = Field(
+        description="[m or raw] Standard deviation (severity).", examples=[0.05]
+    )
+    correlation_time: CorrelationTime = Field(
+        default=0.0,
+        description="[s] Persistence of the error; 0 = white, drawn afresh every cycle.",
+    )
+    units: Units = Field(
+        default="m", description="[-] Units of sigma: m (range-equivalent) or raw."
+    )
+
+
+class BiasFault(_FaultBase):
+    """A constant offset: positive reads long (metres) or high (raw)."""
+
+    mode: Literal["bias"] = Field(description="[-] Fault mode: constant offset.")
+    value: Signed = Field(description="[m or raw] The offset (severity).", examples=[0.06])
+    units: Units = Field(
+        default="m", description="[-] Units of value: m (range-equivalent) or raw."
+    )
+
+
+class DriftFault(_FaultBase):
+    """An offset growing linearly from the onset (a drifting calibration)."""
+
+    mode: Literal["drift"] = Field(description="[-] Fault mode: growing offset.")
+    rate: Signed = Field(description="[m/s or raw/s] Growth per second (severity).")
+    units: Units = Field(default="m", description="[-] Units of rate: m/s or raw/s.")
+
+
+class StuckFault(_FaultBase):
+    """The reading frozen at a value, whatever the sensor faces."""
+
+    mode: Literal["stuck"] = Field(description="[-] Fault mode: reading frozen.")
+    value: Signed = Field(
+        description="[m or raw] The frozen reading: a distance from the mount (m) or a raw "
+        "value; far (the range) hides every obstacle, near (0) sees one always.",
+        examples=[0.5, 0.0],
+    )
+    units: Units = Field(default="m", description="[-] Units of value: m or raw.")
+
+
+class DropoutFault(_FaultBase):
+    """The reading lost (no return: the maximum range) with probability ``p`` per cycle."""
+
+    mode: Literal["dropout"] = Field(description="[-] Fault mode: lost readings.")
+    p: Share = Field(
+        description="[-] Probability that a cycle's reading is lost (severity).", examples=[0.2]
+    )
+    correlation_time: CorrelationTime = Field(
+        default=0.0,
+        description="[s] Persistence of the loss: time constant of the latent Gaussian process "
+        "thresholded at p; 0 = independent from cycle to cycle.",
+    )
+
+
+class BlindFault(_FaultBase):
+    """A partial blind sector: a contiguous share of the sensor's rays gives no return."""
+
+    mode: Literal["blind"] = Field(description="[-] Fault mode: blind sector.")
+    fraction: Share = Field(
+        description="[-] Share of the sensor's rays that are blind (severity), rounded to whole "
+        "rays (at least one).",
+        examples=[0.3],
+    )
+    position: Position = Field(
+        default=0.5,
+        description="[-] Where the blind sector sits across the field of view: 0 = at the "
+        "right edge, 0.5 = centred, 1 = at the left edge.",
+    )
+
+
+Fault = Annotated[
+    NoiseFault | BiasFault | DriftFault | StuckFault | DropoutFault | BlindFault,
+    Field(discriminator="mode"),
+]
+
+
+# ----------------------------------------------------------------------------- controller
+class Braitenberg(_Frozen):
+    """Webots' Braitenberg wheel speeds for raw-valued sensors (braitenberg.c)."""
+
+    speed_unit: Gain = Field(
+        description="[rad/s] Wheel speed per unit steering weight and unit of (1 - value / "
+        "value_range) (Webots' speed_unit: 0.00053429 for the Khepera III).",
+        examples=[0.00053429],
+    )
+    value_range: RawRange = Field(
+        description="[raw] The raw value at which a sensor's term changes sign (Webots' range: "
+        "2000 for the Khepera III).",
+        examples=[2000],
+    )
+
+
+class Controller(_Frozen):
+    """How the controller perceives and which add-ons beyond Algorithm 1 it uses."""
+
+    perception: Literal["nearest", "fused"] = Field(
+        default="nearest",
+        description="[-] What decides the zone: `nearest` (Algorithm 1: any reading) or "
+        "`fused` (every distance the controller uses carries the spec's weighted fused error, "
+        "as the closed-form model assumes).",
+    )
+    addons: tuple[Addon, ...] = Field(
+        default=ADDONS,
+        description="[-] Mechanisms beyond Algorithm 1, any subset; [] = Algorithm 1 exactly.",
+        examples=[list(ADDONS), []],
+    )
+    braitenberg: Braitenberg | None = Field(
+        default=None,
+        description="[-] Webots' Braitenberg form for lookup-table sensors with steering "
+        "weights; required when there are such sensors.",
+    )
+
+    @field_validator("addons")
+    @classmethod
+    def _unique(cls, addons):
+        seen = [a for i, a in enumerate(addons) if a in addons[:i]]
+        if seen:
+            raise ValueError(f"add-on {seen[0]!r} is listed twice")
+        return tuple(a for a in ADDONS if a in addons)  # canonical order
+
+    def has(self, addon: str) -> bool:
+        return addon in self.addons
+
+
+# ----------------------------------------------------------------------------- table maths
+def table_segment(xs, value: float) -> int:
+    """Index k of the segment ``[xs[k], xs[k + 1])`` holding ``value`` (clamped to the ends)."""
+    k = 0
+    while k < len(xs) - 2 and value >= xs[k + 1]:
+        k += 1
+    return k
+
+
+def table_value(table, distance: float) -> float:
+    """The table's raw value at ``distance`` [m] (linear, flat beyond the ends) [raw]."""
+    xs = [row[0] for row in table]
+    d = min(max(distance, xs[0]), xs[-1])
+    k = table_segment(xs, d)
+    (x0, y0, _), (x1, y1, _) = table[k], table[k + 1]
+    return y0 + (d - x0) * ((y1 - y0) / (x1 - x0))
+
+
+def table_slope(table, distance: float) -> float:
+    """Local slope of the table at ``distance`` [raw/m]: that of the segment holding it."""
+    xs = [row[0] for row in table]
+    k = table_segment(xs, min(max(distance, xs[0]), xs[-1]))
+    (x0, y0, _), (x1, y1, _) = table[k], table[k + 1]
+    return (y1 - y0) / (x1 - x0)
+
+
+def exit_distance(mx: float, my: float, angle: float, radius: float) -> float:
+    """Distance from a mount point along a beam to the body outline [m] (0 outside it)."""
+    ux, uy = math.cos(angle), math.sin(angle)
+    c = mx * mx + my * my - radius * radius
+    if c >= 0.0:
+        return 0.0
+    b = mx * ux + my * uy
+    return -b + math.sqrt(b * b - c)
+
+
+def yellow_distance(sensor, body_radius: float, r_yellow: float) -> float:
+    """Distance from the mount of the sensor's axis at which an obstacle is at r_Y [m]."""
+    angle = math.radians(sensor.heading_deg)
+    return r_yellow + exit_distance(sensor.x, sensor.y, angle, body_radius)
+
+
+def raw_per_metre(sensor, body_radius: float, r_yellow: float) -> float:
+    """|d raw / d distance| of a lookup-table sensor at the yellow threshold [raw/m]; 1 for a
+    sensor that reads metres (its raw unit is the metre)."""
+    response = sensor.response
+    if response.kind != "lookup_table":
+        return 1.0
+    return abs(table_slope(response.table, yellow_distance(sensor, body_radius, r_yellow)))
+
+
+def fault_label(fault) -> str:
+    """A short human label of a fault, e.g. ``bias +0.06 m`` or ``dropout p = 0.2 (1 s)``."""
+    unit = getattr(fault, "units", "m")
+    when = f", from {fault.onset:g} s" if fault.onset else ""
+    when += "" if fault.duration is None else f", for {fault.duration:g} s"
+    if fault.mode == "noise":
+        tail = f", T = {fault.correlation_time:g} s" if fault.correlation_time else ", white"
+        return f"noise {fault.sigma:g} {unit}{tail}{when}"
+    if fault.mode == "bias":
+        return f"bias {fault.value:+g} {unit}{when}"
+    if fault.mode == "drift":
+        return f"drift {fault.rate:+g} {unit}/s{when}"
+    if fault.mode == "stuck":
+        return f"stuck at {fault.value:g} {unit}{when}"
+    if fault.mode == "dropout":
+        tail = f", T = {fault.correlation_time:g} s" if fault.correlation_time else ""
+        return f"dropout p = {fault.p:g}{tail}{when}"
+    return f"blind {100 * fault.fraction:.0f} % of rays at {fault.position:g}{when}"
+
+
+# ----------------------------------------------------------------------------- checks
+def problems(spec) -> Iterator[tuple[str, str]]:
+    """Cross-field problems of the sensors and the controller: ``(key path, message)``."""
+    controller = spec.controller
+    for i, sensor in enumerate(spec.sensors):
+        key = f"sensors[{i}]"
+        lookup = sensor.response.kind == "lookup_table"
+        if sensor.error.units == "raw" and not lookup:
+            yield f"{key}.error.units", "units raw needs a lookup_table response (raw values)"
+        for j, fault in enumerate(sensor.faults):
+            if getattr(fault, "units", "m") == "raw" and not lookup:
+                yield f"{key}.faults[{j}].units", "units raw needs a lookup_table response"
+            if fault.mode == "stuck" and fault.units == "m" and fault.value < 0:
+                yield f"{key}.faults[{j}].value", "a distance cannot be negative"
+        if sensor.response.min_range >= sensor.range:
+            yield f"{key}.response.min_range", "min_range must be smaller than the range"
+        if lookup and sensor.steering is not None and controller.braitenberg is None:
+            yield (
+                "controller.braitenberg",
+                (
+                    f"sensor {sensor.name!r} delivers raw values (lookup_table) and has steering "
+                    "weights: give controller.braitenberg (speed_unit, value_range) for the "
+                    "Webots Braitenberg form"
+                ),
+            )
+    if controller.braitenberg is not None:
+        if spec.body.drive != "differential":
+            yield "controller.braitenberg", "the Webots Braitenberg form needs a differential drive"
+        if not any(
+            s.response.kind == "lookup_table" and s.steering is not None for s in spec.sensors
+        ):
+            yield (
+                "controller.braitenberg",
+                ("no sensor uses it: it applies to lookup_table sensors with steering weights"),
+            )
