@@ -209,6 +209,34 @@ def curves_figure(sweep: Any) -> str:
     return finish(fig)
 
 
+def margins_figure(margins: Any) -> str:
+    """Per sensor, the model margin of sigma and of bias against the nominal (docs/margins.md).
+
+    A bar is the margin; a margin beyond the searched range is a hatched bar to that range
+    marked ">"; the black tick is the sensor's nominal value.
+    """
+    names = [_safe(m.sensor) for m in margins.model]
+    n = len(names)
+    fig, axes = Figures.subplots(1, 2, figsize=(7.2, 0.9 + 0.28 * n), sharey=True)
+    panels = (("sigma_max_m", "sigma_nominal_m", "sigma"), ("bias_max_m", "bias_nominal_m", "bias"))
+    for ax, (key, nominal_key, label) in zip(axes, panels, strict=True):
+        for y, m in enumerate(margins.model):
+            value = getattr(m, key)
+            if value is None and margins.criteria:
+                ax.barh(y, m.searched_to_m, color="none", edgecolor="tab:green", hatch="//", lw=0.8)
+                ax.text(m.searched_to_m, y, " >", va="center", fontsize=7, color="tab:green")
+            elif value is not None:
+                ax.barh(y, value, color="tab:blue", alpha=0.8)
+            ax.plot([getattr(m, nominal_key)] * 2, [y - 0.4, y + 0.4], color="k", lw=1.5)
+        ax.set_yticks(range(n), names, fontsize=7)
+        ax.set_xlabel(f"{label} [m]")
+        ax.set_title(f"largest {label} at which every model criterion passes")
+        ax.set_xlim(left=0)
+    axes[0].invert_yaxis()  # shared: once for both panels, the first sensor on top
+    fig.tight_layout()
+    return finish(fig)
+
+
 # ----------------------------------------------------------------------------- simulation
 def _downsample(xy, limit: int = MAX_PATH_POINTS):
     import numpy as np
@@ -397,6 +425,7 @@ def draw_figures(assessment: Any, figures: dict[str, Any], argument: dict[str, A
         "robot": lambda: robot_figure(assessment.spec, assessment.ranking),
         "correlation": lambda: correlation_figure(sweep),
         "curves": lambda: curves_figure(sweep),
+        "margins": lambda: margins_figure(assessment.margins),
         "arena": lambda: arena_figure(assessment.spec, assessment.simulation),
         "times": lambda: times_figure(assessment.simulation),
         "sobol": lambda: sobol_figure(assessment.sensitivity),

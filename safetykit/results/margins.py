@@ -1,0 +1,123 @@
+"""Results of the margin search (:mod:`safetykit.sensitivity.margins`, docs/margins.md).
+
+A margin is the largest severity of one fault at which every model-source acceptance
+criterion still passes; ``None`` (JSON ``null``) with a note when no such number exists in
+the searched range (beyond it, or failing at zero severity, or no criterion to hold).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class SensorMargin:
+    """One sensor's model margins, the other sensors at their nominal errors.
+
+    Attributes
+    ----------
+    sensor : the sensor's name.
+    sigma_nominal_m, bias_nominal_m : the spec's error of this sensor [m].
+    sigma_max_m : largest sigma of this sensor [m] at which every model criterion passes,
+        or ``None`` (see ``notes``).
+    bias_max_m : largest positive bias (readings too long) [m], or ``None``.
+    limiting_criterion, bias_limiting_criterion : the metric that fails first as sigma
+        (resp. bias) grows past the margin, ``None`` without a margin.
+    limiting_mission, bias_limiting_mission : index of the mission it fails on.
+    searched_to_m : upper end of both searches (the sensor's range) [m].
+    notes : why a margin is ``None``, monotonicity findings, fault modes the model lacks.
+    """
+
+    sensor: str
+    sigma_nominal_m: float
+    bias_nominal_m: float
+    sigma_max_m: float | None
+    bias_max_m: float | None
+    limiting_criterion: str | None
+    bias_limiting_criterion: str | None
+    limiting_mission: int | None
+    bias_limiting_mission: int | None
+    searched_to_m: float
+    notes: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "sigma_max_m": self.sigma_max_m,
+            "bias_max_m": self.bias_max_m,
+            "limiting_criterion": self.limiting_criterion,
+            "bias_limiting_criterion": self.bias_limiting_criterion,
+            "limiting_mission": self.limiting_mission,
+            "bias_limiting_mission": self.bias_limiting_mission,
+            "sigma_nominal_m": self.sigma_nominal_m,
+            "bias_nominal_m": self.bias_nominal_m,
+            "searched_to_m": self.searched_to_m,
+            "notes": list(self.notes),
+        }
+
+
+@dataclass(frozen=True)
+class FusedMargin:
+    """The all-sensor margin: every sensor's sigma scaled together, as the fused sigma.
+
+    Attributes
+    ----------
+    sigma_max_m : fused sigma [m] at which the first model criterion fails, or ``None``.
+    sigma_nominal_m : the spec's fused sigma [m].
+    scale : ``sigma_max_m / sigma_nominal_m``, the factor on every sensor's sigma
+        (``None`` without a margin or at a zero nominal fused sigma).
+    limiting_criterion, limiting_mission : what fails first, and on which mission.
+    searched_to_m : upper end of the search (10 b_Y) [m].
+    notes : why ``sigma_max_m`` is ``None``, monotonicity findings.
+    """
+
+    sigma_max_m: float | None
+    sigma_nominal_m: float
+    scale: float | None
+    limiting_criterion: str | None
+    limiting_mission: int | None
+    searched_to_m: float
+    notes: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "sigma_max_m": self.sigma_max_m,
+            "sigma_nominal_m": self.sigma_nominal_m,
+            "scale": self.scale,
+            "limiting_criterion": self.limiting_criterion,
+            "limiting_mission": self.limiting_mission,
+            "searched_to_m": self.searched_to_m,
+            "notes": list(self.notes),
+        }
+
+
+@dataclass(frozen=True)
+class MarginsResult:
+    """Model margins of every sensor and the fused margin (docs/margins.md).
+
+    ``simulation`` is planned (bracketed from the dose-response curves) and empty for now;
+    ``notes`` says so and what the search relies on.
+    """
+
+    variant: str
+    criteria: tuple[str, ...]
+    model: tuple[SensorMargin, ...]
+    fused: FusedMargin
+    notes: tuple[str, ...] = ()
+
+    def sensor(self, name: str) -> SensorMargin:
+        """The margin of the sensor called ``name`` (``KeyError`` if absent)."""
+        for margin in self.model:
+            if margin.sensor == name:
+                return margin
+        raise KeyError(name)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "variant": self.variant,
+            "criteria": list(self.criteria),
+            "model": {m.sensor: m.to_dict() for m in self.model},
+            "simulation": {},
+            "fused": self.fused.to_dict(),
+            "notes": list(self.notes),
+        }
