@@ -405,6 +405,8 @@ def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstima
                                      with_simulation=options.simulate, workers=workers)  # fmt: skip
     if options.simulate:
         stages.append(sweep_stage(spec, options.quick, workers))
+        # The diagnosis: the same episodes again with perfect sensing (paired worlds).
+        stages.append(simulator_stage(spec, "perfect sensing", episodes, missions, workers))
     return combine(stages, workers)
 
 

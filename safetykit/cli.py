@@ -514,6 +514,62 @@ def schema() -> None:
 
 
 @app.command()
+def margins(
+    spec: SpecArg,
+    variant: Annotated[
+        Variant | None, typer.Option(help="Model variant (default: the spec's).")
+    ] = None,
+) -> None:
+    """Print each sensor's model margins: the largest sigma and bias at which every model
+    criterion still passes (docs/margins.md)."""
+    from safetykit.sensitivity.margins import margins as model_margins
+    from safetykit.spec import load_spec
+
+    loaded = load_spec(spec)
+    result = model_margins(loaded, None if variant is None else variant.value)
+    columns = [
+        ("sensor", False),
+        ("nominal sigma m", True),
+        ("sigma_max m", True),
+        ("bias_max m", True),
+        ("limiting criterion", False),
+    ]
+    table = _table(f"Model margins ({result.variant} variant, others nominal)", columns)
+
+    def cell(value) -> str:
+        return "null" if value is None else _number(value)
+
+    for m in result.model:
+        limiting = m.limiting_criterion or m.bias_limiting_criterion or "-"
+        if m.bias_limiting_criterion and m.bias_limiting_criterion != limiting:
+            limiting += f" (bias: {m.bias_limiting_criterion})"
+        table.add_row(
+            _literal(m.sensor),
+            _number(m.sigma_nominal_m),
+            cell(m.sigma_max_m),
+            cell(m.bias_max_m),
+            limiting,
+        )
+    f = result.fused
+    table.add_row(
+        "all (fused)",
+        _number(f.sigma_nominal_m),
+        cell(f.sigma_max_m),
+        "",
+        f.limiting_criterion or "-",
+    )
+    console = _console()
+    with _stdout_may_close():
+        _print_table(console, table)
+        console.print("null: no margin in the searched range (sensor range; fused: 10 b_Y)")
+        for m in result.model:
+            for note in m.notes:
+                console.print(f"  {_literal(m.sensor)}: {_literal(note)}")
+        for note in (*result.fused.notes, *result.notes):
+            console.print(f"note: {_literal(note)}")
+
+
+@app.command()
 def sensitivity(
     spec: SpecArg,
     method: Annotated[str, typer.Option(help="sobol (with Morris screening) or morris.")] = "sobol",

@@ -3,10 +3,12 @@
 :func:`assess` is the public entry (``safetykit.assess``: keywords, a spec or its path, name
 or mapping); :func:`run` is the same pipeline over prepared :class:`Options` (the CLI's).
 
-It reads as a recipe (docs/README.md, "The pipeline"): resolve the fused errors, evaluate the model in
-both variants, simulate, analyse sensitivity, judge the criteria. All randomness comes from
-one seed: the simulator keys every episode by (seed, mission, episode); the other stages get
-independent streams spawned from ``numpy.random.SeedSequence(seed)``.
+It reads as a recipe (docs/README.md, "The pipeline"): resolve the fused errors, evaluate
+the model in both variants, simulate, analyse sensitivity, find the model's margins, judge
+the criteria, and diagnose the failing rows by judging them again on the spec with perfect
+sensing in the same worlds. All randomness comes from one seed: the simulator keys every
+episode by (seed, mission, episode); the other stages get independent streams spawned from
+``numpy.random.SeedSequence(seed)``.
 """
 
 from __future__ import annotations
@@ -32,8 +34,11 @@ from safetykit.errors import OptionError
 from safetykit.fusion import resolve
 from safetykit.model import ALL_VARIANTS, model_for_spec
 from safetykit.results import Assessment, RunInfo, SpecInfo, verdict_of
+from safetykit.results.diagnosis import Diagnosis, diagnose
+from safetykit.sensitivity.margins import margins as model_margins
 from safetykit.sensitivity.sweep import sigma_sweep
 from safetykit.spec import RobotSpec, builtin_robot_dir, load_spec
+from safetykit.spec.variants import noisy_sensors, perfect_sensing
 
 log = logging.getLogger(__name__)
 
@@ -185,8 +190,20 @@ def run(
         workers=options.workers,
         progress=progress,
     )
+    margins = timed("margins", model_margins, spec, variant, fused)
     criteria = timed(
         "criteria", judge, spec, model, simulation, np.random.default_rng(criteria_stream)
+    )
+    diagnosis = timed(
+        "perfect sensing",
+        _diagnose,
+        spec,
+        options,
+        variant,
+        criteria,
+        sensitivity,
+        np.random.default_rng(criteria_stream),
+        progress,
     )
     stage_warnings = tuple(sensitivity.warnings) if sensitivity is not None else ()
     if simulation is not None and simulation.engine == "numpy":
@@ -219,6 +236,42 @@ def run(
         verdict=verdict_of(criteria),
         warnings=warnings,
         sweep=sweep,
+        diagnosis=diagnosis,
+        margins=margins,
+    )
+
+
+def _diagnose(spec, options, variant, criteria, sensitivity, rng, progress) -> Diagnosis:
+    """Judge the criteria on the spec with perfect sensing, in the same worlds (the same seed
+    and episodes: paired evidence; not simulated with ``--no-sim``), and diagnose each row
+    (:mod:`safetykit.results.diagnosis`)."""
+    perfect = perfect_sensing(spec)
+    model = model_for_spec(perfect, variant, resolve(perfect))
+    simulation = None
+    if options.simulate:
+        from safetykit.sim import simulate
+
+        episodes = options.episodes_for(spec)
+        advance = None
+        if progress is not None:
+            advance = progress("perfect sensing", episodes * len(spec.missions))
+        simulation = simulate(
+            perfect,
+            seed=options.seed,
+            episodes=episodes,
+            workers=options.workers,
+            scheduler=options.scheduler,
+            progress=advance,
+        )
+    noisy = noisy_sensors(spec)
+    weights = dict(zip(spec.sensor_names, spec.weights, strict=True))
+    return diagnose(
+        criteria,
+        judge(perfect, model, simulation, rng),
+        simulated=simulation is not None,
+        campaign=None if sensitivity is None else sensitivity.single_fault,
+        noisy=noisy,
+        weighted=tuple(n for n in noisy if weights[n] > 0),
     )
 
 

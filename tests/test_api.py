@@ -212,7 +212,7 @@ def test_public_names_resolve_in_any_import_order(code):
 
 # ----------------------------------------------------------------------------- to_frames
 FRAMES = {"criteria", "ranking", "model", "model_alternative", "local_sensitivity"}
-FRAMES |= {"simulation", "sobol", "morris", "faults", "sweep"}
+FRAMES |= {"simulation", "sobol", "morris", "faults", "sweep", "diagnosis", "margins"}
 
 
 def test_frames_have_one_row_per_record(full):

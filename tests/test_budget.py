@@ -49,14 +49,16 @@ def test_simulation_steps_are_episodes_times_the_timeout(small):
     traversal = math.ceil(3.0 / 0.21 / 0.032)
     assert (timeout, traversal) == (2233, 447)
     found = estimate_work(small, SIM_ONLY)
-    assert [s.name for s in found.stages] == ["simulation", "sweep"]
+    assert [s.name for s in found.stages] == ["simulation", "sweep", "perfect sensing"]
     sim = stage(found, "simulation")
     assert (sim.episodes, sim.robot_steps, sim.typical_steps) == (10, 10 * 2233, 10 * 447)
     # The sweep: SIM_POINTS points x min(SIM_EPISODES, spec episodes), first mission.
     sweep_stage = stage(found, "sweep")
     assert sweep_stage.episodes == sweep.SIM_POINTS * 10 == 50
     assert sweep_stage.robot_steps == 50 * 2233
-    assert found.robot_steps == 60 * 2233 and found.typical_steps == 60 * 447
+    # The diagnosis simulates the same 10 episodes again with perfect sensing.
+    assert stage(found, "perfect sensing").robot_steps == sim.robot_steps
+    assert found.robot_steps == 70 * 2233 and found.typical_steps == 70 * 447
     # 15 obstacles and 9 single rays: well under the reference cost, so unweighted.
     assert found.weighted_steps == found.robot_steps
 
@@ -81,7 +83,7 @@ def test_sensitivity_stage_counts_the_design(small):
     assert stage(found, "sensitivity: faults").episodes == runs * 10
     assert [s.name for s in found.stages] == [
         "simulation", "sensitivity: model", "sensitivity: model, sensor sigmas",
-        "sensitivity: simulator", "sensitivity: faults", "sweep",
+        "sensitivity: simulator", "sensitivity: faults", "sweep", "perfect sensing",
     ]  # fmt: skip
 
 

@@ -193,8 +193,8 @@ def test_context_holds_the_assessment_values_without_weasyprint(khepera):
     # The sweep's model curve needs no simulator: it is drawn even with --no-sim.
     assert ctx["analytic"]["sweep"]["points"] == 41
     assert ctx["limitations"]["not_run"] == ["the simulation", "the sensitivity analysis"]
-    assert list(ctx["figures"]) == ["gsn", "robot", "correlation", "curves"]
-    assert [f["number"] for f in ctx["figures"].values()] == [1, 2, 3, 4]
+    assert list(ctx["figures"]) == ["gsn", "robot", "correlation", "curves", "margins"]
+    assert [f["number"] for f in ctx["figures"].values()] == [1, 2, 3, 4, 5]
     time_row = ctx["analytic"]["rows"][0]
     assert time_row["time"] == f"{khepera.model.missions[0].expected_time_s:.4g}" == "16.89"
     assert ctx["appendix"]["spec_text"] == khepera.spec_info.text
@@ -202,8 +202,10 @@ def test_context_holds_the_assessment_values_without_weasyprint(khepera):
 
 def test_context_numbers_figures_in_document_order(full):
     ctx = build_context(full)
-    assert list(ctx["figures"]) == ["gsn", "robot", "correlation", "curves", "sobol", "morris"]
-    assert [f["label"] for f in ctx["figures"].values()] == [f"Figure {n}" for n in range(1, 7)]
+    assert list(ctx["figures"]) == [
+        "gsn", "robot", "correlation", "curves", "margins", "sobol", "morris",
+    ]  # fmt: skip
+    assert [f["label"] for f in ctx["figures"].values()] == [f"Figure {n}" for n in range(1, 8)]
     assert ctx["ranking"][0]["critical"] and ctx["summary"]["top_sensors"][0]["rank"] == 1
     claims = ctx["argument"]["claims"]
     assert [c["id"] for c in claims] == ["G2", "G3", "G4", "G5"]
@@ -335,9 +337,9 @@ def test_spec_strings_stay_literal_inside_the_figures():
         base64.b64decode(chunk).decode("utf-8")
         for chunk in re.findall(r'src="data:image/svg\+xml;base64,([^"]+)"', html)
     ]
-    assert len(svgs) == 4  # GSN, robot, correlation, curves
-    robot, heatmap = svgs[1], svgs[2]
-    for svg in (robot, heatmap):  # not mathtext, not markup: the name, XML-escaped
+    assert len(svgs) == 5  # GSN, robot, correlation, curves, margins
+    robot, heatmap, margins = svgs[1], svgs[2], svgs[4]
+    for svg in (robot, heatmap, margins):  # not mathtext, not markup: the name, XML-escaped
         assert "$x$&lt;i&gt;&amp;amp;" in svg and "<i>" not in svg
     assert "&lt;b&gt;{{ 7*7 }}&lt;/b&gt;" in svgs[0]  # the GSN goal names the robot
 
@@ -435,7 +437,7 @@ def simulated() -> Any:
 def test_simulated_report_shows_every_section(simulated):
     ctx = build_context(simulated)
     assert list(ctx["figures"]) == [
-        "gsn", "robot", "correlation", "curves", "arena", "times", "sobol", "morris",
+        "gsn", "robot", "correlation", "curves", "margins", "arena", "times", "sobol", "morris",
     ]  # fmt: skip
     pdf = render_pdf(render_html(simulated))
     text, pages = pdf_text(pdf)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from safetykit.report import evidence
+from safetykit.report import margins_section as margins_part
 from safetykit.report import sensitivity_section as sensitivity_part
 from safetykit.report.text import (
     ASSUMPTIONS,
@@ -166,6 +167,56 @@ def _summary(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "top_sensors": top,
         "critical_count": critical,
         "dense": len(rows) + sum(bool(r["note"]) for r in rows) > 34,
+    }
+
+
+# ----------------------------------------------------------------------------- diagnosis
+def _rows_text(rows: Any) -> str:
+    """``metric (source, missions 0, 2)`` per metric and source, in the rows' order."""
+    groups: dict[tuple[str, str], list[str]] = {}
+    for r in rows:
+        groups.setdefault((r.metric, r.source), []).append(str(r.mission))
+    return ", ".join(
+        f"{METRIC_LABELS.get(m, m)} ({src}, mission{'s' if len(ms) > 1 else ''} {', '.join(ms)})"
+        for (m, src), ms in groups.items()
+    )
+
+
+def diagnosis_part(a: Any) -> dict[str, Any] | None:
+    """Page 1's diagnosis sentence (``sentence``) and whether the failures are about sensing
+    (``not_sensing``: every diagnosed failing row fails with perfect sensing too), or
+    ``None`` when the run has no diagnosis (docs/results.md, ``diagnosis``)."""
+    d = getattr(a, "diagnosis", None)
+    if d is None:
+        return None
+    env, sensing = d.by_cause("environment_or_controller"), d.by_cause("sensing")
+    undiagnosed = [r for r in d.criteria if r.note.startswith("undiagnosed")]
+    parts = []
+    if env:
+        parts.append(
+            f"fails with perfect sensing too ({_rows_text(env)}): the environment or the "
+            "controller, not the sensors, causes it: revise the controller (its add-ons, "
+            "speeds, zones) or the operating environment and mission (clutter, obstacle "
+            "density, timeout); better sensors will not fix it"
+        )
+    if sensing:
+        parts.append(
+            f"fails only through sensing: {', '.join(d.blamed_sensors)} "
+            f"({_rows_text(sensing)}): reduce these sensors' errors (calibration, better or "
+            "redundant sensors) and reassess"
+        )
+    if undiagnosed and not (env or sensing):
+        parts.append(
+            "no failing row is diagnosed: with perfect sensing the rows stay inconclusive, "
+            "so run more episodes before looking for a cause"
+        )
+    elif undiagnosed:
+        parts.append(f"{len(undiagnosed)} other row(s) undiagnosed (inconclusive either way)")
+    sentence = "; ".join(parts) + "." if parts else ""
+    return {
+        "sentence": sentence[:1].upper() + sentence[1:],
+        "not_sensing": bool(env) and not sensing,
+        "simulated": d.simulated,
     }
 
 
@@ -325,7 +376,9 @@ def _analytic(a: Any) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------------------- figures
-FIGURE_ORDER = ("gsn", "robot", "correlation", "curves", "arena", "times", "sobol", "morris")
+FIGURE_ORDER = (
+    "gsn", "robot", "correlation", "curves", "margins", "arena", "times", "sobol", "morris",
+)  # fmt: skip
 
 
 def figure_list(a: Any) -> dict[str, dict[str, Any]]:
@@ -340,6 +393,12 @@ def figure_list(a: Any) -> dict[str, dict[str, Any]]:
             "Correlation matrix of the sensor range errors, as used by the fusion.",
         ),
         "curves": (sweep is not None, evidence.curves_caption(sweep)),
+        "margins": (
+            getattr(a, "margins", None) is not None,
+            "Model margins per sensor (others nominal): the largest sigma and positive bias at "
+            "which every model criterion passes (bars; hatched: beyond the searched range) "
+            "against the nominal (black tick).",
+        ),
         "arena": (evidence.has_trajectories(sim), evidence.arena_caption(sim)),
         "times": (evidence.has_times(sim), "Histogram of simulated traversal times, mission 0."),
         "sobol": (
@@ -385,10 +444,12 @@ def build_context(a: Any) -> dict[str, Any]:
         "figures": figures,
         "cover": _cover(a),
         "summary": _summary(a, rows),
+        "diagnosis": diagnosis_part(a),
         "argument": evidence.argument(a, rows, figures),
         "system": _system(a),
         "domain": _domain(a),
         "analytic": _analytic(a),
+        "margins": margins_part.margins(getattr(a, "margins", None)),
         "local": _local_rows(a),
         "simulation": evidence.simulation(a.simulation),
         "sensitivity": sensitivity_part.sensitivity(a.sensitivity),

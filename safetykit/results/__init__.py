@@ -38,6 +38,7 @@ from safetykit.results.io import (
     write_files_atomic,
     write_json,
 )
+from safetykit.results.margins import FusedMargin, MarginsResult, SensorMargin
 from safetykit.results.simulated import MissionSimulation, SimulationResult, Trajectory
 from safetykit.results.sweeps import SweepMission, SweepResult
 
@@ -53,7 +54,9 @@ __all__ = [
     "FaultEffect",
     "FaultModeEffect",
     "FaultModeStudy",
+    "FusedMargin",
     "LocalSensitivity",
+    "MarginsResult",
     "MissionModel",
     "MissionSimulation",
     "ModelResult",
@@ -63,6 +66,7 @@ __all__ = [
     "RankingEntry",
     "RunInfo",
     "SensitivityResult",
+    "SensorMargin",
     "SensorSensitivity",
     "SimulationResult",
     "SobolResult",

@@ -13,6 +13,9 @@ from safetykit.spec import RobotSpec
 if TYPE_CHECKING:
     import pandas as pd
 
+    from safetykit.results.diagnosis import Diagnosis
+    from safetykit.results.margins import MarginsResult
+
 ASSESSMENT_SCHEMA = "safetykit.assessment/1"
 
 
@@ -137,6 +140,8 @@ class Assessment:
     verdict: str
     warnings: tuple[str, ...] = ()
     sweep: SweepResult | None = None
+    diagnosis: Diagnosis | None = None
+    margins: MarginsResult | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -151,6 +156,8 @@ class Assessment:
             "ranking": None if self.ranking is None else [r.to_dict() for r in self.ranking],
             "criteria": [c.to_dict() for c in self.criteria],
             "sweep": None if self.sweep is None else self.sweep.to_dict(),
+            "diagnosis": None if self.diagnosis is None else self.diagnosis.to_dict(),
+            "margins": None if self.margins is None else self.margins.to_dict(),
             "verdict": self.verdict,
             "warnings": list(self.warnings),
         }
@@ -159,9 +166,10 @@ class Assessment:
         """The results as tidy pandas tables, one row per record, units in column names.
 
         Keys: ``criteria``, ``ranking``, ``model``, ``model_alternative``,
-        ``local_sensitivity``, ``simulation``, ``sobol``, ``morris``, ``faults`` and
-        ``sweep`` (columns in :mod:`safetykit.results.frames`). A stage that was switched
-        off gives an empty frame with its columns, never a missing key.
+        ``local_sensitivity``, ``simulation``, ``sobol``, ``morris``, ``faults``,
+        ``sweep``, ``diagnosis`` and ``margins`` (columns in :mod:`safetykit.results.frames`).
+        A stage that was switched off gives an empty frame with its columns, never a missing
+        key.
         """
         from safetykit.results.frames import assessment_frames  # pandas only when asked
 

@@ -17,6 +17,8 @@ simulation : one row per simulated mission.
 sobol, morris : long format, one row per analysis, output and factor.
 faults : one row per fault campaign, sensor, source and mission.
 sweep : long format, one row per mission, source (model or simulation) and sweep point.
+diagnosis : one row per criterion row: its cause, the perfect-sensing status and value.
+margins : one row per sensor (and one ``fused``): the model margins of docs/margins.md.
 """
 
 from __future__ import annotations
@@ -91,7 +93,57 @@ def assessment_frames(assessment: Assessment) -> dict[str, pd.DataFrame]:
         "morris": _frame(_morris_rows(sensitivity), MORRIS_COLUMNS),
         "faults": _frame(_fault_rows(sensitivity), FAULT_COLUMNS),
         "sweep": _frame(_sweep_rows(assessment.sweep), SWEEP_COLUMNS),
+        "diagnosis": _frame(_diagnosis_rows(assessment), DIAGNOSIS_COLUMNS),
+        "margins": _frame(_margin_rows(assessment), MARGIN_COLUMNS),
     }
+
+
+MARGIN_COLUMNS = (
+    "source", "sensor", "sigma_nominal_m", "sigma_max_m", "limiting_criterion",
+    "limiting_mission", "bias_nominal_m", "bias_max_m", "bias_limiting_criterion",
+    "bias_limiting_mission", "searched_to_m", "notes",
+)  # fmt: skip
+
+
+def _margin_rows(assessment: Assessment) -> list[dict[str, Any]]:
+    margins = getattr(assessment, "margins", None)
+    if margins is None:
+        return []
+    rows: list[dict[str, Any]] = []
+    for m in margins.model:
+        row = {k: v for k, v in m.to_dict().items() if k != "notes"}
+        rows.append({"source": "model", "sensor": m.sensor, **row, "notes": "; ".join(m.notes)})
+    f = margins.fused
+    rows.append(
+        {
+            "source": "model", "sensor": "fused", "sigma_nominal_m": f.sigma_nominal_m,
+            "sigma_max_m": f.sigma_max_m, "limiting_criterion": f.limiting_criterion,
+            "limiting_mission": f.limiting_mission, "searched_to_m": f.searched_to_m,
+            "notes": "; ".join(f.notes),
+        }
+    )  # fmt: skip
+    return rows
+
+
+DIAGNOSIS_COLUMNS = (
+    "metric", "source", "mission", "status", "fails_with_perfect_sensing", "cause", "sensors",
+    "perfect_sensing_status", "perfect_sensing_value", "note",
+)  # fmt: skip
+
+
+def _diagnosis_rows(assessment: Assessment) -> list[dict[str, Any]]:
+    diagnosis = getattr(assessment, "diagnosis", None)
+    if diagnosis is None:
+        return []
+    values = {(c.metric, c.source, c.mission, c.kind, c.limit): c.value
+              for c in diagnosis.perfect_sensing}  # fmt: skip
+    rows = []
+    for r, c in zip(diagnosis.criteria, assessment.criteria, strict=True):
+        row = r.to_dict()
+        row["sensors"] = ", ".join(r.sensors)
+        row["perfect_sensing_value"] = values.get((c.metric, c.source, c.mission, c.kind, c.limit))
+        rows.append(row)
+    return rows
 
 
 def _frame(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> pd.DataFrame:
