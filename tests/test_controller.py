@@ -102,7 +102,7 @@ def test_addons_empty_is_algorithm_1_line_by_line(khepera):
     assert far["sig_x"][0] == X0 and far["sig_t"][0] == 10
     # No trap detection beyond line 5: a robot without progress is not sent on an escape.
     s = _state(params, None)
-    s["best"], s["best_t"] = np.array([0.1]), np.array([-10**6])
+    s["best"], s["best_t"] = np.array([0.1]), np.array([-(10**6)])
     _step(s, params, 0)
     assert s["esc"][0] == 0 and s["back"][0] == 0
 
@@ -114,7 +114,7 @@ def test_progress_escape_adds_the_trap_detector_and_a_moving_signature(khepera):
     _step(s, params, 20)
     assert s["sig_x"][0] == 3.0 and s["sig_t"][0] == 20  # the latest red entry replaces it
     s = _state(params, None)
-    s["best"], s["best_t"] = np.array([0.1]), np.array([-10**6])
+    s["best"], s["best_t"] = np.array([0.1]), np.array([-(10**6)])
     _step(s, params, 0)
     assert s["esc"][0] > 0  # no progress: a random heading, held for a while
 

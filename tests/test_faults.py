@@ -176,8 +176,8 @@ def test_engines_agree_on_every_fault_mode(khepera, sensor, fault, perception):
 def test_fault_mode_study_runs_every_configuration(khepera):
     """The ablation: every declared fault under all add-ons and with each one off; the
     rankings name every sensor, and the study serialises to JSON."""
-    from safetykit.sensitivity.faults import declared_faults, fault_mode_study, fault_runs
     from safetykit.fusion import resolve
+    from safetykit.sensitivity.faults import declared_faults, fault_mode_study, fault_runs
 
     study = fault_mode_study(khepera, seed=3, episodes=8)
     labels = [c.configuration for c in study.configurations]
@@ -188,4 +188,6 @@ def test_fault_mode_study_runs_every_configuration(khepera):
     assert study.metric in ("extra_collisions", "success_loss", "extra_time_s")
     assert "ranking" in study.dependence
     json.dumps(study.to_dict())
-    assert fault_runs(khepera, resolve(khepera)) >= len(labels) * (1 + len(declared_faults(khepera)))
+    runs = len(labels) * (1 + len(declared_faults(khepera)))
+    assert fault_runs(khepera, resolve(khepera)) >= runs
+    assert set(study.rankings) >= {study.metric} and set(study.dependences) == set(study.rankings)

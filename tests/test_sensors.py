@@ -148,8 +148,15 @@ def test_values_stay_within_the_table_and_quantise(khepera):
 def test_range_proportional_noise_and_min_range():
     """sigma(d) = a + b d + c d^2 per ray; a true distance below min_range gives no return."""
     spec = load_spec("pioneer3dx").with_values(
-        {"sensors[0].response": {"kind": "range_proportional", "a": 0.01, "b": 0.02, "c": 0.03,
-                                 "min_range": 0.5}}  # fmt: skip
+        {
+            "sensors[0].response": {
+                "kind": "range_proportional",
+                "a": 0.01,
+                "b": 0.02,
+                "c": 0.03,
+                "min_range": 0.5,
+            }
+        }  # fmt: skip
     )
     params = params_from_spec(spec)
     d, n = 2.0, 20_000

@@ -195,14 +195,15 @@ def sense(x, y, th, t, p, rays, sens, lut, ilut, circles, nc, boxes, nb, err_m, 
             # about 30 ns per ray more, a third of a Khepera III step.
             d_m = d + (err_m[i] if use_err else 0.0)
             lookup = rays[j, R_LOOKUP] != 0.0
-            s0, n0 = int(rays[j, R_LUT0]), int(rays[j, R_LUTN])
-            last = s0 + n0 - 1
+            s0, n0, last = 0, 2, 1
             if not lookup:
                 value = d_m
                 if use_z:
                     sd = rays[j, R_NA] + d * (rays[j, R_NB] + rays[j, R_NC] * d)
                     value = d_m + sd * z[j]
             else:
+                s0, n0 = int(rays[j, R_LUT0]), int(rays[j, R_LUTN])
+                last = s0 + n0 - 1
                 if d_m >= lut[last, 0]:  # beyond the table: its last row, exactly
                     y_t, rel = lut[last, 1], lut[last, 3]
                 else:
