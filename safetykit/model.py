@@ -23,17 +23,17 @@ from safetykit.spec import RobotSpec
 
 VARIANTS = ("corrected", "paper")
 """The two variants of docs/model.md, the pair an assessment compares."""
-CALIBRATED_SWEEP_CONSTANT = 0.615
+CALIBRATED_SWEEP_CONSTANT = 0.967
 """Sweep constant c of the ``calibrated`` variant [-]: ``corrected`` with c in place of pi in
 Eq. 3, 5 and 6, ``D = 1 - c mu_O R (R + b_Y Pr(miss))`` (docs/model.md E2). Fitted to safetykit's
 simulator (source digest :data:`CALIBRATION_SIMULATOR_DIGEST`) over the paper's whole experiment
 grid by the full run of ``safetykit reproduce`` (docs/paper-validation.md). One constant is an
-average there (chi^2/dof about 150; Exp. I alone gives 0.54, Exp. II 0.92) and it moves with the
-simulator's controller (earlier simulator versions gave 1.07 and 1.45): re-fit it when the
-simulator changes."""
-CALIBRATED_SWEEP_CONSTANT_SE = 0.20
+average there (chi^2/dof about 200; Exp. I alone gives 0.84, Exp. II 0.87, Exp. III 7.1) and it
+moves with the simulator (earlier simulator versions gave 0.615, 1.07 and 1.45): re-fit it when
+the simulator changes."""
+CALIBRATED_SWEEP_CONSTANT_SE = 0.28
 """Standard error of :data:`CALIBRATED_SWEEP_CONSTANT` (inflated by sqrt(chi^2/dof)) [-]."""
-CALIBRATION_SIMULATOR_DIGEST = "bb57a94bcc15"
+CALIBRATION_SIMULATOR_DIGEST = "fcf6a6687e02"
 """:func:`safetykit.paper.run.simulator_digest` of the simulator that
 :data:`CALIBRATED_SWEEP_CONSTANT` was fitted on; a test fails when today's simulator differs."""
 ALL_VARIANTS = (*VARIANTS, "calibrated")
