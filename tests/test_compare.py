@@ -177,7 +177,17 @@ def test_compare_prints_deltas_equal_to_the_json_differences(two_sigmas, capsys,
     # The fusion sigma moved the model's Pr(miss): a non-zero delta is printed, not hidden.
     p_miss = next(c for c in b["criteria"] if c["metric"] == "p_miss")["value"]
     assert p_miss > next(c for c in a["criteria"] if c["metric"] == "p_miss")["value"]
-    assert "no file has margins" in out and "wrote" in out
+    # Both files carry the model margins (sensitivity/margins.py): the table shows each
+    # sensor's sigma_max of both designs, e.g. the first sensor's, and its change.
+    first = next(iter(a["margins"]["model"]))
+    key = f"model.{first}.sigma_max_m"
+    row = next(line for line in out.splitlines() if key in line)
+    for value in (
+        a["margins"]["model"][first]["sigma_max_m"],
+        b["margins"]["model"][first]["sigma_max_m"],
+    ):
+        assert fmt(value) in row
+    assert "no file has margins" not in out and "wrote" in out
     pdf = pypdf.PdfReader(tmp_path / "o" / "compare.pdf")
     text = " ".join(page.extract_text() for page in pdf.pages)
     assert "Design comparison" in text and "B against A" in text

@@ -88,8 +88,9 @@ def criteria_tables(comparison: Any) -> list[dict[str, Any]]:
 
 
 def _margin(value: Any) -> str:
-    if isinstance(value, list) and len(value) == 2:
-        return fmt_ci(value)
+    """A margin leaf: a number, a ``[lo, hi]`` interval, or a list of numbers of any length."""
+    if isinstance(value, list):
+        return fmt_ci(value) if len(value) == 2 else "[" + ", ".join(fmt(v) for v in value) + "]"
     return fmt(value)
 
 
@@ -127,7 +128,7 @@ def compare_context(comparison: Any) -> dict[str, Any]:
         "margins": [
             {
                 "key": m.key,
-                "values": [_margin(v) for v in m.values],
+                "cells": [_margin(v) for v in m.values],
                 "deltas": [signed(d) for d in m.deltas[1:]],
             }
             for m in comparison.margins
