@@ -97,6 +97,31 @@ def display_path(spec: RobotSpec) -> str:
     return spec.source_file
 
 
+def _simulate(
+    spec: RobotSpec,
+    episodes_of: RobotSpec,
+    options: Options,
+    progress: ProgressFactory | None,
+    stage: str,
+):
+    """Simulate ``spec`` with the run's seed, executor and the episodes ``episodes_of`` gets
+    (the assessed spec's, so a perfect-sensing twin drives through the same worlds)."""
+    from safetykit.sim import simulate
+
+    episodes = options.episodes_for(episodes_of)
+    advance = None
+    if progress is not None:
+        advance = progress(stage, episodes * len(spec.missions))
+    return simulate(
+        spec,
+        seed=options.seed,
+        episodes=episodes,
+        workers=options.workers,
+        scheduler=options.scheduler,
+        progress=advance,
+    )
+
+
 def run(
     spec: RobotSpec,
     options: Options | None = None,
@@ -142,22 +167,7 @@ def run(
 
     simulation = None
     if options.simulate:
-        from safetykit.sim import simulate
-
-        episodes = options.episodes_for(spec)
-        advance = None
-        if progress is not None:
-            advance = progress("simulation", episodes * len(spec.missions))
-        simulation = timed(
-            "simulation",
-            simulate,
-            spec,
-            seed=options.seed,
-            episodes=episodes,
-            workers=options.workers,
-            scheduler=options.scheduler,
-            progress=advance,
-        )
+        simulation = timed("simulation", _simulate, spec, spec, options, progress, "simulation")
 
     sensitivity = ranking = None
     if options.sensitivity:
@@ -249,20 +259,7 @@ def _diagnose(spec, options, variant, criteria, sensitivity, rng, progress) -> D
     model = model_for_spec(perfect, variant, resolve(perfect))
     simulation = None
     if options.simulate:
-        from safetykit.sim import simulate
-
-        episodes = options.episodes_for(spec)
-        advance = None
-        if progress is not None:
-            advance = progress("perfect sensing", episodes * len(spec.missions))
-        simulation = simulate(
-            perfect,
-            seed=options.seed,
-            episodes=episodes,
-            workers=options.workers,
-            scheduler=options.scheduler,
-            progress=advance,
-        )
+        simulation = _simulate(perfect, spec, options, progress, "perfect sensing")
     noisy = noisy_sensors(spec)
     weights = dict(zip(spec.sensor_names, spec.weights, strict=True))
     return diagnose(
