@@ -21,6 +21,7 @@ import signal
 import sys
 import threading
 from collections.abc import Iterator
+from concurrent.futures import InvalidStateError
 from contextlib import contextmanager, suppress
 
 #: Seconds from the first signal until the process ends even if its cleanup has not.
@@ -69,10 +70,27 @@ def _handler(signum: int, frame: object) -> None:
     if _state.committed or _state.finished or _state.interrupted is not None:
         return
     _state.interrupted = Interrupted(signum)
+    threading.excepthook = _quiet_stopping_threads
     _state.deadline = threading.Timer(GRACE_S, _hard_exit, (_state.interrupted,))
     _state.deadline.daemon = True
     _state.deadline.start()
     raise _state.interrupted
+
+
+def _quiet_stopping_threads(args: threading.ExceptHookArgs) -> None:
+    """After a signal, drop the process pool's ``InvalidStateError``; pass on the rest.
+
+    When the stopping run kills its workers, CPython 3.11's executor manager thread marks
+    the pool broken and sets an exception on every pending future, including the ones just
+    cancelled, which raises ``InvalidStateError`` in that thread: a traceback on stderr
+    beside the one line, about nothing (every future is accounted for).
+    """
+    if args.exc_type is not None and issubclass(args.exc_type, InvalidStateError):
+        return
+    _PREVIOUS_EXCEPTHOOK(args)
+
+
+_PREVIOUS_EXCEPTHOOK = threading.excepthook
 
 
 def _hard_exit(interrupted: Interrupted) -> None:
