@@ -411,7 +411,7 @@ def test_an_error_line_quoting_the_spec_shows_escapes_on_one_line(tmp_path, caps
 def _verdict_output(width: int, values: list[float]) -> str:
     from rich.console import Console
 
-    from safetykit.cli import _print_verdicts
+    from safetykit.cli.assess import _print_verdicts
     from safetykit.pipeline import Options
     from safetykit.pipeline import run as run_pipeline
     from safetykit.spec import load_spec

@@ -27,6 +27,9 @@ from safetykit.spec import (
     parse_spec,
     spec_json_schema,
 )
+from safetykit.spec import config as config_module
+from safetykit.spec import environment as environment_module
+from safetykit.spec import robot as robot_module
 from safetykit.spec import schema as schema_module
 from safetykit.spec.yamlsafe import MAX_SPEC_BYTES
 
@@ -277,12 +280,14 @@ def test_json_schema_names_the_contract_keys():
         assert key in schema["properties"]
 
 
+SCHEMA_MODULES = (robot_module, environment_module, config_module, schema_module)
 SCHEMA_MODELS = sorted(
     (name, model)
-    for name, model in vars(schema_module).items()
+    for module in SCHEMA_MODULES
+    for name, model in vars(module).items()
     if isinstance(model, type)
     and issubclass(model, BaseModel)
-    and model.__module__ == schema_module.__name__
+    and model.__module__ == module.__name__
     and not name.startswith("_")
 )
 

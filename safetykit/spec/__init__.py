@@ -5,6 +5,9 @@ Parse, then trust: a spec is validated once, here, and every error is one
 The fields are documented in ``docs/spec-reference.md``.
 """
 
+from safetykit.spec.config import Criterion
+from safetykit.spec.environment import Mission
+from safetykit.spec.fields import METRICS, SPEC_SCHEMA
 from safetykit.spec.loading import (
     builtin_robot_dir,
     builtin_robots,
@@ -13,15 +16,8 @@ from safetykit.spec.loading import (
     read_spec_text,
     resolve_spec_path,
 )
-from safetykit.spec.schema import (
-    METRICS,
-    SPEC_SCHEMA,
-    Criterion,
-    Mission,
-    RobotSpec,
-    Sensor,
-    spec_json_schema,
-)
+from safetykit.spec.robot import Sensor
+from safetykit.spec.schema import RobotSpec, spec_json_schema
 
 __all__ = [
     "METRICS",

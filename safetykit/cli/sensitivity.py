@@ -1,0 +1,120 @@
+"""``safetykit sensitivity``: the sensitivity stage alone, printed and optionally written."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from contextlib import nullcontext
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from safetykit.cli import common as ui
+from safetykit.errors import UsageError
+
+
+@ui.app.command()
+def sensitivity(
+    spec: ui.SpecArg,
+    method: Annotated[str, typer.Option(help="sobol (with Morris screening) or morris.")] = "sobol",
+    target: Annotated[str, typer.Option(help="model, or sim: also the simulator.")] = "model",
+    samples: Annotated[
+        int | None, typer.Option(help="Base sample N (Morris: trajectories) of the target.")
+    ] = None,
+    seed: Annotated[int, typer.Option(min=0, help="Seed (the same streams as assess).")] = 0,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Also write <stem>.sensitivity.json into this folder."),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")
+    ] = None,
+    max_robot_steps: ui.MaxStepsOpt = None,
+) -> None:
+    """Rank the sensors by how much their errors matter: local, Morris, Sobol, faults."""
+    import time
+    from datetime import UTC, datetime
+
+    import numpy as np
+
+    from safetykit.results.io import created_folder
+    from safetykit.sensitivity.analysis import analyse, check_samples
+    from safetykit.spec import load_spec
+
+    if method not in ("sobol", "morris") or target not in ("model", "sim"):
+        raise UsageError("--method must be sobol or morris, and --target model or sim")
+    if samples is not None:
+        check_samples(samples, "--samples")
+    loaded = load_spec(spec)
+    stem = None
+    if out is not None:
+        from safetykit.results.io import SENSITIVITY_SUFFIXES
+
+        (stem,) = ui.output_stems(out, [spec], [loaded], SENSITIVITY_SUFFIXES, fleet=False)
+    console = ui.new_console()
+    progress, factory = ui.progress_factory(console)
+    sim = target == "sim"
+    started = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    clock = time.perf_counter()
+    with created_folder(out) if out is not None else nullcontext() as folder, progress:
+        result = analyse(
+            loaded,
+            seed=np.random.SeedSequence(seed).spawn(2)[1],  # the stream assess gives this stage
+            with_simulation=sim,
+            method=method,
+            samples=None if sim else samples,
+            sim_samples=samples if sim else None,
+            progress=factory if sim else None,
+            workers=workers,
+            max_robot_steps=max_robot_steps,
+        )
+        written = []
+        if folder is not None:
+            wall_s = round(time.perf_counter() - clock, 3)
+            run = {"started": started, "seed": seed, "wall_s": wall_s,
+                   "command": shlex.join(["safetykit", *sys.argv[1:]])}  # fmt: skip
+            written = _write_sensitivity(folder, f"{stem}.sensitivity.json", loaded, result, run)
+    with ui.stdout_may_close():
+        _print_sensitivity(console, loaded, result, method, sim)
+        for path in written:
+            console.print(f"wrote {ui.literal(path)}")
+
+
+def _write_sensitivity(folder: Path, name: str, spec, result, run) -> list[Path]:
+    from safetykit.pipeline import display_path
+    from safetykit.results import SpecInfo
+    from safetykit.results.io import sensitivity_json
+
+    info = SpecInfo(name=spec.name, path=display_path(spec), sha256=spec.sha256,
+                    text=spec.source_text)  # fmt: skip
+    return ui.publish(folder, {name: sensitivity_json(result, info, run).encode()}, [])
+
+
+def _print_sensitivity(console, spec, result, method: str, sim: bool) -> None:
+    index, conf = ("ST", "ST_conf") if method == "sobol" else ("mu_star", "mu_star_conf")
+    analyses = [result.global_model] + ([result.simulation] if sim else [])
+    for analysis in [a for a in analyses if a is not None]:
+        outputs = analysis.indices_dict()
+        table = ui.new_table(f"{method} {index} on the {analysis.target}",
+                       [("factor", False)] + [(name, True) for name in outputs])  # fmt: skip
+        for factor in analysis.factors:
+            cells = [outputs[name][factor] for name in outputs]
+            text = [
+                "-" if c[index] is None else f"{ui.number(c[index], 3)} +/- {ui.number(c[conf], 2)}"
+                for c in cells
+            ]
+            table.add_row(ui.literal(factor), *text)
+        ui.print_table(console, table)
+    columns = [("rank", True), ("sensor", False), ("score", True), ("critical", True),
+               ("evidence", False)]  # fmt: skip
+    ranking = ui.new_table(f"{ui.literal(spec.name)}: sensor ranking", columns)
+    for entry in result.ranking:
+        tie = f" (tied with {', '.join(entry.tied_with)})" if entry.tied_with else ""
+        critical = "yes" if entry.critical else ""
+        ranking.add_row(str(entry.rank), ui.literal(entry.sensor), ui.number(entry.score, 3),
+                        critical, ui.literal(entry.evidence + tie))  # fmt: skip
+    ui.print_table(console, ranking)
+    console.print(ui.literal(f"ranking rule: {result.ranking_rule}"))
+    for note in [a.text for a in result.agreement] + [f"warning: {w}" for w in result.warnings]:
+        console.print(ui.literal(note))

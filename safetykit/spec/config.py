@@ -1,0 +1,119 @@
+"""The spec's run configuration: model variant, simulation, sensitivity, acceptance criteria."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import (
+    Field,
+    model_validator,
+)
+
+from safetykit.spec.fields import Bounded, ErrorSize, Frozen, Limit, Name, Probability, TimeFactor
+
+
+class ModelConfig(Frozen):
+    """Which closed-form model variant the assessment reports."""
+
+    variant: Literal["corrected", "paper", "calibrated"] = Field(
+        default="corrected",
+        description="[-] Model variant: `corrected` (errata fixed), `paper` (as published) or "
+        "`calibrated` (docs/model.md).",
+    )
+
+
+class SimulationConfig(Frozen):
+    """How many Monte Carlo episodes, and when an episode times out."""
+
+    episodes: Annotated[int, Field(strict=True, ge=1, le=10_000_000)] = Field(
+        default=2000, description="[-] Simulated episodes per mission.", examples=[2000]
+    )
+    max_time_factor: TimeFactor = Field(
+        default=5.0,
+        description="[-] Episode timeout as a multiple of the free-path time d / v.",
+        examples=[5.0],
+    )
+
+
+class ExtraFactor(Frozen):
+    """A further numeric spec field varied by the sensitivity analysis."""
+
+    path: Name = Field(
+        description="[-] Dotted key path of a numeric field of the robot or its environment.",
+        examples=["environment.obstacles.count"],
+    )
+    # Each bound must itself be a valid value of the field (checked when the factor is used).
+    bounds: tuple[Bounded, Bounded] = Field(
+        description="[field unit] Range [low, high] of the factor, low < high.",
+        examples=[[5, 25]],
+    )
+
+
+class SensitivityConfig(Frozen):
+    """The sensitivity analysis: sigma range, extra factors, Sobol sample size."""
+
+    sigma_bounds: tuple[ErrorSize, ErrorSize] = Field(
+        default=(0.0, 0.05),
+        description="[m] Range [low, high] of every sensor's sigma as a Sobol factor.",
+        examples=[[0.0, 0.05]],
+    )
+    extra_factors: tuple[ExtraFactor, ...] = Field(
+        default=(), description="[-] Further numeric spec fields to vary, each with its bounds."
+    )
+    samples: Annotated[int, Field(strict=True, ge=8, le=1 << 20)] = Field(
+        default=1024, description="[-] Sobol base sample N, a power of 2.", examples=[1024]
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> SensitivityConfig:
+        low, high = self.sigma_bounds
+        if not low < high:
+            raise ValueError(f"sigma_bounds must be [low, high] with low < high, got {low}, {high}")
+        if self.samples & (self.samples - 1):
+            raise ValueError(
+                f"samples must be a power of 2 (Sobol base sample), got {self.samples}"
+            )
+        for factor in self.extra_factors:
+            if not factor.bounds[0] < factor.bounds[1]:
+                raise ValueError(f"bounds of {factor.path} must be [low, high] with low < high")
+        return self
+
+
+class Criterion(Frozen):
+    """One acceptance criterion: a metric and its ``max`` or ``min`` limit."""
+
+    metric: Literal["collisions_per_km", "time_overhead", "p_miss", "success_rate"] = Field(
+        description="[-] The metric judged: collisions_per_km [1/km], time_overhead E[T] / "
+        "(d / v) - 1 [-], p_miss [-] or success_rate [-].",
+        examples=["p_miss"],
+    )
+    max: Limit | None = Field(
+        default=None,
+        description="[metric unit] Upper limit (exactly one of max and min); at most 1 for a "
+        "probability.",
+        examples=[0.01],
+    )
+    min: Limit | None = Field(
+        default=None, description="[metric unit] Lower limit.", examples=[0.99]
+    )
+    confidence: Probability = Field(
+        default=0.95,
+        description="[-] Confidence of the one-sided bound the limit is judged on, in (0, 1).",
+        examples=[0.95],
+    )
+
+    @model_validator(mode="after")
+    def _one_of(self) -> Criterion:
+        if (self.max is None) == (self.min is None):
+            raise ValueError("give exactly one of max and min")
+        if self.metric in ("p_miss", "success_rate") and (self.max or self.min or 0) > 1:
+            raise ValueError(f"{self.metric} is a probability: its limit must be within [0, 1]")
+        return self
+
+    @property
+    def kind(self) -> str:
+        return "max" if self.max is not None else "min"
+
+    @property
+    def limit(self) -> float:
+        return float(self.max if self.max is not None else self.min)  # type: ignore[arg-type]

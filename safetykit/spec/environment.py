@@ -1,0 +1,134 @@
+"""The spec's environment and missions: arena, obstacles, waypoints."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import (
+    Field,
+    model_validator,
+)
+
+from safetykit.spec import geometry
+from safetykit.spec.fields import ClusteringK, Coordinate, Density, Frozen, Length, Spread
+
+
+class Arena(Frozen):
+    """Walled rectangle [m]; the origin is its lower-left corner."""
+
+    width: Length = Field(description="[m] Extent of the arena along x.", examples=[5.0])
+    height: Length = Field(description="[m] Extent of the arena along y.", examples=[5.0])
+
+
+class Obstacles(Frozen):
+    """Unknown static obstacles: how many, what shape, how big, how placed."""
+
+    count: Annotated[int, Field(strict=True, ge=0, le=geometry.MAX_OBSTACLES)] | None = Field(
+        default=None,
+        description="[-] Number of obstacles in every episode (exactly one of count and "
+        "density); they must fit side by side on the floor.",
+        examples=[15],
+    )
+    density: Density | None = Field(
+        default=None,
+        description="[1/m^2] Mean number of obstacles per square metre, mu_O; the simulator "
+        "draws a Poisson (or, with clustering_k, negative binomial) count. At most what fits "
+        "side by side, and at most 100,000 expected in the arena.",
+        examples=[0.6],
+    )
+    shape: Literal["box", "cylinder"] = Field(
+        default="box", description="[-] Obstacle shape: axis-aligned `box` or `cylinder`."
+    )
+    side: Length | None = Field(
+        default=None,
+        description="[m] Side of a box obstacle (mu_R = side / 2); the largest obstacle must fit "
+        "in the arena.",
+        examples=[0.4],
+    )
+    diameter: Length | None = Field(
+        default=None,
+        description="[m] Diameter of a cylinder obstacle (mu_R = diameter / 2).",
+        examples=[0.5],
+    )
+    mean_radius: Length | None = Field(
+        default=None, description="[m] Obstacle mean radius mu_R, given directly.", examples=[0.2]
+    )
+    size_spread: Spread = Field(
+        default=0.0,
+        description="[-] Relative spread of sizes in the simulator: radius mu_R (1 + "
+        "size_spread U(-1, 1)); below 1 so that no obstacle has size 0.",
+        examples=[0.0, 0.3],
+    )
+    clustering_k: ClusteringK | None = Field(
+        default=None,
+        description="[-] Gamma shape k of obstacle clustering, in [0.05, 1e6] (count variance "
+        "factor 1 + mean / k); null = Poisson placement.",
+        examples=[None, 2.0],
+    )
+
+    @model_validator(mode="after")
+    def _one_of(self) -> Obstacles:
+        if (self.count is None) == (self.density is None):
+            raise ValueError("give exactly one of count and density")
+        sizes = [k for k in ("side", "diameter", "mean_radius") if getattr(self, k) is not None]
+        if len(sizes) != 1:
+            raise ValueError("give exactly one of side, diameter and mean_radius")
+        if self.side is not None and self.shape != "box":
+            raise ValueError("side is for boxes; a cylinder takes diameter")
+        if self.diameter is not None and self.shape != "cylinder":
+            raise ValueError("diameter is for cylinders; a box takes side")
+        return self
+
+    @property
+    def mean_radius_m(self) -> float:
+        """mu_R [m]: half the box side, half the cylinder diameter, or as given."""
+        if self.side is not None:
+            return self.side / 2
+        if self.diameter is not None:
+            return self.diameter / 2
+        return float(self.mean_radius)  # type: ignore[arg-type]
+
+
+class Environment(Frozen):
+    """Where the robot drives: a walled arena with unknown static obstacles."""
+
+    arena: Arena = Field(description="[m] The walled rectangle.")
+    obstacles: Obstacles = Field(description="[-] The unknown static obstacles.")
+
+
+Point = tuple[Coordinate, Coordinate]
+
+
+class Mission(Frozen):
+    """A straight planned path of a given length, or a polyline of waypoints [m]."""
+
+    length: Length | None = Field(
+        default=None,
+        description="[m] Length d of a straight planned path between a random start and goal "
+        "(exactly one of length and waypoints); start and goal keep body radius + r_Y + 0.3 m "
+        "from the walls.",
+        examples=[3.0],
+    )
+    waypoints: Annotated[tuple[Point, ...], Field(min_length=2)] | None = Field(
+        default=None,
+        description="[m] Polyline [[x, y], ...] in the arena frame, start first, goal last; "
+        "every point keeps body radius + r_Y from the walls.",
+        examples=[[[0.6, 0.6], [4.4, 0.6], [4.4, 4.4]]],
+    )
+
+    @model_validator(mode="after")
+    def _one_of(self) -> Mission:
+        if (self.length is None) == (self.waypoints is None):
+            raise ValueError("give exactly one of length and waypoints")
+        if self.waypoints is not None and self.length_m <= 0:
+            raise ValueError("the waypoints must not all coincide")
+        return self
+
+    @property
+    def length_m(self) -> float:
+        """d [m], the planned path length."""
+        if self.waypoints is None:
+            return float(self.length)  # type: ignore[arg-type]
+        points = np.asarray(self.waypoints, dtype=float)
+        return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
