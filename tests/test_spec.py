@@ -269,6 +269,12 @@ def test_with_values_revalidates_and_keeps_the_source():
     assert changed.sigmas.tolist() == [0.01, 0.05]
     assert changed.obstacle_density == pytest.approx(3 / 25)
     assert changed.source_file == "minimal.yaml"
+    # Provenance: the changed spec's text is its own (canonical JSON), hashed as such, and it
+    # reads back to the same spec; no updates keep the text.
+    assert changed.sha256 != spec.sha256
+    assert json.loads(changed.source_text)["sensors"][1]["error"]["sigma"] == 0.05
+    assert load_spec(json.loads(changed.source_text)).sigmas.tolist() == [0.01, 0.05]
+    assert spec.with_values({}).sha256 == spec.sha256
     with pytest.raises(SpecError, match="greater than or equal to 0"):
         spec.with_values({"sensors[0].error.sigma": -1.0})
 

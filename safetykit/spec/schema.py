@@ -14,6 +14,7 @@ spec, its cross-field checks and its JSON Schema.
 from __future__ import annotations
 
 import hashlib
+import json
 from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
@@ -190,13 +191,19 @@ class RobotSpec(Frozen):
         """A validated copy with the fields at the dotted key paths replaced.
 
         ``updates`` maps paths such as ``sensors[3].error.sigma`` or
-        ``environment.obstacles.count`` to new values. The copy keeps this spec's source.
+        ``environment.obstacles.count`` to new values. The copy keeps this spec's file name
+        (its errors name that file); its text, and so ``source_text`` and ``sha256``, is the
+        canonical JSON of the changed spec (sorted keys, as for a spec given as a mapping),
+        so that a results file never shows one spec's text beside another's values. No
+        updates: the same text.
         """
+        if not updates:
+            return self
         data = self.model_dump(mode="json", by_alias=True, exclude_none=True)
         for path, value in updates.items():
             keypaths.set_path(data, path, value)
         spec = _validate(data, self._source_file, self._lines)
-        spec._text = self._text
+        spec._text = json.dumps(data, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
         return spec
 
     def numeric_value(self, path: str) -> float:
