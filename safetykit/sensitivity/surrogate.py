@@ -1,0 +1,423 @@
+"""Sobol indices of a noisy simulator from a surrogate fitted to per-point means.
+
+The simulator is run at N scrambled-Sobol points of the unit factor box, every point in the
+same worlds (common random numbers); each point gives a mean ``y`` and the variance of that
+mean ``noise_var``. :func:`fit_indices` fits a polynomial chaos expansion (orthonormal
+Legendre basis, the index set from chaospy) by weighted least squares, removes the noise's
+share from every squared coefficient (so the indices are those of the noiseless response),
+tests the residuals against the known noise (chi-square, or F when the noise variance is an
+estimate with known degrees of freedom) and, when that test rejects, falls back to a Gaussian
+process whose posterior mean is read by a pick-freeze estimator. Confidence intervals come from
+a bootstrap over design points. :func:`halving_check` refits on the first half of the design.
+The method, its rules and its limits are in docs/sensitivity-surrogate.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, is_dataclass
+from typing import Any
+
+import numpy as np
+from scipy import linalg, special, stats
+
+from safetykit.sensitivity.surrogate_gp import gp_indices
+from safetykit.sensitivity.surrogate_gp import stream as _stream
+
+ALPHA = 0.01
+"""Significance level of the lack-of-fit test [-]."""
+CONF_LEVEL, NUM_RESAMPLES = 0.95, 200
+MAX_BASIS_FRACTION = 1 / 3
+"""A candidate polynomial basis has at most this fraction of the design's points as terms."""
+MAX_DEGREE = 12
+TRUNCATIONS = (1.0, 0.75, 0.5)
+"""Hyperbolic truncation exponents q tried: terms with (sum_i alpha_i^q)^(1/q) <= degree."""
+NOISE_FLOOR = 1e-2
+"""Per-point noise variances are floored at this fraction of their mean (zero estimates)."""
+CONSTANT_SPREAD = 1e-12
+"""An output whose range is at most this fraction of its largest magnitude is constant."""
+CONVERGENCE_ABS = 0.01
+"""Index moves between N/2 and N below this never count as unconverged [-]."""
+
+
+# ----------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class LackOfFit:
+    """Test of the polynomial's residuals against the known noise of the per-point means."""
+
+    statistic: float  # chi^2 = sum(r_i^2 / noise_var_i), or that / dof for the F test
+    dof: int
+    p_value: float
+    rejected: bool  # p_value < ALPHA
+    test: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return _json(self)
+
+
+@dataclass(frozen=True)
+class SurrogateIndices:
+    """Sobol indices of the noiseless response, read from a surrogate, with bootstrap CIs."""
+
+    names: tuple[str, ...]
+    first: np.ndarray  # (d,) first-order indices
+    total: np.ndarray  # (d,) total indices
+    first_ci: np.ndarray  # (d, 2) percentile bootstrap CI at conf_level, within [0, 1]
+    total_ci: np.ndarray  # (d, 2)
+    method: str  # "pce" | "additive" (a PCE without cross terms) | "gp"
+    degree: int | None  # total degree of the polynomial used; None for "gp" or constant
+    lack_of_fit: LackOfFit  # of the polynomial surrogate (the one tried first)
+    r2: float  # coefficient of determination of the surrogate at the design points
+    n_points: int
+    conf_level: float
+    explained_variance: float  # variance of the noiseless surrogate over the box [y units^2]
+    noise_variance: float  # mean per-point noise variance given [y units^2]
+    note: str  # "" or why the indices are not informative
+    basis_size: int = 0  # number of polynomial terms (of the polynomial tried first)
+    truncation: float | None = None  # hyperbolic exponent q of that basis
+    resamples_used: int = 0  # bootstrap resamples that gave indices
+
+    def to_dict(self) -> dict[str, Any]:
+        return _json(self)
+
+
+@dataclass(frozen=True)
+class Convergence:
+    """Total indices on the first half of the design against the whole design."""
+
+    converged: bool  # every |move| <= max(its full-budget CI half-width, CONVERGENCE_ABS)
+    max_move: float  # largest |total_half - total_full| [-]
+    max_ratio: float  # largest move / max(CI half-width, CONVERGENCE_ABS) [-]
+    moves: np.ndarray  # (d,) |total_half - total_full|
+    half: SurrogateIndices | None  # None when the half design is too small to fit
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return _json(self)
+
+
+def _json(value: Any) -> Any:
+    """JSON-ready copy: dataclasses as dicts, arrays as lists, non-finite floats as None."""
+    if is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _json(getattr(value, f.name)) for f in fields(value)}
+    if isinstance(value, np.ndarray | tuple | list):
+        return [_json(v) for v in value]
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+# ----------------------------------------------------------------------------- inputs
+def _checked(X, y, noise_var, names) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``X`` (n, d) in [0, 1], ``y`` (n,), ``noise_var`` (n,) >= 0, or ValueError."""
+    X, y = np.asarray(X, dtype=float), np.asarray(y, dtype=float)
+    if X.ndim != 2 or y.shape != (X.shape[0],):
+        raise ValueError(f"X must be (n, d) and y (n,); got {X.shape} and {y.shape}")
+    n, d = X.shape
+    if len(names) != d or len(set(names)) != d:
+        raise ValueError(f"names must be {d} distinct factor names, got {list(names)}")
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(y))):
+        raise ValueError("X and y must be finite")
+    if X.min(initial=0.0) < -1e-12 or X.max(initial=0.0) > 1 + 1e-12:
+        raise ValueError("X must lie in the unit cube [0, 1]^d (scale the factors first)")
+    v = np.asarray(noise_var, dtype=float)
+    v = np.full(n, float(v)) if v.ndim == 0 else v
+    if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+        raise ValueError(f"noise_var must be a scalar or ({n},) array of finite values >= 0")
+    if n < d + 3:
+        raise ValueError(f"{n} points cannot fit a linear surrogate of {d} factors (need d + 3)")
+    return np.clip(X, 0.0, 1.0), y, v.copy()
+
+
+def _floored(v: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Noise variances used as weights: zeros (deterministic or few-episode estimates) floored."""
+    tiny = 1e-12 * max(float(np.var(y)), float(np.max(np.abs(y))) ** 2, 1e-300)
+    return np.maximum(v, max(NOISE_FLOOR * float(v.mean()), tiny))
+
+
+# ----------------------------------------------------------------------------- basis
+def _multi_indices(d: int, degree: int, q: float) -> np.ndarray:
+    """(p, d) exponents of the hyperbolic-truncated total-degree basis, constant first."""
+    import chaospy
+
+    return np.asarray(
+        chaospy.glexindex(
+            start=0, stop=degree + 1, dimensions=d, cross_truncation=q, graded=True, reverse=True
+        ),
+        dtype=int,
+    )
+
+
+def _design(X: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """(n, p) orthonormal Legendre products on U(0, 1): phi_k(x) = sqrt(2k + 1) P_k(2x - 1)."""
+    k = np.arange(int(alpha.max(initial=0)) + 1)
+    table = np.sqrt(2 * k + 1) * special.eval_legendre(k, 2 * X[:, :, None] - 1)  # (n, d, K+1)
+    A = np.ones((X.shape[0], alpha.shape[0]))
+    for j in np.flatnonzero(alpha.max(axis=0)):
+        A *= table[:, j, alpha[:, j]]
+    return A
+
+
+def _candidates(n: int, d: int) -> list[tuple[int, float, np.ndarray]]:
+    """(degree, q, exponents) of every distinct basis with at most n / 3 terms (or linear)."""
+    found: dict[bytes, tuple[int, float, np.ndarray]] = {}
+    for q in TRUNCATIONS:
+        for degree in range(1, MAX_DEGREE + 1):
+            alpha = _multi_indices(d, degree, q)
+            if len(alpha) > max(n * MAX_BASIS_FRACTION, d + 1):
+                break
+            found.setdefault(alpha.tobytes(), (degree, q, alpha))
+    return list(found.values())
+
+
+# ----------------------------------------------------------------------------- PCE
+def _wls(A: np.ndarray, y: np.ndarray, w: np.ndarray, counts: np.ndarray | None = None):
+    """Weighted least squares: coefficients, their noise variances and weighted residuals.
+
+    ``counts`` are bootstrap multiplicities of the rows; the variance is then the sandwich
+    form, since a repeated point repeats its noise. Returns ``None`` if rank deficient.
+    """
+    if A.shape[0] < A.shape[1]:
+        return None
+    m = np.ones(len(y)) if counts is None else counts
+    s = np.sqrt(m * w)
+    Q, R = linalg.qr(A * s[:, None], mode="economic")
+    diag = np.abs(np.diag(R))
+    if diag.min() <= 1e-10 * diag.max():
+        return None
+    H = linalg.solve_triangular(R, Q.T)  # (p, n): coef = H @ (s y)
+    coef = H @ (s * y)
+    coef_var = (H**2) @ m
+    return coef, coef_var, Q, s * y - Q @ (Q.T @ (s * y))
+
+
+def _loo(A: np.ndarray, y: np.ndarray, w: np.ndarray) -> float:
+    """Leave-one-out mean squared weighted residual (closed form r_i / (1 - h_ii))."""
+    fit = _wls(A, y, w)
+    if fit is None:
+        return math.inf
+    _, _, Q, resid = fit
+    leverage = np.sum(Q**2, axis=1)
+    if leverage.max() >= 1 - 1e-9:
+        return math.inf
+    return float(np.mean((resid / (1 - leverage)) ** 2))
+
+
+def _pce_sobol(alpha: np.ndarray, coef: np.ndarray, coef_var: np.ndarray):
+    """First, total indices and variance from coefficients, each c_k^2 less its noise share."""
+    part = (coef**2 - coef_var)[1:]  # unbiased for the noiseless c_k^2; constant term dropped
+    active = alpha[1:] > 0
+    variance = float(part.sum())
+    if variance <= 0:
+        return np.zeros(alpha.shape[1]), np.zeros(alpha.shape[1]), variance
+    alone = active & (active.sum(axis=1) == 1)[:, None]
+    first = np.clip(part @ alone / variance, 0, 1)
+    total = np.maximum(np.clip(part @ active / variance, 0, 1), first)
+    return first, total, variance
+
+
+def _lack_of_fit(chi2: float, dof: int, noise_dof: int | None, label: str) -> LackOfFit:
+    if dof <= 0:
+        return LackOfFit(math.nan, dof, math.nan, False, f"none: {label} leaves no dof")
+    if noise_dof is None:
+        p_value = float(stats.chi2.sf(chi2, dof))
+        return LackOfFit(chi2, dof, p_value, p_value < ALPHA, f"chi2 of {label} residuals")
+    ratio = chi2 / dof
+    p_value = float(stats.f.sf(ratio, dof, noise_dof))
+    test = f"F of {label} residuals vs noise estimate ({noise_dof} dof)"
+    return LackOfFit(ratio, dof, p_value, p_value < ALPHA, test)
+
+
+def _ranked(X, y, w, degree: int | None) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
+    """(degree, q, exponents, design) of :func:`_candidates`, least LOO error first."""
+    n, d = X.shape
+    if degree is not None:
+        alpha = _multi_indices(d, degree, 1.0)
+        if len(alpha) > n - 2:
+            raise ValueError(f"degree {degree} has {len(alpha)} terms, too many for {n} points")
+        return [(degree, 1.0, alpha, _design(X, alpha))]
+    scored = [(deg, q, alpha, _design(X, alpha)) for deg, q, alpha in _candidates(n, d)]
+    loo = [_loo(A, y, w) for *_, A in scored]
+    return [scored[i] for i in np.argsort(loo, kind="stable")]
+
+
+def _polynomial(X, y, w, degree: int | None, noise_dof: int | None):
+    """The least-LOO basis that passes the lack-of-fit test, else the least-LOO one.
+
+    Returns (degree, q, exponents, design, coefficients, their noise variances, LackOfFit).
+    """
+    chosen = None
+    for deg, q, alpha, A in _ranked(X, y, w, degree):
+        fit = _wls(A, y, w)
+        if fit is None:
+            continue
+        coef, coef_var, _, resid = fit
+        label = f"degree-{deg} PCE (q={q:g}, {len(alpha)} terms)"
+        lof = _lack_of_fit(float(resid @ resid), len(y) - len(alpha), noise_dof, label)
+        if not lof.rejected:
+            return deg, q, alpha, A, coef, coef_var, lof
+        chosen = chosen or (deg, q, alpha, A, coef, coef_var, lof)
+    if chosen is None:
+        raise ValueError("every polynomial design matrix is rank deficient (repeated points?)")
+    return chosen
+
+
+# ----------------------------------------------------------------------------- public
+def _ci(replicates: np.ndarray, conf_level: float) -> np.ndarray:
+    """(d, 2) percentile CIs from (R, d) replicates (rows with NaN dropped), within [0, 1]."""
+    good = replicates[np.all(np.isfinite(replicates), axis=1)]
+    if len(good) == 0:
+        return np.tile([0.0, 1.0], (replicates.shape[1], 1))
+    tails = 100 * np.array([(1 - conf_level) / 2, (1 + conf_level) / 2])
+    return np.clip(np.percentile(good, tails, axis=0).T, 0, 1)
+
+
+def _pce_bootstrap(alpha, A, y, w, resamples, seed) -> tuple[np.ndarray, np.ndarray]:
+    """(R, d) first and total indices of refits on design points drawn with replacement."""
+    rng = np.random.default_rng(_stream(seed, 0))
+    n, d = len(y), alpha.shape[1]
+    first, total = np.full((resamples, d), np.nan), np.full((resamples, d), np.nan)
+    for b in range(resamples):
+        counts = np.bincount(rng.integers(n, size=n), minlength=n).astype(float)
+        keep = np.flatnonzero(counts)
+        fit = _wls(A[keep], y[keep], w[keep], counts[keep])
+        if fit is not None:
+            first[b], total[b], _ = _pce_sobol(alpha, fit[0], fit[1])
+    return first, total
+
+
+def fit_indices(
+    X,
+    y,
+    noise_var,
+    names,
+    *,
+    seed: np.random.SeedSequence | int,
+    degree: int | None = None,
+    resamples: int = NUM_RESAMPLES,
+    conf_level: float = CONF_LEVEL,
+    noise_dof: int | None = None,
+) -> SurrogateIndices:
+    """Sobol indices of the noiseless response behind noisy per-point means.
+
+    Parameters
+    ----------
+    X
+        ``(n, d)`` design in the unit cube (uniform factors), ideally scrambled Sobol points.
+    y
+        ``(n,)`` per-point means of the output.
+    noise_var
+        Scalar or ``(n,)`` variance of each mean [y units^2] (per-episode variance / episodes).
+    names
+        The ``d`` factor names.
+    seed
+        All randomness (bootstrap, GP sample) comes from it.
+    degree
+        Total degree of the polynomial; ``None`` selects it by least leave-one-out error.
+    noise_dof
+        Degrees of freedom of ``noise_var`` when it is an estimate (pooled over replicates);
+        the lack-of-fit test is then an F test instead of chi-square.
+
+    Returns
+    -------
+    SurrogateIndices
+        From the best-ranked polynomial that passes the lack-of-fit test at :data:`ALPHA`;
+        from a Gaussian process when none does. ValueError on bad shapes, non-finite values,
+        too few points (fewer than d + 3) or a bad ``conf_level`` / ``resamples``.
+    """
+    if not (0 < conf_level < 1 and resamples >= 1):
+        raise ValueError(f"need 0 < conf_level < 1 and resamples >= 1: {conf_level}, {resamples}")
+    X, y, v = _checked(X, y, noise_var, names)
+    n, d = X.shape
+    common: dict[str, Any] = dict(
+        names=tuple(names), n_points=n, conf_level=conf_level, noise_variance=float(v.mean())
+    )
+    if np.ptp(y) <= CONSTANT_SPREAD * float(np.max(np.abs(y))):
+        zeros, box = np.zeros(d), np.zeros((d, 2))
+        lof = LackOfFit(0.0, n - 1, 1.0, False, "none: constant output")
+        note = "constant output over the factor box: zero variance, indices not informative"
+        return SurrogateIndices(
+            first=zeros, total=zeros, first_ci=box, total_ci=box, method="pce", degree=None,
+            lack_of_fit=lof, r2=math.nan, explained_variance=0.0, note=note, **common
+        )  # fmt: skip
+    w = 1 / _floored(v, y)
+    deg, q, alpha, A, coef, coef_var, lof = _polynomial(X, y, w, degree, noise_dof)
+    common.update(basis_size=len(alpha), truncation=q, lack_of_fit=lof)
+    if lof.rejected:
+        first, total, rep_first, rep_total, variance, r2 = gp_indices(X, y, 1 / w, resamples, seed)
+        method, used = "gp", None
+    else:
+        first, total, variance = _pce_sobol(alpha, coef, coef_var)
+        rep_first, rep_total = _pce_bootstrap(alpha, A, y, w, resamples, seed)
+        r2 = 1 - float(np.sum((y - A @ coef) ** 2) / np.sum((y - y.mean()) ** 2))
+        crossed = bool(np.any(np.count_nonzero(alpha, axis=1) > 1))
+        method, used = ("pce" if crossed or d == 1 else "additive"), deg
+    note = "" if variance > 0 else "surrogate variance not above the noise: indices zero"
+    return SurrogateIndices(
+        first=first,
+        total=total,
+        first_ci=_ci(rep_first, conf_level),
+        total_ci=_ci(rep_total, conf_level),
+        method=method,
+        degree=used,
+        r2=r2,
+        explained_variance=max(variance, 0.0),
+        note=note,
+        resamples_used=int(np.sum(np.all(np.isfinite(rep_total), axis=1))),
+        **common,
+    )
+
+
+def halving_check(
+    X,
+    y,
+    noise_var,
+    names,
+    *,
+    seed: np.random.SeedSequence | int,
+    full: SurrogateIndices | None = None,
+    tolerance: float = 1.0,
+    **kw,
+) -> Convergence:
+    """Refit on the first half of the (scrambled Sobol) design and compare the total indices.
+
+    Converged when no total index moves by more than ``tolerance`` times its full-budget CI
+    half-width (or :data:`CONVERGENCE_ABS`). A move between N/2 and N has a standard deviation
+    of about the full budget's own, so each factor exceeds its 95 % half-width with about 5 %
+    probability: :func:`familywise_tolerance` gives a 5 % rate over all factors instead. A half
+    too small to fit is not converged (``half`` is None). ``kw`` go to :func:`fit_indices`.
+    """
+    if full is None:
+        full = fit_indices(X, y, noise_var, names, seed=seed, **kw)
+    X, y = np.asarray(X, dtype=float), np.asarray(y, dtype=float)
+    half_n = len(y) // 2
+    v = noise_var if np.ndim(noise_var) == 0 else np.asarray(noise_var)[:half_n]
+    try:
+        half = fit_indices(X[:half_n], y[:half_n], v, names, seed=_stream(seed, 1), **kw)
+    except ValueError as err:
+        nan = np.full(len(full.names), np.nan)
+        return Convergence(False, math.nan, math.inf, nan, None, f"half design: {err}")
+    moves = np.abs(half.total - full.total)
+    allowed = tolerance * np.maximum(np.diff(full.total_ci, axis=1)[:, 0] / 2, CONVERGENCE_ABS)
+    ratios = moves / allowed
+    j = int(np.argmax(ratios))
+    note = (
+        ""
+        if ratios[j] <= 1
+        else f"total index of {full.names[j]} moved {moves[j]:.3f} from N/2 = {half_n} to "
+        f"N = {len(y)}, more than its CI half-width {allowed[j]:.3f}"
+    )
+    return Convergence(
+        bool(ratios[j] <= 1), float(moves.max()), float(ratios[j]), moves, half, note
+    )
+
+
+def familywise_tolerance(factors: int, conf_level: float = CONF_LEVEL) -> float:
+    """``tolerance`` of :func:`halving_check` for a Bonferroni family-wise false-alarm rate of
+    ``1 - conf_level`` over ``factors`` total indices (1.0 for one factor)."""
+    tail = (1 - conf_level) / 2
+    return float(stats.norm.isf(tail / factors) / stats.norm.isf(tail))
