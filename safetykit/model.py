@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special
 
-from safetykit import fusion
+from safetykit import fusion, persistence
 from safetykit.results import MissionModel, ModelResult, SensorSensitivity
 from safetykit.spec import RobotSpec
 
@@ -36,7 +36,8 @@ CALIBRATED_SWEEP_CONSTANT_SE = 0.28
 CALIBRATION_SIMULATOR_DIGEST = "fcf6a6687e02"
 """:func:`safetykit.paper.run.simulator_digest` of the simulator that
 :data:`CALIBRATED_SWEEP_CONSTANT` was fitted on; a test fails when today's simulator differs."""
-ALL_VARIANTS = (*VARIANTS, "calibrated")
+ALL_VARIANTS = (*VARIANTS, "calibrated", "persistent")
+"""Every variant; ``persistent`` (safetykit/persistence/) is docs/model.md's fourth variant."""
 R_OVER_D_WARNING = 0.1
 """R / d above this draws a warning: the model assumes R << d (docs/model.md, validity domain)."""
 
@@ -56,6 +57,8 @@ class ModelInputs:
         assumes zero-mean errors and ignores ``mu_f``, Eq. 8).
     k : gamma shape of obstacle clustering [-]; ``None`` is Poisson placement in
         ``corrected`` and k = 1 in ``paper`` (docs/model.md).
+    ar_coefficient : AR(1) coefficient of the fused error per duty cycle [-], used by the
+        ``persistent`` variant only (:func:`safetykit.persistence.channel_miss`).
     """
 
     d: ArrayLike
@@ -68,6 +71,7 @@ class ModelInputs:
     mu_f: ArrayLike
     sigma_f: ArrayLike
     k: ArrayLike | None = None
+    ar_coefficient: ArrayLike = 0.0
 
 
 @dataclass(frozen=True)
@@ -124,7 +128,8 @@ def sweep_constant(variant: str) -> float:
     :data:`CALIBRATED_SWEEP_CONSTANT` for ``calibrated``.
     """
     _check_variant(variant)
-    return {"corrected": np.pi, "paper": 1.0}.get(variant, CALIBRATED_SWEEP_CONSTANT)
+    constants = {"corrected": np.pi, "paper": 1.0, "persistent": np.pi}
+    return constants.get(variant, CALIBRATED_SWEEP_CONSTANT)
 
 
 # ----------------------------------------------------------------------------- equations
@@ -218,7 +223,10 @@ def evaluate(inputs: ModelInputs, variant: str = "corrected") -> ModelOutputs:
         t0_constant = CALIBRATED_SWEEP_CONSTANT if variant == "calibrated" else np.pi
         t0 = expected_time_perfect(d, v, mu_O, R, t0_constant)
         p_oy = p_obstacle_yellow(mu_O, mu_R, R, k, variant)
-        if variant != "paper":
+        if variant == "persistent":  # the array form: one fused channel, head-on
+            p_raw = persistence.channel_miss(b_Y, v, tau, mu_f, sigma_f, inputs.ar_coefficient)
+            p_used = p_raw
+        elif variant != "paper":
             p_raw = p_miss_corrected(b_Y, mu_f, sigma_f)
             p_used = p_raw
         else:
@@ -371,6 +379,9 @@ def local_sensitivities(
             dc_dpm = 2.0 * d * mu_O * R * (1.0 - c * mu_O * R * R) / D2
             z = (b_Y - mu_f) / safe
             dpm_ds = np.where(positive, _normal_pdf(z) * z / safe, 0.0)
+            if variant == "persistent":
+                phi = inputs.ar_coefficient
+                dpm_ds = persistence.channel_miss_dsigma(b_Y, v, inputs.tau, mu_f, sigma_f, phi)
             ds_dsi = fusion.fused_sigma_gradient(w, s, rho, injection)
         else:
             dt_dpm = out.expected_time**2 * v * mu_O * R / d
@@ -411,6 +422,7 @@ def model_inputs_for_spec(
         mu_f=mu_f,
         sigma_f=sigma_f,
         k=spec.environment.obstacles.clustering_k,
+        ar_coefficient=persistence.fused_ar_coefficient(spec, fused),
     )
 
 
@@ -427,6 +439,8 @@ def model_for_spec(
     variant = variant or spec.model.variant
     _check_variant(variant)
     fused = fused or fusion.resolve(spec)
+    if variant == "persistent":  # per sensor, per cycle: docs/model.md, the persistent variant
+        return persistence.model_for_spec(spec, fused)
     _, sigma_f, mu_f = _variant_fusion(fused, variant)
     missions = tuple(
         _mission_model(spec, variant, index, fused) for index in range(len(spec.missions))
