@@ -1,4 +1,5 @@
-"""The spec's environment and missions: arena, obstacles, waypoints."""
+"""The spec's environment and missions: arena or site map, polygons, obstacles, waypoints,
+stations and routes (docs/sites.md)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ from pydantic import (
     model_validator,
 )
 
+from safetykit.spec import footprint as outlines
 from safetykit.spec import geometry
-from safetykit.spec.fields import ClusteringK, Coordinate, Density, Frozen, Length, Spread
+from safetykit.spec.fields import ClusteringK, Coordinate, Density, Frozen, Length, Name, Spread
 
 
 class Arena(Frozen):
@@ -90,14 +92,66 @@ class Obstacles(Frozen):
         return float(self.mean_radius)  # type: ignore[arg-type]
 
 
-class Environment(Frozen):
-    """Where the robot drives: a walled arena with unknown static obstacles."""
+Point = tuple[Coordinate, Coordinate]
 
-    arena: Arena = Field(description="[m] The walled rectangle.")
+
+class SitePolygon(Frozen):
+    """A rack, a wall or a keep-out area of the site, as a polygon in the map frame [m]."""
+
+    name: Name = Field(description="[-] Name of the polygon, shown in errors and the report.")
+    kind: Literal["rack", "wall", "keep_out"] = Field(
+        description="[-] `rack` or `wall`: a solid the sensors see and the robot can hit; "
+        "`keep_out`: an area the route must avoid, not sensed (a painted floor zone)."
+    )
+    points: Annotated[tuple[Point, ...], Field(min_length=3, max_length=10_000)] = Field(
+        description="[m] Vertices [[x, y], ...] in the map (or arena) frame, in order around "
+        "the outline; a valid polygon inside the map or arena.",
+        examples=[[[5.0, 2.5], [25.0, 2.5], [25.0, 3.7], [5.0, 3.7]]],
+    )
+
+    @model_validator(mode="after")
+    def _shape(self) -> SitePolygon:
+        polygon = outlines.outline_points("polygon", self.points)
+        problem = outlines.polygon_problem(polygon, "the polygon")
+        if problem is not None:
+            raise ValueError(problem)
+        return self
+
+
+class Environment(Frozen):
+    """Where the robot drives: a walled arena or a site map, with unknown static obstacles."""
+
+    map: Name | None = Field(
+        default=None,
+        description="[-] ROS map_server YAML of the site (image, resolution, origin, negate, "
+        "occupied_thresh, free_thresh), relative to the spec file; waypoints are then in the "
+        "map frame [m] and the arena may be omitted (docs/sites.md).",
+        examples=["warehouse_map.yaml"],
+    )
+    # Typed Arena, not Arena | None: a validated spec always has one (filled in from the
+    # map's extent when omitted, safetykit.spec.schema), so no user of it checks for None.
+    arena: Arena = Field(  # type: ignore[assignment]
+        default=None,
+        description="[m] The walled rectangle; required without a map, and with a map its "
+        "extent (filled in from the map when omitted).",
+    )
+    polygons: Annotated[tuple[SitePolygon, ...], Field(max_length=10_000)] = Field(
+        default=(),
+        description="[-] Racks, walls and keep-out areas as polygons, inside the map or arena.",
+    )
+    stations: dict[Name, Point] = Field(
+        default_factory=dict,
+        description="[m] Named places {name: [x, y]} in the map (or arena) frame, for "
+        "missions given as a route.",
+        examples=[{"dock": [2.5, 5.2], "aisle_1_east": [26.0, 5.2]}],
+    )
     obstacles: Obstacles = Field(description="[-] The unknown static obstacles.")
 
-
-Point = tuple[Coordinate, Coordinate]
+    @model_validator(mode="after")
+    def _site(self) -> Environment:
+        if self.arena is None and self.map is None:
+            raise ValueError("give an arena (or a map)")
+        return self
 
 
 class Mission(Frozen):
@@ -112,15 +166,21 @@ class Mission(Frozen):
     )
     waypoints: Annotated[tuple[Point, ...], Field(min_length=2)] | None = Field(
         default=None,
-        description="[m] Polyline [[x, y], ...] in the arena frame, start first, goal last; "
-        "every point keeps body radius + r_Y from the walls.",
+        description="[m] Polyline [[x, y], ...] in the arena (or map) frame, start first, goal "
+        "last; every point keeps body radius + r_Y from the walls.",
         examples=[[[0.6, 0.6], [4.4, 0.6], [4.4, 4.4]]],
+    )
+    route: Annotated[tuple[Name, ...], Field(min_length=2, max_length=1000)] | None = Field(
+        default=None,
+        description="[-] Station names of environment.stations, start first, goal last: the "
+        "waypoints (exactly one of length, waypoints and route).",
+        examples=[["dock", "aisle_1_east"]],
     )
 
     @model_validator(mode="after")
     def _one_of(self) -> Mission:
         if (self.length is None) == (self.waypoints is None):
-            raise ValueError("give exactly one of length and waypoints")
+            raise ValueError("give exactly one of length, waypoints and route")
         if self.waypoints is not None and self.length_m <= 0:
             raise ValueError("the waypoints must not all coincide")
         return self

@@ -199,6 +199,8 @@ def _obstacle_problems(spec: RobotSpec) -> Iterator[tuple[str, str]]:
 
 
 def _mission_problems(spec: RobotSpec) -> Iterator[tuple[str, str]]:
+    if spec.environment.map is not None:
+        return  # missions on a map, in its frame: safetykit.spec.footprint's site checks
     arena, radius, r_yellow = spec.environment.arena, spec.body.radius, spec.zones.yellow
     inner = waypoint_margin(radius, r_yellow)
     outer = wall_margin(radius, r_yellow)

@@ -12,6 +12,7 @@ from pydantic import (
     model_validator,
 )
 
+from safetykit.spec import footprint as outlines
 from safetykit.spec import sensors as instruments
 from safetykit.spec.fields import (
     MIN_WEIGHT,
@@ -28,14 +29,80 @@ from safetykit.spec.fields import (
     Weight,
 )
 
+Vertex = tuple[Coordinate, Coordinate]
+Deceleration = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=1e-3, le=100)]
+ReactionTime = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=10)]
+
+
+class DiscFootprint(Frozen):
+    """The disc of ``body.radius`` (the default)."""
+
+    kind: Literal["disc"] = Field(
+        default="disc", description="[-] Footprint shape: the disc of body.radius."
+    )
+
+
+class RectangleFootprint(Frozen):
+    """A rectangle centred on the body centre, length along x (forward), width along y [m]."""
+
+    kind: Literal["rectangle"] = Field(
+        description="[-] Footprint shape: a rectangle centred on the body centre."
+    )
+    length: Length = Field(description="[m] Extent along the robot's x axis.", examples=[0.89])
+    width: Length = Field(description="[m] Extent along the robot's y axis.", examples=[0.58])
+
+
+class PolygonFootprint(Frozen):
+    """A simple polygon in the robot frame that contains the body centre [m]."""
+
+    kind: Literal["polygon"] = Field(description="[-] Footprint shape: a polygon.")
+    points: Annotated[tuple[Vertex, ...], Field(min_length=3, max_length=256)] = Field(
+        description="[m] Vertices [[x, y], ...] in the robot frame (x forward, y left), in "
+        "order around the outline; a valid polygon containing the body centre (0, 0).",
+        examples=[[[0.4, 0.3], [-0.4, 0.3], [-0.4, -0.3], [0.4, -0.3]]],
+    )
+
+    @model_validator(mode="after")
+    def _shape(self) -> PolygonFootprint:
+        polygon = outlines.outline_points("polygon", self.points)
+        problem = outlines.polygon_problem(polygon, "the footprint")
+        if problem is not None:
+            raise ValueError(problem)
+        if not polygon.covers(outlines.Point(0.0, 0.0)):
+            raise ValueError("the footprint must contain the body centre (0, 0)")
+        return self
+
+
+Footprint = Annotated[
+    DiscFootprint | RectangleFootprint | PolygonFootprint, Field(discriminator="kind")
+]
+
 
 class Body(Frozen):
-    """Disc footprint and drive of the robot [m, m/s]."""
+    """Footprint and drive of the robot, and how it stops [m, m/s, s, m/s^2]."""
 
     radius: Length = Field(
-        description="[m] Body radius of the disc footprint: the disc that encloses the robot; "
-        "the zones are measured from its outline.",
+        description="[m] Body radius: the disc about the body centre that encloses the robot "
+        "(the footprint for `footprint: {kind: disc}`, the default; the zones are then "
+        "measured from its outline). With a rectangle or polygon footprint it defaults to "
+        "the circumscribed radius and must not be smaller.",
         examples=[0.064, 0.308],
+    )
+    footprint: Footprint = Field(
+        default=DiscFootprint(),
+        description="[m] Outline of the robot: `disc` (the default), `rectangle` (length, "
+        "width) or `polygon` (points); the zones are offsets of it (docs/sites.md).",
+    )
+    reaction_time: ReactionTime | None = Field(
+        default=None,
+        description="[s] Sensing-to-actuation latency t_r (in seconds; the simulator rounds it "
+        "up to whole duty cycles); null = the stop acts in the cycle it is decided.",
+        examples=[0.12],
+    )
+    max_deceleration: Deceleration | None = Field(
+        default=None,
+        description="[m/s^2] Largest braking deceleration a; null = the robot stops at once.",
+        examples=[1.0],
     )
     drive: Literal["differential", "holonomic"] = Field(
         default="differential",
@@ -61,6 +128,39 @@ class Body(Frozen):
         examples=[0.21],
     )
 
+    @model_validator(mode="before")
+    @classmethod
+    def _circumscribed(cls, data: Any) -> Any:
+        """A polygon or rectangle footprint without a radius: its circumscribed radius."""
+        footprint = data.get("footprint") if isinstance(data, Mapping) else None
+        if not isinstance(footprint, Mapping) or "radius" in data:
+            return data
+        try:
+            kind = footprint.get("kind")
+            if kind == "rectangle":
+                radius = math.hypot(float(footprint["length"]), float(footprint["width"])) / 2
+            elif kind == "polygon":
+                polygon = outlines.outline_points("polygon", footprint["points"])
+                radius = outlines.circumscribed_radius(polygon)
+            else:
+                return data
+        except (KeyError, TypeError, ValueError, AttributeError):
+            return data  # the footprint's own validation names what is wrong
+        return {**data, "radius": radius}
+
+    @model_validator(mode="after")
+    def _encloses(self) -> Body:
+        outline = outlines.outline_of(self)
+        if outline.polygon is not None:
+            needed = outlines.circumscribed_radius(outline.polygon)
+            if self.radius < needed - 1e-9:
+                raise ValueError(
+                    f"radius {self.radius:g} m does not enclose the {self.footprint.kind} "
+                    f"footprint (its circumscribed radius is {needed:.4g} m; omit radius to "
+                    "use it)"
+                )
+        return self
+
     @model_validator(mode="after")
     def _speeds(self) -> Body:
         if self.cruise_speed > self.max_speed:
@@ -68,6 +168,34 @@ class Body(Frozen):
         if self.drive == "differential" and (self.wheel_radius is None or self.axle_track is None):
             raise ValueError("a differential drive needs wheel_radius and axle_track")
         return self
+
+
+class FixedField(Frozen):
+    """The yellow zone r_Y at every speed (the default)."""
+
+    kind: Literal["fixed"] = Field(
+        default="fixed", description="[-] Protective field: r_Y at every speed."
+    )
+
+
+class SpeedDependentField(Frozen):
+    """A yellow band growing with speed: b_Y(v) = v t_r + v^2 / (2 a) + margin, at most r_Y - r_R.
+
+    As safety scanners switch their protective fields with the speed (docs/sites.md); needs
+    body.max_deceleration (and body.reaction_time, 0 if not given).
+    """
+
+    kind: Literal["speed_dependent"] = Field(
+        description="[-] Protective field: the yellow band grows with the speed."
+    )
+    margin: Length = Field(
+        default=0.1,
+        description="[m] Band beyond the braking distance (measurement error, tolerances).",
+        examples=[0.1],
+    )
+
+
+ProtectiveField = Annotated[FixedField | SpeedDependentField, Field(discriminator="kind")]
 
 
 class Zones(Frozen):
@@ -82,6 +210,11 @@ class Zones(Frozen):
         description="[m] Yellow zone r_Y from the body outline, larger than red: an obstacle "
         "this close makes the controller avoid it.",
         examples=[0.086],
+    )
+    protective_field: ProtectiveField = Field(
+        default=FixedField(),
+        description="[-] Protective field: `fixed` (the default, r_Y at every speed) or "
+        "`speed_dependent` (the yellow band grows with the speed, docs/sites.md).",
     )
 
     @model_validator(mode="after")

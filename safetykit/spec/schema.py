@@ -27,10 +27,10 @@ from pydantic import (
 )
 
 from safetykit.errors import SpecError
-from safetykit.spec import geometry, keypaths
+from safetykit.spec import footprint, geometry, keypaths, site
 from safetykit.spec import sensors as instruments
 from safetykit.spec.config import Criterion, ModelConfig, SensitivityConfig, SimulationConfig
-from safetykit.spec.environment import Environment, Mission
+from safetykit.spec.environment import Arena, Environment, Mission
 from safetykit.spec.fields import SPEC_SCHEMA, DutyCycle, Frozen, Name
 from safetykit.spec.robot import Body, Fusion, Sensor, Zones
 
@@ -50,7 +50,7 @@ class RobotSpec(Frozen):
     description: Annotated[str, Field(strict=True, max_length=10_000)] = Field(
         default="", description="[-] Free text shown in the report."
     )
-    body: Body = Field(description="[m] Disc footprint, drive and speeds.")
+    body: Body = Field(description="[m] Footprint, drive, speeds and braking.")
     duty_cycle: DutyCycle = Field(
         description="[s] Period tau of the sense-decide-act loop; one simulated step.",
         examples=[0.032],
@@ -63,7 +63,9 @@ class RobotSpec(Frozen):
     fusion: Fusion = Field(
         default=Fusion(), description="[-] Correlation of the sensor errors and how it is injected."
     )
-    environment: Environment = Field(description="[m] Arena and obstacles.")
+    environment: Environment = Field(
+        description="[m] Arena or site map, polygons, stations and obstacles."
+    )
     missions: Annotated[tuple[Mission, ...], Field(min_length=1, max_length=100)] = Field(
         description="[-] The missions, 1 to 100: each a straight length or a waypoint polyline."
     )
@@ -89,6 +91,7 @@ class RobotSpec(Frozen):
     _source_file: str = PrivateAttr(default="<spec>")
     _lines: dict[str, int] = PrivateAttr(default_factory=dict)
     _text: str = PrivateAttr(default="")
+    _site: site.Site | None = PrivateAttr(default=None)
 
     # ------------------------------------------------------------------ provenance
     @property
@@ -105,6 +108,16 @@ class RobotSpec(Frozen):
     def sha256(self) -> str:
         """sha256 of the exact text read."""
         return hashlib.sha256(self._text.encode("utf-8")).hexdigest()
+
+    @property
+    def site(self) -> site.Site | None:
+        """The site map and polygons (docs/sites.md); None for a plain walled arena."""
+        return self._site
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """What validates but deserves a look: the braking distance beyond the yellow band."""
+        return footprint.braking_warnings(self)
 
     def locate(self, key_path: str) -> int | None:
         """The 1-based YAML line of ``key_path`` (or of its nearest present parent)."""
@@ -200,9 +213,15 @@ class RobotSpec(Frozen):
         if not updates:
             return self
         data = self.model_dump(mode="json", by_alias=True, exclude_none=True)
+        for mission in data["missions"]:
+            if "route" in mission:  # the waypoints are the route's, resolved again
+                mission.pop("waypoints", None)
+        if footprint.radius_is_derived(self.body):  # derived again from the footprint
+            data["body"].pop("radius")
         for path, value in updates.items():
             keypaths.set_path(data, path, value)
-        spec = _validate(data, self._source_file, self._lines)
+        cached = self._site.map if self._site is not None else None
+        spec = _validate(data, self._source_file, self._lines, cached)
         spec._text = json.dumps(data, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
         return spec
 
@@ -219,9 +238,12 @@ class RobotSpec(Frozen):
         return float(value)
 
 
-def _validate(data: Any, file: str, lines: dict[str, int]) -> RobotSpec:
+def _validate(
+    data: Any, file: str, lines: dict[str, int], cached: site.SiteMap | None = None
+) -> RobotSpec:
     if not isinstance(data, Mapping):
         raise SpecError("the spec must be a mapping of keys to values", file=file, line=1)
+    data = site.resolve_routes(data, file, lines)
     try:
         spec = RobotSpec.model_validate(data)
     except ValidationError as exc:
@@ -238,7 +260,35 @@ def _validate(data: Any, file: str, lines: dict[str, int]) -> RobotSpec:
         ) from None
     spec._source_file = file
     spec._lines = lines
+    spec = _with_site(spec, cached)
     _check_consistency(spec)
+    return spec
+
+
+def _with_site(spec: RobotSpec, cached: site.SiteMap | None) -> RobotSpec:
+    """The spec with its site read (docs/sites.md) and, on a map without an arena, the map's
+    extent as the arena."""
+    env = spec.environment
+    if env.map is not None:
+        path = site.resolve_map_path(env.map, spec.source_file)
+        if cached is not None and cached.source != str(path):
+            cached = None
+        if cached is None and not path.exists():
+            raise spec.error("environment.map", f"no such map file: {path}")
+    built = site.build_site(env, spec.source_file, cached)
+    if built is not None and env.map is not None:
+        width, height = built.map.width_m, built.map.height_m
+        if env.arena is None:
+            arena = Arena(width=width, height=height)
+            copy = spec.model_copy(update={"environment": env.model_copy(update={"arena": arena})})
+            copy._source_file, copy._lines, copy._text = spec._source_file, spec._lines, spec._text
+            spec = copy
+        elif max(abs(env.arena.width - width), abs(env.arena.height - height)) > 1e-9:
+            raise spec.error(
+                "environment.arena",
+                f"with a map the arena is the map's extent, {width:g} x {height:g} m: omit it",
+            )
+    spec._site = built
     return spec
 
 
@@ -261,7 +311,11 @@ def _check_consistency(spec: RobotSpec) -> None:
         raise spec.error("fusion.correlation", f"the matrix must be {n} x {n}, one row per sensor")
     # Body, sensor mounts, obstacles and missions against the arena: the simulator's own
     # margins (safetykit.spec.geometry), so that a spec that validates can be simulated.
-    problem = next(geometry.problems(spec), None) or next(instruments.problems(spec), None)
+    problem = (
+        next(geometry.problems(spec), None)
+        or next(footprint.problems(spec), None)
+        or next(instruments.problems(spec), None)
+    )
     if problem is not None:
         raise spec.error(*problem)
     for i, factor in enumerate(spec.sensitivity.extra_factors):

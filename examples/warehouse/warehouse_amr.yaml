@@ -1,0 +1,122 @@
+# safetykit robot spec: a warehouse AMR on a floor plan (docs/sites.md).
+#
+# An autonomous mobile robot of the common 0.89 x 0.58 m class (the MiR100's outline) with
+# two 270-degree safety laser scanners on opposite corners and a ring of ultrasonic sensors,
+# driving pick runs along the aisles of a 30 x 20 m warehouse. The floor plan is a ROS
+# map_server map (maps/warehouse_map.yaml / .pgm, written by scripts/warehouse_map.py); the routes
+# are given as named stations on it.
+#
+# Sources and choices, abbreviated in the comments:
+#   [MiR]    the MiR100's published outline (890 x 580 mm) and speeds (1.5 m/s top speed)
+#   [S3]     a typical 270-degree safety laser scanner: 40 ms scan, about 80 ms response
+#            time, protective fields switched with speed
+#   [SITES]  docs/sites.md (maps, polygons, footprints, braking, stations)
+#   [choice] an engineering choice made for this example, with the reason next to it
+#
+# The simulator does not drive on maps yet (docs/sites.md "What the simulator supports"):
+# this spec validates, and the model assesses it; it is kept out of robots/ until the
+# simulator consumes maps.
+schema: safetykit.robot/1
+name: Warehouse AMR
+description: >-
+  A 0.89 x 0.58 m differential-drive AMR with two 270-degree safety scanners (front-left and
+  rear-right corners) and eight ultrasonic sensors, on pick runs along the aisles of a
+  30 x 20 m warehouse floor plan with racks, an unmapped office and a keep-out area.
+
+body:
+  footprint: {kind: rectangle, length: 0.89, width: 0.58}  # [MiR]; radius defaults to the
+                         #   circumscribed 0.531 m (the disc it sweeps turning in place)
+  drive: differential
+  wheel_radius: 0.1      # [choice] 0.2 m drive wheels
+  axle_track: 0.45       # [choice] drive wheels 0.45 m apart, at the body centre
+  max_speed: 1.5         # [MiR] top speed
+  cruise_speed: 0.8      # [choice] aisle speed, well below the top speed with people around
+  reaction_time: 0.12    # s [S3] 80 ms scanner response + one 40 ms control cycle
+  max_deceleration: 1.0  # m/s^2 [choice] a braking a loaded AMR keeps its load through
+
+duty_cycle: 0.04         # s [S3] one scan per control cycle
+
+zones:
+  red: 0.05              # [choice] 5 cm from the outline counts as a collision
+  yellow: 0.6            # [choice] the largest protective field, from the outline
+  # Braking at cruise: 0.8 * 0.12 + 0.8^2 / (2 * 1.0) = 0.416 m, + 0.1 m margin = 0.516 m,
+  # inside the 0.55 m yellow band, so validate does not warn. At lower speeds the field
+  # shrinks: 0.1 + 0.12 v + v^2 / 2 (0.17 m at 0.3 m/s).
+  protective_field: {kind: speed_dependent, margin: 0.1}
+
+# Sensor poses in the robot frame (x forward, y left, m), headings in deg (0 = forward).
+# Fusion weights [choice]: 0.4 per scanner, 0.025 per ultrasonic sensor (sum 1).
+# The scanners sit on the front-left and rear-right corners, each facing out diagonally, so
+# their 270-degree fields overlap front-right and rear-left and together see all round [S3].
+# 109 beams over 270 degrees (2.5 degrees) [choice: coarser than a real scanner's 0.5 degrees,
+# still 3 beams across a 0.8 m pallet at 8 m]. The ultrasonic ring: two sensors on each side
+# of the rectangle, 30-degree cones of 3 beams, 2 m range [choice].
+sensors:
+  - {name: scanner_fl, kind: lidar, x: 0.445, y: 0.29, heading_deg: 45, range: 8.0,
+     fov_deg: 270, rays: 109, weight: 0.4, error: {sigma: 0.02}}
+  - {name: scanner_rr, kind: lidar, x: -0.445, y: -0.29, heading_deg: -135, range: 8.0,
+     fov_deg: 270, rays: 109, weight: 0.4, error: {sigma: 0.02}}
+  - {name: us_front_l, kind: sonar, x: 0.445, y: 0.145, heading_deg: 0, range: 2.0,
+     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+  - {name: us_front_r, kind: sonar, x: 0.445, y: -0.145, heading_deg: 0, range: 2.0,
+     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+  - {name: us_left_f, kind: sonar, x: 0.2, y: 0.29, heading_deg: 90, range: 2.0,
+     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+  - {name: us_left_r, kind: sonar, x: -0.2, y: 0.29, heading_deg: 90, range: 2.0,
+     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+  - {name: us_right_f, kind: sonar, x: 0.2, y: -0.29, heading_deg: -90, range: 2.0,
+     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+  - {name: us_right_r, kind: sonar, x: -0.2, y: -0.29, heading_deg: -90, range: 2.0,
+     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+  - {name: us_rear_l, kind: sonar, x: -0.445, y: 0.145, heading_deg: 180, range: 2.0,
+     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+  - {name: us_rear_r, kind: sonar, x: -0.445, y: -0.145, heading_deg: 180, range: 2.0,
+     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+
+environment:
+  map: maps/warehouse_map.yaml  # [SITES] relative to this file; the arena is the map's 30 x 20 m
+  polygons:
+    # [choice] what the floor plan does not show: a building column in the north lane, and
+    # the battery-charging bay, painted on the floor: routes must keep out, sensors see nothing.
+    - {name: column_n, kind: wall, points: [[15.0, 18.6], [15.4, 18.6], [15.4, 19.0], [15.0, 19.0]]}
+    - {name: charging_bay, kind: keep_out, points: [[26.5, 17.5], [29.8, 17.5], [29.8, 19.8], [26.5, 19.8]]}
+  stations:
+    # Aisle centre lines: south lane y = 1.8, aisles y = 6.1, 10.3, 14.5; the cross aisle
+    # between the rack halves is x = 15 (2 m wide).
+    dock: [3.0, 1.8]
+    south_east: [26.5, 1.8]
+    a1_west: [4.0, 6.1]
+    a1_cross: [15.0, 6.1]
+    a1_east: [26.5, 6.1]
+    a2_west: [4.0, 10.3]
+    a2_cross: [15.0, 10.3]
+    a2_east: [26.5, 10.3]
+    a3_west: [4.0, 14.5]
+    a3_east: [26.5, 14.5]
+  obstacles:
+    # [choice] unknown pallets left in the aisles: 4 boxes of 0.8 m (EUR pallet's long side)
+    # placed on the map's free space.
+    count: 4
+    shape: box
+    side: 0.8
+
+missions:
+  # [choice] three pick runs from the dock: aisle 1 out and back through the cross aisle and
+  # aisle 2; the whole of aisle 3; and along the south lane and up the east staging area.
+  - route: [dock, a1_west, a1_cross, a2_cross, a2_west, dock]
+  - route: [a3_west, a3_east, a2_east, a1_east]
+  - route: [dock, south_east, a1_east]
+
+simulation:
+  episodes: 200          # [choice] 220 beams per step over 40-60 m missions; 200 episodes
+                         #   (about 10 km) bound the collision rate at 0.3/km (95 %) with none
+  max_time_factor: 4.0   # [choice] timeout 4 d / v: room to wait behind pallets
+
+sensitivity:
+  sigma_bounds: [0.0, 0.3]  # m [choice] up to about half the yellow band
+  samples: 256
+
+acceptance:
+  - {metric: collisions_per_km, max: 0.5, confidence: 0.95}
+  - {metric: p_miss, max: 0.01}
+  - {metric: success_rate, min: 0.95, confidence: 0.95}

@@ -1,0 +1,104 @@
+"""Write the warehouse example's floor plan: examples/warehouse/maps/warehouse_map.{pgm,yaml}.
+
+A 30 x 20 m hall at 0.05 m per cell (600 x 400 pixels, ROS map_server conventions: 254 free,
+0 occupied, 205 unknown), drawn from rectangles so the map is reproducible:
+
+- outer walls 0.2 m thick;
+- four rows of racks 1.2 m deep along x, from x = 6 to 24 m with a 2 m cross aisle at
+  x = 14-16 m, leaving three 3 m aisles (centre lines y = 6.1, 10.3 and 14.5 m), a 3.2 m
+  lane along the south wall (y = 1.8 m) and 5.8 m staging areas at both ends;
+- an office in the north-west corner behind a wall, not mapped (unknown).
+
+Run ``.venv/bin/python scripts/warehouse_map.py`` (``--check`` compares with the committed
+files instead, exit 1 if they differ). docs/sites.md describes the example.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+TARGET = Path(__file__).resolve().parent.parent / "examples" / "warehouse" / "maps"
+"""In a folder of its own: robots/*.yaml are robot specs, and a map YAML beside them would be
+taken for one when the example moves to robots/."""
+WIDTH, HEIGHT, RESOLUTION = 30.0, 20.0, 0.05
+FREE, OCCUPIED, UNKNOWN = 254, 0, 205
+
+WALL = 0.2
+RACK_ROWS = ((3.4, 4.6), (7.6, 8.8), (11.8, 13.0), (16.0, 17.2))
+"""(y_min, y_max) of each rack row [m]."""
+RACK_SPANS = ((6.0, 14.0), (16.0, 24.0))
+"""(x_min, x_max) of the racks of each row, either side of the cross aisle [m]."""
+OFFICE = (0.0, 17.5, 5.0, 20.0)
+"""The unmapped office: x_min, y_min, x_max, y_max [m], walled on its open sides."""
+
+MAP_YAML = """\
+# ROS map_server map of the safetykit warehouse example (scripts/warehouse_map.py).
+image: warehouse_map.pgm
+resolution: 0.05
+origin: [0.0, 0.0, 0.0]
+negate: 0
+occupied_thresh: 0.65
+free_thresh: 0.196
+mode: trinary
+"""
+
+
+def _fill(grid: np.ndarray, box: tuple[float, float, float, float], value: int) -> None:
+    """Set the cells of a world box (x0, y0, x1, y1) [m]; grid row 0 is y = 0 (bottom)."""
+    x0, y0, x1, y1 = (round(v / RESOLUTION) for v in box)
+    grid[y0:y1, x0:x1] = value
+
+
+def floor_plan() -> np.ndarray:
+    """The map as image rows (row 0 at the top, the north wall), uint8."""
+    cols, rows = round(WIDTH / RESOLUTION), round(HEIGHT / RESOLUTION)
+    grid = np.full((rows, cols), FREE, dtype=np.uint8)  # row 0 = south, flipped at the end
+    for box in ((0, 0, WIDTH, WALL), (0, HEIGHT - WALL, WIDTH, HEIGHT)):
+        _fill(grid, box, OCCUPIED)
+    for box in ((0, 0, WALL, HEIGHT), (WIDTH - WALL, 0, WIDTH, HEIGHT)):
+        _fill(grid, box, OCCUPIED)
+    for y0, y1 in RACK_ROWS:
+        for x0, x1 in RACK_SPANS:
+            _fill(grid, (x0, y0, x1, y1), OCCUPIED)
+    ox0, oy0, ox1, oy1 = OFFICE
+    _fill(grid, (ox0, oy0, ox1, oy1), OCCUPIED)
+    _fill(grid, (ox0 + WALL, oy0 + WALL, ox1 - WALL, oy1 - WALL), UNKNOWN)
+    return np.flipud(grid)
+
+
+def pgm_bytes() -> bytes:
+    """The binary PGM (P5) of :func:`floor_plan`, as Pillow writes it."""
+    from io import BytesIO
+
+    out = BytesIO()
+    Image.fromarray(floor_plan(), mode="L").save(out, format="PPM")
+    return out.getvalue()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="compare only; exit 1 if stale")
+    args = parser.parse_args(argv)
+    files = {
+        TARGET / "warehouse_map.pgm": pgm_bytes(),
+        TARGET / "warehouse_map.yaml": MAP_YAML.encode(),
+    }
+    if args.check:
+        stale = [p for p, data in files.items() if not p.exists() or p.read_bytes() != data]
+        for path in stale:
+            print(f"{path} is out of date: run scripts/warehouse_map.py", file=sys.stderr)
+        return 1 if stale else 0
+    TARGET.mkdir(parents=True, exist_ok=True)
+    for path, data in files.items():
+        path.write_bytes(data)
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
