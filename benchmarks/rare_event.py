@@ -4,6 +4,14 @@ Run on demand (not part of the test suite)::
 
     python benchmarks/rare_event.py               # beta 2, 4, 4.265; about 15 s
     python benchmarks/rare_event.py --repeats 50  # adds the empirical CoV over 50 seeds
+    python benchmarks/rare_event.py --simulator   # the simulator checks (minutes, see below)
+    python benchmarks/rare_event.py --simulator --crude 0  # without the 100,000 crude episodes
+
+``--simulator``: a Khepera III (robots/khepera3.yaml, mission 0, 3 m) with a persistent
+sensor error on every sensor: (a) :data:`MODERATE` (about 1e-2 collisions per episode),
+subset simulation against ``--crude`` production-path episodes; (b) :data:`SMALL` (fewer
+obstacles, less error: about 1e-5), subset simulation only, with the crude episodes the same
+CoV would need, ``(1 - p) / (p cov^2)``, computed, not run.
 
 ``g(u) = beta - a.u / |a|`` in 100 standard-normal dimensions, ``P(g <= 0) = Phi(-beta)``.
 For each beta: one subset simulation (``N = 2000`` per level, ``p0 = 0.1``), then crude Monte
@@ -58,11 +66,80 @@ def empirical(beta: float, repeats: int) -> str:
             f"{fraction:.2%}")  # fmt: skip
 
 
+#: The simulator checks' spec variants: (error sigma [m], correlation time [s], obstacles).
+MODERATE = (0.03, 1.0, 15)
+SMALL = (0.01, 1.0, 5)
+
+
+def khepera_variant(sigma: float, correlation_time: float, obstacles: int):
+    """robots/khepera3.yaml with ``error: {sigma, correlation_time}`` on every sensor."""
+    from pathlib import Path
+
+    import yaml
+
+    from safetykit import load_spec
+
+    path = Path(__file__).resolve().parents[1] / "robots" / "khepera3.yaml"
+    data = yaml.safe_load(path.read_text())
+    for sensor in data["sensors"]:
+        sensor["error"] = {"sigma": sigma, "bias": 0.0, "correlation_time": correlation_time}
+    data["environment"]["obstacles"]["count"] = obstacles
+    return load_spec(data)
+
+
+def simulator_checks(args) -> None:
+    """The two Done-when checks of docs/rare-events.md on the simulator (mission 0)."""
+    from safetykit.criteria import clopper_pearson_lower, clopper_pearson_upper
+    from safetykit.rare.simulator import collision_rate
+    from safetykit.sim import simulate
+
+    print(f"{'case':<9} {'method':<7} {'p / episode':>11} {'CoV':>6} {'95 % CI':^23} "
+          f"{'episodes':>10} {'wall s':>8} {'per km':>8}")  # fmt: skip
+    cases = {"moderate": MODERATE, "small": SMALL}
+    for name in cases if args.case == "both" else (args.case,):
+        sigma, tc, count = cases[name]
+        spec = khepera_variant(sigma, tc, args.obstacles or count)
+        sub = collision_rate(spec, seed=args.seed, n_per_level=args.n, workers=args.workers)
+        r = sub.result
+        evaluations = r.evaluations + sub.rerun_evaluations
+        print(f"{name:<9} {'subset':<7} {r.probability:11.3e} {r.cov:6.3f} [{r.ci95[0]:9.3e}, "
+              f"{r.ci95[1]:9.3e}] {evaluations:>10,d} {sub.wall_s:8.1f} "
+              f"{sub.collisions_per_km:8.3g}")  # fmt: skip
+        for rec in r.levels:
+            print(f"{'':<9} level {rec.level}: threshold {rec.threshold:.4f} m, P_j "
+                  f"{rec.conditional_probability:.3f}, P {rec.probability:.3e}, gamma "
+                  f"{rec.gamma:.2f}, acceptance {rec.acceptance_rate or 0:.2f}")  # fmt: skip
+        if name == "moderate" and args.crude:
+            crude, wall = timed(lambda: simulate(spec, seed=args.seed, episodes=args.crude,  # noqa: B023
+                                                 missions=(0,), workers=args.workers,
+                                                 keep_trajectories=0))  # fmt: skip
+            m = crude.missions[0]
+            k, n = int(np.sum(m.collisions > 0)), int(m.episodes)
+            p = k / n
+            cov = math.sqrt((1 - p) / (n * p)) if k else math.inf
+            low, high = clopper_pearson_lower(k, n, 0.975), clopper_pearson_upper(k, n, 0.975)
+            print(f"{name:<9} {'crude':<7} {p:11.3e} {cov:6.3f} [{low:9.3e}, {high:9.3e}] "
+                  f"{n:>10,d} {wall:8.1f} {m.collisions_per_km:8.3g}")  # fmt: skip
+        p = r.probability
+        need = (1 - p) / (p * r.cov**2) if p > 0 else math.inf
+        print(f"{'':<9} crude episodes for CoV {r.cov:.3f}: {need:,.0f}; subset uses "
+              f"{evaluations / need:.2%} of them")  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=0, help="seeds for the empirical CoV")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--simulator", action="store_true", help="the simulator checks")
+    parser.add_argument("--crude", type=int, default=100_000, help="crude episodes (moderate)")
+    parser.add_argument("--n", type=int, default=1000, help="subset samples per level")
+    parser.add_argument("--workers", type=int, default=None, help="simulator processes")
+    parser.add_argument("--case", choices=("both", "moderate", "small"), default="both")
+    parser.add_argument("--obstacles", type=int, default=None, help="override the count")
     args = parser.parse_args()
+    if args.simulator:
+        simulator_checks(args)
+        return
     print(f"{'method':<8} {'beta':>6} {'exact p':>10} {'estimate':>10} {'CoV':>6} "
           f"{'95 % CI':^24} {'evals':>10} {'wall s':>8}")  # fmt: skip
     for beta in BETAS:

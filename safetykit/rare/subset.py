@@ -70,6 +70,17 @@ def lognormal_ci(probability: float, cov: float) -> tuple[float, float]:
     return centre * math.exp(-Z95 * s), centre * math.exp(Z95 * s)
 
 
+def lognormal_bounds(probability: float, cov: float, confidence: float) -> tuple[float, float]:
+    """One-sided ``(lower, upper)`` bounds at ``confidence`` of the lognormal model of
+    :func:`lognormal_ci`: ``p_hat * exp(s^2 / 2 -+ z_c s)``, ``z_c = Phi^-1(confidence)``."""
+    from scipy.special import ndtri
+
+    s2 = math.log1p(cov * cov)
+    s, z = math.sqrt(s2), float(ndtri(confidence))
+    centre = probability * math.exp(0.5 * s2)
+    return centre * math.exp(-z * s), centre * math.exp(z * s)
+
+
 def chain_gamma(hits: np.ndarray) -> float:
     """Au & Beck's (2001) correlation factor of the indicator along the chains.
 

@@ -140,3 +140,88 @@ class RareEventResult:
             "samples_per_level": self.samples_per_level,
             "p0": self.p0,
         }
+
+
+#: Keys of one mission's entry in the results file's ``rare_event`` list (CONTRACTS).
+RARE_EVENT_KEYS = ("mission", "p_collision_per_episode", "collisions_per_km", "cov", "ci95",
+                   "evaluations", "levels", "method")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class MissionRareEvent:
+    """One mission's collision probability by subset simulation on the simulator
+    (:func:`safetykit.rare.simulator.collision_rate`, docs/rare-events.md).
+
+    Attributes
+    ----------
+    mission, length_m
+        Mission index and its length ``d`` [m].
+    p_collision_per_episode
+        Probability of at least one collision (red-zone entry) per episode.
+    collisions_per_km
+        ``p * E[collisions | collision] / (d / 1000)`` [1/km].
+    collisions_per_km_ci95
+        The probability's interval scaled by the same factor [1/km].
+    collisions_given_collision, collisions_given_collision_sd
+        Mean and sd of the collision count over the failure samples (``None`` if none).
+    rerun_evaluations
+        Episodes re-run for the conditional count (distinct failure samples).
+    seed, wall_s
+        The run's seed and wall time [s].
+    result
+        The estimator's :class:`RareEventResult` (levels, CoV, CI, convergence).
+    """
+
+    mission: int
+    length_m: float
+    p_collision_per_episode: float
+    collisions_per_km: float
+    collisions_per_km_ci95: tuple[float, float]
+    collisions_given_collision: float | None
+    collisions_given_collision_sd: float | None
+    rerun_evaluations: int
+    seed: int
+    wall_s: float
+    result: RareEventResult
+
+    @property
+    def cov(self) -> float:
+        return self.result.cov
+
+    @property
+    def ci95(self) -> tuple[float, float]:
+        return self.result.ci95
+
+    @property
+    def converged(self) -> bool:
+        return self.result.converged
+
+    def per_km_factor(self) -> float:
+        """Collisions per km per unit of probability, ``E[collisions | collision] / km``."""
+        return (self.collisions_given_collision or 0.0) / (self.length_m / 1000.0)
+
+    def to_dict(self) -> dict[str, Any]:
+        r = self.result
+        return {
+            "mission": self.mission,
+            "p_collision_per_episode": self.p_collision_per_episode,
+            "collisions_per_km": self.collisions_per_km,
+            "cov": r.cov,
+            "ci95": list(r.ci95),
+            "evaluations": r.evaluations + self.rerun_evaluations,
+            "levels": [record.to_dict() for record in r.levels],
+            "method": r.method,
+            "collisions_per_km_ci95": list(self.collisions_per_km_ci95),
+            "ci_method": r.ci_method,
+            "converged": r.converged,
+            "length_m": self.length_m,
+            "collisions_given_collision": self.collisions_given_collision,
+            "collisions_given_collision_sd": self.collisions_given_collision_sd,
+            "subset_evaluations": r.evaluations,
+            "rerun_evaluations": self.rerun_evaluations,
+            "dim": r.dim,
+            "samples_per_level": r.samples_per_level,
+            "p0": r.p0,
+            "seed": self.seed,
+            "wall_s": self.wall_s,
+        }

@@ -61,6 +61,9 @@ class ChunkTask:
         ``"numpy"`` or ``"numba"``.
     record
         Global episode indices whose trajectories are kept.
+    latent
+        ``(k, dim)`` standard-normal latent points, one per episode, replacing the episodes'
+        streams (:mod:`safetykit.sim.latent`); ``None`` (production) uses the streams.
     """
 
     params: SimParams
@@ -70,6 +73,7 @@ class ChunkTask:
     sigma: np.ndarray | None
     engine: str
     record: tuple[int, ...] = ()
+    latent: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -204,8 +208,13 @@ def prepare(task: ChunkTask):
     :class:`EpisodeSensing` per episode (generators and AR states) and ``sigma``
     ``(episodes, sensors)`` in the sensors' own error units (a ``sigmas`` override is in
     metres, range-equivalent, and is converted by the table's slope at r_Y for a sensor
-    whose errors are raw).
+    whose errors are raw). A task with ``latent`` points maps them instead
+    (:func:`safetykit.sim.latent.prepare_latent`).
     """
+    if task.latent is not None:
+        from safetykit.sim.latent import prepare_latent
+
+        return prepare_latent(task)
     worlds: list[EpisodeWorld] = []
     streams, control_rngs = [], []
     for i in task.episodes:

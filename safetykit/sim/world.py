@@ -214,16 +214,17 @@ def generate_world(params: SimParams, mission: int, rng: np.random.Generator) ->
     """
     plan = params.missions[mission]
     if plan.waypoints is None:
-        start, goal = random_endpoints(params, plan.length_m, rng)
+        start, goal = random_endpoints(params, plan.length_m, _part(rng, "endpoints"))
         waypoints = np.stack([start, goal])
     else:
         waypoints = plan.waypoints
-    n = obstacle_count(params, rng)
-    sizes = params.mean_radius * (1.0 + params.size_spread * rng.uniform(-1.0, 1.0, n))
+    n = obstacle_count(params, _part(rng, "count"))
+    spread = _part(rng, "sizes").uniform(-1.0, 1.0, n)
+    sizes = params.mean_radius * (1.0 + params.size_spread * spread)
     # A valid spec's obstacles already fit (safetykit.spec.geometry); this bounds direct params.
     sizes = np.minimum(sizes, geometry.max_obstacle_radius(params.arena_w, params.arena_h))
-    x, y = _positions(params, sizes, rng)
-    keep = _clear_of_waypoints(params, waypoints, sizes, x, y, rng)
+    x, y = _positions(params, sizes, _part(rng, "positions"))
+    keep = _clear_of_waypoints(params, waypoints, sizes, x, y, _part(rng, "relocation"))
     x, y, sizes = x[keep], y[keep], sizes[keep]
     if params.cylinders:
         circles, boxes = np.stack([x, y, sizes], axis=1), np.zeros((0, 4))
@@ -231,6 +232,13 @@ def generate_world(params: SimParams, mission: int, rng: np.random.Generator) ->
         circles = np.zeros((0, 3))
         boxes = np.stack([x - sizes, y - sizes, x + sizes, y + sizes], axis=1)
     return EpisodeWorld(circles=circles, boxes=boxes, waypoints=waypoints)
+
+
+def _part(rng, name: str):
+    """The source of one placement step: ``rng`` itself, or ``rng.part(name)`` for a latent
+    world source (:class:`safetykit.sim.latent.WorldSource`, one section per step)."""
+    part = getattr(rng, "part", None)
+    return rng if part is None else part(name)
 
 
 def _clear_of_waypoints(params, waypoints, sizes, x, y, rng) -> np.ndarray:

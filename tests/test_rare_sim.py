@@ -1,0 +1,255 @@
+"""Rare events on the simulator: the latent episode mapping and the subset simulation of
+collisions (docs/rare-events.md, safetykit.sim.latent, safetykit.rare.simulator)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from safetykit.criteria import simulation_rows
+from safetykit.errors import DomainError, SpecError
+from safetykit.rare.simulator import (
+    EpisodePerformance,
+    collision_rate,
+    executor_map,
+    performance,
+    simulate_latent,
+)
+from safetykit.results.rare import RARE_EVENT_KEYS
+from safetykit.sim import simulate
+from safetykit.sim.batch import ChunkOutput
+from safetykit.sim.latent import LatentSource
+from safetykit.sim.parallel import run_chunk
+from safetykit.sim.params import params_from_spec
+from safetykit.spec import builtin_robots, load_spec
+from safetykit.spec.yamlsafe import parse_yaml
+
+
+def spec_data(name: str) -> dict:
+    """A built-in spec as the YAML parses it."""
+    return parse_yaml(builtin_robots()[name].read_text()).data
+
+
+#: Six standard errors: a bound a correct sampler violates with probability ~2e-9.
+Z = 6.0
+
+
+def noisy_khepera(sigma: float = 0.06, obstacles: int = 15) -> dict:
+    """Khepera III with a persistent error (T = 1 s) on every sensor: collisions are common."""
+    data = spec_data("khepera3")
+    for sensor in data["sensors"]:
+        sensor["error"] = {"sigma": sigma, "bias": 0.0, "correlation_time": 1.0}
+    data["environment"]["obstacles"]["count"] = obstacles
+    return data
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    spec = load_spec(noisy_khepera())
+    return spec, EpisodePerformance(params_from_spec(spec), 0, "numba")
+
+
+def test_layout_covers_every_stream(noisy):
+    # Khepera: a random 3 m mission, 15 fixed boxes, 9 one-ray sensors with table noise and
+    # a nominal error: endpoints, sizes, positions, relocation, control, noise, response.
+    spec, g = noisy
+    layout = g.layout
+    steps = layout.steps
+    assert steps % 256 == 0 and steps >= g.params.max_steps(0)
+    names = [name for name, _, _ in layout.sections]
+    assert names == ["world.endpoints", "world.sizes", "world.positions", "world.relocation",
+                     "control", "noise", "response"]  # fmt: skip
+    assert layout.span("noise")[1] - layout.span("noise")[0] == steps * 9
+    assert layout.dim == 264 + 15 + 30 + 30 + steps * (1 + 9 + 9)
+
+
+def test_latent_episodes_are_reproducible_and_engine_independent(noisy):
+    _, g = noisy
+    u = np.random.default_rng(3).standard_normal((6, g.layout.dim))
+    first, again = g.task(u), g.task(u.copy())
+    a = run_chunk(first)
+    b = run_chunk(again)
+    numpy_engine = dataclasses.replace(g, engine="numpy")
+    c = run_chunk(numpy_engine.task(u[:1]))
+    for name in ("steps", "collisions", "success", "travelled", "min_clearance"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    np.testing.assert_allclose(c.min_clearance, a.min_clearance[:1], atol=1e-9)
+    np.testing.assert_array_equal(c.steps, a.steps[:1])
+    # A different point is a different episode.
+    other = run_chunk(g.task(u[::-1].copy()))
+    assert not np.array_equal(other.min_clearance, a.min_clearance)
+
+
+def test_latent_points_must_match_the_layout(noisy):
+    _, g = noisy
+    with pytest.raises(DomainError, match="shape"):
+        g(np.zeros((2, 5)))
+
+
+def test_latent_source_inverse_transforms_have_the_right_moments():
+    # Means within six standard errors: holds for any seed of a correct sampler.
+    n = 20_000
+    for seed in (0, 1):
+        z = np.random.default_rng(seed).standard_normal(6 * n)
+        src = LatentSource(z, z, "test")
+        uni = src.random(n)
+        assert abs(uni.mean() - 0.5) < Z * math.sqrt(1 / 12 / n) and 0 <= uni.min() < uni.max() < 1
+        poisson = src.poisson(3.5, n)
+        assert abs(poisson.mean() - 3.5) < Z * math.sqrt(3.5 / n)
+        gamma = src.gamma(2.0, 0.5, n)  # mean k theta = 1, variance k theta^2 = 0.5
+        assert abs(gamma.mean() - 1.0) < Z * math.sqrt(0.5 / n)
+        picks = src.choice(3, size=n, p=np.array([0.2, 0.3, 0.5]))
+        assert abs(np.mean(picks == 2) - 0.5) < Z * math.sqrt(0.25 / n)
+        # Past the slice: the overflow generator, deterministic in the whole point.
+        more = src.standard_normal(3 * n)  # 2 n from the slice, n past its end
+        np.testing.assert_array_equal(more[: 2 * n], z[4 * n :])
+        again = LatentSource(z, z, "test")
+        again.normals(4 * n)
+        np.testing.assert_array_equal(again.standard_normal(3 * n), more)
+        assert abs(more[2 * n :].mean()) < Z / math.sqrt(n)
+
+
+def test_latent_episodes_have_the_production_distribution(noisy):
+    # u ~ N(0, I) through the latent path against the production streams (seed 0): collision
+    # probability, success rate and mean steps agree within a six-sigma two-sample bound.
+    spec, g = noisy
+    n = 256
+    u = np.random.default_rng(11).standard_normal((n, g.layout.dim))
+    latent = simulate_latent(g, u, workers=1, block=128)
+    coll = np.concatenate([o.collisions for o in latent]) > 0
+    succ = np.concatenate([o.success for o in latent])
+    steps = np.concatenate([o.steps for o in latent]).astype(float)
+    prod = simulate(spec, seed=0, episodes=n, missions=(0,), workers=1, keep_trajectories=0)
+    m = prod.missions[0]
+    for a, b in ((coll, m.collisions > 0), (succ, m.success)):
+        p = 0.5 * (a.mean() + b.mean())
+        assert abs(a.mean() - b.mean()) <= Z * math.sqrt(max(p * (1 - p), 1 / n) * 2 / n)
+    prod_steps = np.asarray(m.times_s) / spec.duty_cycle
+    se = math.sqrt((steps.var(ddof=1) + prod_steps.var(ddof=1)) / n)
+    assert abs(steps.mean() - prod_steps.mean()) <= Z * se
+
+
+def test_g_is_not_positive_exactly_when_the_episode_collides(noisy):
+    _, g = noisy
+    u = np.random.default_rng(5).standard_normal((96, g.layout.dim))
+    out = run_chunk(g.task(u))
+    values = g.values(out)
+    np.testing.assert_array_equal(values <= 0, out.collisions > 0)
+    assert (values <= 0).any() and (values > 0).any()  # both outcomes occur at sigma 0.06
+    # On the boundary, clearance exactly r_R is not a red-zone entry (strict <): g > 0.
+    r = g.params.r_red
+    edge = ChunkOutput(np.arange(2), np.ones(2), np.array([0, 1]), np.zeros(2), np.ones(2, bool),
+                       np.zeros(2), np.array([r, r]), {})  # fmt: skip
+    assert performance(edge, r)[0] > 0 and performance(edge, r)[1] <= 0
+
+
+def test_tiny_subset_run_is_deterministic_for_a_seed(noisy):
+    spec, g = noisy
+    kwargs = {"seed": 4, "n_per_level": 20, "p0": 0.1, "max_levels": 2, "workers": 1}
+    a = collision_rate(spec, **kwargs)
+    b = collision_rate(spec, **kwargs)
+    da, db = a.to_dict(), b.to_dict()
+    da.pop("wall_s"), db.pop("wall_s")
+    assert da == db
+    assert set(RARE_EVENT_KEYS) <= set(da)
+    assert da["subset_evaluations"] in (20, 38)  # N, or N + (1 - p0) N with a second level
+    # The executor hook (chunks through run_tasks) changes nothing.
+    from safetykit.rare import subset_simulation
+
+    rng = np.random.default_rng(np.random.SeedSequence([4, 0, 2**31 - 2]))
+    hooked = subset_simulation(g, g.layout.dim, rng, n_per_level=20, p0=0.1, max_levels=2,
+                               map_fn=executor_map(1), batch_size=7)  # fmt: skip
+    assert hooked.probability == a.p_collision_per_episode and hooked.cov == a.cov
+    # Collisions per km: p * E[collisions | collision] / km.
+    if a.collisions_given_collision is not None:
+        expected = a.p_collision_per_episode * a.collisions_given_collision / 0.003
+        assert a.collisions_per_km == pytest.approx(expected)
+
+
+def test_rare_event_method_only_on_collision_criteria():
+    data = spec_data("khepera3")
+    data["acceptance"][1]["method"] = "rare_event"  # time_overhead
+    with pytest.raises(SpecError, match="collisions_per_km"):
+        load_spec(data)
+    data = spec_data("khepera3")
+    data["acceptance"][0]["method"] = "rare_event"
+    assert load_spec(data).acceptance[0].method == "rare_event"
+
+
+@pytest.fixture(scope="module")
+def tiny_rare(noisy):
+    spec, _ = noisy
+    return collision_rate(spec, seed=1, n_per_level=20, p0=0.1, max_levels=2, workers=1)
+
+
+def test_criterion_uses_the_rare_event_bound_only_when_tighter(noisy, tiny_rare):
+    spec, _ = noisy
+    sim = simulate(spec, seed=0, episodes=20, missions=(0,), workers=1, keep_trajectories=0)
+    sim = dataclasses.replace(sim, missions=sim.missions * len(spec.missions))
+    rng = np.random.default_rng(0)
+    crude = [r for r in simulation_rows(spec, sim, rng) if r.metric == "collisions_per_km"][0]
+    fake = dataclasses.replace(
+        tiny_rare, p_collision_per_episode=1e-4, collisions_per_km=1e-4 / 0.003,
+        collisions_given_collision=1.0,
+        result=dataclasses.replace(tiny_rare.result, converged=True, cov=0.2),
+    )  # fmt: skip
+    rows = simulation_rows(spec, sim, np.random.default_rng(0), (fake,))
+    row = [r for r in rows if r.metric == "collisions_per_km" and r.mission == 0][0]
+    # Lognormal one-sided upper bound at 0.95 of p = 1e-4, CoV 0.2, per 3 m.
+    s = math.sqrt(math.log1p(0.04))
+    upper = 1e-4 * math.exp(s * s / 2 + 1.6448536269514722 * s) / 0.003
+    assert row.bound == pytest.approx(upper) and row.bound < crude.bound
+    assert "rare-event bound" in row.note
+    loose = dataclasses.replace(fake, p_collision_per_episode=0.9, collisions_per_km=300.0)
+    rows = simulation_rows(spec, sim, np.random.default_rng(0), (loose,))
+    row = [r for r in rows if r.metric == "collisions_per_km" and r.mission == 0][0]
+    assert row.bound == crude.bound and "not tighter" in row.note
+
+
+def test_results_file_and_frames_hold_the_rare_event_block(tiny_rare):
+    from safetykit.fusion import resolve
+    from safetykit.model import model_for_spec
+    from safetykit.results import Assessment, RunInfo, SpecInfo
+
+    spec = load_spec("khepera3")
+    model = model_for_spec(spec, "corrected", resolve(spec))
+    a = Assessment(
+        tool_version="test", run=RunInfo("now", 0, 0.0, "", {}),
+        spec_info=SpecInfo(spec.name, "robots/khepera3.yaml", spec.sha256, spec.source_text),
+        spec=spec, model=model, alternative_model=model, simulation=None, sensitivity=None,
+        ranking=None, criteria=(), verdict="none", rare_event=(tiny_rare,),
+    )  # fmt: skip
+    entry = a.to_dict()["rare_event"][0]
+    assert set(RARE_EVENT_KEYS) <= set(entry)
+    assert entry["mission"] == 0
+    assert entry["p_collision_per_episode"] == tiny_rare.result.probability
+    frame = a.to_frames()["rare_event"]
+    assert len(frame) == 1 and frame["cov"].iloc[0] == tiny_rare.cov
+    from safetykit.report.rare_section import rare_event
+
+    block = rare_event(a)
+    assert block is not None and block["rows"][0]["mission"] == "1"
+    assert block["figure"].startswith("data:image/svg+xml;base64,")
+    assert rare_event(dataclasses.replace(a, rare_event=None)) is None
+
+
+def test_injected_fault_processes_read_their_own_sections(noisy):
+    # A noise fault on ds0 and a dropout on ds1 (spec entries 0 and 3): columns 0 and 9 + 1.
+    _, g = noisy
+    spec_faults = load_spec(noisy_khepera()).sensors
+    params = g.params.with_faults([(0, spec_faults[0].faults[0]), (1, spec_faults[1].faults[3])])
+    faulty = EpisodePerformance(params, 0, "numba")
+    layout = faulty.layout
+    assert [n for n, _, _ in layout.sections][-2:] == ["fault.0", "fault.10"]
+    assert layout.dim == g.layout.dim + 2 * layout.steps
+    u = np.random.default_rng(2).standard_normal((3, layout.dim))
+    a, b = faulty(u), faulty(u.copy())
+    np.testing.assert_array_equal(a, b)
+    # The fault draws come from u: changing only the dropout section changes the episodes.
+    lo, hi = layout.span("fault.10")
+    v = u.copy()
+    v[:, lo:hi] = -v[:, lo:hi]
+    assert not np.array_equal(faulty(v), a)
