@@ -334,10 +334,10 @@ def sensitivity_stages(
                     spec, budget.samples, sensors, "sensitivity: model, sensor sigmas"
                 )
             )
-        points = budget.sim_samples * (sensors + (2 if method == "sobol" else 1))
-        episodes = points * budget.episodes
-        stages.append(simulator_stage(spec, "sensitivity: simulator", episodes, (0,), workers,
-                                      sigma_rows=episodes))  # fmt: skip
+        # The simulator's paired-world design and its dose-response curves (its own plan).
+        from safetykit.sensitivity.paired import plan_paired
+
+        stages += plan_paired(spec, quick=quick, points=sim_samples).stages(spec, workers)
         fault_episodes = faults.fault_runs(spec, fused) * budget.fault_episodes
         stages.append(simulator_stage(spec, "sensitivity: faults", fault_episodes, (0,), workers))
     return stages

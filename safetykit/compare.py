@@ -9,8 +9,11 @@ the first file is the baseline, and every other file is set against it.
   value, bound, status and ``episodes_needed``, and against the baseline the value and bound
   deltas (this file minus the baseline) and the status change.
 - Rankings: the rank of every sensor in every file (sensors matched by name), and its change.
-  A file holds one ranking (a list) or several named ones (an object of lists); each name
-  is compared on its own.
+  A file holds one ranking (a list) or several named ones (an object of lists: the
+  ``safety``, ``availability`` and ``efficiency`` rankings of ``safetykit.assessment/2``);
+  each name is compared on its own. Files of ``safetykit.assessment/1`` (one ranking that
+  averaged the model's and the simulator's shares) are refused like any other schema:
+  their ranks do not compare with the simulator-based rankings; assess them again.
 - Margins: every number under ``margins`` by its key path, with its change; files without
   ``margins`` (or with ``null``) leave the section empty with a note.
 

@@ -22,6 +22,14 @@ The simulator's bounds, per metric:
 - ``time_overhead``: percentile bootstrap bounds of the mean. Timed-out episodes enter at the
   timeout, which understates their time: such rows say so.
 
+Rare-event evidence (docs/rare-events.md): when a subset simulation of a mission's
+collisions ran (``method: rare_event`` or ``--rare-event``) and converged, a
+``collisions_per_km`` simulator row is judged on its bounds instead, the lognormal one-sided
+bounds of the collision probability at the criterion's confidence times ``E[collisions |
+collision] / km``, if its conservative bound is the tighter of the two (the smaller upper
+bound of a ``max`` criterion); both are valid bounds of the same rate, and the note says
+which one judged the row.
+
 An inconclusive simulator row gets ``episodes_needed``: the smallest number of episodes per
 mission (same design, the episodes already run included) at which the same bounds, computed
 with the observed rate, proportion or mean and spread unchanged, would decide, by the search
@@ -34,6 +42,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 
 import numpy as np
 from scipy import stats
@@ -255,12 +264,16 @@ def model_rows(spec: RobotSpec, model: ModelResult) -> list[CriterionResult]:
     return rows
 
 
-def simulation_rows(spec: RobotSpec, simulation, rng: np.random.Generator) -> list[CriterionResult]:
+def simulation_rows(
+    spec: RobotSpec, simulation, rng: np.random.Generator, rare_event=None
+) -> list[CriterionResult]:
     """Rows for the metrics the simulator measures (``source: simulation``).
 
     ``simulation`` is a :class:`~safetykit.results.SimulationResult` or ``None`` (switched
-    off: every simulator criterion is then inconclusive, not evaluated).
+    off: every simulator criterion is then inconclusive, not evaluated); ``rare_event`` the
+    :class:`~safetykit.results.rare.MissionRareEvent` of each mission, or ``None``.
     """
+    rare = {r.mission: r for r in rare_event or ()}
     rows = []
     for criterion in spec.acceptance:
         if criterion.metric not in SIMULATION_METRICS:
@@ -271,8 +284,32 @@ def simulation_rows(spec: RobotSpec, simulation, rng: np.random.Generator) -> li
                 note = "not evaluated: the simulation was switched off"
                 rows.append(_row(criterion, "simulation", i, d, None, None, note))
                 continue
-            rows.append(_simulation_row(spec, criterion, i, simulation.missions[i], rng))
+            row = _simulation_row(spec, criterion, i, simulation.missions[i], rng)
+            if criterion.metric == "collisions_per_km" and i in rare:
+                row = _tighter_rare_row(criterion, row, rare[i])
+            rows.append(row)
     return rows
+
+
+def _tighter_rare_row(criterion, crude: CriterionResult, rare) -> CriterionResult:
+    """The row judged on the rare-event bounds if they converged and are tighter."""
+    from safetykit.rare.subset import lognormal_bounds
+
+    if not rare.converged or rare.collisions_given_collision is None:
+        return replace(crude, note=crude.note + "; rare-event estimate not converged: unused")
+    factor = rare.per_km_factor()
+    low, high = lognormal_bounds(rare.p_collision_per_episode, rare.cov, criterion.confidence)
+    row = _row(criterion, "simulation", crude.mission, crude.length_m,
+               rare.collisions_per_km, (low * factor, high * factor))  # fmt: skip
+    assert row.bound is not None
+    tighter = crude.bound is None or (
+        row.bound != crude.bound and meets(criterion.kind, crude.bound, row.bound)
+    )
+    if not tighter:
+        return replace(crude, note=crude.note + f"; rare-event bound {row.bound:.3g} not tighter")
+    note = (f"rare-event bound (subset simulation, {rare.result.evaluations} episodes, CoV "
+            f"{rare.cov:.2f}); crude bound {crude.bound:.3g}")  # fmt: skip
+    return replace(row, note=note)
 
 
 def _sd(samples: np.ndarray) -> float:
@@ -313,10 +350,11 @@ def _simulation_row(spec, criterion, index, mission, rng) -> CriterionResult:
 
 
 def judge(
-    spec: RobotSpec, model: ModelResult, simulation, rng: np.random.Generator
+    spec: RobotSpec, model: ModelResult, simulation, rng: np.random.Generator, rare_event=None
 ) -> tuple[CriterionResult, ...]:
-    """Every acceptance criterion of ``spec`` judged on the model and the simulator."""
-    return tuple(model_rows(spec, model) + simulation_rows(spec, simulation, rng))
+    """Every acceptance criterion of ``spec`` judged on the model and the simulator (and the
+    rare-event estimates, if any: module docstring)."""
+    return tuple(model_rows(spec, model) + simulation_rows(spec, simulation, rng, rare_event))
 
 
 def exit_code(criteria: tuple[CriterionResult, ...]) -> int:

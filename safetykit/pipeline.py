@@ -19,7 +19,7 @@ import os
 import platform
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -39,6 +39,7 @@ from safetykit.sensitivity.margins import margins as model_margins
 from safetykit.sensitivity.sweep import sigma_sweep
 from safetykit.spec import RobotSpec, builtin_robot_dir, load_spec
 from safetykit.spec.variants import noisy_sensors, perfect_sensing
+from safetykit.validation import validate
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +64,7 @@ class Options:
     scheduler: str | None = None
     command: str = ""
     max_robot_steps: int | None = None
+    rare_event: bool = False
 
     def episodes_for(self, spec: RobotSpec) -> int:
         """Episodes per mission: the option, else the spec's (capped in a quick run)."""
@@ -145,6 +147,7 @@ def run(
         One frozen object holding every result; the report renders from it alone.
     """
     options = options or Options()
+    _check_supported(spec)
     # Refuse what cannot finish (or fit) before any work: closed form, milliseconds.
     check_budget(estimate_work(spec, options), options.max_robot_steps)
     started = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
@@ -168,6 +171,8 @@ def run(
     simulation = None
     if options.simulate:
         simulation = timed("simulation", _simulate, spec, spec, options, progress, "simulation")
+    # Model against simulator per mission and metric (None with --no-sim).
+    validation = validate(model, simulation, spec.model.validation_tolerance, spec.duty_cycle)
 
     sensitivity = ranking = None
     if options.sensitivity:
@@ -201,9 +206,16 @@ def run(
         progress=progress,
     )
     margins = timed("margins", model_margins, spec, variant, fused)
+    paired = None if sensitivity is None else getattr(sensitivity, "paired", None)
+    if paired is not None and paired.dose is not None:
+        margins = replace(margins, simulation=paired.dose.simulation_margins())
+    rare_event = None
+    if simulation is not None and wants_rare_event(spec, options):
+        rare_event = timed("rare event", _rare_event, spec, options, progress)
     criteria = timed(
-        "criteria", judge, spec, model, simulation, np.random.default_rng(criteria_stream)
-    )
+        "criteria", judge, spec, model, simulation, np.random.default_rng(criteria_stream),
+        rare_event,
+    )  # fmt: skip
     diagnosis = timed(
         "perfect sensing",
         _diagnose,
@@ -221,7 +233,10 @@ def run(
 
         # The pipeline never asks for an engine: numpy here means numba could not load.
         stage_warnings += (NUMPY_FALLBACK_WARNING,)
-    warnings = tuple(dict.fromkeys(fused.warnings + model.warnings + stage_warnings))
+    spec_warnings = spec.warnings + unsupported_warnings(spec)
+    warnings = tuple(
+        dict.fromkeys(spec_warnings + fused.warnings + model.warnings + stage_warnings)
+    )
     run_info = RunInfo(
         started=started,
         seed=options.seed,
@@ -248,7 +263,73 @@ def run(
         sweep=sweep,
         diagnosis=diagnosis,
         margins=margins,
+        validation=validation,
+        rare_event=rare_event,
     )
+
+
+def wants_rare_event(spec: RobotSpec, options: Options) -> bool:
+    """``--rare-event`` (``rare_event=True``) or a criterion with ``method: rare_event``."""
+    return options.rare_event or any(c.method == "rare_event" for c in spec.acceptance)
+
+
+def _rare_event(spec: RobotSpec, options: Options, progress: ProgressFactory | None):
+    """Subset simulation of every mission's collisions (docs/rare-events.md), seeded by the
+    run's seed, on the run's executor; progress advances once per level."""
+    from safetykit.rare.simulator import MAX_LEVELS, collision_rate
+
+    advance = None if progress is None else progress("rare event", MAX_LEVELS * len(spec.missions))
+    results = []
+    for mission in range(len(spec.missions)):
+        done = [0]
+
+        def step(level, record, done=done):
+            done[0] += 1
+            if advance is not None:
+                advance(1)
+
+        results.append(collision_rate(spec, seed=options.seed, mission=mission,
+                                      workers=options.workers, scheduler=options.scheduler,
+                                      progress=step))  # fmt: skip
+        if advance is not None and done[0] < MAX_LEVELS:
+            advance(MAX_LEVELS - done[0])
+    return tuple(results)
+
+
+def _check_supported(spec: RobotSpec) -> None:
+    """Refuse a spec whose site (a map, polygons) validates but is not yet simulated or
+    modelled (docs/sites.md): assessing the bare arena instead would be another robot's
+    evidence. A :class:`~safetykit.errors.SpecError` at the key, exit 2."""
+    env = spec.environment
+    key = "environment.map" if env.map is not None else "environment.polygons"
+    if env.map is not None or env.polygons:
+        raise spec.error(
+            key,
+            "site maps and polygons are checked by validate but not yet simulated or "
+            "modelled (docs/sites.md, 'What the simulator supports'); assess refuses the spec "
+            "rather than assess a bare arena",
+        )
+
+
+def unsupported_warnings(spec: RobotSpec) -> tuple[str, ...]:
+    """What the spec declares that neither the model nor the simulator uses yet."""
+    body, found = spec.body, []
+    if body.reaction_time is not None or body.max_deceleration is not None:
+        found.append(
+            "body.reaction_time and body.max_deceleration are checked against the yellow band "
+            "but not yet used by the simulator's stop or by the model (docs/sites.md)"
+        )
+    if spec.zones.protective_field.kind != "fixed":
+        found.append(
+            "zones.protective_field: the speed-dependent field is not yet simulated; the "
+            "simulator and the model use the fixed yellow band (docs/sites.md)"
+        )
+    if body.footprint.kind != "disc":
+        found.append(
+            f"body.footprint: the {body.footprint.kind} footprint is simulated and modelled "
+            "as its circumscribed disc (conservative: more contacts, docs/sites.md)"
+        )
+    return tuple(found)
 
 
 def _diagnose(spec, options, variant, criteria, sensitivity, rng, progress) -> Diagnosis:
@@ -285,6 +366,7 @@ def assess(
     quick: bool = False,
     variant: str | None = None,
     max_robot_steps: int | None = None,
+    rare_event: bool = False,
 ) -> Assessment:
     """Assess one robot spec: model, simulation, sensitivity and criteria (``safetykit.assess``).
 
@@ -312,6 +394,9 @@ def assess(
     max_robot_steps
         Work budget: the weighted robot-steps accepted (default :mod:`safetykit.budget`'s);
         a larger estimated run raises :class:`~safetykit.errors.BudgetError` before any work.
+    rare_event
+        Also estimate every mission's collision probability by subset simulation
+        (docs/rare-events.md); a criterion with ``method: rare_event`` asks for it too.
 
     Returns
     -------
@@ -339,6 +424,7 @@ def assess(
         "max_robot_steps": None
         if max_robot_steps is None
         else _count("max_robot_steps", max_robot_steps, minimum=1),
+        "rare_event": bool(rare_event),
     }
     # Provenance for the results file's run section: the call, with its non-default keywords.
     default = Options()

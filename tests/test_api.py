@@ -213,6 +213,7 @@ def test_public_names_resolve_in_any_import_order(code):
 # ----------------------------------------------------------------------------- to_frames
 FRAMES = {"criteria", "ranking", "model", "model_alternative", "local_sensitivity"}
 FRAMES |= {"simulation", "sobol", "morris", "faults", "sweep", "diagnosis", "margins"}
+FRAMES |= {"validation", "rare_event"}
 
 
 def test_frames_have_one_row_per_record(full):
@@ -221,7 +222,12 @@ def test_frames_have_one_row_per_record(full):
     spec, n_missions = full.spec, len(full.spec.missions)
     assert len(tables["criteria"]) == len(full.criteria)
     assert tables["criteria"]["passed"].tolist() == [c.passed for c in full.criteria]
-    assert tables["ranking"]["sensor"].tolist() == [r.sensor for r in full.ranking]
+    ranking = tables["ranking"]  # one row per group and sensor, each group in rank order
+    for group in full.ranking.groups:
+        rows = ranking[ranking["group"] == group.group]
+        assert rows["sensor"].tolist() == [e.sensor for e in group.entries]
+        assert rows["score"].tolist() == [e.score for e in group.entries]
+    assert len(ranking) == sum(len(g.entries) for g in full.ranking.groups)
     assert len(tables["model"]) == len(tables["simulation"]) == n_missions
     assert len(tables["local_sensitivity"]) == n_missions * len(spec.sensors)
     sim = tables["simulation"]

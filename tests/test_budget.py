@@ -21,7 +21,7 @@ from safetykit.fusion import resolve
 from safetykit.pipeline import Options, run
 from safetykit.sensitivity import faults, sweep
 from safetykit.sensitivity.analysis import analyse
-from safetykit.sensitivity.factors import SIM_EPISODES_PER_POINT, SIM_SAMPLES
+from safetykit.sensitivity.paired import plan_paired
 from safetykit.spec import builtin_robots, load_spec
 
 SIM_ONLY = Options(sensitivity=False)
@@ -71,19 +71,25 @@ def test_episodes_option_and_every_mission_count(khepera):
 
 
 def test_sensitivity_stage_counts_the_design(small):
-    # Sobol on the simulator: SIM_SAMPLES (sensors + 2) points x episodes per point; faults:
-    # the campaigns' runs as faults.fault_runs counts them (the progress bar's total),
+    # The simulator's paired design: its points x episodes per point, each at most the
+    # mission's timeout in steps; the dose-response: its runs x episodes (the plan's progress
+    # total is both); faults: the campaigns' runs as faults.fault_runs counts them,
     # min(FAULT_EPISODES, spec episodes) = 10 episodes each.
     found = estimate_work(small, Options())
-    points = SIM_SAMPLES * (9 + 2)
-    assert stage(found, "sensitivity: simulator").episodes == points * SIM_EPISODES_PER_POINT
-    assert stage(found, "sensitivity: simulator").robot_steps == 5632 * 2233
+    plan = plan_paired(small)
+    design = stage(found, "sensitivity: paired design")
+    assert design.episodes == plan.points * plan.episodes
+    assert design.robot_steps == design.episodes * 2233
+    dose = stage(found, "sensitivity: dose-response")
+    assert design.episodes + dose.episodes == plan.total_episodes
+    assert dose.episodes == plan.dose_runs * plan.dose_episodes > 0
     runs = faults.fault_runs(small, resolve(small))
     assert runs >= 1 + 2 * 9  # a baseline, a single and a correlated fault per sensor, ...
     assert stage(found, "sensitivity: faults").episodes == runs * 10
     assert [s.name for s in found.stages] == [
         "simulation", "sensitivity: model", "sensitivity: model, sensor sigmas",
-        "sensitivity: simulator", "sensitivity: faults", "sweep", "perfect sensing",
+        "sensitivity: paired design", "sensitivity: dose-response", "sensitivity: faults",
+        "sweep", "perfect sensing",
     ]  # fmt: skip
 
 
@@ -209,9 +215,10 @@ def test_explicit_memory_limit(khepera):
 
 
 def test_analyse_checks_its_own_design(khepera):
-    # The simulator Sobol design of 2**20 points x 11 x 8 episodes: about 2e11 steps.
+    # The simulator's paired design of 2**20 points x its episodes per point: far above the
+    # default limit (over 1e10 robot-steps), refused before any work.
     found = estimate_sensitivity(khepera, with_simulation=True, sim_samples=2**20)
-    assert found.weighted_steps > 100 * budget.DEFAULT_MAX_ROBOT_STEPS
+    assert found.weighted_steps > 10 * budget.DEFAULT_MAX_ROBOT_STEPS
     with pytest.raises(BudgetError, match="--max-robot-steps"):
         analyse(khepera, with_simulation=True, sim_samples=2**20)
 
@@ -222,8 +229,9 @@ def test_analyse_checks_its_own_design(khepera):
 def test_every_builtin_default_run_is_accepted_with_room(robot, quick):
     spec = load_spec(robot)
     found = check_budget(estimate_work(spec, Options(quick=quick)))
-    # At least five times below the default limit, so edits of a built-in stay accepted.
-    assert 5 * found.weighted_steps < budget.DEFAULT_MAX_ROBOT_STEPS
+    # At least four times below the default limit, so edits of a built-in stay accepted (the
+    # Pioneer 3-AT's 17 sensors give the paired design the most points: about 0.22 of it).
+    assert 4 * found.weighted_steps < budget.DEFAULT_MAX_ROBOT_STEPS
     assert found.memory_bytes < 2**30
     assert found.typical_steps < found.robot_steps
 

@@ -160,9 +160,11 @@ def test_sensitivity_writes_its_json_like_assess(tmp_path, capsys):
     path = tmp_path / "o" / "robot.sensitivity.json"
     assert code == 0 and f"wrote {path}" in out.replace("\n", "")
     data = json.loads(path.read_text())
-    assert data["schema"] == "safetykit.sensitivity/1" and data["run"]["seed"] == 3
+    assert data["schema"] == "safetykit.sensitivity/2" and data["run"]["seed"] == 3
     assert data["spec"]["path"] == str(spec) and data["sensitivity"]["samples"] == 16
-    assert {r["sensor"] for r in data["ranking"]} == {"front", "left"}
+    assert {r["sensor"] for r in data["ranking"]["safety"]} == {"front", "left"}
+    assert set(data["ranking"]) == {"safety", "availability", "efficiency"}
+    assert isinstance(data["ranking_converged"], bool)
     # Same spec and seed, the same file but for the run section (docs/results.md).
     first = {k: v for k, v in data.items() if k != "run"}
     run(capsys, *argv)

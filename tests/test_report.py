@@ -29,11 +29,11 @@ from safetykit.results import (
     MorrisIndices,
     MorrisResult,
     OutputIndices,
-    RankingEntry,
     SensitivityResult,
     SensorSensitivity,
     SobolResult,
 )
+from safetykit.sensitivity.ranking import build_rankings
 from safetykit.sensitivity.sweep import sigma_sweep
 from safetykit.spec import builtin_robots, load_spec, parse_spec
 
@@ -111,18 +111,7 @@ def fake_sensitivity(spec) -> SensitivityResult:
             for k, n in enumerate(spec.sensor_names)
         ),
     )
-    order = sorted(spec.sensor_names, key=lambda n: -indices[n].ST)
-    ranking = tuple(
-        RankingEntry(
-            sensor=n,
-            rank=k + 1,
-            score=round(0.3 - 0.02 * k, 3),
-            score_interval=(0.25 - 0.02 * k, 0.35 - 0.02 * k),
-            critical=k == 0,
-            evidence=f"ST of E[CC] {indices[n].ST:.2f} (model Sobol)",
-        )
-        for k, n in enumerate(order)
-    )
+    ranking = build_rankings(spec.sensor_names, sobol, FakePaired(spec.sensor_names))
     return SensitivityResult(
         method="sobol",
         target="model",
@@ -137,8 +126,23 @@ def fake_sensitivity(spec) -> SensitivityResult:
         correlated_fault=None,
         agreement=(),
         ranking=ranking,
-        ranking_rule="mean share of the sources' totals",
     )
+
+
+class FakePaired:
+    """A stand-in for the simulator's paired campaign: sensor k's share is 0.5 - 0.06 k with
+    a +/- 0.02 interval (disjoint intervals: distinct ranks), the reverse of the model's for
+    some sensors, so the report shows disagreements (validation findings)."""
+
+    converged = False  # provisional: the report must say so
+
+    def __init__(self, sensors):
+        order = sorted(sensors, key=lambda n: (sensors.index(n) % 4, n))  # model's weakest first
+        self.shares = {n: (0.5 - 0.06 * k, 0.48 - 0.06 * k, 0.52 - 0.06 * k)
+                       for k, n in enumerate(order)}  # fmt: skip
+
+    def sensor_shares(self, group):
+        return {n: tuple(max(v, 0.0) for v in t) for n, t in self.shares.items()}
 
 
 def pdf_text(pdf: bytes) -> tuple[str, int]:
@@ -206,7 +210,10 @@ def test_context_numbers_figures_in_document_order(full):
         "gsn", "robot", "correlation", "curves", "margins", "sobol", "morris",
     ]  # fmt: skip
     assert [f["label"] for f in ctx["figures"].values()] == [f"Figure {n}" for n in range(1, 8)]
-    assert ctx["ranking"][0]["critical"] and ctx["summary"]["top_sensors"][0]["rank"] == 1
+    safety = ctx["ranking"]["safety"]
+    assert safety["rows"][0]["critical"] and ctx["summary"]["top_sensors"][0]["rank"] == 1
+    assert safety["basis"] == "simulation" and safety["provisional"]
+    assert [g["name"] for g in ctx["ranking"]["groups"]] == ["safety", "availability", "efficiency"]
     claims = ctx["argument"]["claims"]
     assert [c["id"] for c in claims] == ["G2", "G3", "G4", "G5"]
     assert claims[2]["status"] == "met"  # p_miss is 0 at perfect sensing
@@ -272,9 +279,13 @@ def test_pdf_shows_robot_verdict_hash_and_every_criterion(full_pdf, full):
 def test_pdf_shows_the_ranking_and_every_figure_caption(full_pdf, full):
     text, _, ctx = full_pdf
     lines = flat(text)
-    for entry in full.ranking:
-        assert f"{entry.rank} {entry.sensor} {entry.score:.3g}" in lines
-        assert flat(entry.evidence) in lines
+    for group in full.ranking.groups:  # all three rankings, each sensor's row
+        for entry in group.entries:
+            assert f"{entry.rank} {entry.sensor} {entry.score:.3g}" in lines
+    assert full.ranking.findings  # the fake simulator reverses part of the model's order
+    for finding in full.ranking.findings:  # every disagreement is a listed finding
+        assert flat(finding.text) in lines
+    assert "Provisional" in lines and "(provisional)" in lines
     for figure in ctx["figures"].values():
         assert f"{figure['label']}: {figure['caption']}" in lines
     assert "Sobol indices, model" in lines and "Morris screening, model screening" in lines

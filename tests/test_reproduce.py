@@ -124,7 +124,9 @@ _MODEL = {
     "partly holds": {
         "4a": lambda t, cc, x: (t * (0.9 - 0.002 * x), cc),  # below, but |error| grows with d
         "4b": lambda t, cc, x: (20.0, cc),  # flat: only the simulator grows
-        "5": lambda t, cc, x: (0.95 * t, cc + 3),  # trends follow, counts 3 apart
+        # trends follow, counts 3 apart at d = 15, 20 (2 of 4 equal; Fig. 6's counts round to
+        # zero on both sides: trivial, left out of claim 4)
+        "5": lambda t, cc, x: (0.95 * t, cc + 3 * (x > 12)),
         "6": lambda t, cc, x: (100 - x, cc),  # E[T] falls (1 of 4 series off), counts equal
     },
     "does not hold": {
@@ -227,6 +229,12 @@ def test_csv_has_one_row_per_point_and_source(small_run):
         kinds = {(r["persistence"], r["reported"]) for r in table
                  if r["experiment"] == experiment and r["faulty"]}  # fmt: skip
         assert {("white", "true"), ("persistent", "false")} <= kinds
+    # claims 5 and 6 are run again under Algorithm 1 without add-ons, never reported; the
+    # extra times of fault points carry their pairs and added timeouts
+    plain = [r for r in table if r["controller"] == "algorithm1"]
+    assert plain and all(r["reported"] == "false" for r in plain)
+    faulty = [r for r in table if r["source"] == "simulator" and r["faulty"] and r["extra_pairs"]]
+    assert faulty and all(int(r["extra_pairs"]) <= int(r["episodes"]) for r in faulty)
     # the Pioneer at 25 m^2 is reported as outside the model's domain, not dropped
     out = [r for r in table if r["robot"] == "pioneer3dx" and r["arena"] == "5x5"]
     assert out and all(r["valid"] == "false" and r["note"] for r in out)
@@ -248,6 +256,11 @@ def test_claims_and_errors_in_the_result(small_run):
         assert claims[number].verdict != paper_claims.UNKNOWN
     for number in (5, 6):
         assert claims[number].verdict_paper == claims[number].verdict
+        assert claims[number].verdict_algorithm1 in paper_claims.VERDICTS
+        assert claims[number].verdict_algorithm1 != paper_claims.UNKNOWN
+        settings = {r.setting for r in claims[number].extra}
+        assert len(settings) == 2 and any("Algorithm 1" in s for s in settings)
+    assert all(claims[n].verdict_algorithm1 is None for n in (1, 2, 3, 4))
     # The model's E[T] grows with the box side in both variants (larger obstacles: longer
     # detours), so claim 2 holds at least in part whatever the simulator's noise.
     sides = sorted({p.box_side_m for p in points if p.figure == "4b"})
@@ -278,6 +291,9 @@ def test_pdf_has_the_figure_captions_and_the_summary(small_run):
     assert (
         markdown.count("\n| ") >= 6 and "safetykit reproduce --out reports/validation" in markdown
     )
+    assert "Algorithm 1, no add-ons" in markdown and "added timeouts" in markdown
+    assert "not evaluable" in markdown and result.calibration.verdict in markdown
+    assert "Algorithm 1 without add-ons" in text and "added timeouts" in text
 
 
 def test_cli_runs_quick_on_a_tiny_grid(tmp_path, monkeypatch, capsys):

@@ -29,7 +29,10 @@ def test_assessment_is_complete_and_consistent(assessed):
     assert data["spec"]["path"] == f"robots/{spec.source_file.rsplit('/', 1)[-1]}"
     assert data["simulation"]["episodes"] == 16
     assert len(data["model"]["missions"]) == len(data["simulation"]["missions"])
-    assert {r["sensor"] for r in data["ranking"]} == set(spec.sensor_names)
+    # Safety and efficiency have a model output, so they rank every sensor; availability has
+    # only the simulator's (docs/results.md, ``ranking``).
+    for group in ("safety", "efficiency"):
+        assert {r["sensor"] for r in data["ranking"][group]} == set(spec.sensor_names)
     # Perfect sensing by default: Pr(miss) = 0, and Eq. 5 then gives Eq. 3's T0 exactly.
     for mission in data["model"]["missions"]:
         assert mission["p_miss"] == 0.0

@@ -95,7 +95,9 @@ def test_zero_variance_outputs_are_reported_not_informative(khepera):
     notes: list[str] = []
     json.dumps(to_jsonable(result.to_dict(), "", notes), allow_nan=False)
     assert notes == []  # nothing non-finite reached the results file
-    assert all(e.rank == 1 and e.score == 0 for e in result.ranking)
+    # Nothing varied, so no source can rank a sensor: no entries, and the note says why.
+    assert result.ranking.safety.basis == "none" and result.ranking.safety.entries == ()
+    assert "did not vary" in result.ranking.safety.note and not result.ranking.safety.critical
 
 
 def test_convergence_check_flags_a_small_design(khepera):
@@ -183,8 +185,9 @@ def test_khepera_ranks_ds3_and_ds4_first(khepera_result):
     assert [e.sensor for e in khepera_result.ranking[-2:]] in (["ds7", "ds0"], ["ds0", "ds7"])
     entries = khepera_result.to_dict()
     assert entries["outputs"]["expected_collisions"]["ds3"]["ST"] > 0.1
-    for entry in khepera_result.ranking:
-        assert {"sensor", "rank", "score", "evidence", "critical"} <= set(entry.to_dict())
+    for entry in khepera_result.ranking:  # docs/results.md, ``ranking``
+        keys = {"sensor", "rank", "score", "ci95", "critical", "model", "simulation", "agree"}
+        assert keys <= set(entry.to_dict()) and entry.basis == "model"
 
 
 def test_ranking_follows_the_weights(khepera):
@@ -284,27 +287,54 @@ def test_simulator_points_share_worlds_across_sobol_matrices(khepera, monkeypatc
     assert np.allclose(st, 0.0, atol=1e-12) and result.episodes_per_point == 2
 
 
+class FaithfulPaired:
+    """A stand-in for the paired campaign (safetykit.sensitivity.ranking.SimulatedShares)
+    whose shares are the given ones, +/- 0.02, in every group."""
+
+    converged = True
+
+    def __init__(self, shares):
+        self.shares = {s: (v, max(v - 0.02, 0.0), min(v + 0.02, 1.0)) for s, v in shares.items()}
+
+    def sensor_shares(self, group):
+        return self.shares
+
+
 def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, monkeypatch):
+    # A simulator that measures exactly the model's E[CC] shares (the model over the sensors
+    # alone, like for like) agrees on every sensor: the safety ranking is the simulator's,
+    # ds3 and ds4 (the largest weights) first, no finding.
     monkeypatch.setattr("safetykit.sim.simulate", fake_simulate)
+    blind = FaithfulPaired(dict.fromkeys(SENSORS, 0.0))
+    first = sensitivity.analyse(khepera, seed=2, quick=True, paired=blind)
+    out = first.model_like_sim.outputs["expected_collisions"]
+    assert first.model_like_sim.factors == SENSORS  # the sensors' sigmas only
+    paired = FaithfulPaired({s: out.indices[s].ST for s in SENSORS})
     advanced = []
     result = sensitivity.analyse(
         khepera, seed=2, quick=True, progress=lambda stage, total: advanced.append,
-        samples=256, sim_samples=64,
+        paired=paired,
     )  # fmt: skip
-    collisions = next(a for a in result.agreement if a.output == "expected_collisions")
-    assert {"ds3", "ds4"} <= set(collisions.confirmed)
-    assert result.ranking[0].sensor in ("ds3", "ds4") and sum(advanced) > 0
+    safety = result.ranking.safety
+    assert safety.basis == "simulation" and result.paired is paired
+    assert {e.sensor for e in safety.entries[:2]} == {"ds3", "ds4"} and sum(advanced) > 0
+    assert all(e.agree is True for e in safety.entries)
+    assert [f for f in result.ranking.findings if f.group == "safety"] == []
     sim = [e for e in result.single_fault.effects if e.source == "simulator"]
     assert len(sim) == 9 and all(e.extra_time_ci95[0] <= e.extra_time_s for e in sim)
-    assert result.ranking[0].shares.keys() == {"model", "simulator", "local"}
 
 
 def test_morris_on_the_simulator_uses_the_same_wiring(khepera, monkeypatch):
+    # With Morris the model's share is mu* over the sum of every factor's mu*: the sensors'
+    # shares sum to at most 1 and the largest is a front sensor (largest weights).
     monkeypatch.setattr("safetykit.sim.simulate", fake_simulate)
-    result = sensitivity.analyse(khepera, seed=3, quick=True, method="morris", sim_samples=16)
-    assert result.global_model is result.screening and result.simulation.target == "simulator"
-    found = result.simulation.outputs["expected_time"]
-    assert max(found, key=lambda s: found[s].mu_star) in ("ds3", "ds4")
+    paired = FaithfulPaired(dict.fromkeys(SENSORS, 0.1))
+    result = sensitivity.analyse(khepera, seed=3, quick=True, method="morris", paired=paired)
+    assert result.global_model is result.screening
+    shares = {e.sensor: e.model.share for e in result.ranking.safety.entries}
+    assert sum(shares.values()) <= 1 + 1e-9 and max(shares, key=shares.get) in ("ds3", "ds4")
+    # Morris has no convergence check, but the simulator's basis decides: converged.
+    assert result.ranking.safety.basis == "simulation" and result.ranking.converged is True
 
 
 # ----------------------------------------------------------------------------- the real simulator
@@ -325,12 +355,20 @@ def test_real_simulator_faults_are_paired_on_common_random_numbers(small):
 
 
 def test_real_simulator_stage_runs_and_reports_its_noise(small):
-    # The brief: per-point means are noisy; the noise enters the interpretation.
-    result = sensitivity.analyse(small, seed=6, quick=True, samples=64, sim_samples=4)
-    assert result.simulation.episodes_per_point == sk_factors.QUICK_SIM_EPISODES_PER_POINT
-    assert result.simulation.evaluations == 4 * (9 + 2)
+    # The brief: per-point means are noisy; the noise enters the interpretation. The paired
+    # campaign's intervals carry it, and its halving check decides "provisional".
+    from safetykit.sensitivity import paired as campaign
+
+    result = sensitivity.analyse(small, seed=6, quick=True, samples=64, sim_samples=32)
+    assert result.paired.points == 32 and result.paired.episodes == campaign.QUICK_EPISODES
+    assert result.ranking.converged is result.paired.converged
+    for group in result.ranking.groups:
+        # "none": no source varied (availability has no model output): nothing ranked.
+        assert group.basis in ("simulation", "model") or (group.entries == () and group.note)
+        for e in group.entries:
+            assert e.ci95[0] <= e.score <= e.ci95[1] and e.provisional is not group.converged
     texts = {a.output: a.text for a in result.agreement}
-    assert {"expected_time", "expected_collisions", "single_fault_time"} <= set(texts)
+    assert {"single_fault_time", "single_fault_collisions"} <= set(texts)
     sim = [e for e in result.single_fault.effects if e.source == "simulator"]
     assert len(sim) == 9 and result.single_fault.episodes == 6
     assert all(e.extra_time_ci95[0] <= e.extra_time_s <= e.extra_time_ci95[1] for e in sim)
@@ -340,7 +378,8 @@ def test_equal_seeds_give_equal_results_whatever_the_workers(small):
     # docs/cli.md: same spec + same seed = the same JSON (timestamps aside).
     runs = [
         json.dumps(to_jsonable(sensitivity.analyse(small, seed=np.random.SeedSequence(8),
-                                                   quick=True, workers=w).to_dict(), "", []))
+                                                   quick=True, workers=w,
+                                                   sim_samples=32).to_dict(), "", []))
         for w in (1, None)
     ]  # fmt: skip
     assert runs[0] == runs[1]
@@ -364,7 +403,8 @@ def test_cli_sensitivity_prints_the_ranking(capsys):
 
     code = main(["sensitivity", "khepera3", "--samples", "256", "--seed", "3"])
     out, err = capsys.readouterr()
-    assert code == 0 and "sensor ranking" in out and "ds3" in out and "ranking rule" in out
+    assert code == 0 and "safety ranking (model)" in out and "ds3" in out
+    assert "efficiency ranking" in out and "ranking rule" in out
 
 
 @pytest.mark.parametrize("argv", [["--samples", "1000"], ["--method", "fast"]])

@@ -38,6 +38,12 @@ def assess(
     ] = None,
     scheduler: ui.SchedulerOpt = None,
     max_robot_steps: ui.MaxStepsOpt = None,
+    rare_event: Annotated[
+        bool,
+        typer.Option(
+            "--rare-event", help="Also estimate each mission's collisions by subset simulation."
+        ),
+    ] = False,
 ) -> None:
     """Assess robot specs: model, simulation, sensitivity, criteria, JSON and PDF."""
     from safetykit.budget import check_budget, estimate_work
@@ -64,6 +70,7 @@ def assess(
         scheduler=scheduler,
         command=shlex.join(["safetykit", *sys.argv[1:]]),
         max_robot_steps=max_robot_steps,
+        rare_event=rare_event,
     )
     # Every spec's budget before any spec's work (the pipeline checks its own spec again,
     # and logs the long-run estimate then, when that spec starts).

@@ -34,6 +34,7 @@ class Variant(StrEnum):
     corrected = "corrected"
     paper = "paper"
     calibrated = "calibrated"
+    persistent = "persistent"
 
 
 SpecArg = Annotated[str, typer.Argument(help="A spec file, or the name of a built-in robot.")]

@@ -53,10 +53,12 @@ def reproduce(
 
 
 def _print_claims(console, result, kind: str, count: int, written) -> None:
-    columns = [("#", True), ("claim", False), ("corrected", True), ("paper", True)]
+    columns = [("#", True), ("claim", False), ("corrected", True), ("paper", True),
+               ("Algorithm 1", True)]  # fmt: skip
     table = ui.new_table(f"The paper's claims ({kind} run, {count} episodes per point)", columns)
     for claim in result.claims:
-        table.add_row(str(claim.number), claim.text, claim.verdict, claim.verdict_paper)
+        table.add_row(str(claim.number), claim.text, claim.verdict, claim.verdict_paper,
+                      claim.verdict_algorithm1 or "-")  # fmt: skip
     ui.print_table(console, table)
     for e in result.errors:
         if e.scope == "all" and e.time_mape_pct is not None:

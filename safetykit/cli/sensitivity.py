@@ -106,15 +106,44 @@ def _print_sensitivity(console, spec, result, method: str, sim: bool) -> None:
             ]
             table.add_row(ui.literal(factor), *text)
         ui.print_table(console, table)
-    columns = [("rank", True), ("sensor", False), ("score", True), ("critical", True),
-               ("evidence", False)]  # fmt: skip
-    ranking = ui.new_table(f"{ui.literal(spec.name)}: sensor ranking", columns)
-    for entry in result.ranking:
-        tie = f" (tied with {', '.join(entry.tied_with)})" if entry.tied_with else ""
-        critical = "yes" if entry.critical else ""
-        ranking.add_row(str(entry.rank), ui.literal(entry.sensor), ui.number(entry.score, 3),
-                        critical, ui.literal(entry.evidence + tie))  # fmt: skip
-    ui.print_table(console, ranking)
-    console.print(ui.literal(f"ranking rule: {result.ranking_rule}"))
+    print_rankings(console, spec.name, result.ranking)
     for note in [a.text for a in result.agreement] + [f"warning: {w}" for w in result.warnings]:
         console.print(ui.literal(note))
+
+
+def _side(side, missing: str) -> str:
+    if side is None:
+        return missing
+    if side.share is None:
+        return "did not vary"
+    lo, hi = side.ci95
+    return f"{ui.number(side.share, 3)} [{ui.number(lo, 3)}, {ui.number(hi, 3)}]"
+
+
+def print_rankings(console, name: str, rankings) -> None:
+    """The safety, availability and efficiency rankings, one table each: the score's
+    source, the model's and the simulator's shares side by side, ``agree``; then the
+    validation findings and the rules (docs/results.md, ``ranking``)."""
+    columns = [("rank", True), ("sensor", False), ("share [95 % CI]", True), ("critical", True),
+               ("model", True), ("simulator", True), ("agree", True)]  # fmt: skip
+    agree = {True: "yes", False: "NO", None: "-"}
+    for group in rankings.groups:
+        flag = "" if group.converged else " (PROVISIONAL: not converged)"
+        title = f"{name}: {group.group} ranking ({group.basis}){flag}"
+        if not group.entries:
+            console.print(ui.literal(f"{title}: {group.note}"))
+            continue
+        title = ui.literal(title)
+        table = ui.new_table(title, columns)
+        for e in group.entries:
+            lo, hi = e.ci95
+            share = f"{ui.number(e.score, 3)} [{ui.number(lo, 3)}, {ui.number(hi, 3)}]"
+            table.add_row(str(e.rank), ui.literal(e.sensor), share, "yes" if e.critical else "",
+                          _side(e.model, "not modelled"), _side(e.simulation, "not run"),
+                          agree[e.agree])  # fmt: skip
+        ui.print_table(console, table)
+        if group.note:
+            console.print(ui.literal(f"{group.group}: {group.note}"))
+    for finding in rankings.findings:
+        console.print(ui.literal(f"validation finding: {finding.text}"))
+    console.print(ui.literal(f"ranking rule: {rankings.safety.rule}"))

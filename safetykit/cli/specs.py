@@ -42,7 +42,7 @@ def validate(spec: ui.SpecArg) -> None:
             console.print(f"  mission {i} ({ui.number(mission.length_m)} m): model {state}")
             for warning in mission.warnings:
                 console.print(f"    - {ui.literal(warning)}")
-        for warning in dict.fromkeys(fused.warnings + model.warnings):
+        for warning in dict.fromkeys(loaded.warnings + fused.warnings + model.warnings):
             console.print(f"warning: {ui.literal(warning)}")
 
 

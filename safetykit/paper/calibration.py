@@ -11,6 +11,12 @@ with ``se_y = (d / v) se_T / T_sim^2`` (delta method). :func:`fit_sweep_constant
 weighted least-squares slope; its standard error is inflated by sqrt(chi^2 / dof) when the
 points scatter more than their CIs allow. The ``calibrated`` variant is ``corrected`` with the
 fitted c; its error is reported in-sample and leave-one-experiment-out.
+
+One constant for every experiment is a model (the one-constant family); :func:`calibrate` tests
+it before anything is called warranted: the fit is *adequate* when the chi-square of its
+residuals (dof = points - 1, the simulator's CIs as errors) has a p-value of at least
+:data:`ADEQUATE_P` and the per-experiment constants agree (their 95 % CIs share a value).
+An inadequate fit rejects the family, whatever its error: no single c describes the simulator.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from safetykit import model
 from safetykit.paper import grid as paper_grid
@@ -34,6 +41,8 @@ CLEAR_Z = 3.0
 """The fitted constant must lie at least this many standard errors from pi, ..."""
 CLEAR_REDUCTION = 0.25
 """... and cut the cross-validated time error of ``corrected`` by at least this fraction."""
+ADEQUATE_P = 0.05
+"""The one-constant fit is adequate when its chi-square p-value is at least this, ..."""
 MIN_SE_Y = 1e-4
 """Floor of se_y: a point whose episodes all took the same time still has rounding error."""
 
@@ -56,7 +65,10 @@ class Calibration:
     without each experiment; ``warranted`` applies :data:`CLEAR_Z` and :data:`CLEAR_REDUCTION`;
     ``observations`` the fitted points ``(experiment, x, y, se_y)`` (for the report's figure);
     ``cv_mape_pct`` the leave-one-experiment-out time error of ``calibrated`` and
-    ``corrected_mape_pct`` that of ``corrected`` over the same points [%].
+    ``corrected_mape_pct`` that of ``corrected`` over the same points [%]. ``chi2_p`` is the
+    fit's chi-square p-value, ``experiments_agree`` whether the per-experiment constants' 95 %
+    CIs share a value, ``adequate`` both (:data:`ADEQUATE_P`); without an adequate fit the
+    one-constant family is rejected and ``warranted`` is false.
     """
 
     constant: float | None
@@ -73,6 +85,16 @@ class Calibration:
     observations: tuple[tuple[str, float, float, float], ...] = ()
     cv_mape_pct: float | None = None
     corrected_mape_pct: float | None = None
+    chi2_p: float | None = None
+    experiments_agree: bool | None = None
+    adequate: bool = False
+
+    @property
+    def verdict(self) -> str:
+        """``warranted``, ``rejected`` (the one-constant family) or ``not needed``."""
+        if self.warranted:
+            return "warranted"
+        return "not needed" if self.adequate else "rejected"
 
 
 @dataclass(frozen=True)
@@ -282,9 +304,11 @@ def calibrate(points, models, sims, corrected_cv_mape: float | None) -> Calibrat
             rest = _fit([p for p in usable if p.experiment != experiment], models, sims)
             held.append((experiment, rest.constant))
     rule = (
-        f"calibrated is warranted when c lies more than {CLEAR_Z:g} standard errors from pi and "
-        f"cuts the leave-one-experiment-out time error of corrected by at least "
-        f"{CLEAR_REDUCTION:.0%}"
+        f"the one-constant fit is adequate when its chi^2 (dof = points - 1) has p >= "
+        f"{ADEQUATE_P:g} and the per-experiment constants' 95 % CIs share a value, else the "
+        f"one-constant family is rejected; calibrated is warranted when the fit is adequate, c "
+        f"lies more than {CLEAR_Z:g} standard errors from pi and it cuts the "
+        f"leave-one-experiment-out time error of corrected by at least {CLEAR_REDUCTION:.0%}"
     )
     if not math.isfinite(fit.constant):
         return Calibration(None, None, None, 0, None, None, (), (), False, rule,
@@ -294,13 +318,18 @@ def calibrate(points, models, sims, corrected_cv_mape: float | None) -> Calibrat
     cv_mape = float(np.mean([abs(e) for _, e in errors])) if errors else math.nan
     z = (fit.constant - math.pi) / fit.std_error if fit.std_error > 0 else math.inf
     better = corrected_cv_mape is not None and cv_mape <= (1 - CLEAR_REDUCTION) * corrected_cv_mape
-    warranted = abs(z) > CLEAR_Z and bool(better)
+    p_value, agree = fit_p_value(fit), constants_agree(per)
+    adequate = p_value >= ADEQUATE_P and agree
+    warranted = adequate and abs(z) > CLEAR_Z and bool(better)
     note = (
         f"c = {fit.constant:.4g} +- {fit.std_error:.2g} from {fit.points} points "
-        f"(chi^2/dof {fit.chi2_dof:.3g}); {abs(z):.1f} standard errors from pi; "
+        f"(chi^2/dof {fit.chi2_dof:.3g}, p = {p_value:.2g}; per-experiment constants "
+        f"{'agree' if agree else 'disagree'}); {abs(z):.1f} standard errors from pi; "
         f"cross-validated time error {cv_mape:.3g} % against corrected's "
         f"{corrected_cv_mape if corrected_cv_mape is not None else math.nan:.3g} %"
     )
+    if not adequate:
+        note += "; the one-constant family is rejected"
     half = Z95 * fit.std_error
     x, y, se_y = _observations(usable, models, sims)
     observations = tuple(
@@ -312,8 +341,30 @@ def calibrate(points, models, sims, corrected_cv_mape: float | None) -> Calibrat
         ci95=(fit.constant - half, fit.constant + half), points=fit.points,
         chi2_dof=fit.chi2_dof, z_vs_pi=z, per_experiment=tuple(per), held_out=tuple(held),
         warranted=warranted, rule=rule, note=note, observations=observations,
-        cv_mape_pct=cv_mape, corrected_mape_pct=corrected_cv_mape,
+        cv_mape_pct=cv_mape, corrected_mape_pct=corrected_cv_mape, chi2_p=p_value,
+        experiments_agree=agree, adequate=adequate,
     )  # fmt: skip
+
+
+def fit_p_value(fit: SweepFit) -> float:
+    """p-value of the fit's chi-square, ``chi2_dof * dof`` on ``dof = points - 1`` (scipy).
+
+    1 for a single point (nothing to scatter); NaN without a fit.
+    """
+    if not math.isfinite(fit.chi2_dof):
+        return math.nan
+    dof = fit.points - 1
+    return 1.0 if dof < 1 else float(stats.chi2.sf(fit.chi2_dof * dof, dof))
+
+
+def constants_agree(per_experiment: Sequence[tuple[str, float, float, int]]) -> bool:
+    """The per-experiment constants ``(experiment, c, se, points)`` agree: their 95 % CIs
+    ``c +- 1.96 se`` share a value (the largest lower end is at most the smallest upper end).
+    Non-finite constants are left out; fewer than two agree trivially."""
+    usable = [(c, se) for _, c, se, _ in per_experiment if math.isfinite(c) and math.isfinite(se)]
+    if len(usable) < 2:
+        return True
+    return max(c - Z95 * se for c, se in usable) <= min(c + Z95 * se for c, se in usable)
 
 
 # ----------------------------------------------------------------------------- errors

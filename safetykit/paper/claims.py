@@ -1,11 +1,17 @@
 """The paper's six checkable claims (Sec. IV-C), judged on the reported readings; the summary.
 
 Every claim gets one verdict word per model variant, ``holds``, ``partly holds`` or ``does not
-hold`` (``not evaluated`` only when its points are missing from the grid), and the numbers it
-rests on. The rules are fixed here, before any run, and stated in :attr:`Claim.test`. Claims
-5 and 6 are about the simulated experiment (which sensor's fault costs most); the model's
-ranking is shown next to them but does not enter the verdict. :func:`validation_markdown`
-writes the claims table and the variants' errors as ``paper-validation.md``.
+hold``, ``not evaluable`` when every comparison it rests on is trivial (zero against zero:
+:func:`trivial`), ``not evaluated`` only when its points are missing from the grid, and the
+numbers it rests on. The rules are fixed here, before any run, and stated in
+:attr:`Claim.test` (:data:`GENERAL_RULES` for all). A direction-dependent claim (claim 1: the
+model *underestimates*) earns ``partly holds`` only with the direction right at least at half
+its points. Claims 5 and 6 are about the simulated experiment (which sensor's fault costs
+most), judged under the robot's controller (reported) and again under the declared Algorithm
+1 without add-ons (:attr:`Claim.verdict_algorithm1`); their extra times are paired over the
+episodes that reached the goal in both runs, the fault's added timeouts a column of their own
+(:attr:`Claim.extra`). :func:`safetykit.paper.markdown.validation_markdown` writes
+``paper-validation.md``.
 """
 
 from __future__ import annotations
@@ -21,12 +27,58 @@ from safetykit.paper.results import SourceRow
 from safetykit.paper.texts import CLAIM_TEXTS, PERSISTENCE_S, RANKING_RHO, TREND_RHO
 
 HOLDS, PARTLY, NOT, UNKNOWN = "holds", "partly holds", "does not hold", "not evaluated"
-VERDICTS = (HOLDS, PARTLY, NOT, UNKNOWN)
+NOT_EVALUABLE = "not evaluable"
+VERDICTS = (HOLDS, PARTLY, NOT, NOT_EVALUABLE, UNKNOWN)
+GENERAL_RULES = (
+    "A claim whose comparisons are all trivial (model and the simulator's whole 95 % CI round "
+    "to zero: nothing at stake) is not evaluable; trivial comparisons never count as matches. A "
+    "direction-dependent claim earns 'partly holds' only with the direction right at least at "
+    "half its points; the wrong direction at most points does not hold, whatever else agrees."
+)
+RULES = {
+    1: "holds: the model is below the simulator's 95 % CI at every point and |error| shrinks "
+    "with d (Spearman < 0, longest < shortest) for every robot; partly: below at least at half "
+    "the points (the direction right); otherwise (e.g. above the CI at most points) does not "
+    "hold",
+    3: "holds: Spearman rho(model, simulator) >= 0.8 for E[T] and E[CC] in Fig. 5 (over d) "
+    "and Fig. 6 (over sigma); partly: for some; a series constant on both sides (no trend) is "
+    "left out, all left out: not evaluable",
+    4: "holds: round(model) = round(simulator) at every non-trivial Fig. 5 and 6 point; "
+    "partly: at least half; trivial points (both round to zero within the CI) left out, all "
+    "trivial: not evaluable",
+    5: "holds: the two largest simulated extra times (paired, episodes that arrived in both "
+    "runs) are ds3 and ds4 and their CIs lie above the third's; partly: one of them, or both "
+    "without separation (simulator only; again under Algorithm 1 without add-ons)",
+    6: "holds (scaling injection): ds3 has the largest paired extra time, separated from the "
+    "runner-up, and rho(correlated, independent extra times) >= 0.6; partly: one of the two "
+    "(simulator only; again under Algorithm 1 without add-ons)",
+}
+CONTROLLERS = {"addons": "the robot's controller (add-ons on)",
+               "algorithm1": "Algorithm 1 without add-ons"}  # fmt: skip
 ROBOT_NAMES = {
     "khepera3": "Khepera III",
     "pioneer3dx": "Pioneer 3-DX",
     "pioneer3at": "Pioneer 3-AT",
 }
+
+
+@dataclass(frozen=True)
+class ExtraRow:
+    """One faulty sensor's simulated extra time in one setting (claims 5 and 6).
+
+    ``extra_time_s`` and ``ci95``: the mean paired difference over the ``pairs`` episodes
+    that reached the goal in both runs [s]; ``added_timeouts``: episodes that arrived in the
+    baseline but timed out with the fault; ``restricted_s``: the restricted-time difference
+    over every episode (a timeout at the timeout) [s], for comparison.
+    """
+
+    setting: str
+    sensor: str
+    extra_time_s: float
+    ci95: tuple[float, float] | None
+    pairs: int | None
+    added_timeouts: int | None
+    restricted_s: float | None
 
 
 @dataclass(frozen=True)
@@ -39,6 +91,8 @@ class Claim:
     test : the rule that decides the verdict.
     verdict : on the ``corrected`` variant. verdict_paper : on the ``paper`` variant.
     numbers : the evidence, in words and numbers.
+    verdict_algorithm1 : claims 5 and 6, the same rule under Algorithm 1 without add-ons
+        (``None`` for the model claims 1-4). extra : claims 5 and 6, the extra times.
     """
 
     number: int
@@ -48,6 +102,8 @@ class Claim:
     verdict: str
     verdict_paper: str
     numbers: str
+    verdict_algorithm1: str | None = None
+    extra: tuple[ExtraRow, ...] = ()
 
 
 Rows = Mapping[tuple[str, str], SourceRow]
@@ -69,13 +125,20 @@ def _fmt(x: float | None, digits: int = 3) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
 
 
+def trivial(model: float, sim: float, ci: tuple[float, float] | None = None) -> bool:
+    """A count comparison with nothing at stake: the model's value and the simulator's whole
+    95 % CI (its mean without one) round to zero, ``|x| < 0.5`` (:data:`GENERAL_RULES`)."""
+    lo, hi = ci if ci is not None else (sim, sim)
+    return abs(model) < 0.5 and abs(sim) < 0.5 and lo > -0.5 and hi < 0.5
+
+
 # ----------------------------------------------------------------------------- claims 1-4
 def _claim_1(points, rows: Rows, variant: str) -> tuple[str, str]:
     """Model underestimates T (below the simulator's CI), less on longer paths (Fig. 4a)."""
     chosen = _points(points, "4a")
     if not chosen:
         return UNKNOWN, "no Fig. 4a points"
-    under = total = 0
+    under = over = total = 0
     parts, shrinking = [], []
     for robot in dict.fromkeys(p.robot for p in chosen):
         series = []
@@ -85,6 +148,7 @@ def _claim_1(points, rows: Rows, variant: str) -> tuple[str, str]:
                 continue
             total += 1
             under += model.time_s < sim.time_ci95[0]
+            over += model.time_s > sim.time_ci95[1]
             series.append((p.x_value, model.time_error_pct))
         if len(series) >= 2:
             d, e = np.array(series).T
@@ -94,10 +158,13 @@ def _claim_1(points, rows: Rows, variant: str) -> tuple[str, str]:
     if not total:
         return UNKNOWN, "no comparable Fig. 4a point"
     a, b = under == total, bool(shrinking) and all(shrinking)
-    verdict = HOLDS if a and b else PARTLY if under >= total / 2 or any(shrinking) else NOT
+    # The claim's direction (underestimates) must be right to earn anything: shrinking
+    # errors in the wrong direction do not make it partly true.
+    verdict = HOLDS if a and b else PARTLY if under >= total / 2 else NOT
     text = (
-        f"model below the simulator's 95 % CI at {under} of {total} points; |error| shrinks "
-        f"with d for {sum(shrinking)} of {len(shrinking)} robots. " + "; ".join(parts)
+        f"model below the simulator's 95 % CI at {under} of {total} points, above it at "
+        f"{over} (the claim's direction is below); |error| shrinks with d for "
+        f"{sum(shrinking)} of {len(shrinking)} robots. " + "; ".join(parts)
     )
     return verdict, text
 
@@ -150,7 +217,7 @@ def _censored(points, figures, rows: Rows) -> int:
 
 def _claim_3(points, rows: Rows, variant: str) -> tuple[str, str]:
     """E[T] and E[CC] under single-sensor errors follow the simulator's trend (Fig. 5, 6)."""
-    follows = evaluable = 0
+    follows = evaluable = flat = 0
     parts = []
     for figure, axis in (("5", "d"), ("6", "sigma")):
         for metric, name in (("time_s", "E[T]"), ("collisions", "E[CC]")):
@@ -159,12 +226,19 @@ def _claim_3(points, rows: Rows, variant: str) -> tuple[str, str]:
                 parts.append(f"Fig. {figure} {name} over {axis}: {len(pairs)} comparable points")
                 continue
             _, m, s = zip(*pairs, strict=True)
+            if np.ptp(m) == 0 and np.ptp(s) == 0:  # no trend on either side: trivial
+                flat += 1
+                parts.append(f"Fig. {figure} {name} over {axis}: constant on both sides "
+                             f"({len(pairs)} points), not evaluable")  # fmt: skip
+                continue
             rho = spearman(m, s)
             evaluable += 1
             follows += math.isfinite(rho) and rho >= TREND_RHO
             parts.append(f"Fig. {figure} {name} over {axis}: rho = {_fmt(rho, 2)} "
                          f"({len(pairs)} points)")  # fmt: skip
     if not evaluable:
+        if flat:
+            return NOT_EVALUABLE, "every comparable series is constant: " + "; ".join(parts)
         return UNKNOWN, "fewer than three comparable points per series: " + "; ".join(parts)
     verdict = HOLDS if follows == evaluable == 4 else PARTLY if follows else NOT
     censored = _censored(points, ("5", "6"), rows)
@@ -180,27 +254,36 @@ def _claim_4(points, rows: Rows, variant: str) -> tuple[str, str]:
     pairs += _comparable(points, "6", rows, variant, "collisions")
     if not pairs:
         return UNKNOWN, "no comparable Fig. 5 or 6 point"
-    match = sum(round(m) == round(s) for _, m, s in pairs)
-    verdict = HOLDS if match == len(pairs) else PARTLY if match >= len(pairs) / 2 else NOT
+    at_stake = [(p, m, s) for p, m, s in pairs
+                if not trivial(m, s, rows[p.key, "simulator"].collisions_ci95)]  # fmt: skip
+    match = sum(round(m) == round(s) for _, m, s in at_stake)
+    n = len(at_stake)
+    verdict = HOLDS if match == n else PARTLY if match >= n / 2 else NOT
     detail = "; ".join(
         f"Fig. {p.figure} {p.x_label} = {p.x_value:g}: model {m:.2f}, simulator {s:.2f}"
         for p, m, s in pairs
     )
     censored = _censored(points, ("5", "6"), rows)
-    return verdict, (
-        f"rounded counts equal at {match} of {len(pairs)} comparable points ({censored} left "
-        f"out, timeouts > 5 %). {detail}"
+    summary = (
+        f"{len(pairs) - n} of {len(pairs)} comparable points trivial (model and simulator CI "
+        f"round to zero), {censored} left out (timeouts > 5 %)"
+    )
+    if not at_stake:
+        return NOT_EVALUABLE, f"{summary}: nothing left to compare. {detail}"
+    return (
+        verdict,
+        f"rounded counts equal at {match} of {n} non-trivial points; {summary}. " + detail,
     )
 
 
 # ----------------------------------------------------------------------------- claims 5-6
 def _extra(points, rows: Rows, source="simulator"):
-    """``{sensor: (extra time, ci or None)}`` of the points, in sensor order."""
+    """``{sensor: (extra time, ci or None, row)}`` of the points, in sensor order."""
     out = {}
     for p in sorted(points, key=lambda p: p.x_value):
         row = rows[p.key, source]
         if row.extra_time_s is not None:
-            out[p.faulty] = (row.extra_time_s, row.extra_time_ci95)
+            out[p.faulty] = (row.extra_time_s, row.extra_time_ci95, row)
     return out
 
 
@@ -209,15 +292,29 @@ def _ranking(extra) -> list[str]:
 
 
 def _listing(extra) -> str:
-    return ", ".join(f"{s} {extra[s][0]:+.3g} s" for s in _ranking(extra))
+    def timeouts(row) -> str:
+        added = getattr(row, "extra_timeouts", None)
+        return f" (+{added} timeouts)" if added else ""
+
+    return ", ".join(f"{s} {extra[s][0]:+.3g} s{timeouts(extra[s][2])}" for s in _ranking(extra))
 
 
-def _faults(points, figure, reading="band", injection=None, arena="5x5", persistence="white"):
+def _faults(points, figure, reading="band", injection=None, arena="5x5", persistence="white",
+            controller="addons"):  # fmt: skip
     return [
         p for p in points
         if p.figure == figure and p.faulty and p.sigma_reading == reading and p.arena == arena
         and p.radius == "half-side" and (injection is None or p.injection == injection)
-        and p.persistence == persistence
+        and p.persistence == persistence and getattr(p, "controller", "addons") == controller
+    ]  # fmt: skip
+
+
+def _extra_rows(setting: str, extra) -> list[ExtraRow]:
+    return [
+        ExtraRow(setting, sensor, value, ci, getattr(row, "extra_pairs", None),
+                 getattr(row, "extra_timeouts", None),
+                 getattr(row, "extra_time_restricted_s", None))
+        for sensor, (value, ci, row) in extra.items()
     ]  # fmt: skip
 
 
@@ -225,26 +322,32 @@ def _rule_5(extra) -> tuple[str, list[str], bool]:
     """Claim 5's rule on one reading's extra times: ``(verdict, ranking, separated)``."""
     top, front = _ranking(extra), {"ds3", "ds4"}
     separated = False
-    if set(top[:2]) == front:
+    if set(top[:2]) == front and all(extra[s][1] is not None for s in top[:3]):
         separated = min(extra[s][1][0] for s in top[:2]) > extra[top[2]][1][1]
     verdict = HOLDS if separated else PARTLY if front & set(top[:2]) else NOT
     return verdict, top, separated
 
 
-def _claim_5(points, rows: Rows) -> tuple[str, str]:
-    """ds3 and ds4 cost the most extra time when faulty (Fig. 7c), as their weights predict."""
+def _claim_5(points, rows: Rows):
+    """ds3 and ds4 cost the most extra time when faulty (Fig. 7c), as their weights predict.
+
+    Returns ``(verdict, numbers, verdict under Algorithm 1, extra rows)``."""
     extra = _extra(_faults(points, "7c"), rows)
     if len(extra) < 3:
-        return UNKNOWN, "fewer than three Fig. 7c sensors simulated"
+        return UNKNOWN, "fewer than three Fig. 7c sensors simulated", None, ()
     verdict, _, separated = _rule_5(extra)
     model = _ranking(_extra(_faults(points, "7c"), rows, "corrected"))
     others = []
     for reading in ("metres", "raw"):
-        alt = _extra(_faults(points, "7c", reading), rows)
+        chosen = _faults(points, "7c", reading)
+        alt = _extra(chosen, rows)
         if alt:
             others.append(f"{reading} reading: top {', '.join(_ranking(alt)[:2])}")
+        elif any(rows[p.key, "simulator"].valid for p in chosen):
+            others.append(f"{reading} reading: no episode arrived in both runs")
     text = (
-        f"simulated extra time (band reading, white errors): {_listing(extra)}; top two "
+        f"simulated extra time (band reading, white errors, paired over the episodes that "
+        f"arrived in both runs): {_listing(extra)}; top two "
         f"{'separated from the rest by their CIs' if separated else 'not separated by the CIs'}"
         f"; model (corrected) ranks {', '.join(model[:3])} first"
     )
@@ -258,7 +361,18 @@ def _claim_5(points, rows: Rows) -> tuple[str, str]:
             f"({'separated' if alt_separated else 'not separated'}); the same rule gives "
             f"'{alt_verdict}'"
         )
-    return verdict, text
+    table = _extra_rows(CONTROLLERS["addons"], extra)
+    plain = _extra(_faults(points, "7c", controller="algorithm1"), rows)
+    verdict_a1 = UNKNOWN
+    if len(plain) >= 3:
+        verdict_a1, top, sep = _rule_5(plain)
+        text += (
+            f". {CONTROLLERS['algorithm1']} (Webots sensor model, band reading, white errors): "
+            f"{_listing(plain)}; top two {', '.join(top[:2])} "
+            f"({'separated' if sep else 'not separated'}): '{verdict_a1}'"
+        )
+        table += _extra_rows(CONTROLLERS["algorithm1"], plain)
+    return verdict, text, verdict_a1, tuple(table)
 
 
 def _rule_6(extra, independent) -> tuple[str, list[str], bool, float]:
@@ -267,42 +381,58 @@ def _rule_6(extra, independent) -> tuple[str, list[str], bool, float]:
     common = [s for s in extra if s in independent]
     rho = spearman([extra[s][0] for s in common], [independent[s][0] for s in common])
     first = top[0] == "ds3"
-    separated = first and extra["ds3"][1][0] > extra[top[1]][1][1]
+    separated = (first and extra["ds3"][1] is not None and extra[top[1]][1] is not None
+                 and extra["ds3"][1][0] > extra[top[1]][1][1])  # fmt: skip
     like = math.isfinite(rho) and rho >= RANKING_RHO
     return HOLDS if separated and like else PARTLY if first or like else NOT, top, separated, rho
 
 
-def _claim_6_reading(points, rows: Rows, persistence: str) -> tuple[str, list[str]]:
-    """Claim 6's verdict (scaling injection) and text per injection for one persistence."""
-    independent = _extra(_faults(points, "7c", persistence=persistence), rows)
-    parts, verdict = [], UNKNOWN
+def _claim_6_reading(points, rows: Rows, persistence: str, controller: str = "addons"):
+    """Claim 6's verdict (scaling injection), text per injection and the scaling extra times
+    for one persistence and controller."""
+    independent = _extra(_faults(points, "7c", persistence=persistence, controller=controller),
+                         rows)  # fmt: skip
+    parts, verdict, scaling = [], UNKNOWN, {}
     for injection in ("scaling", "cholesky"):
-        extra = _extra(_faults(points, "7ab", injection=injection, persistence=persistence), rows)
+        chosen = _faults(points, "7ab", injection=injection, persistence=persistence,
+                         controller=controller)  # fmt: skip
+        extra = _extra(chosen, rows)
         if len(extra) < 3:
             continue
         rule, top, separated, rho = _rule_6(extra, independent)
         if injection == "scaling":  # the reported injection decides the verdict
-            verdict = rule
+            verdict, scaling = rule, extra
         parts.append(
             f"{injection}: {_listing(extra)}; most influential {top[0]}"
             f"{' (separated)' if separated else ''}; rho with independent errors {_fmt(rho, 2)}"
         )
-    return verdict, parts
+    return verdict, parts, scaling
 
 
-def _claim_6(points, rows: Rows) -> tuple[str, str]:
-    """Correlated errors rank the sensors as independent ones do, ds3 most influential."""
-    verdict, parts = _claim_6_reading(points, rows, "white")
+def _claim_6(points, rows: Rows):
+    """Correlated errors rank the sensors as independent ones do, ds3 most influential.
+
+    Returns ``(verdict, numbers, verdict under Algorithm 1, extra rows)``."""
+    verdict, parts, scaling = _claim_6_reading(points, rows, "white")
     if verdict == UNKNOWN:
-        return UNKNOWN, "fewer than three Fig. 7a/b sensors simulated"
-    text = "white errors: " + "; ".join(parts)
-    alt_verdict, alt = _claim_6_reading(points, rows, "persistent")
+        return UNKNOWN, "fewer than three Fig. 7a/b sensors simulated", None, ()
+    text = "white errors (paired extra times): " + "; ".join(parts)
+    alt_verdict, alt, _ = _claim_6_reading(points, rows, "persistent")
     if alt:
         text += (
             f". Persistent errors (correlation_time {PERSISTENCE_S:g} s, side by side, not the "
             f"reported reading): " + "; ".join(alt) + f"; the same rule gives '{alt_verdict}'"
         )
-    return verdict, text
+    table = _extra_rows(f"scaling, {CONTROLLERS['addons']}", scaling)
+    verdict_a1, plain, plain_scaling = _claim_6_reading(points, rows, "white", "algorithm1")
+    if plain:
+        text += (
+            f". {CONTROLLERS['algorithm1']} (Webots sensor model, white errors): "
+            + "; ".join(plain)
+            + f": '{verdict_a1}'"
+        )
+        table += _extra_rows(f"scaling, {CONTROLLERS['algorithm1']}", plain_scaling)
+    return verdict, text, verdict_a1, tuple(table)
 
 
 # ----------------------------------------------------------------------------- all
@@ -317,105 +447,13 @@ def judge_claims(points, rows: Rows) -> tuple[Claim, ...]:
     """Judge the six claims on the reported readings (``rows`` keyed (point key, source))."""
     out = []
     for number, text, where, test, rule in CLAIMS:
+        test = RULES.get(number, test)
         if rule is None:
-            verdict, numbers = (_claim_5 if number == 5 else _claim_6)(points, rows)
-            verdict_paper = verdict
-        else:
-            verdict, numbers = rule(points, rows, "corrected")
-            verdict_paper, numbers_paper = rule(points, rows, "paper")
-            numbers = f"corrected: {numbers}. paper variant: {numbers_paper}"
+            verdict, numbers, plain, extra = (_claim_5 if number == 5 else _claim_6)(points, rows)
+            out.append(Claim(number, text, where, test, verdict, verdict, numbers, plain, extra))
+            continue
+        verdict, numbers = rule(points, rows, "corrected")
+        verdict_paper, numbers_paper = rule(points, rows, "paper")
+        numbers = f"corrected: {numbers}. paper variant: {numbers_paper}"
         out.append(Claim(number, text, where, test, verdict, verdict_paper, numbers))
     return tuple(out)
-
-
-# ----------------------------------------------------------------------------- Markdown
-def _md(value: float | None, digits: int = 3) -> str:
-    return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
-
-
-def validation_markdown(result) -> str:
-    """``paper-validation.md``: the claims table and the variants' errors, from the result."""
-    run, cal = result.run, result.calibration
-    kind = f"QUICK run, {run.episodes}" if run.quick else f"full run, {run.episodes}"
-    lines = [
-        "# Paper validation: model against simulator",
-        "",
-        f"Generated by `{run.command or 'safetykit reproduce'}` ({kind} episodes per point, "
-        f"seed {run.seed}, started {run.started}, {run.wall_s:.0f} s, "
-        f"{run.simulated_configurations} simulated configurations, {run.robot_steps} duty "
-        f"cycles, simulator source {run.simulator_digest or 'unknown'}). Regenerate with "
-        "`safetykit reproduce --out reports/validation` and copy "
-        "`reports/validation/paper-validation.md` here; the PDF and the CSV (one row per point "
-        "and source) are written next to it.",
-        "",
-    ]
-    if run.quick:
-        lines += ["**This summary comes from a quick run: its numbers are indicative only.**", ""]
-    lines += [
-        "## The paper's claims (Sec. IV-C)",
-        "",
-        "Judged on the reported readings by fixed rules (see the PDF); verdicts for the",
-        "`corrected` variant and for the `paper` variant as printed.",
-        "",
-        "| # | claim | corrected | paper |",
-        "|---|---|---|---|",
-    ]
-    lines += [f"| {c.number} | {c.text} | {c.verdict} | {c.verdict_paper} |" for c in result.claims]
-    lines += ["", "The numbers behind each verdict:", ""]
-    lines += [f"{c.number}. *{c.where}.* {c.numbers}" for c in result.claims]
-    lines += [
-        "",
-        "## The variants' errors",
-        "",
-        "Mean |time error| in % over the comparable reported points (simulated, at most 5 %",
-        "timeouts, model in its domain), time error = (model - simulator) / simulator; the",
-        "number of points in brackets. Bias = mean signed time error over all experiments;",
-        "E[CC] = mean |model - simulator| red-zone entries per mission.",
-        "",
-        "| variant | all | Exp. I | Exp. II | Exp. III | Exp. IV | bias % | E[CC] |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for variant, evaluation in (("corrected", "in-sample"), ("paper", "in-sample"),
-                                ("calibrated", "in-sample"),
-                                ("calibrated", "cross-validated")):  # fmt: skip
-        cells = {e.scope: e for e in result.errors
-                 if (e.variant, e.evaluation) == (variant, evaluation)}  # fmt: skip
-        if "all" not in cells:
-            continue
-        by_scope = [
-            f"{_md(cells[s].time_mape_pct)} ({cells[s].points})" if s in cells else "-"
-            for s in ("all", "I", "II", "III", "IV")
-        ]
-        name = variant if evaluation == "in-sample" else f"{variant}, leave-one-experiment-out"
-        lines.append(
-            f"| {name} | " + " | ".join(by_scope) + f" | {_md(cells['all'].time_bias_pct)} | "
-            f"{_md(cells['all'].collisions_mae)} |"
-        )
-    verdict = (
-        "a `calibrated` variant is warranted"
-        if cal.warranted
-        else "no constant other than pi reduces the error clearly"
-    )
-    lines += [
-        "",
-        "## The sweep constant (docs/model.md E2)",
-        "",
-        f"Fitted `D = 1 - c mu_O R (R + b_Y Pr(miss))`: c = {_md(cal.constant, 4)} +- "
-        f"{_md(cal.std_error, 2)} ({cal.points} points, chi^2/dof {_md(cal.chi2_dof)}). "
-        f"Per experiment: "
-        + ", ".join(f"Exp. {e} {_md(c)} +- {_md(s, 2)} ({n})" for e, c, s, n in cal.per_experiment)
-        + f". Leave-one-experiment-out time error {_md(cal.cv_mape_pct)} % against "
-        f"{_md(cal.corrected_mape_pct)} % for corrected. Rule: {cal.rule}. Verdict: {verdict}.",
-        "",
-        "## How the paper's ambiguities are read",
-        "",
-    ]
-    lines += [f"- **{d.topic}**: reported {d.reported}. {d.why}" for d in result.decisions]
-    lines += [
-        "- **timeouts**: the simulator's time is its mean over the episodes that reached the "
-        "goal; a point with more than 5 % timeouts is flagged and left out of the model "
-        "comparisons. Fig. 7's extra times are paired differences of restricted times "
-        "(timeouts at the timeout) against the fault-free baseline in the same worlds.",
-        "",
-    ]
-    return "\n".join(lines)

@@ -42,6 +42,8 @@ class GridPoint:
     group, x_label, x_value : where the point sits in its figure (a cluster, an axis).
     arena, radius, sigma_reading, injection, persistence : the readings (``none`` where not
         applicable; persistence ``white`` or ``persistent`` where a sensor errs).
+    controller : ``addons`` (the built-in robot's controller, reported) or ``algorithm1``
+        (the declared Algorithm 1 without add-ons, ``controller.addons: []``; Exp. III, IV).
     faulty : the faulty (primary) sensor, or ``None``.
     box_side_m : box side s [m]; the model's mu_R is ``RADIUS_FACTORS[radius] * s``.
     baseline : key of the fault-free point whose time the extra time is measured from.
@@ -65,6 +67,7 @@ class GridPoint:
     box_side_m: float
     baseline: str | None
     reported: bool
+    controller: str = "addons"
 
     @property
     def perfect(self) -> bool:
@@ -96,9 +99,10 @@ def _environment(arena: str, count: int, side: float) -> tuple[tuple[str, Any], 
 def _point(experiment, figure, robot, updates, *, group, x_label, x_value, arena, side,
            radius="half-side", sigma_reading="none", injection="independent", faulty=None,
            persistence="none", baseline=None, reported_arena,
-           reported_sigma="band") -> GridPoint:  # fmt: skip
+           reported_sigma="band", controller="addons") -> GridPoint:  # fmt: skip
     reported = (
-        arena == reported_arena
+        controller == "addons"
+        and arena == reported_arena
         and radius == "half-side"
         and sigma_reading in ("none", reported_sigma)
         and injection in ("independent", "scaling")
@@ -113,13 +117,15 @@ def _point(experiment, figure, robot, updates, *, group, x_label, x_value, arena
         parts.append(f"inj={injection}")
     if persistence == "persistent":
         parts.append("err=persistent")
+    if controller != "addons":
+        parts.append(f"ctrl={controller}")
     parts = [part for part in parts if part]
     return GridPoint(
         key="/".join(parts), experiment=experiment, figure=figure, robot=robot,
         updates=tuple(updates), group=group, x_label=x_label, x_value=float(x_value),
         arena=arena, radius=radius, sigma_reading=sigma_reading, injection=injection,
         persistence=persistence, faulty=faulty, box_side_m=side, baseline=baseline,
-        reported=reported,
+        reported=reported, controller=controller,
     )  # fmt: skip
 
 
@@ -176,9 +182,9 @@ def _experiment_2() -> list[GridPoint]:
 
 
 def _khepera_fault(experiment, figure, arena, reading, injection, primary, baseline,
-                   persistence="white") -> GridPoint:  # fmt: skip
+                   persistence="white", controller="addons") -> GridPoint:  # fmt: skip
     sigma = SIGMA_READINGS[reading]
-    updates = _environment(arena, 15, 0.4) + _length(3.0)
+    updates = _environment(arena, 15, 0.4) + _length(3.0) + _controller(controller)
     p = KHEPERA_SENSORS.index(primary)
     if injection == "independent":
         sigmas = [sigma if i == p else 0.0 for i in range(9)]
@@ -197,7 +203,13 @@ def _khepera_fault(experiment, figure, arena, reading, injection, primary, basel
     return _point(experiment, figure, "khepera3", updates, group=injection, x_label="faulty",
                   x_value=p, arena=arena, side=0.4, sigma_reading=reading, injection=injection,
                   faulty=primary, persistence=persistence, baseline=baseline,
-                  reported_arena="5x5")  # fmt: skip
+                  reported_arena="5x5", controller=controller)  # fmt: skip
+
+
+def _controller(controller: str) -> tuple[tuple[str, Any], ...]:
+    """The spec updates of a controller reading: none for the robot's own, no add-ons for
+    ``algorithm1`` (the sensors keep their Webots lookup-table model, docs/sensors.md)."""
+    return () if controller == "addons" else (("controller.addons", []),)
 
 
 def _experiments_3_4() -> list[GridPoint]:
@@ -217,6 +229,23 @@ def _experiments_3_4() -> list[GridPoint]:
                 for sensor in KHEPERA_SENSORS:
                     points.append(_khepera_fault(experiment, figure, arena, reading, injection,
                                                  sensor, base.key, persistence))  # fmt: skip
+    points += _algorithm_1()
+    return points
+
+
+def _algorithm_1() -> list[GridPoint]:
+    """Fig. 7c and 7a, b again under the declared Algorithm 1 without add-ons (5x5, band
+    reading, white errors, the Webots sensor model): claims 5 and 6 are judged on both."""
+    updates = _environment("5x5", 15, 0.4) + _length(3.0) + _controller("algorithm1")
+    base = _point("III", "7c", "khepera3", updates, group="baseline", x_label="faulty",
+                  x_value=-1, arena="5x5", side=0.4, reported_arena="5x5",
+                  controller="algorithm1")  # fmt: skip
+    points = [base]
+    for experiment, figure, injection in (("III", "7c", "independent"), ("IV", "7ab", "scaling"),
+                                          ("IV", "7ab", "cholesky")):  # fmt: skip
+        for sensor in KHEPERA_SENSORS:
+            points.append(_khepera_fault(experiment, figure, "5x5", "band", injection, sensor,
+                                         base.key, controller="algorithm1"))  # fmt: skip
     return points
 
 
@@ -286,7 +315,8 @@ class ReadingError:
 
 
 READING_FIELDS = {"arena": "arena", "radius": "radius", "sigma units": "sigma_reading",
-                  "injection": "injection", "persistence": "persistence"}  # fmt: skip
+                  "injection": "injection", "persistence": "persistence",
+                  "controller": "controller"}  # fmt: skip
 
 
 def reported_reading(p: GridPoint, field: str) -> str:
@@ -295,6 +325,8 @@ def reported_reading(p: GridPoint, field: str) -> str:
         return "5x5" if p.robot == "khepera3" else "25x25"
     if field == "radius":
         return "half-side"
+    if field == "controller":
+        return "addons"
     if field == "persistence":
         return "none" if p.faulty is None else "white"
     if field == "sigma_reading":
@@ -307,7 +339,7 @@ def reported_reading(p: GridPoint, field: str) -> str:
 def reading_errors(points, rows, sims) -> tuple[ReadingError, ...]:
     """Each reading of each ambiguity, with every other reading held at the reported one."""
     scope = {"radius": ("I",), "sigma units": ("III", "IV"), "injection": ("IV",),
-             "persistence": ("III", "IV")}  # fmt: skip
+             "persistence": ("III", "IV"), "controller": ("III", "IV")}  # fmt: skip
     out = []
     for topic, field in READING_FIELDS.items():
         groups: dict[str, list[GridPoint]] = {}

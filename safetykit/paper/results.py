@@ -32,10 +32,16 @@ class SourceRow:
         E[T] of Eq. 5) and the simulator's 95 % CI.
     collisions, collisions_ci95 : mean red-zone entries per mission [-] and CI.
     extra_time_s, extra_time_ci95 : time over the fault-free baseline [s] (Exp. III, IV;
-        simulator: paired per-episode differences).
+        simulator: the mean paired per-episode difference over the episodes that reached the
+        goal in both runs, the same worlds and streams, and its 95 % CI).
     p_miss : model miss probability [-]. success_rate, timeouts, episodes : simulator only.
     time_error_pct : (model - simulator) / simulator x 100 [%], the paper's inset.
     collisions_error : model - simulator [-].
+    extra_pairs : (simulator) episodes that reached the goal in both runs, the extra time's
+        sample. extra_timeouts : (simulator) episodes that reached the goal in the baseline
+        but timed out with the fault: the fault's cost that no time difference measures.
+    extra_time_restricted_s : (simulator) the paired difference of restricted times (a
+        timeout counted at the timeout) over every episode [s], for comparison.
     """
 
     point: str
@@ -55,6 +61,9 @@ class SourceRow:
     episodes: int | None
     time_error_pct: float | None
     collisions_error: float | None
+    extra_pairs: int | None = None
+    extra_timeouts: int | None = None
+    extra_time_restricted_s: float | None = None
 
 
 @dataclass(frozen=True)

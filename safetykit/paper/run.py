@@ -123,15 +123,18 @@ def simulator_row(point: GridPoint, outcome: SimOutcome, base: SimOutcome | None
 
     ``time_s`` is the simulator's own mean over the episodes that reached the goal, with its
     bootstrap CI; collisions are over every episode. ``extra_time_s`` is the paired difference
-    of restricted mean times against ``base`` (:func:`restricted_times`).
+    against ``base`` over the episodes that reached the goal in both runs (:func:`paired_extra`:
+    episode ``i`` of both shares its world and streams), the fault's added timeouts its own
+    column, and the restricted-time difference (:func:`restricted_times`) kept beside them.
     """
     mission = outcome.mission
     if mission is None:
         return SourceRow(point.key, "simulator", False, False, outcome.note, *([None] * 12))
     censored = mission.timeouts > CENSORED_LIMIT * mission.episodes
-    extra = extra_ci = None
+    extra = extra_ci = pairs = added = restricted = None
     if base is not None and base.mission is not None:
-        extra, extra_ci = mean_ci(restricted_times(mission) - restricted_times(base.mission))
+        extra, extra_ci, pairs, added = paired_extra(mission, base.mission)
+        restricted = mean_ci(restricted_times(mission) - restricted_times(base.mission))[0]
     note = ""
     if censored:
         note = (
@@ -146,7 +149,25 @@ def simulator_row(point: GridPoint, outcome: SimOutcome, base: SimOutcome | None
         extra_time_s=extra, extra_time_ci95=extra_ci, p_miss=None,
         success_rate=mission.success_rate, timeouts=mission.timeouts,
         episodes=mission.episodes, time_error_pct=None, collisions_error=None,
+        extra_pairs=pairs, extra_timeouts=added, extra_time_restricted_s=restricted,
     )  # fmt: skip
+
+
+def paired_extra(mission: Any, base: Any):
+    """``(extra time, its 95 % CI, pairs, added timeouts)`` of ``mission`` over ``base``.
+
+    The extra time is the mean per-episode difference over the episodes that reached the goal
+    in both runs (``pairs`` of them; ``None`` and ``None`` if none did); ``added timeouts``
+    counts the episodes that reached the goal in the baseline but not with the fault.
+    """
+    arrived, arrived_base = np.asarray(mission.success, bool), np.asarray(base.success, bool)
+    both = arrived & arrived_base
+    added = int(np.count_nonzero(arrived_base & ~arrived))
+    if not both.any():
+        return None, None, 0, added
+    times, base_times = np.asarray(mission.times_s, float), np.asarray(base.times_s, float)
+    extra, ci = mean_ci(times[both] - base_times[both])
+    return extra, ci, int(both.sum()), added
 
 
 def _code_without_docstrings(source: str) -> str:
@@ -241,8 +262,9 @@ CSV_COLUMNS = (
     "injection", "persistence", "faulty", "group", "x_label", "x_value", "path_length_m",
     "obstacles", "box_side_m", "source", "valid", "censored", "time_s", "time_ci_low",
     "time_ci_high", "time_error_pct", "collisions", "collisions_ci_low", "collisions_ci_high",
-    "collisions_error", "extra_time_s", "extra_time_ci_low", "extra_time_ci_high", "p_miss",
-    "success_rate", "timeouts", "episodes", "note",
+    "collisions_error", "extra_time_s", "extra_time_ci_low", "extra_time_ci_high",
+    "extra_pairs", "extra_timeouts", "extra_time_restricted_s", "p_miss", "success_rate",
+    "timeouts", "episodes", "controller", "note",
 )  # fmt: skip
 
 
@@ -275,8 +297,9 @@ def validation_csv(result: ValidationResult) -> str:
             updates["missions"][0]["length"], updates["environment.obstacles.count"],
             p.box_side_m, row.source, row.valid, row.censored, row.time_s, *ci["time"],
             row.time_error_pct, row.collisions, *ci["collisions"], row.collisions_error,
-            row.extra_time_s, *ci["extra_time"], row.p_miss, row.success_rate, row.timeouts,
-            row.episodes, row.note,
+            row.extra_time_s, *ci["extra_time"], row.extra_pairs, row.extra_timeouts,
+            row.extra_time_restricted_s, row.p_miss, row.success_rate, row.timeouts,
+            row.episodes, p.controller, row.note,
         )  # fmt: skip
         writer.writerow([_cell(v) for v in values])
     return buffer.getvalue()
@@ -288,8 +311,8 @@ def write_outputs(result: ValidationResult, folder: Path) -> list[Path]:
 
     Everything is rendered before the first byte is written, so a failure writes nothing.
     """
-    from safetykit.paper.claims import validation_markdown
     from safetykit.paper.figures import validation_pdf
+    from safetykit.paper.markdown import validation_markdown
     from safetykit.results import write_atomic
 
     payloads = {

@@ -12,7 +12,9 @@ from typing import Any
 
 from safetykit.report import evidence
 from safetykit.report import margins_section as margins_part
+from safetykit.report import rare_section as rare_part
 from safetykit.report import sensitivity_section as sensitivity_part
+from safetykit.report import validation_section as validation_part
 from safetykit.report.text import (
     ASSUMPTIONS,
     DESCRIPTION_MAX,
@@ -27,7 +29,6 @@ from safetykit.report.text import (
     applied_errata,
     cut,
     fmt,
-    fmt_ci,
     limit_text,
     listing,
     literal_tree,
@@ -133,30 +134,19 @@ def inconclusive_lines(a: Any) -> list[str]:
     return lines
 
 
-def ranking_rows(a: Any) -> list[dict[str, Any]] | None:
-    """The sensor ranking as display rows, or ``None`` when it was not run."""
-    if a.ranking is None:
-        return None
-    return [
-        {
-            "rank": r.rank,
-            "sensor": r.sensor,
-            "score": fmt(r.score, 3),
-            "interval": fmt_ci(r.score_interval, 3),
-            "tied": ", ".join(r.tied_with),
-            "evidence": r.evidence,
-            "critical": bool(r.critical),
-        }
-        for r in a.ranking
-    ]
+def ranking_rows(a: Any) -> dict[str, Any] | None:
+    """The three sensor rankings as display tables (safety first, the headline), or
+    ``None`` when they were not run (:func:`.sensitivity_section.rankings`)."""
+    return sensitivity_part.rankings(a.ranking)
 
 
 def _summary(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
     ranking = ranking_rows(a)
-    top = critical = None
-    if ranking is not None:  # the first three; the whole ranking is in the sensitivity section
-        top = ranking[:3]
-        critical = sum(r["critical"] for r in ranking)
+    top = critical = safety = None
+    if ranking is not None:  # safety's top three; the three rankings in the sensitivity section
+        safety = ranking["safety"]
+        top = safety["rows"][:3]
+        critical = sum(r["critical"] for r in safety["rows"])
     return {
         "criteria": rows,
         "passed": sum(r["passed"] for r in rows),
@@ -166,6 +156,7 @@ def _summary(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "spec_criteria": len(a.spec.acceptance),
         "top_sensors": top,
         "critical_count": critical,
+        "safety_ranking": safety,
         "dense": len(rows) + sum(bool(r["note"]) for r in rows) > 34,
     }
 
@@ -450,6 +441,8 @@ def build_context(a: Any) -> dict[str, Any]:
         "domain": _domain(a),
         "analytic": _analytic(a),
         "margins": margins_part.margins(getattr(a, "margins", None)),
+        "validation": validation_part.validation(getattr(a, "validation", None), a.model.variant),
+        "rare_event": rare_part.rare_event(a),
         "local": _local_rows(a),
         "simulation": evidence.simulation(a.simulation),
         "sensitivity": sensitivity_part.sensitivity(a.sensitivity),

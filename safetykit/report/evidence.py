@@ -174,7 +174,7 @@ def curves_caption(sweep: Any) -> str:
 
 def robot_caption(a: Any) -> str:
     colour = (
-        "sensors coloured by criticality (ranking score)"
+        "sensors coloured by criticality (safety ranking score)"
         if a.ranking is not None
         else "ranking not run: sensors in one colour"
     )

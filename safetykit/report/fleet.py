@@ -72,6 +72,16 @@ def _missions(a: Any) -> list[dict[str, Any]]:
     return rows
 
 
+def _top_sensor(ranking) -> str:
+    """The safety ranking's first sensor (``provisional`` when unconverged), or why none."""
+    if ranking is None:
+        return "not run"
+    if not ranking.safety.entries:
+        return "not ranked"
+    first = ranking.safety.entries[0]
+    return first.sensor + (" (provisional)" if first.provisional else "")
+
+
 def fleet_robot(a: Any) -> dict[str, Any]:
     """One robot of the fleet report: the overview fields, its missions and its criteria."""
     statuses = [c.status for c in a.criteria]
@@ -86,7 +96,7 @@ def fleet_robot(a: Any) -> dict[str, Any]:
         "inconclusive": statuses.count("inconclusive"),
         "total": len(statuses),
         "fused_sigma": fmt(a.model.fused_sigma_m),
-        "top_sensor": a.ranking[0].sensor if a.ranking else "not run",
+        "top_sensor": _top_sensor(a.ranking),
         "simulated": "not run" if a.simulation is None else f"{a.simulation.episodes:,}",
         "valid": all(m.valid for m in a.model.missions),
         "missions": _missions(a),

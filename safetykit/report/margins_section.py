@@ -16,6 +16,16 @@ def _margin(value: float | None, searched_to: float) -> str:
     return f"> {fmt(searched_to, 3)}" if value is None else fmt(value, 4)
 
 
+def _bracket(entry: Any, key: str) -> str:
+    """A simulator bracket ``[lo, hi]``: lo the largest level that passed, hi the smallest
+    that failed; ``–`` for an end not found (the notes say why)."""
+    found = (entry or {}).get(key)
+    if not found:
+        return "–"
+    lo, hi = found
+    return f"[{'–' if lo is None else fmt(lo, 3)}, {'–' if hi is None else fmt(hi, 3)}]"
+
+
 def margins(result: Any) -> dict[str, Any] | None:
     """The margins section's context, or ``None`` when the margins were not computed."""
     if result is None:
@@ -33,6 +43,8 @@ def margins(result: Any) -> dict[str, Any] | None:
             else "–",
             "limiting": m.limiting_criterion or "–",
             "bias_limiting": m.bias_limiting_criterion or "–",
+            "sim_sigma": _bracket(result.simulation.get(m.sensor), "sigma_max_m"),
+            "sim_bias": _bracket(result.simulation.get(m.sensor), "bias_max_m"),
         }
         for m in result.model
     ]
@@ -48,4 +60,8 @@ def margins(result: Any) -> dict[str, Any] | None:
         "fused_limiting": fused.limiting_criterion or "–",
         "fused_notes": list(fused.notes),
         "notes": list(result.notes),
+        "simulated": bool(result.simulation),
+        "sim_notes": sorted(
+            {f"{s}: {n}" for s, e in result.simulation.items() for n in e.get("notes", ())}
+        ),
     }

@@ -1,7 +1,8 @@
 """Context of the report's sensitivity section, read from a frozen SensitivityResult.
 
 Pure data: tables of the local derivatives, the Sobol and Morris indices, the single-fault
-deltas, the agreement between model and simulator, and the ranking with its evidence.
+deltas, the agreement between model and simulator, and the three sensor rankings (safety,
+availability, efficiency) with the model's and the simulator's shares side by side.
 """
 
 from __future__ import annotations
@@ -175,6 +176,74 @@ def sensitivity(sens: Any) -> dict[str, Any] | None:
         "correlated_fault": _faults(sens.correlated_fault),
         "fault_modes": ablation_section.fault_modes(sens.fault_modes),
         "agreement": [{"output": output_label(g.output), "text": g.text} for g in sens.agreement],
-        "ranking_rule": sens.ranking_rule,
         "warnings": [w for w in sens.warnings if not any(note in w for note in shown)],
+    }
+
+
+# ----------------------------------------------------------------------------- rankings
+GROUP_TITLES = {
+    "safety": "Safety: which sensors are critical",
+    "availability": "Availability: success and timeouts",
+    "efficiency": "Efficiency: traversal time",
+}
+AGREE_LABELS = {True: "yes", False: "NO", None: "–"}
+
+
+def _side_text(side: Any, missing: str) -> tuple[str, str]:
+    if side is None:
+        return missing, ""
+    if side.share is None:
+        return "did not vary", ""
+    return fmt(side.share, 3), fmt_ci(side.ci95, 3)
+
+
+def _ranking_row(e: Any) -> dict[str, Any]:
+    model, model_ci = _side_text(e.model, "not modelled")
+    sim, sim_ci = _side_text(e.simulation, "not run")
+    return {
+        "rank": e.rank,
+        "sensor": e.sensor,
+        "score": fmt(e.score, 3),
+        "interval": fmt_ci(e.ci95, 3),
+        "critical": bool(e.critical),
+        "tied": ", ".join(e.tied_with),
+        "model": model,
+        "model_ci": model_ci,
+        "model_rank": "" if e.model is None or e.model.rank is None else e.model.rank,
+        "sim": sim,
+        "sim_ci": sim_ci,
+        "sim_rank": "" if e.simulation is None or e.simulation.rank is None else e.simulation.rank,
+        "agree": AGREE_LABELS[e.agree],
+        "disagree": e.agree is False,
+        "basis": e.basis,
+    }
+
+
+def rankings(r: Any) -> dict[str, Any] | None:
+    """The three rankings as display tables (safety first: the headline), their
+    provisional flag and the validation findings; ``None`` when the ranking was not run."""
+    if r is None:
+        return None
+    groups = []
+    for g in r.groups:
+        groups.append(
+            {
+                "name": g.group,
+                "title": GROUP_TITLES[g.group],
+                "basis": g.basis,
+                "model_output": output_label(g.model_output) if g.model_output else "",
+                "simulation_output": g.simulation_output or "",
+                "provisional": not g.converged,
+                "note": g.note,
+                "rule": g.rule,
+                "critical": list(g.critical),
+                "rows": [_ranking_row(e) for e in g.entries],
+            }
+        )
+    return {
+        "groups": groups,
+        "safety": groups[0],
+        "provisional": not r.converged,
+        "findings": [f.text for f in r.findings],
+        "count": len(r.safety.entries),
     }

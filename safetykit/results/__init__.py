@@ -2,9 +2,10 @@
 
 Every stage of the pipeline returns one of these dataclasses; the report reads only them.
 One module per stage: :mod:`.analytic` (model), :mod:`.simulated` (simulator),
-:mod:`.indices` (sensitivity and ranking), :mod:`.sweeps` (fused-sigma sweep),
-:mod:`.assessment` (criteria rows and the whole run) and :mod:`.io` (the JSON file, with
-every non-finite number turned into ``null`` and a warning, and atomic writes).
+:mod:`.indices` (sensitivity), :mod:`.ranking` (the three sensor rankings), :mod:`.sweeps`
+(fused-sigma sweep), :mod:`.assessment` (criteria rows and the whole run) and :mod:`.io`
+(the JSON file, with every non-finite number turned into ``null`` and a warning, and
+atomic writes).
 """
 
 from safetykit.results.ablation import ConfigurationRanking, FaultModeEffect, FaultModeStudy
@@ -27,7 +28,6 @@ from safetykit.results.indices import (
     MorrisIndices,
     MorrisResult,
     OutputIndices,
-    RankingEntry,
     SensitivityResult,
     SobolResult,
 )
@@ -39,6 +39,7 @@ from safetykit.results.io import (
     write_json,
 )
 from safetykit.results.margins import FusedMargin, MarginsResult, SensorMargin
+from safetykit.results.ranking import Finding, GroupRanking, RankedSensor, Rankings, Side
 from safetykit.results.simulated import MissionSimulation, SimulationResult, Trajectory
 from safetykit.results.sweeps import SweepMission, SweepResult
 
@@ -63,7 +64,11 @@ __all__ = [
     "MorrisIndices",
     "MorrisResult",
     "OutputIndices",
-    "RankingEntry",
+    "Finding",
+    "GroupRanking",
+    "RankedSensor",
+    "Rankings",
+    "Side",
     "RunInfo",
     "SensitivityResult",
     "SensorMargin",

@@ -15,8 +15,13 @@ if TYPE_CHECKING:
 
     from safetykit.results.diagnosis import Diagnosis
     from safetykit.results.margins import MarginsResult
+    from safetykit.results.ranking import Rankings
+    from safetykit.results.rare import MissionRareEvent
+    from safetykit.results.validation import ValidationResult
 
-ASSESSMENT_SCHEMA = "safetykit.assessment/1"
+ASSESSMENT_SCHEMA = "safetykit.assessment/2"
+"""Version 2: ``ranking`` is three rankings (safety, availability, efficiency), with
+``ranking_converged`` and ``ranking_findings`` (docs/results.md)."""
 
 
 #: The three outcomes of a criterion row (docs/results.md, ``criteria``).
@@ -124,7 +129,8 @@ class Assessment:
 
     ``model`` is the variant the criteria are judged on; ``alternative_model`` the other one,
     for comparison. ``simulation``, ``sensitivity`` and ``ranking`` are ``None`` when that
-    stage was switched off. The report renders from this object alone.
+    stage was switched off; ``ranking`` holds the three rankings (iterating it gives the
+    headline safety ranking). The report renders from this object alone.
     """
 
     tool_version: str
@@ -135,13 +141,15 @@ class Assessment:
     alternative_model: ModelResult
     simulation: Any | None
     sensitivity: Any | None
-    ranking: tuple[Any, ...] | None
+    ranking: Rankings | None
     criteria: tuple[CriterionResult, ...]
     verdict: str
     warnings: tuple[str, ...] = ()
     sweep: SweepResult | None = None
     diagnosis: Diagnosis | None = None
     margins: MarginsResult | None = None
+    validation: ValidationResult | None = None
+    rare_event: tuple[MissionRareEvent, ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -153,11 +161,19 @@ class Assessment:
             "model_alternative": self.alternative_model.to_dict(),
             "simulation": None if self.simulation is None else self.simulation.to_dict(),
             "sensitivity": None if self.sensitivity is None else self.sensitivity.to_dict(),
-            "ranking": None if self.ranking is None else [r.to_dict() for r in self.ranking],
+            "ranking": None if self.ranking is None else self.ranking.to_dict(),
+            "ranking_converged": None if self.ranking is None else self.ranking.converged,
+            "ranking_findings": None
+            if self.ranking is None
+            else [f.to_dict() for f in self.ranking.findings],
             "criteria": [c.to_dict() for c in self.criteria],
             "sweep": None if self.sweep is None else self.sweep.to_dict(),
             "diagnosis": None if self.diagnosis is None else self.diagnosis.to_dict(),
             "margins": None if self.margins is None else self.margins.to_dict(),
+            "validation": None if self.validation is None else self.validation.to_dict(),
+            "rare_event": None
+            if self.rare_event is None
+            else [r.to_dict() for r in self.rare_event],
             "verdict": self.verdict,
             "warnings": list(self.warnings),
         }
@@ -167,7 +183,8 @@ class Assessment:
 
         Keys: ``criteria``, ``ranking``, ``model``, ``model_alternative``,
         ``local_sensitivity``, ``simulation``, ``sobol``, ``morris``, ``faults``,
-        ``sweep``, ``diagnosis`` and ``margins`` (columns in :mod:`safetykit.results.frames`).
+        ``sweep``, ``diagnosis``, ``margins``, ``validation`` and ``rare_event`` (columns in
+        :mod:`safetykit.results.frames`).
         A stage that was switched off gives an empty frame with its columns, never a missing
         key.
         """

@@ -10,7 +10,9 @@ the results objects only, nothing is recomputed (docs/results.md names the field
 Frames
 ------
 criteria : one row per criterion, mission and source (the fields of ``CriterionResult``).
-ranking : one row per sensor, in rank order.
+ranking : one row per group (safety, availability, efficiency) and sensor, each group in
+    rank order: the score's source (``basis``), the model's and the simulator's share side
+    by side, ``agree`` and ``provisional``.
 model, model_alternative : one row per mission, the judged and the other model variant.
 local_sensitivity : one row per mission and sensor: the judged variant's exact derivatives.
 simulation : one row per simulated mission.
@@ -19,6 +21,8 @@ faults : one row per fault campaign, sensor, source and mission.
 sweep : long format, one row per mission, source (model or simulation) and sweep point.
 diagnosis : one row per criterion row: its cause, the perfect-sensing status and value.
 margins : one row per sensor (and one ``fused``): the model margins of docs/margins.md.
+validation : one row per mission and metric: model against simulator (docs/results.md).
+rare_event : one row per mission: the subset-simulation collision estimate (docs/rare-events.md).
 """
 
 from __future__ import annotations
@@ -50,7 +54,9 @@ SIMULATION_COLUMNS = (
     "distance_total_m", "min_clearance_m", "timeout_s",
 )  # fmt: skip
 RANKING_COLUMNS = (
-    "rank", "sensor", "score", "score_lo", "score_hi", "critical", "tied_with", "evidence",
+    "group", "rank", "sensor", "score", "score_lo", "score_hi", "critical", "basis",
+    "provisional", "tied_with", "model_output", "model_share", "model_lo", "model_hi",
+    "simulation_output", "simulation_share", "simulation_lo", "simulation_hi", "agree",
 )  # fmt: skip
 SOBOL_COLUMNS = (
     "analysis", "target", "mission", "samples", "output", "factor", "S1", "S1_conf", "ST",
@@ -95,7 +101,48 @@ def assessment_frames(assessment: Assessment) -> dict[str, pd.DataFrame]:
         "sweep": _frame(_sweep_rows(assessment.sweep), SWEEP_COLUMNS),
         "diagnosis": _frame(_diagnosis_rows(assessment), DIAGNOSIS_COLUMNS),
         "margins": _frame(_margin_rows(assessment), MARGIN_COLUMNS),
+        "validation": _frame(_validation_rows(assessment), VALIDATION_COLUMNS),
+        "rare_event": _frame(_rare_rows(assessment), RARE_EVENT_COLUMNS),
     }
+
+
+RARE_EVENT_COLUMNS = (
+    "mission", "length_m", "p_collision_per_episode", "cov", "ci95_lo", "ci95_hi",
+    "collisions_per_km", "collisions_per_km_ci95_lo", "collisions_per_km_ci95_hi", "evaluations",
+    "levels", "converged", "method",
+)  # fmt: skip
+
+
+def _rare_rows(assessment: Assessment) -> list[dict[str, Any]]:
+    rows = []
+    for r in getattr(assessment, "rare_event", None) or ():
+        d = r.to_dict()
+        rows.append({
+            "mission": r.mission, "length_m": r.length_m,
+            "p_collision_per_episode": r.p_collision_per_episode, "cov": r.cov,
+            **_interval("ci95", r.ci95), "collisions_per_km": r.collisions_per_km,
+            **_interval("collisions_per_km_ci95", r.collisions_per_km_ci95),
+            "evaluations": d["evaluations"], "levels": len(d["levels"]),
+            "converged": r.converged, "method": d["method"],
+        })  # fmt: skip
+    return rows
+
+
+VALIDATION_COLUMNS = (
+    "mission", "length_m", "metric", "variant", "model", "simulation", "ci95_lo", "ci95_hi",
+    "tolerance", "floor", "accepted_lo", "accepted_hi", "agree", "note",
+)  # fmt: skip
+
+
+def _validation_rows(assessment: Assessment) -> list[dict[str, Any]]:
+    validation = getattr(assessment, "validation", None)
+    rows = []
+    for r in () if validation is None else validation.rows:
+        row = {k: getattr(r, k) for k in ("mission", "length_m", "metric", "variant", "model")}
+        row |= {"simulation": r.simulation, **_interval("ci95", r.ci95)}
+        row |= {"tolerance": r.tolerance, "floor": r.floor, **_interval("accepted", r.accepted)}
+        rows.append(row | {"agree": r.agree, "note": r.note})
+    return rows
 
 
 MARGIN_COLUMNS = (
@@ -202,15 +249,23 @@ def _simulation_rows(simulation: SimulationResult | None) -> list[dict[str, Any]
     return rows
 
 
+def _side(prefix: str, side: Any) -> dict[str, Any]:
+    if side is None:
+        return {f"{prefix}_output": None, f"{prefix}_share": None}
+    return {f"{prefix}_output": side.output, f"{prefix}_share": side.share} | _interval(
+        prefix, side.ci95
+    )
+
+
 def _ranking_rows(ranking: Any) -> list[dict[str, Any]]:
     rows = []
-    for entry in ranking or ():
-        row = {"rank": entry.rank, "sensor": entry.sensor, "score": entry.score}
-        row |= {"score_lo": entry.score_interval[0], "score_hi": entry.score_interval[1]}
-        row |= {"critical": entry.critical, "tied_with": ", ".join(entry.tied_with)}
-        row |= {"evidence": entry.evidence}
-        row |= {f"share_{source}": share for source, share in entry.shares.items()}
-        rows.append(row)
+    for group in () if ranking is None else ranking.groups:
+        for e in group.entries:
+            row = {"group": group.group, "rank": e.rank, "sensor": e.sensor, "score": e.score}
+            row |= _interval("score", e.ci95) | {"critical": e.critical, "basis": e.basis}
+            row |= {"provisional": e.provisional, "tied_with": ", ".join(e.tied_with)}
+            row |= _side("model", e.model) | _side("simulation", e.simulation)
+            rows.append(row | {"agree": e.agree})
     return rows
 
 

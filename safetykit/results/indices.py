@@ -1,4 +1,5 @@
-"""Results of the sensitivity analysis and the sensor ranking (:mod:`safetykit.sensitivity`)."""
+"""Results of the sensitivity analysis (:mod:`safetykit.sensitivity`); the rankings are in
+:mod:`safetykit.results.ranking`."""
 
 from __future__ import annotations
 
@@ -8,10 +9,24 @@ from typing import Any
 
 from safetykit.results.ablation import FaultModeStudy
 from safetykit.results.analytic import SensorSensitivity
+from safetykit.results.ranking import Rankings
 
 
 def _maybe(value: Any) -> Any:
     return None if value is None else value.to_dict()
+
+
+#: Keys that differ between equal runs (wall times, worker counts): kept out of the file.
+VOLATILE = ("wall_s", "workers")
+
+
+def _steady(value: Any) -> Any:
+    """``value`` without :data:`VOLATILE` keys at any depth, so equal runs write equal files."""
+    if isinstance(value, dict):
+        return {k: _steady(v) for k, v in value.items() if k not in VOLATILE}
+    if isinstance(value, list):
+        return [_steady(v) for v in value]
+    return value
 
 
 def _factors(names, bounds) -> list[dict[str, Any]]:
@@ -281,45 +296,18 @@ class Agreement:
 
 
 @dataclass(frozen=True)
-class RankingEntry:
-    """One sensor's place in the combined ranking (safetykit.sensitivity.ranking).
-
-    ``score`` is the mean, over the evidence sources, of the sensor's share of that source's
-    total [-]; ``score_interval`` carries the sources' CIs; ``rank`` is 1 + the number of
-    sensors whose interval lies wholly above this one's, so overlapping sensors share a rank
-    and are listed in ``tied_with``.
-    """
-
-    sensor: str
-    rank: int
-    score: float
-    score_interval: tuple[float, float]
-    critical: bool
-    evidence: str
-    tied_with: tuple[str, ...] = ()
-    shares: Mapping[str, float] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "sensor": self.sensor,
-            "rank": self.rank,
-            "score": self.score,
-            "score_interval": list(self.score_interval),
-            "critical": self.critical,
-            "evidence": self.evidence,
-            "tied_with": list(self.tied_with),
-            "shares": dict(self.shares),
-        }
-
-
-@dataclass(frozen=True)
 class SensitivityResult:
     """Every sensitivity analysis of one spec (safetykit.sensitivity.analysis.analyse).
 
     ``global_model`` is the primary global analysis on the model (Sobol, or Morris when
     ``method`` is ``morris``); ``screening`` the Morris first pass; ``model_like_sim`` the
     model over the simulator's factors (the like-for-like reference of ``agreement``);
-    ``simulation`` the simulator's global analysis. Sections not run are ``None``.
+    ``simulation`` a SALib analysis of the simulator (``None`` from :func:`analyse`, whose
+    simulator analysis is ``paired``: the paired-world campaign,
+    :class:`~safetykit.results.paired.PairedSensitivity`). Sections not run are ``None``.
+    ``ranking`` holds the safety, availability and efficiency rankings
+    (:class:`~safetykit.results.ranking.Rankings`); the results file has them at the top
+    level (``ranking``), their rules and findings here (``ranking_info``).
     ``stage_s`` (wall times [s]) stays out of :meth:`to_dict`, so equal runs write equal files.
     """
 
@@ -335,11 +323,16 @@ class SensitivityResult:
     single_fault: FaultCampaign | None
     correlated_fault: FaultCampaign | None
     agreement: tuple[Agreement, ...]
-    ranking: tuple[RankingEntry, ...]
-    ranking_rule: str
+    ranking: Rankings
     stage_s: Mapping[str, float] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     fault_modes: FaultModeStudy | None = None  # fault modes and their ablation (simulator)
+    paired: Any = None  # the simulator's paired-world campaign (results.paired), or None
+
+    @property
+    def ranking_rule(self) -> str:
+        """The rankings' rules, one sentence per group."""
+        return "; ".join(f"{g}: {rule}" for g, rule in self.ranking.rules().items())
 
     def to_dict(self) -> dict[str, Any]:
         primary = self.global_model
@@ -357,7 +350,8 @@ class SensitivityResult:
             "single_fault": _maybe(self.single_fault),
             "correlated_fault": _maybe(self.correlated_fault),
             "fault_modes": _maybe(self.fault_modes),
+            "paired": None if self.paired is None else _steady(self.paired.to_dict()),
             "agreement": [a.to_dict() for a in self.agreement],
-            "ranking_rule": self.ranking_rule,
+            "ranking_info": self.ranking.info(),
             "warnings": list(self.warnings),
         }

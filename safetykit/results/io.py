@@ -24,7 +24,7 @@ from safetykit.results.assessment import Assessment, SpecInfo
 from safetykit.results.indices import SensitivityResult
 
 #: The ``schema`` of the file ``safetykit sensitivity --out`` writes.
-SENSITIVITY_SCHEMA = "safetykit.sensitivity/1"
+SENSITIVITY_SCHEMA = "safetykit.sensitivity/2"
 
 
 def to_jsonable(value: Any, path: str, warnings: list[str]) -> Any:
@@ -311,7 +311,7 @@ def write_files_atomic(outputs: Mapping[Path, bytes]) -> None:
 
 
 def sensitivity_json(result: SensitivityResult, spec: SpecInfo, run: Mapping[str, Any]) -> str:
-    """The ``sensitivity --out`` file (docs/results.md): the analysis and its ranking.
+    """The ``sensitivity --out`` file (docs/results.md): the analysis and its three rankings.
 
     Non-finite numbers become null with a warning, as in :func:`assessment_json`.
     """
@@ -324,7 +324,9 @@ def sensitivity_json(result: SensitivityResult, spec: SpecInfo, run: Mapping[str
         "run": dict(run),
         "spec": spec.to_dict(),
         "sensitivity": result.to_dict(),
-        "ranking": [entry.to_dict() for entry in result.ranking],
+        "ranking": result.ranking.to_dict(),
+        "ranking_converged": result.ranking.converged,
+        "ranking_findings": [f.to_dict() for f in result.ranking.findings],
     }
     data = to_jsonable(body, "", notes)
     if notes:

@@ -7,7 +7,8 @@ the searched range (beyond it, or failing at zero severity, or no criterion to h
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 
@@ -95,8 +96,10 @@ class FusedMargin:
 class MarginsResult:
     """Model margins of every sensor and the fused margin (docs/margins.md).
 
-    ``simulation`` is planned (bracketed from the dose-response curves) and empty for now;
-    ``notes`` says so and what the search relies on.
+    ``simulation`` maps each sensor to its simulator brackets, ``{"sigma_max_m": [lo, hi],
+    "bias_max_m": [lo, hi], ...}`` from the dose-response curves
+    (:meth:`safetykit.results.paired.DoseResponse.simulation_margins`), empty when the
+    simulator's sensitivity stage did not run; ``notes`` says what the search relies on.
     """
 
     variant: str
@@ -104,6 +107,7 @@ class MarginsResult:
     model: tuple[SensorMargin, ...]
     fused: FusedMargin
     notes: tuple[str, ...] = ()
+    simulation: Mapping[str, Any] = field(default_factory=dict)
 
     def sensor(self, name: str) -> SensorMargin:
         """The margin of the sensor called ``name`` (``KeyError`` if absent)."""
@@ -117,7 +121,7 @@ class MarginsResult:
             "variant": self.variant,
             "criteria": list(self.criteria),
             "model": {m.sensor: m.to_dict() for m in self.model},
-            "simulation": {},
+            "simulation": dict(self.simulation),
             "fused": self.fused.to_dict(),
             "notes": list(self.notes),
         }

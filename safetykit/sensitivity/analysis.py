@@ -2,14 +2,15 @@
 
 The only module that imports SALib, always inside a function so ``safetykit --help`` stays
 fast. :func:`sobol_analysis` and :func:`morris_analysis` are generic (factor names, bounds, a
-vectorised function); :func:`simulator_analysis` runs them on the simulator; :func:`analyse`
-is the pipeline stage. The factors, the design sizes and the evaluators that turn the model
-and the simulator into such functions are in
+vectorised function); :func:`simulator_analysis` runs them on the simulator (kept for direct
+use); :func:`analyse` is the pipeline stage, whose simulator analysis is the paired-world
+campaign (:mod:`safetykit.sensitivity.paired`). The factors, the design sizes and the
+evaluators that turn the model and the simulator into such functions are in
 :mod:`safetykit.sensitivity.factors`.
 
 The model's outputs are E[T], E[CC] and Pr(miss) of the *first* mission: d only scales E[T]
 and E[CC] (Eq. 5/6) and Pr(miss) does not depend on it, so the indices are the same for every
-mission unless a factor is a mission's length. Local derivatives and the ranking are in
+mission unless a factor is a mission's length. Local derivatives and the rankings are in
 :mod:`safetykit.sensitivity.ranking`, the fault campaigns in :mod:`safetykit.sensitivity.faults`.
 """
 
@@ -318,30 +319,40 @@ def _timed(stage_s: dict[str, float], name: str, fn, *args, **kwargs):
     return value
 
 
-def _simulator_stage(spec, factors, budget, method, variant, fused, seed, run, stage_s):
-    """The model over the simulator's factors (sensor sigmas) and the simulator itself."""
+def _sensor_reference(spec, factors, budget, method, variant, fused, seed):
+    """The model over the sensors' sigmas alone: the like-for-like reference of the
+    simulator's paired design, which varies only the sensors' faults (an extra factor such as
+    an obstacle count would take the variance the simulator never sees)."""
     sigma_factors = tuple(f for f in factors if f.kind == "sigma")
     like = model_evaluator(spec, sigma_factors, variant=variant, fused=fused)
     bounds = [f.bounds for f in sigma_factors]
     if method == "sobol":
-        reference = sobol_analysis(spec.sensor_names, bounds, like, budget.samples,
-                                   child_seed(seed, 2), target="model")  # fmt: skip
-    else:
-        reference = morris_analysis(spec.sensor_names, bounds, like, budget.trajectories,
-                                    child_seed(seed, 2), target="model")  # fmt: skip
-    simulated = _timed(stage_s, "simulator", simulator_analysis, spec, sigma_factors,
-                       method=method, samples=budget.sim_samples, episodes=budget.episodes,
-                       seed=child_seed(seed, 3), **run)  # fmt: skip
-    return reference, simulated
+        return sobol_analysis(spec.sensor_names, bounds, like, budget.samples,
+                              child_seed(seed, 2), target="model")  # fmt: skip
+    return morris_analysis(spec.sensor_names, bounds, like, budget.trajectories,
+                           child_seed(seed, 2), target="model")  # fmt: skip
 
 
-def _rank(spec, primary, single, simulated, local):
-    sensors = spec.sensor_names
-    model_ev = ranking.model_evidence(primary, sensors)
-    critical = model_ev.values if model_ev and isinstance(primary, SobolResult) else None
-    evidence = [model_ev, ranking.simulator_evidence(single, simulated, sensors),
-                ranking.local_evidence(local, sensors)]  # fmt: skip
-    return ranking.rank_sensors(sensors, evidence, critical)
+def _paired_episodes(spec, quick: bool, points: int | None) -> int:
+    """Episodes of the paired campaign and its dose-response (the progress bar's share)."""
+    from safetykit.sensitivity.paired import plan_paired
+
+    return int(plan_paired(spec, quick=quick, points=points).total_episodes)
+
+
+def _paired_stage(spec, quick, points, seed, run: _SimRun, max_robot_steps):
+    """The simulator's global analysis: the paired-world campaign with its dose-response."""
+    from safetykit.sensitivity.paired import paired_sensitivity
+
+    return paired_sensitivity(spec, seed=child_seed(seed, 3), quick=quick, points=points,
+                              workers=run["workers"], progress=run["advance"],
+                              max_robot_steps=max_robot_steps)  # fmt: skip
+
+
+def _rank(spec, primary, paired):
+    """The safety, availability and efficiency rankings (:mod:`.ranking`): the model's
+    global analysis beside the simulator's paired campaign (``None`` without it)."""
+    return ranking.build_rankings(spec.sensor_names, primary, paired)
 
 
 def analyse(
@@ -358,8 +369,9 @@ def analyse(
     samples: int | None = None,
     sim_samples: int | None = None,
     max_robot_steps: int | None = None,
+    paired: ranking.SimulatedShares | None = None,
 ) -> SensitivityResult:
-    """The sensitivity stage: local, Morris, Sobol (model and simulator), faults, ranking.
+    """The sensitivity stage: local, Morris, Sobol (model and simulator), faults, rankings.
 
     ``seed`` roots every stream here (SALib designs and bootstraps, simulator seeds);
     ``with_simulation`` adds the simulator's global analysis (sensor sigmas, first mission)
@@ -371,7 +383,12 @@ def analyse(
     else :class:`OptionError`. Defaults: ``sensitivity.samples`` and :data:`SIM_SAMPLES`.
     ``max_robot_steps`` is the work budget (:func:`safetykit.budget.check_budget`): a
     design that needs more, or more memory than the machine has, raises
-    :class:`~safetykit.errors.BudgetError` before any work.
+    :class:`~safetykit.errors.BudgetError` before any work. The simulator's global analysis
+    is the paired-world campaign (:func:`safetykit.sensitivity.paired.paired_sensitivity`,
+    ``sim_samples`` its Sobol points, with its dose-response), which the three rankings read
+    (:func:`safetykit.sensitivity.ranking.build_rankings`) beside the model over the sensors'
+    sigmas alone (``model_like_sim``, like for like: the paired design varies only the
+    sensors' faults); ``paired`` passes a campaign the caller ran already (not run again).
     """
     if method not in METHODS:
         raise OptionError(f"unknown sensitivity method {method!r}; use one of {METHODS}")
@@ -398,9 +415,14 @@ def analyse(
     run: _SimRun = {"workers": workers, "advance": None}
     if with_simulation:
         if progress is not None:
-            run["advance"] = progress("sensitivity", budget.simulator_episodes(spec, fused, method))
-        reference, simulated = _simulator_stage(spec, factors, budget, method, variant, fused,
-                                                seed, run, stage_s)  # fmt: skip
+            total = budget.fault_episodes * faults.fault_runs(spec, fused)
+            total += 0 if paired is not None else _paired_episodes(spec, quick, sim_samples)
+            run["advance"] = progress("sensitivity", total)
+        reference = _timed(stage_s, "sobol_sensors", _sensor_reference, spec, factors, budget,
+                           method, variant, fused, seed)  # fmt: skip
+        if paired is None:
+            paired = _timed(stage_s, "simulator", _paired_stage, spec, quick, sim_samples, seed,
+                            run, max_robot_steps)  # fmt: skip
     fault_seed = int(child_seed(seed, 4).generate_state(1)[0]) if with_simulation else None
     single, correlated = _timed(stage_s, "faults", faults.fault_campaigns, spec, fused, variant,
                                 seed=fault_seed, episodes=budget.fault_episodes, **run)  # fmt: skip
@@ -409,9 +431,12 @@ def analyse(
                    episodes=budget.fault_episodes, **run)  # fmt: skip
     agreements: tuple[Agreement, ...] = ()
     if with_simulation:
-        agreements = ranking.agreement(reference, simulated, single, spec.sensor_names)
-    entries, rule = _rank(spec, primary, single, simulated, local)
-    found = tuple(dict.fromkeys([*notes, *_warnings(primary, screening, reference, simulated)]))
+        agreements = ranking.agreement(single, spec.sensor_names)
+    # Beside the simulator the model side is the like-for-like reference (sensors only).
+    model_side = primary if reference is None else reference
+    rankings = _rank(spec, model_side, paired if with_simulation else None)
+    found = tuple(dict.fromkeys([*notes, *_warnings(primary, screening, reference, simulated),
+                                 *rankings.notes]))  # fmt: skip
     for message in found:
         log.warning("%s", message)
     return SensitivityResult(
@@ -419,6 +444,6 @@ def analyse(
         samples=budget.samples, mission=0, local=local, screening=screening,
         global_model=primary, model_like_sim=reference, simulation=simulated,
         single_fault=single, correlated_fault=correlated, agreement=agreements,
-        ranking=entries, ranking_rule=rule, stage_s=stage_s, warnings=found,
-        fault_modes=modes,
+        ranking=rankings, stage_s=stage_s, warnings=found,
+        fault_modes=modes, paired=paired if with_simulation else None,
     )  # fmt: skip

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from safetykit import fusion, model
+from safetykit import fusion, model, persistence
 from safetykit.errors import OptionError, SpecError
 from safetykit.sensitivity import faults
 from safetykit.spec import RobotSpec
@@ -218,6 +218,7 @@ def model_outputs(spec, factors, X, *, variant, fused, mission: int = 0) -> mode
         mu_f=np.sum(weights * state["biases"], axis=1),
         sigma_f=sigma_f,
         k=state["k"],
+        ar_coefficient=persistence.fused_ar_coefficient(spec, fused),
     )
     return model.evaluate(inputs, variant)
 

@@ -54,8 +54,9 @@ INVALID_SLACK = -1.0
 MODEL_FAULT_MODES = ("noise", "bias")
 """Fault modes the closed-form model represents (sigma and mu of the error)."""
 SIMULATION_NOTE = (
-    "simulation margins are planned (bracketed from the simulator's dose-response curves "
-    "with CIs) and not computed yet: 'simulation' is empty"
+    "simulation margins are bracketed from the simulator's dose-response curves "
+    "(docs/sensitivity-paired.md) when the sensitivity stage ran with the simulator; "
+    "otherwise 'simulation' is empty"
 )
 MONOTONE_NOTE = (
     "relies on the first failure being the margin: every model metric increases with "
@@ -208,7 +209,7 @@ def _fault_notes(sensor) -> tuple[str, ...]:
         return ()
     return (
         f"fault modes {', '.join(modes)}: no closed-form counterpart; simulator only "
-        "(simulation margins planned)",
+        "(the dose-response curves of docs/sensitivity-paired.md)",
     )
 
 

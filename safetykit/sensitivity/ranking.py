@@ -1,22 +1,33 @@
-"""Evidence about each sensor and the combined ranking (paper Sec. III-E, Exp. III and IV).
+"""Evidence about each sensor and the three sensor rankings (paper Sec. III-E, Exp. III, IV).
 
-Local derivatives of the model, how the simulator's global indices and single-fault deltas
-(:mod:`safetykit.sensitivity.faults`) agree with the model's, and one ordered list of sensors.
+Local derivatives of the model, how the simulator's single-fault deltas
+(:mod:`safetykit.sensitivity.faults`) agree with the model's, and the rankings.
 :mod:`safetykit.sensitivity.analysis` runs the global analyses and calls these.
 
-Ranking rule (:func:`rank_sensors`): every evidence source gives each sensor a share of that
-source's total over the sensors (negative values count as 0); the score is the mean share
-over the sources available, its interval the mean of the shares at the ends of each value's
-CI. ``rank`` = 1 + the number of sensors whose interval lies wholly above this sensor's, so
-sensors whose intervals overlap share a rank (``tied_with``). A sensor is ``critical`` when
-its model Sobol ST of the ranked output is at least :data:`CRITICAL_ST` or its score interval
-reaches the top sensor's.
+Rankings (:func:`build_rankings`, docs/results.md ``ranking``): three, never merged.
+*safety* reads the simulator's minimum clearance (its collisions beside it) and the model's
+E[CC] (else Pr(miss)); *availability* the simulator's success rate (the model has none);
+*efficiency* the simulator's episode time and the model's E[T]. Beside the simulator the
+model side is the model over the sensors' sigmas alone (like for like,
+:func:`safetykit.sensitivity.analysis.analyse`). A source's share of a sensor is the sum of
+the total Sobol indices of the sensor's factors (Morris: its mu* over the sum of every
+factor's mu*), its interval the sums of the interval ends, clipped to [0, 1]. Score and
+rank come from the simulator when it ran and its output varied (it is the evidence about this
+robot), else from the model (``basis``). ``rank`` = 1 + the number of sensors whose interval
+lies wholly above, so overlapping sensors share a rank (``tied_with``); ``critical``: the
+interval's lower end is at least :data:`CRITICAL_SHARE`; ``agree`` is false exactly when the
+model's and the simulator's intervals lie on opposite sides of :data:`CRITICAL_SHARE` (one
+says critical, the other rules it out): a validation finding, listed, never averaged away.
+A ranking whose source failed its convergence check (the simulator's halving check, the
+model Sobol's N/2 check; Morris has none) is ``provisional``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, replace
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from typing import Protocol
 
 import numpy as np
 from scipy import stats
@@ -27,22 +38,14 @@ from safetykit.results import (
     FaultCampaign,
     LocalSensitivity,
     MorrisResult,
-    RankingEntry,
     SensorSensitivity,
     SobolResult,
 )
+from safetykit.results.ranking import GROUPS, Finding, GroupRanking, RankedSensor, Rankings, Side
 from safetykit.spec import RobotSpec
 
-CRITICAL_ST = 0.1
-"""Model total index at or above which a sensor is critical [-]."""
-DETECT = 0.05
-"""A simulator index whose CI lies above this (and above the noise floor) is an effect [-]."""
-NOISE_DOMINATED = 0.5
-"""A simulator output whose largest ST noise floor reaches this can only leave sensors
-unresolved: it neither confirms nor contradicts the model [-]."""
-RANKED_OUTPUTS = ("expected_collisions", "p_miss", "expected_time")
-"""The model output the ranking uses: the first informative one (safety first)."""
-SIM_OUTPUTS = ("expected_collisions", "expected_time")
+CRITICAL_SHARE = 0.1
+"""A sensor whose share's interval starts at or above this is critical in its group [-]."""
 LABELS = {"expected_collisions": "E[CC]", "p_miss": "Pr(miss)", "expected_time": "E[T]"}
 
 
@@ -77,139 +80,11 @@ def local_tables(spec: RobotSpec, fused, variant: str) -> tuple[LocalSensitivity
     return tuple(tables)
 
 
-# ----------------------------------------------------------------------------- evidence
-@dataclass(frozen=True)
-class Evidence:
-    """One source of evidence about every sensor: ``(n,)`` values and CI half-widths."""
-
-    key: str
-    label: str
-    values: np.ndarray
-    half_widths: np.ndarray
-
-
-def global_values(result, output: str, sensors: Sequence[str]):
-    """``(values, half_widths)`` of the sensors for one output: Sobol ST, or Morris mu* over
-    the largest mu* of any factor; ``None`` when the output is not informative."""
-    if isinstance(result, SobolResult):
-        out = result.outputs.get(output)
-        if out is None or not out.informative:
-            return None
-        return (
-            np.array([out.indices[s].ST for s in sensors]),
-            np.array([out.indices[s].ST_conf for s in sensors]),
-        )
-    if isinstance(result, MorrisResult) and result.informative.get(output):
-        found = result.outputs[output]
-        scale = max(i.mu_star or 0.0 for i in found.values()) or 1.0
-        return (
-            np.array([found[s].mu_star for s in sensors]) / scale,
-            np.array([found[s].mu_star_conf for s in sensors]) / scale,
-        )
-    return None
-
-
-def model_evidence(result, sensors) -> Evidence | None:
-    """The model's global index of the first informative output of :data:`RANKED_OUTPUTS`."""
-    index = "ST" if isinstance(result, SobolResult) else "relative mu*"
-    for output in RANKED_OUTPUTS:
-        if (found := global_values(result, output, sensors)) is not None:
-            return Evidence("model", f"model {index}({LABELS[output]})", *found)
-    return None
-
-
-FAULT_METRICS = (
-    ("extra_collisions", "extra_collisions_ci95", "sim extra collisions, single fault"),
-    ("extra_time_s", "extra_time_ci95", "sim extra time (s), single fault"),
-)
-
-
-def simulator_evidence(single: FaultCampaign | None, simulated, sensors) -> Evidence | None:
-    """The simulator's single-fault extra collisions, else extra time (first simulated
-    mission; whichever has a CI above 0 for some sensor: paired, many episodes per fault),
-    else its global index of collisions, else of time (if not noise-dominated)."""
-    effects = [] if single is None else [e for e in single.effects if e.source == "simulator"]
-    first = {e.sensor: e for e in effects if e.mission == effects[0].mission}
-    for attr, ci, label in FAULT_METRICS if len(first) == len(sensors) else ():
-        values = np.array([getattr(first[s], attr) for s in sensors])
-        cis = np.array([getattr(first[s], ci) for s in sensors])
-        if np.any(cis[:, 0] > 0):
-            return Evidence("simulator", label, values, (cis[:, 1] - cis[:, 0]) / 2)
-    for output in SIM_OUTPUTS if isinstance(simulated, SobolResult | MorrisResult) else ():
-        found = global_values(simulated, output, sensors)
-        floor = getattr(simulated.outputs[output], "noise_floor", None) or 0.0
-        if found is not None and floor < NOISE_DOMINATED and np.any(found[0] - found[1] > 0):
-            return Evidence("simulator", f"sim global index({LABELS[output]})", *found)
-    return None
-
-
-def local_evidence(local: Sequence[LocalSensitivity], sensors) -> Evidence | None:
-    """|dE[CC]/dsigma_i| of the first mission at the operating point, else the box centre."""
-    for table in local:
-        if table.missions and table.missions[0]:
-            values = np.abs([table.missions[0][s].collisions for s in sensors])
-            if np.any(values > 0):
-                return Evidence(
-                    "local",
-                    f"|dE[CC]/dsigma| (1/m) at the {table.point}",
-                    values,
-                    np.zeros(len(sensors)),
-                )
-    return None
-
-
 # ----------------------------------------------------------------------------- agreement
-def _pick(sensors, mask) -> tuple[str, ...]:
-    return tuple(s for s, m in zip(sensors, mask, strict=True) if m)
-
-
 def _spearman(a: np.ndarray, b: np.ndarray) -> float | None:
     if np.ptp(a) > 0 and np.ptp(b) > 0:
         return float(stats.spearmanr(a, b).statistic)
     return None
-
-
-def global_agreement(reference, simulated, output: str, sensors) -> Agreement:
-    """Which model indices of one output the simulator's global indices confirm.
-
-    ``reference`` is the model over the simulator's factors (like for like). Important in
-    the model: index >= :data:`CRITICAL_ST`. An effect in the simulator: index minus its CI
-    above :data:`DETECT` and above its noise floor (what episode noise adds to that ST,
-    from the paired episodes). Confirmed: both; unresolved: important, the simulator cannot
-    tell; disagreed:
-    the simulator's CI wholly below ``CRITICAL_ST`` for an important sensor, or an effect the
-    model lacks. A noise-dominated output (:data:`NOISE_DOMINATED`) only leaves unresolved.
-    """
-    label = LABELS[output]
-    sim, ref = global_values(simulated, output, sensors), global_values(reference, output, sensors)
-    if sim is None or ref is None:
-        source = simulated if sim is None else reference
-        out = getattr(source, "outputs", {}).get(output)
-        why = getattr(out, "note", "") or "zero variance or rare events"
-        text = f"{label}: the {source.target} output is not informative ({why}); no comparison."
-        return Agreement(output, (), (), (), None, text)
-    out = simulated.outputs.get(output) if isinstance(simulated, SobolResult) else None
-    noise = None if out is None else out.noise_floor
-    noisy = noise is not None and noise >= NOISE_DOMINATED
-    floors = [max(DETECT, (out and out.indices[s].noise) or 0.0) for s in sensors]
-    floor = np.array(floors)
-    important = ref[0] >= CRITICAL_ST
-    detects = (sim[0] - sim[1] > floor) & (not noisy)
-    null = (sim[0] + sim[1] < CRITICAL_ST) & (not noisy)
-    disagree = (important & null) | (~important & detects)
-    groups = important & detects, important & ~detects & ~null, disagree
-    confirmed, unresolved, disagreed = (_pick(sensors, g) for g in groups)
-    rho = _spearman(sim[0], ref[0])
-    text = (
-        f"{label}: the simulator confirms {', '.join(confirmed) or 'none'}; cannot resolve "
-        f"{', '.join(unresolved) or 'none'}; disagrees on {', '.join(disagreed) or 'none'}"
-        + ("" if rho is None else f"; rank correlation with the model {rho:.2f}")
-    )
-    if noise is not None:
-        text += f". Episode noise adds up to ~{noise:.2f} to a simulator ST (paired episodes)"
-        text += ": noise-dominated, more episodes per point are needed" if noisy else ""
-
-    return Agreement(output, confirmed, unresolved, disagreed, rho, text + ".")
 
 
 def fault_agreement(single: FaultCampaign, attr: str, sensors) -> Agreement | None:
@@ -243,77 +118,252 @@ def fault_agreement(single: FaultCampaign, attr: str, sensors) -> Agreement | No
     return Agreement(key, confirmed, (), disagreed, rho, text + ".")
 
 
-def agreement(reference, simulated, single, sensors: Sequence[str]) -> tuple[Agreement, ...]:
-    """Every comparison of the simulator with the model: global indices per output, then the
-    single-fault deltas (when the simulator ran the campaign)."""
-    found: list[Agreement | None] = [
-        global_agreement(reference, simulated, o, sensors) for o in SIM_OUTPUTS
-    ]
-    if single is not None:
-        found += [fault_agreement(single, a, sensors) for a in ("extra_collisions", "extra_time_s")]
+def agreement(single: FaultCampaign | None, sensors: Sequence[str]) -> tuple[Agreement, ...]:
+    """The single-fault comparisons of the simulator with the model (when the simulator ran
+    the campaign); the paired campaign's comparison is the rankings' ``agree``."""
+    if single is None:
+        return ()
+    found = [fault_agreement(single, a, sensors) for a in ("extra_collisions", "extra_time_s")]
     return tuple(a for a in found if a is not None)
 
 
-# ----------------------------------------------------------------------------- ranking
-def _fmt(value: float, half: float) -> str:
-    return f"{value:.3g}" if half == 0 else f"{value:.3g} +/- {half:.2g}"
+# ----------------------------------------------------------------------------- rankings
+class SimulatedShares(Protocol):
+    """What the rankings read from the simulator's paired-world campaign
+    (:class:`safetykit.results.paired.PairedSensitivity`): per group, per sensor
+    ``(score, lo, hi)``, and whether the halving check passed."""
+
+    @property
+    def converged(self) -> bool: ...
+
+    def sensor_shares(self, group: str) -> Mapping[str, tuple[float, float, float]]: ...
 
 
-def rank_sensors(
-    sensors: Sequence[str],
-    evidence: Sequence[Evidence | None],
-    critical_index: np.ndarray | None = None,
-) -> tuple[tuple[RankingEntry, ...], str]:
-    """One ordered list of sensors from several evidence sources (module docstring).
+#: Per group, the model outputs it reads (the first informative one) and its label.
+MODEL_OUTPUTS: dict[str, tuple[str, ...]] = {
+    "safety": ("expected_collisions", "p_miss"),
+    "availability": (),
+    "efficiency": ("expected_time",),
+}
+#: The simulator output each group reads (:data:`safetykit.results.paired.PRIMARY`).
+SIM_OUTPUT = {"safety": "min_clearance_m", "availability": "success_rate", "efficiency": "time_s"}
+_SENSOR_PATH = re.compile(r"sensors\[(\d+)\]\.")
+
+
+def _owner(factor: str, sensors: Sequence[str]) -> str | None:
+    """The sensor a model factor belongs to: its sigma (named as the sensor) or a
+    ``sensors[i].`` spec path; ``None`` for another factor."""
+    if factor in sensors:
+        return factor
+    found = _SENSOR_PATH.match(factor)
+    return sensors[int(found.group(1))] if found and int(found.group(1)) < len(sensors) else None
+
+
+def _sum_by_sensor(result, output: str, sensors) -> dict[str, tuple[float, float, float]] | None:
+    """Per sensor ``(share, lo, hi)`` of one model output (:class:`Side`), or ``None``."""
+    if isinstance(result, SobolResult):
+        out = result.outputs.get(output)
+        if out is None or not out.informative:
+            return None
+        rows = {f: (i.ST or 0.0, i.ST_conf or 0.0) for f, i in out.indices.items()}
+        scale = 1.0
+    elif isinstance(result, MorrisResult) and result.informative.get(output):
+        rows = {
+            f: (i.mu_star or 0.0, i.mu_star_conf or 0.0) for f, i in result.outputs[output].items()
+        }
+        scale = sum(v for v, _ in rows.values()) or 1.0
+    else:
+        return None
+    found = dict.fromkeys(sensors, (0.0, 0.0, 0.0))
+    for factor, (value, half) in rows.items():
+        if (sensor := _owner(factor, sensors)) is not None:
+            s, lo, hi = found[sensor]
+            found[sensor] = (
+                s + value / scale,
+                lo + (value - half) / scale,
+                hi + (value + half) / scale,
+            )
+    return {s: (_unit(v), _unit(lo), _unit(hi)) for s, (v, lo, hi) in found.items()}
+
+
+def _unit(x: float) -> float:
+    return float(min(max(x, 0.0), 1.0))
+
+
+def _sides(output: str, shares, sensors, note: str = "", also=None) -> dict[str, Side]:
+    """Per sensor its :class:`Side`; ``shares`` ``None`` gives uninformative sides."""
+    if shares is None:
+        return {s: Side(output, None, None, None, note) for s in sensors}
+    ranks = _ranks(sensors, {s: shares[s][1:] for s in sensors})
+    return {
+        s: Side(output, shares[s][0], shares[s][1:], ranks[s], note,
+                {} if also is None else {k: v[s] for k, v in also.items()})
+        for s in sensors
+    }  # fmt: skip
+
+
+def _ranks(sensors, cis: Mapping[str, tuple[float, float]]) -> dict[str, int]:
+    """1 + the number of sensors whose interval lies wholly above this one's."""
+    return {s: 1 + sum(cis[o][0] > cis[s][1] for o in sensors) for s in sensors}
+
+
+def _model_sides(result, group: str, sensors) -> tuple[dict[str, Side] | None, str, bool]:
+    """The model's sides of a group (``None``: no such model output), the output read and
+    whether its estimate converged (Sobol's N/2 check; Morris has none)."""
+    outputs = MODEL_OUTPUTS[group]
+    if not outputs or result is None:
+        return None, "", True
+    for output in outputs:
+        if (shares := _sum_by_sensor(result, output, sensors)) is not None:
+            out = result.outputs[output] if isinstance(result, SobolResult) else None
+            return _sides(output, shares, sensors), output, bool(out and out.converged)
+    why = getattr(getattr(result, "outputs", {}).get(outputs[-1]), "note", "") or "no variance"
+    note = f"the model's {' and '.join(LABELS[o] for o in outputs)} did not vary usefully ({why})"
+    return _sides(outputs[0], None, sensors, note), outputs[0], True
+
+
+def _sim_sides(simulated, group: str, sensors) -> dict[str, Side] | None:
+    """The simulator's sides of a group, or ``None`` when it did not run."""
+    if simulated is None:
+        return None
+    output = SIM_OUTPUT[group]
+    shares = dict(simulated.sensor_shares(group))
+    informative = getattr(simulated, "informative", None)
+    varied = informative(group) if callable(informative) else any(v[2] > 0 for v in shares.values())
+    if not varied or any(s not in shares for s in sensors):
+        return _sides(
+            output, None, sensors, f"the simulator's {output} did not vary over the design"
+        )
+    also = None
+    ranked = getattr(simulated, "ranked_outputs", None)
+    if group == "safety" and callable(ranked) and "collisions" in ranked():
+        also = {"collisions": simulated.sensor_shares(group, "collisions")}
+    return _sides(output, shares, sensors, also=also)
+
+
+def agrees(model: Side | None, simulation: Side | None) -> bool | None:
+    """False exactly when one side's CI lies wholly at or above :data:`CRITICAL_SHARE` and
+    the other's wholly below it (one says critical, the other rules it out); ``None`` when
+    a side is missing or not informative; else true."""
+    if model is None or simulation is None or model.ci95 is None or simulation.ci95 is None:
+        return None
+    inside = [side[0] >= CRITICAL_SHARE for side in (model.ci95, simulation.ci95)]
+    outside = [side[1] < CRITICAL_SHARE for side in (model.ci95, simulation.ci95)]
+    return not ((inside[0] and outside[1]) or (outside[0] and inside[1]))
+
+
+def _finding(group: str, sensor: str, model: Side, sim: Side) -> Finding:
+    assert model.ci95 is not None and sim.ci95 is not None
+    says = "in" if model.ci95[0] >= CRITICAL_SHARE else "out of"
+    text = (
+        f"{group}: the model puts {sensor} {says} the critical set "
+        f"({LABELS.get(model.output, model.output)} share "
+        f"{model.share:.3f} [{model.ci95[0]:.3f}, {model.ci95[1]:.3f}], model rank {model.rank}), "
+        f"the simulator measures {sim.output} share {sim.share:.3f} [{sim.ci95[0]:.3f}, "
+        f"{sim.ci95[1]:.3f}] (rank {sim.rank}): the two intervals lie on opposite sides of "
+        f"{CRITICAL_SHARE}; the ranking follows the simulator"
+    )
+    return Finding(group, sensor, model, sim, text)
+
+
+def _rule(basis: str, model_output: str, sim_output: str | None, morris: bool) -> str:
+    index = (
+        "the sensor's mu* over the sum of every factor's mu*"
+        if morris
+        else "sum of the total Sobol indices of the sensor's factors, bootstrap CIs"
+    )
+    source = {
+        "simulation": f"the simulator's share of the variance of {sim_output} over the paired "
+        "fault design (sum of the total Sobol indices of the sensor's factors, surrogate CIs)",
+        "model": f"the model's share of {LABELS.get(model_output, model_output)} ({index})",
+        "none": "no source has this output",
+    }[basis]
+    return (
+        f"score and interval: {source}; rank = 1 + the number of sensors whose interval lies "
+        f"wholly above (overlapping intervals share a rank); critical: the interval's lower "
+        f"end is at least {CRITICAL_SHARE}; agree: false exactly when the model's and the "
+        f"simulator's intervals lie on opposite sides of {CRITICAL_SHARE}, null when one is "
+        "missing; never averaged"
+    )
+
+
+def _entries(group, sensors, chosen, model_sides, sim_sides, basis, provisional):
+    """The entries of one group, best first, and its findings (disagreements)."""
+    entries, findings = [], []
+    order = {s: i for i, s in enumerate(sensors)}
+    cis = {s: chosen[s].ci95 for s in sensors}
+    for s in sensors:
+        side = chosen[s]
+        m = None if model_sides is None else model_sides[s]
+        sim = None if sim_sides is None else sim_sides[s]
+        agree = agrees(m, sim)
+        if agree is False and m is not None and sim is not None:
+            findings.append(_finding(group, s, m, sim))
+        lo, hi = cis[s]
+        tied = tuple(o for o in sensors if o != s and cis[o][0] <= hi and lo <= cis[o][1])
+        entries.append(
+            RankedSensor(
+                sensor=s, rank=side.rank, score=side.share, ci95=(lo, hi),
+                critical=lo >= CRITICAL_SHARE, model=m, simulation=sim, agree=agree,
+                basis=basis, provisional=provisional, tied_with=tied,
+            )
+        )  # fmt: skip
+    entries.sort(key=lambda e: (e.rank, -e.score, order[e.sensor]))
+    return tuple(entries), findings
+
+
+def _group(group, sensors, model_result, simulated) -> tuple[GroupRanking, list[Finding]]:
+    """One group's ranking (module docstring) and its validation findings."""
+    model_sides, model_output, model_converged = _model_sides(model_result, group, sensors)
+    sim_sides = _sim_sides(simulated, group, sensors)
+    first = sensors[0]
+    sim_ok = sim_sides is not None and sim_sides[first].informative
+    model_ok = model_sides is not None and model_sides[first].informative
+    basis = "simulation" if sim_ok else "model" if model_ok else "none"
+    notes = [d[first].note for d in (sim_sides, model_sides) if d is not None and d[first].note]
+    if simulated is None:
+        notes.insert(0, "simulator not run: score and rank are the model's")
+        if group == "availability":
+            notes[0] = "simulator not run and the model has no availability output: not ranked"
+    converged = bool(simulated.converged) if basis == "simulation" else model_converged
+    chosen = sim_sides if basis == "simulation" else model_sides
+    entries: tuple[RankedSensor, ...] = ()
+    findings: list[Finding] = []
+    if basis != "none" and chosen is not None:
+        entries, findings = _entries(
+            group, sensors, chosen, model_sides, sim_sides, basis, not converged
+        )
+    sim_output = SIM_OUTPUT[group] if simulated is not None else None
+    rule = _rule(basis, model_output, sim_output, isinstance(model_result, MorrisResult))
+    ranking = GroupRanking(
+        group, basis, model_output or None, sim_output, entries, converged, rule,
+        "; ".join(notes),
+    )  # fmt: skip
+    return ranking, findings
+
+
+def build_rankings(
+    sensors: Sequence[str], model_result, simulated: SimulatedShares | None = None
+) -> Rankings:
+    """The safety, availability and efficiency rankings (module docstring, "Rankings").
 
     Parameters
     ----------
     sensors
-        Sensor names, ``(n,)``.
-    evidence
-        The sources; ``None`` entries (not available) are skipped.
-    critical_index
-        ``(n,)`` model Sobol ST of the ranked output, for the :data:`CRITICAL_ST` rule.
-
-    Returns
-    -------
-    tuple
-        The entries, best first, and the rule as a sentence naming the sources used.
+        Sensor names in spec order; model factors named ``sensors[i].<field>`` belong to
+        ``sensors[i]``.
+    model_result
+        The model's global analysis (:class:`SobolResult` or :class:`MorrisResult`), or
+        ``None``.
+    simulated
+        The simulator's paired campaign (:class:`SimulatedShares`), or ``None`` (``--no-sim``:
+        the rankings are the model's, ``basis`` ``model``; availability is then empty).
     """
-    sources = [e for e in evidence if e is not None and np.sum(np.clip(e.values, 0, None)) > 0]
-    n = len(sensors)
-    shares, lows, highs = np.zeros((3, max(len(sources), 1), n))
-    for k, e in enumerate(sources):
-        total = float(np.sum(np.clip(e.values, 0, None)))
-        shares[k] = np.clip(e.values, 0, None) / total
-        lows[k] = np.clip(e.values - e.half_widths, 0, None) / total
-        highs[k] = np.clip(e.values + e.half_widths, 0, None) / total
-    score, low, high = shares.mean(0), lows.mean(0), highs.mean(0)
-    order = sorted(range(n), key=lambda i: (-score[i], i))
-    top = order[0]
-    entries = []
-    for i in order:
-        overlap = [sensors[j] for j in order if j != i and low[j] <= high[i] and low[i] <= high[j]]
-        with_top = bool(sources) and high[i] >= low[top]
-        important = critical_index is not None and critical_index[i] >= CRITICAL_ST
-        text = "; ".join(f"{e.label} {_fmt(e.values[i], e.half_widths[i])}" for e in sources)
-        entries.append(
-            RankingEntry(
-                sensor=sensors[i],
-                rank=1 + int(np.sum(low > high[i])),
-                score=float(score[i]),
-                score_interval=(float(low[i]), float(high[i])),
-                critical=bool(with_top or important),
-                evidence=text or "no informative evidence: no output varied",
-                tied_with=tuple(overlap),
-                shares={e.key: float(shares[k, i]) for k, e in enumerate(sources)},
-            )
-        )
-    used = ", ".join(e.label for e in sources) or "none (nothing varied)"
-    rule = (
-        f"score = mean over the evidence ({used}) of the sensor's share of that source's "
-        "total over the sensors; interval from the CIs; rank = 1 + number of sensors whose "
-        "interval lies wholly above; critical when the model ST of the ranked output is >= "
-        f"{CRITICAL_ST} or the score interval reaches the top sensor's"
-    )
-    return tuple(entries), rule
+    sensors = tuple(sensors)
+    groups, findings = {}, []
+    for name in GROUPS:
+        groups[name], found = _group(name, sensors, model_result, simulated)
+        findings += found
+    converged = all(g.converged for g in groups.values() if g.basis != "none")
+    notes = () if converged else ("the ranking did not pass its convergence check: provisional",)
+    return Rankings(**groups, converged=converged, findings=tuple(findings), notes=notes)

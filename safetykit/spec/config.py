@@ -11,14 +11,45 @@ from pydantic import (
 
 from safetykit.spec.fields import Bounded, ErrorSize, Frozen, Limit, Name, Probability, TimeFactor
 
+RelativeTolerance = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=10)]
+
+
+class ValidationTolerance(Frozen):
+    """How far the model may lie outside the simulator's CI and still agree with it."""
+
+    time: RelativeTolerance = Field(
+        default=0.1,
+        description="[-] Relative tolerance of E[T] against the simulated mean time: the "
+        "simulator's 95 % CI is widened on each side by this fraction of its mean.",
+        examples=[0.1],
+    )
+    collisions: RelativeTolerance = Field(
+        default=0.25,
+        description="[-] Relative tolerance of E[CC] against the simulated red-zone entries per "
+        "mission (floor 0.01 entries, docs/results.md).",
+        examples=[0.25],
+    )
+    success: RelativeTolerance = Field(
+        default=0.05,
+        description="[-] Relative tolerance of the model's success (1: every mission arrives) "
+        "against the simulated success rate.",
+        examples=[0.05],
+    )
+
 
 class ModelConfig(Frozen):
     """Which closed-form model variant the assessment reports."""
 
-    variant: Literal["corrected", "paper", "calibrated"] = Field(
+    variant: Literal["corrected", "paper", "calibrated", "persistent"] = Field(
         default="corrected",
-        description="[-] Model variant: `corrected` (errata fixed), `paper` (as published) or "
-        "`calibrated` (docs/model.md).",
+        description="[-] Model variant: `corrected` (errata fixed), `paper` (as published), "
+        "`calibrated` or `persistent` (per sensor and duty cycle, persistent errors; "
+        "docs/model.md).",
+    )
+    validation_tolerance: ValidationTolerance = Field(
+        default=ValidationTolerance(),
+        description="[-] Relative tolerances of the model-against-simulator validation "
+        "(docs/results.md, `validation`).",
     )
 
 
@@ -101,6 +132,14 @@ class Criterion(Frozen):
         description="[-] Confidence of the one-sided bound the limit is judged on, in (0, 1).",
         examples=[0.95],
     )
+    method: Literal["crude", "rare_event"] = Field(
+        default="crude",
+        description="[-] How the simulator evidence is gathered: crude (the campaign's "
+        "episodes) or rare_event (also a subset simulation per mission, docs/rare-events.md; "
+        "the row is judged on its bound when that is tighter). rare_event: collisions_per_km "
+        "only.",
+        examples=["rare_event"],
+    )
 
     @model_validator(mode="after")
     def _one_of(self) -> Criterion:
@@ -108,6 +147,11 @@ class Criterion(Frozen):
             raise ValueError("give exactly one of max and min")
         if self.metric in ("p_miss", "success_rate") and (self.max or self.min or 0) > 1:
             raise ValueError(f"{self.metric} is a probability: its limit must be within [0, 1]")
+        if self.method == "rare_event" and self.metric != "collisions_per_km":
+            raise ValueError(
+                f"method rare_event estimates collision rates only: use it on "
+                f"collisions_per_km, not {self.metric}"
+            )
         return self
 
     @property
