@@ -188,6 +188,7 @@ def run(
             with_simulation=options.simulate,
             quick=options.quick,
             workers=options.workers,
+            scheduler=options.scheduler,
             progress=progress,
             max_robot_steps=options.max_robot_steps,
         )
@@ -203,6 +204,7 @@ def run(
         with_simulation=options.simulate,
         quick=options.quick,
         workers=options.workers,
+        scheduler=options.scheduler,
         progress=progress,
     )
     margins = timed("margins", model_margins, spec, variant, fused)

@@ -92,6 +92,25 @@ def test_dask_cluster_gives_the_same_results(khepera):
     assert remote.workers == 2
 
 
+def test_campaigns_run_on_the_same_executor_with_the_same_results(khepera):
+    """A campaign's variants (fault campaigns, paired design, dose-response) sent to a Dask
+    LocalCluster come back as the local run's: one executor, the same seed, the same
+    episodes (docs/cli.md, --scheduler)."""
+    distributed = pytest.importorskip("dask.distributed")
+    from safetykit.sim.campaign import simulate_variants
+    from safetykit.sim.params import params_from_spec
+
+    nominal = params_from_spec(khepera)
+    stuck = nominal.with_faults([(3, khepera.sensors[3].faults[2])])  # ds3 stuck
+    variants = [nominal, stuck]
+    local = simulate_variants(variants, seed=4, episodes=6, workers=1)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False) as cluster:
+        remote = simulate_variants(variants, seed=4, episodes=6,
+                                   scheduler=cluster.scheduler_address)  # fmt: skip
+    for a, b in zip(local, remote, strict=True):
+        assert np.array_equal(a.times_s, b.times_s) and np.array_equal(a.collisions, b.collisions)
+
+
 def test_per_episode_sigmas_override_the_spec(khepera):
     """Row i of `sigmas` is episode i's error scale; zeros give the perfect-sensing run."""
     n = len(khepera.sensors)

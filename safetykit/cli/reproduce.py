@@ -24,6 +24,7 @@ def reproduce(
     workers: Annotated[
         int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")
     ] = None,
+    scheduler: ui.SchedulerOpt = None,
 ) -> None:
     """Reproduce the paper's experiments (Sec. IV): model against simulator, claim by claim.
 
@@ -35,6 +36,11 @@ def reproduce(
     count = episodes or (validation.QUICK_EPISODES if quick else validation.FULL_EPISODES)
     if count < 2:
         raise UsageError(f"--episodes must be at least 2 (for confidence intervals), got {count}")
+    if scheduler is not None:  # it must look like a Dask address and answer, before any work
+        from safetykit.sim.parallel import check_scheduler, scheduler_address
+
+        scheduler = scheduler_address(scheduler)
+        check_scheduler(scheduler)
     console = ui.new_console()
     progress, factory = ui.progress_factory(console)
     with created_folder(out) as folder, progress:
@@ -44,6 +50,7 @@ def reproduce(
             episodes=count,
             quick=quick,
             workers=workers,
+            scheduler=scheduler,
             progress=factory,
             command=shlex.join(["safetykit", *sys.argv[1:]]),
         )

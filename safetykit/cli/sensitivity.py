@@ -30,6 +30,7 @@ def sensitivity(
     workers: Annotated[
         int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")
     ] = None,
+    scheduler: ui.SchedulerOpt = None,
     max_robot_steps: ui.MaxStepsOpt = None,
 ) -> None:
     """Rank the sensors by how much their errors matter: local, Morris, Sobol, faults."""
@@ -47,6 +48,11 @@ def sensitivity(
     if samples is not None:
         check_samples(samples, "--samples")
     loaded = load_spec(spec)
+    if scheduler is not None:  # it must look like a Dask address and answer, before any work
+        from safetykit.sim.parallel import check_scheduler, scheduler_address
+
+        scheduler = scheduler_address(scheduler)
+        check_scheduler(scheduler)
     stem = None
     if out is not None:
         from safetykit.results.io import SENSITIVITY_SUFFIXES
@@ -67,6 +73,7 @@ def sensitivity(
             sim_samples=samples if sim else None,
             progress=factory if sim else None,
             workers=workers,
+            scheduler=scheduler if sim else None,
             max_robot_steps=max_robot_steps,
         )
         written = []

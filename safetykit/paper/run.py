@@ -71,6 +71,7 @@ def _simulate_configurations(
     episodes: int,
     workers: int | None,
     progress: ProgressFactory | None,
+    scheduler: str | None = None,
 ) -> dict[str, SimOutcome]:
     """Simulate every distinct configuration once (same seed: common random numbers)."""
     from safetykit.errors import DomainError
@@ -90,7 +91,8 @@ def _simulate_configurations(
             continue
         try:
             result = simulate(spec, seed=seed, episodes=episodes, workers=workers,
-                              keep_trajectories=0, progress=advance)  # fmt: skip
+                              scheduler=scheduler, keep_trajectories=0,
+                              progress=advance)  # fmt: skip
         except DomainError as exc:
             outcomes[key] = SimOutcome(None, f"not simulated: {exc}", 0)
             if advance:
@@ -214,6 +216,7 @@ def run_validation(
     workers: int | None = None,
     progress: ProgressFactory | None = None,
     command: str = "",
+    scheduler: str | None = None,
 ) -> ValidationResult:
     """Run the validation study: simulate, evaluate every model variant, fit, judge the claims.
 
@@ -226,6 +229,7 @@ def run_validation(
     workers : simulator processes (default: the simulator's).
     progress : optional progress reporter (one ``simulator`` stage, one tick per episode).
     command : the command line, for the record.
+    scheduler : the Dask cluster to simulate on instead of local processes.
     """
     start = time.time()
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(start))
@@ -234,7 +238,13 @@ def run_validation(
     resolved = {p.key: model_spec(p, bases[p.robot]) for p in points}
     sim_specs = {k: v[0] for k, v in resolved.items()}
     outcomes = _simulate_configurations(
-        points, sim_specs, seed=seed, episodes=episodes, workers=workers, progress=progress
+        points,
+        sim_specs,
+        seed=seed,
+        episodes=episodes,
+        workers=workers,
+        progress=progress,
+        scheduler=scheduler,
     )
     by_key = {p.key: p for p in points}
     sim_rows = {}

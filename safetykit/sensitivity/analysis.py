@@ -310,6 +310,7 @@ class _SimRun(TypedDict):
 
     workers: int | None
     advance: Callable[[int], None] | None
+    scheduler: str | None
 
 
 def _timed(stage_s: dict[str, float], name: str, fn, *args, **kwargs):
@@ -346,6 +347,7 @@ def _paired_stage(spec, quick, points, seed, run: _SimRun, max_robot_steps):
 
     return paired_sensitivity(spec, seed=child_seed(seed, 3), quick=quick, points=points,
                               workers=run["workers"], progress=run["advance"],
+                              scheduler=run["scheduler"],
                               max_robot_steps=max_robot_steps)  # fmt: skip
 
 
@@ -370,6 +372,7 @@ def analyse(
     sim_samples: int | None = None,
     max_robot_steps: int | None = None,
     paired: ranking.SimulatedShares | None = None,
+    scheduler: str | None = None,
 ) -> SensitivityResult:
     """The sensitivity stage: local, Morris, Sobol (model and simulator), faults, rankings.
 
@@ -389,6 +392,8 @@ def analyse(
     (:func:`safetykit.sensitivity.ranking.build_rankings`) beside the model over the sensors'
     sigmas alone (``model_like_sim``, like for like: the paired design varies only the
     sensors' faults); ``paired`` passes a campaign the caller ran already (not run again).
+    Every simulator campaign here runs through one executor: ``workers`` local processes, or
+    the Dask cluster at ``scheduler`` (the same results for the same seed).
     """
     if method not in METHODS:
         raise OptionError(f"unknown sensitivity method {method!r}; use one of {METHODS}")
@@ -412,7 +417,7 @@ def analyse(
         primary = _timed(stage_s, "sobol", sobol_analysis, names, bounds, evaluate,
                          budget.samples, child_seed(seed, 1), target="model")  # fmt: skip
     reference = simulated = None
-    run: _SimRun = {"workers": workers, "advance": None}
+    run: _SimRun = {"workers": workers, "advance": None, "scheduler": scheduler}
     if with_simulation:
         if progress is not None:
             total = budget.fault_episodes * faults.fault_runs(spec, fused)

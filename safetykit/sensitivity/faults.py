@@ -35,12 +35,15 @@ def mission_subset(spec: RobotSpec, missions: Sequence[int]) -> RobotSpec:
     return spec.with_values({"missions": kept})
 
 
-def run_simulator(spec, *, seed: int, episodes: int, sigmas=None, workers=None, advance=None):
-    """One ``simulate`` call keeping no trajectories; ``advance(n)`` receives increments."""
+def run_simulator(
+    spec, *, seed: int, episodes: int, sigmas=None, workers=None, advance=None, scheduler=None
+):
+    """One ``simulate`` call keeping no trajectories; ``advance(n)`` receives increments;
+    local processes or the Dask cluster of ``scheduler`` (the one executor)."""
     from safetykit.sim import simulate
 
     return simulate(spec, seed=seed, episodes=episodes, workers=workers, sigmas=sigmas,
-                    keep_trajectories=0, progress=advance)  # fmt: skip
+                    keep_trajectories=0, progress=advance, scheduler=scheduler)  # fmt: skip
 
 
 def fault_sigmas(rho: np.ndarray, sigma: float, injection: str, correlated: bool) -> np.ndarray:
@@ -98,12 +101,12 @@ def _model_faults(spec, fused, rows, variant):
     return effects, baseline
 
 
-def _sim_faults(spec, rows, base, missions, *, seed, episodes, workers, advance):
+def _sim_faults(spec, rows, base, missions, *, seed, episodes, workers, advance, scheduler):
     effects = []
     for p, name in enumerate(spec.sensor_names):
         sigmas = np.tile(rows[p], (episodes, 1))
         run = run_simulator(spec, seed=seed, episodes=episodes, sigmas=sigmas, workers=workers,
-                            advance=advance)  # fmt: skip
+                            advance=advance, scheduler=scheduler)  # fmt: skip
         for k, index in enumerate(missions):
             fault, perfect = run.missions[k], base.missions[k]
             dt = np.asarray(fault.times_s, float) - np.asarray(perfect.times_s, float)
@@ -127,6 +130,7 @@ def fault_campaigns(
     workers: int | None = None,
     advance: Callable[[int], None] | None = None,
     sim_missions: Sequence[int] = (0,),
+    scheduler: str | None = None,
 ) -> tuple[FaultCampaign, FaultCampaign | None]:
     """Single-fault injection (Exp. III) and its correlated version (Exp. IV).
 
@@ -148,7 +152,8 @@ def fault_campaigns(
     base = None
     if seed is not None:
         base = run_simulator(mission_subset(single_spec, sim_missions), seed=seed,
-                             episodes=episodes, workers=workers, advance=advance)  # fmt: skip
+                             episodes=episodes, workers=workers, advance=advance,
+                             scheduler=scheduler)  # fmt: skip
     campaigns: list[FaultCampaign | None] = []
     for kind, case, reading in (
         ("single", single_spec, readings[0]),
@@ -173,6 +178,7 @@ def fault_campaigns(
                 episodes=episodes,
                 workers=workers,
                 advance=advance,
+                scheduler=scheduler,
             )
             for k, index in enumerate(sim_missions):
                 m = base.missions[k]
@@ -341,6 +347,7 @@ def fault_mode_study(
     workers: int | None = None,
     advance: Callable[[int], None] | None = None,
     mission: int = 0,
+    scheduler: str | None = None,
 ) -> FaultModeStudy | None:
     """Every declared fault alone, under every controller configuration (the ablation).
 
@@ -365,7 +372,7 @@ def fault_mode_study(
         params = nominal.with_controller(addons=addons)
         variants += [params] + [params.with_faults([(i, f)]) for i, f in faults]
     runs = simulate_variants(variants, seed=seed, episodes=episodes, workers=workers,
-                             progress=advance)  # fmt: skip
+                             progress=advance, scheduler=scheduler)  # fmt: skip
     length = float(spec.missions[mission].length_m)
     per_config, width = [], 1 + len(faults)
     for k, (label, addons) in enumerate(configs):

@@ -125,6 +125,7 @@ def _simulated(
     episodes: int,
     workers: int | None,
     progress: ProgressFactory | None,
+    scheduler: str | None = None,
 ) -> _SimulatedStats:
     """Simulate the first mission at every factor of ``scales`` in one batched call.
 
@@ -142,6 +143,7 @@ def _simulated(
         episodes=total,
         sigmas=sigmas,
         workers=workers,
+        scheduler=scheduler,
         keep_trajectories=0,
         progress=report,
     )
@@ -172,6 +174,7 @@ def sigma_sweep(
     quick: bool,
     workers: int | None = None,
     progress: ProgressFactory | None = None,
+    scheduler: str | None = None,
 ) -> SweepResult:
     """Model (and simulator) metrics against the fused sigma, every sensor's sigma scaled.
 
@@ -189,8 +192,8 @@ def sigma_sweep(
         Also simulate the first mission at ``SIM_POINTS`` points.
     quick
         Fewer episodes per simulated point.
-    workers
-        Simulator processes (default: the simulator's).
+    workers, scheduler
+        Simulator processes (default: the simulator's), or the Dask cluster to run on.
     progress
         Optional progress reporter; called once with ``("sigma sweep", episodes)``.
 
@@ -225,6 +228,7 @@ def sigma_sweep(
             episodes=episodes,
             workers=workers,
             progress=progress,
+            scheduler=scheduler,
         )
         missions[0] = dataclasses.replace(missions[0], **stats)
         sim_mission = 0

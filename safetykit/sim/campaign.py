@@ -36,6 +36,7 @@ def simulate_variants(
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
     engine: str | None = None,
+    scheduler: str | None = None,
 ) -> list[MissionSimulation]:
     """One mission of every variant, ``episodes`` episodes each, as one parallel batch.
 
@@ -46,8 +47,9 @@ def simulate_variants(
         ``with_faults`` / ``with_controller``), all of the same spec's missions.
     seed, episodes, mission
         As in :func:`safetykit.sim.simulate` (episode ``i`` keyed by ``(seed, mission, i)``).
-    workers, progress, engine
-        As in :func:`safetykit.sim.simulate`; ``progress`` receives increments.
+    workers, progress, engine, scheduler
+        As in :func:`safetykit.sim.simulate`; ``progress`` receives increments; with
+        ``scheduler`` the chunks run on that Dask cluster (the same results).
 
     Returns
     -------
@@ -64,7 +66,7 @@ def simulate_variants(
     size = min(CAMPAIGN_CHUNK, CHUNK_EPISODES[engine])
     splits = np.array_split(np.arange(episodes), max(1, -(-episodes // size)))
     tasks = [ChunkTask(p, mission, seed, idx, None, engine) for p in variants for idx in splits]
-    outputs = run_tasks(tasks, resolve_workers(workers), None, progress)
+    outputs = run_tasks(tasks, resolve_workers(workers), scheduler, progress)
     per = len(splits)
     return [
         _summarise(p, mission, outputs[k * per : (k + 1) * per], seed)
