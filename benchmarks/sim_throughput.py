@@ -8,10 +8,11 @@ Run on demand (not part of the test suite)::
 
 Rows:
 
-- the Khepera III's *marginal* rate of a whole ``assess`` (``--quick`` sensitivity, 200 and
-  2,000 episodes per mission, the fastest of three runs each; robot-steps of every simulator
-  call of the run, counted where the chunks are gathered, over the difference in wall time):
-  fixed costs (model, Sobol design, fault campaigns, compile, process start) cancel;
+- each built-in robot's *marginal* rate of a whole ``assess`` (``--quick`` sensitivity, 200
+  and 2,000 episodes per mission, 100 and 500 with ``--quick``, the fastest of three runs
+  each; robot-steps of every simulator call of the run, counted where the chunks are
+  gathered, over the difference in wall time): fixed costs (model, Sobol design, compile,
+  process start) cancel, and the chunks are the sizes a whole assess uses;
 - each built-in robot, first mission, numba engine on every core: the marginal rate of
   ``simulate`` (steps of a large batch minus a small one, over the difference in wall time);
 - Khepera III at batch sizes 1, 64, 1024, 4096 (whole-call rate, fixed costs included) with
@@ -25,6 +26,10 @@ Rows:
 ``PYTHONPATH=DIR`` (e.g. ``git archive HEAD safetykit robots templates | tar -x -C DIR``) and
 once with this checkout, alternating row by row so that both see the same machine load, and
 prints the ratio current / baseline. On a shared machine only the ratios are comparable.
+``--only assess`` keeps the rows whose key starts with ``assess`` (likewise ``marginal``,
+``batch``, or one robot: ``assess:pioneer3at``). The engine of 2026-12 before the angular
+culling of the rays (docs/simulator.md, "Speed") is ``git show 12b5c2b:...`` of
+``safetykit/sim/kernels_sensing.py``, ``kernels_numba.py`` and ``compiled.py``.
 """
 
 from __future__ import annotations
@@ -82,7 +87,7 @@ def _counting_steps() -> list[int]:
     return counter
 
 
-def assess_marginal(robot: str, small: int, large: int) -> float:
+def assess_marginal(robot: str, small: int, large: int, repeats: int = REPEATS) -> float:
     """Marginal robot-steps/s of a whole quick ``assess`` between two episode counts."""
     from safetykit import pipeline
     from safetykit.spec import load_spec
@@ -91,7 +96,7 @@ def assess_marginal(robot: str, small: int, large: int) -> float:
     spec = load_spec(robot)
     counter = _counting_steps()
     steps, walls = {}, {small: [], large: []}
-    for episodes in (small, large) * REPEATS:  # alternating; the fastest of each counts
+    for episodes in (small, large) * repeats:  # alternating; the fastest of each counts
         counter[0] = 0
         start = time.perf_counter()
         entry(spec, pipeline.Options(seed=0, episodes=episodes, quick=True))
@@ -100,14 +105,14 @@ def assess_marginal(robot: str, small: int, large: int) -> float:
     return (steps[large] - steps[small]) / max(min(walls[large]) - min(walls[small]), 1e-9)
 
 
-def measure(row: str, quick: bool) -> float:
+def measure(row: str, quick: bool, repeats: int = REPEATS) -> float:
     """One comparable row's robot-steps/s (run in a fresh process)."""
     from safetykit.spec import load_spec
 
     small, large = (64, 320) if quick else (512, 2560)
     kind, robot, *rest = row.split(":")
     if kind == "assess":
-        return assess_marginal(robot, *((100, 500) if quick else (200, 2000)))
+        return assess_marginal(robot, *((100, 500) if quick else (200, 2000)), repeats)
     if kind == "marginal":
         return marginal(load_spec(robot), small, large)
     engine, batch = rest[0], int(rest[1])
@@ -119,7 +124,8 @@ def measure(row: str, quick: bool) -> float:
 def comparable_rows(quick: bool) -> list[tuple[str, str, str]]:
     """(row key, case, engine) of the rows both versions can run."""
     small, large = (64, 320) if quick else (512, 2560)
-    rows = [("assess:khepera3", "khepera3 whole assess (quick), marginal", "numba, all cores")]
+    rows = [(f"assess:{r}", f"{r} whole assess (quick), marginal", "numba, all cores")
+            for r in ROBOTS]  # fmt: skip
     rows += [(f"marginal:{r}", f"{r}, marginal {small}->{large}", "numba, all cores")
              for r in ROBOTS]  # fmt: skip
     for batch in (1, 64, 1024) if quick else (1, 64, 1024, 4096):
@@ -130,11 +136,12 @@ def comparable_rows(quick: bool) -> list[tuple[str, str, str]]:
     return rows
 
 
-def in_subprocess(row: str, quick: bool, pythonpath: str | None) -> float:
+def in_subprocess(row: str, quick: bool, pythonpath: str | None, repeats: int) -> float:
     env = dict(os.environ)
     if pythonpath is not None:
         env["PYTHONPATH"] = pythonpath
-    args = [sys.executable, __file__, "--row", row] + (["--quick"] if quick else [])
+    args = [sys.executable, __file__, "--row", row, "--repeats", str(repeats)]
+    args += ["--quick"] if quick else []
     out = subprocess.run(args, env=env, capture_output=True, text=True, check=True, cwd="/")
     return float(json.loads(out.stdout.strip().splitlines()[-1])["rate"])
 
@@ -182,23 +189,37 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller batches")
     parser.add_argument("--baseline", metavar="DIR", help="an earlier checkout to compare with")
+    parser.add_argument(
+        "--only",
+        metavar="PREFIX",
+        default="",
+        help="only the rows whose key starts with PREFIX (assess, marginal, batch)",
+    )
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=REPEATS,
+        help=f"whole-assess runs per episode count (default {REPEATS})",
+    )
     parser.add_argument("--row", help=argparse.SUPPRESS)  # one row, in a fresh process
     args = parser.parse_args()
     if args.row:
-        print(json.dumps({"rate": measure(args.row, args.quick)}))
+        print(json.dumps({"rate": measure(args.row, args.quick, args.repeats)}))
         return
     here = str(HERE)
     print(f"{'case':44s} {'engine':20s} {'steps/s':>12s}" +
           (f" {'baseline':>12s} {'ratio':>7s}" if args.baseline else ""))  # fmt: skip
     print("-" * (78 + (21 if args.baseline else 0)))
     for row, case, engine in comparable_rows(args.quick):
-        value = in_subprocess(row, args.quick, here)
+        if not row.startswith(args.only):
+            continue
+        value = in_subprocess(row, args.quick, here, args.repeats)
         line = f"{case:44s} {engine:20s} {value:12,.0f}"
         if args.baseline:
-            base = in_subprocess(row, args.quick, args.baseline)
+            base = in_subprocess(row, args.quick, args.baseline, args.repeats)
             line += f" {base:12,.0f} {value / base:7.2f}"
         print(line, flush=True)
-    if not args.baseline:
+    if not args.baseline and not args.only:
         steps, wall = python_loop(2)
         print(f"{'khepera3 2 episodes':44s} {'python (JIT off)':20s} {steps / wall:12,.0f}")
         cold, warm = compile_times()

@@ -74,7 +74,8 @@ def pack_rays(params: SimParams) -> np.ndarray:
     :mod:`safetykit.sim.kernels_sensing`: mount x, y, angle, range, sensor, exit, turn, front,
     rear, side, outer, cos(angle), sin(angle), then the measurement model (lookup flag, noise
     a, b, c, quantisation, min range, table start and rows, no-return value and sign, output
-    range, Webots wheel weights) and the blind-sector flag and window."""
+    range, Webots wheel weights), the blind-sector flag and window, and the fans of
+    :func:`fans`."""
     ins = params.instruments
     blind, blind_start, blind_end = params.blind
     cols = (params.ray_x, params.ray_y, params.ray_angle, params.ray_range, params.ray_sensor,
@@ -83,10 +84,59 @@ def pack_rays(params: SimParams) -> np.ndarray:
             np.sin(params.ray_angle), ins.lookup, ins.noise_a, ins.noise_b, ins.noise_c,
             ins.quant, ins.min_range, ins.lut_start, ins.lut_n, ins.far_value, ins.far_sign,
             ins.out_lo, ins.out_hi, ins.webots_l, ins.webots_r, blind, blind_start,
-            blind_end)  # fmt: skip
+            blind_end, *fans(params))  # fmt: skip
     rays = np.stack([np.asarray(c, float) for c in cols], axis=1)
     assert rays.shape[1] == ks.N_RAY_COLS
     return np.ascontiguousarray(rays)
+
+
+#: Largest deviation of a fan's ray angle from ``angle0 + i step`` [rad] (the kernel widens
+#: its angular windows by ``kernels_sensing.ANGLE_MARGIN``, a thousand times more).
+FAN_TOLERANCE = 1e-9
+
+
+def fans(params: SimParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rays grouped into fans for the angular culling of :func:`kernels_sensing.ranges`.
+
+    A fan is a run of consecutive rays from one mount point at angles ``angle0 + i step``
+    (``0 < step``, within :data:`FAN_TOLERANCE`): a lidar's beams, a sonar cone's rays. Per
+    ray: the number of rays in the fan that starts at it (0 inside a fan), the fan's step
+    [rad] and its longest range [m]. Any grouping gives the same ranges; a fan only makes
+    fewer tests.
+    """
+    n = params.n_rays
+    count, step, reach = np.zeros(n), np.zeros(n), np.zeros(n)
+    j0 = 0
+    while j0 < n:
+        j1 = j0 + 1  # the fan is rays j0 .. j1 - 1
+        delta = 0.0
+        while j1 < n and _extends(params, j0, j1, delta if j1 > j0 + 1 else None):
+            if j1 == j0 + 1:
+                delta = _wrapped(params.ray_angle[j1] - params.ray_angle[j0])
+            j1 += 1
+        count[j0], step[j0] = j1 - j0, delta if delta > 0.0 else 1.0
+        reach[j0] = float(np.max(params.ray_range[j0:j1]))
+        j0 = j1
+    return count, step, reach
+
+
+def _wrapped(angle: float) -> float:
+    """``angle`` in ``(-pi, pi]``."""
+    return float(np.pi - (np.pi - angle) % (2.0 * np.pi))
+
+
+def _extends(params: SimParams, j0: int, j: int, step: float | None) -> bool:
+    """Whether ray ``j`` continues the fan that starts at ray ``j0`` (``step`` None: its
+    second ray, which sets the step)."""
+    if params.ray_x[j] != params.ray_x[j0] or params.ray_y[j] != params.ray_y[j0]:
+        return False
+    turn = _wrapped(params.ray_angle[j] - params.ray_angle[j0])
+    if step is None:
+        return turn > 1e-6
+    total = (j - j0) * step
+    if total >= 2.0 * np.pi - 1e-6:
+        return False
+    return abs(_wrapped(turn - total)) <= FAN_TOLERANCE
 
 
 def pack_sensors(params: SimParams) -> np.ndarray:

@@ -3,10 +3,12 @@
 The same simulation as :func:`safetykit.sim.batch.step`, written scalar by scalar so numba can
 compile it: one episode at a time, its state in registers, obstacles culled per step to those
 within sensor reach (the culling is exact: an obstacle whose nearest point is farther from the
-centre than the longest mount offset plus range cannot be hit). The numpy implementation is
-the reference; ``tests/test_sim_engine.py`` holds the two to the same readings (1e-12 m) and
-outcomes. Compiled with ``cache=True`` (numba's cache next to this file), so only the first
-run on a machine pays the compile time (reported by :func:`compile_seconds`).
+centre than the longest mount offset plus range cannot be hit), and each beam of a lidar-like
+fan tested only against the obstacles in its direction (:func:`kernels_sensing.ranges`).
+The numpy implementation is the reference; ``tests/test_sim_engine.py`` holds the two to the
+same readings (1e-12 m) and outcomes. Compiled with ``cache=True`` (numba's cache next to this
+file), so only the first run on a machine pays the compile time (reported by
+:func:`compile_seconds`).
 """
 
 from __future__ import annotations
@@ -192,19 +194,21 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
     for e in range(fs.shape[0]):
         if ist[e, DONE]:
             continue
-        _clearance(fs[e, X], fs[e, Y], p, circles[e], n_circ[e], boxes[e], n_box[e], cand_c,
-                   cand_b, counts)  # fmt: skip
+        # Views of this episode's arrays, made once (each view costs reference counts).
+        circ, box, wps = circles[e], boxes[e], waypoints[e]
+        em_all, er_all, z_all, o_all = err_m[e], err_raw[e], z[e], override[e]
+        _clearance(fs[e, X], fs[e, Y], p, circ, n_circ[e], box, n_box[e], cand_c, cand_b,
+                   counts)  # fmt: skip
         for k in range(n_steps):
             t = t0 + k
             # At most 30 arguments and no expressions in the call: beyond that CPython passes
             # them as one tuple (CALL_FUNCTION_EX), which numba builds and unpacks every step.
             k_m, k_raw, k_z, k_o = (k if m_on else 0), (k if raw_on else 0), (k if z_on else 0), (
                 k if o_on else 0)  # fmt: skip
-            em_row, er_row, z_row, o_row = err_m[e, k_m], err_raw[e, k_raw], z[e, k_z], override[
-                e, k_o]  # fmt: skip
-            _one_step(e, t, fs, ist, mem, circles[e], n_circ[e], boxes[e], n_box[e],
-                      waypoints[e], n_wp[e], em_row, er_row, z_row, o_row, flags, unif[e, k],
-                      rays, sens, lut, ilut, p, q, buf, cand_c, cand_b, counts, hints)  # fmt: skip
+            em_row, er_row, z_row, o_row = em_all[k_m], er_all[k_raw], z_all[k_z], o_all[k_o]
+            _one_step(e, t, fs, ist, mem, circ, n_circ[e], box, n_box[e], wps, n_wp[e], em_row,
+                      er_row, z_row, o_row, flags, unif[e, k], rays, sens, lut, ilut, p, q, buf,
+                      cand_c, cand_b, counts, hints)  # fmt: skip
             slot = rec_slot[e]
             if slot >= 0:
                 rec_xy[slot, k, 0] = fs[e, X]
