@@ -28,12 +28,13 @@ CALIBRATED_SWEEP_CONSTANT = 0.967
 Eq. 3, 5 and 6, ``D = 1 - c mu_O R (R + b_Y Pr(miss))`` (docs/model.md E2). Fitted to safetykit's
 simulator (source digest :data:`CALIBRATION_SIMULATOR_DIGEST`) over the paper's whole experiment
 grid by the full run of ``safetykit reproduce`` (docs/paper-validation.md). One constant is an
-average there (chi^2/dof about 200; Exp. I alone gives 0.84, Exp. II 0.87, Exp. III 7.1) and it
+average there (chi^2/dof about 200; Exp. I alone gives 0.84, Exp. II 0.87, Exp. III 7.1), so
+the study reports the one-constant family as rejected; the variant stays for comparison. It
 moves with the simulator (earlier simulator versions gave 0.615, 1.07 and 1.45): re-fit it when
 the simulator changes."""
 CALIBRATED_SWEEP_CONSTANT_SE = 0.28
 """Standard error of :data:`CALIBRATED_SWEEP_CONSTANT` (inflated by sqrt(chi^2/dof)) [-]."""
-CALIBRATION_SIMULATOR_DIGEST = "fcf6a6687e02"
+CALIBRATION_SIMULATOR_DIGEST = "ecb0960689c9"
 """:func:`safetykit.paper.run.simulator_digest` of the simulator that
 :data:`CALIBRATED_SWEEP_CONSTANT` was fitted on; a test fails when today's simulator differs."""
 ALL_VARIANTS = (*VARIANTS, "calibrated", "persistent")

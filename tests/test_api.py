@@ -143,11 +143,29 @@ def test_load_spec_refuses_what_is_not_a_spec():
 
 # ----------------------------------------------------------------------------- assess
 def test_keyword_api_equals_the_options_path(full):
-    via_options = run(load_spec("khepera3"), Options(**SMALL))
-    assert without_run(full) == without_run(via_options)
     assert full.run.command == (
         "safetykit.assess('robots/khepera3.yaml', seed=1, episodes=30, quick=True, workers=1)"
     )
+    # The same keywords and the same Options give the same results file (the sensitivity
+    # stage left out: it reads the same options, and doubles the run).
+    by_keywords = safetykit.assess("khepera3", **SMALL, sensitivity=False)
+    via_options = run(load_spec("khepera3"), Options(**SMALL, sensitivity=False))
+    assert without_run(by_keywords) == without_run(via_options)
+    assert by_keywords.run.command == (
+        "safetykit.assess('robots/khepera3.yaml', seed=1, episodes=30, sensitivity=False, "
+        "quick=True, workers=1)"
+    )
+
+
+def test_assessed_margins_carry_the_simulator_brackets(full):
+    # CONTRACTS: margins.simulation[sensor] = {"sigma_max_m": [lo, hi], "bias_max_m": [lo, hi]}
+    # from the dose-response; lo passes, hi fails, so lo < hi where both ends were found.
+    simulated = full.to_dict()["margins"]["simulation"]
+    assert set(simulated) == set(full.spec.sensor_names)
+    for entry in simulated.values():
+        for key in ("sigma_max_m", "bias_max_m"):
+            lo, hi = entry[key]
+            assert lo is None or hi is None or lo < hi
 
 
 def test_assess_takes_a_name_a_path_or_a_dict(model_only):

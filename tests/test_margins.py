@@ -175,8 +175,10 @@ def test_khepera_bias_margin_at_zero_sigma_is_the_step():
 def test_json_shape_follows_the_contract():
     data = margins(load_spec(spec_dict())).to_dict()
     assert set(data) >= {"model", "simulation", "fused"}
+    # The model's search alone: the simulator's brackets come from the paired stage's
+    # dose-response (pipeline), and the notes say so.
     assert data["simulation"] == {}
-    assert any("planned" in note for note in data["notes"])
+    assert any("dose-response" in note for note in data["notes"])
     for entry in data["model"].values():
         assert {"sigma_max_m", "bias_max_m", "limiting_criterion"} <= set(entry)
     assert "sigma_max_m" in data["fused"]

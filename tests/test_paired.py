@@ -358,3 +358,25 @@ def test_an_unconverged_ranked_output_makes_the_ranking_provisional():
     # Collisions count only when informative: then their halving check counts too.
     assert _synthetic({"collisions": False}, False).converged
     assert not _synthetic({"collisions": False}, True).converged
+
+
+def test_two_seeds_give_the_same_khepera_safety_top_set_within_cis():
+    # Issue 12: the safety headline must not be an artefact of one seed. Two independent
+    # seeds (other Sobol scrambling, other worlds) at the quick budget: a sensor one seed
+    # calls critical (share CI above CRITICAL_SHARE) is never excluded by the other seed's
+    # CI, and the two share estimates of every sensor overlap within their CIs.
+    from safetykit.sensitivity.ranking import CRITICAL_SHARE
+
+    spec = load_spec("khepera3")
+    a, b = (
+        paired.paired_sensitivity(spec, seed=s, quick=True, dose=False, workers=2).sensor_shares(
+            "safety"
+        )
+        for s in (1, 2)
+    )
+    for first, second in ((a, b), (b, a)):
+        critical = {s for s, (_, lo, _) in first.items() if lo >= CRITICAL_SHARE}
+        assert critical, "the quick budget still resolves a critical sensor"
+        assert all(second[s][2] >= CRITICAL_SHARE for s in critical)
+    for sensor in a:
+        assert a[sensor][1] <= b[sensor][2] and b[sensor][1] <= a[sensor][2], sensor
