@@ -253,3 +253,20 @@ def test_injected_fault_processes_read_their_own_sections(noisy):
     v = u.copy()
     v[:, lo:hi] = -v[:, lo:hi]
     assert not np.array_equal(faulty(v), a)
+
+
+def test_an_unconverged_run_reports_no_estimate_and_no_bound(tiny_rare):
+    # docs/rare-events.md: a run that stops above the failure threshold has no estimate; the
+    # bound its last level implies is not reported (stalled chains can make it false).
+    stalled = dataclasses.replace(
+        tiny_rare, result=dataclasses.replace(tiny_rare.result, converged=False)
+    )
+    data = stalled.to_dict()
+    assert set(RARE_EVENT_KEYS) <= set(data)
+    assert data["p_collision_per_episode"] is None and data["ci95"] is None
+    assert data["collisions_per_km"] is None and data["collisions_per_km_ci95"] is None
+    assert data["converged"] is False and "not converged" in data["note"]
+    done = dataclasses.replace(
+        tiny_rare, result=dataclasses.replace(tiny_rare.result, converged=True)
+    )
+    assert done.to_dict()["ci95"] == list(tiny_rare.result.ci95) and done.to_dict()["note"] == ""

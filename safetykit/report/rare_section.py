@@ -37,14 +37,14 @@ def rare_event(a: Any) -> dict[str, Any] | None:
         return None
     rows = []
     for r in results:
-        low, high = r.ci95
-        klow, khigh = r.collisions_per_km_ci95
+        low, high = r.ci95 if r.converged else (None, None)
+        klow, khigh = r.collisions_per_km_ci95 if r.converged else (None, None)
         rows.append({
             "mission": str(r.mission + 1),
-            "p": fmt(r.p_collision_per_episode, 3),
+            "p": fmt(r.p_collision_per_episode if r.converged else None, 3),
             "ci": f"[{fmt(low, 3)}, {fmt(high, 3)}]",
             "cov": fmt(r.cov, 2),
-            "per_km": fmt(r.collisions_per_km, 3),
+            "per_km": fmt(r.collisions_per_km if r.converged else None, 3),
             "per_km_ci": f"[{fmt(klow, 3)}, {fmt(khigh, 3)}]",
             "episodes": f"{r.result.evaluations + r.rerun_evaluations:,}",
             "levels": str(len(r.result.levels)),

@@ -143,6 +143,11 @@ class RareEventResult:
 
 
 #: Keys of one mission's entry in the results file's ``rare_event`` list (CONTRACTS).
+NOT_CONVERGED_NOTE = (
+    "not converged: the last level's clearance threshold is still above 0, so there is no "
+    "estimate; the bound that level implies is not reported (stalled chains can make it false); "
+    "judge on the crude rows, or rerun with more samples per level"
+)
 RARE_EVENT_KEYS = ("mission", "p_collision_per_episode", "collisions_per_km", "cov", "ci95",
                    "evaluations", "levels", "method")  # fmt: skip
 
@@ -201,6 +206,19 @@ class MissionRareEvent:
         return (self.collisions_given_collision or 0.0) / (self.length_m / 1000.0)
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON block. An unconverged run (the last level's threshold still above 0) has
+        no estimate: its probability, rate and intervals are null and ``note`` says why. The
+        bound its last level implies is not reported: where chains stall on a plateau of near
+        misses, that level's own estimate is biased low and the bound can be false
+        (docs/rare-events.md; measured once in five seeds at p ~ 6e-6)."""
+        r = self.result
+        if not r.converged:
+            return {**self._dict(), "p_collision_per_episode": None, "collisions_per_km": None,
+                    "cov": None, "ci95": None, "collisions_per_km_ci95": None,
+                    "note": NOT_CONVERGED_NOTE}  # fmt: skip
+        return self._dict()
+
+    def _dict(self) -> dict[str, Any]:
         r = self.result
         return {
             "mission": self.mission,
@@ -224,4 +242,5 @@ class MissionRareEvent:
             "p0": r.p0,
             "seed": self.seed,
             "wall_s": self.wall_s,
+            "note": "",
         }
