@@ -407,7 +407,19 @@ def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstima
         stages.append(sweep_stage(spec, options.quick, workers))
         # The diagnosis: the same episodes again with perfect sensing (paired worlds).
         stages.append(simulator_stage(spec, "perfect sensing", episodes, missions, workers))
+        if options.rare_event or any(c.method == "rare_event" for c in spec.acceptance):
+            stages.append(rare_event_stage(spec, missions, workers))
     return combine(stages, workers)
+
+
+def rare_event_stage(spec: RobotSpec, missions: tuple[int, ...], workers: int) -> StageWork:
+    """The most subset simulation can run per mission (docs/rare-events.md): N samples at
+    level 0, N (1 - p0) new ones at each later level up to MAX_LEVELS, and the failure
+    samples (at most p0 N) run again to count their collisions."""
+    from safetykit.rare.simulator import MAX_LEVELS, N_PER_LEVEL, P0
+
+    most = N_PER_LEVEL * (1 + (MAX_LEVELS - 1) * (1 - P0) + P0)
+    return simulator_stage(spec, "rare event", math.ceil(most), missions, workers)
 
 
 def estimate_sensitivity(spec: RobotSpec, *, workers: int | None = None, **kwargs) -> WorkEstimate:

@@ -254,3 +254,12 @@ def test_summary_states_both_ends(small):
     text = found.summary()
     assert f"{found.typical_steps:.3g} to {found.robot_steps:.3g} robot-steps" in text
     assert found.wall_s_typical <= found.wall_s
+
+
+def test_a_rare_event_run_is_counted_before_it_starts(khepera):
+    # At most N + (L - 1)(1 - p0) N + p0 N episodes per mission (rare/simulator.py: N = 1000,
+    # p0 = 0.1, L = 10 levels): 9,200 on each of the three missions; none without the option.
+    plain = estimate_work(khepera, Options())
+    assert "rare event" not in [s.name for s in plain.stages]
+    found = stage(estimate_work(khepera, Options(rare_event=True)), "rare event")
+    assert found.episodes == 9200 * len(khepera.missions)
