@@ -39,10 +39,9 @@ from safetykit.results.paired import (
     PairedFactor,
 )
 from safetykit.sensitivity.faults import mission_subset
-from safetykit.sim.batch import ChunkOutput, ChunkTask
-from safetykit.sim.campaign import CAMPAIGN_CHUNK
-from safetykit.sim.engine import CHUNK_EPISODES, _summarise, _warm_up, default_engine
-from safetykit.sim.parallel import cluster_workers, resolve_workers, run_tasks
+from safetykit.sim.batch import ChunkOutput
+from safetykit.sim.campaign import run_variant_chunks
+from safetykit.sim.engine import _summarise
 from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.spec import RobotSpec
 
@@ -169,20 +168,13 @@ def run_variants(
     Keyed as :func:`safetykit.sim.simulate` keys them, so variant ``k`` is what
     ``simulate(spec, params=variants[k], seed=seed, episodes=episodes)`` runs; chunked as
     :func:`safetykit.sim.campaign.simulate_variants` does, through the one executor
-    (:func:`safetykit.sim.parallel.run_tasks`; ``scheduler``: a Dask cluster). Returns the
-    per-variant episodes and the worker count used.
+    (:func:`safetykit.sim.campaign.run_variant_chunks`; ``scheduler``: a Dask cluster).
+    Returns the per-variant episodes and the worker count used.
     """
-    engine = engine or default_engine()
-    if engine == "numba":
-        _warm_up(engine)
-    size = min(CAMPAIGN_CHUNK, CHUNK_EPISODES[engine])
-    splits = np.array_split(np.arange(episodes), max(1, -(-episodes // size)))
-    tasks = [ChunkTask(p, mission, seed, idx, None, engine) for p in variants for idx in splits]
-    count = cluster_workers(scheduler) if scheduler else resolve_workers(workers)
-    outputs = run_tasks(tasks, count, scheduler, progress)
-    per = len(splits)
-    found = [Episodes.of(p, outputs[k * per : (k + 1) * per]) for k, p in enumerate(variants)]
-    return found, count
+    chunks, count = run_variant_chunks(variants, seed=seed, episodes=episodes, mission=mission,
+                                       workers=workers, scheduler=scheduler, engine=engine,
+                                       progress=progress)  # fmt: skip
+    return [Episodes.of(p, c) for p, c in zip(variants, chunks, strict=True)], count
 
 
 @dataclass(frozen=True)

@@ -17,14 +17,47 @@ import numpy as np
 
 from safetykit.errors import DomainError
 from safetykit.results import MissionSimulation
-from safetykit.sim.batch import ChunkTask
+from safetykit.sim.batch import ChunkOutput, ChunkTask
 from safetykit.sim.engine import CHUNK_EPISODES, _summarise, _warm_up, default_engine
-from safetykit.sim.parallel import resolve_workers, run_tasks
+from safetykit.sim.parallel import cluster_workers, resolve_workers, run_tasks
 from safetykit.sim.params import SimParams
 
 #: Episodes per chunk of a campaign: smaller than a plain run's, so that a variant of a
 #: few hundred episodes still spreads over the cores.
 CAMPAIGN_CHUNK = 64
+
+
+def run_variant_chunks(
+    variants: Sequence[SimParams],
+    *,
+    seed: int,
+    episodes: int,
+    mission: int = 0,
+    workers: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    engine: str | None = None,
+    scheduler: str | None = None,
+) -> tuple[list[list[ChunkOutput]], int]:
+    """Every variant's episodes ``0 .. episodes - 1`` of ``mission`` as one parallel batch:
+    per variant its chunks' raw outputs (in episode order), and the worker count used.
+
+    The one executor of every campaign: local processes (``workers``) or the Dask cluster
+    at ``scheduler``, the same chunks either way, so the same results for the same seed.
+    """
+    engine = engine or default_engine()
+    if engine not in CHUNK_EPISODES:
+        raise DomainError(f"unknown simulation engine {engine!r}; use 'numba' or 'numpy'")
+    if episodes < 1:
+        raise DomainError(f"episodes must be at least 1, got {episodes}")
+    if engine == "numba":
+        _warm_up(engine)
+    size = min(CAMPAIGN_CHUNK, CHUNK_EPISODES[engine])
+    splits = np.array_split(np.arange(episodes), max(1, -(-episodes // size)))
+    tasks = [ChunkTask(p, mission, seed, idx, None, engine) for p in variants for idx in splits]
+    count = cluster_workers(scheduler) if scheduler else resolve_workers(workers)
+    outputs = run_tasks(tasks, count, scheduler, progress)
+    per = len(splits)
+    return [outputs[k * per : (k + 1) * per] for k in range(len(variants))], count
 
 
 def simulate_variants(
@@ -56,19 +89,7 @@ def simulate_variants(
     list of MissionSimulation
         In the order of ``variants``.
     """
-    engine = engine or default_engine()
-    if engine not in CHUNK_EPISODES:
-        raise DomainError(f"unknown simulation engine {engine!r}; use 'numba' or 'numpy'")
-    if episodes < 1:
-        raise DomainError(f"episodes must be at least 1, got {episodes}")
-    if engine == "numba":
-        _warm_up(engine)
-    size = min(CAMPAIGN_CHUNK, CHUNK_EPISODES[engine])
-    splits = np.array_split(np.arange(episodes), max(1, -(-episodes // size)))
-    tasks = [ChunkTask(p, mission, seed, idx, None, engine) for p in variants for idx in splits]
-    outputs = run_tasks(tasks, resolve_workers(workers), scheduler, progress)
-    per = len(splits)
-    return [
-        _summarise(p, mission, outputs[k * per : (k + 1) * per], seed)
-        for k, p in enumerate(variants)
-    ]
+    chunks, _ = run_variant_chunks(variants, seed=seed, episodes=episodes, mission=mission,
+                                   workers=workers, progress=progress, engine=engine,
+                                   scheduler=scheduler)  # fmt: skip
+    return [_summarise(p, mission, c, seed) for p, c in zip(variants, chunks, strict=True)]
