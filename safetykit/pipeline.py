@@ -208,7 +208,7 @@ def run(
         progress=progress,
     )
     margins = timed("margins", model_margins, spec, variant, fused)
-    paired = None if sensitivity is None else getattr(sensitivity, "paired", None)
+    paired = None if sensitivity is None else sensitivity.paired
     if paired is not None and paired.dose is not None:
         margins = replace(margins, simulation=paired.dose.simulation_margins())
     rare_event = None

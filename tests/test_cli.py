@@ -339,6 +339,16 @@ def test_scheduler_values_that_are_no_address_are_usage_errors(tmp_path, capsys,
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize(
+    "command", [["reproduce", "--quick"], ["sensitivity", "khepera3", "--target", "sim"]]
+)
+def test_every_campaign_command_checks_its_scheduler_before_any_work(tmp_path, capsys, command):
+    # docs/cli.md: the same --scheduler check as assess, one error line, exit 2, no folder.
+    code, _, err = run(capsys, *command, "--scheduler", "nonsense", "--out", str(tmp_path / "o"))
+    assert code == 2 and "is not a Dask scheduler address" in one_error(err)
+    assert not (tmp_path / "o").exists()
+
+
 def test_a_scheduler_nothing_answers_on_is_exit_2_after_the_connect_timeout(tmp_path, capsys):
     from safetykit.sim.parallel import CONNECT_TIMEOUT_S
 

@@ -214,8 +214,8 @@ def test_json_has_the_contract_keys_for_every_group():
     assert data["safety"][0]["score"] == data["safety"][0]["simulation"]["share"]
     info = found.info()
     assert info["converged"] is True and set(info["groups"]) == set(GROUPS)
-    # Iterating a Rankings gives the headline: the safety ranking.
-    assert [e.sensor for e in found] == [e["sensor"] for e in data["safety"]]
+    # The headline is the safety ranking.
+    assert [e.sensor for e in found.headline] == [e["sensor"] for e in data["safety"]]
 
 
 # ----------------------------------------------------------------------------- compare

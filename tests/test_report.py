@@ -461,7 +461,7 @@ def test_simulated_report_shows_every_section(simulated):
     for i, (row, mission) in enumerate(zip(ctx["simulation"]["rows"], sim.missions, strict=True)):
         assert row["mission"] == f"{i} ({mission.length_m:g} m)"
         assert f"{row['mission']} {row['success']} {mission.timeouts} {row['time']}" in lines
-    for entry in simulated.ranking:
+    for entry in simulated.ranking.headline:
         assert f"{entry.rank} {entry.sensor}" in lines
     for r in ctx["summary"]["criteria"]:
         row = f"{r['metric']} {r['source']} {r['mission']} {r['limit']} {r['value']} {r['bound']}"

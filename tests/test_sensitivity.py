@@ -174,18 +174,19 @@ def test_a_single_weighted_sensor_takes_all_the_variance(khepera):
         assert st[4] > 0.95 and np.all(np.abs(np.delete(st, 4)) < 0.01), output
         lam = result.global_model.outputs[output].indices[sk_factors.LAMBDA].ST
         assert abs(lam) < 0.01
-    assert result.ranking[0].sensor == "ds4" and result.ranking[0].critical
+    assert result.ranking.headline[0].sensor == "ds4" and result.ranking.headline[0].critical
 
 
 def test_khepera_ranks_ds3_and_ds4_first(khepera_result):
     # Paper Exp. III (Fig. 7c): the front sensors ds3 and ds4 matter most, w = 0.233, 0.216.
-    top = [e.sensor for e in khepera_result.ranking[:2]]
-    assert set(top) == {"ds3", "ds4"} and all(e.critical for e in khepera_result.ranking[:2])
-    assert khepera_result.ranking[0].rank == 1
-    assert [e.sensor for e in khepera_result.ranking[-2:]] in (["ds7", "ds0"], ["ds0", "ds7"])
+    ranked = khepera_result.ranking.headline
+    top = [e.sensor for e in ranked[:2]]
+    assert set(top) == {"ds3", "ds4"} and all(e.critical for e in ranked[:2])
+    assert ranked[0].rank == 1
+    assert [e.sensor for e in ranked[-2:]] in (["ds7", "ds0"], ["ds0", "ds7"])
     entries = khepera_result.to_dict()
     assert entries["outputs"]["expected_collisions"]["ds3"]["ST"] > 0.1
-    for entry in khepera_result.ranking:  # docs/results.md, ``ranking``
+    for entry in khepera_result.ranking.headline:  # docs/results.md, ``ranking``
         keys = {"sensor", "rank", "score", "ci95", "critical", "model", "simulation", "agree"}
         assert keys <= set(entry.to_dict()) and entry.basis == "model"
 
@@ -195,8 +196,8 @@ def test_ranking_follows_the_weights(khepera):
     # sensitive": swap the weights of ds0 (0.016) and ds3 (0.233).
     swapped = khepera.with_values({"sensors[0].weight": 0.233, "sensors[3].weight": 0.016})
     result = sensitivity.analyse(swapped, seed=6, with_simulation=False, samples=512)
-    assert result.ranking[0].sensor == "ds0"
-    assert result.ranking[-1].sensor in ("ds3", "ds7")
+    assert result.ranking.headline[0].sensor == "ds0"
+    assert result.ranking.headline[-1].sensor in ("ds3", "ds7")
 
 
 def test_morris_ordering_agrees_with_sobol(khepera_result):
@@ -390,8 +391,9 @@ def test_every_builtin_robot_gets_a_ranking(robot):
     # ARCHITECTURE.md convention 11: every shipped robots/*.yaml in a parametrised test.
     spec = load_spec(robot)
     result = sensitivity.analyse(spec, seed=1, with_simulation=False, samples=128)
-    assert [e.sensor for e in result.ranking] != [] and result.ranking[0].rank == 1
-    assert sorted(e.sensor for e in result.ranking) == sorted(spec.sensor_names)
+    ranked = result.ranking.headline
+    assert [e.sensor for e in ranked] != [] and ranked[0].rank == 1
+    assert sorted(e.sensor for e in ranked) == sorted(spec.sensor_names)
     notes: list[str] = []
     json.dumps(to_jsonable(result.to_dict(), "", notes), allow_nan=False)
     assert notes == []

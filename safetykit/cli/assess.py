@@ -33,9 +33,7 @@ def assess(
     variant: Annotated[
         ui.Variant | None, typer.Option(help="Model variant (default: the spec's).")
     ] = None,
-    workers: Annotated[
-        int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")
-    ] = None,
+    workers: ui.WorkersOpt = None,
     scheduler: ui.SchedulerOpt = None,
     max_robot_steps: ui.MaxStepsOpt = None,
     rare_event: Annotated[

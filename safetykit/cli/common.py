@@ -49,6 +49,9 @@ MaxStepsOpt = Annotated[
 SchedulerOpt = Annotated[
     str | None, typer.Option(help="Address of a Dask scheduler to run the simulator on.")
 ]
+WorkersOpt = Annotated[
+    int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")
+]
 
 _SINGLE_LINE = str.maketrans({"\t": "\\t", "\n": "\\n"})
 

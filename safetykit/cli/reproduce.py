@@ -21,9 +21,7 @@ def reproduce(
     episodes: Annotated[
         int | None, typer.Option(help="Episodes per point (default 1000; 100 with --quick).")
     ] = None,
-    workers: Annotated[
-        int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")
-    ] = None,
+    workers: ui.WorkersOpt = None,
     scheduler: ui.SchedulerOpt = None,
 ) -> None:
     """Reproduce the paper's experiments (Sec. IV): model against simulator, claim by claim.

@@ -27,9 +27,7 @@ def sensitivity(
         Path | None,
         typer.Option(help="Also write <stem>.sensitivity.json into this folder."),
     ] = None,
-    workers: Annotated[
-        int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")
-    ] = None,
+    workers: ui.WorkersOpt = None,
     scheduler: ui.SchedulerOpt = None,
     max_robot_steps: ui.MaxStepsOpt = None,
 ) -> None:

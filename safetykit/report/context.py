@@ -214,7 +214,7 @@ def diagnosis_part(a: Any) -> dict[str, Any] | None:
 # ----------------------------------------------------------------------------- system, domain
 def _system(a: Any) -> dict[str, Any]:
     spec = a.spec
-    ranks = {r.sensor: r.rank for r in a.ranking} if a.ranking is not None else {}
+    ranks = {r.sensor: r.rank for r in a.ranking.headline} if a.ranking is not None else {}
     body = spec.body
     return {
         "body": [

@@ -80,7 +80,8 @@ def _criticality_colours(ranking):
     """Sensor name -> colour by ranking score (blue low, red high), and the scale's pieces."""
     from matplotlib import colors
 
-    scores = {r.sensor: float(r.score) for r in ranking} if ranking else {}
+    entries = () if ranking is None else ranking.headline
+    scores = {r.sensor: float(r.score) for r in entries}
     top = max(scores.values(), default=0.0)
     norm = colors.Normalize(0.0, top if top > 0 else 1.0)
     cmap = colors.LinearSegmentedColormap.from_list("crit", ["#4c78a8", "#f2a541", "#c62828"])

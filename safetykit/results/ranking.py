@@ -10,7 +10,7 @@ averaged. :func:`safetykit.sensitivity.ranking.build_rankings` makes these objec
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -197,15 +197,6 @@ class Rankings:
     @property
     def provisional(self) -> bool:
         return not self.converged
-
-    def __iter__(self) -> Iterator[RankedSensor]:
-        return iter(self.headline)
-
-    def __len__(self) -> int:
-        return len(self.headline)
-
-    def __getitem__(self, index: int) -> RankedSensor:
-        return self.headline[index]
 
     def to_dict(self) -> dict[str, Any]:
         """``ranking`` of the results file: ``{group: [entry, ...]}``."""
