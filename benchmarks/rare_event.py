@@ -99,7 +99,8 @@ def simulator_checks(args) -> None:
     for name in cases if args.case == "both" else (args.case,):
         sigma, tc, count = cases[name]
         spec = khepera_variant(sigma, tc, args.obstacles or count)
-        sub = collision_rate(spec, seed=args.seed, n_per_level=args.n, workers=args.workers)
+        sub = collision_rate(spec, seed=args.seed, n_per_level=args.n, workers=args.workers,
+                             thin=args.thin, p0=args.p0)  # fmt: skip
         r = sub.result
         evaluations = r.evaluations + sub.rerun_evaluations
         print(f"{name:<9} {'subset':<7} {r.probability:11.3e} {r.cov:6.3f} [{r.ci95[0]:9.3e}, "
@@ -108,7 +109,11 @@ def simulator_checks(args) -> None:
         for rec in r.levels:
             print(f"{'':<9} level {rec.level}: threshold {rec.threshold:.4f} m, P_j "
                   f"{rec.conditional_probability:.3f}, P {rec.probability:.3e}, gamma "
-                  f"{rec.gamma:.2f}, acceptance {rec.acceptance_rate or 0:.2f}")  # fmt: skip
+                  f"{rec.gamma:.2f}, acceptance {rec.acceptance_rate or 0:.2f}, moved "
+                  f"{rec.moved or 0:.2f}, distinct {rec.distinct:.2f}, ancestors "
+                  f"{rec.ancestors}, blocks {rec.block_acceptance}")  # fmt: skip
+        print(f"{'':<9} converged {r.converged} {r.reason}; CoV levels {r.cov_levels:.3f}, "
+              f"ancestral {r.cov_ancestral:.3f}")  # fmt: skip
         if name == "moderate" and args.crude:
             crude, wall = timed(lambda: simulate(spec, seed=args.seed, episodes=args.crude,  # noqa: B023
                                                  missions=(0,), workers=args.workers,
@@ -135,6 +140,8 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=1000, help="subset samples per level")
     parser.add_argument("--workers", type=int, default=None, help="simulator processes")
     parser.add_argument("--case", choices=("both", "moderate", "small"), default="both")
+    parser.add_argument("--p0", type=float, default=0.1, help="level probability")
+    parser.add_argument("--thin", type=int, default=1, help="chain moves per kept state")
     parser.add_argument("--obstacles", type=int, default=None, help="override the count")
     args = parser.parse_args()
     if args.simulator:

@@ -20,7 +20,13 @@ import pytest
 from scipy.stats import binomtest, norm
 
 from safetykit.errors import DomainError, OptionError
-from safetykit.rare import chain_gamma, crude_monte_carlo, lognormal_ci, subset_simulation
+from safetykit.rare import (
+    ancestral_cov,
+    chain_gamma,
+    crude_monte_carlo,
+    lognormal_ci,
+    subset_simulation,
+)
 from safetykit.results.rare import LevelRecord, RareEventResult
 
 DIM = 100
@@ -56,15 +62,21 @@ def test_beta4_ci_coverage_over_seeds(beta4_runs):
 
 
 def test_beta4_reported_cov_matches_the_spread_over_seeds(beta4_runs):
-    """The gamma-corrected CoV is honest: mean reported CoV within [0.5, 2] x the empirical.
+    """The reported CoV is honest: its mean within [0.6, 1.6] x the spread of 20 seeds.
 
-    Twenty estimates give the empirical CoV to about +-20 %; without the chain-correlation
-    factor the reported CoV would be about 1.6 times too small (gamma ~ 1.8 per level).
+    Twenty estimates give the empirical CoV to a relative sd of about 1 / sqrt(2 * 19) =
+    0.16 (more for the skewed estimates: about 0.2), so [0.6, 1.6] is a band of 2.5 to 3
+    of its sds for a CoV that is right on average (40 seeds: 0.222 reported, 0.229
+    empirical). Both estimates it takes the larger of are honest here: the levels' (chain
+    correlation included; without gamma about 1.6 times too small) and the genealogy's.
     """
     estimates = np.array([r.probability for r in beta4_runs])
     empirical = estimates.std(ddof=1) / estimates.mean()
     reported = np.mean([r.cov for r in beta4_runs])
-    assert 0.5 <= reported / empirical <= 2.0, (reported, empirical)
+    assert 0.6 <= reported / empirical <= 1.6, (reported, empirical)
+    for part in ("cov_levels", "cov_ancestral"):
+        assert 0.6 <= np.mean([getattr(r, part) for r in beta4_runs]) / empirical <= 1.6
+    assert all(r.cov == max(r.cov_levels, r.cov_ancestral) for r in beta4_runs)
     assert abs(estimates.mean() / norm.cdf(-4.0) - 1.0) < 0.15  # mean within ~3 s.e.
 
 
@@ -160,19 +172,100 @@ def test_a_plateau_below_zero_changes_nothing():
     assert clamped == subset_simulation(g, DIM, np.random.default_rng(3), n_per_level=500)
 
 
-def test_a_plateau_above_zero_stops_with_an_upper_bound_only():
-    """g never below 0.5 on a plateau: the thresholds stall, the run says so, bound >= truth."""
+def test_a_plateau_above_zero_stops_without_a_bound():
+    """g never below 0.5 on a plateau: the level stalls, the run says why, and no bound."""
     g = linear(3.0)
     result = subset_simulation(lambda u: np.maximum(g(u), 0.5), DIM, np.random.default_rng(0),
                                n_per_level=500)  # fmt: skip
     assert not result.converged and result.probability == 0.0 and math.isinf(result.cov)
-    assert result.ci95[0] == 0.0 and result.ci95[1] >= norm.cdf(-2.5)
+    assert "distinct" in result.reason or "did not decrease" in result.reason, result.reason
+    assert result.ci95 == (0.0, 1.0)
 
 
-def test_max_levels_reached_gives_a_conservative_bound():
+class FirstPopulationOnly:
+    """``g = beta - a.u`` on the level-0 points, 10 anywhere else: a failure region of measure
+    zero, so no Markov chain can ever leave its seed (deterministic in ``u``: a lookup)."""
+
+    def __init__(self, beta: float) -> None:
+        self.beta, self.known = beta, None
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        if self.known is None:
+            self.known = {row.tobytes() for row in u}
+            return self.beta - u @ DIRECTION
+        return np.where([row.tobytes() in self.known for row in u], -1.0, 10.0)
+
+
+def test_chains_that_cannot_move_are_reported_not_converged():
+    """Every proposal leaves {g <= b}: the level's states are copies of its seeds."""
+    result = subset_simulation(FirstPopulationOnly(3.0), DIM, np.random.default_rng(0),
+                               n_per_level=500)  # fmt: skip
+    assert not result.converged and result.reason == "no chain moved at level 1"
+    assert result.levels[-1].moved == 0.0 and result.levels[-1].acceptance_rate == 0.0
+    assert result.ci95 == (0.0, 1.0) and len(result.levels) == 2
+
+
+def test_chains_that_barely_move_are_reported_not_converged():
+    """g = frac(1e6 u_0) - 1e-4, P(g <= 0) ~ 1e-4: every move lands uniformly in [0, 1),
+    so a level at threshold b accepts a fraction ~b of its moves and its states are mostly
+    copies (~19 % distinct at level 1, ~11 % at level 2): the distinct-state check stops it.
+    Without that check, the genealogy check does: by level 2 the few states below its
+    threshold come from a handful of the 50 level-0 seeds (expected ~4, minimum 10)."""
+
+    def rough(u: np.ndarray) -> np.ndarray:
+        return np.mod(1e6 * u[:, 0], 1.0) - 1e-4
+
+    result = subset_simulation(rough, DIM, np.random.default_rng(0), n_per_level=500,
+                               min_distinct=0.25)  # fmt: skip
+    assert not result.converged and "distinct" in result.reason, result.reason
+    assert len(result.levels) <= 3 and result.levels[-1].distinct < 0.25
+    assert result.ci95 == (0.0, 1.0)
+    collapsed = subset_simulation(rough, DIM, np.random.default_rng(0), n_per_level=500,
+                                  min_distinct=0.0)  # fmt: skip
+    assert not collapsed.converged and "level-0 draws" in collapsed.reason, collapsed.reason
+    assert collapsed.ci95 == (0.0, 1.0) and len(collapsed.levels) <= 4
+
+
+def test_max_levels_reached_gives_no_bound():
+    """Stopped above threshold 0: not converged, why, and no bound that could be false."""
     result = subset_simulation(linear(4.0), DIM, np.random.default_rng(0), max_levels=2)
     assert not result.converged and len(result.levels) == 2
-    assert result.ci95[0] == 0.0 and result.ci95[1] >= norm.cdf(-4.0)
+    assert result.reason.startswith("max_levels=2 reached") and result.ci95 == (0.0, 1.0)
+    assert result.levels[-1].threshold > 0.0  # the records do not show the failure event
+
+
+def test_blocks_move_in_turn_and_the_estimate_stays_right():
+    """Two blocks: step 1 moves coordinates 0-49 only, step 2 only 50-99; still Phi(-3)."""
+    calls: list[np.ndarray] = []
+
+    def g(u):
+        calls.append(u.copy())
+        return 3.0 - u @ DIRECTION
+
+    blocks = [np.arange(50), np.arange(50, 100)]
+    result = subset_simulation(g, DIM, np.random.default_rng(2), n_per_level=1000, blocks=blocks)
+    level0_tails = {row[50:].tobytes() for row in calls[0]}
+    assert all(row[50:].tobytes() in level0_tails for row in calls[1])  # block 1 untouched
+    assert not any(row[:50].tobytes() in {r[:50].tobytes() for r in calls[0]} for row in calls[1])
+    assert all(row[:50].tobytes() in {r[:50].tobytes() for r in calls[1]} | {
+        r[:50].tobytes() for r in calls[0]} for row in calls[2])  # fmt: skip
+    # Within four lognormal sds of the exact value (fails with probability ~1e-4).
+    s = math.sqrt(math.log1p(result.cov**2))
+    assert result.converged and abs(math.log(result.probability / norm.cdf(-3.0))) < 4 * s
+    with pytest.raises(OptionError, match="blocks"):
+        subset_simulation(g, DIM, np.random.default_rng(0), blocks=[np.arange(60)])
+
+
+def test_ancestral_cov_limits():
+    """Level 0 alone: the binomial CoV with N - 1; all failures from one draw: exactly 1."""
+    n, hits = 1000, np.zeros(1000, dtype=bool)
+    hits[:37] = True
+    p = 37 / n
+    assert ancestral_cov(np.arange(n), hits, 1.0, n) == pytest.approx(
+        math.sqrt((1 - p) / ((n - 1) * p))
+    )
+    assert ancestral_cov(np.full(n, 5), hits, 1e-3, n) == pytest.approx(1.0)
+    assert math.isinf(ancestral_cov(np.arange(n), np.zeros(n, dtype=bool), 1.0, n))
 
 
 def test_chain_gamma_limits():

@@ -15,6 +15,7 @@ from safetykit.rare.simulator import (
     EpisodePerformance,
     collision_rate,
     executor_map,
+    latent_blocks,
     performance,
     simulate_latent,
 )
@@ -81,6 +82,16 @@ def test_latent_episodes_are_reproducible_and_engine_independent(noisy):
     # A different point is a different episode.
     other = run_chunk(g.task(u[::-1].copy()))
     assert not np.array_equal(other.min_clearance, a.min_clearance)
+
+
+def test_sampler_blocks_split_world_from_per_step_draws(noisy):
+    # The world placement is its own block (few, very influential coordinates), the
+    # per-step draws the other; together they are every coordinate once.
+    _, g = noisy
+    world, rest = latent_blocks(g.layout)
+    assert world[0] == 0 and world[-1] + 1 == g.layout.span("control")[0] == rest[0]
+    assert len(world) == 264 + 15 + 30 + 30 and rest[-1] + 1 == g.layout.dim
+    np.testing.assert_array_equal(np.concatenate([world, rest]), np.arange(g.layout.dim))
 
 
 def test_latent_points_must_match_the_layout(noisy):
@@ -161,7 +172,8 @@ def test_tiny_subset_run_is_deterministic_for_a_seed(noisy):
 
     rng = np.random.default_rng(np.random.SeedSequence([4, 0, 2**31 - 2]))
     hooked = subset_simulation(g, g.layout.dim, rng, n_per_level=20, p0=0.1, max_levels=2,
-                               map_fn=executor_map(1), batch_size=7)  # fmt: skip
+                               blocks=latent_blocks(g.layout), map_fn=executor_map(1),
+                               batch_size=7)  # fmt: skip
     assert hooked.probability == a.p_collision_per_episode and hooked.cov == a.cov
     # Collisions per km: p * E[collisions | collision] / km.
     if a.collisions_given_collision is not None:
@@ -214,6 +226,10 @@ def test_results_file_and_frames_hold_the_rare_event_block(tiny_rare):
     from safetykit.model import model_for_spec
     from safetykit.results import Assessment, RunInfo, SpecInfo
 
+    # Two chains cannot pass the genealogy check: the block of a converged run is shown.
+    tiny_rare = dataclasses.replace(
+        tiny_rare, result=dataclasses.replace(tiny_rare.result, converged=True, reason="")
+    )
     spec = load_spec("khepera3")
     model = model_for_spec(spec, "corrected", resolve(spec))
     a = Assessment(
@@ -258,10 +274,12 @@ def test_injected_fault_processes_read_their_own_sections(noisy):
 def test_an_unconverged_run_reports_no_estimate_and_no_bound(tiny_rare):
     # docs/rare-events.md: a run that stops above the failure threshold has no estimate; the
     # bound its last level implies is not reported (stalled chains can make it false).
+    why = "no chain moved at level 1"
     stalled = dataclasses.replace(
-        tiny_rare, result=dataclasses.replace(tiny_rare.result, converged=False)
+        tiny_rare, result=dataclasses.replace(tiny_rare.result, converged=False, reason=why)
     )
     data = stalled.to_dict()
+    assert data["note"].endswith(f"({why})") and data["levels"]
     assert set(RARE_EVENT_KEYS) <= set(data)
     assert data["p_collision_per_episode"] is None and data["ci95"] is None
     assert data["collisions_per_km"] is None and data["collisions_per_km_ci95"] is None

@@ -8,6 +8,8 @@ hook. Both return a :class:`~safetykit.results.rare.RareEventResult`.
 """
 
 from safetykit.rare.crude import crude_monte_carlo
-from safetykit.rare.subset import chain_gamma, lognormal_ci, subset_simulation
+from safetykit.rare.estimates import ancestral_cov, chain_gamma, lognormal_ci
+from safetykit.rare.subset import subset_simulation
 
-__all__ = ["chain_gamma", "crude_monte_carlo", "lognormal_ci", "subset_simulation"]
+__all__ = ["ancestral_cov", "chain_gamma", "crude_monte_carlo", "lognormal_ci",
+           "subset_simulation"]  # fmt: skip

@@ -8,7 +8,7 @@ for an executor: any callable with the signature of the builtin :func:`map` (for
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -92,3 +92,15 @@ def check_options(dim: int, n: int, batch_size: int | None) -> None:
         raise OptionError(f"the sample size must be at least 1, got {n}")
     if batch_size is not None and batch_size < 1:
         raise OptionError(f"batch_size must be at least 1 or None, got {batch_size}")
+
+
+def check_blocks(blocks: Sequence[np.ndarray] | None, dim: int) -> list[np.ndarray]:
+    """The blocks as index arrays, one block of all coordinates by default; refuse blocks that
+    do not partition ``range(dim)`` (:class:`~safetykit.errors.OptionError`)."""
+    if blocks is None:
+        return [np.arange(dim)]
+    out = [np.asarray(b, dtype=np.intp).reshape(-1) for b in blocks]
+    flat = np.sort(np.concatenate(out)) if out else np.empty(0, np.intp)
+    if any(len(b) == 0 for b in out) or not np.array_equal(flat, np.arange(dim)):
+        raise OptionError(f"blocks must split the {dim} latent coordinates into non-empty parts")
+    return out

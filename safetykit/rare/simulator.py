@@ -41,6 +41,8 @@ RARE_KEY = 2**31 - 2
 N_PER_LEVEL = 1000
 P0 = 0.1
 MAX_LEVELS = 10
+#: Markov chain moves per kept state (one per block: world, then per-step draws).
+THIN = 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,6 +102,16 @@ def executor_map(workers: int, scheduler: str | None = None) -> MapFunction:
     return map_fn
 
 
+def latent_blocks(layout: LatentLayout) -> tuple[np.ndarray, ...]:
+    """The sampler's blocks: the world placement (``world.*`` sections: few coordinates, each
+    able to move an obstacle across the path) and everything drawn per duty cycle (control,
+    noise, response, faults: many coordinates, each of small effect). Moved in turn, each
+    with its own aCS scaling (docs/rare-events.md, "On the simulator")."""
+    world = [np.arange(a, a + n) for name, a, n in layout.sections if name.startswith("world.")]
+    rest = [np.arange(a, a + n) for name, a, n in layout.sections if not name.startswith("world.")]
+    return tuple(np.concatenate(part) for part in (world, rest) if part)
+
+
 def simulate_latent(
     g: EpisodePerformance, u: np.ndarray, workers: int = 1, scheduler: str | None = None,
     block: int = 64,
@@ -118,6 +130,7 @@ def collision_rate(
     n_per_level: int = N_PER_LEVEL,
     p0: float = P0,
     max_levels: int = MAX_LEVELS,
+    thin: int = THIN,
     workers: int | None = None,
     scheduler: str | None = None,
     engine: str | None = None,
@@ -133,8 +146,8 @@ def collision_rate(
     seed
         The estimator's generator is ``SeedSequence([seed, mission, RARE_KEY])``: the same
         seed gives the same estimate, whatever ``workers`` or ``scheduler``.
-    n_per_level, p0, max_levels
-        As in :func:`~safetykit.rare.subset_simulation`.
+    n_per_level, p0, max_levels, thin
+        As in :func:`~safetykit.rare.subset_simulation` (blocks: :func:`latent_blocks`).
     workers, scheduler
         The executor (as :func:`safetykit.sim.simulate`); ``workers=1`` runs in-process.
     engine
@@ -158,7 +171,8 @@ def collision_rate(
     rng = np.random.default_rng(np.random.SeedSequence([seed, mission, RARE_KEY]))
     result = subset_simulation(
         g, layout.dim, rng, n_per_level=n_per_level, p0=p0, max_levels=max_levels,
-        progress=progress, map_fn=map_fn, batch_size=batch if map_fn else None,
+        blocks=latent_blocks(layout), thin=thin, progress=progress, map_fn=map_fn,
+        batch_size=batch if map_fn else None,
     )  # fmt: skip
     given, given_sd, reruns = _collisions_given_collision(g, result.failure_samples, n_workers,
                                                           scheduler)  # fmt: skip

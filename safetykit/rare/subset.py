@@ -11,31 +11,50 @@ The Markov chains use the adaptive conditional sampling (aCS) of Papaioannou et 
 the proposal ``v = rho * u + sigma * xi`` (component-wise ``rho = sqrt(1 - sigma^2)``) is
 reversible with respect to the standard normal, so the only rejection is ``g(v) > b_j``, and
 ``sigma = min(lambda * seed spread, 1)`` with ``lambda`` steered towards an acceptance rate of
-0.44. All chains advance one step together, so the performance function is called with a
-whole population ``(chains, dim)`` per step, never one point at a time.
+0.44. The coordinates may be split into blocks (for a robot: world placement and sensor
+noise), each with its own ``lambda``, the chain moving one block per step in turn. All chains
+advance one step together, so the performance function is called with a whole population
+``(chains, dim)`` per step, never one point at a time.
+
+A level whose chains cannot move (none moved, or too few distinct states), a threshold
+that does not decrease, or ``max_levels`` end the run as not converged, with the reason.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from safetykit.errors import OptionError
-from safetykit.rare.batching import MapFunction, PerformanceFunction, check_options, evaluate
+from safetykit.rare.batching import (
+    MapFunction,
+    PerformanceFunction,
+    check_blocks,
+    check_options,
+    evaluate,
+)
+from safetykit.rare.estimates import ancestral_cov, chain_gamma, lognormal_bounds, lognormal_ci
 from safetykit.results.rare import SUBSET_SIMULATION, LevelRecord, RareEventResult
+
+__all__ = ["chain_gamma", "lognormal_bounds", "lognormal_ci", "subset_simulation"]
 
 log = logging.getLogger(__name__)
 
-#: Standard normal quantile of a two-sided 95 % interval.
-Z95 = 1.959963984540054
 #: Acceptance rate the aCS scaling is steered to (Papaioannou et al. 2015).
 TARGET_ACCEPTANCE = 0.44
+#: Fewer level-0 draws than this under a level's threshold: the genealogy has collapsed.
+MIN_ANCESTORS = 10
+#: Offset of the log-ratio adaptation of ``lambda``: a step with no acceptance divides it by
+#: (0.44 + 0.05) / 0.05 ~ 10 at the first update of a level, not by exp(0.44) ~ 1.6.
+ADAPT_EPS = 0.05
 #: Initial aCS scaling ``lambda`` at the first conditional level (Papaioannou et al. 2015).
 INITIAL_SCALE = 0.6
+#: A conditional level with fewer distinct states than this fraction of ``N`` has stalled.
+MIN_DISTINCT = 0.1
 
 #: ``progress(level, record)``, called once per finished level.
 ProgressCallback = Callable[[int, LevelRecord], None]
@@ -45,8 +64,9 @@ ProgressCallback = Callable[[int, LevelRecord], None]
 class _Population:
     """One level's samples in chain layout: row ``t * chains + c`` is step ``t`` of chain ``c``.
 
-    ``u`` is ``(N, dim)``, ``g`` is ``(N,)``; ``acceptance``, ``scale`` are ``None`` at level
-    0, ``scaling`` is the aCS ``lambda`` the next level starts from.
+    ``u`` is ``(N, dim)``, ``g`` is ``(N,)``, ``ancestors`` ``(N,)`` the level-0 draw each
+    descends from; ``acceptance``, ``scale``, ``moved`` (fraction of chains that moved) are
+    ``None`` at level 0; ``scaling`` holds each block's aCS ``lambda`` for the next level.
     """
 
     u: np.ndarray
@@ -54,74 +74,23 @@ class _Population:
     chains: int
     acceptance: float | None
     scale: float | None
-    scaling: float
-
-
-def lognormal_ci(probability: float, cov: float) -> tuple[float, float]:
-    """95 % interval for ``p`` from an estimate taken as lognormal with mean ``p``, CoV ``cov``.
-
-    ``ln p_hat ~ N(ln p - s^2 / 2, s^2)`` with ``s^2 = ln(1 + cov^2)``, inverted for ``p``:
-    ``p_hat * exp(s^2 / 2 -+ 1.96 s)``. A product of level estimates is close to lognormal,
-    and the interval stays positive and right-skewed as the estimate's distribution is.
-    """
-    s2 = math.log1p(cov * cov)
-    s = math.sqrt(s2)
-    centre = probability * math.exp(0.5 * s2)
-    return centre * math.exp(-Z95 * s), centre * math.exp(Z95 * s)
-
-
-def lognormal_bounds(probability: float, cov: float, confidence: float) -> tuple[float, float]:
-    """One-sided ``(lower, upper)`` bounds at ``confidence`` of the lognormal model of
-    :func:`lognormal_ci`: ``p_hat * exp(s^2 / 2 -+ z_c s)``, ``z_c = Phi^-1(confidence)``."""
-    from scipy.special import ndtri
-
-    s2 = math.log1p(cov * cov)
-    s, z = math.sqrt(s2), float(ndtri(confidence))
-    centre = probability * math.exp(0.5 * s2)
-    return centre * math.exp(-z * s), centre * math.exp(z * s)
-
-
-def chain_gamma(hits: np.ndarray) -> float:
-    """Au & Beck's (2001) correlation factor of the indicator along the chains.
-
-    Parameters
-    ----------
-    hits
-        ``(steps, chains)`` indicators ``g <= b`` of the level's samples, row ``t`` the
-        ``t``-th state of every chain (seeds in row 0).
-
-    Returns
-    -------
-    float
-        ``gamma = 2 sum_{k=1}^{L-1} (1 - k / L) rho(k)``, ``L = steps``, with ``rho(k)`` the
-        indicator's lag-``k`` correlation pooled over chains; ``Var(P_hat) = P (1 - P) / N *
-        (1 + gamma)``. Clipped at 0 (a negative value is sampling noise and would claim
-        better than independent sampling), and 0 when every indicator is equal.
-    """
-    steps, chains = hits.shape
-    x = hits.astype(float)
-    p = float(x.mean())
-    r0 = p * (1.0 - p)
-    if steps < 2 or r0 <= 0.0:
-        return 0.0
-    total = steps * chains
-    gamma = 0.0
-    for k in range(1, steps):
-        rk = float(np.sum(x[:-k] * x[k:])) / (total - k * chains) - p * p
-        gamma += 2.0 * (1.0 - k / steps) * rk / r0
-    return max(gamma, 0.0)
+    scaling: tuple[float, ...]
+    ancestors: np.ndarray
+    moved: float | None = None
+    evaluations: int | None = None
+    block_acceptance: tuple[float, ...] | None = None
 
 
 def conditional_sampling(
     g: PerformanceFunction,
-    seeds_u: np.ndarray,
-    seeds_g: np.ndarray,
+    seeds: _Population,
     threshold: float,
     steps: int,
     rng: np.random.Generator,
-    scaling: float,
+    blocks: Sequence[np.ndarray],
     map_fn: MapFunction | None = None,
     batch_size: int | None = None,
+    thin: int = 1,
 ) -> _Population:
     """Run one Markov chain per seed for ``steps`` states (seed included), all in lockstep.
 
@@ -129,55 +98,75 @@ def conditional_sampling(
     ----------
     g
         Batched performance function, ``(chains, dim) -> (chains,)``.
-    seeds_u, seeds_g
-        ``(chains, dim)`` seeds below ``threshold`` and their ``(chains,)`` values.
+    seeds
+        The ``chains`` seeds below ``threshold`` (``u``, ``g``, ``ancestors``) and the
+        per-block ``lambda`` to start from (``scaling``).
     threshold
         The level ``b``: a candidate is accepted iff ``g(v) <= b``.
     steps
         States per chain ``L``, seed included (``steps - 1`` calls of ``g``).
     rng
         Source of the proposals.
-    scaling
-        aCS ``lambda`` to start from; adapted after every step by
-        ``ln lambda += (acceptance - 0.44) / sqrt(step)`` (Papaioannou et al. 2015).
+    blocks
+        Index arrays that partition the coordinates; move ``m`` (from 0) changes block ``m %
+        len(blocks)`` only. Each block's ``lambda`` is adapted after each of its moves,
+        ``lambda *= ((a + 0.05) / (0.44 + 0.05)) ** (1 / sqrt(i))`` at its ``i``-th update,
+        ``a`` the move's acceptance rate (Papaioannou et al. 2015 use ``ln lambda += (a -
+        0.44) / sqrt(i)``; docs/rare-events.md says why not). Each block move leaves the
+        conditional distribution invariant, so their cycle does too.
     map_fn, batch_size
         Executor hook, see :func:`safetykit.rare.batching.evaluate`.
-
-    Returns
-    -------
-    _Population
-        ``steps * chains`` samples in chain layout, the acceptance rate, mean ``sigma``,
-        and the adapted ``lambda``.
+    thin
+        Moves per kept state (``(steps - 1) * thin`` calls of ``g``); the blocks cycle over
+        moves, so ``thin = len(blocks)`` moves every block once between kept states.
     """
-    chains, dim = seeds_u.shape
+    chains, dim = seeds.u.shape
     # Per-component spread of the seeds: a narrow direction (towards the failure domain)
     # gets proportionally smaller steps.
-    spread = seeds_u.std(axis=0, ddof=1) if chains > 1 else np.ones(dim)
+    spread = seeds.u.std(axis=0, ddof=1) if chains > 1 else np.ones(dim)
     u = np.empty((steps, chains, dim))
     values = np.empty((steps, chains))
-    u[0], values[0] = seeds_u, seeds_g
+    u[0], values[0] = seeds.u, seeds.g
+    current, current_g = seeds.u.copy(), seeds.g.copy()
+    scaling, updates, hits = list(seeds.scaling), [0] * len(blocks), [0] * len(blocks)
+    moved = np.zeros(chains, dtype=bool)
     accepted, sigmas = 0, []
-    for t in range(1, steps):
-        sigma = np.minimum(scaling * spread, 1.0)
+    for move in range((steps - 1) * thin):
+        b = move % len(blocks)
+        idx = blocks[b]
+        sigma = np.minimum(scaling[b] * spread[idx], 1.0)
         rho = np.sqrt(1.0 - sigma * sigma)
-        candidate = rho * u[t - 1] + sigma * rng.standard_normal((chains, dim))
+        candidate = current.copy()
+        candidate[:, idx] = rho * current[:, idx] + sigma * rng.standard_normal((chains, len(idx)))
         candidate_g = evaluate(g, candidate, map_fn, batch_size)
         accept = candidate_g <= threshold
-        u[t] = np.where(accept[:, None], candidate, u[t - 1])
-        values[t] = np.where(accept, candidate_g, values[t - 1])
+        current = np.where(accept[:, None], candidate, current)
+        current_g = np.where(accept, candidate_g, current_g)
+        if (move + 1) % thin == 0:
+            u[(move + 1) // thin], values[(move + 1) // thin] = current, current_g
+        moved |= accept
         accepted += int(accept.sum())
         sigmas.append(float(sigma.mean()))
-        scaling = math.exp(
-            math.log(scaling) + (float(accept.mean()) - TARGET_ACCEPTANCE) / math.sqrt(t)
+        updates[b] += 1
+        hits[b] += int(accept.sum())
+        rate = float(accept.mean())
+        scaling[b] *= ((rate + ADAPT_EPS) / (TARGET_ACCEPTANCE + ADAPT_EPS)) ** (
+            1.0 / math.sqrt(updates[b])
         )
-    moves = chains * (steps - 1)
+    moves = chains * (steps - 1) * thin
     return _Population(
         u=u.reshape(steps * chains, dim),
         g=values.reshape(-1),
         chains=chains,
         acceptance=accepted / moves if moves else None,
         scale=float(np.mean(sigmas)) if sigmas else None,
-        scaling=scaling,
+        scaling=tuple(scaling),
+        ancestors=np.tile(seeds.ancestors, steps),
+        moved=float(moved.mean()),
+        evaluations=moves,
+        block_acceptance=tuple(
+            h / (chains * max(n, 1)) for h, n in zip(hits, updates, strict=True)
+        ),
     )
 
 
@@ -215,6 +204,10 @@ def subset_simulation(
     n_per_level: int = 2000,
     p0: float = 0.1,
     max_levels: int = 10,
+    blocks: Sequence[np.ndarray] | None = None,
+    min_distinct: float = MIN_DISTINCT,
+    min_ancestors: int = MIN_ANCESTORS,
+    thin: int = 1,
     progress: ProgressCallback | None = None,
     map_fn: MapFunction | None = None,
     batch_size: int | None = None,
@@ -237,6 +230,19 @@ def subset_simulation(
         Target conditional probability of the intermediate levels.
     max_levels
         Levels at most, level 0 included (reaches about ``p0 ** max_levels``).
+    blocks
+        Index arrays partitioning ``range(dim)``, each moved on its own with its own aCS
+        scaling (:func:`conditional_sampling`); ``None`` is one block.
+    min_distinct
+        A conditional level with fewer than ``min_distinct * N`` distinct states has
+        stalled (copies of a few states its chains could not leave): not converged.
+    min_ancestors
+        A level whose samples below its threshold descend from fewer than ``min_ancestors``
+        level-0 draws has collapsed onto them: the estimate and both CoVs would rest on that
+        few independent draws (the genealogical CoV is then a floor of 1, not an estimate),
+        so the run is not converged.
+    thin
+        Markov chain moves per kept state (:func:`conditional_sampling`).
     progress
         ``progress(level, record)`` after each level (for a progress display).
     map_fn, batch_size
@@ -246,45 +252,89 @@ def subset_simulation(
     Returns
     -------
     RareEventResult
-        ``probability`` the product of the levels' conditional probabilities, ``cov`` from
-        ``cov^2 = sum_j (1 - P_j) / (N P_j) (1 + gamma_j)`` (Au & Beck 2001; level
-        estimates taken as uncorrelated), ``ci95`` lognormal from ``cov``
-        (:func:`lognormal_ci`), ``evaluations = N + (levels - 1) (1 - p0) N``.
+        ``probability`` the product of the levels' conditional probabilities; ``cov`` the
+        larger of the level-wise ``sqrt(sum_j (1 - P_j) / (N P_j) (1 + gamma_j))`` (Au &
+        Beck 2001) and the genealogical estimate (:func:`~safetykit.rare.estimates.
+        ancestral_cov`); ``ci95`` lognormal from ``cov`` (:func:`lognormal_ci`);
+        ``evaluations = N + (levels - 1) (1 - p0) N thin``. Not converged: ``reason`` says why.
     """
     check_options(dim, n_per_level, batch_size)
     if max_levels < 1:
         raise OptionError(f"max_levels must be at least 1, got {max_levels}")
+    if thin < 1:
+        raise OptionError(f"thin must be at least 1, got {thin}")
+    if not 0.0 <= min_distinct < 1.0:
+        raise OptionError(f"min_distinct must be in [0, 1), got {min_distinct}")
+    parts = check_blocks(blocks, dim)
     chains, steps = level_shape(n_per_level, p0)
     u0 = rng.standard_normal((n_per_level, dim))
     population = _Population(u0, evaluate(g, u0, map_fn, batch_size), n_per_level, None, None,
-                             INITIAL_SCALE)  # fmt: skip
+                             (INITIAL_SCALE,) * len(parts), np.arange(n_per_level))  # fmt: skip
     records: list[LevelRecord] = []
     previous = math.inf
     while True:
         level = len(records)
         threshold = quantile_threshold(population.g, chains)
-        final = threshold <= 0.0 or level == max_levels - 1 or threshold >= previous
-        records.append(_record(level, 0.0 if final else threshold, population, records))
+        reason = _stall(level, population, threshold, previous, max_levels, min_distinct,
+                        min_ancestors)  # fmt: skip
+        final = threshold <= 0.0 or bool(reason)
+        # A converged run's last level is the failure event; a stopped one keeps its own
+        # threshold, so its records do not show the failure event reached.
+        records.append(_record(level, 0.0 if final and not reason else threshold, population,
+                               records))  # fmt: skip
         if progress is not None:
             progress(level, records[-1])
         log.debug("subset simulation level %d: %s", level, records[-1])
         if final:
-            return _result(records, population, threshold, dim, p0)
+            return _result(records, population, threshold, dim, p0, reason)
         seeds = _seeds(population, threshold, chains, rng)
-        population = conditional_sampling(g, population.u[seeds], population.g[seeds],
-                                          threshold, steps, rng, population.scaling, map_fn,
-                                          batch_size)  # fmt: skip
+        population = conditional_sampling(g, seeds, threshold, steps, rng, parts, map_fn,
+                                          batch_size, thin)  # fmt: skip
         previous = threshold
+
+
+def _stall(
+    level: int, population: _Population, threshold: float, previous: float, max_levels: int,
+    min_distinct: float, min_ancestors: int,
+) -> str:  # fmt: skip
+    """Why the run must stop before the failure event (or at it), or ``""``."""
+    distinct = _distinct(population.u)
+    below = population.g <= max(threshold, 0.0)
+    ancestors = len(np.unique(population.ancestors[below]))
+    if population.moved == 0.0:
+        return f"no chain moved at level {level}"
+    if level > 0 and distinct < min_distinct:
+        return (f"only {distinct:.0%} of level {level}'s states are distinct (minimum "
+                f"{min_distinct:.0%}): its chains are stuck")  # fmt: skip
+    if level > 0 and below.any() and ancestors < min_ancestors:
+        return (f"the samples below level {level}'s threshold descend from {ancestors} "
+                f"level-0 draws (minimum {min_ancestors}): the chains could not spread from "
+                "their starts; an estimate would rest on that few independent draws")  # fmt: skip
+    if threshold <= 0.0:
+        return ""
+    if threshold >= previous:
+        return f"the threshold did not decrease at level {level}: g has a plateau"
+    if level == max_levels - 1:
+        return f"max_levels={max_levels} reached above threshold 0 (last {threshold:.4g})"
+    return ""
+
+
+def _distinct(u: np.ndarray) -> float:
+    """Fraction of distinct rows of ``u``, compared by a fixed projection (equal rows give
+    equal values; distinct ones differ almost surely)."""
+    key = u @ np.cos(np.arange(u.shape[1], dtype=float))
+    return len(np.unique(key)) / len(key)
 
 
 def _seeds(
     population: _Population, threshold: float, chains: int, rng: np.random.Generator
-) -> np.ndarray:
-    """Indices of ``chains`` samples below ``threshold`` (a random subset if ties give more)."""
+) -> _Population:
+    """``chains`` samples below ``threshold`` (a random subset if ties give more)."""
     below = np.flatnonzero(population.g <= threshold)
     if len(below) > chains:
         below = np.sort(rng.choice(below, size=chains, replace=False))
-    return below
+    return _Population(population.u[below], population.g[below], len(below), None, None,
+                       population.scaling, population.ancestors[below])  # fmt: skip
 
 
 def _record(
@@ -307,29 +357,36 @@ def _record(
         acceptance_rate=population.acceptance,
         scale=population.scale,
         samples=n,
-        evaluations=n if level == 0 else n - population.chains,
+        evaluations=n if population.evaluations is None else population.evaluations,
+        moved=population.moved,
+        distinct=_distinct(population.u),
+        ancestors=len(np.unique(population.ancestors[hits])),
+        block_acceptance=population.block_acceptance,
     )
 
 
 def _result(
-    records: list[LevelRecord], population: _Population, threshold: float, dim: int, p0: float
-) -> RareEventResult:
-    """Assemble the estimate; an unconverged run gets the interval ``(0, bound)``."""
-    probability = records[-1].probability
-    cov = math.sqrt(sum(r.cov**2 for r in records)) if probability > 0 else math.inf
-    converged = threshold <= 0.0
-    if converged:
-        ci95 = lognormal_ci(probability, cov)
-    else:
-        # F = {g <= 0} lies inside {g <= threshold} (threshold > 0): bound P(F) by that.
-        bound = _record(records[-1].level, threshold, population, records[:-1])
-        bound_cov = math.sqrt(sum(r.cov**2 for r in (*records[:-1], bound)))
-        ci95 = (0.0, lognormal_ci(bound.probability, bound_cov)[1])
-        log.warning(
-            "subset simulation stopped at level %d before the failure event (threshold "
-            "%.4g > 0): max_levels reached or g has a plateau; only the upper bound %.3g holds",
-            records[-1].level, threshold, ci95[1],
-        )  # fmt: skip
+    records: list[LevelRecord], population: _Population, threshold: float, dim: int, p0: float,
+    reason: str,
+) -> RareEventResult:  # fmt: skip
+    """Assemble the estimate; an unconverged run gets the empty statement ``(0, 1)``."""
+    prior = records[-2].probability if len(records) > 1 else 1.0
+    hits = population.g <= 0.0
+    probability = prior * float(hits.mean())
+    n0 = records[0].samples
+    # The CoVs of this probability: a stopped run's last record is at its own threshold, so
+    # its CoVs (diagnostics only) use that level's fraction below 0 instead.
+    last = records[-1] if not reason else _record(records[-1].level, 0.0, population, records[:-1])
+    levels = (*records[:-1], last)
+    levelwise = math.sqrt(sum(r.cov**2 for r in levels)) if probability > 0 else math.inf
+    ancestral = ancestral_cov(population.ancestors, hits, prior, n0)
+    cov = max(levelwise, ancestral)
+    converged = not reason
+    # Not converged: no bound. P(g <= last threshold) bounds P(F) only as far as the chains
+    # mixed, and on the simulator chains trapped in one lineage made it false (docs).
+    ci95 = lognormal_ci(probability, cov) if converged else (0.0, 1.0)
+    if reason:
+        log.warning("subset simulation not converged: %s", reason)
     return RareEventResult(
         method=SUBSET_SIMULATION,
         probability=probability,
@@ -340,7 +397,10 @@ def _result(
         levels=tuple(records),
         converged=converged,
         dim=dim,
-        samples_per_level=records[0].samples,
+        samples_per_level=n0,
         p0=p0,
-        failure_samples=population.u[population.g <= 0.0],
+        failure_samples=population.u[hits],
+        reason=reason,
+        cov_levels=levelwise,
+        cov_ancestral=ancestral,
     )

@@ -49,6 +49,7 @@ def rare_event(a: Any) -> dict[str, Any] | None:
             "episodes": f"{r.result.evaluations + r.rerun_evaluations:,}",
             "levels": str(len(r.result.levels)),
             "converged": "yes" if r.converged else "no: no estimate",
+            "reason": getattr(r.result, "reason", ""),
             "crude": _crude(a.simulation, r.mission),
         })  # fmt: skip
     return {"rows": rows, "figure": rare_figure(results)}

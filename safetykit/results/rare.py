@@ -30,7 +30,8 @@ class LevelRecord:
         ``j > 0`` runs Markov chains conditional on the previous level's threshold.
     threshold
         Threshold ``b_j`` this level's population set: the intermediate event is
-        ``g(u) <= b_j``; ``0.0`` at the final level (the failure event itself).
+        ``g(u) <= b_j``; ``0.0`` at the final level of a converged run (the failure event
+        itself); a run stopped as not converged keeps its last level's own threshold.
     conditional_probability
         Estimated ``P(g <= b_j | g <= b_{j-1})`` (unconditional at level 0).
     probability
@@ -48,6 +49,16 @@ class LevelRecord:
         Population size ``N`` of the level (seeds included).
     evaluations
         Calls of the performance function spent on the level (``N`` minus the seeds reused).
+    moved
+        Fraction of the level's chains that accepted at least one move; ``None`` at level 0.
+    distinct
+        Distinct states in the population over ``N`` (a stuck chain repeats its state);
+        ``None`` for crude Monte Carlo.
+    ancestors
+        Distinct level-0 draws the samples below ``threshold`` descend from (how many
+        independent starts the level rests on); ``None`` for crude Monte Carlo.
+    block_acceptance
+        Acceptance rate of each block of coordinates moved in turn; ``None`` at level 0.
     """
 
     level: int
@@ -60,6 +71,10 @@ class LevelRecord:
     scale: float | None
     samples: int
     evaluations: int
+    moved: float | None = None
+    distinct: float | None = None
+    ancestors: int | None = None
+    block_acceptance: tuple[float, ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -73,6 +88,12 @@ class LevelRecord:
             "scale": self.scale,
             "samples": self.samples,
             "evaluations": self.evaluations,
+            "moved": self.moved,
+            "distinct": self.distinct,
+            "ancestors": self.ancestors,
+            "block_acceptance": None
+            if self.block_acceptance is None
+            else list(self.block_acceptance),
         }
 
 
@@ -87,7 +108,8 @@ class RareEventResult:
     probability
         The estimate (for a robot: the probability of at least one collision per episode).
     cov
-        Coefficient of variation of the estimate; ``inf`` when the estimate is 0.
+        Coefficient of variation of the estimate; ``inf`` when the estimate is 0. For subset
+        simulation the larger of ``cov_levels`` and ``cov_ancestral``.
     ci95
         95 % confidence interval (lower, upper) for the probability.
     ci_method
@@ -97,9 +119,11 @@ class RareEventResult:
     levels
         The level-by-level records, level 0 first (one record for crude Monte Carlo).
     converged
-        The last level reached the failure event (threshold 0). If not (``max_levels`` hit,
-        or the thresholds stopped decreasing on a plateau of ``g``), ``probability`` is a
-        poor estimate and ``ci95`` is ``(0, upper bound of P(g <= last threshold))``.
+        The last level reached the failure event (threshold 0) with chains that moved. If
+        not (no chain moved, too few distinct states, a threshold that did not decrease,
+        ``max_levels`` reached), ``reason`` says why, ``probability`` is no estimate and
+        ``ci95`` is ``(0, 1)``: the bound ``P(g <= last threshold)`` holds only as far as the
+        chains mixed, and chains trapped in one lineage have made it false.
     dim
         Dimension of the latent space.
     samples_per_level
@@ -111,6 +135,12 @@ class RareEventResult:
         given failure (a Markov chain sample for subset simulation, repeats included): the
         caller can re-run them for conditional quantities such as the number of collisions
         given one (for ``collisions_per_km``). Not in :meth:`to_dict` or comparisons.
+    reason
+        ``""`` when converged, else why not (docs/rare-events.md, "Not converged").
+    cov_levels, cov_ancestral
+        Subset simulation's two CoV estimates: the levels' Au & Beck CoVs in quadrature, and
+        the genealogical one (:func:`safetykit.rare.estimates.ancestral_cov`); ``None`` for
+        crude Monte Carlo.
     """
 
     method: str
@@ -125,6 +155,9 @@ class RareEventResult:
     samples_per_level: int
     p0: float | None
     failure_samples: np.ndarray | None = field(default=None, compare=False, repr=False)
+    reason: str = ""
+    cov_levels: float | None = None
+    cov_ancestral: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -139,14 +172,17 @@ class RareEventResult:
             "dim": self.dim,
             "samples_per_level": self.samples_per_level,
             "p0": self.p0,
+            "reason": self.reason,
+            "cov_levels": self.cov_levels,
+            "cov_ancestral": self.cov_ancestral,
         }
 
 
 #: Keys of one mission's entry in the results file's ``rare_event`` list (CONTRACTS).
 NOT_CONVERGED_NOTE = (
-    "not converged: the last level's clearance threshold is still above 0, so there is no "
-    "estimate; the bound that level implies is not reported (stalled chains can make it false); "
-    "judge on the crude rows, or rerun with more samples per level"
+    "not converged: the chains stalled or the last level's clearance threshold is still above "
+    "0, so there is no estimate; the bound that level implies is not reported (stalled chains "
+    "can make it false); judge on the crude rows, or rerun with more samples per level"
 )
 RARE_EVENT_KEYS = ("mission", "p_collision_per_episode", "collisions_per_km", "cov", "ci95",
                    "evaluations", "levels", "method")  # fmt: skip
@@ -215,7 +251,9 @@ class MissionRareEvent:
         if not r.converged:
             return {**self._dict(), "p_collision_per_episode": None, "collisions_per_km": None,
                     "cov": None, "ci95": None, "collisions_per_km_ci95": None,
-                    "note": NOT_CONVERGED_NOTE}  # fmt: skip
+                    "cov_levels": None, "cov_ancestral": None,
+                    "note": f"{NOT_CONVERGED_NOTE} ({r.reason})" if r.reason else
+                    NOT_CONVERGED_NOTE}  # fmt: skip
         return self._dict()
 
     def _dict(self) -> dict[str, Any]:
@@ -242,5 +280,8 @@ class MissionRareEvent:
             "p0": r.p0,
             "seed": self.seed,
             "wall_s": self.wall_s,
+            "cov_levels": r.cov_levels,
+            "cov_ancestral": r.cov_ancestral,
+            "reason": r.reason,
             "note": "",
         }
