@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import resource
 import subprocess
@@ -45,6 +46,9 @@ import time
 from pathlib import Path
 
 ROBOTS = ("khepera3", "pioneer3dx", "pioneer3at", "double3")
+SITE_ROBOTS = ("warehouse_amr",)
+"""Built-ins on a site map (docs/sites.md): only their ``marginal`` row, not compared with a
+``--baseline`` (an earlier checkout may not have them: its column prints nan)."""
 REPEATS = 3  # whole-assess runs per episode count (the fixed stages' wall time varies)
 HERE = Path(__file__).resolve().parent.parent
 
@@ -127,7 +131,7 @@ def comparable_rows(quick: bool) -> list[tuple[str, str, str]]:
     rows = [(f"assess:{r}", f"{r} whole assess (quick), marginal", "numba, all cores")
             for r in ROBOTS]  # fmt: skip
     rows += [(f"marginal:{r}", f"{r}, marginal {small}->{large}", "numba, all cores")
-             for r in ROBOTS]  # fmt: skip
+             for r in ROBOTS + SITE_ROBOTS]  # fmt: skip
     for batch in (1, 64, 1024) if quick else (1, 64, 1024, 4096):
         case = f"khepera3 batch {batch}"
         rows.append((f"batch:khepera3:numba:{batch}", case, "numba, all cores"))
@@ -216,7 +220,8 @@ def main() -> None:
         value = in_subprocess(row, args.quick, here, args.repeats)
         line = f"{case:44s} {engine:20s} {value:12,.0f}"
         if args.baseline:
-            base = in_subprocess(row, args.quick, args.baseline, args.repeats)
+            site = row.split(":")[1] in SITE_ROBOTS
+            base = math.nan if site else in_subprocess(row, args.quick, args.baseline, args.repeats)
             line += f" {base:12,.0f} {value / base:7.2f}"
         print(line, flush=True)
     if not args.baseline and not args.only:

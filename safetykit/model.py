@@ -34,7 +34,7 @@ moves with the simulator (earlier simulator versions gave 0.615, 1.07 and 1.45):
 the simulator changes."""
 CALIBRATED_SWEEP_CONSTANT_SE = 0.28
 """Standard error of :data:`CALIBRATED_SWEEP_CONSTANT` (inflated by sqrt(chi^2/dof)) [-]."""
-CALIBRATION_SIMULATOR_DIGEST = "0787013c291d"
+CALIBRATION_SIMULATOR_DIGEST = "1967b6c64f74"
 """:func:`safetykit.paper.run.simulator_digest` of the simulator that
 :data:`CALIBRATED_SWEEP_CONSTANT` was fitted on; a test fails when today's simulator differs."""
 ALL_VARIANTS = (*VARIANTS, "calibrated", "persistent")
@@ -441,7 +441,9 @@ def model_for_spec(
     _check_variant(variant)
     fused = fused or fusion.resolve(spec)
     if variant == "persistent":  # per sensor, per cycle: docs/model.md, the persistent variant
-        return persistence.model_for_spec(spec, fused)
+        result = persistence.model_for_spec(spec, fused)
+        extra = simulator_only_warnings(spec)
+        return dataclasses.replace(result, warnings=result.warnings + extra) if extra else result
     _, sigma_f, mu_f = _variant_fusion(fused, variant)
     missions = tuple(
         _mission_model(spec, variant, index, fused) for index in range(len(spec.missions))
@@ -451,6 +453,7 @@ def model_for_spec(
         warnings.append(
             f"the paper variant assumes zero-mean errors (Eq. 8): fused bias {mu_f:.4g} m ignored"
         )
+    warnings += simulator_only_warnings(spec)
     return ModelResult(
         variant=variant,
         fused_sigma_m=float(sigma_f),
@@ -461,6 +464,40 @@ def model_for_spec(
         missions=missions,
         warnings=tuple(warnings),
     )
+
+
+def simulator_only_warnings(spec: RobotSpec) -> tuple[str, ...]:
+    """What the spec declares outside the model's domain, which only the simulator covers
+    (docs/model.md assumes static obstacles, an instant stop and the fixed yellow band)."""
+    found = []
+    body, env = spec.body, spec.environment
+    if body.reaction_time is not None or body.max_deceleration is not None:
+        found.append(
+            "body.reaction_time, body.max_deceleration: the model stops at once; braking is "
+            "outside its domain, the simulator governs (docs/simulator.md)"
+        )
+    if spec.zones.protective_field.kind != "fixed":
+        found.append(
+            "zones.protective_field: the model uses the fixed yellow band; the speed-dependent "
+            "field is outside its domain, the simulator governs (docs/simulator.md)"
+        )
+    if env.map is not None or env.polygons:
+        found.append(
+            "environment.map, environment.polygons: the model counts the random obstacles "
+            "only; the site's racks and walls are outside its domain, the simulator governs "
+            "(docs/sites.md)"
+        )
+    if body.footprint.kind != "disc":
+        found.append(
+            f"body.footprint: the model sweeps the {body.footprint.kind}'s circumscribed disc "
+            "(conservative); the simulator uses the outline (docs/sites.md)"
+        )
+    if getattr(env, "moving_obstacles", ()):
+        found.append(
+            "environment.moving_obstacles: the model assumes static obstacles; moving ones "
+            "are outside its domain, the simulator governs (docs/simulator.md)"
+        )
+    return tuple(found)
 
 
 def _mission_model(

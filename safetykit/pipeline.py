@@ -147,7 +147,6 @@ def run(
         One frozen object holding every result; the report renders from it alone.
     """
     options = options or Options()
-    _check_supported(spec)
     # Refuse what cannot finish (or fit) before any work: closed form, milliseconds.
     check_budget(estimate_work(spec, options), options.max_robot_steps)
     started = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
@@ -235,7 +234,7 @@ def run(
 
         # The pipeline never asks for an engine: numpy here means numba could not load.
         stage_warnings += (NUMPY_FALLBACK_WARNING,)
-    spec_warnings = spec.warnings + unsupported_warnings(spec)
+    spec_warnings = spec.warnings
     warnings = tuple(
         dict.fromkeys(spec_warnings + fused.warnings + model.warnings + stage_warnings)
     )
@@ -296,42 +295,6 @@ def _rare_event(spec: RobotSpec, options: Options, progress: ProgressFactory | N
         if advance is not None and done[0] < MAX_LEVELS:
             advance(MAX_LEVELS - done[0])
     return tuple(results)
-
-
-def _check_supported(spec: RobotSpec) -> None:
-    """Refuse a spec whose site (a map, polygons) validates but is not yet simulated or
-    modelled (docs/sites.md): assessing the bare arena instead would be another robot's
-    evidence. A :class:`~safetykit.errors.SpecError` at the key, exit 2."""
-    env = spec.environment
-    key = "environment.map" if env.map is not None else "environment.polygons"
-    if env.map is not None or env.polygons:
-        raise spec.error(
-            key,
-            "site maps and polygons are checked by validate but not yet simulated or "
-            "modelled (docs/sites.md, 'What the simulator supports'); assess refuses the spec "
-            "rather than assess a bare arena",
-        )
-
-
-def unsupported_warnings(spec: RobotSpec) -> tuple[str, ...]:
-    """What the spec declares that neither the model nor the simulator uses yet."""
-    body, found = spec.body, []
-    if body.reaction_time is not None or body.max_deceleration is not None:
-        found.append(
-            "body.reaction_time and body.max_deceleration are checked against the yellow band "
-            "but not yet used by the simulator's stop or by the model (docs/sites.md)"
-        )
-    if spec.zones.protective_field.kind != "fixed":
-        found.append(
-            "zones.protective_field: the speed-dependent field is not yet simulated; the "
-            "simulator and the model use the fixed yellow band (docs/sites.md)"
-        )
-    if body.footprint.kind != "disc":
-        found.append(
-            f"body.footprint: the {body.footprint.kind} footprint is simulated and modelled "
-            "as its circumscribed disc (conservative: more contacts, docs/sites.md)"
-        )
-    return tuple(found)
 
 
 def _diagnose(spec, options, variant, criteria, sensitivity, rng, progress) -> Diagnosis:

@@ -1,4 +1,4 @@
-"""Write the warehouse example's floor plan: examples/warehouse/maps/warehouse_map.{pgm,yaml}.
+"""Write the warehouse robot's floor plan: robots/maps/warehouse_map.{pgm,yaml}.
 
 A 30 x 20 m hall at 0.05 m per cell (600 x 400 pixels, ROS map_server conventions: 254 free,
 0 occupied, 205 unknown), drawn from rectangles so the map is reproducible:
@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-TARGET = Path(__file__).resolve().parent.parent / "examples" / "warehouse" / "maps"
+TARGET = Path(__file__).resolve().parent.parent / "robots" / "maps"
 """In a folder of its own: robots/*.yaml are robot specs, and a map YAML beside them would be
-taken for one when the example moves to robots/."""
+taken for one."""
 WIDTH, HEIGHT, RESOLUTION = 30.0, 20.0, 0.05
 FREE, OCCUPIED, UNKNOWN = 254, 0, 205
 

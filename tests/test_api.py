@@ -76,7 +76,9 @@ def test_package_docstring_example_runs():
 
 # ----------------------------------------------------------------------------- load_spec
 @pytest.mark.parametrize("name", sorted(builtin_robots()))
-def test_dict_spec_equals_the_yaml_spec(name):
+def test_dict_spec_equals_the_yaml_spec(name, monkeypatch):
+    # A dict has no file: its relative paths (a site map) are read from the working folder.
+    monkeypatch.chdir(builtin_robots()[name].parent)
     from_file = load_spec(name)
     from_dict = load_spec(spec_data(name))
     assert from_dict.model_dump() == from_file.model_dump()

@@ -12,6 +12,7 @@ section 4 (``controller`` defaults keep robot/1 specs valid).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -177,3 +178,21 @@ def test_every_builtin_states_its_controller(robot):
     """Each built-in spec file writes its perception rule and add-ons out (not defaults)."""
     data = yaml.safe_load(Path(builtin_robots()[robot]).read_text())
     assert {"perception", "addons"} <= set(data["controller"])
+
+
+def test_the_reaction_delay_and_the_deceleration_limit(khepera):
+    """docs/simulator.md, "Braking and reaction": the command of cycle t acts at t + n_r (the
+    robot stands before the first), and the speed moves by at most a tau per cycle, the turn
+    rate then within what the wheels have left (2 (v_max - |v|) / b)."""
+    line = np.zeros((1, 3, 2))
+    acted = [control.delay(line, np.array([0.1 * t]), np.array([-t]), t)[0][0] for t in range(6)]
+    assert acted == [0.0, 0.0, 0.0, 0.0, 0.1, 0.2]
+    assert control.delay(None, 1.0, 2.0, 7) == (1.0, 2.0)
+    params = params_from_spec(khepera)
+    assert control.decelerate(np.array([0.0]), np.array([5.0]), 0.2, params)[0][0] == 0.0  # a = 0
+    braking = replace(params, max_deceleration=1.0)
+    step = braking.tau
+    v, w = control.decelerate(np.array([0.0, 0.3]), np.array([50.0, -50.0]),
+                              np.array([0.2, 0.0]), braking)  # fmt: skip
+    np.testing.assert_allclose(v, [0.2 - step, step])
+    np.testing.assert_allclose(w, 2.0 * (params.max_speed - v) / params.axle_track * [1, -1])

@@ -22,7 +22,8 @@ pytest.importorskip("numba")
 from safetykit.sim import kernels_numba as kn  # noqa: E402
 from safetykit.sim import kernels_sensing as ks  # noqa: E402
 from safetykit.sim.compiled import fans, pack_params  # noqa: E402
-from safetykit.sim.grid import march_grid  # noqa: E402
+from safetykit.sim.grid import march_grid, march_site  # noqa: E402
+from safetykit.sim.site import solid_grid  # noqa: E402
 
 
 def _lidar(fov_deg: float, rays: int, reach=80.0):
@@ -204,6 +205,35 @@ def test_grid_marching_equals_polygon_casting():
             assert abs(got - exact) <= res
             worst = max(worst, abs(got - exact))
     assert worst <= 1e-7
+
+
+def test_site_marching_with_jumps_equals_cell_by_cell_marching():
+    """:func:`march_site` skips open space by each free cell's distance bound; from inside
+    random maps (10-40 % occupied, some nearly empty) it stops where :func:`march_grid`
+    does, to 1e-9 m, and the bound is a true lower bound of shapely's distance from the
+    cell to the occupied squares."""
+    shapely = pytest.importorskip("shapely")
+    rng = np.random.default_rng(8)
+    for k in range(10):
+        res = rng.uniform(0.05, 0.3)
+        fill = 0.005 if k % 3 == 0 else rng.uniform(0.1, 0.4)
+        occ = rng.random(tuple(rng.integers(10, 60, 2))) < fill
+        grid = solid_grid(occ, res)
+        union = _occupied(occ, res, 0.0, 0.0)
+        h, w = occ.shape[0] * res, occ.shape[1] * res
+        for _ in range(30):
+            ox, oy = rng.uniform(0, w), rng.uniform(0, h)
+            a = rng.uniform(-math.pi, math.pi)
+            ux, uy, max_range = math.cos(a), math.sin(a), rng.uniform(0.2, 1.5) * max(w, h)
+            got = march_site(grid, res, ox, oy, ux, uy, max_range)
+            assert got == pytest.approx(
+                march_grid(occ, res, 0.0, 0.0, ox, oy, ux, uy, max_range), abs=1e-9
+            )
+        free = np.argwhere(~occ)[:20]
+        if not union.is_empty:
+            for i, j in free:
+                cell = shapely.box(j * res, i * res, (j + 1) * res, (i + 1) * res)
+                assert -grid[i, j] <= cell.distance(union) + 1e-12
 
 
 def test_grid_marching_axis_rays_and_range_cap():

@@ -33,8 +33,10 @@ def test_assessment_is_complete_and_consistent(assessed):
     # only the simulator's (docs/results.md, ``ranking``).
     for group in ("safety", "efficiency"):
         assert {r["sensor"] for r in data["ranking"][group]} == set(spec.sensor_names)
-    # Perfect sensing by default: Pr(miss) = 0, and Eq. 5 then gives Eq. 3's T0 exactly.
-    for mission in data["model"]["missions"]:
+    # Perfect sensing by default: Pr(miss) = 0, and Eq. 5 then gives Eq. 3's T0 exactly (the
+    # warehouse AMR declares its sensors' errors, docs/sites.md).
+    perfect = all(s.error.sigma == 0 and s.error.bias == 0 for s in spec.sensors)
+    for mission in data["model"]["missions"] if perfect else ():
         assert mission["p_miss"] == 0.0
         assert mission["expected_time_s"] == mission["expected_time_perfect_s"]
         d, v = mission["length_m"], spec.body.cruise_speed

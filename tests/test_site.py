@@ -27,7 +27,7 @@ from safetykit.spec.footprint import (
 )
 
 ROOT = Path(__file__).resolve().parent.parent
-WAREHOUSE = ROOT / "examples" / "warehouse" / "warehouse_amr.yaml"
+WAREHOUSE = ROOT / "robots" / "warehouse_amr.yaml"
 
 # A 4 x 3 test image (image row 0 is the top): 0 = black (p = 1, occupied), 254 = white
 # (p = 0.004, free), 100 (p = 0.608: between the thresholds, unknown).
@@ -287,7 +287,7 @@ def test_validate_warns_when_the_yellow_band_does_not_cover_braking():
 def test_the_warehouse_example_validates_on_its_map(capsys):
     spec = load_spec(WAREHOUSE)
     assert (spec.environment.arena.width, spec.environment.arena.height) == (30.0, 20.0)
-    assert spec.missions[0].waypoints[1] == (4.0, 6.1)  # station a1_west
+    assert spec.missions[1].waypoints[1] == (4.0, 6.1)  # station a1_west
     grid = spec.site.grid
     assert not grid.is_free([[10.0, 4.0]])[0]  # a rack (3.4 <= y <= 4.6)
     assert grid.is_free([[10.0, 6.1]], 1.4)[0]  # the middle of the 3 m aisle
@@ -317,7 +317,7 @@ def test_mission_points_need_free_space_for_the_footprint_and_yellow_zone():
     # 0.3 m from the charging bay: the 0.6 m yellow zone reaches into the keep-out area.
     with pytest.raises(SpecError, match="keep-out area 'charging_bay'") as caught:
         spec.with_values({"environment.stations.a1_east": [27.0, 16.6]})
-    assert caught.value.key == "missions[1].route[3]"
+    assert caught.value.key == "missions[0].route[2]"
     with pytest.raises(SpecError, match=r"unknown station 'a1_est' \(did you mean"):
         spec.with_values({"missions[2].route": ["dock", "a1_est"]})
     with pytest.raises(SpecError, match="needs waypoints or a route"):
@@ -352,16 +352,18 @@ def test_polygons_on_a_plain_arena_block_waypoints():
 def test_existing_specs_keep_their_behaviour():
     for name in builtin_robots():
         spec = load_spec(name)
+        if name == "warehouse_amr":  # the one built-in on a site
+            continue
         assert spec.site is None and spec.body.footprint.kind == "disc"
         assert spec.zones.protective_field.kind == "fixed" and spec.warnings == ()
         assert spec.body.reaction_time is None and spec.body.max_deceleration is None
 
 
-def test_assess_refuses_a_site_the_simulator_cannot_drive_yet(tmp_path, capsys):
-    # docs/sites.md: assessing the bare arena instead of the map would be evidence about
-    # another site, so assess stops with one error line at environment.map (exit 2).
-    out = tmp_path / "out"
-    assert main(["assess", str(WAREHOUSE), "--out", str(out), "--no-pdf"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: ") and "environment.map" in err[0]
-    assert not out.exists()
+def test_a_site_and_its_footprint_are_outside_the_model_and_say_so():
+    # docs/sites.md "What the simulator supports": the simulator drives the rectangle on the
+    # map; the model keeps the random obstacles and the circumscribed disc, and warns.
+    from safetykit.model import model_for_spec
+
+    warnings = model_for_spec(load_spec(WAREHOUSE)).warnings
+    for key in ("environment.map", "body.footprint"):
+        assert any(w.startswith(key) for w in warnings), key

@@ -71,7 +71,9 @@ class MissionSimulation:
     holds every episode's duration, timeouts at the timeout. ``blocked_s`` is each episode's
     time spent pushing against an obstacle [s]: duty cycles whose move was cancelled by
     contact (the time counts in ``times_s``; contact never enters the safety accounting,
-    which counts red-zone entries).
+    which counts red-zone entries). ``collisions_moving`` is each episode's red-zone entries
+    with a moving obstacle within r_R of the outline (a subset of ``collisions``; zeros
+    without movers).
     """
 
     length_m: float
@@ -94,9 +96,11 @@ class MissionSimulation:
     success: np.ndarray
     travelled_m: np.ndarray
     blocked_s: np.ndarray | None = None
+    collisions_moving: np.ndarray | None = None
 
     def to_dict(self) -> dict[str, Any]:
         blocked = np.zeros(0) if self.blocked_s is None else np.asarray(self.blocked_s, float)
+        moving = np.zeros(0, int) if self.collisions_moving is None else self.collisions_moving
         return {
             "length_m": self.length_m,
             "time_mean_s": self.time_mean_s,
@@ -116,6 +120,8 @@ class MissionSimulation:
             "blocked_episodes": int(np.count_nonzero(blocked)),
             "blocked_time_mean_s": float(blocked.mean()) if blocked.size else 0.0,
             "blocked_time_max_s": float(blocked.max()) if blocked.size else 0.0,
+            "collisions_moving_total": int(np.sum(moving)),
+            "collisions_moving_mean": float(np.mean(moving)) if moving.size else 0.0,
         }
 
 

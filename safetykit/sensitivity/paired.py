@@ -71,7 +71,8 @@ FITTED = ("min_clearance_m", "collisions", "success_rate", "time_s")
 #: them draws other worlds from the same seeds, which unpairs the design.
 WORLD_FIELDS = (
     "arena_w", "arena_h", "obstacle_count", "count_fixed", "cylinders", "mean_radius",
-    "size_spread", "clustering_k", "missions", "wall_margin",
+    "size_spread", "clustering_k", "missions", "wall_margin", "site", "footprint", "r_red",
+    "movers",
 )  # fmt: skip
 EXTRA = ("paired", "all", "none")
 """Which ``extra_factors`` enter the design: those that keep the worlds (default), all, none."""

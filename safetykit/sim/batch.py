@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from safetykit.sim import control, instruments, memory, sensing
+from safetykit.sim import control, instruments, memory, movers, sensing
 from safetykit.sim.faultmodes import FaultState, fault_block, no_return_mask
 from safetykit.sim.params import SimParams
 from safetykit.sim.sensing import TINY
@@ -92,6 +92,7 @@ class ChunkOutput:
     travelled: np.ndarray
     min_clearance: np.ndarray
     trajectories: dict
+    collisions_moving: np.ndarray | None = None  # red-zone entries with a mover in red
 
 
 def episode_seeds(seed: int, mission: int, episode: int) -> list[np.random.SeedSequence]:
@@ -244,13 +245,12 @@ def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, np.ndarray]
     e = batch.waypoints.shape[0]
     start, first = batch.waypoints[:, 0], batch.waypoints[:, 1]
     x, y = start[:, 0].copy(), start[:, 1].copy()
-    clr = sensing.clearance(
-        x, y, params.radius, batch.circles, batch.boxes, params.arena_w, params.arena_h
-    )
+    th = np.arctan2(first[:, 1] - y, first[:, 0] - x)
+    clr = sensing.body_clearance(x, y, th, params, batch.circles, batch.boxes)
     zeros_i = np.zeros(e, dtype=np.int64)
     return {
         "id": np.arange(e), "x": x, "y": y,
-        "th": np.arctan2(first[:, 1] - y, first[:, 0] - x),
+        "th": th,
         "wp": np.ones(e, dtype=np.int64), "steps": zeros_i.copy(), "coll": zeros_i.copy(),
         "cont": zeros_i.copy(), "esc": zeros_i.copy(), "zone": zeros_i.copy(),
         "sig_t": zeros_i.copy(), "best_t": zeros_i.copy(), "back": zeros_i.copy(),
@@ -262,6 +262,8 @@ def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, np.ndarray]
         "circles": batch.circles, "boxes": batch.boxes, "waypoints": batch.waypoints,
         "n_wp": batch.n_waypoints,
         "mem": memory.empty_memory(e, params.gains.memory_slots),
+        "spd": np.zeros(e), "coll_mv": zeros_i.copy(),
+        "dline": np.zeros((e, params.reaction_cycles, 2)) if params.reaction_cycles else None,
     }  # fmt: skip
 
 
@@ -310,7 +312,8 @@ def step(s: dict, params: SimParams, t: int, inputs, uniforms, n_escape: int) ->
         memory.remember(s, params, t, ox, oy, ux, uy, reading, rel)
         *extra, hold = memory.memory_beam(s, params, t, (ox, oy, ux, uy, reading))
         beams = [np.concatenate([b, e[:, None]], axis=1) for b, e in zip(beams, extra, strict=True)]
-    zone = control.zone_of(beams[0], beams[1], params)
+    field = control.protective_field(s["spd"], params)
+    zone = control.zone_of(beams[0], beams[1], params, field)
     # Algorithm 1, line 5: on entering red, the first signature is stored; a red entry near
     # it (and older than the signature time) is a trap: random heading, and the signature is
     # updated. With progress_escape, a red entry far from it replaces it too.
@@ -340,8 +343,12 @@ def step(s: dict, params: SimParams, t: int, inputs, uniforms, n_escape: int) ->
     rel, rel_act, turn, front, rear, path = beams
     v, omega, s["dir"] = control.command(
         rel, rel_act, turn, front, rear, path, zone, err, cos_a, backing, s["dir"], hold, params,
-        wheels,
+        wheels, field,
     )  # fmt: skip
+    # Braking (docs/simulator.md): the command acts n_r cycles late, the speed changes by at
+    # most a tau per cycle.
+    v, omega = control.delay(s["dline"], v, omega, t)
+    v, omega = control.decelerate(v, omega, s["spd"], params)
     s["back"] = np.maximum(s["back"] - 1, 0)
     s["esc"] = np.where(backing, s["esc"], np.maximum(s["esc"] - 1, 0))
     # progress_escape: no progress toward the waypoint for a while: trapped (the barricade
@@ -360,16 +367,23 @@ def step(s: dict, params: SimParams, t: int, inputs, uniforms, n_escape: int) ->
     s["esc_head"] = np.where(stuck, math.pi * (2.0 * uniforms - 1.0), s["esc_head"])
     s["best"] = np.where(stuck, dist, s["best"])
     s["best_t"] = np.where(stuck, t, s["best_t"])
-    nx, ny, s["th"] = control.integrate(x, y, th, v, omega, params.tau)
-    clr = sensing.clearance(nx, ny, params.radius, s["circles"], s["boxes"], params.arena_w,
-                            params.arena_h)  # fmt: skip
+    nx, ny, nth = control.integrate(x, y, th, v, omega, params.tau)
+    clr = sensing.body_clearance(nx, ny, nth, params, s["circles"], s["boxes"])
     contact = clr < 0.0  # the move is cancelled (the turn is kept: a disc turns freely)
+    kept = s["clr"]
+    if params.footprint is not None:  # a polygon keeps the turn only if the turn is clear
+        turned = sensing.body_clearance(x, y, nth, params, s["circles"], s["boxes"])
+        turn_ok = contact & (turned >= 0.0)
+        nth = np.where(contact & ~turn_ok, th, nth)
+        kept = np.where(turn_ok, turned, kept)
+    s["th"] = nth
     nx, ny, clr = (
         np.where(contact, x, nx),
         np.where(contact, y, ny),
-        np.where(contact, s["clr"], clr),
+        np.where(contact, kept, clr),
     )
     s["cont"] += contact
+    s["spd"] = np.where(contact, 0.0, v)  # a cancelled move: the robot stands
     s["travelled"] += np.hypot(nx - x, ny - y)
     s["x"], s["y"] = nx, ny
     red = clr < params.r_red
@@ -387,14 +401,18 @@ def run_numpy(task: ChunkTask) -> ChunkOutput:
     """Simulate one chunk with the batched numpy reference implementation."""
     params = task.params
     worlds, batch, streams, control_rngs, sigma = prepare(task)
+    crowd, batch, mbase = movers.for_chunk(task, worlds, batch)
     max_steps = params.max_steps(task.mission)
     n_escape = escape_steps(params)
     draw_noise = noise_needed(params, sigma)
     k = len(worlds)
-    out: dict[str, np.ndarray] = {n: np.zeros(k, dtype=np.int64) for n in ("steps", "coll", "cont")}
+    out: dict[str, np.ndarray] = {
+        n: np.zeros(k, dtype=np.int64) for n in ("steps", "coll", "cont", "coll_mv")
+    }
     out.update(success=np.zeros(k, bool), travelled=np.zeros(k), min_clr=np.zeros(k))
     record: dict[int, list] = {j: [] for j in range(k) if int(task.episodes[j]) in task.record}
     s: dict[str, Any] = initial_state(params, batch)
+    s["mbase"] = mbase
     for j in record:
         record[j].append((s["x"][j], s["y"][j], False))
     t = 0
@@ -404,9 +422,14 @@ def run_numpy(task: ChunkTask) -> ChunkOutput:
             block = sensing_block(params, [streams[i] for i in ids], sigma[ids], t, BLOCK_STEPS,
                                   draw_noise)  # fmt: skip
             s["unif"] = np.stack([control_rngs[i].random(BLOCK_STEPS) for i in ids])
+            s["mpos"] = None if crowd is None else crowd.block(ids, t, BLOCK_STEPS)
         col = t % BLOCK_STEPS
         before = s["coll"].copy()
+        if crowd is not None:  # the movers' positions of this cycle (docs/simulator.md)
+            movers.place(s["circles"], s["mbase"], s["mpos"][:, col])
         step(s, params, t, block.at(col), s["unif"][:, col], n_escape)
+        if crowd is not None:
+            s["coll_mv"] += movers.moving_entries(s, params, s["coll"] > before)
         t += 1
         for row in np.flatnonzero(np.isin(s["id"], list(record))):
             record[s["id"][row]].append((s["x"][row], s["y"][row], s["coll"][row] > before[row]))
@@ -417,12 +440,14 @@ def run_numpy(task: ChunkTask) -> ChunkOutput:
             out["steps"][ids], out["coll"][ids] = s["steps"][fin], s["coll"][fin]
             out["cont"][ids], out["success"][ids] = s["cont"][fin], success[fin]
             out["travelled"][ids], out["min_clr"][ids] = s["travelled"][fin], s["min_clr"][fin]
+            out["coll_mv"][ids] = s["coll_mv"][fin]
             s = {name: (v if v is None else v[~done]) for name, v in s.items()}
             block = block.keep(~done)
     return ChunkOutput(
         episodes=np.asarray(task.episodes), steps=out["steps"], collisions=out["coll"],
         contacts=out["cont"], success=out["success"], travelled=out["travelled"],
         min_clearance=out["min_clr"], trajectories=_trajectories(task, worlds, record),
+        collisions_moving=out["coll_mv"],
     )  # fmt: skip
 
 

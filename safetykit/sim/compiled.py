@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from safetykit.sim import batch
+from safetykit.sim import batch, movers
 from safetykit.sim import kernels_numba as kn
 from safetykit.sim import kernels_sensing as ks
 from safetykit.sim.params import SimParams
@@ -46,6 +46,9 @@ def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarra
     p[kn.P_CORR] = params.corridor
     p[kn.P_SUNIT], p[kn.P_VRANGE] = params.speed_unit, params.value_range
     p[kn.P_WHEELR] = params.wheel_radius
+    p[kn.P_TREACT], p[kn.P_DECEL] = params.reaction_time, params.max_deceleration
+    p[kn.P_FMARGIN] = params.field_margin
+    p = pack_site(params, p)
     q = np.zeros(kn.N_QPARAMS, dtype=np.int64)
     q[kn.Q_HOLO], q[kn.Q_MSTRIDE] = int(params.holonomic), params.memory_stride
     q[kn.Q_MSLOTS], q[kn.Q_NESC] = max(g.memory_slots, 1), batch.escape_steps(params)
@@ -62,7 +65,28 @@ def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarra
     q[kn.Q_WEBOTS] = int(ins.webots)
     q[kn.Q_CAP], q[kn.Q_COMMIT] = int(params.has("speed_cap")), int(params.has("turn_commit"))
     q[kn.Q_ESCAPE] = int(params.has("progress_escape"))
+    q[kn.Q_NREACT], q[kn.Q_DECEL] = params.reaction_cycles, int(params.max_deceleration > 0.0)
+    q[kn.Q_FIELD], q[kn.Q_NMOV] = int(params.speed_field), 0
     return p, q
+
+
+def pack_site(params: SimParams, p: np.ndarray) -> np.ndarray:
+    """``p`` with the site's and the footprint's columns set and the footprint's vertices
+    appended (robot frame, x0, y0, x1, y1, ...; docs/simulator.md, "Sites and footprints")."""
+    site, vertices = params.site, params.footprint
+    if site is not None:
+        p[kn.P_SITE], p[kn.P_SRES] = 1.0, site.resolution
+    p[kn.P_SCAP] = params.r_yellow
+    p[kn.P_FOOTAT] = p.shape[0]
+    if vertices is None:
+        return p
+    p[kn.P_NFOOT] = vertices.shape[0]
+    return np.concatenate([p, np.ascontiguousarray(vertices, dtype=float).ravel()])
+
+
+def site_array(params: SimParams) -> np.ndarray:
+    """The site grid the kernel marches on, or a (1, 1) free dummy without a site."""
+    return params.site.grid if params.site is not None else np.zeros((1, 1))
 
 
 def _raw_faults(params: SimParams) -> bool:
@@ -157,7 +181,7 @@ def pack_tables(params: SimParams) -> tuple[np.ndarray, np.ndarray]:
 def _initial(params: SimParams, world_batch) -> tuple[np.ndarray, np.ndarray]:
     s = batch.initial_state(params, world_batch)
     e = s["x"].shape[0]
-    fs = np.zeros((e, kn.N_FSTATE))
+    fs = np.zeros((e, kn.N_FSTATE + 2 * params.reaction_cycles))  # + the delay line
     ist = np.zeros((e, kn.N_ISTATE), dtype=np.int64)
     fs[:, kn.X], fs[:, kn.Y], fs[:, kn.TH] = s["x"], s["y"], s["th"]
     fs[:, kn.CLR], fs[:, kn.MINCLR], fs[:, kn.BEST] = s["clr"], s["min_clr"], np.inf
@@ -169,10 +193,15 @@ def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
     """Simulate one chunk with the compiled kernel (same results as the numpy reference)."""
     params = task.params
     worlds, wb, streams, control_rngs, sigma = batch.prepare(task)
+    crowd, wb, mbase = movers.for_chunk(task, worlds, wb)
     noisy = batch.noise_needed(params, sigma)
     p, q = pack_params(params, task.mission, noisy)
+    q[kn.Q_NMOV] = 0 if crowd is None else crowd.n
+    mov_base = np.zeros(len(worlds), np.int64) if mbase is None else mbase
+    mov_xy = np.zeros((len(worlds), 1, 1, 2))
     rays, sens = pack_rays(params), pack_sensors(params)
     lut, ilut = pack_tables(params)
+    site_grid = site_array(params)
     fs, ist = _initial(params, wb)
     e, k_steps = fs.shape[0], batch.BLOCK_STEPS
     mem = np.full((e, 4 * max(params.gains.memory_slots, 1), 3), 1.0e9)
@@ -203,13 +232,16 @@ def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
                 arrays[name][live] = inputs[name][2]
         unif = np.zeros((e, k_steps))
         unif[live] = np.stack([control_rngs[i].random(k_steps) for i in live])
+        if crowd is not None:
+            mov_xy = np.zeros((e, k_steps, crowd.n, 2))
+            mov_xy[live] = crowd.block(live, t0, k_steps)
         before = ist[:, kn.STEPS].copy()
         rec_xy = np.zeros((len(rec_ids), k_steps, 2))
         rec_hit = np.zeros((len(rec_ids), k_steps), dtype=np.bool_)
         kn.run_block(t0, k_steps, fs, ist, mem, wb.circles, wb.n_circles, wb.boxes, wb.n_boxes,
                      wb.waypoints, wb.n_waypoints, arrays["err_m"], arrays["err_raw"],
                      z, arrays["override"], unif, rays, sens, lut, ilut, p, q,
-                     rec_slot, rec_xy, rec_hit)  # fmt: skip
+                     rec_slot, rec_xy, rec_hit, site_grid, mov_xy, mov_base)  # fmt: skip
         for j in rec_ids:
             n = int(ist[j, kn.STEPS] - before[j])
             paths[j].append(rec_xy[rec_slot[j], :n])
@@ -224,4 +256,5 @@ def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
         collisions=ist[:, kn.COLL].copy(), contacts=ist[:, kn.CONT].copy(),
         success=ist[:, kn.SUCC].astype(bool), travelled=fs[:, kn.TRAV].copy(),
         min_clearance=fs[:, kn.MINCLR].copy(), trajectories=trajectories,
+        collisions_moving=ist[:, kn.COLLMV].copy(),
     )  # fmt: skip

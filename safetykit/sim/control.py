@@ -50,15 +50,35 @@ import numpy as np
 GREEN, YELLOW, RED = 0, 1, 2
 
 
-def zone_of(rel: np.ndarray, rel_act: np.ndarray, params) -> np.ndarray:
+def zone_of(rel: np.ndarray, rel_act: np.ndarray, params, field=None) -> np.ndarray:
     """Zone per episode: red if any ``rel < r_R``, else yellow if any ``rel_act < r_Y``.
 
     ``rel`` and ``rel_act`` are ``(episodes, beams)`` outline-relative readings [m]; they
     differ only for the memory beam (its distance, and its projected passing clearance).
-    Returns ``(episodes,)`` codes GREEN, YELLOW, RED.
+    ``field`` is :func:`protective_field` (the yellow radius at the present speed) or None
+    (the declared r_Y). Returns ``(episodes,)`` codes GREEN, YELLOW, RED.
     """
+    r_yellow = params.r_yellow if field is None else field[0]
     red = rel.min(axis=1) < params.r_red
-    return np.where(red, RED, np.where(rel_act.min(axis=1) < params.r_yellow, YELLOW, GREEN))
+    return np.where(red, RED, np.where(rel_act.min(axis=1) < r_yellow, YELLOW, GREEN))
+
+
+def protective_field(speed: np.ndarray, params) -> tuple[np.ndarray, np.ndarray] | None:
+    """The speed-dependent protective field: ``(r_Y(v), b_Y(v))`` per episode [m], or None.
+
+    ``b_Y(v) = |v| t_r + v^2 / (2 a) + margin``
+    (:func:`safetykit.spec.footprint.protective_band`) at the speed of the last cycle, capped
+    by the declared band ``r_Y - r_R`` (a scanner switches among its fields up to the
+    largest), and ``r_Y(v) = r_R + b_Y(v)`` (exactly the declared r_Y at the cap). None for a
+    fixed field (docs/simulator.md, "Braking and reaction").
+    """
+    if not params.speed_field:
+        return None
+    band = params.r_yellow - params.r_red
+    v = np.abs(speed)
+    need = v * params.reaction_time + v * v / (2.0 * params.max_deceleration) + params.field_margin
+    below = need < band
+    return np.where(below, params.r_red + need, params.r_yellow), np.where(below, need, band)
 
 
 def heading_error(sin_a: np.ndarray, cos_a: np.ndarray) -> np.ndarray:
@@ -80,8 +100,11 @@ def green_command(err, cos_a, hold, params) -> tuple[np.ndarray, np.ndarray]:
     return v, np.where(held, 0.0, omega)
 
 
-def activation(rel_act, params) -> np.ndarray:
-    """Metric Braitenberg activation ``clip((r_Y - rel) / b_Y, 0, 1)`` per beam [-]."""
+def activation(rel_act, params, field=None) -> np.ndarray:
+    """Metric Braitenberg activation ``clip((r_Y - rel) / b_Y, 0, 1)`` per beam [-] (with
+    ``field``, :func:`protective_field`, the present r_Y and b_Y)."""
+    if field is not None:
+        return np.clip((field[0][:, None] - rel_act) / field[1][:, None], 0.0, 1.0)
     band = params.r_yellow - params.r_red
     return np.clip((params.r_yellow - rel_act) / band, 0.0, 1.0)
 
@@ -167,7 +190,7 @@ def limit(v: np.ndarray, omega: np.ndarray, params) -> tuple[np.ndarray, np.ndar
 
 def command(
     rel, rel_act, turn, front, rear, path, zone, err, cos_a, backing, turn_dir, hold, params,
-    wheels=None,
+    wheels=None, field=None,
 ):  # fmt: skip
     """Commanded and limited ``(v, omega)`` and the committed turn direction, per episode.
 
@@ -199,9 +222,11 @@ def command(
         ``(episodes,)`` committed turn direction (+1 left, -1 right, 0 none yet).
     wheels
         Webots wheel speeds ``(left, right)`` [rad/s] (:func:`webots_wheels`) or None.
+    field
+        The speed-dependent field (:func:`protective_field`) or None.
     """
     gv, gw = green_command(err, cos_a, hold, params)
-    act = activation(rel_act, params)
+    act = activation(rel_act, params, field)
     signal = np.cumsum(act * turn, axis=1)[:, -1]  # sequential, as the compiled loop
     yellow_v, webots_w = braitenberg_motion(wheels, params)
     w = params.max_turn_rate
@@ -222,6 +247,35 @@ def command(
     omega = np.where(zone == GREEN, gw, np.where(zone == YELLOW, aw, red_w))
     v, omega = np.where(backing, back, v), np.where(backing, 0.0, omega)
     return (*limit(v, omega, params), turn_dir)
+
+
+def delay(line: np.ndarray | None, v, omega, t: int):
+    """The reaction delay: store this cycle's command, return the one of cycle ``t - n_r``.
+
+    ``line`` ``(episodes, n_r, 2)`` holds the last n_r commands (slot ``t mod n_r``, zeros
+    before the first: the robot stands until its first command acts); None is no delay.
+    """
+    if line is None:
+        return v, omega
+    slot = t % line.shape[1]
+    late_v, late_w = line[:, slot, 0].copy(), line[:, slot, 1].copy()
+    line[:, slot, 0], line[:, slot, 1] = v, omega
+    return late_v, late_w
+
+
+def decelerate(v, omega, speed, params):
+    """The speed within ``speed -+ a tau`` of the last cycle's (``a`` = max_deceleration, for
+    braking and accelerating alike); a differential drive's turn rate then within what the
+    wheels have left, ``2 (v_max - |v|) / b``. ``a = 0``: unchanged."""
+    a = params.max_deceleration
+    if a <= 0.0:
+        return v, omega
+    step = a * params.tau
+    v = np.minimum(np.maximum(v, speed - step), speed + step)
+    if not params.holonomic:
+        w = 2.0 * (params.max_speed - np.abs(v)) / params.axle_track
+        omega = np.minimum(np.maximum(omega, -w), w)
+    return v, omega
 
 
 def integrate(x, y, theta, v, omega, tau: float):

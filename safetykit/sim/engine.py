@@ -160,7 +160,7 @@ def simulate(
     for m in chosen:
         mine = [o for t, o in zip(tasks, outputs, strict=False) if t.mission == m]
         summaries.append(_summarise(params, m, mine, seed))
-        trajectories += _trajectories(m, mine)
+        trajectories += _trajectories(m, mine, params.site)
     wall = time.perf_counter() - start
     steps = int(sum(int(o.steps.sum()) for o in outputs))
     log.info(
@@ -224,6 +224,8 @@ def _summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed
 
     steps, collisions, success = cat("steps"), cat("collisions"), cat("success")
     travelled, contacts, clearance = cat("travelled"), cat("contacts"), cat("min_clearance")
+    moving = np.concatenate([np.zeros(o.steps.size, np.int64) if o.collisions_moving is None
+                             else o.collisions_moving for o in outputs])[order]  # fmt: skip
     times = steps * params.tau
     d = params.missions[mission].length_m
     n = steps.size
@@ -240,15 +242,23 @@ def _summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed
         contacts_total=int(contacts.sum()), min_clearance_m=float(clearance.min()),
         timeout_s=params.max_steps(mission) * params.tau, times_s=times,
         collisions=collisions, success=success, travelled_m=travelled,
-        blocked_s=contacts * params.tau,
+        blocked_s=contacts * params.tau, collisions_moving=moving,
     )  # fmt: skip
 
 
-def _trajectories(mission: int, outputs: list[ChunkOutput]) -> list[Trajectory]:
+def _trajectories(mission: int, outputs: list[ChunkOutput], site=None) -> list[Trajectory]:
+    """The recorded episodes, in the map frame on a site (the simulator's site frame is the
+    map frame less the map's origin: :mod:`safetykit.sim.site`)."""
+    ox, oy = (0.0, 0.0) if site is None else site.origin
     kept = []
     for out in outputs:
         for episode, (xy, hits, world) in sorted(out.trajectories.items()):
             row = int(np.flatnonzero(out.episodes == episode)[0])
+            if (ox, oy) != (0.0, 0.0):
+                shift, corners = np.array([ox, oy]), np.array([ox, oy, ox, oy])
+                circles = world.circles + np.r_[shift, 0.0]
+                xy, hits, world = xy + shift, hits + shift, type(world)(
+                    circles, world.boxes + corners, world.waypoints + shift)  # fmt: skip
             kept.append(
                 Trajectory(
                     mission=mission,

@@ -19,7 +19,7 @@ import time
 import numpy as np
 from numba import njit
 
-from safetykit.sim import kernels_sensing
+from safetykit.sim import kernels_sensing, kernels_site
 from safetykit.sim.kernels_sensing import (
     B_VALUE,
     N_BUF,
@@ -27,37 +27,53 @@ from safetykit.sim.kernels_sensing import (
     R_WL,
     R_WR,
     TINY,
-    _clearance,
+    _clearance,  # noqa: F401 - the disc's clearance, read by the tests from here
+    body_clearance,
     sense,
     sense_plain,
+    settle,
 )
 
 # Float state columns.
-X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR = range(11)
-N_FSTATE = 11
+X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR, SPD = range(12)
+N_FSTATE = 12
+# Beyond N_FSTATE: the reaction delay line, (v, omega) of the last Q_NREACT cycles.
 # Integer state columns.
-WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC, NTRAP = range(14)
-N_ISTATE = 14
+(WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC, NTRAP,
+ COLLMV) = range(15)  # fmt: skip
+N_ISTATE = 15
 # Float parameters.
 (P_RADIUS, P_TAU, P_RRED, P_RYEL, P_CRUISE, P_VMAX, P_AXLE, P_WMAX, P_HGAIN, P_YFRAC,
  P_BRAKE, P_BFRAC, P_SIGR, P_GOALTOL, P_TTURN, P_W, P_H, P_REACH, P_PEPS, P_CARVE,
- P_YHOME, P_CORR, P_SUNIT, P_VRANGE, P_WHEELR) = range(25)  # fmt: skip
-N_PARAMS = 25
+ P_YHOME, P_CORR, P_SUNIT, P_VRANGE, P_WHEELR, P_TREACT, P_DECEL, P_FMARGIN,
+ P_SITE, P_SRES, P_NFOOT, P_FOOTAT, P_SCAP) = range(33)  # fmt: skip
+N_PARAMS = 33
+# The footprint's vertices follow the N_PARAMS columns (P_FOOTAT: where), see compiled.
 # The geometry kernels read a few of these columns by their own constants.
-if (P_RADIUS, P_RYEL, P_W, P_H, P_REACH) != (
+if (P_RADIUS, P_RYEL, P_W, P_H, P_REACH, P_SITE, P_SRES, P_NFOOT, P_FOOTAT, P_SCAP) != (
     kernels_sensing.P_RADIUS,
     kernels_sensing.P_RYEL,
     kernels_sensing.P_W,
     kernels_sensing.P_H,
     kernels_sensing.P_REACH,
+    kernels_site.P_SITE,
+    kernels_site.P_SRES,
+    kernels_site.P_NFOOT,
+    kernels_site.P_FOOTAT,
+    kernels_site.P_SCAP,
+) or (P_RADIUS, P_W, P_H, P_REACH) != (
+    kernels_site.P_RADIUS,
+    kernels_site.P_W,
+    kernels_site.P_H,
+    kernels_site.P_REACH,
 ):  # pragma: no cover - a guard against editing one list and not the other
     raise ImportError("kernels_sensing parameter columns are out of date")
 # Integer parameters.
 # Q_NOISE .. Q_FUSED are the sensing flags of kernels_sensing.sense, in its order.
 (Q_HOLO, Q_MSTRIDE, Q_MSLOTS, Q_NESC, Q_SIGSTEPS, Q_PSTEPS, Q_BSTEPS, Q_MAXSTEPS,
  Q_NOISE, Q_SHAPED, Q_ZNOISE, Q_RAW, Q_OVERRIDE, Q_BLIND, Q_FUSED, Q_ESCCAP, Q_WEBOTS,
- Q_CAP, Q_COMMIT, Q_ESCAPE) = range(20)  # fmt: skip
-N_QPARAMS = 20
+ Q_CAP, Q_COMMIT, Q_ESCAPE, Q_NREACT, Q_DECEL, Q_FIELD, Q_NMOV) = range(24)  # fmt: skip
+N_QPARAMS = 24
 
 GREEN, YELLOW, RED = 0, 1, 2
 
@@ -168,9 +184,57 @@ def _limit(v, omega, p, holonomic):
 
 
 @njit(cache=True)
+def _decelerate(v, omega, speed, p, holonomic):
+    """The speed within ``speed -+ a tau``, as :func:`control.decelerate`."""
+    step = p[P_DECEL] * p[P_TAU]
+    v = min(max(v, speed - step), speed + step)
+    if not holonomic:
+        w = 2.0 * (p[P_VMAX] - abs(v)) / p[P_AXLE]
+        omega = min(max(omega, -w), w)
+    return v, omega
+
+
+@njit(cache=True)
+def _field(speed, p):
+    """The protective field's (r_Y, b_Y) at ``speed``, as :func:`control.protective_field`."""
+    band = p[P_RYEL] - p[P_RRED]
+    v = abs(speed)
+    need = v * p[P_TREACT] + v * v / (2.0 * p[P_DECEL]) + p[P_FMARGIN]
+    if need < band:
+        return p[P_RRED] + need, need
+    return p[P_RYEL], band
+
+
+@njit(cache=True)
+def _mover_candidates(x, y, p, circ, base, n_mov, cand_c, counts):
+    """Refresh the mover slots ``base ..`` among the circle candidates within sensor reach
+    (they moved since :func:`kernels_sensing._clearance` listed them; the list is ascending,
+    so the movers are its tail, and the result equals a fresh listing)."""
+    n = counts[0]
+    while n > 0 and cand_c[n - 1] >= base:
+        n -= 1
+    for k in range(base, base + n_mov):
+        dx, dy = circ[k, 0] - x, circ[k, 1] - y
+        if math.sqrt(dx * dx + dy * dy) - circ[k, 2] <= p[P_REACH]:
+            cand_c[n] = k
+            n += 1
+    counts[0] = n
+
+
+@njit(cache=True)
+def _mover_gap(x, y, p, circ, base, n_mov):
+    """Distance from the outline to the nearest mover [m], as :func:`movers.mover_clearance`."""
+    best = np.inf
+    for k in range(base, base + n_mov):
+        dx, dy = circ[k, 0] - x, circ[k, 1] - y
+        best = min(best, math.sqrt(dx * dx + dy * dy) - circ[k, 2])
+    return best - p[P_RADIUS]
+
+
+@njit(cache=True)
 def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoints, n_wp, err_m,
               err_raw, z, override, unif, rays, sens, lut, ilut, p, q, rec_slot, rec_xy,
-              rec_hit):  # fmt: skip
+              rec_hit, site, mov_xy, mov_base):  # fmt: skip
     """Advance every unfinished episode by up to ``n_steps`` duty cycles from step ``t0``.
 
     ``fs`` ``(episodes, N_FSTATE)`` and ``ist`` ``(episodes, N_ISTATE)`` are the state (see
@@ -181,7 +245,10 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
     ``(episodes, n_steps)``; ``rays``, ``sens``, ``lut``, ``ilut`` as in
     :func:`kernels_sensing.sense`; ``p``, ``q`` the float and integer parameters. Episodes
     with ``rec_slot >= 0`` write their positions to ``rec_xy[slot, k]`` and collisions to
-    ``rec_hit[slot, k]``. Everything is updated in place.
+    ``rec_hit[slot, k]``. ``site`` is the site grid (:class:`safetykit.sim.site.SimSite`;
+    a (1, 1) dummy when ``p[P_SITE]`` is 0). ``mov_xy`` ``(episodes, n_steps, movers, 2)``
+    are the movers' positions, written each cycle into the circle slots from ``mov_base[e]``
+    (``q[Q_NMOV]`` movers; :mod:`safetykit.sim.movers`). Everything is updated in place.
     """
     n_rays = rays.shape[0]
     buf = np.empty((n_rays, N_BUF))
@@ -197,8 +264,9 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
         # Views of this episode's arrays, made once (each view costs reference counts).
         circ, box, wps = circles[e], boxes[e], waypoints[e]
         em_all, er_all, z_all, o_all = err_m[e], err_raw[e], z[e], override[e]
-        _clearance(fs[e, X], fs[e, Y], p, circ, n_circ[e], box, n_box[e], cand_c, cand_b,
-                   counts)  # fmt: skip
+        mv_all, n_mov, m_base = mov_xy[e], q[Q_NMOV], mov_base[e]
+        body_clearance(fs[e, X], fs[e, Y], fs[e, TH], p, circ, n_circ[e], box, n_box[e], site,
+                       cand_c, cand_b, counts)  # fmt: skip
         for k in range(n_steps):
             t = t0 + k
             # At most 30 arguments and no expressions in the call: beyond that CPython passes
@@ -206,9 +274,18 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
             k_m, k_raw, k_z, k_o = (k if m_on else 0), (k if raw_on else 0), (k if z_on else 0), (
                 k if o_on else 0)  # fmt: skip
             em_row, er_row, z_row, o_row = em_all[k_m], er_all[k_raw], z_all[k_z], o_all[k_o]
+            if n_mov > 0:  # this cycle's mover positions, seen and collidable as cylinders
+                for j in range(n_mov):
+                    circ[m_base + j, 0] = mv_all[k, j, 0]
+                    circ[m_base + j, 1] = mv_all[k, j, 1]
+                _mover_candidates(fs[e, X], fs[e, Y], p, circ, m_base, n_mov, cand_c, counts)
+            coll0 = ist[e, COLL]
             _one_step(e, t, fs, ist, mem, circ, n_circ[e], box, n_box[e], wps, n_wp[e], em_row,
                       er_row, z_row, o_row, flags, unif[e, k], rays, sens, lut, ilut, p, q, buf,
-                      cand_c, cand_b, counts, hints)  # fmt: skip
+                      cand_c, cand_b, counts, hints, site)  # fmt: skip
+            entered = n_mov > 0 and ist[e, COLL] > coll0  # a red entry: is a mover in red?
+            if entered and _mover_gap(fs[e, X], fs[e, Y], p, circ, m_base, n_mov) < p[P_RRED]:
+                ist[e, COLLMV] += 1
             slot = rec_slot[e]
             if slot >= 0:
                 rec_xy[slot, k, 0] = fs[e, X]
@@ -223,17 +300,17 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
 @njit(cache=True, inline="always")
 def _one_step(e, t, fs, ist, mem, circ, nc, box, nb, wps, nw, em_row, er_row, z_row, o_row,
               flags, u, rays, sens, lut, ilut, p, q, buf, cand_c, cand_b, counts,
-              hints):  # fmt: skip
+              hints, site):  # fmt: skip
     """One duty cycle of one episode (the order of :func:`safetykit.sim.batch.step`)."""
     band = p[P_RYEL] - p[P_RRED]
     stride, slots = q[Q_MSTRIDE], q[Q_MSLOTS]
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
     if q[Q_SHAPED] or q[Q_RAW] or q[Q_OVERRIDE] or q[Q_BLIND]:
         sense(x, y, th, t, p, rays, sens, lut, ilut, circ, nc, box, nb, em_row, er_row, z_row,
-              o_row, flags, buf, cand_c, cand_b, counts, hints)  # fmt: skip
+              o_row, flags, buf, cand_c, cand_b, counts, hints, site)  # fmt: skip
     else:
         sense_plain(x, y, th, p, rays, sens, circ, nc, box, nb, em_row, q[Q_NOISE] != 0,
-                    q[Q_FUSED] != 0, buf, cand_c, cand_b, counts)  # fmt: skip
+                    q[Q_FUSED] != 0, buf, cand_c, cand_b, counts, site)  # fmt: skip
     # Webots' Braitenberg wheel speeds from the delivered raw values (control.webots_wheels).
     yv_base, webots_w = p[P_CRUISE] * p[P_YFRAC], 0.0
     if q[Q_WEBOTS] != 0:
@@ -246,6 +323,10 @@ def _one_step(e, t, fs, ist, mem, circ, nc, box, nb, wps, nw, em_row, er_row, z_
         yv_base, webots_w = 0.5 * (left + right), (right - left) / p[P_AXLE]
     r_red, r_yel, t_turn, brake = p[P_RRED], p[P_RYEL], p[P_TTURN], p[P_BRAKE] * band
     corridor = p[P_CORR]
+    # The zone and the activation use the protective field (declared, or at this speed).
+    r_fy, band_f = r_yel, band
+    if q[Q_FIELD] != 0:
+        r_fy, band_f = _field(fs[e, SPD], p)
     min_rel, min_act = np.inf, np.inf
     # Per side (0 left, 1 right): nearest reading and its ray, outermost ray within reach.
     rel_l, rel_r, j_l, j_r = np.inf, np.inf, 0, 0
@@ -265,7 +346,7 @@ def _one_step(e, t, fs, ist, mem, circ, nc, box, nb, wps, nw, em_row, er_row, z_
                 rel_r, j_r = rel, j
             if rel < reach_mem and rays[j, 10] > out_r:
                 out_r, oj_r = rays[j, 10], j
-        act = min(max((r_yel - rel) / band, 0.0), 1.0)
+        act = min(max((r_fy - rel) / band_f, 0.0), 1.0)
         signal += act * rays[j, 6]
         d = buf[j, 0]
         if rays[j, 0] + d * rays[j, 11] > 0.0 and abs(rays[j, 1] + d * rays[j, 12]) < corridor:
@@ -314,23 +395,23 @@ def _one_step(e, t, fs, ist, mem, circ, nc, box, nb, wps, nw, em_row, er_row, z_
             mem[e, slot, 1] = mem[e, kn_, 1]
             mem[e, slot, 2] = m_rel
         min_rel, min_act = min(min_rel, m_rel), min(min_act, m_act)
-        act = min(max((r_yel - m_act) / band, 0.0), 1.0)
+        act = min(max((r_fy - m_act) / band_f, 0.0), 1.0)
         signal += act * turn
         if cos_phi > 0.0 and abs(across) < corridor:
             frontal = max(frontal, act)
         gap = max(m_rel - r_red - brake, 0.0)
         ahead = _cap(gap, front, t_turn, ahead)
         behind = _cap(gap, max(-cos_phi, 0.0), t_turn, behind)
-    zone = RED if min_rel < r_red else (YELLOW if min_act < r_yel else GREEN)
+    zone = RED if min_rel < r_red else (YELLOW if min_act < r_fy else GREEN)
     _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_base, webots_w, u,
                         fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b,
-                        counts)  # fmt: skip
+                        counts, site)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
 def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_base, webots_w, u,
                         fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b,
-                        counts):  # fmt: skip
+                        counts, site):  # fmt: skip
     """Signature and trap logic, command, motion and events of one duty cycle."""
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
     escape = q[Q_ESCAPE] != 0
@@ -358,6 +439,12 @@ def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_bas
     v, omega, fs[e, TDIR] = _command(zone, err, cos_a, backing, signal, frontal, ahead, behind,
                                      fs[e, TDIR], hold, yv_base, webots_w, p, q)  # fmt: skip
     v, omega = _limit(v, omega, p, q[Q_HOLO] != 0)
+    if q[Q_NREACT] > 0:  # the reaction delay: the command of t - n_r acts now
+        c = N_FSTATE + 2 * (t % q[Q_NREACT])
+        v, omega, fs[e, c], fs[e, c + 1] = fs[e, c], fs[e, c + 1], v, omega
+    if q[Q_DECEL] != 0:
+        v, omega = _decelerate(v, omega, fs[e, SPD], p, q[Q_HOLO] != 0)
+    fs[e, SPD] = v
     ist[e, BACK] = max(ist[e, BACK] - 1, 0)
     if not backing:
         ist[e, ESC] = max(ist[e, ESC] - 1, 0)
@@ -374,12 +461,13 @@ def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_bas
     mid = th + 0.5 * omega * tau
     nx = x + v * tau * math.cos(mid)
     ny = y + v * tau * math.sin(mid)
-    fs[e, TH] = th + omega * tau
-    clr = _clearance(nx, ny, p, circ, nc, box, nb, cand_c, cand_b, counts)
-    if clr < 0.0:  # contact: the move is cancelled, the turn kept
-        nx, ny, clr = x, y, fs[e, CLR]
+    # Contact cancels the move (a disc keeps the turn; a polygon only a clear turn).
+    nx, ny, fs[e, TH], clr, contact = settle(x, y, th, nx, ny, th + omega * tau, fs[e, CLR],
+                                             p, circ, nc, box, nb, site, cand_c, cand_b,
+                                             counts)  # fmt: skip
+    if contact:
         ist[e, CONT] += 1
-        _clearance(x, y, p, circ, nc, box, nb, cand_c, cand_b, counts)  # candidates at (x, y)
+        fs[e, SPD] = 0.0  # a cancelled move: the robot stands
     fs[e, TRAV] += math.hypot(nx - x, ny - y)
     fs[e, X], fs[e, Y] = nx, ny
     red = clr < p[P_RRED]
@@ -413,5 +501,6 @@ def compile_seconds() -> float:
               np.ones(1, np.int64), one, one, one.astype(np.float32), one, np.zeros((1, 1)),
               np.zeros((1, N_RAY_COLS)), np.zeros((1, 3)), np.zeros((2, 5)), np.zeros((2, 3)),
               np.zeros(N_PARAMS), np.zeros(N_QPARAMS, np.int64), np.full(1, -1, np.int64),
-              np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_))  # fmt: skip
+              np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_), np.zeros((1, 1)),
+              np.zeros((1, 1, 1, 2)), np.zeros(1, np.int64))  # fmt: skip
     return time.perf_counter() - start

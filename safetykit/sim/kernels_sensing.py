@@ -13,9 +13,18 @@ import math
 import numpy as np
 from numba import njit
 
+from safetykit.sim.grid import march_site
+from safetykit.sim.kernels_site import P_SITE, P_SRES
+
+# Re-exported: the step loop (kernels_numba) and the tests read the clearances from here.
+from safetykit.sim.kernels_site import _clearance as _clearance
+from safetykit.sim.kernels_site import body_clearance as body_clearance
+from safetykit.sim.kernels_site import settle as settle
+
 TINY = 1e-12
 # Float parameter columns used here (the full list is in kernels_numba).
 P_RADIUS, P_RYEL, P_W, P_H, P_REACH = 0, 3, 15, 16, 17
+# The site's and the footprint's columns (safetykit.sim.kernels_site).
 # Ray columns (safetykit.sim.compiled.pack_rays).
 (R_X, R_Y, R_ANGLE, R_RANGE, R_SENSOR, R_EXIT, R_TURN, R_FRONT, R_REAR, R_SIDE, R_OUTER,
  R_COS, R_SIN, R_LOOKUP, R_NA, R_NB, R_NC, R_QUANT, R_MINR, R_LUT0, R_LUTN, R_FAR, R_FARSIGN,
@@ -168,7 +177,7 @@ def _clip(lo, hi, n):
 
 
 @njit(cache=True)
-def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out):
+def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site=None):
     """True ranges of every ray from pose ``(x, y, th)``, culled by angle: the same numbers
     as :func:`ranges_bruteforce` (the nearest hit is the same minimum over fewer tests).
 
@@ -177,7 +186,9 @@ def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out):
     candidate obstacle only on the rays that point at its bounding circle (:func:`_span`),
     a smaller one tests every candidate on every ray. Fills the B_OX, B_OY, B_UX, B_UY,
     B_TRUE columns of ``out``. (The helpers take scalars: an array passed into an inlined
-    helper inside these loops costs a reference count per call.)
+    helper inside these loops costs a reference count per call.) With a ``site`` grid
+    (:class:`safetykit.sim.site.SimSite`) and ``p[P_SITE]`` set, each ray is then marched on
+    it up to its nearest hit so far (:func:`safetykit.sim.grid.march_site`).
     """
     _origins(x, y, th, p, rays, out)
     n_cc, n_cb = counts[0], counts[1]
@@ -225,34 +236,12 @@ def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out):
         j0 += n
     for j in range(rays.shape[0]):
         out[j, B_TRUE] = min(out[j, B_TRUE], rays[j, R_RANGE])
-
-
-@njit(cache=True)
-def _clearance(x, y, p, circles, nc, boxes, nb, cand_c, cand_b, counts):
-    """Ground-truth clearance [m]; fills the obstacle candidates within sensor reach."""
-    best = min(min(x, p[P_W] - x), min(y, p[P_H] - y))
-    reach = p[P_REACH]
-    n_cc = 0
-    for k in range(nc):
-        dx = circles[k, 0] - x
-        dy = circles[k, 1] - y
-        d = math.sqrt(dx * dx + dy * dy) - circles[k, 2]
-        best = min(best, d)
-        if d <= reach:
-            cand_c[n_cc] = k
-            n_cc += 1
-    n_cb = 0
-    for k in range(nb):
-        bdx = max(max(boxes[k, 0] - x, x - boxes[k, 2]), 0.0)
-        bdy = max(max(boxes[k, 1] - y, y - boxes[k, 3]), 0.0)
-        d = math.sqrt(bdx * bdx + bdy * bdy)
-        best = min(best, d)
-        if d <= reach:
-            cand_b[n_cb] = k
-            n_cb += 1
-    counts[0] = n_cc
-    counts[1] = n_cb
-    return best - p[P_RADIUS]
+    if site is not None:  # noqa: SIM102 - numba prunes the branch only on this test alone
+        if p[P_SITE] != 0.0:
+            res = p[P_SRES]
+            for j in range(rays.shape[0]):
+                out[j, B_TRUE] = march_site(site, res, out[j, B_OX], out[j, B_OY], out[j, B_UX],
+                                            out[j, B_UY], out[j, B_TRUE])  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -303,7 +292,7 @@ def _deliver_metres(d, e_m, e_raw, z, use_z, lost, stuck, na, nb, nc, lo, hi, q,
 
 @njit(cache=True)
 def sense(x, y, th, t, p, rays, sens, lut, ilut, circles, nc, boxes, nb, err_m, err_raw, z,
-          override, flags, out, cand_c, cand_b, counts, hints):  # fmt: skip
+          override, flags, out, cand_c, cand_b, counts, hints, site=None):  # fmt: skip
     """Readings of every ray from pose ``(x, y, th)`` at step ``t``.
 
     ``out`` ``(rays, N_BUF)`` gets the B_* columns. ``rays``: see
@@ -313,7 +302,8 @@ def sense(x, y, th, t, p, rays, sens, lut, ilut, circles, nc, boxes, nb, err_m, 
     1 shaped response, 2 response noise, 3 raw errors, 4 overrides, 5 blind rays, 6 fused).
     ``cand_c``, ``cand_b`` and ``counts`` hold the obstacles within reach of this position,
     as left by :func:`_clearance` at the same position (the kernel keeps them current);
-    ``hints`` ``(rays, 2)`` the table segments found last time (see :func:`_segment`).
+    ``hints`` ``(rays, 2)`` the table segments found last time (see :func:`_segment`);
+    ``site`` the site grid the rays are marched on (see :func:`ranges`).
 
     Each ray is delivered once from its true distance and, for ``perception: fused``, once
     more from its decision distance (the error there, instruments.fused_estimate). The
@@ -324,7 +314,7 @@ def sense(x, y, th, t, p, rays, sens, lut, ilut, circles, nc, boxes, nb, err_m, 
     use_err, shaped, use_z, use_raw = flags[0] != 0, flags[1] != 0, flags[2] != 0, flags[3] != 0
     use_over, use_blind, fused = flags[4] != 0, flags[5] != 0, flags[6] != 0
     general = shaped or use_raw or use_over or use_blind
-    ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out)
+    ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site)
     for j in range(rays.shape[0]):
         d = out[j, B_TRUE]
         i = int(rays[j, R_SENSOR])
@@ -375,11 +365,11 @@ def sense(x, y, th, t, p, rays, sens, lut, ilut, circles, nc, boxes, nb, err_m, 
 
 @njit(cache=True)
 def sense_plain(x, y, th, p, rays, sens, circles, nc, boxes, nb, err_m, use_err, fused, out,
-                cand_c, cand_b, counts):  # fmt: skip
+                cand_c, cand_b, counts, site=None):  # fmt: skip
     """:func:`sense` for metre readings without shaping, raw errors, overrides or blind rays
     (``clip(d + e, 0, range)``, or ``d``): the same numbers by a shorter loop, which the
     compiler keeps in registers (a robot/1 spec runs as fast as before measurement models)."""
-    ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out)
+    ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site)
     for j in range(rays.shape[0]):
         d = out[j, B_TRUE]
         reading = d

@@ -19,6 +19,7 @@ from safetykit.errors import DomainError
 from safetykit.sim.faultmodes import ActiveFault, blind_mask, check_faults
 from safetykit.sim.instruments import Instruments, pack_instruments
 from safetykit.spec import geometry
+from safetykit.spec.footprint import reaction_cycles
 from safetykit.spec.sensors import ADDONS
 from safetykit.spec.sensors import exit_distance as sensor_exit_distance
 
@@ -185,6 +186,20 @@ class SimParams:
     wheel_radius: float  # [m]
     gains: ControllerGains = field(default_factory=ControllerGains)
     faults: tuple[ActiveFault, ...] = ()  # injected faults (safetykit.sim.faultmodes)
+    # Braking (docs/sites.md, docs/simulator.md "Braking and reaction"): the command acts
+    # reaction_cycles late; the speed changes by at most max_deceleration tau per cycle (0:
+    # at once); speed_field: the yellow band is protective_band(|v|) (at most r_Y - r_R).
+    reaction_cycles: int = 0
+    reaction_time: float = 0.0  # [s] as declared (the field's braking distance)
+    max_deceleration: float = 0.0  # [m/s^2]
+    speed_field: bool = False
+    field_margin: float = 0.0  # [m]
+    movers: tuple[Any, ...] = ()  # environment.moving_obstacles (safetykit.sim.movers)
+    # The site (safetykit.sim.site; docs/simulator.md "Sites and footprints"): its solid
+    # grid in the site frame (the map frame less the map's origin; missions are shifted),
+    # and a rectangle or polygon footprint's (n, 2) vertices (None: the disc of radius).
+    site: Any = None
+    footprint: np.ndarray | None = None
 
     @property
     def n_sensors(self) -> int:
@@ -362,21 +377,22 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
     ray_x, ray_y = np.concatenate(xs), np.concatenate(ys)
     ray_sensor = np.concatenate(owner)
     body = spec.body
+    from safetykit.sim.site import footprint_vertices, polygon_exit, sim_site
+
+    vertices, site = footprint_vertices(spec), sim_site(spec.site)
     ray_exit = np.array(
         [
-            exit_distance(x, y, a, body.radius)
+            exit_distance(x, y, a, body.radius) if vertices is None
+            else polygon_exit(vertices, x, y, a)
             for x, y, a in zip(ray_x, ray_y, ray_angle, strict=True)
         ]
-    )
+    )  # fmt: skip
     axle = body.axle_track if body.axle_track is not None else 2.0 * body.radius
     controller = spec.controller
     webots = controller.braitenberg
     obstacles = spec.environment.obstacles
     missions = tuple(
-        MissionPlan(
-            length_m=m.length_m,
-            waypoints=None if m.waypoints is None else np.asarray(m.waypoints, dtype=float),
-        )
+        MissionPlan(length_m=m.length_m, waypoints=_waypoints(m.waypoints, site))
         for m in spec.missions
     )
     return SimParams(
@@ -426,4 +442,27 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
         value_range=1.0 if webots is None else webots.value_range,
         wheel_radius=body.wheel_radius if body.wheel_radius is not None else body.radius,
         gains=gains,
+        **_braking(spec),
+        site=site,
+        footprint=vertices,
     )
+
+
+def _waypoints(waypoints, site) -> np.ndarray | None:
+    """A mission's waypoints as the simulator drives them: in the site frame on a site."""
+    if waypoints is None:
+        return None
+    return np.asarray(waypoints, dtype=float) if site is None else site.from_map(waypoints)
+
+
+def _braking(spec) -> dict[str, Any]:
+    """The braking fields of :class:`SimParams` (docs/sites.md, "Braking")."""
+    body, field_ = spec.body, spec.zones.protective_field
+    return {
+        "reaction_cycles": reaction_cycles(body.reaction_time, spec.duty_cycle),
+        "reaction_time": float(body.reaction_time or 0.0),
+        "max_deceleration": float(body.max_deceleration or 0.0),
+        "speed_field": field_.kind == "speed_dependent",
+        "field_margin": float(getattr(field_, "margin", 0.0)),
+        "movers": tuple(getattr(spec.environment, "moving_obstacles", ())),
+    }

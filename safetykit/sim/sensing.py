@@ -116,7 +116,13 @@ def ranges_from(ox, oy, ux, uy, params, circles, boxes) -> np.ndarray:
     d = wall_distance(ox, oy, ux, uy, params.arena_w, params.arena_h)
     d = np.minimum(d, circle_distance(ox, oy, ux, uy, circles))
     d = np.minimum(d, box_distance(ox, oy, ux, uy, boxes))
-    return np.minimum(d, params.ray_range)
+    d = np.minimum(d, params.ray_range)
+    site = getattr(params, "site", None)
+    if site is not None:  # rays marched on the site's solid cells (the compiled helper)
+        from safetykit.sim.grid import march_many
+
+        d = march_many(site.grid, site.resolution, ox, oy, ux, uy, np.ascontiguousarray(d))
+    return d
 
 
 def clearance(x, y, radius: float, circles, boxes, arena_w: float, arena_h: float) -> np.ndarray:
@@ -133,6 +139,29 @@ def clearance(x, y, radius: float, circles, boxes, arena_w: float, arena_h: floa
     bdy = np.maximum(np.maximum(boxes[:, :, 1] - y[:, None], y[:, None] - boxes[:, :, 3]), 0.0)
     to_boxes = np.sqrt(bdx * bdx + bdy * bdy).min(axis=1)
     return np.minimum(np.minimum(walls, to_circles), to_boxes) - radius
+
+
+def body_clearance(x, y, theta, params, circles, boxes) -> np.ndarray:
+    """Ground-truth clearance of the body at ``(x, y, theta)`` ``(episodes,)`` [m]: the
+    disc's :func:`clearance` on a plain arena; with a site or a polygon footprint, the
+    compiled :func:`safetykit.sim.kernels_sensing.body_clearance` per episode (exact
+    distances from the outline, docs/simulator.md "Sites and footprints")."""
+    if params.site is None and params.footprint is None:
+        return clearance(x, y, params.radius, circles, boxes, params.arena_w, params.arena_h)
+    from safetykit.sim.compiled import pack_params, site_array
+    from safetykit.sim.kernels_sensing import body_clearance as compiled_clearance
+
+    p, _ = pack_params(params, 0, noisy=False)
+    grid = site_array(params)
+    cand_c = np.empty(max(circles.shape[1], 1), np.int64)
+    cand_b = np.empty(max(boxes.shape[1], 1), np.int64)
+    counts = np.zeros(2, np.int64)
+    out = np.empty(np.shape(x))
+    for e in range(out.shape[0]):
+        out[e] = compiled_clearance(float(x[e]), float(y[e]), float(theta[e]), p, circles[e],
+                                    circles.shape[1], boxes[e], boxes.shape[1], grid, cand_c,
+                                    cand_b, counts)  # fmt: skip
+    return out
 
 
 def measured(true: np.ndarray, errors: np.ndarray | None, params) -> np.ndarray:

@@ -25,6 +25,13 @@ Placement, in this order from the episode's ``rng``:
    wall margin (body radius + r_Y + 0.3 m) of one is moved (up to 50 tries, then dropped), so
    every episode starts in the green zone and the robot can reach every waypoint without
    entering the yellow zone at it.
+6. On a site (a map or polygons, :mod:`safetykit.sim.site`), in the site frame: an obstacle
+   must also lie on known free space off keep-out areas (its circumscribed disc clear of
+   every solid, unknown and keep-out cell: ``SiteMap.is_free``), and keep its outline at
+   least the footprint's half-width plus r_R from every route leg, so that the robot
+   following its route never has a pallet in its red zone (it sees them, slows and turns;
+   a pallet across an aisle would test path planning, which the reactive controller does
+   not have). Moved or dropped by the same rule as step 5.
 
 Boxes are axis-aligned. Batches pad obstacles to a fixed count with far-away, zero-size
 dummies (a branch-free mask: no ray can hit them and their clearance is huge).
@@ -242,7 +249,8 @@ def _part(rng, name: str):
 
 
 def _clear_of_waypoints(params, waypoints, sizes, x, y, rng) -> np.ndarray:
-    """Move obstacles too close to a waypoint (in place); return the mask of those kept."""
+    """Move obstacles too close to a waypoint, or on a site off its free space or on a route
+    leg (step 6), in place; return the mask of those kept."""
     clear = params.wall_margin
     keep = np.ones(sizes.shape[0], dtype=bool)
 
@@ -250,6 +258,8 @@ def _clear_of_waypoints(params, waypoints, sizes, x, y, rng) -> np.ndarray:
         hit = np.zeros(idx.shape[0], dtype=bool)
         for px, py in waypoints:
             hit |= _outline_distance(params.cylinders, x[idx], y[idx], sizes[idx], px, py) < clear
+        if params.site is not None:
+            hit |= _off_site(params, waypoints, sizes[idx], x[idx], y[idx])
         return hit
 
     bad = np.flatnonzero(blocked(np.arange(sizes.shape[0])))
@@ -261,6 +271,23 @@ def _clear_of_waypoints(params, waypoints, sizes, x, y, rng) -> np.ndarray:
         bad = bad[blocked(bad)]
     keep[bad] = False
     return keep
+
+
+def _off_site(params, waypoints, sizes, x, y) -> np.ndarray:
+    """Obstacles (centres x, y, radii ``sizes``) that overlap a solid, unknown or keep-out
+    cell of the site, or come within the footprint's half-width plus r_R of a route leg
+    (step 6; the obstacle's circumscribed disc, conservative for a box)."""
+    outer = sizes * (1.0 if params.cylinders else math.sqrt(2.0))
+    hit = ~params.site.is_free(x, y, outer)
+    foot = params.footprint
+    half = params.radius if foot is None else float(np.max(np.abs(foot[:, 1])))
+    lane = half + params.r_red
+    for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
+        d = b - a
+        span = float(d @ d)
+        t = np.clip(((x - a[0]) * d[0] + (y - a[1]) * d[1]) / span, 0.0, 1.0) if span else 0.0
+        hit |= np.hypot(x - a[0] - t * d[0], y - a[1] - t * d[1]) - outer < lane
+    return hit
 
 
 def stack_worlds(worlds: list[EpisodeWorld]) -> WorldBatch:

@@ -13,7 +13,17 @@ from pydantic import (
 
 from safetykit.spec import footprint as outlines
 from safetykit.spec import geometry
-from safetykit.spec.fields import ClusteringK, Coordinate, Density, Frozen, Length, Name, Spread
+from safetykit.spec.fields import (
+    Angle,
+    ClusteringK,
+    Coordinate,
+    Density,
+    Frozen,
+    Length,
+    Name,
+    Speed,
+    Spread,
+)
 
 
 class Arena(Frozen):
@@ -118,6 +128,86 @@ class SitePolygon(Frozen):
         return self
 
 
+Fraction = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)]
+Duration = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1e6)]
+TurnRate = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1e3)]
+
+
+class RandomWalk(Frozen):
+    """Constant velocity with random turns: a Poisson turn process, reflecting off the walls."""
+
+    kind: Literal["random_walk"] = Field(
+        description="[-] Motion model: walk straight at `speed`, turn to a uniformly random "
+        "heading at the events of a Poisson process, reflect off the walls."
+    )
+    turn_rate: TurnRate = Field(
+        default=0.2,
+        description="[1/s] Mean number of random turns per second (0: straight lines, "
+        "reflected by the walls).",
+        examples=[0.2],
+    )
+
+
+class Crossing(Frozen):
+    """A straight walk that crosses the route at a given point at a given time."""
+
+    kind: Literal["crossing"] = Field(
+        description="[-] Motion model: a straight line at `speed` through a point of the "
+        "route, reached at `time`."
+    )
+    at: Fraction | Point = Field(
+        description="[m] Where the route is crossed: a fraction of the planned path from "
+        "the start (a number from 0 to 1), or a point [x, y] in the map (or arena) frame (the "
+        "route's heading there is that of the nearest leg).",
+        examples=[0.5, [12.0, 6.1]],
+    )
+    time: Duration = Field(
+        description="[s] Time after the episode's start at which the mover's centre is at `at`.",
+        examples=[4.0],
+    )
+    angle_deg: Angle = Field(
+        default=90.0,
+        description="[deg] Direction of the walk from the route's heading at the crossing, "
+        "counter-clockwise (90: from the route's right to its left); not along the route.",
+        examples=[90.0, -60.0],
+    )
+
+    @model_validator(mode="after")
+    def _crosses(self) -> Crossing:
+        if abs(np.sin(np.radians(self.angle_deg))) < 1e-3:
+            raise ValueError(f"angle_deg {self.angle_deg:g} walks along the route, not across it")
+        return self
+
+
+MoverMotion = Annotated[RandomWalk | Crossing, Field(discriminator="kind")]
+
+
+class MovingObstacle(Frozen):
+    """People or vehicles moving independently of the robot, as discs (docs/simulator.md)."""
+
+    kind: Literal["person", "vehicle"] = Field(
+        default="person",
+        description="[-] What moves: `person` or `vehicle` (a label; the size is `radius`).",
+    )
+    count: Annotated[int, Field(strict=True, ge=1, le=100)] = Field(
+        default=1,
+        description="[-] How many move like this in every episode (a crossing is one mover).",
+        examples=[3],
+    )
+    radius: Length = Field(description="[m] Radius of the disc the mover occupies.", examples=[0.3])
+    speed: Speed = Field(description="[m/s] Walking or driving speed.", examples=[1.2])
+    motion: MoverMotion = Field(
+        description="[-] Motion model: `random_walk` (turn_rate) or `crossing` (at, time, "
+        "angle_deg)."
+    )
+
+    @model_validator(mode="after")
+    def _one_crossing(self) -> MovingObstacle:
+        if self.motion.kind == "crossing" and self.count != 1:
+            raise ValueError("a crossing is one mover (count 1); list one entry per crossing")
+        return self
+
+
 class Environment(Frozen):
     """Where the robot drives: a walled arena or a site map, with unknown static obstacles."""
 
@@ -146,6 +236,11 @@ class Environment(Frozen):
         examples=[{"dock": [2.5, 5.2], "aisle_1_east": [26.0, 5.2]}],
     )
     obstacles: Obstacles = Field(description="[-] The unknown static obstacles.")
+    moving_obstacles: Annotated[tuple[MovingObstacle, ...], Field(max_length=100)] = Field(
+        default=(),
+        description="[-] People and vehicles moving independently of the robot (simulated "
+        "only: the model assumes static obstacles, docs/simulator.md).",
+    )
 
     @model_validator(mode="after")
     def _site(self) -> Environment:

@@ -342,12 +342,24 @@ def resolve_routes(data: Any, file: str, lines: Mapping[str, int]) -> Any:
         route = mission.get("route") if isinstance(mission, Mapping) else None
         if isinstance(route, list) and all(isinstance(name, str) for name in route):
             mission = {**mission, "waypoints": _stations(route, stations, i, file, lines)}
-            if "waypoints" in data["missions"][i]:
+            given = data["missions"][i].get("waypoints")
+            # A dumped spec (model_dump) carries both: its waypoints are the route's own.
+            if given is not None and not _same_points(given, mission["waypoints"]):
                 key = f"missions[{i}].route"
                 message = "give exactly one of length, waypoints and route"
                 raise SpecError(message, file=file, key=key, line=lines.get(key))
         missions.append(mission)
     return {**data, "missions": missions}
+
+
+def _same_points(given: Any, resolved: list[Any]) -> bool:
+    """Whether ``given`` waypoints are the ``resolved`` route's points, number for number."""
+    try:
+        a = np.asarray(given, dtype=float)
+        b = np.asarray(resolved, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return a.shape == b.shape and bool(np.array_equal(a, b))
 
 
 def _stations(

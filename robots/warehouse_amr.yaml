@@ -1,7 +1,7 @@
 # safetykit robot spec: a warehouse AMR on a floor plan (docs/sites.md).
 #
 # An autonomous mobile robot of the common 0.89 x 0.58 m class (the MiR100's outline) with
-# two 270-degree safety laser scanners on opposite corners and a ring of ultrasonic sensors,
+# two 270-degree safety laser scanners on opposite corners and four ultrasonic sensors,
 # driving pick runs along the aisles of a 30 x 20 m warehouse. The floor plan is a ROS
 # map_server map (maps/warehouse_map.yaml / .pgm, written by scripts/warehouse_map.py); the routes
 # are given as named stations on it.
@@ -13,14 +13,15 @@
 #   [SITES]  docs/sites.md (maps, polygons, footprints, braking, stations)
 #   [choice] an engineering choice made for this example, with the reason next to it
 #
-# The simulator does not drive on maps yet (docs/sites.md "What the simulator supports"):
-# this spec validates, and the model assesses it; it is kept out of robots/ until the
-# simulator consumes maps.
+# The simulator drives the rectangle on the map (docs/sites.md "What the simulator supports"):
+# rays are marched on the map's cells, the clearance is the outline's, the pallets are placed
+# on the map's free space off the route legs; the keep-out area is left to validate's route
+# checks (the simulator's sensors do not see it).
 schema: safetykit.robot/1
 name: Warehouse AMR
 description: >-
   A 0.89 x 0.58 m differential-drive AMR with two 270-degree safety scanners (front-left and
-  rear-right corners) and eight ultrasonic sensors, on pick runs along the aisles of a
+  rear-right corners) and four ultrasonic sensors, on pick runs along the aisles of a
   30 x 20 m warehouse floor plan with racks, an unmapped office and a keep-out area.
 
 body:
@@ -45,41 +46,45 @@ zones:
   protective_field: {kind: speed_dependent, margin: 0.1}
 
 # Sensor poses in the robot frame (x forward, y left, m), headings in deg (0 = forward).
-# Fusion weights [choice]: 0.4 per scanner, 0.025 per ultrasonic sensor (sum 1).
+# Fusion weights [choice]: 0.4 per scanner, 0.05 per ultrasonic sensor (sum 1).
 # The scanners sit on the front-left and rear-right corners, each facing out diagonally, so
 # their 270-degree fields overlap front-right and rear-left and together see all round [S3].
-# 109 beams over 270 degrees (2.5 degrees) [choice: coarser than a real scanner's 0.5 degrees,
-# still 3 beams across a 0.8 m pallet at 8 m]. The ultrasonic ring: two sensors on each side
-# of the rectangle, 30-degree cones of 3 beams, 2 m range [choice].
+# 55 beams over 270 degrees (5 degrees) [choice: coarser than a real scanner's 0.5 degrees,
+# for the simulator's cost (rays are most of a step on a map); still 2 beams across a 0.8 m
+# pallet at 8 m and 9 at the 0.6 m yellow zone's distance of 2 m]. Four ultrasonic sensors,
+# two at the front and two at the rear for glass and low loads the scanners' plane misses,
+# 30-degree cones of 3 beams, 2 m range [choice]; the sides are the scanners'.
 sensors:
   - {name: scanner_fl, kind: lidar, x: 0.445, y: 0.29, heading_deg: 45, range: 8.0,
-     fov_deg: 270, rays: 109, weight: 0.4, error: {sigma: 0.02}}
+     fov_deg: 270, rays: 55, weight: 0.4, error: {sigma: 0.02}}
   - {name: scanner_rr, kind: lidar, x: -0.445, y: -0.29, heading_deg: -135, range: 8.0,
-     fov_deg: 270, rays: 109, weight: 0.4, error: {sigma: 0.02}}
+     fov_deg: 270, rays: 55, weight: 0.4, error: {sigma: 0.02}}
   - {name: us_front_l, kind: sonar, x: 0.445, y: 0.145, heading_deg: 0, range: 2.0,
-     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+     fov_deg: 30, rays: 3, weight: 0.05, error: {sigma: 0.03}}
   - {name: us_front_r, kind: sonar, x: 0.445, y: -0.145, heading_deg: 0, range: 2.0,
-     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
-  - {name: us_left_f, kind: sonar, x: 0.2, y: 0.29, heading_deg: 90, range: 2.0,
-     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
-  - {name: us_left_r, kind: sonar, x: -0.2, y: 0.29, heading_deg: 90, range: 2.0,
-     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
-  - {name: us_right_f, kind: sonar, x: 0.2, y: -0.29, heading_deg: -90, range: 2.0,
-     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
-  - {name: us_right_r, kind: sonar, x: -0.2, y: -0.29, heading_deg: -90, range: 2.0,
-     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+     fov_deg: 30, rays: 3, weight: 0.05, error: {sigma: 0.03}}
   - {name: us_rear_l, kind: sonar, x: -0.445, y: 0.145, heading_deg: 180, range: 2.0,
-     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+     fov_deg: 30, rays: 3, weight: 0.05, error: {sigma: 0.03}}
   - {name: us_rear_r, kind: sonar, x: -0.445, y: -0.145, heading_deg: 180, range: 2.0,
-     fov_deg: 30, rays: 3, weight: 0.025, error: {sigma: 0.03}}
+     fov_deg: 30, rays: 3, weight: 0.05, error: {sigma: 0.03}}
+
+controller:
+  # Stated explicitly: the zone from the nearest reading, every add-on beyond Algorithm 1 on
+  # [choice: the controller the built-in robots were tuned with].
+  perception: nearest
+  addons: [memory, speed_cap, turn_commit, progress_escape]
 
 environment:
   map: maps/warehouse_map.yaml  # [SITES] relative to this file; the arena is the map's 30 x 20 m
   polygons:
     # [choice] what the floor plan does not show: a building column in the north lane, and
     # the battery-charging bay, painted on the floor: routes must keep out, sensors see nothing.
-    - {name: column_n, kind: wall, points: [[15.0, 18.6], [15.4, 18.6], [15.4, 19.0], [15.0, 19.0]]}
-    - {name: charging_bay, kind: keep_out, points: [[26.5, 17.5], [29.8, 17.5], [29.8, 19.8], [26.5, 19.8]]}
+    - name: column_n
+      kind: wall
+      points: [[15.0, 18.6], [15.4, 18.6], [15.4, 19.0], [15.0, 19.0]]
+    - name: charging_bay
+      kind: keep_out
+      points: [[26.5, 17.5], [29.8, 17.5], [29.8, 19.8], [26.5, 19.8]]
   stations:
     # Aisle centre lines: south lane y = 1.8, aisles y = 6.1, 10.3, 14.5; the cross aisle
     # between the rack halves is x = 15 (2 m wide).
@@ -95,21 +100,34 @@ environment:
     a3_east: [26.5, 14.5]
   obstacles:
     # [choice] unknown pallets left in the aisles: 4 boxes of 0.8 m (EUR pallet's long side)
-    # placed on the map's free space.
+    # placed on the map's free space, each kept the footprint's half-width + r_R off the route
+    # legs (docs/simulator.md, "Sites and footprints").
     count: 4
     shape: box
     side: 0.8
+  moving_obstacles:
+    # [choice] two pickers (0.3 m discs, 1 m/s) walking across the route in every mission: at
+    # 30 % of it after 8 s, a few metres ahead of the robot, and at 70 % after 21 s from the
+    # other side (docs/simulator.md, "Moving obstacles"). Timed a second later the first one
+    # meets the robot on the south lane, where it brakes and waits, but in about 1 episode
+    # in 200 walks into its side: a collision no sensor can prevent.
+    - {kind: person, radius: 0.3, speed: 1.0,
+       motion: {kind: crossing, at: 0.3, time: 8.0, angle_deg: 90}}
+    - {kind: person, radius: 0.3, speed: 1.0,
+       motion: {kind: crossing, at: 0.7, time: 21.0, angle_deg: -90}}
 
 missions:
-  # [choice] three pick runs from the dock: aisle 1 out and back through the cross aisle and
-  # aisle 2; the whole of aisle 3; and along the south lane and up the east staging area.
+  # [choice] three pick runs: along the south lane and up the east staging area; from the dock
+  # out along aisle 1 and back through the cross aisle and aisle 2; the whole of aisle 3.
+  # The shortest first: the sensitivity designs and fault campaigns drive mission 0.
+  - route: [dock, south_east, a1_east]
   - route: [dock, a1_west, a1_cross, a2_cross, a2_west, dock]
   - route: [a3_west, a3_east, a2_east, a1_east]
-  - route: [dock, south_east, a1_east]
 
 simulation:
-  episodes: 200          # [choice] 220 beams per step over 40-60 m missions; 200 episodes
-                         #   (about 10 km) bound the collision rate at 0.3/km (95 %) with none
+  episodes: 240          # [choice] 122 rays per step over 28-39 m missions; 240 episodes
+                         #   (6.7 km of the shortest) bound its collision rate at 0.45/km
+                         #   (95 %) with none, within the 0.5/km criterion
   max_time_factor: 4.0   # [choice] timeout 4 d / v: room to wait behind pallets
 
 sensitivity:
