@@ -51,6 +51,7 @@ def _cover(a: Any) -> dict[str, Any]:
         "description_note": note + "; the spec listing (appendix) has it all" if note else "",
         "spec_path": a.spec_info.path,
         "sha256": a.spec_info.sha256,
+        "site_map": _site_map(a.spec),
         "tool_version": a.tool_version,
         "date": a.run.started,
         "seed": a.run.seed,
@@ -59,6 +60,14 @@ def _cover(a: Any) -> dict[str, Any]:
         "inconclusive": inconclusive[:INCONCLUSIVE_SHOWN],
         "inconclusive_more": max(0, len(inconclusive) - INCONCLUSIVE_SHOWN),
     }
+
+
+def _site_map(spec: Any) -> tuple[str, str] | None:
+    """The site map file (as the spec names it) and its sha256, or None without a map."""
+    site = getattr(spec, "site", None)
+    if site is None or spec.environment.map is None:
+        return None
+    return spec.environment.map, site.map.sha256
 
 
 def criterion_rows(a: Any) -> list[dict[str, Any]]:
@@ -293,7 +302,9 @@ def _domain(a: Any) -> dict[str, Any]:
     clustering = obstacles.clustering_k
     return {
         "environment": [
-            ("arena", f"{fmt(env.arena.width)} m × {fmt(env.arena.height)} m, walled"),
+            ("arena", f"{fmt(env.arena.width)} m × {fmt(env.arena.height)} m, walled")
+            if spec.site is None
+            else ("site", evidence.site_label(spec)),
             ("obstacles", f"{amount}, {obstacles.shape}, static, unknown to the planner"),
             ("obstacle mean radius mu_R", f"{fmt(spec.obstacle_mean_radius)} m"),
             ("obstacle density mu_O", f"{fmt(spec.obstacle_density)} per m²"),
@@ -313,6 +324,7 @@ def _domain(a: Any) -> dict[str, Any]:
             }
             for i, m in enumerate(spec.missions)
         ],
+        "site": spec.site is not None,
         "variant": a.model.variant,
         "alternative": a.alternative_model.variant,
         "validity": _validity(a.model),
@@ -390,7 +402,7 @@ def figure_list(a: Any) -> dict[str, dict[str, Any]]:
             "which every model criterion passes (bars; hatched: beyond the searched range) "
             "against the nominal (black tick).",
         ),
-        "arena": (evidence.has_trajectories(sim), evidence.arena_caption(sim)),
+        "arena": (evidence.has_trajectories(sim), evidence.arena_caption(sim, a.spec)),
         "times": (evidence.has_times(sim), "Histogram of simulated traversal times, mission 0."),
         "sobol": (
             bool(sensitivity_part.sobol_results(sens)),

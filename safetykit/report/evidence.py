@@ -32,6 +32,14 @@ def _claim_status(rows: list[dict[str, Any]]) -> str:
     return "inconclusive"
 
 
+def _where(spec: Any) -> str:
+    """The operating domain's floor: the walled arena, or the site (:func:`site_label`)."""
+    env = spec.environment
+    if spec.site is None:
+        return f"{fmt(env.arena.width)} m × {fmt(env.arena.height)} m walled arena"
+    return site_label(spec)
+
+
 def argument(a: Any, rows: list[dict[str, Any]], figures: dict[str, Any]) -> dict[str, Any]:
     """Goal Structuring Notation nodes of the safety argument of one assessment."""
     spec, env = a.spec, a.spec.environment
@@ -82,9 +90,9 @@ def argument(a: Any, rows: list[dict[str, Any]], figures: dict[str, Any]) -> dic
         "contexts": [
             {
                 "id": "C1",
-                "text": f"Operating domain: {fmt(env.arena.width)} m × {fmt(env.arena.height)} m "
-                f"walled arena, {amount} (mu_R {fmt(spec.obstacle_mean_radius)} m), static and "
-                f"unknown; cruise speed {fmt(spec.body.cruise_speed)} m/s",
+                "text": f"Operating domain: {_where(spec)}, {amount} (mu_R "
+                f"{fmt(spec.obstacle_mean_radius)} m), static and unknown; cruise speed "
+                f"{fmt(spec.body.cruise_speed)} m/s",
             },
             {
                 "id": "C2",
@@ -190,15 +198,37 @@ def has_trajectories(sim: Any) -> bool:
     return sim is not None and any(t.mission == 0 for t in sim.trajectories)
 
 
-def arena_caption(sim: Any) -> str:
+def arena_caption(sim: Any, spec: Any = None) -> str:
+    """The caption of the sample episodes: in the walled arena, or on the site (the map file
+    and its sha256 prefix named, docs/sites.md)."""
     if not has_trajectories(sim):
         return ""
     shown = min(4, sum(t.mission == 0 for t in sim.trajectories))
+    site = None if spec is None else spec.site
+    if site is None:
+        return (
+            f"Sample simulated episodes of mission 0 ({shown} shown, each in its own random "
+            "world): obstacles, planned and driven paths, start, goal and red-zone entries "
+            "(collisions)."
+        )
     return (
-        f"Sample simulated episodes of mission 0 ({shown} shown, each in its own random "
-        "world): obstacles, planned and driven paths, start, goal and red-zone entries "
-        "(collisions)."
+        f"Sample simulated episodes of mission 0 ({shown} shown, each with its own random "
+        f"obstacles) on the {site_label(spec)}: occupied cells dark, unknown grey, walls and "
+        "racks filled, keep-out areas hatched, stations labelled; the episode's obstacles, "
+        "planned and driven paths, the robot's footprint at the start (turned to its first "
+        "heading), goal and red-zone entries (collisions)."
     )
+
+
+def site_label(spec: Any) -> str:
+    """``W m × H m site map FILE (sha256 PREFIX…) with N polygons``, or without a map
+    ``W m × H m walled arena with N polygons``."""
+    site, env = spec.site, spec.environment
+    size = f"{fmt(env.arena.width)} m × {fmt(env.arena.height)} m"
+    polygons = f"{len(site.shapes)} polygon{'s' if len(site.shapes) != 1 else ''}"
+    if env.map is None:
+        return f"{size} walled arena with {polygons}"
+    return f"{size} site map {env.map} (sha256 {site.map.sha256[:12]}…) with {polygons}"
 
 
 def simulation(sim: Any) -> dict[str, Any] | None:

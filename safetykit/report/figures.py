@@ -250,6 +250,16 @@ def _downsample(xy, limit: int = MAX_PATH_POINTS):
 
 
 def arena_figure(spec: Any, sim: Any) -> str:
+    """Sample episodes of mission 0: on the site map when the spec has one
+    (:func:`safetykit.report.site_figure.site_figure`), else in the walled arena."""
+    if getattr(spec, "site", None) is not None:
+        from safetykit.report.site_figure import site_figure
+
+        return site_figure(spec, sim)
+    return walled_arena_figure(spec, sim)
+
+
+def walled_arena_figure(spec: Any, sim: Any) -> str:
     """Sample episodes of mission 0, one panel each (every episode draws its own world)."""
     from matplotlib.patches import Circle, Rectangle
 

@@ -101,6 +101,25 @@ class SpecInfo:
         return {"name": self.name, "path": self.path, "sha256": self.sha256}
 
 
+def site_provenance(spec: Any) -> dict[str, Any] | None:
+    """The results file's ``spec.site`` (docs/results.md): which map the site was read from,
+    its digest and grid, and how many polygons were drawn on it; None for a walled arena."""
+    site = getattr(spec, "site", None)
+    if site is None:
+        return None
+    env = spec.environment
+    return {
+        "map": env.map,
+        "map_sha256": site.map.sha256 if env.map is not None else None,
+        "resolution_m": site.grid.resolution,
+        "shape": list(site.grid.shape),
+        "origin": list(site.grid.origin),
+        "polygons": len(site.shapes),
+        "keep_out": sum(kind == "keep_out" for _, kind, _ in site.shapes),
+        "stations": len(env.stations),
+    }
+
+
 @dataclass(frozen=True)
 class RunInfo:
     """Provenance of one run. Only ``started`` and ``wall_s`` differ between equal runs."""
@@ -156,7 +175,7 @@ class Assessment:
             "schema": ASSESSMENT_SCHEMA,
             "tool": {"name": "safetykit", "version": self.tool_version},
             "run": self.run.to_dict(),
-            "spec": self.spec_info.to_dict(),
+            "spec": {**self.spec_info.to_dict(), "site": site_provenance(self.spec)},
             "model": self.model.to_dict(),
             "model_alternative": self.alternative_model.to_dict(),
             "simulation": None if self.simulation is None else self.simulation.to_dict(),

@@ -332,4 +332,16 @@ def spec_json_schema() -> dict[str, Any]:
     """The JSON Schema of the robot spec (``safetykit schema``)."""
     schema = RobotSpec.model_json_schema(by_alias=True)
     schema["$id"] = SPEC_SCHEMA
+    _radius_from_footprint(schema["$defs"]["Body"])
     return schema
+
+
+def _radius_from_footprint(body: dict[str, Any]) -> None:
+    """``body.radius`` is required only for a disc: a rectangle or polygon footprint derives
+    it (its circumscribed radius, ``Body``'s validator), which pydantic's schema cannot say."""
+    body["required"] = [key for key in body.get("required", ()) if key != "radius"]
+    derived = {"required": ["kind"], "properties": {"kind": {"enum": ["rectangle", "polygon"]}}}
+    body["anyOf"] = [
+        {"required": ["radius"]},
+        {"required": ["footprint"], "properties": {"footprint": derived}},
+    ]
