@@ -242,3 +242,46 @@ def test_persistent_variant_runs_end_to_end():
     first = assessment.model.missions[0]
     assert first.expected_time_s == pytest.approx(first.expected_time_perfect_s)
     assert first.expected_collisions == 0.0
+
+
+def test_approach_speed_runs_from_the_speed_cap_bound_to_the_cruise_speed():
+    """docs/model.md: the speed cap's bound for a reading at r_Y is ``(1 - brake_margin) b_Y /
+    T_turn`` = 0.65 x 0.06 m / (pi / 2 / w_max) = 0.0813 m/s on the Khepera III; the fraction
+    f interpolates linearly to the cruise speed; without the add-on, or where the bound lies
+    above the cruise speed (the Pioneer 3-DX: 0.75 m/s > 0.45 m/s), the cruise speed."""
+    from safetykit.sim.params import params_from_spec
+
+    khepera = load_spec("khepera3")
+    turn = params_from_spec(khepera).turn_time
+    assert P.speed_cap_bound(khepera) == pytest.approx(0.65 * 0.06 / turn)
+    assert P.speed_cap_bound(khepera) == pytest.approx(0.0813, abs=5e-5)
+    v = khepera.body.cruise_speed
+    assert P.approach_speed_for_spec(khepera, 1.0) == v
+    assert P.approach_speed_for_spec(khepera, 0.0) == P.speed_cap_bound(khepera)
+    mid = P.approach_speed_for_spec(khepera, 0.25)
+    assert mid == pytest.approx(0.75 * P.speed_cap_bound(khepera) + 0.25 * v)
+    assert P.approach_speed_for_spec(khepera) == P.approach_speed_for_spec(
+        khepera, P.APPROACH_SPEED_FRACTION
+    )
+    bare = khepera.with_values({"controller.addons": []})
+    assert P.approach_speed_for_spec(bare, 0.0) == v
+    pioneer = load_spec("pioneer3dx")
+    assert P.approach_speed_for_spec(pioneer, 0.0) == pioneer.body.cruise_speed
+
+
+def test_the_default_window_speed_is_the_fitted_one():
+    spec = load_spec("khepera3").with_values(
+        {f"sensors[{i}].error.sigma": 0.05 for i in range(9)}
+        | {f"sensors[{i}].error.correlation_time": 0.5 for i in range(9)}
+    )
+    fitted = P.evaluate_spec(spec, 0, approach_speed=P.approach_speed_for_spec(spec))
+    default = P.evaluate_spec(spec, 0)
+    assert default.expected_collisions == fitted.expected_collisions
+    assert default.window == fitted.window
+    # head-on window floor(b_Y / (v tau)) + 1: 9 cycles at 0.21 m/s, 24 at the 0.0813 m/s bound
+    geom, z = P.geometry_for_spec(spec), spec.zones
+    for f, cycles in ((1.0, 9), (0.0, 24)):
+        speed = P.approach_speed_for_spec(spec, f)
+        readings = P.approach_readings(geom, 0.0, spec.obstacle_mean_radius, z.red, z.yellow,
+                                       speed, spec.duty_cycle)  # fmt: skip
+        assert readings.shape[1] == cycles

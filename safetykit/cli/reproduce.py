@@ -23,10 +23,19 @@ def reproduce(
     ] = None,
     workers: ui.WorkersOpt = None,
     scheduler: ui.SchedulerOpt = None,
+    model_grid: Annotated[
+        bool,
+        typer.Option(
+            "--model-grid",
+            help="Also run the model-validation grid: re-fit the persistent variant's approach "
+            "speed on its fitting half, every variant's errors on the held-out half.",
+        ),
+    ] = False,
 ) -> None:
     """Reproduce the paper's experiments (Sec. IV): model against simulator, claim by claim.
 
-    Writes paper-validation.pdf, .csv (one row per point and source) and .md (the summary).
+    Writes paper-validation.pdf, .csv (one row per point and source) and .md (the summary);
+    with --model-grid also model-validation.md and .json (docs/model-validation.md).
     """
     from safetykit.paper import run as validation
     from safetykit.results.io import created_folder
@@ -52,12 +61,24 @@ def reproduce(
             progress=factory,
             command=shlex.join(["safetykit", *sys.argv[1:]]),
         )
-        written = validation.write_outputs(result, folder)
+        grid = None
+        if model_grid:
+            from safetykit.paper import modelgrid
+
+            grid = modelgrid.run_model_grid(
+                seed=seed,
+                episodes=modelgrid.QUICK_EPISODES if quick else modelgrid.EPISODES,
+                quick=quick,
+                workers=workers,
+                progress=factory,
+                command=shlex.join(["safetykit", *sys.argv[1:]]),
+            )
+        written = validation.write_outputs(result, folder, model_grid=grid)
     with ui.stdout_may_close():
-        _print_claims(console, result, "quick" if quick else "full", count, written)
+        _print_claims(console, result, "quick" if quick else "full", count, written, grid)
 
 
-def _print_claims(console, result, kind: str, count: int, written) -> None:
+def _print_claims(console, result, kind: str, count: int, written, grid=None) -> None:
     columns = [("#", True), ("claim", False), ("corrected", True), ("paper", True),
                ("Algorithm 1", True)]  # fmt: skip
     table = ui.new_table(f"The paper's claims ({kind} run, {count} episodes per point)", columns)
@@ -72,5 +93,7 @@ def _print_claims(console, result, kind: str, count: int, written) -> None:
                 f"% over {e.points} points"
             )
     console.print(f"sweep constant: {result.calibration.note}")
+    if grid is not None:
+        console.print(f"model grid: {grid.fit.note}; default: {grid.default.reason}")
     for path in written:
         console.print(f"wrote {ui.literal(path)}")

@@ -391,7 +391,7 @@ def validation_context(result: Any) -> dict[str, Any]:
     }
 
 
-def validation_html(result: Any, templates=None) -> str:
+def validation_html(result: Any, templates=None, model_grid: Any = None) -> str:
     """The validation document's HTML (self-contained: figures as ``data:`` URIs).
 
     Raises
@@ -406,6 +406,11 @@ def validation_html(result: Any, templates=None) -> str:
         context = validation_context(result)
         context["figure_uris"] = draw_figures(result)
         context["captions"] = CAPTIONS
+        context["model_grid"] = None
+        if model_grid is not None:
+            from safetykit.paper.modelgrid_report import pdf_section
+
+            context["model_grid"] = pdf_section(model_grid)
     except Exception as exc:
         raise ReportError(
             f"cannot build the validation report: {type(exc).__name__}: {exc}"
@@ -413,8 +418,9 @@ def validation_html(result: Any, templates=None) -> str:
     return _render(TEMPLATE, templates or templates_dir(), context)
 
 
-def validation_pdf(result: Any, templates=None) -> bytes:
-    """The validation document as PDF bytes (the caller writes them atomically)."""
+def validation_pdf(result: Any, templates=None, model_grid: Any = None) -> bytes:
+    """The validation document as PDF bytes (the caller writes them atomically); with
+    ``model_grid`` it carries the fixed grid's held-out error table (docs/model-validation.md)."""
     from safetykit.report.render import render_pdf
 
-    return render_pdf(validation_html(result, templates), templates)
+    return render_pdf(validation_html(result, templates, model_grid), templates)

@@ -12,8 +12,9 @@ def _md(value: float | None, digits: int = 3) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
 
 
-def validation_markdown(result) -> str:
-    """``paper-validation.md``: the claims table and the variants' errors, from the result."""
+def validation_markdown(result, model_grid=None) -> str:
+    """``paper-validation.md``: the claims table and the variants' errors, from the result;
+    with ``model_grid`` (:mod:`safetykit.paper.modelgrid`) also its held-out error table."""
     run, cal = result.run, result.calibration
     kind = f"QUICK run, {run.episodes}" if run.quick else f"full run, {run.episodes}"
     lines = [
@@ -115,6 +116,11 @@ def validation_markdown(result) -> str:
         "baseline; claims 5 and 6 give both verdicts.",
         "",
     ]
+    if model_grid is not None:
+        from safetykit.paper.modelgrid_report import summary_lines
+
+        lines += ["## The model-validation grid (docs/model-validation.md)", ""]
+        lines += [*summary_lines(model_grid), ""]
     return "\n".join(lines)
 
 

@@ -316,10 +316,12 @@ def validation_csv(result: ValidationResult) -> str:
 
 
 # ----------------------------------------------------------------------------- files
-def write_outputs(result: ValidationResult, folder: Path) -> list[Path]:
+def write_outputs(result: ValidationResult, folder: Path, model_grid: Any = None) -> list[Path]:
     """Render, then write ``paper-validation.{pdf,csv,md}`` atomically; the paths written.
 
     Everything is rendered before the first byte is written, so a failure writes nothing.
+    ``model_grid`` (a :class:`~safetykit.paper.modelgrid.ModelGridResult`) adds its section to
+    the Markdown and ``model-validation.{md,json}`` (docs/model-validation.md).
     """
     from safetykit.paper.figures import validation_pdf
     from safetykit.paper.markdown import validation_markdown
@@ -327,9 +329,14 @@ def write_outputs(result: ValidationResult, folder: Path) -> list[Path]:
 
     payloads = {
         folder / "paper-validation.csv": validation_csv(result).encode("utf-8"),
-        folder / "paper-validation.md": validation_markdown(result).encode("utf-8"),
-        folder / "paper-validation.pdf": validation_pdf(result),
+        folder / "paper-validation.md": validation_markdown(result, model_grid).encode("utf-8"),
+        folder / "paper-validation.pdf": validation_pdf(result, model_grid=model_grid),
     }
+    if model_grid is not None:
+        from safetykit.paper.modelgrid_report import model_grid_json, model_grid_markdown
+
+        payloads[folder / "model-validation.json"] = model_grid_json(model_grid).encode()
+        payloads[folder / "model-validation.md"] = model_grid_markdown(model_grid).encode()
     for path, payload in payloads.items():
         write_atomic(path, payload)
     return sorted(payloads)

@@ -27,13 +27,17 @@ from safetykit.persistence.approach import (
     geometry_for_spec,
 )
 from safetykit.persistence.mission import (
+    APPROACH_FIT_SIMULATOR_DIGEST,
+    APPROACH_SPEED_FRACTION,
     ApproachTerms,
     PersistentMission,
+    approach_speed_for_spec,
     approach_terms,
     errors_for_spec,
     evaluate_spec,
     fused_ar_coefficient,
     model_for_spec,
+    speed_cap_bound,
 )
 from safetykit.persistence.window import (
     ar1_coefficient,
@@ -47,12 +51,15 @@ from safetykit.persistence.window import (
 )
 
 __all__ = [
+    "APPROACH_FIT_SIMULATOR_DIGEST",
+    "APPROACH_SPEED_FRACTION",
     "ApproachTerms",
     "Errors",
     "Geometry",
     "PersistentMission",
     "approach_miss",
     "approach_readings",
+    "approach_speed_for_spec",
     "approach_terms",
     "ar1_coefficient",
     "ar1_correlation",
@@ -68,5 +75,6 @@ __all__ = [
     "model_for_spec",
     "orthant_probability",
     "space_time_correlation",
+    "speed_cap_bound",
     "window_miss_probability",
 ]

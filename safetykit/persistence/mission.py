@@ -21,6 +21,14 @@ LATERAL_NODES = 8
 """Gauss-Legendre nodes over the obstacle's lateral offset."""
 BACKUP_SPEED_FRAC = 0.5
 """``ControllerGains.backup_speed_frac`` (docs/simulator.md): a red false alarm backs up."""
+APPROACH_SPEED_FRACTION = 0.901
+"""Where the approach window's speed lies between the speed cap's bound for a reading at r_Y
+(0) and the cruise speed (1) [-] (:func:`approach_speed_for_spec`). Fitted on the fitting half
+of the model-validation grid by ``safetykit reproduce --model-grid`` (docs/model-validation.md)
+on the simulator :data:`APPROACH_FIT_SIMULATOR_DIGEST`; re-fit it when the simulator changes."""
+APPROACH_FIT_SIMULATOR_DIGEST = "1967b6c64f74"
+""":func:`safetykit.paper.run.simulator_digest` of the simulator that
+:data:`APPROACH_SPEED_FRACTION` was fitted on; a test fails when today's simulator differs."""
 
 
 @dataclass(frozen=True)
@@ -102,11 +110,35 @@ class ApproachTerms:
     dq_red: np.ndarray | None
 
 
+def speed_cap_bound(spec) -> float:
+    """The ``speed_cap`` add-on's forward speed for a reading at r_Y [m/s]:
+    ``(1 - brake_margin) b_Y / T_turn`` (docs/simulator.md), at most the cruise speed; the
+    cruise speed without the add-on."""
+    from safetykit.sim.params import params_from_spec
+
+    v = spec.body.cruise_speed
+    if "speed_cap" not in spec.controller.addons:
+        return float(v)
+    p = params_from_spec(spec)
+    band = spec.zones.yellow - spec.zones.red
+    return float(min(v, (1.0 - p.gains.brake_margin) * band / p.turn_time))
+
+
+def approach_speed_for_spec(spec, fraction: float | None = None) -> float:
+    """Speed through the approach window [m/s]: ``v_cap + f (v - v_cap)``, v_cap the
+    :func:`speed_cap_bound`, v the cruise speed, f ``fraction`` (default the fitted
+    :data:`APPROACH_SPEED_FRACTION`; docs/model.md, docs/model-validation.md)."""
+    f = APPROACH_SPEED_FRACTION if fraction is None else float(fraction)
+    low, v = speed_cap_bound(spec), float(spec.body.cruise_speed)
+    return low + f * (v - low)
+
+
 def approach_terms(spec, err: Errors, gradient: bool = False, approach_speed=None):
     """:class:`ApproachTerms` of a spec: the lateral average of :func:`approach_miss` (Gauss-
-    Legendre over ``|y| < mu_R + body radius + r_R``) and :func:`false_alarms`."""
+    Legendre over ``|y| < mu_R + body radius + r_R``) and :func:`false_alarms`;
+    ``approach_speed`` [m/s] defaults to :func:`approach_speed_for_spec`."""
     geom = geometry_for_spec(spec)
-    v_w, tau = approach_speed or spec.body.cruise_speed, spec.duty_cycle
+    v_w, tau = approach_speed or approach_speed_for_spec(spec), spec.duty_cycle
     rho, r_R, r_Y = spec.obstacle_mean_radius, spec.zones.red, spec.zones.yellow
     half = rho + geom.body_radius + r_R
     x, wq = np.polynomial.legendre.leggauss(LATERAL_NODES)
@@ -136,7 +168,8 @@ def evaluate_spec(
 
     ``errors`` defaults to :func:`errors_for_spec`; ``gradient`` adds the exact local
     sensitivities; ``approach_speed`` [m/s] is the speed through the approach window (default
-    the cruise speed; docs/model.md compares the speed cap's lower bound); ``terms`` reuses
+    :func:`approach_speed_for_spec`, between the speed cap's bound and the cruise speed by the
+    fitted fraction; docs/model-validation.md); ``terms`` reuses
     :func:`approach_terms` computed for another mission of the same spec.
     """
     err = errors or errors_for_spec(spec, fused)
