@@ -166,6 +166,7 @@ def _summary(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "top_sensors": top,
         "critical_count": critical,
         "safety_ranking": safety,
+        "severity_ceiling_m": float(a.spec.sensitivity.sigma_bounds[1]),
         "dense": len(rows) + sum(bool(r["note"]) for r in rows) > 34,
     }
 
