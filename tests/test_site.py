@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -367,3 +368,20 @@ def test_a_site_and_its_footprint_are_outside_the_model_and_say_so():
     warnings = model_for_spec(load_spec(WAREHOUSE)).warnings
     for key in ("environment.map", "body.footprint"):
         assert any(w.startswith(key) for w in warnings), key
+
+
+def test_a_bad_crossing_point_is_one_error_line_at_its_key(tmp_path, capsys):
+    # docs/cli.md: bad input is one `error:` line with file, key path and line, exit 2, and
+    # nothing written; a plain union's member label (`constrained-float`) is not part of the
+    # key path the user reads.
+    shutil.copytree(WAREHOUSE.parent / "maps", tmp_path / "maps")
+    text = WAREHOUSE.read_text().replace("kind: crossing, at: 0.3", "kind: crossing, at: 1.7")
+    bad = tmp_path / "w.yaml"
+    bad.write_text(text)
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if "at: 1.7" in t)
+    out = tmp_path / "out"
+    assert main(["assess", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {bad}:{line}: ")
+    assert "environment.moving_obstacles[0].motion.crossing.at: " in err[0]
+    assert "constrained-float" not in err[0] and not out.exists()

@@ -47,10 +47,14 @@ def locate(lines: Mapping[str, int], key_path: str) -> int | None:
 
 
 def loc_to_path(loc: tuple[Any, ...]) -> str:
-    """A pydantic error location as a key path (validator-internal parts dropped)."""
+    """A pydantic error location as a key path (validator-internal parts dropped: wrapper
+    validators and the labels of a plain union's members, such as ``constrained-float`` or
+    ``tuple[float, float]``, which no spec key is spelled like)."""
     path = ""
     for part in loc:
-        if isinstance(part, str) and part.startswith(("function-", "tagged-union")):
+        if isinstance(part, str) and (
+            part.startswith(("function-", "tagged-union", "constrained-")) or "[" in part
+        ):
             continue
         path = join_path(path, part if isinstance(part, int) else str(part))
     return path
