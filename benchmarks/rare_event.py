@@ -7,6 +7,10 @@ Run on demand (not part of the test suite)::
     python benchmarks/rare_event.py --simulator   # the simulator checks (minutes, see below)
     python benchmarks/rare_event.py --simulator --crude 0  # without the 100,000 crude episodes
 
+``--simulator --case site``: the same robot on a fixed site (:func:`khepera_site`: racks and
+route fixed, no random obstacles), so only the sensing is random. ``--sensitivity`` prints,
+instead of a run, how far one sampler step moves ``g`` in each section of the latent point.
+
 ``--simulator``: a Khepera III (robots/khepera3.yaml, mission 0, 3 m) with a persistent
 sensor error on every sensor: (a) :data:`MODERATE` (about 1e-2 collisions per episode),
 subset simulation against ``--crude`` production-path episodes; (b) :data:`SMALL` (fewer
@@ -69,6 +73,67 @@ def empirical(beta: float, repeats: int) -> str:
 #: The simulator checks' spec variants: (error sigma [m], correlation time [s], obstacles).
 MODERATE = (0.03, 1.0, 15)
 SMALL = (0.01, 1.0, 5)
+#: The fixed-site variant's error sigma [m]: no random obstacles, racks and route fixed.
+SITE_SIGMA = 0.01
+
+
+def rack(name: str, x0: float, y0: float, x1: float, y1: float) -> dict:
+    return {"name": name, "kind": "rack", "points": [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]}
+
+
+def khepera_site(sigma: float, correlation_time: float = 1.0):
+    """robots/khepera3.yaml on a fixed site: no random obstacles, four racks (a doorway on the
+    first leg, one inside the corner, one beside the second leg) and one fixed route, so an
+    episode's only randomness is its sensing (the nominal error on every sensor, the IR
+    table's own noise)."""
+    from pathlib import Path
+
+    import yaml
+
+    from safetykit import load_spec
+
+    path = Path(__file__).resolve().parents[1] / "robots" / "khepera3.yaml"
+    data = yaml.safe_load(path.read_text())
+    for sensor in data["sensors"]:
+        sensor["error"] = {"sigma": sigma, "bias": 0.0, "correlation_time": correlation_time}
+    data["environment"]["obstacles"]["count"] = 0
+    data["environment"]["polygons"] = [
+        rack("door_s", 1.3, 0.4, 1.7, 0.84), rack("door_n", 1.3, 1.16, 1.7, 1.6),
+        rack("corner", 2.05, 1.2, 2.45, 1.6), rack("side", 2.78, 1.9, 3.18, 2.3),
+    ]  # fmt: skip
+    data["missions"] = [{"waypoints": [[0.6, 1.0], [2.6, 1.0], [2.6, 2.6]]}]
+    return load_spec(data)
+
+
+def sensitivity(spec, seeds: int = 20, pool: int = 2000, workers: int | None = None) -> None:
+    """How far one sampler step moves ``g``: the ``seeds`` lowest of ``pool`` latent episodes
+    (level 1's seeds), each section of ``u`` moved by an aCS step ``rho u + s xi``."""
+    from safetykit.rare.simulator import EpisodePerformance, simulate_latent
+    from safetykit.rare.simulator import performance as perf
+    from safetykit.sim.parallel import resolve_workers
+    from safetykit.sim.params import params_from_spec
+
+    params = params_from_spec(spec)
+    g = EpisodePerformance(params, 0, "numba")
+    n_workers = resolve_workers(workers)
+
+    def run(u):
+        return np.concatenate([perf(o, params.r_red) for o in simulate_latent(g, u, n_workers)])
+
+    rng = np.random.default_rng(0)
+    u0 = rng.standard_normal((pool, g.layout.dim))
+    g0 = run(u0)
+    order = np.argsort(g0)[:seeds]
+    base, seeds_u = g0[order], u0[order]
+    print(f"{seeds} lowest of {pool}: g from {base[0]:.4f} to {base[-1]:.4f} m")
+    print(f"{'section':<18} {'coords':>7} {'step':>5} {'median |dg| m':>14} {'|dg| > 5 mm':>12}")
+    for name, a, n in g.layout.sections:
+        for step in (0.1, 1.0):
+            u = seeds_u.copy()
+            u[:, a : a + n] = (math.sqrt(1 - step**2) * u[:, a : a + n]
+                               + step * rng.standard_normal((seeds, n)))  # fmt: skip
+            d = np.abs(run(u) - base)
+            print(f"{name:<18} {n:>7} {step:>5} {np.median(d):>14.4f} {np.mean(d > 0.005):>12.2f}")
 
 
 def khepera_variant(sigma: float, correlation_time: float, obstacles: int):
@@ -95,10 +160,16 @@ def simulator_checks(args) -> None:
 
     print(f"{'case':<9} {'method':<7} {'p / episode':>11} {'CoV':>6} {'95 % CI':^23} "
           f"{'episodes':>10} {'wall s':>8} {'per km':>8}")  # fmt: skip
-    cases = {"moderate": MODERATE, "small": SMALL}
-    for name in cases if args.case == "both" else (args.case,):
-        sigma, tc, count = cases[name]
-        spec = khepera_variant(sigma, tc, args.obstacles or count)
+    cases = {"moderate": MODERATE, "small": SMALL, "site": None}
+    for name in ("moderate", "small") if args.case == "both" else (args.case,):
+        if name == "site":
+            spec = khepera_site(args.sigma or SITE_SIGMA)
+        else:
+            sigma, tc, count = cases[name]
+            spec = khepera_variant(args.sigma or sigma, tc, args.obstacles or count)
+        if args.sensitivity:
+            sensitivity(spec, workers=args.workers)
+            continue
         sub = collision_rate(spec, seed=args.seed, n_per_level=args.n, workers=args.workers,
                              thin=args.thin, p0=args.p0)  # fmt: skip
         r = sub.result
@@ -139,7 +210,13 @@ def main() -> None:
     parser.add_argument("--crude", type=int, default=100_000, help="crude episodes (moderate)")
     parser.add_argument("--n", type=int, default=1000, help="subset samples per level")
     parser.add_argument("--workers", type=int, default=None, help="simulator processes")
-    parser.add_argument("--case", choices=("both", "moderate", "small"), default="both")
+    parser.add_argument("--case", choices=("both", "moderate", "small", "site"), default="both")
+    parser.add_argument("--sigma", type=float, default=None, help="override the error sigma")
+    parser.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="how far one sampler step moves g, per latent section",
+    )
     parser.add_argument("--p0", type=float, default=0.1, help="level probability")
     parser.add_argument("--thin", type=int, default=1, help="chain moves per kept state")
     parser.add_argument("--obstacles", type=int, default=None, help="override the count")

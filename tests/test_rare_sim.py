@@ -20,7 +20,7 @@ from safetykit.rare.simulator import (
     simulate_latent,
 )
 from safetykit.results.rare import RARE_EVENT_KEYS
-from safetykit.sim import simulate
+from safetykit.sim import movers, simulate
 from safetykit.sim.batch import ChunkOutput
 from safetykit.sim.latent import LatentSource
 from safetykit.sim.parallel import run_chunk
@@ -288,3 +288,33 @@ def test_an_unconverged_run_reports_no_estimate_and_no_bound(tiny_rare):
         tiny_rare, result=dataclasses.replace(tiny_rare.result, converged=True)
     )
     assert done.to_dict()["ci95"] == list(tiny_rare.result.ci95) and done.to_dict()["note"] == ""
+
+
+def test_random_walkers_depend_on_the_latent_point_not_its_place_in_the_chunk():
+    # g must be a function of u (the Markov chains rely on it): walkers seeded by the row's
+    # place in its chunk would give a point another episode when its neighbours change.
+    data = noisy_khepera(obstacles=5)
+    data["environment"]["moving_obstacles"] = [
+        {"kind": "person", "count": 2, "radius": 0.1, "speed": 0.3,
+         "motion": {"kind": "random_walk", "turn_rate": 0.5}}
+    ]  # fmt: skip
+    g = EpisodePerformance(params_from_spec(load_spec(data)), 0, "numba")
+    u = np.random.default_rng(5).standard_normal((4, g.layout.dim))
+    forward = run_chunk(g.task(u))
+    backward = run_chunk(g.task(u[::-1].copy()))
+    for name in ("steps", "collisions", "min_clearance", "travelled"):
+        np.testing.assert_array_equal(getattr(forward, name), getattr(backward, name)[::-1])
+    # ... and the walkers do move with the point: another point, other walks.
+    walkers = [
+        movers.ChunkMovers(
+            g.params,
+            0,
+            0,
+            [0],
+            [g.params.missions[0].waypoints or [[1.0, 1.0], [4.0, 4.0]]],
+            u[i : i + 1],
+        )
+        for i in range(2)
+    ]
+    first, second = (w.block([0], 0, 8)[0] for w in walkers)
+    assert not np.array_equal(first, second)

@@ -24,11 +24,14 @@ Random streams: the movers of episode ``i`` of mission ``m`` under seed ``s`` dr
 child of the episode's ``SeedSequence([s, m, i])`` (:func:`mover_seed`), spawned once more per
 mover, so the five streams of :mod:`safetykit.sim.batch` keep every draw (a spec without
 movers is bit for bit what it was) and a mover's draws happen in its own time order, whatever
-the block or chunk sizes.
+the block or chunk sizes. An episode given as a latent point (a rare-event run) seeds its
+movers from a hash of the point instead (:func:`latent_mover_seed`), so that they depend on
+the point alone, not on the episode's place in its chunk.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 
@@ -47,6 +50,16 @@ PLACEMENT_TRIES = 100
 def mover_seed(seed: int, mission: int, episode: int) -> np.random.SeedSequence:
     """The movers' seed sequence of one episode: child 5 of ``SeedSequence([s, m, i])``."""
     return np.random.SeedSequence([seed, mission, episode], spawn_key=(MOVER_STREAM,))
+
+
+def latent_mover_seed(row: np.ndarray) -> np.random.SeedSequence:
+    """The movers' seed sequence of an episode given as a latent point ``row``
+    (:mod:`safetykit.sim.latent`): seeded by a hash of the whole point, so the movers are a
+    deterministic function of it wherever it sits in a chunk, and as random as the production
+    streams' (docs/rare-events.md, "Moving obstacles")."""
+    digest = hashlib.blake2b(np.ascontiguousarray(row, dtype=float).tobytes(), digest_size=16)
+    digest.update(b"movers")
+    return np.random.SeedSequence(int.from_bytes(digest.digest(), "little"))
 
 
 def fold(u: np.ndarray, low: float, high: float) -> np.ndarray:
@@ -178,13 +191,16 @@ class ChunkMovers:
     mission's start and goal differ per episode).
     """
 
-    def __init__(self, params: SimParams, seed: int, mission: int, episodes, waypoints) -> None:
+    def __init__(self, params: SimParams, seed: int, mission: int, episodes, waypoints,
+                 latent: np.ndarray | None = None) -> None:  # fmt: skip
         self.params = params
         self.n = int(sum(m.count for m in params.movers))
         self.radii = mover_radii(params)
+        seeds = ([mover_seed(seed, mission, int(i)) for i in episodes] if latent is None
+                 else [latent_mover_seed(row) for row in latent])  # fmt: skip
         self.episodes = [
-            _episode_movers(params, mover_seed(seed, mission, int(i)), np.asarray(wp, float))
-            for i, wp in zip(episodes, waypoints, strict=True)
+            _episode_movers(params, sq, np.asarray(wp, float))
+            for sq, wp in zip(seeds, waypoints, strict=True)
         ]
 
     def block(self, rows, t0: int, steps: int) -> np.ndarray:
@@ -242,8 +258,9 @@ def for_chunk(task, worlds, batch: WorldBatch):
     params = task.params
     if not params.movers:
         return None, batch, None
+    latent = getattr(task, "latent", None)
     crowd = ChunkMovers(params, task.seed, task.mission, task.episodes,
-                        [w.waypoints for w in worlds])  # fmt: skip
+                        [w.waypoints for w in worlds], latent)  # fmt: skip
     first = crowd.block(range(len(worlds)), 0, 1)[:, 0]
     return crowd, add_slots(batch, crowd.radii, first), batch.n_circles.copy()
 
