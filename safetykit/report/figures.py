@@ -109,21 +109,19 @@ def _beam(ax, sensor, length: float, colour) -> None:
 
 
 def robot_figure(spec: Any, ranking: Any) -> str:
-    """Top view of the robot: body, zone circles, sensor mounts and rays, by criticality."""
+    """Top view of the robot: body (its footprint), zones, sensor mounts and rays, by
+    criticality."""
     from matplotlib import cm
-    from matplotlib.patches import Circle
 
     radius, red, yellow = spec.body.radius, spec.zones.red, spec.zones.yellow
-    view = 1.7 * (radius + yellow)
     fig, ax = Figures.subplots(figsize=(4.6, 4.0))
-    ax.add_patch(Circle((0, 0), radius + yellow, fc="#fff4c2", ec="#d4a600", ls="--", lw=1))
-    ax.add_patch(Circle((0, 0), radius + red, fc="#ffd0d0", ec="#c62828", ls="--", lw=1))
-    ax.add_patch(Circle((0, 0), radius, fc="#d9d9d9", ec="#333", lw=1.2))
-    ax.annotate("", (radius * 0.9, 0), (0, 0), arrowprops={"arrowstyle": "->", "lw": 1.2})
+    view = _body_and_zones(ax, spec)
+    forward = _forward_extent(spec)
+    ax.annotate("", (forward * 0.9, 0), (0, 0), arrowprops={"arrowstyle": "->", "lw": 1.2})
     colours, norm, cmap = _criticality_colours(ranking)
     cut = False
     placed: list[tuple[float, float]] = []
-    label_r = radius + yellow + 0.3 * (view - radius - yellow)  # just outside the yellow zone
+    label_r = radius + yellow + 0.3 * max(view - radius - yellow, 0.0)  # outside the yellow zone
     for sensor in spec.sensors:
         colour = colours.get(sensor.name, "tab:blue")
         reach = max(0.0, view - math.hypot(sensor.x, sensor.y))
@@ -149,6 +147,46 @@ def robot_figure(spec: Any, ranking: Any) -> str:
         title=f"red zone {red:g} m, yellow zone {yellow:g} m; {title}",
     )
     return finish(fig)
+
+
+_ZONE_STYLE = (
+    ("yellow", {"fc": "#fff4c2", "ec": "#d4a600", "ls": "--", "lw": 1}),
+    ("red", {"fc": "#ffd0d0", "ec": "#c62828", "ls": "--", "lw": 1}),
+)
+_BODY_STYLE = {"fc": "#d9d9d9", "ec": "#333", "lw": 1.2}
+
+
+def _body_and_zones(ax: Any, spec: Any) -> float:
+    """Draw the body and its zones (offsets of the outline: discs for a disc body, the
+    outline buffered by r_Y and r_R for a rectangle or polygon, docs/sites.md); return the
+    half-width of the view."""
+    from matplotlib.patches import Circle
+    from matplotlib.patches import Polygon as Patch
+
+    from safetykit.spec.footprint import outline_of, zone_outline
+
+    radius, zones = spec.body.radius, {"red": spec.zones.red, "yellow": spec.zones.yellow}
+    outline = outline_of(spec.body)
+    if outline.is_disc:
+        for name, style in _ZONE_STYLE:
+            ax.add_patch(Circle((0, 0), radius + zones[name], **style))
+        ax.add_patch(Circle((0, 0), radius, **_BODY_STYLE))
+        return 1.7 * (radius + zones["yellow"])
+    for name, style in _ZONE_STYLE:
+        zone = zone_outline(outline, zones[name])
+        ax.add_patch(Patch(list(zone.exterior.coords), closed=True, **style))
+    body = outline.shape()
+    ax.add_patch(Patch(list(body.exterior.coords), closed=True, **_BODY_STYLE))
+    x0, y0, x1, y1 = zone_outline(outline, zones["yellow"]).bounds
+    return 1.7 * max(abs(x0), abs(y0), abs(x1), abs(y1))
+
+
+def _forward_extent(spec: Any) -> float:
+    """How far the body reaches along +x (the heading arrow's length)."""
+    from safetykit.spec.footprint import outline_of
+
+    outline = outline_of(spec.body)
+    return outline.radius if outline.is_disc else float(outline.shape().bounds[2])
 
 
 def correlation_figure(sweep: Any) -> str:
