@@ -182,7 +182,9 @@ class RareEventResult:
 NOT_CONVERGED_NOTE = (
     "not converged: the chains stalled or the last level's clearance threshold is still above "
     "0, so there is no estimate; the bound that level implies is not reported (stalled chains "
-    "can make it false); judge on the crude rows, or rerun with more samples per level"
+    "can make it false); judge on the crude rows. More samples per level cost in proportion and "
+    "rarely pass where the closed loop turns small sensing changes into other paths "
+    '(docs/rare-events.md, "The world is not the cause")'
 )
 RARE_EVENT_KEYS = ("mission", "p_collision_per_episode", "collisions_per_km", "cov", "ci95",
                    "evaluations", "levels", "method")  # fmt: skip
