@@ -318,3 +318,18 @@ def test_random_walkers_depend_on_the_latent_point_not_its_place_in_the_chunk():
     ]
     first, second = (w.block([0], 0, 8)[0] for w in walkers)
     assert not np.array_equal(first, second)
+
+
+def test_the_report_shows_no_cov_for_an_unconverged_run_and_says_why(tiny_rare):
+    from types import SimpleNamespace
+
+    from safetykit.report.rare_section import rare_event
+
+    why = "the samples below level 2's threshold descend from 5 level-0 draws"
+    stalled = dataclasses.replace(
+        tiny_rare, result=dataclasses.replace(tiny_rare.result, converged=False, reason=why)
+    )
+    block = rare_event(SimpleNamespace(rare_event=(stalled,), simulation=None))
+    row = block["rows"][0]
+    assert row["p"] == row["cov"] == row["per_km"] == "–" and row["converged"].startswith("no")
+    assert block["stopped"] == [f"mission {tiny_rare.mission + 1}: {why}"]

@@ -43,16 +43,18 @@ def rare_event(a: Any) -> dict[str, Any] | None:
             "mission": str(r.mission + 1),
             "p": fmt(r.p_collision_per_episode if r.converged else None, 3),
             "ci": f"[{fmt(low, 3)}, {fmt(high, 3)}]",
-            "cov": fmt(r.cov, 2),
+            "cov": fmt(r.cov if r.converged else None, 2),
             "per_km": fmt(r.collisions_per_km if r.converged else None, 3),
             "per_km_ci": f"[{fmt(klow, 3)}, {fmt(khigh, 3)}]",
             "episodes": f"{r.result.evaluations + r.rerun_evaluations:,}",
             "levels": str(len(r.result.levels)),
-            "converged": "yes" if r.converged else "no: no estimate",
+            "converged": "yes" if r.converged else "no (see below)",
             "reason": getattr(r.result, "reason", ""),
             "crude": _crude(a.simulation, r.mission),
         })  # fmt: skip
-    return {"rows": rows, "figure": rare_figure(results)}
+    stopped = [f"mission {row['mission']}: {row['reason'] or 'not converged'}" for row in rows
+               if row["converged"] != "yes"]  # fmt: skip
+    return {"rows": rows, "figure": rare_figure(results), "stopped": stopped}
 
 
 def rare_figure(results: Any) -> str:
