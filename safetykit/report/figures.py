@@ -5,465 +5,57 @@ as text (``svg.fonttype: none``) and returned as a ``data:`` URI for an ``<img>`
 computed here beyond the geometry of the drawing; spec strings are passed to matplotlib with
 ``$`` escaped so that they are never read as mathtext. Figures stay light: a few thousand
 points at most (trajectories are downsampled by the simulator's recording and again here).
+
+This module holds :func:`draw_figures`, which draws every figure a report lists; the drawing
+is split by report section, and every name is importable from here as before:
+
+- :mod:`~safetykit.report.figures_canvas`: the shared setup (:data:`RC`, :class:`Figures`,
+  :func:`finish`, :func:`svg_uri`, ``_safe``);
+- :mod:`~safetykit.report.figures_system`: the robot's top view and the correlation heatmap;
+- :mod:`~safetykit.report.figures_analytic`: the fused-sigma curves and the model margins;
+- :mod:`~safetykit.report.figures_simulation`: sample episodes in the arena, traversal times;
+- :mod:`~safetykit.report.figures_sensitivity`: Sobol indices and Morris screening.
 """
 
 from __future__ import annotations
 
-import base64
-import io
-import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:
-    from matplotlib.typing import RcKeyType
-
-MAX_PATH_POINTS = 400
-"""Largest number of points drawn per trajectory."""
-CENTRED = {"ha": "center", "va": "center"}
-SIM_STYLE = {"fmt": "o", "ms": 4, "color": "tab:red", "capsize": 3}
-
-
-RC: dict[RcKeyType, Any] = {
-    "svg.fonttype": "none",  # text stays text in the SVG
-    "svg.hashsalt": "safetykit",  # stable element ids: the same report twice is identical
-    "font.family": "DejaVu Sans",
-    "font.size": 8,
-    "axes.titlesize": 9,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-    "text.usetex": False,
-}
-"""matplotlib settings of every figure, applied in a ``rc_context`` (never globally)."""
-
-
-class Figures:
-    """pyplot's ``figure`` and ``subplots`` without pyplot: the Agg canvas, no global state."""
-
-    @staticmethod
-    def figure(figsize):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=figsize)
-        FigureCanvasAgg(fig)
-        return fig
-
-    @staticmethod
-    def subplots(nrows: int = 1, ncols: int = 1, *, figsize, **kwargs):
-        fig = Figures.figure(figsize)
-        return fig, fig.subplots(nrows, ncols, **kwargs)
-
-
-def _safe(text: str) -> str:
-    """A spec string for matplotlib: ``$`` would start mathtext."""
-    return str(text).replace("$", r"\$")
-
-
-def svg_uri(svg: str | bytes) -> str:
-    data = svg.encode("utf-8") if isinstance(svg, str) else svg
-    return "data:image/svg+xml;base64," + base64.b64encode(data).decode("ascii")
-
-
-def finish(fig) -> str:
-    """A figure as an SVG ``data:`` URI (no creation date, so the same figure is identical)."""
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
-    return svg_uri(buffer.getvalue())
-
-
-def _nan(values) -> list[float]:
-    return [math.nan if v is None else float(v) for v in values]
-
-
-# ----------------------------------------------------------------------------- system
-def _criticality_colours(ranking):
-    """Sensor name -> colour by ranking score (blue low, red high), and the scale's pieces."""
-    from matplotlib import colors
-
-    entries = () if ranking is None else ranking.headline
-    scores = {r.sensor: float(r.score) for r in entries}
-    top = max(scores.values(), default=0.0)
-    norm = colors.Normalize(0.0, top if top > 0 else 1.0)
-    cmap = colors.LinearSegmentedColormap.from_list("crit", ["#4c78a8", "#f2a541", "#c62828"])
-    return {n: cmap(norm(v)) for n, v in scores.items()}, norm, cmap
-
-
-def _beam(ax, sensor, length: float, colour) -> None:
-    """One sensor's rays (at most 7 drawn per beam) and, for a field of view, its wedge."""
-    from matplotlib.patches import Wedge
-
-    mount, heading = (sensor.x, sensor.y), sensor.heading_deg
-    angles = [heading]
-    if sensor.fov_deg > 0:
-        half = sensor.fov_deg / 2
-        ax.add_patch(
-            Wedge(mount, length, heading - half, heading + half, fc=colour, alpha=0.15, ec="none")
-        )
-        n = min(sensor.rays, 7)
-        angles = [heading - half + sensor.fov_deg * k / max(n - 1, 1) for k in range(n)]
-    for angle in angles:
-        rad = math.radians(angle)
-        end = (mount[0] + length * math.cos(rad), mount[1] + length * math.sin(rad))
-        ax.plot([mount[0], end[0]], [mount[1], end[1]], color=colour, lw=1.1)
-    ax.plot(*mount, "o", color=colour, ms=4, mec="#222", mew=0.5)
-
-
-def robot_figure(spec: Any, ranking: Any) -> str:
-    """Top view of the robot: body (its footprint), zones, sensor mounts and rays, by
-    criticality."""
-    from matplotlib import cm
-
-    radius, red, yellow = spec.body.radius, spec.zones.red, spec.zones.yellow
-    fig, ax = Figures.subplots(figsize=(4.6, 4.0))
-    view = _body_and_zones(ax, spec)
-    forward = _forward_extent(spec)
-    ax.annotate("", (forward * 0.9, 0), (0, 0), arrowprops={"arrowstyle": "->", "lw": 1.2})
-    colours, norm, cmap = _criticality_colours(ranking)
-    cut = False
-    placed: list[tuple[float, float]] = []
-    label_r = radius + yellow + 0.3 * max(view - radius - yellow, 0.0)  # outside the yellow zone
-    for sensor in spec.sensors:
-        colour = colours.get(sensor.name, "tab:blue")
-        reach = max(0.0, view - math.hypot(sensor.x, sensor.y))
-        cut = cut or sensor.range > reach
-        _beam(ax, sensor, min(sensor.range, reach), colour)
-        rad = math.radians(sensor.heading_deg)
-        x, y = label_r * math.cos(rad), label_r * math.sin(rad)
-        while any(abs(x - px) < 0.3 * view and abs(y - py) < 0.07 * view for px, py in placed):
-            y -= 0.08 * view  # sensors sharing a heading: stack their labels
-        placed.append((x, y))
-        box = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": colour, "lw": 0.6}
-        ax.annotate(_safe(sensor.name), (x, y), ha="center", va="center", fontsize=6.5, bbox=box)
-    if colours:
-        bar = fig.colorbar(cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.8)
-        bar.set_label("criticality score (ranking)")
-    title = "rays cut at the frame edge" if cut else "rays to full range"
-    ax.set(
-        xlim=(-view, view),
-        ylim=(-view, view),
-        aspect="equal",
-        xlabel="x forward [m]",
-        ylabel="y left [m]",
-        title=f"red zone {red:g} m, yellow zone {yellow:g} m; {title}",
-    )
-    return finish(fig)
-
-
-_ZONE_STYLE = (
-    ("yellow", {"fc": "#fff4c2", "ec": "#d4a600", "ls": "--", "lw": 1}),
-    ("red", {"fc": "#ffd0d0", "ec": "#c62828", "ls": "--", "lw": 1}),
+from safetykit.report.figures_analytic import CENTRED, SIM_STYLE, curves_figure, margins_figure
+from safetykit.report.figures_canvas import RC, Figures, finish, svg_uri
+from safetykit.report.figures_canvas import _safe as _safe
+from safetykit.report.figures_sensitivity import morris_figure, sobol_figure
+from safetykit.report.figures_simulation import (
+    MAX_PATH_POINTS,
+    arena_figure,
+    times_figure,
+    walled_arena_figure,
 )
-_BODY_STYLE = {"fc": "#d9d9d9", "ec": "#333", "lw": 1.2}
+from safetykit.report.figures_simulation import _downsample as _downsample
+from safetykit.report.figures_system import _body_and_zones as _body_and_zones
+from safetykit.report.figures_system import correlation_figure, robot_figure
+
+__all__ = [
+    "CENTRED",
+    "MAX_PATH_POINTS",
+    "RC",
+    "SIM_STYLE",
+    "Figures",
+    "arena_figure",
+    "correlation_figure",
+    "curves_figure",
+    "draw_figures",
+    "finish",
+    "margins_figure",
+    "morris_figure",
+    "robot_figure",
+    "sobol_figure",
+    "svg_uri",
+    "times_figure",
+    "walled_arena_figure",
+]
 
 
-def _body_and_zones(ax: Any, spec: Any) -> float:
-    """Draw the body and its zones (offsets of the outline: discs for a disc body, the
-    outline buffered by r_Y and r_R for a rectangle or polygon, docs/sites.md); return the
-    half-width of the view."""
-    from matplotlib.patches import Circle
-    from matplotlib.patches import Polygon as Patch
-
-    from safetykit.spec.footprint import outline_of, zone_outline
-
-    radius, zones = spec.body.radius, {"red": spec.zones.red, "yellow": spec.zones.yellow}
-    outline = outline_of(spec.body)
-    if outline.is_disc:
-        for name, style in _ZONE_STYLE:
-            ax.add_patch(Circle((0, 0), radius + zones[name], **style))
-        ax.add_patch(Circle((0, 0), radius, **_BODY_STYLE))
-        return 1.7 * (radius + zones["yellow"])
-    for name, style in _ZONE_STYLE:
-        zone = zone_outline(outline, zones[name])
-        ax.add_patch(Patch(list(zone.exterior.coords), closed=True, **style))
-    body = outline.shape()
-    ax.add_patch(Patch(list(body.exterior.coords), closed=True, **_BODY_STYLE))
-    x0, y0, x1, y1 = zone_outline(outline, zones["yellow"]).bounds
-    return 1.7 * max(abs(x0), abs(y0), abs(x1), abs(y1))
-
-
-def _forward_extent(spec: Any) -> float:
-    """How far the body reaches along +x (the heading arrow's length)."""
-    from safetykit.spec.footprint import outline_of
-
-    outline = outline_of(spec.body)
-    return outline.radius if outline.is_disc else float(outline.shape().bounds[2])
-
-
-def correlation_figure(sweep: Any) -> str:
-    """Heatmap of the sensor-error correlation matrix (as used by the pipeline)."""
-    matrix = [list(row) for row in sweep.correlation]
-    names = [_safe(n) for n in sweep.sensor_names]
-    n = len(names)
-    size = min(4.2, 1.4 + 0.3 * n)
-    fig, ax = Figures.subplots(figsize=(size + 0.8, size))
-    image = ax.imshow(matrix, cmap="RdBu_r", vmin=-1, vmax=1)
-    ax.set_xticks(range(n), names, rotation=90 if n > 4 else 0, fontsize=7)
-    ax.set_yticks(range(n), names, fontsize=7)
-    ax.grid(False)
-    if n <= 12:
-        for i in range(n):
-            for j in range(n):
-                colour = "white" if abs(matrix[i][j]) > 0.6 else "black"
-                ax.text(
-                    j, i, f"{matrix[i][j]:.2g}", ha="center", va="center", fontsize=6, color=colour
-                )
-    fig.colorbar(image, ax=ax, shrink=0.8, label="correlation")
-    ax.set_title(f"smallest eigenvalue {sweep.correlation_min_eigenvalue:.3g}")
-    return finish(fig)
-
-
-# ----------------------------------------------------------------------------- analytic
-def curves_figure(sweep: Any) -> str:
-    """E[T] and E[CC] against the fused sigma: model curves, simulator means with 95 % CIs."""
-    fig, axes = Figures.subplots(1, 2, figsize=(7.2, 3.1))
-    grid = list(sweep.fused_sigma_m)
-    panels = (
-        ("expected_time_s", "sim_time_mean_s", "sim_time_ci95", "E[T] [s]"),
-        ("expected_collisions", "sim_collisions_mean", "sim_collisions_ci95", "E[CC] [-]"),
-    )
-    for ax, (model_key, sim_key, ci_key, label) in zip(axes, panels, strict=True):
-        # One mission (the simulated one): other missions' E[T] would only rescale the axis.
-        index = sweep.sim_mission or 0
-        mission = sweep.missions[index]
-        model = getattr(mission, model_key)
-        legend = f"model ({sweep.variant}), mission {index} ({mission.length_m:g} m)"
-        ax.plot(grid, _nan(model), lw=1.8, color="tab:blue", label=legend)
-        if all(v is None for v in model):
-            ax.text(0.5, 0.5, "outside the model's\nvalidity domain", **CENTRED, color="#c62828",
-                    transform=ax.transAxes)  # fmt: skip
-        means, cis = getattr(mission, sim_key), getattr(mission, ci_key)
-        if means is not None:  # a point where no episode succeeded has no mean time
-            shown = [j for j, m in enumerate(means) if m is not None and cis[j] is not None]
-            low = [means[j] - cis[j][0] for j in shown]
-            high = [cis[j][1] - means[j] for j in shown]
-            xs, ys = [sweep.sim_fused_sigma_m[j] for j in shown], [means[j] for j in shown]
-            ax.errorbar(xs, ys, yerr=[low, high], **SIM_STYLE, label="simulator mean, 95 % CI")
-        ax.axvline(sweep.yellow_band_m, color="#d4a600", ls="--", lw=1, label="yellow band b_Y")
-        ax.axvline(sweep.spec_fused_sigma_m, color="k", ls=":", lw=1, label="this spec")
-        ax.set_xlabel("fused sigma [m]")
-        ax.set_ylabel(label)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
-    return finish(fig)
-
-
-def margins_figure(margins: Any) -> str:
-    """Per sensor, the model margin of sigma and of bias against the nominal (docs/margins.md).
-
-    A bar is the margin; a margin beyond the searched range is a hatched bar to that range
-    marked ">"; the black tick is the sensor's nominal value.
-    """
-    names = [_safe(m.sensor) for m in margins.model]
-    n = len(names)
-    fig, axes = Figures.subplots(1, 2, figsize=(7.2, 0.9 + 0.28 * n), sharey=True)
-    panels = (("sigma_max_m", "sigma_nominal_m", "sigma"), ("bias_max_m", "bias_nominal_m", "bias"))
-    for ax, (key, nominal_key, label) in zip(axes, panels, strict=True):
-        for y, m in enumerate(margins.model):
-            value = getattr(m, key)
-            if value is None and margins.criteria:
-                ax.barh(y, m.searched_to_m, color="none", edgecolor="tab:green", hatch="//", lw=0.8)
-                ax.text(m.searched_to_m, y, " >", va="center", fontsize=7, color="tab:green")
-            elif value is not None:
-                ax.barh(y, value, color="tab:blue", alpha=0.8)
-            ax.plot([getattr(m, nominal_key)] * 2, [y - 0.4, y + 0.4], color="k", lw=1.5)
-        ax.set_yticks(range(n), names, fontsize=7)
-        ax.set_xlabel(f"{label} [m]")
-        ax.set_title(f"largest {label} at which every model criterion passes")
-        ax.set_xlim(left=0)
-    axes[0].invert_yaxis()  # shared: once for both panels, the first sensor on top
-    fig.tight_layout()
-    return finish(fig)
-
-
-# ----------------------------------------------------------------------------- simulation
-def _downsample(xy, limit: int = MAX_PATH_POINTS):
-    import numpy as np
-
-    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-    if len(xy) <= limit:
-        return xy
-    keep = np.unique(np.linspace(0, len(xy) - 1, limit).round().astype(int))
-    return xy[keep]
-
-
-def arena_figure(spec: Any, sim: Any) -> str:
-    """Sample episodes of mission 0: on the site map when the spec has one
-    (:func:`safetykit.report.site_figure.site_figure`), else in the walled arena."""
-    if getattr(spec, "site", None) is not None:
-        from safetykit.report.site_figure import site_figure
-
-        return site_figure(spec, sim)
-    return walled_arena_figure(spec, sim)
-
-
-def walled_arena_figure(spec: Any, sim: Any) -> str:
-    """Sample episodes of mission 0, one panel each (every episode draws its own world)."""
-    from matplotlib.patches import Circle, Rectangle
-
-    shown = [t for t in sim.trajectories if t.mission == 0][:4]
-    width, height = spec.environment.arena.width, spec.environment.arena.height
-    columns = 2 if len(shown) > 1 else 1
-    rows = math.ceil(len(shown) / columns)
-    fig, axes = Figures.subplots(rows, columns, figsize=(7.0, 3.3 * rows), squeeze=False)
-    for ax in axes.flat[len(shown) :]:
-        ax.set_visible(False)
-    for ax, t in zip(axes.flat, shown, strict=False):
-        ax.add_patch(Rectangle((0, 0), width, height, fill=False, ec="#333", lw=1.5))
-        for x, y, r in t.circles:
-            if 0 <= x <= width and 0 <= y <= height and r > 0:
-                ax.add_patch(Circle((x, y), r, fc="#9e9e9e", ec="#555", lw=0.5))
-        for x0, y0, x1, y1 in t.boxes:
-            if 0 <= x0 < x1 <= width and 0 <= y0 < y1 <= height:
-                ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fc="#9e9e9e", ec="#555", lw=0.5))
-        path = _downsample(t.xy)
-        ax.plot(path[:, 0], path[:, 1], color="tab:blue", lw=1.0, label="path")
-        ax.plot(*t.waypoints.T, color="0.5", ls=":", lw=0.8, label="planned")
-        ax.plot(*t.start, "o", color="tab:green", ms=5, label="start")
-        ax.plot(*t.goal, "*", color="tab:orange", ms=9, label="goal")
-        hits = _downsample(t.collision_points, 200)
-        if len(hits):
-            ax.plot(hits[:, 0], hits[:, 1], "x", color="tab:red", ms=6, mew=1.5, label="collision")
-        outcome = "reached the goal" if t.success else "timed out"
-        ax.set_title(f"episode {t.episode}: {outcome}, {len(t.collision_points)} collisions")
-        ax.set(xlim=(-0.02 * width, 1.02 * width), ylim=(-0.02 * height, 1.02 * height))
-        ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]")
-    handles: dict[str, Any] = {}
-    for ax in axes.flat[: len(shown)]:
-        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
-            handles.setdefault(label, handle)
-    fig.legend(
-        handles.values(), handles.keys(), loc="lower center", ncol=5, fontsize=7, frameon=False
-    )
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
-    return finish(fig)
-
-
-def times_figure(sim: Any) -> str:
-    """Histogram of the traversal times of mission 0 (successful and timed-out episodes)."""
-    import numpy as np
-
-    mission = sim.missions[0]
-    times = np.asarray(mission.times_s, dtype=float)
-    success = np.asarray(mission.success, dtype=bool)
-    fig, ax = Figures.subplots(figsize=(5.6, 2.6))
-    bins = np.histogram_bin_edges(times[np.isfinite(times)], bins=40)
-    ax.hist(times[success], bins=bins, color="tab:blue", label="reached the goal")
-    if (~success).any():
-        ax.hist(times[~success], bins=bins, color="tab:red", label="timed out")
-    if mission.time_mean_s is not None:
-        ax.axvline(mission.time_mean_s, color="k", ls="--", lw=1, label="mean (successful)")
-    ax.set_xlabel("traversal time [s]")
-    ax.set_ylabel("episodes")
-    ax.legend(fontsize=7)
-    return finish(fig)
-
-
-# ----------------------------------------------------------------------------- sensitivity
-def _panels(count: int, height_each: float, width: float = 7.2, sharey: bool = False):
-    columns = min(3, count)
-    rows = math.ceil(count / columns)
-    fig, axes = Figures.subplots(
-        rows, columns, figsize=(width, height_each * rows), squeeze=False, sharey=sharey
-    )
-    for ax in axes.flat[count:]:
-        ax.set_visible(False)
-    return fig, list(axes.flat[:count])
-
-
-def _none0(value) -> float:
-    return 0.0 if value is None else float(value)
-
-
-def sobol_figure(sens: Any) -> str:
-    """Horizontal S1 / ST bars with their bootstrap CI whiskers, one panel per output."""
-    from safetykit.report.sensitivity_section import output_label, sobol_results
-
-    # The model's own analysis and the simulator's; the like-for-like model run is tabled.
-    panels = [
-        (label, result, name)
-        for label, result in sobol_results(sens)
-        if result is not sens.model_like_sim
-        for name, out in result.outputs.items()
-        if out.informative
-    ][:6]
-    factors = max((len(r.factors) for _, r, _ in panels), default=1)
-    same = len({r.factors for _, r, _ in panels}) <= 1  # one factor list: label it once
-    fig, axes = _panels(max(1, len(panels)), 0.9 + 0.2 * factors, sharey=same)
-    for ax, (label, result, name) in zip(axes, panels, strict=False):
-        out = result.outputs[name]
-        ys = list(range(len(result.factors)))
-        s1 = [_none0(out.indices[f].S1) for f in result.factors]
-        st = [_none0(out.indices[f].ST) for f in result.factors]
-        s1e = [_none0(out.indices[f].S1_conf) for f in result.factors]
-        ste = [_none0(out.indices[f].ST_conf) for f in result.factors]
-        ax.barh(
-            [y - 0.2 for y in ys],
-            s1,
-            0.4,
-            xerr=s1e,
-            color="tab:blue",
-            label="S1",
-            error_kw={"lw": 0.8, "capsize": 2},
-        )
-        ax.barh(
-            [y + 0.2 for y in ys],
-            st,
-            0.4,
-            xerr=ste,
-            color="tab:orange",
-            label="ST",
-            error_kw={"lw": 0.8, "capsize": 2},
-        )
-        ax.set_yticks(ys, [_safe(f) for f in result.factors], fontsize=6.5)
-        if not same or ax is axes[0]:
-            ax.invert_yaxis()
-        ax.set_xlim(min(0.0, min(s1) - 0.05), 1.05)
-        ax.set_title(_safe(f"{output_label(name)} ({label})"), fontsize=7.5)
-        ax.set_xlabel("index [-]")
-    if panels:
-        axes[0].legend(fontsize=6.5, loc="lower right")
-    fig.tight_layout()
-    return finish(fig)
-
-
-def morris_figure(sens: Any) -> str:
-    """Morris mu* against sigma, one panel per output, the leading factors labelled."""
-    from safetykit.report.sensitivity_section import morris_results, output_label
-
-    panels = [
-        (label, result, name)
-        for label, result in morris_results(sens)
-        for name in result.outputs
-        if result.informative.get(name, True)
-    ][:6]
-    fig, axes = _panels(max(1, len(panels)), 2.4)
-    for ax, (label, result, name) in zip(axes, panels, strict=False):
-        stats = result.outputs[name]
-        mu = [_none0(stats[f].mu_star) for f in result.factors]
-        sigma = [_none0(stats[f].sigma) for f in result.factors]
-        ax.scatter(mu, sigma, s=14, color="tab:purple", zorder=3)
-        top = sorted(range(len(mu)), key=lambda i: -mu[i])[:3]
-        for i in top:
-            ax.annotate(
-                _safe(result.factors[i]),
-                (mu[i], sigma[i]),
-                fontsize=6,
-                xytext=(3, 3),
-                textcoords="offset points",
-            )
-        peak = max(mu + sigma + [1e-12])
-        ax.plot([0, peak], [0, peak], color="0.6", lw=0.8, ls="--", label="sigma = mu*")
-        ax.set_title(_safe(f"{output_label(name)} ({label})"), fontsize=7.5)
-        ax.set_xlabel("mu*")
-        ax.set_ylabel("sigma")
-    if panels:
-        axes[0].legend(fontsize=6.5, loc="upper left")
-    fig.tight_layout()
-    return finish(fig)
-
-
-# ----------------------------------------------------------------------------- all
 def draw_figures(assessment: Any, figures: dict[str, Any], argument: dict[str, Any]) -> dict:
     """Every figure listed in ``figures`` (the context's), as ``data:`` URIs keyed alike."""
     from safetykit.report.gsn import gsn_svg
