@@ -1,4 +1,4 @@
-"""The throughput constants of the work budget (safetykit/budget.py), measured.
+"""The throughput constants of the work budget (safetykit/budget_work.py), measured.
 
 Run on demand (not part of the test suite)::
 
@@ -16,7 +16,7 @@ by least squares on the relative errors, ``rays`` and ``obstacle_tests`` (cleara
 obstacle, every ray against the obstacles within reach) as :func:`safetykit.budget.ray_count` and
 :func:`safetykit.budget.obstacle_tests` count them.
 It also measures the model's Sobol analysis per (base sample x factor), MODEL_SOBOL_S. Prints
-the table and the fitted constants next to the ones in safetykit/budget.py.
+the table and the fitted constants next to the ones in safetykit/budget_work.py.
 """
 
 from __future__ import annotations

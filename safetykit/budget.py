@@ -29,17 +29,51 @@ Counting (per stage, the stages as :func:`safetykit.pipeline` runs them):
 - memory is the largest stage: the model Sobol analysis holds the bootstrap (SALib draws
   ``(N, resamples)`` indices and gathers about :data:`BOOTSTRAP_ARRAYS` float arrays of that
   shape) besides its design; the simulator one chunk of worlds and errors per worker.
+
+The cost constants and the result types (:class:`StageWork`, :class:`WorkEstimate`) are
+:mod:`safetykit.budget_work`, the per-step and per-stage counts
+:mod:`safetykit.budget_stages`; their names are re-exported here. This module holds the
+limits, the estimate of a run (:func:`estimate_work`, :func:`estimate_sensitivity`) and the
+check (:func:`check_budget`).
 """
 
 from __future__ import annotations
 
-import importlib.util
 import logging
-import math
 import os
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from safetykit.budget_stages import combine as combine
+from safetykit.budget_stages import mission_steps as mission_steps
+from safetykit.budget_stages import model_sobol_stage as model_sobol_stage
+from safetykit.budget_stages import obstacle_tests as obstacle_tests
+from safetykit.budget_stages import obstacles_near as obstacles_near
+from safetykit.budget_stages import rare_event_stage as rare_event_stage
+from safetykit.budget_stages import ray_count as ray_count
+from safetykit.budget_stages import sensitivity_stages as sensitivity_stages
+from safetykit.budget_stages import simulator_stage as simulator_stage
+from safetykit.budget_stages import step_seconds as step_seconds
+from safetykit.budget_stages import sweep_stage as sweep_stage
+from safetykit.budget_stages import tests_per_step as tests_per_step
+from safetykit.budget_stages import workers_of as workers_of
+from safetykit.budget_work import BLOCK_STEPS as BLOCK_STEPS
+from safetykit.budget_work import BOOTSTRAP_ARRAYS as BOOTSTRAP_ARRAYS
+from safetykit.budget_work import BOOTSTRAP_RESAMPLES as BOOTSTRAP_RESAMPLES
+from safetykit.budget_work import CHUNK_EPISODES as CHUNK_EPISODES
+from safetykit.budget_work import KEPT_TRAJECTORIES as KEPT_TRAJECTORIES
+from safetykit.budget_work import LONG_RUN_S as LONG_RUN_S
+from safetykit.budget_work import MODEL_ROW_ARRAYS as MODEL_ROW_ARRAYS
+from safetykit.budget_work import MODEL_SOBOL_S as MODEL_SOBOL_S
+from safetykit.budget_work import NUMPY_SLOWDOWN as NUMPY_SLOWDOWN
+from safetykit.budget_work import PROCESS_BYTES as PROCESS_BYTES
+from safetykit.budget_work import RAY_S as RAY_S
+from safetykit.budget_work import REFERENCE_TESTS_PER_STEP as REFERENCE_TESTS_PER_STEP
+from safetykit.budget_work import STEP_S as STEP_S
+from safetykit.budget_work import TEST_S as TEST_S
+from safetykit.budget_work import WALLS as WALLS
+from safetykit.budget_work import StageWork as StageWork
+from safetykit.budget_work import WorkEstimate as WorkEstimate
+from safetykit.budget_work import _duration, _size
 from safetykit.errors import BudgetError
 from safetykit.spec import RobotSpec
 
@@ -55,322 +89,6 @@ tests a step), seven times below the lightest probe of issue 10 (1.4e10); about 
 two of simulation on two cores."""
 MEMORY_FRACTION = 0.5
 """Largest share of the machine's physical memory a run may plan to use [-]."""
-LONG_RUN_S = 60.0
-"""Estimated wall time [s] above which a run counts as long (the command line prints it)."""
-REFERENCE_TESTS_PER_STEP = 256
-"""Ray-obstacle tests [-] a duty cycle may cost and still count as one robot-step (Khepera
-III needs 34, Pioneer 3-DX 99, Double 3 466, Pioneer 3-AT 1,931: it counts 7.5 times)."""
-
-STEP_S = 1.6e-6
-"""Fixed cost of one robot-step in the compiled engine, one core [s] (measured; the fit
-of the three constants is within a factor of 2 of every case of the benchmark)."""
-RAY_S = 8.0e-8
-"""Cost of one ray per robot-step (casting, the wall test, errors, the controller) [s]."""
-TEST_S = 1.5e-9
-"""Cost of one ray-obstacle or clearance test in the compiled engine, one core [s]."""
-NUMPY_SLOWDOWN = 30.0
-"""How much slower the numpy reference engine is than the compiled one [-] (issue 9:
-51k against 1.6M robot-steps/s)."""
-MODEL_SOBOL_S = 6.0e-5
-"""Model Sobol analysis (design, three outputs, bootstrap, convergence check) per base sample
-and factor [s] (measured: 5e-5 to 9e-5 s for N = 8,192 and 11 factors)."""
-PROCESS_BYTES = 150 * 2**20
-"""Resident size of a worker or of the main process before any work [B] (issue 10: 130 MB)."""
-BOOTSTRAP_RESAMPLES = 200
-BOOTSTRAP_ARRAYS = 9
-"""Float arrays of shape ``(N, resamples)`` alive at once in SALib's Sobol bootstrap [-]
-(measured: peak about 14.5 kB per base sample at 200 resamples)."""
-MODEL_ROW_ARRAYS = 16
-"""Float temporaries per design row besides ``6 x sensors`` of the vectorised model [-]."""
-CHUNK_EPISODES = 256
-BLOCK_STEPS = 256
-KEPT_TRAJECTORIES = 4
-WALLS = 1
-"""The walls cost one test per ray (a closed-form exit from the rectangle)."""
-
-_F8 = 8  # bytes per float64
-
-
-@dataclass(frozen=True)
-class StageWork:
-    """The work of one stage: episodes, robot-steps (at most / typical), tests, memory, time.
-
-    ``robot_steps`` is the upper bound (every episode to its timeout), ``typical_steps`` the
-    unobstructed traversals; ``weighted_steps`` is what the limit compares (see the module
-    docstring); ``memory_bytes`` [B] is the stage's peak, ``wall_s`` [s] its upper bound.
-    """
-
-    name: str
-    episodes: int
-    robot_steps: int
-    typical_steps: int
-    ray_tests: int
-    weighted_steps: int
-    memory_bytes: int
-    wall_s: float
-    wall_s_typical: float
-
-
-@dataclass(frozen=True)
-class WorkEstimate:
-    """The estimated work of one run (:func:`estimate_work`), summed over its stages.
-
-    Attributes
-    ----------
-    robot_steps
-        Duty cycles simulated if every episode ran to its timeout [-] (an upper bound of the
-        results file's ``simulation.robot_steps`` plus the other stages' steps).
-    typical_steps
-        Duty cycles of unobstructed traversals at the cruise speed [-].
-    ray_tests
-        Ray-obstacle, clearance and placement tests at ``robot_steps`` [-].
-    weighted_steps
-        Robot-steps with steps above :data:`REFERENCE_TESTS_PER_STEP` tests counted as
-        several: the number :func:`check_budget` compares with ``max_robot_steps``.
-    memory_bytes
-        Peak memory of the largest stage, worker processes included [B].
-    wall_s, wall_s_typical
-        Wall time at ``robot_steps`` and at ``typical_steps`` [s].
-    workers
-        Processes the estimate assumes.
-    stages
-        The per-stage breakdown, in the order the pipeline runs them.
-    """
-
-    robot_steps: int
-    typical_steps: int
-    ray_tests: int
-    weighted_steps: int
-    memory_bytes: int
-    wall_s: float
-    wall_s_typical: float
-    workers: int
-    stages: tuple[StageWork, ...]
-
-    @property
-    def long(self) -> bool:
-        """True when the typical wall time exceeds :data:`LONG_RUN_S` (worth printing)."""
-        return self.wall_s_typical > LONG_RUN_S
-
-    def summary(self) -> str:
-        """One line for the console: steps, tests, memory and time, each at both ends."""
-        return (
-            f"estimated work: {self.typical_steps:.3g} to {self.robot_steps:.3g} robot-steps, "
-            f"{self.ray_tests:.3g} ray-obstacle tests, {_size(self.memory_bytes)} memory, "
-            f"{_duration(self.wall_s_typical)} to {_duration(self.wall_s)} on "
-            f"{self.workers} worker{'s' if self.workers != 1 else ''}"
-        )
-
-
-# ----------------------------------------------------------------------------- formatting
-def _size(n: float) -> str:
-    for unit, scale in (("TB", 2**40), ("GB", 2**30), ("MB", 2**20)):
-        if n >= scale:
-            return f"{n / scale:.3g} {unit}"
-    return f"{n / 2**10:.3g} kB"
-
-
-def _duration(seconds: float) -> str:
-    for unit, scale in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60)):
-        if seconds >= scale:
-            return f"{seconds / scale:.3g} {unit}"
-    return f"{seconds:.2g} s"
-
-
-# ----------------------------------------------------------------------------- per step
-def ray_count(spec: RobotSpec) -> int:
-    """Rays cast per duty cycle: ``rays`` per sensor, one for a zero field of view."""
-    return sum(1 if s.fov_deg == 0 or s.rays == 1 else s.rays for s in spec.sensors)
-
-
-def obstacles_near(spec: RobotSpec) -> float:
-    """Expected obstacles within sensor reach of the robot [-] (the kernel's candidates).
-
-    Reach is the farthest mount offset plus its range (as the kernel culls); an obstacle is
-    a candidate when its centre lies within reach plus its mean radius.
-    """
-    reach = max(math.hypot(s.x, s.y) + s.range for s in spec.sensors)
-    disc = math.pi * (reach + spec.obstacle_mean_radius) ** 2
-    count = spec.obstacle_count
-    return min(count, count * disc / max(spec.arena_area, 1e-300))
-
-
-def obstacle_tests(spec: RobotSpec) -> float:
-    """Obstacle tests of one duty cycle: clearance to every obstacle, every ray against the
-    obstacles within reach [-]."""
-    return spec.obstacle_count + ray_count(spec) * obstacles_near(spec)
-
-
-def tests_per_step(spec: RobotSpec) -> float:
-    """Ray-obstacle tests of one duty cycle: :func:`obstacle_tests` and every ray against the
-    walls [-]."""
-    return obstacle_tests(spec) + WALLS * ray_count(spec)
-
-
-def step_seconds(spec: RobotSpec) -> float:
-    """Wall time of one duty cycle on one core, compiled engine [s]."""
-    return STEP_S + RAY_S * ray_count(spec) + TEST_S * obstacle_tests(spec)
-
-
-def mission_steps(spec: RobotSpec, mission: int) -> tuple[int, int]:
-    """Duty cycles of one episode: (timeout, unobstructed traversal) [-]."""
-    d, v, tau = spec.missions[mission].length_m, spec.body.cruise_speed, spec.duty_cycle
-    return _ceil(spec.simulation.max_time_factor * d / v / tau), _ceil(d / v / tau)
-
-
-def _ceil(x: float) -> int:
-    """``ceil(x)``, with an overflowing quotient counted as 1e30 (refused all the same)."""
-    return math.ceil(x) if math.isfinite(x) else 10**30
-
-
-def _max_obstacles(spec: RobotSpec) -> float:
-    """A generous upper quantile of one world's obstacle count [-] (Poisson or clustered)."""
-    mean, k = spec.obstacle_count, spec.environment.obstacles.clustering_k
-    if spec.environment.obstacles.count is not None:
-        return mean
-    variance = mean * (1.0 + (mean / k if k else 0.0))
-    return mean + 5.0 * math.sqrt(variance) + 1.0
-
-
-# ----------------------------------------------------------------------------- stages
-def _slowdown() -> float:
-    return 1.0 if importlib.util.find_spec("numba") is not None else NUMPY_SLOWDOWN
-
-
-def simulator_stage(
-    spec: RobotSpec,
-    name: str,
-    episodes_per_mission: int,
-    missions: tuple[int, ...],
-    workers: int,
-    sigma_rows: int = 0,
-    kept: int = 0,
-) -> StageWork:
-    """The work of one or more ``simulate`` calls: ``episodes_per_mission`` on each mission.
-
-    ``sigma_rows`` is the number of per-episode sigma rows the caller holds (sensitivity),
-    ``kept`` the trajectories kept per mission (the report's arena figure: whole paths).
-    """
-    per_test = tests_per_step(spec)
-    weight = max(1.0, per_test / REFERENCE_TESTS_PER_STEP)
-    obstacles = spec.obstacle_count
-    steps = typical = 0
-    placement = 0.0
-    longest = 0
-    for m in missions:
-        most, usual = mission_steps(spec, m)
-        steps += episodes_per_mission * most
-        typical += episodes_per_mission * usual
-        longest = max(longest, most)
-        points = len(spec.missions[m].waypoints or ((0.0, 0.0), (0.0, 0.0)))  # start, goal
-        placement += episodes_per_mission * obstacles * points
-    tests = steps * per_test + placement
-    slow, per_step = _slowdown(), step_seconds(spec)
-    parallel = max(1, min(workers, episodes_per_mission * len(missions)))
-    wall = slow * (steps * per_step + placement * TEST_S) / parallel
-    wall_typical = slow * (typical * per_step + placement * TEST_S) / parallel
-    sensors = len(spec.sensors)
-    waypoints = max(2, *(len(m.waypoints or ()) for m in spec.missions))
-    chunk = min(CHUNK_EPISODES, max(1, episodes_per_mission))
-    per_chunk = (
-        _F8
-        * chunk
-        * (2 * 4 * _max_obstacles(spec) + 2 * 2 * waypoints + 2 * BLOCK_STEPS * (sensors + 1))
-    )
-    paths = min(kept, episodes_per_mission) * len(missions) * longest * 3 * _F8
-    outcomes = 8 * _F8 * episodes_per_mission * len(missions) + _F8 * sigma_rows * sensors
-    memory = PROCESS_BYTES + paths + outcomes + parallel * (PROCESS_BYTES + per_chunk)
-    return StageWork(
-        name=name,
-        episodes=episodes_per_mission * len(missions),
-        robot_steps=steps,
-        typical_steps=typical,
-        ray_tests=int(tests),
-        weighted_steps=math.ceil(steps * weight),
-        memory_bytes=int(memory),
-        wall_s=wall,
-        wall_s_typical=wall_typical,
-    )
-
-
-def model_sobol_stage(spec: RobotSpec, samples: int, factors: int, name: str) -> StageWork:
-    """The model's Sobol analysis: ``samples (factors + 2)`` design rows and the bootstrap."""
-    rows = samples * (factors + 2)
-    design = _F8 * rows * factors
-    model = _F8 * rows * (6 * len(spec.sensors) + MODEL_ROW_ARRAYS)
-    bootstrap = _F8 * BOOTSTRAP_ARRAYS * samples * BOOTSTRAP_RESAMPLES
-    wall = MODEL_SOBOL_S * samples * factors
-    return StageWork(name, 0, 0, 0, 0, 0, PROCESS_BYTES + design + max(model, bootstrap),
-                     wall, wall)  # fmt: skip
-
-
-def sensitivity_stages(
-    spec: RobotSpec,
-    *,
-    fused: Any = None,
-    quick: bool = False,
-    with_simulation: bool = True,
-    method: str = "sobol",
-    samples: int | None = None,
-    sim_samples: int | None = None,
-    workers: int = 1,
-) -> list[StageWork]:
-    """The stages of :func:`safetykit.sensitivity.analysis.analyse` with these arguments."""
-    from safetykit import fusion
-    from safetykit.sensitivity.factors import Budget, faults, is_independent
-
-    fused = fused or fusion.resolve(spec)
-    budget = Budget.of(spec, quick, method, samples, sim_samples)
-    sensors = len(spec.sensors)
-    # As factors_for_spec counts them: sigmas, extra factors, lambda for a correlated spec.
-    factors = sensors + len(spec.sensitivity.extra_factors) + (not is_independent(fused))
-    stages = []
-    if method == "sobol":
-        stages.append(model_sobol_stage(spec, budget.samples, factors, "sensitivity: model"))
-    if with_simulation:
-        if method == "sobol":
-            stages.append(
-                model_sobol_stage(
-                    spec, budget.samples, sensors, "sensitivity: model, sensor sigmas"
-                )
-            )
-        # The simulator's paired-world design and its dose-response curves (its own plan).
-        from safetykit.sensitivity.paired import plan_paired
-
-        stages += plan_paired(spec, quick=quick, points=sim_samples).stages(spec, workers)
-        fault_episodes = faults.fault_runs(spec, fused) * budget.fault_episodes
-        stages.append(simulator_stage(spec, "sensitivity: faults", fault_episodes, (0,), workers))
-    return stages
-
-
-def sweep_stage(spec: RobotSpec, quick: bool, workers: int) -> StageWork:
-    """The simulated half of the fused-sigma sweep (:mod:`safetykit.sensitivity.sweep`)."""
-    from safetykit.sensitivity import sweep
-
-    episodes = sweep.QUICK_SIM_EPISODES if quick else sweep.SIM_EPISODES
-    episodes = max(2, min(episodes, spec.simulation.episodes))
-    total = sweep.SIM_POINTS * episodes
-    return simulator_stage(spec, "sweep", total, (0,), workers, sigma_rows=total)
-
-
-def workers_of(workers: int | None) -> int:
-    """Processes a run uses: the option, else every core (as the simulator resolves it)."""
-    return max(1, int(workers)) if workers is not None else max(1, os.cpu_count() or 1)
-
-
-def combine(stages: list[StageWork], workers: int) -> WorkEstimate:
-    """Sum the stages (memory: the largest, as stages run one after the other)."""
-    return WorkEstimate(
-        robot_steps=sum(s.robot_steps for s in stages),
-        typical_steps=sum(s.typical_steps for s in stages),
-        ray_tests=sum(s.ray_tests for s in stages),
-        weighted_steps=sum(s.weighted_steps for s in stages),
-        memory_bytes=max((s.memory_bytes for s in stages), default=PROCESS_BYTES),
-        wall_s=sum(s.wall_s for s in stages),
-        wall_s_typical=sum(s.wall_s_typical for s in stages),
-        workers=workers,
-        stages=tuple(stages),
-    )
 
 
 def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstimate:
@@ -410,16 +128,6 @@ def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstima
         if options.rare_event or any(c.method == "rare_event" for c in spec.acceptance):
             stages.append(rare_event_stage(spec, missions, workers))
     return combine(stages, workers)
-
-
-def rare_event_stage(spec: RobotSpec, missions: tuple[int, ...], workers: int) -> StageWork:
-    """The most subset simulation can run per mission (docs/rare-events.md): N samples at
-    level 0, N (1 - p0) new ones at each later level up to MAX_LEVELS, and the failure
-    samples (at most p0 N) run again to count their collisions."""
-    from safetykit.rare.simulator import MAX_LEVELS, N_PER_LEVEL, P0
-
-    most = N_PER_LEVEL * (1 + (MAX_LEVELS - 1) * (1 - P0) + P0)
-    return simulator_stage(spec, "rare event", math.ceil(most), missions, workers)
 
 
 def estimate_sensitivity(spec: RobotSpec, *, workers: int | None = None, **kwargs) -> WorkEstimate:
