@@ -9,6 +9,11 @@ The numpy implementation is the reference; ``tests/test_sim_engine.py`` holds th
 same readings (1e-12 m) and outcomes. Compiled with ``cache=True`` (numba's cache next to this
 file), so only the first run on a machine pays the compile time (reported by
 :func:`compile_seconds`).
+
+The column layout is in :mod:`safetykit.sim.kernels_layout` (re-exported here, read as
+``kn.*`` by :mod:`safetykit.sim.compiled` and the tests), the command and motion part of a
+cycle in :mod:`safetykit.sim.kernels_motion`; this module holds the loop, the sensing and
+memory part of a cycle and the obstacle-memory and mover helpers.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import time
 import numpy as np
 from numba import njit
 
-from safetykit.sim import kernels_sensing, kernels_site
+from safetykit.sim.kernels_motion import _cap, _field, _signature_and_move
 from safetykit.sim.kernels_sensing import (
     B_VALUE,
     N_BUF,
@@ -31,51 +36,20 @@ from safetykit.sim.kernels_sensing import (
     body_clearance,
     sense,
     sense_plain,
-    settle,
 )
 
-# Float state columns.
-X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR, SPD = range(12)
-N_FSTATE = 12
-# Beyond N_FSTATE: the reaction delay line, (v, omega) of the last Q_NREACT cycles.
-# Integer state columns.
-(WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC, NTRAP,
- COLLMV) = range(15)  # fmt: skip
-N_ISTATE = 15
-# Float parameters.
-(P_RADIUS, P_TAU, P_RRED, P_RYEL, P_CRUISE, P_VMAX, P_AXLE, P_WMAX, P_HGAIN, P_YFRAC,
- P_BRAKE, P_BFRAC, P_SIGR, P_GOALTOL, P_TTURN, P_W, P_H, P_REACH, P_PEPS, P_CARVE,
- P_YHOME, P_CORR, P_SUNIT, P_VRANGE, P_WHEELR, P_TREACT, P_DECEL, P_FMARGIN,
- P_SITE, P_SRES, P_NFOOT, P_FOOTAT, P_SCAP) = range(33)  # fmt: skip
-N_PARAMS = 33
-# The footprint's vertices follow the N_PARAMS columns (P_FOOTAT: where), see compiled.
-# The geometry kernels read a few of these columns by their own constants.
-if (P_RADIUS, P_RYEL, P_W, P_H, P_REACH, P_SITE, P_SRES, P_NFOOT, P_FOOTAT, P_SCAP) != (
-    kernels_sensing.P_RADIUS,
-    kernels_sensing.P_RYEL,
-    kernels_sensing.P_W,
-    kernels_sensing.P_H,
-    kernels_sensing.P_REACH,
-    kernels_site.P_SITE,
-    kernels_site.P_SRES,
-    kernels_site.P_NFOOT,
-    kernels_site.P_FOOTAT,
-    kernels_site.P_SCAP,
-) or (P_RADIUS, P_W, P_H, P_REACH) != (
-    kernels_site.P_RADIUS,
-    kernels_site.P_W,
-    kernels_site.P_H,
-    kernels_site.P_REACH,
-):  # pragma: no cover - a guard against editing one list and not the other
-    raise ImportError("kernels_sensing parameter columns are out of date")
-# Integer parameters.
-# Q_NOISE .. Q_FUSED are the sensing flags of kernels_sensing.sense, in its order.
-(Q_HOLO, Q_MSTRIDE, Q_MSLOTS, Q_NESC, Q_SIGSTEPS, Q_PSTEPS, Q_BSTEPS, Q_MAXSTEPS,
- Q_NOISE, Q_SHAPED, Q_ZNOISE, Q_RAW, Q_OVERRIDE, Q_BLIND, Q_FUSED, Q_ESCCAP, Q_WEBOTS,
- Q_CAP, Q_COMMIT, Q_ESCAPE, Q_NREACT, Q_DECEL, Q_FIELD, Q_NMOV) = range(24)  # fmt: skip
-N_QPARAMS = 24
-
-GREEN, YELLOW, RED = 0, 1, 2
+# isort: off
+from safetykit.sim.kernels_layout import (  # noqa: F401 - the layout, re-exported (kn.*)
+    X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR, SPD, N_FSTATE, WP, STEPS, COLL, CONT,
+    ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC, NTRAP, COLLMV, N_ISTATE, P_RADIUS,
+    P_TAU, P_RRED, P_RYEL, P_CRUISE, P_VMAX, P_AXLE, P_WMAX, P_HGAIN, P_YFRAC, P_BRAKE, P_BFRAC,
+    P_SIGR, P_GOALTOL, P_TTURN, P_W, P_H, P_REACH, P_PEPS, P_CARVE, P_YHOME, P_CORR, P_SUNIT,
+    P_VRANGE, P_WHEELR, P_TREACT, P_DECEL, P_FMARGIN, P_SITE, P_SRES, P_NFOOT, P_FOOTAT, P_SCAP,
+    N_PARAMS, Q_HOLO, Q_MSTRIDE, Q_MSLOTS, Q_NESC, Q_SIGSTEPS, Q_PSTEPS, Q_BSTEPS, Q_MAXSTEPS,
+    Q_NOISE, Q_SHAPED, Q_ZNOISE, Q_RAW, Q_OVERRIDE, Q_BLIND, Q_FUSED, Q_ESCCAP, Q_WEBOTS, Q_CAP,
+    Q_COMMIT, Q_ESCAPE, Q_NREACT, Q_DECEL, Q_FIELD, Q_NMOV, N_QPARAMS, GREEN, YELLOW, RED,
+)  # fmt: skip
+# isort: on
 
 
 @njit(cache=True, inline="always")
@@ -117,92 +91,6 @@ def _carve(mem, e, m, buf, eps):
             mem[e, m, 2] = np.inf
             return True
     return False
-
-
-@njit(cache=True)
-def _cap(gap, factor, t_turn, cap):
-    """``min(cap, gap / (factor * T_turn))`` for a beam with a positive factor [m/s]."""
-    closing = factor * t_turn
-    if closing > 0.0:
-        return min(cap, gap / closing)
-    return cap
-
-
-@njit(cache=True)
-def _command(zone, err, cos_a, backing, signal, frontal, ahead, behind, turn_dir, hold, yv_base,
-             webots_w, p, q):  # fmt: skip
-    """Commanded (v, omega) and committed turn direction, as :func:`control.command`."""
-    wmax = p[P_WMAX]
-    back_speed = p[P_BFRAC] * p[P_CRUISE]
-    if zone == GREEN:
-        omega = min(max(p[P_HGAIN] * err, -wmax), wmax)
-        v = p[P_CRUISE] * max(cos_a, 0.0)
-        if hold * omega > 0.0:
-            v, omega = p[P_CRUISE] * p[P_YFRAC], 0.0
-        turn_dir = 0.0
-    else:
-        if q[Q_COMMIT] != 0:
-            total = signal + webots_w / wmax
-            tie = -1.0 if err < 0.0 else 1.0
-            side = 1.0 if total > 0.0 else (-1.0 if total < 0.0 else tie)
-            if frontal > 0.0:
-                if turn_dir == 0.0:
-                    turn_dir = side
-                omega = wmax * min(max(turn_dir * max(abs(total), frontal), -1.0), 1.0)
-            else:
-                turn_dir = 0.0
-                homing = p[P_YHOME] * min(max(p[P_HGAIN] * err, -wmax), wmax)
-                if homing * total < 0.0 or homing * hold > 0.0:
-                    homing = 0.0
-                omega = wmax * total + homing
-            omega = min(max(omega, -wmax), wmax)
-            red_omega = omega
-        else:
-            turn_dir = 0.0
-            omega = min(max(wmax * signal, -wmax), wmax) + webots_w
-            red_omega = 0.0
-        if zone == YELLOW:
-            v = min(yv_base, ahead) if q[Q_CAP] != 0 else yv_base
-        else:
-            v = -min(back_speed, behind) if q[Q_CAP] != 0 else -back_speed
-            omega = red_omega
-    if backing:
-        v = -min(back_speed, behind) if q[Q_CAP] != 0 else -back_speed
-        omega = 0.0
-    return v, omega, turn_dir
-
-
-@njit(cache=True)
-def _limit(v, omega, p, holonomic):
-    vmax = p[P_VMAX]
-    if holonomic:
-        return min(max(v, -vmax), vmax), min(max(omega, -p[P_WMAX]), p[P_WMAX])
-    half = 0.5 * p[P_AXLE]
-    left = min(max(v - omega * half, -vmax), vmax)
-    right = min(max(v + omega * half, -vmax), vmax)
-    return 0.5 * (left + right), (right - left) / p[P_AXLE]
-
-
-@njit(cache=True)
-def _decelerate(v, omega, speed, p, holonomic):
-    """The speed within ``speed -+ a tau``, as :func:`control.decelerate`."""
-    step = p[P_DECEL] * p[P_TAU]
-    v = min(max(v, speed - step), speed + step)
-    if not holonomic:
-        w = 2.0 * (p[P_VMAX] - abs(v)) / p[P_AXLE]
-        omega = min(max(omega, -w), w)
-    return v, omega
-
-
-@njit(cache=True)
-def _field(speed, p):
-    """The protective field's (r_Y, b_Y) at ``speed``, as :func:`control.protective_field`."""
-    band = p[P_RYEL] - p[P_RRED]
-    v = abs(speed)
-    need = v * p[P_TREACT] + v * v / (2.0 * p[P_DECEL]) + p[P_FMARGIN]
-    if need < band:
-        return p[P_RRED] + need, need
-    return p[P_RYEL], band
 
 
 @njit(cache=True)
@@ -406,87 +294,6 @@ def _one_step(e, t, fs, ist, mem, circ, nc, box, nb, wps, nw, em_row, er_row, z_
     _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_base, webots_w, u,
                         fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b,
                         counts, site)  # fmt: skip
-
-
-@njit(cache=True, inline="always")
-def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_base, webots_w, u,
-                        fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b,
-                        counts, site):  # fmt: skip
-    """Signature and trap logic, command, motion and events of one duty cycle."""
-    x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
-    escape = q[Q_ESCAPE] != 0
-    entry = zone == RED and ist[e, ZONE] != RED
-    near = ist[e, HASSIG] != 0 and math.hypot(x - fs[e, SIGX], y - fs[e, SIGY]) < p[P_SIGR]
-    trigger = entry and near and (t - ist[e, SIGT] >= q[Q_SIGSTEPS])
-    if trigger:
-        fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
-        ist[e, ESC] = q[Q_NESC]
-    fresh = (not near) if escape else ist[e, HASSIG] == 0
-    if entry and (fresh or trigger):
-        fs[e, SIGX], fs[e, SIGY], ist[e, SIGT], ist[e, HASSIG] = x, y, t, 1
-    ist[e, ZONE] = zone
-    w = ist[e, WP]
-    gx, gy = wps[w, 0], wps[w, 1]
-    if ist[e, ESC] > 0:
-        tx, ty = math.cos(fs[e, ESCH]), math.sin(fs[e, ESCH])
-    else:
-        tx, ty = gx - x, gy - y
-    norm = max(math.sqrt(tx * tx + ty * ty), TINY)
-    ct, st = math.cos(th), math.sin(th)
-    cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
-    err = sin_a if cos_a >= 0.0 else (1.0 if sin_a >= 0.0 else -1.0)
-    backing = ist[e, BACK] > 0
-    v, omega, fs[e, TDIR] = _command(zone, err, cos_a, backing, signal, frontal, ahead, behind,
-                                     fs[e, TDIR], hold, yv_base, webots_w, p, q)  # fmt: skip
-    v, omega = _limit(v, omega, p, q[Q_HOLO] != 0)
-    if q[Q_NREACT] > 0:  # the reaction delay: the command of t - n_r acts now
-        c = N_FSTATE + 2 * (t % q[Q_NREACT])
-        v, omega, fs[e, c], fs[e, c + 1] = fs[e, c], fs[e, c + 1], v, omega
-    if q[Q_DECEL] != 0:
-        v, omega = _decelerate(v, omega, fs[e, SPD], p, q[Q_HOLO] != 0)
-    fs[e, SPD] = v
-    ist[e, BACK] = max(ist[e, BACK] - 1, 0)
-    if not backing:
-        ist[e, ESC] = max(ist[e, ESC] - 1, 0)
-    dist = math.hypot(gx - x, gy - y)
-    if dist < fs[e, BEST] - p[P_PEPS]:
-        fs[e, BEST], ist[e, BESTT] = dist, t
-        ist[e, NTRAP] = 0
-    if escape and t - ist[e, BESTT] >= q[Q_PSTEPS]:
-        ist[e, BACK], ist[e, ESC] = q[Q_BSTEPS], q[Q_NESC] * (1 + min(ist[e, NTRAP], q[Q_ESCCAP]))
-        ist[e, NTRAP] += 1
-        fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
-        fs[e, BEST], ist[e, BESTT] = dist, t
-    tau = p[P_TAU]
-    mid = th + 0.5 * omega * tau
-    nx = x + v * tau * math.cos(mid)
-    ny = y + v * tau * math.sin(mid)
-    # Contact cancels the move (a disc keeps the turn; a polygon only a clear turn).
-    nx, ny, fs[e, TH], clr, contact = settle(x, y, th, nx, ny, th + omega * tau, fs[e, CLR],
-                                             p, circ, nc, box, nb, site, cand_c, cand_b,
-                                             counts)  # fmt: skip
-    if contact:
-        ist[e, CONT] += 1
-        fs[e, SPD] = 0.0  # a cancelled move: the robot stands
-    fs[e, TRAV] += math.hypot(nx - x, ny - y)
-    fs[e, X], fs[e, Y] = nx, ny
-    red = clr < p[P_RRED]
-    if red and ist[e, WASRED] == 0:
-        ist[e, COLL] += 1
-        ist[e, WASRED] = 2  # 2 = entered this step (the recorder resets it to 1)
-    elif not red:
-        ist[e, WASRED] = 0
-    fs[e, CLR] = clr
-    fs[e, MINCLR] = min(fs[e, MINCLR], clr)
-    ist[e, STEPS] += 1
-    if math.hypot(nx - gx, ny - gy) < p[P_GOALTOL]:
-        ist[e, WP] += 1
-        fs[e, BEST] = np.inf
-        ist[e, NTRAP] = 0
-    if ist[e, WP] >= nw:
-        ist[e, DONE], ist[e, SUCC] = 1, 1
-    elif ist[e, STEPS] >= q[Q_MAXSTEPS]:
-        ist[e, DONE] = 1
 
 
 def compile_seconds() -> float:
