@@ -199,6 +199,7 @@ def _raise_signal(signum: int):
 def test_an_interrupt_while_the_pdf_renders(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("safetykit.report.render_pdf", _raise_signal(signal.SIGINT))
     spec = _write_spec(tmp_path)
+    before = signal.getsignal(signal.SIGINT)  # pytest's, or what an earlier test left
     start = time.monotonic()
     code = main(["assess", str(spec), "--no-sim", "--no-sensitivity", "--out",
                  str(tmp_path / "o")])  # fmt: skip
@@ -206,7 +207,7 @@ def test_an_interrupt_while_the_pdf_renders(tmp_path, capsys, monkeypatch):
     assert code == 130 and time.monotonic() - start < 25  # the run itself, and no 30 s sleep
     assert err.splitlines() == ["error: interrupted by SIGINT: stopped, no results written"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.yaml"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # pytest's, back
+    assert signal.getsignal(signal.SIGINT) is before  # the caller's handler is back
 
 
 def test_sigterm_in_the_in_process_simulator(tmp_path, capsys, monkeypatch):
