@@ -5,7 +5,7 @@ The factors are every sensor's sigma on ``sensitivity.sigma_bounds``, the spec's
 ``correlation_lambda`` on [0, 1], which scales the off-diagonal correlation:
 ``rho_lambda = (1 - lambda) I + lambda rho``. :func:`model_evaluator` and
 :func:`simulator_outputs` turn the model and the simulator into :data:`Evaluator` functions
-for :mod:`safetykit.sensitivity.analysis` (the only module that imports SALib);
+for :mod:`safetykit.sensitivity.analysis` (SALib is imported by its analysis_indices only);
 :class:`Budget` holds the design sizes of its stage.
 """
 
