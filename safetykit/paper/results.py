@@ -87,8 +87,8 @@ class ValidationResult:
 
     ``calibration`` is a :class:`safetykit.paper.calibration.Calibration`, ``errors`` a tuple of
     :class:`safetykit.paper.calibration.VariantError`, ``readings`` of
-    :class:`safetykit.paper.calibration.ReadingError`, ``claims`` of
-    :class:`safetykit.paper.calibration.Claim`.
+    :class:`safetykit.paper.grid.ReadingError`, ``claims`` of
+    :class:`safetykit.paper.claims_rules.Claim`.
     """
 
     points: tuple[GridPoint, ...]
