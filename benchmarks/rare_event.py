@@ -86,17 +86,9 @@ def khepera_site(sigma: float, correlation_time: float = 1.0):
     first leg, one inside the corner, one beside the second leg) and one fixed route, so an
     episode's only randomness is its sensing (the nominal error on every sensor, the IR
     table's own noise)."""
-    from pathlib import Path
-
-    import yaml
-
     from safetykit import load_spec
 
-    path = Path(__file__).resolve().parents[1] / "robots" / "khepera3.yaml"
-    data = yaml.safe_load(path.read_text())
-    for sensor in data["sensors"]:
-        sensor["error"] = {"sigma": sigma, "bias": 0.0, "correlation_time": correlation_time}
-    data["environment"]["obstacles"]["count"] = 0
+    data = khepera_data(sigma, correlation_time, 0)
     data["environment"]["polygons"] = [
         rack("door_s", 1.3, 0.4, 1.7, 0.84), rack("door_n", 1.3, 1.16, 1.7, 1.6),
         rack("corner", 2.05, 1.2, 2.45, 1.6), rack("side", 2.78, 1.9, 3.18, 2.3),
@@ -136,20 +128,26 @@ def sensitivity(spec, seeds: int = 20, pool: int = 2000, workers: int | None = N
             print(f"{name:<18} {n:>7} {step:>5} {np.median(d):>14.4f} {np.mean(d > 0.005):>12.2f}")
 
 
-def khepera_variant(sigma: float, correlation_time: float, obstacles: int):
-    """robots/khepera3.yaml with ``error: {sigma, correlation_time}`` on every sensor."""
+def khepera_data(sigma: float, correlation_time: float, obstacles: int) -> dict:
+    """robots/khepera3.yaml as parsed, with ``error: {sigma, correlation_time}`` on every
+    sensor and ``obstacles`` random boxes."""
     from pathlib import Path
 
     import yaml
-
-    from safetykit import load_spec
 
     path = Path(__file__).resolve().parents[1] / "robots" / "khepera3.yaml"
     data = yaml.safe_load(path.read_text())
     for sensor in data["sensors"]:
         sensor["error"] = {"sigma": sigma, "bias": 0.0, "correlation_time": correlation_time}
     data["environment"]["obstacles"]["count"] = obstacles
-    return load_spec(data)
+    return data
+
+
+def khepera_variant(sigma: float, correlation_time: float, obstacles: int):
+    """The spec of :func:`khepera_data`."""
+    from safetykit import load_spec
+
+    return load_spec(khepera_data(sigma, correlation_time, obstacles))
 
 
 def simulator_checks(args) -> None:

@@ -47,8 +47,7 @@ def robot_figure(spec: Any, ranking: Any) -> str:
 
     radius, red, yellow = spec.body.radius, spec.zones.red, spec.zones.yellow
     fig, ax = Figures.subplots(figsize=(4.6, 4.0))
-    view = _body_and_zones(ax, spec)
-    forward = _forward_extent(spec)
+    view, forward = _body_and_zones(ax, spec)
     ax.annotate("", (forward * 0.9, 0), (0, 0), arrowprops={"arrowstyle": "->", "lw": 1.2})
     colours, norm, cmap = _criticality_colours(ranking)
     cut = False
@@ -88,10 +87,10 @@ _ZONE_STYLE = (
 _BODY_STYLE = {"fc": "#d9d9d9", "ec": "#333", "lw": 1.2}
 
 
-def _body_and_zones(ax: Any, spec: Any) -> float:
+def _body_and_zones(ax: Any, spec: Any) -> tuple[float, float]:
     """Draw the body and its zones (offsets of the outline: discs for a disc body, the
     outline buffered by r_Y and r_R for a rectangle or polygon, docs/sites.md); return the
-    half-width of the view."""
+    half-width of the view and how far the body reaches along +x (the heading arrow)."""
     from matplotlib.patches import Circle
     from matplotlib.patches import Polygon as Patch
 
@@ -103,22 +102,14 @@ def _body_and_zones(ax: Any, spec: Any) -> float:
         for name, style in _ZONE_STYLE:
             ax.add_patch(Circle((0, 0), radius + zones[name], **style))
         ax.add_patch(Circle((0, 0), radius, **_BODY_STYLE))
-        return 1.7 * (radius + zones["yellow"])
+        return 1.7 * (radius + zones["yellow"]), radius
+    shapes = {name: zone_outline(outline, zones[name]) for name, _ in _ZONE_STYLE}
     for name, style in _ZONE_STYLE:
-        zone = zone_outline(outline, zones[name])
-        ax.add_patch(Patch(list(zone.exterior.coords), closed=True, **style))
+        ax.add_patch(Patch(list(shapes[name].exterior.coords), closed=True, **style))
     body = outline.shape()
     ax.add_patch(Patch(list(body.exterior.coords), closed=True, **_BODY_STYLE))
-    x0, y0, x1, y1 = zone_outline(outline, zones["yellow"]).bounds
-    return 1.7 * max(abs(x0), abs(y0), abs(x1), abs(y1))
-
-
-def _forward_extent(spec: Any) -> float:
-    """How far the body reaches along +x (the heading arrow's length)."""
-    from safetykit.spec.footprint import outline_of
-
-    outline = outline_of(spec.body)
-    return outline.radius if outline.is_disc else float(outline.shape().bounds[2])
+    x0, y0, x1, y1 = shapes["yellow"].bounds
+    return 1.7 * max(abs(x0), abs(y0), abs(x1), abs(y1)), float(body.bounds[2])
 
 
 def correlation_figure(sweep: Any) -> str:

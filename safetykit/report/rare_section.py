@@ -52,8 +52,8 @@ def rare_event(a: Any) -> dict[str, Any] | None:
             "reason": getattr(r.result, "reason", ""),
             "crude": _crude(a.simulation, r.mission),
         })  # fmt: skip
-    stopped = [f"mission {row['mission']}: {row['reason'] or 'not converged'}" for row in rows
-               if row["converged"] != "yes"]  # fmt: skip
+    stopped = [f"mission {r.mission + 1}: {r.result.reason or 'not converged'}"
+               for r in results if not r.converged]  # fmt: skip
     return {"rows": rows, "figure": rare_figure(results), "stopped": stopped}
 
 

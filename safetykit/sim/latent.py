@@ -126,6 +126,15 @@ def latent_layout(params: SimParams, mission: int) -> LatentLayout:
     return LatentLayout(tuple(sections), steps, cap)
 
 
+def spill_seed(row: np.ndarray, key: str) -> np.random.SeedSequence:
+    """The seed of the draws of a latent point ``row`` that no coordinate holds (a section's
+    overflow, the movers), named by ``key``: a hash of the whole point and the key, so they
+    are a deterministic function of the point and independent of its coordinates' values."""
+    digest = hashlib.blake2b(np.ascontiguousarray(row, dtype=float).tobytes(), digest_size=16)
+    digest.update(key.encode())
+    return np.random.SeedSequence(int.from_bytes(digest.digest(), "little"))
+
+
 class LatentSource:
     """A generator-like view of a slice of ``u``, consumed in order (module docstring).
 
@@ -148,10 +157,7 @@ class LatentSource:
         if take.shape[0] == n:
             return np.array(take, dtype=float)
         if self.spill is None:
-            digest = hashlib.blake2b(np.ascontiguousarray(self.row).tobytes(), digest_size=16)
-            digest.update(self.key.encode())
-            entropy = int.from_bytes(digest.digest(), "little")
-            self.spill = np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy)))
+            self.spill = np.random.Generator(np.random.PCG64(spill_seed(self.row, self.key)))
         return np.concatenate([take, self.spill.standard_normal(n - take.shape[0])])
 
     def _draw(self, size, transform):

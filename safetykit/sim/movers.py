@@ -31,12 +31,12 @@ the point alone, not on the episode's place in its chunk.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from safetykit.sim.latent import spill_seed
 from safetykit.sim.params import SimParams
 from safetykit.sim.world import FAR, WorldBatch
 
@@ -53,13 +53,11 @@ def mover_seed(seed: int, mission: int, episode: int) -> np.random.SeedSequence:
 
 
 def latent_mover_seed(row: np.ndarray) -> np.random.SeedSequence:
-    """The movers' seed sequence of an episode given as a latent point ``row``
-    (:mod:`safetykit.sim.latent`): seeded by a hash of the whole point, so the movers are a
-    deterministic function of it wherever it sits in a chunk, and as random as the production
-    streams' (docs/rare-events.md, "Moving obstacles")."""
-    digest = hashlib.blake2b(np.ascontiguousarray(row, dtype=float).tobytes(), digest_size=16)
-    digest.update(b"movers")
-    return np.random.SeedSequence(int.from_bytes(digest.digest(), "little"))
+    """The movers' seed sequence of an episode given as a latent point ``row``: the point's
+    spill seed under the key ``movers`` (:func:`safetykit.sim.latent.spill_seed`), so the
+    movers are a function of the point wherever it sits in a chunk (docs/rare-events.md, "The
+    latent episode")."""
+    return spill_seed(row, "movers")
 
 
 def fold(u: np.ndarray, low: float, high: float) -> np.ndarray:
