@@ -15,6 +15,8 @@ import numpy as np
 
 #: ``method`` of :func:`safetykit.rare.subset_simulation`.
 SUBSET_SIMULATION = "subset_simulation"
+#: ``method`` of :func:`safetykit.rare.importance_sampling`.
+IMPORTANCE_SAMPLING = "importance_sampling"
 #: ``method`` of :func:`safetykit.rare.crude_monte_carlo`.
 CRUDE_MONTE_CARLO = "crude_monte_carlo"
 
@@ -59,6 +61,9 @@ class LevelRecord:
         independent starts the level rests on); ``None`` for crude Monte Carlo.
     block_acceptance
         Acceptance rate of each block of coordinates moved in turn; ``None`` at level 0.
+    shift
+        Importance sampling: norm of the mean shift the level drew from (0 at level 0);
+        ``None`` for the other estimators.
     """
 
     level: int
@@ -75,6 +80,7 @@ class LevelRecord:
     distinct: float | None = None
     ancestors: int | None = None
     block_acceptance: tuple[float, ...] | None = None
+    shift: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -94,6 +100,7 @@ class LevelRecord:
             "block_acceptance": None
             if self.block_acceptance is None
             else list(self.block_acceptance),
+            "shift": self.shift,
         }
 
 
@@ -104,7 +111,7 @@ class RareEventResult:
     Attributes
     ----------
     method
-        :data:`SUBSET_SIMULATION` or :data:`CRUDE_MONTE_CARLO`.
+        :data:`SUBSET_SIMULATION`, :data:`IMPORTANCE_SAMPLING` or :data:`CRUDE_MONTE_CARLO`.
     probability
         The estimate (for a robot: the probability of at least one collision per episode).
     cov
@@ -135,8 +142,14 @@ class RareEventResult:
         given failure (a Markov chain sample for subset simulation, repeats included): the
         caller can re-run them for conditional quantities such as the number of collisions
         given one (for ``collisions_per_km``). Not in :meth:`to_dict` or comparisons.
+    failure_weights
+        Importance sampling: the weights of ``failure_samples`` (a weighted sample of ``U``
+        given failure); ``None`` (equal weights) for the other estimators.
     reason
         ``""`` when converged, else why not (docs/rare-events.md, "Not converged").
+    tail_index
+        Importance sampling: the Pareto shape of the final stage's largest weights
+        (:func:`safetykit.rare.importance.pareto_tail`); ``None`` for the other estimators.
     cov_levels, cov_ancestral
         Subset simulation's two CoV estimates: the levels' Au & Beck CoVs in quadrature, and
         the genealogical one (:func:`safetykit.rare.estimates.ancestral_cov`); ``None`` for
@@ -155,9 +168,11 @@ class RareEventResult:
     samples_per_level: int
     p0: float | None
     failure_samples: np.ndarray | None = field(default=None, compare=False, repr=False)
+    failure_weights: np.ndarray | None = field(default=None, compare=False, repr=False)
     reason: str = ""
     cov_levels: float | None = None
     cov_ancestral: float | None = None
+    tail_index: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -175,6 +190,7 @@ class RareEventResult:
             "reason": self.reason,
             "cov_levels": self.cov_levels,
             "cov_ancestral": self.cov_ancestral,
+            "tail_index": self.tail_index,
         }
 
 
@@ -186,14 +202,18 @@ NOT_CONVERGED_NOTE = (
     "rarely pass where the closed loop turns small sensing changes into other paths "
     '(docs/rare-events.md, "The world is not the cause")'
 )
+IS_NOT_CONVERGED_NOTE = (
+    "not converged: importance sampling of the persistent sensor errors gave no estimate it "
+    "could stand behind, so there is none; judge on the crude rows"
+)
 RARE_EVENT_KEYS = ("mission", "p_collision_per_episode", "collisions_per_km", "cov", "ci95",
                    "evaluations", "levels", "method")  # fmt: skip
 
 
 @dataclass(frozen=True)
 class MissionRareEvent:
-    """One mission's collision probability by subset simulation on the simulator
-    (:func:`safetykit.rare.simulator.collision_rate`, docs/rare-events.md).
+    """One mission's collision probability by subset simulation or importance sampling on
+    the simulator (:func:`safetykit.rare.simulator.collision_rate`, docs/rare-events.md).
 
     Attributes
     ----------
@@ -213,6 +233,9 @@ class MissionRareEvent:
         The run's seed and wall time [s].
     result
         The estimator's :class:`RareEventResult` (levels, CoV, CI, convergence).
+    fallback
+        Why importance sampling gave way to subset simulation (``method: auto``), or ``""``;
+        ``result.evaluations`` then includes both runs' episodes.
     """
 
     mission: int
@@ -226,6 +249,7 @@ class MissionRareEvent:
     seed: int
     wall_s: float
     result: RareEventResult
+    fallback: str = ""
 
     @property
     def cov(self) -> float:
@@ -250,12 +274,12 @@ class MissionRareEvent:
         misses, that level's own estimate is biased low and the bound can be false
         (docs/rare-events.md; measured once in five seeds at p ~ 6e-6)."""
         r = self.result
+        note = IS_NOT_CONVERGED_NOTE if r.method == IMPORTANCE_SAMPLING else NOT_CONVERGED_NOTE
         if not r.converged:
             return {**self._dict(), "p_collision_per_episode": None, "collisions_per_km": None,
                     "cov": None, "ci95": None, "collisions_per_km_ci95": None,
                     "cov_levels": None, "cov_ancestral": None,
-                    "note": f"{NOT_CONVERGED_NOTE} ({r.reason})" if r.reason else
-                    NOT_CONVERGED_NOTE}  # fmt: skip
+                    "note": f"{note} ({r.reason})" if r.reason else note}  # fmt: skip
         return self._dict()
 
     def _dict(self) -> dict[str, Any]:
@@ -282,8 +306,10 @@ class MissionRareEvent:
             "p0": r.p0,
             "seed": self.seed,
             "wall_s": self.wall_s,
+            "fallback": self.fallback,
             "cov_levels": r.cov_levels,
             "cov_ancestral": r.cov_ancestral,
+            "tail_index": r.tail_index,
             "reason": r.reason,
             "note": "",
         }
