@@ -275,8 +275,10 @@ def wants_rare_event(spec: RobotSpec, options: Options) -> bool:
 
 
 def _rare_event(spec: RobotSpec, options: Options, progress: ProgressFactory | None):
-    """Subset simulation of every mission's collisions (docs/rare-events.md), seeded by the
-    run's seed, on the run's executor; progress advances once per level."""
+    """Every mission's collision probability by the rare-event estimator its spec calls for
+    (``collision_rate``'s ``auto``: importance sampling of calibration errors, else subset
+    simulation; docs/rare-events.md), seeded by the run's seed, on the run's executor;
+    progress advances once per level, up to ``MAX_LEVELS`` per mission."""
     from safetykit.rare.simulator import MAX_LEVELS, collision_rate
 
     advance = None if progress is None else progress("rare event", MAX_LEVELS * len(spec.missions))
@@ -286,7 +288,7 @@ def _rare_event(spec: RobotSpec, options: Options, progress: ProgressFactory | N
 
         def step(level, record, done=done):
             done[0] += 1
-            if advance is not None:
+            if advance is not None and done[0] <= MAX_LEVELS:
                 advance(1)
 
         results.append(collision_rate(spec, seed=options.seed, mission=mission,
@@ -360,8 +362,9 @@ def assess(
         Work budget: the weighted robot-steps accepted (default :mod:`safetykit.budget`'s);
         a larger estimated run raises :class:`~safetykit.errors.BudgetError` before any work.
     rare_event
-        Also estimate every mission's collision probability by subset simulation
-        (docs/rare-events.md); a criterion with ``method: rare_event`` asks for it too.
+        Also estimate every mission's collision probability by rare-event sampling
+        (docs/rare-events.md: importance sampling of lasting sensor errors, else subset
+        simulation); a criterion with ``method: rare_event`` asks for it too.
 
     Returns
     -------

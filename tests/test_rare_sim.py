@@ -171,6 +171,7 @@ def test_tiny_subset_run_is_deterministic_for_a_seed(noisy):
     from safetykit.rare import subset_simulation
 
     rng = np.random.default_rng(np.random.SeedSequence([4, 0, 2**31 - 2]))
+    # T = 1 s is far shorter than the mission: no error lasts, two blocks as ever.
     hooked = subset_simulation(g, g.layout.dim, rng, n_per_level=20, p0=0.1, max_levels=2,
                                blocks=latent_blocks(g.layout), map_fn=executor_map(1),
                                batch_size=7)  # fmt: skip

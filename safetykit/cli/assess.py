@@ -39,7 +39,9 @@ def assess(
     rare_event: Annotated[
         bool,
         typer.Option(
-            "--rare-event", help="Also estimate each mission's collisions by subset simulation."
+            "--rare-event",
+            help="Also estimate each mission's collisions by rare-event sampling "
+            "(importance sampling of lasting sensor errors, else subset simulation).",
         ),
     ] = False,
 ) -> None:

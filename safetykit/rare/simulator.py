@@ -1,4 +1,5 @@
-"""Subset simulation of a robot's collision probability on the simulator (docs/rare-events.md).
+"""A robot's collision probability on the simulator by subset simulation or by importance
+sampling of its persistent errors (docs/rare-events.md).
 
 The performance function of an episode is its minimum clearance minus the red-zone radius,
 ``g(u) = min_t clearance_t - r_R`` over the episode driven by the latent point ``u``
@@ -16,17 +17,21 @@ own spread is reported as ``collisions_given_collision_sd``).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from safetykit.errors import OptionError
 from safetykit.rare.batching import MapFunction, PerformanceFunction
+from safetykit.rare.importance import importance_sampling
 from safetykit.rare.subset import ProgressCallback, subset_simulation
-from safetykit.results.rare import MissionRareEvent
+from safetykit.results.rare import IMPORTANCE_SAMPLING, SUBSET_SIMULATION, MissionRareEvent
 from safetykit.sim.batch import ChunkOutput, ChunkTask
 from safetykit.sim.latent import LatentLayout, latent_layout
 from safetykit.sim.parallel import resolve_workers, run_chunk, run_tasks
@@ -43,6 +48,10 @@ P0 = 0.1
 MAX_LEVELS = 10
 #: Markov chain moves per kept state (one per block: world, then per-step draws).
 THIN = 1
+#: ``method`` of :func:`collision_rate` that picks the estimator from the spec.
+AUTO = "auto"
+#: Importance sampling's failures re-run, at most, for the collisions per collision.
+RERUN_CAP = 200
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,14 +111,52 @@ def executor_map(workers: int, scheduler: str | None = None) -> MapFunction:
     return map_fn
 
 
-def latent_blocks(layout: LatentLayout) -> tuple[np.ndarray, ...]:
-    """The sampler's blocks: the world placement (``world.*`` sections: few coordinates, each
-    able to move an obstacle across the path) and everything drawn per duty cycle (control,
-    noise, response, faults: many coordinates, each of small effect). Moved in turn, each
-    with its own aCS scaling (docs/rare-events.md, "On the simulator")."""
+def lasting_errors(params: SimParams, mission: int) -> np.ndarray:
+    """The sensors whose error outlasts the mission: ``sigma > 0`` and a correlation time at
+    least the mission's timeout, so the error each starts with is the one it keeps (a
+    calibration error). A failure they drive depends on a few coordinates, their starts,
+    where importance sampling is efficient (docs/rare-events.md, "Calibration errors")."""
+    duration = params.max_steps(mission) * params.tau
+    return np.flatnonzero((params.sigma > 0.0) & (params.correlation_time >= duration))
+
+
+def persistent_starts(layout: LatentLayout, persistent: Sequence[int] | np.ndarray) -> np.ndarray:
+    """The coordinates of ``u`` that start the persistent errors: row 0 of ``noise`` for the
+    sensors in ``persistent`` (:func:`lasting_errors`: the error each carries through the
+    episode). :class:`OptionError` when there are none."""
+    start, stop = layout.span("noise")
+    if not len(persistent) or stop <= start:
+        raise OptionError(
+            "importance sampling shifts the sensor errors that outlast the mission, and no "
+            "sensor has one (error.sigma > 0 with error.correlation_time at least the "
+            "mission's timeout); use subset simulation"
+        )
+    return start + np.unique(np.asarray(persistent, dtype=np.int64))
+
+
+def latent_blocks(
+    layout: LatentLayout, persistent: Sequence[int] | np.ndarray = ()
+) -> tuple[np.ndarray, ...]:
+    """The sampler's blocks, moved in turn, each with its own aCS scaling (docs/rare-events.md,
+    "On the simulator"):
+
+    - the world placement (``world.*`` sections: few coordinates, each able to move an
+      obstacle across the path);
+    - the starts of the persistent errors: row 0 of ``noise`` for the sensors in
+      ``persistent`` (:func:`lasting_errors`), the error each carries through the episode;
+    - everything else drawn per duty cycle (control, noise innovations, response, faults:
+      many coordinates, each of small effect).
+
+    Empty blocks are left out, so without persistent sensors there are the two of old.
+    """
     world = [np.arange(a, a + n) for name, a, n in layout.sections if name.startswith("world.")]
     rest = [np.arange(a, a + n) for name, a, n in layout.sections if not name.startswith("world.")]
-    return tuple(np.concatenate(part) for part in (world, rest) if part)
+    starts: list[np.ndarray] = []
+    start, stop = layout.span("noise")
+    if len(persistent) and stop > start:
+        starts = [persistent_starts(layout, persistent)]
+        rest = [np.setdiff1d(np.concatenate(rest), starts[0], assume_unique=True)]
+    return tuple(np.concatenate(part) for part in (world, starts, rest) if part)
 
 
 def simulate_latent(
@@ -131,6 +178,7 @@ def collision_rate(
     p0: float = P0,
     max_levels: int = MAX_LEVELS,
     thin: int = THIN,
+    method: str = AUTO,
     workers: int | None = None,
     scheduler: str | None = None,
     engine: str | None = None,
@@ -148,6 +196,14 @@ def collision_rate(
         seed gives the same estimate, whatever ``workers`` or ``scheduler``.
     n_per_level, p0, max_levels, thin
         As in :func:`~safetykit.rare.subset_simulation` (blocks: :func:`latent_blocks`).
+    method
+        ``subset_simulation``; ``importance_sampling``: a cross-entropy Gaussian mixture on
+        the persistent errors' starts (:func:`persistent_starts`), ``n_per_level`` draws per
+        level (``p0`` the elite share) and ``2 n_per_level`` in the final stage
+        (:func:`~safetykit.rare.importance_sampling`), :class:`OptionError` when no sensor
+        has a persistent error; ``auto`` (the default): importance sampling when a sensor's
+        error outlasts the mission (:func:`lasting_errors`), then subset simulation if
+        it does not converge (``fallback`` says why), else subset simulation.
     workers, scheduler
         The executor (as :func:`safetykit.sim.simulate`); ``workers=1`` runs in-process.
     engine
@@ -169,13 +225,35 @@ def collision_rate(
     batch = max(1, -(-chains // max(n_workers, 1)))
     map_fn = executor_map(n_workers, scheduler) if (scheduler or n_workers > 1) else None
     rng = np.random.default_rng(np.random.SeedSequence([seed, mission, RARE_KEY]))
-    result = subset_simulation(
-        g, layout.dim, rng, n_per_level=n_per_level, p0=p0, max_levels=max_levels,
-        blocks=latent_blocks(layout), thin=thin, progress=progress, map_fn=map_fn,
-        batch_size=batch if map_fn else None,
-    )  # fmt: skip
-    given, given_sd, reruns = _collisions_given_collision(g, result.failure_samples, n_workers,
-                                                          scheduler)  # fmt: skip
+    persistent = lasting_errors(params, mission)
+    chosen = method
+    if method == AUTO:
+        chosen = IMPORTANCE_SAMPLING if persistent.size else SUBSET_SIMULATION
+    elif method not in (SUBSET_SIMULATION, IMPORTANCE_SAMPLING):
+        raise OptionError(f"method must be {AUTO}, {SUBSET_SIMULATION} or "
+                          f"{IMPORTANCE_SAMPLING}, got {method!r}")  # fmt: skip
+    sampling: dict[str, Any] = {
+        "n_per_level": n_per_level, "max_levels": max_levels, "progress": progress,
+        "map_fn": map_fn, "batch_size": batch if map_fn else None,
+    }  # fmt: skip
+    fallback, spent = "", 0
+    if chosen == IMPORTANCE_SAMPLING:
+        shift = persistent_starts(layout, persistent)
+        result = importance_sampling(g, layout.dim, rng, shift=shift, n_final=2 * n_per_level,
+                                     rho=p0, **sampling)  # fmt: skip
+        if method == AUTO and not result.converged:
+            fallback = (f"importance sampling not converged ({result.reason}); subset "
+                        "simulation instead")  # fmt: skip
+            chosen, spent = SUBSET_SIMULATION, result.evaluations
+    if chosen == SUBSET_SIMULATION:
+        blocks = latent_blocks(layout, persistent)
+        result = subset_simulation(g, layout.dim, rng, p0=p0, thin=thin,
+                                   blocks=blocks, **sampling)  # fmt: skip
+        if spent:
+            result = dataclasses.replace(result, evaluations=result.evaluations + spent)
+    given, given_sd, reruns = _collisions_given_collision(
+        g, result.failure_samples, result.failure_weights, n_workers, scheduler
+    )
     km = params.missions[mission].length_m / 1000.0
     factor = (given or 0.0) / km
     wall = time.perf_counter() - start
@@ -193,17 +271,26 @@ def collision_rate(
         seed=seed,
         wall_s=round(wall, 3),
         result=result,
+        fallback=fallback,
     )
 
 
 def _collisions_given_collision(
-    g: EpisodePerformance, samples: np.ndarray | None, workers: int, scheduler: str | None
-) -> tuple[float | None, float | None, int]:
-    """Mean and sd of the collision count over the failure samples (each distinct point run
-    once, weighted by its repeats), and the episodes that took."""
+    g: EpisodePerformance, samples: np.ndarray | None, weights: np.ndarray | None, workers: int,
+    scheduler: str | None,
+) -> tuple[float | None, float | None, int]:  # fmt: skip
+    """Mean and sd of the collision count over the failure samples, and the episodes that
+    took: each distinct point run once, weighted by its repeats (subset simulation), or at
+    most :data:`RERUN_CAP` of the weighted failures, evenly spaced (importance sampling)."""
     if samples is None or samples.shape[0] == 0:
         return None, None, 0
-    unique, counts = np.unique(samples, axis=0, return_counts=True)
+    if weights is not None:
+        # The failures come in the order of the mixture's components: an evenly spaced
+        # subset keeps each component's share.
+        pick = np.unique(np.linspace(0, len(weights) - 1, RERUN_CAP).round().astype(int))
+        unique, counts = samples[pick], weights[pick]
+    else:
+        unique, counts = np.unique(samples, axis=0, return_counts=True)
     outputs = simulate_latent(g, unique, workers, scheduler)
     hits = np.concatenate([np.asarray(o.collisions, dtype=float) for o in outputs])
     mean = float(np.average(hits, weights=counts))

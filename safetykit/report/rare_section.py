@@ -1,4 +1,5 @@
-"""The report's rare-event block: subset-simulation collision estimates (docs/rare-events.md).
+"""The report's rare-event block: collision estimates by subset simulation or importance
+sampling (docs/rare-events.md).
 
 Read from the assessment's frozen ``rare_event`` tuple (one
 :class:`~safetykit.results.rare.MissionRareEvent` per mission) and its simulation: per
@@ -48,13 +49,17 @@ def rare_event(a: Any) -> dict[str, Any] | None:
             "per_km_ci": f"[{fmt(klow, 3)}, {fmt(khigh, 3)}]",
             "episodes": f"{r.result.evaluations + r.rerun_evaluations:,}",
             "levels": str(len(r.result.levels)),
+            "method": r.result.method.replace("_", " "),
             "converged": "yes" if r.converged else "no (see below)",
             "reason": getattr(r.result, "reason", ""),
             "crude": _crude(a.simulation, r.mission),
         })  # fmt: skip
     stopped = [f"mission {r.mission + 1}: {r.result.reason or 'not converged'}"
                for r in results if not r.converged]  # fmt: skip
-    return {"rows": rows, "figure": rare_figure(results), "stopped": stopped}
+    fallbacks = [f"mission {r.mission + 1}: {r.fallback}"
+                 for r in results if getattr(r, "fallback", "")]  # fmt: skip
+    return {"rows": rows, "figure": rare_figure(results), "stopped": stopped,
+            "fallbacks": fallbacks}  # fmt: skip
 
 
 def rare_figure(results: Any) -> str:
