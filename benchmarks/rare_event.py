@@ -83,6 +83,9 @@ def importance_table(repeats: int) -> None:
         runs = [importance_sampling(split_limit_state(beta, c), DIM, np.random.default_rng(s),
                                     shift=np.arange(5)) for s in range(repeats)]  # fmt: skip
         ok = [r for r in runs if r.converged]
+        if len(ok) < 2:
+            print(f"{c:5.2f} {len(ok):>9}   (too few converged runs to summarise)")
+            continue
         est = np.array([r.probability for r in ok]) / p
         cov = float(np.mean([r.cov for r in ok]))
         evals = float(np.mean([r.evaluations for r in ok]))

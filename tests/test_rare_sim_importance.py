@@ -2,9 +2,9 @@
 (docs/rare-events.md, "Calibration errors"; safetykit.rare.simulator).
 
 Source of truth: crude Monte Carlo on the production path of the same spec variant (a
-Khepera III whose every sensor carries an error that outlasts the mission, correlation time
-10^4 s, and no IR table noise), compared at a rate crude Monte Carlo resolves in seconds;
-bounds are four combined standard errors wide.
+Khepera III on a fixed site whose every sensor carries an error that outlasts the mission,
+correlation time 10^4 s, and no IR table noise), compared at a rate crude Monte Carlo
+resolves in seconds; bounds are four combined standard errors wide.
 """
 
 from __future__ import annotations
@@ -22,22 +22,33 @@ from safetykit.rare.simulator import (
     latent_blocks,
     persistent_starts,
 )
-from safetykit.sim import simulate
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import builtin_robots, load_spec
 from safetykit.spec.yamlsafe import parse_yaml
 
-SIGMA = 0.05
+SIGMA = 0.03
+#: Crude Monte Carlo of that variant at SIGMA: 181 collisions in 100,000 production episodes
+#: (`benchmarks/rare_event.py --simulator --case calibration --sigma 0.03 --crude-only
+#: --crude 100000 --seed 0`), the exact binomial 95 % interval [1.56e-3, 2.09e-3].
+CRUDE = (181, 100_000)
 
 
 def calibrated_khepera(sigma: float = SIGMA, correlation_time: float = 1e4) -> dict:
-    """Khepera III, 5 boxes, every sensor with an error N(0, sigma^2) that lasts the whole
-    mission (a calibration error), the IR table's own noise off."""
+    """Khepera III on a fixed site (no random obstacles; four racks, one route: the case of
+    docs/rare-events.md, "Calibration errors"), every sensor with an error N(0, sigma^2)
+    that lasts the whole mission, the IR table's own noise off."""
     data = parse_yaml(builtin_robots()["khepera3"].read_text()).data
     for sensor in data["sensors"]:
         sensor["error"] = {"sigma": sigma, "bias": 0.0, "correlation_time": correlation_time}
         sensor["response"]["table"] = [[d, v, 0.0] for d, v, _ in sensor["response"]["table"]]
-    data["environment"]["obstacles"]["count"] = 5
+    data["environment"]["obstacles"]["count"] = 0
+    racks = {"door_s": (1.3, 0.4, 1.7, 0.84), "door_n": (1.3, 1.16, 1.7, 1.6),
+             "corner": (2.05, 1.2, 2.45, 1.6), "side": (2.78, 1.9, 3.18, 2.3)}  # fmt: skip
+    data["environment"]["polygons"] = [
+        {"name": name, "kind": "rack", "points": [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]}
+        for name, (x0, y0, x1, y1) in racks.items()
+    ]
+    data["missions"] = [{"waypoints": [[0.6, 1.0], [2.6, 1.0], [2.6, 2.6]]}]
     return data
 
 
@@ -57,42 +68,54 @@ def test_the_starts_are_row_0_of_the_noise_and_a_block_of_their_own(calibrated):
     lo, _ = layout.span("noise")
     starts = persistent_starts(layout, np.arange(9))
     np.testing.assert_array_equal(starts, lo + np.arange(9))
-    world, own, rest = latent_blocks(layout, np.arange(9))
+    # A fixed site has no world sections: the starts, then the per-step draws.
+    own, rest = latent_blocks(layout, np.arange(9))
     np.testing.assert_array_equal(own, starts)
     assert np.intersect1d(rest, starts).size == 0
-    np.testing.assert_array_equal(np.sort(np.concatenate([world, own, rest])),
-                                  np.arange(layout.dim))  # fmt: skip
+    np.testing.assert_array_equal(np.sort(np.concatenate([own, rest])), np.arange(layout.dim))
 
 
 def test_the_starts_carry_the_error_through_the_episode(calibrated):
-    """Shifting only the 9 starts by +3 (every sensor reading 15 cm long for the whole
-    mission, beyond the 8.6 cm yellow zone) makes collisions common; the same episodes
-    unshifted collide far less: the mechanism the importance sampler relies on."""
+    """Shifting only the 9 starts towards either failure region (docs/rare-events.md, "Why
+    a mixture": the front and right sensors reading long, the left ones short, or the
+    mirror image) turns 64 safe episodes into mostly collisions (44 and 43 of 64 measured):
+    the mechanism the importance sampler relies on. A uniform shift (all reading 9 cm long)
+    does not: what matters is the difference between the sides."""
     _, g = calibrated
     u = np.random.default_rng(4).standard_normal((64, g.layout.dim))
-    shifted = u.copy()
-    shifted[:, persistent_starts(g.layout, np.arange(9))] += 3.0
-    base, long = np.mean(g(u) <= 0), np.mean(g(shifted) <= 0)
-    assert long > base + 0.3, (base, long)
+    starts = persistent_starts(g.layout, np.arange(9))
+    assert np.mean(g(u) <= 0) < 0.05
+    for side in ([-1, -2, 1, 1.5, 2, 1.5, 0, 0, 0], [1.5, 2.5, 0.5, -1, -1.5, -0.5, -1.5, 0, 0]):
+        shifted = u.copy()
+        shifted[:, starts] += np.array(side)
+        assert np.mean(g(shifted) <= 0) > 0.4
 
 
 def test_importance_sampling_agrees_with_crude_monte_carlo(calibrated):
+    """At 1.8e-3 per episode: within four combined standard errors of 100,000 crude
+    episodes (CRUDE), at a few thousand episodes (docs: five seeds 1.70e-3 to 1.96e-3)."""
     spec, _ = calibrated
-    run = collision_rate(spec, seed=0, n_per_level=200, method="importance_sampling", workers=1)
+    run = collision_rate(spec, seed=0, method="importance_sampling", workers=2)
     r = run.result
     assert r.method == "importance_sampling" and r.converged, r.reason
-    crude = simulate(spec, seed=1, episodes=3000, missions=(0,), workers=1, keep_trajectories=0)
-    k = int(np.sum(crude.missions[0].collisions > 0))
-    p = k / 3000
-    se_crude, se_is = math.sqrt(p * (1 - p) / 3000), r.cov * r.probability
+    k, n = CRUDE
+    p = k / n
+    se_crude, se_is = math.sqrt(p * (1 - p) / n), r.cov * r.probability
     assert abs(r.probability - p) < 4 * math.hypot(se_crude, se_is), (r.probability, p)
+    # A moderate rate saves less than a small one: under 10 % of crude for the same CoV.
+    assert r.cov < 0.2 and r.evaluations < 0.1 * (1 - p) / (p * r.cov**2)
     # The weighted failures give collisions per collision (at least one) and per km.
     assert run.collisions_given_collision >= 1.0 and 0 < run.rerun_evaluations <= 200
     assert run.collisions_per_km == pytest.approx(
         r.probability * run.collisions_given_collision / (run.length_m / 1000)
     )
-    again = collision_rate(spec, seed=0, n_per_level=200, method="importance_sampling", workers=2)
-    assert again.result == r
+
+
+def test_importance_sampling_is_deterministic_whatever_the_executor(calibrated):
+    spec, _ = calibrated
+    kwargs = {"seed": 5, "n_per_level": 100, "max_levels": 2, "method": "importance_sampling"}
+    one, two = collision_rate(spec, workers=1, **kwargs), collision_rate(spec, workers=2, **kwargs)
+    assert one.result == two.result and one.result.evaluations == 100 * 2 + 200
 
 
 def test_importance_sampling_needs_a_persistent_error():

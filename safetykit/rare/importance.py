@@ -71,7 +71,7 @@ def importance_sampling(
     shift: np.ndarray | None = None,
     n_per_level: int = 1000,
     n_final: int = 2000,
-    rho: float = 0.1,
+    rho: float = 0.2,
     max_levels: int = 10,
     defensive: float = DEFENSIVE,
     components: int = COMPONENTS,

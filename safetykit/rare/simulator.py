@@ -50,6 +50,9 @@ MAX_LEVELS = 10
 THIN = 1
 #: ``method`` of :func:`collision_rate` that picks the estimator from the spec.
 AUTO = "auto"
+#: Importance sampling's elite share per cross-entropy level (200 of 1,000: room for
+#: four mixture components, so that both sides of a two-sided failure domain keep theirs).
+ELITE_SHARE = 0.2
 #: Importance sampling's failures re-run, at most, for the collisions per collision.
 RERUN_CAP = 200
 
@@ -240,7 +243,7 @@ def collision_rate(
     if chosen == IMPORTANCE_SAMPLING:
         shift = persistent_starts(layout, persistent)
         result = importance_sampling(g, layout.dim, rng, shift=shift, n_final=2 * n_per_level,
-                                     rho=p0, **sampling)  # fmt: skip
+                                     rho=ELITE_SHARE, **sampling)  # fmt: skip
         if method == AUTO and not result.converged:
             fallback = (f"importance sampling not converged ({result.reason}); subset "
                         "simulation instead")  # fmt: skip
