@@ -22,13 +22,13 @@ The simulator's bounds, per metric:
 - ``time_overhead``: percentile bootstrap bounds of the mean. Timed-out episodes enter at the
   timeout, which understates their time: such rows say so.
 
-Rare-event evidence (docs/rare-events.md): when a subset simulation of a mission's
-collisions ran (``method: rare_event`` or ``--rare-event``) and converged, a
-``collisions_per_km`` simulator row is judged on its bounds instead, the lognormal one-sided
-bounds of the collision probability at the criterion's confidence times ``E[collisions |
-collision] / km``, if its conservative bound is the tighter of the two (the smaller upper
-bound of a ``max`` criterion); both are valid bounds of the same rate, and the note says
-which one judged the row.
+Rare-event evidence (docs/rare-events.md): when a rare-event estimate (subset simulation
+or importance sampling) of a mission's collisions ran (``method: rare_event`` or
+``--rare-event``) and converged, a ``collisions_per_km`` simulator row is judged on its
+bounds instead, the lognormal one-sided bounds of the collision probability at the
+criterion's confidence times ``E[collisions | collision] / km``, if its conservative bound
+is the tighter of the two (the smaller upper bound of a ``max`` criterion); both are valid
+bounds of the same rate, and the note says which one judged the row and by which method.
 
 An inconclusive simulator row gets ``episodes_needed``: the smallest number of episodes per
 mission (same design, the episodes already run included) at which the same bounds, computed
@@ -307,7 +307,8 @@ def _tighter_rare_row(criterion, crude: CriterionResult, rare) -> CriterionResul
     )
     if not tighter:
         return replace(crude, note=crude.note + f"; rare-event bound {row.bound:.3g} not tighter")
-    note = (f"rare-event bound (subset simulation, {rare.result.evaluations} episodes, CoV "
+    method = rare.result.method.replace("_", " ")
+    note = (f"rare-event bound ({method}, {rare.result.evaluations} episodes, CoV "
             f"{rare.cov:.2f}); crude bound {crude.bound:.3g}")  # fmt: skip
     return replace(row, note=note)
 

@@ -215,7 +215,7 @@ def test_criterion_uses_the_rare_event_bound_only_when_tighter(noisy, tiny_rare)
     s = math.sqrt(math.log1p(0.04))
     upper = 1e-4 * math.exp(s * s / 2 + 1.6448536269514722 * s) / 0.003
     assert row.bound == pytest.approx(upper) and row.bound < crude.bound
-    assert "rare-event bound" in row.note
+    assert row.note.startswith("rare-event bound (subset simulation, ")
     loose = dataclasses.replace(fake, p_collision_per_episode=0.9, collisions_per_km=300.0)
     rows = simulation_rows(spec, sim, np.random.default_rng(0), (loose,))
     row = [r for r in rows if r.metric == "collisions_per_km" and r.mission == 0][0]

@@ -135,9 +135,10 @@ class Criterion(Frozen):
     method: Literal["crude", "rare_event"] = Field(
         default="crude",
         description="[-] How the simulator evidence is gathered: crude (the campaign's "
-        "episodes) or rare_event (also a subset simulation per mission, docs/rare-events.md; "
-        "the row is judged on its bound when that is tighter). rare_event: collisions_per_km "
-        "only.",
+        "episodes) or rare_event (also a rare-event estimate per mission: importance sampling "
+        "of sensor errors that outlast the mission, else subset simulation; "
+        "docs/rare-events.md; the row is judged on its bound when that is tighter). "
+        "rare_event: collisions_per_km only.",
         examples=["rare_event"],
     )
 
