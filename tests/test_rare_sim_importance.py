@@ -115,7 +115,10 @@ def test_importance_sampling_is_deterministic_whatever_the_executor(calibrated):
     spec, _ = calibrated
     kwargs = {"seed": 5, "n_per_level": 100, "max_levels": 2, "method": "importance_sampling"}
     one, two = collision_rate(spec, workers=1, **kwargs), collision_rate(spec, workers=2, **kwargs)
-    assert one.result == two.result and one.result.evaluations == 100 * 2 + 200
+    # Two levels cannot reach 0 at 1.8e-3 with an elite share of 0.2 (0.2^2 = 0.04): the run
+    # stops there, without the final stage.
+    assert one.result == two.result and one.result.evaluations == 100 * 2
+    assert not one.converged and one.result.reason.startswith("max_levels=2")
 
 
 def test_importance_sampling_needs_a_persistent_error():
@@ -138,8 +141,9 @@ def test_auto_falls_back_to_subset_simulation_and_says_why(calibrated):
     run = collision_rate(spec, seed=3, n_per_level=40, max_levels=1, workers=1)
     assert run.result.method == "subset_simulation"
     assert run.fallback.startswith("importance sampling not converged (max_levels=1")
-    # 40 draws of the one cross-entropy level, 80 of its final stage, 40 of subset level 0.
-    assert run.result.evaluations == 40 + 80 + 40
+    # 40 draws of the one cross-entropy level (no final stage after levels that stopped above
+    # 0: its draws could not make the run converge), then 40 of subset level 0.
+    assert run.result.evaluations == 40 + 40
     entry = run.to_dict()
     assert entry["fallback"] == run.fallback and entry["method"] == "subset_simulation"
     block = rare_event(SimpleNamespace(rare_event=(run,), simulation=None))

@@ -24,10 +24,10 @@ few coordinates only and stays well behaved however many the others are.
 
 Only the final stage enters the estimate: the levels choose ``h`` and nothing else, so an
 unlucky level costs efficiency, never bias. A run whose levels do not reach 0 (shifting
-these coordinates does not lead to failure), whose final stage has too few failures for its
-variance to be estimated, or whose weights have a heavy tail (:func:`pareto_tail`: failure
-then depends on coordinates not shifted, or on a region the mixture missed, and the sample
-CoV understates the spread), is not converged.
+these coordinates does not lead to failure; it stops there, without a final stage), whose
+final stage has too few failures for its variance to be estimated, or whose weights have a
+heavy tail (:func:`pareto_tail`: failure then depends on coordinates not shifted, or on a
+region the mixture missed, and the sample CoV understates the spread), is not converged.
 """
 
 from __future__ import annotations
@@ -160,8 +160,10 @@ def importance_sampling(
         if level == max_levels - 1:
             reason = f"max_levels={max_levels} reached above threshold 0 (last {threshold:.4g})"
             break
-    return _final(g, dim, rng, idx, means, shares, records, reason, n_final, defensive,
-                  min_failures, rho, progress, map_fn, batch_size)  # fmt: skip
+    if reason:  # no final stage: its draws could not make the run converge
+        return _result(u, w, parts, values, records, reason, dim, rho)
+    return _final(g, dim, rng, idx, means, shares, records, n_final, defensive, min_failures,
+                  rho, progress, map_fn, batch_size)  # fmt: skip
 
 
 def _draw(
@@ -179,11 +181,15 @@ def _draw(
     return u, np.exp(-_log_ratio(u[:, idx], means, counts / n)), parts
 
 
+def _log_terms(z: np.ndarray, means: np.ndarray, shares: np.ndarray) -> np.ndarray:
+    """``log(shares_k N(z; means_k, I) / phi(z))`` for each row and component."""
+    with np.errstate(divide="ignore"):
+        return z @ means.T - 0.5 * np.sum(means**2, axis=1) + np.log(shares)
+
+
 def _log_ratio(z: np.ndarray, means: np.ndarray, shares: np.ndarray) -> np.ndarray:
     """``log(h(z) / phi(z))`` of the mixture ``sum_k shares_k N(means_k, I)``, row-wise."""
-    with np.errstate(divide="ignore"):
-        terms = z @ means.T - 0.5 * np.sum(means**2, axis=1) + np.log(shares)
-    return special.logsumexp(terms, axis=1)
+    return special.logsumexp(_log_terms(z, means, shares), axis=1)
 
 
 def fit_mixture(
@@ -204,7 +210,7 @@ def fit_mixture(
         means = np.vstack([means, z[rng.choice(len(z), p=d2 / d2.sum())]])
     shares = np.full(len(means), 1.0 / len(means))
     for _ in range(EM_STEPS):
-        log_r = z @ means.T - 0.5 * np.sum(means**2, axis=1) + np.log(shares)
+        log_r = _log_terms(z, means, shares)
         r = np.exp(log_r - special.logsumexp(log_r, axis=1, keepdims=True)) * p[:, None]
         mass = r.sum(axis=0)
         keep = mass >= MIN_SHARE
@@ -255,33 +261,43 @@ def _stratified_cov(x: np.ndarray, parts: np.ndarray, p: float) -> float:
 
 def _final(
     g: PerformanceFunction, dim: int, rng: np.random.Generator, idx: np.ndarray,
-    means: np.ndarray, shares: np.ndarray, records: list[LevelRecord], reason: str, n: int,
-    alpha: float, min_failures: int, rho: float, progress: ProgressCallback | None,
+    means: np.ndarray, shares: np.ndarray, records: list[LevelRecord], n: int, alpha: float,
+    min_failures: int, rho: float, progress: ProgressCallback | None,
     map_fn: MapFunction | None, batch_size: int | None,
 ) -> RareEventResult:  # fmt: skip
-    """The final stage from the defensive mixture, and the result."""
+    """The final stage from the defensive mixture, its checks, and the result."""
     mix_means = np.vstack([np.zeros((1, len(idx))), means])
     mix_shares = np.concatenate([[alpha], (1.0 - alpha) * shares])
     u, w, parts = _draw(rng, n, dim, idx, mix_means, mix_shares)
     values = evaluate(g, u, map_fn, batch_size)
     failed = values <= 0.0
-    x = w * failed
-    probability = float(x.mean())
-    cov = _stratified_cov(x, parts, probability)
-    failures = int(failed.sum())
-    tail = pareto_tail(x[failed])
+    tail = pareto_tail(w[failed])
     limit = min(1.0 - 1.0 / math.log10(n), MAX_TAIL)
-    if not reason and failures < min_failures:
-        reason = (f"the final stage has {failures} failures in {n} draws (minimum "
+    reason = ""
+    if failed.sum() < min_failures:
+        reason = (f"the final stage has {int(failed.sum())} failures in {n} draws (minimum "
                   f"{min_failures}): too few to estimate its variance")  # fmt: skip
-    elif not reason and tail > limit:
+    elif tail > limit:
         reason = (f"the final stage's weights are heavy-tailed (Pareto shape {tail:.2f} > "
                   f"{limit:.2f}): its CoV would understate the spread; failure depends on more "
                   "than the shifted coordinates, or on a region the mixture missed")  # fmt: skip
-    record = _level_record(len(records), 0.0, x, parts, means, records)
-    records = [*records, record]
+    x = w * failed
+    records = [*records, _level_record(len(records), 0.0, x, parts, means, records)]
     if progress is not None:
-        progress(record.level, record)
+        progress(records[-1].level, records[-1])
+    return _result(u, w, parts, values, records, reason, dim, rho, tail)
+
+
+def _result(
+    u: np.ndarray, w: np.ndarray, parts: np.ndarray, values: np.ndarray,
+    records: list[LevelRecord], reason: str, dim: int, rho: float, tail: float | None = None,
+) -> RareEventResult:  # fmt: skip
+    """The result from the last draws (the final stage, or the last level of a run whose
+    levels stopped above 0: its estimate of ``P(g <= 0)`` is then a diagnostic, no bound)."""
+    failed = values <= 0.0
+    x = w * failed
+    probability = float(x.mean())
+    cov = _stratified_cov(x, parts, probability)
     converged = not reason
     if reason:
         log.warning("importance sampling not converged: %s", reason)

@@ -155,8 +155,7 @@ def latent_blocks(
     world = [np.arange(a, a + n) for name, a, n in layout.sections if name.startswith("world.")]
     rest = [np.arange(a, a + n) for name, a, n in layout.sections if not name.startswith("world.")]
     starts: list[np.ndarray] = []
-    start, stop = layout.span("noise")
-    if len(persistent) and stop > start:
+    if len(persistent):
         starts = [persistent_starts(layout, persistent)]
         rest = [np.setdiff1d(np.concatenate(rest), starts[0], assume_unique=True)]
     return tuple(np.concatenate(part) for part in (world, starts, rest) if part)

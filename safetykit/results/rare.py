@@ -149,7 +149,8 @@ class RareEventResult:
         ``""`` when converged, else why not (docs/rare-events.md, "Not converged").
     tail_index
         Importance sampling: the Pareto shape of the final stage's largest weights
-        (:func:`safetykit.rare.importance.pareto_tail`); ``None`` for the other estimators.
+        (:func:`safetykit.rare.importance.pareto_tail`); ``None`` for the other estimators
+        and for a run whose levels stopped before a final stage.
     cov_levels, cov_ancestral
         Subset simulation's two CoV estimates: the levels' Au & Beck CoVs in quadrature, and
         the genealogical one (:func:`safetykit.rare.estimates.ancestral_cov`); ``None`` for
