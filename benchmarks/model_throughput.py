@@ -16,7 +16,8 @@ import time
 
 import numpy as np
 
-from safetykit import fusion, model
+from safetykit import model
+from safetykit.model import fusion
 
 KHEPERA_ROW = [1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8]
 KHEPERA_WEIGHTS = [0.016, 0.1, 0.133, 0.233, 0.216, 0.149, 0.1, 0.016, 0.033]

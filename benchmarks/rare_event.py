@@ -246,7 +246,7 @@ def rare_run(name: str, spec, args) -> None:
 
 def crude_run(name: str, spec, args, episodes: int) -> None:
     """``episodes`` production-path episodes of ``spec`` (mission 0), exact binomial CI."""
-    from safetykit.criteria import clopper_pearson_lower, clopper_pearson_upper
+    from safetykit.judge.intervals import clopper_pearson_lower, clopper_pearson_upper
     from safetykit.sim import simulate
 
     crude, wall = timed(lambda: simulate(spec, seed=args.seed, episodes=episodes,  # noqa: B023

@@ -29,17 +29,18 @@ import numpy as np
 
 from safetykit import __version__
 from safetykit.budget import check_budget, estimate_work
-from safetykit.criteria import judge
 from safetykit.errors import OptionError
-from safetykit.fusion import resolve
+from safetykit.judge.criteria import judge
+from safetykit.judge.diagnosis import diagnose
+from safetykit.judge.validation import validate
 from safetykit.model import ALL_VARIANTS, model_for_spec
+from safetykit.model.fusion import resolve
 from safetykit.results import Assessment, RunInfo, SpecInfo, verdict_of
-from safetykit.results.diagnosis import Diagnosis, diagnose
+from safetykit.results.diagnosis import Diagnosis
 from safetykit.sensitivity.margins import margins as model_margins
 from safetykit.sensitivity.sweep import sigma_sweep
 from safetykit.spec import RobotSpec, builtin_robot_dir, load_spec
 from safetykit.spec.variants import noisy_sensors, perfect_sensing
-from safetykit.validation import validate
 
 log = logging.getLogger(__name__)
 

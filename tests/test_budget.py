@@ -15,9 +15,9 @@ import re
 import pytest
 
 from safetykit import budget
-from safetykit.budget import check_budget, estimate_sensitivity, estimate_work
+from safetykit.budget import check_budget, estimate_sensitivity, estimate_work, stages
 from safetykit.errors import BudgetError
-from safetykit.fusion import resolve
+from safetykit.model.fusion import resolve
 from safetykit.pipeline import Options, run
 from safetykit.sensitivity import faults, sweep
 from safetykit.sensitivity.analysis import analyse
@@ -95,13 +95,13 @@ def test_sensitivity_stage_counts_the_design(small):
 
 def test_rays_and_obstacles_weigh_a_step(khepera):
     # 9 single rays; 15 obstacles in 25 m^2; reach 0.5 m + mount offset 0.064 m.
-    assert budget.ray_count(khepera) == 9
+    assert stages.ray_count(khepera) == 9
     reach = max(math.hypot(s.x, s.y) + s.range for s in khepera.sensors)
     near = 15 * math.pi * (reach + 0.2) ** 2 / 25.0
-    assert budget.obstacles_near(khepera) == pytest.approx(near)
-    assert budget.tests_per_step(khepera) == pytest.approx(15 + 9 * (1 + near))
+    assert stages.obstacles_near(khepera) == pytest.approx(near)
+    assert stages.tests_per_step(khepera) == pytest.approx(15 + 9 * (1 + near))
     lidar = khepera.with_values({"sensors[0].fov_deg": 360.0, "sensors[0].rays": 4096})
-    assert budget.ray_count(lidar) == 4096 + 8
+    assert stages.ray_count(lidar) == 4096 + 8
 
 
 # ----------------------------------------------------------------------------- probes
@@ -187,7 +187,7 @@ def test_heavy_steps_count_as_several(probe):
     if name in ("100,000 obstacles", "256 sensors x 4,096 rays"):
         # Ordinary step counts (a few 1e7), each step costing 1e5 or more tests.
         assert found.robot_steps < budget.DEFAULT_MAX_ROBOT_STEPS
-        assert budget.tests_per_step(spec) > 100_000
+        assert stages.tests_per_step(spec) > 100_000
         assert found.weighted_steps > 300 * found.robot_steps
     else:
         assert found.weighted_steps == found.robot_steps > budget.DEFAULT_MAX_ROBOT_STEPS

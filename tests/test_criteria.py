@@ -17,20 +17,22 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from safetykit.criteria import (
-    clopper_pearson_lower,
-    clopper_pearson_upper,
+from safetykit.judge.criteria import (
     exit_code,
     fleet_exit_code,
     model_rows,
     passes,
-    poisson_lower,
-    poisson_upper,
     simulation_rows,
     status_of,
 )
-from safetykit.fusion import resolve
+from safetykit.judge.intervals import (
+    clopper_pearson_lower,
+    clopper_pearson_upper,
+    poisson_lower,
+    poisson_upper,
+)
 from safetykit.model import model_for_spec
+from safetykit.model.fusion import resolve
 from safetykit.results import MissionSimulation, verdict_of
 from safetykit.spec import parse_spec
 

@@ -176,7 +176,7 @@ def test_engines_agree_on_every_fault_mode(khepera, sensor, fault, perception):
 def test_fault_mode_study_runs_every_configuration(khepera):
     """The ablation: every declared fault under all add-ons and with each one off; the
     rankings name every sensor, and the study serialises to JSON."""
-    from safetykit.fusion import resolve
+    from safetykit.model.fusion import resolve
     from safetykit.sensitivity.faults import declared_faults, fault_mode_study, fault_runs
 
     study = fault_mode_study(khepera, seed=3, episodes=8)

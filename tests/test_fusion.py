@@ -1,4 +1,4 @@
-"""Tests of safetykit.fusion. Each test names its source of truth.
+"""Tests of safetykit.model.fusion. Each test names its source of truth.
 
 docs/model.md ("Sensor fusion", E9-E11); the paper = Biswas, Paul,
 Bagchi, Sec. IV-C.3 and IV-C.4; Higham 2002 = "Computing the nearest correlation matrix".
@@ -14,9 +14,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from safetykit import fusion
 from safetykit.errors import SpecError
-from safetykit.fusion import CorrelationError
+from safetykit.model import fusion
+from safetykit.model.fusion import CorrelationError
 
 # The paper's Khepera III circulant row, diagonal first (docs/model.md, "Sensor fusion").
 KHEPERA_ROW = [1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8]
@@ -314,8 +314,10 @@ def test_scaling_spreads_one_faulty_sensor_deterministically(khepera_rho):
 
 
 def test_cholesky_sampling_with_singular_correlation():
-    # Brief: PSD-but-singular rho and zero sigmas are handled; rho = all ones means the
-    # standardised errors are identical.
+    # A PSD-but-singular rho and zero sigmas are handled; rho = all ones means the
+    # standardised errors are identical. The eigen-factor's rows for rho = ones are one
+    # eigenvector's entries, 1/sqrt(3) each to a few ulps, so the errors agree to ~1e-15
+    # relative; rtol 1e-12 leaves three orders of magnitude for BLAS differences.
     rho = np.ones((3, 3))
     sigma = np.array([0.1, 0.0, 0.3])
     errors = fusion.sample_errors(
@@ -323,7 +325,7 @@ def test_cholesky_sampling_with_singular_correlation():
     )
     assert np.all(np.isfinite(errors))
     np.testing.assert_array_equal(errors[:, 1], 0.0)
-    np.testing.assert_allclose(errors[:, 2], 3.0 * errors[:, 0], rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(errors[:, 2], 3.0 * errors[:, 0], rtol=1e-12, atol=1e-15)
 
 
 # ----------------------------------------------------------------------------- spec level

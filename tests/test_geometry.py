@@ -18,8 +18,8 @@ from hypothesis import strategies as st
 
 from safetykit.cli import main
 from safetykit.errors import SpecError
-from safetykit.fusion import resolve
 from safetykit.model import model_for_spec
+from safetykit.model.fusion import resolve
 from safetykit.sim import simulate
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import random_endpoints

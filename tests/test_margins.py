@@ -17,7 +17,7 @@ from scipy import optimize, stats
 
 from safetykit import load_spec
 from safetykit.cli import main
-from safetykit.criteria import model_rows
+from safetykit.judge.criteria import model_rows
 from safetykit.model import model_for_spec
 from safetykit.sensitivity.margins import margins
 from safetykit.spec.yamlsafe import parse_yaml

@@ -16,8 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import special
 
-from safetykit import fusion, model
-from safetykit.model import ModelInputs
+from safetykit import model
+from safetykit.model import ModelInputs, fusion
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 KHEPERA_ROW = [1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8]

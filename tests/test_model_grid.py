@@ -15,8 +15,8 @@ import math
 import pytest
 from pypdf import PdfReader
 
-from safetykit import persistence
 from safetykit.cli import main
+from safetykit.model import persistence
 from safetykit.paper import modelgrid as mg
 from safetykit.paper import modelgrid_analysis as analysis
 from safetykit.paper import run as paper_run
@@ -165,11 +165,11 @@ def test_approach_fraction_was_fitted_on_todays_simulator():
     today = paper_run.simulator_digest()
     assert 0.0 <= persistence.APPROACH_SPEED_FRACTION <= 1.0
     assert today == recorded, (
-        f"safetykit.persistence.APPROACH_SPEED_FRACTION was fitted on simulator source "
+        f"safetykit.model.persistence.APPROACH_SPEED_FRACTION was fitted on simulator source "
         f"{recorded}, today's simulator is {today}. Re-fit: run `.venv/bin/safetykit reproduce "
         "--model-grid --out reports/validation` (not --quick), copy f from the fit line of "
         "reports/validation/model-validation.md into APPROACH_SPEED_FRACTION "
-        "(safetykit/persistence/mission.py), the simulator digest into "
+        "(safetykit/model/persistence/mission.py), the simulator digest into "
         "APPROACH_FIT_SIMULATOR_DIGEST, and the file to docs/model-validation.md."
     )
 

@@ -1,4 +1,4 @@
-"""The ``persistent`` model variant (safetykit/persistence.py, docs/model.md).
+"""The ``persistent`` model variant (safetykit/model/persistence/, docs/model.md).
 
 Monte Carlo checks draw unseeded AR(1) paths and bound the difference by 5 binomial standard
 errors (a failure probability below 1e-6 per check, for any seed). Deterministic checks
@@ -16,7 +16,7 @@ from scipy import special
 
 import safetykit
 from safetykit import model
-from safetykit import persistence as P
+from safetykit.model import persistence as P
 from safetykit.spec import load_spec
 
 N_MC = 200_000

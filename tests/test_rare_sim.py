@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from safetykit.criteria import simulation_rows
 from safetykit.errors import DomainError, SpecError
+from safetykit.judge.criteria import simulation_rows
 from safetykit.rare.simulator import (
     EpisodePerformance,
     collision_rate,
@@ -223,8 +223,8 @@ def test_criterion_uses_the_rare_event_bound_only_when_tighter(noisy, tiny_rare)
 
 
 def test_results_file_and_frames_hold_the_rare_event_block(tiny_rare):
-    from safetykit.fusion import resolve
     from safetykit.model import model_for_spec
+    from safetykit.model.fusion import resolve
     from safetykit.results import Assessment, RunInfo, SpecInfo
 
     # Two chains cannot pass the genealogy check: the block of a converged run is shown.

@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 from safetykit.errors import ReportError
-from safetykit.fusion import resolve
+from safetykit.model.fusion import resolve
 from safetykit.pipeline import Options, run
 from safetykit.report import check_url, make_url_fetcher, render_html, render_pdf, templates_dir
 from safetykit.report.context import build_context, build_fleet_context, criterion_rows

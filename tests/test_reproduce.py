@@ -343,7 +343,7 @@ def test_calibration_constant_was_fitted_on_todays_simulator():
         f"today's simulator is {today}. Re-fit: run `.venv/bin/safetykit reproduce --out "
         "reports/validation` (the full run, not --quick), copy c and its standard error from "
         "the 'sweep constant' section of reports/validation/paper-validation.md into "
-        "CALIBRATED_SWEEP_CONSTANT and CALIBRATED_SWEEP_CONSTANT_SE (safetykit/model_variants.py), "
+        "CALIBRATED_SWEEP_CONSTANT and CALIBRATED_SWEEP_CONSTANT_SE (safetykit/model/variants.py), "
         "its 'simulator source' digest into CALIBRATION_SIMULATOR_DIGEST, and the file to "
         "docs/paper-validation.md."
     )

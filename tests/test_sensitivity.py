@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from safetykit import fusion, model
+from safetykit import model
 from safetykit.errors import OptionError, SpecError
+from safetykit.model import fusion
 from safetykit.results import to_jsonable
 from safetykit.sensitivity import analysis as sensitivity
 from safetykit.sensitivity import factors as sk_factors

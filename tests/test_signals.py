@@ -1,4 +1,4 @@
-"""Interrupting a run (docs/cli.md, "Interrupting a run"; safetykit/interrupt.py).
+"""Interrupting a run (docs/cli.md, "Interrupting a run"; safetykit/cli/interrupt.py).
 
 Issue 10's probes on a real process pool and a real Dask LocalCluster: SIGINT or SIGTERM
 while chunks run stops the command within 5 s with one line and exit 130 or 143, writes

@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from safetykit import fusion
-from safetykit.model import model_for_spec
+from safetykit.model import fusion, model_for_spec
 from safetykit.sensitivity.sweep import (
     MODEL_POINTS,
     SIM_POINTS,

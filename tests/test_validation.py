@@ -1,4 +1,4 @@
-"""Model against simulator (safetykit.validation) and the paper study's honesty rules.
+"""Model against simulator (safetykit.judge.validation) and the paper study's honesty rules.
 
 Sources of truth: the agreement rule of docs/results.md (``validation``: the simulator's CI
 widened by max(tolerance x |mean|, floor)), worked by hand on constructed results; the
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import safetykit
-from safetykit import validation
+from safetykit.judge import intervals, validation
 from safetykit.paper import calibration
 from safetykit.paper import claims as paper_claims
 from safetykit.paper import grid as paper_grid
@@ -97,7 +97,7 @@ def test_success_tests_the_models_arrival_assumption():
     widened by 0.05 x 0.7 = 0.035, excludes 1; 1000 of 1000 includes it."""
     row = _rows(_model(), _simulation(successes=700))["success"]
     assert row.model == 1.0 and not row.agree and row.ci95[1] < 0.75
-    lo, hi = validation.success_ci(700, 1000)
+    lo, hi = intervals.wilson_interval(700, 1000)
     assert lo < 0.7 < hi and hi - lo == pytest.approx(2 * 1.96 * math.sqrt(0.21 / 1000), rel=0.02)
     assert _rows(_model(), _simulation())["success"].agree
 

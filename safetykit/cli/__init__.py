@@ -4,7 +4,7 @@ It parses arguments, calls :func:`safetykit.pipeline.run` and the report rendere
 the exit codes of docs/cli.md: 0 all criteria passed (or none given), 1 at least
 one failed, 2 bad input or usage (one ``error:`` line, nothing written), 3 anything else,
 4 inconclusive (no row failed, at least one neither passed nor failed),
-130 / 143 interrupted by SIGINT / SIGTERM (:mod:`safetykit.interrupt`; nothing written).
+130 / 143 interrupted by SIGINT / SIGTERM (:mod:`safetykit.cli.interrupt`; nothing written).
 A closed stdout (``safetykit assess ... | head -1``) changes no exit code.
 
 Everything a spec supplies (names, descriptions, file names, warnings) is printed through
@@ -20,7 +20,7 @@ import os
 import sys
 from contextlib import suppress
 
-from safetykit import interrupt
+from safetykit.cli import interrupt
 
 if os.path.basename(sys.argv[0]).removesuffix(".exe") == "safetykit":  # the console script
     interrupt.install_early()  # a signal while typer and rich import still exits cleanly
@@ -37,7 +37,7 @@ app = ui.app
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: run the app and turn every error into one ``error:`` line.
 
-    SIGINT, SIGTERM and SIGHUP stop the run (:mod:`safetykit.interrupt`): exit 128 + the
+    SIGINT, SIGTERM and SIGHUP stop the run (:mod:`safetykit.cli.interrupt`): exit 128 + the
     signal's number with one line. ``argv=None`` is the real process (``sys.argv``): its
     signal handling then lasts through the interpreter's shutdown.
     """

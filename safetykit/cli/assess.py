@@ -47,7 +47,7 @@ def assess(
 ) -> None:
     """Assess robot specs: model, simulation, sensitivity, criteria, JSON and PDF."""
     from safetykit.budget import check_budget, estimate_work
-    from safetykit.criteria import fleet_exit_code
+    from safetykit.judge.criteria import fleet_exit_code
     from safetykit.pipeline import Options
     from safetykit.pipeline import run as run_assessment
     from safetykit.results.io import ASSESS_SUFFIXES, FLEET_REPORT, assessment_json, created_folder

@@ -17,7 +17,7 @@ from typing import Annotated
 
 import typer
 
-from safetykit import interrupt
+from safetykit.cli import interrupt
 from safetykit.errors import UsageError
 
 app = typer.Typer(

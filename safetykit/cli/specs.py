@@ -12,8 +12,8 @@ from safetykit.cli import common as ui
 @ui.app.command()
 def validate(spec: ui.SpecArg) -> None:
     """Check a spec and print what it resolves to (derived values, validity checks)."""
-    from safetykit.fusion import resolve
     from safetykit.model import model_for_spec
+    from safetykit.model.fusion import resolve
     from safetykit.spec import load_spec
 
     loaded = load_spec(spec)

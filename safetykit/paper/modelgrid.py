@@ -191,8 +191,8 @@ class ModelGridResult:
 # ----------------------------------------------------------------------------- evaluation
 def simulate_point(spec: RobotSpec, *, seed: int, episodes: int, workers: int | None) -> SimValues:
     """:class:`SimValues` of the spec's first mission (``episodes`` episodes, ``seed``)."""
+    from safetykit.judge.intervals import wilson_interval
     from safetykit.sim import simulate
-    from safetykit.validation import success_ci
 
     m = simulate(spec, seed=seed, episodes=episodes, workers=workers, keep_trajectories=0,
                  missions=(0,)).missions[0]  # fmt: skip
@@ -202,7 +202,7 @@ def simulate_point(spec: RobotSpec, *, seed: int, episodes: int, workers: int | 
         time_s=None if m.time_mean_s is None else float(m.time_mean_s),
         time_ci95=None if m.time_ci95 is None else (float(m.time_ci95[0]), float(m.time_ci95[1])),
         success_rate=float(m.success_rate),
-        success_ci95=success_ci(m.successes, m.episodes),
+        success_ci95=wilson_interval(m.successes, m.episodes),
         timeouts=int(m.timeouts),
         episodes=int(m.episodes),
     )
@@ -223,7 +223,7 @@ def closed_forms(spec: RobotSpec) -> dict[str, Prediction]:
 def persistent_at(spec: RobotSpec, fractions: Sequence[float]) -> list[Prediction]:
     """The persistent variant at approach-speed fractions (docs/model.md): E[T] and E[CC];
     ``None`` outside its validity domain. Success is not modelled."""
-    from safetykit import persistence
+    from safetykit.model import persistence
 
     done: dict[float, Prediction] = {}  # fractions that give the same speed share one value
     for f in fractions:

@@ -190,7 +190,7 @@ def _code_without_docstrings(source: str) -> str:
 def simulator_digest() -> str:
     """First 12 hex digits of the sha256 of the code that decides simulated outcomes.
 
-    That is every module of :mod:`safetykit.sim` and :mod:`safetykit.fusion` (which draws the
+    That is every module of :mod:`safetykit.sim` and :mod:`safetykit.model.fusion` (which draws the
     sensors' errors), each as its syntax tree without docstrings, so a change of wording
     keeps the digest and any change of code moves it (provenance of the calibration).
     """

@@ -17,7 +17,7 @@ from safetykit.report.text import fmt
 
 def _crude(simulation: Any, mission: int, confidence: float = 0.95) -> dict[str, str]:
     """The crude estimate of ``P(collision per episode)`` and its one-sided upper bound."""
-    from safetykit.criteria import clopper_pearson_upper
+    from safetykit.judge.intervals import clopper_pearson_upper
 
     if simulation is None or mission >= len(simulation.missions):
         return {"p": "–", "upper": "–", "per_km": "–", "episodes": "–"}

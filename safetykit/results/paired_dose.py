@@ -43,7 +43,7 @@ class DoseLevel:
     differences : the paired difference from severity 0 (same episodes) and its interval.
     status : every simulator criterion of the first mission passes (``pass``), one fails,
         neither (``inconclusive``), or ``none`` (no such criterion), by
-        :func:`safetykit.criteria.simulation_rows`.
+        :func:`safetykit.judge.criteria.simulation_rows`.
     criteria : those rows (:meth:`to_dict` keeps their metric, status, bounds and
         ``episodes_needed``).
     """

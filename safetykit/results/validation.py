@@ -1,6 +1,6 @@
 """Model against simulator, per mission and metric: the ``validation`` block (docs/results.md).
 
-Frozen rows filled by :func:`safetykit.validation.validate`; the JSON, ``to_frames()`` and the
+Frozen rows filled by :func:`safetykit.judge.validation.validate`; the JSON, ``to_frames()`` and the
 report only read them.
 """
 

@@ -24,8 +24,8 @@ from typing import TypedDict
 
 import numpy as np
 
-from safetykit import fusion
 from safetykit.errors import OptionError
+from safetykit.model import fusion
 from safetykit.results import Agreement, OutputIndices, SensitivityResult
 from safetykit.sensitivity import faults, ranking
 from safetykit.sensitivity.analysis_indices import CONF_LEVEL as CONF_LEVEL

@@ -7,7 +7,7 @@ level drives the same episodes as severity 0 (the nominal robot), so each level'
 is a paired difference. Curves: one per design factor (:func:`plan_curves`), and a metre
 noise and a positive metre bias for every sensor that declares none (the margins need
 them). A level is judged by the project's criteria rules
-(:func:`safetykit.criteria.simulation_rows`, the first mission's rows): ``pass`` when every
+(:func:`safetykit.judge.criteria.simulation_rows`, the first mission's rows): ``pass`` when every
 row passes, ``fail`` when one fails, else ``inconclusive``. The margin bracket of a sensor's
 noise sigma (bias) is ``[lo, hi]``: ``hi`` the smallest searched magnitude that fails,
 ``lo`` the largest below it that passes (:func:`bracket`).

@@ -2,7 +2,7 @@
 verdicts (docs/sensitivity-paired.md, "Dose-response" and "Margins").
 
 :func:`estimate` is a mean with its Student-t interval; :func:`judge_level` judges a level by
-the first mission's simulator criteria (:func:`safetykit.criteria.simulation_rows`);
+the first mission's simulator criteria (:func:`safetykit.judge.criteria.simulation_rows`);
 :func:`bracket` brackets a metre noise or bias margin from a curve's judged levels.
 """
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import stats
 
-from safetykit.criteria import simulation_rows
+from safetykit.judge.criteria import simulation_rows
 from safetykit.results.paired import DoseCurve, Estimate, MarginBracket
 from safetykit.sensitivity.dose_variants import Episodes
 from safetykit.sim.engine import _summarise
@@ -36,7 +36,7 @@ def estimate(values: np.ndarray) -> Estimate:
 
 @dataclass(frozen=True)
 class _Missions:
-    """What :func:`safetykit.criteria.simulation_rows` reads of a simulation."""
+    """What :func:`safetykit.judge.criteria.simulation_rows` reads of a simulation."""
 
     missions: tuple
 

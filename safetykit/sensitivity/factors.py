@@ -18,8 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from safetykit import fusion, model, persistence
+from safetykit import model
 from safetykit.errors import OptionError, SpecError
+from safetykit.model import fusion, persistence
 from safetykit.sensitivity import faults
 from safetykit.spec import RobotSpec
 

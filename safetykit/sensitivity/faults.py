@@ -15,7 +15,8 @@ from dataclasses import replace
 import numpy as np
 from scipy import stats
 
-from safetykit import fusion, model
+from safetykit import model
+from safetykit.model import fusion
 from safetykit.results import (
     ConfigurationRanking,
     FaultCampaign,

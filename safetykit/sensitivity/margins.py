@@ -7,10 +7,11 @@ mission) still passes; and the all-sensor margin, every sensor's sigma scaled to
 expressed as the fused sigma.
 
 Pure functions over :mod:`safetykit.model`: the model depends on the sensors only through the
-fused error ``(mu_f, sigma_f)`` (:mod:`safetykit.fusion`), so a severity ``s`` maps to
+fused error ``(mu_f, sigma_f)`` (:mod:`safetykit.model.fusion`), so a severity ``s`` maps to
 ``(mu_f(s), sigma_f(s))`` and then to every criterion's *slack* (limit minus value for a
-``max`` criterion, value minus limit for a ``min`` one; a row :func:`safetykit.criteria.model_rows`
-would not evaluate, outside the validity domain, has slack -1). The search:
+``max`` criterion, value minus limit for a ``min`` one; a row
+:func:`safetykit.judge.criteria.model_rows` would not evaluate, outside the validity domain,
+has slack -1). The search:
 
 1. the slacks on a grid of :data:`GRID_POINTS` severities over ``[0, upper]``;
 2. the first grid point where some slack is negative brackets the margin with the point
@@ -37,9 +38,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import optimize
 
-from safetykit import fusion
-from safetykit.criteria import MODEL_METRICS
-from safetykit.model import ModelOutputs, evaluate, model_inputs_for_spec
+from safetykit.judge.criteria import MODEL_METRICS
+from safetykit.model import ModelOutputs, evaluate, fusion, model_inputs_for_spec
 from safetykit.results.margins import FusedMargin, MarginsResult, SensorMargin
 from safetykit.spec import Criterion, RobotSpec
 
@@ -112,7 +112,7 @@ def criterion_slacks(
 ) -> np.ndarray:
     """Slack ``(m, len(rows))`` of every row at fused errors ``sigma_f``, ``mu_f`` ``(m,)`` [m].
 
-    Mirrors :func:`safetykit.criteria.model_rows`: ``p_miss`` is judged everywhere, the other
+    Mirrors :func:`safetykit.judge.criteria.model_rows`: ``p_miss`` is judged everywhere, the other
     metrics only inside the validity domain (else :data:`INVALID_SLACK`). A row passes iff
     its slack is ``>= 0``.
     """
@@ -222,7 +222,7 @@ def margins(
     ----------
     spec : a validated robot spec; its acceptance criteria give the limits.
     variant : model variant (default ``spec.model.variant``).
-    fused : the spec's :func:`safetykit.fusion.resolve`, computed if not given.
+    fused : the spec's :func:`safetykit.model.fusion.resolve`, computed if not given.
 
     Returns
     -------

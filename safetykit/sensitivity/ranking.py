@@ -32,7 +32,8 @@ from typing import Protocol
 import numpy as np
 from scipy import stats
 
-from safetykit import fusion, model
+from safetykit import model
+from safetykit.model import fusion
 from safetykit.results import (
     Agreement,
     FaultCampaign,

@@ -23,7 +23,8 @@ from typing import TypedDict
 
 import numpy as np
 
-from safetykit import fusion, model
+from safetykit import model
+from safetykit.model import fusion
 from safetykit.results import SweepMission, SweepResult
 from safetykit.spec import RobotSpec
 
@@ -183,7 +184,7 @@ def sigma_sweep(
     spec
         A validated robot spec.
     fused
-        Its resolved fusion (:func:`safetykit.fusion.resolve`).
+        Its resolved fusion (:func:`safetykit.model.fusion.resolve`).
     variant
         Model variant of the curves, ``corrected`` or ``paper``.
     seed

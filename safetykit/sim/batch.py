@@ -5,7 +5,7 @@ owns ``SeedSequence([s, m, i])``, spawned into five independent streams:
 
 - ``world``: start and goal of a random mission, obstacle count, sizes and positions;
 - ``noise``: the sensor errors, drawn in blocks of :data:`BLOCK_STEPS` duty cycles through
-  :func:`safetykit.fusion.sample_errors` (row ``t`` of the episode's error sequence is used
+  :func:`safetykit.model.fusion.sample_errors` (row ``t`` of the episode's error sequence is used
   at step ``t``, whatever the chunk); a sensor with ``correlation_time`` > 0 filters those
   draws into an AR(1) error whose state carries over from block to block
   (:func:`safetykit.sim.sensing.error_block`), so persistence does not depend on the blocks;

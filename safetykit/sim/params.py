@@ -79,10 +79,10 @@ def _turn_weights(spec, angles: np.ndarray, ray_sensor: np.ndarray, gains) -> np
 def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
     """Resolve a :class:`~safetykit.spec.RobotSpec` into :class:`SimParams`.
 
-    The correlation matrix comes from :func:`safetykit.fusion.resolve` (validated and, if the
+    The correlation matrix comes from :func:`safetykit.model.fusion.resolve` (validated and, if the
     spec asks, repaired there).
     """
-    from safetykit.fusion import normalised_weights, resolve
+    from safetykit.model.fusion import normalised_weights, resolve
 
     gains = gains or ControllerGains()
     xs, ys, angles, ranges, owner = [], [], [], [], []

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from safetykit.fusion import sample_errors
+from safetykit.model.fusion import sample_errors
 
 #: Direction components smaller than this are replaced by +-TINY, so that the slab test never
 #: divides by zero (a direction error of 1e-12 rad, i.e. 1e-12 m per metre of range).
@@ -195,7 +195,7 @@ def error_block(
 ) -> np.ndarray:
     """The next ``steps`` duty cycles of sensor errors for each episode [m].
 
-    Each episode draws from its own stream through :func:`safetykit.fusion.sample_errors`
+    Each episode draws from its own stream through :func:`safetykit.model.fusion.sample_errors`
     with the spec's bias, correlation and injection, so episode ``i``'s errors at step ``t``
     do not depend on the batch.
 

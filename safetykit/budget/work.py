@@ -2,7 +2,7 @@
 
 The throughput constants are measured by ``benchmarks/budget_throughput.py``, the memory ones
 as their docstrings say; :class:`StageWork` and :class:`WorkEstimate` are the frozen results
-:mod:`safetykit.budget` and :mod:`safetykit.budget_stages` return, and re-exported there.
+:mod:`safetykit.budget` and :mod:`safetykit.budget.stages` return, and re-exported there.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ KEPT_TRAJECTORIES = 4
 WALLS = 1
 """The walls cost one test per ray (a closed-form exit from the rectangle)."""
 
-_F8 = 8  # bytes per float64
+FLOAT_BYTES = 8  # bytes per float64
 
 
 @dataclass(frozen=True)
@@ -110,21 +110,21 @@ class WorkEstimate:
         """One line for the console: steps, tests, memory and time, each at both ends."""
         return (
             f"estimated work: {self.typical_steps:.3g} to {self.robot_steps:.3g} robot-steps, "
-            f"{self.ray_tests:.3g} ray-obstacle tests, {_size(self.memory_bytes)} memory, "
-            f"{_duration(self.wall_s_typical)} to {_duration(self.wall_s)} on "
+            f"{self.ray_tests:.3g} ray-obstacle tests, {size_text(self.memory_bytes)} memory, "
+            f"{duration_text(self.wall_s_typical)} to {duration_text(self.wall_s)} on "
             f"{self.workers} worker{'s' if self.workers != 1 else ''}"
         )
 
 
 # ----------------------------------------------------------------------------- formatting
-def _size(n: float) -> str:
+def size_text(n: float) -> str:
     for unit, scale in (("TB", 2**40), ("GB", 2**30), ("MB", 2**20)):
         if n >= scale:
             return f"{n / scale:.3g} {unit}"
     return f"{n / 2**10:.3g} kB"
 
 
-def _duration(seconds: float) -> str:
+def duration_text(seconds: float) -> str:
     for unit, scale in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60)):
         if seconds >= scale:
             return f"{seconds / scale:.3g} {unit}"

@@ -10,14 +10,14 @@ the lateral offset of the obstacle; the thresholds ``a_ik = r_Y - reading_ik`` c
 casting the spec's beams against a disc obstacle of radius mu_R (coverage). False alarms per
 cycle come from exposure (obstacles in range beyond the band) and cost time.
 
-Modules: :mod:`~safetykit.persistence.window` (AR(1) window probabilities: scipy's
+Modules: :mod:`~safetykit.model.persistence.window` (AR(1) window probabilities: scipy's
 multivariate normal, closed-form limits, the grid recursion of long windows, the array form
-``model.evaluate`` uses), :mod:`~safetykit.persistence.approach` (beams, coverage, one
-approach, false alarms) and :mod:`~safetykit.persistence.mission` (the spec level: faults,
+``model.evaluate`` uses), :mod:`~safetykit.model.persistence.approach` (beams, coverage, one
+approach, false alarms) and :mod:`~safetykit.model.persistence.mission` (the spec level: faults,
 E[T], E[CC], exact local sensitivities, the :class:`~safetykit.results.ModelResult`).
 """
 
-from safetykit.persistence.approach import (
+from safetykit.model.persistence.approach import (
     Errors,
     Geometry,
     approach_miss,
@@ -26,7 +26,7 @@ from safetykit.persistence.approach import (
     false_alarms,
     geometry_for_spec,
 )
-from safetykit.persistence.mission import (
+from safetykit.model.persistence.mission import (
     APPROACH_FIT_SIMULATOR_DIGEST,
     APPROACH_SPEED_FRACTION,
     ApproachTerms,
@@ -39,7 +39,7 @@ from safetykit.persistence.mission import (
     model_for_spec,
     speed_cap_bound,
 )
-from safetykit.persistence.window import (
+from safetykit.model.persistence.window import (
     ar1_coefficient,
     ar1_correlation,
     channel_miss,

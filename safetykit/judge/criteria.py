@@ -47,6 +47,12 @@ from dataclasses import replace
 import numpy as np
 from scipy import stats
 
+from safetykit.judge.intervals import (
+    clopper_pearson_lower,
+    clopper_pearson_upper,
+    poisson_lower,
+    poisson_upper,
+)
 from safetykit.results import CriterionResult, ModelResult, verdict_of
 from safetykit.spec import Criterion, RobotSpec
 
@@ -87,35 +93,6 @@ def status_of(kind: str, limit: float, bound: float | None, opposite: float | No
     if meets(kind, limit, bound):
         return "pass"
     return "inconclusive" if meets(kind, limit, opposite) else "fail"
-
-
-# ----------------------------------------------------------------------------- exact bounds
-def poisson_upper(count: float, confidence: float) -> float:
-    """Exact one-sided upper bound of a Poisson mean given ``count`` events:
-    ``chi2.ppf(c, 2 k + 2) / 2`` (``-ln(1 - c)`` for ``k = 0``); ``count`` may be fractional
-    (an expected count, for planning)."""
-    return float(stats.chi2.ppf(confidence, 2 * count + 2) / 2)
-
-
-def poisson_lower(count: float, confidence: float) -> float:
-    """Exact one-sided lower bound of a Poisson mean: ``chi2.ppf(1 - c, 2 k) / 2``, 0 at 0."""
-    if count <= 0:
-        return 0.0
-    return float(stats.chi2.ppf(1 - confidence, 2 * count) / 2)
-
-
-def clopper_pearson_lower(successes: float, trials: float, confidence: float) -> float:
-    """Exact one-sided lower bound of a binomial proportion: ``beta.ppf(1 - c, k, n - k + 1)``."""
-    if successes <= 0:
-        return 0.0
-    return float(stats.beta.ppf(1 - confidence, successes, trials - successes + 1))
-
-
-def clopper_pearson_upper(successes: float, trials: float, confidence: float) -> float:
-    """Exact one-sided upper bound of a binomial proportion: ``beta.ppf(c, k + 1, n - k)``."""
-    if successes >= trials:
-        return 1.0
-    return float(stats.beta.ppf(confidence, successes + 1, trials - successes))
 
 
 def _bootstrap_bounds(

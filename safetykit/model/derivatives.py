@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from safetykit import fusion, persistence
-from safetykit.model_equations import ModelInputs, _broadcast, evaluate
-from safetykit.model_variants import _check_variant, sweep_constant
+from safetykit.model import fusion, persistence
+from safetykit.model.equations import ModelInputs, _broadcast, evaluate
+from safetykit.model.variants import check_variant, sweep_constant
 
 
 def _normal_pdf(z):
@@ -34,7 +34,7 @@ def local_sensitivities(
     ``dM/dsigma_i = dM/dPm * dPm/dsigma_f * dsigma_f/dsigma_i`` with
     ``dE[T]/dPm = (d/v) pi mu_O R b_Y / D^2``, ``dE[CC]/dPm = 2 d mu_O R (1 - pi mu_O R^2) / D^2``,
     ``dPm/dsigma_f = phi(z) z / sigma_f`` (0 at ``sigma_f = 0``, its limit from above) and the
-    injection-aware :func:`safetykit.fusion.fused_sigma_gradient`.
+    injection-aware :func:`safetykit.model.fusion.fused_sigma_gradient`.
 
     ``paper``: Eq. 7 as printed, ``w_i E[T]^2 v mu_O R / d * dPm/dsigma_f`` with
     ``dPm/dsigma_f = b_Y phi(b_Y / sigma_f) / (sigma_f^2 Pr(O_Y))``, raw weights and no b_Y
@@ -59,7 +59,7 @@ def local_sensitivities(
         ``(dET_dsigma, dECC_dsigma)``, each ``(..., n)``; raw values, mask them with
         ``evaluate(...).valid``.
     """
-    _check_variant(variant)
+    check_variant(variant)
     w = np.asarray(weights, dtype=float)
     s = np.asarray(sigmas, dtype=float)
     sigma_f = fusion.fused_sigma(w, s, rho, injection)

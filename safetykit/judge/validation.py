@@ -24,8 +24,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from scipy import stats
-
+from safetykit.judge.intervals import wilson_interval
 from safetykit.results.analytic import ModelResult
 from safetykit.results.validation import ValidationResult, ValidationRow
 
@@ -65,12 +64,6 @@ def compare(
     )  # fmt: skip
 
 
-def success_ci(successes: int, episodes: int) -> tuple[float, float]:
-    """Wilson 95 % interval of a success rate (scipy.stats.binomtest)."""
-    ci = stats.binomtest(int(successes), int(episodes)).proportion_ci(0.95, method="wilson")
-    return float(ci.low), float(ci.high)
-
-
 def _mission_rows(index, m, s, variant, tolerance, duty_cycle) -> list[ValidationRow]:
     rows = []
     floors = {**FLOORS, "time": float(duty_cycle)}  # one duty cycle: the time resolution
@@ -94,7 +87,7 @@ def _mission_rows(index, m, s, variant, tolerance, duty_cycle) -> list[Validatio
                             floors["collisions"], note))  # fmt: skip
     if m.expected_time_s is not None:
         rows.append(compare(*head, "success", variant, 1.0, s.success_rate,
-                            success_ci(s.successes, s.episodes), tolerance.success,
+                            wilson_interval(s.successes, s.episodes), tolerance.success,
                             floors["success"],
                             "the model assumes every mission arrives"))  # fmt: skip
     return rows

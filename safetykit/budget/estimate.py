@@ -31,8 +31,8 @@ Counting (per stage, the stages as :func:`safetykit.pipeline` runs them):
   shape) besides its design; the simulator one chunk of worlds and errors per worker.
 
 The cost constants and the result types (:class:`StageWork`, :class:`WorkEstimate`) are
-:mod:`safetykit.budget_work`, the per-step and per-stage counts
-:mod:`safetykit.budget_stages`; their names are re-exported here. This module holds the
+:mod:`safetykit.budget.work`, the per-step and per-stage counts
+:mod:`safetykit.budget.stages`; their names are re-exported here. This module holds the
 limits, the estimate of a run (:func:`estimate_work`, :func:`estimate_sensitivity`) and the
 check (:func:`check_budget`).
 """
@@ -43,37 +43,21 @@ import logging
 import os
 from typing import TYPE_CHECKING
 
-from safetykit.budget_stages import combine as combine
-from safetykit.budget_stages import mission_steps as mission_steps
-from safetykit.budget_stages import model_sobol_stage as model_sobol_stage
-from safetykit.budget_stages import obstacle_tests as obstacle_tests
-from safetykit.budget_stages import obstacles_near as obstacles_near
-from safetykit.budget_stages import rare_event_stage as rare_event_stage
-from safetykit.budget_stages import ray_count as ray_count
-from safetykit.budget_stages import sensitivity_stages as sensitivity_stages
-from safetykit.budget_stages import simulator_stage as simulator_stage
-from safetykit.budget_stages import step_seconds as step_seconds
-from safetykit.budget_stages import sweep_stage as sweep_stage
-from safetykit.budget_stages import tests_per_step as tests_per_step
-from safetykit.budget_stages import workers_of as workers_of
-from safetykit.budget_work import BLOCK_STEPS as BLOCK_STEPS
-from safetykit.budget_work import BOOTSTRAP_ARRAYS as BOOTSTRAP_ARRAYS
-from safetykit.budget_work import BOOTSTRAP_RESAMPLES as BOOTSTRAP_RESAMPLES
-from safetykit.budget_work import CHUNK_EPISODES as CHUNK_EPISODES
-from safetykit.budget_work import KEPT_TRAJECTORIES as KEPT_TRAJECTORIES
-from safetykit.budget_work import LONG_RUN_S as LONG_RUN_S
-from safetykit.budget_work import MODEL_ROW_ARRAYS as MODEL_ROW_ARRAYS
-from safetykit.budget_work import MODEL_SOBOL_S as MODEL_SOBOL_S
-from safetykit.budget_work import NUMPY_SLOWDOWN as NUMPY_SLOWDOWN
-from safetykit.budget_work import PROCESS_BYTES as PROCESS_BYTES
-from safetykit.budget_work import RAY_S as RAY_S
-from safetykit.budget_work import REFERENCE_TESTS_PER_STEP as REFERENCE_TESTS_PER_STEP
-from safetykit.budget_work import STEP_S as STEP_S
-from safetykit.budget_work import TEST_S as TEST_S
-from safetykit.budget_work import WALLS as WALLS
-from safetykit.budget_work import StageWork as StageWork
-from safetykit.budget_work import WorkEstimate as WorkEstimate
-from safetykit.budget_work import _duration, _size
+from safetykit.budget.stages import (
+    combine,
+    rare_event_stage,
+    sensitivity_stages,
+    simulator_stage,
+    sweep_stage,
+    workers_of,
+)
+from safetykit.budget.work import (
+    KEPT_TRAJECTORIES,
+    REFERENCE_TESTS_PER_STEP,
+    WorkEstimate,
+    duration_text,
+    size_text,
+)
 from safetykit.errors import BudgetError
 from safetykit.spec import RobotSpec
 
@@ -181,7 +165,8 @@ def check_budget(
         )
         raise BudgetError(
             f"this run needs about {estimate.weighted_steps:.3g} robot-steps{detail}, "
-            f"estimated {_duration(estimate.wall_s_typical)} to {_duration(estimate.wall_s)}; "
+            f"estimated {duration_text(estimate.wall_s_typical)} to "
+            f"{duration_text(estimate.wall_s)}; "
             f"the limit is {limit:.3g}: pass --max-robot-steps {estimate.weighted_steps} to "
             "run it anyway, or lower the episodes, the mission lengths, rays or obstacles"
         )
@@ -197,8 +182,8 @@ def check_budget(
             else "lower the mission lengths, the episodes, the obstacles or --workers"
         )
         raise BudgetError(
-            f"this run needs about {_size(estimate.memory_bytes)} of memory ({name}), "
-            f"more than the {_size(memory_limit_bytes)} accepted "
+            f"this run needs about {size_text(estimate.memory_bytes)} of memory ({name}), "
+            f"more than the {size_text(memory_limit_bytes)} accepted "
             f"({MEMORY_FRACTION:.0%} of this machine's memory): {hint}"
         )
     if estimate.long:

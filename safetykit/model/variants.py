@@ -27,10 +27,10 @@ CALIBRATION_SIMULATOR_DIGEST = "eea4fba9b5db"
 """:func:`safetykit.paper.run.simulator_digest` of the simulator that
 :data:`CALIBRATED_SWEEP_CONSTANT` was fitted on; a test fails when today's simulator differs."""
 ALL_VARIANTS = (*VARIANTS, "calibrated", "persistent")
-"""Every variant; ``persistent`` (safetykit/persistence/) is docs/model.md's fourth variant."""
+"""Every variant; ``persistent`` (:mod:`safetykit.model.persistence`) is the fourth."""
 
 
-def _check_variant(variant: str) -> None:
+def check_variant(variant: str) -> None:
     if variant not in ALL_VARIANTS:
         raise ValueError(f"unknown model variant {variant!r}; use one of {ALL_VARIANTS}")
 
@@ -41,6 +41,6 @@ def sweep_constant(variant: str) -> float:
     pi for ``corrected``, 1 for ``paper`` (Eq. 5 as printed), the fitted
     :data:`CALIBRATED_SWEEP_CONSTANT` for ``calibrated``.
     """
-    _check_variant(variant)
+    check_variant(variant)
     constants = {"corrected": np.pi, "paper": 1.0, "persistent": np.pi}
     return constants.get(variant, CALIBRATED_SWEEP_CONSTANT)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special
 
-from safetykit.persistence.window import (
+from safetykit.model.persistence.window import (
     CERTAIN_Z,
     CHANNEL_EXACT_CYCLES,
     channel_recursion,

@@ -6,15 +6,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safetykit import fusion
-from safetykit.persistence.approach import (
+from safetykit.model import fusion
+from safetykit.model.persistence.approach import (
     Errors,
     approach_miss,
     approach_readings,
     false_alarms,
     geometry_for_spec,
 )
-from safetykit.persistence.window import ar1_coefficient
+from safetykit.model.persistence.window import ar1_coefficient
 from safetykit.results import MissionModel, ModelResult, SensorSensitivity
 
 LATERAL_NODES = 8

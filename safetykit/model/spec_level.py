@@ -1,17 +1,8 @@
-"""The closed-form traversal model (docs/model.md; paper Sec. III and IV-A), array in, array out.
+"""The model of a spec: its model inputs, its :class:`~safetykit.results.ModelResult` in
+every variant, and the model of one mission for many sigma vectors.
 
-Two variants: ``corrected`` (the default, errata E1-E9 fixed) and ``paper`` (the equations as
-printed). :func:`evaluate` broadcasts every input together and never loops in Python, so the
-sensitivity analysis can evaluate ~1e6 points in one call. Outside the validity domain the
-raw numbers are kept next to ``valid`` flags; :func:`validity_reasons` says why, and the spec
-level (:func:`model_for_spec`) reports such missions as ``None``.
-
-This module holds the spec level: a spec's model inputs, its :class:`~safetykit.results.ModelResult`
-and the model of one mission for many sigma vectors. The variants and the calibrated sweep
-constant (``CALIBRATED_SWEEP_CONSTANT``, ``CALIBRATION_SIMULATOR_DIGEST``) are
-:mod:`safetykit.model_variants`, the equations, :func:`evaluate` and the validity domain
-:mod:`safetykit.model_equations`, the local sensitivities (Eq. 7)
-:mod:`safetykit.model_derivatives`; their names are re-exported here.
+Missions outside the validity domain are reported with ``valid: false`` and the reasons
+(:func:`~safetykit.model.equations.validity_reasons`).
 """
 
 from __future__ import annotations
@@ -21,29 +12,16 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from safetykit import fusion, persistence
-from safetykit.model_derivatives import local_sensitivities as local_sensitivities
-from safetykit.model_equations import R_OVER_D_WARNING as R_OVER_D_WARNING
-from safetykit.model_equations import ArrayLike as ArrayLike
-from safetykit.model_equations import ModelInputs as ModelInputs
-from safetykit.model_equations import ModelOutputs as ModelOutputs
-from safetykit.model_equations import Validity as Validity
-from safetykit.model_equations import evaluate as evaluate
-from safetykit.model_equations import expected_collisions as expected_collisions
-from safetykit.model_equations import expected_time as expected_time
-from safetykit.model_equations import expected_time_perfect as expected_time_perfect
-from safetykit.model_equations import p_miss_corrected as p_miss_corrected
-from safetykit.model_equations import p_miss_paper_raw as p_miss_paper_raw
-from safetykit.model_equations import p_obstacle_yellow as p_obstacle_yellow
-from safetykit.model_equations import sweep_denominator as sweep_denominator
-from safetykit.model_equations import validity_reasons as validity_reasons
-from safetykit.model_variants import ALL_VARIANTS as ALL_VARIANTS
-from safetykit.model_variants import CALIBRATED_SWEEP_CONSTANT as CALIBRATED_SWEEP_CONSTANT
-from safetykit.model_variants import CALIBRATED_SWEEP_CONSTANT_SE as CALIBRATED_SWEEP_CONSTANT_SE
-from safetykit.model_variants import CALIBRATION_SIMULATOR_DIGEST as CALIBRATION_SIMULATOR_DIGEST
-from safetykit.model_variants import VARIANTS as VARIANTS
-from safetykit.model_variants import _check_variant
-from safetykit.model_variants import sweep_constant as sweep_constant
+from safetykit.model import fusion, persistence
+from safetykit.model.derivatives import local_sensitivities
+from safetykit.model.equations import (
+    ArrayLike,
+    ModelInputs,
+    ModelOutputs,
+    evaluate,
+    validity_reasons,
+)
+from safetykit.model.variants import check_variant
 from safetykit.results import MissionModel, ModelResult, SensorSensitivity
 from safetykit.spec import RobotSpec
 
@@ -87,12 +65,12 @@ def model_for_spec(
     """The closed-form model of every mission of a spec (docs/model.md), one variant.
 
     ``variant`` defaults to ``spec.model.variant``; ``fused`` (the spec's
-    :func:`safetykit.fusion.resolve`) is computed if not given. Missions outside the validity
+    :func:`safetykit.model.fusion.resolve`) is computed if not given. Missions outside the validity
     domain have ``valid`` false, ``None`` times and collisions, no sensitivities and the
     reasons in their ``warnings``.
     """
     variant = variant or spec.model.variant
-    _check_variant(variant)
+    check_variant(variant)
     fused = fused or fusion.resolve(spec)
     if variant == "persistent":  # per sensor, per cycle: docs/model.md, the persistent variant
         result = persistence.model_for_spec(spec, fused)

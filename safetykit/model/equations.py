@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special
 
-from safetykit import persistence
-from safetykit.model_variants import CALIBRATED_SWEEP_CONSTANT, _check_variant, sweep_constant
+from safetykit.model import persistence
+from safetykit.model.variants import CALIBRATED_SWEEP_CONSTANT, check_variant, sweep_constant
 
 R_OVER_D_WARNING = 0.1
 """R / d above this draws a warning: the model assumes R << d (docs/model.md, validity domain)."""
@@ -35,7 +35,7 @@ class ModelInputs:
     k : gamma shape of obstacle clustering [-]; ``None`` is Poisson placement in
         ``corrected`` and k = 1 in ``paper`` (docs/model.md).
     ar_coefficient : AR(1) coefficient of the fused error per duty cycle [-], used by the
-        ``persistent`` variant only (:func:`safetykit.persistence.channel_miss`).
+        ``persistent`` variant only (:func:`safetykit.model.persistence.channel_miss`).
     """
 
     d: ArrayLike
@@ -175,7 +175,7 @@ def evaluate(inputs: ModelInputs, variant: str = "corrected") -> ModelOutputs:
     ``valid`` / ``valid_perfect`` flags; where a flag is false the values are not usable and
     must not be reported as results.
     """
-    _check_variant(variant)
+    check_variant(variant)
     x, k = _broadcast(inputs)
     d, v, tau, mu_O, mu_R, r_R, r_Y, mu_f, sigma_f = (x[name] for name in _FIELDS)
     R, b_Y = mu_R + r_Y, r_Y - r_R

@@ -10,12 +10,12 @@ import math
 import os
 from typing import Any
 
-from safetykit.budget_work import (
-    _F8,
+from safetykit.budget.work import (
     BLOCK_STEPS,
     BOOTSTRAP_ARRAYS,
     BOOTSTRAP_RESAMPLES,
     CHUNK_EPISODES,
+    FLOAT_BYTES,
     MODEL_ROW_ARRAYS,
     MODEL_SOBOL_S,
     NUMPY_SLOWDOWN,
@@ -127,12 +127,14 @@ def simulator_stage(
     waypoints = max(2, *(len(m.waypoints or ()) for m in spec.missions))
     chunk = min(CHUNK_EPISODES, max(1, episodes_per_mission))
     per_chunk = (
-        _F8
+        FLOAT_BYTES
         * chunk
         * (2 * 4 * _max_obstacles(spec) + 2 * 2 * waypoints + 2 * BLOCK_STEPS * (sensors + 1))
     )
-    paths = min(kept, episodes_per_mission) * len(missions) * longest * 3 * _F8
-    outcomes = 8 * _F8 * episodes_per_mission * len(missions) + _F8 * sigma_rows * sensors
+    paths = min(kept, episodes_per_mission) * len(missions) * longest * 3 * FLOAT_BYTES
+    outcomes = (
+        8 * FLOAT_BYTES * episodes_per_mission * len(missions) + FLOAT_BYTES * sigma_rows * sensors
+    )
     memory = PROCESS_BYTES + paths + outcomes + parallel * (PROCESS_BYTES + per_chunk)
     return StageWork(
         name=name,
@@ -150,9 +152,9 @@ def simulator_stage(
 def model_sobol_stage(spec: RobotSpec, samples: int, factors: int, name: str) -> StageWork:
     """The model's Sobol analysis: ``samples (factors + 2)`` design rows and the bootstrap."""
     rows = samples * (factors + 2)
-    design = _F8 * rows * factors
-    model = _F8 * rows * (6 * len(spec.sensors) + MODEL_ROW_ARRAYS)
-    bootstrap = _F8 * BOOTSTRAP_ARRAYS * samples * BOOTSTRAP_RESAMPLES
+    design = FLOAT_BYTES * rows * factors
+    model = FLOAT_BYTES * rows * (6 * len(spec.sensors) + MODEL_ROW_ARRAYS)
+    bootstrap = FLOAT_BYTES * BOOTSTRAP_ARRAYS * samples * BOOTSTRAP_RESAMPLES
     wall = MODEL_SOBOL_S * samples * factors
     return StageWork(name, 0, 0, 0, 0, 0, PROCESS_BYTES + design + max(model, bootstrap),
                      wall, wall)  # fmt: skip
@@ -170,7 +172,7 @@ def sensitivity_stages(
     workers: int = 1,
 ) -> list[StageWork]:
     """The stages of :func:`safetykit.sensitivity.analysis.analyse` with these arguments."""
-    from safetykit import fusion
+    from safetykit.model import fusion
     from safetykit.sensitivity.factors import Budget, faults, is_independent
 
     fused = fused or fusion.resolve(spec)

@@ -247,12 +247,18 @@ def check_correlation(matrix: np.ndarray, repair: str = "none") -> Correlation:
 
 def correlation_factor(rho: np.ndarray) -> np.ndarray:
     """A square ``L`` with ``L L^T = rho`` [-]: Cholesky, or for a PSD but singular ``rho``
-    (perfectly correlated sensors) the eigen-factor ``V sqrt(max(Lambda, 0))``."""
+    (perfectly correlated sensors) the eigen-factor ``V sqrt(Lambda)``.
+
+    In the eigen-factor, eigenvalues below ``n eps max(Lambda)`` (what ``eigh`` returns for an
+    exact zero) are set to zero: their square roots, about ``sqrt(eps)`` = 1.5e-8, would
+    otherwise give perfectly correlated sensors errors that differ at that relative size.
+    """
     try:
         return np.linalg.cholesky(rho)
     except np.linalg.LinAlgError:
         eigenvalues, vectors = np.linalg.eigh(rho)
-        return vectors * np.sqrt(np.clip(eigenvalues, 0.0, None))
+        floor = rho.shape[0] * np.finfo(float).eps * max(float(eigenvalues.max()), 0.0)
+        return vectors * np.sqrt(np.where(eigenvalues > floor, eigenvalues, 0.0))
 
 
 # ----------------------------------------------------------------------------- weights
