@@ -1,4 +1,4 @@
-"""The throughput constants of the work budget (safetykit/budget/work.py), measured.
+"""The throughput constants of the work budget (safetykit/sim/work.py), measured.
 
 Run on demand (not part of the test suite)::
 
@@ -13,10 +13,10 @@ over the difference in wall time: compile, cache load and process start left out
     wall per robot-step = STEP_S + RAY_S x rays + TEST_S x obstacle_tests
 
 by least squares on the relative errors, ``rays`` and ``obstacle_tests`` (clearance to every
-obstacle, every ray against the obstacles within reach) as :func:`safetykit.stages.ray_count` and
-:func:`safetykit.stages.obstacle_tests` count them.
+obstacle, every ray against the obstacles within reach) as :func:`safetykit.sim.work.ray_count` and
+:func:`safetykit.sim.work.obstacle_tests` count them.
 It also measures the model's Sobol analysis per (base sample x factor), MODEL_SOBOL_S. Prints
-the table and the fitted constants next to the ones in safetykit/budget/work.py.
+the table and the fitted constants next to the ones in safetykit/sim/work.py.
 """
 
 from __future__ import annotations
@@ -26,11 +26,11 @@ import time
 
 import numpy as np
 
-from safetykit.budget import stages, work
 from safetykit.model import fusion
+from safetykit.sensitivity import work as sensitivity_work
 from safetykit.sensitivity.analysis import sobol_analysis
 from safetykit.sensitivity.factors import factors_for_spec, model_evaluator
-from safetykit.sim import simulate
+from safetykit.sim import simulate, work
 from safetykit.spec import load_spec
 
 
@@ -88,7 +88,7 @@ def main() -> None:
     rows = []
     for label, spec in cases():
         per_step, steps = marginal(spec, small, large)
-        rows.append((label, stages.ray_count(spec), stages.obstacle_tests(spec), per_step, steps))
+        rows.append((label, work.ray_count(spec), work.obstacle_tests(spec), per_step, steps))
     design = np.array([[1.0, r[1], r[2]] for r in rows])
     wall = np.array([r[3] for r in rows])
     # relative errors: the cheap steps matter as much as the dear ones
@@ -100,10 +100,11 @@ def main() -> None:
         print(f"{label:28s} {rays:5d} {tests:7.1f} {w:9.3g} {fit:9.3g} {steps:9.0f}")
     print("-" * 72)
     sobol_s = model_sobol(2048 if args.quick else 8192)
-    print(f"fitted STEP_S = {step_s:.3g} s (budget.py: {work.STEP_S:.3g})")
-    print(f"fitted RAY_S = {ray_s:.3g} s (budget.py: {work.RAY_S:.3g})")
-    print(f"fitted TEST_S = {test_s:.3g} s (budget.py: {work.TEST_S:.3g})")
-    print(f"MODEL_SOBOL_S = {sobol_s:.3g} s (budget.py: {work.MODEL_SOBOL_S:.3g})")
+    print(f"fitted STEP_S = {step_s:.3g} s (safetykit.sim.work: {work.STEP_S:.3g})")
+    print(f"fitted RAY_S = {ray_s:.3g} s (safetykit.sim.work: {work.RAY_S:.3g})")
+    print(f"fitted TEST_S = {test_s:.3g} s (safetykit.sim.work: {work.TEST_S:.3g})")
+    recorded = sensitivity_work.MODEL_SOBOL_S
+    print(f"MODEL_SOBOL_S = {sobol_s:.3g} s (safetykit.sensitivity.work: {recorded:.3g})")
 
 
 if __name__ == "__main__":

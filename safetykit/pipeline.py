@@ -19,7 +19,7 @@ import os
 import platform
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from safetykit import __version__
-from safetykit.budget import check_budget, estimate_work
+from safetykit.budget import Options, check_budget, estimate_work
 from safetykit.errors import OptionError
 from safetykit.judge.criteria import judge
 from safetykit.judge.diagnosis import diagnose
@@ -47,33 +47,7 @@ log = logging.getLogger(__name__)
 #: A progress reporter: called with a stage name and its total, returns an ``advance(n)``.
 ProgressFactory = Callable[[str, int], Callable[[int], None]]
 
-QUICK_EPISODES = 200
 DEPENDENCIES = ("numpy", "scipy", "pandas", "SALib", "pydantic", "jinja2", "weasyprint")
-
-
-@dataclass(frozen=True)
-class Options:
-    """What one assessment runs; every field has the command line's default."""
-
-    seed: int = 0
-    episodes: int | None = None
-    simulate: bool = True
-    sensitivity: bool = True
-    variant: str | None = None
-    quick: bool = False
-    workers: int | None = None
-    scheduler: str | None = None
-    command: str = ""
-    max_robot_steps: int | None = None
-    rare_event: bool = False
-
-    def episodes_for(self, spec: RobotSpec) -> int:
-        """Episodes per mission: the option, else the spec's (capped in a quick run)."""
-        if self.episodes is not None:
-            return self.episodes
-        if self.quick:
-            return min(QUICK_EPISODES, spec.simulation.episodes)
-        return spec.simulation.episodes
 
 
 def versions() -> dict[str, str]:

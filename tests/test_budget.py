@@ -15,13 +15,13 @@ import re
 import pytest
 
 from safetykit import budget
-from safetykit.budget import check_budget, estimate_sensitivity, estimate_work, stages
+from safetykit.budget import check_budget, estimate, estimate_sensitivity, estimate_work
 from safetykit.errors import BudgetError
 from safetykit.model.fusion import resolve
 from safetykit.pipeline import Options, run
 from safetykit.sensitivity import faults, sweep
-from safetykit.sensitivity.analysis import analyse
 from safetykit.sensitivity.paired import plan_paired
+from safetykit.sim import work
 from safetykit.spec import builtin_robots, load_spec
 
 SIM_ONLY = Options(sensitivity=False)
@@ -95,13 +95,13 @@ def test_sensitivity_stage_counts_the_design(small):
 
 def test_rays_and_obstacles_weigh_a_step(khepera):
     # 9 single rays; 15 obstacles in 25 m^2; reach 0.5 m + mount offset 0.064 m.
-    assert stages.ray_count(khepera) == 9
+    assert work.ray_count(khepera) == 9
     reach = max(math.hypot(s.x, s.y) + s.range for s in khepera.sensors)
     near = 15 * math.pi * (reach + 0.2) ** 2 / 25.0
-    assert stages.obstacles_near(khepera) == pytest.approx(near)
-    assert stages.tests_per_step(khepera) == pytest.approx(15 + 9 * (1 + near))
+    assert work.obstacles_near(khepera) == pytest.approx(near)
+    assert work.tests_per_step(khepera) == pytest.approx(15 + 9 * (1 + near))
     lidar = khepera.with_values({"sensors[0].fov_deg": 360.0, "sensors[0].rays": 4096})
-    assert stages.ray_count(lidar) == 4096 + 8
+    assert work.ray_count(lidar) == 4096 + 8
 
 
 # ----------------------------------------------------------------------------- probes
@@ -187,7 +187,7 @@ def test_heavy_steps_count_as_several(probe):
     if name in ("100,000 obstacles", "256 sensors x 4,096 rays"):
         # Ordinary step counts (a few 1e7), each step costing 1e5 or more tests.
         assert found.robot_steps < budget.DEFAULT_MAX_ROBOT_STEPS
-        assert stages.tests_per_step(spec) > 100_000
+        assert work.tests_per_step(spec) > 100_000
         assert found.weighted_steps > 300 * found.robot_steps
     else:
         assert found.weighted_steps == found.robot_steps > budget.DEFAULT_MAX_ROBOT_STEPS
@@ -198,11 +198,11 @@ def test_sobol_memory_above_the_machine_is_refused_naming_samples(khepera, monke
     huge = khepera.with_values({"sensitivity.samples": 2**20})
     found = estimate_work(huge, Options(simulate=False))
     assert 14 * 2**30 < found.memory_bytes < 17 * 2**30
-    monkeypatch.setattr(budget, "physical_memory", lambda: 16 * 2**30)  # half of it: 8 GB
+    monkeypatch.setattr(estimate, "physical_memory", lambda: 16 * 2**30)  # half of it: 8 GB
     with pytest.raises(BudgetError, match="--samples"):
         check_budget(found)
     with pytest.raises(BudgetError, match="--samples"):
-        analyse(khepera, with_simulation=False, samples=2**20)
+        check_budget(estimate_sensitivity(khepera, with_simulation=False, samples=2**20))
     # The default design of the spec (N = 4096) needs a few hundred MB.
     assert estimate_work(khepera, Options(simulate=False)).memory_bytes < 2**30
 
@@ -214,13 +214,13 @@ def test_explicit_memory_limit(khepera):
     assert check_budget(found, memory_limit_bytes=found.memory_bytes) is found
 
 
-def test_analyse_checks_its_own_design(khepera):
+def test_a_huge_paired_design_is_refused_before_any_work(khepera):
     # The simulator's paired design of 2**20 points x its episodes per point: far above the
-    # default limit (over 1e10 robot-steps), refused before any work.
+    # default limit (over 1e10 robot-steps), refused by the check the callers of analyse run.
     found = estimate_sensitivity(khepera, with_simulation=True, sim_samples=2**20)
     assert found.weighted_steps > 10 * budget.DEFAULT_MAX_ROBOT_STEPS
     with pytest.raises(BudgetError, match="--max-robot-steps"):
-        analyse(khepera, with_simulation=True, sim_samples=2**20)
+        check_budget(found)
 
 
 # ----------------------------------------------------------------------------- accepted

@@ -1,9 +1,8 @@
 """The work budget: robot-steps, memory and wall time of a run, estimated before it starts.
 
-Modules: :mod:`~safetykit.budget.work` (the cost constants and the records
-:class:`StageWork`, :class:`WorkEstimate`), :mod:`~safetykit.budget.stages` (what each stage
-costs) and :mod:`~safetykit.budget.estimate` (the estimate of a run and the check against the
-limits).
+Each stage states its own work (:mod:`safetykit.sim.work`, :mod:`safetykit.sensitivity.work`,
+:mod:`safetykit.rare.work`); :mod:`~safetykit.budget.estimate` sums the stages one run's
+:class:`~safetykit.budget.options.Options` asks for and checks the sum against the limits.
 """
 
 from safetykit.budget.estimate import (
@@ -12,17 +11,12 @@ from safetykit.budget.estimate import (
     estimate_sensitivity,
     estimate_work,
 )
-from safetykit.budget.stages import combine, simulator_stage, workers_of
-from safetykit.budget.work import StageWork, WorkEstimate
+from safetykit.budget.options import Options
 
 __all__ = [
     "DEFAULT_MAX_ROBOT_STEPS",
-    "StageWork",
-    "WorkEstimate",
+    "Options",
     "check_budget",
-    "combine",
     "estimate_sensitivity",
     "estimate_work",
-    "simulator_stage",
-    "workers_of",
 ]

@@ -22,47 +22,42 @@ Counting (per stage, the stages as :func:`safetykit.pipeline` runs them):
 - the limit compares *weighted* robot-steps: a step costing more than
   :data:`REFERENCE_TESTS_PER_STEP` tests counts as that many reference steps, so 4,096-ray
   sensors or 100,000 obstacles are refused like a billion-step run;
-- wall time is :data:`STEP_S` per robot-step, :data:`RAY_S` per ray and :data:`TEST_S` per
+- wall time is ``STEP_S`` per robot-step, ``RAY_S`` per ray and ``TEST_S`` per
   obstacle test, over the worker processes, and :data:`MODEL_SOBOL_S` per (sample x factor)
   for the model's Sobol analysis; ``benchmarks/budget_throughput.py`` measures the constants
-  (here: 2 shared cores, numba engine); the numpy engine is :data:`NUMPY_SLOWDOWN` slower;
+  (here: 2 shared cores);
 - memory is the largest stage: the model Sobol analysis holds the bootstrap (SALib draws
   ``(N, resamples)`` indices and gathers about :data:`BOOTSTRAP_ARRAYS` float arrays of that
   shape) besides its design; the simulator one chunk of worlds and errors per worker.
 
-The cost constants and the result types (:class:`StageWork`, :class:`WorkEstimate`) are
-:mod:`safetykit.budget.work`, the per-step and per-stage counts
-:mod:`safetykit.budget.stages`; their names are re-exported here. This module holds the
-limits, the estimate of a run (:func:`estimate_work`, :func:`estimate_sensitivity`) and the
-check (:func:`check_budget`).
+Each stage states its work where it runs: the simulator's counts, the cost constants and the
+records (:class:`~safetykit.sim.work.StageWork`, :class:`~safetykit.sim.work.WorkEstimate`)
+in :mod:`safetykit.sim.work`, the sensitivity analysis's in :mod:`safetykit.sensitivity.work`,
+the rare-event estimate's in :mod:`safetykit.rare.work`. This module holds the limits, the
+estimate of a run (:func:`estimate_work`, :func:`estimate_sensitivity`) and the check
+(:func:`check_budget`).
 """
 
 from __future__ import annotations
 
 import logging
 import os
-from typing import TYPE_CHECKING
 
-from safetykit.budget.stages import (
-    combine,
-    rare_event_stage,
-    sensitivity_stages,
-    simulator_stage,
-    sweep_stage,
-    workers_of,
-)
-from safetykit.budget.work import (
+from safetykit.budget.options import Options
+from safetykit.errors import BudgetError
+from safetykit.rare.work import rare_event_stage
+from safetykit.sensitivity.work import sensitivity_stages, sweep_stage
+from safetykit.sim.work import (
     KEPT_TRAJECTORIES,
     REFERENCE_TESTS_PER_STEP,
     WorkEstimate,
+    combine,
     duration_text,
+    simulator_stage,
     size_text,
+    workers_of,
 )
-from safetykit.errors import BudgetError
 from safetykit.spec import RobotSpec
-
-if TYPE_CHECKING:
-    from safetykit.pipeline import Options
 
 log = logging.getLogger(__name__)
 
@@ -91,10 +86,7 @@ def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstima
         Robot-steps, tests, memory and wall time, per stage and in total; closed form, so it
         takes milliseconds however large the run.
     """
-    if options is None:
-        from safetykit.pipeline import Options
-
-        options = Options()
+    options = options or Options()
     workers = workers_of(options.workers)
     stages = []
     if options.simulate:

@@ -61,6 +61,18 @@ def sensitivity(
     sim = target == "sim"
     started = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     clock = time.perf_counter()
+    from safetykit.budget import check_budget, estimate_sensitivity
+
+    work = estimate_sensitivity(
+        loaded,
+        quick=False,
+        with_simulation=sim,
+        method=method,
+        samples=None if sim else samples,
+        sim_samples=samples if sim else None,
+        workers=workers,
+    )
+    check_budget(work, max_robot_steps)
     with created_folder(out) if out is not None else nullcontext() as folder, progress:
         result = analyse(
             loaded,
@@ -72,7 +84,6 @@ def sensitivity(
             progress=factory if sim else None,
             workers=workers,
             scheduler=scheduler if sim else None,
-            max_robot_steps=max_robot_steps,
         )
         written = []
         if folder is not None:

@@ -101,14 +101,13 @@ def _paired_episodes(spec, quick: bool, points: int | None) -> int:
     return int(plan_paired(spec, quick=quick, points=points).total_episodes)
 
 
-def _paired_stage(spec, quick, points, seed, run: _SimRun, max_robot_steps):
+def _paired_stage(spec, quick, points, seed, run: _SimRun):
     """The simulator's global analysis: the paired-world campaign with its dose-response."""
     from safetykit.sensitivity.paired import paired_sensitivity
 
     return paired_sensitivity(spec, seed=child_seed(seed, 3), quick=quick, points=points,
                               workers=run["workers"], progress=run["advance"],
-                              scheduler=run["scheduler"],
-                              max_robot_steps=max_robot_steps)  # fmt: skip
+                              scheduler=run["scheduler"])  # fmt: skip
 
 
 def _rank(spec, primary, paired):
@@ -130,7 +129,6 @@ def analyse(
     method: str = "sobol",
     samples: int | None = None,
     sim_samples: int | None = None,
-    max_robot_steps: int | None = None,
     paired: ranking.SimulatedShares | None = None,
     scheduler: str | None = None,
 ) -> SensitivityResult:
@@ -144,10 +142,10 @@ def analyse(
     as the screening pass) or ``morris`` alone; ``samples`` and ``sim_samples`` override
     the Sobol base N (or Morris trajectories) of the model and the simulator: powers of 2,
     else :class:`OptionError`. Defaults: ``sensitivity.samples`` and :data:`SIM_SAMPLES`.
-    ``max_robot_steps`` is the work budget (:func:`safetykit.budget.check_budget`): a
-    design that needs more, or more memory than the machine has, raises
-    :class:`~safetykit.errors.BudgetError` before any work. The simulator's global analysis
-    is the paired-world campaign (:func:`safetykit.sensitivity.paired.paired_sensitivity`,
+    The caller checks the work first (:func:`safetykit.budget.estimate_sensitivity`,
+    :func:`safetykit.budget.check_budget`: the pipeline and the command line do). The
+    simulator's global analysis is the paired-world campaign
+    (:func:`safetykit.sensitivity.paired.paired_sensitivity`,
     ``sim_samples`` its Sobol points, with its dose-response), which the three rankings read
     (:func:`safetykit.sensitivity.ranking.build_rankings`) beside the model over the sensors'
     sigmas alone (``model_like_sim``, like for like: the paired design varies only the
@@ -157,12 +155,6 @@ def analyse(
     """
     if method not in METHODS:
         raise OptionError(f"unknown sensitivity method {method!r}; use one of {METHODS}")
-    from safetykit.budget import check_budget, estimate_sensitivity
-
-    work = estimate_sensitivity(spec, fused=fused, quick=quick, with_simulation=with_simulation,
-                                method=method, samples=samples, sim_samples=sim_samples,
-                                workers=workers)  # fmt: skip
-    check_budget(work, max_robot_steps)
     fused, variant = fused or fusion.resolve(spec), variant or spec.model.variant
     budget = Budget.of(spec, quick, method, samples, sim_samples)
     stage_s: dict[str, float] = {}
@@ -187,7 +179,7 @@ def analyse(
                            method, variant, fused, seed)  # fmt: skip
         if paired is None:
             paired = _timed(stage_s, "simulator", _paired_stage, spec, quick, sim_samples, seed,
-                            run, max_robot_steps)  # fmt: skip
+                            run)  # fmt: skip
     fault_seed = int(child_seed(seed, 4).generate_state(1)[0]) if with_simulation else None
     single, correlated = _timed(stage_s, "faults", faults.fault_campaigns, spec, fused, variant,
                                 seed=fault_seed, episodes=budget.fault_episodes, **run)  # fmt: skip

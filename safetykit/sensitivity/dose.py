@@ -49,6 +49,7 @@ from safetykit.sensitivity.dose_variants import scaled_fault as scaled_fault
 from safetykit.sensitivity.dose_variants import traversal_time as traversal_time
 from safetykit.sensitivity.faults import mission_subset
 from safetykit.sim.params import params_from_spec
+from safetykit.sim.work import simulator_stage
 from safetykit.spec import RobotSpec
 
 SEVERITIES = (0.0, 0.25, 0.5, 1.0, 2.0, 3.0)
@@ -126,9 +127,7 @@ def levels_for(plan: CurvePlan, severities: Sequence[float]) -> tuple[float, ...
 
 def dose_work(spec, plans, severities, episodes: int, workers: int, mission: int = 0):
     """The work of :func:`dose_response` (one nominal run and every nonzero level) as a
-    :class:`safetykit.budget.StageWork`; ``.episodes`` is the progress total."""
-    from safetykit.budget import simulator_stage
-
+    :class:`safetykit.sim.work.StageWork`; ``.episodes`` is the progress total."""
     runs = 1 + sum(sum(1 for s in levels_for(p, severities) if s > 0) for p in plans)
     return simulator_stage(spec, "sensitivity: dose-response", runs * episodes, (mission,), workers)
 

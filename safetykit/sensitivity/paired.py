@@ -33,7 +33,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safetykit.budget import StageWork, check_budget, combine, simulator_stage, workers_of
 from safetykit.errors import OptionError
 from safetykit.results.paired import OUTPUTS, PairedFactor, PairedSensitivity
 from safetykit.sensitivity import dose as dose_module
@@ -49,6 +48,7 @@ from safetykit.sensitivity.paired_fit import fit_output
 from safetykit.sensitivity.paired_fit import not_informative as not_informative
 from safetykit.sensitivity.paired_fit import point_noise as point_noise
 from safetykit.sim.engine import default_engine
+from safetykit.sim.work import StageWork, simulator_stage, workers_of
 from safetykit.spec import RobotSpec
 
 log = logging.getLogger(__name__)
@@ -164,7 +164,6 @@ def paired_sensitivity(
     progress: Callable[[int], None] | None = None,
     resamples: int = RESAMPLES,
     conf_level: float = CONF_LEVEL,
-    max_robot_steps: int | None = None,
     extra: str = "paired",
 ) -> PairedSensitivity:
     """The paired simulator sensitivity of ``spec``, with its dose-response and margins.
@@ -188,8 +187,6 @@ def paired_sensitivity(
     workers, scheduler, engine, progress
         As in :func:`safetykit.sim.simulate`; ``progress`` receives episode increments
         (total :attr:`PairedPlan.total_episodes`).
-    max_robot_steps
-        Refuse (:class:`~safetykit.errors.BudgetError`) when the estimated work is above it.
     extra
         Which ``sensitivity.extra_factors`` enter the design (:func:`paired_factors`).
     """
@@ -206,7 +203,6 @@ def paired_sensitivity(
         mission=mission,
         extra=extra,
     )
-    check_budget(combine(plan.stages(spec, workers), workers_of(workers)), max_robot_steps)
     seed_int = int(sim_seed if sim_seed is not None else child(root, 1).generate_state(1)[0])
     factors, n, e = plan.factors, plan.points, plan.episodes
     X = sobol_design(len(factors), n, child(root, 0))
