@@ -164,7 +164,6 @@ def run(
             workers=options.workers,
             scheduler=options.scheduler,
             progress=progress,
-            max_robot_steps=options.max_robot_steps,
         )
         ranking = sensitivity.ranking
 

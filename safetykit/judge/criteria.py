@@ -54,10 +54,9 @@ from safetykit.judge.intervals import (
     poisson_upper,
 )
 from safetykit.results import CriterionResult, ModelResult, verdict_of
+from safetykit.results.criteria import MODEL_METRICS, SIMULATION_METRICS
 from safetykit.spec import Criterion, RobotSpec
 
-MODEL_METRICS = ("p_miss", "time_overhead", "collisions_per_km")
-SIMULATION_METRICS = ("success_rate", "time_overhead", "collisions_per_km")
 BOOTSTRAP_RESAMPLES = 2000
 #: Beyond this many episodes per mission ``episodes_needed`` is ``None`` (more episodes
 #: than any campaign runs: the estimate is, for practical purposes, on the limit).

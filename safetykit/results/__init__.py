@@ -10,15 +10,8 @@ atomic writes).
 
 from safetykit.results.ablation import ConfigurationRanking, FaultModeEffect, FaultModeStudy
 from safetykit.results.analytic import MissionModel, ModelResult, SensorSensitivity
-from safetykit.results.assessment import (
-    ASSESSMENT_SCHEMA,
-    STATUSES,
-    Assessment,
-    CriterionResult,
-    RunInfo,
-    SpecInfo,
-    verdict_of,
-)
+from safetykit.results.assessment import ASSESSMENT_SCHEMA, Assessment, RunInfo, SpecInfo
+from safetykit.results.criteria import STATUSES, CriterionResult, verdict_of
 from safetykit.results.indices import (
     Agreement,
     FactorIndices,

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from safetykit.results.analytic import ModelResult
+from safetykit.results.criteria import CriterionResult
 from safetykit.results.sweeps import SweepResult
 from safetykit.spec import RobotSpec
 
@@ -22,70 +23,6 @@ if TYPE_CHECKING:
 ASSESSMENT_SCHEMA = "safetykit.assessment/2"
 """Version 2: ``ranking`` is three rankings (safety, availability, efficiency), with
 ``ranking_converged`` and ``ranking_findings`` (docs/results.md)."""
-
-
-#: The three outcomes of a criterion row (docs/results.md, ``criteria``).
-STATUSES = ("pass", "fail", "inconclusive")
-
-
-@dataclass(frozen=True)
-class CriterionResult:
-    """One acceptance criterion judged on one source for one mission.
-
-    ``bound`` is the conservative end of the confidence interval (the upper bound for a
-    ``max`` criterion, the lower bound for a ``min`` one) and ``opposite_bound`` the other
-    one-sided bound at the same confidence; for the deterministic model both equal
-    ``value``. ``status`` is ``pass`` (``bound`` meets the limit), ``fail``
-    (``opposite_bound`` violates it) or ``inconclusive`` (neither, or not evaluated:
-    ``value`` is then ``None``). ``passed`` is ``status == "pass"``. ``episodes_needed`` is
-    set only for an inconclusive row: the episodes per mission at which the observed
-    estimate's bounds would decide, or ``None`` when more episodes cannot decide it
-    (not evaluated, the estimate on the limit, more than the search's cap).
-    """
-
-    metric: str
-    source: str
-    kind: str
-    limit: float
-    confidence: float | None
-    mission: int
-    length_m: float
-    value: float | None
-    bound: float | None
-    opposite_bound: float | None
-    status: str
-    passed: bool
-    episodes_needed: int | None
-    note: str = ""
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "metric": self.metric,
-            "source": self.source,
-            "kind": self.kind,
-            "limit": self.limit,
-            "confidence": self.confidence,
-            "mission": self.mission,
-            "length_m": self.length_m,
-            "value": self.value,
-            "bound": self.bound,
-            "opposite_bound": self.opposite_bound,
-            "status": self.status,
-            "pass": self.passed,
-            "episodes_needed": self.episodes_needed,
-            "note": self.note,
-        }
-
-
-def verdict_of(criteria: tuple[CriterionResult, ...]) -> str:
-    """The run's verdict from its rows (docs/results.md): ``fail`` if any row fails, else
-    ``inconclusive`` if any row is inconclusive, else ``pass``; ``none`` without criteria."""
-    if not criteria:
-        return "none"
-    statuses = {c.status for c in criteria}
-    if "fail" in statuses:
-        return "fail"
-    return "inconclusive" if "inconclusive" in statuses else "pass"
 
 
 @dataclass(frozen=True)

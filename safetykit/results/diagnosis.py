@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from safetykit.results.assessment import CriterionResult
+from safetykit.results.criteria import CriterionResult
 
 CAUSES = ("sensing", "environment_or_controller", "none")
 

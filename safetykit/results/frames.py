@@ -84,7 +84,7 @@ ANALYSES = ("model", "screening", "model_like_sim", "simulation")
 
 def assessment_frames(assessment: Assessment) -> dict[str, pd.DataFrame]:
     """Every table of ``assessment`` by name (see the module docstring for the columns)."""
-    from safetykit.results.assessment import CriterionResult
+    from safetykit.results.criteria import CriterionResult
 
     criteria_columns = tuple(f.name for f in fields(CriterionResult))
     sensitivity = assessment.sensitivity

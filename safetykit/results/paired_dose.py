@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from safetykit.results.assessment import CriterionResult
+from safetykit.results.criteria import CriterionResult
 
 #: Statuses of a dose-response level: every mission-0 simulator criterion passes, one
 #: fails, neither, or the spec has no simulator criterion.

@@ -38,8 +38,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import optimize
 
-from safetykit.judge.criteria import MODEL_METRICS
 from safetykit.model import ModelOutputs, evaluate, fusion, model_inputs_for_spec
+from safetykit.results.criteria import MODEL_METRICS
 from safetykit.results.margins import FusedMargin, MarginsResult, SensorMargin
 from safetykit.spec import Criterion, RobotSpec
 

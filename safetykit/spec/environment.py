@@ -6,12 +6,8 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import (
-    Field,
-    model_validator,
-)
+from pydantic import Field, model_validator
 
-from safetykit.spec import footprint as outlines
 from safetykit.spec import geometry
 from safetykit.spec.fields import (
     Angle,
@@ -121,8 +117,8 @@ class SitePolygon(Frozen):
 
     @model_validator(mode="after")
     def _shape(self) -> SitePolygon:
-        polygon = outlines.outline_points("polygon", self.points)
-        problem = outlines.polygon_problem(polygon, "the polygon")
+        polygon = geometry.vertex_polygon(self.points)
+        problem = geometry.polygon_problem(polygon, "the polygon")
         if problem is not None:
             raise ValueError(problem)
         return self

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -25,7 +25,7 @@ from shapely import affinity
 from shapely.geometry import Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
-from safetykit.spec.geometry import MOUNT_TOLERANCE
+from safetykit.spec.geometry import MOUNT_TOLERANCE, circumscribed_radius
 
 if TYPE_CHECKING:
     from safetykit.spec.robot import Body
@@ -63,40 +63,9 @@ class Outline:
         return Point(0.0, 0.0).buffer(self.radius, quad_segs=DISC_SEGMENTS)
 
 
-def outline_points(kind: str, points: Any = None, length: float = 0, width: float = 0) -> Polygon:
-    """The polygon of a ``rectangle`` (length along x, width along y, centred) or ``polygon``."""
-    if kind == "rectangle":
-        return shapely.box(-length / 2, -width / 2, length / 2, width / 2)
-    return Polygon([(float(x), float(y)) for x, y in points])
-
-
-def polygon_problem(polygon: Polygon, what: str) -> str | None:
-    """Why ``polygon`` is not a usable outline (invalid, degenerate), or None."""
-    if not polygon.is_valid:
-        return f"{what} is not a valid polygon: {shapely.is_valid_reason(polygon)}"
-    if polygon.area < 1e-6:
-        return f"{what} is degenerate (area {polygon.area:.3g} m^2, below 1e-6 m^2)"
-    return None
-
-
-def circumscribed_radius(polygon: Polygon) -> float:
-    """Largest distance of a vertex from the body centre (0, 0) [m]."""
-    xy = np.asarray(polygon.exterior.coords, dtype=float)
-    return float(np.max(np.hypot(xy[:, 0], xy[:, 1])))
-
-
 def outline_of(body: Body) -> Outline:
     """The :class:`Outline` of a validated spec's body."""
-    footprint = body.footprint
-    if footprint.kind == "disc":
-        return Outline(radius=body.radius)
-    polygon = outline_points(
-        footprint.kind,
-        getattr(footprint, "points", None),
-        getattr(footprint, "length", 0.0),
-        getattr(footprint, "width", 0.0),
-    )
-    return Outline(radius=body.radius, polygon=polygon)
+    return Outline(radius=body.radius, polygon=body.footprint.polygon())
 
 
 def radius_is_derived(body: Body) -> bool:

@@ -1,11 +1,11 @@
-"""Geometry of a robot spec: the one set of physical checks of validation and the simulator.
+"""Geometry of a robot spec: the margins, sizes and outlines validation and the simulator share.
 
-``safetykit validate`` (through :func:`problems`, called by the spec's cross-field checks) and
-the simulator's world generator (:mod:`safetykit.sim.world`, :mod:`safetykit.sim.params`) use
+``safetykit validate`` (the cross-field checks of :mod:`safetykit.spec.schema`) and the
+simulator's world generator (:mod:`safetykit.sim.world`, :mod:`safetykit.sim.params`) use
 these same functions and constants, so a spec that validates is a spec the simulator can run
 (docs/spec-reference.md, docs/simulator.md "World"). Each function takes plain numbers of a
-validated spec, in metres; :func:`problems` walks a spec and names the key path of each
-violation.
+spec, in metres, or the vertices of an outline (a polygon footprint, a site polygon), so the
+spec's models can use them in their own validators.
 
 The margins, from the inside out:
 
@@ -20,8 +20,12 @@ The margins, from the inside out:
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from typing import TYPE_CHECKING
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
 
 if TYPE_CHECKING:
     from safetykit.spec.schema import RobotSpec
@@ -108,6 +112,32 @@ def max_obstacle_radius(arena_w: float, arena_h: float) -> float:
 def obstacle_coverage(count: float, mean_radius: float, cylinders: bool, area: float) -> float:
     """Fraction of the floor the obstacles would cover side by side [-]."""
     return count * obstacle_footprint(mean_radius, cylinders) / area
+
+
+# ----------------------------------------------------------------------------- outlines
+def vertex_polygon(points: Iterable[tuple[float, float]]) -> Polygon:
+    """The polygon of the vertices ``[(x, y), ...]`` [m], in their order around the outline."""
+    return Polygon([(float(x), float(y)) for x, y in points])
+
+
+def rectangle_polygon(length: float, width: float) -> Polygon:
+    """The rectangle centred on the origin, ``length`` along x and ``width`` along y [m]."""
+    return shapely.box(-length / 2, -width / 2, length / 2, width / 2)
+
+
+def polygon_problem(polygon: Polygon, what: str) -> str | None:
+    """Why ``polygon`` is not a usable outline (invalid, degenerate), or None."""
+    if not polygon.is_valid:
+        return f"{what} is not a valid polygon: {shapely.is_valid_reason(polygon)}"
+    if polygon.area < 1e-6:
+        return f"{what} is degenerate (area {polygon.area:.3g} m^2, below 1e-6 m^2)"
+    return None
+
+
+def circumscribed_radius(polygon: Polygon) -> float:
+    """Largest distance of a vertex from the body centre (0, 0) [m]."""
+    xy = np.asarray(polygon.exterior.coords, dtype=float)
+    return float(np.max(np.hypot(xy[:, 0], xy[:, 1])))
 
 
 # ----------------------------------------------------------------------------- the checks

@@ -1,7 +1,8 @@
-"""Key paths of a spec (``sensors[3].error.sigma``): splitting, setting, finding their YAML
-line, and turning a pydantic validation error into one readable message with a did-you-mean
-hint. Used by :mod:`safetykit.spec`; knows nothing of the spec's fields but what pydantic
-models say about themselves.
+"""Key paths of a spec (``sensors[3].error.sigma``): the notation (joining, splitting),
+setting a value at one, finding its YAML line, and turning a pydantic validation error into
+one readable message with a did-you-mean hint. The safe YAML reader records lines by these
+paths and every :class:`~safetykit.errors.SpecError` names one; this module knows nothing of
+the spec's fields but what pydantic models say about themselves.
 """
 
 from __future__ import annotations
@@ -13,9 +14,14 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from safetykit.spec.yamlsafe import join_path
-
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+
+
+def join_path(parent: str, key: str | int) -> str:
+    """Key path notation of the error messages: ``a.b[3].c``."""
+    if isinstance(key, int):
+        return f"{parent}[{key}]"
+    return f"{parent}.{key}" if parent else str(key)
 
 
 def split_path(path: str) -> list[str | int]:

@@ -6,13 +6,10 @@ import math
 from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
-from pydantic import (
-    Field,
-    field_validator,
-    model_validator,
-)
+from pydantic import Field, field_validator, model_validator
+from shapely.geometry import Point, Polygon
 
-from safetykit.spec import footprint as outlines
+from safetykit.spec import geometry
 from safetykit.spec import sensors as instruments
 from safetykit.spec.fields import (
     MIN_WEIGHT,
@@ -41,6 +38,10 @@ class DiscFootprint(Frozen):
         default="disc", description="[-] Footprint shape: the disc of body.radius."
     )
 
+    def polygon(self) -> Polygon | None:
+        """None: a disc's distances are computed exactly from its centre, not from a polygon."""
+        return None
+
 
 class RectangleFootprint(Frozen):
     """A rectangle centred on the body centre, length along x (forward), width along y [m]."""
@@ -50,6 +51,10 @@ class RectangleFootprint(Frozen):
     )
     length: Length = Field(description="[m] Extent along the robot's x axis.", examples=[0.89])
     width: Length = Field(description="[m] Extent along the robot's y axis.", examples=[0.58])
+
+    def polygon(self) -> Polygon:
+        """The rectangle in the robot frame [m]."""
+        return geometry.rectangle_polygon(self.length, self.width)
 
 
 class PolygonFootprint(Frozen):
@@ -62,13 +67,17 @@ class PolygonFootprint(Frozen):
         examples=[[[0.4, 0.3], [-0.4, 0.3], [-0.4, -0.3], [0.4, -0.3]]],
     )
 
+    def polygon(self) -> Polygon:
+        """The polygon in the robot frame [m]."""
+        return geometry.vertex_polygon(self.points)
+
     @model_validator(mode="after")
     def _shape(self) -> PolygonFootprint:
-        polygon = outlines.outline_points("polygon", self.points)
-        problem = outlines.polygon_problem(polygon, "the footprint")
+        polygon = self.polygon()
+        problem = geometry.polygon_problem(polygon, "the footprint")
         if problem is not None:
             raise ValueError(problem)
-        if not polygon.covers(outlines.Point(0.0, 0.0)):
+        if not polygon.covers(Point(0.0, 0.0)):
             raise ValueError("the footprint must contain the body centre (0, 0)")
         return self
 
@@ -140,8 +149,8 @@ class Body(Frozen):
             if kind == "rectangle":
                 radius = math.hypot(float(footprint["length"]), float(footprint["width"])) / 2
             elif kind == "polygon":
-                polygon = outlines.outline_points("polygon", footprint["points"])
-                radius = outlines.circumscribed_radius(polygon)
+                polygon = geometry.vertex_polygon(footprint["points"])
+                radius = geometry.circumscribed_radius(polygon)
             else:
                 return data
         except (KeyError, TypeError, ValueError, AttributeError):
@@ -150,9 +159,9 @@ class Body(Frozen):
 
     @model_validator(mode="after")
     def _encloses(self) -> Body:
-        outline = outlines.outline_of(self)
-        if outline.polygon is not None:
-            needed = outlines.circumscribed_radius(outline.polygon)
+        polygon = self.footprint.polygon()
+        if polygon is not None:
+            needed = geometry.circumscribed_radius(polygon)
             if self.radius < needed - 1e-9:
                 raise ValueError(
                     f"radius {self.radius:g} m does not enclose the {self.footprint.kind} "

@@ -16,6 +16,8 @@ import yaml
 from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
+from safetykit.spec.keypaths import join_path
+
 MAX_SPEC_BYTES = 1 << 20
 MAX_DEPTH = 32
 MAX_INTEGER = 10**15
@@ -62,13 +64,6 @@ def _short(text: str, limit: int = 60) -> str:
     """``repr`` of a scalar's text, cut to ``limit`` characters."""
     shown = repr(text)
     return shown if len(shown) <= limit else shown[: limit - 3] + "..."
-
-
-def join_path(parent: str, key: str | int) -> str:
-    """Key path notation of the error messages: ``a.b[3].c``."""
-    if isinstance(key, int):
-        return f"{parent}[{key}]"
-    return f"{parent}.{key}" if parent else str(key)
 
 
 class _Loader(yaml.SafeLoader):
