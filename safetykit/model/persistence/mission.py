@@ -16,6 +16,7 @@ from safetykit.model.persistence.approach import (
 )
 from safetykit.model.persistence.window import ar1_coefficient
 from safetykit.results import MissionModel, ModelResult, SensorSensitivity
+from safetykit.spec.controller import ControllerGains, quarter_turn_time
 
 LATERAL_NODES = 8
 """Gauss-Legendre nodes over the obstacle's lateral offset."""
@@ -114,14 +115,14 @@ def speed_cap_bound(spec) -> float:
     """The ``speed_cap`` add-on's forward speed for a reading at r_Y [m/s]:
     ``(1 - brake_margin) b_Y / T_turn`` (docs/simulator.md), at most the cruise speed; the
     cruise speed without the add-on."""
-    from safetykit.sim.params import params_from_spec
-
     v = spec.body.cruise_speed
     if "speed_cap" not in spec.controller.addons:
         return float(v)
-    p = params_from_spec(spec)
+    body, gains = spec.body, ControllerGains()
+    axle = body.axle_track if body.axle_track is not None else 2.0 * body.radius
     band = spec.zones.yellow - spec.zones.red
-    return float(min(v, (1.0 - p.gains.brake_margin) * band / p.turn_time))
+    turn = quarter_turn_time(gains, body.max_speed, axle)
+    return float(min(v, (1.0 - gains.brake_margin) * band / turn))
 
 
 def approach_speed_for_spec(spec, fraction: float | None = None) -> float:
