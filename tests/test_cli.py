@@ -421,7 +421,7 @@ def test_an_error_line_quoting_the_spec_shows_escapes_on_one_line(tmp_path, caps
 def _verdict_output(width: int, values: list[float]) -> str:
     from rich.console import Console
 
-    from safetykit.cli.assess import _print_verdicts
+    from safetykit.cli.actions import print_verdicts
     from safetykit.pipeline import Options
     from safetykit.pipeline import run as run_pipeline
     from safetykit.spec import load_spec
@@ -433,7 +433,7 @@ def _verdict_output(width: int, values: list[float]) -> str:
     assessment = dataclasses.replace(assessment, criteria=rows)
     buffer = io.StringIO()
     console = Console(file=buffer, width=width, markup=False, emoji=False, highlight=False)
-    _print_verdicts(console, [assessment], [])
+    print_verdicts(console, [assessment], [])
     return buffer.getvalue()
 
 

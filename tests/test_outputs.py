@@ -125,7 +125,7 @@ def test_a_250_character_spec_name_runs_and_a_too_long_output_name_is_refused(tm
 # ------------------------------------------------------------------ folders and sets
 def test_a_failed_run_removes_the_folders_it_created(tmp_path, capsys, monkeypatch):
     spec = spec_file(tmp_path, "robot.yaml")
-    monkeypatch.setattr("safetykit.report.render_pdf", _broken_renderer)
+    monkeypatch.setattr("safetykit.cli.actions.render_pdf", _broken_renderer)
     code, _, err = run(capsys, "assess", spec, *FAST, "--out", tmp_path / "new" / "deeper")
     assert code == 3 and "internal error" in one_error(err)
     assert tree(tmp_path) == ["robot.yaml"]  # new/ and new/deeper/ are gone again
@@ -134,7 +134,7 @@ def test_a_failed_run_removes_the_folders_it_created(tmp_path, capsys, monkeypat
 def test_a_failed_run_keeps_a_folder_that_was_there(tmp_path, capsys, monkeypatch):
     spec = spec_file(tmp_path, "robot.yaml")
     (tmp_path / "o").mkdir()
-    monkeypatch.setattr("safetykit.report.render_pdf", _broken_renderer)
+    monkeypatch.setattr("safetykit.cli.actions.render_pdf", _broken_renderer)
     code, _, _ = run(capsys, "assess", spec, *FAST, "--out", tmp_path / "o")
     assert code == 3 and (tmp_path / "o").is_dir() and tree(tmp_path / "o") == []
 

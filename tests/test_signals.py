@@ -197,7 +197,7 @@ def _raise_signal(signum: int):
 
 
 def test_an_interrupt_while_the_pdf_renders(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("safetykit.report.render_pdf", _raise_signal(signal.SIGINT))
+    monkeypatch.setattr("safetykit.cli.actions.render_pdf", _raise_signal(signal.SIGINT))
     spec = _write_spec(tmp_path)
     before = signal.getsignal(signal.SIGINT)  # pytest's, or what an earlier test left
     start = time.monotonic()

@@ -7,11 +7,12 @@ one failed, 2 bad input or usage (one ``error:`` line, nothing written), 3 anyth
 130 / 143 interrupted by SIGINT / SIGTERM (:mod:`safetykit.cli.interrupt`; nothing written).
 A closed stdout (``safetykit assess ... | head -1``) changes no exit code.
 
-Everything a spec supplies (names, descriptions, file names, warnings) is printed through
-:func:`safetykit.cli.common.literal`, on a console with rich markup and emoji codes off, so
+The commands and their options are in :mod:`safetykit.cli.commands`, their work in
+:mod:`safetykit.cli.actions` (imported when a command runs, so ``safetykit --help`` starts
+fast), the console's layout in :mod:`safetykit.cli.console`. Everything a spec supplies
+(names, descriptions, file names, warnings) is printed through
+:func:`safetykit.cli.actions.literal`, on a console with rich markup and emoji codes off, so
 it shows as written.
-Heavy modules are imported inside the commands, so ``safetykit --help`` starts fast. One module
-per command (or group of small ones); :mod:`safetykit.cli.common` holds what they share.
 """
 
 from __future__ import annotations
@@ -27,11 +28,9 @@ if os.path.basename(sys.argv[0]).removesuffix(".exe") == "safetykit":  # the con
 
 import typer  # noqa: E402
 
-from safetykit.cli import assess, compare, margins, reproduce, sensitivity, specs  # noqa: E402, F401
-from safetykit.cli import common as ui  # noqa: E402
+from safetykit.cli import console as ui  # noqa: E402
+from safetykit.cli.commands import actions_module, app  # noqa: E402
 from safetykit.errors import SafetykitError  # noqa: E402
-
-app = ui.app
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,7 +85,7 @@ def _run_app(argv: list[str] | None) -> int:
 
 def _error(message: str) -> None:
     """The one ``error:`` line on stderr (control characters shown as escapes, one line)."""
-    line = ui.literal(message)
+    line = actions_module().literal(message)
     if len(line) > 2000:  # a 5,000-digit number in a message is not worth a screenful
         line = line[:1000] + " ... " + line[-200:]
     if sys.stderr is not None:  # with stderr closed the exit code alone tells

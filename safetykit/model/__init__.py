@@ -31,6 +31,8 @@ from safetykit.model.spec_level import (
 from safetykit.model.variants import (
     ALL_VARIANTS,
     CALIBRATED_SWEEP_CONSTANT,
+    CALIBRATED_SWEEP_CONSTANT_SE,
+    CALIBRATION_SIMULATOR_DIGEST,
     VARIANTS,
     sweep_constant,
 )
@@ -38,6 +40,8 @@ from safetykit.model.variants import (
 __all__ = [
     "ALL_VARIANTS",
     "CALIBRATED_SWEEP_CONSTANT",
+    "CALIBRATED_SWEEP_CONSTANT_SE",
+    "CALIBRATION_SIMULATOR_DIGEST",
     "VARIANTS",
     "ModelInputs",
     "ModelOutputs",

@@ -1,0 +1,103 @@
+"""The console of the command line: where its output goes and how it is laid out (rich
+tables that never cut a number, a progress display on a terminal, a closed stdout that is not
+a failure). Only the command line writes to the console (docs/cli.md).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from rich.console import Console
+from rich.measure import Measurement
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+from rich.table import Table
+from rich.text import Text
+
+#: How the verdict table shows a row's status (a failure stands out).
+STATUS_TEXT = {"pass": "pass", "fail": "FAIL", "inconclusive": "inconclusive"}
+
+
+def silence_stdout() -> None:
+    """Stdout was closed (``| head``): send the rest to devnull, as the Python docs advise."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no descriptor (closed, in-process caller)
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (lives as long as the process)
+    finally:
+        os.close(devnull)
+
+
+@contextmanager
+def stdout_may_close() -> Iterator[None]:
+    """A reader that stops reading is not a failure: the exit code stays the command's."""
+    try:
+        yield
+    except BrokenPipeError:
+        silence_stdout()
+
+
+def new_console():
+    """The stdout console: markup and emoji codes off, so spec text shows as written."""
+
+    class Quiet(Console):
+        def on_broken_pipe(self) -> None:  # rich exits 1 here: a closed stdout is no failure
+            self.quiet = True
+            silence_stdout()
+
+    def plain(width: int | None = None) -> Console:
+        return Quiet(width=width, highlight=False, markup=False, emoji=False)
+
+    console = plain()
+    # A log or a pipe: wide enough that tables are not cut.
+    return console if console.is_terminal else plain(120)
+
+
+def new_table(title: str, columns: list[tuple[str, bool]]):
+    """A table whose ``True`` (number) columns never wrap; the others fold if narrow."""
+    table = Table(title=Text(title))
+    for name, number in columns:
+        table.add_column(name, no_wrap=number, overflow="ellipsis" if number else "fold")
+    return table
+
+
+def print_table(console, table) -> None:
+    """Print ``table`` at least as wide as its number columns need, so none is ever cut.
+
+    Text columns fold to fit the console; if the number columns alone are wider than it,
+    the table is drawn wider and the terminal wraps its lines rather than cut a number.
+    """
+    need = 1
+    for column in table.columns:
+        cells = list(column.cells) + [column.header]
+        widest = max(Measurement.get(console, console.options, c).maximum for c in cells)
+        need += 3 + (widest if column.no_wrap else min(widest, 8))
+    width = console.width
+    if need > width:  # console.print(width=) can only narrow; widen for this table alone
+        console.width = need
+    try:
+        console.print(table)
+    finally:
+        console.width = width
+
+
+def progress_factory(console):
+    """A rich progress display for the long stages, shown only on a terminal."""
+    progress = Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+        disable=not console.is_terminal,
+    )
+
+    def factory(stage: str, total: int):
+        task = progress.add_task(stage, total=total)
+        return lambda n=1: progress.advance(task, n)
+
+    return progress, factory
