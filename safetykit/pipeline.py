@@ -35,10 +35,13 @@ from safetykit.judge.diagnosis import diagnose
 from safetykit.judge.validation import validate
 from safetykit.model import ALL_VARIANTS, model_for_spec
 from safetykit.model.fusion import resolve
+from safetykit.rare.simulator import MAX_LEVELS, collision_rate
 from safetykit.results import Assessment, RunInfo, SpecInfo, verdict_of
 from safetykit.results.diagnosis import Diagnosis
+from safetykit.sensitivity.analysis import analyse
 from safetykit.sensitivity.margins import margins as model_margins
 from safetykit.sensitivity.sweep import sigma_sweep
+from safetykit.sim import simulate
 from safetykit.spec import RobotSpec, builtin_robot_dir, load_spec
 from safetykit.spec.variants import noisy_sensors, perfect_sensing
 
@@ -83,8 +86,6 @@ def _simulate(
 ):
     """Simulate ``spec`` with the run's seed, executor and the episodes ``episodes_of`` gets
     (the assessed spec's, so a perfect-sensing twin drives through the same worlds)."""
-    from safetykit.sim import simulate
-
     episodes = options.episodes_for(episodes_of)
     advance = None
     if progress is not None:
@@ -150,8 +151,6 @@ def run(
 
     sensitivity = ranking = None
     if options.sensitivity:
-        from safetykit.sensitivity.analysis import analyse
-
         sensitivity = timed(
             "sensitivity",
             analyse,
@@ -253,8 +252,6 @@ def _rare_event(spec: RobotSpec, options: Options, progress: ProgressFactory | N
     (``collision_rate``'s ``auto``: importance sampling of calibration errors, else subset
     simulation; docs/rare-events.md), seeded by the run's seed, on the run's executor;
     progress advances once per level, up to ``MAX_LEVELS`` per mission."""
-    from safetykit.rare.simulator import MAX_LEVELS, collision_rate
-
     advance = None if progress is None else progress("rare event", MAX_LEVELS * len(spec.missions))
     results = []
     for mission in range(len(spec.missions)):

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from safetykit.model import fusion, persistence
-from safetykit.model.equations import ModelInputs, _broadcast, evaluate
+from safetykit.model.equations import ModelInputs, broadcast_inputs, evaluate
 from safetykit.model.variants import check_variant, sweep_constant
 
 
@@ -65,7 +65,7 @@ def local_sensitivities(
     sigma_f = fusion.fused_sigma(w, s, rho, injection)
     inputs = dataclasses.replace(inputs, sigma_f=sigma_f)
     out = evaluate(inputs, variant)
-    x, _ = _broadcast(inputs)
+    x, _ = broadcast_inputs(inputs)
     d, v, mu_O, mu_R, r_R, r_Y, mu_f, sigma_f = (
         x[name] for name in ("d", "v", "mu_O", "mu_R", "r_R", "r_Y", "mu_f", "sigma_f")
     )

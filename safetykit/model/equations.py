@@ -176,7 +176,7 @@ def evaluate(inputs: ModelInputs, variant: str = "corrected") -> ModelOutputs:
     must not be reported as results.
     """
     check_variant(variant)
-    x, k = _broadcast(inputs)
+    x, k = broadcast_inputs(inputs)
     d, v, tau, mu_O, mu_R, r_R, r_Y, mu_f, sigma_f = (x[name] for name in _FIELDS)
     R, b_Y = mu_R + r_Y, r_Y - r_R
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -220,7 +220,7 @@ def evaluate(inputs: ModelInputs, variant: str = "corrected") -> ModelOutputs:
 _FIELDS = ("d", "v", "tau", "mu_O", "mu_R", "r_R", "r_Y", "mu_f", "sigma_f")
 
 
-def _broadcast(inputs: ModelInputs) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+def broadcast_inputs(inputs: ModelInputs) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
     """The inputs as float arrays of one broadcast shape, and ``k`` (``None`` if absent)."""
     values = [np.asarray(getattr(inputs, name), dtype=float) for name in _FIELDS]
     if inputs.k is not None:

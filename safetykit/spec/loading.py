@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from safetykit.errors import SpecError
-from safetykit.spec.schema import RobotSpec, _validate
+from safetykit.spec.schema import RobotSpec, validate_data
 from safetykit.spec.yamlsafe import (
     MAX_DEPTH,
     MAX_INTEGER,
@@ -147,7 +147,7 @@ def parse_spec(text: str, file: str = "<spec>") -> RobotSpec:
         parsed = parse_yaml(text)
     except YamlError as exc:
         raise SpecError(exc.message, file=file, key=exc.key or None, line=exc.line) from None
-    spec = _validate(parsed.data, file, parsed.lines)
+    spec = validate_data(parsed.data, file, parsed.lines)
     spec._text = text
     return spec
 
@@ -165,7 +165,7 @@ def spec_from_mapping(data: Mapping[str, Any], file: str = DICT_SOURCE) -> Robot
     text = json.dumps(plain, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
     if len(text.encode("utf-8")) > MAX_SPEC_BYTES:
         raise SpecError(f"the spec is larger than {MAX_SPEC_BYTES // 1024} KiB", file=file)
-    spec = _validate(plain, file, {})
+    spec = validate_data(plain, file, {})
     spec._text = text
     return spec
 

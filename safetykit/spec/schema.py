@@ -221,7 +221,7 @@ class RobotSpec(Frozen):
         for path, value in updates.items():
             keypaths.set_path(data, path, value)
         cached = self._site.map if self._site is not None else None
-        spec = _validate(data, self._source_file, self._lines, cached)
+        spec = validate_data(data, self._source_file, self._lines, cached)
         spec._text = json.dumps(data, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
         return spec
 
@@ -238,9 +238,12 @@ class RobotSpec(Frozen):
         return float(value)
 
 
-def _validate(
+def validate_data(
     data: Any, file: str, lines: dict[str, int], cached: site.SiteMap | None = None
 ) -> RobotSpec:
+    """The :class:`RobotSpec` of parsed YAML ``data`` from ``file`` (``lines``: the YAML line of
+    each key path), its site resolved; a :class:`~safetykit.errors.SpecError` names the first
+    problem's key path and line."""
     if not isinstance(data, Mapping):
         raise SpecError("the spec must be a mapping of keys to values", file=file, line=1)
     data = site.resolve_routes(data, file, lines)
