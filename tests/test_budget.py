@@ -2,8 +2,8 @@
 
 Sources of truth: the simulator's timeout ``ceil(max_time_factor d / v / tau)``
 (:meth:`SimParams.max_steps`) counted by hand; the design sizes of
-:mod:`safetykit.sensitivity.factors` and :mod:`safetykit.sensitivity.sweep`; the probes of
-issue 10 (runs that passed validation and ran past 120 s with no estimate); a real small run's
+:mod:`safetykit.sensitivity.factors` and :mod:`safetykit.sensitivity.sweep`; specs that pass
+validation yet would run for hours (each must be refused with an estimate); a real small run's
 ``simulation.robot_steps``.
 """
 
@@ -87,10 +87,15 @@ def test_sensitivity_stage_counts_the_design(small):
     assert runs >= 1 + 2 * 9  # a baseline, a single and a correlated fault per sensor, ...
     assert stage(found, "sensitivity: faults").episodes == runs * 10
     assert [s.name for s in found.stages] == [
-        "simulation", "sensitivity: model", "sensitivity: model, sensor sigmas",
-        "sensitivity: paired design", "sensitivity: dose-response", "sensitivity: faults",
-        "sweep", "perfect sensing",
-    ]  # fmt: skip
+        "simulation",
+        "sensitivity: model",
+        "sensitivity: model, sensor sigmas",
+        "sensitivity: paired design",
+        "sensitivity: dose-response",
+        "sensitivity: faults",
+        "sweep",
+        "perfect sensing",
+    ]
 
 
 def test_rays_and_obstacles_weigh_a_step(khepera):
@@ -113,10 +118,18 @@ def _waypoints(n: int, low: float, high: float) -> list[list[float]]:
 def _lidars(count: int, rays: int) -> list[dict]:
     """``count`` plain 360-degree lidars of ``rays`` rays each."""
     return [
-        {"name": f"lidar{i}", "kind": "lidar", "x": 0.0, "y": 0.0, "range": 0.5,
-         "fov_deg": 360.0, "rays": rays, "weight": 1.0}
+        {
+            "name": f"lidar{i}",
+            "kind": "lidar",
+            "x": 0.0,
+            "y": 0.0,
+            "range": 0.5,
+            "fov_deg": 360.0,
+            "rays": rays,
+            "weight": 1.0,
+        }
         for i in range(count)
-    ]  # fmt: skip
+    ]
 
 
 PROBES = {
@@ -128,7 +141,7 @@ PROBES = {
                 {"waypoints": [[10.0 + 9980.0 * (i % 2), 10.0 + 99.0 * i] for i in range(101)]}
             ],
         }
-    ),  # fmt: skip
+    ),
     "10,000 waypoints": lambda k: k.with_values(
         {"missions": [{"waypoints": _waypoints(10_000, 0.8, 4.2)}]}
     ),
@@ -137,14 +150,14 @@ PROBES = {
             "environment.arena": {"width": 1000.0, "height": 1000.0},
             "environment.obstacles.count": 100_000,
         }
-    ),  # fmt: skip
+    ),
     "256 sensors x 4,096 rays": lambda k: k.with_values(
         {
             "sensors": _lidars(256, 4096),
             "fusion.correlation": "independent",
             "controller.braitenberg": None,  # it steers with lookup-table sensors only
         }
-    ),  # fmt: skip
+    ),
 }
 
 
@@ -153,6 +166,7 @@ def probe(request, khepera):
     return request.param, PROBES[request.param](khepera)
 
 
+@pytest.mark.slow
 def test_probe_is_refused_naming_the_option(probe):
     name, spec = probe
     found = estimate_work(spec, Options())
@@ -165,6 +179,7 @@ def test_probe_is_refused_naming_the_option(probe):
     assert check_budget(found, max_robot_steps=accepting, memory_limit_bytes=2**62) is found
 
 
+@pytest.mark.slow
 def test_probe_stops_the_pipeline_before_any_work(probe, monkeypatch):
     # "Quickly" without a clock: the pipeline raises before the model or the simulator runs.
     import safetykit.pipeline
@@ -181,6 +196,7 @@ def test_probe_stops_the_pipeline_before_any_work(probe, monkeypatch):
     assert caught.value.exit_code == 2
 
 
+@pytest.mark.slow
 def test_heavy_steps_count_as_several(probe):
     name, spec = probe
     found = estimate_work(spec, Options())

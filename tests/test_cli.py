@@ -1,7 +1,7 @@
 """The command line in-process: exit codes, one-line errors, nothing written on bad input.
 
-Also issue 10's console and exit-code probes (spec text shown literally, tables that never cut
-a number, bad option values, a closed stdout) and issue 9's exact exit codes. Interruption is
+Also the console and exit-code rules of docs/cli.md (spec text shown literally, tables that
+never cut a number, bad option values, a closed stdout, the exact exit codes). Interruption is
 in test_signals.py, output names and publishing in test_outputs.py.
 """
 
@@ -104,6 +104,7 @@ def test_no_sim_with_a_simulator_criterion_is_inconclusive_exit_4(tmp_path, caps
     assert sim["value"] is None and sim["episodes_needed"] is None
 
 
+@pytest.mark.slow
 def test_quick_khepera3_is_inconclusive_with_episodes_needed(tmp_path, capsys):
     # 200 episodes per mission (--quick) are too few to bound collisions below 2 per km on the
     # short missions: zero collisions over 0.6 km bound the rate at -ln(0.05) / 0.6 = 5 per km.
@@ -200,6 +201,7 @@ def _pdf_run(capsys, spec: Path, out: Path):
     return run(capsys, "assess", str(spec), "--out", str(out), "--no-sim", "--no-sensitivity")
 
 
+@pytest.mark.slow
 def test_assess_writes_the_pdf_beside_the_json(tmp_path, capsys):
     spec = write(tmp_path, MINIMAL)
     code, out, _ = _pdf_run(capsys, spec, tmp_path / "o")
@@ -209,6 +211,7 @@ def test_assess_writes_the_pdf_beside_the_json(tmp_path, capsys):
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json", "robot.pdf"]
 
 
+@pytest.mark.slow
 def test_broken_template_is_exit_3_and_leaves_old_files(tmp_path, capsys, monkeypatch):
     from safetykit.report import render
 
@@ -248,6 +251,7 @@ def test_unwritable_output_folder_leaves_the_old_pdf(tmp_path, capsys, monkeypat
     assert (out_dir / "robot.pdf").read_bytes() == b"old pdf"
 
 
+@pytest.mark.slow
 def test_failing_write_replaces_nothing(tmp_path, capsys, monkeypatch):
     from safetykit.results import io as results_io
 
@@ -279,6 +283,7 @@ def test_output_path_that_is_a_file_leaves_it_untouched(tmp_path, capsys):
     assert blocker.read_text() == "keep me"
 
 
+@pytest.mark.slow
 def test_simulated_json_is_reproducible_whatever_the_worker_count(tmp_path, capsys):
     # docs/cli.md: same spec + same seed = the same JSON, byte for byte (run aside);
     # episodes are keyed by (seed, mission, episode), so the worker count cannot matter.
@@ -319,8 +324,18 @@ def test_max_robot_steps_reaches_the_budget_check(tmp_path, capsys):
     argv = ["assess", str(spec), "--episodes", "8", "--no-sensitivity", "--no-pdf", *out]
     code, _, err = run(capsys, *argv, "--max-robot-steps", "1")
     assert code == 2 and "the limit is 1" in one_error(err) and not (tmp_path / "o").exists()
-    code, _, err = run(capsys, "sensitivity", str(spec), "--target", "sim", "--samples", "4",
-                       "--max-robot-steps", "1", *out)  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "sensitivity",
+        str(spec),
+        "--target",
+        "sim",
+        "--samples",
+        "4",
+        "--max-robot-steps",
+        "1",
+        *out,
+    )
     assert code == 2 and "the limit is 1" in one_error(err) and not (tmp_path / "o").exists()
 
 
@@ -349,6 +364,7 @@ def test_every_campaign_command_checks_its_scheduler_before_any_work(tmp_path, c
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_a_scheduler_nothing_answers_on_is_exit_2_after_the_connect_timeout(tmp_path, capsys):
     from safetykit.sim.parallel import CONNECT_TIMEOUT_S
 
@@ -360,6 +376,7 @@ def test_a_scheduler_nothing_answers_on_is_exit_2_after_the_connect_timeout(tmp_
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("sigma", "expected"), [("0.01", 0), ("0.2", 1)])
 def test_a_closed_stdout_keeps_the_verdicts_exit_code(tmp_path, sigma, expected):
     # `safetykit assess ... | head -1`: the reader goes away; the verdict's code stands.
@@ -381,8 +398,11 @@ ESCAPES = "Bad\\e]0;pwned\\a\\e[2J\\e[31mred\\u202egnp.exe :warning:"
 @pytest.mark.parametrize("command", ["validate", "assess", "sensitivity"])
 def test_rich_markup_in_a_name_is_shown_as_typed(tmp_path, capsys, command):
     spec = write(tmp_path, MINIMAL.replace("name: Test robot", 'name: "R [/bold]"'))
-    extra = {"validate": [], "assess": [*FAST, "--out", str(tmp_path / "o")],
-             "sensitivity": ["--samples", "16"]}[command]  # fmt: skip
+    extra = {
+        "validate": [],
+        "assess": [*FAST, "--out", str(tmp_path / "o")],
+        "sensitivity": ["--samples", "16"],
+    }[command]
     code, out, err = run(capsys, command, str(spec), *extra)
     assert code == 0 and err == "" and "R [/bold]" in out
 
@@ -400,8 +420,11 @@ def test_a_name_cannot_hide_the_verdict(tmp_path, capsys):
 def test_terminal_escapes_in_names_are_shown_as_escapes(tmp_path, capsys, command):
     text = MINIMAL.replace("name: Test robot", f'name: "{ESCAPES}"')
     spec = write(tmp_path, text.replace("  - name: front", '  - name: "fr\\e[1mont\\nx"'))
-    extra = {"validate": [], "assess": [*FAST, "--out", str(tmp_path / "o")],
-             "sensitivity": ["--samples", "16"]}[command]  # fmt: skip
+    extra = {
+        "validate": [],
+        "assess": [*FAST, "--out", str(tmp_path / "o")],
+        "sensitivity": ["--samples", "16"],
+    }[command]
     code, out, err = run(capsys, command, str(spec), *extra)
     assert code == 0 and err == ""
     assert "\x1b" not in out and "\x07" not in out and "\u202e" not in out
@@ -426,8 +449,9 @@ def _verdict_output(width: int, values: list[float]) -> str:
     from safetykit.pipeline import run as run_pipeline
     from safetykit.spec import load_spec
 
-    assessment = run_pipeline(load_spec(DATA / "minimal.yaml"), Options(simulate=False,
-                              sensitivity=False))  # fmt: skip
+    assessment = run_pipeline(
+        load_spec(DATA / "minimal.yaml"), Options(simulate=False, sensitivity=False)
+    )
     (row,) = assessment.criteria
     rows = tuple(dataclasses.replace(row, value=v, bound=v * 1.5) for v in values)
     assessment = dataclasses.replace(assessment, criteria=rows)

@@ -31,7 +31,7 @@ MARKER = 987654.321
 
 def khepera_data() -> dict:
     """robots/khepera3.yaml as plain data, with the fields these tests change set to the values
-    the issues' probes started from (so that edits of the shipped file do not move them)."""
+    these tests were written against (so that edits of the shipped file do not move them)."""
     data = load_spec("khepera3").model_dump(mode="json", by_alias=True, exclude_none=True)
     data["body"].update(radius=0.064, cruise_speed=0.21, max_speed=0.3, axle_track=0.0916)
     data["zones"] = {"red": 0.026, "yellow": 0.086}
@@ -100,16 +100,16 @@ def test_every_builtin_sensor_mount_is_on_its_body():
 
 # ----------------------------------------------------------------------------- former failures
 FORMER_FAILURES = {
-    # issue 9: validated, then the simulator raised "usable diagonal 5.8 m"
+    # once validated, then the simulator raised "usable diagonal 5.8 m"
     "khepera mission 6.64 m": ("missions[1].length", "6.64", None, "at most 5.792 m"),
-    # issue 10: passed validate and `assess --no-sim` (PASS, exit 0)
+    # once passed validate and `assess --no-sim` (PASS, exit 0)
     "radius 10 m in a 5 m arena": (
         "body.radius",
         "10.0",
         None,
         "does not fit in the 5 x 5 m arena",
     ),
-    # issue 10, exit 3 before: each is outside its physical range (docs/spec-reference.md)
+    # once exit 3: each is outside its physical range (docs/spec-reference.md)
     "density 1e300": (
         "environment.obstacles.density",
         "1e300",
@@ -352,10 +352,11 @@ def spec_texts(draw) -> str:
     return _spec_text(draw)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, suppress_health_check=[HealthCheck.too_slow])
 @given(spec_texts())
 def test_every_spec_that_validates_is_modelled_and_simulated(text):
-    """validate's acceptance implies the model and the simulator run (issue 9 item 5):
+    """validate's acceptance implies the model and the simulator run (docs/spec-reference.md):
     what `safetykit assess --quick --no-sensitivity` would run, with 3 episodes."""
     try:
         spec = parse_spec(text, "generated.yaml")

@@ -28,13 +28,29 @@ KHEPERA_WEIGHTS = np.array([0.016, 0.1, 0.133, 0.233, 0.216, 0.149, 0.1, 0.016, 
 # 25 m^2, k = 1. Pioneer 3-DX: v 0.45, zones 0.5 / 1.0, 20 boxes of 0.6 m in 625 m^2, k = 2.
 # tau (not in docs/model.md's numbers; it enters only the validity check p) = 32 ms.
 KHEPERA_PAPER = ModelInputs(
-    d=10.0, v=0.21, tau=0.032, mu_O=15 / 25, mu_R=0.2, r_R=0.026, r_Y=0.086,
-    mu_f=0.0, sigma_f=1.0, k=1.0,
-)  # fmt: skip
+    d=10.0,
+    v=0.21,
+    tau=0.032,
+    mu_O=15 / 25,
+    mu_R=0.2,
+    r_R=0.026,
+    r_Y=0.086,
+    mu_f=0.0,
+    sigma_f=1.0,
+    k=1.0,
+)
 PIONEER_PAPER = ModelInputs(
-    d=10.0, v=0.45, tau=0.032, mu_O=20 / 625, mu_R=0.3, r_R=0.5, r_Y=1.0,
-    mu_f=0.0, sigma_f=1.0, k=2.0,
-)  # fmt: skip
+    d=10.0,
+    v=0.45,
+    tau=0.032,
+    mu_O=20 / 625,
+    mu_R=0.3,
+    r_R=0.5,
+    r_Y=1.0,
+    mu_f=0.0,
+    sigma_f=1.0,
+    k=2.0,
+)
 # A Khepera III point with small sensor errors, where Pr(miss) is neither 0 nor 1.
 SIGMAS = np.array([0.03, 0.02, 0.05, 0.04, 0.06, 0.03, 0.02, 0.05, 0.04])
 BIASES = np.array([0.0, 0.005, 0.0, 0.01, -0.004, 0.0, 0.0, 0.002, 0.0])
@@ -105,10 +121,16 @@ def test_eq3_limit_zero_miss_gives_perfect_time_exactly():
     # docs/model.md corrected item 4: "At Pr(miss) = 0 this equals T0, as it must" (exactly).
     rng = np.random.default_rng(11)
     inputs = ModelInputs(
-        d=rng.uniform(1, 100, 1000), v=rng.uniform(0.1, 2, 1000), tau=0.032,
-        mu_O=rng.uniform(0, 0.5, 1000), mu_R=rng.uniform(0.05, 0.5, 1000),
-        r_R=0.1, r_Y=rng.uniform(0.2, 0.5, 1000), mu_f=0.0, sigma_f=0.0,
-    )  # fmt: skip
+        d=rng.uniform(1, 100, 1000),
+        v=rng.uniform(0.1, 2, 1000),
+        tau=0.032,
+        mu_O=rng.uniform(0, 0.5, 1000),
+        mu_R=rng.uniform(0.05, 0.5, 1000),
+        r_R=0.1,
+        r_Y=rng.uniform(0.2, 0.5, 1000),
+        mu_f=0.0,
+        sigma_f=0.0,
+    )
     out = model.evaluate(inputs, "corrected")
     assert np.all(out.p_miss == 0.0)
     np.testing.assert_array_equal(out.expected_time, out.expected_time_perfect)
@@ -143,12 +165,17 @@ def test_vectorised_evaluate_equals_scalar_loop(variant):
     rng = np.random.default_rng(2)
     m = 300
     points = {
-        "d": rng.uniform(1, 50, m), "v": rng.uniform(0.1, 1, m), "tau": np.full(m, 0.05),
-        "mu_O": rng.uniform(0.01, 0.8, m), "mu_R": rng.uniform(0.05, 0.3, m),
-        "r_R": rng.uniform(0.01, 0.05, m), "r_Y": rng.uniform(0.06, 0.2, m),
-        "mu_f": rng.uniform(-0.02, 0.02, m), "sigma_f": rng.uniform(0.001, 0.2, m),
+        "d": rng.uniform(1, 50, m),
+        "v": rng.uniform(0.1, 1, m),
+        "tau": np.full(m, 0.05),
+        "mu_O": rng.uniform(0.01, 0.8, m),
+        "mu_R": rng.uniform(0.05, 0.3, m),
+        "r_R": rng.uniform(0.01, 0.05, m),
+        "r_Y": rng.uniform(0.06, 0.2, m),
+        "mu_f": rng.uniform(-0.02, 0.02, m),
+        "sigma_f": rng.uniform(0.001, 0.2, m),
         "k": rng.uniform(1, 4, m),
-    }  # fmt: skip
+    }
     out = model.evaluate(ModelInputs(**points), variant)
     assert out.expected_time.shape == (m,)
     for i in range(m):

@@ -62,6 +62,7 @@ def test_several_sensors_with_different_times_match_monte_carlo():
     assert abs(exact - mc) < _mc_bound(exact), (exact, mc)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("loss", [0.0, 0.3])
 def test_grid_recursion_matches_monte_carlo_with_and_without_dropout(loss):
     """The large-m approximation (and the dropout mixture): 40 cycles, phi = 0.95; a lost
@@ -109,8 +110,18 @@ def test_fully_persistent_limit_is_one_tail_at_the_largest_threshold():
 
 
 def _inputs(tau: float, **changes) -> model.ModelInputs:
-    base = dict(d=3.0, v=0.21, tau=tau, mu_O=0.6, mu_R=0.2, r_R=0.026, r_Y=0.086,
-                mu_f=0.01, sigma_f=0.04, ar_coefficient=0.7)  # fmt: skip
+    base = dict(
+        d=3.0,
+        v=0.21,
+        tau=tau,
+        mu_O=0.6,
+        mu_R=0.2,
+        r_R=0.026,
+        r_Y=0.086,
+        mu_f=0.01,
+        sigma_f=0.04,
+        ar_coefficient=0.7,
+    )
     base.update(changes)
     return model.ModelInputs(**base)
 
@@ -230,6 +241,7 @@ def test_white_dropout_on_one_sensor_is_exact():
     assert float(P.channel_recursion(b, 0.0, 0.4)[0]) == pytest.approx(expected, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_persistent_variant_runs_end_to_end():
     assessment = safetykit.assess(
         "khepera3", simulate=False, sensitivity=False, variant="persistent"
@@ -269,6 +281,7 @@ def test_approach_speed_runs_from_the_speed_cap_bound_to_the_cruise_speed():
     assert P.approach_speed_for_spec(pioneer, 0.0) == pioneer.body.cruise_speed
 
 
+@pytest.mark.slow
 def test_the_default_window_speed_is_the_fitted_one():
     spec = load_spec("khepera3").with_values(
         {f"sensors[{i}].error.sigma": 0.05 for i in range(9)}
@@ -282,6 +295,7 @@ def test_the_default_window_speed_is_the_fitted_one():
     geom, z = P.geometry_for_spec(spec), spec.zones
     for f, cycles in ((1.0, 9), (0.0, 24)):
         speed = P.approach_speed_for_spec(spec, f)
-        readings = P.approach_readings(geom, 0.0, spec.obstacle_mean_radius, z.red, z.yellow,
-                                       speed, spec.duty_cycle)  # fmt: skip
+        readings = P.approach_readings(
+            geom, 0.0, spec.obstacle_mean_radius, z.red, z.yellow, speed, spec.duty_cycle
+        )
         assert readings.shape[1] == cycles

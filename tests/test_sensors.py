@@ -88,7 +88,8 @@ def test_raw_units_need_a_lookup_table():
 
 
 def test_raw_sigma_is_range_equivalent_by_the_local_slope(khepera):
-    """sigma = 1 raw unit is 1 / |T'(r_Y)| m for the model: 0.39 mm at r_Y (issue 11)."""
+    """sigma = 1 raw unit is 1 / |T'(r_Y)| m for the model: 0.39 mm at r_Y (the
+    Webots lookup table, docs/robots.md)."""
     spec = khepera.with_values({"sensors[3].error.sigma": 1.0, "sensors[3].error.units": "raw"})
     slope = abs(table_slope(_table(spec), 0.086))  # ds3 is on the outline: exit distance 0
     assert spec.sigmas[3] == pytest.approx(1.0 / slope, rel=1e-12)
@@ -156,7 +157,7 @@ def test_range_proportional_noise_and_min_range():
                 "c": 0.03,
                 "min_range": 0.5,
             }
-        }  # fmt: skip
+        }
     )
     params = params_from_spec(spec)
     d, n = 2.0, 20_000
@@ -192,6 +193,7 @@ def _within(a, b, tolerances):
         assert abs(mean) <= 4.0 * se + tolerance, (attr, mean, se)
 
 
+@pytest.mark.slow
 def test_webots_nominal_noise_leaves_the_perfect_sensing_baseline(khepera):
     """The table's own noise (0.3 mm at r_Y, a few mm at r_R) does not change the outcome:
     the nominal robot and the same table without noise agree in time, collisions and success
@@ -202,6 +204,7 @@ def test_webots_nominal_noise_leaves_the_perfect_sensing_baseline(khepera):
     _within(perfect, nominal, {"times_s": 0.5, "collisions": 0.02, "success": 0.02})
 
 
+@pytest.mark.slow
 def test_sigma_of_one_raw_unit_has_no_measurable_effect(khepera):
     """The paper's Exp. III taken literally: N(0, 1) in raw units on the front sensors ds3,
     ds4, one at a time and together (0.39 mm at r_Y), changes nothing measurable."""

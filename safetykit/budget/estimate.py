@@ -92,11 +92,13 @@ def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstima
     if options.simulate:
         episodes = options.episodes_for(spec)
         missions = tuple(range(len(spec.missions)))
-        stages.append(simulator_stage(spec, "simulation", episodes, missions, workers,
-                                      kept=KEPT_TRAJECTORIES))  # fmt: skip
+        stages.append(
+            simulator_stage(spec, "simulation", episodes, missions, workers, kept=KEPT_TRAJECTORIES)
+        )
     if options.sensitivity:
-        stages += sensitivity_stages(spec, quick=options.quick,
-                                     with_simulation=options.simulate, workers=workers)  # fmt: skip
+        stages += sensitivity_stages(
+            spec, quick=options.quick, with_simulation=options.simulate, workers=workers
+        )
     if options.simulate:
         stages.append(sweep_stage(spec, options.quick, workers))
         # The diagnosis: the same episodes again with perfect sensing (paired worlds).

@@ -184,9 +184,16 @@ def _episodes_needed(c) -> str:
 def print_verdicts(console, assessments, written: list[Path]) -> None:
     for assessment in assessments:
         title = f"{literal(assessment.spec.name)}: {assessment.verdict.upper()}"
-        columns = [("metric", False), ("source", False), ("mission", False), ("limit", True),
-                   ("value", True), ("bound", True), ("status", True),
-                   ("episodes needed", True)]  # fmt: skip
+        columns = [
+            ("metric", False),
+            ("source", False),
+            ("mission", False),
+            ("limit", True),
+            ("value", True),
+            ("bound", True),
+            ("status", True),
+            ("episodes needed", True),
+        ]
         table = ui.new_table(title, columns)
         for c in assessment.criteria:
             table.add_row(
@@ -235,19 +242,43 @@ def _print_comparison(console, comparison) -> None:
     """The files, then per design option its criteria against the baseline, the ranking and
     the margin changes (docs/cli.md, ``safetykit compare``)."""
     labels = [o.label for o in comparison.options]
-    files = ui.new_table("Results files", [("file", False), ("path", False), ("robot", False),
-                   ("seed", True), ("episodes", True), ("verdict", True)])  # fmt: skip
+    files = ui.new_table(
+        "Results files",
+        [
+            ("file", False),
+            ("path", False),
+            ("robot", False),
+            ("seed", True),
+            ("episodes", True),
+            ("verdict", True),
+        ],
+    )
     for o in comparison.options:
-        files.add_row(o.label, literal(o.path), literal(o.spec_name), number(o.seed),
-                      number(o.episodes), o.verdict)  # fmt: skip
+        files.add_row(
+            o.label,
+            literal(o.path),
+            literal(o.spec_name),
+            number(o.seed),
+            number(o.episodes),
+            o.verdict,
+        )
     ui.print_table(console, files)
     base = labels[0]
     for k, label in enumerate(labels[1:], start=1):
         # No column folds: a metric name or a status cut in pieces reads as another word.
-        columns = [("metric", True), ("source", True), ("mission", True), ("limit", True),
-                   (f"value {base}", True), (f"value {label}", True), ("change", True),
-                   (f"bound {base}", True), (f"bound {label}", True), ("change", True),
-                   ("status", True)]  # fmt: skip
+        columns = [
+            ("metric", True),
+            ("source", True),
+            ("mission", True),
+            ("limit", True),
+            (f"value {base}", True),
+            (f"value {label}", True),
+            ("change", True),
+            (f"bound {base}", True),
+            (f"bound {label}", True),
+            ("change", True),
+            ("status", True),
+        ]
         table = ui.new_table(f"Criteria: {label} against {base}", columns)
         for change in comparison.criteria:
             old, new = change.cells[0], change.cells[k]
@@ -274,11 +305,19 @@ def _print_comparison(console, comparison) -> None:
         ui.print_table(console, table)
     _print_rank_changes(console, comparison, labels)
     if comparison.margins:
-        table = ui.new_table("Margins", [("margin", False)] + [(x, True) for x in labels]
-                       + [(f"change {x}", True) for x in labels[1:]])  # fmt: skip
+        table = ui.new_table(
+            "Margins",
+            [("margin", False)]
+            + [(x, True) for x in labels]
+            + [(f"change {x}", True) for x in labels[1:]],
+        )
         for m in comparison.margins:
-            values = [number(v) if not isinstance(v, list) else
-                      "[" + ", ".join(number(x) for x in v) + "]" for v in m.values]  # fmt: skip
+            values = [
+                number(v)
+                if not isinstance(v, list)
+                else "[" + ", ".join(number(x) for x in v) + "]"
+                for v in m.values
+            ]
             table.add_row(literal(m.key), *values, *(signed(d) for d in m.deltas[1:]))
         ui.print_table(console, table)
     notes = list(comparison.notes)
@@ -404,8 +443,12 @@ def sensitivity(
         written = []
         if folder is not None:
             wall_s = round(time.perf_counter() - clock, 3)
-            run = {"started": started, "seed": seed, "wall_s": wall_s,
-                   "command": shlex.join(["safetykit", *sys.argv[1:]])}  # fmt: skip
+            run = {
+                "started": started,
+                "seed": seed,
+                "wall_s": wall_s,
+                "command": shlex.join(["safetykit", *sys.argv[1:]]),
+            }
             written = _write_sensitivity(folder, f"{stem}.sensitivity.json", loaded, result, run)
     with ui.stdout_may_close():
         _print_sensitivity(console, loaded, result, method, sim)
@@ -414,8 +457,9 @@ def sensitivity(
 
 
 def _write_sensitivity(folder: Path, name: str, spec, result, run) -> list[Path]:
-    info = SpecInfo(name=spec.name, path=display_path(spec), sha256=spec.sha256,
-                    text=spec.source_text)  # fmt: skip
+    info = SpecInfo(
+        name=spec.name, path=display_path(spec), sha256=spec.sha256, text=spec.source_text
+    )
     return publish(folder, {name: sensitivity_json(result, info, run).encode()}, [])
 
 
@@ -424,8 +468,10 @@ def _print_sensitivity(console, spec, result, method: str, sim: bool) -> None:
     analyses = [result.global_model] + ([result.simulation] if sim else [])
     for analysis in [a for a in analyses if a is not None]:
         outputs = analysis.indices_dict()
-        table = ui.new_table(f"{method} {index} on the {analysis.target}",
-                       [("factor", False)] + [(name, True) for name in outputs])  # fmt: skip
+        table = ui.new_table(
+            f"{method} {index} on the {analysis.target}",
+            [("factor", False)] + [(name, True) for name in outputs],
+        )
         for factor in analysis.factors:
             cells = [outputs[name][factor] for name in outputs]
             text = [
@@ -452,8 +498,15 @@ def print_rankings(console, name: str, rankings) -> None:
     """The safety, availability and efficiency rankings, one table each: the score's
     source, the model's and the simulator's shares side by side, ``agree``; then the
     validation findings and the rules (docs/results.md, ``ranking``)."""
-    columns = [("rank", True), ("sensor", False), ("share [95 % CI]", True), ("critical", True),
-               ("model", True), ("simulator", True), ("agree", True)]  # fmt: skip
+    columns = [
+        ("rank", True),
+        ("sensor", False),
+        ("share [95 % CI]", True),
+        ("critical", True),
+        ("model", True),
+        ("simulator", True),
+        ("agree", True),
+    ]
     agree = {True: "yes", False: "NO", None: "-"}
     for group in rankings.groups:
         flag = "" if group.converged else " (PROVISIONAL: not converged)"
@@ -466,9 +519,15 @@ def print_rankings(console, name: str, rankings) -> None:
         for e in group.entries:
             lo, hi = e.ci95
             share = f"{number(e.score, 3)} [{number(lo, 3)}, {number(hi, 3)}]"
-            table.add_row(str(e.rank), literal(e.sensor), share, "yes" if e.critical else "",
-                          _side(e.model, "not modelled"), _side(e.simulation, "not run"),
-                          agree[e.agree])  # fmt: skip
+            table.add_row(
+                str(e.rank),
+                literal(e.sensor),
+                share,
+                "yes" if e.critical else "",
+                _side(e.model, "not modelled"),
+                _side(e.simulation, "not run"),
+                agree[e.agree],
+            )
         ui.print_table(console, table)
         if group.note:
             console.print(literal(f"{group.group}: {group.note}"))
@@ -523,12 +582,22 @@ def reproduce(
 
 
 def _print_claims(console, result, kind: str, count: int, written, grid=None) -> None:
-    columns = [("#", True), ("claim", False), ("corrected", True), ("paper", True),
-               ("Algorithm 1", True)]  # fmt: skip
+    columns = [
+        ("#", True),
+        ("claim", False),
+        ("corrected", True),
+        ("paper", True),
+        ("Algorithm 1", True),
+    ]
     table = ui.new_table(f"The paper's claims ({kind} run, {count} episodes per point)", columns)
     for claim in result.claims:
-        table.add_row(str(claim.number), claim.text, claim.verdict, claim.verdict_paper,
-                      claim.verdict_algorithm1 or "-")  # fmt: skip
+        table.add_row(
+            str(claim.number),
+            claim.text,
+            claim.verdict,
+            claim.verdict_paper,
+            claim.verdict_algorithm1 or "-",
+        )
     ui.print_table(console, table)
     for e in result.errors:
         if e.scope == "all" and e.time_mape_pct is not None:

@@ -113,8 +113,9 @@ def read_map(path: str | os.PathLike[str]) -> MapGrids:
             line=parsed.lines.get("resolution"),
         )
     origin = (float(x0), float(y0))
-    return MapGrids(np.flipud(occupied), np.flipud(unknown), fields["resolution"], origin, file,
-                    digest)  # fmt: skip
+    return MapGrids(
+        np.flipud(occupied), np.flipud(unknown), fields["resolution"], origin, file, digest
+    )
 
 
 def _map_fields(data: Any, file: str, lines: Mapping[str, int]) -> dict[str, Any]:

@@ -282,8 +282,15 @@ def load_map(path: str | os.PathLike[str]) -> SiteMap:
     (:func:`safetykit.spec.mapfile.read_map`: every problem one :class:`SpecError`)."""
     grids = read_map(path)
     blank = np.zeros_like(grids.occupied)
-    return _frozen_map(grids.occupied, grids.unknown, blank, grids.resolution, grids.origin,
-                       grids.source, grids.sha256)  # fmt: skip
+    return _frozen_map(
+        grids.occupied,
+        grids.unknown,
+        blank,
+        grids.resolution,
+        grids.origin,
+        grids.source,
+        grids.sha256,
+    )
 
 
 # ----------------------------------------------------------------------------- the site
