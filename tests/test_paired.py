@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 
+from safetykit.judge.criteria import judge_dose_level
 from safetykit.results.io import to_jsonable
 from safetykit.results.paired import (
     DoseCurve,
@@ -63,6 +64,7 @@ def result(small):
         episodes=4,
         severities=(0, 1, 3),
         dose_episodes=6,
+        judge=judge_dose_level,
         workers=1,
         resamples=20,
     )
@@ -176,7 +178,9 @@ def test_a_sensor_with_zero_fusion_weight_shows_zero_paired_difference():
     spec = load_spec(data)
     factors, _ = paired.paired_factors(spec)
     plans = [p for p in dose.plan_curves(spec, factors) if p.role != "margin"]
-    found = dose.dose_response(spec, plans, severities=(0, 1, 3), episodes=6, seed=SEED, workers=1)
+    found = dose.dose_response(
+        spec, plans, severities=(0, 1, 3), episodes=6, seed=SEED, judge=judge_dose_level, workers=1
+    )
     moved = False
     for curve in found.curves:
         diffs = [d for level in curve.levels for d in level.differences.values()]

@@ -12,6 +12,7 @@ from scipy import stats
 
 from safetykit import model
 from safetykit.errors import OptionError, SpecError
+from safetykit.judge.criteria import judge_dose_level
 from safetykit.model import fusion
 from safetykit.results import to_jsonable
 from safetykit.sensitivity import analysis as sensitivity
@@ -280,7 +281,7 @@ def test_simulator_points_share_worlds_across_sobol_matrices(khepera, monkeypatc
         kwargs["sigmas"] = np.zeros_like(kwargs["sigmas"])
         return fake_simulate(spec, **kwargs)
 
-    monkeypatch.setattr("safetykit.sim.simulate", world_only)
+    monkeypatch.setattr(faults, "simulate", world_only)
     factors = sk_factors.factors_for_spec(khepera, fusion.resolve(khepera), extra=False,
                                            correlation=False)[0]  # fmt: skip
     result = sensitivity.simulator_analysis(khepera, factors, method="sobol", samples=16,
@@ -306,7 +307,7 @@ def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, m
     # A simulator that measures exactly the model's E[CC] shares (the model over the sensors
     # alone, like for like) agrees on every sensor: the safety ranking is the simulator's,
     # ds3 and ds4 (the largest weights) first, no finding.
-    monkeypatch.setattr("safetykit.sim.simulate", fake_simulate)
+    monkeypatch.setattr(faults, "simulate", fake_simulate)
     blind = FaithfulPaired(dict.fromkeys(SENSORS, 0.0))
     first = sensitivity.analyse(khepera, seed=2, quick=True, paired=blind)
     out = first.model_like_sim.outputs["expected_collisions"]
@@ -329,7 +330,7 @@ def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, m
 def test_morris_on_the_simulator_uses_the_same_wiring(khepera, monkeypatch):
     # With Morris the model's share is mu* over the sum of every factor's mu*: the sensors'
     # shares sum to at most 1 and the largest is a front sensor (largest weights).
-    monkeypatch.setattr("safetykit.sim.simulate", fake_simulate)
+    monkeypatch.setattr(faults, "simulate", fake_simulate)
     paired = FaithfulPaired(dict.fromkeys(SENSORS, 0.1))
     result = sensitivity.analyse(khepera, seed=3, quick=True, method="morris", paired=paired)
     assert result.global_model is result.screening
@@ -361,7 +362,9 @@ def test_real_simulator_stage_runs_and_reports_its_noise(small):
     # campaign's intervals carry it, and its halving check decides "provisional".
     from safetykit.sensitivity import paired as campaign
 
-    result = sensitivity.analyse(small, seed=6, quick=True, samples=64, sim_samples=32)
+    result = sensitivity.analyse(
+        small, seed=6, quick=True, samples=64, sim_samples=32, judge=judge_dose_level
+    )
     assert result.paired.points == 32 and result.paired.episodes == campaign.QUICK_EPISODES
     assert result.ranking.converged is result.paired.converged
     for group in result.ranking.groups:
@@ -380,8 +383,8 @@ def test_equal_seeds_give_equal_results_whatever_the_workers(small):
     # docs/cli.md: same spec + same seed = the same JSON (timestamps aside).
     runs = [
         json.dumps(to_jsonable(sensitivity.analyse(small, seed=np.random.SeedSequence(8),
-                                                   quick=True, workers=w,
-                                                   sim_samples=32).to_dict(), "", []))
+                                                   quick=True, workers=w, sim_samples=32,
+                                                   judge=judge_dose_level).to_dict(), "", []))
         for w in (1, None)
     ]  # fmt: skip
     assert runs[0] == runs[1]

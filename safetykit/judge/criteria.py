@@ -53,7 +53,8 @@ from safetykit.judge.intervals import (
     poisson_lower,
     poisson_upper,
 )
-from safetykit.results import CriterionResult, ModelResult, verdict_of
+from safetykit.rare.subset import lognormal_bounds
+from safetykit.results import CriterionResult, MissionSimulation, ModelResult, verdict_of
 from safetykit.results.criteria import MODEL_METRICS, SIMULATION_METRICS
 from safetykit.spec import Criterion, RobotSpec
 
@@ -267,10 +268,31 @@ def simulation_rows(
     return rows
 
 
+def judge_dose_level(
+    spec: RobotSpec, summary: MissionSimulation, mission: int, rng: np.random.Generator
+) -> tuple[tuple[CriterionResult, ...], str]:
+    """The simulator rows of one dose-response level and the level's status.
+
+    ``spec`` has the one simulated mission, ``summary`` is its simulation; the rows are
+    labelled ``mission``. The status is ``fail`` when a row fails, ``pass`` when every row
+    passes, ``none`` without a simulator criterion and ``inconclusive`` otherwise (the
+    :data:`safetykit.sensitivity.dose.LevelJudge` of the dose-response).
+    """
+    rows = tuple(
+        replace(_simulation_row(spec, criterion, 0, summary, rng), mission=mission)
+        for criterion in spec.acceptance
+        if criterion.metric in SIMULATION_METRICS
+    )
+    statuses = {r.status for r in rows}
+    if not rows:
+        return rows, "none"
+    if "fail" in statuses:
+        return rows, "fail"
+    return rows, "pass" if statuses == {"pass"} else "inconclusive"
+
+
 def _tighter_rare_row(criterion, crude: CriterionResult, rare) -> CriterionResult:
     """The row judged on the rare-event bounds if they converged and are tighter."""
-    from safetykit.rare.subset import lognormal_bounds
-
     if not rare.converged or rare.collisions_given_collision is None:
         return replace(crude, note=crude.note + "; rare-event estimate not converged: unused")
     factor = rare.per_km_factor()

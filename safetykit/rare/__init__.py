@@ -9,9 +9,19 @@ hook. Both return a :class:`~safetykit.results.rare.RareEventResult`.
 """
 
 from safetykit.rare.crude import crude_monte_carlo
-from safetykit.rare.estimates import ancestral_cov, chain_gamma, lognormal_ci
 from safetykit.rare.importance import importance_sampling
-from safetykit.rare.subset import subset_simulation
+from safetykit.rare.subset import (
+    ancestral_cov,
+    chain_gamma,
+    lognormal_ci,
+    subset_simulation,
+)
 
-__all__ = ["ancestral_cov", "chain_gamma", "crude_monte_carlo", "importance_sampling",
-           "lognormal_ci", "subset_simulation"]  # fmt: skip
+__all__ = [
+    "ancestral_cov",
+    "chain_gamma",
+    "crude_monte_carlo",
+    "importance_sampling",
+    "lognormal_ci",
+    "subset_simulation",
+]

@@ -40,8 +40,7 @@ from scipy import special, stats
 
 from safetykit.errors import OptionError
 from safetykit.rare.batching import MapFunction, PerformanceFunction, check_options, evaluate
-from safetykit.rare.estimates import lognormal_ci
-from safetykit.rare.subset import ProgressCallback, quantile_threshold
+from safetykit.rare.subset import ProgressCallback, lognormal_ci, quantile_threshold
 from safetykit.results.rare import IMPORTANCE_SAMPLING, LevelRecord, RareEventResult
 
 log = logging.getLogger(__name__)

@@ -6,19 +6,15 @@ A curve injects one fault into one sensor, the others nominal, at a ladder of se
 level drives the same episodes as severity 0 (the nominal robot), so each level's change
 is a paired difference. Curves: one per design factor (:func:`plan_curves`), and a metre
 noise and a positive metre bias for every sensor that declares none (the margins need
-them). A level is judged by the project's criteria rules
-(:func:`safetykit.judge.criteria.simulation_rows`, the first mission's rows): ``pass`` when every
-row passes, ``fail`` when one fails, else ``inconclusive``. The margin bracket of a sensor's
-noise sigma (bias) is ``[lo, hi]``: ``hi`` the smallest searched magnitude that fails,
-``lo`` the largest below it that passes (:func:`bracket`).
+them). A level is judged by the caller's :data:`LevelJudge` (the project's criteria rules,
+:func:`safetykit.judge.criteria.judge_dose_level`, on the first mission's rows): ``pass``
+when every row passes, ``fail`` when one fails, else ``inconclusive``. The margin bracket of
+a sensor's noise sigma (bias) is ``[lo, hi]``: ``hi`` the smallest searched magnitude that
+fails, ``lo`` the largest below it that passes (:func:`bracket`).
 
-This module plans the curves and runs the stage (:func:`dose_response`). A level's
-statistics and verdict and the margin bracket (:func:`estimate`, :func:`judge_level`,
-:func:`bracket`) are in :mod:`safetykit.sensitivity.dose_margins`; what the paired design
-shares with the curves, a fault at a severity (:func:`scaled_fault`, :func:`magnitude`), the
-default noise (:func:`default_noise`) and the paired runner (:func:`run_variants`,
-per-episode outcomes of many variants in one batch), in
-:mod:`safetykit.sensitivity.dose_variants`. Both are re-exported here.
+What the paired design shares with the curves is here too: a fault at a severity
+(:func:`scaled_fault`, :func:`magnitude`), the default noise (:func:`default_noise`) and the
+paired runner (:func:`run_variants`, per-episode outcomes of many variants in one batch).
 """
 
 from __future__ import annotations
@@ -28,29 +24,35 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+from scipy import stats
+
 from safetykit.errors import OptionError
+from safetykit.results import CriterionResult, MissionSimulation
 from safetykit.results.paired import (
     OUTPUTS,
     DoseCurve,
     DoseLevel,
     DoseResponse,
+    Estimate,
+    MarginBracket,
     PairedFactor,
 )
-from safetykit.sensitivity.dose_margins import bracket as bracket
-from safetykit.sensitivity.dose_margins import estimate as estimate
-from safetykit.sensitivity.dose_margins import judge_level as judge_level
-from safetykit.sensitivity.dose_variants import EXPOSURE_MODES as EXPOSURE_MODES
-from safetykit.sensitivity.dose_variants import SCALING as SCALING
-from safetykit.sensitivity.dose_variants import Episodes as Episodes
-from safetykit.sensitivity.dose_variants import default_noise as default_noise
-from safetykit.sensitivity.dose_variants import magnitude as magnitude
-from safetykit.sensitivity.dose_variants import run_variants as run_variants
-from safetykit.sensitivity.dose_variants import scaled_fault as scaled_fault
-from safetykit.sensitivity.dose_variants import traversal_time as traversal_time
 from safetykit.sensitivity.faults import mission_subset
-from safetykit.sim.params import params_from_spec
+from safetykit.sim.batch import ChunkOutput
+from safetykit.sim.campaign import run_variant_chunks
+from safetykit.sim.engine import _summarise
+from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.sim.work import simulator_stage
 from safetykit.spec import RobotSpec
+from safetykit.spec.sensors import BiasFault, NoiseFault, fault_label
+
+#: Judges one level: ``(spec with the one mission, the level's simulation, mission, rng)``
+#: -> ``(criteria rows, status)``; :func:`safetykit.judge.criteria.judge_dose_level`.
+LevelJudge = Callable[
+    [RobotSpec, MissionSimulation, int, np.random.Generator],
+    tuple[tuple[CriterionResult, ...], str],
+]
 
 SEVERITIES = (0.0, 0.25, 0.5, 1.0, 2.0, 3.0)
 """Default ladder: multiples of the declared fault [-]."""
@@ -59,6 +61,140 @@ CAP = 3.0
 """The largest default severity: three times the declared fault."""
 DOSE_EPISODES, QUICK_DOSE_EPISODES = 16, 8
 """Paired episodes per level."""
+
+EXPOSURE_MODES = ("stuck", "blind")
+"""Modes without a magnitude to scale: their severity is the share of the time exposed."""
+SCALING = {
+    "noise": "sigma x severity",
+    "bias": "value x severity",
+    "drift": "rate x severity",
+    "dropout": "p x severity (at most 1)",
+    "stuck": "onset delayed by (1 - severity) d / v: on for the last share severity of a "
+    "nominal traversal; as declared from severity 1",
+    "blind": "onset delayed by (1 - severity) d / v: on for the last share severity of a "
+    "nominal traversal; as declared from severity 1",
+}
+
+_CRITERIA_KEY = 2**31 - 2  # the criteria bootstraps' seed key (no episode uses it)
+
+
+# ----------------------------------------------------------------------------- faults at a severity
+def default_noise(spec: RobotSpec, sensor: int):
+    """The noise fault a sensor listing no faults gets: ``sigma_bounds[1]`` metres (the
+    fault campaigns' default) with the persistence of the sensor's own error model
+    (``error.correlation_time``)."""
+    sigma = float(spec.sensitivity.sigma_bounds[1])
+    tau = float(spec.sensors[sensor].error.correlation_time)
+    return NoiseFault(mode="noise", sigma=sigma, correlation_time=tau)
+
+
+def scaled_fault(fault, severity: float, traversal_s: float):
+    """``fault`` at ``severity`` (1 = as declared), or ``None`` at severity 0 (nominal).
+
+    Magnitudes scale linearly (a dropout's ``p`` at most 1). A stuck or blind fault has no
+    magnitude: below severity 1 its onset is delayed by ``(1 - severity) traversal_s``
+    (``traversal_s`` = d / v, the nominal traversal time), so it covers the last share
+    ``severity`` of a nominal traversal; from severity 1 it is as declared.
+    """
+    s = float(severity)
+    if s <= 0.0:
+        return None
+    mode = fault.mode
+    if mode == "noise":
+        return fault.model_copy(update={"sigma": fault.sigma * s})
+    if mode == "bias":
+        return fault.model_copy(update={"value": fault.value * s})
+    if mode == "drift":
+        return fault.model_copy(update={"rate": fault.rate * s})
+    if mode == "dropout":
+        return fault.model_copy(update={"p": min(1.0, fault.p * s)})
+    if s >= 1.0:  # exposure modes: as declared
+        return fault
+    return fault.model_copy(update={"onset": fault.onset + (1.0 - s) * traversal_s})
+
+
+def traversal_time(params: SimParams, mission: int) -> float:
+    """The nominal traversal time d / v of ``mission`` [s]."""
+    return params.missions[mission].length_m / params.cruise_speed
+
+
+def magnitude(fault, severity: float) -> tuple[float, str]:
+    """The fault's size at ``severity`` and its unit (exposure modes: the share of time)."""
+    units = getattr(fault, "units", "m")
+    if fault.mode == "noise":
+        return fault.sigma * severity, units
+    if fault.mode in ("bias",):
+        return fault.value * severity, units
+    if fault.mode == "drift":
+        return fault.rate * severity, f"{units}/s"
+    if fault.mode == "dropout":
+        return min(1.0, fault.p * severity), "p"
+    return min(1.0, severity), "share of time"
+
+
+# ----------------------------------------------------------------------------- running
+@dataclass(frozen=True, eq=False)
+class Episodes:
+    """The paired episodes of one variant, ``(episodes,)`` arrays in episode order."""
+
+    params: SimParams
+    chunks: tuple[ChunkOutput, ...]
+    collisions: np.ndarray
+    success: np.ndarray
+    min_clearance: np.ndarray
+    time_s: np.ndarray
+    steps: int
+
+    @classmethod
+    def of(cls, params: SimParams, chunks: Sequence[ChunkOutput]) -> Episodes:
+        order = np.argsort(np.concatenate([c.episodes for c in chunks]))
+
+        def cat(name: str) -> np.ndarray:
+            return np.concatenate([getattr(c, name) for c in chunks])[order]
+
+        steps = cat("steps")
+        return cls(
+            params,
+            tuple(chunks),
+            cat("collisions").astype(float),
+            cat("success").astype(float),
+            cat("min_clearance").astype(float),
+            steps * params.tau,
+            int(steps.sum()),
+        )
+
+    def values(self, output: str) -> np.ndarray:
+        """Per-episode values of one of :data:`~safetykit.results.paired.OUTPUTS`."""
+        if output == "min_clearance_m":
+            return self.min_clearance
+        if output == "timeout_rate":
+            return 1.0 - self.success
+        if output == "success_rate":
+            return self.success
+        return self.time_s if output == "time_s" else self.collisions
+
+
+def run_variants(
+    variants: Sequence[SimParams],
+    *,
+    seed: int,
+    episodes: int,
+    mission: int = 0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> tuple[list[Episodes], int]:
+    """Every variant's episodes ``0 .. episodes - 1`` of ``mission``, as one parallel batch.
+
+    Keyed as :func:`safetykit.sim.simulate` keys them, so variant ``k`` is what
+    ``simulate(spec, params=variants[k], seed=seed, episodes=episodes)`` runs; chunked as
+    :func:`safetykit.sim.campaign.simulate_variants` does, through the one executor
+    (:func:`safetykit.sim.campaign.run_variant_chunks`; ``scheduler``: a Dask cluster).
+    Returns the per-variant episodes and the worker count used.
+    """
+    chunks, count = run_variant_chunks(variants, seed=seed, episodes=episodes, mission=mission,
+                                       workers=workers, scheduler=scheduler, progress=progress)
+    return [Episodes.of(p, c) for p, c in zip(variants, chunks, strict=True)], count
 
 
 # ----------------------------------------------------------------------------- curves
@@ -91,8 +227,6 @@ def plan_curves(spec: RobotSpec, factors: Sequence[PairedFactor]) -> list[CurveP
     """A curve per fault factor; plus, per sensor, a metre noise (:func:`default_noise`)
     unless its noise factor is in metres, and a bias of the yellow band ``b_Y`` (reads
     long) unless its bias factor is a positive metre bias: the margins are in metres."""
-    from safetykit.spec.sensors import BiasFault, fault_label
-
     plans: list[CurvePlan] = []
     band = float(spec.zones.yellow - spec.zones.red)
     for i, sensor in enumerate(spec.sensors):
@@ -140,6 +274,72 @@ def _level(severity, fault, run, base, rows, status) -> DoseLevel:
     )
 
 
+# ----------------------------------------------------------------------------- statistics
+def estimate(values: np.ndarray) -> Estimate:
+    """The mean of ``values`` and its 95 % Student-t interval (a point for one value or
+    no spread)."""
+    mean = float(np.mean(values))
+    sd = float(np.std(values, ddof=1)) if values.size > 1 else 0.0
+    if sd == 0.0:
+        return Estimate(mean, mean, mean)
+    half = float(stats.t.ppf(0.975, values.size - 1)) * sd / math.sqrt(values.size)
+    return Estimate(mean, mean - half, mean + half)
+
+
+def _judged(judge: LevelJudge, spec_one, run: Episodes, mission: int, seed: int, key: int):
+    """``judge`` on one level's simulation, its bootstraps seeded by the level's ``key``."""
+    summary = _summarise(run.params, mission, list(run.chunks), seed)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, mission, _CRITERIA_KEY, key]))
+    return judge(spec_one, summary, mission, rng)
+
+
+# ----------------------------------------------------------------------------- margins
+def bracket(curve: DoseCurve, quantity: str) -> MarginBracket:
+    """The margin bracket ``[lo, hi]`` [m] of a metre noise or bias curve.
+
+    ``hi``: the smallest magnitude whose level fails; ``lo``: the largest below ``hi``
+    whose level passes. Levels between are inconclusive at the curve's episodes.
+    """
+    mags = tuple(level.magnitude for level in curve.levels)
+    statuses = tuple(level.status for level in curve.levels)
+    searched = float(max(mags))
+    if all(s == "none" for s in statuses):
+        note = "the spec has no simulator criterion: no margin to bracket"
+        return MarginBracket(
+            curve.sensor, quantity, None, None, None, searched, mags, statuses, note
+        )
+    fails = [k for k, s in enumerate(statuses) if s == "fail"]
+    first = fails[0] if fails else None
+    passing = [k for k in range(len(mags) if first is None else first) if statuses[k] == "pass"]
+    lo = mags[passing[-1]] if passing else None
+    hi, limiting, notes = None, None, []
+    if first is not None:
+        hi = mags[first]
+        limiting = next(r.metric for r in curve.levels[first].criteria if r.status == "fail")
+        if any(s == "pass" for s in statuses[first + 1 :]):
+            notes.append(
+                "non-monotone: a larger level passes again (episode noise or a real effect)"
+            )
+    else:
+        notes.append(
+            f"no level up to {searched:g} m fails: the margin lies beyond the searched range"
+        )
+    if lo is None:
+        base = curve.levels[0]
+        if base.status == "fail":
+            notes.append("the nominal robot already fails a criterion")
+        else:
+            needed = [r.episodes_needed for r in base.criteria if r.status == "inconclusive"]
+            known = [n for n in needed if n is not None]
+            more = f" (the nominal rows decide at about {max(known)} episodes)" if known else ""
+            notes.append(
+                f"no level passes every criterion at {curve.episodes} episodes per level{more}"
+            )
+    return MarginBracket(
+        curve.sensor, quantity, lo, hi, limiting, searched, mags, statuses, "; ".join(notes)
+    )
+
+
 # ----------------------------------------------------------------------------- the stage
 def dose_response(
     spec: RobotSpec,
@@ -148,15 +348,16 @@ def dose_response(
     severities: Sequence[float] = SEVERITIES,
     episodes: int = DOSE_EPISODES,
     seed: int,
+    judge: LevelJudge,
     mission: int = 0,
     workers: int | None = None,
     scheduler: str | None = None,
-    engine: str | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> DoseResponse:
     """Every curve of ``plans`` at ``severities`` (:func:`levels_for`), ``episodes`` paired
-    episodes per level, seeded as the design (``seed``, ``mission``), in one batch; and the
-    metre noise and bias margins of every sensor (:func:`bracket`)."""
+    episodes per level, seeded as the design (``seed``, ``mission``), in one batch, each
+    level judged by ``judge``; and the metre noise and bias margins of every sensor
+    (:func:`bracket`)."""
     if episodes < 2:
         raise OptionError(f"dose-response episodes must be at least 2, got {episodes}")
     start = time.perf_counter()
@@ -177,17 +378,16 @@ def dose_response(
         mission=mission,
         workers=workers,
         scheduler=scheduler,
-        engine=engine,
         progress=progress,
     )
     one = mission_subset(spec, [mission])
-    base_rows, base_status = judge_level(one, runs[0], mission, seed, 0)
+    base_rows, base_status = _judged(judge, one, runs[0], mission, seed, 0)
     levels: dict[int, list[DoseLevel]] = {
         k: [_level(0.0, p.fault, runs[0], runs[0], base_rows, base_status)]
         for k, p in enumerate(plans)
     }
     for j, ((k, s), run) in enumerate(zip(index, runs[1:], strict=True)):
-        rows, status = judge_level(one, run, mission, seed, j + 1)
+        rows, status = _judged(judge, one, run, mission, seed, j + 1)
         levels[k].append(_level(s, plans[k].fault, run, runs[0], rows, status))
     curves = []
     for k, plan in enumerate(plans):

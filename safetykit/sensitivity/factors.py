@@ -69,7 +69,7 @@ def is_independent(fused: fusion.FusedErrors) -> bool:
     return bool(np.allclose(matrix, np.eye(matrix.shape[0]), rtol=0.0, atol=1e-12))
 
 
-def _typed(spec: RobotSpec, path: str, value: float):
+def typed_value(spec: RobotSpec, path: str, value: float):
     """``value`` as an int where the spec's field is an int (the spec's ints are strict)."""
     node: Any = spec.model_dump(by_alias=True)
     for name, index in _PART.findall(path):
@@ -87,7 +87,7 @@ def _check_path(spec: RobotSpec, index: int, path: str, bounds, variant, mission
     ends = []
     for bound in bounds:
         try:
-            ends.append(spec.with_values({path: _typed(spec, path, bound)}))
+            ends.append(spec.with_values({path: typed_value(spec, path, bound)}))
         except SpecError as exc:
             raise spec.error(f"{key}.bounds", f"{path} = {bound}: {exc.message}") from None
     sensor = _SENSOR_FIELD.match(path)
@@ -290,6 +290,13 @@ def paired_noise(per_episode: np.ndarray, factors: int) -> np.ndarray | None:
 
 
 # ----------------------------------------------------------------------------- design
+def child_seed(seed: np.random.SeedSequence | int | None, index: int) -> np.random.SeedSequence:
+    """The ``index``-th independent stream of ``seed``; unlike ``spawn()`` it mutates nothing,
+    so the same seed always gives the same streams."""
+    seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, index))
+
+
 def check_samples(samples, what: str = "samples") -> int:
     """``samples`` if it is a power of 2 >= 4 (a Sobol base sample), else :class:`OptionError`."""
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)):

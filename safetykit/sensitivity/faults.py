@@ -24,7 +24,11 @@ from safetykit.results import (
     FaultModeEffect,
     FaultModeStudy,
 )
+from safetykit.sim import simulate
+from safetykit.sim.campaign import simulate_variants
+from safetykit.sim.params import params_from_spec
 from safetykit.spec import RobotSpec
+from safetykit.spec.sensors import NoiseFault, fault_label
 
 
 # ----------------------------------------------------------------------------- faults
@@ -41,8 +45,6 @@ def run_simulator(
 ):
     """One ``simulate`` call keeping no trajectories; ``advance(n)`` receives increments;
     local processes or the Dask cluster of ``scheduler`` (the one executor)."""
-    from safetykit.sim import simulate
-
     return simulate(spec, seed=seed, episodes=episodes, workers=workers, sigmas=sigmas,
                     keep_trajectories=0, progress=advance, scheduler=scheduler)  # fmt: skip
 
@@ -224,8 +226,6 @@ METRIC_LABELS = {
 def declared_faults(spec: RobotSpec) -> list[tuple[int, object]]:
     """``(sensor index, fault)`` for every fault the spec lists; a sensor listing none gets
     white noise at the top of ``sensitivity.sigma_bounds`` (today's single fault)."""
-    from safetykit.spec.sensors import NoiseFault
-
     sigma = float(spec.sensitivity.sigma_bounds[1])
     found: list[tuple[int, object]] = []
     for i, sensor in enumerate(spec.sensors):
@@ -241,8 +241,6 @@ def configurations(spec: RobotSpec) -> list[tuple[str, tuple[str, ...]]]:
 
 
 def _effect(sensor, fault, label, mission, length, run, base) -> FaultModeEffect:
-    from safetykit.spec.sensors import fault_label
-
     dc = np.asarray(run.collisions, float) - np.asarray(base.collisions, float)
     dt = np.asarray(run.times_s, float) - np.asarray(base.times_s, float)
     ds = np.asarray(run.success, float) - np.asarray(base.success, float)
@@ -305,15 +303,13 @@ def _dependence(rankings: list[ConfigurationRanking], metric: str) -> tuple[list
     now lies wholly above it), or the rank correlation of the scores is below
     :data:`DEPENDENCE_RHO`.
     """
-    from scipy import stats as _stats
-
     full = rankings[0]
     sensors = list(full.order)
     out, depends = [full], []
     for r in rankings[1:]:
         a = np.array([full.scores[s] for s in sensors])
         b = np.array([r.scores[s] for s in sensors])
-        rho = float(_stats.spearmanr(a, b).statistic) if np.ptp(a) > 0 and np.ptp(b) > 0 else None
+        rho = float(stats.spearmanr(a, b).statistic) if np.ptp(a) > 0 and np.ptp(b) > 0 else None
         moved = not _top(full) <= _top(r)  # a most harmful sensor is overtaken
         low = rho is not None and rho < DEPENDENCE_RHO
         changed = (full.resolved or r.resolved) and (moved or low)
@@ -362,9 +358,6 @@ def fault_mode_study(
     """
     if seed is None:
         return None
-    from safetykit.sim.campaign import simulate_variants
-    from safetykit.sim.params import params_from_spec
-
     nominal = params_from_spec(mission_subset(spec, [mission]))
     faults = declared_faults(spec)
     configs = configurations(spec)

@@ -18,38 +18,46 @@ indices are the surrogate estimator's (:func:`safetykit.sensitivity.surrogate.fi
 with its halving check, on each output that varies. The dose-response curves and the
 simulator margins are :mod:`safetykit.sensitivity.dose`.
 
-The factors and the design's points are :mod:`safetykit.sensitivity.paired_design`, the
-per-point outputs and their fits :mod:`safetykit.sensitivity.paired_fit` (their names are
-re-exported here); this module holds the sizes, the plan and the stage.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import pickle
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
+from scipy.stats import qmc
 
 from safetykit.errors import OptionError
-from safetykit.results.paired import OUTPUTS, PairedFactor, PairedSensitivity
-from safetykit.sensitivity import dose as dose_module
-from safetykit.sensitivity.dose import run_variants
-from safetykit.sensitivity.dose import scaled_fault as scaled_fault
-from safetykit.sensitivity.factors import check_samples
-from safetykit.sensitivity.paired_design import EXTRA as EXTRA
-from safetykit.sensitivity.paired_design import WORLD_FIELDS as WORLD_FIELDS
-from safetykit.sensitivity.paired_design import paired_factors, point_params, sobol_design
-from safetykit.sensitivity.paired_fit import FITTED as FITTED
-from safetykit.sensitivity.paired_fit import MIN_DIFFERING as MIN_DIFFERING
-from safetykit.sensitivity.paired_fit import fit_output
-from safetykit.sensitivity.paired_fit import not_informative as not_informative
-from safetykit.sensitivity.paired_fit import point_noise as point_noise
+from safetykit.results.paired import OUTPUTS, PairedFactor, PairedOutput, PairedSensitivity
+from safetykit.sensitivity.dose import (
+    SCALING,
+    CurvePlan,
+    LevelJudge,
+    default_noise,
+    dose_response,
+    dose_work,
+    episodes_default,
+    ladder,
+    levels_for,
+    plan_curves,
+    run_variants,
+    scaled_fault,
+    traversal_time,
+)
+from safetykit.sensitivity.factors import check_samples, child_seed, typed_value
+from safetykit.sensitivity.faults import mission_subset
+from safetykit.sensitivity.surrogate import fit_indices, halving_check
 from safetykit.sim.engine import default_engine
+from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.sim.work import StageWork, simulator_stage, workers_of
 from safetykit.spec import RobotSpec
+from safetykit.spec.sensors import fault_label
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +70,203 @@ EPISODES, QUICK_EPISODES = 16, 4
 """Paired episodes per design point."""
 CONF_LEVEL, RESAMPLES = 0.95, 200
 
+MIN_DIFFERING = 10
+"""An output needs this many (and 1 %) points off its most common value to be fitted."""
+FITTED = ("min_clearance_m", "collisions", "success_rate", "time_s")
+"""Outputs the surrogate is fitted to (``timeout_rate`` is ``1 - success_rate``)."""
+
+
+
+# ----------------------------------------------------------------------------- factors
+#: SimParams fields a world is drawn from (safetykit.sim.world): a factor changing one of
+#: them draws other worlds from the same seeds, which unpairs the design.
+WORLD_FIELDS = (
+    "arena_w", "arena_h", "obstacle_count", "count_fixed", "cylinders", "mean_radius",
+    "size_spread", "clustering_k", "missions", "wall_margin", "site", "footprint", "r_red",
+    "movers",
+)  # fmt: skip
+EXTRA = ("paired", "all", "none")
+"""Which ``extra_factors`` enter the design: those that keep the worlds (default), all, none."""
+
+
+def _simulator_changes(spec: RobotSpec, path: str, bounds, mission: int) -> tuple[bool, bool]:
+    """Whether ``path`` at its two bounds gives the simulator different parameters, and
+    whether it changes what the worlds are drawn from (:data:`WORLD_FIELDS`)."""
+    ends = []
+    for bound in bounds:
+        changed = spec.with_values({path: typed_value(spec, path, bound)})
+        ends.append(params_from_spec(mission_subset(changed, [mission])))
+    world = any(pickle.dumps(getattr(ends[0], f)) != pickle.dumps(getattr(ends[1], f))
+                for f in WORLD_FIELDS)  # fmt: skip
+    return pickle.dumps(ends[0]) != pickle.dumps(ends[1]), world
+
+
+def paired_factors(
+    spec: RobotSpec, *, mission: int = 0, extra: str = "paired"
+) -> tuple[tuple[PairedFactor, ...], tuple[str, ...]]:
+    """The design's factors and notes about them.
+
+    One factor per sensor and fault mode the sensor lists (``<sensor>.<mode>``, the first
+    fault of a mode listed twice: two faults of one mode cannot be on together, see
+    docs/sensors.md); a sensor listing none gets :func:`default_noise`. ``extra``
+    (:data:`EXTRA`): every ``sensitivity.extra_factors`` path whose bounds change the
+    simulator's parameters but not its worlds (``paired``), also those changing the worlds
+    (``all``: an obstacle count draws other worlds at every point, so the points no longer
+    share their worlds' effect), or none.
+    """
+    if extra not in EXTRA:
+        raise OptionError(f"extra must be one of {EXTRA}, got {extra!r}")
+    factors, notes = [], []
+    for i, sensor in enumerate(spec.sensors):
+        listed = list(sensor.faults) or [default_noise(spec, i)]
+        source = "declared" if sensor.faults else "default"
+        seen: set[str] = set()
+        for fault in listed:
+            if fault.mode in seen:
+                notes.append(
+                    f"{sensor.name}: {fault_label(fault)} is left out of the design (a second "
+                    f"{fault.mode} fault; the design scales the first one listed)"
+                )
+                continue
+            seen.add(fault.mode)
+            name, label, how = (
+                f"{sensor.name}.{fault.mode}",
+                fault_label(fault),
+                SCALING[fault.mode],
+            )
+            factors.append(PairedFactor(name, "fault", sensor.name, i, fault.mode, label, how,
+                                        (0.0, 1.0), source, fault))  # fmt: skip
+        if source == "default":
+            notes.append(f"{sensor.name} lists no faults: default factor {fault_label(listed[0])}")
+    for item in spec.sensitivity.extra_factors if extra != "none" else ():
+        bounds = (float(item.bounds[0]), float(item.bounds[1]))
+        changes, world = _simulator_changes(spec, item.path, bounds, mission)
+        if not changes:
+            notes.append(f"{item.path} does not change the simulator: left out of the design")
+            continue
+        if world and extra == "paired":
+            notes.append(
+                f"{item.path} changes the worlds the episodes are drawn from: left out of the "
+                "paired design (it would unpair the points; extra='all' includes it)"
+            )
+            continue
+        label, how = f"{item.path} on {list(bounds)}", "the field's value, uniform on its bounds"
+        factors.append(PairedFactor(item.path, "path", None, None, None, label, how, bounds,
+                                    "extra", path=item.path))  # fmt: skip
+    return tuple(factors), tuple(notes)
+
+
+# ----------------------------------------------------------------------------- design
+def sobol_design(dimensions: int, points: int, seed: np.random.SeedSequence) -> np.ndarray:
+    """``(points, dimensions)`` scrambled Sobol points in the unit cube (its first half is
+    itself balanced: the halving check refits on it)."""
+    check_samples(points, "points")
+    sampler = qmc.Sobol(d=dimensions, scramble=True, seed=np.random.default_rng(seed))
+    return sampler.random_base2(int(math.log2(points)))
+
+
+def _base_params(spec, factors, values, mission, cache) -> SimParams:
+    """The nominal parameters with the extra factors at ``values`` (cached per value)."""
+    updates = {
+        f.path: typed_value(spec, f.path, v)
+        for f, v in zip(factors, values, strict=True)
+        if f.kind == "path" and f.path is not None
+    }
+    key = tuple(sorted(updates.items()))
+    if key not in cache:
+        changed = spec.with_values(updates) if updates else spec
+        cache[key] = params_from_spec(changed)
+    return cache[key]
+
+
+def point_params(spec, factors, row, mission: int = 0, cache=None) -> tuple[SimParams, np.ndarray]:
+    """The parameters of one design ``row`` (unit cube) and the row as simulated (an extra
+    factor's value rounded for an integer field, rescaled to the unit cube)."""
+    cache = {} if cache is None else cache
+    values, used = [], np.array(row, dtype=float)
+    for j, f in enumerate(factors):
+        if f.kind == "path" and f.path is not None:
+            low, high = f.bounds
+            value = typed_value(spec, f.path, low + row[j] * (high - low))
+            values.append(value)
+            used[j] = (value - low) / (high - low) if high > low else 0.0
+        else:
+            values.append(row[j])
+    params = _base_params(spec, factors, values, mission, cache)
+    traversal = traversal_time(params, mission)
+    faults = [
+        (f.sensor_index, scaled)
+        for f, s in zip(factors, row, strict=True)
+        if f.kind == "fault" and (scaled := scaled_fault(f.fault, s, traversal)) is not None
+    ]
+    return (params.with_faults(faults) if faults else params), used
+
+
+# ----------------------------------------------------------------------------- outputs
+def point_noise(per_episode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(noise_var, paired_noise_var)``, each ``(points,)``, of per-point means of
+    ``per_episode`` ``(points, episodes)``.
+
+    ``noise_var`` is each point's per-episode variance over the episodes; ``paired`` first
+    subtracts each episode's mean over the points (a world's effect common to every point,
+    which adds no variance between points), scaled by ``P / (P - 1)`` for that mean.
+    """
+    points, episodes = per_episode.shape
+    if episodes < 2:
+        nan = np.full(points, np.nan)
+        return nan, nan
+    naive = per_episode.var(axis=1, ddof=1) / episodes
+    centred = per_episode - per_episode.mean(axis=0, keepdims=True)
+    scale = points / (points - 1) if points > 1 else 1.0
+    return naive, centred.var(axis=1, ddof=1) * scale / episodes
+
+
+def not_informative(y: np.ndarray) -> str:
+    """Why the per-point means ``y`` cannot give indices, or ``""``."""
+    if np.ptp(y) <= 1e-9 * max(float(np.max(np.abs(y))), 1e-300):
+        return f"constant ({float(y[0]):.4g}) over the design: no indices"
+    values, counts = np.unique(y, return_counts=True)
+    differ = y.size - int(counts.max())
+    if differ < max(MIN_DIFFERING, 0.01 * y.size):
+        return (
+            f"only {differ} of {y.size} points differ from the most common value "
+            f"{values[np.argmax(counts)]:.4g} (rare events): no indices"
+        )
+    return ""
+
+
+def fit_output(name, X, per_episode, names, *, seed, resamples, conf_level) -> PairedOutput:
+    """One output: per-point means and noise, and (if it varies) the surrogate's indices
+    and the halving check, fitted against the paired noise."""
+    unit, group, _ = OUTPUTS[name]
+    means = per_episode.mean(axis=1)
+    naive, paired = point_noise(per_episode)
+    if name not in FITTED:
+        return PairedOutput(name, unit, group, means, naive, paired, False, note="1 - success_rate")
+    if reason := not_informative(means):
+        return PairedOutput(name, unit, group, means, naive, paired, False, note=reason)
+    fit_seed, half_seed = (int(s) for s in seed.generate_state(2))
+    # The surrogate is fitted against the pooled paired noise: per-point variances from a
+    # few dozen episodes are too noisy to weight by (and 0 for an all-success point).
+    points, episodes = per_episode.shape
+    pooled = np.full(points, float(np.mean(paired)))
+    options = {
+        "resamples": resamples,
+        "conf_level": conf_level,
+        "noise_dof": (points - 1) * (episodes - 1),
+    }
+    try:
+        indices = fit_indices(X, means, pooled, list(names), seed=fit_seed, **options)
+    except ValueError as exc:  # too few points for the factors: no indices, never converged
+        reason = f"surrogate not fitted: {exc}"
+        failed = SimpleNamespace(converged=False, note=reason)
+        return PairedOutput(name, unit, group, means, naive, paired, True, None, failed, reason)
+    check = halving_check(X, means, pooled, list(names), seed=half_seed, full=indices, **options)
+    # The rankings' convergence is the check on the sensor shares (PairedSensitivity.
+    # share_convergence); a single factor's move is a diagnostic.
+    note = "" if check.converged else f"per-factor halving check: {check.note}"
+    return PairedOutput(name, unit, group, means, naive, paired, True, indices, check, note)
+
 
 # ----------------------------------------------------------------------------- budget
 def design_points(factors: int, quick: bool = False) -> int:
@@ -69,11 +274,6 @@ def design_points(factors: int, quick: bool = False) -> int:
     of 2 that gives :data:`POINTS_PER_TERM` points per linear term."""
     least = POINTS_PER_TERM * (factors + 1)
     return max(QUICK_POINTS if quick else POINTS, 2 ** math.ceil(math.log2(least)))
-
-
-def child(seq: np.random.SeedSequence, index: int) -> np.random.SeedSequence:
-    """The ``index``-th independent stream of ``seq`` (no state is mutated)."""
-    return np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, index))
 
 
 # ----------------------------------------------------------------------------- the stage
@@ -87,7 +287,7 @@ class PairedPlan:
     points: int
     episodes: int
     mission: int
-    curves: tuple  # of safetykit.sensitivity.dose.CurvePlan; empty without dose-response
+    curves: tuple[CurvePlan, ...]  # empty without dose-response
     severities: tuple[float, ...]
     dose_episodes: int
 
@@ -96,8 +296,7 @@ class PairedPlan:
         """Simulated variants of the dose-response (the nominal one and every level > 0)."""
         if not self.curves:
             return 0
-        levels = dose_module.levels_for
-        return 1 + sum(sum(1 for s in levels(c, self.severities) if s > 0) for c in self.curves)
+        return 1 + sum(sum(1 for s in levels_for(c, self.severities) if s > 0) for c in self.curves)
 
     @property
     def total_episodes(self) -> int:
@@ -113,7 +312,7 @@ class PairedPlan:
         ]
         if self.curves:
             found.append(
-                dose_module.dose_work(
+                dose_work(
                     spec, self.curves, self.severities, self.dose_episodes, count, self.mission
                 )
             )
@@ -135,14 +334,14 @@ def plan_paired(
     """The factors, design size and dose-response curves of ``spec`` (keywords as in
     :func:`paired_sensitivity`); :class:`OptionError` for a bad size."""
     e = int(episodes or (QUICK_EPISODES if quick else EPISODES))
-    d_e = int(dose_episodes or dose_module.episodes_default(quick))
+    d_e = int(dose_episodes or episodes_default(quick))
     if min(e, d_e) < 2:
         raise OptionError(f"episodes per point and per level must be at least 2, got {e}, {d_e}")
     factors, notes = paired_factors(spec, mission=mission, extra=extra)
     n = check_samples(points or design_points(len(factors), quick), "points")
-    curves = tuple(dose_module.plan_curves(spec, factors)) if dose else ()
+    curves = tuple(plan_curves(spec, factors)) if dose else ()
     return PairedPlan(
-        factors, notes, n, e, mission, curves, dose_module.ladder(quick, severities), d_e
+        factors, notes, n, e, mission, curves, ladder(quick, severities), d_e
     )
 
 
@@ -158,9 +357,9 @@ def paired_sensitivity(
     severities: Sequence[float] | None = None,
     dose_episodes: int | None = None,
     mission: int = 0,
+    judge: LevelJudge | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
-    engine: str | None = None,
     progress: Callable[[int], None] | None = None,
     resamples: int = RESAMPLES,
     conf_level: float = CONF_LEVEL,
@@ -182,7 +381,7 @@ def paired_sensitivity(
         Sobol points (a power of 2; default :func:`design_points`) and paired episodes per
         point (default :data:`EPISODES`).
     dose, severities, dose_episodes
-        Run the dose-response (:func:`safetykit.sensitivity.dose.dose_response`) at these
+        Run the dose-response (:func:`safetykit.sensitivity.dose_response`) at these
         severities with this many episodes per level (defaults there).
     workers, scheduler, engine, progress
         As in :func:`safetykit.sim.simulate`; ``progress`` receives episode increments
@@ -203,9 +402,11 @@ def paired_sensitivity(
         mission=mission,
         extra=extra,
     )
-    seed_int = int(sim_seed if sim_seed is not None else child(root, 1).generate_state(1)[0])
+    if plan.curves and judge is None:
+        raise TypeError("the dose-response needs a judge (judge.criteria.judge_dose_level)")
+    seed_int = int(sim_seed if sim_seed is not None else child_seed(root, 1).generate_state(1)[0])
     factors, n, e = plan.factors, plan.points, plan.episodes
-    X = sobol_design(len(factors), n, child(root, 0))
+    X = sobol_design(len(factors), n, child_seed(root, 0))
     cache: dict = {}
     built = [point_params(spec, factors, row, mission, cache) for row in X]
     X = np.array([used for _, used in built])
@@ -216,7 +417,6 @@ def paired_sensitivity(
         mission=mission,
         workers=workers,
         scheduler=scheduler,
-        engine=engine,
         progress=progress,
     )
     names = [f.name for f in factors]
@@ -226,7 +426,7 @@ def paired_sensitivity(
             X,
             np.stack([r.values(name) for r in runs]),
             names,
-            seed=child(root, 2 + k),
+            seed=child_seed(root, 2 + k),
             resamples=resamples,
             conf_level=conf_level,
         )
@@ -235,17 +435,17 @@ def paired_sensitivity(
     steps, wall = sum(r.steps for r in runs), time.perf_counter() - start
     log.info("paired design: %d points x %d episodes, %d steps in %.1f s", n, e, steps, wall)
     response = None
-    if plan.curves:
-        response = dose_module.dose_response(
+    if plan.curves and judge is not None:
+        response = dose_response(
             spec,
             plan.curves,
             severities=plan.severities,
             episodes=plan.dose_episodes,
             seed=seed_int,
+            judge=judge,
             mission=mission,
             workers=workers,
             scheduler=scheduler,
-            engine=engine,
             progress=progress,
         )
     return PairedSensitivity(
@@ -259,7 +459,7 @@ def paired_sensitivity(
         robot_steps=steps,
         wall_s=round(wall, 3),
         workers=count,
-        engine=engine or default_engine(),
+        engine=default_engine(),
         conf_level=conf_level,
         notes=plan.notes,
     )

@@ -15,14 +15,14 @@ The method, its rules and its limits are in docs/sensitivity-surrogate.md.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any
 
 import numpy as np
 from scipy import linalg, special, stats
 
-from safetykit.sensitivity.surrogate_gp import gp_indices
-from safetykit.sensitivity.surrogate_gp import stream as _stream
+from safetykit.sensitivity.factors import child_seed
 
 ALPHA = 0.01
 """Significance level of the lack-of-fit test [-]."""
@@ -38,6 +38,13 @@ CONSTANT_SPREAD = 1e-12
 """An output whose range is at most this fraction of its largest magnitude is constant."""
 CONVERGENCE_ABS = 0.01
 """Index moves between N/2 and N below this never count as unconverged [-]."""
+GP_HYPER_POINTS = 256
+"""The GP's hyperparameters are fitted on at most this many design points (a Sobol prefix)."""
+GP_MAX_ITER = 50
+"""Iterations of the marginal-likelihood optimiser."""
+GP_MC_POINTS = 32768
+"""Budget of GP predictions for the pick-freeze estimator: N (d + 2) <= this, N a power of 2."""
+
 
 
 # ----------------------------------------------------------------------------- results
@@ -278,7 +285,7 @@ def _ci(replicates: np.ndarray, conf_level: float) -> np.ndarray:
 
 def _pce_bootstrap(alpha, A, y, w, resamples, seed) -> tuple[np.ndarray, np.ndarray]:
     """(R, d) first and total indices of refits on design points drawn with replacement."""
-    rng = np.random.default_rng(_stream(seed, 0))
+    rng = np.random.default_rng(child_seed(seed, 0))
     n, d = len(y), alpha.shape[1]
     first, total = np.full((resamples, d), np.nan), np.full((resamples, d), np.nan)
     for b in range(resamples):
@@ -288,6 +295,86 @@ def _pce_bootstrap(alpha, A, y, w, resamples, seed) -> tuple[np.ndarray, np.ndar
         if fit is not None:
             first[b], total[b], _ = _pce_sobol(alpha, fit[0], fit[1])
     return first, total
+
+
+# ----------------------------------------------------------------------------- Gaussian process
+def _lbfgs(objective, theta, bounds):
+    """sklearn's L-BFGS-B, capped at GP_MAX_ITER iterations (the optimum is flat there)."""
+    from scipy.optimize import minimize
+
+    found = minimize(
+        objective,
+        theta,
+        jac=True,
+        method="L-BFGS-B",
+        bounds=bounds,
+        options={"maxiter": GP_MAX_ITER},
+    )
+    return found.x, found.fun
+
+
+def _gp_kernel(X, y, v, seed: np.random.SeedSequence):
+    """Signal kernel and extra white noise by maximum likelihood on a design prefix."""
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+    d, m = X.shape[1], min(len(y), GP_HYPER_POINTS)
+    kernel = ConstantKernel(1.0, (1e-3, 1e3)) * Matern(
+        np.full(d, 0.5), (1e-2, 1e3), nu=2.5
+    ) + WhiteKernel(1e-3, (1e-10, 1e1))
+    gp = GaussianProcessRegressor(
+        kernel,
+        alpha=v[:m] + 1e-10,
+        optimizer=_lbfgs,
+        random_state=int(seed.generate_state(1)[0] % 2**31),
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)  # a length scale at its bound
+        gp.fit(X[:m], y[:m])
+    return gp.kernel_.k1, float(gp.kernel_.k2.noise_level)
+
+
+def _gp_weights(K, y, noise, counts) -> np.ndarray:
+    """(n,) posterior-mean weights of the points with ``counts`` > 0 (a repeat: noise / m)."""
+    keep = np.flatnonzero(counts)
+    system = K[np.ix_(keep, keep)] + np.diag(noise[keep] / counts[keep] + 1e-10)
+    beta = np.zeros(len(y))
+    beta[keep] = linalg.cho_solve(linalg.cho_factor(system, lower=True), y[keep])
+    return beta
+
+
+def gp_indices(X, y, v, resamples, seed):
+    """GP indices and bootstrap CIs (hyperparameters fixed): first, total, CIs, variance, r2."""
+    from SALib.analyze.sobol import first_order, total_order
+
+    n, d = X.shape
+    mean, scale = float(y.mean()), float(y.std())
+    ys, vs = (y - mean) / scale, v / scale**2
+    signal, white = _gp_kernel(X, ys, vs, child_seed(seed, 1))
+    K, noise = signal(X), vs + white
+    rng = np.random.default_rng(child_seed(seed, 0))
+    counts = [np.ones(n)] + [
+        np.bincount(rng.integers(n, size=n), minlength=n).astype(float) for _ in range(resamples)
+    ]
+    beta = np.column_stack([_gp_weights(K, ys, noise, c) for c in counts])  # (n, 1 + R)
+    base = 2 ** int(np.clip(np.log2(GP_MC_POINTS / (d + 2)), 8, 12))
+    AB = stats.qmc.Sobol(2 * d, seed=np.random.default_rng(child_seed(seed, 2))).random(base)
+    A, B = AB[:, :d], AB[:, d:]
+    mixed = np.vstack([A, B] + [np.where(np.arange(d) == i, B, A) for i in range(d)])
+    F = np.vstack(
+        [signal(chunk, X) @ beta for chunk in np.array_split(mixed, len(mixed) // 4096 + 1)]
+    )
+    F = F.reshape(d + 2, base, -1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # a constant resample gives zeros
+        first = np.array([first_order(F[0], F[2 + i], F[1]) for i in range(d)])  # (d, 1 + R)
+        total = np.array([total_order(F[0], F[2 + i], F[1]) for i in range(d)])
+    first, total = np.clip(first, 0, 1), np.clip(total, 0, 1)
+    fitted = K @ beta[:, 0]
+    r2 = 1 - float(np.sum((ys - fitted) ** 2) / np.sum(ys**2))
+    variance = float(np.var(F[:2, :, 0])) * scale**2
+    return first[:, 0], total[:, 0], first[:, 1:].T, total[:, 1:].T, variance, r2
 
 
 def fit_indices(
@@ -397,7 +484,7 @@ def halving_check(
     half_n = len(y) // 2
     v = noise_var if np.ndim(noise_var) == 0 else np.asarray(noise_var)[:half_n]
     try:
-        half = fit_indices(X[:half_n], y[:half_n], v, names, seed=_stream(seed, 1), **kw)
+        half = fit_indices(X[:half_n], y[:half_n], v, names, seed=child_seed(seed, 1), **kw)
     except ValueError as err:
         nan = np.full(len(full.names), np.nan)
         return Convergence(False, math.nan, math.inf, nan, None, f"half design: {err}")

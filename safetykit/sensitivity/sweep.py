@@ -26,6 +26,7 @@ import numpy as np
 from safetykit import model
 from safetykit.model import fusion
 from safetykit.results import SweepMission, SweepResult
+from safetykit.sim import simulate
 from safetykit.spec import RobotSpec
 
 log = logging.getLogger(__name__)
@@ -132,8 +133,6 @@ def _simulated(
 
     Episode block ``j`` (``episodes`` rows) runs with sigmas ``scales[j] * profile``.
     """
-    from safetykit.sim import simulate
-
     first = spec.model_copy(update={"missions": spec.missions[:1]})
     sigmas = np.repeat(scales[:, None] * profile[None, :], episodes, axis=0)
     total = sigmas.shape[0]
