@@ -178,15 +178,26 @@ def _mission(episodes: int, successes: int | None = None, collisions=None, times
     collisions = np.zeros(episodes, int) if collisions is None else np.asarray(collisions)
     times = np.full(episodes, LENGTH / CRUISE) if times is None else np.asarray(times, float)
     return MissionSimulation(
-        length_m=LENGTH, episodes=episodes, successes=successes, timeouts=0,
-        time_mean_s=float(times.mean()), time_ci95=None, collisions_mean=float(collisions.mean()),
-        collisions_ci95=(0.0, 0.0), collisions_total=int(collisions.sum()),
+        length_m=LENGTH,
+        episodes=episodes,
+        successes=successes,
+        timeouts=0,
+        time_mean_s=float(times.mean()),
+        time_ci95=None,
+        collisions_mean=float(collisions.mean()),
+        collisions_ci95=(0.0, 0.0),
+        collisions_total=int(collisions.sum()),
         collisions_per_km=float(collisions.sum() / (episodes * LENGTH / 1000)),
-        distance_total_m=episodes * LENGTH, success_rate=successes / episodes, contacts_total=0,
-        min_clearance_m=0.01, timeout_s=5 * LENGTH / CRUISE, times_s=times,
-        collisions=collisions, success=np.arange(episodes) < successes,
+        distance_total_m=episodes * LENGTH,
+        success_rate=successes / episodes,
+        contacts_total=0,
+        min_clearance_m=0.01,
+        timeout_s=5 * LENGTH / CRUISE,
+        times_s=times,
+        collisions=collisions,
+        success=np.arange(episodes) < successes,
         travelled_m=np.full(episodes, LENGTH),
-    )  # fmt: skip
+    )
 
 
 def _judge(criterion: str, mission: MissionSimulation):

@@ -59,8 +59,10 @@ def test_a_time_limit_below_perfect_sensing_is_the_environment_or_controller(khe
     a = safetykit.assess(spec, episodes=24, sensitivity=False)
     rows = a.diagnosis.criteria
     assert {(r.source, r.status) for r in rows} == {("model", "fail"), ("simulation", "fail")}
-    assert all(r.cause == "environment_or_controller" and r.fails_with_perfect_sensing
-               and r.sensors == () for r in rows)  # fmt: skip
+    assert all(
+        r.cause == "environment_or_controller" and r.fails_with_perfect_sensing and r.sensors == ()
+        for r in rows
+    )
     assert "perfect sensing" in a.run.stage_s
     d = a.to_dict()["diagnosis"]
     assert [r["cause"] for r in d["criteria"]] == ["environment_or_controller"] * 2
@@ -78,9 +80,15 @@ def test_a_long_bias_on_the_front_sensors_fails_only_through_sensing(khepera):
     # With perfect sensing the same worlds give no collision (the bound passes the limit).
     front = {f"sensors[{i}].error.bias": 0.3 for i in (3, 4)}
     spec = perfect_sensing(khepera).with_values(
-        front | {"missions": [{"length": 3.0}],
-                 "acceptance": [{"metric": "collisions_per_km", "max": 20.0},
-                                {"metric": "p_miss", "max": 0.01}]})  # fmt: skip
+        front
+        | {
+            "missions": [{"length": 3.0}],
+            "acceptance": [
+                {"metric": "collisions_per_km", "max": 20.0},
+                {"metric": "p_miss", "max": 0.01},
+            ],
+        }
+    )
     a = safetykit.assess(spec, episodes=80, sensitivity=False)
     by = {(r.metric, r.source): r for r in a.diagnosis.criteria}
     sim = by["collisions_per_km", "simulation"]

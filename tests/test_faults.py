@@ -41,8 +41,9 @@ def khepera():
 
 
 def _run(spec, params, n, seed=41):
-    return simulate(spec, seed=seed, episodes=n, missions=(0,), keep_trajectories=0,
-                    params=params).missions[0]  # fmt: skip
+    return simulate(
+        spec, seed=seed, episodes=n, missions=(0,), keep_trajectories=0, params=params
+    ).missions[0]
 
 
 def _diff(base, faulty, attr):
@@ -64,8 +65,9 @@ def _effect(khepera, nominal, faults, n=400):
 def test_a_bias_reading_b_y_long_on_every_sensor_raises_collisions(khepera, nominal):
     """Every reading 0.06 m (b_Y) too long: obstacles enter the red zone before the robot
     sees them in the yellow band. Measured: about +0.46 entries per 3 m mission."""
-    base, faulty = _effect(khepera, nominal, [(i, BiasFault(mode="bias", value=B_Y))
-                                             for i in range(9)])  # fmt: skip
+    base, faulty = _effect(
+        khepera, nominal, [(i, BiasFault(mode="bias", value=B_Y)) for i in range(9)]
+    )
     mean, se = _diff(base, faulty, "collisions")
     assert mean > 4 * se and mean > 0.1, (mean, se)
 
@@ -73,8 +75,7 @@ def test_a_bias_reading_b_y_long_on_every_sensor_raises_collisions(khepera, nomi
 def test_the_same_bias_on_the_rear_sensors_alone_does_not(khepera, nominal):
     """The rear sensors (ds0, ds7, ds8) face away from the direction of travel: reading long
     there hides nothing the robot drives into. Measured: no extra entries."""
-    base, faulty = _effect(khepera, nominal, [(i, BiasFault(mode="bias", value=B_Y))
-                                             for i in REAR])  # fmt: skip
+    base, faulty = _effect(khepera, nominal, [(i, BiasFault(mode="bias", value=B_Y)) for i in REAR])
     mean, se = _diff(base, faulty, "collisions")
     assert mean <= 4 * se + 0.02, (mean, se)
 

@@ -145,9 +145,13 @@ def test_an_unconverged_simulator_makes_every_ranking_provisional(converged):
 
 
 def test_model_basis_convergence_is_the_model_sobol_check():
-    model = sobol({"expected_collisions": {s: (0.3, 0.01) for s in SENSORS},
-                   "expected_time": {s: (0.3, 0.01) for s in SENSORS}},
-                  converged=False)  # fmt: skip
+    model = sobol(
+        {
+            "expected_collisions": {s: (0.3, 0.01) for s in SENSORS},
+            "expected_time": {s: (0.3, 0.01) for s in SENSORS},
+        },
+        converged=False,
+    )
     found = build_rankings(SENSORS, model)
     assert not found.converged and all(e.provisional for e in found.safety.entries)
 
@@ -161,8 +165,9 @@ def test_without_the_simulator_the_rankings_are_the_models():
     entries = by_sensor(safety)
     # ST 0.6 +/- 0.02: the score is the ST, the interval ST -/+ its bootstrap half-width.
     assert entries["front"].score == 0.6 and entries["front"].ci95 == pytest.approx((0.58, 0.62))
-    assert all(e.basis == "model" and e.simulation is None and e.agree is None
-               for e in safety.entries)  # fmt: skip
+    assert all(
+        e.basis == "model" and e.simulation is None and e.agree is None for e in safety.entries
+    )
     assert safety.model_output == "expected_collisions" and "model's" in safety.note
     # The model has no availability output: nothing to rank without the simulator.
     assert found.availability.basis == "none" and found.availability.entries == ()
@@ -172,8 +177,12 @@ def test_without_the_simulator_the_rankings_are_the_models():
 def test_safety_falls_back_to_pr_miss_and_sums_a_sensors_factors():
     # E[CC] constant (not informative); Pr(miss) has the sigma factors and a weight factor of
     # sensor 1 (sensors[1].weight): left's share is 0.2 + 0.15 = 0.35, its CI sums the ends.
-    pm = {"front": (0.4, 0.02), "left": (0.2, 0.02), "right": (0.1, 0.01),
-          "sensors[1].weight": (0.15, 0.01)}  # fmt: skip
+    pm = {
+        "front": (0.4, 0.02),
+        "left": (0.2, 0.02),
+        "right": (0.1, 0.01),
+        "sensors[1].weight": (0.15, 0.01),
+    }
     model = sobol({"p_miss": pm, "expected_collisions": {}, "expected_time": pm})
     entries = by_sensor(build_rankings(SENSORS, model).safety)
     assert entries["left"].score == pytest.approx(0.35)
@@ -222,9 +231,15 @@ def test_json_has_the_contract_keys_for_every_group():
 def _results_file(tmp_path, name, ranking, schema=None):
     from safetykit.results import ASSESSMENT_SCHEMA
 
-    data = {"schema": schema or ASSESSMENT_SCHEMA, "spec": {"name": "R", "path": "r.yaml",
-            "sha256": "a" * 64}, "run": {"seed": 0}, "simulation": None, "criteria": [],
-            "verdict": "none", "ranking": ranking}  # fmt: skip
+    data = {
+        "schema": schema or ASSESSMENT_SCHEMA,
+        "spec": {"name": "R", "path": "r.yaml", "sha256": "a" * 64},
+        "run": {"seed": 0},
+        "simulation": None,
+        "criteria": [],
+        "verdict": "none",
+        "ranking": ranking,
+    }
     path = tmp_path / name
     path.write_text(json.dumps(data))
     return path
@@ -250,8 +265,9 @@ def test_compare_refuses_a_version_1_file_with_one_error_line(tmp_path, capsys):
     from safetykit.cli import main
 
     good = _results_file(tmp_path, "a.json", build_rankings(SENSORS, model_evidence()).to_dict())
-    old = _results_file(tmp_path, "b.json", [{"sensor": "front", "rank": 1}],
-                        schema="safetykit.assessment/1")  # fmt: skip
+    old = _results_file(
+        tmp_path, "b.json", [{"sensor": "front", "rank": 1}], schema="safetykit.assessment/1"
+    )
     code = main(["compare", str(good), str(old), "--out", str(tmp_path / "o")])
     lines = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and lines[0].startswith("error: ")

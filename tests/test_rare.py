@@ -126,8 +126,9 @@ def test_same_seed_same_result_whatever_the_executor_hook():
     plain = subset_simulation(g, DIM, np.random.default_rng(7), n_per_level=500)
     again = subset_simulation(g, DIM, np.random.default_rng(7), n_per_level=500)
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        mapped = subset_simulation(g, DIM, np.random.default_rng(7), n_per_level=500,
-                                   map_fn=pool.map, batch_size=13)  # fmt: skip
+        mapped = subset_simulation(
+            g, DIM, np.random.default_rng(7), n_per_level=500, map_fn=pool.map, batch_size=13
+        )
     assert plain == again == mapped
     assert plain != subset_simulation(g, DIM, np.random.default_rng(8), n_per_level=500)
     crude = crude_monte_carlo(g, DIM, 5000, np.random.default_rng(7), batch_size=700)
@@ -167,16 +168,18 @@ def test_progress_is_called_once_per_level_in_order():
 def test_a_plateau_below_zero_changes_nothing():
     """Clearance clamped at 0 gives g = -r_R on every collision: same estimate, same levels."""
     g = linear(3.0)
-    clamped = subset_simulation(lambda u: np.maximum(g(u), -0.2), DIM, np.random.default_rng(3),
-                                n_per_level=500)  # fmt: skip
+    clamped = subset_simulation(
+        lambda u: np.maximum(g(u), -0.2), DIM, np.random.default_rng(3), n_per_level=500
+    )
     assert clamped == subset_simulation(g, DIM, np.random.default_rng(3), n_per_level=500)
 
 
 def test_a_plateau_above_zero_stops_without_a_bound():
     """g never below 0.5 on a plateau: the level stalls, the run says why, and no bound."""
     g = linear(3.0)
-    result = subset_simulation(lambda u: np.maximum(g(u), 0.5), DIM, np.random.default_rng(0),
-                               n_per_level=500)  # fmt: skip
+    result = subset_simulation(
+        lambda u: np.maximum(g(u), 0.5), DIM, np.random.default_rng(0), n_per_level=500
+    )
     assert not result.converged and result.probability == 0.0 and math.isinf(result.cov)
     assert "distinct" in result.reason or "did not decrease" in result.reason, result.reason
     assert result.ci95 == (0.0, 1.0)
@@ -198,8 +201,9 @@ class FirstPopulationOnly:
 
 def test_chains_that_cannot_move_are_reported_not_converged():
     """Every proposal leaves {g <= b}: the level's states are copies of its seeds."""
-    result = subset_simulation(FirstPopulationOnly(3.0), DIM, np.random.default_rng(0),
-                               n_per_level=500)  # fmt: skip
+    result = subset_simulation(
+        FirstPopulationOnly(3.0), DIM, np.random.default_rng(0), n_per_level=500
+    )
     assert not result.converged and result.reason == "no chain moved at level 1"
     assert result.levels[-1].moved == 0.0 and result.levels[-1].acceptance_rate == 0.0
     assert result.ci95 == (0.0, 1.0) and len(result.levels) == 2
@@ -215,13 +219,15 @@ def test_chains_that_barely_move_are_reported_not_converged():
     def rough(u: np.ndarray) -> np.ndarray:
         return np.mod(1e6 * u[:, 0], 1.0) - 1e-4
 
-    result = subset_simulation(rough, DIM, np.random.default_rng(0), n_per_level=500,
-                               min_distinct=0.25)  # fmt: skip
+    result = subset_simulation(
+        rough, DIM, np.random.default_rng(0), n_per_level=500, min_distinct=0.25
+    )
     assert not result.converged and "distinct" in result.reason, result.reason
     assert len(result.levels) <= 3 and result.levels[-1].distinct < 0.25
     assert result.ci95 == (0.0, 1.0)
-    collapsed = subset_simulation(rough, DIM, np.random.default_rng(0), n_per_level=500,
-                                  min_distinct=0.0)  # fmt: skip
+    collapsed = subset_simulation(
+        rough, DIM, np.random.default_rng(0), n_per_level=500, min_distinct=0.0
+    )
     assert not collapsed.converged and "level-0 draws" in collapsed.reason, collapsed.reason
     assert collapsed.ci95 == (0.0, 1.0) and len(collapsed.levels) <= 4
 
@@ -247,8 +253,11 @@ def test_blocks_move_in_turn_and_the_estimate_stays_right():
     level0_tails = {row[50:].tobytes() for row in calls[0]}
     assert all(row[50:].tobytes() in level0_tails for row in calls[1])  # block 1 untouched
     assert not any(row[:50].tobytes() in {r[:50].tobytes() for r in calls[0]} for row in calls[1])
-    assert all(row[:50].tobytes() in {r[:50].tobytes() for r in calls[1]} | {
-        r[:50].tobytes() for r in calls[0]} for row in calls[2])  # fmt: skip
+    assert all(
+        row[:50].tobytes()
+        in {r[:50].tobytes() for r in calls[1]} | {r[:50].tobytes() for r in calls[0]}
+        for row in calls[2]
+    )
     # Within four lognormal sds of the exact value (fails with probability ~1e-4).
     s = math.sqrt(math.log1p(result.cov**2))
     assert result.converged and abs(math.log(result.probability / norm.cdf(-3.0))) < 4 * s

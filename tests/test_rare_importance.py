@@ -53,8 +53,10 @@ def test_shifting_all_100_coordinates_is_mostly_refused():
 @pytest.fixture(scope="module")
 def driven_runs():
     """Twenty runs at p = 1e-5 with the failure driven by the 5 shifted coordinates (c = 1)."""
-    return [importance_sampling(split(4.265, 1.0), DIM, np.random.default_rng(s), shift=SHIFTED)
-            for s in SEEDS]  # fmt: skip
+    return [
+        importance_sampling(split(4.265, 1.0), DIM, np.random.default_rng(s), shift=SHIFTED)
+        for s in SEEDS
+    ]
 
 
 def test_shifted_failure_is_unbiased_cheap_and_its_cov_honest(driven_runs):
@@ -88,8 +90,10 @@ def test_failure_partly_outside_the_shift_is_flagged_as_heavy_tailed():
     """c = 0.8: the weights' tail is heavy and the mixture's levels wander; the checks refuse
     most runs (40 of 40 measured by benchmarks/rare_event.py --importance, 36 of 40 at rho
     0.1; fewer than 10 of 20 has probability below 0.4 % even at a rate of 30 / 40)."""
-    runs = [importance_sampling(split(4.265, 0.8), DIM, np.random.default_rng(s), shift=SHIFTED)
-            for s in SEEDS]  # fmt: skip
+    runs = [
+        importance_sampling(split(4.265, 0.8), DIM, np.random.default_rng(s), shift=SHIFTED)
+        for s in SEEDS
+    ]
     refused = [r for r in runs if not r.converged]
     assert len(refused) >= 10 and binom.cdf(9, 20, 30 / 40) < 0.005
     assert all(r.ci95 == (0.0, 1.0) and r.reason for r in refused)
@@ -115,11 +119,14 @@ def test_two_failure_regions_need_two_components():
     reaches failure; the mixture finds both."""
     p = 1.0 - (1.0 - norm.cdf(-4.5)) ** 2
     for rho in (0.1, 0.2):
-        one = importance_sampling(two_sided(4.5), DIM, np.random.default_rng(0), shift=SHIFTED,
-                                  components=1, rho=rho)  # fmt: skip
+        one = importance_sampling(
+            two_sided(4.5), DIM, np.random.default_rng(0), shift=SHIFTED, components=1, rho=rho
+        )
         assert (one.converged and one.ci95[1] < p) or not one.converged
-    runs = [importance_sampling(two_sided(4.5), DIM, np.random.default_rng(s), shift=SHIFTED)
-            for s in range(10)]  # fmt: skip
+    runs = [
+        importance_sampling(two_sided(4.5), DIM, np.random.default_rng(s), shift=SHIFTED)
+        for s in range(10)
+    ]
     assert all(r.converged for r in runs)
     # 95 % intervals: fewer than 8 of 10 covering has probability < 1.2 %.
     assert sum(r.ci95[0] <= p <= r.ci95[1] for r in runs) >= 8
@@ -129,8 +136,9 @@ def test_two_failure_regions_need_two_components():
 def test_mixture_fit_recovers_separated_means():
     rng = np.random.default_rng(3)
     centres = np.array([[4.0, 0.0, 0.0], [0.0, -4.0, 1.0]])
-    z = np.vstack([rng.standard_normal((300, 3)) + centres[0],
-                   rng.standard_normal((100, 3)) + centres[1]])  # fmt: skip
+    z = np.vstack(
+        [rng.standard_normal((300, 3)) + centres[0], rng.standard_normal((100, 3)) + centres[1]]
+    )
     means, shares = fit_mixture(z, np.ones(len(z)), 2, np.random.default_rng(0))
     assert shares.sum() == pytest.approx(1.0)
     # Each centre has a fitted mean within 0.5 (standard errors ~0.06 and 0.1), shares 3:1
@@ -158,17 +166,24 @@ def test_same_seed_same_result_whatever_the_executor():
     g = split(3.5, 0.9)
     a = importance_sampling(g, DIM, np.random.default_rng(7), shift=SHIFTED)
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        b = importance_sampling(g, DIM, np.random.default_rng(7), shift=SHIFTED,
-                                map_fn=pool.map, batch_size=128)  # fmt: skip
+        b = importance_sampling(
+            g, DIM, np.random.default_rng(7), shift=SHIFTED, map_fn=pool.map, batch_size=128
+        )
     assert a == b
     assert a.to_dict()["levels"][-1]["shift"] > 2.0
 
 
 @pytest.mark.parametrize(
     "options",
-    [{"rho": 0.0}, {"rho": 0.7}, {"defensive": 1.0}, {"max_levels": 0},
-     {"shift": np.array([DIM])}, {"shift": np.array([], dtype=int)}],
-)  # fmt: skip
+    [
+        {"rho": 0.0},
+        {"rho": 0.7},
+        {"defensive": 1.0},
+        {"max_levels": 0},
+        {"shift": np.array([DIM])},
+        {"shift": np.array([], dtype=int)},
+    ],
+)
 def test_options_outside_their_range_are_refused(options):
     with pytest.raises(OptionError):
         importance_sampling(linear(3.0), DIM, np.random.default_rng(0), **options)

@@ -266,28 +266,17 @@ def fake_simulate(spec, *, seed, episodes, workers=None, sigmas=None, progress=N
     for mission in spec.missions:
         times = mission.length_m / spec.body.cruise_speed + 0.3 * world + 400 * signal
         collisions = 2e3 * signal**2 * np.exp(0.1 * world)  # a rate, not a count: smooth
-        missions.append(SimpleNamespace(times_s=times, collisions=collisions,
-                                        time_mean_s=times.mean(),
-                                        collisions_mean=collisions.mean()))  # fmt: skip
+        missions.append(
+            SimpleNamespace(
+                times_s=times,
+                collisions=collisions,
+                time_mean_s=times.mean(),
+                collisions_mean=collisions.mean(),
+            )
+        )
     if progress:
         progress(episodes * len(spec.missions))
     return SimpleNamespace(missions=tuple(missions))
-
-
-def test_simulator_points_share_worlds_across_sobol_matrices(khepera, monkeypatch):
-    # Common random numbers: row r of A and of every AB_i sees the same episodes, so an
-    # output that only depends on the world has ST = 0 for every factor.
-    def world_only(spec, **kwargs):
-        kwargs["sigmas"] = np.zeros_like(kwargs["sigmas"])
-        return fake_simulate(spec, **kwargs)
-
-    monkeypatch.setattr(faults, "simulate", world_only)
-    factors = sk_factors.factors_for_spec(khepera, fusion.resolve(khepera), extra=False,
-                                           correlation=False)[0]  # fmt: skip
-    result = sensitivity.simulator_analysis(khepera, factors, method="sobol", samples=16,
-                                            episodes=2, seed=1)  # fmt: skip
-    st = sobol_st(result, "expected_time")
-    assert np.allclose(st, 0.0, atol=1e-12) and result.episodes_per_point == 2
 
 
 class FaithfulPaired:
@@ -315,9 +304,12 @@ def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, m
     paired = FaithfulPaired({s: out.indices[s].ST for s in SENSORS})
     advanced = []
     result = sensitivity.analyse(
-        khepera, seed=2, quick=True, progress=lambda stage, total: advanced.append,
+        khepera,
+        seed=2,
+        quick=True,
+        progress=lambda stage, total: advanced.append,
         paired=paired,
-    )  # fmt: skip
+    )
     safety = result.ranking.safety
     assert safety.basis == "simulation" and result.paired is paired
     assert {e.sensor for e in safety.entries[:2]} == {"ds3", "ds4"} and sum(advanced) > 0
@@ -350,8 +342,9 @@ def test_real_simulator_faults_are_paired_on_common_random_numbers(small):
     # docs/simulator.md: an episode depends only on (seed, mission, episode); a negligible fault
     # (1e-12 m against a 0.06 m band) changes no decision, so every paired difference is 0.
     spec = small.with_values({"sensitivity.sigma_bounds": [0.0, 1e-12]})
-    single, correlated = faults.fault_campaigns(spec, fusion.resolve(spec), "corrected",
-                                                 seed=5, episodes=6)  # fmt: skip
+    single, correlated = faults.fault_campaigns(
+        spec, fusion.resolve(spec), "corrected", seed=5, episodes=6
+    )
     for effect in (e for c in (single, correlated) for e in c.effects if e.source == "simulator"):
         assert effect.extra_time_s == 0 and effect.extra_time_ci95 == (0.0, 0.0)
         assert effect.extra_collisions == 0
@@ -382,11 +375,22 @@ def test_real_simulator_stage_runs_and_reports_its_noise(small):
 def test_equal_seeds_give_equal_results_whatever_the_workers(small):
     # docs/cli.md: same spec + same seed = the same JSON (timestamps aside).
     runs = [
-        json.dumps(to_jsonable(sensitivity.analyse(small, seed=np.random.SeedSequence(8),
-                                                   quick=True, workers=w, sim_samples=32,
-                                                   judge=judge_dose_level).to_dict(), "", []))
+        json.dumps(
+            to_jsonable(
+                sensitivity.analyse(
+                    small,
+                    seed=np.random.SeedSequence(8),
+                    quick=True,
+                    workers=w,
+                    sim_samples=32,
+                    judge=judge_dose_level,
+                ).to_dict(),
+                "",
+                [],
+            )
+        )
         for w in (1, None)
-    ]  # fmt: skip
+    ]
     assert runs[0] == runs[1]
 
 

@@ -38,24 +38,43 @@ TAU = 0.032
 # ----------------------------------------------------------------------------- constructed
 def _model(time=10.0, collisions=0.0, valid=True) -> ModelResult:
     mission = MissionModel(
-        length_m=2.0, expected_time_perfect_s=time, expected_time_s=time if valid else None,
-        expected_collisions=collisions if valid else None, p_obstacle_yellow=0.1, p_miss=0.0,
-        p_miss_raw=0.0, valid=valid, warnings=(), sensitivity={},
-    )  # fmt: skip
+        length_m=2.0,
+        expected_time_perfect_s=time,
+        expected_time_s=time if valid else None,
+        expected_collisions=collisions if valid else None,
+        p_obstacle_yellow=0.1,
+        p_miss=0.0,
+        p_miss_raw=0.0,
+        valid=valid,
+        warnings=(),
+        sensitivity={},
+    )
     return ModelResult("corrected", 0.0, 0.0, 1.0, 1.0, None, (mission,))
 
 
 def _simulation(*, episodes=1000, successes=1000, time_ci=(9.5, 10.5), collisions=0):
     mean = collisions / episodes
     mission = MissionSimulation(
-        length_m=2.0, episodes=episodes, successes=successes, timeouts=episodes - successes,
-        time_mean_s=sum(time_ci) / 2, time_ci95=time_ci, collisions_mean=mean,
-        collisions_ci95=(mean, mean), collisions_total=collisions,
-        collisions_per_km=1000 * mean / 2.0, distance_total_m=2.0 * episodes,
-        success_rate=successes / episodes, contacts_total=0, min_clearance_m=0.01,
-        timeout_s=50.0, times_s=np.zeros(episodes), collisions=np.zeros(episodes),
-        success=np.ones(episodes, bool), travelled_m=np.zeros(episodes),
-    )  # fmt: skip
+        length_m=2.0,
+        episodes=episodes,
+        successes=successes,
+        timeouts=episodes - successes,
+        time_mean_s=sum(time_ci) / 2,
+        time_ci95=time_ci,
+        collisions_mean=mean,
+        collisions_ci95=(mean, mean),
+        collisions_total=collisions,
+        collisions_per_km=1000 * mean / 2.0,
+        distance_total_m=2.0 * episodes,
+        success_rate=successes / episodes,
+        contacts_total=0,
+        min_clearance_m=0.01,
+        timeout_s=50.0,
+        times_s=np.zeros(episodes),
+        collisions=np.zeros(episodes),
+        success=np.ones(episodes, bool),
+        travelled_m=np.zeros(episodes),
+    )
     return SimulationResult(episodes, 0, 0.0, 0, 1, "numpy", "bootstrap", (mission,))
 
 
@@ -185,8 +204,14 @@ def test_claim_on_all_zero_comparisons_is_not_evaluable():
         cc = 0.01 * (p.x_value % 5)
         t = 20.0 + p.x_value
         ci = (0.0, cc + 0.01)
-        rows[p.key, "simulator"] = _row(p.key, "simulator", time_s=t, time_ci95=(t - 1, t + 1),
-                                        collisions=cc, collisions_ci95=ci)  # fmt: skip
+        rows[p.key, "simulator"] = _row(
+            p.key,
+            "simulator",
+            time_s=t,
+            time_ci95=(t - 1, t + 1),
+            collisions=cc,
+            collisions_ci95=ci,
+        )
         for source in ("corrected", "paper"):
             rows[p.key, source] = _row(p.key, source, time_s=t, collisions=cc / 2)
     verdict, numbers = paper_claims._claim_4(grid, rows, "corrected")
@@ -195,8 +220,9 @@ def test_claim_on_all_zero_comparisons_is_not_evaluable():
     assert not paper_claims.trivial(0.4, 0.3, (0.1, 0.6))  # the CI reaches a count of one
     # one point at stake (simulator 1.2 collisions, model 1.1): the claim is judged on it alone
     p = grid[0]
-    rows[p.key, "simulator"] = dataclasses.replace(rows[p.key, "simulator"], collisions=1.2,
-                                                   collisions_ci95=(0.9, 1.5))  # fmt: skip
+    rows[p.key, "simulator"] = dataclasses.replace(
+        rows[p.key, "simulator"], collisions=1.2, collisions_ci95=(0.9, 1.5)
+    )
     for source in ("corrected", "paper"):
         rows[p.key, source] = dataclasses.replace(rows[p.key, source], collisions=1.1)
     assert paper_claims._claim_4(grid, rows, "corrected")[0] == paper_claims.HOLDS
@@ -207,17 +233,24 @@ def test_extra_time_is_paired_over_arrived_episodes_and_timeouts_are_their_own_c
     timeout (50 s), 11 and an arrival at 30 s where the baseline timed out. Pairs that
     arrived in both: 2, 3, 1 s -> +2 s over 3 pairs; one added timeout; the restricted
     difference over all five (2 + 3 + 40 + 1 - 20) / 5 = 5.2 s mixes the timeout in."""
-    base = SimpleNamespace(times_s=np.array([10.0, 10, 10, 10, 50]), timeout_s=50.0,
-                           success=np.array([True, True, True, True, False]))  # fmt: skip
-    fault = SimpleNamespace(times_s=np.array([12.0, 13, 50, 11, 30]), timeout_s=50.0,
-                            success=np.array([True, True, False, True, True]))  # fmt: skip
+    base = SimpleNamespace(
+        times_s=np.array([10.0, 10, 10, 10, 50]),
+        timeout_s=50.0,
+        success=np.array([True, True, True, True, False]),
+    )
+    fault = SimpleNamespace(
+        times_s=np.array([12.0, 13, 50, 11, 30]),
+        timeout_s=50.0,
+        success=np.array([True, True, False, True, True]),
+    )
     extra, ci, pairs, added = reproduce.paired_extra(fault, base)
     assert extra == pytest.approx(2.0) and pairs == 3 and added == 1
     assert ci[0] < 2.0 < ci[1]
     restricted = reproduce.restricted_times(fault) - reproduce.restricted_times(base)
     assert restricted.mean() == pytest.approx(5.2)
-    none_arrived = SimpleNamespace(times_s=np.full(5, 50.0), timeout_s=50.0,
-                                   success=np.zeros(5, bool))  # fmt: skip
+    none_arrived = SimpleNamespace(
+        times_s=np.full(5, 50.0), timeout_s=50.0, success=np.zeros(5, bool)
+    )
     assert reproduce.paired_extra(none_arrived, base) == (None, None, 0, 4)
 
 
@@ -233,14 +266,21 @@ def _sims(grid, specs, constant_of):
     sims = {}
     for p in grid:
         inputs = dataclasses.replace(
-            calibration.model.model_inputs_for_spec(specs[p.key]), mu_O=p.density,
+            calibration.model.model_inputs_for_spec(specs[p.key]),
+            mu_O=p.density,
             mu_R=p.box_side_m * 0.5,
-        )  # fmt: skip
+        )
         p_miss = float(calibration.model.evaluate(inputs).p_miss)
         t, _, ok = calibration.calibrated_time(inputs, p_miss, constant_of(p))
         t = t if ok else 100.0
-        sims[p.key] = _row(p.key, "simulator", time_s=t, time_ci95=(0.998 * t, 1.002 * t),
-                           collisions=0.0, collisions_ci95=(0.0, 0.0))  # fmt: skip
+        sims[p.key] = _row(
+            p.key,
+            "simulator",
+            time_s=t,
+            time_ci95=(0.998 * t, 1.002 * t),
+            collisions=0.0,
+            collisions_ci95=(0.0, 0.0),
+        )
     return sims
 
 

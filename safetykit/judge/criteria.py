@@ -297,8 +297,14 @@ def _tighter_rare_row(criterion, crude: CriterionResult, rare) -> CriterionResul
         return replace(crude, note=crude.note + "; rare-event estimate not converged: unused")
     factor = rare.per_km_factor()
     low, high = lognormal_bounds(rare.p_collision_per_episode, rare.cov, criterion.confidence)
-    row = _row(criterion, "simulation", crude.mission, crude.length_m,
-               rare.collisions_per_km, (low * factor, high * factor))  # fmt: skip
+    row = _row(
+        criterion,
+        "simulation",
+        crude.mission,
+        crude.length_m,
+        rare.collisions_per_km,
+        (low * factor, high * factor),
+    )
     assert row.bound is not None
     tighter = crude.bound is None or (
         row.bound != crude.bound and meets(criterion.kind, crude.bound, row.bound)
@@ -306,8 +312,10 @@ def _tighter_rare_row(criterion, crude: CriterionResult, rare) -> CriterionResul
     if not tighter:
         return replace(crude, note=crude.note + f"; rare-event bound {row.bound:.3g} not tighter")
     method = rare.result.method.replace("_", " ")
-    note = (f"rare-event bound ({method}, {rare.result.evaluations} episodes, CoV "
-            f"{rare.cov:.2f}); crude bound {crude.bound:.3g}")  # fmt: skip
+    note = (
+        f"rare-event bound ({method}, {rare.result.evaluations} episodes, CoV "
+        f"{rare.cov:.2f}); crude bound {crude.bound:.3g}"
+    )
     return replace(row, note=note)
 
 

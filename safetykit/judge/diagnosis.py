@@ -122,6 +122,6 @@ def diagnose(
         rows.append(
             DiagnosedRow(
                 c.metric, c.source, c.mission, c.status, fails, cause, sensors, twin_status, note
-            )  # fmt: skip
+            )
         )
     return Diagnosis(perfect_sensing=tuple(perfect), criteria=tuple(rows), simulated=simulated)

@@ -57,11 +57,19 @@ def compare(
     """One :class:`ValidationRow`: does ``model`` lie in the widened ``ci95``?"""
     lo, hi = accepted_interval(ci95, simulation, tolerance, floor)
     return ValidationRow(
-        mission=mission, length_m=length_m, metric=metric, variant=variant,
-        model=float(model), simulation=float(simulation),
-        ci95=(float(ci95[0]), float(ci95[1])), tolerance=float(tolerance), floor=float(floor),
-        accepted=(lo, hi), agree=bool(lo <= model <= hi), note=note,
-    )  # fmt: skip
+        mission=mission,
+        length_m=length_m,
+        metric=metric,
+        variant=variant,
+        model=float(model),
+        simulation=float(simulation),
+        ci95=(float(ci95[0]), float(ci95[1])),
+        tolerance=float(tolerance),
+        floor=float(floor),
+        accepted=(lo, hi),
+        agree=bool(lo <= model <= hi),
+        note=note,
+    )
 
 
 def _mission_rows(index, m, s, variant, tolerance, duty_cycle) -> list[ValidationRow]:
@@ -75,21 +83,51 @@ def _mission_rows(index, m, s, variant, tolerance, duty_cycle) -> list[Validatio
                 f"{s.timeouts} of {s.episodes} episodes timed out: the simulated time is the "
                 "mean of those that arrived"
             )
-        rows.append(compare(*head, "time", variant, m.expected_time_s, s.time_mean_s,
-                            tuple(s.time_ci95), tolerance.time, floors["time"], note))  # fmt: skip
+        rows.append(
+            compare(
+                *head,
+                "time",
+                variant,
+                m.expected_time_s,
+                s.time_mean_s,
+                tuple(s.time_ci95),
+                tolerance.time,
+                floors["time"],
+                note,
+            )
+        )
     if m.expected_collisions is not None:
         lo, hi = s.collisions_ci95
         note = ""
         if s.collisions_total == 0:
             hi, note = max(hi, 3.0 / s.episodes), "no collision simulated: CI up to 3 / episodes"
-        rows.append(compare(*head, "collisions", variant, m.expected_collisions,
-                            s.collisions_mean, (lo, hi), tolerance.collisions,
-                            floors["collisions"], note))  # fmt: skip
+        rows.append(
+            compare(
+                *head,
+                "collisions",
+                variant,
+                m.expected_collisions,
+                s.collisions_mean,
+                (lo, hi),
+                tolerance.collisions,
+                floors["collisions"],
+                note,
+            )
+        )
     if m.expected_time_s is not None:
-        rows.append(compare(*head, "success", variant, 1.0, s.success_rate,
-                            wilson_interval(s.successes, s.episodes), tolerance.success,
-                            floors["success"],
-                            "the model assumes every mission arrives"))  # fmt: skip
+        rows.append(
+            compare(
+                *head,
+                "success",
+                variant,
+                1.0,
+                s.success_rate,
+                wilson_interval(s.successes, s.episodes),
+                tolerance.success,
+                floors["success"],
+                "the model assumes every mission arrives",
+            )
+        )
     return rows
 
 

@@ -152,23 +152,43 @@ def importance_sampling(
         stale = 0 if threshold < best else stale + 1
         best = min(best, threshold)
         if stale >= PATIENCE:
-            reason = (f"the cross-entropy thresholds stopped falling at {best:.4g} (levels "
-                      f"{level - PATIENCE + 1} to {level}): shifting these coordinates does not "
-                      "lead to failure")  # fmt: skip
+            reason = (
+                f"the cross-entropy thresholds stopped falling at {best:.4g} (levels "
+                f"{level - PATIENCE + 1} to {level}): shifting these coordinates does not "
+                "lead to failure"
+            )
             break
         if level == max_levels - 1:
             reason = f"max_levels={max_levels} reached above threshold 0 (last {threshold:.4g})"
             break
     if reason:  # no final stage: its draws could not make the run converge
         return _result(u, w, parts, values, records, reason, dim, rho)
-    return _final(g, dim, rng, idx, means, shares, records, n_final, defensive, min_failures,
-                  rho, progress, map_fn, batch_size)  # fmt: skip
+    return _final(
+        g,
+        dim,
+        rng,
+        idx,
+        means,
+        shares,
+        records,
+        n_final,
+        defensive,
+        min_failures,
+        rho,
+        progress,
+        map_fn,
+        batch_size,
+    )
 
 
 def _draw(
-    rng: np.random.Generator, n: int, dim: int, idx: np.ndarray, means: np.ndarray,
+    rng: np.random.Generator,
+    n: int,
+    dim: int,
+    idx: np.ndarray,
+    means: np.ndarray,
     shares: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``n`` points from the mixture ``sum_k shares_k N(means_k, I)`` on the coordinates
     ``idx`` (standard normal elsewhere), ``round(n shares_k)`` from component ``k``; their
     weights ``phi / h`` with ``h`` the mixture at the fractions actually drawn (the balance
@@ -222,9 +242,13 @@ def fit_mixture(
 
 
 def _level_record(
-    level: int, threshold: float, x: np.ndarray, parts: np.ndarray, means: np.ndarray,
+    level: int,
+    threshold: float,
+    x: np.ndarray,
+    parts: np.ndarray,
+    means: np.ndarray,
     records: list[LevelRecord],
-) -> LevelRecord:  # fmt: skip
+) -> LevelRecord:
     """A level's record: ``x = w 1[g <= threshold]``, its mean the estimate of ``P(g <=
     threshold)`` (unbiased at every level, the mixture being fixed before the draws)."""
     n = len(x)
@@ -259,11 +283,21 @@ def _stratified_cov(x: np.ndarray, parts: np.ndarray, p: float) -> float:
 
 
 def _final(
-    g: PerformanceFunction, dim: int, rng: np.random.Generator, idx: np.ndarray,
-    means: np.ndarray, shares: np.ndarray, records: list[LevelRecord], n: int, alpha: float,
-    min_failures: int, rho: float, progress: ProgressCallback | None,
-    map_fn: MapFunction | None, batch_size: int | None,
-) -> RareEventResult:  # fmt: skip
+    g: PerformanceFunction,
+    dim: int,
+    rng: np.random.Generator,
+    idx: np.ndarray,
+    means: np.ndarray,
+    shares: np.ndarray,
+    records: list[LevelRecord],
+    n: int,
+    alpha: float,
+    min_failures: int,
+    rho: float,
+    progress: ProgressCallback | None,
+    map_fn: MapFunction | None,
+    batch_size: int | None,
+) -> RareEventResult:
     """The final stage from the defensive mixture, its checks, and the result."""
     mix_means = np.vstack([np.zeros((1, len(idx))), means])
     mix_shares = np.concatenate([[alpha], (1.0 - alpha) * shares])
@@ -274,12 +308,16 @@ def _final(
     limit = min(1.0 - 1.0 / math.log10(n), MAX_TAIL)
     reason = ""
     if failed.sum() < min_failures:
-        reason = (f"the final stage has {int(failed.sum())} failures in {n} draws (minimum "
-                  f"{min_failures}): too few to estimate its variance")  # fmt: skip
+        reason = (
+            f"the final stage has {int(failed.sum())} failures in {n} draws (minimum "
+            f"{min_failures}): too few to estimate its variance"
+        )
     elif tail > limit:
-        reason = (f"the final stage's weights are heavy-tailed (Pareto shape {tail:.2f} > "
-                  f"{limit:.2f}): its CoV would understate the spread; failure depends on more "
-                  "than the shifted coordinates, or on a region the mixture missed")  # fmt: skip
+        reason = (
+            f"the final stage's weights are heavy-tailed (Pareto shape {tail:.2f} > "
+            f"{limit:.2f}): its CoV would understate the spread; failure depends on more "
+            "than the shifted coordinates, or on a region the mixture missed"
+        )
     x = w * failed
     records = [*records, _level_record(len(records), 0.0, x, parts, means, records)]
     if progress is not None:
@@ -288,9 +326,16 @@ def _final(
 
 
 def _result(
-    u: np.ndarray, w: np.ndarray, parts: np.ndarray, values: np.ndarray,
-    records: list[LevelRecord], reason: str, dim: int, rho: float, tail: float | None = None,
-) -> RareEventResult:  # fmt: skip
+    u: np.ndarray,
+    w: np.ndarray,
+    parts: np.ndarray,
+    values: np.ndarray,
+    records: list[LevelRecord],
+    reason: str,
+    dim: int,
+    rho: float,
+    tail: float | None = None,
+) -> RareEventResult:
     """The result from the last draws (the final stage, or the last level of a run whose
     levels stopped above 0: its estimate of ``P(g <= 0)`` is then a diagnostic, no bound)."""
     failed = values <= 0.0

@@ -278,35 +278,50 @@ def subset_simulation(
     parts = check_blocks(blocks, dim)
     chains, steps = level_shape(n_per_level, p0)
     u0 = rng.standard_normal((n_per_level, dim))
-    population = _Population(u0, evaluate(g, u0, map_fn, batch_size), n_per_level, None, None,
-                             (INITIAL_SCALE,) * len(parts), np.arange(n_per_level))  # fmt: skip
+    population = _Population(
+        u0,
+        evaluate(g, u0, map_fn, batch_size),
+        n_per_level,
+        None,
+        None,
+        (INITIAL_SCALE,) * len(parts),
+        np.arange(n_per_level),
+    )
     records: list[LevelRecord] = []
     previous = math.inf
     while True:
         level = len(records)
         threshold = quantile_threshold(population.g, chains)
-        reason = _stall(level, population, threshold, previous, max_levels, min_distinct,
-                        min_ancestors)  # fmt: skip
+        reason = _stall(
+            level, population, threshold, previous, max_levels, min_distinct, min_ancestors
+        )
         final = threshold <= 0.0 or bool(reason)
         # A converged run's last level is the failure event; a stopped one keeps its own
         # threshold, so its records do not show the failure event reached.
-        records.append(_record(level, 0.0 if final and not reason else threshold, population,
-                               records))  # fmt: skip
+        records.append(
+            _record(level, 0.0 if final and not reason else threshold, population, records)
+        )
         if progress is not None:
             progress(level, records[-1])
         log.debug("subset simulation level %d: %s", level, records[-1])
         if final:
             return _result(records, population, threshold, dim, p0, reason)
         seeds = _seeds(population, threshold, chains, rng)
-        population = conditional_sampling(g, seeds, threshold, steps, rng, parts, map_fn,
-                                          batch_size, thin)  # fmt: skip
+        population = conditional_sampling(
+            g, seeds, threshold, steps, rng, parts, map_fn, batch_size, thin
+        )
         previous = threshold
 
 
 def _stall(
-    level: int, population: _Population, threshold: float, previous: float, max_levels: int,
-    min_distinct: float, min_ancestors: int,
-) -> str:  # fmt: skip
+    level: int,
+    population: _Population,
+    threshold: float,
+    previous: float,
+    max_levels: int,
+    min_distinct: float,
+    min_ancestors: int,
+) -> str:
     """Why the run must stop before the failure event (or at it), or ``""``."""
     distinct = _distinct(population.u)
     below = population.g <= max(threshold, 0.0)
@@ -314,12 +329,16 @@ def _stall(
     if population.moved == 0.0:
         return f"no chain moved at level {level}"
     if level > 0 and distinct < min_distinct:
-        return (f"only {distinct:.0%} of level {level}'s states are distinct (minimum "
-                f"{min_distinct:.0%}): its chains are stuck")  # fmt: skip
+        return (
+            f"only {distinct:.0%} of level {level}'s states are distinct (minimum "
+            f"{min_distinct:.0%}): its chains are stuck"
+        )
     if level > 0 and below.any() and ancestors < min_ancestors:
-        return (f"the samples below level {level}'s threshold descend from {ancestors} "
-                f"level-0 draws (minimum {min_ancestors}): the chains could not spread from "
-                "their starts; an estimate would rest on that few independent draws")  # fmt: skip
+        return (
+            f"the samples below level {level}'s threshold descend from {ancestors} "
+            f"level-0 draws (minimum {min_ancestors}): the chains could not spread from "
+            "their starts; an estimate would rest on that few independent draws"
+        )
     if threshold <= 0.0:
         return ""
     if threshold >= previous:
@@ -343,8 +362,15 @@ def _seeds(
     below = np.flatnonzero(population.g <= threshold)
     if len(below) > chains:
         below = np.sort(rng.choice(below, size=chains, replace=False))
-    return _Population(population.u[below], population.g[below], len(below), None, None,
-                       population.scaling, population.ancestors[below])  # fmt: skip
+    return _Population(
+        population.u[below],
+        population.g[below],
+        len(below),
+        None,
+        None,
+        population.scaling,
+        population.ancestors[below],
+    )
 
 
 def _record(
@@ -376,9 +402,13 @@ def _record(
 
 
 def _result(
-    records: list[LevelRecord], population: _Population, threshold: float, dim: int, p0: float,
+    records: list[LevelRecord],
+    population: _Population,
+    threshold: float,
+    dim: int,
+    p0: float,
     reason: str,
-) -> RareEventResult:  # fmt: skip
+) -> RareEventResult:
     """Assemble the estimate; an unconverged run gets the empty statement ``(0, 1)``."""
     prior = records[-2].probability if len(records) > 1 else 1.0
     hits = population.g <= 0.0

@@ -21,9 +21,7 @@ from __future__ import annotations
 import logging
 import time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
-from functools import partial
+from collections.abc import Callable, Sequence
 from typing import TypedDict
 
 import numpy as np
@@ -48,7 +46,6 @@ from safetykit.sensitivity.factors import (
     child_seed,
     factors_for_spec,
     model_evaluator,
-    simulator_outputs,
 )
 from safetykit.sensitivity.paired import paired_sensitivity, plan_paired
 from safetykit.spec import RobotSpec
@@ -77,11 +74,6 @@ def salib_seed(seed: np.random.SeedSequence) -> int:
 # ----------------------------------------------------------------------------- SALib wrappers
 def _problem(names: Sequence[str], bounds: Sequence[tuple[float, float]]) -> dict:
     return {"num_vars": len(names), "names": list(names), "bounds": [list(b) for b in bounds]}
-
-
-def _evaluate(evaluate: Evaluator, X: np.ndarray) -> tuple[Mapping[str, np.ndarray], Mapping]:
-    found = evaluate(X)
-    return found if isinstance(found, tuple) else (found, {})
 
 
 def _not_informative(y: np.ndarray) -> str:
@@ -154,13 +146,11 @@ def sobol_output(
     seed: int,
     conf_level: float = CONF_LEVEL,
     resamples: int = NUM_RESAMPLES,
-    noise: np.ndarray | None = None,
 ) -> OutputIndices:
     """Sobol S1 and ST with bootstrap CIs and the convergence check, for one output.
 
-    ``y`` is ``(samples (factors + 2),)`` in SALib's order; ``noise`` the factors' ST noise
-    floors, if known. An output that is not finite or has zero variance is returned as not
-    informative (``None`` indices), never as NaN.
+    ``y`` is ``(samples (factors + 2),)`` in SALib's order. An output that is not finite or
+    has zero variance is returned as not informative (``None`` indices), never as NaN.
     """
     y = np.asarray(y, dtype=float)
     if reason := _not_informative(y):
@@ -175,13 +165,11 @@ def sobol_output(
             float(full["S1_conf"][j]),
             float(full["ST"][j]),
             float(full["ST_conf"][j]),
-            noise=None if noise is None else float(noise[j]),
         )
         for j, factor in enumerate(problem["names"])
     }
     note = "may not have converged: " + "; ".join(problems) if problems else ""
-    floor = None if noise is None else float(np.max(noise))
-    return OutputIndices(name, True, float(np.var(y)), indices, not problems, note, floor)
+    return OutputIndices(name, True, float(np.var(y)), indices, not problems, note)
 
 
 def sobol_analysis(
@@ -216,11 +204,9 @@ def sobol_analysis(
     X = sobol.sample(
         problem, check_samples(samples), calc_second_order=False, scramble=True, seed=value
     )
-    outputs, noise = _evaluate(evaluate, X)
+    outputs = evaluate(X)
     found = {
-        name: sobol_output(
-            problem, name, y, samples, value, conf_level, num_resamples, noise.get(name)
-        )
+        name: sobol_output(problem, name, y, samples, value, conf_level, num_resamples)
         for name, y in outputs.items()
     }
     shape = tuple(names), tuple((float(low), float(high)) for low, high in bounds)
@@ -244,7 +230,7 @@ def morris_analysis(
 
     problem, value = _problem(names, bounds), salib_seed(child_seed(seed, 0))
     X = morris.sample(problem, trajectories, num_levels=levels, seed=value)
-    outputs, _ = _evaluate(evaluate, X)
+    outputs = evaluate(X)
     found, informative = {}, {}
     options = {"num_resamples": NUM_RESAMPLES, "conf_level": CONF_LEVEL}
     for name, y in outputs.items():
@@ -259,34 +245,6 @@ def morris_analysis(
             }
     shape = tuple(names), tuple(map(tuple, bounds))
     return MorrisResult(target, trajectories, levels, *shape, found, informative, value)
-
-
-# ----------------------------------------------------------------------------- simulator
-def simulator_analysis(
-    spec, factors, *, method: str, samples: int, episodes: int, seed, workers=None, advance=None
-) -> SobolResult | MorrisResult:
-    """Sobol (``samples`` = N) or Morris (``samples`` trajectories) on the simulator.
-
-    Sensor sigmas only: one ``simulate`` call takes per-episode sigmas, while another
-    obstacle count or correlation would need one call per point. Each point is the mean of
-    ``episodes`` episodes, so the indices carry episode noise (``noise`` per factor).
-    """
-    names, bounds = [f.name for f in factors], [f.bounds for f in factors]
-    stride = len(names) + (2 if method == "sobol" else 1)
-    sim_seed = int(child_seed(seed, 1).generate_state(1)[0])
-    evaluate = partial(
-        simulator_outputs,
-        spec,
-        stride=stride,
-        seed=sim_seed,
-        episodes=episodes,
-        workers=workers,
-        advance=advance,
-    )
-    analysis = sobol_analysis if method == "sobol" else morris_analysis
-    found = analysis(names, bounds, evaluate, samples, seed, target="simulator")
-    return replace(found, episodes_per_point=episodes)
-
 
 
 # ----------------------------------------------------------------------------- pipeline
@@ -327,10 +285,12 @@ def _sensor_reference(spec, factors, budget, method, variant, fused, seed):
     like = model_evaluator(spec, sigma_factors, variant=variant, fused=fused)
     bounds = [f.bounds for f in sigma_factors]
     if method == "sobol":
-        return sobol_analysis(spec.sensor_names, bounds, like, budget.samples,
-                              child_seed(seed, 2), target="model")  # fmt: skip
-    return morris_analysis(spec.sensor_names, bounds, like, budget.trajectories,
-                           child_seed(seed, 2), target="model")  # fmt: skip
+        return sobol_analysis(
+            spec.sensor_names, bounds, like, budget.samples, child_seed(seed, 2), target="model"
+        )
+    return morris_analysis(
+        spec.sensor_names, bounds, like, budget.trajectories, child_seed(seed, 2), target="model"
+    )
 
 
 def _paired_episodes(spec, quick: bool, points: int | None) -> int:
@@ -407,12 +367,30 @@ def analyse(
     names, bounds = [f.name for f in factors], [f.bounds for f in factors]
     evaluate = model_evaluator(spec, factors, variant=variant, fused=fused)
     local = _timed(stage_s, "local", ranking.local_tables, spec, fused, variant)
-    screening = _timed(stage_s, "morris", morris_analysis, names, bounds, evaluate,
-                       budget.trajectories, child_seed(seed, 0), target="model")  # fmt: skip
+    screening = _timed(
+        stage_s,
+        "morris",
+        morris_analysis,
+        names,
+        bounds,
+        evaluate,
+        budget.trajectories,
+        child_seed(seed, 0),
+        target="model",
+    )
     primary = screening
     if method == "sobol":
-        primary = _timed(stage_s, "sobol", sobol_analysis, names, bounds, evaluate,
-                         budget.samples, child_seed(seed, 1), target="model")  # fmt: skip
+        primary = _timed(
+            stage_s,
+            "sobol",
+            sobol_analysis,
+            names,
+            bounds,
+            evaluate,
+            budget.samples,
+            child_seed(seed, 1),
+            target="model",
+        )
     reference = simulated = None
     run: _SimRun = {"workers": workers, "advance": None, "scheduler": scheduler}
     if with_simulation:
@@ -420,32 +398,73 @@ def analyse(
             total = budget.fault_episodes * faults.fault_runs(spec, fused)
             total += 0 if paired is not None else _paired_episodes(spec, quick, sim_samples)
             run["advance"] = progress("sensitivity", total)
-        reference = _timed(stage_s, "sobol_sensors", _sensor_reference, spec, factors, budget,
-                           method, variant, fused, seed)  # fmt: skip
+        reference = _timed(
+            stage_s,
+            "sobol_sensors",
+            _sensor_reference,
+            spec,
+            factors,
+            budget,
+            method,
+            variant,
+            fused,
+            seed,
+        )
         if paired is None:
-            paired = _timed(stage_s, "simulator", _paired_stage, spec, quick, sim_samples, seed,
-                            judge, run)  # fmt: skip
+            paired = _timed(
+                stage_s, "simulator", _paired_stage, spec, quick, sim_samples, seed, judge, run
+            )
     fault_seed = int(child_seed(seed, 4).generate_state(1)[0]) if with_simulation else None
-    single, correlated = _timed(stage_s, "faults", faults.fault_campaigns, spec, fused, variant,
-                                seed=fault_seed, episodes=budget.fault_episodes, **run)  # fmt: skip
+    single, correlated = _timed(
+        stage_s,
+        "faults",
+        faults.fault_campaigns,
+        spec,
+        fused,
+        variant,
+        seed=fault_seed,
+        episodes=budget.fault_episodes,
+        **run,
+    )
     # The declared fault modes, with every add-on and each one off (docs/sensors.md).
-    modes = _timed(stage_s, "fault_modes", faults.fault_mode_study, spec, seed=fault_seed,
-                   episodes=budget.fault_episodes, **run)  # fmt: skip
+    modes = _timed(
+        stage_s,
+        "fault_modes",
+        faults.fault_mode_study,
+        spec,
+        seed=fault_seed,
+        episodes=budget.fault_episodes,
+        **run,
+    )
     agreements: tuple[Agreement, ...] = ()
     if with_simulation:
         agreements = ranking.agreement(single, spec.sensor_names)
     # Beside the simulator the model side is the like-for-like reference (sensors only).
     model_side = primary if reference is None else reference
     rankings = _rank(spec, model_side, paired if with_simulation else None)
-    found = tuple(dict.fromkeys([*notes, *_warnings(primary, screening, reference, simulated),
-                                 *rankings.notes]))  # fmt: skip
+    found = tuple(
+        dict.fromkeys(
+            [*notes, *_warnings(primary, screening, reference, simulated), *rankings.notes]
+        )
+    )
     for message in found:
         log.warning("%s", message)
     return SensitivityResult(
-        method=method, target="simulator" if with_simulation else "model",
-        samples=budget.samples, mission=0, local=local, screening=screening,
-        global_model=primary, model_like_sim=reference, simulation=simulated,
-        single_fault=single, correlated_fault=correlated, agreement=agreements,
-        ranking=rankings, stage_s=stage_s, warnings=found,
-        fault_modes=modes, paired=paired if with_simulation else None,
-    )  # fmt: skip
+        method=method,
+        target="simulator" if with_simulation else "model",
+        samples=budget.samples,
+        mission=0,
+        local=local,
+        screening=screening,
+        global_model=primary,
+        model_like_sim=reference,
+        simulation=simulated,
+        single_fault=single,
+        correlated_fault=correlated,
+        agreement=agreements,
+        ranking=rankings,
+        stage_s=stage_s,
+        warnings=found,
+        fault_modes=modes,
+        paired=paired if with_simulation else None,
+    )

@@ -192,8 +192,15 @@ def run_variants(
     (:func:`safetykit.sim.campaign.run_variant_chunks`; ``scheduler``: a Dask cluster).
     Returns the per-variant episodes and the worker count used.
     """
-    chunks, count = run_variant_chunks(variants, seed=seed, episodes=episodes, mission=mission,
-                                       workers=workers, scheduler=scheduler, progress=progress)
+    chunks, count = run_variant_chunks(
+        variants,
+        seed=seed,
+        episodes=episodes,
+        mission=mission,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+    )
     return [Episodes.of(p, c) for p, c in zip(variants, chunks, strict=True)], count
 
 

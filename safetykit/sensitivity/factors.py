@@ -3,10 +3,9 @@
 The factors are every sensor's sigma on ``sensitivity.sigma_bounds``, the spec's
 ``extra_factors`` (dotted spec paths) and, when the correlation is not independent,
 ``correlation_lambda`` on [0, 1], which scales the off-diagonal correlation:
-``rho_lambda = (1 - lambda) I + lambda rho``. :func:`model_evaluator` and
-:func:`simulator_outputs` turn the model and the simulator into :data:`Evaluator` functions
-for :mod:`safetykit.sensitivity.analysis` (SALib is imported by its analysis_indices only);
-:class:`Budget` holds the design sizes of its stage.
+``rho_lambda = (1 - lambda) I + lambda rho``. :func:`model_evaluator` turns the model into
+an :data:`Evaluator` for :mod:`safetykit.sensitivity.analysis`; :class:`Budget` holds the
+design sizes of its stage, :func:`child_seed` the seed streams of every design.
 """
 
 from __future__ import annotations
@@ -21,19 +20,16 @@ import numpy as np
 from safetykit import model
 from safetykit.errors import OptionError, SpecError
 from safetykit.model import fusion, persistence
-from safetykit.sensitivity import faults
 from safetykit.spec import RobotSpec
 
 QUICK_SAMPLES = 256
 MORRIS_TRAJECTORIES, QUICK_MORRIS_TRAJECTORIES = 64, 16
 SIM_SAMPLES, QUICK_SIM_SAMPLES = 64, 16
-SIM_EPISODES_PER_POINT, QUICK_SIM_EPISODES_PER_POINT = 8, 2
 FAULT_EPISODES, QUICK_FAULT_EPISODES = 200, 40
 LAMBDA = "correlation_lambda"
 
-#: ``(points, factors)`` design -> ``{output: (points,)}``, NaN at unusable points; it may
-#: also return ``(outputs, {output: (factors,) ST noise floors})`` (the simulator).
-Evaluator = Callable[[np.ndarray], Mapping[str, np.ndarray] | tuple]
+#: ``(points, factors)`` design -> ``{output: (points,)}``, NaN at unusable points.
+Evaluator = Callable[[np.ndarray], Mapping[str, np.ndarray]]
 
 
 # ----------------------------------------------------------------------------- factors
@@ -49,15 +45,20 @@ class Factor:
 
 
 #: Spec fields the vectorised model recomputes exactly, and the model quantity each sets.
-# fmt: off
 MODEL_FIELDS = {
-    "body.cruise_speed": "v", "duty_cycle": "tau", "zones.red": "r_R", "zones.yellow": "r_Y",
-    "environment.arena.width": "width", "environment.arena.height": "height",
-    "environment.obstacles.count": "count", "environment.obstacles.density": "density",
-    "environment.obstacles.side": "size", "environment.obstacles.diameter": "size",
-    "environment.obstacles.mean_radius": "mu_R", "environment.obstacles.clustering_k": "k",
+    "body.cruise_speed": "v",
+    "duty_cycle": "tau",
+    "zones.red": "r_R",
+    "zones.yellow": "r_Y",
+    "environment.arena.width": "width",
+    "environment.arena.height": "height",
+    "environment.obstacles.count": "count",
+    "environment.obstacles.density": "density",
+    "environment.obstacles.side": "size",
+    "environment.obstacles.diameter": "size",
+    "environment.obstacles.mean_radius": "mu_R",
+    "environment.obstacles.clustering_k": "k",
 }
-# fmt: on
 _SENSOR_FIELD = re.compile(r"sensors\[(\d+)\]\.(weight|error\.bias|error\.sigma)$")
 _MISSION_LENGTH = re.compile(r"missions\[(\d+)\]\.length$")
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
@@ -240,55 +241,6 @@ def model_evaluator(spec, factors, *, variant, fused, mission: int = 0) -> Evalu
     return evaluate
 
 
-# ----------------------------------------------------------------------------- simulator
-def simulator_outputs(
-    spec, X, *, stride: int, seed: int, episodes: int, workers=None, advance=None
-) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray | None]]:
-    """Per-point mean time [s] and collisions [-] of the spec's first mission, simulated.
-
-    ``X`` is ``(points, sensors)`` sigmas [m]. The rows ``j::stride`` go into one ``simulate``
-    call, ``episodes`` episodes per row, all calls with the same seed: row ``r`` of every
-    group drives the same worlds and streams, which are common random numbers for the points
-    the Sobol (stride = factors + 2) and Morris (stride = factors + 1) estimators difference.
-    Times include timeouts at the timeout (censored: a lower bound of the time). Also returns
-    each output's ST noise floors (:func:`paired_noise`) for a Sobol design.
-    """
-    sim_spec = faults.mission_subset(spec, [0])
-    times, collisions = np.empty((2, X.shape[0], episodes))
-    for j in range(stride):
-        rows = np.arange(j, X.shape[0], stride)
-        sigmas = np.repeat(X[rows], episodes, axis=0)
-        result = faults.run_simulator(sim_spec, seed=seed, episodes=sigmas.shape[0],
-                                       sigmas=sigmas, workers=workers, advance=advance)  # fmt: skip
-        first = result.missions[0]
-        times[rows] = np.asarray(first.times_s, dtype=float).reshape(rows.size, episodes)
-        collisions[rows] = np.asarray(first.collisions, dtype=float).reshape(rows.size, episodes)
-    sobol = stride == X.shape[1] + 2
-    outputs, noise = {}, {}
-    for name, per_episode in (("expected_time", times), ("expected_collisions", collisions)):
-        outputs[name] = per_episode.mean(axis=1)
-        noise[name] = paired_noise(per_episode, X.shape[1]) if sobol else None
-    return outputs, noise
-
-
-def paired_noise(per_episode: np.ndarray, factors: int) -> np.ndarray | None:
-    """What episode noise adds to each factor's Sobol ST [-], ``(factors,)``.
-
-    ``per_episode`` is ``(points, episodes)`` in Saltelli order (stride factors + 2). Row r
-    of A and of AB_i share their worlds, so the episode differences ``d = y_A - y_ABi`` vary
-    about the true difference only by noise: ``mean_r Var(d) / episodes`` is the noise of a
-    point-mean difference, which Jansen's ``ST_i = E[(f_A - f_ABi)^2] / (2 V)`` gains / 2V.
-    ``None`` for one episode per point or point means without variance.
-    """
-    episodes = per_episode.shape[1]
-    variance = float(np.var(per_episode.mean(axis=1)))
-    if episodes < 2 or not variance > 0:
-        return None
-    a = per_episode[0 :: factors + 2]
-    pairs = (a - per_episode[i + 1 :: factors + 2] for i in range(factors))
-    return np.array([np.mean(d.var(axis=1, ddof=1)) for d in pairs]) / episodes / (2 * variance)
-
-
 # ----------------------------------------------------------------------------- design
 def child_seed(seed: np.random.SeedSequence | int | None, index: int) -> np.random.SeedSequence:
     """The ``index``-th independent stream of ``seed``; unlike ``spawn()`` it mutates nothing,
@@ -308,13 +260,11 @@ def check_samples(samples, what: str = "samples") -> int:
 
 @dataclass(frozen=True)
 class Budget:
-    """Design sizes: model Sobol N, Morris trajectories, simulator N (or trajectories),
-    episodes per simulator point and per fault."""
+    """Design sizes: model Sobol N, Morris trajectories, simulator N and episodes per fault."""
 
     samples: int
     trajectories: int
     sim_samples: int
-    episodes: int
     fault_episodes: int
 
     @classmethod
@@ -324,16 +274,10 @@ class Budget:
         n = check_samples(n if samples is None else samples, "samples")
         trajectories = QUICK_MORRIS_TRAJECTORIES if quick else MORRIS_TRAJECTORIES
         n_sim = sim_samples or (QUICK_SIM_SAMPLES if quick else SIM_SAMPLES)
+        fault_episodes = QUICK_FAULT_EPISODES if quick else FAULT_EPISODES
         return cls(
             samples=n,
             trajectories=n if method == "morris" and samples else trajectories,
             sim_samples=check_samples(n_sim, "simulator samples"),
-            episodes=QUICK_SIM_EPISODES_PER_POINT if quick else SIM_EPISODES_PER_POINT,
-            fault_episodes=min(QUICK_FAULT_EPISODES if quick else FAULT_EPISODES,
-                               spec.simulation.episodes),
-        )  # fmt: skip
-
-    def simulator_episodes(self, spec, fused, method: str) -> int:
-        """Episodes the simulator stages run (the progress bar's total)."""
-        points = self.sim_samples * (len(spec.sensors) + (2 if method == "sobol" else 1))
-        return points * self.episodes + faults.fault_runs(spec, fused) * self.fault_episodes
+            fault_episodes=min(fault_episodes, spec.simulation.episodes),
+        )

@@ -45,8 +45,16 @@ def run_simulator(
 ):
     """One ``simulate`` call keeping no trajectories; ``advance(n)`` receives increments;
     local processes or the Dask cluster of ``scheduler`` (the one executor)."""
-    return simulate(spec, seed=seed, episodes=episodes, workers=workers, sigmas=sigmas,
-                    keep_trajectories=0, progress=advance, scheduler=scheduler)  # fmt: skip
+    return simulate(
+        spec,
+        seed=seed,
+        episodes=episodes,
+        workers=workers,
+        sigmas=sigmas,
+        keep_trajectories=0,
+        progress=advance,
+        scheduler=scheduler,
+    )
 
 
 def fault_sigmas(rho: np.ndarray, sigma: float, injection: str, correlated: bool) -> np.ndarray:
@@ -108,8 +116,15 @@ def _sim_faults(spec, rows, base, missions, *, seed, episodes, workers, advance,
     effects = []
     for p, name in enumerate(spec.sensor_names):
         sigmas = np.tile(rows[p], (episodes, 1))
-        run = run_simulator(spec, seed=seed, episodes=episodes, sigmas=sigmas, workers=workers,
-                            advance=advance, scheduler=scheduler)  # fmt: skip
+        run = run_simulator(
+            spec,
+            seed=seed,
+            episodes=episodes,
+            sigmas=sigmas,
+            workers=workers,
+            advance=advance,
+            scheduler=scheduler,
+        )
         for k, index in enumerate(missions):
             fault, perfect = run.missions[k], base.missions[k]
             dt = np.asarray(fault.times_s, float) - np.asarray(perfect.times_s, float)
@@ -154,9 +169,14 @@ def fault_campaigns(
     readings = _readings(sigma, spec.fusion.injection)
     base = None
     if seed is not None:
-        base = run_simulator(mission_subset(single_spec, sim_missions), seed=seed,
-                             episodes=episodes, workers=workers, advance=advance,
-                             scheduler=scheduler)  # fmt: skip
+        base = run_simulator(
+            mission_subset(single_spec, sim_missions),
+            seed=seed,
+            episodes=episodes,
+            workers=workers,
+            advance=advance,
+            scheduler=scheduler,
+        )
     campaigns: list[FaultCampaign | None] = []
     for kind, case, reading in (
         ("single", single_spec, readings[0]),
@@ -246,8 +266,21 @@ def _effect(sensor, fault, label, mission, length, run, base) -> FaultModeEffect
     ds = np.asarray(run.success, float) - np.asarray(base.success, float)
     (mc, cc), (mt, ct), (ms, cs) = _paired(dc), _paired(dt), _paired(ds)
     blocked = 0.0 if run.blocked_s is None else float(np.mean(run.blocked_s))
-    return FaultModeEffect(sensor, fault_label(fault), fault.mode, label, mission, length,
-                           mc, cc, mt, ct, ms, cs, blocked)  # fmt: skip
+    return FaultModeEffect(
+        sensor,
+        fault_label(fault),
+        fault.mode,
+        label,
+        mission,
+        length,
+        mc,
+        cc,
+        mt,
+        ct,
+        ms,
+        cs,
+        blocked,
+    )
 
 
 def _score(effect: FaultModeEffect, metric: str) -> tuple[float, float, float]:
@@ -277,8 +310,17 @@ def _ranking(label, addons, base, effects, sensors, metric) -> ConfigurationRank
         "blocked_s": 0.0 if base.blocked_s is None else float(np.mean(base.blocked_s)),
     }
     resolved = any(bounds[s][0] > 0 for s in sensors)
-    return ConfigurationRanking(label, addons, baseline, order, scores, worst, ranks=ranks,
-                                intervals=bounds, resolved=resolved)  # fmt: skip
+    return ConfigurationRanking(
+        label,
+        addons,
+        baseline,
+        order,
+        scores,
+        worst,
+        ranks=ranks,
+        intervals=bounds,
+        resolved=resolved,
+    )
 
 
 def _top(r: ConfigurationRanking) -> set[str]:
@@ -327,12 +369,13 @@ def _dependence(rankings: list[ConfigurationRanking], metric: str) -> tuple[list
             "is not resolved, and nothing can be said about which add-on it depends on."
         )
     elif not depends:
-        text = (f"The ranking by {what} (most harmful: {lead}) does not depend on any single "
-                "add-on: switching each off keeps the most harmful sensors and the order "
-                f"(rank correlation >= {DEPENDENCE_RHO:g}).")  # fmt: skip
+        text = (
+            f"The ranking by {what} (most harmful: {lead}) does not depend on any single "
+            "add-on: switching each off keeps the most harmful sensors and the order "
+            f"(rank correlation >= {DEPENDENCE_RHO:g})."
+        )
     else:
-        text = (f"The ranking by {what} (most harmful: {lead}) depends on: "
-                f"{'; '.join(depends)}.")  # fmt: skip
+        text = f"The ranking by {what} (most harmful: {lead}) depends on: {'; '.join(depends)}."
     return out, text
 
 
@@ -365,26 +408,43 @@ def fault_mode_study(
     for _, addons in configs:
         params = nominal.with_controller(addons=addons)
         variants += [params] + [params.with_faults([(i, f)]) for i, f in faults]
-    runs = simulate_variants(variants, seed=seed, episodes=episodes, workers=workers,
-                             progress=advance, scheduler=scheduler)  # fmt: skip
+    runs = simulate_variants(
+        variants,
+        seed=seed,
+        episodes=episodes,
+        workers=workers,
+        progress=advance,
+        scheduler=scheduler,
+    )
     length = float(spec.missions[mission].length_m)
     per_config, width = [], 1 + len(faults)
     for k, (label, addons) in enumerate(configs):
         base, faulty = runs[k * width], runs[k * width + 1 : (k + 1) * width]
-        effects = [_effect(spec.sensor_names[i], f, label, mission, length, run, base)
-                   for (i, f), run in zip(faults, faulty, strict=True)]  # fmt: skip
+        effects = [
+            _effect(spec.sensor_names[i], f, label, mission, length, run, base)
+            for (i, f), run in zip(faults, faulty, strict=True)
+        ]
         per_config.append((label, addons, base, effects))
     every = [e for *_, effects in per_config for e in effects]
     metrics = [m for m in RANKED_METRICS if any(_score(e, m)[1] > 0 for e in every)]
     rankings, texts = {}, {}
     for metric in metrics or [MODE_METRICS[-1]]:
-        ranked = [_ranking(label, addons, base, effects, spec.sensor_names, metric)
-                  for label, addons, base, effects in per_config]  # fmt: skip
+        ranked = [
+            _ranking(label, addons, base, effects, spec.sensor_names, metric)
+            for label, addons, base, effects in per_config
+        ]
         found, texts[metric] = _dependence(ranked, metric)
         rankings[metric] = tuple(found)
     metric = next(iter(rankings))
     return FaultModeStudy(
-        metric=metric, mission=mission, episodes=episodes, seed=seed,
-        configurations=rankings[metric], effects=tuple(every), dependence=texts[metric],
-        threshold=DEPENDENCE_RHO, rankings=rankings, dependences=texts,
-    )  # fmt: skip
+        metric=metric,
+        mission=mission,
+        episodes=episodes,
+        seed=seed,
+        configurations=rankings[metric],
+        effects=tuple(every),
+        dependence=texts[metric],
+        threshold=DEPENDENCE_RHO,
+        rankings=rankings,
+        dependences=texts,
+    )

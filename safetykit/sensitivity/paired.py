@@ -76,15 +76,25 @@ FITTED = ("min_clearance_m", "collisions", "success_rate", "time_s")
 """Outputs the surrogate is fitted to (``timeout_rate`` is ``1 - success_rate``)."""
 
 
-
 # ----------------------------------------------------------------------------- factors
 #: SimParams fields a world is drawn from (safetykit.sim.world): a factor changing one of
 #: them draws other worlds from the same seeds, which unpairs the design.
 WORLD_FIELDS = (
-    "arena_w", "arena_h", "obstacle_count", "count_fixed", "cylinders", "mean_radius",
-    "size_spread", "clustering_k", "missions", "wall_margin", "site", "footprint", "r_red",
+    "arena_w",
+    "arena_h",
+    "obstacle_count",
+    "count_fixed",
+    "cylinders",
+    "mean_radius",
+    "size_spread",
+    "clustering_k",
+    "missions",
+    "wall_margin",
+    "site",
+    "footprint",
+    "r_red",
     "movers",
-)  # fmt: skip
+)
 EXTRA = ("paired", "all", "none")
 """Which ``extra_factors`` enter the design: those that keep the worlds (default), all, none."""
 
@@ -96,8 +106,9 @@ def _simulator_changes(spec: RobotSpec, path: str, bounds, mission: int) -> tupl
     for bound in bounds:
         changed = spec.with_values({path: typed_value(spec, path, bound)})
         ends.append(params_from_spec(mission_subset(changed, [mission])))
-    world = any(pickle.dumps(getattr(ends[0], f)) != pickle.dumps(getattr(ends[1], f))
-                for f in WORLD_FIELDS)  # fmt: skip
+    world = any(
+        pickle.dumps(getattr(ends[0], f)) != pickle.dumps(getattr(ends[1], f)) for f in WORLD_FIELDS
+    )
     return pickle.dumps(ends[0]) != pickle.dumps(ends[1]), world
 
 
@@ -134,8 +145,11 @@ def paired_factors(
                 fault_label(fault),
                 SCALING[fault.mode],
             )
-            factors.append(PairedFactor(name, "fault", sensor.name, i, fault.mode, label, how,
-                                        (0.0, 1.0), source, fault))  # fmt: skip
+            factors.append(
+                PairedFactor(
+                    name, "fault", sensor.name, i, fault.mode, label, how, (0.0, 1.0), source, fault
+                )
+            )
         if source == "default":
             notes.append(f"{sensor.name} lists no faults: default factor {fault_label(listed[0])}")
     for item in spec.sensitivity.extra_factors if extra != "none" else ():
@@ -151,8 +165,11 @@ def paired_factors(
             )
             continue
         label, how = f"{item.path} on {list(bounds)}", "the field's value, uniform on its bounds"
-        factors.append(PairedFactor(item.path, "path", None, None, None, label, how, bounds,
-                                    "extra", path=item.path))  # fmt: skip
+        factors.append(
+            PairedFactor(
+                item.path, "path", None, None, None, label, how, bounds, "extra", path=item.path
+            )
+        )
     return tuple(factors), tuple(notes)
 
 
@@ -340,9 +357,7 @@ def plan_paired(
     factors, notes = paired_factors(spec, mission=mission, extra=extra)
     n = check_samples(points or design_points(len(factors), quick), "points")
     curves = tuple(plan_curves(spec, factors)) if dose else ()
-    return PairedPlan(
-        factors, notes, n, e, mission, curves, ladder(quick, severities), d_e
-    )
+    return PairedPlan(factors, notes, n, e, mission, curves, ladder(quick, severities), d_e)
 
 
 def paired_sensitivity(

@@ -99,8 +99,11 @@ def fault_agreement(single: FaultCampaign, attr: str, sensors) -> Agreement | No
     if len(sim) != len(sensors):
         return None
     first = min(e.mission for e in sim.values())
-    model_ = {e.sensor: getattr(e, attr) or 0.0 for e in single.effects
-              if e.source == "model" and e.mission == first}  # fmt: skip
+    model_ = {
+        e.sensor: getattr(e, attr) or 0.0
+        for e in single.effects
+        if e.source == "model" and e.mission == first
+    }
     ci = "extra_time_ci95" if attr == "extra_time_s" else "extra_collisions_ci95"
     values = np.array([getattr(sim[s], attr) for s in sensors])
     order = [sensors[i] for i in np.argsort(-values) if getattr(sim[sensors[i]], ci)[0] > 0]
@@ -111,9 +114,11 @@ def fault_agreement(single: FaultCampaign, attr: str, sensors) -> Agreement | No
     name = "extra time (s)" if attr == "extra_time_s" else "extra collisions"
     shown = ", ".join(f"{s} {getattr(sim[s], attr):.3g}" for s in order[:4]) or "none"
     model_shown = ", ".join(f"{s} {model_[s]:.3g}" for s in model_top) or "none (all 0)"
-    text = (f"single fault at sigma = {single.sigma_m:g} m, {name}, mission {first}, "
-            f"{single.episodes} paired episodes: significant in the simulator: {shown}; the "
-            f"model's largest: {model_shown}")  # fmt: skip
+    text = (
+        f"single fault at sigma = {single.sigma_m:g} m, {name}, mission {first}, "
+        f"{single.episodes} paired episodes: significant in the simulator: {shown}; the "
+        f"model's largest: {model_shown}"
+    )
     text += "" if rho is None else f"; rank correlation {rho:.2f}"
     key = "single_fault_" + ("time" if attr == "extra_time_s" else "collisions")
     return Agreement(key, confirmed, (), disagreed, rho, text + ".")
@@ -197,10 +202,16 @@ def _sides(output: str, shares, sensors, note: str = "", also=None) -> dict[str,
         return {s: Side(output, None, None, None, note) for s in sensors}
     ranks = _ranks(sensors, {s: shares[s][1:] for s in sensors})
     return {
-        s: Side(output, shares[s][0], shares[s][1:], ranks[s], note,
-                {} if also is None else {k: v[s] for k, v in also.items()})
+        s: Side(
+            output,
+            shares[s][0],
+            shares[s][1:],
+            ranks[s],
+            note,
+            {} if also is None else {k: v[s] for k, v in also.items()},
+        )
         for s in sensors
-    }  # fmt: skip
+    }
 
 
 def _ranks(sensors, cis: Mapping[str, tuple[float, float]]) -> dict[str, int]:
@@ -304,11 +315,19 @@ def _entries(group, sensors, chosen, model_sides, sim_sides, basis, provisional)
         tied = tuple(o for o in sensors if o != s and cis[o][0] <= hi and lo <= cis[o][1])
         entries.append(
             RankedSensor(
-                sensor=s, rank=side.rank, score=side.share, ci95=(lo, hi),
-                critical=lo >= CRITICAL_SHARE, model=m, simulation=sim, agree=agree,
-                basis=basis, provisional=provisional, tied_with=tied,
+                sensor=s,
+                rank=side.rank,
+                score=side.share,
+                ci95=(lo, hi),
+                critical=lo >= CRITICAL_SHARE,
+                model=m,
+                simulation=sim,
+                agree=agree,
+                basis=basis,
+                provisional=provisional,
+                tied_with=tied,
             )
-        )  # fmt: skip
+        )
     entries.sort(key=lambda e: (e.rank, -e.score, order[e.sensor]))
     return tuple(entries), findings
 
@@ -337,9 +356,15 @@ def _group(group, sensors, model_result, simulated) -> tuple[GroupRanking, list[
     sim_output = SIM_OUTPUT[group] if simulated is not None else None
     rule = _rule(basis, model_output, sim_output, isinstance(model_result, MorrisResult))
     ranking = GroupRanking(
-        group, basis, model_output or None, sim_output, entries, converged, rule,
+        group,
+        basis,
+        model_output or None,
+        sim_output,
+        entries,
+        converged,
+        rule,
         "; ".join(notes),
-    )  # fmt: skip
+    )
     return ranking, findings
 
 

@@ -46,7 +46,6 @@ GP_MC_POINTS = 32768
 """Budget of GP predictions for the pick-freeze estimator: N (d + 2) <= this, N a power of 2."""
 
 
-
 # ----------------------------------------------------------------------------- results
 @dataclass(frozen=True)
 class LackOfFit:
@@ -428,9 +427,18 @@ def fit_indices(
         lof = LackOfFit(0.0, n - 1, 1.0, False, "none: constant output")
         note = "constant output over the factor box: zero variance, indices not informative"
         return SurrogateIndices(
-            first=zeros, total=zeros, first_ci=box, total_ci=box, method="pce", degree=None,
-            lack_of_fit=lof, r2=math.nan, explained_variance=0.0, note=note, **common
-        )  # fmt: skip
+            first=zeros,
+            total=zeros,
+            first_ci=box,
+            total_ci=box,
+            method="pce",
+            degree=None,
+            lack_of_fit=lof,
+            r2=math.nan,
+            explained_variance=0.0,
+            note=note,
+            **common,
+        )
     w = 1 / _floored(v, y)
     deg, q, alpha, A, coef, coef_var, lof = _polynomial(X, y, w, degree, noise_dof)
     common.update(basis_size=len(alpha), truncation=q, lack_of_fit=lof)

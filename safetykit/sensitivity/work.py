@@ -33,8 +33,9 @@ def model_sobol_stage(spec: RobotSpec, samples: int, factors: int, name: str) ->
     model = FLOAT_BYTES * rows * (6 * len(spec.sensors) + MODEL_ROW_ARRAYS)
     bootstrap = FLOAT_BYTES * BOOTSTRAP_ARRAYS * samples * SALIB_RESAMPLES
     wall = MODEL_SOBOL_S * samples * factors
-    return StageWork(name, 0, 0, 0, 0, 0, PROCESS_BYTES + design + max(model, bootstrap),
-                     wall, wall)  # fmt: skip
+    return StageWork(
+        name, 0, 0, 0, 0, 0, PROCESS_BYTES + design + max(model, bootstrap), wall, wall
+    )
 
 
 def sensitivity_stages(
