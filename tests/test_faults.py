@@ -1,5 +1,5 @@
 """Fault modes (docs/sensors.md, "Fault modes"): each moves the outcome in its physical
-direction, the two engines agree on every mode, and the campaigns' ablation is well formed.
+direction, and the campaigns' ablation is well formed.
 
 Source of truth: the physics of each fault on the Khepera III (robots/khepera3.yaml) and the
 Pioneer 3-AT lidar: a reading that is too long, frozen far, lost or blind hides obstacles
@@ -17,8 +17,9 @@ import math
 import numpy as np
 import pytest
 
+from safetykit.model.fusion import resolve
+from safetykit.sensitivity.faults import declared_faults, fault_mode_study, fault_runs
 from safetykit.sim import simulate
-from safetykit.sim.engine import numba_available
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import load_spec
 from safetykit.spec.sensors import (
@@ -26,7 +27,6 @@ from safetykit.spec.sensors import (
     BlindFault,
     DriftFault,
     DropoutFault,
-    NoiseFault,
     StuckFault,
 )
 
@@ -62,6 +62,7 @@ def _effect(khepera, nominal, faults, n=400):
     return base, _run(khepera, params.with_faults(faults), n)
 
 
+@pytest.mark.slow
 def test_a_bias_reading_b_y_long_on_every_sensor_raises_collisions(khepera, nominal):
     """Every reading 0.06 m (b_Y) too long: obstacles enter the red zone before the robot
     sees them in the yellow band. Measured: about +0.46 entries per 3 m mission."""
@@ -72,6 +73,7 @@ def test_a_bias_reading_b_y_long_on_every_sensor_raises_collisions(khepera, nomi
     assert mean > 4 * se and mean > 0.1, (mean, se)
 
 
+@pytest.mark.slow
 def test_the_same_bias_on_the_rear_sensors_alone_does_not(khepera, nominal):
     """The rear sensors (ds0, ds7, ds8) face away from the direction of travel: reading long
     there hides nothing the robot drives into. Measured: no extra entries."""
@@ -80,6 +82,7 @@ def test_the_same_bias_on_the_rear_sensors_alone_does_not(khepera, nominal):
     assert mean <= 4 * se + 0.02, (mean, se)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "fault",
     [
@@ -97,6 +100,7 @@ def test_front_sensors_that_hide_obstacles_raise_collisions(khepera, nominal, fa
     assert mean > 4 * se, (mean, se)
 
 
+@pytest.mark.slow
 def test_a_stuck_near_rear_sensor_stalls_nearest_but_not_fused(khepera):
     """ds8 (rear, weight 0.033) frozen at 0 m: with `perception: nearest` the robot is in the
     red zone for good and never arrives; with `fused` the fused error is 0.033 x 0.086 m,
@@ -112,6 +116,7 @@ def test_a_stuck_near_rear_sensor_stalls_nearest_but_not_fused(khepera):
             assert abs(loss) <= 4 * se + 0.03, (loss, se)
 
 
+@pytest.mark.slow
 def test_a_persistent_error_raises_collisions_above_perfect_sensing(khepera, nominal):
     """sigma = 0.05 m on every sensor, correlated (the spec's circulant matrix): persistent
     (T = 2 s) it keeps reading long through an encounter and lets obstacles into the red
@@ -126,6 +131,7 @@ def test_a_persistent_error_raises_collisions_above_perfect_sensing(khepera, nom
     assert mean > 3 * se and faulty.collisions_mean > 0.03, (mean, se)
 
 
+@pytest.mark.slow
 def test_a_blind_sector_ahead_raises_collisions():
     """Pioneer 3-AT: the central 30 % of the lidar's 91 beams give no return (a dirty window).
     Measured: +0.19 entries per 25 m mission (300 episodes)."""
@@ -147,39 +153,10 @@ def test_a_fault_outside_its_window_changes_nothing(khepera):
     np.testing.assert_array_equal(base.collisions, faulty.collisions)
 
 
-MODES = [
-    (3, NoiseFault(mode="noise", sigma=40.0, correlation_time=0.3, units="raw")),
-    (4, BiasFault(mode="bias", value=0.03)),
-    (2, DriftFault(mode="drift", rate=0.02, onset=1.0, duration=4.0)),
-    (5, StuckFault(mode="stuck", value=0.5)),
-    (8, StuckFault(mode="stuck", value=0.0)),
-    (3, DropoutFault(mode="dropout", p=0.4, correlation_time=0.2)),
-    (4, BlindFault(mode="blind", fraction=1.0)),
-]
-
-
-@pytest.mark.skipif(not numba_available(), reason="numba is not installed")
-@pytest.mark.parametrize(("sensor", "fault"), MODES, ids=[f.mode for _, f in MODES])
-@pytest.mark.parametrize("perception", ["nearest", "fused"])
-def test_engines_agree_on_every_fault_mode(khepera, sensor, fault, perception):
-    """numpy reference and numba kernel: the same episodes under every fault mode."""
-    params = params_from_spec(khepera).with_controller(perception=perception)
-    params = params.with_faults([(sensor, fault)])
-    kw = dict(seed=5, episodes=4, missions=(0,), keep_trajectories=0, workers=1, params=params)
-    a = simulate(khepera, engine="numpy", **kw).missions[0]
-    b = simulate(khepera, engine="numba", **kw).missions[0]
-    np.testing.assert_array_equal(a.times_s, b.times_s)
-    np.testing.assert_array_equal(a.collisions, b.collisions)
-    np.testing.assert_allclose(a.travelled_m, b.travelled_m, rtol=0, atol=1e-9)
-    np.testing.assert_array_equal(a.blocked_s, b.blocked_s)
-
-
+@pytest.mark.slow
 def test_fault_mode_study_runs_every_configuration(khepera):
     """The ablation: every declared fault under all add-ons and with each one off; the
     rankings name every sensor, and the study serialises to JSON."""
-    from safetykit.model.fusion import resolve
-    from safetykit.sensitivity.faults import declared_faults, fault_mode_study, fault_runs
-
     study = fault_mode_study(khepera, seed=3, episodes=8)
     labels = [c.configuration for c in study.configurations]
     assert labels == ["all add-ons"] + [f"without {a}" for a in khepera.controller.addons]

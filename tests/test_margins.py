@@ -157,6 +157,7 @@ def test_failing_at_zero_severity_is_null_with_a_note():
     assert any("fails even at zero severity" in note for note in front.notes)
 
 
+@pytest.mark.slow
 def test_khepera_bias_margin_at_zero_sigma_is_the_step():
     # Khepera III has sigma 0 everywhere: p_miss is then 1 when mu_f > b_Y, else 0, so the
     # bias margin of sensor i is b_Y / w_i (normalised weight), the first bias where mu_f > b_Y.

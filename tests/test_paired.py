@@ -272,6 +272,7 @@ def test_margin_brackets_are_ordered_and_match_the_dose_response(result):
 
 
 # ----------------------------------------------------------------------------- the stage
+@pytest.mark.slow
 def test_the_stage_is_deterministic_for_a_seed(small, result):
     again = paired.paired_sensitivity(
         small, seed=SEED, points=32, episodes=4, dose=False, workers=1, resamples=20
@@ -364,6 +365,7 @@ def test_an_unconverged_ranked_output_makes_the_ranking_provisional():
     assert not _synthetic({"collisions": False}, True).converged
 
 
+@pytest.mark.slow
 def test_two_seeds_give_the_same_khepera_safety_top_set_within_cis():
     # Issue 12: the safety headline must not be an artefact of one seed. Two independent
     # seeds (other Sobol scrambling, other worlds) at the quick budget: a sensor one seed

@@ -46,7 +46,7 @@ def beta4_runs() -> list[RareEventResult]:
 
 
 def test_beta4_ci_covers_the_exact_probability_with_cov_below_0_3(beta4_runs):
-    """The issue's acceptance test: Phi(-4) inside the 95 % CI, CoV <= 0.3, in 100 dims."""
+    """The exact probability Phi(-4) inside the 95 % CI, CoV <= 0.3, in 100 dims."""
     result = beta4_runs[0]
     assert result.converged and result.method == "subset_simulation"
     assert result.ci95[0] <= norm.cdf(-4.0) <= result.ci95[1], result.ci95
@@ -90,7 +90,7 @@ def test_beta4_costs_about_one_percent_of_crude_monte_carlo(beta4_runs):
 
     The fraction ``E p cov^2`` does not depend on N (cov^2 ~ 1 / N): it is set by the
     chains' correlation (gamma ~ 1.3-2.5) and the fifth level, which only gains a factor
-    0.32. 2 % here; the issue's 1 % is met at p = 1e-5 (next test).
+    0.32. 2 % here; 1 % is met at p = 1e-5 (next test).
     """
     fractions = [_crude_fraction(r, norm.cdf(-4.0)) for r in beta4_runs]
     assert np.mean(fractions) <= 0.02, np.mean(fractions)

@@ -72,7 +72,7 @@ def test_shifted_failure_is_unbiased_cheap_and_its_cov_honest(driven_runs):
     # 95 % intervals: fewer than 16 of 20 covering has probability < 0.3 %.
     covered = sum(r.ci95[0] <= p <= r.ci95[1] for r in driven_runs)
     assert covered >= 16 and binom.cdf(15, 20, 0.95) < 0.003
-    # The goal: CoV <= 0.3 at 1e-5 with at most 1 % of crude Monte Carlo's draws.
+    # The target: CoV <= 0.3 at 1e-5 with at most 1 % of crude Monte Carlo's draws.
     for r in driven_runs:
         assert r.cov <= 0.3 and r.evaluations <= 0.01 * (1 - p) / (p * r.cov**2)
 

@@ -43,6 +43,7 @@ def ishigami(X, a=7.0, b=0.1):
 
 
 # ----------------------------------------------------------------------------- SALib wiring
+@pytest.mark.slow
 def test_sobol_wrapper_reproduces_the_ishigami_indices():
     # Analytic Ishigami indices (a = 7, b = 0.1), the reference of SALib's own tests.
     s1, st = (0.3139, 0.4424, 0.0), (0.5576, 0.4424, 0.2437)
@@ -292,6 +293,7 @@ class FaithfulPaired:
         return self.shares
 
 
+@pytest.mark.slow
 def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, monkeypatch):
     # A simulator that measures exactly the model's E[CC] shares (the model over the sensors
     # alone, like for like) agrees on every sensor: the safety ranking is the simulator's,
@@ -319,6 +321,7 @@ def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, m
     assert len(sim) == 9 and all(e.extra_time_ci95[0] <= e.extra_time_s for e in sim)
 
 
+@pytest.mark.slow
 def test_morris_on_the_simulator_uses_the_same_wiring(khepera, monkeypatch):
     # With Morris the model's share is mu* over the sum of every factor's mu*: the sensors'
     # shares sum to at most 1 and the largest is a front sensor (largest weights).
@@ -350,6 +353,7 @@ def test_real_simulator_faults_are_paired_on_common_random_numbers(small):
         assert effect.extra_collisions == 0
 
 
+@pytest.mark.slow
 def test_real_simulator_stage_runs_and_reports_its_noise(small):
     # The brief: per-point means are noisy; the noise enters the interpretation. The paired
     # campaign's intervals carry it, and its halving check decides "provisional".
@@ -372,6 +376,7 @@ def test_real_simulator_stage_runs_and_reports_its_noise(small):
     assert all(e.extra_time_ci95[0] <= e.extra_time_s <= e.extra_time_ci95[1] for e in sim)
 
 
+@pytest.mark.slow
 def test_equal_seeds_give_equal_results_whatever_the_workers(small):
     # docs/cli.md: same spec + same seed = the same JSON (timestamps aside).
     runs = [

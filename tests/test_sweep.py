@@ -130,6 +130,7 @@ def test_to_dict_is_json_ready(khepera):
     json.dumps(data)  # tuples are fine for json; no numpy scalars inside
 
 
+@pytest.mark.slow
 def test_simulated_points_when_the_simulator_is_available(khepera):
     sim = pytest.importorskip("safetykit.sim")
     if not hasattr(sim, "simulate"):

@@ -25,7 +25,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from safetykit.errors import OptionError
 from safetykit.results import CriterionResult, MissionSimulation
@@ -34,11 +33,10 @@ from safetykit.results.paired import (
     DoseCurve,
     DoseLevel,
     DoseResponse,
-    Estimate,
     MarginBracket,
     PairedFactor,
 )
-from safetykit.sensitivity.faults import mission_subset
+from safetykit.sensitivity.faults import estimate, mission_subset
 from safetykit.sim.batch import ChunkOutput
 from safetykit.sim.campaign import run_variant_chunks
 from safetykit.sim.engine import _summarise
@@ -266,11 +264,16 @@ def levels_for(plan: CurvePlan, severities: Sequence[float]) -> tuple[float, ...
     return tuple(severities)
 
 
+def dose_runs(plans: Sequence[CurvePlan], severities: Sequence[float]) -> int:
+    """Simulated variants of :func:`dose_response`: the nominal one and every level > 0."""
+    return 1 + sum(sum(1 for s in levels_for(p, severities) if s > 0) for p in plans)
+
+
 def dose_work(spec, plans, severities, episodes: int, workers: int, mission: int = 0):
-    """The work of :func:`dose_response` (one nominal run and every nonzero level) as a
-    :class:`safetykit.sim.work.StageWork`; ``.episodes`` is the progress total."""
-    runs = 1 + sum(sum(1 for s in levels_for(p, severities) if s > 0) for p in plans)
-    return simulator_stage(spec, "sensitivity: dose-response", runs * episodes, (mission,), workers)
+    """The work of :func:`dose_response` as a :class:`safetykit.sim.work.StageWork`;
+    ``.episodes`` is the progress total."""
+    runs = dose_runs(plans, severities) * episodes
+    return simulator_stage(spec, "sensitivity: dose-response", runs, (mission,), workers)
 
 
 def _level(severity, fault, run, base, rows, status) -> DoseLevel:
@@ -279,18 +282,6 @@ def _level(severity, fault, run, base, rows, status) -> DoseLevel:
     return DoseLevel(
         float(severity), float(magnitude(fault, severity)[0]), outputs, differences, status, rows
     )
-
-
-# ----------------------------------------------------------------------------- statistics
-def estimate(values: np.ndarray) -> Estimate:
-    """The mean of ``values`` and its 95 % Student-t interval (a point for one value or
-    no spread)."""
-    mean = float(np.mean(values))
-    sd = float(np.std(values, ddof=1)) if values.size > 1 else 0.0
-    if sd == 0.0:
-        return Estimate(mean, mean, mean)
-    half = float(stats.t.ppf(0.975, values.size - 1)) * sd / math.sqrt(values.size)
-    return Estimate(mean, mean - half, mean + half)
 
 
 def _judged(judge: LevelJudge, spec_one, run: Episodes, mission: int, seed: int, key: int):

@@ -9,6 +9,7 @@ helpers the sensitivity stage shares: :func:`mission_subset` and :func:`run_simu
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
@@ -24,6 +25,7 @@ from safetykit.results import (
     FaultModeEffect,
     FaultModeStudy,
 )
+from safetykit.results.paired import Estimate
 from safetykit.sim import simulate
 from safetykit.sim.campaign import simulate_variants
 from safetykit.sim.params import params_from_spec
@@ -89,13 +91,21 @@ def _readings(sigma: float, injection: str) -> tuple[str, str]:
     )
 
 
+def estimate(values: np.ndarray) -> Estimate:
+    """The mean of ``values`` and its 95 % Student-t interval (a point for one value or
+    no spread)."""
+    mean = float(np.mean(values))
+    sd = float(np.std(values, ddof=1)) if values.size > 1 else 0.0
+    if sd == 0.0:
+        return Estimate(mean, mean, mean)
+    half = float(stats.t.ppf(0.975, values.size - 1)) * sd / math.sqrt(values.size)
+    return Estimate(mean, mean - half, mean + half)
+
+
 def _paired(diff: np.ndarray) -> tuple[float, tuple[float, float]]:
-    """Mean of paired differences and its 95 % t interval."""
-    mean = float(np.mean(diff))
-    if diff.size < 2:
-        return mean, (mean, mean)
-    half = float(stats.t.ppf(0.975, diff.size - 1) * np.std(diff, ddof=1) / np.sqrt(diff.size))
-    return mean, (mean - half, mean + half)
+    """Mean of paired differences and its 95 % t interval (:func:`estimate`)."""
+    found = estimate(diff)
+    return found.mean, (found.lo, found.hi)
 
 
 def _model_faults(spec, fused, rows, variant):

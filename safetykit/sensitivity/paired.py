@@ -41,10 +41,10 @@ from safetykit.sensitivity.dose import (
     LevelJudge,
     default_noise,
     dose_response,
+    dose_runs,
     dose_work,
     episodes_default,
     ladder,
-    levels_for,
     plan_curves,
     run_variants,
     scaled_fault,
@@ -310,10 +310,8 @@ class PairedPlan:
 
     @property
     def dose_runs(self) -> int:
-        """Simulated variants of the dose-response (the nominal one and every level > 0)."""
-        if not self.curves:
-            return 0
-        return 1 + sum(sum(1 for s in levels_for(c, self.severities) if s > 0) for c in self.curves)
+        """Simulated variants of the dose-response (:func:`.dose.dose_runs`)."""
+        return dose_runs(self.curves, self.severities) if self.curves else 0
 
     @property
     def total_episodes(self) -> int:
