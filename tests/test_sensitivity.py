@@ -341,6 +341,7 @@ def small(khepera):
     return khepera.with_values({"simulation.episodes": 6})
 
 
+@pytest.mark.slow
 def test_real_simulator_faults_are_paired_on_common_random_numbers(small):
     # docs/simulator.md: an episode depends only on (seed, mission, episode); a negligible fault
     # (1e-12 m against a 0.06 m band) changes no decision, so every paired difference is 0.

@@ -3,11 +3,10 @@
 :func:`analyse` is the pipeline stage: local derivatives, Morris and Sobol on the model, the
 simulator's global analysis (the paired-world campaign, :mod:`safetykit.sensitivity.paired`),
 the fault campaigns and the rankings. :func:`sobol_analysis` and :func:`morris_analysis` are
-generic (factor names, bounds, a vectorised function); :func:`simulator_analysis` runs them on
-the simulator (kept for direct use); the seed streams (:func:`child_seed`, :func:`salib_seed`)
-root every design and bootstrap. This is the only module that imports SALib, always inside a
-function, so ``safetykit --help`` stays fast. The factors, the design sizes and the evaluators
-that turn the model and the simulator into such functions are in
+generic (factor names, bounds, a vectorised function); the seed streams
+(:func:`~safetykit.sensitivity.factors.child_seed`, :func:`salib_seed`) root every design and
+bootstrap. SALib is imported inside the functions only, so ``safetykit --help`` stays fast.
+The factors, the design sizes and the model's evaluator are in
 :mod:`safetykit.sensitivity.factors`.
 
 The model's outputs are E[T], E[CC] and Pr(miss) of the *first* mission: d only scales E[T]
@@ -21,8 +20,8 @@ from __future__ import annotations
 import logging
 import time
 import warnings
-from collections.abc import Callable, Sequence
-from typing import TypedDict
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -262,19 +261,12 @@ def _warnings(*results) -> list[str]:
     return found
 
 
-class _SimRun(TypedDict):
-    """The simulator keywords shared by the global analysis and the fault campaigns."""
-
-    workers: int | None
-    advance: Callable[[int], None] | None
-    scheduler: str | None
-
-
-def _timed(stage_s: dict[str, float], name: str, fn, *args, **kwargs):
+@contextmanager
+def _timed(stage_s: dict[str, float], name: str) -> Iterator[None]:
+    """Time the block into ``stage_s[name]`` [s]."""
     start = time.perf_counter()
-    value = fn(*args, **kwargs)
+    yield
     stage_s[name] = round(time.perf_counter() - start, 3)
-    return value
 
 
 def _sensor_reference(spec, factors, budget, method, variant, fused, seed):
@@ -284,38 +276,12 @@ def _sensor_reference(spec, factors, budget, method, variant, fused, seed):
     sigma_factors = tuple(f for f in factors if f.kind == "sigma")
     like = model_evaluator(spec, sigma_factors, variant=variant, fused=fused)
     bounds = [f.bounds for f in sigma_factors]
-    if method == "sobol":
-        return sobol_analysis(
-            spec.sensor_names, bounds, like, budget.samples, child_seed(seed, 2), target="model"
-        )
-    return morris_analysis(
-        spec.sensor_names, bounds, like, budget.trajectories, child_seed(seed, 2), target="model"
+    analysis, size = (
+        (sobol_analysis, budget.samples)
+        if method == "sobol"
+        else (morris_analysis, budget.trajectories)
     )
-
-
-def _paired_episodes(spec, quick: bool, points: int | None) -> int:
-    """Episodes of the paired campaign and its dose-response (the progress bar's share)."""
-    return int(plan_paired(spec, quick=quick, points=points).total_episodes)
-
-
-def _paired_stage(spec, quick, points, seed, judge, run: _SimRun):
-    """The simulator's global analysis: the paired-world campaign with its dose-response."""
-    return paired_sensitivity(
-        spec,
-        seed=child_seed(seed, 3),
-        quick=quick,
-        points=points,
-        judge=judge,
-        workers=run["workers"],
-        progress=run["advance"],
-        scheduler=run["scheduler"],
-    )
-
-
-def _rank(spec, primary, paired):
-    """The safety, availability and efficiency rankings (:mod:`.ranking`): the model's
-    global analysis beside the simulator's paired campaign (``None`` without it)."""
-    return ranking.build_rankings(spec.sensor_names, primary, paired)
+    return analysis(spec.sensor_names, bounds, like, size, child_seed(seed, 2), target="model")
 
 
 def analyse(
@@ -366,87 +332,73 @@ def analyse(
     factors, notes = factors_for_spec(spec, fused, variant=variant)
     names, bounds = [f.name for f in factors], [f.bounds for f in factors]
     evaluate = model_evaluator(spec, factors, variant=variant, fused=fused)
-    local = _timed(stage_s, "local", ranking.local_tables, spec, fused, variant)
-    screening = _timed(
-        stage_s,
-        "morris",
-        morris_analysis,
-        names,
-        bounds,
-        evaluate,
-        budget.trajectories,
-        child_seed(seed, 0),
-        target="model",
-    )
-    primary = screening
-    if method == "sobol":
-        primary = _timed(
-            stage_s,
-            "sobol",
-            sobol_analysis,
-            names,
-            bounds,
-            evaluate,
-            budget.samples,
-            child_seed(seed, 1),
-            target="model",
+    with _timed(stage_s, "local"):
+        local = ranking.local_tables(spec, fused, variant)
+    with _timed(stage_s, "morris"):
+        screening = morris_analysis(
+            names, bounds, evaluate, budget.trajectories, child_seed(seed, 0), target="model"
         )
-    reference = simulated = None
-    run: _SimRun = {"workers": workers, "advance": None, "scheduler": scheduler}
+    primary: SobolResult | MorrisResult = screening
+    if method == "sobol":
+        with _timed(stage_s, "sobol"):
+            primary = sobol_analysis(
+                names, bounds, evaluate, budget.samples, child_seed(seed, 1), target="model"
+            )
+    reference = None
+    advance = None
     if with_simulation:
         if progress is not None:
             total = budget.fault_episodes * faults.fault_runs(spec, fused)
-            total += 0 if paired is not None else _paired_episodes(spec, quick, sim_samples)
-            run["advance"] = progress("sensitivity", total)
-        reference = _timed(
-            stage_s,
-            "sobol_sensors",
-            _sensor_reference,
-            spec,
-            factors,
-            budget,
-            method,
-            variant,
-            fused,
-            seed,
-        )
+            if paired is None:
+                total += plan_paired(spec, quick=quick, points=sim_samples).total_episodes
+            advance = progress("sensitivity", total)
+        with _timed(stage_s, "sobol_sensors"):
+            reference = _sensor_reference(spec, factors, budget, method, variant, fused, seed)
         if paired is None:
-            paired = _timed(
-                stage_s, "simulator", _paired_stage, spec, quick, sim_samples, seed, judge, run
-            )
+            with _timed(stage_s, "simulator"):
+                paired = paired_sensitivity(
+                    spec,
+                    seed=child_seed(seed, 3),
+                    quick=quick,
+                    points=sim_samples,
+                    judge=judge,
+                    workers=workers,
+                    progress=advance,
+                    scheduler=scheduler,
+                )
     fault_seed = int(child_seed(seed, 4).generate_state(1)[0]) if with_simulation else None
-    single, correlated = _timed(
-        stage_s,
-        "faults",
-        faults.fault_campaigns,
-        spec,
-        fused,
-        variant,
-        seed=fault_seed,
-        episodes=budget.fault_episodes,
-        **run,
-    )
+    with _timed(stage_s, "faults"):
+        single, correlated = faults.fault_campaigns(
+            spec,
+            fused,
+            variant,
+            seed=fault_seed,
+            episodes=budget.fault_episodes,
+            workers=workers,
+            advance=advance,
+            scheduler=scheduler,
+        )
     # The declared fault modes, with every add-on and each one off (docs/sensors.md).
-    modes = _timed(
-        stage_s,
-        "fault_modes",
-        faults.fault_mode_study,
-        spec,
-        seed=fault_seed,
-        episodes=budget.fault_episodes,
-        **run,
-    )
+    with _timed(stage_s, "fault_modes"):
+        modes = faults.fault_mode_study(
+            spec,
+            seed=fault_seed,
+            episodes=budget.fault_episodes,
+            workers=workers,
+            advance=advance,
+            scheduler=scheduler,
+        )
     agreements: tuple[Agreement, ...] = ()
     if with_simulation:
         agreements = ranking.agreement(single, spec.sensor_names)
-    # Beside the simulator the model side is the like-for-like reference (sensors only).
+    # Beside the simulator the model side is the like-for-like reference (sensors only):
+    # the safety, availability and efficiency rankings read it beside the paired campaign.
     model_side = primary if reference is None else reference
-    rankings = _rank(spec, model_side, paired if with_simulation else None)
-    found = tuple(
-        dict.fromkeys(
-            [*notes, *_warnings(primary, screening, reference, simulated), *rankings.notes]
-        )
+    rankings = ranking.build_rankings(
+        spec.sensor_names, model_side, paired if with_simulation else None
     )
+    warned = _warnings(primary, screening, reference)
+    found = tuple(dict.fromkeys([*notes, *warned, *rankings.notes]))
     for message in found:
         log.warning("%s", message)
     return SensitivityResult(
@@ -458,7 +410,7 @@ def analyse(
         screening=screening,
         global_model=primary,
         model_like_sim=reference,
-        simulation=simulated,
+        simulation=None,
         single_fault=single,
         correlated_fault=correlated,
         agreement=agreements,
