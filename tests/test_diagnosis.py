@@ -51,6 +51,7 @@ def test_perfect_sensing_zeroes_every_error_and_validates(name):
     assert perfect.sigmas.max() == 0.0 and perfect.biases.max() == 0.0
 
 
+@pytest.mark.slow
 def test_a_time_limit_below_perfect_sensing_is_the_environment_or_controller(khepera):
     # The time overhead with perfect sensing is already ~0.12 (simulator) and 0.18 (model T0,
     # Eq. 3): a 2 % limit fails whatever the sensors, so no sensor may be named as the cause.
@@ -75,6 +76,7 @@ def test_a_time_limit_below_perfect_sensing_is_the_environment_or_controller(khe
     assert not any(name in said for name in spec.sensor_names) and "critical" not in text
 
 
+@pytest.mark.slow
 def test_a_long_bias_on_the_front_sensors_fails_only_through_sensing(khepera):
     # Perfect sensors except ds3 and ds4 reading 0.3 m long: the robot hits what is ahead.
     # With perfect sensing the same worlds give no collision (the bound passes the limit).

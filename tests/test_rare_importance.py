@@ -39,6 +39,7 @@ def split(beta: float, c: float):
     return lambda u: beta - (c * (u[:, :5] @ Z_DIR) + math.sqrt(1 - c * c) * (u[:, 5:] @ W_DIR))
 
 
+@pytest.mark.slow
 def test_shifting_all_100_coordinates_is_mostly_refused():
     """A mixture fitted from 100 elite draws in 100 dimensions is noisy, and the weights'
     tail heavy: 17 of 20 runs at Phi(-4) were refused by the Pareto check (the others read
@@ -59,6 +60,7 @@ def driven_runs():
     ]
 
 
+@pytest.mark.slow
 def test_shifted_failure_is_unbiased_cheap_and_its_cov_honest(driven_runs):
     p = norm.cdf(-4.265)
     estimates = np.array([r.probability for r in driven_runs])
@@ -77,6 +79,7 @@ def test_shifted_failure_is_unbiased_cheap_and_its_cov_honest(driven_runs):
         assert r.cov <= 0.3 and r.evaluations <= 0.01 * (1 - p) / (p * r.cov**2)
 
 
+@pytest.mark.slow
 def test_weighted_failures_give_conditional_means(driven_runs):
     """E[z | failure] = phi(beta) / Phi(-beta) for the standard-normal projection z."""
     r = driven_runs[0]
@@ -86,6 +89,7 @@ def test_weighted_failures_give_conditional_means(driven_runs):
     assert len(w) == len(u) and np.all(w > 0) and np.all(w <= 1 / 0.1 + 1e-12)
 
 
+@pytest.mark.slow
 def test_failure_partly_outside_the_shift_is_flagged_as_heavy_tailed():
     """c = 0.8: the weights' tail is heavy and the mixture's levels wander; the checks refuse
     most runs (40 of 40 measured by benchmarks/rare_event.py --importance, 36 of 40 at rho
@@ -113,6 +117,7 @@ def two_sided(beta: float):
     return lambda u: beta - np.maximum(u @ a, u @ b)
 
 
+@pytest.mark.slow
 def test_two_failure_regions_need_two_components():
     """One Gaussian finds one region and reports half the probability with a confident CI
     (0 of 19 covering in a measurement at rho 0.1), or sits between the two and never
@@ -162,6 +167,7 @@ def test_no_failure_through_the_shifted_coordinates_is_not_converged():
     assert r.ci95 == (0.0, 1.0)
 
 
+@pytest.mark.slow
 def test_same_seed_same_result_whatever_the_executor():
     g = split(3.5, 0.9)
     a = importance_sampling(g, DIM, np.random.default_rng(7), shift=SHIFTED)

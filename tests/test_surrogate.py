@@ -55,6 +55,7 @@ def test_basis_is_chaospys_orthonormal_legendre_expansion():
 
 
 # ----------------------------------------------------------------------------- Ishigami
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_noisy_ishigami_analytic_indices_inside_the_cis(seed):
     """Noise variance 10 against a signal variance of 13.8, n = 512 scrambled Sobol points.
@@ -71,6 +72,7 @@ def test_noisy_ishigami_analytic_indices_inside_the_cis(seed):
     assert found.n_points == 512 and found.noise_variance == 10.0
 
 
+@pytest.mark.slow
 def test_noisy_ishigami_variance_is_the_noiseless_one():
     """The surrogate's variance estimates Var f = 13.845, not Var f + the noise's share.
 
@@ -88,6 +90,7 @@ def test_noisy_ishigami_variance_is_the_noiseless_one():
     assert all(f.method in ("pce", "additive") for f in found)
 
 
+@pytest.mark.slow
 def test_noise_does_not_inflate_inert_factors():
     """Only x1 acts (Var f = 16/12, S1 = ST = 1); three inert factors; noise variance 4 per
     point; degree 5 (126 terms); n = 512; means over 4 seeds.
@@ -126,6 +129,7 @@ def test_linear_additive_function_gives_the_squared_weights():
     assert not found.lack_of_fit.rejected and found.r2 > 0.99
 
 
+@pytest.mark.slow
 def test_step_is_rejected_by_the_polynomial_and_fitted_by_the_gp():
     """f = 1[x1 > 1/2] + x2 / 2: S1 = (0.25, 0.25/12) / (0.25 + 0.25/12), x3 inert.
 
@@ -142,6 +146,7 @@ def test_step_is_rejected_by_the_polynomial_and_fitted_by_the_gp():
     assert found.total_ci[2, 1] < 0.02
 
 
+@pytest.mark.slow
 def test_lack_of_fit_keeps_its_level_on_a_polynomial_with_known_noise():
     """A degree-2 function fitted at degree 2: chi^2 ~ chi^2(n - p), so each of 30 seeds
     rejects with probability 0.01; 3 or more rejections have probability 0.003."""
@@ -162,6 +167,7 @@ def test_lack_of_fit_keeps_its_level_on_a_polynomial_with_known_noise():
 
 
 # ----------------------------------------------------------------------------- halving
+@pytest.mark.slow
 def test_halving_check_converges_on_a_smooth_function():
     """Nearly noiseless additive function: every move between N/2 and N is below 0.01."""
     X = sobol_points(3, 256, seed=6)
@@ -171,6 +177,7 @@ def test_halving_check_converges_on_a_smooth_function():
     assert check.half is not None and check.half.n_points == 128
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_halving_check_fails_when_the_design_is_too_small(seed):
     """Ishigami needs a degree-8 polynomial (165 terms); 32 or 64 points cannot resolve it."""

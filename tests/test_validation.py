@@ -148,6 +148,7 @@ def test_page_one_says_the_model_is_not_corroborated_where_it_disagrees():
     assert validation_section.validation(None, "corrected") is None
 
 
+@pytest.mark.slow
 def test_assess_wires_validation_and_no_sim_gives_none():
     spec = load_spec("tests/data/minimal.yaml")
     off = safetykit.assess(spec, simulate=False, sensitivity=False)
@@ -195,6 +196,7 @@ def test_wrong_direction_does_not_earn_partly():
     assert below[0] == paper_claims.PARTLY
 
 
+@pytest.mark.slow
 def test_claim_on_all_zero_comparisons_is_not_evaluable():
     """Claim 4 on Fig. 5 and 6 points where model and simulator both count 0.00-0.04
     collisions (CIs below 0.5): every comparison rounds to zero, nothing is at stake."""
@@ -284,6 +286,7 @@ def _sims(grid, specs, constant_of):
     return sims
 
 
+@pytest.mark.slow
 def test_a_rejected_one_constant_fit_is_not_warranted():
     """Exp. I generated with c = 1.5, Exp. II with c = 6: each experiment's constant is exact
     and far from pi, but no single c fits both (chi^2 p ~ 0, the per-experiment CIs are
