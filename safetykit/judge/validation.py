@@ -73,9 +73,8 @@ def compare(
 
 
 def _mission_rows(index, m, s, variant, tolerance, duty_cycle) -> list[ValidationRow]:
-    rows = []
     floors = {**FLOORS, "time": float(duty_cycle)}  # one duty cycle: the time resolution
-    head = (index, m.length_m)
+    found = []  # (metric, model, simulation, ci95, note)
     if m.expected_time_s is not None and s.time_mean_s is not None and s.time_ci95 is not None:
         note = ""
         if s.timeouts > CENSORED_SHARE * s.episodes:
@@ -83,52 +82,32 @@ def _mission_rows(index, m, s, variant, tolerance, duty_cycle) -> list[Validatio
                 f"{s.timeouts} of {s.episodes} episodes timed out: the simulated time is the "
                 "mean of those that arrived"
             )
-        rows.append(
-            compare(
-                *head,
-                "time",
-                variant,
-                m.expected_time_s,
-                s.time_mean_s,
-                tuple(s.time_ci95),
-                tolerance.time,
-                floors["time"],
-                note,
-            )
-        )
+        found.append(("time", m.expected_time_s, s.time_mean_s, tuple(s.time_ci95), note))
     if m.expected_collisions is not None:
         lo, hi = s.collisions_ci95
         note = ""
         if s.collisions_total == 0:
             hi, note = max(hi, 3.0 / s.episodes), "no collision simulated: CI up to 3 / episodes"
-        rows.append(
-            compare(
-                *head,
-                "collisions",
-                variant,
-                m.expected_collisions,
-                s.collisions_mean,
-                (lo, hi),
-                tolerance.collisions,
-                floors["collisions"],
-                note,
-            )
-        )
+        found.append(("collisions", m.expected_collisions, s.collisions_mean, (lo, hi), note))
     if m.expected_time_s is not None:
-        rows.append(
-            compare(
-                *head,
-                "success",
-                variant,
-                1.0,
-                s.success_rate,
-                wilson_interval(s.successes, s.episodes),
-                tolerance.success,
-                floors["success"],
-                "the model assumes every mission arrives",
-            )
+        ci95 = wilson_interval(s.successes, s.episodes)
+        note = "the model assumes every mission arrives"
+        found.append(("success", 1.0, s.success_rate, ci95, note))
+    return [
+        compare(
+            index,
+            m.length_m,
+            metric,
+            variant,
+            model,
+            simulated,
+            ci95,
+            getattr(tolerance, metric),
+            floors[metric],
+            note,
         )
-    return rows
+        for metric, model, simulated, ci95, note in found
+    ]
 
 
 def validate(
