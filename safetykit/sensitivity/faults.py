@@ -271,25 +271,15 @@ def configurations(spec: RobotSpec) -> list[tuple[str, tuple[str, ...]]]:
 
 
 def _effect(sensor, fault, label, mission, length, run, base) -> FaultModeEffect:
-    dc = np.asarray(run.collisions, float) - np.asarray(base.collisions, float)
-    dt = np.asarray(run.times_s, float) - np.asarray(base.times_s, float)
-    ds = np.asarray(run.success, float) - np.asarray(base.success, float)
-    (mc, cc), (mt, ct), (ms, cs) = _paired(dc), _paired(dt), _paired(ds)
+    """The paired changes of collisions, time and success of ``run`` against ``base``."""
+    (mc, cc), (mt, ct), (ms, cs) = (
+        _paired(np.asarray(getattr(run, k), float) - np.asarray(getattr(base, k), float))
+        for k in ("collisions", "times_s", "success")
+    )
     blocked = 0.0 if run.blocked_s is None else float(np.mean(run.blocked_s))
+    name = fault_label(fault)
     return FaultModeEffect(
-        sensor,
-        fault_label(fault),
-        fault.mode,
-        label,
-        mission,
-        length,
-        mc,
-        cc,
-        mt,
-        ct,
-        ms,
-        cs,
-        blocked,
+        sensor, name, fault.mode, label, mission, length, mc, cc, mt, ct, ms, cs, blocked
     )
 
 
