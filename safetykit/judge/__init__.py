@@ -6,8 +6,8 @@ Modules: :mod:`~safetykit.judge.intervals`, :mod:`~safetykit.judge.criteria`,
 :mod:`~safetykit.judge.validation` and :mod:`~safetykit.judge.diagnosis`.
 """
 
-from safetykit.judge.criteria import exit_code, fleet_exit_code, judge
+from safetykit.judge.criteria import exit_code, fleet_exit_code, judge, judge_dose_level
 from safetykit.judge.diagnosis import diagnose
 from safetykit.judge.validation import validate
 
-__all__ = ["diagnose", "exit_code", "fleet_exit_code", "judge", "validate"]
+__all__ = ["diagnose", "exit_code", "fleet_exit_code", "judge", "judge_dose_level", "validate"]
