@@ -264,8 +264,8 @@ def subset_simulation(
     RareEventResult
         ``probability`` the product of the levels' conditional probabilities; ``cov`` the
         larger of the level-wise ``sqrt(sum_j (1 - P_j) / (N P_j) (1 + gamma_j))`` (Au &
-        Beck 2001) and the genealogical estimate (:func:`~safetykit.rare.estimates.
-        ancestral_cov`); ``ci95`` lognormal from ``cov`` (:func:`lognormal_ci`);
+        Beck 2001) and the genealogical estimate (:func:`ancestral_cov`); ``ci95``
+        lognormal from ``cov`` (:func:`lognormal_ci`);
         ``evaluations = N + (levels - 1) (1 - p0) N thin``. Not converged: ``reason`` says why.
     """
     check_options(dim, n_per_level, batch_size)
