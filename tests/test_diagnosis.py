@@ -51,6 +51,7 @@ def test_perfect_sensing_zeroes_every_error_and_validates(name):
     assert perfect.sigmas.max() == 0.0 and perfect.biases.max() == 0.0
 
 
+@pytest.mark.slow
 def test_a_time_limit_below_perfect_sensing_is_the_environment_or_controller(khepera):
     # The time overhead with perfect sensing is already ~0.12 (simulator) and 0.18 (model T0,
     # Eq. 3): a 2 % limit fails whatever the sensors, so no sensor may be named as the cause.
@@ -59,8 +60,10 @@ def test_a_time_limit_below_perfect_sensing_is_the_environment_or_controller(khe
     a = safetykit.assess(spec, episodes=24, sensitivity=False)
     rows = a.diagnosis.criteria
     assert {(r.source, r.status) for r in rows} == {("model", "fail"), ("simulation", "fail")}
-    assert all(r.cause == "environment_or_controller" and r.fails_with_perfect_sensing
-               and r.sensors == () for r in rows)  # fmt: skip
+    assert all(
+        r.cause == "environment_or_controller" and r.fails_with_perfect_sensing and r.sensors == ()
+        for r in rows
+    )
     assert "perfect sensing" in a.run.stage_s
     d = a.to_dict()["diagnosis"]
     assert [r["cause"] for r in d["criteria"]] == ["environment_or_controller"] * 2
@@ -73,14 +76,21 @@ def test_a_time_limit_below_perfect_sensing_is_the_environment_or_controller(khe
     assert not any(name in said for name in spec.sensor_names) and "critical" not in text
 
 
+@pytest.mark.slow
 def test_a_long_bias_on_the_front_sensors_fails_only_through_sensing(khepera):
     # Perfect sensors except ds3 and ds4 reading 0.3 m long: the robot hits what is ahead.
     # With perfect sensing the same worlds give no collision (the bound passes the limit).
     front = {f"sensors[{i}].error.bias": 0.3 for i in (3, 4)}
     spec = perfect_sensing(khepera).with_values(
-        front | {"missions": [{"length": 3.0}],
-                 "acceptance": [{"metric": "collisions_per_km", "max": 20.0},
-                                {"metric": "p_miss", "max": 0.01}]})  # fmt: skip
+        front
+        | {
+            "missions": [{"length": 3.0}],
+            "acceptance": [
+                {"metric": "collisions_per_km", "max": 20.0},
+                {"metric": "p_miss", "max": 0.01},
+            ],
+        }
+    )
     a = safetykit.assess(spec, episodes=80, sensitivity=False)
     by = {(r.metric, r.source): r for r in a.diagnosis.criteria}
     sim = by["collisions_per_km", "simulation"]

@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 
+from safetykit.judge.criteria import judge_dose_level
 from safetykit.results.io import to_jsonable
 from safetykit.results.paired import (
     DoseCurve,
@@ -63,6 +64,7 @@ def result(small):
         episodes=4,
         severities=(0, 1, 3),
         dose_episodes=6,
+        judge=judge_dose_level,
         workers=1,
         resamples=20,
     )
@@ -176,7 +178,9 @@ def test_a_sensor_with_zero_fusion_weight_shows_zero_paired_difference():
     spec = load_spec(data)
     factors, _ = paired.paired_factors(spec)
     plans = [p for p in dose.plan_curves(spec, factors) if p.role != "margin"]
-    found = dose.dose_response(spec, plans, severities=(0, 1, 3), episodes=6, seed=SEED, workers=1)
+    found = dose.dose_response(
+        spec, plans, severities=(0, 1, 3), episodes=6, seed=SEED, judge=judge_dose_level, workers=1
+    )
     moved = False
     for curve in found.curves:
         diffs = [d for level in curve.levels for d in level.differences.values()]
@@ -268,6 +272,7 @@ def test_margin_brackets_are_ordered_and_match_the_dose_response(result):
 
 
 # ----------------------------------------------------------------------------- the stage
+@pytest.mark.slow
 def test_the_stage_is_deterministic_for_a_seed(small, result):
     again = paired.paired_sensitivity(
         small, seed=SEED, points=32, episodes=4, dose=False, workers=1, resamples=20
@@ -360,6 +365,7 @@ def test_an_unconverged_ranked_output_makes_the_ranking_provisional():
     assert not _synthetic({"collisions": False}, True).converged
 
 
+@pytest.mark.slow
 def test_two_seeds_give_the_same_khepera_safety_top_set_within_cis():
     # Issue 12: the safety headline must not be an artefact of one seed. Two independent
     # seeds (other Sobol scrambling, other worlds) at the quick budget: a sensor one seed

@@ -9,6 +9,7 @@ helpers the sensitivity stage shares: :func:`mission_subset` and :func:`run_simu
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
@@ -24,7 +25,12 @@ from safetykit.results import (
     FaultModeEffect,
     FaultModeStudy,
 )
+from safetykit.results.paired import Estimate
+from safetykit.sim import simulate
+from safetykit.sim.campaign import simulate_variants
+from safetykit.sim.params import params_from_spec
 from safetykit.spec import RobotSpec
+from safetykit.spec.sensors import NoiseFault, fault_label
 
 
 # ----------------------------------------------------------------------------- faults
@@ -41,10 +47,16 @@ def run_simulator(
 ):
     """One ``simulate`` call keeping no trajectories; ``advance(n)`` receives increments;
     local processes or the Dask cluster of ``scheduler`` (the one executor)."""
-    from safetykit.sim import simulate
-
-    return simulate(spec, seed=seed, episodes=episodes, workers=workers, sigmas=sigmas,
-                    keep_trajectories=0, progress=advance, scheduler=scheduler)  # fmt: skip
+    return simulate(
+        spec,
+        seed=seed,
+        episodes=episodes,
+        workers=workers,
+        sigmas=sigmas,
+        keep_trajectories=0,
+        progress=advance,
+        scheduler=scheduler,
+    )
 
 
 def fault_sigmas(rho: np.ndarray, sigma: float, injection: str, correlated: bool) -> np.ndarray:
@@ -79,13 +91,21 @@ def _readings(sigma: float, injection: str) -> tuple[str, str]:
     )
 
 
+def estimate(values: np.ndarray) -> Estimate:
+    """The mean of ``values`` and its 95 % Student-t interval (a point for one value or
+    no spread)."""
+    mean = float(np.mean(values))
+    sd = float(np.std(values, ddof=1)) if values.size > 1 else 0.0
+    if sd == 0.0:
+        return Estimate(mean, mean, mean)
+    half = float(stats.t.ppf(0.975, values.size - 1)) * sd / math.sqrt(values.size)
+    return Estimate(mean, mean - half, mean + half)
+
+
 def _paired(diff: np.ndarray) -> tuple[float, tuple[float, float]]:
-    """Mean of paired differences and its 95 % t interval."""
-    mean = float(np.mean(diff))
-    if diff.size < 2:
-        return mean, (mean, mean)
-    half = float(stats.t.ppf(0.975, diff.size - 1) * np.std(diff, ddof=1) / np.sqrt(diff.size))
-    return mean, (mean - half, mean + half)
+    """Mean of paired differences and its 95 % t interval (:func:`estimate`)."""
+    found = estimate(diff)
+    return found.mean, (found.lo, found.hi)
 
 
 def _model_faults(spec, fused, rows, variant):
@@ -106,8 +126,15 @@ def _sim_faults(spec, rows, base, missions, *, seed, episodes, workers, advance,
     effects = []
     for p, name in enumerate(spec.sensor_names):
         sigmas = np.tile(rows[p], (episodes, 1))
-        run = run_simulator(spec, seed=seed, episodes=episodes, sigmas=sigmas, workers=workers,
-                            advance=advance, scheduler=scheduler)  # fmt: skip
+        run = run_simulator(
+            spec,
+            seed=seed,
+            episodes=episodes,
+            sigmas=sigmas,
+            workers=workers,
+            advance=advance,
+            scheduler=scheduler,
+        )
         for k, index in enumerate(missions):
             fault, perfect = run.missions[k], base.missions[k]
             dt = np.asarray(fault.times_s, float) - np.asarray(perfect.times_s, float)
@@ -152,9 +179,14 @@ def fault_campaigns(
     readings = _readings(sigma, spec.fusion.injection)
     base = None
     if seed is not None:
-        base = run_simulator(mission_subset(single_spec, sim_missions), seed=seed,
-                             episodes=episodes, workers=workers, advance=advance,
-                             scheduler=scheduler)  # fmt: skip
+        base = run_simulator(
+            mission_subset(single_spec, sim_missions),
+            seed=seed,
+            episodes=episodes,
+            workers=workers,
+            advance=advance,
+            scheduler=scheduler,
+        )
     campaigns: list[FaultCampaign | None] = []
     for kind, case, reading in (
         ("single", single_spec, readings[0]),
@@ -224,8 +256,6 @@ METRIC_LABELS = {
 def declared_faults(spec: RobotSpec) -> list[tuple[int, object]]:
     """``(sensor index, fault)`` for every fault the spec lists; a sensor listing none gets
     white noise at the top of ``sensitivity.sigma_bounds`` (today's single fault)."""
-    from safetykit.spec.sensors import NoiseFault
-
     sigma = float(spec.sensitivity.sigma_bounds[1])
     found: list[tuple[int, object]] = []
     for i, sensor in enumerate(spec.sensors):
@@ -241,15 +271,16 @@ def configurations(spec: RobotSpec) -> list[tuple[str, tuple[str, ...]]]:
 
 
 def _effect(sensor, fault, label, mission, length, run, base) -> FaultModeEffect:
-    from safetykit.spec.sensors import fault_label
-
-    dc = np.asarray(run.collisions, float) - np.asarray(base.collisions, float)
-    dt = np.asarray(run.times_s, float) - np.asarray(base.times_s, float)
-    ds = np.asarray(run.success, float) - np.asarray(base.success, float)
-    (mc, cc), (mt, ct), (ms, cs) = _paired(dc), _paired(dt), _paired(ds)
+    """The paired changes of collisions, time and success of ``run`` against ``base``."""
+    (mc, cc), (mt, ct), (ms, cs) = (
+        _paired(np.asarray(getattr(run, k), float) - np.asarray(getattr(base, k), float))
+        for k in ("collisions", "times_s", "success")
+    )
     blocked = 0.0 if run.blocked_s is None else float(np.mean(run.blocked_s))
-    return FaultModeEffect(sensor, fault_label(fault), fault.mode, label, mission, length,
-                           mc, cc, mt, ct, ms, cs, blocked)  # fmt: skip
+    name = fault_label(fault)
+    return FaultModeEffect(
+        sensor, name, fault.mode, label, mission, length, mc, cc, mt, ct, ms, cs, blocked
+    )
 
 
 def _score(effect: FaultModeEffect, metric: str) -> tuple[float, float, float]:
@@ -279,8 +310,17 @@ def _ranking(label, addons, base, effects, sensors, metric) -> ConfigurationRank
         "blocked_s": 0.0 if base.blocked_s is None else float(np.mean(base.blocked_s)),
     }
     resolved = any(bounds[s][0] > 0 for s in sensors)
-    return ConfigurationRanking(label, addons, baseline, order, scores, worst, ranks=ranks,
-                                intervals=bounds, resolved=resolved)  # fmt: skip
+    return ConfigurationRanking(
+        label,
+        addons,
+        baseline,
+        order,
+        scores,
+        worst,
+        ranks=ranks,
+        intervals=bounds,
+        resolved=resolved,
+    )
 
 
 def _top(r: ConfigurationRanking) -> set[str]:
@@ -305,15 +345,13 @@ def _dependence(rankings: list[ConfigurationRanking], metric: str) -> tuple[list
     now lies wholly above it), or the rank correlation of the scores is below
     :data:`DEPENDENCE_RHO`.
     """
-    from scipy import stats as _stats
-
     full = rankings[0]
     sensors = list(full.order)
     out, depends = [full], []
     for r in rankings[1:]:
         a = np.array([full.scores[s] for s in sensors])
         b = np.array([r.scores[s] for s in sensors])
-        rho = float(_stats.spearmanr(a, b).statistic) if np.ptp(a) > 0 and np.ptp(b) > 0 else None
+        rho = float(stats.spearmanr(a, b).statistic) if np.ptp(a) > 0 and np.ptp(b) > 0 else None
         moved = not _top(full) <= _top(r)  # a most harmful sensor is overtaken
         low = rho is not None and rho < DEPENDENCE_RHO
         changed = (full.resolved or r.resolved) and (moved or low)
@@ -331,12 +369,13 @@ def _dependence(rankings: list[ConfigurationRanking], metric: str) -> tuple[list
             "is not resolved, and nothing can be said about which add-on it depends on."
         )
     elif not depends:
-        text = (f"The ranking by {what} (most harmful: {lead}) does not depend on any single "
-                "add-on: switching each off keeps the most harmful sensors and the order "
-                f"(rank correlation >= {DEPENDENCE_RHO:g}).")  # fmt: skip
+        text = (
+            f"The ranking by {what} (most harmful: {lead}) does not depend on any single "
+            "add-on: switching each off keeps the most harmful sensors and the order "
+            f"(rank correlation >= {DEPENDENCE_RHO:g})."
+        )
     else:
-        text = (f"The ranking by {what} (most harmful: {lead}) depends on: "
-                f"{'; '.join(depends)}.")  # fmt: skip
+        text = f"The ranking by {what} (most harmful: {lead}) depends on: {'; '.join(depends)}."
     return out, text
 
 
@@ -362,9 +401,6 @@ def fault_mode_study(
     """
     if seed is None:
         return None
-    from safetykit.sim.campaign import simulate_variants
-    from safetykit.sim.params import params_from_spec
-
     nominal = params_from_spec(mission_subset(spec, [mission]))
     faults = declared_faults(spec)
     configs = configurations(spec)
@@ -372,26 +408,43 @@ def fault_mode_study(
     for _, addons in configs:
         params = nominal.with_controller(addons=addons)
         variants += [params] + [params.with_faults([(i, f)]) for i, f in faults]
-    runs = simulate_variants(variants, seed=seed, episodes=episodes, workers=workers,
-                             progress=advance, scheduler=scheduler)  # fmt: skip
+    runs = simulate_variants(
+        variants,
+        seed=seed,
+        episodes=episodes,
+        workers=workers,
+        progress=advance,
+        scheduler=scheduler,
+    )
     length = float(spec.missions[mission].length_m)
     per_config, width = [], 1 + len(faults)
     for k, (label, addons) in enumerate(configs):
         base, faulty = runs[k * width], runs[k * width + 1 : (k + 1) * width]
-        effects = [_effect(spec.sensor_names[i], f, label, mission, length, run, base)
-                   for (i, f), run in zip(faults, faulty, strict=True)]  # fmt: skip
+        effects = [
+            _effect(spec.sensor_names[i], f, label, mission, length, run, base)
+            for (i, f), run in zip(faults, faulty, strict=True)
+        ]
         per_config.append((label, addons, base, effects))
     every = [e for *_, effects in per_config for e in effects]
     metrics = [m for m in RANKED_METRICS if any(_score(e, m)[1] > 0 for e in every)]
     rankings, texts = {}, {}
     for metric in metrics or [MODE_METRICS[-1]]:
-        ranked = [_ranking(label, addons, base, effects, spec.sensor_names, metric)
-                  for label, addons, base, effects in per_config]  # fmt: skip
+        ranked = [
+            _ranking(label, addons, base, effects, spec.sensor_names, metric)
+            for label, addons, base, effects in per_config
+        ]
         found, texts[metric] = _dependence(ranked, metric)
         rankings[metric] = tuple(found)
     metric = next(iter(rankings))
     return FaultModeStudy(
-        metric=metric, mission=mission, episodes=episodes, seed=seed,
-        configurations=rankings[metric], effects=tuple(every), dependence=texts[metric],
-        threshold=DEPENDENCE_RHO, rankings=rankings, dependences=texts,
-    )  # fmt: skip
+        metric=metric,
+        mission=mission,
+        episodes=episodes,
+        seed=seed,
+        configurations=rankings[metric],
+        effects=tuple(every),
+        dependence=texts[metric],
+        threshold=DEPENDENCE_RHO,
+        rankings=rankings,
+        dependences=texts,
+    )
