@@ -30,7 +30,7 @@ import numpy as np
 from safetykit import __version__
 from safetykit.budget import Options, check_budget, estimate_work
 from safetykit.errors import OptionError
-from safetykit.judge.criteria import judge
+from safetykit.judge.criteria import judge, judge_dose_level
 from safetykit.judge.diagnosis import diagnose
 from safetykit.judge.validation import validate
 from safetykit.model import ALL_VARIANTS, model_for_spec
@@ -163,6 +163,7 @@ def run(
             workers=options.workers,
             scheduler=options.scheduler,
             progress=progress,
+            judge=judge_dose_level,
         )
         ranking = sensitivity.ranking
 

@@ -26,7 +26,7 @@ from safetykit.cli import console as ui
 from safetykit.cli import interrupt
 from safetykit.compare import COMPARE_REPORT, compare_files
 from safetykit.errors import UsageError
-from safetykit.judge.criteria import fleet_exit_code
+from safetykit.judge.criteria import fleet_exit_code, judge_dose_level
 from safetykit.model import model_for_spec
 from safetykit.model.fusion import resolve
 from safetykit.paper import modelgrid
@@ -439,6 +439,7 @@ def sensitivity(
             progress=factory if sim else None,
             workers=workers,
             scheduler=scheduler if sim else None,
+            judge=judge_dose_level,
         )
         written = []
         if folder is not None:
