@@ -1,9 +1,10 @@
 """safetykit: pre-deployment safety assessment of autonomous mobile robots.
 
 The public API: :func:`load_spec` reads a spec (a file, a built-in robot name or a mapping
-shaped like the YAML), :func:`assess` runs the assessment, and the frozen
-:class:`Assessment` holds every result (``to_dict()`` is the JSON file, ``to_frames()``
-pandas tables). A what-if on the closed-form model alone, in a fraction of a second:
+shaped like the YAML), :func:`assess` runs the assessment, the frozen :class:`Assessment`
+holds every result (``to_dict()`` is the JSON file, ``to_frames()`` pandas tables) and
+:func:`load_results` reads a results file back into one. A what-if on the closed-form model
+alone, in a fraction of a second:
 
 >>> import safetykit
 >>> spec = safetykit.load_spec("khepera3")
@@ -49,6 +50,7 @@ __all__ = [
     "UsageError",
     "__version__",
     "assess",
+    "load_results",
     "load_spec",
 ]
 
@@ -58,7 +60,7 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 if TYPE_CHECKING:
     from safetykit.pipeline import assess
-    from safetykit.results import Assessment
+    from safetykit.results import Assessment, load_results
     from safetykit.spec import load_spec
 
 # Lazy: `safetykit --help` must not pay for numpy, scipy and pydantic. The names live in
@@ -67,6 +69,7 @@ if TYPE_CHECKING:
 _LAZY = {
     "assess": "safetykit.pipeline",
     "Assessment": "safetykit.results",
+    "load_results": "safetykit.results",
     "load_spec": "safetykit.spec",
 }
 

@@ -10,7 +10,7 @@ the first file is the baseline, and every other file is set against it.
   deltas (this file minus the baseline) and the status change.
 - Rankings: the rank of every sensor in every file (sensors matched by name), and its change.
   A file holds one ranking (a list) or several named ones (an object of lists: the
-  ``safety``, ``availability`` and ``efficiency`` rankings of ``safetykit.assessment/2``);
+  ``safety``, ``availability`` and ``efficiency`` rankings since ``safetykit.assessment/2``);
   each name is compared on its own. Files of ``safetykit.assessment/1`` (one ranking that
   averaged the model's and the simulator's shares) are refused like any other schema:
   their ranks do not compare with the simulator-based rankings; assess them again.
@@ -34,6 +34,9 @@ from safetykit.errors import OptionError
 from safetykit.results import ASSESSMENT_SCHEMA, STATUSES
 
 COMPARE_REPORT = "compare.pdf"
+#: The schemas compare reads: version 3 holds the keys of version 2 (with the version 2
+#: names and meanings compare reads), so files written before version 3 still compare.
+READS = (ASSESSMENT_SCHEMA, "safetykit.assessment/2")
 #: Larger files are refused unread: a results file is a few megabytes at most.
 MAX_FILE_BYTES = 256 * 2**20
 LABELS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
@@ -135,7 +138,7 @@ def _refuse(path: Path, message: str) -> OptionError:
 
 
 def read_results(path: Path) -> dict[str, Any]:
-    """A results file of the current schema, parsed; :class:`OptionError` otherwise."""
+    """A results file of a schema in :data:`READS`, parsed; :class:`OptionError` otherwise."""
     try:
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
@@ -149,7 +152,7 @@ def read_results(path: Path) -> dict[str, Any]:
     if not isinstance(data, dict) or "schema" not in data:
         raise _refuse(path, "not a safetykit results file (no 'schema' key)")
     schema = data["schema"]
-    if schema != ASSESSMENT_SCHEMA:
+    if schema not in READS:
         family = ASSESSMENT_SCHEMA.rpartition("/")[0] + "/"
         older = isinstance(schema, str) and schema.startswith(family)
         hint = "assess it again with this safetykit" if older else "give the JSON of assess"

@@ -1,6 +1,6 @@
 """Output names and publishing (docs/cli.md, "Output names"; safetykit/results/io.py).
 
-Issue 10's probes: specs that resolve to one output name, a spec beside the fleet report, a
+The probes of the output-name rule: specs that resolve to one output name, a spec beside the fleet report, a
 JSON spec assessed into its own folder, a 250-character spec name, folders left behind by a
 failed run, and two runs on one folder. Each asserts the exit code and what is (not) written.
 """

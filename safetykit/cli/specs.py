@@ -60,9 +60,12 @@ def robots() -> None:
 
 
 @ui.app.command()
-def schema() -> None:
-    """Print the JSON Schema of the robot spec."""
+def schema(
+    results: bool = typer.Option(False, "--results", help="The results file's schema instead."),
+) -> None:
+    """Print the JSON Schema of the robot spec (or, with --results, of the results file)."""
+    from safetykit.results import results_json_schema
     from safetykit.spec import spec_json_schema
 
     with ui.stdout_may_close():
-        typer.echo(json.dumps(spec_json_schema(), indent=2))
+        typer.echo(json.dumps(results_json_schema() if results else spec_json_schema(), indent=2))

@@ -1,11 +1,11 @@
-"""Frozen result objects and the JSON results file (docs/results.md).
+"""Frozen, typed result records and the JSON results file (docs/results.md).
 
 Every stage of the pipeline returns one of these dataclasses; the report reads only them.
 One module per stage: :mod:`.analytic` (model), :mod:`.simulated` (simulator),
 :mod:`.indices` (sensitivity), :mod:`.ranking` (the three sensor rankings), :mod:`.sweeps`
-(fused-sigma sweep), :mod:`.assessment` (criteria rows and the whole run) and :mod:`.io`
-(the JSON file, with every non-finite number turned into ``null`` and a warning, and
-atomic writes).
+(fused-sigma sweep), :mod:`.assessment` (the whole run). :mod:`.record` makes them records:
+one writer, one reader and one JSON Schema from their types; :mod:`.io` writes, reads
+(:func:`load_results`) and publishes the files.
 """
 
 from safetykit.results.ablation import ConfigurationRanking, FaultModeEffect, FaultModeStudy
@@ -26,13 +26,15 @@ from safetykit.results.indices import (
 )
 from safetykit.results.io import (
     assessment_json,
-    to_jsonable,
+    load_results,
+    results_json_schema,
     write_atomic,
     write_files_atomic,
     write_json,
 )
 from safetykit.results.margins import FusedMargin, MarginsResult, SensorMargin
 from safetykit.results.ranking import Finding, GroupRanking, RankedSensor, Rankings, Side
+from safetykit.results.record import to_jsonable
 from safetykit.results.simulated import MissionSimulation, SimulationResult, Trajectory
 from safetykit.results.sweeps import SweepMission, SweepResult
 
@@ -73,6 +75,8 @@ __all__ = [
     "SweepResult",
     "Trajectory",
     "assessment_json",
+    "load_results",
+    "results_json_schema",
     "to_jsonable",
     "verdict_of",
     "write_atomic",

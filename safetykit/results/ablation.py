@@ -10,15 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
-
-def _ci(value: tuple[float, float] | None) -> list[float] | None:
-    return None if value is None else list(value)
+from safetykit.results.record import Record
 
 
 @dataclass(frozen=True)
-class FaultModeEffect:
+class FaultModeEffect(Record):
     """One fault of one sensor under one controller configuration, against its baseline.
 
     Means of per-episode paired differences with 95 % t intervals: extra red-zone entries
@@ -41,26 +38,9 @@ class FaultModeEffect:
     success_change_ci95: tuple[float, float]
     blocked_s: float
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "sensor": self.sensor,
-            "fault": self.fault,
-            "mode": self.mode,
-            "configuration": self.configuration,
-            "mission": self.mission,
-            "length_m": self.length_m,
-            "extra_collisions": self.extra_collisions,
-            "extra_collisions_ci95": _ci(self.extra_collisions_ci95),
-            "extra_time_s": self.extra_time_s,
-            "extra_time_ci95": _ci(self.extra_time_ci95),
-            "success_change": self.success_change,
-            "success_change_ci95": _ci(self.success_change_ci95),
-            "blocked_s": self.blocked_s,
-        }
-
 
 @dataclass(frozen=True)
-class ConfigurationRanking:
+class ConfigurationRanking(Record):
     """The sensor ranking of one controller configuration.
 
     Attributes
@@ -108,24 +88,9 @@ class ConfigurationRanking:
     intervals: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     resolved: bool = False
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "configuration": self.configuration,
-            "ranks": dict(self.ranks),
-            "intervals": {s: list(b) for s, b in self.intervals.items()},
-            "resolved": self.resolved,
-            "addons": list(self.addons),
-            "baseline": dict(self.baseline),
-            "order": list(self.order),
-            "scores": dict(self.scores),
-            "worst": dict(self.worst),
-            "rank_correlation": self.rank_correlation,
-            "depends": self.depends,
-        }
-
 
 @dataclass(frozen=True)
-class FaultModeStudy:
+class FaultModeStudy(Record):
     """The fault-mode campaigns with their ablation, on one mission.
 
     ``rankings`` holds one ranking per configuration for each metric that ranks the sensors
@@ -146,18 +111,3 @@ class FaultModeStudy:
     rankings: Mapping[str, tuple[ConfigurationRanking, ...]] = field(default_factory=dict)
     dependences: Mapping[str, str] = field(default_factory=dict)
     notes: tuple[str, ...] = field(default_factory=tuple)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "metric": self.metric,
-            "mission": self.mission,
-            "episodes": self.episodes,
-            "seed": self.seed,
-            "threshold": self.threshold,
-            "dependence": self.dependence,
-            "configurations": [c.to_dict() for c in self.configurations],
-            "rankings": {m: [c.to_dict() for c in r] for m, r in self.rankings.items()},
-            "dependences": dict(self.dependences),
-            "effects": [e.to_dict() for e in self.effects],
-            "notes": list(self.notes),
-        }

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+
+from safetykit.results.record import Record
 
 
 @dataclass(frozen=True)
-class SensorSensitivity:
+class SensorSensitivity(Record):
     """Exact local sensitivity of one sensor (docs/model.md, Eq. 7 corrected).
 
     Attributes
@@ -24,7 +25,7 @@ class SensorSensitivity:
 
 
 @dataclass(frozen=True)
-class MissionModel:
+class MissionModel(Record):
     """The closed-form model for one mission.
 
     ``expected_time_s`` and ``expected_collisions`` are ``None`` where the model is outside its
@@ -43,27 +44,9 @@ class MissionModel:
     sensitivity: Mapping[str, SensorSensitivity]
     domain: Mapping[str, float] = field(default_factory=dict)
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "length_m": self.length_m,
-            "expected_time_perfect_s": self.expected_time_perfect_s,
-            "expected_time_s": self.expected_time_s,
-            "expected_collisions": self.expected_collisions,
-            "p_obstacle_yellow": self.p_obstacle_yellow,
-            "p_miss": self.p_miss,
-            "p_miss_raw": self.p_miss_raw,
-            "valid": self.valid,
-            "warnings": list(self.warnings),
-            "sensitivity": {
-                name: {"time": s.time, "collisions": s.collisions}
-                for name, s in self.sensitivity.items()
-            },
-            "domain": dict(self.domain),
-        }
-
 
 @dataclass(frozen=True)
-class ModelResult:
+class ModelResult(Record):
     """The closed-form model for every mission of a spec, in one variant."""
 
     variant: str
@@ -74,15 +57,3 @@ class ModelResult:
     correlation_repair_distance: float | None
     missions: tuple[MissionModel, ...]
     warnings: tuple[str, ...] = ()
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "variant": self.variant,
-            "fused_sigma_m": self.fused_sigma_m,
-            "fused_bias_m": self.fused_bias_m,
-            "weight_sum": self.weight_sum,
-            "correlation_min_eigenvalue": self.correlation_min_eigenvalue,
-            "correlation_repair_distance": self.correlation_repair_distance,
-            "warnings": list(self.warnings),
-            "missions": [m.to_dict() for m in self.missions],
-        }

@@ -4,41 +4,45 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any
+
+from pydantic import Field
 
 from safetykit.results.analytic import ModelResult
-from safetykit.results.criteria import CriterionResult
+from safetykit.results.criteria import CriterionResult, Verdict
+from safetykit.results.diagnosis import Diagnosis
+from safetykit.results.frames import assessment_frames
+from safetykit.results.indices import SensitivityResult
+from safetykit.results.margins import MarginsResult
+from safetykit.results.ranking import Rankings
+from safetykit.results.rare import MissionRareEvent
+from safetykit.results.record import Record, Resolve
+from safetykit.results.simulated import SimulationResult
 from safetykit.results.sweeps import SweepResult
+from safetykit.results.validation import ValidationResult
 from safetykit.spec import RobotSpec
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from safetykit.results.diagnosis import Diagnosis
-    from safetykit.results.margins import MarginsResult
-    from safetykit.results.ranking import Rankings
-    from safetykit.results.rare import MissionRareEvent
-    from safetykit.results.validation import ValidationResult
-
-ASSESSMENT_SCHEMA = "safetykit.assessment/2"
-"""Version 2: ``ranking`` is three rankings (safety, availability, efficiency), with
+ASSESSMENT_SCHEMA = "safetykit.assessment/3"
+"""Version 3: the file is written and read by the types of :mod:`safetykit.results`, and its
+JSON Schema is generated from them (``safetykit schema --results``, docs/results-schema.json).
+Version 2 made ``ranking`` three rankings (safety, availability, efficiency), with
 ``ranking_converged`` and ``ranking_findings`` (docs/results.md)."""
 
-
 @dataclass(frozen=True)
-class SpecInfo:
-    """Where the spec came from: its name, path, sha256 and the exact text read."""
+class SpecInfo(Record):
+    """Where the spec came from: its name, path, sha256 and the exact text read (not in
+    the file, which has the digest)."""
 
     name: str
     path: str
     sha256: str
-    text: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "path": self.path, "sha256": self.sha256}
+    text: Annotated[str, Field(exclude=True)] = field(default="", compare=False)
 
 
-def site_provenance(spec: Any) -> dict[str, Any] | None:
+def site_provenance(spec: RobotSpec) -> dict[str, Any] | None:
     """The results file's ``spec.site`` (docs/results.md): which map the site was read from,
     its digest and grid, and how many polygons were drawn on it; None for a walled arena."""
     site = getattr(spec, "site", None)
@@ -58,7 +62,7 @@ def site_provenance(spec: Any) -> dict[str, Any] | None:
 
 
 @dataclass(frozen=True)
-class RunInfo:
+class RunInfo(Record):
     """Provenance of one run. Only ``started`` and ``wall_s`` differ between equal runs."""
 
     started: str
@@ -68,38 +72,29 @@ class RunInfo:
     versions: Mapping[str, str]
     stage_s: Mapping[str, float] = field(default_factory=dict)
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "started": self.started,
-            "seed": self.seed,
-            "wall_s": self.wall_s,
-            "command": self.command,
-            "versions": dict(self.versions),
-            "stage_s": dict(self.stage_s),
-        }
-
 
 @dataclass(frozen=True)
-class Assessment:
+class Assessment(Record):
     """Everything one ``safetykit assess`` run found, as one frozen object.
 
     ``model`` is the variant the criteria are judged on; ``alternative_model`` the other one,
     for comparison. ``simulation``, ``sensitivity`` and ``ranking`` are ``None`` when that
     stage was switched off; ``ranking`` holds the three rankings (iterating it gives the
-    headline safety ranking). The report renders from this object alone.
+    headline safety ranking). The report renders from this object alone. ``spec``, the
+    parsed spec, is not in the file (its name, path and digest are, as ``spec_info``).
     """
 
     tool_version: str
     run: RunInfo
-    spec_info: SpecInfo
-    spec: RobotSpec
+    spec_info: Annotated[SpecInfo, Field(alias="spec")]
+    spec: Annotated[RobotSpec, Field(exclude=True, alias="robot_spec")] = field(compare=False)
     model: ModelResult
-    alternative_model: ModelResult
-    simulation: Any | None
-    sensitivity: Any | None
+    alternative_model: Annotated[ModelResult, Field(alias="model_alternative")]
+    simulation: SimulationResult | None
+    sensitivity: SensitivityResult | None
     ranking: Rankings | None
     criteria: tuple[CriterionResult, ...]
-    verdict: str
+    verdict: Verdict
     warnings: tuple[str, ...] = ()
     sweep: SweepResult | None = None
     diagnosis: Diagnosis | None = None
@@ -107,32 +102,39 @@ class Assessment:
     validation: ValidationResult | None = None
     rare_event: tuple[MissionRareEvent, ...] | None = None
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "schema": ASSESSMENT_SCHEMA,
-            "tool": {"name": "safetykit", "version": self.tool_version},
-            "run": self.run.to_dict(),
-            "spec": {**self.spec_info.to_dict(), "site": site_provenance(self.spec)},
-            "model": self.model.to_dict(),
-            "model_alternative": self.alternative_model.to_dict(),
-            "simulation": None if self.simulation is None else self.simulation.to_dict(),
-            "sensitivity": None if self.sensitivity is None else self.sensitivity.to_dict(),
-            "ranking": None if self.ranking is None else self.ranking.to_dict(),
-            "ranking_converged": None if self.ranking is None else self.ranking.converged,
-            "ranking_findings": None
-            if self.ranking is None
-            else [f.to_dict() for f in self.ranking.findings],
-            "criteria": [c.to_dict() for c in self.criteria],
-            "sweep": None if self.sweep is None else self.sweep.to_dict(),
-            "diagnosis": None if self.diagnosis is None else self.diagnosis.to_dict(),
-            "margins": None if self.margins is None else self.margins.to_dict(),
-            "validation": None if self.validation is None else self.validation.to_dict(),
-            "rare_event": None
-            if self.rare_event is None
-            else [r.to_dict() for r in self.rare_event],
-            "verdict": self.verdict,
-            "warnings": list(self.warnings),
-        }
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        ranking = self.ranking
+        tool = {"name": "safetykit", "version": data.pop("tool_version")}
+        head = {"schema": ASSESSMENT_SCHEMA, "tool": tool, "run": data.pop("run")}
+        head["spec"] = data.pop("spec") | {"site": site_provenance(self.spec)}
+        for key in ("model", "model_alternative", "simulation", "sensitivity", "ranking"):
+            head[key] = data.pop(key)
+        head["ranking_converged"] = None if ranking is None else ranking.converged
+        findings = None if ranking is None else [f.to_dict() for f in ranking.findings]
+        return head | {"ranking_findings": findings} | data
+
+    @classmethod
+    def json_schema(cls, fields: dict[str, Any], resolve: Resolve) -> dict[str, Any]:
+        own = {k: v for k, v in fields["properties"].items() if k != "tool_version"}
+        text = {"type": "string"}
+        tool = {"type": "object", "properties": {"name": text, "version": text}}
+        head: dict[str, Any] = {"schema": {"const": ASSESSMENT_SCHEMA}}
+        head["tool"] = tool | {"required": ["version"]}
+        ranking: dict[str, Any] = {"ranking_converged": {"type": ["boolean", "null"]}}
+        ranking["ranking_findings"] = {"type": ["array", "null"], "items": {"type": "object"}}
+        required = ["schema", "tool", *(k for k in fields["required"] if k != "tool_version")]
+        return fields | {"properties": head | own | ranking, "required": required}
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or "tool" not in data:
+            return data
+        fields = {**data, "tool_version": data["tool"]["version"]}
+        sensitivity = data.get("sensitivity")
+        if data.get("ranking") is not None and sensitivity is not None:
+            ranking = Rankings.from_file(data["ranking"], sensitivity["ranking_info"])
+            fields |= {"ranking": ranking, "sensitivity": {**sensitivity, "ranking": ranking}}
+        return fields
 
     def to_frames(self) -> dict[str, pd.DataFrame]:
         """The results as tidy pandas tables, one row per record, units in column names.
@@ -144,6 +146,4 @@ class Assessment:
         A stage that was switched off gives an empty frame with its columns, never a missing
         key.
         """
-        from safetykit.results.frames import assessment_frames  # pandas only when asked
-
         return assessment_frames(self)

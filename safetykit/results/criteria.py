@@ -5,18 +5,25 @@ names each source judges, and the verdict of a run from its rows (docs/results.m
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Literal, get_args
+
+from pydantic import Field
+
+from safetykit.results.record import Record
 
 #: The metrics the closed-form model judges, and those the simulator judges.
 MODEL_METRICS = ("p_miss", "time_overhead", "collisions_per_km")
 SIMULATION_METRICS = ("success_rate", "time_overhead", "collisions_per_km")
 
 #: The three outcomes of a criterion row (docs/results.md, ``criteria``).
-STATUSES = ("pass", "fail", "inconclusive")
+Status = Literal["pass", "fail", "inconclusive"]
+STATUSES: tuple[Status, ...] = get_args(Status)
+#: The verdict of a run: its rows' worst status, ``none`` without criteria.
+Verdict = Literal["pass", "fail", "inconclusive", "none"]
 
 
 @dataclass(frozen=True)
-class CriterionResult:
+class CriterionResult(Record):
     """One acceptance criterion judged on one source for one mission.
 
     ``bound`` is the conservative end of the confidence interval (the upper bound for a
@@ -40,31 +47,13 @@ class CriterionResult:
     value: float | None
     bound: float | None
     opposite_bound: float | None
-    status: str
-    passed: bool
+    status: Status
+    passed: Annotated[bool, Field(alias="pass")]
     episodes_needed: int | None
     note: str = ""
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "metric": self.metric,
-            "source": self.source,
-            "kind": self.kind,
-            "limit": self.limit,
-            "confidence": self.confidence,
-            "mission": self.mission,
-            "length_m": self.length_m,
-            "value": self.value,
-            "bound": self.bound,
-            "opposite_bound": self.opposite_bound,
-            "status": self.status,
-            "pass": self.passed,
-            "episodes_needed": self.episodes_needed,
-            "note": self.note,
-        }
 
-
-def verdict_of(criteria: tuple[CriterionResult, ...]) -> str:
+def verdict_of(criteria: tuple[CriterionResult, ...]) -> Verdict:
     """The run's verdict from its rows (docs/results.md): ``fail`` if any row fails, else
     ``inconclusive`` if any row is inconclusive, else ``pass``; ``none`` without criteria."""
     if not criteria:

@@ -21,11 +21,15 @@ episode keys in the simulator, the model at fused sigma 0 (Eq. 3, ``p_miss`` 0).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any, Literal, get_args
 
-from safetykit.results.criteria import CriterionResult
+from pydantic import Field
 
-CAUSES = ("sensing", "environment_or_controller", "none")
+from safetykit.results.criteria import CriterionResult, Status
+from safetykit.results.record import Record, Resolve
+
+Cause = Literal["sensing", "environment_or_controller", "none"]
+CAUSES: tuple[Cause, ...] = get_args(Cause)
 
 #: How a ``sensing`` row names its sensors (also in the results file, ``diagnosis.rule``).
 SENSOR_RULE = (
@@ -50,35 +54,22 @@ CI_OF = {"extra_collisions": "extra_collisions_ci95", "extra_time_s": "extra_tim
 
 
 @dataclass(frozen=True)
-class DiagnosedRow:
+class DiagnosedRow(Record):
     """One criterion row and its cause (docs/results.md, ``diagnosis.criteria``)."""
 
     metric: str
     source: str
     mission: int
-    status: str
+    status: Status
     fails_with_perfect_sensing: bool
-    cause: str
+    cause: Cause
     sensors: tuple[str, ...]
-    perfect_status: str | None
+    perfect_status: Annotated[Status | None, Field(alias="perfect_sensing_status")]
     note: str = ""
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "metric": self.metric,
-            "source": self.source,
-            "mission": self.mission,
-            "status": self.status,
-            "fails_with_perfect_sensing": self.fails_with_perfect_sensing,
-            "cause": self.cause,
-            "sensors": list(self.sensors),
-            "perfect_sensing_status": self.perfect_status,
-            "note": self.note,
-        }
 
 
 @dataclass(frozen=True)
-class Diagnosis:
+class Diagnosis(Record):
     """The perfect-sensing rows and the diagnosis of every criterion row.
 
     ``perfect_sensing`` holds the criteria judged on the perfect-sensing variant (its
@@ -90,15 +81,29 @@ class Diagnosis:
     simulated: bool
     rule: str = SENSOR_RULE
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "perfect_sensing": {
-                "criteria": [c.to_dict() for c in self.perfect_sensing],
-                "simulated": self.simulated,
-            },
-            "criteria": [r.to_dict() for r in self.criteria],
-            "rule": self.rule,
-        }
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        perfect = {"criteria": data.pop("perfect_sensing"), "simulated": data.pop("simulated")}
+        return {"perfect_sensing": perfect, **data}
+
+    @classmethod
+    def json_schema(cls, fields: dict[str, Any], resolve: Resolve) -> dict[str, Any]:
+        own = fields["properties"]
+        perfect = {"criteria": own["perfect_sensing"], "simulated": own["simulated"]}
+        perfect_schema = {"type": "object", "properties": perfect, "required": ["criteria"]}
+        properties = {"perfect_sensing": perfect_schema, "criteria": own["criteria"]}
+        required = ["perfect_sensing", "criteria"]
+        return fields | {"properties": properties | {"rule": own["rule"]}, "required": required}
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        if isinstance(data, dict) and isinstance(data.get("perfect_sensing"), dict):
+            perfect = data["perfect_sensing"]
+            return {
+                **data,
+                "perfect_sensing": perfect.get("criteria"),
+                "simulated": perfect.get("simulated"),
+            }
+        return data
 
     def by_cause(self, cause: str) -> tuple[DiagnosedRow, ...]:
         """The rows with this cause, in the criteria's order."""

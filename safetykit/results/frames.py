@@ -30,52 +30,57 @@ from __future__ import annotations
 from dataclasses import fields
 from typing import TYPE_CHECKING, Any
 
-import pandas as pd
-
 from safetykit.results.analytic import ModelResult
+from safetykit.results.criteria import CriterionResult
 from safetykit.results.indices import MorrisResult, SensitivityResult, SobolResult
 from safetykit.results.simulated import SimulationResult
 from safetykit.results.sweeps import SweepResult
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from safetykit.results.assessment import Assessment
 
-MODEL_COLUMNS = (
-    "variant", "mission", "length_m", "expected_time_perfect_s", "expected_time_s",
-    "expected_collisions", "p_obstacle_yellow", "p_miss", "p_miss_raw", "valid", "warnings",
-)  # fmt: skip
-LOCAL_COLUMNS = (
-    "variant", "mission", "length_m", "sensor", "dtime_dsigma_s_per_m", "dcollisions_dsigma_per_m",
-)  # fmt: skip
-SIMULATION_COLUMNS = (
-    "mission", "length_m", "episodes", "successes", "timeouts", "success_rate", "time_mean_s",
-    "time_ci95_lo_s", "time_ci95_hi_s", "collisions_mean", "collisions_ci95_lo",
-    "collisions_ci95_hi", "collisions_total", "collisions_per_km", "contacts_total",
-    "distance_total_m", "min_clearance_m", "timeout_s",
-)  # fmt: skip
-RANKING_COLUMNS = (
-    "group", "rank", "sensor", "score", "score_lo", "score_hi", "critical", "basis",
-    "provisional", "tied_with", "model_output", "model_share", "model_lo", "model_hi",
-    "simulation_output", "simulation_share", "simulation_lo", "simulation_hi", "agree",
-)  # fmt: skip
-SOBOL_COLUMNS = (
-    "analysis", "target", "mission", "samples", "output", "factor", "S1", "S1_conf", "ST",
-    "ST_conf", "noise", "informative", "converged",
-)  # fmt: skip
-MORRIS_COLUMNS = (
-    "analysis", "target", "mission", "trajectories", "output", "factor", "mu_star",
-    "mu_star_conf", "sigma", "informative",
-)  # fmt: skip
-FAULT_COLUMNS = (
-    "campaign", "sigma_m", "sensor", "source", "mission", "length_m", "extra_time_s",
-    "extra_time_ci95_lo_s", "extra_time_ci95_hi_s", "extra_collisions",
-    "extra_collisions_ci95_lo", "extra_collisions_ci95_hi",
-)  # fmt: skip
-SWEEP_COLUMNS = (
-    "mission", "length_m", "source", "scale", "fused_sigma_m", "time_s", "time_ci95_lo_s",
-    "time_ci95_hi_s", "collisions", "collisions_ci95_lo", "collisions_ci95_hi", "p_miss",
-    "success_rate",
-)  # fmt: skip
+
+def _columns(names: str) -> tuple[str, ...]:
+    """A frame's fixed columns, written as one space-separated string."""
+    return tuple(names.split())
+
+
+MODEL_COLUMNS = _columns(
+    "variant mission length_m expected_time_perfect_s expected_time_s expected_collisions "
+    "p_obstacle_yellow p_miss p_miss_raw valid warnings"
+)
+LOCAL_COLUMNS = _columns(
+    "variant mission length_m sensor dtime_dsigma_s_per_m dcollisions_dsigma_per_m"
+)
+SIMULATION_COLUMNS = _columns(
+    "mission length_m episodes successes timeouts success_rate time_mean_s time_ci95_lo_s "
+    "time_ci95_hi_s collisions_mean collisions_ci95_lo collisions_ci95_hi "
+    "collisions_total collisions_per_km contacts_total distance_total_m min_clearance_m "
+    "timeout_s"
+)
+RANKING_COLUMNS = _columns(
+    "group rank sensor score score_lo score_hi critical basis provisional tied_with "
+    "model_output model_share model_lo model_hi simulation_output simulation_share "
+    "simulation_lo simulation_hi agree"
+)
+SOBOL_COLUMNS = _columns(
+    "analysis target mission samples output factor S1 S1_conf ST ST_conf noise "
+    "informative converged"
+)
+MORRIS_COLUMNS = _columns(
+    "analysis target mission trajectories output factor mu_star mu_star_conf sigma informative"
+)
+FAULT_COLUMNS = _columns(
+    "campaign sigma_m sensor source mission length_m extra_time_s extra_time_ci95_lo_s "
+    "extra_time_ci95_hi_s extra_collisions extra_collisions_ci95_lo "
+    "extra_collisions_ci95_hi"
+)
+SWEEP_COLUMNS = _columns(
+    "mission length_m source scale fused_sigma_m time_s time_ci95_lo_s time_ci95_hi_s "
+    "collisions collisions_ci95_lo collisions_ci95_hi p_miss success_rate"
+)
 _MODEL_VALUES = MODEL_COLUMNS[MODEL_COLUMNS.index("expected_time_perfect_s") : -2]
 _SIMULATION_TOTALS = SIMULATION_COLUMNS[SIMULATION_COLUMNS.index("collisions_total") :]
 #: The analyses of a SensitivityResult, by the name its JSON gives them.
@@ -84,8 +89,6 @@ ANALYSES = ("model", "screening", "model_like_sim", "simulation")
 
 def assessment_frames(assessment: Assessment) -> dict[str, pd.DataFrame]:
     """Every table of ``assessment`` by name (see the module docstring for the columns)."""
-    from safetykit.results.criteria import CriterionResult
-
     criteria_columns = tuple(f.name for f in fields(CriterionResult))
     sensitivity = assessment.sensitivity
     return {
@@ -106,32 +109,30 @@ def assessment_frames(assessment: Assessment) -> dict[str, pd.DataFrame]:
     }
 
 
-RARE_EVENT_COLUMNS = (
-    "mission", "length_m", "p_collision_per_episode", "cov", "ci95_lo", "ci95_hi",
-    "collisions_per_km", "collisions_per_km_ci95_lo", "collisions_per_km_ci95_hi", "evaluations",
-    "levels", "converged", "method",
-)  # fmt: skip
+RARE_EVENT_COLUMNS = _columns(
+    "mission length_m p_collision_per_episode cov ci95_lo ci95_hi collisions_per_km "
+    "collisions_per_km_ci95_lo collisions_per_km_ci95_hi evaluations levels converged "
+    "method"
+)
 
 
 def _rare_rows(assessment: Assessment) -> list[dict[str, Any]]:
     rows = []
     for r in getattr(assessment, "rare_event", None) or ():
         d = r.to_dict()
-        rows.append({
-            "mission": r.mission, "length_m": r.length_m,
-            "p_collision_per_episode": r.p_collision_per_episode, "cov": r.cov,
-            **_interval("ci95", r.ci95), "collisions_per_km": r.collisions_per_km,
-            **_interval("collisions_per_km_ci95", r.collisions_per_km_ci95),
-            "evaluations": d["evaluations"], "levels": len(d["levels"]),
-            "converged": r.converged, "method": d["method"],
-        })  # fmt: skip
+        row = {"mission": r.mission, "length_m": r.length_m}
+        row |= {"p_collision_per_episode": r.p_collision_per_episode, "cov": r.cov}
+        row |= _interval("ci95", r.ci95) | {"collisions_per_km": r.collisions_per_km}
+        row |= _interval("collisions_per_km_ci95", r.collisions_per_km_ci95)
+        row |= {"evaluations": d["evaluations"], "levels": len(d["levels"])}
+        rows.append(row | {"converged": r.converged, "method": d["method"]})
     return rows
 
 
-VALIDATION_COLUMNS = (
-    "mission", "length_m", "metric", "variant", "model", "simulation", "ci95_lo", "ci95_hi",
-    "tolerance", "floor", "accepted_lo", "accepted_hi", "agree", "note",
-)  # fmt: skip
+VALIDATION_COLUMNS = _columns(
+    "mission length_m metric variant model simulation ci95_lo ci95_hi tolerance floor "
+    "accepted_lo accepted_hi agree note"
+)
 
 
 def _validation_rows(assessment: Assessment) -> list[dict[str, Any]]:
@@ -145,11 +146,11 @@ def _validation_rows(assessment: Assessment) -> list[dict[str, Any]]:
     return rows
 
 
-MARGIN_COLUMNS = (
-    "source", "sensor", "sigma_nominal_m", "sigma_max_m", "limiting_criterion",
-    "limiting_mission", "bias_nominal_m", "bias_max_m", "bias_limiting_criterion",
-    "bias_limiting_mission", "searched_to_m", "notes",
-)  # fmt: skip
+MARGIN_COLUMNS = _columns(
+    "source sensor sigma_nominal_m sigma_max_m limiting_criterion limiting_mission "
+    "bias_nominal_m bias_max_m bias_limiting_criterion bias_limiting_mission "
+    "searched_to_m notes"
+)
 
 
 def _margin_rows(assessment: Assessment) -> list[dict[str, Any]]:
@@ -161,40 +162,38 @@ def _margin_rows(assessment: Assessment) -> list[dict[str, Any]]:
         row = {k: v for k, v in m.to_dict().items() if k != "notes"}
         rows.append({"source": "model", "sensor": m.sensor, **row, "notes": "; ".join(m.notes)})
     f = margins.fused
-    rows.append(
-        {
-            "source": "model", "sensor": "fused", "sigma_nominal_m": f.sigma_nominal_m,
-            "sigma_max_m": f.sigma_max_m, "limiting_criterion": f.limiting_criterion,
-            "limiting_mission": f.limiting_mission, "searched_to_m": f.searched_to_m,
-            "notes": "; ".join(f.notes),
-        }
-    )  # fmt: skip
+    row = {"source": "model", "sensor": "fused", "sigma_nominal_m": f.sigma_nominal_m}
+    row |= {"sigma_max_m": f.sigma_max_m, "limiting_criterion": f.limiting_criterion}
+    row |= {"limiting_mission": f.limiting_mission, "searched_to_m": f.searched_to_m}
+    rows.append(row | {"notes": "; ".join(f.notes)})
     return rows
 
 
-DIAGNOSIS_COLUMNS = (
-    "metric", "source", "mission", "status", "fails_with_perfect_sensing", "cause", "sensors",
-    "perfect_sensing_status", "perfect_sensing_value", "note",
-)  # fmt: skip
+DIAGNOSIS_COLUMNS = _columns(
+    "metric source mission status fails_with_perfect_sensing cause sensors "
+    "perfect_sensing_status perfect_sensing_value note"
+)
 
 
 def _diagnosis_rows(assessment: Assessment) -> list[dict[str, Any]]:
     diagnosis = getattr(assessment, "diagnosis", None)
     if diagnosis is None:
         return []
-    values = {(c.metric, c.source, c.mission, c.kind, c.limit): c.value
-              for c in diagnosis.perfect_sensing}  # fmt: skip
+    key = lambda c: (c.metric, c.source, c.mission, c.kind, c.limit)  # noqa: E731
+    values = {key(c): c.value for c in diagnosis.perfect_sensing}
     rows = []
     for r, c in zip(diagnosis.criteria, assessment.criteria, strict=True):
         row = r.to_dict()
         row["sensors"] = ", ".join(r.sensors)
-        row["perfect_sensing_value"] = values.get((c.metric, c.source, c.mission, c.kind, c.limit))
+        row["perfect_sensing_value"] = values.get(key(c))
         rows.append(row)
     return rows
 
 
 def _frame(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> pd.DataFrame:
     """The rows as a frame: the fixed columns first, then any a row adds (``share_*``)."""
+    import pandas as pd  # only when tables are asked for
+
     extra = [k for row in rows for k in row if k not in columns]
     return pd.DataFrame.from_records(rows, columns=[*columns, *dict.fromkeys(extra)])
 

@@ -5,16 +5,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import Field
 
 from safetykit.results.ablation import FaultModeStudy
 from safetykit.results.analytic import SensorSensitivity
+from safetykit.results.paired import PairedSensitivity
 from safetykit.results.ranking import Rankings
-
-
-def _maybe(value: Any) -> Any:
-    return None if value is None else value.to_dict()
-
+from safetykit.results.record import Record
 
 #: Keys that differ between equal runs (wall times, worker counts): kept out of the file.
 VOLATILE = ("wall_s", "workers")
@@ -29,12 +28,25 @@ def _steady(value: Any) -> Any:
     return value
 
 
-def _factors(names, bounds) -> list[dict[str, Any]]:
-    return [{"name": n, "bounds": list(b)} for n, b in zip(names, bounds, strict=True)]
+def _factors_out(data: dict[str, Any]) -> list[dict[str, Any]]:
+    """The file's ``factors``: ``[{"name", "bounds"}]`` from the fields' two tuples."""
+    pairs = zip(data.pop("factors"), data.pop("bounds"), strict=True)
+    return [{"name": n, "bounds": b} for n, b in pairs]
+
+
+def _factors_in(data: Any, method: str) -> Any:
+    """The fields ``factors`` and ``bounds`` of a file entry of ``method``."""
+    if not isinstance(data, dict) or "bounds" in data:
+        return data
+    if data.get("method") != method:
+        raise ValueError(f"not a {method} analysis")
+    factors = data.get("factors") or []
+    names, bounds = [f["name"] for f in factors], [f["bounds"] for f in factors]
+    return {**data, "factors": names, "bounds": bounds}
 
 
 @dataclass(frozen=True)
-class FactorIndices:
+class FactorIndices(Record):
     """Sobol indices of one factor for one output, with bootstrap CI half-widths [-].
 
     ``None`` everywhere when the output was not informative (see :class:`OutputIndices`).
@@ -48,18 +60,9 @@ class FactorIndices:
     ST_conf: float | None
     noise: float | None = None
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "S1": self.S1,
-            "S1_conf": self.S1_conf,
-            "ST": self.ST,
-            "ST_conf": self.ST_conf,
-            "noise": self.noise,
-        }
-
 
 @dataclass(frozen=True)
-class OutputIndices:
+class OutputIndices(Record):
     """Sobol indices of every factor for one output, and whether they can be trusted.
 
     Attributes
@@ -81,18 +84,9 @@ class OutputIndices:
     note: str = ""
     noise_floor: float | None = None
 
-    def info(self) -> dict[str, Any]:
-        return {
-            "informative": self.informative,
-            "variance": self.variance,
-            "converged": self.converged,
-            "note": self.note,
-            "noise_floor": self.noise_floor,
-        }
-
 
 @dataclass(frozen=True)
-class SobolResult:
+class SobolResult(Record):
     """Sobol first-order and total indices over a factor box (SALib, Saltelli/Jansen).
 
     ``samples`` is the base sample N; ``evaluations`` = N (factors + 2). For the simulator,
@@ -113,31 +107,37 @@ class SobolResult:
     warnings: tuple[str, ...] = ()
 
     def indices_dict(self) -> dict[str, Any]:
+        """``{output: {factor: indices}}`` as the file has them."""
         return {
-            name: {f: i.to_dict() for f, i in out.indices.items()}
-            for name, out in self.outputs.items()
+            name: {f: i.to_dict() for f, i in o.indices.items()} for name, o in self.outputs.items()
         }
 
-    def to_dict(self) -> dict[str, Any]:
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        outputs = data.pop("outputs")
+        info = {
+            n: {k: v for k, v in o.items() if k not in ("output", "indices")}
+            for n, o in outputs.items()
+        }
         return {
             "method": "sobol",
-            "target": self.target,
-            "samples": self.samples,
-            "evaluations": self.evaluations,
-            "factors": _factors(self.factors, self.bounds),
-            "mission": self.mission,
-            "episodes_per_point": self.episodes_per_point,
-            "seed": self.seed,
-            "conf_level": self.conf_level,
-            "num_resamples": self.num_resamples,
-            "outputs": self.indices_dict(),
-            "output_info": {name: out.info() for name, out in self.outputs.items()},
-            "warnings": list(self.warnings),
+            "factors": _factors_out(data),
+            **data,
+            "outputs": {n: o["indices"] for n, o in outputs.items()},
+            "output_info": info,
         }
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        data = _factors_in(data, "sobol")
+        if isinstance(data, dict) and "output_info" in data:
+            info, indices = data["output_info"], data["outputs"]
+            outputs = {n: {"output": n, "indices": indices[n], **info[n]} for n in indices}
+            data = {**data, "outputs": outputs}
+        return data
 
 
 @dataclass(frozen=True)
-class MorrisIndices:
+class MorrisIndices(Record):
     """Morris elementary-effect statistics of one factor [output unit per unit of the
     factor's range]: ``mu_star`` (mean |EE|), its bootstrap CI half-width, ``sigma``."""
 
@@ -145,12 +145,9 @@ class MorrisIndices:
     mu_star_conf: float | None
     sigma: float | None
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"mu_star": self.mu_star, "mu_star_conf": self.mu_star_conf, "sigma": self.sigma}
-
 
 @dataclass(frozen=True)
-class MorrisResult:
+class MorrisResult(Record):
     """Morris screening (SALib): ``trajectories`` x (factors + 1) evaluations."""
 
     target: str
@@ -166,26 +163,19 @@ class MorrisResult:
     warnings: tuple[str, ...] = ()
 
     def indices_dict(self) -> dict[str, Any]:
+        """``{output: {factor: indices}}`` as the file has them."""
         return {n: {f: i.to_dict() for f, i in o.items()} for n, o in self.outputs.items()}
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "method": "morris",
-            "target": self.target,
-            "trajectories": self.trajectories,
-            "levels": self.levels,
-            "factors": _factors(self.factors, self.bounds),
-            "mission": self.mission,
-            "episodes_per_point": self.episodes_per_point,
-            "seed": self.seed,
-            "outputs": self.indices_dict(),
-            "informative": dict(self.informative),
-            "warnings": list(self.warnings),
-        }
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        return {"method": "morris", "factors": _factors_out(data), **data}
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        return _factors_in(data, "morris")
 
 
 @dataclass(frozen=True)
-class LocalSensitivity:
+class LocalSensitivity(Record):
     """Exact local derivatives (docs/model.md item 6) at one sigma point, for every mission.
 
     ``missions[i]`` maps sensor name to dE[T]/dsigma [s/m] and dE[CC]/dsigma [1/m]; it is
@@ -197,24 +187,21 @@ class LocalSensitivity:
     lengths_m: tuple[float, ...]
     missions: tuple[Mapping[str, SensorSensitivity], ...]
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "point": self.point,
-            "sigmas_m": list(self.sigmas_m),
-            "missions": [
-                {
-                    "length_m": length,
-                    "sensitivity": {
-                        n: {"time": s.time, "collisions": s.collisions} for n, s in m.items()
-                    },
-                }
-                for length, m in zip(self.lengths_m, self.missions, strict=True)
-            ],
-        }
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        pairs = zip(data.pop("lengths_m"), data["missions"], strict=True)
+        return data | {"missions": [{"length_m": d, "sensitivity": m} for d, m in pairs]}
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or "lengths_m" in data:
+            return data
+        missions = data.get("missions") or []
+        lengths = [m["length_m"] for m in missions]
+        return {**data, "lengths_m": lengths, "missions": [m["sensitivity"] for m in missions]}
 
 
 @dataclass(frozen=True)
-class FaultEffect:
+class FaultEffect(Record):
     """Extra time [s] and collisions [-] of one fault over the perfect-sensing baseline.
 
     The simulator's values are means of per-episode paired differences (the same worlds and
@@ -231,22 +218,9 @@ class FaultEffect:
     extra_collisions: float | None
     extra_collisions_ci95: tuple[float, float] | None
 
-    def to_dict(self) -> dict[str, Any]:
-        ci = lambda c: None if c is None else list(c)  # noqa: E731
-        return {
-            "sensor": self.sensor,
-            "source": self.source,
-            "mission": self.mission,
-            "length_m": self.length_m,
-            "extra_time_s": self.extra_time_s,
-            "extra_time_ci95": ci(self.extra_time_ci95),
-            "extra_collisions": self.extra_collisions,
-            "extra_collisions_ci95": ci(self.extra_collisions_ci95),
-        }
-
 
 @dataclass(frozen=True)
-class FaultCampaign:
+class FaultCampaign(Record):
     """Single-fault injection (paper Exp. III) or its correlated version (Exp. IV).
 
     ``reading`` states what "one faulty sensor" means here (sigmas and correlation used);
@@ -261,20 +235,23 @@ class FaultCampaign:
     baseline: Mapping[str, tuple[float | None, float | None]]
     effects: tuple[FaultEffect, ...]
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "kind": self.kind,
-            "sigma_m": self.sigma_m,
-            "reading": self.reading,
-            "episodes": self.episodes,
-            "seed": self.seed,
-            "baseline": {k: {"time_s": t, "collisions": c} for k, (t, c) in self.baseline.items()},
-            "effects": [e.to_dict() for e in self.effects],
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        baseline = {k: {"time_s": t, "collisions": c} for k, (t, c) in data["baseline"].items()}
+        return data | {"baseline": baseline}
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or not isinstance(data.get("baseline"), dict):
+            return data
+        baseline = {
+            k: (v["time_s"], v["collisions"]) if isinstance(v, dict) else v
+            for k, v in data["baseline"].items()
         }
+        return {**data, "baseline": baseline}
 
 
 @dataclass(frozen=True)
-class Agreement:
+class Agreement(Record):
     """How the simulator's indices of one output compare with the model's (short text)."""
 
     output: str
@@ -284,19 +261,9 @@ class Agreement:
     rank_correlation: float | None
     text: str
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "output": self.output,
-            "confirmed": list(self.confirmed),
-            "unresolved": list(self.unresolved),
-            "disagreed": list(self.disagreed),
-            "rank_correlation": self.rank_correlation,
-            "text": self.text,
-        }
-
 
 @dataclass(frozen=True)
-class SensitivityResult:
+class SensitivityResult(Record):
     """Every sensitivity analysis of one spec (safetykit.sensitivity.analysis.analyse).
 
     ``global_model`` is the primary global analysis on the model (Sobol, or Morris when
@@ -317,41 +284,42 @@ class SensitivityResult:
     mission: int
     local: tuple[LocalSensitivity, ...]
     screening: MorrisResult | None
-    global_model: SobolResult | MorrisResult | None
+    global_model: Annotated[SobolResult | MorrisResult | None, Field(alias="model")]
     model_like_sim: SobolResult | MorrisResult | None
     simulation: SobolResult | MorrisResult | None
     single_fault: FaultCampaign | None
     correlated_fault: FaultCampaign | None
     agreement: tuple[Agreement, ...]
     ranking: Rankings
-    stage_s: Mapping[str, float] = field(default_factory=dict)
+    stage_s: Annotated[Mapping[str, float], Field(exclude=True)] = field(
+        default_factory=dict, compare=False
+    )
     warnings: tuple[str, ...] = ()
     fault_modes: FaultModeStudy | None = None  # fault modes and their ablation (simulator)
-    paired: Any = None  # the simulator's paired-world campaign (results.paired), or None
+    #: The simulator's paired-world campaign, or None (not read back from a file).
+    paired: PairedSensitivity | None = field(default=None, compare=False)
 
     @property
     def ranking_rule(self) -> str:
         """The rankings' rules, one sentence per group."""
         return "; ".join(f"{g}: {rule}" for g, rule in self.ranking.rules().items())
 
-    def to_dict(self) -> dict[str, Any]:
-        primary = self.global_model
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        primary = data["model"]
+        outputs = {} if primary is None else primary["outputs"]
+        paired = None if data["paired"] is None else _steady(data["paired"])
+        head = {k: data.pop(k) for k in ("method", "target", "samples", "mission")}
+        del data["ranking"]  # at the top of the file; its rules here, as ranking_info
         return {
-            "method": self.method,
-            "target": self.target,
-            "samples": self.samples,
-            "mission": self.mission,
-            "outputs": {} if primary is None else primary.indices_dict(),
-            "model": _maybe(primary),
-            "screening": _maybe(self.screening),
-            "model_like_sim": _maybe(self.model_like_sim),
-            "simulation": _maybe(self.simulation),
-            "local": [entry.to_dict() for entry in self.local],
-            "single_fault": _maybe(self.single_fault),
-            "correlated_fault": _maybe(self.correlated_fault),
-            "fault_modes": _maybe(self.fault_modes),
-            "paired": None if self.paired is None else _steady(self.paired.to_dict()),
-            "agreement": [a.to_dict() for a in self.agreement],
+            **head,
+            "outputs": outputs,
+            **data,
+            "paired": paired,
             "ranking_info": self.ranking.info(),
-            "warnings": list(self.warnings),
         }
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        # The paired campaign's fitted surrogates belong to the sensitivity layer: the file
+        # keeps what they found, and a results file reads back without them.
+        return {**data, "paired": None} if isinstance(data, dict) else data

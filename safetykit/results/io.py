@@ -8,59 +8,103 @@ clashing names before any work, and :func:`publish` writes a run's files togethe
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager, contextmanager, nullcontext, suppress
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from pydantic import ValidationError
 
-from safetykit.errors import OptionError
-from safetykit.results.assessment import Assessment, SpecInfo
+from safetykit import __version__
+from safetykit.errors import OptionError, SafetykitError
+from safetykit.results.assessment import ASSESSMENT_SCHEMA, Assessment, SpecInfo
 from safetykit.results.indices import SensitivityResult
+from safetykit.results.record import adapter, to_jsonable
+from safetykit.spec import RobotSpec, builtin_robot_dir, load_spec
 
 #: The ``schema`` of the file ``safetykit sensitivity --out`` writes.
 SENSITIVITY_SCHEMA = "safetykit.sensitivity/2"
 
 
-def to_jsonable(value: Any, path: str, warnings: list[str]) -> Any:
-    """Convert numpy scalars and arrays to plain JSON; non-finite numbers become ``None``.
-
-    Each non-finite number found adds a warning naming its key path to ``warnings``.
-    """
-    if isinstance(value, Mapping):
-        return {
-            str(k): to_jsonable(v, f"{path}.{k}" if path else str(k), warnings)
-            for k, v in value.items()
-        }
-    if isinstance(value, (list, tuple)):
-        return [to_jsonable(v, f"{path}[{i}]", warnings) for i, v in enumerate(value)]
-    if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist(), path, warnings)
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        number = float(value)
-        if not math.isfinite(number):
-            warnings.append(f"{path} was not finite ({number}) and is written as null")
-            return None
-        return number
-    return value
-
-
 def assessment_json(assessment: Assessment) -> str:
-    """The results file's text: sorted keys off, stable order, non-finite numbers as null."""
+    """The results file's text: stable key order, non-finite numbers as null and a warning."""
     notes: list[str] = []
     data = to_jsonable(assessment.to_dict(), "", notes)
     if notes:
         data["warnings"] = list(data.get("warnings", [])) + notes
     return json.dumps(data, indent=2, allow_nan=False) + "\n"
+
+
+def results_json_schema() -> dict[str, Any]:
+    """The JSON Schema of the results file, generated from the types of the records
+    (``safetykit schema --results``; a copy ships as docs/results-schema.json)."""
+    schema = adapter(Assessment).json_schema(mode="serialization", by_alias=True)
+    title = "safetykit results file"
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title} | schema
+
+
+def load_results(path: str | os.PathLike[str]) -> Assessment:
+    """The :class:`Assessment` a results file holds, equal (``==``) to the one written.
+
+    The spec is read again from the path the file records (a built-in robot by its name) and
+    must still have the digest the file records. Values the file does not hold (per-episode
+    arrays, trajectories, the paired campaign's fitted surrogates) take no part in ``==``
+    and come back empty.
+
+    Raises
+    ------
+    OptionError
+        The file is missing, is not JSON, has another ``schema`` than
+        :data:`ASSESSMENT_SCHEMA`, does not match the results schema, or its spec cannot
+        be read again or has changed; the message names the file.
+    """
+    file = Path(path)
+    try:
+        data = json.loads(file.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise OptionError(f"{file}: no such results file") from None
+    except OSError as exc:
+        raise OptionError(f"{file}: cannot read the results file: {exc.strerror}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise OptionError(f"{file}: not a JSON results file ({exc})") from None
+    schema = data.get("schema") if isinstance(data, dict) else None
+    if schema != ASSESSMENT_SCHEMA:
+        raise OptionError(
+            f"{file}: schema {schema!r} is not {ASSESSMENT_SCHEMA!r}; assess the spec again"
+        )
+    spec_block = data.get("spec")
+    spec = _spec_of(file, spec_block) if isinstance(spec_block, dict) else None
+    try:
+        found: Assessment = adapter(Assessment).validate_python({**data, "robot_spec": spec})
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        where = ".".join(
+            str(part) for part in error["loc"] if part != "function-before[json_in(), ...]"
+        )
+        raise OptionError(
+            f"{file}: does not match the results schema at {where or 'the top'}: {error['msg']}"
+        ) from None
+    return replace(found, spec_info=replace(found.spec_info, text=found.spec.source_text))
+
+
+def _spec_of(file: Path, block: Mapping[str, Any]) -> RobotSpec:
+    """The spec a results file was made from, read again and checked against its digest."""
+    recorded = str(block.get("path"))
+    builtin = builtin_robot_dir() / Path(recorded).name
+    source: str | Path = (
+        builtin if recorded.startswith("robots/") and builtin.exists() else recorded
+    )
+    try:
+        spec = load_spec(source)
+    except SafetykitError as exc:
+        raise OptionError(f"{file}: its spec cannot be read again: {exc}") from None
+    if spec.sha256 != block.get("sha256"):
+        raise OptionError(f"{file}: its spec {recorded} has changed since (sha256 differs)")
+    return spec
 
 
 #: The longest file name (bytes) most file systems take (POSIX NAME_MAX on Linux and macOS).
@@ -315,8 +359,6 @@ def sensitivity_json(result: SensitivityResult, spec: SpecInfo, run: Mapping[str
 
     Non-finite numbers become null with a warning, as in :func:`assessment_json`.
     """
-    from safetykit import __version__
-
     notes: list[str] = []
     body = {
         "schema": SENSITIVITY_SCHEMA,

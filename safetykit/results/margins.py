@@ -9,11 +9,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import Field, JsonValue
+
+from safetykit.results.record import Record, Resolve
 
 
 @dataclass(frozen=True)
-class SensorMargin:
+class SensorMargin(Record):
     """One sensor's model margins, the other sensors at their nominal errors.
 
     Attributes
@@ -30,7 +34,7 @@ class SensorMargin:
     notes : why a margin is ``None``, monotonicity findings, fault modes the model lacks.
     """
 
-    sensor: str
+    sensor: Annotated[str, Field(exclude=True)]
     sigma_nominal_m: float
     bias_nominal_m: float
     sigma_max_m: float | None
@@ -42,23 +46,9 @@ class SensorMargin:
     searched_to_m: float
     notes: tuple[str, ...] = ()
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "sigma_max_m": self.sigma_max_m,
-            "bias_max_m": self.bias_max_m,
-            "limiting_criterion": self.limiting_criterion,
-            "bias_limiting_criterion": self.bias_limiting_criterion,
-            "limiting_mission": self.limiting_mission,
-            "bias_limiting_mission": self.bias_limiting_mission,
-            "sigma_nominal_m": self.sigma_nominal_m,
-            "bias_nominal_m": self.bias_nominal_m,
-            "searched_to_m": self.searched_to_m,
-            "notes": list(self.notes),
-        }
-
 
 @dataclass(frozen=True)
-class FusedMargin:
+class FusedMargin(Record):
     """The all-sensor margin: every sensor's sigma scaled together, as the fused sigma.
 
     Attributes
@@ -80,20 +70,9 @@ class FusedMargin:
     searched_to_m: float
     notes: tuple[str, ...] = ()
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "sigma_max_m": self.sigma_max_m,
-            "sigma_nominal_m": self.sigma_nominal_m,
-            "scale": self.scale,
-            "limiting_criterion": self.limiting_criterion,
-            "limiting_mission": self.limiting_mission,
-            "searched_to_m": self.searched_to_m,
-            "notes": list(self.notes),
-        }
-
 
 @dataclass(frozen=True)
-class MarginsResult:
+class MarginsResult(Record):
     """Model margins of every sensor and the fused margin (docs/margins.md).
 
     ``simulation`` maps each sensor to its simulator brackets, ``{"sigma_max_m": [lo, hi],
@@ -107,7 +86,25 @@ class MarginsResult:
     model: tuple[SensorMargin, ...]
     fused: FusedMargin
     notes: tuple[str, ...] = ()
-    simulation: Mapping[str, Any] = field(default_factory=dict)
+    simulation: Mapping[str, Mapping[str, JsonValue]] = field(default_factory=dict)
+
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        return {
+            **data,
+            "model": dict(zip((m.sensor for m in self.model), data["model"], strict=True)),
+        }
+
+    @classmethod
+    def json_schema(cls, fields: dict[str, Any], resolve: Resolve) -> dict[str, Any]:
+        model = {"type": "object", "additionalProperties": fields["properties"]["model"]["items"]}
+        return fields | {"properties": fields["properties"] | {"model": model}}
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        if isinstance(data, dict) and isinstance(data.get("model"), dict):
+            model = [{**m, "sensor": name} for name, m in data["model"].items()]
+            return {**data, "model": model}
+        return data
 
     def sensor(self, name: str) -> SensorMargin:
         """The margin of the sensor called ``name`` (``KeyError`` if absent)."""
@@ -115,13 +112,3 @@ class MarginsResult:
             if margin.sensor == name:
                 return margin
         raise KeyError(name)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "variant": self.variant,
-            "criteria": list(self.criteria),
-            "model": {m.sensor: m.to_dict() for m in self.model},
-            "simulation": dict(self.simulation),
-            "fused": self.fused.to_dict(),
-            "notes": list(self.notes),
-        }

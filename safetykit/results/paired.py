@@ -4,30 +4,24 @@
 Sobol design over the fault severities and fits a surrogate to the per-point means;
 :mod:`safetykit.sensitivity.dose` runs one sensor's fault at a ladder of severities (the
 dose-response) and brackets the simulator margins from it. The per-point and per-episode
-arrays are attributes (for the report and tests), not part of :meth:`to_dict`.
+arrays are attributes (for the report and tests), not part of the file.
 
-This module holds the design's outputs, factors and the stage result
-(:class:`PairedSensitivity`); the dose-response results (:class:`Estimate`,
-:class:`DoseLevel`, :class:`DoseCurve`, :class:`MarginBracket`, :class:`DoseResponse`,
-:data:`LEVEL_STATUSES`) live in :mod:`safetykit.results.paired_dose` and are re-exported here.
+This module holds the design's outputs and factors, the dose-response results
+(:class:`Estimate`, :class:`DoseLevel`, :class:`DoseCurve`, :class:`MarginBracket`,
+:class:`DoseResponse`) and the stage result (:class:`PairedSensitivity`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
-from types import SimpleNamespace
-from typing import Any
+from typing import Annotated, Any, ClassVar, Literal, get_args
 
 import numpy as np
+from pydantic import Field
 
-from safetykit.results.paired_dose import LEVEL_STATUSES as LEVEL_STATUSES
-from safetykit.results.paired_dose import DoseCurve as DoseCurve
-from safetykit.results.paired_dose import DoseLevel as DoseLevel
-from safetykit.results.paired_dose import DoseResponse as DoseResponse
-from safetykit.results.paired_dose import Estimate as Estimate
-from safetykit.results.paired_dose import MarginBracket as MarginBracket
+from safetykit.results.criteria import CriterionResult
+from safetykit.results.record import Array, Foreign, Record
 
 #: The outputs of a design point, in the order they are reported: name -> (unit, group,
 #: what it is). ``timeout_rate`` is ``1 - success_rate`` (an episode ends at its goal or at
@@ -46,28 +40,9 @@ SHARE_MOVE_ABS = 0.01
 """A share move between N/2 and N below this never counts as unconverged [-]."""
 
 
-def _plain(value: Any) -> Any:
-    """``value.to_dict()``, a dataclass as a dict, or ``value`` itself."""
-    if value is None or isinstance(value, (str, int, float, bool)):
-        return value
-    if hasattr(value, "to_dict"):
-        return value.to_dict()
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, SimpleNamespace):  # a stand-in result (a fit that could not run)
-        return {k: _plain(v) for k, v in vars(value).items()}
-    return value
-
-
 # ----------------------------------------------------------------------------- design
 @dataclass(frozen=True)
-class PairedFactor:
+class PairedFactor(Record):
     """One input of the paired design.
 
     Attributes
@@ -88,31 +63,18 @@ class PairedFactor:
     name: str
     kind: str
     sensor: str | None
-    sensor_index: int | None
+    sensor_index: Annotated[int | None, Field(exclude=True)]
     mode: str | None
     reference: str
     scaling: str
     bounds: tuple[float, float]
     source: str
-    fault: Any = None
+    fault: Annotated[Foreign, Field(exclude=True)] = None
     path: str | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "kind": self.kind,
-            "sensor": self.sensor,
-            "mode": self.mode,
-            "reference": self.reference,
-            "scaling": self.scaling,
-            "bounds": list(self.bounds),
-            "source": self.source,
-            "path": self.path,
-        }
 
 
 @dataclass(frozen=True, eq=False)
-class PairedOutput:
+class PairedOutput(Record):
     """One output over the design: per-point means, their noise, and its indices.
 
     Attributes
@@ -132,12 +94,12 @@ class PairedOutput:
     name: str
     unit: str
     group: str
-    means: np.ndarray
-    noise_var: np.ndarray
-    paired_noise_var: np.ndarray
+    means: Annotated[Array, Field(exclude=True)]
+    noise_var: Annotated[Array, Field(exclude=True)]
+    paired_noise_var: Annotated[Array, Field(exclude=True)]
     informative: bool
-    indices: Any = None
-    convergence: Any = None
+    indices: Foreign = None
+    convergence: Foreign = None
     note: str = ""
 
     @property
@@ -145,26 +107,166 @@ class PairedOutput:
         """The halving check passed (true for an output that was not fitted)."""
         return self.convergence is None or bool(self.convergence.converged)
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "unit": self.unit,
-            "group": self.group,
-            "informative": self.informative,
+    JSON_ADDS_KEYS: ClassVar[bool] = True
+
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        head = {k: data.pop(k) for k in ("name", "unit", "group", "informative")}
+        return head | {
             "design_mean": float(np.mean(self.means)),
             "design_variance": float(np.var(self.means)),
             "noise_variance": float(np.mean(self.noise_var)),
             "paired_noise_variance": float(np.mean(self.paired_noise_var)),
-            "indices": _plain(self.indices),
-            "convergence": _plain(self.convergence),
+            **data,
             "converged": self.converged,
-            "note": self.note,
         }
+
+
+# ----------------------------------------------------------------------------- dose-response
+#: Statuses of a dose-response level: every mission-0 simulator criterion passes, one
+#: fails, neither, or the spec has no simulator criterion.
+LevelStatus = Literal["pass", "fail", "inconclusive", "none"]
+LEVEL_STATUSES: tuple[LevelStatus, ...] = get_args(LevelStatus)
+
+
+@dataclass(frozen=True)
+class Estimate(Record):
+    """A mean and its 95 % interval (Student t over the episodes)."""
+
+    mean: float
+    lo: float
+    hi: float
+
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        return {"mean": self.mean, "ci95": [self.lo, self.hi]}
+
+
+@dataclass(frozen=True)
+class DoseLevel(Record):
+    """One severity of one dose-response curve.
+
+    Attributes
+    ----------
+    severity : the multiple of the reference fault [-] (0 = nominal).
+    magnitude : the fault's size at this severity in the curve's ``unit``.
+    outputs : per output of :data:`OUTPUTS`, the mean and its interval.
+    differences : the paired difference from severity 0 (same episodes) and its interval.
+    status : every simulator criterion of the first mission passes (``pass``), one fails,
+        neither (``inconclusive``), or ``none`` (no such criterion), by
+        :func:`safetykit.judge.criteria.simulation_rows`.
+    criteria : those rows (:meth:`to_dict` keeps their metric, status, bounds and
+        ``episodes_needed``).
+    """
+
+    severity: float
+    magnitude: float
+    outputs: Mapping[str, Estimate]
+    differences: Mapping[str, Estimate]
+    status: LevelStatus
+    criteria: tuple[CriterionResult, ...] = ()
+
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        keep = ("metric", "status", "value", "bound", "opposite_bound", "episodes_needed")
+        return data | {"criteria": [{k: row[k] for k in keep} for row in data["criteria"]]}
+
+
+@dataclass(frozen=True)
+class DoseCurve(Record):
+    """One sensor's fault at a ladder of severities, the other sensors nominal.
+
+    ``role`` is ``factor`` (a design factor's fault), ``margin`` (the metre noise or bias
+    the margins need, when the spec declares none in metres) or ``factor+margin``.
+    """
+
+    sensor: str
+    mode: str
+    reference: str
+    unit: str
+    reference_magnitude: float
+    role: str
+    episodes: int
+    levels: tuple[DoseLevel, ...]
+
+
+@dataclass(frozen=True)
+class MarginBracket(Record):
+    """A simulator margin of one sensor, bracketed from a dose-response curve.
+
+    Attributes
+    ----------
+    sensor : the sensor's name.
+    quantity : ``sigma_max_m`` (noise) or ``bias_max_m`` (bias, positive = reads long).
+    lo : the largest searched magnitude [m] below ``hi`` at which every criterion passes;
+        ``None`` when no searched level passes (``note``).
+    hi : the smallest searched magnitude [m] at which a criterion fails; ``None`` when none
+        fails up to ``searched_to_m`` (the margin lies beyond the searched range).
+    limiting_criterion : the metric that fails at ``hi``.
+    searched_to_m : the largest magnitude searched [m].
+    magnitudes, statuses : every searched level [m] and its status.
+    note : why an end is ``None``; non-monotone findings.
+    """
+
+    sensor: str
+    quantity: str
+    lo: float | None
+    hi: float | None
+    limiting_criterion: str | None
+    searched_to_m: float
+    magnitudes: tuple[float, ...]
+    statuses: tuple[str, ...]
+    note: str = ""
+
+    @property
+    def bracket(self) -> list[float | None]:
+        """``[lo, hi]``, as ``margins.simulation`` holds it."""
+        return [self.lo, self.hi]
+
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        data["bracket"] = [data.pop("lo"), data.pop("hi")]
+        return data
+
+
+@dataclass(frozen=True)
+class DoseResponse(Record):
+    """Every dose-response curve and the margin brackets read from them."""
+
+    mission: int
+    seed: int
+    episodes: int
+    severities: tuple[float, ...]
+    curves: tuple[DoseCurve, ...]
+    margins: tuple[MarginBracket, ...]
+    robot_steps: int
+    wall_s: float
+    notes: tuple[str, ...] = ()
+
+    def curve(self, sensor: str, mode: str) -> DoseCurve:
+        """The curve of ``sensor``'s fault ``mode`` (``KeyError`` if absent)."""
+        for c in self.curves:
+            if c.sensor == sensor and c.mode == mode:
+                return c
+        raise KeyError((sensor, mode))
+
+    def simulation_margins(self) -> dict[str, dict[str, Any]]:
+        """``margins.simulation`` (docs/results.md): per sensor ``{"sigma_max_m": [lo, hi],
+        "bias_max_m": [lo, hi]}``, with the limiting criteria, searched ranges and notes."""
+        found: dict[str, dict[str, Any]] = {}
+        for m in self.margins:
+            entry = found.setdefault(m.sensor, {"notes": []})
+            entry[m.quantity] = m.bracket
+            prefix = m.quantity.split("_", 1)[0]
+            entry[f"{prefix}_limiting_criterion"] = m.limiting_criterion
+            entry[f"{prefix}_searched_to_m"] = m.searched_to_m
+            if m.note:
+                entry["notes"].append(f"{m.quantity}: {m.note}")
+        return found
+
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        return data | {"margins": self.simulation_margins()}
 
 
 # ----------------------------------------------------------------------------- the stage
 @dataclass(frozen=True, eq=False)
-class PairedSensitivity:
+class PairedSensitivity(Record):
     """The paired-world simulator sensitivity of one spec (docs/sensitivity-paired.md).
 
     Attributes
@@ -181,12 +283,12 @@ class PairedSensitivity:
     """
 
     factors: tuple[PairedFactor, ...]
-    design: np.ndarray
-    episodes: int
+    design: Annotated[Array, Field(exclude=True)]
+    episodes: Annotated[int, Field(alias="episodes_per_point")]
     mission: int
     seed: int
     outputs: Mapping[str, PairedOutput]
-    dose: DoseResponse | None
+    dose: Annotated[DoseResponse | None, Field(alias="dose_response")]
     robot_steps: int
     wall_s: float
     workers: int
@@ -287,33 +389,24 @@ class PairedSensitivity:
         """Every output the rankings use passed the halving check on its sensor shares."""
         return all(self.share_convergence(name)[0] for name in self.ranked_outputs())
 
-    def to_dict(self) -> dict[str, Any]:
+    JSON_ADDS_KEYS: ClassVar[bool] = True
+
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        ranked = self.ranked_outputs()
+        shares = {
+            g: {s: {"score": v[0], "ci95": [v[1], v[2]]} for s, v in self.sensor_shares(g).items()}
+            for g in GROUPS
+        }
+        checks = {
+            n: dict(zip(("converged", "note"), self.share_convergence(n), strict=True))
+            for n in ranked
+        }
         return {
             "method": "paired-world Sobol design, surrogate indices",
             "points": self.points,
-            "episodes_per_point": self.episodes,
-            "mission": self.mission,
-            "seed": self.seed,
-            "factors": [f.to_dict() for f in self.factors],
-            "outputs": {k: v.to_dict() for k, v in self.outputs.items()},
-            "shares": {
-                g: {
-                    s: {"score": v[0], "ci95": [v[1], v[2]]}
-                    for s, v in self.sensor_shares(g).items()
-                }
-                for g in GROUPS
-            },
-            "ranked_outputs": list(self.ranked_outputs()),
+            **data,
+            "shares": shares,
+            "ranked_outputs": list(ranked),
             "converged": self.converged,
-            "share_convergence": {
-                name: dict(zip(("converged", "note"), self.share_convergence(name), strict=True))
-                for name in self.ranked_outputs()
-            },
-            "conf_level": self.conf_level,
-            "robot_steps": self.robot_steps,
-            "wall_s": self.wall_s,
-            "workers": self.workers,
-            "engine": self.engine,
-            "dose_response": None if self.dose is None else self.dose.to_dict(),
-            "notes": list(self.notes),
+            "share_convergence": checks,
         }

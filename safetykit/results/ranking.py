@@ -12,20 +12,20 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar, Literal, get_args
 
-GROUPS = ("safety", "availability", "efficiency")
+from safetykit.results.record import Record, Resolve
+
+Group = Literal["safety", "availability", "efficiency"]
+GROUPS: tuple[Group, ...] = get_args(Group)
 """The three rankings, headline (safety) first."""
-BASES = ("simulation", "model", "none")
+Basis = Literal["simulation", "model", "none"]
+BASES: tuple[Basis, ...] = get_args(Basis)
 """Where a ranking's score and rank come from."""
 
 
-def _ci(ci: tuple[float, float] | None) -> list[float] | None:
-    return None if ci is None else [float(ci[0]), float(ci[1])]
-
-
 @dataclass(frozen=True)
-class Side:
+class Side(Record):
     """One source's evidence about one sensor in one group.
 
     ``share`` is the sum of the total Sobol indices of the sensor's factors (the share of
@@ -49,21 +49,23 @@ class Side:
     def informative(self) -> bool:
         return self.share is not None and self.ci95 is not None
 
-    def to_dict(self) -> dict[str, Any]:
-        found: dict[str, Any] = {
-            "output": self.output,
-            "share": self.share,
-            "ci95": _ci(self.ci95),
-            "rank": self.rank,
-            "note": self.note,
-        }
-        for name, (share, lo, hi) in self.also.items():
-            found[name] = {"share": share, "ci95": [lo, hi]}
-        return found
+    JSON_ADDS_KEYS: ClassVar[bool] = True
+
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        also = data.pop("also")
+        return data | {name: {"share": v[0], "ci95": [v[1], v[2]]} for name, v in also.items()}
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or "also" in data:
+            return data
+        own = {"output", "share", "ci95", "rank", "note"}
+        also = {k: (v["share"], *v["ci95"]) for k, v in data.items() if k not in own}
+        return {k: v for k, v in data.items() if k in own} | {"also": also}
 
 
 @dataclass(frozen=True)
-class RankedSensor:
+class RankedSensor(Record):
     """One sensor's place in one group's ranking.
 
     ``score`` and ``ci95`` are the ``basis`` side's share and interval; ``rank`` is 1 + the
@@ -82,28 +84,13 @@ class RankedSensor:
     model: Side | None
     simulation: Side | None
     agree: bool | None
-    basis: str
+    basis: Basis
     provisional: bool
     tied_with: tuple[str, ...] = ()
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "sensor": self.sensor,
-            "rank": self.rank,
-            "score": self.score,
-            "ci95": _ci(self.ci95),
-            "critical": self.critical,
-            "model": None if self.model is None else self.model.to_dict(),
-            "simulation": None if self.simulation is None else self.simulation.to_dict(),
-            "agree": self.agree,
-            "basis": self.basis,
-            "provisional": self.provisional,
-            "tied_with": list(self.tied_with),
-        }
-
 
 @dataclass(frozen=True)
-class Finding:
+class Finding(Record):
     """A disagreement between the model and the simulator about one sensor: a validation
     finding, reported as found (never averaged away)."""
 
@@ -113,18 +100,9 @@ class Finding:
     simulation: Side
     text: str
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "group": self.group,
-            "sensor": self.sensor,
-            "model": self.model.to_dict(),
-            "simulation": self.simulation.to_dict(),
-            "text": self.text,
-        }
-
 
 @dataclass(frozen=True)
-class GroupRanking:
+class GroupRanking(Record):
     """One group's ranking: its entries best first, what it read, and its rules.
 
     ``basis`` is ``simulation`` (the simulator ran and its output varied), ``model`` (no
@@ -134,13 +112,16 @@ class GroupRanking:
     """
 
     group: str
-    basis: str
+    basis: Basis
     model_output: str | None
     simulation_output: str | None
     entries: tuple[RankedSensor, ...]
     converged: bool
     rule: str
     note: str = ""
+
+    #: In the file a group is its entries, best first (its rules are in the ``info``).
+    JSON_AS: ClassVar[str | None] = "entries"
 
     @property
     def critical(self) -> tuple[str, ...]:
@@ -164,7 +145,7 @@ class GroupRanking:
 
 
 @dataclass(frozen=True)
-class Rankings:
+class Rankings(Record):
     """The three rankings of one assessment, their convergence and the validation findings.
 
     ``converged`` is the simulator campaign's halving check (with ``--no-sim``: the model
@@ -198,9 +179,21 @@ class Rankings:
     def provisional(self) -> bool:
         return not self.converged
 
-    def to_dict(self) -> dict[str, Any]:
-        """``ranking`` of the results file: ``{group: [entry, ...]}``."""
-        return {g.group: [e.to_dict() for e in g.entries] for g in self.groups}
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        """``ranking`` of the results file: ``{group: [entry, ...]}`` (the groups' rules and
+        the findings are in :meth:`info`, which the sensitivity entry holds)."""
+        return {g: data[g] for g in GROUPS}
+
+    @classmethod
+    def json_schema(cls, fields: dict[str, Any], resolve: Resolve) -> dict[str, Any]:
+        entries = {g: fields["properties"][g] for g in GROUPS}
+        return {"type": "object", "properties": entries, "required": list(GROUPS)}
+
+    @classmethod
+    def from_file(cls, ranking: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
+        """The fields of a ranking from the file's ``ranking`` and ``ranking_info``."""
+        groups = {g: {**info["groups"][g], "group": g, "entries": ranking[g]} for g in GROUPS}
+        return groups | {k: info[k] for k in ("converged", "findings", "notes")}
 
     def info(self) -> dict[str, Any]:
         """Per group its basis, outputs, rule and note; the findings (``sensitivity``)."""

@@ -8,10 +8,13 @@ mission adds ``mission``, ``p_collision_per_episode`` (this result's ``probabili
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+import math
+from dataclasses import dataclass, field, fields
+from typing import Annotated, Any
 
-import numpy as np
+from pydantic import Field
+
+from safetykit.results.record import Array, Record
 
 #: ``method`` of :func:`safetykit.rare.subset_simulation`.
 SUBSET_SIMULATION = "subset_simulation"
@@ -22,7 +25,7 @@ CRUDE_MONTE_CARLO = "crude_monte_carlo"
 
 
 @dataclass(frozen=True)
-class LevelRecord:
+class LevelRecord(Record):
     """One level of a subset simulation (level 0 is the crude Monte Carlo stage).
 
     Attributes
@@ -82,30 +85,9 @@ class LevelRecord:
     block_acceptance: tuple[float, ...] | None = None
     shift: float | None = None
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "level": self.level,
-            "threshold": self.threshold,
-            "conditional_probability": self.conditional_probability,
-            "probability": self.probability,
-            "cov": self.cov,
-            "gamma": self.gamma,
-            "acceptance_rate": self.acceptance_rate,
-            "scale": self.scale,
-            "samples": self.samples,
-            "evaluations": self.evaluations,
-            "moved": self.moved,
-            "distinct": self.distinct,
-            "ancestors": self.ancestors,
-            "block_acceptance": None
-            if self.block_acceptance is None
-            else list(self.block_acceptance),
-            "shift": self.shift,
-        }
-
 
 @dataclass(frozen=True)
-class RareEventResult:
+class RareEventResult(Record):
     """A failure probability ``P(g(U) <= 0)``, ``U`` standard normal, with its uncertainty.
 
     Attributes
@@ -168,31 +150,16 @@ class RareEventResult:
     dim: int
     samples_per_level: int
     p0: float | None
-    failure_samples: np.ndarray | None = field(default=None, compare=False, repr=False)
-    failure_weights: np.ndarray | None = field(default=None, compare=False, repr=False)
+    failure_samples: Annotated[Array | None, Field(exclude=True)] = field(
+        default=None, compare=False, repr=False
+    )
+    failure_weights: Annotated[Array | None, Field(exclude=True)] = field(
+        default=None, compare=False, repr=False
+    )
     reason: str = ""
     cov_levels: float | None = None
     cov_ancestral: float | None = None
     tail_index: float | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "method": self.method,
-            "probability": self.probability,
-            "cov": self.cov,
-            "ci95": list(self.ci95),
-            "ci_method": self.ci_method,
-            "evaluations": self.evaluations,
-            "levels": [record.to_dict() for record in self.levels],
-            "converged": self.converged,
-            "dim": self.dim,
-            "samples_per_level": self.samples_per_level,
-            "p0": self.p0,
-            "reason": self.reason,
-            "cov_levels": self.cov_levels,
-            "cov_ancestral": self.cov_ancestral,
-            "tail_index": self.tail_index,
-        }
 
 
 #: Keys of one mission's entry in the results file's ``rare_event`` list (CONTRACTS).
@@ -207,12 +174,14 @@ IS_NOT_CONVERGED_NOTE = (
     "not converged: importance sampling of the persistent sensor errors gave no estimate it "
     "could stand behind, so there is none; judge on the crude rows"
 )
-RARE_EVENT_KEYS = ("mission", "p_collision_per_episode", "collisions_per_km", "cov", "ci95",
-                   "evaluations", "levels", "method")  # fmt: skip
+RARE_EVENT_KEYS = (
+    *("mission", "p_collision_per_episode", "collisions_per_km", "cov", "ci95"),
+    *("evaluations", "levels", "method"),
+)
 
 
 @dataclass(frozen=True)
-class MissionRareEvent:
+class MissionRareEvent(Record):
     """One mission's collision probability by subset simulation or importance sampling on
     the simulator (:func:`safetykit.rare.simulator.collision_rate`, docs/rare-events.md).
 
@@ -268,49 +237,43 @@ class MissionRareEvent:
         """Collisions per km per unit of probability, ``E[collisions | collision] / km``."""
         return (self.collisions_given_collision or 0.0) / (self.length_m / 1000.0)
 
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON block. An unconverged run (the last level's threshold still above 0) has
-        no estimate: its probability, rate and intervals are null and ``note`` says why. The
-        bound its last level implies is not reported: where chains stall on a plateau of near
-        misses, that level's own estimate is biased low and the bound can be false
-        (docs/rare-events.md; measured once in five seeds at p ~ 6e-6)."""
-        r = self.result
-        note = IS_NOT_CONVERGED_NOTE if r.method == IMPORTANCE_SAMPLING else NOT_CONVERGED_NOTE
-        if not r.converged:
-            return {**self._dict(), "p_collision_per_episode": None, "collisions_per_km": None,
-                    "cov": None, "ci95": None, "collisions_per_km_ci95": None,
-                    "cov_levels": None, "cov_ancestral": None,
-                    "note": f"{note} ({r.reason})" if r.reason else note}  # fmt: skip
-        return self._dict()
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        """The file's entry: the estimator's record flattened into the mission's.
 
-    def _dict(self) -> dict[str, Any]:
-        r = self.result
-        return {
-            "mission": self.mission,
-            "p_collision_per_episode": self.p_collision_per_episode,
-            "collisions_per_km": self.collisions_per_km,
-            "cov": r.cov,
-            "ci95": list(r.ci95),
-            "evaluations": r.evaluations + self.rerun_evaluations,
-            "levels": [record.to_dict() for record in r.levels],
-            "method": r.method,
-            "collisions_per_km_ci95": list(self.collisions_per_km_ci95),
-            "ci_method": r.ci_method,
-            "converged": r.converged,
-            "length_m": self.length_m,
-            "collisions_given_collision": self.collisions_given_collision,
-            "collisions_given_collision_sd": self.collisions_given_collision_sd,
-            "subset_evaluations": r.evaluations,
-            "rerun_evaluations": self.rerun_evaluations,
-            "dim": r.dim,
-            "samples_per_level": r.samples_per_level,
-            "p0": r.p0,
-            "seed": self.seed,
-            "wall_s": self.wall_s,
-            "fallback": self.fallback,
-            "cov_levels": r.cov_levels,
-            "cov_ancestral": r.cov_ancestral,
-            "tail_index": r.tail_index,
-            "reason": r.reason,
+        An unconverged run (the last level's threshold still above 0) has no estimate: its
+        probability, rate and intervals are null and ``note`` says why. The bound its last
+        level implies is not reported: where chains stall on a plateau of near misses, that
+        level's own estimate is biased low and the bound can be false (docs/rare-events.md;
+        measured once in five seeds at p ~ 6e-6)."""
+        r = data.pop("result")
+        entry = {
+            **data,
+            **{k: r[k] for k in ("cov", "ci95", "levels", "method", "ci_method", "converged")},
+            **{k: r[k] for k in ("dim", "samples_per_level", "p0", "cov_levels")},
+            **{k: r[k] for k in ("cov_ancestral", "tail_index", "reason")},
+            "evaluations": r["evaluations"] + self.rerun_evaluations,
+            "subset_evaluations": r["evaluations"],
             "note": "",
         }
+        if self.result.converged:
+            return entry
+        note = IS_NOT_CONVERGED_NOTE if r["method"] == IMPORTANCE_SAMPLING else NOT_CONVERGED_NOTE
+        unknown = ["p_collision_per_episode", "collisions_per_km", "cov", "ci95"]
+        unknown += ["collisions_per_km_ci95", "cov_levels", "cov_ancestral"]
+        reason = r["reason"]
+        return entry | dict.fromkeys(unknown) | {"note": f"{note} ({reason})" if reason else note}
+
+    @classmethod
+    def json_in(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or "result" in data:
+            return data
+        # An unconverged entry keeps no estimate: it reads back as no estimate, ci95 (0, 1).
+        keys = [f.name for f in fields(RareEventResult)]
+        result = {k: data[k] for k in keys if data.get(k) is not None}
+        result["evaluations"] = data.get("subset_evaluations")
+        result["probability"] = data.get("p_collision_per_episode")
+        if not data.get("converged"):
+            result |= {"probability": math.nan, "cov": math.nan, "ci95": (0.0, 1.0)}
+            data = {**data, "p_collision_per_episode": math.nan, "collisions_per_km": math.nan}
+            data["collisions_per_km_ci95"] = (math.nan, math.nan)
+        return {**data, "result": result}

@@ -2,14 +2,24 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
+from pydantic import Field
+
+from safetykit.results.record import Array, Record
+
+#: A per-episode array ``(episodes,)``: kept in memory for the report, not in the file.
+Episodes = Annotated[Array, Field(exclude=True)]
 
 
-@dataclass(frozen=True, eq=False)
-class Trajectory:
+def _none() -> np.ndarray:
+    return np.zeros(0)
+
+
+@dataclass(frozen=True)
+class Trajectory(Record):
     """One simulated episode kept for the report's pictures.
 
     Attributes
@@ -32,11 +42,11 @@ class Trajectory:
 
     mission: int
     episode: int
-    xy: np.ndarray
-    collision_points: np.ndarray
-    circles: np.ndarray
-    boxes: np.ndarray
-    waypoints: np.ndarray
+    xy: Array = field(compare=False)
+    collision_points: Array = field(compare=False)
+    circles: Array = field(compare=False)
+    boxes: Array = field(compare=False)
+    waypoints: Array = field(compare=False)
     success: bool
 
     @property
@@ -47,21 +57,9 @@ class Trajectory:
     def goal(self) -> np.ndarray:
         return self.waypoints[-1]
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "mission": self.mission,
-            "episode": self.episode,
-            "xy": self.xy,
-            "collision_points": self.collision_points,
-            "circles": self.circles,
-            "boxes": self.boxes,
-            "waypoints": self.waypoints,
-            "success": self.success,
-        }
 
-
-@dataclass(frozen=True, eq=False)
-class MissionSimulation:
+@dataclass(frozen=True)
+class MissionSimulation(Record):
     """Monte Carlo outcomes of one mission.
 
     ``time_mean_s`` and its interval are over the successful episodes (a timeout is censored,
@@ -91,32 +89,21 @@ class MissionSimulation:
     contacts_total: int
     min_clearance_m: float
     timeout_s: float
-    times_s: np.ndarray
-    collisions: np.ndarray
-    success: np.ndarray
-    travelled_m: np.ndarray
-    blocked_s: np.ndarray | None = None
-    collisions_moving: np.ndarray | None = None
+    times_s: Episodes = field(default_factory=_none, compare=False)
+    collisions: Episodes = field(default_factory=_none, compare=False)
+    success: Episodes = field(default_factory=_none, compare=False)
+    travelled_m: Episodes = field(default_factory=_none, compare=False)
+    blocked_s: Annotated[Array | None, Field(exclude=True)] = field(default=None, compare=False)
+    collisions_moving: Annotated[Array | None, Field(exclude=True)] = field(
+        default=None, compare=False
+    )
 
-    def to_dict(self) -> dict[str, Any]:
+    JSON_ADDS_KEYS: ClassVar[bool] = True
+
+    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
         blocked = np.zeros(0) if self.blocked_s is None else np.asarray(self.blocked_s, float)
         moving = np.zeros(0, int) if self.collisions_moving is None else self.collisions_moving
-        return {
-            "length_m": self.length_m,
-            "time_mean_s": self.time_mean_s,
-            "time_ci95": None if self.time_ci95 is None else list(self.time_ci95),
-            "collisions_mean": self.collisions_mean,
-            "collisions_ci95": list(self.collisions_ci95),
-            "collisions_per_km": self.collisions_per_km,
-            "success_rate": self.success_rate,
-            "timeouts": self.timeouts,
-            "episodes": self.episodes,
-            "successes": self.successes,
-            "collisions_total": self.collisions_total,
-            "contacts_total": self.contacts_total,
-            "distance_total_m": self.distance_total_m,
-            "min_clearance_m": self.min_clearance_m,
-            "timeout_s": self.timeout_s,
+        return data | {
             "blocked_episodes": int(np.count_nonzero(blocked)),
             "blocked_time_mean_s": float(blocked.mean()) if blocked.size else 0.0,
             "blocked_time_max_s": float(blocked.max()) if blocked.size else 0.0,
@@ -125,8 +112,8 @@ class MissionSimulation:
         }
 
 
-@dataclass(frozen=True, eq=False)
-class SimulationResult:
+@dataclass(frozen=True)
+class SimulationResult(Record):
     """The batched Monte Carlo simulation of every mission of a spec (docs/simulator.md).
 
     ``robot_steps`` counts duty cycles simulated over all episodes; ``engine`` is ``numpy``
@@ -142,20 +129,14 @@ class SimulationResult:
     engine: str
     ci_method: str
     missions: tuple[MissionSimulation, ...]
-    trajectories: tuple[Trajectory, ...] = ()
-    compile_s: float = 0.0
+    trajectories: Annotated[tuple[Trajectory, ...], Field(exclude=True)] = field(
+        default=(), compare=False
+    )
+    compile_s: Annotated[float, Field(exclude=True)] = field(default=0.0, compare=False)
 
-    def to_dict(self, include_trajectories: bool = False) -> dict[str, Any]:
-        data: dict[str, Any] = {
-            "episodes": self.episodes,
-            "robot_steps": self.robot_steps,
-            "wall_s": self.wall_s,
-            "missions": [m.to_dict() for m in self.missions],
-            "seed": self.seed,
-            "workers": self.workers,
-            "engine": self.engine,
-            "ci_method": self.ci_method,
-        }
+    def to_dict(self, include_trajectories: bool = False) -> Any:
+        """The file's entry; ``trajectories`` (not in the file) too when asked for."""
+        data = super().to_dict()
         if include_trajectories:
             data["trajectories"] = [t.to_dict() for t in self.trajectories]
         return data

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+
+from safetykit.results.record import Record
 
 
 @dataclass(frozen=True)
-class SweepMission:
+class SweepMission(Record):
     """One mission's metrics along a fused-sigma sweep (``sigma_sweep``).
 
     The model tuples run over :attr:`SweepResult.fused_sigma_m` (``None`` where the model is
@@ -36,23 +37,9 @@ class SweepMission:
     sim_collisions_ci95: tuple[tuple[float, float], ...] | None = None
     sim_success_rate: tuple[float, ...] | None = None
 
-    def to_dict(self) -> dict[str, Any]:
-        # to_jsonable (below) turns the tuples into lists and non-finite numbers into null.
-        return {
-            "length_m": self.length_m,
-            "expected_time_s": self.expected_time_s,
-            "expected_collisions": self.expected_collisions,
-            "p_miss": self.p_miss,
-            "sim_time_mean_s": self.sim_time_mean_s,
-            "sim_time_ci95": self.sim_time_ci95,
-            "sim_collisions_mean": self.sim_collisions_mean,
-            "sim_collisions_ci95": self.sim_collisions_ci95,
-            "sim_success_rate": self.sim_success_rate,
-        }
-
 
 @dataclass(frozen=True)
-class SweepResult:
+class SweepResult(Record):
     """Model (and simulator) metrics against the fused sigma, every sensor's sigma scaled.
 
     Attributes
@@ -89,22 +76,3 @@ class SweepResult:
     correlation: tuple[tuple[float, ...], ...]
     correlation_min_eigenvalue: float
     missions: tuple[SweepMission, ...]
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "variant": self.variant,
-            "sensor_names": self.sensor_names,
-            "sigma_profile": self.sigma_profile,
-            "profile_source": self.profile_source,
-            "scale": self.scale,
-            "fused_sigma_m": self.fused_sigma_m,
-            "sim_scale": self.sim_scale,
-            "sim_fused_sigma_m": self.sim_fused_sigma_m,
-            "sim_episodes_per_point": self.sim_episodes_per_point,
-            "sim_mission": self.sim_mission,
-            "spec_fused_sigma_m": self.spec_fused_sigma_m,
-            "yellow_band_m": self.yellow_band_m,
-            "correlation": self.correlation,
-            "correlation_min_eigenvalue": self.correlation_min_eigenvalue,
-            "missions": [m.to_dict() for m in self.missions],
-        }

@@ -7,14 +7,16 @@ report only read them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import ClassVar
+
+from safetykit.results.record import Record
 
 #: The metrics compared, in the order the rows come in.
 VALIDATION_METRICS = ("time", "collisions", "success")
 
 
 @dataclass(frozen=True)
-class ValidationRow:
+class ValidationRow(Record):
     """One mission and metric: the model's value against the simulator's mean and its CI.
 
     Attributes
@@ -44,28 +46,15 @@ class ValidationRow:
     agree: bool
     note: str = ""
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "mission": self.mission,
-            "metric": self.metric,
-            "model": self.model,
-            "simulation": self.simulation,
-            "ci95": list(self.ci95),
-            "agree": self.agree,
-            "length_m": self.length_m,
-            "variant": self.variant,
-            "tolerance": self.tolerance,
-            "floor": self.floor,
-            "accepted": list(self.accepted),
-            "note": self.note,
-        }
-
 
 @dataclass(frozen=True)
-class ValidationResult:
+class ValidationResult(Record):
     """Every comparison of one assessment (``Assessment.validation``; ``None`` with --no-sim)."""
 
     rows: tuple[ValidationRow, ...]
+
+    #: The file holds the rows as a plain list.
+    JSON_AS: ClassVar[str | None] = "rows"
 
     @property
     def disagreements(self) -> tuple[ValidationRow, ...]:
@@ -76,6 +65,3 @@ class ValidationResult:
     def corroborated(self) -> bool:
         """Every comparison agrees (vacuously true without rows)."""
         return not self.disagreements
-
-    def to_dict(self) -> list[dict[str, Any]]:
-        return [r.to_dict() for r in self.rows]
