@@ -61,6 +61,7 @@ def without_run(assessment) -> dict:
 
 
 # ----------------------------------------------------------------------------- doctests
+@pytest.mark.slow
 def test_readme_python_example_runs():
     result = doctest.testfile(
         str(ROOT / "README.md"), module_relative=False, optionflags=DOCTEST_FLAGS
@@ -144,6 +145,7 @@ def test_load_spec_refuses_what_is_not_a_spec():
 
 
 # ----------------------------------------------------------------------------- assess
+@pytest.mark.slow
 def test_keyword_api_equals_the_options_path(full):
     assert full.run.command == (
         "safetykit.assess('robots/khepera3.yaml', seed=1, episodes=30, quick=True, workers=1)"
@@ -159,6 +161,7 @@ def test_keyword_api_equals_the_options_path(full):
     )
 
 
+@pytest.mark.slow
 def test_assessed_margins_carry_the_simulator_brackets(full):
     # CONTRACTS: margins.simulation[sensor] = {"sigma_max_m": [lo, hi], "bias_max_m": [lo, hi]}
     # from the dose-response; lo passes, hi fails, so lo < hi where both ends were found.
@@ -181,6 +184,7 @@ def test_assess_takes_a_name_a_path_or_a_dict(model_only):
     assert dict_json == name_json
 
 
+@pytest.mark.slow
 def test_report_of_a_dict_spec_lists_its_canonical_text():
     from safetykit.report import render_html
     from safetykit.report.context import build_context
@@ -209,6 +213,7 @@ def test_assess_options_are_keywords_and_checked():
         safetykit.assess(spec, max_robot_steps=1)  # refused before any work is done
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "code",
     [
@@ -236,6 +241,7 @@ FRAMES |= {"simulation", "sobol", "morris", "faults", "sweep", "diagnosis", "mar
 FRAMES |= {"validation", "rare_event"}
 
 
+@pytest.mark.slow
 def test_frames_have_one_row_per_record(full):
     tables = full.to_frames()
     assert set(tables) == FRAMES
@@ -259,6 +265,7 @@ def test_frames_have_one_row_per_record(full):
     assert tables["model_alternative"]["variant"].unique().tolist() == ["paper"]
 
 
+@pytest.mark.slow
 def test_sensitivity_frames_are_long_format(full):
     tables, s = full.to_frames(), full.sensitivity
     sobol = [("model", s.global_model), ("model_like_sim", s.model_like_sim)]
@@ -296,6 +303,7 @@ def test_switched_off_sections_are_empty_frames_with_columns(model_only):
     assert len(tables["criteria"]) == len(model_only.criteria) > 0
 
 
+@pytest.mark.slow
 def test_frames_do_not_import_pandas_before_asked():
     probe = (
         "import sys, safetykit\n"
@@ -317,6 +325,7 @@ def no_numba(monkeypatch):
     monkeypatch.setattr(pipeline, "sigma_sweep", lambda *args, **kwargs: None)
 
 
+@pytest.mark.slow
 def test_numpy_fallback_is_said_once_and_reaches_the_assessment(no_numba, caplog):
     caplog.set_level(logging.WARNING, logger="safetykit.sim.engine")
     kwargs = {"episodes": 4, "sensitivity": False, "workers": 1}
@@ -329,6 +338,7 @@ def test_numpy_fallback_is_said_once_and_reaches_the_assessment(no_numba, caplog
     assert "30x slower" in engine.NUMPY_FALLBACK_WARNING
 
 
+@pytest.mark.slow
 def test_numpy_fallback_is_printed_by_the_cli(no_numba, tmp_path, capsys):
     argv = ["assess", "khepera3", "--out", str(tmp_path), "--episodes", "4", "--workers", "1"]
     code = main([*argv, "--no-sensitivity", "--no-pdf"])

@@ -153,6 +153,7 @@ def two_sigmas(tmp_path_factory):
     return paths
 
 
+@pytest.mark.slow
 def test_compare_prints_deltas_equal_to_the_json_differences(two_sigmas, capsys, tmp_path):
     a_path, b_path = two_sigmas
     a, b = (json.loads(p.read_text()) for p in two_sigmas)
@@ -198,6 +199,7 @@ def _difference(new, old):
     return None if new is None or old is None else new - old
 
 
+@pytest.mark.slow
 def test_the_same_file_twice_changes_nothing(two_sigmas, capsys):
     code, out, _ = run(capsys, "compare", two_sigmas[0], two_sigmas[0])
     assert code == 0 and "->" not in out

@@ -68,6 +68,7 @@ def test_the_same_spec_twice_and_a_case_only_difference_are_refused(tmp_path, ca
         assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_dotted_stems_keep_everything_but_the_last_extension(tmp_path, capsys):
     # robot.v1.yaml -> robot.v1.json: Path.with_suffix would have made both robot.json.
     v1 = spec_file(tmp_path, "robot.v1.yaml")
@@ -110,6 +111,7 @@ def test_an_output_path_that_is_a_folder_is_refused(tmp_path, capsys):
     assert tree(tmp_path / "o") == ["robot.pdf"]
 
 
+@pytest.mark.slow
 def test_a_250_character_spec_name_runs_and_a_too_long_output_name_is_refused(tmp_path, capsys):
     stem = "r" * 250  # robot file name of 255 bytes: NAME_MAX on Linux
     spec = spec_file(tmp_path, f"{stem}.yaml")
@@ -143,6 +145,7 @@ def _broken_renderer(*args, **kwargs):
     raise RuntimeError("renderer crashed")
 
 
+@pytest.mark.slow
 def test_a_json_only_run_removes_the_older_pdf_of_its_set(tmp_path, capsys):
     # A PDF of an earlier run beside this run's JSON would describe another run.
     spec = spec_file(tmp_path, "robot.yaml")

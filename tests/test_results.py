@@ -62,7 +62,7 @@ def test_a_written_file_validates_and_reads_back_equal(model_only, tmp_path):
 
 @pytest.mark.slow
 def test_a_quick_run_validates_and_reads_back_equal(tmp_path):
-    a = safetykit.assess("khepera3", episodes=40, sensitivity=True)
+    a = safetykit.assess("khepera3", quick=True)
     path = written(a, tmp_path)
     jsonschema.Draft202012Validator(results_json_schema()).validate(json.loads(path.read_text()))
     back = load_results(path)

@@ -29,7 +29,6 @@ from safetykit.results.io import (
     load_results,
     results_json_schema,
     write_atomic,
-    write_files_atomic,
     write_json,
 )
 from safetykit.results.margins import FusedMargin, MarginsResult, SensorMargin
@@ -80,6 +79,5 @@ __all__ = [
     "to_jsonable",
     "verdict_of",
     "write_atomic",
-    "write_files_atomic",
     "write_json",
 ]

@@ -31,6 +31,7 @@ JSON Schema is generated from them (``safetykit schema --results``, docs/results
 Version 2 made ``ranking`` three rankings (safety, availability, efficiency), with
 ``ranking_converged`` and ``ranking_findings`` (docs/results.md)."""
 
+
 @dataclass(frozen=True)
 class SpecInfo(Record):
     """Where the spec came from: its name, path, sha256 and the exact text read (not in

@@ -321,37 +321,9 @@ def _folder_lock(folder: Path) -> Iterator[None]:
 
 
 def write_atomic(path: Path, payload: bytes) -> None:
-    """Write ``payload`` to ``path`` through a temporary file and an atomic rename.
-
-    A failure leaves any existing file at ``path`` untouched and no temporary file behind.
-    """
-    write_files_atomic({path: payload})
-
-
-def write_files_atomic(outputs: Mapping[Path, bytes]) -> None:
-    """Write several files so that either all of them are replaced or none is.
-
-    Every payload goes to a temporary file beside its target first (a short name,
-    :data:`TEMP_PREFIX`, whatever the target's); only when all are written are they renamed
-    into place. A failure leaves the old files and no temporary.
-    """
-    staged: list[tuple[str, Path]] = []
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        for path, payload in outputs.items():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".tmp", dir=path.parent)
-            staged.append((tmp, path))
-            with os.fdopen(fd, "wb") as handle:
-                handle.write(payload)
-            os.chmod(tmp, 0o666 & ~umask)
-        for tmp, path in staged:
-            os.replace(tmp, path)
-    except BaseException:
-        for tmp, _ in staged:
-            Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``payload`` to ``path`` as a set of one file (:func:`publish`): a failure leaves
+    any existing file at ``path`` untouched and no temporary file behind."""
+    publish(path.parent, {path.name: payload})
 
 
 def sensitivity_json(result: SensitivityResult, spec: SpecInfo, run: Mapping[str, Any]) -> str:
