@@ -173,6 +173,7 @@ def test_assessed_margins_carry_the_simulator_brackets(full):
             assert lo is None or hi is None or lo < hi
 
 
+@pytest.mark.slow
 def test_assess_takes_a_name_a_path_or_a_dict(model_only):
     by_path = safetykit.assess(builtin_robots()["khepera3"], simulate=False, sensitivity=False)
     by_dict = safetykit.assess(spec_data("khepera3"), simulate=False, sensitivity=False)

@@ -1,8 +1,9 @@
 """Output names and publishing (docs/cli.md, "Output names"; safetykit/results/io.py).
 
-The probes of the output-name rule: specs that resolve to one output name, a spec beside the fleet report, a
-JSON spec assessed into its own folder, a 250-character spec name, folders left behind by a
-failed run, and two runs on one folder. Each asserts the exit code and what is (not) written.
+The probes of the output-name rule: specs that resolve to one output name, a spec beside the
+fleet report, a JSON spec assessed into its own folder, a 250-character spec name, folders
+left behind by a failed run, and two runs on one folder. Each asserts the exit code and what
+is (not) written.
 """
 
 from __future__ import annotations
@@ -125,6 +126,7 @@ def test_a_250_character_spec_name_runs_and_a_too_long_output_name_is_refused(tm
 
 
 # ------------------------------------------------------------------ folders and sets
+@pytest.mark.slow
 def test_a_failed_run_removes_the_folders_it_created(tmp_path, capsys, monkeypatch):
     spec = spec_file(tmp_path, "robot.yaml")
     monkeypatch.setattr("safetykit.report.render_pdf", _broken_renderer)
@@ -133,6 +135,7 @@ def test_a_failed_run_removes_the_folders_it_created(tmp_path, capsys, monkeypat
     assert tree(tmp_path) == ["robot.yaml"]  # new/ and new/deeper/ are gone again
 
 
+@pytest.mark.slow
 def test_a_failed_run_keeps_a_folder_that_was_there(tmp_path, capsys, monkeypatch):
     spec = spec_file(tmp_path, "robot.yaml")
     (tmp_path / "o").mkdir()
