@@ -22,7 +22,6 @@ from pydantic import Field
 
 from safetykit.results.criteria import CriterionResult
 from safetykit.results.record import Array, Foreign, Record
-from safetykit.spec.sensors import Fault
 
 #: The outputs of a design point, in the order they are reported: name -> (unit, group,
 #: what it is). ``timeout_rate`` is ``1 - success_rate`` (an episode ends at its goal or at
@@ -70,7 +69,7 @@ class PairedFactor(Record):
     scaling: str
     bounds: tuple[float, float]
     source: str
-    fault: Annotated[Fault | None, Field(exclude=True)] = None
+    fault: Annotated[Foreign, Field(exclude=True)] = None  # a spec Fault model at severity 1
     path: str | None = None
 
 
