@@ -1,8 +1,9 @@
 """Output names and publishing (docs/cli.md, "Output names"; safetykit/results/io.py).
 
-Issue 10's probes: specs that resolve to one output name, a spec beside the fleet report, a
-JSON spec assessed into its own folder, a 250-character spec name, folders left behind by a
-failed run, and two runs on one folder. Each asserts the exit code and what is (not) written.
+The probes of the output-name rule: specs that resolve to one output name, a spec beside the
+fleet report, a JSON spec assessed into its own folder, a 250-character spec name, folders
+left behind by a failed run, and two runs on one folder. Each asserts the exit code and what
+is (not) written.
 """
 
 from __future__ import annotations
@@ -68,6 +69,7 @@ def test_the_same_spec_twice_and_a_case_only_difference_are_refused(tmp_path, ca
         assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_dotted_stems_keep_everything_but_the_last_extension(tmp_path, capsys):
     # robot.v1.yaml -> robot.v1.json: Path.with_suffix would have made both robot.json.
     v1 = spec_file(tmp_path, "robot.v1.yaml")
@@ -110,6 +112,7 @@ def test_an_output_path_that_is_a_folder_is_refused(tmp_path, capsys):
     assert tree(tmp_path / "o") == ["robot.pdf"]
 
 
+@pytest.mark.slow
 def test_a_250_character_spec_name_runs_and_a_too_long_output_name_is_refused(tmp_path, capsys):
     stem = "r" * 250  # robot file name of 255 bytes: NAME_MAX on Linux
     spec = spec_file(tmp_path, f"{stem}.yaml")
@@ -123,6 +126,7 @@ def test_a_250_character_spec_name_runs_and_a_too_long_output_name_is_refused(tm
 
 
 # ------------------------------------------------------------------ folders and sets
+@pytest.mark.slow
 def test_a_failed_run_removes_the_folders_it_created(tmp_path, capsys, monkeypatch):
     spec = spec_file(tmp_path, "robot.yaml")
     monkeypatch.setattr("safetykit.cli.actions.render_pdf", _broken_renderer)
@@ -131,6 +135,7 @@ def test_a_failed_run_removes_the_folders_it_created(tmp_path, capsys, monkeypat
     assert tree(tmp_path) == ["robot.yaml"]  # new/ and new/deeper/ are gone again
 
 
+@pytest.mark.slow
 def test_a_failed_run_keeps_a_folder_that_was_there(tmp_path, capsys, monkeypatch):
     spec = spec_file(tmp_path, "robot.yaml")
     (tmp_path / "o").mkdir()
@@ -143,6 +148,7 @@ def _broken_renderer(*args, **kwargs):
     raise RuntimeError("renderer crashed")
 
 
+@pytest.mark.slow
 def test_a_json_only_run_removes_the_older_pdf_of_its_set(tmp_path, capsys):
     # A PDF of an earlier run beside this run's JSON would describe another run.
     spec = spec_file(tmp_path, "robot.yaml")

@@ -37,7 +37,7 @@ from safetykit.report import render_compare_pdf, render_fleet_pdf, render_html, 
 from safetykit.report.compare_section import signed
 from safetykit.report.text import DISPLAY_FLOOR, fmt
 from safetykit.report.text import literal as report_literal
-from safetykit.results import SpecInfo
+from safetykit.results import SpecInfo, results_json_schema
 from safetykit.results.io import (
     ASSESS_SUFFIXES,
     FLEET_REPORT,
@@ -653,7 +653,7 @@ def robots() -> None:
             console.print(f"{name:<12} {literal(spec.name)}: {literal(first)}")
 
 
-def schema() -> None:
+def schema(*, results: bool) -> None:
     """The work of ``safetykit schema``."""
     with ui.stdout_may_close():
-        typer.echo(json.dumps(spec_json_schema(), indent=2))
+        typer.echo(json.dumps(results_json_schema() if results else spec_json_schema(), indent=2))

@@ -181,6 +181,10 @@ def robots() -> None:
 
 
 @app.command()
-def schema() -> None:
-    """Print the JSON Schema of the robot spec."""
+def schema(
+    results: Annotated[
+        bool, typer.Option("--results", help="The results file's schema instead.")
+    ] = False,
+) -> None:
+    """Print the JSON Schema of the robot spec (or, with --results, of the results file)."""
     actions_module().schema(**locals())
