@@ -55,7 +55,7 @@ from safetykit.judge.intervals import (
 )
 from safetykit.rare.subset import lognormal_bounds
 from safetykit.results import CriterionResult, MissionSimulation, ModelResult, verdict_of
-from safetykit.results.criteria import MODEL_METRICS, SIMULATION_METRICS
+from safetykit.results.criteria import MODEL_METRICS, SIMULATION_METRICS, Status
 from safetykit.spec import Criterion, RobotSpec
 
 BOOTSTRAP_RESAMPLES = 2000
@@ -85,7 +85,7 @@ def ends(kind: str, lower: float, upper: float) -> tuple[float, float]:
     return (upper, lower) if kind == "max" else (lower, upper)
 
 
-def status_of(kind: str, limit: float, bound: float | None, opposite: float | None) -> str:
+def status_of(kind: str, limit: float, bound: float | None, opposite: float | None) -> Status:
     """``pass`` if ``bound`` meets the limit, ``fail`` if ``opposite`` strictly violates it,
     else ``inconclusive`` (also when either bound is missing)."""
     if bound is None or opposite is None or math.isnan(bound) or math.isnan(opposite):
@@ -196,7 +196,7 @@ def _row(
     bound = opposite = None
     if interval is not None:
         bound, opposite = (float(x) for x in ends(kind, *interval))
-    status = "inconclusive" if value is None else status_of(kind, limit, bound, opposite)
+    status: Status = "inconclusive" if value is None else status_of(kind, limit, bound, opposite)
     needed = None
     if status == "inconclusive" and planning is not None:
         needed = smallest_deciding_n(kind, limit, planning, episodes + 1)

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from safetykit.results import CriterionResult
-from safetykit.results.diagnosis import CI_OF, EFFECT_OF, DiagnosedRow, Diagnosis
+from safetykit.results.diagnosis import CI_OF, EFFECT_OF, Cause, DiagnosedRow, Diagnosis
 
 
 def _key(c: CriterionResult) -> tuple[str, str, int, str, float]:
@@ -68,7 +68,7 @@ def _cause(
     campaign: Any,
     noisy: Sequence[str],
     weighted: Sequence[str],
-) -> tuple[bool, str, tuple[str, ...], str]:
+) -> tuple[bool, Cause, tuple[str, ...], str]:
     """``(fails_with_perfect_sensing, cause, sensors, note)`` of one row (module rules)."""
     fails = twin_status == "fail"
     if c.value is None:

@@ -36,6 +36,7 @@ from safetykit.results import (
     SensitivityResult,
     SobolResult,
 )
+from safetykit.results.paired import PairedSensitivity
 from safetykit.sensitivity import faults, ranking
 from safetykit.sensitivity.dose import LevelJudge
 from safetykit.sensitivity.factors import (
@@ -297,7 +298,7 @@ def analyse(
     method: str = "sobol",
     samples: int | None = None,
     sim_samples: int | None = None,
-    paired: ranking.SimulatedShares | None = None,
+    paired: PairedSensitivity | None = None,
     scheduler: str | None = None,
     judge: LevelJudge | None = None,
 ) -> SensitivityResult:

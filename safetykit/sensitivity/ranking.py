@@ -42,7 +42,15 @@ from safetykit.results import (
     SensorSensitivity,
     SobolResult,
 )
-from safetykit.results.ranking import GROUPS, Finding, GroupRanking, RankedSensor, Rankings, Side
+from safetykit.results.ranking import (
+    GROUPS,
+    Basis,
+    Finding,
+    GroupRanking,
+    RankedSensor,
+    Rankings,
+    Side,
+)
 from safetykit.spec import RobotSpec
 
 CRITICAL_SHARE = 0.1
@@ -339,7 +347,7 @@ def _group(group, sensors, model_result, simulated) -> tuple[GroupRanking, list[
     first = sensors[0]
     sim_ok = sim_sides is not None and sim_sides[first].informative
     model_ok = model_sides is not None and model_sides[first].informative
-    basis = "simulation" if sim_ok else "model" if model_ok else "none"
+    basis: Basis = "simulation" if sim_ok else "model" if model_ok else "none"
     notes = [d[first].note for d in (sim_sides, model_sides) if d is not None and d[first].note]
     if simulated is None:
         notes.insert(0, "simulator not run: score and rank are the model's")
