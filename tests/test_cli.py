@@ -69,7 +69,7 @@ def test_assess_writes_the_contract_json(tmp_path, capsys):
     spec = write(tmp_path, MINIMAL)
     code, out, _ = run(capsys, "assess", str(spec), "--out", str(tmp_path / "o"), *FAST)
     data = json.loads((tmp_path / "o" / "robot.json").read_text())
-    assert data["schema"] == "safetykit.assessment/2"
+    assert data["schema"] == "safetykit.assessment/3"
     assert data["simulation"] is None and data["sensitivity"] is None
     assert data["ranking"] is None and data["ranking_converged"] is None
     assert data["spec"]["sha256"] == __import__("hashlib").sha256(MINIMAL.encode()).hexdigest()
