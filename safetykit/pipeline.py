@@ -203,11 +203,6 @@ def run(
         progress,
     )
     stage_warnings = tuple(sensitivity.warnings) if sensitivity is not None else ()
-    if simulation is not None and simulation.engine == "numpy":
-        from safetykit.sim.engine import NUMPY_FALLBACK_WARNING
-
-        # The pipeline never asks for an engine: numpy here means numba could not load.
-        stage_warnings += (NUMPY_FALLBACK_WARNING,)
     spec_warnings = spec.warnings
     warnings = tuple(
         dict.fromkeys(spec_warnings + fused.warnings + model.warnings + stage_warnings)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import yaml
 
-from safetykit.sim import batch, control, instruments, simulate
+from safetykit.sim import instruments, reference, simulate
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import EpisodeWorld, stack_worlds
 from safetykit.spec import builtin_robots, load_spec
@@ -44,19 +44,19 @@ def _state(params, box_gap: float | None, x=X0, y=Y0, th=0.0):
         front = x + params.radius + box_gap
         boxes = np.array([[front, y - 0.2, front + 0.4, y + 0.2]])
     world = EpisodeWorld(np.zeros((0, 3)), boxes, np.array([[x, y], list(WAYPOINT)]))
-    s = batch.initial_state(params, stack_worlds([world]))
+    s = reference.initial_state(params, stack_worlds([world]))
     s["th"] = np.array([th])
     return s
 
 
 def _step(s, params, t, u=0.75):
-    batch.step(s, params, t, None, np.array([u]), batch.escape_steps(params))
+    reference.step(s, params, t, None, np.array([u]), reference.escape_steps(params))
 
 
 def _moved(params, x, y, th, v, omega):
     """The pose after one duty cycle of the limited command (v, omega)."""
-    v, omega = control.limit(np.array([v]), np.array([omega]), params)
-    return control.integrate(x, y, th, v, omega, params.tau)
+    v, omega = reference.limit(np.array([v]), np.array([omega]), params)
+    return reference.integrate(x, y, th, v, omega, params.tau)
 
 
 def test_addons_empty_is_algorithm_1_line_by_line(khepera):
@@ -72,8 +72,8 @@ def test_addons_empty_is_algorithm_1_line_by_line(khepera):
     np.testing.assert_allclose([s["x"][0], s["y"][0], s["th"][0]], np.ravel(expected), atol=1e-15)
     # Line 4, yellow: the Braitenberg vehicle on the raw values, Webots' form, exactly.
     s = _state(params, 0.05)
-    ox, oy, ux, uy, reading, value = batch.perceive(s, params, 0, None)
-    assert control.zone_of(reading - params.ray_exit, reading - params.ray_exit, params) == 1
+    ox, oy, ux, uy, reading, value = reference.perceive(s, params, 0, None)
+    assert reference.zone_of(reading - params.ray_exit, reading - params.ray_exit, params) == 1
     unit, vrange = 0.00053429, 2000.0
     m = np.array([sensor.steering for sensor in khepera.sensors])
     left = sum(unit * m[j, 0] * (1 - value[0, j] / vrange) for j in range(9))
@@ -91,9 +91,9 @@ def test_addons_empty_is_algorithm_1_line_by_line(khepera):
     # ... and store the signature, there being none.
     assert s["has_sig"][0] and s["sig_x"][0] == X0 and s["esc"][0] == 0
     # A red zone near the signature: align randomly (u = 0.75 -> pi / 2), update it.
-    s["x"][0], s["zone"][0] = X0, control.YELLOW
+    s["x"][0], s["zone"][0] = X0, reference.YELLOW
     _step(s, params, 10, u=0.75)
-    assert s["esc"][0] == batch.escape_steps(params) - 1 and s["sig_t"][0] == 10
+    assert s["esc"][0] == reference.escape_steps(params) - 1 and s["sig_t"][0] == 10
     assert s["esc_head"][0] == pytest.approx(0.5 * math.pi)
     # A red zone far from the signature: Algorithm 1 leaves the signature as it is.
     far = _state(params, 0.015, x=3.0, y=3.0)
@@ -140,8 +140,8 @@ def test_webots_braitenberg_cruises_at_0_226_with_nothing_in_sight(khepera):
     give 0.226 m/s straight ahead (docs/robots.md)."""
     params = params_from_spec(khepera)
     value = np.full((1, 9), 7.0)
-    wheels = control.webots_wheels(value, params)
-    v, omega = control.braitenberg_motion(wheels, params)
+    wheels = reference.webots_wheels(value, params)
+    v, omega = reference.braitenberg_motion(wheels, params)
     expected = 20000 * 0.00053429 * (1 - 7 / 2000) * khepera.body.wheel_radius  # sum of M = 2e4
     assert float(v[0]) == pytest.approx(expected, rel=1e-12) == pytest.approx(0.226, abs=1e-3)
     assert float(omega[0]) == 0.0
@@ -185,14 +185,14 @@ def test_the_reaction_delay_and_the_deceleration_limit(khepera):
     robot stands before the first), and the speed moves by at most a tau per cycle, the turn
     rate then within what the wheels have left (2 (v_max - |v|) / b)."""
     line = np.zeros((1, 3, 2))
-    acted = [control.delay(line, np.array([0.1 * t]), np.array([-t]), t)[0][0] for t in range(6)]
+    acted = [reference.delay(line, np.array([0.1 * t]), np.array([-t]), t)[0][0] for t in range(6)]
     assert acted == [0.0, 0.0, 0.0, 0.0, 0.1, 0.2]
-    assert control.delay(None, 1.0, 2.0, 7) == (1.0, 2.0)
+    assert reference.delay(None, 1.0, 2.0, 7) == (1.0, 2.0)
     params = params_from_spec(khepera)
-    assert control.decelerate(np.array([0.0]), np.array([5.0]), 0.2, params)[0][0] == 0.0  # a = 0
+    assert reference.decelerate(np.array([0.0]), np.array([5.0]), 0.2, params)[0][0] == 0.0  # a = 0
     braking = replace(params, max_deceleration=1.0)
     step = braking.tau
-    v, w = control.decelerate(np.array([0.0, 0.3]), np.array([50.0, -50.0]),
+    v, w = reference.decelerate(np.array([0.0, 0.3]), np.array([50.0, -50.0]),
                               np.array([0.2, 0.0]), braking)  # fmt: skip
     np.testing.assert_allclose(v, [0.2 - step, step])
     np.testing.assert_allclose(w, 2.0 * (params.max_speed - v) / params.axle_track * [1, -1])

@@ -20,10 +20,10 @@ from safetykit.rare.simulator import (
     simulate_latent,
 )
 from safetykit.results.rare import RARE_EVENT_KEYS
-from safetykit.sim import movers, simulate
+from safetykit.sim import movers, reference, simulate
 from safetykit.sim.batch import ChunkOutput
+from safetykit.sim.compiled import run_chunk
 from safetykit.sim.latent import LatentSource
-from safetykit.sim.parallel import run_chunk
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import builtin_robots, load_spec
 from safetykit.spec.yamlsafe import parse_yaml
@@ -50,7 +50,7 @@ def noisy_khepera(sigma: float = 0.06, obstacles: int = 15) -> dict:
 @pytest.fixture(scope="module")
 def noisy():
     spec = load_spec(noisy_khepera())
-    return spec, EpisodePerformance(params_from_spec(spec), 0, "numba")
+    return spec, EpisodePerformance(params_from_spec(spec), 0)
 
 
 def test_layout_covers_every_stream(noisy):
@@ -67,14 +67,13 @@ def test_layout_covers_every_stream(noisy):
     assert layout.dim == 264 + 15 + 30 + 30 + steps * (1 + 9 + 9)
 
 
-def test_latent_episodes_are_reproducible_and_engine_independent(noisy):
+def test_latent_episodes_are_reproducible_and_the_reference_steppings(noisy):
     _, g = noisy
     u = np.random.default_rng(3).standard_normal((6, g.layout.dim))
     first, again = g.task(u), g.task(u.copy())
     a = run_chunk(first)
     b = run_chunk(again)
-    numpy_engine = dataclasses.replace(g, engine="numpy")
-    c = run_chunk(numpy_engine.task(u[:1]))
+    c = reference.run_chunk(g.task(u[:1]))
     for name in ("steps", "collisions", "success", "travelled", "min_clearance"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     np.testing.assert_allclose(c.min_clearance, a.min_clearance[:1], atol=1e-9)
@@ -258,7 +257,7 @@ def test_injected_fault_processes_read_their_own_sections(noisy):
     _, g = noisy
     spec_faults = load_spec(noisy_khepera()).sensors
     params = g.params.with_faults([(0, spec_faults[0].faults[0]), (1, spec_faults[1].faults[3])])
-    faulty = EpisodePerformance(params, 0, "numba")
+    faulty = EpisodePerformance(params, 0)
     layout = faulty.layout
     assert [n for n, _, _ in layout.sections][-2:] == ["fault.0", "fault.10"]
     assert layout.dim == g.layout.dim + 2 * layout.steps
@@ -299,7 +298,7 @@ def test_random_walkers_depend_on_the_latent_point_not_its_place_in_the_chunk():
         {"kind": "person", "count": 2, "radius": 0.1, "speed": 0.3,
          "motion": {"kind": "random_walk", "turn_rate": 0.5}}
     ]  # fmt: skip
-    g = EpisodePerformance(params_from_spec(load_spec(data)), 0, "numba")
+    g = EpisodePerformance(params_from_spec(load_spec(data)), 0)
     u = np.random.default_rng(5).standard_normal((4, g.layout.dim))
     forward = run_chunk(g.task(u))
     backward = run_chunk(g.task(u[::-1].copy()))

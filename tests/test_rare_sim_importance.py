@@ -55,7 +55,7 @@ def calibrated_khepera(sigma: float = SIGMA, correlation_time: float = 1e4) -> d
 @pytest.fixture(scope="module")
 def calibrated():
     spec = load_spec(calibrated_khepera())
-    return spec, EpisodePerformance(params_from_spec(spec), 0, "numba")
+    return spec, EpisodePerformance(params_from_spec(spec), 0)
 
 
 def test_the_starts_are_row_0_of_the_noise_and_a_block_of_their_own(calibrated):

@@ -11,7 +11,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from safetykit.sim import sensing, simulate
+from safetykit.sim import compiled, reference
+from safetykit.sim.batch import ChunkTask
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import FAR
 from safetykit.spec import load_spec
@@ -96,7 +97,7 @@ def test_culled_casting_equals_every_ray_every_obstacle(fov, rays):
         ]
         culled, brute = _cast_both(params, circles, boxes, poses)
         np.testing.assert_array_equal(culled, brute)
-        ref = sensing.true_ranges(
+        ref = reference.true_ranges(
             poses[:, 0],
             poses[:, 1],
             poses[:, 2],
@@ -143,10 +144,10 @@ def test_fans_group_each_sensors_beams():
 
 
 @pytest.mark.parametrize("case", ["spec", "noisy", "fused dropout", "blind"])
-def test_pioneer_episodes_equal_the_numpy_reference(case):
+def test_pioneer_episodes_equal_the_reference_stepping(case):
     """Whole episodes of the 91-beam Pioneer 3-AT (one 180-degree fan) with the culled
-    casting: the same times, collisions, contacts, outcomes and path lengths as the numpy
-    reference engine, with the spec's sensing, with 5 cm sensor errors on top, with fused
+    casting: the same times, collisions, contacts, outcomes and path lengths as the slow
+    reference stepping, with the spec's sensing, with 5 cm sensor errors on top, with fused
     perception and scans dropped in bursts (overrides), and with a blind sector."""
     spec = load_spec("pioneer3at")
     params = params_from_spec(spec)
@@ -156,14 +157,11 @@ def test_pioneer_episodes_equal_the_numpy_reference(case):
     elif case == "blind":
         params = params.with_faults([(0, BlindFault(mode="blind", fraction=0.3))])
     sigmas = np.full((3, 1), 0.05) if case == "noisy" else None
-    kw = dict(seed=11, episodes=3, workers=1, missions=(0,), sigmas=sigmas, params=params)
-    a = simulate(spec, engine="numpy", **kw)
-    b = simulate(spec, engine="numba", **kw)
-    ma, mb = a.missions[0], b.missions[0]
-    for name in ("times_s", "collisions", "success"):
-        np.testing.assert_array_equal(getattr(ma, name), getattr(mb, name), err_msg=name)
-    np.testing.assert_allclose(ma.travelled_m, mb.travelled_m, rtol=0, atol=1e-9)
-    assert ma.contacts_total == mb.contacts_total
+    task = ChunkTask(params, 0, 11, np.arange(3), sigmas)
+    a, b = reference.run_chunk(task), compiled.run_chunk(task)
+    for name in ("steps", "collisions", "success", "contacts"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_allclose(a.travelled, b.travelled, rtol=0, atol=1e-9)
 
 
 def _occupied(occ, res, x0, y0):

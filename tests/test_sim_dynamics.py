@@ -5,7 +5,7 @@ Sources of truth: the stopping distance of a robot that reacts after t_r and the
 ``v t_r + v^2 / (2 a)`` (docs/sites.md; ``safetykit.spec.footprint.braking_distance``), the
 speed-dependent band ``b_Y(v) = v t_r + v^2 / (2 a) + margin`` capped by the declared band
 (``protective_band``), a constant-velocity segment of a mover ``p(t) = p0 + s t u``, and the
-two engines held to the same outcomes (tests/test_sim_engine.py).
+engine held to the slow reference stepping's outcomes (``safetykit.sim.reference``).
 """
 
 from __future__ import annotations
@@ -16,14 +16,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from safetykit.sim import batch, control, movers
-from safetykit.sim.engine import numba_available
+from safetykit.sim import batch, compiled, movers, reference
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import EpisodeWorld, stack_worlds
 from safetykit.spec import load_spec
 from safetykit.spec.footprint import braking_distance, protective_band, reaction_cycles
 
-ENGINES = ["numpy"] + (["numba"] if numba_available() else [])
+#: The compiled engine and the slow reference stepping.
+ENGINES = ["engine", "reference"]
 CRUISE, DECEL, REACTION, TAU = 0.8, 2.0, 0.1, 0.02
 BOX_X = 5.0  # the face of the box the robot drives at [m]
 
@@ -61,12 +61,8 @@ def box_ahead(params, mission, rng):
 
 
 def run_chunk(params, engine: str, episodes=(0,), seed: int = 1):
-    task = batch.ChunkTask(params, 0, seed, np.asarray(episodes), None, engine, tuple(episodes))
-    if engine == "numba":
-        from safetykit.sim.compiled import run_numba
-
-        return run_numba(task)
-    return batch.run_numpy(task)
+    task = batch.ChunkTask(params, 0, seed, np.asarray(episodes), None, tuple(episodes))
+    return (compiled if engine == "engine" else reference).run_chunk(task)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -117,14 +113,14 @@ def test_the_field_radius_is_the_braking_distance_plus_margin_at_two_speeds():
     for v, expected in ((0.4, 0.3 + 0.04 + 0.04 + 0.1), (0.8, 0.3 + 0.08 + 0.16 + 0.1)):
         r_y = params.r_red + float(protective_band(v, DECEL, REACTION, 0.1))
         assert r_y == pytest.approx(expected)
-        field = control.protective_field(np.array([v]), params)
+        field = reference.protective_field(np.array([v]), params)
         assert field[0][0] == pytest.approx(r_y, abs=1e-15)
-        for gap, zone in ((r_y - 1e-6, control.YELLOW), (r_y + 1e-6, control.GREEN)):
+        for gap, zone in ((r_y - 1e-6, reference.YELLOW), (r_y + 1e-6, reference.GREEN)):
             s = _one_robot(params, gap)
             s["spd"] = np.array([v])
-            batch.step(s, params, 0, None, np.array([0.5]), batch.escape_steps(params))
+            reference.step(s, params, 0, None, np.array([0.5]), reference.escape_steps(params))
             assert s["zone"][0] == zone
-    capped = control.protective_field(np.array([1.0, -1.0]), params_from_spec(load_spec(
+    capped = reference.protective_field(np.array([1.0, -1.0]), params_from_spec(load_spec(
         field_robot(0.3, **{"zones.yellow": 0.6}))))  # fmt: skip
     np.testing.assert_array_equal(capped[0], [0.6, 0.6])  # 0.1 + 0.25 + 0.1 > the 0.3 band
 
@@ -135,7 +131,7 @@ def _one_robot(params, gap: float):
     front = x + params.radius + gap
     world = EpisodeWorld(np.zeros((0, 3)), np.array([[front, y - 0.2, front + 0.4, y + 0.2]]),
                          params.missions[0].waypoints)  # fmt: skip
-    return batch.initial_state(params, stack_worlds([world]))
+    return reference.initial_state(params, stack_worlds([world]))
 
 
 PERSON_AT, PERSON_T, PERSON_V, PERSON_R = np.array([6.0, 3.0]), 5.0, 0.25, 0.3
@@ -163,15 +159,15 @@ def test_a_crossing_person_is_seen_at_the_braking_distance_and_the_robot_stops_s
     then ends before contact. With r_R = 0.1 m the same stop is too late: contact, and the
     red-zone entries are counted as collisions with a mover."""
     monkeypatch.setattr(batch, "generate_world", open_floor)
-    zones, step = [], batch.step
+    zones, step = [], reference.step
 
     def recording(s, *args):
         step(s, *args)
         zones.append(int(s["zone"][0]))
 
-    monkeypatch.setattr(batch, "step", recording)
+    monkeypatch.setattr(reference, "step", recording)
     params = params_from_spec(load_spec(crossing(0.3)))
-    out = run_chunk(params, "numpy")
+    out = run_chunk(params, "reference")
     xy = out.trajectories[0][0]
     t = np.arange(xy.shape[0]) * TAU
     offset = person(t)[:, 1] - xy[:, 1]
@@ -179,7 +175,7 @@ def test_a_crossing_person_is_seen_at_the_braking_distance_and_the_robot_stops_s
     mount = xy[:, 0] + params.radius  # the ray's reading: to the near side of the disc
     sensed = np.where(on_ray, person(t)[:, 0] - np.sqrt(np.maximum(PERSON_R**2 - offset**2, 0.0))
                       - mount, np.inf)  # fmt: skip
-    t_y = zones.index(control.YELLOW)
+    t_y = zones.index(reference.YELLOW)
     v = (xy[t_y, 0] - xy[t_y - 1, 0]) / TAU  # the speed the field is chosen by at cycle t_y
     assert v == pytest.approx(CRUISE, abs=1e-9)
     r_y = params.r_red + float(protective_band(v, DECEL, REACTION, 0.1))
@@ -188,7 +184,7 @@ def test_a_crossing_person_is_seen_at_the_braking_distance_and_the_robot_stops_s
     assert gap[t_y] >= float(braking_distance(v, DECEL, REACTION))
     assert gap.min() > 0.0 and out.contacts[0] == 0
     # The stop comes from the red zone, braking distance further on.
-    late = run_chunk(params_from_spec(load_spec(crossing(0.1))), "numpy")
+    late = run_chunk(params_from_spec(load_spec(crossing(0.1))), "reference")
     assert late.contacts[0] > 0 and late.collisions_moving[0] >= 1
 
 
@@ -244,7 +240,6 @@ def test_a_crossing_follows_its_line_and_the_mover_stream_is_a_new_child():
         5].generate_state(4).tolist()  # fmt: skip
 
 
-@pytest.mark.skipif(not numba_available(), reason="numba is not installed")
 def test_the_engines_agree_with_braking_a_field_and_walkers():
     """The compiled kernel and the numpy reference give the same episodes (steps,
     collisions, collisions with movers, contacts, travel) with every add-on on."""
@@ -254,7 +249,7 @@ def test_the_engines_agree_with_braking_a_field_and_walkers():
         "environment.moving_obstacles": WALKERS,
     })  # fmt: skip
     params = params_from_spec(spec)
-    a, b = (run_chunk(params, engine, episodes=(0, 1, 2, 3)) for engine in ("numpy", "numba"))
+    a, b = (run_chunk(params, engine, episodes=(0, 1, 2, 3)) for engine in ENGINES)
     for name in ("steps", "collisions", "collisions_moving", "contacts", "success"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     np.testing.assert_allclose(a.travelled, b.travelled, atol=1e-9)

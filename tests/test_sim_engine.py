@@ -1,8 +1,9 @@
-"""The simulator's engine: reproducibility, batching, workers, engines, results contract.
+"""The simulator's engine: reproducibility, batching, workers, results contract.
 
 Sources of truth: the reproducibility contract of docs/simulator.md ("reproducible from (seed,
-episode index) alone, whatever the batch size or number of workers"), the numpy reference
-implementation for the compiled kernel, and the `simulation` keys of docs/results.md.
+episode index) alone, whatever the batch size or number of workers"), the slow reference
+stepping (:mod:`safetykit.sim.reference`) for the compiled kernel, and the `simulation` keys
+of docs/results.md.
 """
 
 from __future__ import annotations
@@ -11,11 +12,11 @@ import numpy as np
 import pytest
 
 from safetykit.errors import DomainError
-from safetykit.sim import simulate
-from safetykit.sim.engine import numba_available
+from safetykit.sim import compiled, reference, simulate
+from safetykit.sim.batch import ChunkTask
+from safetykit.sim.params import params_from_spec
 from safetykit.spec import load_spec
 
-ENGINES = ["numpy"] + (["numba"] if numba_available() else [])
 CONTRACT_MISSION_KEYS = {
     "length_m", "time_mean_s", "time_ci95", "collisions_mean", "collisions_ci95",
     "collisions_per_km", "success_rate", "timeouts",
@@ -41,19 +42,19 @@ def assert_same_episodes(a, b):
         np.testing.assert_allclose(da, db, atol=1e-9)
 
 
-@pytest.mark.parametrize("engine", ENGINES)
-def test_results_do_not_depend_on_chunking_or_workers(khepera, engine):
+@pytest.mark.slow
+def test_results_do_not_depend_on_chunking_or_workers(khepera):
     """Same seed, different chunk sizes and worker counts: identical per-episode results."""
-    base = simulate(khepera, seed=11, episodes=12, workers=1, engine=engine, chunk_episodes=12,
+    base = simulate(khepera, seed=11, episodes=12, workers=1, chunk_episodes=12,
                     missions=(0,))  # fmt: skip
-    small = simulate(khepera, seed=11, episodes=12, workers=1, engine=engine, chunk_episodes=5,
+    small = simulate(khepera, seed=11, episodes=12, workers=1, chunk_episodes=5,
                      missions=(0,))  # fmt: skip
-    pooled = simulate(khepera, seed=11, episodes=12, workers=2, engine=engine, chunk_episodes=4,
+    pooled = simulate(khepera, seed=11, episodes=12, workers=2, chunk_episodes=4,
                       missions=(0,))  # fmt: skip
     assert_same_episodes(base, small)
     assert_same_episodes(base, pooled)
     # A prefix of a bigger batch is the smaller batch.
-    bigger = simulate(khepera, seed=11, episodes=20, workers=1, engine=engine, missions=(0,))
+    bigger = simulate(khepera, seed=11, episodes=20, workers=1, missions=(0,))
     np.testing.assert_array_equal(bigger.missions[0].times_s[:12], base.missions[0].times_s)
 
 
@@ -66,19 +67,24 @@ def test_same_seed_reproduces_and_another_seed_differs(khepera):
     assert not np.array_equal(a.missions[0].times_s, c.missions[0].times_s)
 
 
-@pytest.mark.skipif(not numba_available(), reason="numba is not installed")
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ["khepera3", "pioneer3dx", "double3"])
-def test_numba_and_numpy_engines_give_the_same_episodes(robot):
-    """The compiled kernel reproduces the numpy reference's outcomes, perfect and noisy."""
-    spec = load_spec(robot)
-    for sigmas in (None, np.full((6, len(spec.sensors)), 0.02)):
-        a = simulate(
-            spec, seed=5, episodes=6, workers=1, engine="numpy", sigmas=sigmas, missions=(0,)
-        )
-        b = simulate(
-            spec, seed=5, episodes=6, workers=1, engine="numba", sigmas=sigmas, missions=(0,)
-        )
-        assert_same_episodes(a, b)
+def test_the_engine_reproduces_the_reference_stepping(robot):
+    """The compiled kernel's outcomes are the plain numpy stepping's, perfect and noisy.
+
+    Both read the same streams and do the same floating-point operations in the same order
+    (the kernel loops where the reference broadcasts), so the counts are equal; the distance
+    travelled is a sum over ~1e3 steps of ~1 cm, equal to a few ulps, so 1e-9 m is generous.
+    """
+    params = params_from_spec(load_spec(robot))
+    for sigma in (None, np.full((3, params.n_sensors), 0.02)):
+        task = ChunkTask(params, 0, 5, np.arange(3), sigma, (0,))
+        a, b = reference.run_chunk(task), compiled.run_chunk(task)
+        for name in ("steps", "collisions", "contacts", "success", "collisions_moving"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        np.testing.assert_allclose(a.travelled, b.travelled, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.min_clearance, b.min_clearance, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.trajectories[0][0], b.trajectories[0][0], rtol=0, atol=1e-9)
 
 
 def test_dask_cluster_gives_the_same_results(khepera):

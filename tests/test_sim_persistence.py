@@ -17,10 +17,10 @@ import math
 import numpy as np
 import pytest
 
-from safetykit.sim import sensing
-from safetykit.sim.batch import BLOCK_STEPS
+from safetykit.sim import reference, sensing
+from safetykit.sim.batch import ChunkTask
 from safetykit.sim.engine import simulate
-from safetykit.sim.params import params_from_spec
+from safetykit.sim.params import BLOCK_STEPS, params_from_spec
 from safetykit.spec import load_spec
 
 #: Khepera III per-sensor correlation times [s] for the statistics tests: one white sensor,
@@ -144,15 +144,20 @@ def test_white_noise_is_unchanged_by_the_stream_wrapper():
     np.testing.assert_array_equal(wrapped, bare)
 
 
-def test_persistent_results_do_not_depend_on_engine_chunking_or_sigmas_override():
-    """Same episodes whatever the engine and chunk size; ``sigmas=`` overrides still apply."""
+@pytest.mark.slow
+def test_persistent_results_match_the_reference_and_ignore_chunking_and_sigmas_override():
+    """Same episodes whatever the chunk size, and the reference stepping's; ``sigmas=``
+    overrides still apply."""
     spec = _khepera(0.05, MIXED_TIMES)
     kw = dict(seed=9, episodes=24, missions=(0,), keep_trajectories=0, workers=1)
-    ref = simulate(spec, engine="numpy", chunk_episodes=24, **kw).missions[0]
-    for engine, chunk in (("numpy", 5), ("numba", 7), ("numba", 24)):
-        other = simulate(spec, engine=engine, chunk_episodes=chunk, **kw).missions[0]
+    ref = simulate(spec, chunk_episodes=24, **kw).missions[0]
+    for chunk in (5, 7):
+        other = simulate(spec, chunk_episodes=chunk, **kw).missions[0]
         np.testing.assert_array_equal(other.collisions, ref.collisions)
         assert other.time_mean_s == ref.time_mean_s
+    slow = reference.run_chunk(ChunkTask(params_from_spec(spec), 0, 9, np.arange(4), None))
+    np.testing.assert_array_equal(slow.collisions, ref.collisions[:4])
+    np.testing.assert_array_equal(slow.steps * spec.duty_cycle, ref.times_s[:4])
     # The override replaces the spec's sigmas (here with the same values) ...
     same = simulate(spec, sigmas=np.full((24, 9), 0.05), **kw).missions[0]
     np.testing.assert_array_equal(same.collisions, ref.collisions)

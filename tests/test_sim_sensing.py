@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from safetykit.sim import sensing
+from safetykit.sim import reference, sensing
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import FAR, generate_world, stack_worlds
 from safetykit.spec import load_spec
@@ -83,14 +83,15 @@ def test_ray_casting_matches_a_brute_force_ray_march(which):
     origins = free_origins(rng, circles, boxes, 400)
     angles = rng.uniform(-math.pi, math.pi, 400)
     ox, oy = origins[:, 0][:, None], origins[:, 1][:, None]
-    ux = sensing.safe_component(np.cos(angles))[:, None]
-    uy = sensing.safe_component(np.sin(angles))[:, None]
+    ux = reference.safe_component(np.cos(angles))[:, None]
+    uy = reference.safe_component(np.sin(angles))[:, None]
     pad_c = np.concatenate([circles, [[FAR, FAR, 0.0]]])[None].repeat(400, axis=0)
     pad_b = np.concatenate([boxes, [[FAR, FAR, FAR, FAR]]])[None].repeat(400, axis=0)
     got = np.minimum(
-        sensing.wall_distance(ox, oy, ux, uy, W, H), sensing.circle_distance(ox, oy, ux, uy, pad_c)
+        reference.wall_distance(ox, oy, ux, uy, W, H),
+        reference.circle_distance(ox, oy, ux, uy, pad_c),
     )
-    got = np.minimum(got, sensing.box_distance(ox, oy, ux, uy, pad_b))[:, 0]
+    got = np.minimum(got, reference.box_distance(ox, oy, ux, uy, pad_b))[:, 0]
     checked = 0
     for i in range(400):
         ref = marched(ox[i, 0], oy[i, 0], ux[i, 0], uy[i, 0], circles, boxes, 50.0)
@@ -107,15 +108,15 @@ def test_padding_obstacles_change_nothing():
     circles, boxes = random_scene(rng)
     ox, oy = np.full((1, 50), 2.5), np.full((1, 50), 2.0)
     a = np.linspace(-3, 3, 50)[None]
-    ux, uy = sensing.safe_component(np.cos(a)), sensing.safe_component(np.sin(a))
-    plain = sensing.box_distance(ox, oy, ux, uy, boxes[None])
-    padded = sensing.box_distance(
+    ux, uy = reference.safe_component(np.cos(a)), reference.safe_component(np.sin(a))
+    plain = reference.box_distance(ox, oy, ux, uy, boxes[None])
+    padded = reference.box_distance(
         ox, oy, ux, uy, np.concatenate([boxes, np.full((5, 4), FAR)])[None]
     )
     np.testing.assert_array_equal(plain, padded)
-    plain = sensing.circle_distance(ox, oy, ux, uy, circles[None])
+    plain = reference.circle_distance(ox, oy, ux, uy, circles[None])
     pad = np.concatenate([circles, [[FAR, FAR, 0.0]] * 5])[None]
-    np.testing.assert_array_equal(plain, sensing.circle_distance(ox, oy, ux, uy, pad))
+    np.testing.assert_array_equal(plain, reference.circle_distance(ox, oy, ux, uy, pad))
 
 
 def test_clearance_is_the_scene_distance_minus_the_radius():
@@ -148,7 +149,7 @@ def test_numba_readings_equal_the_numpy_reference():
         x = rng.uniform(0.3, params.arena_w - 0.3, 20)
         y = rng.uniform(0.3, params.arena_h - 0.3, 20)
         th = rng.uniform(-math.pi, math.pi, 20)
-        ref = sensing.true_ranges(x, y, th, params, batch.circles, batch.boxes)
+        ref = reference.true_ranges(x, y, th, params, batch.circles, batch.boxes)
         n, r = params.n_sensors, params.n_rays
         lookup = bool(np.any(params.instruments.lookup))
         err_m = rng.normal(0.0, 0.01, (20, n))
@@ -209,6 +210,6 @@ def test_readings_are_clipped_to_the_sensor_range():
     true = np.full((3, params.n_rays), 0.02)
     true[1] = params.ray_range
     errors = np.array([[-1.0] * 9, [1.0] * 9, [0.0] * 9])
-    got = sensing.measured(true, errors, params)
+    got = reference.measured(true, errors, params)
     assert np.all(got[0] == 0.0) and np.all(got[1] == params.ray_range)
     np.testing.assert_array_equal(got[2], true[2])

@@ -12,7 +12,8 @@ import pytest
 import shapely
 from PIL import Image
 
-from safetykit.sim import simulate
+from safetykit.sim import compiled, reference, simulate
+from safetykit.sim.batch import ChunkTask
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import FAR, generate_world
 from safetykit.spec import load_spec
@@ -147,8 +148,6 @@ def test_rays_on_the_map_stop_at_the_racks_as_shapely_casts(warehouse, params):
     """Every ray of both scanners from poses in the aisles: the compiled casting (march on the
     site grid) equals shapely's cast against the solid cells and the walls (exact marching:
     1e-7 m), and the numpy reference gives the same numbers (1e-12 m)."""
-    from safetykit.sim import sensing
-
     p, _ = pack_params(params, 0, noisy=False)
     rays = pack_rays(params)
     out = np.zeros((params.n_rays, ks.N_BUF))
@@ -162,7 +161,7 @@ def test_rays_on_the_map_stop_at_the_racks_as_shapely_casts(warehouse, params):
         ks.ranges(*pose, p, rays, empty_c, empty_b, cand[0], cand[1], np.zeros(2, np.int64), out,
                   params.site.grid)  # fmt: skip
         xs, ys, ths = (np.array([v]) for v in pose)
-        ref = sensing.true_ranges(xs, ys, ths, params, empty_c[None], empty_b[None])[0]
+        ref = reference.true_ranges(xs, ys, ths, params, empty_c[None], empty_b[None])[0]
         np.testing.assert_allclose(out[:, ks.B_TRUE], ref, atol=1e-12)
         for j in range(0, params.n_rays, 7):
             ox, oy, ux, uy = out[j, ks.B_OX], out[j, ks.B_OY], out[j, ks.B_UX], out[j, ks.B_UY]
@@ -194,18 +193,19 @@ def test_pallets_stand_on_free_space_off_the_route_legs(warehouse, params):
     assert placed >= 0.9 * 4 * 30 * len(params.missions)  # few are dropped
 
 
-def test_both_engines_give_the_same_episodes_on_the_site(warehouse):
-    """The numpy reference and the compiled kernel on the map with the rectangle footprint:
-    the same episodes, with perfect and with noisy sensors (docs/simulator.md, "Engines")."""
-    short = warehouse.with_values({"simulation.max_time_factor": 1.3})
-    for sigmas in (None, np.full((2, len(short.sensors)), 0.05)):
-        runs = [simulate(short, seed=4, episodes=2, workers=1, engine=engine, sigmas=sigmas,
-                         missions=(0,)) for engine in ("numpy", "numba")]  # fmt: skip
-        a, b = (r.missions[0] for r in runs)
-        np.testing.assert_array_equal(a.times_s, b.times_s)
-        np.testing.assert_array_equal(a.collisions, b.collisions)
-        np.testing.assert_allclose(a.travelled_m, b.travelled_m, atol=1e-9)
-        assert a.min_clearance_m == pytest.approx(b.min_clearance_m, abs=1e-12)
+@pytest.mark.slow
+def test_the_engine_reproduces_the_reference_stepping_on_the_site(warehouse):
+    """The slow reference stepping and the compiled kernel on the map with the rectangle
+    footprint: the same episodes, with perfect and with noisy sensors (docs/simulator.md,
+    "Engines"); path lengths to 1e-9 m (sums of ~1e3 steps equal to a few ulps)."""
+    params = params_from_spec(warehouse.with_values({"simulation.max_time_factor": 1.3}))
+    for sigma in (None, np.full((2, params.n_sensors), 0.05)):
+        task = ChunkTask(params, 0, 4, np.arange(2), sigma)
+        a, b = reference.run_chunk(task), compiled.run_chunk(task)
+        for name in ("steps", "collisions", "contacts", "success"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        np.testing.assert_allclose(a.travelled, b.travelled, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.min_clearance, b.min_clearance, rtol=0, atol=1e-12)
 
 
 def _small_map(tmp_path, origin):

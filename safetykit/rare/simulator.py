@@ -33,8 +33,10 @@ from safetykit.rare.importance import importance_sampling
 from safetykit.rare.subset import ProgressCallback, subset_simulation
 from safetykit.results.rare import IMPORTANCE_SAMPLING, SUBSET_SIMULATION, MissionRareEvent
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.compiled import run_chunk
+from safetykit.sim.engine import warm_up
 from safetykit.sim.latent import LatentLayout, latent_layout
-from safetykit.sim.parallel import resolve_workers, run_chunk, run_tasks
+from safetykit.sim.parallel import resolve_workers, run_tasks
 from safetykit.sim.params import SimParams, params_from_spec
 
 log = logging.getLogger(__name__)
@@ -63,13 +65,12 @@ class EpisodePerformance:
 
     Attributes
     ----------
-    params, mission, engine
-        The resolved spec, the mission index and the simulator engine.
+    params, mission
+        The resolved spec and the mission index.
     """
 
     params: SimParams
     mission: int
-    engine: str
 
     @property
     def layout(self) -> LatentLayout:
@@ -78,8 +79,7 @@ class EpisodePerformance:
     def task(self, u: np.ndarray) -> ChunkTask:
         """The chunk that simulates the episodes of the latent points ``u`` ``(k, dim)``."""
         u = np.asarray(u, dtype=float)
-        return ChunkTask(self.params, self.mission, 0, np.arange(u.shape[0]), None, self.engine,
-                         (), u)  # fmt: skip
+        return ChunkTask(self.params, self.mission, 0, np.arange(u.shape[0]), None, (), u)
 
     def values(self, out: ChunkOutput) -> np.ndarray:
         """``g`` of a chunk's episodes: clearance minus ``r_R``, ``<= 0`` iff it collided."""
@@ -183,7 +183,6 @@ def collision_rate(
     method: str = AUTO,
     workers: int | None = None,
     scheduler: str | None = None,
-    engine: str | None = None,
     progress: ProgressCallback | None = None,
 ) -> MissionRareEvent:
     """Probability of at least one collision per episode, and collisions per km, of one
@@ -208,19 +207,13 @@ def collision_rate(
         it does not converge (``fallback`` says why), else subset simulation.
     workers, scheduler
         The executor (as :func:`safetykit.sim.simulate`); ``workers=1`` runs in-process.
-    engine
-        ``numba`` (default when importable) or ``numpy``.
     progress
         ``progress(level, record)`` after each level.
     """
-    from safetykit.sim.engine import _warm_up, default_engine
-
     start = time.perf_counter()
     params = params or params_from_spec(spec)
-    engine = engine or default_engine()
-    if engine == "numba":
-        _warm_up(engine)
-    g = EpisodePerformance(params, mission, engine)
+    warm_up()
+    g = EpisodePerformance(params, mission)
     layout = g.layout
     n_workers = resolve_workers(workers) if scheduler is None else 1
     chains = max(1, round(p0 * n_per_level))

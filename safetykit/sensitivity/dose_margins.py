@@ -17,7 +17,7 @@ from scipy import stats
 from safetykit.judge.criteria import simulation_rows
 from safetykit.results.paired import DoseCurve, Estimate, MarginBracket
 from safetykit.sensitivity.dose_variants import Episodes
-from safetykit.sim.engine import _summarise
+from safetykit.sim.engine import summarise as _summarise
 
 _CRITERIA_KEY = 2**31 - 2  # the criteria bootstraps' seed key (no episode uses it)
 

@@ -19,32 +19,28 @@ owns ``SeedSequence([s, m, i])``, spawned into five independent streams:
 The first three are the streams of earlier versions (``spawn`` is deterministic per child),
 so adding the others changed no existing draw. Nothing else is random, so an episode's
 result depends only on ``(seed, mission, episode)``:
-not on the batch size, chunk size, worker count or engine. Per-episode sigmas (a sensitivity
+not on the batch size, chunk size or worker count. Per-episode sigmas (a sensitivity
 analysis) change the error scale but not the streams: common random numbers across settings.
-
-The numpy step itself (the working state, :func:`perceive`, :func:`step` and the controller's
-durations in duty cycles) is in :mod:`safetykit.sim.batch_step`, re-exported here.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from safetykit.sim import movers, sensing
-from safetykit.sim.batch_step import backtrack_steps as backtrack_steps
-from safetykit.sim.batch_step import escape_steps, initial_state, step
-from safetykit.sim.batch_step import perceive as perceive
-from safetykit.sim.batch_step import progress_steps as progress_steps
-from safetykit.sim.batch_step import signature_steps as signature_steps
+from safetykit.sim import sensing
 from safetykit.sim.faultmodes import FaultState, fault_block
+from safetykit.sim.latent import (
+    LatentFaultState,
+    LatentSource,
+    WorldSource,
+    check_rows,
+    latent_layout,
+    sources,
+)
 from safetykit.sim.params import SimParams
 from safetykit.sim.world import EpisodeWorld, generate_world, stack_worlds
-
-#: Duty cycles per block of pre-drawn errors and uniforms.
-BLOCK_STEPS = 256
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,8 +59,6 @@ class ChunkTask:
         ``(k,)`` global episode indices.
     sigma
         ``(k, sensors)`` per-episode error std [m], or ``None`` for the spec's sigmas.
-    engine
-        ``"numpy"`` or ``"numba"``.
     record
         Global episode indices whose trajectories are kept.
     latent
@@ -77,7 +71,6 @@ class ChunkTask:
     seed: int
     episodes: np.ndarray
     sigma: np.ndarray | None
-    engine: str
     record: tuple[int, ...] = ()
     latent: np.ndarray | None = None
 
@@ -194,8 +187,6 @@ def prepare(task: ChunkTask):
     (:func:`safetykit.sim.latent.prepare_latent`).
     """
     if task.latent is not None:
-        from safetykit.sim.latent import prepare_latent
-
         return prepare_latent(task)
     worlds: list[EpisodeWorld] = []
     streams, control_rngs = [], []
@@ -216,70 +207,30 @@ def prepare(task: ChunkTask):
     return worlds, stack_worlds(worlds), streams, control_rngs, np.asarray(sigma, float)
 
 
-def noise_needed(params: SimParams, sigma: np.ndarray) -> bool:
-    """False when every nominal error is exactly zero: no nominal errors are drawn then."""
-    return bool(np.any(sigma != 0.0) or np.any(params.bias != 0.0))
+def prepare_latent(task):
+    """:func:`safetykit.sim.batch.prepare` for a task that carries latent points.
 
-
-def run_numpy(task: ChunkTask) -> ChunkOutput:
-    """Simulate one chunk with the batched numpy reference implementation."""
+    ``task.latent`` is ``(k, dim)``, row ``j`` the episode ``task.episodes[j]``; the spec's
+    sigmas (or ``task.sigma``) scale the ``noise`` normals as on the production path.
+    """
     params = task.params
-    worlds, batch, streams, control_rngs, sigma = prepare(task)
-    crowd, batch, mbase = movers.for_chunk(task, worlds, batch)
-    max_steps = params.max_steps(task.mission)
-    n_escape = escape_steps(params)
-    draw_noise = noise_needed(params, sigma)
+    layout = latent_layout(params, task.mission)
+    u = check_rows(layout, task.latent)
+    worlds, streams, controls = [], [], []
+    for row in u:
+        src = sources(layout, row)
+        world = WorldSource({k[6:]: v for k, v in src.items() if k.startswith("world.")})
+        worlds.append(generate_world(params, task.mission, world))  # type: ignore[arg-type]
+        faults = {int(k[6:]): v for k, v in src.items() if k.startswith("fault.")}
+        for f in params.faults:  # a column absent from the layout still gets a source
+            for col in (f.sensor, params.n_sensors + f.sensor):
+                faults.setdefault(col, LatentSource(row[:0], row, f"fault.{col}"))
+        streams.append(EpisodeSensing(sensing.ErrorStream(src["noise"]), src["response"],  # type: ignore[arg-type]
+                                      LatentFaultState(faults)))  # fmt: skip
+        controls.append(src["control"])
     k = len(worlds)
-    out: dict[str, np.ndarray] = {
-        n: np.zeros(k, dtype=np.int64) for n in ("steps", "coll", "cont", "coll_mv")
-    }
-    out.update(success=np.zeros(k, bool), travelled=np.zeros(k), min_clr=np.zeros(k))
-    record: dict[int, list] = {j: [] for j in range(k) if int(task.episodes[j]) in task.record}
-    s: dict[str, Any] = initial_state(params, batch)
-    s["mbase"] = mbase
-    for j in record:
-        record[j].append((s["x"][j], s["y"][j], False))
-    t = 0
-    while s["id"].size:
-        if t % BLOCK_STEPS == 0:
-            ids = s["id"]
-            block = sensing_block(params, [streams[i] for i in ids], sigma[ids], t, BLOCK_STEPS,
-                                  draw_noise)  # fmt: skip
-            s["unif"] = np.stack([control_rngs[i].random(BLOCK_STEPS) for i in ids])
-            s["mpos"] = None if crowd is None else crowd.block(ids, t, BLOCK_STEPS)
-        col = t % BLOCK_STEPS
-        before = s["coll"].copy()
-        if crowd is not None:  # the movers' positions of this cycle (docs/simulator.md)
-            movers.place(s["circles"], s["mbase"], s["mpos"][:, col])
-        step(s, params, t, block.at(col), s["unif"][:, col], n_escape)
-        if crowd is not None:
-            s["coll_mv"] += movers.moving_entries(s, params, s["coll"] > before)
-        t += 1
-        for row in np.flatnonzero(np.isin(s["id"], list(record))):
-            record[s["id"][row]].append((s["x"][row], s["y"][row], s["coll"][row] > before[row]))
-        success = s["wp"] >= s["n_wp"]
-        done = success | (s["steps"] >= max_steps)
-        if done.any():
-            fin, ids = np.flatnonzero(done), s["id"][done]
-            out["steps"][ids], out["coll"][ids] = s["steps"][fin], s["coll"][fin]
-            out["cont"][ids], out["success"][ids] = s["cont"][fin], success[fin]
-            out["travelled"][ids], out["min_clr"][ids] = s["travelled"][fin], s["min_clr"][fin]
-            out["coll_mv"][ids] = s["coll_mv"][fin]
-            s = {name: (v if v is None else v[~done]) for name, v in s.items()}
-            block = block.keep(~done)
-    return ChunkOutput(
-        episodes=np.asarray(task.episodes), steps=out["steps"], collisions=out["coll"],
-        contacts=out["cont"], success=out["success"], travelled=out["travelled"],
-        min_clearance=out["min_clr"], trajectories=_trajectories(task, worlds, record),
-        collisions_moving=out["coll_mv"],
-    )  # fmt: skip
-
-
-def _trajectories(task: ChunkTask, worlds, record: dict) -> dict:
-    """Recorded paths as ``{global episode: (xy, collision points, world)}``."""
-    result = {}
-    for j, rows in record.items():
-        xy = np.array([(px, py) for px, py, _ in rows], dtype=float).reshape(-1, 2)
-        hits = np.array([hit for _, _, hit in rows], dtype=bool)
-        result[int(task.episodes[j])] = (xy, xy[hits], worlds[j])
-    return result
+    if task.sigma is None:
+        sigma = np.tile(params.sigma, (k, 1))
+    else:
+        sigma = np.asarray(task.sigma, float) * params.instruments.raw_per_metre
+    return worlds, stack_worlds(worlds), streams, controls, np.asarray(sigma, float)

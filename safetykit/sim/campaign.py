@@ -18,7 +18,7 @@ import numpy as np
 from safetykit.errors import DomainError
 from safetykit.results import MissionSimulation
 from safetykit.sim.batch import ChunkOutput, ChunkTask
-from safetykit.sim.engine import CHUNK_EPISODES, _summarise, _warm_up, default_engine
+from safetykit.sim.engine import CHUNK_EPISODES, ENGINE, summarise, warm_up
 from safetykit.sim.parallel import cluster_workers, resolve_workers, run_tasks
 from safetykit.sim.params import SimParams
 
@@ -35,7 +35,6 @@ def run_variant_chunks(
     mission: int = 0,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
-    engine: str | None = None,
     scheduler: str | None = None,
 ) -> tuple[list[list[ChunkOutput]], int]:
     """Every variant's episodes ``0 .. episodes - 1`` of ``mission`` as one parallel batch:
@@ -44,16 +43,12 @@ def run_variant_chunks(
     The one executor of every campaign: local processes (``workers``) or the Dask cluster
     at ``scheduler``, the same chunks either way, so the same results for the same seed.
     """
-    engine = engine or default_engine()
-    if engine not in CHUNK_EPISODES:
-        raise DomainError(f"unknown simulation engine {engine!r}; use 'numba' or 'numpy'")
     if episodes < 1:
         raise DomainError(f"episodes must be at least 1, got {episodes}")
-    if engine == "numba":
-        _warm_up(engine)
-    size = min(CAMPAIGN_CHUNK, CHUNK_EPISODES[engine])
+    warm_up()
+    size = min(CAMPAIGN_CHUNK, CHUNK_EPISODES[ENGINE])
     splits = np.array_split(np.arange(episodes), max(1, -(-episodes // size)))
-    tasks = [ChunkTask(p, mission, seed, idx, None, engine) for p in variants for idx in splits]
+    tasks = [ChunkTask(p, mission, seed, idx, None) for p in variants for idx in splits]
     count = cluster_workers(scheduler) if scheduler else resolve_workers(workers)
     outputs = run_tasks(tasks, count, scheduler, progress)
     per = len(splits)
@@ -68,7 +63,6 @@ def simulate_variants(
     mission: int = 0,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
-    engine: str | None = None,
     scheduler: str | None = None,
 ) -> list[MissionSimulation]:
     """One mission of every variant, ``episodes`` episodes each, as one parallel batch.
@@ -80,7 +74,7 @@ def simulate_variants(
         ``with_faults`` / ``with_controller``), all of the same spec's missions.
     seed, episodes, mission
         As in :func:`safetykit.sim.simulate` (episode ``i`` keyed by ``(seed, mission, i)``).
-    workers, progress, engine, scheduler
+    workers, progress, scheduler
         As in :func:`safetykit.sim.simulate`; ``progress`` receives increments; with
         ``scheduler`` the chunks run on that Dask cluster (the same results).
 
@@ -89,7 +83,13 @@ def simulate_variants(
     list of MissionSimulation
         In the order of ``variants``.
     """
-    chunks, _ = run_variant_chunks(variants, seed=seed, episodes=episodes, mission=mission,
-                                   workers=workers, progress=progress, engine=engine,
-                                   scheduler=scheduler)  # fmt: skip
-    return [_summarise(p, mission, c, seed) for p, c in zip(variants, chunks, strict=True)]
+    chunks, _ = run_variant_chunks(
+        variants,
+        seed=seed,
+        episodes=episodes,
+        mission=mission,
+        workers=workers,
+        progress=progress,
+        scheduler=scheduler,
+    )
+    return [summarise(p, mission, c, seed) for p, c in zip(variants, chunks, strict=True)]

@@ -1,23 +1,52 @@
-"""Run a chunk through the compiled kernel: pack parameters and state, loop over blocks.
+"""The engine: run a chunk through the compiled kernel, packing parameters and state and
+looping over blocks of duty cycles.
 
-Everything random is drawn exactly as in :func:`safetykit.sim.batch.run_numpy` (same
-streams, same blocks), so the two engines see the same worlds, errors and uniforms.
+Everything random comes from :func:`safetykit.sim.batch.prepare` (the episodes' streams,
+drawn block by block), so the results depend only on ``(seed, mission, episode)``; the slow
+reference of the tests (:mod:`safetykit.sim.reference`) reads the same streams.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from safetykit.sim import batch, movers
+from safetykit.sim import batch, movers, sensing
 from safetykit.sim import kernels_numba as kn
 from safetykit.sim import kernels_sensing as ks
-from safetykit.sim.params import SimParams
+from safetykit.sim.params import BLOCK_STEPS, SimParams, noise_needed
+
+
+def escape_steps(params: SimParams) -> int:
+    """Duty cycles a random re-alignment is held (``escape_length_frac`` of travel)."""
+    length = params.gains.escape_length_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+
+
+def progress_steps(params: SimParams) -> int:
+    """Duty cycles without progress toward the waypoint before the robot counts as trapped."""
+    length = params.gains.progress_time_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+
+
+def backtrack_steps(params: SimParams) -> int:
+    """Duty cycles of backtracking out of a barricade."""
+    length = params.gains.backtrack_length_frac * (params.radius + params.r_yellow)
+    speed = params.gains.backup_speed_frac * params.cruise_speed
+    return int(math.ceil(length / (speed * params.tau)))
+
+
+def signature_steps(params: SimParams) -> int:
+    """Duty cycles after which a recurrence near the signature counts as a trap."""
+    length = params.gains.signature_time_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (params.cruise_speed * params.tau)))
 
 
 def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's float and integer parameter vectors (column constants of the kernel).
 
-    ``noisy``: the chunk draws nominal errors (:func:`safetykit.sim.batch.noise_needed`).
+    ``noisy``: the chunk draws nominal errors (:func:`safetykit.sim.noise_needed`).
     """
     g = params.gains
     ins = params.instruments
@@ -51,9 +80,9 @@ def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarra
     p = pack_site(params, p)
     q = np.zeros(kn.N_QPARAMS, dtype=np.int64)
     q[kn.Q_HOLO], q[kn.Q_MSTRIDE] = int(params.holonomic), params.memory_stride
-    q[kn.Q_MSLOTS], q[kn.Q_NESC] = max(g.memory_slots, 1), batch.escape_steps(params)
-    q[kn.Q_SIGSTEPS], q[kn.Q_PSTEPS] = batch.signature_steps(params), batch.progress_steps(params)
-    q[kn.Q_BSTEPS], q[kn.Q_MAXSTEPS] = batch.backtrack_steps(params), params.max_steps(mission)
+    q[kn.Q_MSLOTS], q[kn.Q_NESC] = max(g.memory_slots, 1), escape_steps(params)
+    q[kn.Q_SIGSTEPS], q[kn.Q_PSTEPS] = signature_steps(params), progress_steps(params)
+    q[kn.Q_BSTEPS], q[kn.Q_MAXSTEPS] = backtrack_steps(params), params.max_steps(mission)
     faulty = bool(params.faults)
     q[kn.Q_NOISE] = int(noisy or faulty)
     q[kn.Q_SHAPED], q[kn.Q_ZNOISE] = int(ins.shaped), int(ins.response_noise)
@@ -178,23 +207,53 @@ def pack_tables(params: SimParams) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(lut), np.ascontiguousarray(ilut)
 
 
+def body_clearance(x, y, theta, params, circles, boxes) -> np.ndarray:
+    """Ground-truth clearance of the body at ``(x, y, theta)`` ``(episodes,)`` [m]: the
+    disc's :func:`safetykit.sim.sensing.clearance` on a plain arena; with a site or a polygon
+    footprint, the kernel's :func:`~safetykit.sim.kernels_sensing.body_clearance` per episode
+    (exact distances from the outline, docs/simulator.md "Sites and footprints")."""
+    if params.site is None and params.footprint is None:
+        return sensing.clearance(x, y, params.radius, circles, boxes, params.arena_w,
+                                 params.arena_h)  # fmt: skip
+    p, _ = pack_params(params, 0, noisy=False)
+    grid = site_array(params)
+    cand_c = np.empty(max(circles.shape[1], 1), np.int64)
+    cand_b = np.empty(max(boxes.shape[1], 1), np.int64)
+    counts = np.zeros(2, np.int64)
+    out = np.empty(np.shape(x))
+    for e in range(out.shape[0]):
+        out[e] = ks.body_clearance(float(x[e]), float(y[e]), float(theta[e]), p, circles[e],
+                                   circles.shape[1], boxes[e], boxes.shape[1], grid, cand_c,
+                                   cand_b, counts)  # fmt: skip
+    return out
+
+
+def start_poses(params: SimParams, world_batch) -> tuple[np.ndarray, ...]:
+    """``x, y, theta, clearance`` ``(episodes,)`` at t = 0: at the start, facing the first
+    waypoint, clearance measured."""
+    start, first = world_batch.waypoints[:, 0], world_batch.waypoints[:, 1]
+    x, y = start[:, 0].copy(), start[:, 1].copy()
+    th = np.arctan2(first[:, 1] - y, first[:, 0] - x)
+    return x, y, th, body_clearance(x, y, th, params, world_batch.circles, world_batch.boxes)
+
+
 def _initial(params: SimParams, world_batch) -> tuple[np.ndarray, np.ndarray]:
-    s = batch.initial_state(params, world_batch)
-    e = s["x"].shape[0]
+    x, y, th, clr = start_poses(params, world_batch)
+    e = x.shape[0]
     fs = np.zeros((e, kn.N_FSTATE + 2 * params.reaction_cycles))  # + the delay line
     ist = np.zeros((e, kn.N_ISTATE), dtype=np.int64)
-    fs[:, kn.X], fs[:, kn.Y], fs[:, kn.TH] = s["x"], s["y"], s["th"]
-    fs[:, kn.CLR], fs[:, kn.MINCLR], fs[:, kn.BEST] = s["clr"], s["min_clr"], np.inf
-    ist[:, kn.WP], ist[:, kn.WASRED] = 1, s["was_red"]
+    fs[:, kn.X], fs[:, kn.Y], fs[:, kn.TH] = x, y, th
+    fs[:, kn.CLR], fs[:, kn.MINCLR], fs[:, kn.BEST] = clr, clr, np.inf
+    ist[:, kn.WP], ist[:, kn.WASRED] = 1, clr < params.r_red
     return fs, ist
 
 
-def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
-    """Simulate one chunk with the compiled kernel (same results as the numpy reference)."""
+def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
+    """Simulate one chunk with the compiled kernel."""
     params = task.params
     worlds, wb, streams, control_rngs, sigma = batch.prepare(task)
     crowd, wb, mbase = movers.for_chunk(task, worlds, wb)
-    noisy = batch.noise_needed(params, sigma)
+    noisy = noise_needed(params, sigma)
     p, q = pack_params(params, task.mission, noisy)
     q[kn.Q_NMOV] = 0 if crowd is None else crowd.n
     mov_base = np.zeros(len(worlds), np.int64) if mbase is None else mbase
@@ -203,7 +262,7 @@ def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
     lut, ilut = pack_tables(params)
     site_grid = site_array(params)
     fs, ist = _initial(params, wb)
-    e, k_steps = fs.shape[0], batch.BLOCK_STEPS
+    e, k_steps = fs.shape[0], BLOCK_STEPS
     mem = np.full((e, 4 * max(params.gains.memory_slots, 1), 3), 1.0e9)
     mem[:, :, 2] = np.inf
     rec_ids = [j for j in range(e) if int(task.episodes[j]) in task.record]

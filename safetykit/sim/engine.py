@@ -4,8 +4,8 @@ Each mission's episodes are cut into chunks (a few hundred episodes, see
 :data:`CHUNK_EPISODES`), run in-process, on local cores or on a Dask cluster
 (:mod:`safetykit.sim.parallel`), and gathered into a frozen
 :class:`~safetykit.results.SimulationResult`. Episode ``i`` of mission ``m`` depends only on
-``(seed, m, i)`` (:mod:`safetykit.sim.batch`), so results do not depend on the chunking, the
-worker count or the engine.
+``(seed, m, i)`` (:mod:`safetykit.sim.batch`), so results do not depend on the chunking or
+the worker count.
 
 95 % intervals of means: percentile bootstrap, :data:`BOOTSTRAP_RESAMPLES` resamples of the
 episodes, from a generator seeded with ``SeedSequence([seed, mission, 2**31 - 1])`` (the
@@ -25,13 +25,15 @@ import numpy as np
 from safetykit.errors import DomainError
 from safetykit.results import MissionSimulation, SimulationResult, Trajectory
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.kernels_numba import compile_seconds
 from safetykit.sim.parallel import cluster_workers, resolve_workers, run_tasks
 from safetykit.sim.params import SimParams, params_from_spec
 
 log = logging.getLogger(__name__)
 
-#: Episodes per chunk for each engine (temporaries stay in cache; docs/simulator.md).
-CHUNK_EPISODES = {"numba": 256, "numpy": 128}
+#: Episodes per chunk (the kernel's temporaries stay in cache; docs/simulator.md), keyed by
+#: :data:`ENGINE` only because sim/work.py (the budget's) still reads it so.
+CHUNK_EPISODES = {"numba": 256}
 BOOTSTRAP_RESAMPLES = 2000
 CI_METHOD = (
     f"percentile bootstrap of the mean over episodes, {BOOTSTRAP_RESAMPLES} resamples, "
@@ -39,44 +41,14 @@ CI_METHOD = (
     "episodes only (timeouts are censored)"
 )
 _CI_KEY = 2**31 - 1
-
-
-#: Shown (log and the assessment's warnings) when the compiled engine could not load.
-NUMPY_FALLBACK_WARNING = (
-    "the compiled simulator engine (numba) could not be loaded, so the numpy reference engine "
-    "ran instead: about 30x slower (same results); install numba (`pip install numba`)"
-)
-_default_engine: str | None = None  # decided once per process by default_engine()
-
-
-def numba_available() -> bool:
-    """True when numba can be imported (a core dependency)."""
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
+#: The engine a result names (``SimulationResult.engine``): the compiled kernel.
+ENGINE = "numba"
 
 
 def default_engine() -> str:
-    """``numba`` when the compiled kernel imports and compiles here, else ``numpy``.
-
-    Decided once per process; the fallback is logged once as a warning (the pipeline also
-    adds :data:`NUMPY_FALLBACK_WARNING` to the assessment, which the CLI prints).
-    """
-    global _default_engine
-    if _default_engine is None:
-        reason = None if numba_available() else "numba is not installed"
-        if reason is None:
-            try:
-                _warm_up("numba")
-            except Exception as exc:  # numba's compile errors share no base class outside numba
-                first = (str(exc).splitlines() or [""])[0][:200]
-                reason = f"its kernel failed to compile ({type(exc).__name__}: {first})"
-        _default_engine = "numba" if reason is None else "numpy"
-        if reason is not None:
-            log.warning("%s; %s", NUMPY_FALLBACK_WARNING, reason)
-    return _default_engine
+    """:data:`ENGINE`. Only ``sensitivity/paired.py`` still asks (until its ``engine=`` goes,
+    issue 22); delete this then."""
+    return ENGINE
 
 
 def simulate(
@@ -89,7 +61,6 @@ def simulate(
     sigmas: np.ndarray | None = None,
     keep_trajectories: int = 4,
     progress: Callable[[int], None] | None = None,
-    engine: str | None = None,
     chunk_episodes: int | None = None,
     params: SimParams | None = None,
     missions: tuple[int, ...] | None = None,
@@ -117,8 +88,6 @@ def simulate(
     progress
         Called after each chunk with the number of episodes it finished (an increment;
         the calls add up to the episodes of all missions).
-    engine
-        ``"numba"`` (default when importable) or ``"numpy"`` (the reference implementation).
     chunk_episodes
         Episodes per chunk (speed only; results do not depend on it).
     params
@@ -130,26 +99,20 @@ def simulate(
     Raises
     ------
     DomainError
-        Bad ``sigmas`` shape or values, an unknown engine, or a mission that does not fit the
-        arena.
+        Bad ``sigmas`` shape or values, or a mission that does not fit the arena.
     """
     start = time.perf_counter()
     params = params or params_from_spec(spec)
-    engine = engine or default_engine()
-    if engine not in CHUNK_EPISODES:
-        raise DomainError(f"unknown simulation engine {engine!r}; use 'numba' or 'numpy'")
     n = _episode_count(params, episodes, sigmas)
     sigma_rows = None if sigmas is None else np.asarray(sigmas, dtype=float)
-    compile_s = _warm_up(engine) if engine == "numba" else 0.0
-    size = chunk_episodes or CHUNK_EPISODES[engine]
+    compile_s = warm_up()
+    size = chunk_episodes or CHUNK_EPISODES[ENGINE]
     record = tuple(range(min(keep_trajectories, n)))
     chosen = tuple(range(len(params.missions))) if missions is None else tuple(missions)
     if not chosen or any(not 0 <= m < len(params.missions) for m in chosen):
         raise DomainError(f"missions must index the spec's {len(params.missions)} missions")
     tasks = [
-        ChunkTask(
-            params, m, seed, idx, None if sigma_rows is None else sigma_rows[idx], engine, record
-        )  # fmt: skip
+        ChunkTask(params, m, seed, idx, None if sigma_rows is None else sigma_rows[idx], record)
         for m in chosen
         for idx in np.array_split(np.arange(n), max(1, -(-n // size)))
     ]
@@ -159,7 +122,7 @@ def simulate(
     trajectories: list[Trajectory] = []
     for m in chosen:
         mine = [o for t, o in zip(tasks, outputs, strict=False) if t.mission == m]
-        summaries.append(_summarise(params, m, mine, seed))
+        summaries.append(summarise(params, m, mine, seed))
         trajectories += _trajectories(m, mine, params.site)
     wall = time.perf_counter() - start
     steps = int(sum(int(o.steps.sum()) for o in outputs))
@@ -167,10 +130,17 @@ def simulate(
         "simulated %d episodes x %d missions, %d steps in %.2f s", n, len(summaries), steps, wall
     )
     return SimulationResult(
-        episodes=n, robot_steps=steps, wall_s=round(wall, 3), seed=seed, workers=n_workers,
-        engine=engine, ci_method=CI_METHOD, missions=tuple(summaries),
-        trajectories=tuple(trajectories), compile_s=round(compile_s, 3),
-    )  # fmt: skip
+        episodes=n,
+        robot_steps=steps,
+        wall_s=round(wall, 3),
+        seed=seed,
+        workers=n_workers,
+        engine=ENGINE,
+        ci_method=CI_METHOD,
+        missions=tuple(summaries),
+        trajectories=tuple(trajectories),
+        compile_s=round(compile_s, 3),
+    )
 
 
 def _episode_count(params: SimParams, episodes: int | None, sigmas) -> int:
@@ -190,10 +160,8 @@ def _episode_count(params: SimParams, episodes: int | None, sigmas) -> int:
     return n
 
 
-def _warm_up(engine: str) -> float:
+def warm_up() -> float:
     """Compile (or load) the numba kernel once in this process; its time [s]."""
-    from safetykit.sim.kernels_numba import compile_seconds
-
     seconds = compile_seconds()
     log.info("numba kernel ready in %.2f s", seconds)
     return seconds
@@ -215,7 +183,7 @@ def mean_ci(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float]
     return (float(low), float(high))
 
 
-def _summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed: int):
+def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed: int):
     """One :class:`MissionSimulation` from the chunks of one mission."""
     order = np.argsort(np.concatenate([o.episodes for o in outputs]))
 

@@ -186,12 +186,3 @@ def blind_mask(params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s, e = window(f.fault, params.tau)
         flag[rays], start[rays], end[rays] = 1.0, float(s), float(e)
     return flag, start, end
-
-
-def no_return_mask(params, t: int, episodes: int) -> np.ndarray | None:
-    """``(episodes, rays)`` blind rays at step ``t`` (None when no blind fault is on)."""
-    flag, start, end = params.blind
-    on = (flag > 0.0) & (start <= t) & (t < end)
-    if not on.any():
-        return None
-    return np.broadcast_to(on, (episodes, on.shape[0]))

@@ -40,8 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special, stats
 
+from safetykit.errors import DomainError
 from safetykit.sim.faultmodes import FaultState
-from safetykit.sim.params import SimParams
+from safetykit.sim.params import BLOCK_STEPS, SimParams, noise_needed
 
 #: Start redraws of a random mission held in ``world.endpoints`` (2 + 64 coordinates each).
 ENDPOINT_SLOTS = 4
@@ -98,8 +99,6 @@ def _cells(params: SimParams) -> int:
 
 def latent_layout(params: SimParams, mission: int) -> LatentLayout:
     """The latent layout of a mission's episodes (module docstring)."""
-    from safetykit.sim.batch import BLOCK_STEPS, noise_needed
-
     steps = -(-params.max_steps(mission) // BLOCK_STEPS) * BLOCK_STEPS
     cap = obstacle_cap(params)
     place = 2 * cap if params.clustering_k is None else _cells(params) + 3 * cap
@@ -239,44 +238,9 @@ def sources(layout: LatentLayout, row: np.ndarray) -> dict[str, LatentSource]:
 
 def check_rows(layout: LatentLayout, u: np.ndarray) -> np.ndarray:
     """``u`` as a float ``(k, dim)`` array of finite values, or :class:`DomainError`."""
-    from safetykit.errors import DomainError
-
     u = np.asarray(u, dtype=float)
     if u.ndim != 2 or u.shape[1] != layout.dim:
         raise DomainError(f"latent points must have shape (k, {layout.dim}), got {u.shape}")
     if not np.all(np.isfinite(u)):
         raise DomainError("latent points must be finite")
     return u
-
-
-def prepare_latent(task):
-    """:func:`safetykit.sim.batch.prepare` for a task that carries latent points.
-
-    ``task.latent`` is ``(k, dim)``, row ``j`` the episode ``task.episodes[j]``; the spec's
-    sigmas (or ``task.sigma``) scale the ``noise`` normals as on the production path.
-    """
-    from safetykit.sim import sensing
-    from safetykit.sim.batch import EpisodeSensing
-    from safetykit.sim.world import generate_world, stack_worlds
-
-    params = task.params
-    layout = latent_layout(params, task.mission)
-    u = check_rows(layout, task.latent)
-    worlds, streams, controls = [], [], []
-    for row in u:
-        src = sources(layout, row)
-        world = WorldSource({k[6:]: v for k, v in src.items() if k.startswith("world.")})
-        worlds.append(generate_world(params, task.mission, world))  # type: ignore[arg-type]
-        faults = {int(k[6:]): v for k, v in src.items() if k.startswith("fault.")}
-        for f in params.faults:  # a column absent from the layout still gets a source
-            for col in (f.sensor, params.n_sensors + f.sensor):
-                faults.setdefault(col, LatentSource(row[:0], row, f"fault.{col}"))
-        streams.append(EpisodeSensing(sensing.ErrorStream(src["noise"]), src["response"],  # type: ignore[arg-type]
-                                      LatentFaultState(faults)))  # fmt: skip
-        controls.append(src["control"])
-    k = len(worlds)
-    if task.sigma is None:
-        sigma = np.tile(params.sigma, (k, 1))
-    else:
-        sigma = np.asarray(task.sigma, float) * params.instruments.raw_per_metre
-    return worlds, stack_worlds(worlds), streams, controls, np.asarray(sigma, float)

@@ -240,16 +240,6 @@ def place(circles: np.ndarray, base: np.ndarray, xy: np.ndarray) -> None:
     circles[rows, base[:, None] + np.arange(n), :2] = xy
 
 
-def mover_clearance(x, y, radius: float, circles, base, n: int) -> np.ndarray:
-    """``(episodes,)`` distance from the body outline to the nearest mover [m] (the
-    arithmetic of the compiled kernel's, operation for operation)."""
-    rows = np.arange(circles.shape[0])[:, None]
-    slots = circles[rows, base[:, None] + np.arange(n)]
-    dx, dy = slots[:, :, 0] - x[:, None], slots[:, :, 1] - y[:, None]
-    gap = np.sqrt(dx * dx + dy * dy) - slots[:, :, 2]
-    return gap.min(axis=1) - radius
-
-
 def for_chunk(task, worlds, batch: WorldBatch):
     """``(movers, batch with their slots, slot bases)`` of a chunk, or ``(None, batch,
     None)`` for a spec without movers (nothing changes then)."""
@@ -261,11 +251,3 @@ def for_chunk(task, worlds, batch: WorldBatch):
                         [w.waypoints for w in worlds], latent)  # fmt: skip
     first = crowd.block(range(len(worlds)), 0, 1)[:, 0]
     return crowd, add_slots(batch, crowd.radii, first), batch.n_circles.copy()
-
-
-def moving_entries(s: dict, params: SimParams, entered: np.ndarray) -> np.ndarray:
-    """Which of this cycle's red-zone entries ``entered`` have a mover within r_R of the
-    outline (numpy state ``s`` with ``circles`` and ``mbase``): collisions with movers."""
-    n = sum(m.count for m in params.movers)
-    gap = mover_clearance(s["x"], s["y"], params.radius, s["circles"], s["mbase"], n)
-    return entered & (gap < params.r_red)

@@ -29,6 +29,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 
 from safetykit.errors import OptionError
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.compiled import run_chunk
 
 #: Chunks queued per worker process beyond the one it runs (bounds the work an interrupt
 #: has to throw away, and the memory of queued results).
@@ -38,17 +39,6 @@ CONNECT_TIMEOUT_S = 5.0
 #: Seconds the watchdog of a worker waits between checks that its parent is alive.
 WATCHDOG_PERIOD_S = 0.5
 _SCHEDULER = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]\S*$")
-
-
-def run_chunk(task: ChunkTask) -> ChunkOutput:
-    """Simulate one chunk with the engine it names (the unit of parallel work)."""
-    if task.engine == "numba":
-        from safetykit.sim.compiled import run_numba
-
-        return run_numba(task)
-    from safetykit.sim.batch import run_numpy
-
-    return run_numpy(task)
 
 
 def resolve_workers(workers: int | None) -> int:

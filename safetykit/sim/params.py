@@ -4,24 +4,319 @@
 the only input of the world generator, the sensing, the controller and the kernels. Everything
 the inner loops need per ray (mount point, beam angle, range, steering weight) is precomputed
 here, so the kernels never look at the spec (docs/simulator.md, "Speed: how it is built").
-
-The types (:class:`ControllerGains`, :class:`MissionPlan`, :class:`SimParams`) are in
-:mod:`safetykit.sim.params_types`, re-exported here; this module resolves a spec into them.
+The types are frozen dataclasses of plain arrays and numbers (:class:`ControllerGains`,
+:class:`MissionPlan`, :class:`SimParams`), with the quantities derived from them (memory
+stride, corridor, turn time, ...) and the copies a study makes (other gains, another
+controller, injected faults).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
-from safetykit.sim.instruments import pack_instruments
-from safetykit.sim.params_types import ControllerGains as ControllerGains
-from safetykit.sim.params_types import MissionPlan as MissionPlan
-from safetykit.sim.params_types import SimParams as SimParams
+from safetykit.errors import DomainError
+from safetykit.model.fusion import normalised_weights, resolve
+from safetykit.sim.faultmodes import ActiveFault, blind_mask, check_faults
+from safetykit.sim.instruments import Instruments, pack_instruments
+from safetykit.sim.site import footprint_vertices, polygon_exit, sim_site
+from safetykit.spec import geometry
 from safetykit.spec.footprint import reaction_cycles
+from safetykit.spec.sensors import ADDONS
 from safetykit.spec.sensors import exit_distance as sensor_exit_distance
+
+#: Duty cycles per block of pre-drawn errors, uniforms and mover positions (the streams of
+#: :mod:`safetykit.sim.batch` are drawn block by block; results do not depend on it).
+BLOCK_STEPS = 256
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Tuning of the Algorithm 1 controller (dimensionless unless stated).
+
+    The defaults were tuned so that every built-in robot with perfect sensors reaches its goal
+    without red-zone entries (``tests/test_sim_safety.py``); change them through
+    :meth:`SimParams.with_gains` and ``simulate(..., params=...)``.
+
+    Attributes
+    ----------
+    heading_gain
+        Green zone: turn rate per heading error toward the waypoint [1/s].
+    turn_rate_frac
+        Largest commanded turn rate as a fraction of the drive's limit 2 v_max / axle [-].
+    yellow_speed_frac
+        Forward speed in the yellow zone with nothing ahead, fraction of cruise speed [-].
+    brake_margin
+        Fraction of the yellow band, above r_R, at which a reading straight ahead stops the
+        forward motion [-]; the robot then only turns (a disc turning in place cannot collide).
+    backup_speed_frac
+        Red zone: backing-up speed as a fraction of cruise speed [-].
+    signature_radius_frac
+        A red-zone entry within this many (body radius + r_Y) of the stored signature is a
+        recurrence [-]: the robot re-aligns to a random heading (Algorithm 1, line 5).
+    signature_time_frac
+        Only a recurrence at least the time to travel this many (body radius + r_Y) after
+        the signature was stored counts [-] (0: any recurrence, as in Algorithm 1).
+    progress_frac, progress_time_frac
+        A robot that has not come closer to its waypoint by ``progress_frac`` (body radius +
+        r_Y) during the time to travel ``progress_time_frac`` (body radius + r_Y) is trapped
+        (the barricade of Sec. IV-B): it backtracks, then takes a random heading [-].
+    escape_cap
+        Each further trap before the robot gets closer to its waypoint than at the last one
+        holds the random heading one ``escape_length_frac`` longer, up to ``1 + escape_cap``
+        times as long (0: always the same length) [-]. A robot that finds itself back in the
+        same pocket of obstacles so explores farther before it homes in again.
+    backtrack_length_frac
+        Backtracking distance, in (body radius + r_Y) [-]; 0 by default (backing up blind
+        cost red-zone entries on the robots without rear sensors).
+    escape_length_frac
+        After a random re-alignment the robot holds the random heading (instead of the
+        waypoint) for this many (body radius + r_Y) of travel [-].
+    memory_slots
+        Windows of the obstacle memory, each of ``memory_stride`` duty cycles and holding
+        four measured hit points (world frame): the nearest and the outermost beam's, left
+        and right (:mod:`safetykit.sim.memory`).
+    memory_horizon_frac
+        The memory spans this many times the time to travel body radius + r_Y at cruise
+        speed; it sets ``memory_stride``. 0 switches the memory off.
+    carve_frac
+        A remembered point is forgotten when a current ray passes within this many yellow
+        bands of it and reads beyond it (free-space carving) [-].
+    yellow_homing
+        Weight of the turn toward the waypoint in the yellow zone when nothing is ahead
+        (0: pure Braitenberg, as Algorithm 1 reads; 1: the green zone's turn, where it does
+        not turn toward the obstacle) [-].
+    corridor_frac
+        Half-width of the path corridor ahead, in which an activated beam counts as an
+        obstacle in the path (the committed turn away): body radius + r_R + this many yellow
+        bands [-]. 1 (the whole yellow zone) made the Pioneer 3-AT, with a 1.5 m yellow zone,
+        turn away from every gap between boxes ~2.8 m apart; a gap the body passes with more
+        than r_R + ``corridor_frac`` b_Y to spare on each side is left to the Braitenberg
+        signal and the turn toward the waypoint, which centre the robot in it.
+    gaussian_beam_frac
+        Gaussian beam weighting for sensors without steering weights: sigma as a fraction of
+        the field of view (the Webots Pioneer 3-AT controller: 36 of 180 beams = 0.2) [-].
+    goal_tolerance_frac
+        A waypoint is reached within this many body radii of the centre [-].
+    """
+
+    heading_gain: float = 3.0
+    turn_rate_frac: float = 0.5
+    yellow_speed_frac: float = 1.0
+    brake_margin: float = 0.35
+    backup_speed_frac: float = 0.5
+    signature_radius_frac: float = 1.0
+    signature_time_frac: float = 0.0
+    progress_frac: float = 0.5
+    progress_time_frac: float = 12.0
+    backtrack_length_frac: float = 0.0
+    escape_length_frac: float = 3.0
+    memory_slots: int = 16
+    memory_horizon_frac: float = 2.0
+    carve_frac: float = 0.25
+    gaussian_beam_frac: float = 0.2
+    yellow_homing: float = 1.0
+    corridor_frac: float = 0.35
+    escape_cap: int = 5
+    goal_tolerance_frac: float = 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class MissionPlan:
+    """One mission as the simulator drives it.
+
+    Attributes
+    ----------
+    length_m
+        Planned path length d [m].
+    waypoints
+        ``(points, 2)`` fixed polyline [m], or ``None``: a random start and goal ``length_m``
+        apart are drawn in each episode's world.
+    """
+
+    length_m: float
+    waypoints: np.ndarray | None
+
+
+@dataclass(frozen=True, eq=False)
+class SimParams:
+    """Everything the simulator needs, as arrays (SI units, robot frame x forward, y left).
+
+    Per-ray arrays have shape ``(rays,)``, where ``rays`` is the total over all sensors;
+    per-sensor arrays have shape ``(sensors,)``.
+    """
+
+    radius: float
+    holonomic: bool
+    axle_track: float
+    max_speed: float
+    cruise_speed: float
+    tau: float
+    r_red: float
+    r_yellow: float
+    ray_x: np.ndarray
+    ray_y: np.ndarray
+    ray_angle: np.ndarray
+    ray_range: np.ndarray
+    ray_sensor: np.ndarray
+    ray_exit: np.ndarray
+    ray_turn: np.ndarray
+    ray_front: np.ndarray
+    ray_rear: np.ndarray
+    ray_side: np.ndarray
+    ray_outer: np.ndarray
+    bias: np.ndarray
+    sigma: np.ndarray
+    correlation: np.ndarray
+    injection: str
+    correlation_time: np.ndarray  # (sensors,) error time constants [s]; 0: white noise
+    arena_w: float
+    arena_h: float
+    obstacle_count: float
+    count_fixed: bool
+    cylinders: bool
+    mean_radius: float
+    size_spread: float
+    clustering_k: float | None
+    missions: tuple[MissionPlan, ...]
+    episodes: int
+    max_time_factor: float
+    instruments: Instruments  # per-ray measurement models (safetykit.sim.instruments)
+    sensor_ray_start: np.ndarray  # (sensors,) first ray of each sensor
+    sensor_ray_count: np.ndarray  # (sensors,) rays of each sensor
+    fused_weights: np.ndarray  # (sensors,) normalised fusion weights [-]
+    perception: str  # "nearest" or "fused" (controller.perception)
+    addons: tuple[str, ...]  # controller.addons, canonical order
+    speed_unit: float  # Webots Braitenberg speed unit [rad/s]; 0 when not used
+    value_range: float  # Webots Braitenberg value range [raw]; 1 when not used
+    wheel_radius: float  # [m]
+    gains: ControllerGains = field(default_factory=ControllerGains)
+    faults: tuple[ActiveFault, ...] = ()  # injected faults (safetykit.sim.faultmodes)
+    # Braking (docs/sites.md, docs/simulator.md "Braking and reaction"): the command acts
+    # reaction_cycles late; the speed changes by at most max_deceleration tau per cycle (0:
+    # at once); speed_field: the yellow band is protective_band(|v|) (at most r_Y - r_R).
+    reaction_cycles: int = 0
+    reaction_time: float = 0.0  # [s] as declared (the field's braking distance)
+    max_deceleration: float = 0.0  # [m/s^2]
+    speed_field: bool = False
+    field_margin: float = 0.0  # [m]
+    movers: tuple[Any, ...] = ()  # environment.moving_obstacles (safetykit.sim.movers)
+    # The site (safetykit.sim.site; docs/simulator.md "Sites and footprints"): its solid
+    # grid in the site frame (the map frame less the map's origin; missions are shifted),
+    # and a rectangle or polygon footprint's (n, 2) vertices (None: the disc of radius).
+    site: Any = None
+    footprint: np.ndarray | None = None
+
+    @property
+    def n_sensors(self) -> int:
+        return int(self.bias.shape[0])
+
+    @property
+    def n_rays(self) -> int:
+        return int(self.ray_x.shape[0])
+
+    @property
+    def max_turn_rate(self) -> float:
+        """Largest commanded turn rate [rad/s]: a fraction of 2 v_max / axle track."""
+        return self.gains.turn_rate_frac * 2.0 * self.max_speed / self.axle_track
+
+    @property
+    def memory_stride(self) -> int:
+        """Duty cycles per memory slot (0: no memory, also when the add-on is off)."""
+        g = self.gains
+        if "memory" not in self.addons or g.memory_horizon_frac <= 0 or g.memory_slots <= 0:
+            return 0
+        horizon = g.memory_horizon_frac * (self.radius + self.r_yellow) / self.cruise_speed
+        return max(1, int(math.ceil(horizon / self.tau / g.memory_slots)))
+
+    @property
+    def corridor(self) -> float:
+        """Half-width of the path corridor ahead [m]: body radius + r_R + a share of the band."""
+        band = self.r_yellow - self.r_red
+        return self.radius + self.r_red + self.gains.corridor_frac * band
+
+    @property
+    def turn_time(self) -> float:
+        """Time to turn a quarter circle at the largest turn rate [s] (the yellow brake)."""
+        return 0.5 * math.pi / self.max_turn_rate
+
+    @property
+    def goal_tolerance(self) -> float:
+        """Distance from a waypoint at which it counts as reached [m]."""
+        return self.gains.goal_tolerance_frac * self.radius
+
+    @property
+    def wall_margin(self) -> float:
+        """Clearance of random starts and goals from the walls, and of obstacles from every
+        mission point [m]: the spec's own check (:func:`safetykit.spec.geometry.wall_margin`)."""
+        return geometry.wall_margin(self.radius, self.r_yellow)
+
+    @property
+    def ar_coefficient(self) -> np.ndarray:
+        """Per-sensor AR(1) coefficient ``a = exp(-tau / correlation_time)``; 0 for white noise."""
+        t = np.asarray(self.correlation_time, dtype=float)
+        return np.where(t > 0.0, np.exp(-self.tau / np.where(t > 0.0, t, 1.0)), 0.0)
+
+    @property
+    def perfect_sensing(self) -> bool:
+        """No nominal error, no response noise and no injected fault."""
+        errors = np.any(self.sigma != 0.0) or np.any(self.bias != 0.0)
+        return not (errors or self.instruments.response_noise or self.faults)
+
+    def has(self, addon: str) -> bool:
+        """The controller uses this add-on (``controller.addons``)."""
+        return addon in self.addons
+
+    @property
+    def sensor_far_value(self) -> np.ndarray:
+        """``(sensors,)`` what a no return delivers (the value at the maximum range)."""
+        return self.instruments.far_value[self.sensor_ray_start]
+
+    @cached_property
+    def blind(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-ray blind flag and window (steps) of the active blind faults."""
+        return blind_mask(self)
+
+    def with_gains(self, **changes: Any) -> SimParams:
+        """A copy with some controller gains changed (for tuning studies)."""
+        return replace(self, gains=replace(self.gains, **changes))
+
+    def with_controller(
+        self, *, perception: str | None = None, addons: tuple[str, ...] | None = None
+    ) -> SimParams:
+        """A copy with another perception rule or set of add-ons (an ablation)."""
+        unknown = set(addons or ()) - set(ADDONS)
+        if unknown:
+            raise DomainError(f"unknown add-on(s) {sorted(unknown)}; known: {list(ADDONS)}")
+        if perception not in (None, "nearest", "fused"):
+            raise DomainError(f"unknown perception {perception!r}; use 'nearest' or 'fused'")
+        return replace(
+            self,
+            perception=perception or self.perception,
+            addons=self.addons if addons is None else tuple(a for a in ADDONS if a in addons),
+        )
+
+    def with_faults(self, faults) -> SimParams:
+        """A copy with these faults injected: ``(sensor index, spec fault)`` pairs or
+        :class:`~safetykit.sim.faultmodes.ActiveFault` (docs/sensors.md, "Fault modes")."""
+        active = tuple(f if isinstance(f, ActiveFault) else ActiveFault(int(f[0]), f[1])
+                       for f in faults)  # fmt: skip
+        check_faults(active, self.n_sensors)
+        return replace(self, faults=active)
+
+    def max_steps(self, mission: int) -> int:
+        """Timeout in duty cycles: ``max_time_factor * d / v / tau``, rounded up."""
+        d = self.missions[mission].length_m
+        return int(math.ceil(self.max_time_factor * d / self.cruise_speed / self.tau))
+
+
+def noise_needed(params: SimParams, sigma: np.ndarray) -> bool:
+    """False when every nominal error is exactly zero: no nominal errors are drawn then."""
+    return bool(np.any(sigma != 0.0) or np.any(params.bias != 0.0))
 
 
 def beam_angles(heading_deg: float, fov_deg: float, rays: int) -> np.ndarray:
@@ -82,8 +377,6 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
     The correlation matrix comes from :func:`safetykit.model.fusion.resolve` (validated and, if the
     spec asks, repaired there).
     """
-    from safetykit.model.fusion import normalised_weights, resolve
-
     gains = gains or ControllerGains()
     xs, ys, angles, ranges, owner = [], [], [], [], []
     for i, sensor in enumerate(spec.sensors):
@@ -97,8 +390,6 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
     ray_x, ray_y = np.concatenate(xs), np.concatenate(ys)
     ray_sensor = np.concatenate(owner)
     body = spec.body
-    from safetykit.sim.site import footprint_vertices, polygon_exit, sim_site
-
     vertices, site = footprint_vertices(spec), sim_site(spec.site)
     ray_exit = np.array(
         [

@@ -23,8 +23,8 @@ import math
 import os
 from dataclasses import dataclass
 
-from safetykit.sim.batch import BLOCK_STEPS
 from safetykit.sim.engine import CHUNK_EPISODES
+from safetykit.sim.params import BLOCK_STEPS
 from safetykit.spec import RobotSpec
 
 LONG_RUN_S = 60.0
