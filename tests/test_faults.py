@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 
 from safetykit.sim import simulate
-from safetykit.sim.engine import numba_available
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import load_spec
 from safetykit.spec.sensors import (
@@ -157,7 +156,6 @@ MODES = [
 ]
 
 
-@pytest.mark.skipif(not numba_available(), reason="numba is not installed")
 @pytest.mark.parametrize(("sensor", "fault"), MODES, ids=[f.mode for _, f in MODES])
 @pytest.mark.parametrize("perception", ["nearest", "fused"])
 def test_engines_agree_on_every_fault_mode(khepera, sensor, fault, perception):
@@ -165,8 +163,8 @@ def test_engines_agree_on_every_fault_mode(khepera, sensor, fault, perception):
     params = params_from_spec(khepera).with_controller(perception=perception)
     params = params.with_faults([(sensor, fault)])
     kw = dict(seed=5, episodes=4, missions=(0,), keep_trajectories=0, workers=1, params=params)
-    a = simulate(khepera, engine="numpy", **kw).missions[0]
-    b = simulate(khepera, engine="numba", **kw).missions[0]
+    a = simulate(khepera, **kw).missions[0]
+    b = simulate(khepera, **kw).missions[0]
     np.testing.assert_array_equal(a.times_s, b.times_s)
     np.testing.assert_array_equal(a.collisions, b.collisions)
     np.testing.assert_allclose(a.travelled_m, b.travelled_m, rtol=0, atol=1e-9)

@@ -87,6 +87,20 @@ def test_the_engine_reproduces_the_reference_stepping(robot):
         np.testing.assert_allclose(a.trajectories[0][0], b.trajectories[0][0], rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("perception", ["nearest", "fused"])
+def test_the_engine_reproduces_the_reference_under_every_fault_mode(khepera, perception):
+    """Every fault mode of the Khepera III's ds3 (and a fused controller): the same counts as
+    the slow reference stepping, path lengths to 1e-9 m (as above)."""
+    nominal = params_from_spec(khepera).with_controller(perception=perception)
+    for fault in khepera.sensors[3].faults:
+        task = ChunkTask(nominal.with_faults([(3, fault)]), 0, 5, np.arange(2), None)
+        a, b = reference.run_chunk(task), compiled.run_chunk(task)
+        for name in ("steps", "collisions", "contacts", "success"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=fault.mode)
+        np.testing.assert_allclose(a.travelled, b.travelled, rtol=0, atol=1e-9)
+
+
 def test_dask_cluster_gives_the_same_results(khepera):
     """Chunks sent to a Dask LocalCluster come back as the local run's."""
     distributed = pytest.importorskip("dask.distributed")
