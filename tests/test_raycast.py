@@ -20,8 +20,8 @@ from safetykit.spec.sensors import BlindFault, DropoutFault
 
 pytest.importorskip("numba")
 
-from safetykit.sim import kernels_numba as kn  # noqa: E402
-from safetykit.sim import kernels_sensing as ks  # noqa: E402
+from safetykit.sim import kernels as kn  # noqa: E402
+from safetykit.sim import kernels as ks  # noqa: E402
 from safetykit.sim.compiled import fans, pack_params  # noqa: E402
 from safetykit.sim.grid import march_grid, march_site  # noqa: E402
 from safetykit.sim.site import solid_grid  # noqa: E402

@@ -8,12 +8,14 @@ of docs/results.md.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from safetykit.errors import DomainError
-from safetykit.sim import compiled, reference, simulate
-from safetykit.sim.batch import ChunkTask
+from safetykit.sim import compiled, digest, reference, simulate
+from safetykit.sim.batch import ChunkOutput, ChunkTask
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import load_spec
 
@@ -173,3 +175,31 @@ def test_result_contract_and_progress(khepera):
     np.testing.assert_allclose(traj.xy[0], traj.start)
     assert traj.xy.shape[1] == 2 and traj.boxes.shape[1] == 4
     assert "trajectories" in result.to_dict(include_trajectories=True)
+
+
+def test_the_digest_rounds_last_bits_away_but_sees_a_changed_episode():
+    """The version digest hashes outcomes at 10 significant digits: a relative change of
+    1e-13 (a few hundred ulps, more than CPUs or compilers differ by) keeps an episode's line,
+    a change of 1e-7 m in its path moves it."""
+    out = ChunkOutput(
+        episodes=np.arange(2),
+        steps=np.array([100, 200]),
+        collisions=np.array([0, 1]),
+        contacts=np.array([0, 3]),
+        success=np.array([True, False]),
+        travelled=np.array([1.2345678901234, 2.0]),
+        min_clearance=np.array([0.01, -0.002]),
+        trajectories={},
+    )
+    lines = digest.outcome_lines("r", out)
+    jitter = dataclasses.replace(out, travelled=out.travelled * (1.0 + 1e-13))
+    assert digest.outcome_lines("r", jitter) == lines
+    moved = dataclasses.replace(out, travelled=out.travelled + np.array([1e-7, 0.0]))
+    assert digest.outcome_lines("r", moved)[0] != lines[0]
+
+
+@pytest.mark.slow
+def test_the_digest_is_twelve_hex_digits_of_the_reference_batch():
+    value = digest.behaviour_digest()
+    assert len(value) == 12 and int(value, 16) >= 0
+    assert digest.behaviour_digest() == value

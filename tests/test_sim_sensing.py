@@ -137,8 +137,8 @@ def test_numba_readings_equal_the_numpy_reference():
     a stuck sensor and, for ``perception: fused``, the fused distances."""
     pytest.importorskip("numba")
     from safetykit.sim import instruments
-    from safetykit.sim import kernels_numba as kn
-    from safetykit.sim import kernels_sensing as ks
+    from safetykit.sim import kernels as kn
+    from safetykit.sim import kernels as ks
     from safetykit.sim.compiled import pack_params, pack_rays, pack_sensors, pack_tables
 
     for robot in ("khepera3", "pioneer3at", "double3"):

@@ -21,8 +21,8 @@ from safetykit.spec.footprint import footprint_clearance, outline_of
 
 pytest.importorskip("numba")
 
-from safetykit.sim import kernels_numba as kn  # noqa: E402
-from safetykit.sim import kernels_sensing as ks  # noqa: E402
+from safetykit.sim import kernels as kn  # noqa: E402
+from safetykit.sim import kernels as ks  # noqa: E402
 from safetykit.sim.compiled import pack_params, pack_rays  # noqa: E402
 
 
@@ -115,7 +115,7 @@ def test_clearance_equals_shapely_near_racks_and_obstacles(warehouse, params, fo
 def test_a_nonconvex_footprint_is_exact_against_boxes_and_circles():
     """An L-shaped footprint (a notch at its front left): the clearance of a box in the notch
     is shapely's, not the convex hull's (which would report an overlap)."""
-    from safetykit.sim.kernels_site import P_FOOTAT, P_NFOOT, outline_clearance
+    from safetykit.sim.kernels import P_FOOTAT, P_NFOOT, outline_clearance
 
     ell = np.array([[0.5, -0.3], [0.5, 0.0], [0.0, 0.0], [0.0, 0.3], [-0.5, 0.3], [-0.5, -0.3]])
     p = np.zeros(kn.N_PARAMS)

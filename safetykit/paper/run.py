@@ -188,22 +188,12 @@ def _code_without_docstrings(source: str) -> str:
 
 
 def simulator_digest() -> str:
-    """First 12 hex digits of the sha256 of the code that decides simulated outcomes.
+    """The simulator's version digest: 12 hex digits hashing the outcomes of a fixed
+    reference batch (:func:`safetykit.sim.digest.behaviour_digest`), so moving code keeps it
+    and a change of the simulated outcomes moves it (provenance of the calibration)."""
+    from safetykit.sim.digest import behaviour_digest
 
-    That is every module of :mod:`safetykit.sim` and :mod:`safetykit.model.fusion` (which draws the
-    sensors' errors), each as its syntax tree without docstrings, so a change of wording
-    keeps the digest and any change of code moves it (provenance of the calibration).
-    """
-    import hashlib
-
-    from safetykit import fusion, sim
-
-    files = sorted(Path(sim.__file__).parent.glob("*.py")) + [Path(fusion.__file__)]
-    digest = hashlib.sha256()
-    for path in files:
-        code = _code_without_docstrings(path.read_text(encoding="utf-8"))
-        digest.update(path.name.encode() + b"\0" + code.encode())
-    return digest.hexdigest()[:12]
+    return behaviour_digest()
 
 
 # ----------------------------------------------------------------------------- the run

@@ -1,19 +1,22 @@
 """The geometric Monte Carlo simulator (docs/simulator.md).
 
-Public entry: :func:`simulate`, which returns a :class:`~safetykit.results.SimulationResult`.
-Modules: :mod:`~safetykit.sim.params` (spec -> arrays), :mod:`~safetykit.sim.world` (episode
-worlds), :mod:`~safetykit.sim.sensing` (ray casting, clearance, errors),
-:mod:`~safetykit.sim.instruments` (measurement models: what a sensor delivers),
-:mod:`~safetykit.sim.faultmodes` (injected faults), :mod:`~safetykit.sim.control`
-(Algorithm 1, its add-ons, kinematics), :mod:`~safetykit.sim.batch` (random streams, the
-numpy engine: the reference implementation, its step in :mod:`~safetykit.sim.batch_step`),
-:mod:`~safetykit.sim.campaign` (many variants of one spec in one parallel batch),
-:mod:`~safetykit.sim.kernels_numba`, :mod:`~safetykit.sim.kernels_motion` and
-:mod:`~safetykit.sim.compiled` (the compiled step loop), :mod:`~safetykit.sim.parallel`
-(processes, Dask) and :mod:`~safetykit.sim.engine`.
+Public entry: :func:`simulate`, which returns a :class:`~safetykit.results.SimulationResult`;
+:func:`simulate_variants` runs many parameter sets of one spec (fault campaigns, ablations) in
+one parallel batch. Modules, one job each: :mod:`~safetykit.sim.params` (spec -> arrays),
+:mod:`~safetykit.sim.world`, :mod:`~safetykit.sim.site` and :mod:`~safetykit.sim.movers`
+(episode worlds), :mod:`~safetykit.sim.instruments` (measurement models),
+:mod:`~safetykit.sim.faultmodes` (injected faults), :mod:`~safetykit.sim.sensing` (error
+streams), :mod:`~safetykit.sim.batch` (an episode's random streams, a chunk's inputs),
+:mod:`~safetykit.sim.latent` (an episode as a latent point, for rare events),
+:mod:`~safetykit.sim.kernels` and :mod:`~safetykit.sim.compiled` (the one engine),
+:mod:`~safetykit.sim.parallel` (processes, Dask), :mod:`~safetykit.sim.engine` and
+:mod:`~safetykit.sim.campaign` (summaries), :mod:`~safetykit.sim.digest` (the version digest
+from behaviour), and :mod:`~safetykit.sim.reference` (the slow stepping the tests check the
+engine against).
 """
 
+from safetykit.sim.campaign import simulate_variants
 from safetykit.sim.engine import simulate
 from safetykit.sim.params import ControllerGains, SimParams, params_from_spec
 
-__all__ = ["ControllerGains", "SimParams", "params_from_spec", "simulate"]
+__all__ = ["ControllerGains", "SimParams", "params_from_spec", "simulate", "simulate_variants"]

@@ -13,8 +13,7 @@ import math
 import numpy as np
 
 from safetykit.sim import batch, movers, sensing
-from safetykit.sim import kernels_numba as kn
-from safetykit.sim import kernels_sensing as ks
+from safetykit.sim import kernels as kn
 from safetykit.sim.params import BLOCK_STEPS, SimParams, noise_needed
 
 
@@ -124,7 +123,7 @@ def _raw_faults(params: SimParams) -> bool:
 
 def pack_rays(params: SimParams) -> np.ndarray:
     """``(rays, N_RAY_COLS)`` in the order of the ``R_*`` constants of
-    :mod:`safetykit.sim.kernels_sensing`: mount x, y, angle, range, sensor, exit, turn, front,
+    :mod:`safetykit.sim.kernels`: mount x, y, angle, range, sensor, exit, turn, front,
     rear, side, outer, cos(angle), sin(angle), then the measurement model (lookup flag, noise
     a, b, c, quantisation, min range, table start and rows, no-return value and sign, output
     range, Webots wheel weights), the blind-sector flag and window, and the fans of
@@ -139,17 +138,17 @@ def pack_rays(params: SimParams) -> np.ndarray:
             ins.out_lo, ins.out_hi, ins.webots_l, ins.webots_r, blind, blind_start,
             blind_end, *fans(params))  # fmt: skip
     rays = np.stack([np.asarray(c, float) for c in cols], axis=1)
-    assert rays.shape[1] == ks.N_RAY_COLS
+    assert rays.shape[1] == kn.N_RAY_COLS
     return np.ascontiguousarray(rays)
 
 
 #: Largest deviation of a fan's ray angle from ``angle0 + i step`` [rad] (the kernel widens
-#: its angular windows by ``kernels_sensing.ANGLE_MARGIN``, a thousand times more).
+#: its angular windows by ``kernels.ANGLE_MARGIN``, a thousand times more).
 FAN_TOLERANCE = 1e-9
 
 
 def fans(params: SimParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rays grouped into fans for the angular culling of :func:`kernels_sensing.ranges`.
+    """Rays grouped into fans for the angular culling of :func:`kernels.ranges`.
 
     A fan is a run of consecutive rays from one mount point at angles ``angle0 + i step``
     (``0 < step``, within :data:`FAN_TOLERANCE`): a lidar's beams, a sonar cone's rays. Per
@@ -210,7 +209,7 @@ def pack_tables(params: SimParams) -> tuple[np.ndarray, np.ndarray]:
 def body_clearance(x, y, theta, params, circles, boxes) -> np.ndarray:
     """Ground-truth clearance of the body at ``(x, y, theta)`` ``(episodes,)`` [m]: the
     disc's :func:`safetykit.sim.sensing.clearance` on a plain arena; with a site or a polygon
-    footprint, the kernel's :func:`~safetykit.sim.kernels_sensing.body_clearance` per episode
+    footprint, the kernel's :func:`~safetykit.sim.kernels.body_clearance` per episode
     (exact distances from the outline, docs/simulator.md "Sites and footprints")."""
     if params.site is None and params.footprint is None:
         return sensing.clearance(x, y, params.radius, circles, boxes, params.arena_w,
@@ -222,7 +221,7 @@ def body_clearance(x, y, theta, params, circles, boxes) -> np.ndarray:
     counts = np.zeros(2, np.int64)
     out = np.empty(np.shape(x))
     for e in range(out.shape[0]):
-        out[e] = ks.body_clearance(float(x[e]), float(y[e]), float(theta[e]), p, circles[e],
+        out[e] = kn.body_clearance(float(x[e]), float(y[e]), float(theta[e]), p, circles[e],
                                    circles.shape[1], boxes[e], boxes.shape[1], grid, cand_c,
                                    cand_b, counts)  # fmt: skip
     return out

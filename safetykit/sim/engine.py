@@ -25,7 +25,7 @@ import numpy as np
 from safetykit.errors import DomainError
 from safetykit.results import MissionSimulation, SimulationResult, Trajectory
 from safetykit.sim.batch import ChunkOutput, ChunkTask
-from safetykit.sim.kernels_numba import compile_seconds
+from safetykit.sim.kernels import compile_seconds
 from safetykit.sim.parallel import cluster_workers, resolve_workers, run_tasks
 from safetykit.sim.params import SimParams, params_from_spec
 

@@ -3,7 +3,7 @@
 :func:`pack_instruments` resolves every sensor's ``response`` (docs/sensors.md) into per-ray
 arrays and one table of lookup rows shared by identical tables; :func:`deliver` turns true
 distances into delivered values and the controller's distance estimates, in this order per
-ray (the compiled kernel, :mod:`safetykit.sim.kernels_sensing`, does the same operations in
+ray (the compiled kernel, :mod:`safetykit.sim.kernels`, does the same operations in
 the same order, so the two engines agree to the last bit):
 
 1. ``d_m = d + e_m``: the true distance plus the metre-unit errors (nominal and fault);
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safetykit.spec.sensors import table_value
+from safetykit.spec.sensors import raw_per_metre, table_value
 
 RANGE, LOOKUP = 0, 1
 
@@ -117,8 +117,6 @@ def _table_rows(table) -> tuple[np.ndarray, np.ndarray]:
 
 def pack_instruments(spec, ray_sensor: np.ndarray, body_radius: float) -> Instruments:
     """Resolve every sensor's response into per-ray arrays (identical tables stored once)."""
-    from safetykit.spec.sensors import raw_per_metre
-
     n = ray_sensor.shape[0]
     cols = {k: np.zeros(n) for k in ("noise_a", "noise_b", "noise_c", "quant", "min_range",
                                      "far_value", "far_sign", "out_lo", "out_hi", "webots_l",

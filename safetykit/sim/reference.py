@@ -37,12 +37,9 @@ from safetykit.sim.compiled import (
     signature_steps,
 )
 from safetykit.sim.grid import march_many
+from safetykit.sim.kernels import GREEN, RED, TINY, YELLOW
 from safetykit.sim.params import BLOCK_STEPS, SimParams, noise_needed
 from safetykit.sim.world import FAR, WorldBatch
-
-#: Direction components smaller than this are replaced by +-TINY, so that the slab test never
-#: divides by zero (the kernels' own constant, :data:`safetykit.sim.kernels.TINY`).
-TINY = 1e-12
 
 
 def safe_component(u: np.ndarray) -> np.ndarray:
@@ -160,7 +157,6 @@ def measured(true: np.ndarray, errors: np.ndarray | None, params) -> np.ndarray:
     return np.clip(true + errors[:, params.ray_sensor], 0.0, params.ray_range)
 
 
-GREEN, YELLOW, RED = 0, 1, 2
 
 
 def zone_of(rel: np.ndarray, rel_act: np.ndarray, params, field=None) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 The error streams (:class:`ErrorStream`, :func:`error_block`) draw each episode's sensor
 errors block by block, with the persistence (AR(1)) state carried across blocks; the compiled
-kernels (:mod:`safetykit.sim.kernels_numba`) add them to the cast ranges.
+kernels (:mod:`safetykit.sim.kernels`) add them to the cast ranges.
 """
 
 from __future__ import annotations

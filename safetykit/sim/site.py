@@ -13,7 +13,7 @@ bound [m] of the distance from any point of the cell to the nearest solid cell:
 ``(edt - sqrt 2) res`` from scipy's Euclidean distance transform of the cell centres. Rays
 march on it (:func:`safetykit.sim.grid.march_grid` stops at a value above 0); the clearance
 uses ``lb`` to skip the exact scan of the solid squares when the robot is far from them
-(:func:`safetykit.sim.kernels_sensing.body_clearance`).
+(:func:`safetykit.sim.kernels.body_clearance`).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from safetykit.spec.footprint import outline_of
 from safetykit.spec.site import Site, SiteMap
 
 
@@ -109,8 +110,6 @@ def footprint_vertices(spec) -> np.ndarray | None:
     """``(n, 2)`` counter-clockwise vertices of a rectangle or polygon footprint in the robot
     frame [m] (no repeated first vertex); None for a disc."""
     from shapely.geometry.polygon import orient
-
-    from safetykit.spec.footprint import outline_of
 
     outline = outline_of(spec.body)
     if outline.polygon is None:
