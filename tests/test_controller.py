@@ -66,8 +66,9 @@ def test_addons_empty_is_algorithm_1_line_by_line(khepera):
     s = _state(params, None, th=0.4)
     _step(s, params, 0)
     err = math.sin(-0.4)
-    omega = float(np.clip(params.gains.heading_gain * err, -params.max_turn_rate,
-                          params.max_turn_rate))  # fmt: skip
+    omega = float(
+        np.clip(params.gains.heading_gain * err, -params.max_turn_rate, params.max_turn_rate)
+    )
     expected = _moved(params, X0, Y0, 0.4, params.cruise_speed * math.cos(0.4), omega)
     np.testing.assert_allclose([s["x"][0], s["y"][0], s["th"][0]], np.ravel(expected), atol=1e-15)
     # Line 4, yellow: the Braitenberg vehicle on the raw values, Webots' form, exactly.
@@ -192,7 +193,8 @@ def test_the_reaction_delay_and_the_deceleration_limit(khepera):
     assert reference.decelerate(np.array([0.0]), np.array([5.0]), 0.2, params)[0][0] == 0.0  # a = 0
     braking = replace(params, max_deceleration=1.0)
     step = braking.tau
-    v, w = reference.decelerate(np.array([0.0, 0.3]), np.array([50.0, -50.0]),
-                              np.array([0.2, 0.0]), braking)  # fmt: skip
+    v, w = reference.decelerate(
+        np.array([0.0, 0.3]), np.array([50.0, -50.0]), np.array([0.2, 0.0]), braking
+    )
     np.testing.assert_allclose(v, [0.2 - step, step])
     np.testing.assert_allclose(w, 2.0 * (params.max_speed - v) / params.axle_track * [1, -1])

@@ -61,12 +61,20 @@ def test_layout_covers_every_stream(noisy):
     steps = layout.steps
     assert steps % 256 == 0 and steps >= g.params.max_steps(0)
     names = [name for name, _, _ in layout.sections]
-    assert names == ["world.endpoints", "world.sizes", "world.positions", "world.relocation",
-                     "control", "noise", "response"]  # fmt: skip
+    assert names == [
+        "world.endpoints",
+        "world.sizes",
+        "world.positions",
+        "world.relocation",
+        "control",
+        "noise",
+        "response",
+    ]
     assert layout.span("noise")[1] - layout.span("noise")[0] == steps * 9
     assert layout.dim == 264 + 15 + 30 + 30 + steps * (1 + 9 + 9)
 
 
+@pytest.mark.slow
 def test_latent_episodes_are_reproducible_and_the_reference_steppings(noisy):
     _, g = noisy
     u = np.random.default_rng(3).standard_normal((6, g.layout.dim))
@@ -122,6 +130,7 @@ def test_latent_source_inverse_transforms_have_the_right_moments():
         assert abs(more[2 * n :].mean()) < Z / math.sqrt(n)
 
 
+@pytest.mark.slow
 def test_latent_episodes_have_the_production_distribution(noisy):
     # u ~ N(0, I) through the latent path against the production streams (seed 0): collision
     # probability, success rate and mean steps agree within a six-sigma two-sample bound.
@@ -151,11 +160,20 @@ def test_g_is_not_positive_exactly_when_the_episode_collides(noisy):
     assert (values <= 0).any() and (values > 0).any()  # both outcomes occur at sigma 0.06
     # On the boundary, clearance exactly r_R is not a red-zone entry (strict <): g > 0.
     r = g.params.r_red
-    edge = ChunkOutput(np.arange(2), np.ones(2), np.array([0, 1]), np.zeros(2), np.ones(2, bool),
-                       np.zeros(2), np.array([r, r]), {})  # fmt: skip
+    edge = ChunkOutput(
+        np.arange(2),
+        np.ones(2),
+        np.array([0, 1]),
+        np.zeros(2),
+        np.ones(2, bool),
+        np.zeros(2),
+        np.array([r, r]),
+        {},
+    )
     assert performance(edge, r)[0] > 0 and performance(edge, r)[1] <= 0
 
 
+@pytest.mark.slow
 def test_tiny_subset_run_is_deterministic_for_a_seed(noisy):
     spec, g = noisy
     kwargs = {"seed": 4, "n_per_level": 20, "p0": 0.1, "max_levels": 2, "workers": 1}
@@ -171,9 +189,17 @@ def test_tiny_subset_run_is_deterministic_for_a_seed(noisy):
 
     rng = np.random.default_rng(np.random.SeedSequence([4, 0, 2**31 - 2]))
     # T = 1 s is far shorter than the mission: no error lasts, two blocks as ever.
-    hooked = subset_simulation(g, g.layout.dim, rng, n_per_level=20, p0=0.1, max_levels=2,
-                               blocks=latent_blocks(g.layout), map_fn=executor_map(1),
-                               batch_size=7)  # fmt: skip
+    hooked = subset_simulation(
+        g,
+        g.layout.dim,
+        rng,
+        n_per_level=20,
+        p0=0.1,
+        max_levels=2,
+        blocks=latent_blocks(g.layout),
+        map_fn=executor_map(1),
+        batch_size=7,
+    )
     assert hooked.probability == a.p_collision_per_episode and hooked.cov == a.cov
     # Collisions per km: p * E[collisions | collision] / km.
     if a.collisions_given_collision is not None:
@@ -197,6 +223,7 @@ def tiny_rare(noisy):
     return collision_rate(spec, seed=1, n_per_level=20, p0=0.1, max_levels=2, workers=1)
 
 
+@pytest.mark.slow
 def test_criterion_uses_the_rare_event_bound_only_when_tighter(noisy, tiny_rare):
     spec, _ = noisy
     sim = simulate(spec, seed=0, episodes=20, missions=(0,), workers=1, keep_trajectories=0)
@@ -204,10 +231,12 @@ def test_criterion_uses_the_rare_event_bound_only_when_tighter(noisy, tiny_rare)
     rng = np.random.default_rng(0)
     crude = [r for r in simulation_rows(spec, sim, rng) if r.metric == "collisions_per_km"][0]
     fake = dataclasses.replace(
-        tiny_rare, p_collision_per_episode=1e-4, collisions_per_km=1e-4 / 0.003,
+        tiny_rare,
+        p_collision_per_episode=1e-4,
+        collisions_per_km=1e-4 / 0.003,
         collisions_given_collision=1.0,
         result=dataclasses.replace(tiny_rare.result, converged=True, cov=0.2),
-    )  # fmt: skip
+    )
     rows = simulation_rows(spec, sim, np.random.default_rng(0), (fake,))
     row = [r for r in rows if r.metric == "collisions_per_km" and r.mission == 0][0]
     # Lognormal one-sided upper bound at 0.95 of p = 1e-4, CoV 0.2, per 3 m.
@@ -221,6 +250,7 @@ def test_criterion_uses_the_rare_event_bound_only_when_tighter(noisy, tiny_rare)
     assert row.bound == crude.bound and "not tighter" in row.note
 
 
+@pytest.mark.slow
 def test_results_file_and_frames_hold_the_rare_event_block(tiny_rare):
     from safetykit.model import model_for_spec
     from safetykit.model.fusion import resolve
@@ -233,11 +263,19 @@ def test_results_file_and_frames_hold_the_rare_event_block(tiny_rare):
     spec = load_spec("khepera3")
     model = model_for_spec(spec, "corrected", resolve(spec))
     a = Assessment(
-        tool_version="test", run=RunInfo("now", 0, 0.0, "", {}),
+        tool_version="test",
+        run=RunInfo("now", 0, 0.0, "", {}),
         spec_info=SpecInfo(spec.name, "robots/khepera3.yaml", spec.sha256, spec.source_text),
-        spec=spec, model=model, alternative_model=model, simulation=None, sensitivity=None,
-        ranking=None, criteria=(), verdict="none", rare_event=(tiny_rare,),
-    )  # fmt: skip
+        spec=spec,
+        model=model,
+        alternative_model=model,
+        simulation=None,
+        sensitivity=None,
+        ranking=None,
+        criteria=(),
+        verdict="none",
+        rare_event=(tiny_rare,),
+    )
     entry = a.to_dict()["rare_event"][0]
     assert set(RARE_EVENT_KEYS) <= set(entry)
     assert entry["mission"] == 0
@@ -295,9 +333,14 @@ def test_random_walkers_depend_on_the_latent_point_not_its_place_in_the_chunk():
     # place in its chunk would give a point another episode when its neighbours change.
     data = noisy_khepera(obstacles=5)
     data["environment"]["moving_obstacles"] = [
-        {"kind": "person", "count": 2, "radius": 0.1, "speed": 0.3,
-         "motion": {"kind": "random_walk", "turn_rate": 0.5}}
-    ]  # fmt: skip
+        {
+            "kind": "person",
+            "count": 2,
+            "radius": 0.1,
+            "speed": 0.3,
+            "motion": {"kind": "random_walk", "turn_rate": 0.5},
+        }
+    ]
     g = EpisodePerformance(params_from_spec(load_spec(data)), 0)
     u = np.random.default_rng(5).standard_normal((4, g.layout.dim))
     forward = run_chunk(g.task(u))
@@ -320,6 +363,7 @@ def test_random_walkers_depend_on_the_latent_point_not_its_place_in_the_chunk():
     assert not np.array_equal(first, second)
 
 
+@pytest.mark.slow
 def test_the_report_shows_no_cov_for_an_unconverged_run_and_says_why(tiny_rare):
     from types import SimpleNamespace
 

@@ -42,8 +42,12 @@ def calibrated_khepera(sigma: float = SIGMA, correlation_time: float = 1e4) -> d
         sensor["error"] = {"sigma": sigma, "bias": 0.0, "correlation_time": correlation_time}
         sensor["response"]["table"] = [[d, v, 0.0] for d, v, _ in sensor["response"]["table"]]
     data["environment"]["obstacles"]["count"] = 0
-    racks = {"door_s": (1.3, 0.4, 1.7, 0.84), "door_n": (1.3, 1.16, 1.7, 1.6),
-             "corner": (2.05, 1.2, 2.45, 1.6), "side": (2.78, 1.9, 3.18, 2.3)}  # fmt: skip
+    racks = {
+        "door_s": (1.3, 0.4, 1.7, 0.84),
+        "door_n": (1.3, 1.16, 1.7, 1.6),
+        "corner": (2.05, 1.2, 2.45, 1.6),
+        "side": (2.78, 1.9, 3.18, 2.3),
+    }
     data["environment"]["polygons"] = [
         {"name": name, "kind": "rack", "points": [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]}
         for name, (x0, y0, x1, y1) in racks.items()
@@ -75,6 +79,7 @@ def test_the_starts_are_row_0_of_the_noise_and_a_block_of_their_own(calibrated):
     np.testing.assert_array_equal(np.sort(np.concatenate([own, rest])), np.arange(layout.dim))
 
 
+@pytest.mark.slow
 def test_the_starts_carry_the_error_through_the_episode(calibrated):
     """Shifting only the 9 starts towards either failure region (docs/rare-events.md, "Why
     a mixture": the front and right sensors reading long, the left ones short, or the
@@ -91,6 +96,7 @@ def test_the_starts_carry_the_error_through_the_episode(calibrated):
         assert np.mean(g(shifted) <= 0) > 0.4
 
 
+@pytest.mark.slow
 def test_importance_sampling_agrees_with_crude_monte_carlo(calibrated):
     """At 1.8e-3 per episode: within four combined standard errors of 100,000 crude
     episodes (CRUDE), at a few thousand episodes (docs: five seeds 1.70e-3 to 1.96e-3)."""
@@ -111,6 +117,7 @@ def test_importance_sampling_agrees_with_crude_monte_carlo(calibrated):
     )
 
 
+@pytest.mark.slow
 def test_importance_sampling_is_deterministic_whatever_the_executor(calibrated):
     spec, _ = calibrated
     kwargs = {"seed": 5, "n_per_level": 100, "max_levels": 2, "method": "importance_sampling"}
@@ -129,6 +136,7 @@ def test_importance_sampling_needs_a_persistent_error():
         collision_rate(load_spec(data), seed=0, method="cross_entropy", workers=1)
 
 
+@pytest.mark.slow
 def test_auto_falls_back_to_subset_simulation_and_says_why(calibrated):
     """``auto`` picks importance sampling for lasting errors; one that cannot converge
     (a single level here) gives way to subset simulation, whose entry says why and counts
@@ -150,8 +158,9 @@ def test_auto_falls_back_to_subset_simulation_and_says_why(calibrated):
     assert block["rows"][0]["method"] == "subset simulation"
     assert block["fallbacks"] == [f"mission 1: {run.fallback}"]
     # An importance-sampling entry names its method; an unconverged one gets its own note.
-    direct = collision_rate(spec, seed=3, n_per_level=40, max_levels=1, workers=1,
-                            method="importance_sampling")  # fmt: skip
+    direct = collision_rate(
+        spec, seed=3, n_per_level=40, max_levels=1, workers=1, method="importance_sampling"
+    )
     assert direct.result.method == "importance_sampling" and not direct.converged
     assert direct.to_dict()["note"].startswith("not converged: importance sampling")
     assert (

@@ -32,8 +32,15 @@ def _lidar(fov_deg: float, rays: int, reach=80.0):
     25 m square arena: what the casting reads of :class:`SimParams`."""
     angle = np.deg2rad(np.linspace(-fov_deg / 2, fov_deg / 2, rays, endpoint=fov_deg < 360))
     one = np.ones(rays)
-    return SimpleNamespace(n_rays=rays, ray_x=0.1 * one, ray_y=0.05 * one, ray_angle=angle,
-                           ray_range=reach * one, arena_w=25.0, arena_h=25.0)  # fmt: skip
+    return SimpleNamespace(
+        n_rays=rays,
+        ray_x=0.1 * one,
+        ray_y=0.05 * one,
+        ray_angle=angle,
+        ray_range=reach * one,
+        arena_w=25.0,
+        arena_h=25.0,
+    )
 
 
 def _pack(geometry):
@@ -53,8 +60,11 @@ def _random_scene(rng, w, h, n_circles, n_boxes, pad=4):
     """Random circles and boxes (padded like a world batch) over a ``w x h`` arena."""
     circles = np.zeros((n_circles + pad, 3))
     circles[:, :2], circles[n_circles:, :2] = FAR, FAR
-    circles[:n_circles] = np.c_[rng.uniform(0, w, n_circles), rng.uniform(0, h, n_circles),
-                                rng.uniform(0.05, 1.0, n_circles)]  # fmt: skip
+    circles[:n_circles] = np.c_[
+        rng.uniform(0, w, n_circles),
+        rng.uniform(0, h, n_circles),
+        rng.uniform(0.05, 1.0, n_circles),
+    ]
     boxes = np.full((n_boxes + pad, 4), FAR)
     lo = np.c_[rng.uniform(0, w, n_boxes), rng.uniform(0, h, n_boxes)]
     boxes[:n_boxes] = np.c_[lo, lo + rng.uniform(0.05, 1.5, (n_boxes, 2))]
@@ -79,6 +89,7 @@ def _cast_both(params, circles, boxes, poses):
     return np.array(culled), np.array(brute)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("fov", "rays"), [(180.0, 91), (270.0, 541), (360.0, 360), (40.0, 5)])
 def test_culled_casting_equals_every_ray_every_obstacle(fov, rays):
     """On random crowded worlds (circles and boxes, poses anywhere, inside obstacles too,
@@ -143,6 +154,7 @@ def test_fans_group_each_sensors_beams():
     assert step[0] == pytest.approx(math.radians(2.0), abs=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["spec", "noisy", "fused dropout", "blind"])
 def test_pioneer_episodes_equal_the_reference_stepping(case):
     """Whole episodes of the 91-beam Pioneer 3-AT (one 180-degree fan) with the culled
@@ -167,8 +179,10 @@ def test_pioneer_episodes_equal_the_reference_stepping(case):
 def _occupied(occ, res, x0, y0):
     """The union of the occupied cells as one shapely geometry."""
     shapely = pytest.importorskip("shapely")
-    cells = [shapely.box(x0 + j * res, y0 + i * res, x0 + (j + 1) * res, y0 + (i + 1) * res)
-             for i, j in zip(*np.nonzero(occ), strict=True)]  # fmt: skip
+    cells = [
+        shapely.box(x0 + j * res, y0 + i * res, x0 + (j + 1) * res, y0 + (i + 1) * res)
+        for i, j in zip(*np.nonzero(occ), strict=True)
+    ]
     return shapely.union_all(cells)
 
 

@@ -32,8 +32,16 @@ EXE = Path(sys.executable).with_name("safetykit")
 STOP_S = 5.0  # the bound, from the signal to the exit
 SLACK = 2.0  # scheduling on two shared cores
 # About 20 s of simulation on 2 workers (3 missions x 20,000 episodes of the Khepera III).
-LONG_RUN = ["assess", "khepera3", "--workers", "2", "--episodes", "20000", "--no-sensitivity",
-            "--no-pdf"]  # fmt: skip
+LONG_RUN = [
+    "assess",
+    "khepera3",
+    "--workers",
+    "2",
+    "--episodes",
+    "20000",
+    "--no-sensitivity",
+    "--no-pdf",
+]
 
 
 def _stat(pid: str) -> tuple[str, int, int] | None:
@@ -71,9 +79,14 @@ def _cli(tmp_path: Path, *argv: str) -> Iterator[subprocess.Popen[bytes]]:
     for name in ("cwd", "tmp"):
         (tmp_path / name).mkdir(exist_ok=True)
     env = {**os.environ, "TMPDIR": str(tmp_path / "tmp")}
-    child = subprocess.Popen([str(EXE), *argv, "--out", str(tmp_path / "cwd" / "out")],
-                             cwd=tmp_path / "cwd", env=env, start_new_session=True,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    child = subprocess.Popen(
+        [str(EXE), *argv, "--out", str(tmp_path / "cwd" / "out")],
+        cwd=tmp_path / "cwd",
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     try:
         yield child
     finally:
@@ -158,8 +171,9 @@ def test_workers_die_with_a_parent_killed_outright(tmp_path):
 # ----------------------------------------------------------------------------- Dask
 def test_an_interrupt_cancels_the_dask_futures(tmp_path):
     distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)  # fmt: skip
+    cluster = distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     client = distributed.Client(cluster)
     try:
 
@@ -201,8 +215,7 @@ def test_an_interrupt_while_the_pdf_renders(tmp_path, capsys, monkeypatch):
     spec = _write_spec(tmp_path)
     before = signal.getsignal(signal.SIGINT)  # pytest's, or what an earlier test left
     start = time.monotonic()
-    code = main(["assess", str(spec), "--no-sim", "--no-sensitivity", "--out",
-                 str(tmp_path / "o")])  # fmt: skip
+    code = main(["assess", str(spec), "--no-sim", "--no-sensitivity", "--out", str(tmp_path / "o")])
     out, err = capsys.readouterr()
     assert code == 130 and time.monotonic() - start < 25  # the run itself, and no 30 s sleep
     assert err.splitlines() == ["error: interrupted by SIGINT: stopped, no results written"]
@@ -223,8 +236,20 @@ def test_sigterm_in_the_in_process_simulator(tmp_path, capsys, monkeypatch):
 
     monkeypatch.setattr(parallel, "run_chunk", third_chunk_is_interrupted)
     spec = _write_spec(tmp_path)
-    code = main(["assess", str(spec), "--workers", "1", "--episodes", "2000", "--no-sensitivity",
-                 "--no-pdf", "--out", str(tmp_path / "o")])  # fmt: skip
+    code = main(
+        [
+            "assess",
+            str(spec),
+            "--workers",
+            "1",
+            "--episodes",
+            "2000",
+            "--no-sensitivity",
+            "--no-pdf",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     _, err = capsys.readouterr()
     assert code == 143 and len(calls) == 3
     assert err.splitlines() == ["error: interrupted by SIGTERM: stopped, no results written"]
@@ -244,8 +269,17 @@ def test_a_signal_while_publishing_lets_the_run_finish(tmp_path, capsys, monkeyp
 
     monkeypatch.setattr(io, "_fsync_folder", fsync_then_signal)
     spec = _write_spec(tmp_path)
-    code = main(["assess", str(spec), "--no-sim", "--no-sensitivity", "--no-pdf", "--out",
-                 str(tmp_path / "o")])  # fmt: skip
+    code = main(
+        [
+            "assess",
+            str(spec),
+            "--no-sim",
+            "--no-sensitivity",
+            "--no-pdf",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0 and err == "" and "wrote" in out  # MINIMAL passes (test_cli.py)
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json"]

@@ -35,19 +35,35 @@ def straight_robot(**changes) -> dict:
     spec: dict[str, Any] = {
         "name": "braking test",
         "body": {
-            "radius": 0.2, "drive": "differential", "wheel_radius": 0.05, "axle_track": 0.3,
-            "max_speed": 1.0, "cruise_speed": CRUISE, "reaction_time": REACTION,
+            "radius": 0.2,
+            "drive": "differential",
+            "wheel_radius": 0.05,
+            "axle_track": 0.3,
+            "max_speed": 1.0,
+            "cruise_speed": CRUISE,
+            "reaction_time": REACTION,
             "max_deceleration": DECEL,
         },
         "duty_cycle": TAU,
         "zones": {"red": 0.4, "yellow": 0.6},
-        "sensors": [{"name": "front", "x": 0.2, "y": 0.0, "heading_deg": 0, "range": 3.0,
-                     "weight": 1.0, "error": {"sigma": 0.0}}],
+        "sensors": [
+            {
+                "name": "front",
+                "x": 0.2,
+                "y": 0.0,
+                "heading_deg": 0,
+                "range": 3.0,
+                "weight": 1.0,
+                "error": {"sigma": 0.0},
+            }
+        ],
         "controller": {"addons": []},
-        "environment": {"arena": {"width": 12.0, "height": 6.0},
-                        "obstacles": {"count": 0, "shape": "cylinder", "diameter": 0.3}},
+        "environment": {
+            "arena": {"width": 12.0, "height": 6.0},
+            "obstacles": {"count": 0, "shape": "cylinder", "diameter": 0.3},
+        },
         "missions": [{"waypoints": [[1.5, 3.0], [10.5, 3.0]]}],
-    }  # fmt: skip
+    }
     for key, value in changes.items():
         section, name = key.split(".")
         spec[section][name] = value
@@ -65,6 +81,7 @@ def run_chunk(params, engine: str, episodes=(0,), seed: int = 1):
     return (compiled if engine == "engine" else reference).run_chunk(task)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ENGINES)
 def test_a_red_zone_stop_takes_the_braking_distance(engine, monkeypatch):
     """From cruise speed, the stop decided on the first red reading ends v t_r + v^2 / (2 a)
@@ -120,8 +137,10 @@ def test_the_field_radius_is_the_braking_distance_plus_margin_at_two_speeds():
             s["spd"] = np.array([v])
             reference.step(s, params, 0, None, np.array([0.5]), reference.escape_steps(params))
             assert s["zone"][0] == zone
-    capped = reference.protective_field(np.array([1.0, -1.0]), params_from_spec(load_spec(
-        field_robot(0.3, **{"zones.yellow": 0.6}))))  # fmt: skip
+    capped = reference.protective_field(
+        np.array([1.0, -1.0]),
+        params_from_spec(load_spec(field_robot(0.3, **{"zones.yellow": 0.6}))),
+    )
     np.testing.assert_array_equal(capped[0], [0.6, 0.6])  # 0.1 + 0.25 + 0.1 > the 0.3 band
 
 
@@ -129,8 +148,11 @@ def _one_robot(params, gap: float):
     """A one-episode numpy state at the start, a box ``gap`` ahead of the outline."""
     x, y = params.missions[0].waypoints[0]
     front = x + params.radius + gap
-    world = EpisodeWorld(np.zeros((0, 3)), np.array([[front, y - 0.2, front + 0.4, y + 0.2]]),
-                         params.missions[0].waypoints)  # fmt: skip
+    world = EpisodeWorld(
+        np.zeros((0, 3)),
+        np.array([[front, y - 0.2, front + 0.4, y + 0.2]]),
+        params.missions[0].waypoints,
+    )
     return reference.initial_state(params, stack_worlds([world]))
 
 
@@ -141,10 +163,14 @@ def crossing(red: float) -> dict:
     """The field robot and a person crossing the route's middle (x = 6) at 5 s, at 0.25 m/s
     from the right: it steps into the forward ray about 1.4 m ahead of the robot."""
     spec = field_robot(red)
-    spec["environment"]["moving_obstacles"] = [{
-        "kind": "person", "radius": PERSON_R, "speed": PERSON_V,
-        "motion": {"kind": "crossing", "at": 0.5, "time": PERSON_T, "angle_deg": 90},
-    }]  # fmt: skip
+    spec["environment"]["moving_obstacles"] = [
+        {
+            "kind": "person",
+            "radius": PERSON_R,
+            "speed": PERSON_V,
+            "motion": {"kind": "crossing", "at": 0.5, "time": PERSON_T, "angle_deg": 90},
+        }
+    ]
     return spec
 
 
@@ -153,6 +179,7 @@ def person(t: np.ndarray) -> np.ndarray:
     return PERSON_AT + (t - PERSON_T)[:, None] * np.array([0.0, PERSON_V])
 
 
+@pytest.mark.slow
 def test_a_crossing_person_is_seen_at_the_braking_distance_and_the_robot_stops_short(monkeypatch):
     """The person enters the sensed yellow zone at the field radius r_Y(v), at least the
     braking distance v t_r + v^2 / (2 a) away; the red-zone stop (r_R = 0.3 m > 0.24 m)
@@ -173,8 +200,9 @@ def test_a_crossing_person_is_seen_at_the_braking_distance_and_the_robot_stops_s
     offset = person(t)[:, 1] - xy[:, 1]
     on_ray = np.abs(offset) < PERSON_R
     mount = xy[:, 0] + params.radius  # the ray's reading: to the near side of the disc
-    sensed = np.where(on_ray, person(t)[:, 0] - np.sqrt(np.maximum(PERSON_R**2 - offset**2, 0.0))
-                      - mount, np.inf)  # fmt: skip
+    sensed = np.where(
+        on_ray, person(t)[:, 0] - np.sqrt(np.maximum(PERSON_R**2 - offset**2, 0.0)) - mount, np.inf
+    )
     t_y = zones.index(reference.YELLOW)
     v = (xy[t_y, 0] - xy[t_y - 1, 0]) / TAU  # the speed the field is chosen by at cycle t_y
     assert v == pytest.approx(CRUISE, abs=1e-9)
@@ -188,8 +216,15 @@ def test_a_crossing_person_is_seen_at_the_braking_distance_and_the_robot_stops_s
     assert late.contacts[0] > 0 and late.collisions_moving[0] >= 1
 
 
-WALKERS = [{"kind": "person", "count": 3, "radius": 0.25, "speed": 1.2,
-            "motion": {"kind": "random_walk", "turn_rate": 0.5}}]  # fmt: skip
+WALKERS = [
+    {
+        "kind": "person",
+        "count": 3,
+        "radius": 0.25,
+        "speed": 1.2,
+        "motion": {"kind": "random_walk", "turn_rate": 0.5},
+    }
+]
 
 
 def test_a_walker_without_turns_is_a_billiard_and_blocks_do_not_change_the_walk():
@@ -236,18 +271,24 @@ def test_a_crossing_follows_its_line_and_the_mover_stream_is_a_new_child():
     np.testing.assert_allclose(xy, person(np.arange(500) * TAU), atol=1e-12)
     seq = movers.mover_seed(7, 1, 4)
     assert seq.spawn_key == np.random.SeedSequence([7, 1, 4]).spawn(6)[5].spawn_key
-    assert seq.generate_state(4).tolist() == np.random.SeedSequence([7, 1, 4]).spawn(6)[
-        5].generate_state(4).tolist()  # fmt: skip
+    assert (
+        seq.generate_state(4).tolist()
+        == np.random.SeedSequence([7, 1, 4]).spawn(6)[5].generate_state(4).tolist()
+    )
 
 
+@pytest.mark.slow
 def test_the_engines_agree_with_braking_a_field_and_walkers():
     """The compiled kernel and the numpy reference give the same episodes (steps,
     collisions, collisions with movers, contacts, travel) with every add-on on."""
-    spec = load_spec("pioneer3dx").with_values({
-        "body.reaction_time": 0.1, "body.max_deceleration": 1.0,
-        "zones.protective_field": {"kind": "speed_dependent", "margin": 0.05},
-        "environment.moving_obstacles": WALKERS,
-    })  # fmt: skip
+    spec = load_spec("pioneer3dx").with_values(
+        {
+            "body.reaction_time": 0.1,
+            "body.max_deceleration": 1.0,
+            "zones.protective_field": {"kind": "speed_dependent", "margin": 0.05},
+            "environment.moving_obstacles": WALKERS,
+        }
+    )
     params = params_from_spec(spec)
     a, b = (run_chunk(params, engine, episodes=(0, 1, 2, 3)) for engine in ENGINES)
     for name in ("steps", "collisions", "collisions_moving", "contacts", "success"):
@@ -255,14 +296,23 @@ def test_the_engines_agree_with_braking_a_field_and_walkers():
     np.testing.assert_allclose(a.travelled, b.travelled, atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ENGINES)
 def test_a_spec_without_movers_keeps_its_episodes(engine):
     """Adding movers changes no draw of the other streams: a crossing that never comes near
     (a day after the start) leaves every episode as without movers, bit for bit."""
     spec = load_spec("khepera3")
-    far = spec.with_values({"environment.moving_obstacles": [{
-        "radius": 0.1, "speed": 0.1, "motion": {"kind": "crossing", "at": 0.5, "time": 86400.0}
-    }]})  # fmt: skip
+    far = spec.with_values(
+        {
+            "environment.moving_obstacles": [
+                {
+                    "radius": 0.1,
+                    "speed": 0.1,
+                    "motion": {"kind": "crossing", "at": 0.5, "time": 86400.0},
+                }
+            ]
+        }
+    )
     a = run_chunk(params_from_spec(spec), engine, episodes=(0, 1, 2), seed=9)
     b = run_chunk(params_from_spec(far), engine, episodes=(0, 1, 2), seed=9)
     for name in ("steps", "collisions", "contacts", "success", "travelled", "min_clearance"):

@@ -20,9 +20,15 @@ from safetykit.sim.params import params_from_spec
 from safetykit.spec import load_spec
 
 CONTRACT_MISSION_KEYS = {
-    "length_m", "time_mean_s", "time_ci95", "collisions_mean", "collisions_ci95",
-    "collisions_per_km", "success_rate", "timeouts",
-}  # fmt: skip
+    "length_m",
+    "time_mean_s",
+    "time_ci95",
+    "collisions_mean",
+    "collisions_ci95",
+    "collisions_per_km",
+    "success_rate",
+    "timeouts",
+}
 
 
 @pytest.fixture(scope="module")
@@ -47,12 +53,9 @@ def assert_same_episodes(a, b):
 @pytest.mark.slow
 def test_results_do_not_depend_on_chunking_or_workers(khepera):
     """Same seed, different chunk sizes and worker counts: identical per-episode results."""
-    base = simulate(khepera, seed=11, episodes=12, workers=1, chunk_episodes=12,
-                    missions=(0,))  # fmt: skip
-    small = simulate(khepera, seed=11, episodes=12, workers=1, chunk_episodes=5,
-                     missions=(0,))  # fmt: skip
-    pooled = simulate(khepera, seed=11, episodes=12, workers=2, chunk_episodes=4,
-                      missions=(0,))  # fmt: skip
+    base = simulate(khepera, seed=11, episodes=12, workers=1, chunk_episodes=12, missions=(0,))
+    small = simulate(khepera, seed=11, episodes=12, workers=1, chunk_episodes=5, missions=(0,))
+    pooled = simulate(khepera, seed=11, episodes=12, workers=2, chunk_episodes=4, missions=(0,))
     assert_same_episodes(base, small)
     assert_same_episodes(base, pooled)
     # A prefix of a bigger batch is the smaller batch.
@@ -108,8 +111,14 @@ def test_dask_cluster_gives_the_same_results(khepera):
     distributed = pytest.importorskip("dask.distributed")
     local = simulate(khepera, seed=8, episodes=8, workers=1, chunk_episodes=4, missions=(0,))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False) as cluster:
-        remote = simulate(khepera, seed=8, episodes=8, scheduler=cluster.scheduler_address,
-                          chunk_episodes=4, missions=(0,))  # fmt: skip
+        remote = simulate(
+            khepera,
+            seed=8,
+            episodes=8,
+            scheduler=cluster.scheduler_address,
+            chunk_episodes=4,
+            missions=(0,),
+        )
     assert_same_episodes(local, remote)
     assert remote.workers == 2
 
@@ -127,8 +136,9 @@ def test_campaigns_run_on_the_same_executor_with_the_same_results(khepera):
     variants = [nominal, stuck]
     local = simulate_variants(variants, seed=4, episodes=6, workers=1)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False) as cluster:
-        remote = simulate_variants(variants, seed=4, episodes=6,
-                                   scheduler=cluster.scheduler_address)  # fmt: skip
+        remote = simulate_variants(
+            variants, seed=4, episodes=6, scheduler=cluster.scheduler_address
+        )
     for a, b in zip(local, remote, strict=True):
         assert np.array_equal(a.times_s, b.times_s) and np.array_equal(a.collisions, b.collisions)
 
@@ -139,8 +149,9 @@ def test_per_episode_sigmas_override_the_spec(khepera):
     perfect = simulate(khepera, seed=2, episodes=6, workers=1, missions=(0,))
     zeros = simulate(khepera, seed=2, episodes=6, workers=1, sigmas=np.zeros((6, n)), missions=(0,))
     assert_same_episodes(perfect, zeros)
-    noisy = simulate(khepera, seed=2, episodes=6, workers=1, sigmas=np.full((6, n), 0.04),
-                     missions=(0,))  # fmt: skip
+    noisy = simulate(
+        khepera, seed=2, episodes=6, workers=1, sigmas=np.full((6, n), 0.04), missions=(0,)
+    )
     assert not np.array_equal(noisy.missions[0].times_s, perfect.missions[0].times_s)
     with pytest.raises(DomainError, match="shape"):
         simulate(khepera, seed=2, sigmas=np.zeros((6, n + 1)))

@@ -85,6 +85,7 @@ def test_lag_k_autocorrelation_is_a_to_the_k(lag):
         assert abs(r[i] - a**lag) <= bound, (i, a, lag, r[i], a**lag, bound)
 
 
+@pytest.mark.slow
 def test_marginal_distribution_stays_n_bias_sigma():
     """Mean bias and variance sigma^2 at every cycle: pooled, at t = 0 and at a block seam.
 
@@ -169,6 +170,7 @@ def test_persistent_results_match_the_reference_and_ignore_chunking_and_sigmas_o
     assert zero.time_mean_s == perfect.time_mean_s
 
 
+@pytest.mark.slow
 def test_persistent_khepera_errors_cause_collisions():
     """Khepera III, sigma = 0.05 m on all nine IR sensors, correlation time 2 s: collisions.
 

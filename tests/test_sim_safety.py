@@ -25,6 +25,7 @@ ROBOTS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_perfect_sensing_reaches_the_goal_without_red_zone_entries(robot):
     """Default environment, first mission, perfect sensors: >= 95 % success, <= 0.05 entries."""
@@ -40,6 +41,7 @@ def _mean_and_se(values: np.ndarray) -> tuple[float, float]:
     return float(values.mean()), float(values.std(ddof=1) / math.sqrt(values.size))
 
 
+@pytest.mark.slow
 def test_noise_on_the_kinect_costs_red_zone_entries():
     """Pioneer 3-DX, its one Kinect at sigma = 0.5 m (Fig. 6's range): more collisions.
 
@@ -48,14 +50,16 @@ def test_noise_on_the_kinect_costs_red_zone_entries():
     spec = load_spec("pioneer3dx")
     n = 1000
     perfect = simulate(spec, seed=1, episodes=n, missions=(0,), keep_trajectories=0).missions[0]
-    noisy = simulate(spec, seed=1, episodes=n, missions=(0,), keep_trajectories=0,
-                     sigmas=np.full((n, 1), 0.5)).missions[0]  # fmt: skip
+    noisy = simulate(
+        spec, seed=1, episodes=n, missions=(0,), keep_trajectories=0, sigmas=np.full((n, 1), 0.5)
+    ).missions[0]
     m0, s0 = _mean_and_se(perfect.collisions.astype(float))
     m1, s1 = _mean_and_se(noisy.collisions.astype(float))
     assert m1 - m0 > 3 * math.hypot(s0, s1), (m0, m1)
     assert noisy.time_mean_s > perfect.time_mean_s
 
 
+@pytest.mark.slow
 def test_noise_on_every_khepera_sensor_costs_success_and_time():
     """Khepera III, sigma = 0.05 m on all nine IR sensors (correlated, robots/khepera3.yaml).
 
@@ -73,8 +77,9 @@ def test_noise_on_every_khepera_sensor_costs_success_and_time():
     spec = load_spec("khepera3")
     n = 600
     perfect = simulate(spec, seed=2, episodes=n, missions=(0,), keep_trajectories=0).missions[0]
-    noisy = simulate(spec, seed=2, episodes=n, missions=(0,), keep_trajectories=0,
-                     sigmas=np.full((n, 9), 0.05)).missions[0]  # fmt: skip
+    noisy = simulate(
+        spec, seed=2, episodes=n, missions=(0,), keep_trajectories=0, sigmas=np.full((n, 9), 0.05)
+    ).missions[0]
     drop, se = _mean_and_se(perfect.success.astype(float) - noisy.success.astype(float))
     assert drop > 3 * se, (drop, se)
     assert noisy.time_mean_s > perfect.time_mean_s

@@ -51,9 +51,12 @@ def marched(ox, oy, ux, uy, circles, boxes, max_range) -> float | None:
 
 def random_scene(rng, n_circles=6, n_boxes=6):
     circles = np.column_stack(
-        [rng.uniform(0.5, W - 0.5, n_circles), rng.uniform(0.5, H - 0.5, n_circles),
-         rng.uniform(0.05, 0.4, n_circles)]
-    )  # fmt: skip
+        [
+            rng.uniform(0.5, W - 0.5, n_circles),
+            rng.uniform(0.5, H - 0.5, n_circles),
+            rng.uniform(0.05, 0.4, n_circles),
+        ]
+    )
     centre = np.column_stack(
         [rng.uniform(0.5, W - 0.5, n_boxes), rng.uniform(0.5, H - 0.5, n_boxes)]
     )
@@ -124,13 +127,15 @@ def test_clearance_is_the_scene_distance_minus_the_radius():
     rng = np.random.default_rng(2)
     circles, boxes = random_scene(rng)
     pts = free_origins(rng, circles, boxes, 200)
-    got = sensing.clearance(pts[:, 0], pts[:, 1], 0.1, circles[None].repeat(200, 0),
-                            boxes[None].repeat(200, 0), W, H)  # fmt: skip
+    got = sensing.clearance(
+        pts[:, 0], pts[:, 1], 0.1, circles[None].repeat(200, 0), boxes[None].repeat(200, 0), W, H
+    )
     ref = [scene_distance(px, py, circles, boxes) - 0.1 for px, py in pts]
     np.testing.assert_allclose(got, ref, atol=1e-12)
 
 
-def test_numba_readings_equal_the_numpy_reference():
+@pytest.mark.slow
+def test_compiled_readings_equal_the_reference_casting():
     """The compiled kernel's readings equal the numpy reference to 1e-12 m: the true ranges,
     and what the sensors deliver through their measurement models (the Khepera III's
     lookup table with its noise; metres for the others), with errors in metres and raw units,
@@ -165,22 +170,59 @@ def test_numba_readings_equal_the_numpy_reference():
         counts = np.zeros(2, np.int64)
         hints = np.zeros((r, 2), np.int64)
         value, estimate = instruments.deliver(ref, err_m, err_raw, z, None, override, params)
-        _, at_yellow = instruments.deliver(instruments.decision_distance(ref, params), err_m,
-                                           err_raw, z, None, override, params)  # fmt: skip
+        _, at_yellow = instruments.deliver(
+            instruments.decision_distance(ref, params), err_m, err_raw, z, None, override, params
+        )
         fused = instruments.fused_estimate(ref, at_yellow, params)
         for e in range(20):
-            kn._clearance(x[e], y[e], p, batch.circles[e], batch.n_circles[e], batch.boxes[e],
-                          batch.n_boxes[e], cand_c, cand_b, counts)  # fmt: skip
-            for flags, read in (([0] * 7, ref[e]), ([1, 1, 1, 1, 1, 0, 0], estimate[e]),
-                                ([1, 1, 1, 1, 1, 0, 1], fused[e])):  # fmt: skip
-                ks.sense(x[e], y[e], th[e], 0, p, rays, sens, lut, ilut, batch.circles[e],
-                         batch.n_circles[e], batch.boxes[e], batch.n_boxes[e], err_m[e],
-                         err_raw[e], z[e], override[e], np.array(flags, np.int64), buf, cand_c,
-                         cand_b, counts, hints)  # fmt: skip
-                np.testing.assert_allclose(buf[:, ks.B_TRUE], ref[e], rtol=0, atol=1e-12,
-                                           err_msg=robot)  # fmt: skip
-                np.testing.assert_allclose(buf[:, ks.B_READ], read, rtol=0, atol=1e-12,
-                                           err_msg=robot)  # fmt: skip
+            kn._clearance(
+                x[e],
+                y[e],
+                p,
+                batch.circles[e],
+                batch.n_circles[e],
+                batch.boxes[e],
+                batch.n_boxes[e],
+                cand_c,
+                cand_b,
+                counts,
+            )
+            for flags, read in (
+                ([0] * 7, ref[e]),
+                ([1, 1, 1, 1, 1, 0, 0], estimate[e]),
+                ([1, 1, 1, 1, 1, 0, 1], fused[e]),
+            ):
+                ks.sense(
+                    x[e],
+                    y[e],
+                    th[e],
+                    0,
+                    p,
+                    rays,
+                    sens,
+                    lut,
+                    ilut,
+                    batch.circles[e],
+                    batch.n_circles[e],
+                    batch.boxes[e],
+                    batch.n_boxes[e],
+                    err_m[e],
+                    err_raw[e],
+                    z[e],
+                    override[e],
+                    np.array(flags, np.int64),
+                    buf,
+                    cand_c,
+                    cand_b,
+                    counts,
+                    hints,
+                )
+                np.testing.assert_allclose(
+                    buf[:, ks.B_TRUE], ref[e], rtol=0, atol=1e-12, err_msg=robot
+                )
+                np.testing.assert_allclose(
+                    buf[:, ks.B_READ], read, rtol=0, atol=1e-12, err_msg=robot
+                )
                 if flags[1]:
                     np.testing.assert_allclose(buf[:, ks.B_VALUE], value[e], rtol=0, atol=1e-9)
 

@@ -144,6 +144,7 @@ def test_a_nonconvex_footprint_is_exact_against_boxes_and_circles():
             assert got == pytest.approx(exact_circle, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_rays_on_the_map_stop_at_the_racks_as_shapely_casts(warehouse, params):
     """Every ray of both scanners from poses in the aisles: the compiled casting (march on the
     site grid) equals shapely's cast against the solid cells and the walls (exact marching:
@@ -158,8 +159,18 @@ def test_rays_on_the_map_stop_at_the_racks_as_shapely_casts(warehouse, params):
     rng = np.random.default_rng(2)
     for y in (1.8, 6.1, 10.3):
         pose = (rng.uniform(4.0, 26.0), y, rng.uniform(-math.pi, math.pi))
-        ks.ranges(*pose, p, rays, empty_c, empty_b, cand[0], cand[1], np.zeros(2, np.int64), out,
-                  params.site.grid)  # fmt: skip
+        ks.ranges(
+            *pose,
+            p,
+            rays,
+            empty_c,
+            empty_b,
+            cand[0],
+            cand[1],
+            np.zeros(2, np.int64),
+            out,
+            params.site.grid,
+        )
         xs, ys, ths = (np.array([v]) for v in pose)
         ref = reference.true_ranges(xs, ys, ths, params, empty_c[None], empty_b[None])[0]
         np.testing.assert_allclose(out[:, ks.B_TRUE], ref, atol=1e-12)
@@ -169,8 +180,9 @@ def test_rays_on_the_map_stop_at_the_racks_as_shapely_casts(warehouse, params):
             beam = shapely.LineString([(ox, oy), (ox + r * ux, oy + r * uy)])
             hit = beam.intersection(solid)
             exact = r if hit.is_empty else shapely.Point(ox, oy).distance(hit)
-            walls = min((30.0 - ox) / ux if ux > 0 else -ox / ux,
-                        (20.0 - oy) / uy if uy > 0 else -oy / uy)  # fmt: skip
+            walls = min(
+                (30.0 - ox) / ux if ux > 0 else -ox / ux, (20.0 - oy) / uy if uy > 0 else -oy / uy
+            )
             assert out[j, ks.B_TRUE] == pytest.approx(min(exact, walls, r), abs=1e-7)
 
 

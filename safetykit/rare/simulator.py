@@ -162,9 +162,12 @@ def latent_blocks(
 
 
 def simulate_latent(
-    g: EpisodePerformance, u: np.ndarray, workers: int = 1, scheduler: str | None = None,
+    g: EpisodePerformance,
+    u: np.ndarray,
+    workers: int = 1,
+    scheduler: str | None = None,
     block: int = 64,
-) -> list[ChunkOutput]:  # fmt: skip
+) -> list[ChunkOutput]:
     """The chunk outputs of the episodes of ``u`` ``(k, dim)``, in blocks of ``block``."""
     tasks = [g.task(u[i : i + block]) for i in range(0, u.shape[0], block)]
     return run_tasks(tasks, workers, scheduler)
@@ -225,25 +228,30 @@ def collision_rate(
     if method == AUTO:
         chosen = IMPORTANCE_SAMPLING if persistent.size else SUBSET_SIMULATION
     elif method not in (SUBSET_SIMULATION, IMPORTANCE_SAMPLING):
-        raise OptionError(f"method must be {AUTO}, {SUBSET_SIMULATION} or "
-                          f"{IMPORTANCE_SAMPLING}, got {method!r}")  # fmt: skip
+        raise OptionError(
+            f"method must be {AUTO}, {SUBSET_SIMULATION} or {IMPORTANCE_SAMPLING}, got {method!r}"
+        )
     sampling: dict[str, Any] = {
-        "n_per_level": n_per_level, "max_levels": max_levels, "progress": progress,
-        "map_fn": map_fn, "batch_size": batch if map_fn else None,
-    }  # fmt: skip
+        "n_per_level": n_per_level,
+        "max_levels": max_levels,
+        "progress": progress,
+        "map_fn": map_fn,
+        "batch_size": batch if map_fn else None,
+    }
     fallback, spent = "", 0
     if chosen == IMPORTANCE_SAMPLING:
         shift = persistent_starts(layout, persistent)
-        result = importance_sampling(g, layout.dim, rng, shift=shift, n_final=2 * n_per_level,
-                                     rho=ELITE_SHARE, **sampling)  # fmt: skip
+        result = importance_sampling(
+            g, layout.dim, rng, shift=shift, n_final=2 * n_per_level, rho=ELITE_SHARE, **sampling
+        )
         if method == AUTO and not result.converged:
-            fallback = (f"importance sampling not converged ({result.reason}); subset "
-                        "simulation instead")  # fmt: skip
+            fallback = (
+                f"importance sampling not converged ({result.reason}); subset simulation instead"
+            )
             chosen, spent = SUBSET_SIMULATION, result.evaluations
     if chosen == SUBSET_SIMULATION:
         blocks = latent_blocks(layout, persistent)
-        result = subset_simulation(g, layout.dim, rng, p0=p0, thin=thin,
-                                   blocks=blocks, **sampling)  # fmt: skip
+        result = subset_simulation(g, layout.dim, rng, p0=p0, thin=thin, blocks=blocks, **sampling)
         if spent:
             result = dataclasses.replace(result, evaluations=result.evaluations + spent)
     given, given_sd, reruns = _collisions_given_collision(
@@ -252,8 +260,14 @@ def collision_rate(
     km = params.missions[mission].length_m / 1000.0
     factor = (given or 0.0) / km
     wall = time.perf_counter() - start
-    log.info("rare event mission %d: p %.3g cov %.3g, %d evaluations, %.1f s", mission,
-             result.probability, result.cov, result.evaluations, wall)  # fmt: skip
+    log.info(
+        "rare event mission %d: p %.3g cov %.3g, %d evaluations, %.1f s",
+        mission,
+        result.probability,
+        result.cov,
+        result.evaluations,
+        wall,
+    )
     return MissionRareEvent(
         mission=mission,
         length_m=params.missions[mission].length_m,
@@ -271,9 +285,12 @@ def collision_rate(
 
 
 def _collisions_given_collision(
-    g: EpisodePerformance, samples: np.ndarray | None, weights: np.ndarray | None, workers: int,
+    g: EpisodePerformance,
+    samples: np.ndarray | None,
+    weights: np.ndarray | None,
+    workers: int,
     scheduler: str | None,
-) -> tuple[float | None, float | None, int]:  # fmt: skip
+) -> tuple[float | None, float | None, int]:
     """Mean and sd of the collision count over the failure samples, and the episodes that
     took: each distinct point run once, weighted by its repeats (subset simulation), or at
     most :data:`RERUN_CAP` of the weighted failures, evenly spaced (importance sampling)."""

@@ -131,16 +131,29 @@ class SensingBlock:
 
     def at(self, col: int):
         """The rows of cycle ``col`` of the block: ``(err_m, err_raw, z, override)``."""
-        return tuple(None if a is None else a[:, col] for a in
-                     (self.err_m, self.err_raw, self.z, self.override))  # fmt: skip
+        return tuple(
+            None if a is None else a[:, col]
+            for a in (self.err_m, self.err_raw, self.z, self.override)
+        )
 
     def keep(self, mask: np.ndarray) -> SensingBlock:
-        return SensingBlock(*(None if a is None else a[mask] for a in
-                              (self.err_m, self.err_raw, self.z, self.override)))  # fmt: skip
+        return SensingBlock(
+            *(
+                None if a is None else a[mask]
+                for a in (self.err_m, self.err_raw, self.z, self.override)
+            )
+        )
 
 
-def sensing_block(params: SimParams, streams: list[EpisodeSensing], sigma: np.ndarray,
-                  t0: int, steps: int, draw_noise: bool, z_into=None) -> SensingBlock:  # fmt: skip
+def sensing_block(
+    params: SimParams,
+    streams: list[EpisodeSensing],
+    sigma: np.ndarray,
+    t0: int,
+    steps: int,
+    draw_noise: bool,
+    z_into=None,
+) -> SensingBlock:
     """The next ``steps`` cycles of sensing inputs for the given episodes (both engines).
 
     ``sigma`` is ``(episodes, sensors)`` in the sensors' own error units; ``draw_noise``
@@ -196,8 +209,9 @@ def prepare(task: ChunkTask):
             np.random.Generator(np.random.PCG64(c)) for c in seqs[:4]
         )
         worlds.append(generate_world(task.params, task.mission, world_rng))
-        streams.append(EpisodeSensing(sensing.ErrorStream(noise_rng), response_rng,
-                                      FaultState(seqs[4])))  # fmt: skip
+        streams.append(
+            EpisodeSensing(sensing.ErrorStream(noise_rng), response_rng, FaultState(seqs[4]))
+        )
         control_rngs.append(control_rng)
     k = len(worlds)
     if task.sigma is None:
@@ -225,8 +239,13 @@ def prepare_latent(task):
         for f in params.faults:  # a column absent from the layout still gets a source
             for col in (f.sensor, params.n_sensors + f.sensor):
                 faults.setdefault(col, LatentSource(row[:0], row, f"fault.{col}"))
-        streams.append(EpisodeSensing(sensing.ErrorStream(src["noise"]), src["response"],  # type: ignore[arg-type]
-                                      LatentFaultState(faults)))  # fmt: skip
+        streams.append(
+            EpisodeSensing(
+                sensing.ErrorStream(src["noise"]),
+                src["response"],  # type: ignore[arg-type]
+                LatentFaultState(faults),
+            )
+        )
         controls.append(src["control"])
     k = len(worlds)
     if task.sigma is None:

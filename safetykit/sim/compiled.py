@@ -130,13 +130,39 @@ def pack_rays(params: SimParams) -> np.ndarray:
     :func:`fans`."""
     ins = params.instruments
     blind, blind_start, blind_end = params.blind
-    cols = (params.ray_x, params.ray_y, params.ray_angle, params.ray_range, params.ray_sensor,
-            params.ray_exit, params.ray_turn, params.ray_front, params.ray_rear,
-            params.ray_side, params.ray_outer, np.cos(params.ray_angle),
-            np.sin(params.ray_angle), ins.lookup, ins.noise_a, ins.noise_b, ins.noise_c,
-            ins.quant, ins.min_range, ins.lut_start, ins.lut_n, ins.far_value, ins.far_sign,
-            ins.out_lo, ins.out_hi, ins.webots_l, ins.webots_r, blind, blind_start,
-            blind_end, *fans(params))  # fmt: skip
+    cols = (
+        params.ray_x,
+        params.ray_y,
+        params.ray_angle,
+        params.ray_range,
+        params.ray_sensor,
+        params.ray_exit,
+        params.ray_turn,
+        params.ray_front,
+        params.ray_rear,
+        params.ray_side,
+        params.ray_outer,
+        np.cos(params.ray_angle),
+        np.sin(params.ray_angle),
+        ins.lookup,
+        ins.noise_a,
+        ins.noise_b,
+        ins.noise_c,
+        ins.quant,
+        ins.min_range,
+        ins.lut_start,
+        ins.lut_n,
+        ins.far_value,
+        ins.far_sign,
+        ins.out_lo,
+        ins.out_hi,
+        ins.webots_l,
+        ins.webots_r,
+        blind,
+        blind_start,
+        blind_end,
+        *fans(params),
+    )
     rays = np.stack([np.asarray(c, float) for c in cols], axis=1)
     assert rays.shape[1] == kn.N_RAY_COLS
     return np.ascontiguousarray(rays)
@@ -193,9 +219,11 @@ def _extends(params: SimParams, j0: int, j: int, step: float | None) -> bool:
 
 def pack_sensors(params: SimParams) -> np.ndarray:
     """``(sensors, 3)``: normalised fusion weight, first ray, ray count."""
-    return np.ascontiguousarray(np.stack(
-        [params.fused_weights, params.sensor_ray_start, params.sensor_ray_count], axis=1
-    ).astype(float))  # fmt: skip
+    return np.ascontiguousarray(
+        np.stack(
+            [params.fused_weights, params.sensor_ray_start, params.sensor_ray_count], axis=1
+        ).astype(float)
+    )
 
 
 def pack_tables(params: SimParams) -> tuple[np.ndarray, np.ndarray]:
@@ -212,8 +240,9 @@ def body_clearance(x, y, theta, params, circles, boxes) -> np.ndarray:
     footprint, the kernel's :func:`~safetykit.sim.kernels.body_clearance` per episode
     (exact distances from the outline, docs/simulator.md "Sites and footprints")."""
     if params.site is None and params.footprint is None:
-        return sensing.clearance(x, y, params.radius, circles, boxes, params.arena_w,
-                                 params.arena_h)  # fmt: skip
+        return sensing.clearance(
+            x, y, params.radius, circles, boxes, params.arena_w, params.arena_h
+        )
     p, _ = pack_params(params, 0, noisy=False)
     grid = site_array(params)
     cand_c = np.empty(max(circles.shape[1], 1), np.int64)
@@ -221,9 +250,20 @@ def body_clearance(x, y, theta, params, circles, boxes) -> np.ndarray:
     counts = np.zeros(2, np.int64)
     out = np.empty(np.shape(x))
     for e in range(out.shape[0]):
-        out[e] = kn.body_clearance(float(x[e]), float(y[e]), float(theta[e]), p, circles[e],
-                                   circles.shape[1], boxes[e], boxes.shape[1], grid, cand_c,
-                                   cand_b, counts)  # fmt: skip
+        out[e] = kn.body_clearance(
+            float(x[e]),
+            float(y[e]),
+            float(theta[e]),
+            p,
+            circles[e],
+            circles.shape[1],
+            boxes[e],
+            boxes.shape[1],
+            grid,
+            cand_c,
+            cand_b,
+            counts,
+        )
     return out
 
 
@@ -271,17 +311,21 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
     hits = {j: [np.zeros(1, bool)] for j in rec_ids}
     n = params.n_sensors
     inputs = {
-        "err_m": (kn.Q_NOISE, n, 0.0), "err_raw": (kn.Q_RAW, n, 0.0),
+        "err_m": (kn.Q_NOISE, n, 0.0),
+        "err_raw": (kn.Q_RAW, n, 0.0),
         "override": (kn.Q_OVERRIDE, n, np.nan),
-    }  # fmt: skip
-    arrays = {name: np.full((e, k_steps if q[flag] else 1, width), fill)
-              for name, (flag, width, fill) in inputs.items()}  # fmt: skip
+    }
+    arrays = {
+        name: np.full((e, k_steps if q[flag] else 1, width), fill)
+        for name, (flag, width, fill) in inputs.items()
+    }
     z = np.zeros((e, k_steps if q[kn.Q_ZNOISE] else 1, params.n_rays), dtype=np.float32)
     t0 = 0
     while not ist[:, kn.DONE].all():
         live = np.flatnonzero(ist[:, kn.DONE] == 0)
-        block = batch.sensing_block(params, [streams[i] for i in live], sigma[live], t0, k_steps,
-                                    noisy, z_into=(z, live))  # fmt: skip
+        block = batch.sensing_block(
+            params, [streams[i] for i in live], sigma[live], t0, k_steps, noisy, z_into=(z, live)
+        )
         for name in inputs:
             found = getattr(block, name)
             if found is not None:
@@ -296,10 +340,36 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
         before = ist[:, kn.STEPS].copy()
         rec_xy = np.zeros((len(rec_ids), k_steps, 2))
         rec_hit = np.zeros((len(rec_ids), k_steps), dtype=np.bool_)
-        kn.run_block(t0, k_steps, fs, ist, mem, wb.circles, wb.n_circles, wb.boxes, wb.n_boxes,
-                     wb.waypoints, wb.n_waypoints, arrays["err_m"], arrays["err_raw"],
-                     z, arrays["override"], unif, rays, sens, lut, ilut, p, q,
-                     rec_slot, rec_xy, rec_hit, site_grid, mov_xy, mov_base)  # fmt: skip
+        kn.run_block(
+            t0,
+            k_steps,
+            fs,
+            ist,
+            mem,
+            wb.circles,
+            wb.n_circles,
+            wb.boxes,
+            wb.n_boxes,
+            wb.waypoints,
+            wb.n_waypoints,
+            arrays["err_m"],
+            arrays["err_raw"],
+            z,
+            arrays["override"],
+            unif,
+            rays,
+            sens,
+            lut,
+            ilut,
+            p,
+            q,
+            rec_slot,
+            rec_xy,
+            rec_hit,
+            site_grid,
+            mov_xy,
+            mov_base,
+        )
         for j in rec_ids:
             n = int(ist[j, kn.STEPS] - before[j])
             paths[j].append(rec_xy[rec_slot[j], :n])
@@ -310,9 +380,13 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
         xy = np.concatenate(paths[j])
         trajectories[int(task.episodes[j])] = (xy, xy[np.concatenate(hits[j])], worlds[j])
     return batch.ChunkOutput(
-        episodes=np.asarray(task.episodes), steps=ist[:, kn.STEPS].copy(),
-        collisions=ist[:, kn.COLL].copy(), contacts=ist[:, kn.CONT].copy(),
-        success=ist[:, kn.SUCC].astype(bool), travelled=fs[:, kn.TRAV].copy(),
-        min_clearance=fs[:, kn.MINCLR].copy(), trajectories=trajectories,
+        episodes=np.asarray(task.episodes),
+        steps=ist[:, kn.STEPS].copy(),
+        collisions=ist[:, kn.COLL].copy(),
+        contacts=ist[:, kn.CONT].copy(),
+        success=ist[:, kn.SUCC].astype(bool),
+        travelled=fs[:, kn.TRAV].copy(),
+        min_clearance=fs[:, kn.MINCLR].copy(),
+        trajectories=trajectories,
         collisions_moving=ist[:, kn.COLLMV].copy(),
-    )  # fmt: skip
+    )

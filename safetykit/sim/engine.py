@@ -192,26 +192,40 @@ def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed:
 
     steps, collisions, success = cat("steps"), cat("collisions"), cat("success")
     travelled, contacts, clearance = cat("travelled"), cat("contacts"), cat("min_clearance")
-    moving = np.concatenate([np.zeros(o.steps.size, np.int64) if o.collisions_moving is None
-                             else o.collisions_moving for o in outputs])[order]  # fmt: skip
+    moving = np.concatenate(
+        [
+            np.zeros(o.steps.size, np.int64) if o.collisions_moving is None else o.collisions_moving
+            for o in outputs
+        ]
+    )[order]
     times = steps * params.tau
     d = params.missions[mission].length_m
     n = steps.size
     rng = np.random.default_rng(np.random.SeedSequence([seed, mission, _CI_KEY]))
     ok = times[success]
     return MissionSimulation(
-        length_m=d, episodes=n, successes=int(success.sum()), timeouts=int(n - success.sum()),
+        length_m=d,
+        episodes=n,
+        successes=int(success.sum()),
+        timeouts=int(n - success.sum()),
         time_mean_s=float(ok.mean()) if ok.size else None,
         time_ci95=mean_ci(ok, rng) if ok.size else None,
-        collisions_mean=float(collisions.mean()), collisions_ci95=mean_ci(collisions, rng),
+        collisions_mean=float(collisions.mean()),
+        collisions_ci95=mean_ci(collisions, rng),
         collisions_total=int(collisions.sum()),
         collisions_per_km=float(collisions.sum() / (d * n / 1000.0)),
-        distance_total_m=float(travelled.sum()), success_rate=float(success.mean()),
-        contacts_total=int(contacts.sum()), min_clearance_m=float(clearance.min()),
-        timeout_s=params.max_steps(mission) * params.tau, times_s=times,
-        collisions=collisions, success=success, travelled_m=travelled,
-        blocked_s=contacts * params.tau, collisions_moving=moving,
-    )  # fmt: skip
+        distance_total_m=float(travelled.sum()),
+        success_rate=float(success.mean()),
+        contacts_total=int(contacts.sum()),
+        min_clearance_m=float(clearance.min()),
+        timeout_s=params.max_steps(mission) * params.tau,
+        times_s=times,
+        collisions=collisions,
+        success=success,
+        travelled_m=travelled,
+        blocked_s=contacts * params.tau,
+        collisions_moving=moving,
+    )
 
 
 def _trajectories(mission: int, outputs: list[ChunkOutput], site=None) -> list[Trajectory]:
@@ -225,8 +239,11 @@ def _trajectories(mission: int, outputs: list[ChunkOutput], site=None) -> list[T
             if (ox, oy) != (0.0, 0.0):
                 shift, corners = np.array([ox, oy]), np.array([ox, oy, ox, oy])
                 circles = world.circles + np.r_[shift, 0.0]
-                xy, hits, world = xy + shift, hits + shift, type(world)(
-                    circles, world.boxes + corners, world.waypoints + shift)  # fmt: skip
+                xy, hits, world = (
+                    xy + shift,
+                    hits + shift,
+                    type(world)(circles, world.boxes + corners, world.waypoints + shift),
+                )
             kept.append(
                 Trajectory(
                     mission=mission,
@@ -237,6 +254,6 @@ def _trajectories(mission: int, outputs: list[ChunkOutput], site=None) -> list[T
                     boxes=world.boxes,
                     waypoints=world.waypoints,
                     success=bool(out.success[row]),
-                )  # fmt: skip
+                )
             )
     return kept

@@ -149,6 +149,7 @@ def march_many(grid, resolution, ox, oy, ux, uy, max_range):
     out = np.empty(ox.shape)
     for e in range(ox.shape[0]):
         for j in range(ox.shape[1]):
-            out[e, j] = march_site(grid, resolution, ox[e, j], oy[e, j], ux[e, j], uy[e, j],
-                                   max_range[e, j])  # fmt: skip
+            out[e, j] = march_site(
+                grid, resolution, ox[e, j], oy[e, j], ux[e, j], uy[e, j], max_range[e, j]
+            )
     return out

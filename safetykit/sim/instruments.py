@@ -118,9 +118,22 @@ def _table_rows(table) -> tuple[np.ndarray, np.ndarray]:
 def pack_instruments(spec, ray_sensor: np.ndarray, body_radius: float) -> Instruments:
     """Resolve every sensor's response into per-ray arrays (identical tables stored once)."""
     n = ray_sensor.shape[0]
-    cols = {k: np.zeros(n) for k in ("noise_a", "noise_b", "noise_c", "quant", "min_range",
-                                     "far_value", "far_sign", "out_lo", "out_hi", "webots_l",
-                                     "webots_r")}  # fmt: skip
+    cols = {
+        k: np.zeros(n)
+        for k in (
+            "noise_a",
+            "noise_b",
+            "noise_c",
+            "quant",
+            "min_range",
+            "far_value",
+            "far_sign",
+            "out_lo",
+            "out_hi",
+            "webots_l",
+            "webots_r",
+        )
+    }
     lookup = np.zeros(n, dtype=np.int64)
     lut_start, lut_n = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     tables: dict[tuple, int] = {}
@@ -157,14 +170,22 @@ def pack_instruments(spec, ray_sensor: np.ndarray, body_radius: float) -> Instru
         np.any(lookup) or np.any(cols["quant"] > 0) or np.any(cols["min_range"] > 0)
     )
     return Instruments(
-        lookup=lookup, lut_start=lut_start, lut_n=lut_n, lut=lut, ilut=ilut,
+        lookup=lookup,
+        lut_start=lut_start,
+        lut_n=lut_n,
+        lut=lut,
+        ilut=ilut,
         error_raw=np.array([s.error.units == "raw" for s in spec.sensors]),
         raw_per_metre=np.array(
-            [raw_per_metre(s, body_radius, spec.zones.yellow) if s.error.units == "raw" else 1.0
-             for s in spec.sensors]
+            [
+                raw_per_metre(s, body_radius, spec.zones.yellow) if s.error.units == "raw" else 1.0
+                for s in spec.sensors
+            ]
         ),
-        response_noise=noisy, shaped=shaped, **cols,
-    )  # fmt: skip
+        response_noise=noisy,
+        shaped=shaped,
+        **cols,
+    )
 
 
 # ----------------------------------------------------------------------------- numpy reference
@@ -278,8 +299,9 @@ def fused_estimate(true: np.ndarray, at_yellow: np.ndarray, params) -> np.ndarra
     """
     error = at_yellow - decision_distance(true, params)
     fused = np.zeros(true.shape[0])
-    for i, (start, count) in enumerate(zip(params.sensor_ray_start, params.sensor_ray_count,
-                                           strict=True)):  # fmt: skip
+    for i, (start, count) in enumerate(
+        zip(params.sensor_ray_start, params.sensor_ray_count, strict=True)
+    ):
         total = np.cumsum(error[:, start : start + count], axis=1)[:, -1]
         fused = fused + params.fused_weights[i] * (total / count)
     return np.minimum(np.maximum(true + fused[:, None], 0.0), params.ray_range)

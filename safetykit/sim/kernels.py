@@ -53,31 +53,117 @@ X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR, SPD = range(12)
 N_FSTATE = 12
 # Beyond N_FSTATE: the reaction delay line, (v, omega) of the last Q_NREACT cycles.
 # Integer state columns.
-(WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC, NTRAP,
- COLLMV) = range(15)  # fmt: skip
+(WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC, NTRAP, COLLMV) = (
+    range(15)
+)
 N_ISTATE = 15
 # Float parameters.
-(P_RADIUS, P_TAU, P_RRED, P_RYEL, P_CRUISE, P_VMAX, P_AXLE, P_WMAX, P_HGAIN, P_YFRAC,
- P_BRAKE, P_BFRAC, P_SIGR, P_GOALTOL, P_TTURN, P_W, P_H, P_REACH, P_PEPS, P_CARVE,
- P_YHOME, P_CORR, P_SUNIT, P_VRANGE, P_WHEELR, P_TREACT, P_DECEL, P_FMARGIN,
- P_SITE, P_SRES, P_NFOOT, P_FOOTAT, P_SCAP) = range(33)  # fmt: skip
+(
+    P_RADIUS,
+    P_TAU,
+    P_RRED,
+    P_RYEL,
+    P_CRUISE,
+    P_VMAX,
+    P_AXLE,
+    P_WMAX,
+    P_HGAIN,
+    P_YFRAC,
+    P_BRAKE,
+    P_BFRAC,
+    P_SIGR,
+    P_GOALTOL,
+    P_TTURN,
+    P_W,
+    P_H,
+    P_REACH,
+    P_PEPS,
+    P_CARVE,
+    P_YHOME,
+    P_CORR,
+    P_SUNIT,
+    P_VRANGE,
+    P_WHEELR,
+    P_TREACT,
+    P_DECEL,
+    P_FMARGIN,
+    P_SITE,
+    P_SRES,
+    P_NFOOT,
+    P_FOOTAT,
+    P_SCAP,
+) = range(33)
 N_PARAMS = 33
 # The footprint's vertices follow the N_PARAMS columns (P_FOOTAT: where), see compiled.
 # P_SITE: a site grid is marched (1); P_SRES its cell side [m]; P_NFOOT the footprint's vertex
 # count (0: a disc); P_SCAP the clearance up to which the site's part is exact [m].
 # Integer parameters.
 # Q_NOISE .. Q_FUSED are the sensing flags of sense, in its order.
-(Q_HOLO, Q_MSTRIDE, Q_MSLOTS, Q_NESC, Q_SIGSTEPS, Q_PSTEPS, Q_BSTEPS, Q_MAXSTEPS,
- Q_NOISE, Q_SHAPED, Q_ZNOISE, Q_RAW, Q_OVERRIDE, Q_BLIND, Q_FUSED, Q_ESCCAP, Q_WEBOTS,
- Q_CAP, Q_COMMIT, Q_ESCAPE, Q_NREACT, Q_DECEL, Q_FIELD, Q_NMOV) = range(24)  # fmt: skip
+(
+    Q_HOLO,
+    Q_MSTRIDE,
+    Q_MSLOTS,
+    Q_NESC,
+    Q_SIGSTEPS,
+    Q_PSTEPS,
+    Q_BSTEPS,
+    Q_MAXSTEPS,
+    Q_NOISE,
+    Q_SHAPED,
+    Q_ZNOISE,
+    Q_RAW,
+    Q_OVERRIDE,
+    Q_BLIND,
+    Q_FUSED,
+    Q_ESCCAP,
+    Q_WEBOTS,
+    Q_CAP,
+    Q_COMMIT,
+    Q_ESCAPE,
+    Q_NREACT,
+    Q_DECEL,
+    Q_FIELD,
+    Q_NMOV,
+) = range(24)
 N_QPARAMS = 24
 
 GREEN, YELLOW, RED = 0, 1, 2
 # Ray columns (safetykit.sim.compiled.pack_rays).
-(R_X, R_Y, R_ANGLE, R_RANGE, R_SENSOR, R_EXIT, R_TURN, R_FRONT, R_REAR, R_SIDE, R_OUTER,
- R_COS, R_SIN, R_LOOKUP, R_NA, R_NB, R_NC, R_QUANT, R_MINR, R_LUT0, R_LUTN, R_FAR, R_FARSIGN,
- R_LO, R_HI, R_WL, R_WR, R_BLIND, R_BLIND0, R_BLIND1, R_FANN, R_FANSTEP,
- R_FANRANGE) = range(33)  # fmt: skip
+(
+    R_X,
+    R_Y,
+    R_ANGLE,
+    R_RANGE,
+    R_SENSOR,
+    R_EXIT,
+    R_TURN,
+    R_FRONT,
+    R_REAR,
+    R_SIDE,
+    R_OUTER,
+    R_COS,
+    R_SIN,
+    R_LOOKUP,
+    R_NA,
+    R_NB,
+    R_NC,
+    R_QUANT,
+    R_MINR,
+    R_LUT0,
+    R_LUTN,
+    R_FAR,
+    R_FARSIGN,
+    R_LO,
+    R_HI,
+    R_WL,
+    R_WR,
+    R_BLIND,
+    R_BLIND0,
+    R_BLIND1,
+    R_FANN,
+    R_FANSTEP,
+    R_FANRANGE,
+) = range(33)
 N_RAY_COLS = 33
 # Sensing output columns (buf): controller distance, origin x, y, delivered value,
 # direction x, y, true distance, error at the decision point (fused perception).
@@ -95,7 +181,6 @@ TWO_PI = 2.0 * math.pi
 #: Clearance of a polygon footprint that overlaps an obstacle [m] (its depth is not computed;
 #: any negative clearance is a contact).
 OVERLAP = -1.0e-9
-
 
 
 @njit(cache=True, inline="always")
@@ -308,8 +393,7 @@ def settle(x, y, th, nx, ny, nth, old, p, circles, nc, boxes, nb, site, cand_c, 
     if clr >= 0.0:
         return nx, ny, nth, clr, False
     if p[P_NFOOT] > 0.0:
-        turned = body_clearance(x, y, nth, p, circles, nc, boxes, nb, site, cand_c, cand_b,
-                                counts)  # fmt: skip
+        turned = body_clearance(x, y, nth, p, circles, nc, boxes, nb, site, cand_c, cand_b, counts)
         if turned >= 0.0:
             return x, y, nth, turned, True
         return x, y, th, old, True
@@ -393,8 +477,7 @@ def _all(j_first, j_end, circles, boxes, cand_c, cand_b, n_cc, n_cb, out):
             d = min(d, _hit_circle(ox, oy, ux, uy, circles[k, 0], circles[k, 1], circles[k, 2]))
         for m in range(n_cb):
             k = cand_b[m]
-            d = min(d, _hit_box(ox, oy, ux, uy, boxes[k, 0], boxes[k, 1], boxes[k, 2],
-                                boxes[k, 3]))  # fmt: skip
+            d = min(d, _hit_box(ox, oy, ux, uy, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3]))
         out[j, B_TRUE] = d
 
 
@@ -474,12 +557,17 @@ def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site=
                 d = out[j, B_TRUE]
                 for m in range(n_cc):
                     k = cand_c[m]
-                    d = min(d, _hit_circle(ox, oy, ux, uy, circles[k, 0], circles[k, 1],
-                                           circles[k, 2]))  # fmt: skip
+                    d = min(
+                        d, _hit_circle(ox, oy, ux, uy, circles[k, 0], circles[k, 1], circles[k, 2])
+                    )
                 for m in range(n_cb):
                     k = cand_b[m]
-                    d = min(d, _hit_box(ox, oy, ux, uy, boxes[k, 0], boxes[k, 1], boxes[k, 2],
-                                        boxes[k, 3]))  # fmt: skip
+                    d = min(
+                        d,
+                        _hit_box(
+                            ox, oy, ux, uy, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3]
+                        ),
+                    )
                 out[j, B_TRUE] = d
             j0 += n
             continue
@@ -492,19 +580,22 @@ def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site=
             spans = _span(n, fx, fy, base, inv, reach, cx, cy, r)
             for w in range(3):
                 for j in range(j0 + spans[2 * w], j0 + spans[2 * w + 1] + 1):
-                    t = _hit_circle(out[j, B_OX], out[j, B_OY], out[j, B_UX], out[j, B_UY],
-                                    cx, cy, r)  # fmt: skip
+                    t = _hit_circle(
+                        out[j, B_OX], out[j, B_OY], out[j, B_UX], out[j, B_UY], cx, cy, r
+                    )
                     out[j, B_TRUE] = min(out[j, B_TRUE], t)
         for m in range(n_cb):
             k = cand_b[m]
             x0, y0, x1, y1 = boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3]
             hw, hh = 0.5 * (x1 - x0), 0.5 * (y1 - y0)
-            spans = _span(n, fx, fy, base, inv, reach, x0 + hw, y0 + hh,
-                          math.sqrt(hw * hw + hh * hh))  # fmt: skip
+            spans = _span(
+                n, fx, fy, base, inv, reach, x0 + hw, y0 + hh, math.sqrt(hw * hw + hh * hh)
+            )
             for w in range(3):
                 for j in range(j0 + spans[2 * w], j0 + spans[2 * w + 1] + 1):
-                    t = _hit_box(out[j, B_OX], out[j, B_OY], out[j, B_UX], out[j, B_UY],
-                                 x0, y0, x1, y1)  # fmt: skip
+                    t = _hit_box(
+                        out[j, B_OX], out[j, B_OY], out[j, B_UX], out[j, B_UY], x0, y0, x1, y1
+                    )
                     out[j, B_TRUE] = min(out[j, B_TRUE], t)
         j0 += n
     for j in range(rays.shape[0]):
@@ -513,8 +604,15 @@ def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site=
         if p[P_SITE] != 0.0:
             res = p[P_SRES]
             for j in range(rays.shape[0]):
-                out[j, B_TRUE] = march_site(site, res, out[j, B_OX], out[j, B_OY], out[j, B_UX],
-                                            out[j, B_UY], out[j, B_TRUE])  # fmt: skip
+                out[j, B_TRUE] = march_site(
+                    site,
+                    res,
+                    out[j, B_OX],
+                    out[j, B_OY],
+                    out[j, B_UX],
+                    out[j, B_UY],
+                    out[j, B_TRUE],
+                )
 
 
 @njit(cache=True, inline="always")
@@ -564,8 +662,32 @@ def _deliver_metres(d, e_m, e_raw, z, use_z, lost, stuck, na, nb, nc, lo, hi, q,
 
 
 @njit(cache=True)
-def sense(x, y, th, t, p, rays, sens, lut, ilut, circles, nc, boxes, nb, err_m, err_raw, z,
-          override, flags, out, cand_c, cand_b, counts, hints, site=None):  # fmt: skip
+def sense(
+    x,
+    y,
+    th,
+    t,
+    p,
+    rays,
+    sens,
+    lut,
+    ilut,
+    circles,
+    nc,
+    boxes,
+    nb,
+    err_m,
+    err_raw,
+    z,
+    override,
+    flags,
+    out,
+    cand_c,
+    cand_b,
+    counts,
+    hints,
+    site=None,
+):
     """Readings of every ray from pose ``(x, y, th)`` at step ``t``.
 
     ``out`` ``(rays, N_BUF)`` gets the B_* columns. ``rays``: see
@@ -602,10 +724,23 @@ def sense(x, y, th, t, p, rays, sens, lut, ilut, circles, nc, boxes, nb, err_m, 
                 reading = min(max(dist + e_m, 0.0), rays[j, R_RANGE]) if use_err else dist
                 value = reading
             elif rays[j, R_LOOKUP] == 0.0:
-                value = _deliver_metres(dist, e_m, e_raw, z_j, use_z, lost, stuck, rays[j, R_NA],
-                                        rays[j, R_NB], rays[j, R_NC], rays[j, R_LO],
-                                        rays[j, R_HI], rays[j, R_QUANT], rays[j, R_MINR],
-                                        rays[j, R_FAR])  # fmt: skip
+                value = _deliver_metres(
+                    dist,
+                    e_m,
+                    e_raw,
+                    z_j,
+                    use_z,
+                    lost,
+                    stuck,
+                    rays[j, R_NA],
+                    rays[j, R_NB],
+                    rays[j, R_NC],
+                    rays[j, R_LO],
+                    rays[j, R_HI],
+                    rays[j, R_QUANT],
+                    rays[j, R_MINR],
+                    rays[j, R_FAR],
+                )
                 reading = value
             else:  # a lookup table (safetykit.sim.instruments, steps 1-5), written out
                 d_m = dist + e_m
@@ -619,8 +754,16 @@ def sense(x, y, th, t, p, rays, sens, lut, ilut, circles, nc, boxes, nb, err_m, 
                     y_t = lut[k, 1] + (dc - lut[k, 0]) * lut[k, 2]
                     rel = lut[k, 3] + (dc - lut[k, 0]) * lut[k, 4]
                 value = y_t + (rel * y_t) * z_j if use_z else y_t
-                value = _finish(value, e_raw, rays[j, R_LO], rays[j, R_HI], rays[j, R_QUANT],
-                                lost or dist < rays[j, R_MINR], rays[j, R_FAR], stuck)  # fmt: skip
+                value = _finish(
+                    value,
+                    e_raw,
+                    rays[j, R_LO],
+                    rays[j, R_HI],
+                    rays[j, R_QUANT],
+                    lost or dist < rays[j, R_MINR],
+                    rays[j, R_FAR],
+                    stuck,
+                )
                 reading = rays[j, R_RANGE]  # no return: nothing within range
                 if rays[j, R_FARSIGN] * (value - rays[j, R_FAR]) > 0.0:
                     vc = min(max(value, ilut[s, 0]), ilut[last, 0])
@@ -637,8 +780,26 @@ def sense(x, y, th, t, p, rays, sens, lut, ilut, circles, nc, boxes, nb, err_m, 
 
 
 @njit(cache=True)
-def sense_plain(x, y, th, p, rays, sens, circles, nc, boxes, nb, err_m, use_err, fused, out,
-                cand_c, cand_b, counts, site=None):  # fmt: skip
+def sense_plain(
+    x,
+    y,
+    th,
+    p,
+    rays,
+    sens,
+    circles,
+    nc,
+    boxes,
+    nb,
+    err_m,
+    use_err,
+    fused,
+    out,
+    cand_c,
+    cand_b,
+    counts,
+    site=None,
+):
     """:func:`sense` for metre readings without shaping, raw errors, overrides or blind rays
     (``clip(d + e, 0, range)``, or ``d``): the same numbers by a shorter loop, which the
     compiler keeps in registers (a robot/1 spec runs as fast as before measurement models)."""
@@ -684,8 +845,22 @@ def _cap(gap, factor, t_turn, cap):
 
 
 @njit(cache=True)
-def _command(zone, err, cos_a, backing, signal, frontal, ahead, behind, turn_dir, hold, yv_base,
-             webots_w, p, q):  # fmt: skip
+def _command(
+    zone,
+    err,
+    cos_a,
+    backing,
+    signal,
+    frontal,
+    ahead,
+    behind,
+    turn_dir,
+    hold,
+    yv_base,
+    webots_w,
+    p,
+    q,
+):
     """Commanded (v, omega) and committed turn direction, as :func:`control.command`."""
     wmax = p[P_WMAX]
     back_speed = p[P_BFRAC] * p[P_CRUISE]
@@ -761,9 +936,33 @@ def _field(speed, p):
 
 
 @njit(cache=True, inline="always")
-def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_base, webots_w, u,
-                        fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b,
-                        counts, site):  # fmt: skip
+def _signature_and_move(
+    e,
+    t,
+    zone,
+    signal,
+    frontal,
+    ahead,
+    behind,
+    hold,
+    yv_base,
+    webots_w,
+    u,
+    fs,
+    ist,
+    circ,
+    nc,
+    box,
+    nb,
+    wps,
+    nw,
+    p,
+    q,
+    cand_c,
+    cand_b,
+    counts,
+    site,
+):
     """Signature and trap logic, command, motion and events of one duty cycle."""
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
     escape = q[Q_ESCAPE] != 0
@@ -788,8 +987,22 @@ def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_bas
     cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
     err = sin_a if cos_a >= 0.0 else (1.0 if sin_a >= 0.0 else -1.0)
     backing = ist[e, BACK] > 0
-    v, omega, fs[e, TDIR] = _command(zone, err, cos_a, backing, signal, frontal, ahead, behind,
-                                     fs[e, TDIR], hold, yv_base, webots_w, p, q)  # fmt: skip
+    v, omega, fs[e, TDIR] = _command(
+        zone,
+        err,
+        cos_a,
+        backing,
+        signal,
+        frontal,
+        ahead,
+        behind,
+        fs[e, TDIR],
+        hold,
+        yv_base,
+        webots_w,
+        p,
+        q,
+    )
     v, omega = _limit(v, omega, p, q[Q_HOLO] != 0)
     if q[Q_NREACT] > 0:  # the reaction delay: the command of t - n_r acts now
         c = N_FSTATE + 2 * (t % q[Q_NREACT])
@@ -814,9 +1027,24 @@ def _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_bas
     nx = x + v * tau * math.cos(mid)
     ny = y + v * tau * math.sin(mid)
     # Contact cancels the move (a disc keeps the turn; a polygon only a clear turn).
-    nx, ny, fs[e, TH], clr, contact = settle(x, y, th, nx, ny, th + omega * tau, fs[e, CLR],
-                                             p, circ, nc, box, nb, site, cand_c, cand_b,
-                                             counts)  # fmt: skip
+    nx, ny, fs[e, TH], clr, contact = settle(
+        x,
+        y,
+        th,
+        nx,
+        ny,
+        th + omega * tau,
+        fs[e, CLR],
+        p,
+        circ,
+        nc,
+        box,
+        nb,
+        site,
+        cand_c,
+        cand_b,
+        counts,
+    )
     if contact:
         ist[e, CONT] += 1
         fs[e, SPD] = 0.0  # a cancelled move: the robot stands
@@ -909,9 +1137,36 @@ def _mover_gap(x, y, p, circ, base, n_mov):
 
 
 @njit(cache=True)
-def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoints, n_wp, err_m,
-              err_raw, z, override, unif, rays, sens, lut, ilut, p, q, rec_slot, rec_xy,
-              rec_hit, site, mov_xy, mov_base):  # fmt: skip
+def run_block(
+    t0,
+    n_steps,
+    fs,
+    ist,
+    mem,
+    circles,
+    n_circ,
+    boxes,
+    n_box,
+    waypoints,
+    n_wp,
+    err_m,
+    err_raw,
+    z,
+    override,
+    unif,
+    rays,
+    sens,
+    lut,
+    ilut,
+    p,
+    q,
+    rec_slot,
+    rec_xy,
+    rec_hit,
+    site,
+    mov_xy,
+    mov_base,
+):
     """Advance every unfinished episode by up to ``n_steps`` duty cycles from step ``t0``.
 
     ``fs`` ``(episodes, N_FSTATE)`` and ``ist`` ``(episodes, N_ISTATE)`` are the state (see
@@ -942,14 +1197,30 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
         circ, box, wps = circles[e], boxes[e], waypoints[e]
         em_all, er_all, z_all, o_all = err_m[e], err_raw[e], z[e], override[e]
         mv_all, n_mov, m_base = mov_xy[e], q[Q_NMOV], mov_base[e]
-        body_clearance(fs[e, X], fs[e, Y], fs[e, TH], p, circ, n_circ[e], box, n_box[e], site,
-                       cand_c, cand_b, counts)  # fmt: skip
+        body_clearance(
+            fs[e, X],
+            fs[e, Y],
+            fs[e, TH],
+            p,
+            circ,
+            n_circ[e],
+            box,
+            n_box[e],
+            site,
+            cand_c,
+            cand_b,
+            counts,
+        )
         for k in range(n_steps):
             t = t0 + k
             # At most 30 arguments and no expressions in the call: beyond that CPython passes
             # them as one tuple (CALL_FUNCTION_EX), which numba builds and unpacks every step.
-            k_m, k_raw, k_z, k_o = (k if m_on else 0), (k if raw_on else 0), (k if z_on else 0), (
-                k if o_on else 0)  # fmt: skip
+            k_m, k_raw, k_z, k_o = (
+                (k if m_on else 0),
+                (k if raw_on else 0),
+                (k if z_on else 0),
+                (k if o_on else 0),
+            )
             em_row, er_row, z_row, o_row = em_all[k_m], er_all[k_raw], z_all[k_z], o_all[k_o]
             if n_mov > 0:  # this cycle's mover positions, seen and collidable as cylinders
                 for j in range(n_mov):
@@ -957,9 +1228,37 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
                     circ[m_base + j, 1] = mv_all[k, j, 1]
                 _mover_candidates(fs[e, X], fs[e, Y], p, circ, m_base, n_mov, cand_c, counts)
             coll0 = ist[e, COLL]
-            _one_step(e, t, fs, ist, mem, circ, n_circ[e], box, n_box[e], wps, n_wp[e], em_row,
-                      er_row, z_row, o_row, flags, unif[e, k], rays, sens, lut, ilut, p, q, buf,
-                      cand_c, cand_b, counts, hints, site)  # fmt: skip
+            _one_step(
+                e,
+                t,
+                fs,
+                ist,
+                mem,
+                circ,
+                n_circ[e],
+                box,
+                n_box[e],
+                wps,
+                n_wp[e],
+                em_row,
+                er_row,
+                z_row,
+                o_row,
+                flags,
+                unif[e, k],
+                rays,
+                sens,
+                lut,
+                ilut,
+                p,
+                q,
+                buf,
+                cand_c,
+                cand_b,
+                counts,
+                hints,
+                site,
+            )
             entered = n_mov > 0 and ist[e, COLL] > coll0  # a red entry: is a mover in red?
             if entered and _mover_gap(fs[e, X], fs[e, Y], p, circ, m_base, n_mov) < p[P_RRED]:
                 ist[e, COLLMV] += 1
@@ -975,19 +1274,89 @@ def run_block(t0, n_steps, fs, ist, mem, circles, n_circ, boxes, n_box, waypoint
 
 
 @njit(cache=True, inline="always")
-def _one_step(e, t, fs, ist, mem, circ, nc, box, nb, wps, nw, em_row, er_row, z_row, o_row,
-              flags, u, rays, sens, lut, ilut, p, q, buf, cand_c, cand_b, counts,
-              hints, site):  # fmt: skip
+def _one_step(
+    e,
+    t,
+    fs,
+    ist,
+    mem,
+    circ,
+    nc,
+    box,
+    nb,
+    wps,
+    nw,
+    em_row,
+    er_row,
+    z_row,
+    o_row,
+    flags,
+    u,
+    rays,
+    sens,
+    lut,
+    ilut,
+    p,
+    q,
+    buf,
+    cand_c,
+    cand_b,
+    counts,
+    hints,
+    site,
+):
     """One duty cycle of one episode (the order of :func:`safetykit.sim.reference.step`)."""
     band = p[P_RYEL] - p[P_RRED]
     stride, slots = q[Q_MSTRIDE], q[Q_MSLOTS]
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
     if q[Q_SHAPED] or q[Q_RAW] or q[Q_OVERRIDE] or q[Q_BLIND]:
-        sense(x, y, th, t, p, rays, sens, lut, ilut, circ, nc, box, nb, em_row, er_row, z_row,
-              o_row, flags, buf, cand_c, cand_b, counts, hints, site)  # fmt: skip
+        sense(
+            x,
+            y,
+            th,
+            t,
+            p,
+            rays,
+            sens,
+            lut,
+            ilut,
+            circ,
+            nc,
+            box,
+            nb,
+            em_row,
+            er_row,
+            z_row,
+            o_row,
+            flags,
+            buf,
+            cand_c,
+            cand_b,
+            counts,
+            hints,
+            site,
+        )
     else:
-        sense_plain(x, y, th, p, rays, sens, circ, nc, box, nb, em_row, q[Q_NOISE] != 0,
-                    q[Q_FUSED] != 0, buf, cand_c, cand_b, counts, site)  # fmt: skip
+        sense_plain(
+            x,
+            y,
+            th,
+            p,
+            rays,
+            sens,
+            circ,
+            nc,
+            box,
+            nb,
+            em_row,
+            q[Q_NOISE] != 0,
+            q[Q_FUSED] != 0,
+            buf,
+            cand_c,
+            cand_b,
+            counts,
+            site,
+        )
     # Webots' Braitenberg wheel speeds from the delivered raw values (control.webots_wheels).
     yv_base, webots_w = p[P_CRUISE] * p[P_YFRAC], 0.0
     if q[Q_WEBOTS] != 0:
@@ -1080,9 +1449,33 @@ def _one_step(e, t, fs, ist, mem, circ, nc, box, nb, wps, nw, em_row, er_row, z_
         ahead = _cap(gap, front, t_turn, ahead)
         behind = _cap(gap, max(-cos_phi, 0.0), t_turn, behind)
     zone = RED if min_rel < r_red else (YELLOW if min_act < r_fy else GREEN)
-    _signature_and_move(e, t, zone, signal, frontal, ahead, behind, hold, yv_base, webots_w, u,
-                        fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b,
-                        counts, site)  # fmt: skip
+    _signature_and_move(
+        e,
+        t,
+        zone,
+        signal,
+        frontal,
+        ahead,
+        behind,
+        hold,
+        yv_base,
+        webots_w,
+        u,
+        fs,
+        ist,
+        circ,
+        nc,
+        box,
+        nb,
+        wps,
+        nw,
+        p,
+        q,
+        cand_c,
+        cand_b,
+        counts,
+        site,
+    )
 
 
 def compile_seconds() -> float:
@@ -1092,11 +1485,34 @@ def compile_seconds() -> float:
     ist = np.zeros((1, N_ISTATE), np.int64)
     ist[0, DONE] = 1
     one = np.zeros((1, 1, 1))
-    run_block(0, 1, fs, ist, np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), np.zeros(1, np.int64),
-              np.zeros((1, 1, 4)), np.zeros(1, np.int64), np.zeros((1, 2, 2)),
-              np.ones(1, np.int64), one, one, one.astype(np.float32), one, np.zeros((1, 1)),
-              np.zeros((1, N_RAY_COLS)), np.zeros((1, 3)), np.zeros((2, 5)), np.zeros((2, 3)),
-              np.zeros(N_PARAMS), np.zeros(N_QPARAMS, np.int64), np.full(1, -1, np.int64),
-              np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_), np.zeros((1, 1)),
-              np.zeros((1, 1, 1, 2)), np.zeros(1, np.int64))  # fmt: skip
+    run_block(
+        0,
+        1,
+        fs,
+        ist,
+        np.zeros((1, 1, 3)),
+        np.zeros((1, 1, 3)),
+        np.zeros(1, np.int64),
+        np.zeros((1, 1, 4)),
+        np.zeros(1, np.int64),
+        np.zeros((1, 2, 2)),
+        np.ones(1, np.int64),
+        one,
+        one,
+        one.astype(np.float32),
+        one,
+        np.zeros((1, 1)),
+        np.zeros((1, N_RAY_COLS)),
+        np.zeros((1, 3)),
+        np.zeros((2, 5)),
+        np.zeros((2, 3)),
+        np.zeros(N_PARAMS),
+        np.zeros(N_QPARAMS, np.int64),
+        np.full(1, -1, np.int64),
+        np.zeros((1, 1, 2)),
+        np.zeros((1, 1), np.bool_),
+        np.zeros((1, 1)),
+        np.zeros((1, 1, 1, 2)),
+        np.zeros(1, np.int64),
+    )
     return time.perf_counter() - start

@@ -226,8 +226,16 @@ def sources(layout: LatentLayout, row: np.ndarray) -> dict[str, LatentSource]:
     Every name the simulator asks for exists; a section absent from the layout is an empty
     slice, so its draws come from its overflow generator.
     """
-    names = ("world.endpoints", "world.count", "world.sizes", "world.positions",
-             "world.relocation", "control", "noise", "response")  # fmt: skip
+    names = (
+        "world.endpoints",
+        "world.count",
+        "world.sizes",
+        "world.positions",
+        "world.relocation",
+        "control",
+        "noise",
+        "response",
+    )
     found = {name for name, _, _ in layout.sections}
     out = {}
     for name in (*names, *sorted(found - set(names))):

@@ -175,8 +175,16 @@ def _episode_movers(params: SimParams, seq: np.random.SeedSequence, waypoints: n
                 xy = np.array([r + (w - 2 * r) * rng.random(), r + (h - 2 * r) * rng.random()])
                 if math.hypot(*(xy - start)) >= clear:
                     break
-            walker = _Walker(rng, r, entry.speed, float(motion.turn_rate), 0.0, xy,
-                             float(rng.uniform(-math.pi, math.pi)), 0.0)  # fmt: skip
+            walker = _Walker(
+                rng,
+                r,
+                entry.speed,
+                float(motion.turn_rate),
+                0.0,
+                xy,
+                float(rng.uniform(-math.pi, math.pi)),
+                0.0,
+            )
             walker.t_next = walker._next_turn()
             movers.append(walker)
     return movers
@@ -189,13 +197,23 @@ class ChunkMovers:
     mission's start and goal differ per episode).
     """
 
-    def __init__(self, params: SimParams, seed: int, mission: int, episodes, waypoints,
-                 latent: np.ndarray | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        params: SimParams,
+        seed: int,
+        mission: int,
+        episodes,
+        waypoints,
+        latent: np.ndarray | None = None,
+    ) -> None:
         self.params = params
         self.n = int(sum(m.count for m in params.movers))
         self.radii = mover_radii(params)
-        seeds = ([mover_seed(seed, mission, int(i)) for i in episodes] if latent is None
-                 else [latent_mover_seed(row) for row in latent])  # fmt: skip
+        seeds = (
+            [mover_seed(seed, mission, int(i)) for i in episodes]
+            if latent is None
+            else [latent_mover_seed(row) for row in latent]
+        )
         self.episodes = [
             _episode_movers(params, sq, np.asarray(wp, float))
             for sq, wp in zip(seeds, waypoints, strict=True)
@@ -228,8 +246,9 @@ def add_slots(batch: WorldBatch, radii: np.ndarray, first: np.ndarray) -> WorldB
         circles[i, :k] = batch.circles[i, :k]
         circles[i, k : k + n, :2] = first[i]
         circles[i, k : k + n, 2] = radii
-    return WorldBatch(circles, batch.boxes, batch.n_circles + n, batch.n_boxes,
-                      batch.waypoints, batch.n_waypoints)  # fmt: skip
+    return WorldBatch(
+        circles, batch.boxes, batch.n_circles + n, batch.n_boxes, batch.waypoints, batch.n_waypoints
+    )
 
 
 def place(circles: np.ndarray, base: np.ndarray, xy: np.ndarray) -> None:
@@ -247,7 +266,8 @@ def for_chunk(task, worlds, batch: WorldBatch):
     if not params.movers:
         return None, batch, None
     latent = getattr(task, "latent", None)
-    crowd = ChunkMovers(params, task.seed, task.mission, task.episodes,
-                        [w.waypoints for w in worlds], latent)  # fmt: skip
+    crowd = ChunkMovers(
+        params, task.seed, task.mission, task.episodes, [w.waypoints for w in worlds], latent
+    )
     first = crowd.block(range(len(worlds)), 0, 1)[:, 0]
     return crowd, add_slots(batch, crowd.radii, first), batch.n_circles.copy()

@@ -79,7 +79,7 @@ class ControllerGains:
     memory_slots
         Windows of the obstacle memory, each of ``memory_stride`` duty cycles and holding
         four measured hit points (world frame): the nearest and the outermost beam's, left
-        and right (:mod:`safetykit.sim.memory`).
+        and right (:func:`safetykit.sim.reference.remember`).
     memory_horizon_frac
         The memory spans this many times the time to travel body radius + r_Y at cruise
         speed; it sets ``memory_stride``. 0 switches the memory off.
@@ -303,8 +303,9 @@ class SimParams:
     def with_faults(self, faults) -> SimParams:
         """A copy with these faults injected: ``(sensor index, spec fault)`` pairs or
         :class:`~safetykit.sim.faultmodes.ActiveFault` (docs/sensors.md, "Fault modes")."""
-        active = tuple(f if isinstance(f, ActiveFault) else ActiveFault(int(f[0]), f[1])
-                       for f in faults)  # fmt: skip
+        active = tuple(
+            f if isinstance(f, ActiveFault) else ActiveFault(int(f[0]), f[1]) for f in faults
+        )
         check_faults(active, self.n_sensors)
         return replace(self, faults=active)
 
@@ -393,11 +394,12 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
     vertices, site = footprint_vertices(spec), sim_site(spec.site)
     ray_exit = np.array(
         [
-            exit_distance(x, y, a, body.radius) if vertices is None
+            exit_distance(x, y, a, body.radius)
+            if vertices is None
             else polygon_exit(vertices, x, y, a)
             for x, y, a in zip(ray_x, ray_y, ray_angle, strict=True)
         ]
-    )  # fmt: skip
+    )
     axle = body.axle_track if body.axle_track is not None else 2.0 * body.radius
     controller = spec.controller
     webots = controller.braitenberg

@@ -157,8 +157,6 @@ def measured(true: np.ndarray, errors: np.ndarray | None, params) -> np.ndarray:
     return np.clip(true + errors[:, params.ray_sensor], 0.0, params.ray_range)
 
 
-
-
 def zone_of(rel: np.ndarray, rel_act: np.ndarray, params, field=None) -> np.ndarray:
     """Zone per episode: red if any ``rel < r_R``, else yellow if any ``rel_act < r_Y``.
 
@@ -298,9 +296,22 @@ def limit(v: np.ndarray, omega: np.ndarray, params) -> tuple[np.ndarray, np.ndar
 
 
 def command(
-    rel, rel_act, turn, front, rear, path, zone, err, cos_a, backing, turn_dir, hold, params,
-    wheels=None, field=None,
-):  # fmt: skip
+    rel,
+    rel_act,
+    turn,
+    front,
+    rear,
+    path,
+    zone,
+    err,
+    cos_a,
+    backing,
+    turn_dir,
+    hold,
+    params,
+    wheels=None,
+    field=None,
+):
     """Commanded and limited ``(v, omega)`` and the committed turn direction, per episode.
 
     Algorithm 1 (no add-ons): green aligns with the waypoint and drives
@@ -340,8 +351,7 @@ def command(
     yellow_v, webots_w = braitenberg_motion(wheels, params)
     w = params.max_turn_rate
     if params.has("turn_commit"):
-        aw, turn_dir = committed_turn(act, signal + webots_w / w, path, err, turn_dir, hold,
-                                      params)  # fmt: skip
+        aw, turn_dir = committed_turn(act, signal + webots_w / w, path, err, turn_dir, hold, params)
         red_w = aw
     else:
         aw, turn_dir, red_w = np.clip(w * signal, -w, w) + webots_w, np.zeros_like(err), 0.0
@@ -456,7 +466,7 @@ def _memory_geometry(s: dict, params: SimParams):
 def memory_beam(s: dict, params: SimParams, t: int, rays):
     """The most pressing remembered point as a beam: ``rel``, ``rel_act`` [m], ``turn``,
     ``front``, ``rear``, ``path`` [-], and ``hold``, each ``(episodes,)`` (factors as in
-    :func:`safetykit.sim.avoidance`).
+    :func:`command`).
 
     Each point's *projected* clearance is ``|cross| - R`` for a point ahead (its clearance
     when passed on the present heading; ``cross`` its lateral offset), floored at
@@ -469,7 +479,7 @@ def memory_beam(s: dict, params: SimParams, t: int, rays):
     that overshoots erases a remembered obstacle as it would in any occupancy map). The
     nearest point, if within reach, is copied into the current slot, so an obstacle stays
     remembered while the robot is beside it. ``hold`` (see
-    :func:`safetykit.sim.green_command`) is the side (+1 left, -1 right) of the
+    :func:`green_command`) is the side (+1 left, -1 right) of the
     nearest remembered point if it is within reach and not behind (bearing within 120 deg
     of the heading), else 0.
     """
@@ -522,22 +532,39 @@ def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, np.ndarray]
     clr = body_clearance(x, y, th, params, batch.circles, batch.boxes)
     zeros_i = np.zeros(e, dtype=np.int64)
     return {
-        "id": np.arange(e), "x": x, "y": y,
+        "id": np.arange(e),
+        "x": x,
+        "y": y,
         "th": th,
-        "wp": np.ones(e, dtype=np.int64), "steps": zeros_i.copy(), "coll": zeros_i.copy(),
-        "cont": zeros_i.copy(), "esc": zeros_i.copy(), "zone": zeros_i.copy(),
-        "sig_t": zeros_i.copy(), "best_t": zeros_i.copy(), "back": zeros_i.copy(),
-        "dir": np.zeros(e), "ntrap": zeros_i.copy(),
+        "wp": np.ones(e, dtype=np.int64),
+        "steps": zeros_i.copy(),
+        "coll": zeros_i.copy(),
+        "cont": zeros_i.copy(),
+        "esc": zeros_i.copy(),
+        "zone": zeros_i.copy(),
+        "sig_t": zeros_i.copy(),
+        "best_t": zeros_i.copy(),
+        "back": zeros_i.copy(),
+        "dir": np.zeros(e),
+        "ntrap": zeros_i.copy(),
         "best": np.full(e, np.inf),
-        "clr": clr, "min_clr": clr.copy(), "was_red": clr < params.r_red,
-        "travelled": np.zeros(e), "sig_x": np.zeros(e), "sig_y": np.zeros(e),
-        "has_sig": np.zeros(e, dtype=bool), "esc_head": np.zeros(e),
-        "circles": batch.circles, "boxes": batch.boxes, "waypoints": batch.waypoints,
+        "clr": clr,
+        "min_clr": clr.copy(),
+        "was_red": clr < params.r_red,
+        "travelled": np.zeros(e),
+        "sig_x": np.zeros(e),
+        "sig_y": np.zeros(e),
+        "has_sig": np.zeros(e, dtype=bool),
+        "esc_head": np.zeros(e),
+        "circles": batch.circles,
+        "boxes": batch.boxes,
+        "waypoints": batch.waypoints,
         "n_wp": batch.n_waypoints,
         "mem": empty_memory(e, params.gains.memory_slots),
-        "spd": np.zeros(e), "coll_mv": zeros_i.copy(),
+        "spd": np.zeros(e),
+        "coll_mv": zeros_i.copy(),
         "dline": np.zeros((e, params.reaction_cycles, 2)) if params.reaction_cycles else None,
-    }  # fmt: skip
+    }
 
 
 def perceive(s: dict, params: SimParams, t: int, inputs):
@@ -615,9 +642,22 @@ def step(s: dict, params: SimParams, t: int, inputs, uniforms, n_escape: int) ->
     backing = s["back"] > 0
     rel, rel_act, turn, front, rear, path = beams
     v, omega, s["dir"] = command(
-        rel, rel_act, turn, front, rear, path, zone, err, cos_a, backing, s["dir"], hold, params,
-        wheels, field,
-    )  # fmt: skip
+        rel,
+        rel_act,
+        turn,
+        front,
+        rear,
+        path,
+        zone,
+        err,
+        cos_a,
+        backing,
+        s["dir"],
+        hold,
+        params,
+        wheels,
+        field,
+    )
     # Braking (docs/simulator.md): the command acts n_r cycles late, the speed changes by at
     # most a tau per cycle.
     v, omega = delay(s["dline"], v, omega, t)
@@ -692,8 +732,9 @@ def run_chunk(task: ChunkTask) -> ChunkOutput:
     while s["id"].size:
         if t % BLOCK_STEPS == 0:
             ids = s["id"]
-            block = sensing_block(params, [streams[i] for i in ids], sigma[ids], t, BLOCK_STEPS,
-                                  draw_noise)  # fmt: skip
+            block = sensing_block(
+                params, [streams[i] for i in ids], sigma[ids], t, BLOCK_STEPS, draw_noise
+            )
             s["unif"] = np.stack([control_rngs[i].random(BLOCK_STEPS) for i in ids])
             s["mpos"] = None if crowd is None else crowd.block(ids, t, BLOCK_STEPS)
         col = t % BLOCK_STEPS
@@ -717,11 +758,16 @@ def run_chunk(task: ChunkTask) -> ChunkOutput:
             s = {name: (v if v is None else v[~done]) for name, v in s.items()}
             block = block.keep(~done)
     return ChunkOutput(
-        episodes=np.asarray(task.episodes), steps=out["steps"], collisions=out["coll"],
-        contacts=out["cont"], success=out["success"], travelled=out["travelled"],
-        min_clearance=out["min_clr"], trajectories=_trajectories(task, worlds, record),
+        episodes=np.asarray(task.episodes),
+        steps=out["steps"],
+        collisions=out["coll"],
+        contacts=out["cont"],
+        success=out["success"],
+        travelled=out["travelled"],
+        min_clearance=out["min_clr"],
+        trajectories=_trajectories(task, worlds, record),
         collisions_moving=out["coll_mv"],
-    )  # fmt: skip
+    )
 
 
 def _trajectories(task: ChunkTask, worlds, record: dict) -> dict:
