@@ -133,6 +133,7 @@ def _running_workers(child: subprocess.Popen[bytes], count: int) -> None:
 
 
 # ----------------------------------------------------------------------------- local pool
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("signum", "code", "group"),
     [(signal.SIGINT, 130, True), (signal.SIGTERM, 143, False), (signal.SIGTERM, 143, True)],
@@ -148,6 +149,7 @@ def test_a_signal_stops_the_process_pool_cleanly(tmp_path, signum, code, group):
         _assert_clean(tmp_path, child)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gap", [0.05, 1.0])
 def test_two_interrupts_in_a_row_do_not_deadlock(tmp_path, gap):
     # The second Ctrl-C lands during the cleanup of the first (0.05 s) or after it (1 s).
@@ -159,6 +161,7 @@ def test_two_interrupts_in_a_row_do_not_deadlock(tmp_path, gap):
         _assert_clean(tmp_path, child)
 
 
+@pytest.mark.slow
 def test_workers_die_with_a_parent_killed_outright(tmp_path):
     # SIGKILL leaves the parent no cleanup: PR_SET_PDEATHSIG (and the watchdog) end the workers.
     with _cli(tmp_path, *LONG_RUN) as child:
@@ -169,6 +172,7 @@ def test_workers_die_with_a_parent_killed_outright(tmp_path):
 
 
 # ----------------------------------------------------------------------------- Dask
+@pytest.mark.slow
 def test_an_interrupt_cancels_the_dask_futures(tmp_path):
     distributed = pytest.importorskip("distributed")
     cluster = distributed.LocalCluster(
@@ -210,6 +214,7 @@ def _raise_signal(signum: int):
     return handler
 
 
+@pytest.mark.slow
 def test_an_interrupt_while_the_pdf_renders(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("safetykit.report.render_pdf", _raise_signal(signal.SIGINT))
     spec = _write_spec(tmp_path)

@@ -63,6 +63,7 @@ def test_results_do_not_depend_on_chunking_or_workers(khepera):
     np.testing.assert_array_equal(bigger.missions[0].times_s[:12], base.missions[0].times_s)
 
 
+@pytest.mark.slow
 def test_same_seed_reproduces_and_another_seed_differs(khepera):
     a = simulate(khepera, seed=3, episodes=16, workers=1)
     b = simulate(khepera, seed=3, episodes=16, workers=1)
