@@ -53,117 +53,31 @@ X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR, SPD = range(12)
 N_FSTATE = 12
 # Beyond N_FSTATE: the reaction delay line, (v, omega) of the last Q_NREACT cycles.
 # Integer state columns.
-(WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC, NTRAP, COLLMV) = (
-    range(15)
-)
+WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC = range(13)
+NTRAP, COLLMV = range(13, 15)
 N_ISTATE = 15
 # Float parameters.
-(
-    P_RADIUS,
-    P_TAU,
-    P_RRED,
-    P_RYEL,
-    P_CRUISE,
-    P_VMAX,
-    P_AXLE,
-    P_WMAX,
-    P_HGAIN,
-    P_YFRAC,
-    P_BRAKE,
-    P_BFRAC,
-    P_SIGR,
-    P_GOALTOL,
-    P_TTURN,
-    P_W,
-    P_H,
-    P_REACH,
-    P_PEPS,
-    P_CARVE,
-    P_YHOME,
-    P_CORR,
-    P_SUNIT,
-    P_VRANGE,
-    P_WHEELR,
-    P_TREACT,
-    P_DECEL,
-    P_FMARGIN,
-    P_SITE,
-    P_SRES,
-    P_NFOOT,
-    P_FOOTAT,
-    P_SCAP,
-) = range(33)
+P_RADIUS, P_TAU, P_RRED, P_RYEL, P_CRUISE, P_VMAX, P_AXLE, P_WMAX, P_HGAIN, P_YFRAC = range(10)
+P_BRAKE, P_BFRAC, P_SIGR, P_GOALTOL, P_TTURN, P_W, P_H, P_REACH, P_PEPS, P_CARVE = range(10, 20)
+P_YHOME, P_CORR, P_SUNIT, P_VRANGE, P_WHEELR, P_TREACT, P_DECEL, P_FMARGIN, P_SITE = range(20, 29)
+P_SRES, P_NFOOT, P_FOOTAT, P_SCAP = range(29, 33)
 N_PARAMS = 33
 # The footprint's vertices follow the N_PARAMS columns (P_FOOTAT: where), see compiled.
 # P_SITE: a site grid is marched (1); P_SRES its cell side [m]; P_NFOOT the footprint's vertex
 # count (0: a disc); P_SCAP the clearance up to which the site's part is exact [m].
 # Integer parameters.
 # Q_NOISE .. Q_FUSED are the sensing flags of sense, in its order.
-(
-    Q_HOLO,
-    Q_MSTRIDE,
-    Q_MSLOTS,
-    Q_NESC,
-    Q_SIGSTEPS,
-    Q_PSTEPS,
-    Q_BSTEPS,
-    Q_MAXSTEPS,
-    Q_NOISE,
-    Q_SHAPED,
-    Q_ZNOISE,
-    Q_RAW,
-    Q_OVERRIDE,
-    Q_BLIND,
-    Q_FUSED,
-    Q_ESCCAP,
-    Q_WEBOTS,
-    Q_CAP,
-    Q_COMMIT,
-    Q_ESCAPE,
-    Q_NREACT,
-    Q_DECEL,
-    Q_FIELD,
-    Q_NMOV,
-) = range(24)
+Q_HOLO, Q_MSTRIDE, Q_MSLOTS, Q_NESC, Q_SIGSTEPS, Q_PSTEPS, Q_BSTEPS, Q_MAXSTEPS, Q_NOISE = range(9)
+Q_SHAPED, Q_ZNOISE, Q_RAW, Q_OVERRIDE, Q_BLIND, Q_FUSED, Q_ESCCAP, Q_WEBOTS, Q_CAP = range(9, 18)
+Q_COMMIT, Q_ESCAPE, Q_NREACT, Q_DECEL, Q_FIELD, Q_NMOV = range(18, 24)
 N_QPARAMS = 24
 
 GREEN, YELLOW, RED = 0, 1, 2
 # Ray columns (safetykit.sim.compiled.pack_rays).
-(
-    R_X,
-    R_Y,
-    R_ANGLE,
-    R_RANGE,
-    R_SENSOR,
-    R_EXIT,
-    R_TURN,
-    R_FRONT,
-    R_REAR,
-    R_SIDE,
-    R_OUTER,
-    R_COS,
-    R_SIN,
-    R_LOOKUP,
-    R_NA,
-    R_NB,
-    R_NC,
-    R_QUANT,
-    R_MINR,
-    R_LUT0,
-    R_LUTN,
-    R_FAR,
-    R_FARSIGN,
-    R_LO,
-    R_HI,
-    R_WL,
-    R_WR,
-    R_BLIND,
-    R_BLIND0,
-    R_BLIND1,
-    R_FANN,
-    R_FANSTEP,
-    R_FANRANGE,
-) = range(33)
+R_X, R_Y, R_ANGLE, R_RANGE, R_SENSOR, R_EXIT, R_TURN, R_FRONT, R_REAR, R_SIDE, R_OUTER = range(11)
+R_COS, R_SIN, R_LOOKUP, R_NA, R_NB, R_NC, R_QUANT, R_MINR, R_LUT0, R_LUTN, R_FAR = range(11, 22)
+R_FARSIGN, R_LO, R_HI, R_WL, R_WR, R_BLIND, R_BLIND0, R_BLIND1, R_FANN, R_FANSTEP = range(22, 32)
+R_FANRANGE = 32
 N_RAY_COLS = 33
 # Sensing output columns (buf): controller distance, origin x, y, delivered value,
 # direction x, y, true distance, error at the decision point (fused perception).
