@@ -15,6 +15,7 @@ import numpy as np
 from safetykit.sim import batch, movers, sensing
 from safetykit.sim import kernels as kn
 from safetykit.sim.params import BLOCK_STEPS, SimParams, noise_needed
+from safetykit.sim.world import FAR
 
 
 def escape_steps(params: SimParams) -> int:
@@ -302,7 +303,7 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
     site_grid = site_array(params)
     fs, ist = _initial(params, wb)
     e, k_steps = fs.shape[0], BLOCK_STEPS
-    mem = np.full((e, 4 * max(params.gains.memory_slots, 1), 3), 1.0e9)
+    mem = np.full((e, 4 * max(params.gains.memory_slots, 1), 3), FAR)
     mem[:, :, 2] = np.inf
     rec_ids = [j for j in range(e) if int(task.episodes[j]) in task.record]
     rec_slot = np.full(e, -1, dtype=np.int64)

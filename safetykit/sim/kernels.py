@@ -44,6 +44,7 @@ import numpy as np
 from numba import njit
 
 from safetykit.sim.grid import march_site
+from safetykit.sim.world import FAR
 
 #: Direction components smaller than this are replaced by +-TINY, so that the slab test never
 #: divides by zero (a direction error of 1e-12 rad, i.e. 1e-12 m per metre of range).
@@ -1017,8 +1018,8 @@ def _carve(mem, e, m, buf, eps):
         dx, dy = mem[e, m, 0] - buf[j, 1], mem[e, m, 1] - buf[j, 2]
         along = dx * buf[j, 4] + dy * buf[j, 5]
         if along > 0.0 and abs(dx * buf[j, 5] - dy * buf[j, 4]) < eps and buf[j, 0] > along + eps:
-            mem[e, m, 0] = 1.0e9
-            mem[e, m, 1] = 1.0e9
+            mem[e, m, 0] = FAR
+            mem[e, m, 1] = FAR
             mem[e, m, 2] = np.inf
             return True
     return False
@@ -1320,8 +1321,8 @@ def _one_step(
         window = (t // stride) % slots
         if t % stride == 0:
             for m in range(4 * window, 4 * window + 4):
-                mem[e, m, 0] = 1.0e9
-                mem[e, m, 1] = 1.0e9
+                mem[e, m, 0] = FAR
+                mem[e, m, 1] = FAR
                 mem[e, m, 2] = np.inf
         base = 4 * window
         if rel_l < reach_mem and rel_l < mem[e, base, 2]:
