@@ -60,7 +60,7 @@ def marginal(spec, small: int, large: int) -> tuple[float, float]:
     runs = []
     for episodes in (small, large):
         start = time.perf_counter()
-        result = simulate(spec, seed=0, episodes=episodes, workers=1, engine="numba",
+        result = simulate(spec, seed=0, episodes=episodes, workers=1,
                           missions=(0,), keep_trajectories=0)  # fmt: skip
         runs.append((result.robot_steps, time.perf_counter() - start))
     (s1, w1), (s2, w2) = runs
@@ -84,7 +84,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smaller batches")
     args = parser.parse_args()
     small, large = (8, 40) if args.quick else (16, 112)
-    simulate(load_spec("khepera3"), seed=0, episodes=2, workers=1, engine="numba")  # warm up
+    simulate(load_spec("khepera3"), seed=0, episodes=2, workers=1)  # warm up
     rows = []
     for label, spec in cases():
         per_step, steps = marginal(spec, small, large)

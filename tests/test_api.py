@@ -1,5 +1,5 @@
 """The Python API (safetykit.load_spec, safetykit.assess, Assessment.to_frames), its doctests
-(README and package docstring), the engine fallback warning and how spec files are read.
+(README and package docstring) and how spec files are read.
 
 Sources of truth: the YAML loader for dict specs (a dict must give the spec the file gives),
 ``pipeline.run`` with :class:`Options` for the keyword API (the CLI's path), the Assessment's
@@ -11,7 +11,6 @@ from __future__ import annotations
 import doctest
 import hashlib
 import json
-import logging
 import os
 import socket
 import subprocess
@@ -22,12 +21,10 @@ from pathlib import Path
 import pytest
 
 import safetykit
-from safetykit import pipeline
 from safetykit.cli import main
 from safetykit.errors import BudgetError, OptionError, SpecError
 from safetykit.pipeline import Options, run
 from safetykit.results import assessment_json, frames
-from safetykit.sim import engine
 from safetykit.spec import builtin_robots, load_spec, parse_spec, read_spec_text
 from safetykit.spec.yamlsafe import MAX_SPEC_BYTES, parse_yaml
 
@@ -314,51 +311,6 @@ def test_frames_do_not_import_pandas_before_asked():
         "assert 'pandas' in sys.modules\n"
     )
     subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True)
-
-
-# ----------------------------------------------------------------------------- numba fallback
-@pytest.fixture
-def no_numba(monkeypatch):
-    """numba cannot be imported; the once-per-process decision is made afresh (and restored)."""
-    monkeypatch.setattr(engine, "numba_available", lambda: False)
-    monkeypatch.setattr(engine, "_default_engine", None)
-    # The sweep simulates hundreds of episodes: numpy is slow at that, and it is not tested here.
-    monkeypatch.setattr(pipeline, "sigma_sweep", lambda *args, **kwargs: None)
-
-
-@pytest.mark.slow
-def test_numpy_fallback_is_said_once_and_reaches_the_assessment(no_numba, caplog):
-    caplog.set_level(logging.WARNING, logger="safetykit.sim.engine")
-    kwargs = {"episodes": 4, "sensitivity": False, "workers": 1}
-    first = safetykit.assess("khepera3", **kwargs)
-    second = safetykit.assess("khepera3", **kwargs)
-    assert first.simulation.engine == second.simulation.engine == "numpy"
-    logged = [r for r in caplog.records if "pip install numba" in r.getMessage()]
-    assert len(logged) == 1 and "numba is not installed" in logged[0].getMessage()
-    assert engine.NUMPY_FALLBACK_WARNING in first.warnings
-    assert "30x slower" in engine.NUMPY_FALLBACK_WARNING
-
-
-@pytest.mark.slow
-def test_numpy_fallback_is_printed_by_the_cli(no_numba, tmp_path, capsys):
-    argv = ["assess", "khepera3", "--out", str(tmp_path), "--episodes", "4", "--workers", "1"]
-    code = main([*argv, "--no-sensitivity", "--no-pdf"])
-    out = " ".join(capsys.readouterr().out.split())  # rich wraps long lines
-    assert code in (0, 1, 4)  # 4 episodes decide nothing: only the warning is under test
-    assert "warning: the compiled simulator engine (numba) could not be loaded" in out
-    assert "pip install numba" in out
-
-
-def test_compile_failure_falls_back_with_the_reason(monkeypatch, caplog):
-    def broken(kind: str) -> float:
-        raise RuntimeError("no LLVM here\nsecond line")
-
-    monkeypatch.setattr(engine, "_default_engine", None)
-    monkeypatch.setattr(engine, "_warm_up", broken)
-    caplog.set_level(logging.WARNING, logger="safetykit.sim.engine")
-    assert engine.default_engine() == "numpy"
-    (record,) = caplog.records
-    assert "failed to compile (RuntimeError: no LLVM here)" in record.getMessage()
 
 
 # ----------------------------------------------------------------------------- spec files

@@ -11,7 +11,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from safetykit.sim import sensing, simulate
+from safetykit.sim import compiled, reference
+from safetykit.sim.batch import ChunkTask
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import FAR
 from safetykit.spec import load_spec
@@ -19,8 +20,8 @@ from safetykit.spec.sensors import BlindFault, DropoutFault
 
 pytest.importorskip("numba")
 
-from safetykit.sim import kernels_numba as kn  # noqa: E402
-from safetykit.sim import kernels_sensing as ks  # noqa: E402
+from safetykit.sim import kernels as kn  # noqa: E402
+from safetykit.sim import kernels as ks  # noqa: E402
 from safetykit.sim.compiled import fans, pack_params  # noqa: E402
 from safetykit.sim.grid import march_grid, march_site  # noqa: E402
 from safetykit.sim.site import solid_grid  # noqa: E402
@@ -31,8 +32,15 @@ def _lidar(fov_deg: float, rays: int, reach=80.0):
     25 m square arena: what the casting reads of :class:`SimParams`."""
     angle = np.deg2rad(np.linspace(-fov_deg / 2, fov_deg / 2, rays, endpoint=fov_deg < 360))
     one = np.ones(rays)
-    return SimpleNamespace(n_rays=rays, ray_x=0.1 * one, ray_y=0.05 * one, ray_angle=angle,
-                           ray_range=reach * one, arena_w=25.0, arena_h=25.0)  # fmt: skip
+    return SimpleNamespace(
+        n_rays=rays,
+        ray_x=0.1 * one,
+        ray_y=0.05 * one,
+        ray_angle=angle,
+        ray_range=reach * one,
+        arena_w=25.0,
+        arena_h=25.0,
+    )
 
 
 def _pack(geometry):
@@ -52,8 +60,11 @@ def _random_scene(rng, w, h, n_circles, n_boxes, pad=4):
     """Random circles and boxes (padded like a world batch) over a ``w x h`` arena."""
     circles = np.zeros((n_circles + pad, 3))
     circles[:, :2], circles[n_circles:, :2] = FAR, FAR
-    circles[:n_circles] = np.c_[rng.uniform(0, w, n_circles), rng.uniform(0, h, n_circles),
-                                rng.uniform(0.05, 1.0, n_circles)]  # fmt: skip
+    circles[:n_circles] = np.c_[
+        rng.uniform(0, w, n_circles),
+        rng.uniform(0, h, n_circles),
+        rng.uniform(0.05, 1.0, n_circles),
+    ]
     boxes = np.full((n_boxes + pad, 4), FAR)
     lo = np.c_[rng.uniform(0, w, n_boxes), rng.uniform(0, h, n_boxes)]
     boxes[:n_boxes] = np.c_[lo, lo + rng.uniform(0.05, 1.5, (n_boxes, 2))]
@@ -78,6 +89,7 @@ def _cast_both(params, circles, boxes, poses):
     return np.array(culled), np.array(brute)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("fov", "rays"), [(180.0, 91), (270.0, 541), (360.0, 360), (40.0, 5)])
 def test_culled_casting_equals_every_ray_every_obstacle(fov, rays):
     """On random crowded worlds (circles and boxes, poses anywhere, inside obstacles too,
@@ -96,7 +108,7 @@ def test_culled_casting_equals_every_ray_every_obstacle(fov, rays):
         ]
         culled, brute = _cast_both(params, circles, boxes, poses)
         np.testing.assert_array_equal(culled, brute)
-        ref = sensing.true_ranges(
+        ref = reference.true_ranges(
             poses[:, 0],
             poses[:, 1],
             poses[:, 2],
@@ -142,11 +154,12 @@ def test_fans_group_each_sensors_beams():
     assert step[0] == pytest.approx(math.radians(2.0), abs=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["spec", "noisy", "fused dropout", "blind"])
-def test_pioneer_episodes_equal_the_numpy_reference(case):
+def test_pioneer_episodes_equal_the_reference_stepping(case):
     """Whole episodes of the 91-beam Pioneer 3-AT (one 180-degree fan) with the culled
-    casting: the same times, collisions, contacts, outcomes and path lengths as the numpy
-    reference engine, with the spec's sensing, with 5 cm sensor errors on top, with fused
+    casting: the same times, collisions, contacts, outcomes and path lengths as the slow
+    reference stepping, with the spec's sensing, with 5 cm sensor errors on top, with fused
     perception and scans dropped in bursts (overrides), and with a blind sector."""
     spec = load_spec("pioneer3at")
     params = params_from_spec(spec)
@@ -156,21 +169,20 @@ def test_pioneer_episodes_equal_the_numpy_reference(case):
     elif case == "blind":
         params = params.with_faults([(0, BlindFault(mode="blind", fraction=0.3))])
     sigmas = np.full((3, 1), 0.05) if case == "noisy" else None
-    kw = dict(seed=11, episodes=3, workers=1, missions=(0,), sigmas=sigmas, params=params)
-    a = simulate(spec, engine="numpy", **kw)
-    b = simulate(spec, engine="numba", **kw)
-    ma, mb = a.missions[0], b.missions[0]
-    for name in ("times_s", "collisions", "success"):
-        np.testing.assert_array_equal(getattr(ma, name), getattr(mb, name), err_msg=name)
-    np.testing.assert_allclose(ma.travelled_m, mb.travelled_m, rtol=0, atol=1e-9)
-    assert ma.contacts_total == mb.contacts_total
+    task = ChunkTask(params, 0, 11, np.arange(3), sigmas)
+    a, b = reference.run_chunk(task), compiled.run_chunk(task)
+    for name in ("steps", "collisions", "success", "contacts"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_allclose(a.travelled, b.travelled, rtol=0, atol=1e-9)
 
 
 def _occupied(occ, res, x0, y0):
     """The union of the occupied cells as one shapely geometry."""
     shapely = pytest.importorskip("shapely")
-    cells = [shapely.box(x0 + j * res, y0 + i * res, x0 + (j + 1) * res, y0 + (i + 1) * res)
-             for i, j in zip(*np.nonzero(occ), strict=True)]  # fmt: skip
+    cells = [
+        shapely.box(x0 + j * res, y0 + i * res, x0 + (j + 1) * res, y0 + (i + 1) * res)
+        for i, j in zip(*np.nonzero(occ), strict=True)
+    ]
     return shapely.union_all(cells)
 
 

@@ -5,7 +5,7 @@ Sources of truth: the stopping distance of a robot that reacts after t_r and the
 ``v t_r + v^2 / (2 a)`` (docs/sites.md; ``safetykit.spec.footprint.braking_distance``), the
 speed-dependent band ``b_Y(v) = v t_r + v^2 / (2 a) + margin`` capped by the declared band
 (``protective_band``), a constant-velocity segment of a mover ``p(t) = p0 + s t u``, and the
-two engines held to the same outcomes (tests/test_sim_engine.py).
+engine held to the slow reference stepping's outcomes (``safetykit.sim.reference``).
 """
 
 from __future__ import annotations
@@ -16,14 +16,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from safetykit.sim import batch, control, movers
-from safetykit.sim.engine import numba_available
+from safetykit.sim import batch, compiled, movers, reference
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import EpisodeWorld, stack_worlds
 from safetykit.spec import load_spec
 from safetykit.spec.footprint import braking_distance, protective_band, reaction_cycles
 
-ENGINES = ["numpy"] + (["numba"] if numba_available() else [])
+#: The compiled engine and the slow reference stepping.
+ENGINES = ["engine", "reference"]
 CRUISE, DECEL, REACTION, TAU = 0.8, 2.0, 0.1, 0.02
 BOX_X = 5.0  # the face of the box the robot drives at [m]
 
@@ -35,19 +35,35 @@ def straight_robot(**changes) -> dict:
     spec: dict[str, Any] = {
         "name": "braking test",
         "body": {
-            "radius": 0.2, "drive": "differential", "wheel_radius": 0.05, "axle_track": 0.3,
-            "max_speed": 1.0, "cruise_speed": CRUISE, "reaction_time": REACTION,
+            "radius": 0.2,
+            "drive": "differential",
+            "wheel_radius": 0.05,
+            "axle_track": 0.3,
+            "max_speed": 1.0,
+            "cruise_speed": CRUISE,
+            "reaction_time": REACTION,
             "max_deceleration": DECEL,
         },
         "duty_cycle": TAU,
         "zones": {"red": 0.4, "yellow": 0.6},
-        "sensors": [{"name": "front", "x": 0.2, "y": 0.0, "heading_deg": 0, "range": 3.0,
-                     "weight": 1.0, "error": {"sigma": 0.0}}],
+        "sensors": [
+            {
+                "name": "front",
+                "x": 0.2,
+                "y": 0.0,
+                "heading_deg": 0,
+                "range": 3.0,
+                "weight": 1.0,
+                "error": {"sigma": 0.0},
+            }
+        ],
         "controller": {"addons": []},
-        "environment": {"arena": {"width": 12.0, "height": 6.0},
-                        "obstacles": {"count": 0, "shape": "cylinder", "diameter": 0.3}},
+        "environment": {
+            "arena": {"width": 12.0, "height": 6.0},
+            "obstacles": {"count": 0, "shape": "cylinder", "diameter": 0.3},
+        },
         "missions": [{"waypoints": [[1.5, 3.0], [10.5, 3.0]]}],
-    }  # fmt: skip
+    }
     for key, value in changes.items():
         section, name = key.split(".")
         spec[section][name] = value
@@ -61,14 +77,11 @@ def box_ahead(params, mission, rng):
 
 
 def run_chunk(params, engine: str, episodes=(0,), seed: int = 1):
-    task = batch.ChunkTask(params, 0, seed, np.asarray(episodes), None, engine, tuple(episodes))
-    if engine == "numba":
-        from safetykit.sim.compiled import run_numba
-
-        return run_numba(task)
-    return batch.run_numpy(task)
+    task = batch.ChunkTask(params, 0, seed, np.asarray(episodes), None, tuple(episodes))
+    return (compiled if engine == "engine" else reference).run_chunk(task)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ENGINES)
 def test_a_red_zone_stop_takes_the_braking_distance(engine, monkeypatch):
     """From cruise speed, the stop decided on the first red reading ends v t_r + v^2 / (2 a)
@@ -117,15 +130,17 @@ def test_the_field_radius_is_the_braking_distance_plus_margin_at_two_speeds():
     for v, expected in ((0.4, 0.3 + 0.04 + 0.04 + 0.1), (0.8, 0.3 + 0.08 + 0.16 + 0.1)):
         r_y = params.r_red + float(protective_band(v, DECEL, REACTION, 0.1))
         assert r_y == pytest.approx(expected)
-        field = control.protective_field(np.array([v]), params)
+        field = reference.protective_field(np.array([v]), params)
         assert field[0][0] == pytest.approx(r_y, abs=1e-15)
-        for gap, zone in ((r_y - 1e-6, control.YELLOW), (r_y + 1e-6, control.GREEN)):
+        for gap, zone in ((r_y - 1e-6, reference.YELLOW), (r_y + 1e-6, reference.GREEN)):
             s = _one_robot(params, gap)
             s["spd"] = np.array([v])
-            batch.step(s, params, 0, None, np.array([0.5]), batch.escape_steps(params))
+            reference.step(s, params, 0, None, np.array([0.5]), reference.escape_steps(params))
             assert s["zone"][0] == zone
-    capped = control.protective_field(np.array([1.0, -1.0]), params_from_spec(load_spec(
-        field_robot(0.3, **{"zones.yellow": 0.6}))))  # fmt: skip
+    capped = reference.protective_field(
+        np.array([1.0, -1.0]),
+        params_from_spec(load_spec(field_robot(0.3, **{"zones.yellow": 0.6}))),
+    )
     np.testing.assert_array_equal(capped[0], [0.6, 0.6])  # 0.1 + 0.25 + 0.1 > the 0.3 band
 
 
@@ -133,9 +148,12 @@ def _one_robot(params, gap: float):
     """A one-episode numpy state at the start, a box ``gap`` ahead of the outline."""
     x, y = params.missions[0].waypoints[0]
     front = x + params.radius + gap
-    world = EpisodeWorld(np.zeros((0, 3)), np.array([[front, y - 0.2, front + 0.4, y + 0.2]]),
-                         params.missions[0].waypoints)  # fmt: skip
-    return batch.initial_state(params, stack_worlds([world]))
+    world = EpisodeWorld(
+        np.zeros((0, 3)),
+        np.array([[front, y - 0.2, front + 0.4, y + 0.2]]),
+        params.missions[0].waypoints,
+    )
+    return reference.initial_state(params, stack_worlds([world]))
 
 
 PERSON_AT, PERSON_T, PERSON_V, PERSON_R = np.array([6.0, 3.0]), 5.0, 0.25, 0.3
@@ -145,10 +163,14 @@ def crossing(red: float) -> dict:
     """The field robot and a person crossing the route's middle (x = 6) at 5 s, at 0.25 m/s
     from the right: it steps into the forward ray about 1.4 m ahead of the robot."""
     spec = field_robot(red)
-    spec["environment"]["moving_obstacles"] = [{
-        "kind": "person", "radius": PERSON_R, "speed": PERSON_V,
-        "motion": {"kind": "crossing", "at": 0.5, "time": PERSON_T, "angle_deg": 90},
-    }]  # fmt: skip
+    spec["environment"]["moving_obstacles"] = [
+        {
+            "kind": "person",
+            "radius": PERSON_R,
+            "speed": PERSON_V,
+            "motion": {"kind": "crossing", "at": 0.5, "time": PERSON_T, "angle_deg": 90},
+        }
+    ]
     return spec
 
 
@@ -157,29 +179,31 @@ def person(t: np.ndarray) -> np.ndarray:
     return PERSON_AT + (t - PERSON_T)[:, None] * np.array([0.0, PERSON_V])
 
 
+@pytest.mark.slow
 def test_a_crossing_person_is_seen_at_the_braking_distance_and_the_robot_stops_short(monkeypatch):
     """The person enters the sensed yellow zone at the field radius r_Y(v), at least the
     braking distance v t_r + v^2 / (2 a) away; the red-zone stop (r_R = 0.3 m > 0.24 m)
     then ends before contact. With r_R = 0.1 m the same stop is too late: contact, and the
     red-zone entries are counted as collisions with a mover."""
     monkeypatch.setattr(batch, "generate_world", open_floor)
-    zones, step = [], batch.step
+    zones, step = [], reference.step
 
     def recording(s, *args):
         step(s, *args)
         zones.append(int(s["zone"][0]))
 
-    monkeypatch.setattr(batch, "step", recording)
+    monkeypatch.setattr(reference, "step", recording)
     params = params_from_spec(load_spec(crossing(0.3)))
-    out = run_chunk(params, "numpy")
+    out = run_chunk(params, "reference")
     xy = out.trajectories[0][0]
     t = np.arange(xy.shape[0]) * TAU
     offset = person(t)[:, 1] - xy[:, 1]
     on_ray = np.abs(offset) < PERSON_R
     mount = xy[:, 0] + params.radius  # the ray's reading: to the near side of the disc
-    sensed = np.where(on_ray, person(t)[:, 0] - np.sqrt(np.maximum(PERSON_R**2 - offset**2, 0.0))
-                      - mount, np.inf)  # fmt: skip
-    t_y = zones.index(control.YELLOW)
+    sensed = np.where(
+        on_ray, person(t)[:, 0] - np.sqrt(np.maximum(PERSON_R**2 - offset**2, 0.0)) - mount, np.inf
+    )
+    t_y = zones.index(reference.YELLOW)
     v = (xy[t_y, 0] - xy[t_y - 1, 0]) / TAU  # the speed the field is chosen by at cycle t_y
     assert v == pytest.approx(CRUISE, abs=1e-9)
     r_y = params.r_red + float(protective_band(v, DECEL, REACTION, 0.1))
@@ -188,12 +212,19 @@ def test_a_crossing_person_is_seen_at_the_braking_distance_and_the_robot_stops_s
     assert gap[t_y] >= float(braking_distance(v, DECEL, REACTION))
     assert gap.min() > 0.0 and out.contacts[0] == 0
     # The stop comes from the red zone, braking distance further on.
-    late = run_chunk(params_from_spec(load_spec(crossing(0.1))), "numpy")
+    late = run_chunk(params_from_spec(load_spec(crossing(0.1))), "reference")
     assert late.contacts[0] > 0 and late.collisions_moving[0] >= 1
 
 
-WALKERS = [{"kind": "person", "count": 3, "radius": 0.25, "speed": 1.2,
-            "motion": {"kind": "random_walk", "turn_rate": 0.5}}]  # fmt: skip
+WALKERS = [
+    {
+        "kind": "person",
+        "count": 3,
+        "radius": 0.25,
+        "speed": 1.2,
+        "motion": {"kind": "random_walk", "turn_rate": 0.5},
+    }
+]
 
 
 def test_a_walker_without_turns_is_a_billiard_and_blocks_do_not_change_the_walk():
@@ -240,34 +271,48 @@ def test_a_crossing_follows_its_line_and_the_mover_stream_is_a_new_child():
     np.testing.assert_allclose(xy, person(np.arange(500) * TAU), atol=1e-12)
     seq = movers.mover_seed(7, 1, 4)
     assert seq.spawn_key == np.random.SeedSequence([7, 1, 4]).spawn(6)[5].spawn_key
-    assert seq.generate_state(4).tolist() == np.random.SeedSequence([7, 1, 4]).spawn(6)[
-        5].generate_state(4).tolist()  # fmt: skip
+    assert (
+        seq.generate_state(4).tolist()
+        == np.random.SeedSequence([7, 1, 4]).spawn(6)[5].generate_state(4).tolist()
+    )
 
 
-@pytest.mark.skipif(not numba_available(), reason="numba is not installed")
+@pytest.mark.slow
 def test_the_engines_agree_with_braking_a_field_and_walkers():
     """The compiled kernel and the numpy reference give the same episodes (steps,
     collisions, collisions with movers, contacts, travel) with every add-on on."""
-    spec = load_spec("pioneer3dx").with_values({
-        "body.reaction_time": 0.1, "body.max_deceleration": 1.0,
-        "zones.protective_field": {"kind": "speed_dependent", "margin": 0.05},
-        "environment.moving_obstacles": WALKERS,
-    })  # fmt: skip
+    spec = load_spec("pioneer3dx").with_values(
+        {
+            "body.reaction_time": 0.1,
+            "body.max_deceleration": 1.0,
+            "zones.protective_field": {"kind": "speed_dependent", "margin": 0.05},
+            "environment.moving_obstacles": WALKERS,
+        }
+    )
     params = params_from_spec(spec)
-    a, b = (run_chunk(params, engine, episodes=(0, 1, 2, 3)) for engine in ("numpy", "numba"))
+    a, b = (run_chunk(params, engine, episodes=(0, 1, 2, 3)) for engine in ENGINES)
     for name in ("steps", "collisions", "collisions_moving", "contacts", "success"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     np.testing.assert_allclose(a.travelled, b.travelled, atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ENGINES)
 def test_a_spec_without_movers_keeps_its_episodes(engine):
     """Adding movers changes no draw of the other streams: a crossing that never comes near
     (a day after the start) leaves every episode as without movers, bit for bit."""
     spec = load_spec("khepera3")
-    far = spec.with_values({"environment.moving_obstacles": [{
-        "radius": 0.1, "speed": 0.1, "motion": {"kind": "crossing", "at": 0.5, "time": 86400.0}
-    }]})  # fmt: skip
+    far = spec.with_values(
+        {
+            "environment.moving_obstacles": [
+                {
+                    "radius": 0.1,
+                    "speed": 0.1,
+                    "motion": {"kind": "crossing", "at": 0.5, "time": 86400.0},
+                }
+            ]
+        }
+    )
     a = run_chunk(params_from_spec(spec), engine, episodes=(0, 1, 2), seed=9)
     b = run_chunk(params_from_spec(far), engine, episodes=(0, 1, 2), seed=9)
     for name in ("steps", "collisions", "contacts", "success", "travelled", "min_clearance"):

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from safetykit.sim import sensing
+from safetykit.sim import reference, sensing
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import FAR, generate_world, stack_worlds
 from safetykit.spec import load_spec
@@ -51,9 +51,12 @@ def marched(ox, oy, ux, uy, circles, boxes, max_range) -> float | None:
 
 def random_scene(rng, n_circles=6, n_boxes=6):
     circles = np.column_stack(
-        [rng.uniform(0.5, W - 0.5, n_circles), rng.uniform(0.5, H - 0.5, n_circles),
-         rng.uniform(0.05, 0.4, n_circles)]
-    )  # fmt: skip
+        [
+            rng.uniform(0.5, W - 0.5, n_circles),
+            rng.uniform(0.5, H - 0.5, n_circles),
+            rng.uniform(0.05, 0.4, n_circles),
+        ]
+    )
     centre = np.column_stack(
         [rng.uniform(0.5, W - 0.5, n_boxes), rng.uniform(0.5, H - 0.5, n_boxes)]
     )
@@ -83,14 +86,15 @@ def test_ray_casting_matches_a_brute_force_ray_march(which):
     origins = free_origins(rng, circles, boxes, 400)
     angles = rng.uniform(-math.pi, math.pi, 400)
     ox, oy = origins[:, 0][:, None], origins[:, 1][:, None]
-    ux = sensing.safe_component(np.cos(angles))[:, None]
-    uy = sensing.safe_component(np.sin(angles))[:, None]
+    ux = reference.safe_component(np.cos(angles))[:, None]
+    uy = reference.safe_component(np.sin(angles))[:, None]
     pad_c = np.concatenate([circles, [[FAR, FAR, 0.0]]])[None].repeat(400, axis=0)
     pad_b = np.concatenate([boxes, [[FAR, FAR, FAR, FAR]]])[None].repeat(400, axis=0)
     got = np.minimum(
-        sensing.wall_distance(ox, oy, ux, uy, W, H), sensing.circle_distance(ox, oy, ux, uy, pad_c)
+        reference.wall_distance(ox, oy, ux, uy, W, H),
+        reference.circle_distance(ox, oy, ux, uy, pad_c),
     )
-    got = np.minimum(got, sensing.box_distance(ox, oy, ux, uy, pad_b))[:, 0]
+    got = np.minimum(got, reference.box_distance(ox, oy, ux, uy, pad_b))[:, 0]
     checked = 0
     for i in range(400):
         ref = marched(ox[i, 0], oy[i, 0], ux[i, 0], uy[i, 0], circles, boxes, 50.0)
@@ -107,15 +111,15 @@ def test_padding_obstacles_change_nothing():
     circles, boxes = random_scene(rng)
     ox, oy = np.full((1, 50), 2.5), np.full((1, 50), 2.0)
     a = np.linspace(-3, 3, 50)[None]
-    ux, uy = sensing.safe_component(np.cos(a)), sensing.safe_component(np.sin(a))
-    plain = sensing.box_distance(ox, oy, ux, uy, boxes[None])
-    padded = sensing.box_distance(
+    ux, uy = reference.safe_component(np.cos(a)), reference.safe_component(np.sin(a))
+    plain = reference.box_distance(ox, oy, ux, uy, boxes[None])
+    padded = reference.box_distance(
         ox, oy, ux, uy, np.concatenate([boxes, np.full((5, 4), FAR)])[None]
     )
     np.testing.assert_array_equal(plain, padded)
-    plain = sensing.circle_distance(ox, oy, ux, uy, circles[None])
+    plain = reference.circle_distance(ox, oy, ux, uy, circles[None])
     pad = np.concatenate([circles, [[FAR, FAR, 0.0]] * 5])[None]
-    np.testing.assert_array_equal(plain, sensing.circle_distance(ox, oy, ux, uy, pad))
+    np.testing.assert_array_equal(plain, reference.circle_distance(ox, oy, ux, uy, pad))
 
 
 def test_clearance_is_the_scene_distance_minus_the_radius():
@@ -123,21 +127,23 @@ def test_clearance_is_the_scene_distance_minus_the_radius():
     rng = np.random.default_rng(2)
     circles, boxes = random_scene(rng)
     pts = free_origins(rng, circles, boxes, 200)
-    got = sensing.clearance(pts[:, 0], pts[:, 1], 0.1, circles[None].repeat(200, 0),
-                            boxes[None].repeat(200, 0), W, H)  # fmt: skip
+    got = sensing.clearance(
+        pts[:, 0], pts[:, 1], 0.1, circles[None].repeat(200, 0), boxes[None].repeat(200, 0), W, H
+    )
     ref = [scene_distance(px, py, circles, boxes) - 0.1 for px, py in pts]
     np.testing.assert_allclose(got, ref, atol=1e-12)
 
 
-def test_numba_readings_equal_the_numpy_reference():
+@pytest.mark.slow
+def test_compiled_readings_equal_the_reference_casting():
     """The compiled kernel's readings equal the numpy reference to 1e-12 m: the true ranges,
     and what the sensors deliver through their measurement models (the Khepera III's
     lookup table with its noise; metres for the others), with errors in metres and raw units,
     a stuck sensor and, for ``perception: fused``, the fused distances."""
     pytest.importorskip("numba")
     from safetykit.sim import instruments
-    from safetykit.sim import kernels_numba as kn
-    from safetykit.sim import kernels_sensing as ks
+    from safetykit.sim import kernels as kn
+    from safetykit.sim import kernels as ks
     from safetykit.sim.compiled import pack_params, pack_rays, pack_sensors, pack_tables
 
     for robot in ("khepera3", "pioneer3at", "double3"):
@@ -148,7 +154,7 @@ def test_numba_readings_equal_the_numpy_reference():
         x = rng.uniform(0.3, params.arena_w - 0.3, 20)
         y = rng.uniform(0.3, params.arena_h - 0.3, 20)
         th = rng.uniform(-math.pi, math.pi, 20)
-        ref = sensing.true_ranges(x, y, th, params, batch.circles, batch.boxes)
+        ref = reference.true_ranges(x, y, th, params, batch.circles, batch.boxes)
         n, r = params.n_sensors, params.n_rays
         lookup = bool(np.any(params.instruments.lookup))
         err_m = rng.normal(0.0, 0.01, (20, n))
@@ -164,22 +170,59 @@ def test_numba_readings_equal_the_numpy_reference():
         counts = np.zeros(2, np.int64)
         hints = np.zeros((r, 2), np.int64)
         value, estimate = instruments.deliver(ref, err_m, err_raw, z, None, override, params)
-        _, at_yellow = instruments.deliver(instruments.decision_distance(ref, params), err_m,
-                                           err_raw, z, None, override, params)  # fmt: skip
+        _, at_yellow = instruments.deliver(
+            instruments.decision_distance(ref, params), err_m, err_raw, z, None, override, params
+        )
         fused = instruments.fused_estimate(ref, at_yellow, params)
         for e in range(20):
-            kn._clearance(x[e], y[e], p, batch.circles[e], batch.n_circles[e], batch.boxes[e],
-                          batch.n_boxes[e], cand_c, cand_b, counts)  # fmt: skip
-            for flags, read in (([0] * 7, ref[e]), ([1, 1, 1, 1, 1, 0, 0], estimate[e]),
-                                ([1, 1, 1, 1, 1, 0, 1], fused[e])):  # fmt: skip
-                ks.sense(x[e], y[e], th[e], 0, p, rays, sens, lut, ilut, batch.circles[e],
-                         batch.n_circles[e], batch.boxes[e], batch.n_boxes[e], err_m[e],
-                         err_raw[e], z[e], override[e], np.array(flags, np.int64), buf, cand_c,
-                         cand_b, counts, hints)  # fmt: skip
-                np.testing.assert_allclose(buf[:, ks.B_TRUE], ref[e], rtol=0, atol=1e-12,
-                                           err_msg=robot)  # fmt: skip
-                np.testing.assert_allclose(buf[:, ks.B_READ], read, rtol=0, atol=1e-12,
-                                           err_msg=robot)  # fmt: skip
+            kn._clearance(
+                x[e],
+                y[e],
+                p,
+                batch.circles[e],
+                batch.n_circles[e],
+                batch.boxes[e],
+                batch.n_boxes[e],
+                cand_c,
+                cand_b,
+                counts,
+            )
+            for flags, read in (
+                ([0] * 7, ref[e]),
+                ([1, 1, 1, 1, 1, 0, 0], estimate[e]),
+                ([1, 1, 1, 1, 1, 0, 1], fused[e]),
+            ):
+                ks.sense(
+                    x[e],
+                    y[e],
+                    th[e],
+                    0,
+                    p,
+                    rays,
+                    sens,
+                    lut,
+                    ilut,
+                    batch.circles[e],
+                    batch.n_circles[e],
+                    batch.boxes[e],
+                    batch.n_boxes[e],
+                    err_m[e],
+                    err_raw[e],
+                    z[e],
+                    override[e],
+                    np.array(flags, np.int64),
+                    buf,
+                    cand_c,
+                    cand_b,
+                    counts,
+                    hints,
+                )
+                np.testing.assert_allclose(
+                    buf[:, ks.B_TRUE], ref[e], rtol=0, atol=1e-12, err_msg=robot
+                )
+                np.testing.assert_allclose(
+                    buf[:, ks.B_READ], read, rtol=0, atol=1e-12, err_msg=robot
+                )
                 if flags[1]:
                     np.testing.assert_allclose(buf[:, ks.B_VALUE], value[e], rtol=0, atol=1e-9)
 
@@ -209,6 +252,6 @@ def test_readings_are_clipped_to_the_sensor_range():
     true = np.full((3, params.n_rays), 0.02)
     true[1] = params.ray_range
     errors = np.array([[-1.0] * 9, [1.0] * 9, [0.0] * 9])
-    got = sensing.measured(true, errors, params)
+    got = reference.measured(true, errors, params)
     assert np.all(got[0] == 0.0) and np.all(got[1] == params.ray_range)
     np.testing.assert_array_equal(got[2], true[2])

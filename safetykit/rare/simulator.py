@@ -33,8 +33,10 @@ from safetykit.rare.importance import importance_sampling
 from safetykit.rare.subset import ProgressCallback, subset_simulation
 from safetykit.results.rare import IMPORTANCE_SAMPLING, SUBSET_SIMULATION, MissionRareEvent
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.compiled import run_chunk
+from safetykit.sim.engine import warm_up
 from safetykit.sim.latent import LatentLayout, latent_layout
-from safetykit.sim.parallel import resolve_workers, run_chunk, run_tasks
+from safetykit.sim.parallel import resolve_workers, run_tasks
 from safetykit.sim.params import SimParams, params_from_spec
 
 log = logging.getLogger(__name__)
@@ -63,13 +65,12 @@ class EpisodePerformance:
 
     Attributes
     ----------
-    params, mission, engine
-        The resolved spec, the mission index and the simulator engine.
+    params, mission
+        The resolved spec and the mission index.
     """
 
     params: SimParams
     mission: int
-    engine: str
 
     @property
     def layout(self) -> LatentLayout:
@@ -78,8 +79,7 @@ class EpisodePerformance:
     def task(self, u: np.ndarray) -> ChunkTask:
         """The chunk that simulates the episodes of the latent points ``u`` ``(k, dim)``."""
         u = np.asarray(u, dtype=float)
-        return ChunkTask(self.params, self.mission, 0, np.arange(u.shape[0]), None, self.engine,
-                         (), u)  # fmt: skip
+        return ChunkTask(self.params, self.mission, 0, np.arange(u.shape[0]), None, (), u)
 
     def values(self, out: ChunkOutput) -> np.ndarray:
         """``g`` of a chunk's episodes: clearance minus ``r_R``, ``<= 0`` iff it collided."""
@@ -162,9 +162,12 @@ def latent_blocks(
 
 
 def simulate_latent(
-    g: EpisodePerformance, u: np.ndarray, workers: int = 1, scheduler: str | None = None,
+    g: EpisodePerformance,
+    u: np.ndarray,
+    workers: int = 1,
+    scheduler: str | None = None,
     block: int = 64,
-) -> list[ChunkOutput]:  # fmt: skip
+) -> list[ChunkOutput]:
     """The chunk outputs of the episodes of ``u`` ``(k, dim)``, in blocks of ``block``."""
     tasks = [g.task(u[i : i + block]) for i in range(0, u.shape[0], block)]
     return run_tasks(tasks, workers, scheduler)
@@ -183,7 +186,6 @@ def collision_rate(
     method: str = AUTO,
     workers: int | None = None,
     scheduler: str | None = None,
-    engine: str | None = None,
     progress: ProgressCallback | None = None,
 ) -> MissionRareEvent:
     """Probability of at least one collision per episode, and collisions per km, of one
@@ -208,19 +210,13 @@ def collision_rate(
         it does not converge (``fallback`` says why), else subset simulation.
     workers, scheduler
         The executor (as :func:`safetykit.sim.simulate`); ``workers=1`` runs in-process.
-    engine
-        ``numba`` (default when importable) or ``numpy``.
     progress
         ``progress(level, record)`` after each level.
     """
-    from safetykit.sim.engine import _warm_up, default_engine
-
     start = time.perf_counter()
     params = params or params_from_spec(spec)
-    engine = engine or default_engine()
-    if engine == "numba":
-        _warm_up(engine)
-    g = EpisodePerformance(params, mission, engine)
+    warm_up()
+    g = EpisodePerformance(params, mission)
     layout = g.layout
     n_workers = resolve_workers(workers) if scheduler is None else 1
     chains = max(1, round(p0 * n_per_level))
@@ -232,25 +228,30 @@ def collision_rate(
     if method == AUTO:
         chosen = IMPORTANCE_SAMPLING if persistent.size else SUBSET_SIMULATION
     elif method not in (SUBSET_SIMULATION, IMPORTANCE_SAMPLING):
-        raise OptionError(f"method must be {AUTO}, {SUBSET_SIMULATION} or "
-                          f"{IMPORTANCE_SAMPLING}, got {method!r}")  # fmt: skip
+        raise OptionError(
+            f"method must be {AUTO}, {SUBSET_SIMULATION} or {IMPORTANCE_SAMPLING}, got {method!r}"
+        )
     sampling: dict[str, Any] = {
-        "n_per_level": n_per_level, "max_levels": max_levels, "progress": progress,
-        "map_fn": map_fn, "batch_size": batch if map_fn else None,
-    }  # fmt: skip
+        "n_per_level": n_per_level,
+        "max_levels": max_levels,
+        "progress": progress,
+        "map_fn": map_fn,
+        "batch_size": batch if map_fn else None,
+    }
     fallback, spent = "", 0
     if chosen == IMPORTANCE_SAMPLING:
         shift = persistent_starts(layout, persistent)
-        result = importance_sampling(g, layout.dim, rng, shift=shift, n_final=2 * n_per_level,
-                                     rho=ELITE_SHARE, **sampling)  # fmt: skip
+        result = importance_sampling(
+            g, layout.dim, rng, shift=shift, n_final=2 * n_per_level, rho=ELITE_SHARE, **sampling
+        )
         if method == AUTO and not result.converged:
-            fallback = (f"importance sampling not converged ({result.reason}); subset "
-                        "simulation instead")  # fmt: skip
+            fallback = (
+                f"importance sampling not converged ({result.reason}); subset simulation instead"
+            )
             chosen, spent = SUBSET_SIMULATION, result.evaluations
     if chosen == SUBSET_SIMULATION:
         blocks = latent_blocks(layout, persistent)
-        result = subset_simulation(g, layout.dim, rng, p0=p0, thin=thin,
-                                   blocks=blocks, **sampling)  # fmt: skip
+        result = subset_simulation(g, layout.dim, rng, p0=p0, thin=thin, blocks=blocks, **sampling)
         if spent:
             result = dataclasses.replace(result, evaluations=result.evaluations + spent)
     given, given_sd, reruns = _collisions_given_collision(
@@ -259,8 +260,14 @@ def collision_rate(
     km = params.missions[mission].length_m / 1000.0
     factor = (given or 0.0) / km
     wall = time.perf_counter() - start
-    log.info("rare event mission %d: p %.3g cov %.3g, %d evaluations, %.1f s", mission,
-             result.probability, result.cov, result.evaluations, wall)  # fmt: skip
+    log.info(
+        "rare event mission %d: p %.3g cov %.3g, %d evaluations, %.1f s",
+        mission,
+        result.probability,
+        result.cov,
+        result.evaluations,
+        wall,
+    )
     return MissionRareEvent(
         mission=mission,
         length_m=params.missions[mission].length_m,
@@ -278,9 +285,12 @@ def collision_rate(
 
 
 def _collisions_given_collision(
-    g: EpisodePerformance, samples: np.ndarray | None, weights: np.ndarray | None, workers: int,
+    g: EpisodePerformance,
+    samples: np.ndarray | None,
+    weights: np.ndarray | None,
+    workers: int,
     scheduler: str | None,
-) -> tuple[float | None, float | None, int]:  # fmt: skip
+) -> tuple[float | None, float | None, int]:
     """Mean and sd of the collision count over the failure samples, and the episodes that
     took: each distinct point run once, weighted by its repeats (subset simulation), or at
     most :data:`RERUN_CAP` of the weighted failures, evenly spaced (importance sampling)."""

@@ -39,7 +39,7 @@ from safetykit.results.paired import (
 from safetykit.sensitivity.faults import estimate, mission_subset
 from safetykit.sim.batch import ChunkOutput
 from safetykit.sim.campaign import run_variant_chunks
-from safetykit.sim.engine import _summarise
+from safetykit.sim.engine import summarise
 from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.sim.work import simulator_stage
 from safetykit.spec import RobotSpec
@@ -286,7 +286,7 @@ def _level(severity, fault, run, base, rows, status) -> DoseLevel:
 
 def _judged(judge: LevelJudge, spec_one, run: Episodes, mission: int, seed: int, key: int):
     """``judge`` on one level's simulation, its bootstraps seeded by the level's ``key``."""
-    summary = _summarise(run.params, mission, list(run.chunks), seed)
+    summary = summarise(run.params, mission, list(run.chunks), seed)
     rng = np.random.default_rng(np.random.SeedSequence([seed, mission, _CRITERIA_KEY, key]))
     return judge(spec_one, summary, mission, rng)
 

@@ -53,7 +53,7 @@ from safetykit.sensitivity.dose import (
 from safetykit.sensitivity.factors import check_samples, child_seed, typed_value
 from safetykit.sensitivity.faults import mission_subset
 from safetykit.sensitivity.surrogate import fit_indices, halving_check
-from safetykit.sim.engine import default_engine
+from safetykit.sim.engine import ENGINE
 from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.sim.work import StageWork, simulator_stage, workers_of
 from safetykit.spec import RobotSpec
@@ -472,7 +472,7 @@ def paired_sensitivity(
         robot_steps=steps,
         wall_s=round(wall, 3),
         workers=count,
-        engine=default_engine(),
+        engine=ENGINE,
         conf_level=conf_level,
         notes=plan.notes,
     )

@@ -1,23 +1,52 @@
-"""Run a chunk through the compiled kernel: pack parameters and state, loop over blocks.
+"""The engine: run a chunk through the compiled kernel, packing parameters and state and
+looping over blocks of duty cycles.
 
-Everything random is drawn exactly as in :func:`safetykit.sim.batch.run_numpy` (same
-streams, same blocks), so the two engines see the same worlds, errors and uniforms.
+Everything random comes from :func:`safetykit.sim.batch.prepare` (the episodes' streams,
+drawn block by block), so the results depend only on ``(seed, mission, episode)``; the slow
+reference of the tests (:mod:`safetykit.sim.reference`) reads the same streams.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from safetykit.sim import batch, movers
-from safetykit.sim import kernels_numba as kn
-from safetykit.sim import kernels_sensing as ks
-from safetykit.sim.params import SimParams
+from safetykit.sim import batch, movers, sensing
+from safetykit.sim import kernels as kn
+from safetykit.sim.params import BLOCK_STEPS, SimParams, noise_needed
+from safetykit.sim.world import FAR
+
+
+def escape_steps(params: SimParams) -> int:
+    """Duty cycles a random re-alignment is held (``escape_length_frac`` of travel)."""
+    length = params.gains.escape_length_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+
+
+def progress_steps(params: SimParams) -> int:
+    """Duty cycles without progress toward the waypoint before the robot counts as trapped."""
+    length = params.gains.progress_time_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+
+
+def backtrack_steps(params: SimParams) -> int:
+    """Duty cycles of backtracking out of a barricade."""
+    length = params.gains.backtrack_length_frac * (params.radius + params.r_yellow)
+    speed = params.gains.backup_speed_frac * params.cruise_speed
+    return int(math.ceil(length / (speed * params.tau)))
+
+
+def signature_steps(params: SimParams) -> int:
+    """Duty cycles after which a recurrence near the signature counts as a trap."""
+    length = params.gains.signature_time_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (params.cruise_speed * params.tau)))
 
 
 def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's float and integer parameter vectors (column constants of the kernel).
 
-    ``noisy``: the chunk draws nominal errors (:func:`safetykit.sim.batch.noise_needed`).
+    ``noisy``: the chunk draws nominal errors (:func:`safetykit.sim.noise_needed`).
     """
     g = params.gains
     ins = params.instruments
@@ -51,9 +80,9 @@ def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarra
     p = pack_site(params, p)
     q = np.zeros(kn.N_QPARAMS, dtype=np.int64)
     q[kn.Q_HOLO], q[kn.Q_MSTRIDE] = int(params.holonomic), params.memory_stride
-    q[kn.Q_MSLOTS], q[kn.Q_NESC] = max(g.memory_slots, 1), batch.escape_steps(params)
-    q[kn.Q_SIGSTEPS], q[kn.Q_PSTEPS] = batch.signature_steps(params), batch.progress_steps(params)
-    q[kn.Q_BSTEPS], q[kn.Q_MAXSTEPS] = batch.backtrack_steps(params), params.max_steps(mission)
+    q[kn.Q_MSLOTS], q[kn.Q_NESC] = max(g.memory_slots, 1), escape_steps(params)
+    q[kn.Q_SIGSTEPS], q[kn.Q_PSTEPS] = signature_steps(params), progress_steps(params)
+    q[kn.Q_BSTEPS], q[kn.Q_MAXSTEPS] = backtrack_steps(params), params.max_steps(mission)
     faulty = bool(params.faults)
     q[kn.Q_NOISE] = int(noisy or faulty)
     q[kn.Q_SHAPED], q[kn.Q_ZNOISE] = int(ins.shaped), int(ins.response_noise)
@@ -95,32 +124,58 @@ def _raw_faults(params: SimParams) -> bool:
 
 def pack_rays(params: SimParams) -> np.ndarray:
     """``(rays, N_RAY_COLS)`` in the order of the ``R_*`` constants of
-    :mod:`safetykit.sim.kernels_sensing`: mount x, y, angle, range, sensor, exit, turn, front,
+    :mod:`safetykit.sim.kernels`: mount x, y, angle, range, sensor, exit, turn, front,
     rear, side, outer, cos(angle), sin(angle), then the measurement model (lookup flag, noise
     a, b, c, quantisation, min range, table start and rows, no-return value and sign, output
     range, Webots wheel weights), the blind-sector flag and window, and the fans of
     :func:`fans`."""
     ins = params.instruments
     blind, blind_start, blind_end = params.blind
-    cols = (params.ray_x, params.ray_y, params.ray_angle, params.ray_range, params.ray_sensor,
-            params.ray_exit, params.ray_turn, params.ray_front, params.ray_rear,
-            params.ray_side, params.ray_outer, np.cos(params.ray_angle),
-            np.sin(params.ray_angle), ins.lookup, ins.noise_a, ins.noise_b, ins.noise_c,
-            ins.quant, ins.min_range, ins.lut_start, ins.lut_n, ins.far_value, ins.far_sign,
-            ins.out_lo, ins.out_hi, ins.webots_l, ins.webots_r, blind, blind_start,
-            blind_end, *fans(params))  # fmt: skip
+    cols = (
+        params.ray_x,
+        params.ray_y,
+        params.ray_angle,
+        params.ray_range,
+        params.ray_sensor,
+        params.ray_exit,
+        params.ray_turn,
+        params.ray_front,
+        params.ray_rear,
+        params.ray_side,
+        params.ray_outer,
+        np.cos(params.ray_angle),
+        np.sin(params.ray_angle),
+        ins.lookup,
+        ins.noise_a,
+        ins.noise_b,
+        ins.noise_c,
+        ins.quant,
+        ins.min_range,
+        ins.lut_start,
+        ins.lut_n,
+        ins.far_value,
+        ins.far_sign,
+        ins.out_lo,
+        ins.out_hi,
+        ins.webots_l,
+        ins.webots_r,
+        blind,
+        blind_start,
+        blind_end,
+        *fans(params),
+    )
     rays = np.stack([np.asarray(c, float) for c in cols], axis=1)
-    assert rays.shape[1] == ks.N_RAY_COLS
+    assert rays.shape[1] == kn.N_RAY_COLS
     return np.ascontiguousarray(rays)
 
 
 #: Largest deviation of a fan's ray angle from ``angle0 + i step`` [rad] (the kernel widens
-#: its angular windows by ``kernels_sensing.ANGLE_MARGIN``, a thousand times more).
+#: its angular windows by ``kernels.ANGLE_MARGIN``, a thousand times more).
 FAN_TOLERANCE = 1e-9
 
 
 def fans(params: SimParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rays grouped into fans for the angular culling of :func:`kernels_sensing.ranges`.
+    """Rays grouped into fans for the angular culling of :func:`kernels.ranges`.
 
     A fan is a run of consecutive rays from one mount point at angles ``angle0 + i step``
     (``0 < step``, within :data:`FAN_TOLERANCE`): a lidar's beams, a sonar cone's rays. Per
@@ -165,9 +220,11 @@ def _extends(params: SimParams, j0: int, j: int, step: float | None) -> bool:
 
 def pack_sensors(params: SimParams) -> np.ndarray:
     """``(sensors, 3)``: normalised fusion weight, first ray, ray count."""
-    return np.ascontiguousarray(np.stack(
-        [params.fused_weights, params.sensor_ray_start, params.sensor_ray_count], axis=1
-    ).astype(float))  # fmt: skip
+    return np.ascontiguousarray(
+        np.stack(
+            [params.fused_weights, params.sensor_ray_start, params.sensor_ray_count], axis=1
+        ).astype(float)
+    )
 
 
 def pack_tables(params: SimParams) -> tuple[np.ndarray, np.ndarray]:
@@ -178,23 +235,65 @@ def pack_tables(params: SimParams) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(lut), np.ascontiguousarray(ilut)
 
 
+def body_clearance(x, y, theta, params, circles, boxes) -> np.ndarray:
+    """Ground-truth clearance of the body at ``(x, y, theta)`` ``(episodes,)`` [m]: the
+    disc's :func:`safetykit.sim.sensing.clearance` on a plain arena; with a site or a polygon
+    footprint, the kernel's :func:`~safetykit.sim.kernels.body_clearance` per episode
+    (exact distances from the outline, docs/simulator.md "Sites and footprints")."""
+    if params.site is None and params.footprint is None:
+        return sensing.clearance(
+            x, y, params.radius, circles, boxes, params.arena_w, params.arena_h
+        )
+    p, _ = pack_params(params, 0, noisy=False)
+    grid = site_array(params)
+    cand_c = np.empty(max(circles.shape[1], 1), np.int64)
+    cand_b = np.empty(max(boxes.shape[1], 1), np.int64)
+    counts = np.zeros(2, np.int64)
+    out = np.empty(np.shape(x))
+    for e in range(out.shape[0]):
+        out[e] = kn.body_clearance(
+            float(x[e]),
+            float(y[e]),
+            float(theta[e]),
+            p,
+            circles[e],
+            circles.shape[1],
+            boxes[e],
+            boxes.shape[1],
+            grid,
+            cand_c,
+            cand_b,
+            counts,
+        )
+    return out
+
+
+def start_poses(params: SimParams, world_batch) -> tuple[np.ndarray, ...]:
+    """``x, y, theta, clearance`` ``(episodes,)`` at t = 0: at the start, facing the first
+    waypoint, clearance measured."""
+    start, first = world_batch.waypoints[:, 0], world_batch.waypoints[:, 1]
+    x, y = start[:, 0].copy(), start[:, 1].copy()
+    th = np.arctan2(first[:, 1] - y, first[:, 0] - x)
+    return x, y, th, body_clearance(x, y, th, params, world_batch.circles, world_batch.boxes)
+
+
 def _initial(params: SimParams, world_batch) -> tuple[np.ndarray, np.ndarray]:
-    s = batch.initial_state(params, world_batch)
-    e = s["x"].shape[0]
+    x, y, th, clr = start_poses(params, world_batch)
+    e = x.shape[0]
     fs = np.zeros((e, kn.N_FSTATE + 2 * params.reaction_cycles))  # + the delay line
     ist = np.zeros((e, kn.N_ISTATE), dtype=np.int64)
-    fs[:, kn.X], fs[:, kn.Y], fs[:, kn.TH] = s["x"], s["y"], s["th"]
-    fs[:, kn.CLR], fs[:, kn.MINCLR], fs[:, kn.BEST] = s["clr"], s["min_clr"], np.inf
-    ist[:, kn.WP], ist[:, kn.WASRED] = 1, s["was_red"]
+    fs[:, kn.X], fs[:, kn.Y], fs[:, kn.TH] = x, y, th
+    fs[:, kn.CLR], fs[:, kn.MINCLR], fs[:, kn.BEST] = clr, clr, np.inf
+    ist[:, kn.WP], ist[:, kn.WASRED] = 1, clr < params.r_red
     return fs, ist
 
 
-def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
-    """Simulate one chunk with the compiled kernel (same results as the numpy reference)."""
+def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
+    """Simulate one chunk with the compiled kernel."""
     params = task.params
     worlds, wb, streams, control_rngs, sigma = batch.prepare(task)
     crowd, wb, mbase = movers.for_chunk(task, worlds, wb)
-    noisy = batch.noise_needed(params, sigma)
+    noisy = noise_needed(params, sigma)
     p, q = pack_params(params, task.mission, noisy)
     q[kn.Q_NMOV] = 0 if crowd is None else crowd.n
     mov_base = np.zeros(len(worlds), np.int64) if mbase is None else mbase
@@ -203,8 +302,8 @@ def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
     lut, ilut = pack_tables(params)
     site_grid = site_array(params)
     fs, ist = _initial(params, wb)
-    e, k_steps = fs.shape[0], batch.BLOCK_STEPS
-    mem = np.full((e, 4 * max(params.gains.memory_slots, 1), 3), 1.0e9)
+    e, k_steps = fs.shape[0], BLOCK_STEPS
+    mem = np.full((e, 4 * max(params.gains.memory_slots, 1), 3), FAR)
     mem[:, :, 2] = np.inf
     rec_ids = [j for j in range(e) if int(task.episodes[j]) in task.record]
     rec_slot = np.full(e, -1, dtype=np.int64)
@@ -213,17 +312,21 @@ def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
     hits = {j: [np.zeros(1, bool)] for j in rec_ids}
     n = params.n_sensors
     inputs = {
-        "err_m": (kn.Q_NOISE, n, 0.0), "err_raw": (kn.Q_RAW, n, 0.0),
+        "err_m": (kn.Q_NOISE, n, 0.0),
+        "err_raw": (kn.Q_RAW, n, 0.0),
         "override": (kn.Q_OVERRIDE, n, np.nan),
-    }  # fmt: skip
-    arrays = {name: np.full((e, k_steps if q[flag] else 1, width), fill)
-              for name, (flag, width, fill) in inputs.items()}  # fmt: skip
+    }
+    arrays = {
+        name: np.full((e, k_steps if q[flag] else 1, width), fill)
+        for name, (flag, width, fill) in inputs.items()
+    }
     z = np.zeros((e, k_steps if q[kn.Q_ZNOISE] else 1, params.n_rays), dtype=np.float32)
     t0 = 0
     while not ist[:, kn.DONE].all():
         live = np.flatnonzero(ist[:, kn.DONE] == 0)
-        block = batch.sensing_block(params, [streams[i] for i in live], sigma[live], t0, k_steps,
-                                    noisy, z_into=(z, live))  # fmt: skip
+        block = batch.sensing_block(
+            params, [streams[i] for i in live], sigma[live], t0, k_steps, noisy, z_into=(z, live)
+        )
         for name in inputs:
             found = getattr(block, name)
             if found is not None:
@@ -238,10 +341,36 @@ def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
         before = ist[:, kn.STEPS].copy()
         rec_xy = np.zeros((len(rec_ids), k_steps, 2))
         rec_hit = np.zeros((len(rec_ids), k_steps), dtype=np.bool_)
-        kn.run_block(t0, k_steps, fs, ist, mem, wb.circles, wb.n_circles, wb.boxes, wb.n_boxes,
-                     wb.waypoints, wb.n_waypoints, arrays["err_m"], arrays["err_raw"],
-                     z, arrays["override"], unif, rays, sens, lut, ilut, p, q,
-                     rec_slot, rec_xy, rec_hit, site_grid, mov_xy, mov_base)  # fmt: skip
+        kn.run_block(
+            t0,
+            k_steps,
+            fs,
+            ist,
+            mem,
+            wb.circles,
+            wb.n_circles,
+            wb.boxes,
+            wb.n_boxes,
+            wb.waypoints,
+            wb.n_waypoints,
+            arrays["err_m"],
+            arrays["err_raw"],
+            z,
+            arrays["override"],
+            unif,
+            rays,
+            sens,
+            lut,
+            ilut,
+            p,
+            q,
+            rec_slot,
+            rec_xy,
+            rec_hit,
+            site_grid,
+            mov_xy,
+            mov_base,
+        )
         for j in rec_ids:
             n = int(ist[j, kn.STEPS] - before[j])
             paths[j].append(rec_xy[rec_slot[j], :n])
@@ -252,9 +381,13 @@ def run_numba(task: batch.ChunkTask) -> batch.ChunkOutput:
         xy = np.concatenate(paths[j])
         trajectories[int(task.episodes[j])] = (xy, xy[np.concatenate(hits[j])], worlds[j])
     return batch.ChunkOutput(
-        episodes=np.asarray(task.episodes), steps=ist[:, kn.STEPS].copy(),
-        collisions=ist[:, kn.COLL].copy(), contacts=ist[:, kn.CONT].copy(),
-        success=ist[:, kn.SUCC].astype(bool), travelled=fs[:, kn.TRAV].copy(),
-        min_clearance=fs[:, kn.MINCLR].copy(), trajectories=trajectories,
+        episodes=np.asarray(task.episodes),
+        steps=ist[:, kn.STEPS].copy(),
+        collisions=ist[:, kn.COLL].copy(),
+        contacts=ist[:, kn.CONT].copy(),
+        success=ist[:, kn.SUCC].astype(bool),
+        travelled=fs[:, kn.TRAV].copy(),
+        min_clearance=fs[:, kn.MINCLR].copy(),
+        trajectories=trajectories,
         collisions_moving=ist[:, kn.COLLMV].copy(),
-    )  # fmt: skip
+    )

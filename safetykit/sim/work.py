@@ -23,8 +23,8 @@ import math
 import os
 from dataclasses import dataclass
 
-from safetykit.sim.batch import BLOCK_STEPS
 from safetykit.sim.engine import CHUNK_EPISODES
+from safetykit.sim.params import BLOCK_STEPS
 from safetykit.spec import RobotSpec
 
 LONG_RUN_S = 60.0
@@ -211,7 +211,7 @@ def simulator_stage(
     wall_typical = (typical * per_step + placement * TEST_S) / parallel
     sensors = len(spec.sensors)
     waypoints = max(2, *(len(m.waypoints or ()) for m in spec.missions))
-    chunk = min(CHUNK_EPISODES["numba"], max(1, episodes_per_mission))
+    chunk = min(CHUNK_EPISODES, max(1, episodes_per_mission))
     per_chunk = (
         FLOAT_BYTES
         * chunk

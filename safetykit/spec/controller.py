@@ -56,7 +56,7 @@ class ControllerGains:
     memory_slots
         Windows of the obstacle memory, each of ``memory_stride`` duty cycles and holding
         four measured hit points (world frame): the nearest and the outermost beam's, left
-        and right (:mod:`safetykit.sim.memory`).
+        and right (the simulator's obstacle memory, docs/simulator.md).
     memory_horizon_frac
         The memory spans this many times the time to travel body radius + r_Y at cruise
         speed; it sets ``memory_stride``. 0 switches the memory off.
