@@ -16,7 +16,7 @@ import pytest
 
 from safetykit.cli import main
 from safetykit.compare import compare_files
-from safetykit.report.compare_section import signed
+from safetykit.report.comparison import signed
 from safetykit.report.text import fmt
 from safetykit.results import ASSESSMENT_SCHEMA
 

@@ -245,7 +245,7 @@ def test_results_file_and_frames_hold_the_rare_event_block(tiny_rare):
     assert entry["p_collision_per_episode"] == tiny_rare.result.probability
     frame = a.to_frames()["rare_event"]
     assert len(frame) == 1 and frame["cov"].iloc[0] == tiny_rare.cov
-    from safetykit.report.rare_section import rare_event
+    from safetykit.report.context import rare_event
 
     block = rare_event(a)
     assert block is not None and block["rows"][0]["mission"] == "1"
@@ -324,7 +324,7 @@ def test_random_walkers_depend_on_the_latent_point_not_its_place_in_the_chunk():
 def test_the_report_shows_no_cov_for_an_unconverged_run_and_says_why(tiny_rare):
     from types import SimpleNamespace
 
-    from safetykit.report.rare_section import rare_event
+    from safetykit.report.context import rare_event
 
     why = "the samples below level 2's threshold descend from 5 level-0 draws"
     stalled = dataclasses.replace(

@@ -135,7 +135,7 @@ def test_auto_falls_back_to_subset_simulation_and_says_why(calibrated):
     both runs' episodes."""
     from types import SimpleNamespace
 
-    from safetykit.report.rare_section import rare_event
+    from safetykit.report.context import rare_event
 
     spec, _ = calibrated
     run = collision_rate(spec, seed=3, n_per_level=40, max_levels=1, workers=1)

@@ -17,8 +17,8 @@ from safetykit.errors import ReportError
 from safetykit.model.fusion import resolve
 from safetykit.pipeline import Options, run
 from safetykit.report import check_url, make_url_fetcher, render_html, render_pdf, templates_dir
-from safetykit.report.context import build_context, build_fleet_context, criterion_rows
-from safetykit.report.fleet import criterion_statement
+from safetykit.report.context import build_context, criterion_rows
+from safetykit.report.fleet import build_fleet_context, criterion_statement
 from safetykit.report.render import RefusedURL, render_fleet_pdf
 from safetykit.results import (
     Assessment,

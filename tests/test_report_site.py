@@ -24,16 +24,17 @@ import yaml
 
 from safetykit.pipeline import Options, run
 from safetykit.report import render_html
-from safetykit.report.context import build_context
-from safetykit.report.evidence import arena_caption
-from safetykit.report.figures import RC, arena_figure, walled_arena_figure
-from safetykit.report.site_figure import (
+from safetykit.report.context import arena_caption, build_context
+from safetykit.report.figures import (
     MAX_MAP_PIXELS,
     OCCUPIED,
+    RC,
     UNKNOWN,
+    arena_figure,
     map_image,
     pooled,
     start_heading,
+    walled_arena_figure,
 )
 from safetykit.results.assessment import site_provenance
 from safetykit.results.io import assessment_json

@@ -24,8 +24,9 @@ from safetykit.paper import claims as paper_claims
 from safetykit.paper import grid as paper_grid
 from safetykit.paper import results as paper_results
 from safetykit.paper import run as reproduce
-from safetykit.report import validation_section
-from safetykit.report.render import _render, templates_dir
+from safetykit.report import context as validation_section
+from safetykit.report import render_template as _render
+from safetykit.report import templates_dir
 from safetykit.results.analytic import MissionModel, ModelResult
 from safetykit.results.simulated import MissionSimulation, SimulationResult
 from safetykit.spec import load_spec

@@ -54,7 +54,7 @@ def _cell_status(cell) -> str:
 def _print_comparison(console, comparison) -> None:
     """The files, then per design option its criteria against the baseline, the ranking and
     the margin changes (docs/cli.md, ``safetykit compare``)."""
-    from safetykit.report.compare_section import signed
+    from safetykit.report.comparison import signed
 
     labels = [o.label for o in comparison.options]
     files = ui.new_table("Results files", [("file", False), ("path", False), ("robot", False),
@@ -113,7 +113,7 @@ def _print_comparison(console, comparison) -> None:
 
 
 def _print_rank_changes(console, comparison, labels: list[str]) -> None:
-    from safetykit.report.compare_section import signed
+    from safetykit.report.comparison import signed
 
     names = list(dict.fromkeys(change.ranking for change in comparison.ranking))
     for name in names:

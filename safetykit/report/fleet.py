@@ -16,6 +16,7 @@ from safetykit.report.text import (
     VERDICT_LABELS,
     fmt,
     limit_text,
+    literal_tree,
     mission_label,
 )
 
@@ -104,6 +105,8 @@ def fleet_robot(a: Any) -> dict[str, Any]:
     }
 
 
-def fleet_context(assessments: list[Any]) -> dict[str, Any]:
-    """The fleet report's context (not yet made literal: the caller does that)."""
-    return {"rows": [fleet_robot(a) for a in assessments], "count": len(assessments)}
+def build_fleet_context(assessments: list[Any]) -> dict[str, Any]:
+    """Context of the fleet report: an overview row per robot, then each robot's missions
+    and every criterion row in full, every string shown literally."""
+    rows = [fleet_robot(a) for a in assessments]
+    return literal_tree({"rows": rows, "count": len(assessments)})

@@ -3,7 +3,7 @@
 GSN shapes (GSN Community Standard v3): goal = rectangle, strategy = parallelogram,
 solution = circle, context = rounded rectangle, assumption = oval marked "A"; "supported by"
 is a line with a filled arrowhead, "in context of" one with a hollow arrowhead. Every text
-comes from the context built in :mod:`safetykit.report.evidence` and is XML-escaped here, so
+comes from the context built in :func:`safetykit.report.context.argument` and is XML-escaped here, so
 spec strings stay literal. Pure Python, no matplotlib: the text stays text.
 """
 
@@ -118,7 +118,7 @@ DEFS = (
 
 
 def gsn_svg(arg: dict[str, Any]) -> str:
-    """The GSN diagram of a safety argument (``evidence.argument``) as an SVG document."""
+    """The GSN diagram of a safety argument (``context.argument``) as an SVG document."""
     parts: list[str] = []
     goal_w, side_w = 400, 250
     goal_x = (WIDTH - goal_w) / 2

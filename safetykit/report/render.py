@@ -18,6 +18,11 @@ from typing import Any
 from urllib.parse import unquote, urlsplit
 
 from safetykit.errors import ReportError
+from safetykit.report.comparison import compare_context
+from safetykit.report.context import build_context
+from safetykit.report.figures import draw_figures
+from safetykit.report.fleet import build_fleet_context
+from safetykit.report.text import FIGURE_LABEL_MAX, literal_copy
 
 log = logging.getLogger(__name__)
 
@@ -91,7 +96,8 @@ def _environment(folder: Path):
     )
 
 
-def _render(template: str, folder: Path, context: dict[str, Any]) -> str:
+def render_template(template: str, folder: Path, context: dict[str, Any]) -> str:
+    """One template of ``folder`` rendered with ``context``; its failures as ReportError."""
     import jinja2
 
     try:
@@ -120,9 +126,6 @@ def render_html(assessment: Any, templates: Path | None = None) -> str:
     ReportError
         A template is missing or broken, or a figure cannot be drawn.
     """
-    from safetykit.report.context import build_context
-    from safetykit.report.figures import draw_figures
-    from safetykit.report.text import FIGURE_LABEL_MAX, literal_copy
 
     folder = templates or templates_dir()
     try:
@@ -134,7 +137,7 @@ def render_html(assessment: Any, templates: Path | None = None) -> str:
         raise
     except Exception as exc:  # a figure or context bug: still the report's failure
         raise ReportError(f"cannot build the report: {type(exc).__name__}: {exc}") from exc
-    return _render(REPORT_TEMPLATE, folder, context)
+    return render_template(REPORT_TEMPLATE, folder, context)
 
 
 def render_pdf(html: str, templates: Path | None = None) -> bytes:
@@ -162,13 +165,11 @@ def render_pdf(html: str, templates: Path | None = None) -> bytes:
 
 def render_fleet_html(assessments: list[Any], templates: Path | None = None) -> str:
     """The one-page fleet comparison of several assessments, as HTML."""
-    from safetykit.report.context import build_fleet_context
-
     try:
         context = build_fleet_context(list(assessments))
     except Exception as exc:
         raise ReportError(f"cannot build the fleet report: {type(exc).__name__}: {exc}") from exc
-    return _render(FLEET_TEMPLATE, templates or templates_dir(), context)
+    return render_template(FLEET_TEMPLATE, templates or templates_dir(), context)
 
 
 def render_fleet_pdf(assessments: list[Any], templates: Path | None = None) -> bytes:
@@ -178,13 +179,11 @@ def render_fleet_pdf(assessments: list[Any], templates: Path | None = None) -> b
 
 def render_compare_html(comparison: Any, templates: Path | None = None) -> str:
     """The comparison of design options (a :class:`safetykit.compare.Comparison`), as HTML."""
-    from safetykit.report.compare_section import compare_context
-
     try:
         context = compare_context(comparison)
     except Exception as exc:
         raise ReportError(f"cannot build the comparison: {type(exc).__name__}: {exc}") from exc
-    return _render(COMPARE_TEMPLATE, templates or templates_dir(), context)
+    return render_template(COMPARE_TEMPLATE, templates or templates_dir(), context)
 
 
 def render_compare_pdf(comparison: Any, templates: Path | None = None) -> bytes:

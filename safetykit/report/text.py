@@ -18,6 +18,8 @@ import math
 import re
 from typing import Any
 
+from safetykit.results import MorrisResult, SobolResult
+
 DISPLAY_FLOOR = 1e-12
 """Numbers of smaller magnitude print as ``0`` [-]: below any criterion limit and any Monte
 Carlo resolution, they are floating-point residue (e.g. ``8.341e-266``, an underflowing
@@ -294,3 +296,40 @@ def limit_text(kind: str, limit: float) -> str:
 def mission_label(index: int, length_m: float) -> str:
     """Missions are numbered from 0, as in the results file and the console table."""
     return f"{index} ({fmt(length_m, 4)} m)"
+
+
+OUTPUT_LABELS = {
+    "expected_time": "E[T]",
+    "expected_collisions": "E[CC]",
+    "p_miss": "Pr(miss)",
+    "time": "time",
+    "collisions": "collisions",
+}
+
+
+def output_label(name: str) -> str:
+    return OUTPUT_LABELS.get(name, name)
+
+
+def sobol_results(sens: Any) -> list[tuple[str, SobolResult]]:
+    """The Sobol analyses of a sensitivity result, labelled by what they ran on."""
+    if sens is None:
+        return []
+    found = [
+        ("model", sens.global_model),
+        ("model over the simulator's factors", sens.model_like_sim),
+        ("simulator", sens.simulation),
+    ]
+    return [(label, r) for label, r in found if isinstance(r, SobolResult)]
+
+
+def morris_results(sens: Any) -> list[tuple[str, MorrisResult]]:
+    """The Morris analyses of a sensitivity result (the screening pass, or the main one)."""
+    if sens is None:
+        return []
+    found = [
+        ("model screening", sens.screening),
+        ("model", sens.global_model),
+        ("simulator", sens.simulation),
+    ]
+    return [(label, r) for label, r in found if isinstance(r, MorrisResult)]
