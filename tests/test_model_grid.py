@@ -17,8 +17,8 @@ from pypdf import PdfReader
 
 from safetykit.cli import main
 from safetykit.model import persistence
+from safetykit.paper import modelgrid as analysis
 from safetykit.paper import modelgrid as mg
-from safetykit.paper import modelgrid_analysis as analysis
 from safetykit.paper import run as paper_run
 
 

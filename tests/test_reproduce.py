@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from safetykit.cli import main
-from safetykit.paper import calibration
+from safetykit.paper import calibration, write_outputs
 from safetykit.paper import claims as paper_claims
 from safetykit.paper import grid as paper_grid
 from safetykit.paper import results as paper_results
@@ -213,7 +213,7 @@ def small_run(tmp_path_factory):
     points = _small_grid()
     result = reproduce.run_validation(points, seed=3, episodes=4, quick=True, workers=1)
     folder = tmp_path_factory.mktemp("validation")
-    return points, result, reproduce.write_outputs(result, folder)
+    return points, result, write_outputs(result, folder)
 
 
 def test_csv_has_one_row_per_point_and_source(small_run):

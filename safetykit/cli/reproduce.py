@@ -37,7 +37,7 @@ def reproduce(
     Writes paper-validation.pdf, .csv (one row per point and source) and .md (the summary);
     with --model-grid also model-validation.md and .json (docs/model-validation.md).
     """
-    from safetykit.paper import run as validation
+    from safetykit import paper as validation
     from safetykit.results.io import created_folder
 
     count = episodes or (validation.QUICK_EPISODES if quick else validation.FULL_EPISODES)

@@ -8,6 +8,7 @@ Modules: :mod:`~safetykit.judge.intervals`, :mod:`~safetykit.judge.criteria`,
 
 from safetykit.judge.criteria import exit_code, fleet_exit_code, judge
 from safetykit.judge.diagnosis import diagnose
+from safetykit.judge.intervals import wilson_interval
 from safetykit.judge.validation import validate
 
-__all__ = ["diagnose", "exit_code", "fleet_exit_code", "judge", "validate"]
+__all__ = ["diagnose", "exit_code", "fleet_exit_code", "judge", "validate", "wilson_interval"]

@@ -10,41 +10,366 @@ its points. Claims 5 and 6 are about the simulated experiment (which sensor's fa
 most), judged under the robot's controller (reported) and again under the declared Algorithm
 1 without add-ons (:attr:`Claim.verdict_algorithm1`); their extra times are paired over the
 episodes that reached the goal in both runs, the fault's added timeouts a column of their own
-(:attr:`Claim.extra`). :func:`safetykit.paper.markdown.validation_markdown` writes
+(:attr:`Claim.extra`). :func:`safetykit.paper.outputs.validation_markdown` writes
 ``paper-validation.md``.
 
-This module judges claims 1-4 (on the model) and all six (:func:`judge_claims`). The verdict
-words, rules, records and shared comparisons are in :mod:`safetykit.paper.claims_rules`
-(re-exported here); claims 5 and 6 are judged in :mod:`safetykit.paper.claims_simulated`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
-from safetykit.paper.claims_rules import CONTROLLERS as CONTROLLERS
-from safetykit.paper.claims_rules import GENERAL_RULES as GENERAL_RULES
-from safetykit.paper.claims_rules import (
-    HOLDS,
-    NOT,
-    NOT_EVALUABLE,
-    PARTLY,
-    ROBOT_NAMES,
-    RULES,
-    UNKNOWN,
-    Claim,
-    Rows,
-    _fmt,
-    _points,
-    spearman,
-    trivial,
+from safetykit.paper.grid import PERSISTENCE_S
+from safetykit.paper.results import SourceRow
+
+# ----------------------------------------------------------------------------- claims
+TREND_RHO = 0.8
+"""Claim 3: a model series follows the simulator's when their Spearman rho is at least this."""
+RANKING_RHO = 0.6
+"""Claim 6: correlated errors rank the sensors like independent ones at this Spearman rho."""
+CLAIM_TEXTS = (
+    # (number, claim, where in the paper, the verdict rule), in paper_claims' order
+    (
+        1,
+        "The model underestimates the traversal time, less so on longer paths.",
+        "Sec. IV-C.1, Fig. 4a",
+        "holds: the model is below the simulator's 95 % CI at every point and |error| shrinks "
+        "with d (Spearman < 0, longest < shortest) for every robot; partly: at least half below "
+        "or shrinking for one robot",
+    ),
+    (
+        2,
+        "The traversal time grows with the obstacle size.",
+        "Sec. IV-C.1, Fig. 4b",
+        "holds: the per-size mean time (over the counts) increases with the box side in both the "
+        "simulator and the model; partly: in one of them",
+    ),
+    (
+        3,
+        "Under single-sensor errors E[T] and E[CC] follow the simulator's trend.",
+        "Sec. IV-C.2, Fig. 5, 6",
+        f"holds: Spearman rho(model, simulator) >= {TREND_RHO} for E[T] and E[CC] in Fig. 5 "
+        "(over d) and Fig. 6 (over sigma); partly: for some of the four",
+    ),
+    (
+        4,
+        "E[CC] matches the simulated collision count after rounding.",
+        "Sec. IV-C.2, Fig. 5b",
+        "holds: round(model) = round(simulator) at every Fig. 5 and 6 point; partly: at least half",
+    ),
+    (
+        5,
+        "A faulty ds3 or ds4 (front, highest weights) costs the most extra time.",
+        "Sec. IV-C.3, Fig. 7c",
+        "holds: the two largest simulated extra times are ds3 and ds4 and their CIs lie above "
+        "the third's; partly: one of them, or both without separation (simulator only)",
+    ),
+    (
+        6,
+        "Correlated errors behave like independent ones, ds3 the most influential.",
+        "Sec. IV-C.4, Fig. 7a, b",
+        f"holds (scaling injection): ds3 has the largest extra time, separated from the "
+        f"runner-up, and rho(correlated, independent extra times) >= {RANKING_RHO}; partly: "
+        "one of the two (simulator only)",
+    ),
 )
-from safetykit.paper.claims_rules import VERDICTS as VERDICTS
-from safetykit.paper.claims_rules import ExtraRow as ExtraRow
-from safetykit.paper.claims_simulated import _claim_5, _claim_6
-from safetykit.paper.texts import CLAIM_TEXTS, TREND_RHO
+
+
+HOLDS, PARTLY, NOT, UNKNOWN = "holds", "partly holds", "does not hold", "not evaluated"
+NOT_EVALUABLE = "not evaluable"
+VERDICTS = (HOLDS, PARTLY, NOT, NOT_EVALUABLE, UNKNOWN)
+GENERAL_RULES = (
+    "A claim whose comparisons are all trivial (model and the simulator's whole 95 % CI round "
+    "to zero: nothing at stake) is not evaluable; trivial comparisons never count as matches. A "
+    "direction-dependent claim earns 'partly holds' only with the direction right at least at "
+    "half its points; the wrong direction at most points does not hold, whatever else agrees."
+)
+RULES = {
+    1: "holds: the model is below the simulator's 95 % CI at every point and |error| shrinks "
+    "with d (Spearman < 0, longest < shortest) for every robot; partly: below at least at half "
+    "the points (the direction right); otherwise (e.g. above the CI at most points) does not "
+    "hold",
+    3: "holds: Spearman rho(model, simulator) >= 0.8 for E[T] and E[CC] in Fig. 5 (over d) "
+    "and Fig. 6 (over sigma); partly: for some; a series constant on both sides (no trend) is "
+    "left out, all left out: not evaluable",
+    4: "holds: round(model) = round(simulator) at every non-trivial Fig. 5 and 6 point; "
+    "partly: at least half; trivial points (both round to zero within the CI) left out, all "
+    "trivial: not evaluable",
+    5: "holds: the two largest simulated extra times (paired, episodes that arrived in both "
+    "runs) are ds3 and ds4 and their CIs lie above the third's; partly: one of them, or both "
+    "without separation (simulator only; again under Algorithm 1 without add-ons)",
+    6: "holds (scaling injection): ds3 has the largest paired extra time, separated from the "
+    "runner-up, and rho(correlated, independent extra times) >= 0.6; partly: one of the two "
+    "(simulator only; again under Algorithm 1 without add-ons)",
+}
+CONTROLLERS = {
+    "addons": "the robot's controller (add-ons on)",
+    "algorithm1": "Algorithm 1 without add-ons",
+}
+ROBOT_NAMES = {
+    "khepera3": "Khepera III",
+    "pioneer3dx": "Pioneer 3-DX",
+    "pioneer3at": "Pioneer 3-AT",
+}
+
+
+@dataclass(frozen=True)
+class ExtraRow:
+    """One faulty sensor's simulated extra time in one setting (claims 5 and 6).
+
+    ``extra_time_s`` and ``ci95``: the mean paired difference over the ``pairs`` episodes
+    that reached the goal in both runs [s]; ``added_timeouts``: episodes that arrived in the
+    baseline but timed out with the fault; ``restricted_s``: the restricted-time difference
+    over every episode (a timeout at the timeout) [s], for comparison.
+    """
+
+    setting: str
+    sensor: str
+    extra_time_s: float
+    ci95: tuple[float, float] | None
+    pairs: int | None
+    added_timeouts: int | None
+    restricted_s: float | None
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and what this run found.
+
+    Attributes
+    ----------
+    number : 1 to 6. text : the claim. where : its place in the paper.
+    test : the rule that decides the verdict.
+    verdict : on the ``corrected`` variant. verdict_paper : on the ``paper`` variant.
+    numbers : the evidence, in words and numbers.
+    verdict_algorithm1 : claims 5 and 6, the same rule under Algorithm 1 without add-ons
+        (``None`` for the model claims 1-4). extra : claims 5 and 6, the extra times.
+    """
+
+    number: int
+    text: str
+    where: str
+    test: str
+    verdict: str
+    verdict_paper: str
+    numbers: str
+    verdict_algorithm1: str | None = None
+    extra: tuple[ExtraRow, ...] = ()
+
+
+Rows = Mapping[tuple[str, str], SourceRow]
+
+
+def spearman(a: Sequence[float], b: Sequence[float]) -> float:
+    """Spearman rank correlation; NaN for fewer than 3 pairs or a constant series."""
+    x, y = np.asarray(a, float), np.asarray(b, float)
+    if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return math.nan
+    return float(stats.spearmanr(x, y).statistic)
+
+
+def _points(points, figure, reported=True):
+    return [p for p in points if p.figure == figure and (p.reported or not reported)]
+
+
+def _fmt(x: float | None, digits: int = 3) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+def trivial(model: float, sim: float, ci: tuple[float, float] | None = None) -> bool:
+    """A count comparison with nothing at stake: the model's value and the simulator's whole
+    95 % CI (its mean without one) round to zero, ``|x| < 0.5`` (:data:`GENERAL_RULES`)."""
+    lo, hi = ci if ci is not None else (sim, sim)
+    return abs(model) < 0.5 and abs(sim) < 0.5 and lo > -0.5 and hi < 0.5
+
+
+# ----------------------------------------------------------------------------- claims 5-6
+def _extra(points, rows: Rows, source="simulator"):
+    """``{sensor: (extra time, ci or None, row)}`` of the points, in sensor order."""
+    out = {}
+    for p in sorted(points, key=lambda p: p.x_value):
+        row = rows[p.key, source]
+        if row.extra_time_s is not None:
+            out[p.faulty] = (row.extra_time_s, row.extra_time_ci95, row)
+    return out
+
+
+def _ranking(extra) -> list[str]:
+    return sorted(extra, key=lambda s: -extra[s][0])
+
+
+def _listing(extra) -> str:
+    def timeouts(row) -> str:
+        added = getattr(row, "extra_timeouts", None)
+        return f" (+{added} timeouts)" if added else ""
+
+    return ", ".join(f"{s} {extra[s][0]:+.3g} s{timeouts(extra[s][2])}" for s in _ranking(extra))
+
+
+def _faults(
+    points,
+    figure,
+    reading="band",
+    injection=None,
+    arena="5x5",
+    persistence="white",
+    controller="addons",
+):
+    return [
+        p
+        for p in points
+        if p.figure == figure
+        and p.faulty
+        and p.sigma_reading == reading
+        and p.arena == arena
+        and p.radius == "half-side"
+        and (injection is None or p.injection == injection)
+        and p.persistence == persistence
+        and getattr(p, "controller", "addons") == controller
+    ]
+
+
+def _extra_rows(setting: str, extra) -> list[ExtraRow]:
+    return [
+        ExtraRow(
+            setting,
+            sensor,
+            value,
+            ci,
+            getattr(row, "extra_pairs", None),
+            getattr(row, "extra_timeouts", None),
+            getattr(row, "extra_time_restricted_s", None),
+        )
+        for sensor, (value, ci, row) in extra.items()
+    ]
+
+
+def _rule_5(extra) -> tuple[str, list[str], bool]:
+    """Claim 5's rule on one reading's extra times: ``(verdict, ranking, separated)``."""
+    top, front = _ranking(extra), {"ds3", "ds4"}
+    separated = False
+    if set(top[:2]) == front and all(extra[s][1] is not None for s in top[:3]):
+        separated = min(extra[s][1][0] for s in top[:2]) > extra[top[2]][1][1]
+    verdict = HOLDS if separated else PARTLY if front & set(top[:2]) else NOT
+    return verdict, top, separated
+
+
+def _claim_5(points, rows: Rows):
+    """ds3 and ds4 cost the most extra time when faulty (Fig. 7c), as their weights predict.
+
+    Returns ``(verdict, numbers, verdict under Algorithm 1, extra rows)``."""
+    extra = _extra(_faults(points, "7c"), rows)
+    if len(extra) < 3:
+        return UNKNOWN, "fewer than three Fig. 7c sensors simulated", None, ()
+    verdict, _, separated = _rule_5(extra)
+    model = _ranking(_extra(_faults(points, "7c"), rows, "corrected"))
+    others = []
+    for reading in ("metres", "raw"):
+        chosen = _faults(points, "7c", reading)
+        alt = _extra(chosen, rows)
+        if alt:
+            others.append(f"{reading} reading: top {', '.join(_ranking(alt)[:2])}")
+        elif any(rows[p.key, "simulator"].valid for p in chosen):
+            others.append(f"{reading} reading: no episode arrived in both runs")
+    text = (
+        f"simulated extra time (band reading, white errors, paired over the episodes that "
+        f"arrived in both runs): {_listing(extra)}; top two "
+        f"{'separated from the rest by their CIs' if separated else 'not separated by the CIs'}"
+        f"; model (corrected) ranks {', '.join(model[:3])} first"
+    )
+    text += "; " + "; ".join(others) if others else ""
+    persistent = _extra(_faults(points, "7c", persistence="persistent"), rows)
+    if len(persistent) >= 3:
+        alt_verdict, top, alt_separated = _rule_5(persistent)
+        text += (
+            f". Persistent errors (correlation_time {PERSISTENCE_S:g} s, side by side, not "
+            f"the reported reading): {_listing(persistent)}; top two {', '.join(top[:2])} "
+            f"({'separated' if alt_separated else 'not separated'}); the same rule gives "
+            f"'{alt_verdict}'"
+        )
+    table = _extra_rows(CONTROLLERS["addons"], extra)
+    plain = _extra(_faults(points, "7c", controller="algorithm1"), rows)
+    verdict_a1 = UNKNOWN
+    if len(plain) >= 3:
+        verdict_a1, top, sep = _rule_5(plain)
+        text += (
+            f". {CONTROLLERS['algorithm1']} (Webots sensor model, band reading, white errors): "
+            f"{_listing(plain)}; top two {', '.join(top[:2])} "
+            f"({'separated' if sep else 'not separated'}): '{verdict_a1}'"
+        )
+        table += _extra_rows(CONTROLLERS["algorithm1"], plain)
+    return verdict, text, verdict_a1, tuple(table)
+
+
+def _rule_6(extra, independent) -> tuple[str, list[str], bool, float]:
+    """Claim 6's rule on one injection: ``(verdict, ranking, separated, rho)``."""
+    top = _ranking(extra)
+    common = [s for s in extra if s in independent]
+    rho = spearman([extra[s][0] for s in common], [independent[s][0] for s in common])
+    first = top[0] == "ds3"
+    separated = (
+        first
+        and extra["ds3"][1] is not None
+        and extra[top[1]][1] is not None
+        and extra["ds3"][1][0] > extra[top[1]][1][1]
+    )
+    like = math.isfinite(rho) and rho >= RANKING_RHO
+    return HOLDS if separated and like else PARTLY if first or like else NOT, top, separated, rho
+
+
+def _claim_6_reading(points, rows: Rows, persistence: str, controller: str = "addons"):
+    """Claim 6's verdict (scaling injection), text per injection and the scaling extra times
+    for one persistence and controller."""
+    independent = _extra(
+        _faults(points, "7c", persistence=persistence, controller=controller), rows
+    )
+    parts, verdict, scaling = [], UNKNOWN, {}
+    for injection in ("scaling", "cholesky"):
+        chosen = _faults(
+            points, "7ab", injection=injection, persistence=persistence, controller=controller
+        )
+        extra = _extra(chosen, rows)
+        if len(extra) < 3:
+            continue
+        rule, top, separated, rho = _rule_6(extra, independent)
+        if injection == "scaling":  # the reported injection decides the verdict
+            verdict, scaling = rule, extra
+        parts.append(
+            f"{injection}: {_listing(extra)}; most influential {top[0]}"
+            f"{' (separated)' if separated else ''}; rho with independent errors {_fmt(rho, 2)}"
+        )
+    return verdict, parts, scaling
+
+
+def _claim_6(points, rows: Rows):
+    """Correlated errors rank the sensors as independent ones do, ds3 most influential.
+
+    Returns ``(verdict, numbers, verdict under Algorithm 1, extra rows)``."""
+    verdict, parts, scaling = _claim_6_reading(points, rows, "white")
+    if verdict == UNKNOWN:
+        return UNKNOWN, "fewer than three Fig. 7a/b sensors simulated", None, ()
+    text = "white errors (paired extra times): " + "; ".join(parts)
+    alt_verdict, alt, _ = _claim_6_reading(points, rows, "persistent")
+    if alt:
+        text += (
+            f". Persistent errors (correlation_time {PERSISTENCE_S:g} s, side by side, not the "
+            f"reported reading): " + "; ".join(alt) + f"; the same rule gives '{alt_verdict}'"
+        )
+    table = _extra_rows(f"scaling, {CONTROLLERS['addons']}", scaling)
+    verdict_a1, plain, plain_scaling = _claim_6_reading(points, rows, "white", "algorithm1")
+    if plain:
+        text += (
+            f". {CONTROLLERS['algorithm1']} (Webots sensor model, white errors): "
+            + "; ".join(plain)
+            + f": '{verdict_a1}'"
+        )
+        table += _extra_rows(f"scaling, {CONTROLLERS['algorithm1']}", plain_scaling)
+    return verdict, text, verdict_a1, tuple(table)
 
 
 # ----------------------------------------------------------------------------- claims 1-4
@@ -126,8 +451,9 @@ def _comparable(points, figure, rows: Rows, variant: str, metric: str):
 
 def _censored(points, figures, rows: Rows) -> int:
     chosen = [p for f in figures for p in _points(points, f)]
-    return sum(not rows[p.key, "simulator"].valid or rows[p.key, "simulator"].censored
-               for p in chosen)  # fmt: skip
+    return sum(
+        not rows[p.key, "simulator"].valid or rows[p.key, "simulator"].censored for p in chosen
+    )
 
 
 def _claim_3(points, rows: Rows, variant: str) -> tuple[str, str]:
@@ -143,14 +469,17 @@ def _claim_3(points, rows: Rows, variant: str) -> tuple[str, str]:
             _, m, s = zip(*pairs, strict=True)
             if np.ptp(m) == 0 and np.ptp(s) == 0:  # no trend on either side: trivial
                 flat += 1
-                parts.append(f"Fig. {figure} {name} over {axis}: constant on both sides "
-                             f"({len(pairs)} points), not evaluable")  # fmt: skip
+                parts.append(
+                    f"Fig. {figure} {name} over {axis}: constant on both sides "
+                    f"({len(pairs)} points), not evaluable"
+                )
                 continue
             rho = spearman(m, s)
             evaluable += 1
             follows += math.isfinite(rho) and rho >= TREND_RHO
-            parts.append(f"Fig. {figure} {name} over {axis}: rho = {_fmt(rho, 2)} "
-                         f"({len(pairs)} points)")  # fmt: skip
+            parts.append(
+                f"Fig. {figure} {name} over {axis}: rho = {_fmt(rho, 2)} ({len(pairs)} points)"
+            )
     if not evaluable:
         if flat:
             return NOT_EVALUABLE, "every comparable series is constant: " + "; ".join(parts)
@@ -169,8 +498,11 @@ def _claim_4(points, rows: Rows, variant: str) -> tuple[str, str]:
     pairs += _comparable(points, "6", rows, variant, "collisions")
     if not pairs:
         return UNKNOWN, "no comparable Fig. 5 or 6 point"
-    at_stake = [(p, m, s) for p, m, s in pairs
-                if not trivial(m, s, rows[p.key, "simulator"].collisions_ci95)]  # fmt: skip
+    at_stake = [
+        (p, m, s)
+        for p, m, s in pairs
+        if not trivial(m, s, rows[p.key, "simulator"].collisions_ci95)
+    ]
     match = sum(round(m) == round(s) for _, m, s in at_stake)
     n = len(at_stake)
     verdict = HOLDS if match == n else PARTLY if match >= n / 2 else NOT
@@ -194,9 +526,10 @@ def _claim_4(points, rows: Rows, variant: str) -> tuple[str, str]:
 # ----------------------------------------------------------------------------- all
 CLAIMS = tuple(
     (*texts, rule)
-    for texts, rule in zip(CLAIM_TEXTS, (_claim_1, _claim_2, _claim_3, _claim_4, None, None),
-                           strict=True)
-)  # fmt: skip
+    for texts, rule in zip(
+        CLAIM_TEXTS, (_claim_1, _claim_2, _claim_3, _claim_4, None, None), strict=True
+    )
+)
 
 
 def judge_claims(points, rows: Rows) -> tuple[Claim, ...]:

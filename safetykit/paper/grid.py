@@ -1,8 +1,9 @@
 """The paper's experiment grid (Sec. IV, Fig. 4-7) as data, with every reading of its ambiguities.
 
-:func:`paper_grid` lists every point; ``paper_text.DECISIONS`` says how each ambiguity of
-the paper is read, which reading is *reported* (used by the claims, the fit and the headline
-errors) and why. A point is a built-in robot plus ``(path, value)`` updates of its spec
+:func:`paper_grid` lists every point; :data:`DECISIONS` says how each ambiguity of the paper
+is read, which reading is *reported* (used by the claims, the fit and the headline errors) and
+why; ``paper-validation.md`` and the PDF print them under "How the paper's ambiguities are
+read". A point is a built-in robot plus ``(path, value)`` updates of its spec
 (:meth:`~safetykit.spec.RobotSpec.with_values`) and the readings that only the model sees
 (the obstacle radius of a box). :mod:`safetykit.paper.run` runs it.
 """
@@ -15,9 +16,100 @@ from typing import Any
 
 import numpy as np
 
-from safetykit.errors import SpecError
-from safetykit.paper.texts import PERSISTENCE_S, SIGMA_READINGS
+from safetykit import SpecError
 from safetykit.spec import RobotSpec, load_spec
+
+KHEPERA_BAND = 0.086 - 0.026
+"""Khepera III yellow band b_Y [m] (Table I)."""
+RAW_IR_UNIT_M = (0.0945 - 0.0855) / (101 - 78)
+"""One raw Khepera III infrared unit in metres at the yellow-zone edge (r_Y = 0.086 m): the
+slope of the Webots lookup table between 0.0855 m -> 101 and 0.0945 m -> 78 (docs/robots.md),
+about 0.39 mm. Reading "raw" of docs/model.md E14."""
+SIGMA_READINGS = {"band": 2.0 * KHEPERA_BAND, "metres": 1.0, "raw": RAW_IR_UNIT_M}
+"""The paper's Khepera III "sigma = 1" in metres under each reading (E14): ``band`` keeps the
+severity of the Pioneer's Exp. II, sigma / b_Y = 1 m / 0.5 m = 2 (reported); ``metres`` is
+literal; ``raw`` is one raw infrared unit."""
+PERSISTENCE_S = 1.0
+"""``sensors[i].error.correlation_time`` [s] of the ``persistent`` reading of Exp. III and IV,
+on every sensor that has an error. The Khepera III (0.21 m/s) crosses its 60 mm yellow band
+in about 0.3 s, so a 1 s error lasts the whole approach to an obstacle instead of averaging
+out over ~9 duty cycles of 32 ms; and with 1 s the simulator's collision counts matched the
+model's E[CC] at sigma 0.05 m. Fixed before the run."""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """How one ambiguity of the paper is read: the readings run and the one reported."""
+
+    topic: str
+    readings: tuple[str, ...]
+    reported: str
+    why: str
+
+
+DECISIONS = (
+    Decision(
+        "arena (docs/model.md E12)",
+        ("5x5 (25 m^2)", "25x25 (25 m x 25 m)"),
+        "5x5 for Khepera III, 25x25 for the Pioneers",
+        "At 25 m^2 every Pioneer setup is outside the model's domain (1 - pi mu_O R^2 < 0) and "
+        "its missions do not fit the arena; at 25 m x 25 m the Khepera III meets almost no "
+        "obstacle. The other reading is run side by side; Pioneer points at 5x5 are listed as "
+        "outside the model's domain and not simulated.",
+    ),
+    Decision(
+        "obstacle radius of a box (Exp. I)",
+        ("half-side s/2", "half-diagonal s/sqrt(2)"),
+        "half-side s/2",
+        "safetykit's spec convention (docs/model.md mu_R). The circumscribed radius is the other "
+        "reading; it changes only the model (the simulated boxes are the same), so both model "
+        "readings are compared with one simulation.",
+    ),
+    Decision(
+        "units of the Khepera III sigma = 1 (docs/model.md E14; Exp. III, IV)",
+        tuple(f"{k} ({v:.3g} m)" for k, v in SIGMA_READINGS.items()),
+        f"band (sigma = 2 b_Y = {SIGMA_READINGS['band']:.3g} m)",
+        "Chosen before any run, on physical grounds: 1 m literally is twice the 0.5 m sensor "
+        "range (readings saturate at 0 or the range), one raw infrared unit is 0.39 mm (far "
+        "below the 60 mm yellow band, no effect possible); 2 b_Y gives the Khepera the "
+        "severity sigma / b_Y = 2 of the Pioneer's Exp. II. All three are run.",
+    ),
+    Decision(
+        "correlated injection (docs/model.md E11; Exp. IV)",
+        ("scaling: e_j = C[p, j] eps", "cholesky: sigma_j = C[p, j] sigma, E_c = L E"),
+        "scaling",
+        "The paper's own worked description (ds1 gets 0.8 eps, ds2 0.6 eps, ...) is exactly "
+        "safetykit's scaling injection with only the primary sensor noisy. The Cholesky "
+        "reading gives sensor j the marginal sigma C[p, j] sigma and correlates the errors "
+        "through L; it is run side by side.",
+    ),
+    Decision(
+        "persistence of a faulty sensor's error (Exp. III, IV)",
+        (
+            "white: drawn afresh every 32 ms duty cycle",
+            f"persistent: correlation_time {PERSISTENCE_S:g} s (AR(1), same N(bias, sigma^2))",
+        ),
+        "white (the verdicts of claims 5 and 6 stay reproducible)",
+        "The paper does not say how long an error lasts. White errors average out: Algorithm "
+        "1 turns red if any reading is below r_R, so a white error mostly raises false alarms "
+        "that the next cycles clear, and the faulty sensor's cost is about false alarms, not "
+        "missed detections. A dirty or misaligned sensor reads wrong for seconds. The "
+        f"persistent reading puts correlation_time {PERSISTENCE_S:g} s on every sensor that "
+        "has an error (with correlated errors, every sensor the primary drives): the "
+        "Khepera III crosses its yellow band in about 0.3 s at 0.21 m/s, so the error lasts "
+        "the whole approach, and 1 s matched the model's E[CC] in the simulator at sigma "
+        "0.05 m. Run side by side at 5x5, sigma = 2 b_Y, both injections; claims 5 and 6 "
+        "state what it gives.",
+    ),
+    Decision(
+        "path lengths (Exp. I, II)",
+        ("Khepera III 2, 3, 4, 5 m", "Pioneers 5, 10, 15, 20 m"),
+        "as listed; Fig. 4b, 6 and 7 at the specs' first missions (3 m Khepera, 10 m Pioneer)",
+        "The paper gives no lengths. A straight 5 m path is about the longest that fits the "
+        "Khepera's 5 m x 5 m arena kept clear of the walls.",
+    ),
+)
+
 
 ARENAS = {"5x5": (5.0, 5.0), "25x25": (25.0, 25.0)}
 RADIUS_FACTORS = {"half-side": 0.5, "half-diagonal": math.sqrt(0.5)}
@@ -96,10 +188,27 @@ def _environment(arena: str, count: int, side: float) -> tuple[tuple[str, Any], 
     )
 
 
-def _point(experiment, figure, robot, updates, *, group, x_label, x_value, arena, side,
-           radius="half-side", sigma_reading="none", injection="independent", faulty=None,
-           persistence="none", baseline=None, reported_arena,
-           reported_sigma="band", controller="addons") -> GridPoint:  # fmt: skip
+def _point(
+    experiment,
+    figure,
+    robot,
+    updates,
+    *,
+    group,
+    x_label,
+    x_value,
+    arena,
+    side,
+    radius="half-side",
+    sigma_reading="none",
+    injection="independent",
+    faulty=None,
+    persistence="none",
+    baseline=None,
+    reported_arena,
+    reported_sigma="band",
+    controller="addons",
+) -> GridPoint:
     reported = (
         controller == "addons"
         and arena == reported_arena
@@ -121,12 +230,25 @@ def _point(experiment, figure, robot, updates, *, group, x_label, x_value, arena
         parts.append(f"ctrl={controller}")
     parts = [part for part in parts if part]
     return GridPoint(
-        key="/".join(parts), experiment=experiment, figure=figure, robot=robot,
-        updates=tuple(updates), group=group, x_label=x_label, x_value=float(x_value),
-        arena=arena, radius=radius, sigma_reading=sigma_reading, injection=injection,
-        persistence=persistence, faulty=faulty, box_side_m=side, baseline=baseline,
-        reported=reported, controller=controller,
-    )  # fmt: skip
+        key="/".join(parts),
+        experiment=experiment,
+        figure=figure,
+        robot=robot,
+        updates=tuple(updates),
+        group=group,
+        x_label=x_label,
+        x_value=float(x_value),
+        arena=arena,
+        radius=radius,
+        sigma_reading=sigma_reading,
+        injection=injection,
+        persistence=persistence,
+        faulty=faulty,
+        box_side_m=side,
+        baseline=baseline,
+        reported=reported,
+        controller=controller,
+    )
 
 
 def _length(d: float) -> tuple[tuple[str, Any], ...]:
@@ -146,17 +268,41 @@ def _experiment_1() -> list[GridPoint]:
             for radius in RADIUS_FACTORS:
                 for d in lengths:
                     updates = _environment(arena, 20, 0.6) + _length(d)
-                    points.append(_point("I", "4a", robot, updates, group=robot, x_label="d",
-                                         x_value=d, arena=arena, side=0.6, radius=radius,
-                                         reported_arena=home))  # fmt: skip
+                    points.append(
+                        _point(
+                            "I",
+                            "4a",
+                            robot,
+                            updates,
+                            group=robot,
+                            x_label="d",
+                            x_value=d,
+                            arena=arena,
+                            side=0.6,
+                            radius=radius,
+                            reported_arena=home,
+                        )
+                    )
     for arena in ARENAS:
         for radius in RADIUS_FACTORS:
             for side in (0.2, 0.4, 0.6, 0.8):
                 for count in (5, 10, 15, 20):
                     updates = _environment(arena, count, side) + _length(3.0)
-                    points.append(_point("I", "4b", "khepera3", updates, group=f"s={side:g}",
-                                         x_label="n", x_value=count, arena=arena, side=side,
-                                         radius=radius, reported_arena="5x5"))  # fmt: skip
+                    points.append(
+                        _point(
+                            "I",
+                            "4b",
+                            "khepera3",
+                            updates,
+                            group=f"s={side:g}",
+                            x_label="n",
+                            x_value=count,
+                            arena=arena,
+                            side=side,
+                            radius=radius,
+                            reported_arena="5x5",
+                        )
+                    )
     return points
 
 
@@ -167,22 +313,59 @@ def _experiment_2() -> list[GridPoint]:
         for d in (5.0, 10.0, 15.0, 20.0):
             updates = _environment(arena, 20, 0.6) + _length(d)
             updates += (("sensors[0].error.sigma", 1.0),)
-            points.append(_point("II", "5", "pioneer3dx", updates, group="", x_label="d",
-                                 x_value=d, arena=arena, side=0.6,
-                                 sigma_reading="metres", faulty="kinect", persistence="white",
-                                 reported_arena="25x25", reported_sigma="metres"))  # fmt: skip
+            points.append(
+                _point(
+                    "II",
+                    "5",
+                    "pioneer3dx",
+                    updates,
+                    group="",
+                    x_label="d",
+                    x_value=d,
+                    arena=arena,
+                    side=0.6,
+                    sigma_reading="metres",
+                    faulty="kinect",
+                    persistence="white",
+                    reported_arena="25x25",
+                    reported_sigma="metres",
+                )
+            )
         for sigma in (0.1, 0.2, 0.3, 0.4, 0.5):
             updates = _environment(arena, 15, 0.4) + _length(10.0)
             updates += (("sensors[0].error.sigma", sigma),)
-            points.append(_point("II", "6", "pioneer3dx", updates, group="", x_label="sigma",
-                                 x_value=sigma, arena=arena, side=0.4,
-                                 sigma_reading="metres", faulty="kinect", persistence="white",
-                                 reported_arena="25x25", reported_sigma="metres"))  # fmt: skip
+            points.append(
+                _point(
+                    "II",
+                    "6",
+                    "pioneer3dx",
+                    updates,
+                    group="",
+                    x_label="sigma",
+                    x_value=sigma,
+                    arena=arena,
+                    side=0.4,
+                    sigma_reading="metres",
+                    faulty="kinect",
+                    persistence="white",
+                    reported_arena="25x25",
+                    reported_sigma="metres",
+                )
+            )
     return points
 
 
-def _khepera_fault(experiment, figure, arena, reading, injection, primary, baseline,
-                   persistence="white", controller="addons") -> GridPoint:  # fmt: skip
+def _khepera_fault(
+    experiment,
+    figure,
+    arena,
+    reading,
+    injection,
+    primary,
+    baseline,
+    persistence="white",
+    controller="addons",
+) -> GridPoint:
     sigma = SIGMA_READINGS[reading]
     updates = _environment(arena, 15, 0.4) + _length(3.0) + _controller(controller)
     p = KHEPERA_SENSORS.index(primary)
@@ -200,10 +383,24 @@ def _khepera_fault(experiment, figure, arena, reading, injection, primary, basel
     if persistence == "persistent":  # every sensor that errs: with correlation, all nine
         erring = [p] if injection == "independent" else range(9)
         updates += tuple((f"sensors[{i}].error.correlation_time", PERSISTENCE_S) for i in erring)
-    return _point(experiment, figure, "khepera3", updates, group=injection, x_label="faulty",
-                  x_value=p, arena=arena, side=0.4, sigma_reading=reading, injection=injection,
-                  faulty=primary, persistence=persistence, baseline=baseline,
-                  reported_arena="5x5", controller=controller)  # fmt: skip
+    return _point(
+        experiment,
+        figure,
+        "khepera3",
+        updates,
+        group=injection,
+        x_label="faulty",
+        x_value=p,
+        arena=arena,
+        side=0.4,
+        sigma_reading=reading,
+        injection=injection,
+        faulty=primary,
+        persistence=persistence,
+        baseline=baseline,
+        reported_arena="5x5",
+        controller=controller,
+    )
 
 
 def _controller(controller: str) -> tuple[tuple[str, Any], ...]:
@@ -216,19 +413,40 @@ def _experiments_3_4() -> list[GridPoint]:
     """Fig. 7c (one faulty sensor at a time) and Fig. 7a, b (correlated errors), Khepera III."""
     points = []
     for arena in ARENAS:
-        base = _point("III", "7c", "khepera3", _environment(arena, 15, 0.4) + _length(3.0),
-                      group="baseline", x_label="faulty", x_value=-1, arena=arena, side=0.4,
-                      reported_arena="5x5")  # fmt: skip
+        base = _point(
+            "III",
+            "7c",
+            "khepera3",
+            _environment(arena, 15, 0.4) + _length(3.0),
+            group="baseline",
+            x_label="faulty",
+            x_value=-1,
+            arena=arena,
+            side=0.4,
+            reported_arena="5x5",
+        )
         points.append(base)
         readings = [(r, "white") for r in SIGMA_READINGS] if arena == "5x5" else []
         readings = readings + [("band", "persistent" if arena == "5x5" else "white")]
         for reading, persistence in readings:
-            for experiment, figure, injection in (("III", "7c", "independent"),
-                                                  ("IV", "7ab", "scaling"),
-                                                  ("IV", "7ab", "cholesky")):  # fmt: skip
+            for experiment, figure, injection in (
+                ("III", "7c", "independent"),
+                ("IV", "7ab", "scaling"),
+                ("IV", "7ab", "cholesky"),
+            ):
                 for sensor in KHEPERA_SENSORS:
-                    points.append(_khepera_fault(experiment, figure, arena, reading, injection,
-                                                 sensor, base.key, persistence))  # fmt: skip
+                    points.append(
+                        _khepera_fault(
+                            experiment,
+                            figure,
+                            arena,
+                            reading,
+                            injection,
+                            sensor,
+                            base.key,
+                            persistence,
+                        )
+                    )
     points += _algorithm_1()
     return points
 
@@ -237,20 +455,43 @@ def _algorithm_1() -> list[GridPoint]:
     """Fig. 7c and 7a, b again under the declared Algorithm 1 without add-ons (5x5, band
     reading, white errors, the Webots sensor model): claims 5 and 6 are judged on both."""
     updates = _environment("5x5", 15, 0.4) + _length(3.0) + _controller("algorithm1")
-    base = _point("III", "7c", "khepera3", updates, group="baseline", x_label="faulty",
-                  x_value=-1, arena="5x5", side=0.4, reported_arena="5x5",
-                  controller="algorithm1")  # fmt: skip
+    base = _point(
+        "III",
+        "7c",
+        "khepera3",
+        updates,
+        group="baseline",
+        x_label="faulty",
+        x_value=-1,
+        arena="5x5",
+        side=0.4,
+        reported_arena="5x5",
+        controller="algorithm1",
+    )
     points = [base]
-    for experiment, figure, injection in (("III", "7c", "independent"), ("IV", "7ab", "scaling"),
-                                          ("IV", "7ab", "cholesky")):  # fmt: skip
+    for experiment, figure, injection in (
+        ("III", "7c", "independent"),
+        ("IV", "7ab", "scaling"),
+        ("IV", "7ab", "cholesky"),
+    ):
         for sensor in KHEPERA_SENSORS:
-            points.append(_khepera_fault(experiment, figure, "5x5", "band", injection, sensor,
-                                         base.key, controller="algorithm1"))  # fmt: skip
+            points.append(
+                _khepera_fault(
+                    experiment,
+                    figure,
+                    "5x5",
+                    "band",
+                    injection,
+                    sensor,
+                    base.key,
+                    controller="algorithm1",
+                )
+            )
     return points
 
 
 def paper_grid() -> tuple[GridPoint, ...]:
-    """Every point of the paper's Sec. IV experiments, under every reading (paper_text).
+    """Every point of the paper's Sec. IV experiments, under every reading (:data:`DECISIONS`).
 
     Exp. I: Fig. 4a, three robots x path lengths, 20 boxes of 0.6 m; Fig. 4b, Khepera III x box
     sides 0.2-0.8 m x counts 5-20 at d = 3 m. Exp. II: Pioneer 3-DX, Kinect sigma 1 m x path
@@ -296,7 +537,8 @@ def model_spec(point: GridPoint, base: RobotSpec) -> tuple[RobotSpec | None, Rob
 
 
 # ----------------------------------------------------------------------------- readings
-_EXPERIMENTS = ("I", "II", "III", "IV")
+EXPERIMENTS = ("I", "II", "III", "IV")
+"""The paper's four experiments (Sec. IV-A to IV-D)."""
 
 
 @dataclass(frozen=True)
@@ -314,13 +556,18 @@ class ReadingError:
     paper_mape_pct: float | None
 
 
-READING_FIELDS = {"arena": "arena", "radius": "radius", "sigma units": "sigma_reading",
-                  "injection": "injection", "persistence": "persistence",
-                  "controller": "controller"}  # fmt: skip
+READING_FIELDS = {
+    "arena": "arena",
+    "radius": "radius",
+    "sigma units": "sigma_reading",
+    "injection": "injection",
+    "persistence": "persistence",
+    "controller": "controller",
+}
 
 
 def reported_reading(p: GridPoint, field: str) -> str:
-    """The reported value of one reading ``field`` for point ``p`` (``paper_text.DECISIONS``)."""
+    """The reported value of one reading ``field`` for point ``p`` (:data:`DECISIONS`)."""
     if field == "arena":
         return "5x5" if p.robot == "khepera3" else "25x25"
     if field == "radius":
@@ -338,14 +585,19 @@ def reported_reading(p: GridPoint, field: str) -> str:
 
 def reading_errors(points, rows, sims) -> tuple[ReadingError, ...]:
     """Each reading of each ambiguity, with every other reading held at the reported one."""
-    scope = {"radius": ("I",), "sigma units": ("III", "IV"), "injection": ("IV",),
-             "persistence": ("III", "IV"), "controller": ("III", "IV")}  # fmt: skip
+    scope = {
+        "radius": ("I",),
+        "sigma units": ("III", "IV"),
+        "injection": ("IV",),
+        "persistence": ("III", "IV"),
+        "controller": ("III", "IV"),
+    }
     out = []
     for topic, field in READING_FIELDS.items():
         groups: dict[str, list[GridPoint]] = {}
         for p in points:
             if (
-                p.experiment not in scope.get(topic, _EXPERIMENTS)
+                p.experiment not in scope.get(topic, EXPERIMENTS)
                 or p.sigma_reading == "none"
                 and topic in ("sigma units", "persistence")
             ):
@@ -369,9 +621,13 @@ def _reading(topic, reading, chosen, rows, sims) -> ReadingError:
         return float(np.mean(e)) if e else None
 
     return ReadingError(
-        topic=topic, reading=reading, reported=all(p.reported for p in chosen),
-        points=len(chosen), model_invalid=sum(not rows[p.key, "corrected"].valid for p in chosen),
+        topic=topic,
+        reading=reading,
+        reported=all(p.reported for p in chosen),
+        points=len(chosen),
+        model_invalid=sum(not rows[p.key, "corrected"].valid for p in chosen),
         simulated=sum(sims[p.key].valid for p in chosen),
         censored=sum(sims[p.key].censored for p in chosen),
-        corrected_mape_pct=mape("corrected"), paper_mape_pct=mape("paper"),
-    )  # fmt: skip
+        corrected_mape_pct=mape("corrected"),
+        paper_mape_pct=mape("paper"),
+    )

@@ -9,8 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from safetykit.paper.grid import GridPoint
-from safetykit.paper.texts import Decision
+from safetykit.paper.grid import Decision, GridPoint
 
 Z95 = 1.959963984540054
 """Two-sided 95 % standard normal quantile."""
@@ -88,7 +87,7 @@ class ValidationResult:
     ``calibration`` is a :class:`safetykit.paper.calibration.Calibration`, ``errors`` a tuple of
     :class:`safetykit.paper.calibration.VariantError`, ``readings`` of
     :class:`safetykit.paper.grid.ReadingError`, ``claims`` of
-    :class:`safetykit.paper.claims_rules.Claim`.
+    :class:`safetykit.paper.claims.Claim`.
     """
 
     points: tuple[GridPoint, ...]

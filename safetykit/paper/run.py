@@ -1,14 +1,14 @@
 """Reproduce the paper's experiments (Sec. IV, Fig. 4-7): model against simulator, point by point.
 
-The experiment grid is data (:mod:`safetykit.paper_grid`); :func:`run_validation` simulates
+The experiment grid is data (:mod:`safetykit.paper.grid`); :func:`run_validation` simulates
 every distinct configuration once, evaluates both model variants (and the ``calibrated`` sweep
 constant fitted to this run, :mod:`safetykit.paper.calibration`) at every point, judges the paper's
-claims (:mod:`safetykit.paper_claims`) and returns one frozen :class:`ValidationResult` that
+claims (:mod:`safetykit.paper.claims`) and returns one frozen :class:`ValidationResult` that
 the report, the CSV and the Markdown summary only read.
 
 Where the paper is ambiguous, every reading is a point of its own and exactly one reading per
 ambiguity is *reported* (used by the claims, the fit and the headline errors); the others are
-shown side by side (``paper_text.DECISIONS``). Every point shares one seed, so episode ``i``
+shown side by side (:data:`safetykit.paper.grid.DECISIONS`). Every point shares one seed, so episode ``i``
 of two points with the same arena, obstacles and path length drives through the same world:
 extra times of a faulty sensor are paired differences against the fault-free baseline.
 """
@@ -27,10 +27,11 @@ from typing import Any
 
 import numpy as np
 
+from safetykit import DomainError
 from safetykit.paper import calibration
-from safetykit.paper.grid import GridPoint, model_spec, paper_grid
+from safetykit.paper.grid import DECISIONS, GridPoint, model_spec, paper_grid
 from safetykit.paper.results import Z95, RunSummary, SourceRow, ValidationResult
-from safetykit.paper.texts import DECISIONS
+from safetykit.sim import simulate
 from safetykit.spec import RobotSpec, load_spec
 
 log = logging.getLogger(__name__)
@@ -74,9 +75,6 @@ def _simulate_configurations(
     scheduler: str | None = None,
 ) -> dict[str, SimOutcome]:
     """Simulate every distinct configuration once (same seed: common random numbers)."""
-    from safetykit.errors import DomainError
-    from safetykit.sim import simulate
-
     unique: dict[str, RobotSpec | None] = {}
     for point in points:
         unique.setdefault(point.sim_key, specs[point.key])
@@ -90,9 +88,15 @@ def _simulate_configurations(
                 advance(episodes)
             continue
         try:
-            result = simulate(spec, seed=seed, episodes=episodes, workers=workers,
-                              scheduler=scheduler, keep_trajectories=0,
-                              progress=advance)  # fmt: skip
+            result = simulate(
+                spec,
+                seed=seed,
+                episodes=episodes,
+                workers=workers,
+                scheduler=scheduler,
+                keep_trajectories=0,
+                progress=advance,
+            )
         except DomainError as exc:
             outcomes[key] = SimOutcome(None, f"not simulated: {exc}", 0)
             if advance:
@@ -144,15 +148,27 @@ def simulator_row(point: GridPoint, outcome: SimOutcome, base: SimOutcome | None
             f"{mission.timeout_s:.4g} s: not compared with the model"
         )
     return SourceRow(
-        point=point.key, source="simulator", valid=mission.time_mean_s is not None,
-        censored=censored, note=note, time_s=mission.time_mean_s,
+        point=point.key,
+        source="simulator",
+        valid=mission.time_mean_s is not None,
+        censored=censored,
+        note=note,
+        time_s=mission.time_mean_s,
         time_ci95=None if mission.time_ci95 is None else tuple(mission.time_ci95),
-        collisions=mission.collisions_mean, collisions_ci95=tuple(mission.collisions_ci95),
-        extra_time_s=extra, extra_time_ci95=extra_ci, p_miss=None,
-        success_rate=mission.success_rate, timeouts=mission.timeouts,
-        episodes=mission.episodes, time_error_pct=None, collisions_error=None,
-        extra_pairs=pairs, extra_timeouts=added, extra_time_restricted_s=restricted,
-    )  # fmt: skip
+        collisions=mission.collisions_mean,
+        collisions_ci95=tuple(mission.collisions_ci95),
+        extra_time_s=extra,
+        extra_time_ci95=extra_ci,
+        p_miss=None,
+        success_rate=mission.success_rate,
+        timeouts=mission.timeouts,
+        episodes=mission.episodes,
+        time_error_pct=None,
+        collisions_error=None,
+        extra_pairs=pairs,
+        extra_timeouts=added,
+        extra_time_restricted_s=restricted,
+    )
 
 
 def paired_extra(mission: Any, base: Any):
@@ -253,29 +269,71 @@ def run_validation(
         sim_rows[p.key] = simulator_row(p, outcomes[p.sim_key], base)
     analysis = calibration.analyse(points, {k: v[1] for k, v in resolved.items()}, sim_rows)
     run = RunSummary(
-        started=started, seed=seed, episodes=episodes, quick=quick,
+        started=started,
+        seed=seed,
+        episodes=episodes,
+        quick=quick,
         wall_s=round(time.time() - start, 1),
         robot_steps=sum(o.robot_steps for o in outcomes.values()),
         simulated_configurations=sum(o.mission is not None for o in outcomes.values()),
-        command=command, simulator_digest=simulator_digest(),
-    )  # fmt: skip
+        command=command,
+        simulator_digest=simulator_digest(),
+    )
     return ValidationResult(
-        points=points, rows=analysis.rows, calibration=analysis.calibration,
-        errors=analysis.errors, readings=analysis.readings, claims=analysis.claims,
-        decisions=DECISIONS, run=run,
-    )  # fmt: skip
+        points=points,
+        rows=analysis.rows,
+        calibration=analysis.calibration,
+        errors=analysis.errors,
+        readings=analysis.readings,
+        claims=analysis.claims,
+        decisions=DECISIONS,
+        run=run,
+    )
 
 
 # ----------------------------------------------------------------------------- CSV
 CSV_COLUMNS = (
-    "experiment", "figure", "point", "robot", "reported", "arena", "radius", "sigma_reading",
-    "injection", "persistence", "faulty", "group", "x_label", "x_value", "path_length_m",
-    "obstacles", "box_side_m", "source", "valid", "censored", "time_s", "time_ci_low",
-    "time_ci_high", "time_error_pct", "collisions", "collisions_ci_low", "collisions_ci_high",
-    "collisions_error", "extra_time_s", "extra_time_ci_low", "extra_time_ci_high",
-    "extra_pairs", "extra_timeouts", "extra_time_restricted_s", "p_miss", "success_rate",
-    "timeouts", "episodes", "controller", "note",
-)  # fmt: skip
+    "experiment",
+    "figure",
+    "point",
+    "robot",
+    "reported",
+    "arena",
+    "radius",
+    "sigma_reading",
+    "injection",
+    "persistence",
+    "faulty",
+    "group",
+    "x_label",
+    "x_value",
+    "path_length_m",
+    "obstacles",
+    "box_side_m",
+    "source",
+    "valid",
+    "censored",
+    "time_s",
+    "time_ci_low",
+    "time_ci_high",
+    "time_error_pct",
+    "collisions",
+    "collisions_ci_low",
+    "collisions_ci_high",
+    "collisions_error",
+    "extra_time_s",
+    "extra_time_ci_low",
+    "extra_time_ci_high",
+    "extra_pairs",
+    "extra_timeouts",
+    "extra_time_restricted_s",
+    "p_miss",
+    "success_rate",
+    "timeouts",
+    "episodes",
+    "controller",
+    "note",
+)
 
 
 def _cell(value: Any) -> str:
@@ -302,41 +360,43 @@ def validation_csv(result: ValidationResult) -> str:
             for name in ("time", "collisions", "extra_time")
         }
         values = (
-            p.experiment, p.figure, p.key, p.robot, p.reported, p.arena, p.radius,
-            p.sigma_reading, p.injection, p.persistence, p.faulty, p.group, p.x_label, p.x_value,
-            updates["missions"][0]["length"], updates["environment.obstacles.count"],
-            p.box_side_m, row.source, row.valid, row.censored, row.time_s, *ci["time"],
-            row.time_error_pct, row.collisions, *ci["collisions"], row.collisions_error,
-            row.extra_time_s, *ci["extra_time"], row.extra_pairs, row.extra_timeouts,
-            row.extra_time_restricted_s, row.p_miss, row.success_rate, row.timeouts,
-            row.episodes, p.controller, row.note,
-        )  # fmt: skip
+            p.experiment,
+            p.figure,
+            p.key,
+            p.robot,
+            p.reported,
+            p.arena,
+            p.radius,
+            p.sigma_reading,
+            p.injection,
+            p.persistence,
+            p.faulty,
+            p.group,
+            p.x_label,
+            p.x_value,
+            updates["missions"][0]["length"],
+            updates["environment.obstacles.count"],
+            p.box_side_m,
+            row.source,
+            row.valid,
+            row.censored,
+            row.time_s,
+            *ci["time"],
+            row.time_error_pct,
+            row.collisions,
+            *ci["collisions"],
+            row.collisions_error,
+            row.extra_time_s,
+            *ci["extra_time"],
+            row.extra_pairs,
+            row.extra_timeouts,
+            row.extra_time_restricted_s,
+            row.p_miss,
+            row.success_rate,
+            row.timeouts,
+            row.episodes,
+            p.controller,
+            row.note,
+        )
         writer.writerow([_cell(v) for v in values])
     return buffer.getvalue()
-
-
-# ----------------------------------------------------------------------------- files
-def write_outputs(result: ValidationResult, folder: Path, model_grid: Any = None) -> list[Path]:
-    """Render, then write ``paper-validation.{pdf,csv,md}`` atomically; the paths written.
-
-    Everything is rendered before the first byte is written, so a failure writes nothing.
-    ``model_grid`` (a :class:`~safetykit.paper.modelgrid.ModelGridResult`) adds its section to
-    the Markdown and ``model-validation.{md,json}`` (docs/model-validation.md).
-    """
-    from safetykit.paper.figures import validation_pdf
-    from safetykit.paper.markdown import validation_markdown
-    from safetykit.results import write_atomic
-
-    payloads = {
-        folder / "paper-validation.csv": validation_csv(result).encode("utf-8"),
-        folder / "paper-validation.md": validation_markdown(result, model_grid).encode("utf-8"),
-        folder / "paper-validation.pdf": validation_pdf(result, model_grid=model_grid),
-    }
-    if model_grid is not None:
-        from safetykit.paper.modelgrid_report import model_grid_json, model_grid_markdown
-
-        payloads[folder / "model-validation.json"] = model_grid_json(model_grid).encode()
-        payloads[folder / "model-validation.md"] = model_grid_markdown(model_grid).encode()
-    for path, payload in payloads.items():
-        write_atomic(path, payload)
-    return sorted(payloads)
