@@ -53,13 +53,22 @@ def test_a_point_sets_every_sensor_and_the_stated_keys():
 
 # ----------------------------------------------------------------------------- the fit
 def _sim(collisions, time_s=10.0, timeouts=0, episodes=100, success=(0.9, 1.0)):
-    return mg.SimValues(collisions, (collisions, collisions), time_s, (time_s, time_s), 1.0,
-                        success, timeouts, episodes)  # fmt: skip
+    return mg.SimValues(
+        collisions,
+        (collisions, collisions),
+        time_s,
+        (time_s, time_s),
+        1.0,
+        success,
+        timeouts,
+        episodes,
+    )
 
 
 def _toy_points():
-    points = [mg.ModelGridPoint(f"p{i}", "khepera3", "nearest", 0.05, 1.0, 0.0, 10, 3.0)
-              for i in range(4)]  # fmt: skip
+    points = [
+        mg.ModelGridPoint(f"p{i}", "khepera3", "nearest", 0.05, 1.0, 0.0, 10, 3.0) for i in range(4)
+    ]
     halves = ("fit", "held-out", "fit", "held-out")
     return [dataclasses.replace(p, half=h) for p, h in zip(points, halves, strict=True)]
 
@@ -146,10 +155,14 @@ def _errors(variant, cc, time_pct, half="held-out"):
 
 
 def test_default_rule_picks_the_lowest_passing_error_or_keeps_corrected():
-    errors = [_errors("corrected", 30.0, 5.0), _errors("persistent", 20.0, 8.0),
-              _errors("calibrated", 10.0, 12.0), _errors("paper", 24.0, 9.0),
-              _errors("persistent, cruise window", 1.0, 1.0),  # a reference, not a candidate
-              _errors("corrected", 1.0, 1.0, half="fit")]  # in sample: ignored  # fmt: skip
+    errors = [
+        _errors("corrected", 30.0, 5.0),
+        _errors("persistent", 20.0, 8.0),
+        _errors("calibrated", 10.0, 12.0),
+        _errors("paper", 24.0, 9.0),
+        _errors("persistent, cruise window", 1.0, 1.0),  # a reference, not a candidate
+        _errors("corrected", 1.0, 1.0, half="fit"),
+    ]  # in sample: ignored
     choice = analysis.default_variant(errors)
     assert (choice.variant, choice.corroborated) == ("persistent", True)
     none = analysis.default_variant([_errors("persistent", 26.0, 5.0), errors[2]])
@@ -176,22 +189,42 @@ def test_approach_fraction_was_fitted_on_todays_simulator():
 
 # ----------------------------------------------------------------------------- a real run
 def _tiny_grid():
-    points = [mg.ModelGridPoint(f"pioneer3dx/T{t:g}/n{n}", "pioneer3dx", "nearest", 0.3, t,
-                                0.0, n, 10.0) for t in (1.0, 2.0) for n in (20, 40)]  # fmt: skip
+    points = [
+        mg.ModelGridPoint(f"pioneer3dx/T{t:g}/n{n}", "pioneer3dx", "nearest", 0.3, t, 0.0, n, 10.0)
+        for t in (1.0, 2.0)
+        for n in (20, 40)
+    ]
     return mg.split(points)
 
 
+@pytest.mark.slow
 def test_cli_model_grid_writes_both_studies_with_the_digest(tmp_path, monkeypatch, capsys):
     """``reproduce --model-grid`` on a 2-point paper grid and the 4-point Pioneer grid."""
     paper = tuple(p for p in paper_run.paper_grid() if p.figure == "4a" and p.reported)[:2]
-    monkeypatch.setattr(paper_run, "paper_grid", lambda: paper)
+    monkeypatch.setattr("safetykit.paper.paper_grid", lambda: paper)
     monkeypatch.setattr(mg, "model_grid", _tiny_grid)
-    code = main(["reproduce", "--quick", "--episodes", "3", "--workers", "1", "--model-grid",
-                 "--out", str(tmp_path)])  # fmt: skip
+    code = main(
+        [
+            "reproduce",
+            "--quick",
+            "--episodes",
+            "3",
+            "--workers",
+            "1",
+            "--model-grid",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert code == 0
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["model-validation.json", "model-validation.md", "paper-validation.csv",
-                     "paper-validation.md", "paper-validation.pdf"]  # fmt: skip
+    assert names == [
+        "model-validation.json",
+        "model-validation.md",
+        "paper-validation.csv",
+        "paper-validation.md",
+        "paper-validation.pdf",
+    ]
     assert "The model-validation grid" in (tmp_path / "paper-validation.md").read_text()
     pdf = PdfReader(str(tmp_path / "paper-validation.pdf"))
     pdf_text = " ".join(page.extract_text() for page in pdf.pages).replace("\n", " ")

@@ -138,8 +138,9 @@ class FakePaired:
 
     def __init__(self, sensors):
         order = sorted(sensors, key=lambda n: (sensors.index(n) % 4, n))  # model's weakest first
-        self.shares = {n: (0.5 - 0.06 * k, 0.48 - 0.06 * k, 0.52 - 0.06 * k)
-                       for k, n in enumerate(order)}  # fmt: skip
+        self.shares = {
+            n: (0.5 - 0.06 * k, 0.48 - 0.06 * k, 0.52 - 0.06 * k) for k, n in enumerate(order)
+        }
 
     def sensor_shares(self, group):
         return {n: tuple(max(v, 0.0) for v in t) for n, t in self.shares.items()}
@@ -207,8 +208,14 @@ def test_context_holds_the_assessment_values_without_weasyprint(khepera):
 def test_context_numbers_figures_in_document_order(full):
     ctx = build_context(full)
     assert list(ctx["figures"]) == [
-        "gsn", "robot", "correlation", "curves", "margins", "sobol", "morris",
-    ]  # fmt: skip
+        "gsn",
+        "robot",
+        "correlation",
+        "curves",
+        "margins",
+        "sobol",
+        "morris",
+    ]
     assert [f["label"] for f in ctx["figures"].values()] == [f"Figure {n}" for n in range(1, 8)]
     safety = ctx["ranking"]["safety"]
     assert safety["rows"][0]["critical"] and ctx["summary"]["top_sensors"][0]["rank"] == 1
@@ -234,6 +241,7 @@ def test_criterion_rows_state_limit_and_bound(khepera):
     assert sim[-1]["bound_label"] == "95% lower"
 
 
+@pytest.mark.slow
 def test_page_1_states_inconclusive_rows_with_the_episodes_needed(khepera):
     # A simulated row with no collision yet: the bound 4.993/km (200 x 3 m) does not meet 2/km
     # and the opposite bound 0 does not violate it; 500 episodes would decide (criteria.py).
@@ -264,6 +272,7 @@ def test_fleet_context_has_one_row_per_robot(khepera):
 
 
 # ----------------------------------------------------------------------------- PDF content
+@pytest.mark.slow
 def test_pdf_shows_robot_verdict_hash_and_every_criterion(full_pdf, full):
     text, pages, ctx = full_pdf
     assert "Khepera III" in text and "FAIL" in text
@@ -276,6 +285,7 @@ def test_pdf_shows_robot_verdict_hash_and_every_criterion(full_pdf, full):
         assert row in lines, row
 
 
+@pytest.mark.slow
 def test_pdf_shows_the_ranking_and_every_figure_caption(full_pdf, full):
     text, _, ctx = full_pdf
     lines = flat(text)
@@ -291,6 +301,7 @@ def test_pdf_shows_the_ranking_and_every_figure_caption(full_pdf, full):
     assert "Sobol indices, model" in lines and "Morris screening, model screening" in lines
 
 
+@pytest.mark.slow
 def test_pdf_without_optional_parts_says_not_run(bare_pdf):
     text, pages = bare_pdf
     lines = flat(text)
@@ -301,6 +312,7 @@ def test_pdf_without_optional_parts_says_not_run(bare_pdf):
     assert "Figure 1: Safety argument for Khepera III" in lines
 
 
+@pytest.mark.slow
 def test_html_is_deterministic_and_self_contained(khepera):
     html = render_html(khepera)
     assert html == render_html(khepera)
@@ -322,6 +334,7 @@ def hostile_spec():
     return parse_spec(text, "hostile.yaml")
 
 
+@pytest.mark.slow
 def test_markup_and_template_syntax_in_a_spec_come_out_literally():
     a = quick_assessment(hostile_spec())
     assert a.spec.name == HOSTILE_NAME
@@ -336,6 +349,7 @@ def test_markup_and_template_syntax_in_a_spec_come_out_literally():
     assert HOSTILE_SENSOR in text  # the sensor table
 
 
+@pytest.mark.slow
 def test_spec_strings_stay_literal_inside_the_figures():
     import base64
 
@@ -393,6 +407,7 @@ def test_pdf_never_loads_a_stylesheet_from_outside_the_templates(tmp_path):
     "broken",
     ["{% if %}", "{{ no_such_variable }}", "{% include 'missing.html.j2' %}"],
 )
+@pytest.mark.slow
 def test_a_broken_template_raises_report_error(tmp_path, khepera, broken):
     folder = tmp_path / "templates"
     shutil.copytree(templates_dir(), folder)
@@ -401,11 +416,13 @@ def test_a_broken_template_raises_report_error(tmp_path, khepera, broken):
         render_html(khepera, folder)
 
 
+@pytest.mark.slow
 def test_a_missing_templates_folder_raises_report_error(tmp_path, khepera):
     with pytest.raises(ReportError, match="does not exist"):
         render_html(khepera, tmp_path / "nowhere")
 
 
+@pytest.mark.slow
 def test_fleet_pdf_states_every_criterion_of_every_mission_in_full(khepera):
     other = quick_assessment(load_spec("pioneer3dx"))
     text, pages = pdf_text(render_fleet_pdf([khepera, other]))
@@ -420,6 +437,7 @@ def test_fleet_pdf_states_every_criterion_of_every_mission_in_full(khepera):
     assert "success rate ≥ 0.95 at 95% confidence simulation 2 (7.6 m)" in lines
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", sorted(builtin_robots()))
 def test_every_builtin_robot_renders_with_its_whole_spec(robot):
     """Every built-in robot renders, and the appendix lists its spec file line by line."""
@@ -445,11 +463,20 @@ def simulated() -> Any:
     return with_sweep(a, sweep)
 
 
+@pytest.mark.slow
 def test_simulated_report_shows_every_section(simulated):
     ctx = build_context(simulated)
     assert list(ctx["figures"]) == [
-        "gsn", "robot", "correlation", "curves", "margins", "arena", "times", "sobol", "morris",
-    ]  # fmt: skip
+        "gsn",
+        "robot",
+        "correlation",
+        "curves",
+        "margins",
+        "arena",
+        "times",
+        "sobol",
+        "morris",
+    ]
     pdf = render_pdf(render_html(simulated))
     text, pages = pdf_text(pdf)
     lines = flat(text)
@@ -473,6 +500,7 @@ def test_simulated_report_shows_every_section(simulated):
     assert len(sweep_points) == 5 and sweep_points[0]["sigma"] == "0"
 
 
+@pytest.mark.slow
 def test_no_criteria_and_outside_the_domain_still_render():
     spec = load_spec("khepera3").with_values(
         {"acceptance": [], "environment.obstacles.count": 120}  # 1 - pi mu_O R^2 < 0
@@ -543,6 +571,7 @@ def text_origins(pdf: bytes) -> list[tuple[int, float, float, str]]:
     return found
 
 
+@pytest.mark.slow
 def test_spec_strings_are_shown_literally_in_the_pdf(long_names):
     a, html, pdf = long_names
     assert a.spec.sensor_names[:4] == (LONG_SENSOR, "<b>x</b>", "[/bold]", ESCAPES)
@@ -558,6 +587,7 @@ def test_spec_strings_are_shown_literally_in_the_pdf(long_names):
     assert "description cut: 600 of 10,000 characters shown" in flat(text)
 
 
+@pytest.mark.slow
 def test_tables_stay_on_the_page_whatever_the_name_lengths(long_names):
     _, html, pdf = long_names
     text, pages = pdf_text(pdf)
@@ -574,6 +604,7 @@ def test_tables_stay_on_the_page_whatever_the_name_lengths(long_names):
     assert "0.016 0 0" in flat(text)  # ds0's weight, sigma and bias, each whole
 
 
+@pytest.mark.slow
 def test_listing_is_wrapped_and_capped_so_rendering_stays_linear():
     from html import unescape
 

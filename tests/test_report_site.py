@@ -148,6 +148,7 @@ def test_warehouse_map_image_keeps_every_solid_cell(warehouse):
 
 
 # ----------------------------------------------------------------------------- the figure
+@pytest.mark.slow
 def test_site_figure_draws_the_map_stations_and_each_episode(warehouse):
     sim = hand_simulation(warehouse)
     svg = svg_of(draw(warehouse, sim))
@@ -167,8 +168,16 @@ def test_site_figure_draws_the_map_stations_and_each_episode(warehouse):
 def test_start_heading_is_the_first_move():
     # The robot turns in place first (three equal points), then drives north: pi / 2.
     xy = np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.1], [1.05, 1.2]])
-    t = Trajectory(0, 0, xy, np.zeros((0, 2)), np.zeros((0, 3)), np.zeros((0, 4)),
-                   np.array([[1.0, 1.0], [3.0, 1.0]]), True)  # fmt: skip
+    t = Trajectory(
+        0,
+        0,
+        xy,
+        np.zeros((0, 2)),
+        np.zeros((0, 3)),
+        np.zeros((0, 4)),
+        np.array([[1.0, 1.0], [3.0, 1.0]]),
+        True,
+    )
     assert start_heading(t) == pytest.approx(math.pi / 2)
     # Never moved: the heading of the first planned leg (east, 0).
     still = Trajectory(0, 0, xy[:2], t.collision_points, t.circles, t.boxes, t.waypoints, False)
@@ -182,13 +191,19 @@ def test_a_tall_polygon_site_gets_a_tall_panel_and_no_map_image():
             "environment.arena.height": 4.0,
             "missions": [{"waypoints": [[0.5, 0.5], [1.5, 3.5]]}],
             "environment.polygons": [
-                {"name": "shelf", "kind": "rack",
-                 "points": [[0.2, 2.0], [0.7, 2.0], [0.7, 2.05], [0.2, 2.05]]},
-                {"name": "no_go", "kind": "keep_out",
-                 "points": [[1.2, 0.5], [1.8, 0.5], [1.8, 1.0], [1.2, 1.0]]},
+                {
+                    "name": "shelf",
+                    "kind": "rack",
+                    "points": [[0.2, 2.0], [0.7, 2.0], [0.7, 2.05], [0.2, 2.05]],
+                },
+                {
+                    "name": "no_go",
+                    "kind": "keep_out",
+                    "points": [[1.2, 0.5], [1.8, 0.5], [1.8, 1.0], [1.2, 1.0]],
+                },
             ],
         }
-    )  # fmt: skip
+    )
     svg = svg_of(draw(spec, hand_simulation(spec, episodes=1)))
     width, height = (
         float(v) for v in re.search(r'width="([\d.]+)pt" height="([\d.]+)pt"', svg).groups()
@@ -203,16 +218,35 @@ def test_a_tall_polygon_site_gets_a_tall_panel_and_no_map_image():
     assert (info["polygons"], info["keep_out"], info["stations"]) == (2, 1, 0)
 
 
+@pytest.mark.slow
 def test_a_plain_arena_renders_exactly_as_before():
     # No site: the walled arena's drawing, byte for byte, no map image, the old caption.
     spec = load_spec("khepera3")
     assert spec.site is None
     w, h = spec.environment.arena.width, spec.environment.arena.height
     xy = np.column_stack([np.linspace(0.2 * w, 0.8 * w, 50), np.linspace(0.3 * h, 0.6 * h, 50)])
-    sim = SimulationResult(1, 1, 0.0, 0, 1, "numpy", "hand-made", (), (
-        Trajectory(0, 0, xy, xy[[5]], np.array([[0.5 * w, 0.5 * h, 0.1]]), np.zeros((0, 4)),
-                   xy[[0, -1]], True),
-    ))  # fmt: skip
+    sim = SimulationResult(
+        1,
+        1,
+        0.0,
+        0,
+        1,
+        "numpy",
+        "hand-made",
+        (),
+        (
+            Trajectory(
+                0,
+                0,
+                xy,
+                xy[[5]],
+                np.array([[0.5 * w, 0.5 * h, 0.1]]),
+                np.zeros((0, 4)),
+                xy[[0, -1]],
+                True,
+            ),
+        ),
+    )
     with matplotlib.rc_context(RC):
         new, old = arena_figure(spec, sim), walled_arena_figure(spec, sim)
     assert new == old and "<image" not in svg_of(new)
@@ -264,6 +298,7 @@ def test_a_changed_map_image_changes_the_recorded_digest(warehouse, tmp_path):
     assert after["map"] == before["map"] and after["shape"] == before["shape"]
 
 
+@pytest.mark.slow
 def test_cover_caption_and_argument_name_the_map_and_its_digest(warehouse, assessed):
     digest, name = warehouse.site.map.sha256, warehouse.environment.map
     context = build_context(assessed)

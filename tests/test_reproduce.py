@@ -35,8 +35,11 @@ def test_grid_covers_every_experiment_and_reading():
     reported = [p for p in grid if p.reported]
     assert {p.figure for p in reported} == {"4a", "4b", "5", "6", "7c", "7ab"}
     # Exp. I: three robots at 20 boxes of 0.6 m; Khepera III over 4 sides x 4 counts
-    assert {p.robot for p in reported if p.figure == "4a"} == {"khepera3", "pioneer3dx",
-                                                                "pioneer3at"}  # fmt: skip
+    assert {p.robot for p in reported if p.figure == "4a"} == {
+        "khepera3",
+        "pioneer3dx",
+        "pioneer3at",
+    }
     assert len([p for p in reported if p.figure == "4b"]) == 16
     # Exp. II: sigma 1 m over d; sigma 0.1 .. 0.5 m
     assert sorted(p.x_value for p in reported if p.figure == "6") == [0.1, 0.2, 0.3, 0.4, 0.5]
@@ -50,6 +53,7 @@ def test_grid_covers_every_experiment_and_reading():
     assert all(p.arena == ("5x5" if p.robot == "khepera3" else "25x25") for p in reported)
 
 
+@pytest.mark.slow
 def test_points_build_valid_specs_or_say_why_not():
     bases = {name: load_spec(name) for name in ("khepera3", "pioneer3dx", "pioneer3at")}
     for point in paper_grid.paper_grid():
@@ -61,9 +65,16 @@ def test_points_build_valid_specs_or_say_why_not():
 
 def test_correlated_readings_follow_the_papers_description():
     grid = {p.key: p for p in paper_grid.paper_grid()}
-    ds0 = next(p for p in grid.values() if p.figure == "7ab" and p.faulty == "ds0"
-               and p.injection == "cholesky" and p.reported is False and p.arena == "5x5"
-               and p.sigma_reading == "band")  # fmt: skip
+    ds0 = next(
+        p
+        for p in grid.values()
+        if p.figure == "7ab"
+        and p.faulty == "ds0"
+        and p.injection == "cholesky"
+        and p.reported is False
+        and p.arena == "5x5"
+        and p.sigma_reading == "band"
+    )
     sigmas = [v for k, v in ds0.updates if k.endswith("error.sigma")]
     band = paper_grid.SIGMA_READINGS["band"]
     # "ds1 gets 0.8 eps, ds2 0.6 eps, ...": marginals fade with the correlation to the primary
@@ -157,16 +168,25 @@ def _constructed_rows(grid, case):
         extra = None
         if p.figure in ("7c", "7ab") and p.faulty:
             extra = _EXTRA[case][p.figure == "7ab"].get(p.faulty, 1.0)
-        rows[p.key, "simulator"] = _row(p.key, "simulator", time_s=truth,
-                                        time_ci95=(truth - 0.1, truth + 0.1), collisions=cc,
-                                        extra_time_s=extra,
-                                        extra_time_ci95=None if extra is None else
-                                        (extra - 0.5, extra + 0.5))  # fmt: skip
+        rows[p.key, "simulator"] = _row(
+            p.key,
+            "simulator",
+            time_s=truth,
+            time_ci95=(truth - 0.1, truth + 0.1),
+            collisions=cc,
+            extra_time_s=extra,
+            extra_time_ci95=None if extra is None else (extra - 0.5, extra + 0.5),
+        )
         rule = _MODEL[case].get(p.figure, lambda t, cc, x: (t, cc))
         model, model_cc = rule(truth, cc, p.x_value)
         for source in ("corrected", "paper"):
-            rows[p.key, source] = _row(p.key, source, time_s=model, collisions=model_cc,
-                                       time_error_pct=100 * (model - truth) / truth)  # fmt: skip
+            rows[p.key, source] = _row(
+                p.key,
+                source,
+                time_s=model,
+                collisions=model_cc,
+                time_error_pct=100 * (model - truth) / truth,
+            )
     return rows
 
 
@@ -216,6 +236,7 @@ def small_run(tmp_path_factory):
     return points, result, write_outputs(result, folder)
 
 
+@pytest.mark.slow
 def test_csv_has_one_row_per_point_and_source(small_run):
     points, result, written = small_run
     table = list(csv.DictReader(io.StringIO(Path(written[0]).read_text())))
@@ -226,8 +247,11 @@ def test_csv_has_one_row_per_point_and_source(small_run):
     assert set(table[0]) == set(reproduce.CSV_COLUMNS)
     # Exp. III and IV run white (reported) and persistent errors side by side
     for experiment in ("III", "IV"):
-        kinds = {(r["persistence"], r["reported"]) for r in table
-                 if r["experiment"] == experiment and r["faulty"]}  # fmt: skip
+        kinds = {
+            (r["persistence"], r["reported"])
+            for r in table
+            if r["experiment"] == experiment and r["faulty"]
+        }
         assert {("white", "true"), ("persistent", "false")} <= kinds
     # claims 5 and 6 are run again under Algorithm 1 without add-ons, never reported; the
     # extra times of fault points carry their pairs and added timeouts
@@ -240,6 +264,7 @@ def test_csv_has_one_row_per_point_and_source(small_run):
     assert out and all(r["valid"] == "false" and r["note"] for r in out)
 
 
+@pytest.mark.slow
 def test_claims_and_errors_in_the_result(small_run):
     """What the reduced grid decides by construction; the rest is four episodes of noise, so
     the verdicts of claims 1, 3 and 4 are only checked to be the rules applied to the rows."""
@@ -267,24 +292,37 @@ def test_claims_and_errors_in_the_result(small_run):
     assert len(sides) == 2
     for variant in ("corrected", "paper"):
         small, large = (
-            np.mean([rows[p.key, variant].time_s for p in points
-                     if p.figure == "4b" and p.box_side_m == side])
+            np.mean(
+                [
+                    rows[p.key, variant].time_s
+                    for p in points
+                    if p.figure == "4b" and p.box_side_m == side
+                ]
+            )
             for side in sides
-        )  # fmt: skip
+        )
         assert large > small
     assert paper_claims.NOT not in (claims[2].verdict, claims[2].verdict_paper)
     assert {e.variant for e in result.errors} == {"corrected", "paper", "calibrated"}
     assert result.calibration.rule and result.run.quick
 
 
+@pytest.mark.slow
 def test_pdf_has_the_figure_captions_and_the_summary(small_run):
     pypdf = pytest.importorskip("pypdf")
     _, result, written = small_run
     pdf = next(p for p in written if p.suffix == ".pdf")
     text = " ".join(page.extract_text() for page in pypdf.PdfReader(str(pdf)).pages)
     text = " ".join(text.split())
-    for caption in ("Fig. 4a redrawn", "Fig. 4b redrawn", "Fig. 5 redrawn", "Fig. 6 redrawn",
-                    "Fig. 7a, b redrawn", "Fig. 7c redrawn", "Sweep constant fit"):  # fmt: skip
+    for caption in (
+        "Fig. 4a redrawn",
+        "Fig. 4b redrawn",
+        "Fig. 5 redrawn",
+        "Fig. 6 redrawn",
+        "Fig. 7a, b redrawn",
+        "Fig. 7c redrawn",
+        "Sweep constant fit",
+    ):
         assert caption in text
     assert "QUICK RUN" in text
     markdown = next(p for p in written if p.suffix == ".md").read_text()
@@ -296,14 +334,19 @@ def test_pdf_has_the_figure_captions_and_the_summary(small_run):
     assert "Algorithm 1 without add-ons" in text and "added timeouts" in text
 
 
+@pytest.mark.slow
 def test_cli_runs_quick_on_a_tiny_grid(tmp_path, monkeypatch, capsys):
     tiny = tuple(p for p in _small_grid() if p.figure in ("4a", "7c"))[:6]
-    monkeypatch.setattr(reproduce, "paper_grid", lambda: tiny)
-    code = main(["reproduce", "--quick", "--episodes", "3", "--workers", "1",
-                 "--out", str(tmp_path)])  # fmt: skip
+    monkeypatch.setattr("safetykit.paper.paper_grid", lambda: tiny)
+    code = main(
+        ["reproduce", "--quick", "--episodes", "3", "--workers", "1", "--out", str(tmp_path)]
+    )
     assert code == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "paper-validation.csv", "paper-validation.md", "paper-validation.pdf"]  # fmt: skip
+        "paper-validation.csv",
+        "paper-validation.md",
+        "paper-validation.pdf",
+    ]
     assert "The paper's claims" in capsys.readouterr().out
 
 

@@ -194,9 +194,8 @@ class PointOutcome:
 class ModelGridResult:
     """A run of the model grid: outcomes, the fit, the error tables, the default rule's
     outcome and the provenance (``simulator_digest`` of :func:`safetykit.paper.run.
-    simulator_digest`). ``fit`` is a :class:`~safetykit.paper.modelgrid_
-    ApproachFit`, ``errors`` a tuple of :class:`~safetykit.paper.modelgrid_
-    VariantErrors`, ``default`` a :class:`~safetykit.paper.modelgrid_DefaultChoice`."""
+    simulator_digest`). ``fit`` is an :class:`ApproachFit`, ``errors`` a tuple of
+    :class:`VariantErrors`, ``default`` a :class:`DefaultChoice`."""
 
     outcomes: tuple[PointOutcome, ...]
     fit: Any
@@ -273,9 +272,8 @@ def fit_on_fitting_half(points, sims, evaluate) -> tuple[Any, dict[int, list[Pre
 
     ``evaluate(indices)`` returns, per index, the persistent variant's :class:`Prediction` at
     :data:`FRACTION_NODES`; it is called only for the fitting points the fit scores
-    (:func:`~safetykit.paper.modelgrid_fit_scores`), so no held-out value (model or
-    simulator) reaches the fit. Returns the :class:`~safetykit.paper.modelgrid_
-    ApproachFit` and the node predictions by index.
+    (:func:`fit_scores`), so no held-out value (model or simulator) reaches the fit.
+    Returns the :class:`ApproachFit` and the node predictions by index.
     """
     scored = [i for i, p in enumerate(points) if fit_scores(p, sims[i])]
     values = evaluate(scored) if scored else []
@@ -298,11 +296,10 @@ def run_model_grid(
 
     Order of work: simulate every point; evaluate the persistent variant at
     :data:`FRACTION_NODES` on the fitting points whose simulated E[CC] is at least
-    :data:`~safetykit.paper.modelgrid_MIN_COLLISIONS` (the points the fit scores);
-    fit the approach-speed fraction on them (:func:`~safetykit.paper.modelgrid_
-    fit_approach_fraction`); evaluate every variant, the persistent one at the fitted fraction
-    and at cruise speed, at every point; tabulate the errors per half and apply the default
-    rule. ``workers`` processes simulate and evaluate the persistent variant.
+    :data:`MIN_COLLISIONS` (the points the fit scores); fit the approach-speed fraction on
+    them (:func:`fit_approach_fraction`); evaluate every variant, the persistent one at the
+    fitted fraction and at cruise speed, at every point; tabulate the errors per half and
+    apply the default rule. ``workers`` processes simulate and evaluate the persistent variant.
     """
     start = time.time()
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(start))

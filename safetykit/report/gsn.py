@@ -3,8 +3,8 @@
 GSN shapes (GSN Community Standard v3): goal = rectangle, strategy = parallelogram,
 solution = circle, context = rounded rectangle, assumption = oval marked "A"; "supported by"
 is a line with a filled arrowhead, "in context of" one with a hollow arrowhead. Every text
-comes from the context built in :func:`safetykit.report.context.argument` and is XML-escaped here, so
-spec strings stay literal. Pure Python, no matplotlib: the text stays text.
+comes from :func:`safetykit.report.context.argument` and is XML-escaped here, so spec strings
+stay literal. Pure Python, no matplotlib: the text stays text.
 """
 
 from __future__ import annotations
