@@ -127,8 +127,7 @@ def _error_panel(ax, xs, result, points, attr="time_error_pct", label="error [%]
 
 def _axes(columns: int, width: float = 7.2, height: float = 3.6, errors=None):
     """``columns`` (main, error) axis pairs; ``errors[j]`` False leaves column j single."""
-    plt = Figures
-    fig = plt.figure(figsize=(width, height))
+    fig = Figures.figure(figsize=(width, height))
     grid = fig.add_gridspec(2, columns, height_ratios=[3.0, 1.1], hspace=0.08, wspace=0.3)
     pairs = []
     for j in range(columns):
@@ -139,10 +138,6 @@ def _axes(columns: int, width: float = 7.2, height: float = 3.6, errors=None):
         pairs.append((main, fig.add_subplot(grid[1, j], sharex=main)))
         main.tick_params(labelbottom=False)
     return fig, pairs
-
-
-def _bottom(pair):
-    return pair[1] if pair[1] is not None else pair[0]
 
 
 # ----------------------------------------------------------------------------- figures
@@ -226,9 +221,8 @@ def _two_panel(result: Any, figure: str, xlabel: str) -> str:
 
 
 def fig7ab(result: Any) -> str:
-    plt = Figures
     rows = _rows(result)
-    fig, (a, b) = plt.subplots(1, 2, figsize=(7.2, 3.0))
+    fig, (a, b) = Figures.subplots(1, 2, figsize=(7.2, 3.0))
     panels = ((a, "extra_time_s", "extra_time_ci95"), (b, "collisions", "collisions_ci95"))
     for injection, shift, face in (("scaling", -0.15, None), ("cholesky", 0.15, "white")):
         points = [
@@ -281,11 +275,10 @@ def fig7ab(result: Any) -> str:
 
 
 def fig7c(result: Any) -> str:
-    plt = Figures
     rows = _rows(result)
     points = [p for p in _reported(result, "7c") if p.faulty]
     xs = [p.x_value for p in points]
-    fig, ax = plt.subplots(figsize=(7.2, 2.8))
+    fig, ax = Figures.subplots(figsize=(7.2, 2.8))
     _sim_errorbar(
         ax,
         xs,
@@ -306,9 +299,8 @@ def fig7c(result: Any) -> str:
 
 
 def calibration_figure(result: Any) -> str:
-    plt = Figures
     cal = result.calibration
-    fig, ax = plt.subplots(figsize=(5.0, 3.2))
+    fig, ax = Figures.subplots(figsize=(5.0, 3.2))
     colours = {"I": "#1f77b4", "II": "#d62728", "III": "#2ca02c", "IV": "#9467bd"}
     for experiment in colours:
         obs = [o for o in cal.observations if o[0] == experiment]
@@ -340,19 +332,15 @@ def draw_figures(result: Any) -> dict[str, str]:
     import matplotlib
 
     with matplotlib.rc_context(RC):
-        return _draw_all(result)
-
-
-def _draw_all(result: Any) -> dict[str, str]:
-    return {
-        "fig4a": fig4a(result),
-        "fig4b": fig4b(result),
-        "fig5": _two_panel(result, "5", "path length d [m]"),
-        "fig6": _two_panel(result, "6", "Kinect sigma [m]"),
-        "fig7ab": fig7ab(result),
-        "fig7c": fig7c(result),
-        "calibration": calibration_figure(result),
-    }
+        return {
+            "fig4a": fig4a(result),
+            "fig4b": fig4b(result),
+            "fig5": _two_panel(result, "5", "path length d [m]"),
+            "fig6": _two_panel(result, "6", "Kinect sigma [m]"),
+            "fig7ab": fig7ab(result),
+            "fig7c": fig7c(result),
+            "calibration": calibration_figure(result),
+        }
 
 
 TEMPLATE = "paper_validation.html.j2"

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from safetykit.paper.claims import GENERAL_RULES
-from safetykit.paper.figures import validation_pdf
+from safetykit.paper.figures import fmt, validation_pdf
 from safetykit.paper.modelgrid import (
     CORRELATION_TIMES,
     DEFAULT_RULE,
@@ -30,10 +30,6 @@ from safetykit.paper.modelgrid import (
 from safetykit.paper.results import ValidationResult
 from safetykit.paper.run import validation_csv
 from safetykit.results import write_atomic
-
-
-def _md(value: float | None, digits: int = 3) -> str:
-    return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
 
 
 def validation_markdown(result, model_grid=None) -> str:
@@ -99,13 +95,13 @@ def validation_markdown(result, model_grid=None) -> str:
         if "all" not in cells:
             continue
         by_scope = [
-            f"{_md(cells[s].time_mape_pct)} ({cells[s].points})" if s in cells else "-"
+            f"{fmt(cells[s].time_mape_pct)} ({cells[s].points})" if s in cells else "-"
             for s in ("all", "I", "II", "III", "IV")
         ]
         name = variant if evaluation == "in-sample" else f"{variant}, leave-one-experiment-out"
         lines.append(
-            f"| {name} | " + " | ".join(by_scope) + f" | {_md(cells['all'].time_bias_pct)} | "
-            f"{_md(cells['all'].collisions_mae)} |"
+            f"| {name} | " + " | ".join(by_scope) + f" | {fmt(cells['all'].time_bias_pct)} | "
+            f"{fmt(cells['all'].collisions_mae)} |"
         )
     verdict = {
         "warranted": "a `calibrated` variant is warranted",
@@ -116,14 +112,14 @@ def validation_markdown(result, model_grid=None) -> str:
         "",
         "## The sweep constant (docs/model.md E2)",
         "",
-        f"Fitted `D = 1 - c mu_O R (R + b_Y Pr(miss))`: c = {_md(cal.constant, 4)} +- "
-        f"{_md(cal.std_error, 2)} ({cal.points} points, chi^2/dof {_md(cal.chi2_dof)}, "
-        f"p = {_md(cal.chi2_p, 2)}; per-experiment constants "
+        f"Fitted `D = 1 - c mu_O R (R + b_Y Pr(miss))`: c = {fmt(cal.constant, 4)} +- "
+        f"{fmt(cal.std_error, 2)} ({cal.points} points, chi^2/dof {fmt(cal.chi2_dof)}, "
+        f"p = {fmt(cal.chi2_p, 2)}; per-experiment constants "
         f"{'agree' if cal.experiments_agree else 'disagree'} within their 95 % CIs). "
         f"Per experiment: "
-        + ", ".join(f"Exp. {e} {_md(c)} +- {_md(s, 2)} ({n})" for e, c, s, n in cal.per_experiment)
-        + f". Leave-one-experiment-out time error {_md(cal.cv_mape_pct)} % against "
-        f"{_md(cal.corrected_mape_pct)} % for corrected. Rule: {cal.rule}. Verdict: {verdict}.",
+        + ", ".join(f"Exp. {e} {fmt(c)} +- {fmt(s, 2)} ({n})" for e, c, s, n in cal.per_experiment)
+        + f". Leave-one-experiment-out time error {fmt(cal.cv_mape_pct)} % against "
+        f"{fmt(cal.corrected_mape_pct)} % for corrected. Rule: {cal.rule}. Verdict: {verdict}.",
         "",
         "## How the paper's ambiguities are read",
         "",
@@ -165,11 +161,11 @@ def _extra_markdown(claims) -> list[str]:
         "|---|---|---|---|---|---|---|---|",
     ]
     for number, r in rows:
-        ci = "-" if r.ci95 is None else f"[{_md(r.ci95[0])}, {_md(r.ci95[1])}]"
+        ci = "-" if r.ci95 is None else f"[{fmt(r.ci95[0])}, {fmt(r.ci95[1])}]"
         lines.append(
-            f"| {number} | {r.setting} | {r.sensor} | {_md(r.extra_time_s)} | {ci} | "
+            f"| {number} | {r.setting} | {r.sensor} | {fmt(r.extra_time_s)} | {ci} | "
             f"{'-' if r.pairs is None else r.pairs} | "
-            f"{'-' if r.added_timeouts is None else r.added_timeouts} | {_md(r.restricted_s)} |"
+            f"{'-' if r.added_timeouts is None else r.added_timeouts} | {fmt(r.restricted_s)} |"
         )
     return lines
 
@@ -285,12 +281,12 @@ def model_grid_markdown(result) -> str:
     ]
     for o in result.outcomes:
         s, p = o.sim, o.predictions
-        cc = [_md(p[v].collisions) for v in VARIANTS]
+        cc = [fmt(p[v].collisions) for v in VARIANTS]
         lines.append(
             f"| {o.point.key} | {o.point.half} | {s.collisions:.3f} [{s.collisions_ci95[0]:.3f}"
-            f", {s.collisions_ci95[1]:.3f}] | {_md(s.time_s, 4)} | {s.success_rate:.3f} | "
+            f", {s.collisions_ci95[1]:.3f}] | {fmt(s.time_s, 4)} | {s.success_rate:.3f} | "
             + " | ".join(cc)
-            + f" | {_md(p['persistent'].time_s, 4)} |"
+            + f" | {fmt(p['persistent'].time_s, 4)} |"
         )
     return "\n".join(lines) + "\n"
 
