@@ -301,6 +301,20 @@ def _downsample(xy, limit: int = MAX_PATH_POINTS):
     return xy[keep]
 
 
+def _episode_title(ax, t: Any) -> None:
+    outcome = "reached the goal" if t.success else "timed out"
+    ax.set_title(f"episode {t.episode}: {outcome}, {len(t.collision_points)} collisions")
+
+
+def _shared_handles(axes, count: int) -> dict[str, Any]:
+    """The legend of the first ``count`` panels: each label once, with its first handle."""
+    handles: dict[str, Any] = {}
+    for ax in axes.flat[:count]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    return handles
+
+
 def arena_figure(spec: Any, sim: Any) -> str:
     """Sample episodes of mission 0: on the site map when the spec has one
     (:func:`site_figure`), else in the walled arena."""
@@ -336,14 +350,10 @@ def walled_arena_figure(spec: Any, sim: Any) -> str:
         hits = _downsample(t.collision_points, 200)
         if len(hits):
             ax.plot(hits[:, 0], hits[:, 1], "x", color="tab:red", ms=6, mew=1.5, label="collision")
-        outcome = "reached the goal" if t.success else "timed out"
-        ax.set_title(f"episode {t.episode}: {outcome}, {len(t.collision_points)} collisions")
+        _episode_title(ax, t)
         ax.set(xlim=(-0.02 * width, 1.02 * width), ylim=(-0.02 * height, 1.02 * height))
         ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]")
-    handles: dict[str, Any] = {}
-    for ax in axes.flat[: len(shown)]:
-        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
-            handles.setdefault(label, handle)
+    handles = _shared_handles(axes, len(shown))
     fig.legend(
         handles.values(), handles.keys(), loc="lower center", ncol=5, fontsize=7, frameon=False
     )
@@ -540,15 +550,11 @@ def site_figure(spec: Any, sim: Any) -> str:
     for ax, t in zip(axes.flat, shown, strict=False):
         _draw_site(ax, site, stations, image, extent)
         _draw_episode(ax, t, outline, (x0, y0, x1, y1))
-        outcome = "reached the goal" if t.success else "timed out"
-        ax.set_title(f"episode {t.episode}: {outcome}, {len(t.collision_points)} collisions")
+        _episode_title(ax, t)
         ax.set(xlim=(x0 - mx, x1 + mx), ylim=(y0 - my, y1 + my), aspect="equal")
         ax.set(xlabel="x [m] (map frame)" if spec.environment.map else "x [m]", ylabel="y [m]")
         ax.grid(False)
-    handles: dict[str, Any] = {}
-    for ax in axes.flat[: len(shown)]:
-        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
-            handles.setdefault(label, handle)
+    handles = _shared_handles(axes, len(shown))
     handles.update(_legend_proxies(site, image, stations, shown))
     fig.legend(
         handles.values(), handles.keys(), loc="lower center", ncol=6, fontsize=6.5, frameon=False
