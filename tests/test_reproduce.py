@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from safetykit.cli import main
+from safetykit.model.variants import CALIBRATED_SWEEP_CONSTANT_SE, CALIBRATION_SIMULATOR_DIGEST
 from safetykit.paper import calibration, write_outputs
 from safetykit.paper import claims as paper_claims
 from safetykit.paper import grid as paper_grid
@@ -374,12 +375,12 @@ def test_calibrated_variant_is_corrected_with_the_fitted_constant():
     perfect = model.evaluate(dataclasses.replace(inputs, sigma_f=0.0), "calibrated")
     assert float(perfect.expected_time) == float(perfect.expected_time_perfect)
     assert model.sweep_constant("corrected") == math.pi and model.sweep_constant("paper") == 1
-    assert model.CALIBRATED_SWEEP_CONSTANT_SE > 0
+    assert CALIBRATED_SWEEP_CONSTANT_SE > 0
 
 
 def test_calibration_constant_was_fitted_on_todays_simulator():
     """The ``calibrated`` variant's constant is only the fit of the simulator it names."""
-    recorded = calibration.model.CALIBRATION_SIMULATOR_DIGEST
+    recorded = CALIBRATION_SIMULATOR_DIGEST
     today = reproduce.simulator_digest()
     assert len(today) == 12 and today == recorded, (
         f"safetykit.model.CALIBRATED_SWEEP_CONSTANT was fitted on simulator source {recorded}, "
