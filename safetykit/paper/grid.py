@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
+from itertools import product
 from typing import Any
 
 import numpy as np
@@ -264,95 +266,62 @@ def _experiment_1() -> list[GridPoint]:
         "pioneer3at": ("25x25", (5.0, 10.0, 15.0, 20.0)),
     }
     for robot, (home, lengths) in robots.items():
-        for arena in ARENAS:
-            for radius in RADIUS_FACTORS:
-                for d in lengths:
-                    updates = _environment(arena, 20, 0.6) + _length(d)
-                    points.append(
-                        _point(
-                            "I",
-                            "4a",
-                            robot,
-                            updates,
-                            group=robot,
-                            x_label="d",
-                            x_value=d,
-                            arena=arena,
-                            side=0.6,
-                            radius=radius,
-                            reported_arena=home,
-                        )
-                    )
-    for arena in ARENAS:
-        for radius in RADIUS_FACTORS:
-            for side in (0.2, 0.4, 0.6, 0.8):
-                for count in (5, 10, 15, 20):
-                    updates = _environment(arena, count, side) + _length(3.0)
-                    points.append(
-                        _point(
-                            "I",
-                            "4b",
-                            "khepera3",
-                            updates,
-                            group=f"s={side:g}",
-                            x_label="n",
-                            x_value=count,
-                            arena=arena,
-                            side=side,
-                            radius=radius,
-                            reported_arena="5x5",
-                        )
-                    )
+        fig4a = partial(_point, "I", "4a", robot, group=robot, x_label="d", reported_arena=home)
+        for arena, radius, d in product(ARENAS, RADIUS_FACTORS, lengths):
+            updates = _environment(arena, 20, 0.6) + _length(d)
+            points.append(fig4a(updates, x_value=d, arena=arena, side=0.6, radius=radius))
+    fig4b = partial(_point, "I", "4b", "khepera3", x_label="n", reported_arena="5x5")
+    for arena, radius, side, n in product(
+        ARENAS, RADIUS_FACTORS, (0.2, 0.4, 0.6, 0.8), (5, 10, 15, 20)
+    ):
+        updates = _environment(arena, n, side) + _length(3.0)
+        points.append(
+            fig4b(updates, group=f"s={side:g}", x_value=n, arena=arena, side=side, radius=radius)
+        )
     return points
 
 
 def _experiment_2() -> list[GridPoint]:
     """Fig. 5 (Pioneer 3-DX, sigma 1 m, path lengths) and Fig. 6 (sigma 0.1 to 0.5 m)."""
     points = []
+    kinect = partial(
+        _point,
+        group="",
+        sigma_reading="metres",
+        faulty="kinect",
+        persistence="white",
+        reported_arena="25x25",
+        reported_sigma="metres",
+    )
     for arena in ARENAS:
         for d in (5.0, 10.0, 15.0, 20.0):
             updates = _environment(arena, 20, 0.6) + _length(d)
             updates += (("sensors[0].error.sigma", 1.0),)
             points.append(
-                _point(
-                    "II",
-                    "5",
-                    "pioneer3dx",
-                    updates,
-                    group="",
-                    x_label="d",
-                    x_value=d,
-                    arena=arena,
-                    side=0.6,
-                    sigma_reading="metres",
-                    faulty="kinect",
-                    persistence="white",
-                    reported_arena="25x25",
-                    reported_sigma="metres",
+                kinect(
+                    "II", "5", "pioneer3dx", updates, x_label="d", x_value=d, arena=arena, side=0.6
                 )
             )
         for sigma in (0.1, 0.2, 0.3, 0.4, 0.5):
             updates = _environment(arena, 15, 0.4) + _length(10.0)
             updates += (("sensors[0].error.sigma", sigma),)
             points.append(
-                _point(
+                kinect(
                     "II",
                     "6",
                     "pioneer3dx",
                     updates,
-                    group="",
                     x_label="sigma",
                     x_value=sigma,
                     arena=arena,
                     side=0.4,
-                    sigma_reading="metres",
-                    faulty="kinect",
-                    persistence="white",
-                    reported_arena="25x25",
-                    reported_sigma="metres",
                 )
             )
     return points
+
+
+FAULT_RUNS = (("III", "7c", "independent"), ("IV", "7ab", "scaling"), ("IV", "7ab", "cholesky"))
+"""Experiment, figure and error injection of the faulty-sensor runs (Fig. 7c, Fig. 7a, b)."""
 
 
 def _khepera_fault(
@@ -409,53 +378,10 @@ def _controller(controller: str) -> tuple[tuple[str, Any], ...]:
     return () if controller == "addons" else (("controller.addons", []),)
 
 
-def _experiments_3_4() -> list[GridPoint]:
-    """Fig. 7c (one faulty sensor at a time) and Fig. 7a, b (correlated errors), Khepera III."""
-    points = []
-    for arena in ARENAS:
-        base = _point(
-            "III",
-            "7c",
-            "khepera3",
-            _environment(arena, 15, 0.4) + _length(3.0),
-            group="baseline",
-            x_label="faulty",
-            x_value=-1,
-            arena=arena,
-            side=0.4,
-            reported_arena="5x5",
-        )
-        points.append(base)
-        readings = [(r, "white") for r in SIGMA_READINGS] if arena == "5x5" else []
-        readings = readings + [("band", "persistent" if arena == "5x5" else "white")]
-        for reading, persistence in readings:
-            for experiment, figure, injection in (
-                ("III", "7c", "independent"),
-                ("IV", "7ab", "scaling"),
-                ("IV", "7ab", "cholesky"),
-            ):
-                for sensor in KHEPERA_SENSORS:
-                    points.append(
-                        _khepera_fault(
-                            experiment,
-                            figure,
-                            arena,
-                            reading,
-                            injection,
-                            sensor,
-                            base.key,
-                            persistence,
-                        )
-                    )
-    points += _algorithm_1()
-    return points
-
-
-def _algorithm_1() -> list[GridPoint]:
-    """Fig. 7c and 7a, b again under the declared Algorithm 1 without add-ons (5x5, band
-    reading, white errors, the Webots sensor model): claims 5 and 6 are judged on both."""
-    updates = _environment("5x5", 15, 0.4) + _length(3.0) + _controller("algorithm1")
-    base = _point(
+def _fault_free(arena: str, controller: str = "addons") -> GridPoint:
+    """The fault-free baseline of Exp. III and IV (15 boxes of 0.4 m, d = 3 m)."""
+    updates = _environment(arena, 15, 0.4) + _length(3.0) + _controller(controller)
+    return _point(
         "III",
         "7c",
         "khepera3",
@@ -463,31 +389,38 @@ def _algorithm_1() -> list[GridPoint]:
         group="baseline",
         x_label="faulty",
         x_value=-1,
-        arena="5x5",
+        arena=arena,
         side=0.4,
         reported_arena="5x5",
-        controller="algorithm1",
+        controller=controller,
     )
-    points = [base]
-    for experiment, figure, injection in (
-        ("III", "7c", "independent"),
-        ("IV", "7ab", "scaling"),
-        ("IV", "7ab", "cholesky"),
-    ):
-        for sensor in KHEPERA_SENSORS:
-            points.append(
-                _khepera_fault(
-                    experiment,
-                    figure,
-                    "5x5",
-                    "band",
-                    injection,
-                    sensor,
-                    base.key,
-                    controller="algorithm1",
-                )
-            )
+
+
+def _experiments_3_4() -> list[GridPoint]:
+    """Fig. 7c (one faulty sensor at a time) and Fig. 7a, b (correlated errors), Khepera III."""
+    points = []
+    for arena in ARENAS:
+        base = _fault_free(arena)
+        points.append(base)
+        readings = [(r, "white") for r in SIGMA_READINGS] if arena == "5x5" else []
+        readings = readings + [("band", "persistent" if arena == "5x5" else "white")]
+        for reading, persistence in readings:
+            points += [
+                _khepera_fault(e, f, arena, reading, injection, sensor, base.key, persistence)
+                for (e, f, injection), sensor in product(FAULT_RUNS, KHEPERA_SENSORS)
+            ]
+    points += _algorithm_1()
     return points
+
+
+def _algorithm_1() -> list[GridPoint]:
+    """Fig. 7c and 7a, b again under the declared Algorithm 1 without add-ons (5x5, band
+    reading, white errors, the Webots sensor model): claims 5 and 6 are judged on both."""
+    base = _fault_free("5x5", "algorithm1")
+    return [base] + [
+        _khepera_fault(e, f, "5x5", "band", injection, sensor, base.key, controller="algorithm1")
+        for (e, f, injection), sensor in product(FAULT_RUNS, KHEPERA_SENSORS)
+    ]
 
 
 def paper_grid() -> tuple[GridPoint, ...]:
