@@ -356,48 +356,17 @@ def validation_csv(result: ValidationResult) -> str:
     for row in result.rows:
         p = points[row.point]
         updates = dict(p.updates)
-        ci = {
-            name: getattr(row, f"{name}_ci95") or (None, None)
-            for name in ("time", "collisions", "extra_time")
+        derived = {
+            "path_length_m": updates["missions"][0]["length"],
+            "obstacles": updates["environment.obstacles.count"],
         }
-        values = (
-            p.experiment,
-            p.figure,
-            p.key,
-            p.robot,
-            p.reported,
-            p.arena,
-            p.radius,
-            p.sigma_reading,
-            p.injection,
-            p.persistence,
-            p.faulty,
-            p.group,
-            p.x_label,
-            p.x_value,
-            updates["missions"][0]["length"],
-            updates["environment.obstacles.count"],
-            p.box_side_m,
-            row.source,
-            row.valid,
-            row.censored,
-            row.time_s,
-            *ci["time"],
-            row.time_error_pct,
-            row.collisions,
-            *ci["collisions"],
-            row.collisions_error,
-            row.extra_time_s,
-            *ci["extra_time"],
-            row.extra_pairs,
-            row.extra_timeouts,
-            row.extra_time_restricted_s,
-            row.p_miss,
-            row.success_rate,
-            row.timeouts,
-            row.episodes,
-            p.controller,
-            row.note,
-        )
+        for name in ("time", "collisions", "extra_time"):
+            low, high = getattr(row, f"{name}_ci95") or (None, None)
+            derived[f"{name}_ci_low"], derived[f"{name}_ci_high"] = low, high
+        # every other column is the row's (SourceRow) or the point's (GridPoint) field
+        values = [
+            derived[c] if c in derived else getattr(row if hasattr(row, c) else p, c)
+            for c in CSV_COLUMNS
+        ]
         writer.writerow([_cell(v) for v in values])
     return buffer.getvalue()
