@@ -188,9 +188,14 @@ def run(
     if simulation is not None and wants_rare_event(spec, options):
         rare_event = timed("rare event", _rare_event, spec, options, progress)
     criteria = timed(
-        "criteria", judge, spec, model, simulation, np.random.default_rng(criteria_stream),
+        "criteria",
+        judge,
+        spec,
+        model,
+        simulation,
+        np.random.default_rng(criteria_stream),
         rare_event,
-    )  # fmt: skip
+    )
     diagnosis = timed(
         "perfect sensing",
         _diagnose,
@@ -258,9 +263,16 @@ def _rare_event(spec: RobotSpec, options: Options, progress: ProgressFactory | N
             if advance is not None and done[0] <= MAX_LEVELS:
                 advance(1)
 
-        results.append(collision_rate(spec, seed=options.seed, mission=mission,
-                                      workers=options.workers, scheduler=options.scheduler,
-                                      progress=step))  # fmt: skip
+        results.append(
+            collision_rate(
+                spec,
+                seed=options.seed,
+                mission=mission,
+                workers=options.workers,
+                scheduler=options.scheduler,
+                progress=step,
+            )
+        )
         if advance is not None and done[0] < MAX_LEVELS:
             advance(MAX_LEVELS - done[0])
     return tuple(results)

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
+from safetykit import paper as validation
 from safetykit.budget import Options, check_budget, estimate_sensitivity, estimate_work
 from safetykit.cli import console as ui
 from safetykit.cli import interrupt
@@ -30,11 +31,10 @@ from safetykit.judge.criteria import fleet_exit_code, judge_dose_level
 from safetykit.model import model_for_spec
 from safetykit.model.fusion import resolve
 from safetykit.paper import modelgrid
-from safetykit.paper import run as validation
 from safetykit.pipeline import display_path
 from safetykit.pipeline import run as run_assessment
 from safetykit.report import render_compare_pdf, render_fleet_pdf, render_html, render_pdf
-from safetykit.report.compare_section import signed
+from safetykit.report.comparison import signed
 from safetykit.report.text import DISPLAY_FLOOR, fmt
 from safetykit.report.text import literal as report_literal
 from safetykit.results import SpecInfo, results_json_schema

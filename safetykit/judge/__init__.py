@@ -8,6 +8,15 @@ Modules: :mod:`~safetykit.judge.intervals`, :mod:`~safetykit.judge.criteria`,
 
 from safetykit.judge.criteria import exit_code, fleet_exit_code, judge, judge_dose_level
 from safetykit.judge.diagnosis import diagnose
+from safetykit.judge.intervals import wilson_interval
 from safetykit.judge.validation import validate
 
-__all__ = ["diagnose", "exit_code", "fleet_exit_code", "judge", "judge_dose_level", "validate"]
+__all__ = [
+    "diagnose",
+    "exit_code",
+    "fleet_exit_code",
+    "judge",
+    "judge_dose_level",
+    "validate",
+    "wilson_interval",
+]

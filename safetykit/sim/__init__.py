@@ -16,7 +16,15 @@ engine against).
 """
 
 from safetykit.sim.campaign import simulate_variants
+from safetykit.sim.digest import behaviour_digest
 from safetykit.sim.engine import simulate
 from safetykit.sim.params import ControllerGains, SimParams, params_from_spec
 
-__all__ = ["ControllerGains", "SimParams", "params_from_spec", "simulate", "simulate_variants"]
+__all__ = [
+    "ControllerGains",
+    "SimParams",
+    "behaviour_digest",
+    "params_from_spec",
+    "simulate",
+    "simulate_variants",
+]
