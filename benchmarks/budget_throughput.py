@@ -38,8 +38,16 @@ def cases():
     """(label, spec): from cheap to expensive duty cycles."""
     khepera = load_spec("khepera3")
     sensors = [s.model_dump(mode="json", exclude_none=True) for s in khepera.sensors]
-    lidar = {"name": "lidar", "kind": "lidar", "x": 0.0, "y": 0.0, "range": 1.0,
-             "fov_deg": 360.0, "rays": 256, "weight": 1.0}  # fmt: skip
+    lidar = {
+        "name": "lidar",
+        "kind": "lidar",
+        "x": 0.0,
+        "y": 0.0,
+        "range": 1.0,
+        "fov_deg": 360.0,
+        "rays": 256,
+        "weight": 1.0,
+    }
     return [
         ("khepera3", khepera),
         ("khepera3, 60 obstacles", khepera.with_values({"environment.obstacles.count": 60})),
@@ -60,8 +68,9 @@ def marginal(spec, small: int, large: int) -> tuple[float, float]:
     runs = []
     for episodes in (small, large):
         start = time.perf_counter()
-        result = simulate(spec, seed=0, episodes=episodes, workers=1,
-                          missions=(0,), keep_trajectories=0)  # fmt: skip
+        result = simulate(
+            spec, seed=0, episodes=episodes, workers=1, missions=(0,), keep_trajectories=0
+        )
         runs.append((result.robot_steps, time.perf_counter() - start))
     (s1, w1), (s2, w2) = runs
     return (w2 - w1) / max(s2 - s1, 1), s2 / large

@@ -21,8 +21,16 @@ from safetykit.model import fusion
 
 KHEPERA_ROW = [1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8]
 KHEPERA_WEIGHTS = [0.016, 0.1, 0.133, 0.233, 0.216, 0.149, 0.1, 0.016, 0.033]
-CASE = {"d": 10.0, "v": 0.21, "tau": 0.032, "mu_O": 0.6, "mu_R": 0.2, "r_R": 0.026,
-        "r_Y": 0.086, "mu_f": 0.0}  # fmt: skip
+CASE = {
+    "d": 10.0,
+    "v": 0.21,
+    "tau": 0.032,
+    "mu_O": 0.6,
+    "mu_R": 0.2,
+    "r_R": 0.026,
+    "r_Y": 0.086,
+    "mu_f": 0.0,
+}
 SIGMA_BOUNDS = (0.0, 0.05)  # m, robots/khepera3.yaml sensitivity.sigma_bounds
 BATCHES = (1, 1_000, 100_000, 1_000_000)
 MIN_SECONDS = 0.5

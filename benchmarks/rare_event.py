@@ -58,9 +58,11 @@ def timed(run):
 
 def row(name: str, beta: float, result, wall: float) -> str:
     low, high = result.ci95
-    return (f"{name:<8} {beta:6.3f} {norm.cdf(-beta):10.3e} {result.probability:10.3e} "
-            f"{result.cov:6.3f} [{low:9.3e}, {high:9.3e}] {result.evaluations:>10,d} "
-            f"{wall:8.2f}")  # fmt: skip
+    return (
+        f"{name:<8} {beta:6.3f} {norm.cdf(-beta):10.3e} {result.probability:10.3e} "
+        f"{result.cov:6.3f} [{low:9.3e}, {high:9.3e}] {result.evaluations:>10,d} "
+        f"{wall:8.2f}"
+    )
 
 
 def split_limit_state(beta: float, c: float):
@@ -77,11 +79,17 @@ def importance_table(repeats: int) -> None:
 
     beta = BETAS[2]
     p = float(norm.cdf(-beta))
-    print(f"{'c':>5} {'converged':>9} {'mean/exact':>10} {'emp CoV':>8} {'rep CoV':>8} "
-          f"{'covers':>6} {'evals':>7} {'crude fraction':>14}")  # fmt: skip
+    print(
+        f"{'c':>5} {'converged':>9} {'mean/exact':>10} {'emp CoV':>8} {'rep CoV':>8} "
+        f"{'covers':>6} {'evals':>7} {'crude fraction':>14}"
+    )
     for c in (1.0, 0.95, 0.9, 0.8):
-        runs = [importance_sampling(split_limit_state(beta, c), DIM, np.random.default_rng(s),
-                                    shift=np.arange(5)) for s in range(repeats)]  # fmt: skip
+        runs = [
+            importance_sampling(
+                split_limit_state(beta, c), DIM, np.random.default_rng(s), shift=np.arange(5)
+            )
+            for s in range(repeats)
+        ]
         ok = [r for r in runs if r.converged]
         if len(ok) < 2:
             print(f"{c:5.2f} {len(ok):>9}   (too few converged runs to summarise)")
@@ -89,9 +97,11 @@ def importance_table(repeats: int) -> None:
         est = np.array([r.probability for r in ok]) / p
         cov = float(np.mean([r.cov for r in ok]))
         evals = float(np.mean([r.evaluations for r in ok]))
-        print(f"{c:5.2f} {len(ok):>9} {est.mean():10.3f} {est.std(ddof=1) / est.mean():8.3f} "
-              f"{cov:8.3f} {sum(r.ci95[0] <= p <= r.ci95[1] for r in ok):>6} {evals:7.0f} "
-              f"{evals * p * cov**2 / (1 - p):14.3%}")  # fmt: skip
+        print(
+            f"{c:5.2f} {len(ok):>9} {est.mean():10.3f} {est.std(ddof=1) / est.mean():8.3f} "
+            f"{cov:8.3f} {sum(r.ci95[0] <= p <= r.ci95[1] for r in ok):>6} {evals:7.0f} "
+            f"{evals * p * cov**2 / (1 - p):14.3%}"
+        )
 
 
 def empirical(beta: float, repeats: int) -> str:
@@ -102,9 +112,11 @@ def empirical(beta: float, repeats: int) -> str:
     spread = float(estimates.std(ddof=1) / estimates.mean())
     p = float(norm.cdf(-beta))
     fraction = np.mean([r.evaluations for r in runs]) * p * spread**2 / (1 - p)
-    return (f"beta {beta:.3f}: mean estimate / exact {estimates.mean() / p:.3f}, reported CoV "
-            f"{cov:.3f}, empirical CoV {spread:.3f}, crude fraction at the empirical CoV "
-            f"{fraction:.2%}")  # fmt: skip
+    return (
+        f"beta {beta:.3f}: mean estimate / exact {estimates.mean() / p:.3f}, reported CoV "
+        f"{cov:.3f}, empirical CoV {spread:.3f}, crude fraction at the empirical CoV "
+        f"{fraction:.2%}"
+    )
 
 
 #: The simulator checks' spec variants: (error sigma [m], correlation time [s], obstacles).
@@ -134,9 +146,11 @@ def khepera_site(sigma: float, correlation_time: float = 1.0, table_noise: float
         table = sensor["response"]["table"]
         sensor["response"]["table"] = [[d, v, n * table_noise] for d, v, n in table]
     data["environment"]["polygons"] = [
-        rack("door_s", 1.3, 0.4, 1.7, 0.84), rack("door_n", 1.3, 1.16, 1.7, 1.6),
-        rack("corner", 2.05, 1.2, 2.45, 1.6), rack("side", 2.78, 1.9, 3.18, 2.3),
-    ]  # fmt: skip
+        rack("door_s", 1.3, 0.4, 1.7, 0.84),
+        rack("door_n", 1.3, 1.16, 1.7, 1.6),
+        rack("corner", 2.05, 1.2, 2.45, 1.6),
+        rack("side", 2.78, 1.9, 3.18, 2.3),
+    ]
     data["missions"] = [{"waypoints": [[0.6, 1.0], [2.6, 1.0], [2.6, 2.6]]}]
     return load_spec(data)
 
@@ -166,8 +180,9 @@ def sensitivity(spec, seeds: int = 20, pool: int = 2000, workers: int | None = N
     for name, a, n in g.layout.sections:
         for step in (0.1, 1.0):
             u = seeds_u.copy()
-            u[:, a : a + n] = (math.sqrt(1 - step**2) * u[:, a : a + n]
-                               + step * rng.standard_normal((seeds, n)))  # fmt: skip
+            u[:, a : a + n] = math.sqrt(1 - step**2) * u[:, a : a + n] + step * rng.standard_normal(
+                (seeds, n)
+            )
             d = np.abs(run(u) - base)
             print(f"{name:<18} {n:>7} {step:>5} {np.median(d):>14.4f} {np.mean(d > 0.005):>12.2f}")
 
@@ -196,8 +211,10 @@ def khepera_variant(sigma: float, correlation_time: float, obstacles: int):
 
 def simulator_checks(args) -> None:
     """The Done-when checks of docs/rare-events.md on the simulator (mission 0)."""
-    print(f"{'case':<9} {'method':<7} {'p / episode':>11} {'CoV':>6} {'95 % CI':^23} "
-          f"{'episodes':>10} {'wall s':>8} {'per km':>8}")  # fmt: skip
+    print(
+        f"{'case':<9} {'method':<7} {'p / episode':>11} {'CoV':>6} {'95 % CI':^23} "
+        f"{'episodes':>10} {'wall s':>8} {'per km':>8}"
+    )
     cases = {"moderate": MODERATE, "small": SMALL, "site": None}
     for name in ("moderate", "small") if args.case == "both" else (args.case,):
         if name == "site":
@@ -222,26 +239,40 @@ def rare_run(name: str, spec, args) -> None:
     """One rare-event run of ``spec`` (mission 0) with its levels and the crude equivalent."""
     from safetykit.rare.simulator import collision_rate
 
-    sub = collision_rate(spec, seed=args.seed, n_per_level=args.n, workers=args.workers,
-                         thin=args.thin, p0=args.p0,
-                         method=args.method)  # fmt: skip
+    sub = collision_rate(
+        spec,
+        seed=args.seed,
+        n_per_level=args.n,
+        workers=args.workers,
+        thin=args.thin,
+        p0=args.p0,
+        method=args.method,
+    )
     r = sub.result
     evaluations = r.evaluations + sub.rerun_evaluations
-    print(f"{name:<9} {r.method[:7]:<7} {r.probability:11.3e} {r.cov:6.3f} [{r.ci95[0]:9.3e}, "
-          f"{r.ci95[1]:9.3e}] {evaluations:>10,d} {sub.wall_s:8.1f} "
-          f"{sub.collisions_per_km:8.3g}")  # fmt: skip
+    print(
+        f"{name:<9} {r.method[:7]:<7} {r.probability:11.3e} {r.cov:6.3f} [{r.ci95[0]:9.3e}, "
+        f"{r.ci95[1]:9.3e}] {evaluations:>10,d} {sub.wall_s:8.1f} "
+        f"{sub.collisions_per_km:8.3g}"
+    )
     for rec in r.levels:
-        print(f"{'':<9} level {rec.level}: threshold {rec.threshold:.4f} m, P_j "
-              f"{rec.conditional_probability:.3f}, P {rec.probability:.3e}, gamma "
-              f"{rec.gamma:.2f}, acceptance {rec.acceptance_rate or 0:.2f}, moved "
-              f"{rec.moved or 0:.2f}, distinct {rec.distinct}, ancestors "
-              f"{rec.ancestors}, blocks {rec.block_acceptance}, shift {rec.shift}")  # fmt: skip
-    print(f"{'':<9} converged {r.converged} {r.reason}; CoV levels {r.cov_levels}, "
-          f"ancestral {r.cov_ancestral}, tail {r.tail_index}")  # fmt: skip
+        print(
+            f"{'':<9} level {rec.level}: threshold {rec.threshold:.4f} m, P_j "
+            f"{rec.conditional_probability:.3f}, P {rec.probability:.3e}, gamma "
+            f"{rec.gamma:.2f}, acceptance {rec.acceptance_rate or 0:.2f}, moved "
+            f"{rec.moved or 0:.2f}, distinct {rec.distinct}, ancestors "
+            f"{rec.ancestors}, blocks {rec.block_acceptance}, shift {rec.shift}"
+        )
+    print(
+        f"{'':<9} converged {r.converged} {r.reason}; CoV levels {r.cov_levels}, "
+        f"ancestral {r.cov_ancestral}, tail {r.tail_index}"
+    )
     p = r.probability
     need = (1 - p) / (p * r.cov**2) if p > 0 else math.inf
-    print(f"{'':<9} crude episodes for CoV {r.cov:.3f}: {need:,.0f}; the estimator uses "
-          f"{evaluations / need:.2%} of them")  # fmt: skip
+    print(
+        f"{'':<9} crude episodes for CoV {r.cov:.3f}: {need:,.0f}; the estimator uses "
+        f"{evaluations / need:.2%} of them"
+    )
 
 
 def crude_run(name: str, spec, args, episodes: int) -> None:
@@ -249,16 +280,25 @@ def crude_run(name: str, spec, args, episodes: int) -> None:
     from safetykit.judge.intervals import clopper_pearson_lower, clopper_pearson_upper
     from safetykit.sim import simulate
 
-    crude, wall = timed(lambda: simulate(spec, seed=args.seed, episodes=episodes,  # noqa: B023
-                                         missions=(0,), workers=args.workers,
-                                         keep_trajectories=0))  # fmt: skip
+    crude, wall = timed(
+        lambda: simulate(
+            spec,
+            seed=args.seed,
+            episodes=episodes,  # noqa: B023
+            missions=(0,),
+            workers=args.workers,
+            keep_trajectories=0,
+        )
+    )
     m = crude.missions[0]
     k, n = int(np.sum(m.collisions > 0)), int(m.episodes)
     p = k / n
     cov = math.sqrt((1 - p) / (n * p)) if k else math.inf
     low, high = clopper_pearson_lower(k, n, 0.975), clopper_pearson_upper(k, n, 0.975)
-    print(f"{name:<9} {'crude':<7} {p:11.3e} {cov:6.3f} [{low:9.3e}, {high:9.3e}] "
-          f"{n:>10,d} {wall:8.1f} {m.collisions_per_km:8.3g}")  # fmt: skip
+    print(
+        f"{name:<9} {'crude':<7} {p:11.3e} {cov:6.3f} [{low:9.3e}, {high:9.3e}] "
+        f"{n:>10,d} {wall:8.1f} {m.collisions_per_km:8.3g}"
+    )
 
 
 def main() -> None:
@@ -266,17 +306,26 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=0, help="seeds for the empirical CoV")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--simulator", action="store_true", help="the simulator checks")
-    parser.add_argument("--importance", action="store_true",
-                        help="importance sampling, split limit state")  # fmt: skip
+    parser.add_argument(
+        "--importance", action="store_true", help="importance sampling, split limit state"
+    )
     parser.add_argument("--crude-only", action="store_true", help="only the crude episodes")
-    parser.add_argument("--crude", type=int, default=None,
-                        help="crude episodes (default 100,000 for moderate, else 0)")  # fmt: skip
+    parser.add_argument(
+        "--crude",
+        type=int,
+        default=None,
+        help="crude episodes (default 100,000 for moderate, else 0)",
+    )
     parser.add_argument("--n", type=int, default=1000, help="subset samples per level")
     parser.add_argument("--workers", type=int, default=None, help="simulator processes")
-    parser.add_argument("--case", choices=("both", "moderate", "small", "site", "calibration"),
-                        default="both")  # fmt: skip
-    parser.add_argument("--method", choices=("subset_simulation", "importance_sampling"),
-                        default="subset_simulation")  # fmt: skip
+    parser.add_argument(
+        "--case", choices=("both", "moderate", "small", "site", "calibration"), default="both"
+    )
+    parser.add_argument(
+        "--method",
+        choices=("subset_simulation", "importance_sampling"),
+        default="subset_simulation",
+    )
     parser.add_argument("--sigma", type=float, default=None, help="override the error sigma")
     parser.add_argument(
         "--sensitivity",
@@ -295,8 +344,10 @@ def main() -> None:
     if args.importance:
         importance_table(args.repeats or 40)
         return
-    print(f"{'method':<8} {'beta':>6} {'exact p':>10} {'estimate':>10} {'CoV':>6} "
-          f"{'95 % CI':^24} {'evals':>10} {'wall s':>8}")  # fmt: skip
+    print(
+        f"{'method':<8} {'beta':>6} {'exact p':>10} {'estimate':>10} {'CoV':>6} "
+        f"{'95 % CI':^24} {'evals':>10} {'wall s':>8}"
+    )
     for beta in BETAS:
         rng = np.random.default_rng(args.seed)
         subset, wall = timed(lambda: subset_simulation(linear(beta), DIM, rng))  # noqa: B023
@@ -307,8 +358,10 @@ def main() -> None:
         )
         print(row("subset", beta, subset, wall))
         print(row("crude", beta, crude, crude_wall))
-        print(f"{'':<8} subset evaluations / crude for the same CoV: "
-              f"{subset.evaluations / n_crude:.2%}")  # fmt: skip
+        print(
+            f"{'':<8} subset evaluations / crude for the same CoV: "
+            f"{subset.evaluations / n_crude:.2%}"
+        )
     for beta in BETAS if args.repeats > 1 else ():
         print(empirical(beta, args.repeats))
 

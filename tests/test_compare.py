@@ -36,18 +36,45 @@ def run(capsys, *argv):
     return code, out, err
 
 
-def row(metric="success_rate", source="simulation", mission=0, value=0.9, bound=0.85,
-        status="inconclusive", needed=300, limit=0.9, kind="min"):  # fmt: skip
-    return {"metric": metric, "source": source, "kind": kind, "limit": limit,
-            "confidence": 0.95, "mission": mission, "length_m": 3.0, "value": value,
-            "bound": bound, "opposite_bound": 0.95, "status": status,
-            "pass": status == "pass", "episodes_needed": needed, "note": ""}  # fmt: skip
+def row(
+    metric="success_rate",
+    source="simulation",
+    mission=0,
+    value=0.9,
+    bound=0.85,
+    status="inconclusive",
+    needed=300,
+    limit=0.9,
+    kind="min",
+):
+    return {
+        "metric": metric,
+        "source": source,
+        "kind": kind,
+        "limit": limit,
+        "confidence": 0.95,
+        "mission": mission,
+        "length_m": 3.0,
+        "value": value,
+        "bound": bound,
+        "opposite_bound": 0.95,
+        "status": status,
+        "pass": status == "pass",
+        "episodes_needed": needed,
+        "note": "",
+    }
 
 
 def results(criteria, *, ranking=None, margins=None, sha="a" * 64, seed=0):
-    data = {"schema": ASSESSMENT_SCHEMA, "spec": {"name": "R", "path": "r.yaml", "sha256": sha},
-            "run": {"seed": seed}, "simulation": {"episodes": 100}, "ranking": ranking,
-            "criteria": criteria, "verdict": "inconclusive"}  # fmt: skip
+    data = {
+        "schema": ASSESSMENT_SCHEMA,
+        "spec": {"name": "R", "path": "r.yaml", "sha256": sha},
+        "run": {"seed": seed},
+        "simulation": {"episodes": 100},
+        "ranking": ranking,
+        "criteria": criteria,
+        "verdict": "inconclusive",
+    }
     if margins is not None:
         data["margins"] = margins
     return data
@@ -61,13 +88,38 @@ def write(tmp_path: Path, name: str, data) -> Path:
 
 # ----------------------------------------------------------------------------- matching
 def test_criteria_match_by_metric_source_mission_and_give_deltas(tmp_path):
-    a = results([row(value=0.9, bound=0.85), row(metric="p_miss", source="model", kind="max",
-                 limit=0.01, value=0.002, bound=0.002, status="pass", needed=None)])  # fmt: skip
-    b = results([row(metric="p_miss", source="model", kind="max", limit=0.01, value=0.02,
-                     bound=0.02, status="fail", needed=None),
-                 row(value=0.96, bound=0.93, status="pass", needed=None),
-                 row(mission=1, value=1.0, bound=0.97, status="pass", needed=None)],
-                sha="b" * 64)  # fmt: skip
+    a = results(
+        [
+            row(value=0.9, bound=0.85),
+            row(
+                metric="p_miss",
+                source="model",
+                kind="max",
+                limit=0.01,
+                value=0.002,
+                bound=0.002,
+                status="pass",
+                needed=None,
+            ),
+        ]
+    )
+    b = results(
+        [
+            row(
+                metric="p_miss",
+                source="model",
+                kind="max",
+                limit=0.01,
+                value=0.02,
+                bound=0.02,
+                status="fail",
+                needed=None,
+            ),
+            row(value=0.96, bound=0.93, status="pass", needed=None),
+            row(mission=1, value=1.0, bound=0.97, status="pass", needed=None),
+        ],
+        sha="b" * 64,
+    )
     comparison = compare_files([write(tmp_path, "a.json", a), write(tmp_path, "b.json", b)])
     by_key = {(c.metric, c.mission): c for c in comparison.criteria}
     success = by_key[("success_rate", 0)]
@@ -86,9 +138,10 @@ def test_criteria_match_by_metric_source_mission_and_give_deltas(tmp_path):
 def test_ranking_and_margin_changes(tmp_path):
     rank_a = [{"sensor": "s1", "rank": 1}, {"sensor": "s2", "rank": 2}]
     rank_b = {"safety": [{"sensor": "s2", "rank": 1}, {"sensor": "s1", "rank": 3}]}
-    margins_a = {"model": {"s1": {"sigma_max_m": 0.05, "bias_max_m": None,
-                                  "limiting_criterion": "p_miss"}},
-                 "simulation": {"s1": {"sigma_max_m": [0.03, 0.06]}}}  # fmt: skip
+    margins_a = {
+        "model": {"s1": {"sigma_max_m": 0.05, "bias_max_m": None, "limiting_criterion": "p_miss"}},
+        "simulation": {"s1": {"sigma_max_m": [0.03, 0.06]}},
+    }
     margins_b = {"model": {"s1": {"sigma_max_m": 0.08, "bias_max_m": 0.01}}}
     a = write(tmp_path, "a.json", results([row()], ranking=rank_a, margins=margins_a))
     b = write(tmp_path, "b.json", results([row()], ranking=rank_b, margins=margins_b))
