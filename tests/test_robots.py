@@ -15,6 +15,25 @@ from safetykit.results import assessment_json
 from safetykit.spec import builtin_robots, load_spec
 
 QUICK = Options(seed=3, episodes=16, quick=True)
+MODEL_ONLY = Options(seed=3, simulate=False, sensitivity=False)
+
+
+@pytest.mark.parametrize("name", sorted(builtin_robots()))
+def test_every_robot_loads_and_its_model_rows_are_judged(name):
+    """The fast tier's share of this file: the model alone, judged on every criterion it can
+    decide; with perfect sensing Eq. 5 gives Eq. 3's T0 (the slow tests add the simulator,
+    the sensitivity stage and the PDF)."""
+    spec = load_spec(name)
+    data = json.loads(assessment_json(run(spec, MODEL_ONLY)))
+    model_rows = [c for c in data["criteria"] if c["source"] == "model"]
+    model_metrics = {"p_miss", "time_overhead", "collisions_per_km"}
+    expected = sum(c.metric in model_metrics for c in spec.acceptance) * len(spec.missions)
+    assert len(model_rows) == expected and data["simulation"] is None
+    perfect = all(s.error.sigma == 0 and s.error.bias == 0 for s in spec.sensors)
+    for mission in data["model"]["missions"] if perfect else ():
+        d, v = mission["length_m"], spec.body.cruise_speed
+        t0 = (d / v) / (1 - math.pi * spec.obstacle_density * spec.roi_radius**2)
+        assert mission["expected_time_s"] == pytest.approx(t0, rel=1e-12)
 
 
 @pytest.fixture(scope="module", params=sorted(builtin_robots()))
@@ -23,6 +42,7 @@ def assessed(request):
     return spec, run(spec, QUICK)
 
 
+@pytest.mark.slow
 def test_assessment_is_complete_and_consistent(assessed):
     spec, a = assessed
     data = json.loads(assessment_json(a))
@@ -52,6 +72,7 @@ def test_assessment_is_complete_and_consistent(assessed):
     assert all(c["pass"] == (c["status"] == "pass") for c in data["criteria"])
 
 
+@pytest.mark.slow
 def test_report_renders_with_name_verdict_and_hash(assessed):
     spec, a = assessed
     pdf = PdfReader(io.BytesIO(render_pdf(render_html(a))))

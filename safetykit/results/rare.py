@@ -135,7 +135,7 @@ class RareEventResult(Record):
         and for a run whose levels stopped before a final stage.
     cov_levels, cov_ancestral
         Subset simulation's two CoV estimates: the levels' Au & Beck CoVs in quadrature, and
-        the genealogical one (:func:`safetykit.rare.estimates.ancestral_cov`); ``None`` for
+        the genealogical one (:func:`safetykit.rare.subset.ancestral_cov`); ``None`` for
         crude Monte Carlo.
     """
 

@@ -396,7 +396,7 @@ def paired_sensitivity(
     dose, severities, dose_episodes
         Run the dose-response (:func:`safetykit.sensitivity.dose_response`) at these
         severities with this many episodes per level (defaults there).
-    workers, scheduler, engine, progress
+    workers, scheduler, progress
         As in :func:`safetykit.sim.simulate`; ``progress`` receives episode increments
         (total :attr:`PairedPlan.total_episodes`).
     extra

@@ -145,7 +145,8 @@ def march_site(grid, resolution, ox, oy, ux, uy, max_range):
 @njit(cache=True)
 def march_many(grid, resolution, ox, oy, ux, uy, max_range):
     """:func:`march_site` of every ray of ``(episodes, rays)`` arrays (the site frame,
-    :mod:`safetykit.sim.site`): the numpy engine's marching."""
+    :mod:`safetykit.sim.site`): the marching of the tests' numpy reference,
+    :mod:`safetykit.sim.reference`."""
     out = np.empty(ox.shape)
     for e in range(ox.shape[0]):
         for j in range(ox.shape[1]):
