@@ -1,4 +1,4 @@
-"""One chunk of episodes: random streams, worlds, and the batched numpy run loop.
+"""One chunk of episodes: random streams, worlds, and the inputs the compiled engine runs on.
 
 Random streams (the reproducibility contract): episode ``i`` of mission ``m`` under seed ``s``
 owns ``SeedSequence([s, m, i])``, spawned into five independent streams:
@@ -154,12 +154,13 @@ def sensing_block(
     draw_noise: bool,
     z_into=None,
 ) -> SensingBlock:
-    """The next ``steps`` cycles of sensing inputs for the given episodes (both engines).
+    """The next ``steps`` cycles of sensing inputs for the given episodes (the engine's and the
+    tests' reference stepping's).
 
     ``sigma`` is ``(episodes, sensors)`` in the sensors' own error units; ``draw_noise``
     (:func:`noise_needed`) says whether the nominal errors are drawn at all. The response
     normals are float32 (``(steps, rays)`` per episode and block: half the memory traffic;
-    both engines read the same numbers). ``z_into = (array, rows)`` writes them straight into
+    the engine and the reference read the same numbers). ``z_into = (array, rows)`` writes them straight into
     ``array[rows[k]]`` for the compiled engine instead (the block's ``z`` is then ``None``).
     """
     ins = params.instruments

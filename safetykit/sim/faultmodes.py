@@ -3,7 +3,7 @@
 A fault campaign activates one ``sensors[i].faults`` entry at a time through
 :meth:`SimParams.with_faults <safetykit.sim.params.SimParams.with_faults>`. Each active fault
 is on from step ``start = ceil(onset / tau)`` to ``end = start + ceil(duration / tau)`` (or
-the end of the episode), the same integer window in both engines:
+the end of the episode), the same integer window in the engine and the reference stepping:
 
 - ``noise``: a zero-mean AR(1) error ``x_t = a x_{t-1} + sqrt(1 - a^2) sigma w_t``,
   ``a = exp(-tau / correlation_time)`` (0 = white), stationary from its first step;

@@ -4,7 +4,7 @@
 arrays and one table of lookup rows shared by identical tables; :func:`deliver` turns true
 distances into delivered values and the controller's distance estimates, in this order per
 ray (the compiled kernel, :mod:`safetykit.sim.kernels`, does the same operations in
-the same order, so the two engines agree to the last bit):
+the same order, so it agrees with the reference stepping to the last bit):
 
 1. ``d_m = d + e_m``: the true distance plus the metre-unit errors (nominal and fault);
 2. the response: ``range``/``range_proportional``: ``v = d_m + (a + d (b + c d)) z``;

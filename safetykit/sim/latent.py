@@ -21,7 +21,7 @@ coordinates of ``u`` feed which draw:
 ``Phi(u)``, normals as ``u``, Poisson and gamma variates by their inverse CDFs
 (``scipy.stats.poisson.ppf``, ``scipy.special.gammainccinv``), a weighted choice by the
 inverse of its CDF. The world generator, the error filter, the response and fault draws
-consume it exactly as they consume a generator, so both engines run the same code on it.
+consume it exactly as they consume a generator, so the engine and the reference stepping run the same code on it.
 
 A section that runs out (more start redraws or relocations than slots, a Poisson count above
 the cap) continues from a generator seeded by a hash of the whole ``u`` and the section's
