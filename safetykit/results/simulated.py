@@ -116,9 +116,9 @@ class MissionSimulation(Record):
 class SimulationResult(Record):
     """The batched Monte Carlo simulation of every mission of a spec (docs/simulator.md).
 
-    ``robot_steps`` counts duty cycles simulated over all episodes; ``engine`` names the
-    engine (``numba``; files written before 0.2 may say ``numpy``); ``ci_method`` says how the 95 % intervals were made. ``trajectories`` are
-    left out of :meth:`to_dict` unless asked for.
+    ``robot_steps`` counts duty cycles simulated over all episodes; ``engine`` names the engine
+    (``numba``; files written before 0.2 may say ``numpy``); ``ci_method`` says how the 95 %
+    intervals were made. ``trajectories`` are left out of :meth:`to_dict` unless asked for.
     """
 
     episodes: int

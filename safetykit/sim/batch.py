@@ -158,9 +158,9 @@ def sensing_block(
     tests' reference stepping's).
 
     ``sigma`` is ``(episodes, sensors)`` in the sensors' own error units; ``draw_noise``
-    (:func:`noise_needed`) says whether the nominal errors are drawn at all. The response
-    normals are float32 (``(steps, rays)`` per episode and block: half the memory traffic;
-    the engine and the reference read the same numbers). ``z_into = (array, rows)`` writes them straight into
+    (:func:`noise_needed`) says whether the nominal errors are drawn at all. The response normals
+    are float32 (``(steps, rays)`` per episode and block: half the memory traffic; the engine and
+    the reference read the same numbers). ``z_into = (array, rows)`` writes them straight into
     ``array[rows[k]]`` for the compiled engine instead (the block's ``z`` is then ``None``).
     """
     ins = params.instruments

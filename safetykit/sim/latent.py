@@ -19,9 +19,9 @@ coordinates of ``u`` feed which draw:
 :data:`~safetykit.sim.batch.BLOCK_STEPS`. A :class:`LatentSource` stands in for a
 :class:`numpy.random.Generator` and maps its coordinates by inverse transforms: uniforms as
 ``Phi(u)``, normals as ``u``, Poisson and gamma variates by their inverse CDFs
-(``scipy.stats.poisson.ppf``, ``scipy.special.gammainccinv``), a weighted choice by the
-inverse of its CDF. The world generator, the error filter, the response and fault draws
-consume it exactly as they consume a generator, so the engine and the reference stepping run the same code on it.
+(``scipy.stats.poisson.ppf``, ``scipy.special.gammainccinv``), a weighted choice by the inverse of
+its CDF. The world generator, the error filter, the response and fault draws consume it exactly as
+they consume a generator, so the engine and the reference stepping run the same code on it.
 
 A section that runs out (more start redraws or relocations than slots, a Poisson count above
 the cap) continues from a generator seeded by a hash of the whole ``u`` and the section's
