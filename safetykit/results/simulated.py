@@ -117,7 +117,7 @@ class SimulationResult(Record):
     """The batched Monte Carlo simulation of every mission of a spec (docs/simulator.md).
 
     ``robot_steps`` counts duty cycles simulated over all episodes; ``engine`` names the engine
-    (``numba``; files written before 0.2 may say ``numpy``); ``ci_method`` says how the 95 %
+    (``numba``; older files may say ``numpy``); ``ci_method`` says how the 95 %
     intervals were made. ``trajectories`` are left out of :meth:`to_dict` unless asked for.
     """
 
