@@ -41,6 +41,8 @@ def written(assessment, folder: Path) -> Path:
 
 
 def test_the_shipped_schema_is_the_generated_one():
+    # The records' docstrings are the schema's descriptions: after editing one, regenerate
+    # with `.venv/bin/safetykit schema --results > docs/results-schema.json`.
     assert json.loads(SHIPPED.read_text()) == results_json_schema()
 
 
