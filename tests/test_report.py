@@ -35,7 +35,7 @@ from safetykit.results import (
 )
 from safetykit.sensitivity.ranking import build_rankings
 from safetykit.sensitivity.sweep import sigma_sweep
-from safetykit.spec import builtin_robots, load_spec, parse_spec
+from safetykit.spec import load_spec, parse_spec
 
 pypdf = pytest.importorskip("pypdf")
 
@@ -435,18 +435,6 @@ def test_fleet_pdf_states_every_criterion_of_every_mission_in_full(khepera):
         for c in a.criteria:
             assert f"{criterion_statement(c)} {c.source} {c.mission} ({c.length_m:g} m)" in lines
     assert "success rate ≥ 0.95 at 95% confidence simulation 2 (7.6 m)" in lines
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("robot", sorted(builtin_robots()))
-def test_every_builtin_robot_renders_with_its_whole_spec(robot):
-    """Every built-in robot renders, and the appendix lists its spec file line by line."""
-    a = quick_assessment(load_spec(robot))
-    text, pages = pdf_text(render_pdf(render_html(a)))
-    assert a.spec.name in text and 6 <= pages <= 40
-    listed = flat(text)
-    lines = [flat(line).strip() for line in a.spec_info.text.splitlines() if line.strip()]
-    assert len(lines) > 50 and [line for line in lines if line not in listed] == []
 
 
 # ----------------------------------------------------------------------------- full pipeline

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
 
 import pytest
 from pypdf import PdfReader
@@ -73,7 +74,7 @@ def test_assessment_is_complete_and_consistent(assessed):
 
 
 @pytest.mark.slow
-def test_report_renders_with_name_verdict_and_hash(assessed):
+def test_report_renders_with_name_verdict_hash_and_whole_spec(assessed):
     spec, a = assessed
     pdf = PdfReader(io.BytesIO(render_pdf(render_html(a))))
     text = " ".join(page.extract_text() for page in pdf.pages)
@@ -81,3 +82,8 @@ def test_report_renders_with_name_verdict_and_hash(assessed):
     assert a.verdict.upper() in text
     assert a.spec_info.sha256[:16] in text.replace("\n", "").replace(" ", "")
     assert 6 <= len(pdf.pages) <= 40
+    # The appendix lists the spec file line by line.
+    listed = re.sub(r"\s+", " ", text)
+    lines = [re.sub(r"\s+", " ", line).strip() for line in a.spec_info.text.splitlines()]
+    lines = [line for line in lines if line]
+    assert len(lines) > 50 and [line for line in lines if line not in listed] == []
