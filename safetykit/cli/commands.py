@@ -1,8 +1,8 @@
 """The command line's commands and options: what ``safetykit --help`` shows (docs/cli.md).
 
 Each command's signature is here and its work in :mod:`safetykit.cli.actions`, which this
-module imports on the first command that runs (:func:`actions_module`): the help of every command,
-and a usage error, then answer without loading numpy, scipy, pydantic or the report.
+module imports when a command runs (:func:`actions_module`), so the help of every command
+answers without loading numpy, scipy, pydantic or the report.
 """
 
 from __future__ import annotations
