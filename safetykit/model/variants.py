@@ -24,8 +24,10 @@ the simulator changes."""
 CALIBRATED_SWEEP_CONSTANT_SE = 0.28
 """Standard error of :data:`CALIBRATED_SWEEP_CONSTANT` (inflated by sqrt(chi^2/dof)) [-]."""
 CALIBRATION_SIMULATOR_DIGEST = "cb808f7a4aaf"
-""":func:`safetykit.paper.run.simulator_digest` of the simulator that
-:data:`CALIBRATED_SWEEP_CONSTANT` was fitted on; a test fails when today's simulator differs."""
+""":func:`safetykit.sim.behaviour_digest` (the outcomes of a fixed reference batch) of the
+simulator that :data:`CALIBRATED_SWEEP_CONSTANT` was fitted on; a test fails when today's simulator
+differs. The fit was made when the digest hashed the simulator's source (``eea4fba9b5db``);
+the episodes have stayed bit-identical since, so this is the same simulator's new digest."""
 ALL_VARIANTS = (*VARIANTS, "calibrated", "persistent")
 """Every variant; ``persistent`` (:mod:`safetykit.model.persistence`) is the fourth."""
 
