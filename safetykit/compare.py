@@ -1,56 +1,37 @@
 """Compare design options from their results files (``safetykit compare A.json B.json ...``).
 
-Reads the JSON files ``safetykit assess`` wrote (docs/results.md) and recomputes nothing:
-the first file is the baseline, and every other file is set against it.
+Every file is read through :func:`safetykit.results.load_results` (the results schema and the
+spec's digest are checked there) and nothing is recomputed: the first file is the baseline,
+and every other file is set against it.
 
 - Criteria are matched by ``(metric, source, mission)`` (the k-th row of a key with the
   k-th, should a spec judge one metric twice), so files of different specs compare on the
   criteria they share; a key missing from a file is ``absent`` there. Per key and file:
   value, bound, status and ``episodes_needed``, and against the baseline the value and bound
   deltas (this file minus the baseline) and the status change.
-- Rankings: the rank of every sensor in every file (sensors matched by name), and its change.
-  A file holds one ranking (a list) or several named ones (an object of lists: the
-  ``safety``, ``availability`` and ``efficiency`` rankings since ``safetykit.assessment/2``);
-  each name is compared on its own. Files of ``safetykit.assessment/1`` (one ranking that
-  averaged the model's and the simulator's shares) are refused like any other schema:
-  their ranks do not compare with the simulator-based rankings; assess them again.
+- Rankings: the rank of every sensor in each of the three rankings (``safety``,
+  ``availability``, ``efficiency``; sensors matched by name), and its change.
 - Margins: every number under ``margins`` by its key path, with its change; files without
-  ``margins`` (or with ``null``) leave the section empty with a note.
+  margins leave the section empty with a note.
 
-A file that is not a results file (not JSON, no ``schema``, another schema, rows without a
-``status``) is refused with :class:`~safetykit.errors.OptionError` (exit 2) naming it.
+A file that :func:`~safetykit.results.load_results` refuses (not a results file of this
+schema, a changed spec) is an :class:`~safetykit.errors.OptionError` (exit 2) naming it.
 """
 
 from __future__ import annotations
 
-import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections import Counter
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from safetykit.errors import OptionError
-from safetykit.results import ASSESSMENT_SCHEMA, STATUSES
+from safetykit.results import Assessment, CriterionResult, Rankings, load_results
 
 COMPARE_REPORT = "compare.pdf"
-#: The schemas compare reads: version 3 holds the keys of version 2 (with the version 2
-#: names and meanings compare reads), so files written before version 3 still compare.
-READS = (ASSESSMENT_SCHEMA, "safetykit.assessment/2")
-#: Larger files are refused unread: a results file is a few megabytes at most.
-MAX_FILE_BYTES = 256 * 2**20
 LABELS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
-_NUMBER = (int, float, type(None))
-#: The keys of a criteria row that compare reads, and their JSON types.
-ROW_TYPES: dict[str, Any] = {
-    "metric": str,
-    "source": str,
-    "mission": int,
-    "kind": str,
-    "limit": (int, float),
-    "value": _NUMBER,
-    "bound": _NUMBER,
-}
 
 
 @dataclass(frozen=True)
@@ -68,20 +49,6 @@ class OptionInfo:
 
 
 @dataclass(frozen=True)
-class CriterionCell:
-    """A criterion row of one file, as written there."""
-
-    kind: str
-    limit: float
-    confidence: float | None
-    length_m: float | None
-    value: float | None
-    bound: float | None
-    status: str
-    episodes_needed: int | None
-
-
-@dataclass(frozen=True)
 class CriterionChange:
     """One criterion key across the files; tuples have one entry per file, baseline first.
 
@@ -95,7 +62,7 @@ class CriterionChange:
     source: str
     mission: int
     occurrence: int
-    cells: tuple[CriterionCell | None, ...]
+    cells: tuple[CriterionResult | None, ...]
     value_deltas: tuple[float | None, ...]
     bound_deltas: tuple[float | None, ...]
     status_changes: tuple[str, ...]
@@ -133,95 +100,29 @@ class Comparison:
 
 
 # ----------------------------------------------------------------------------- reading
-def _refuse(path: Path, message: str) -> OptionError:
-    return OptionError(f"{path}: {message}")
-
-
-def read_results(path: Path) -> dict[str, Any]:
-    """A results file of a schema in :data:`READS`, parsed; :class:`OptionError` otherwise."""
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise _refuse(path, f"{size:,} bytes is too large for a safetykit results file")
-        with path.open("rb") as handle:
-            data = json.loads(handle.read())
-    except OSError as exc:
-        raise _refuse(path, f"cannot read the results file: {exc.strerror or exc}") from None
-    except (ValueError, RecursionError) as exc:  # JSONDecodeError, bad UTF-8, deep nesting
-        raise _refuse(path, f"not a safetykit results file (not JSON: {exc})") from None
-    if not isinstance(data, dict) or "schema" not in data:
-        raise _refuse(path, "not a safetykit results file (no 'schema' key)")
-    schema = data["schema"]
-    if schema not in READS:
-        family = ASSESSMENT_SCHEMA.rpartition("/")[0] + "/"
-        older = isinstance(schema, str) and schema.startswith(family)
-        hint = "assess it again with this safetykit" if older else "give the JSON of assess"
-        raise _refuse(
-            path, f"schema {schema!r} is not the one compare reads ({ASSESSMENT_SCHEMA}); {hint}"
-        )
-    _check_rows(path, data.get("criteria"))
-    return data
-
-
-def _check_rows(path: Path, rows: Any) -> None:
-    if not isinstance(rows, list):
-        raise _refuse(path, "criteria: not a list: not a results file of this safetykit")
-    for i, row in enumerate(rows):
-        if not isinstance(row, dict):
-            raise _refuse(path, f"criteria[{i}]: not an object")
-        if row.get("status") not in STATUSES:
-            raise _refuse(
-                path,
-                f"criteria[{i}].status: missing or not one of {', '.join(STATUSES)} (a file "
-                "written before three-valued criteria?); assess it again",
-            )
-        for key, kinds in ROW_TYPES.items():
-            if not isinstance(row.get(key), kinds) or isinstance(row.get(key), bool):
-                raise _refuse(path, f"criteria[{i}].{key}: missing or of the wrong type")
-
-
-def _section(data: Mapping[str, Any], key: str) -> dict[str, Any]:
-    value = data.get(key)
-    return value if isinstance(value, dict) else {}
-
-
-def _info(label: str, path: Path, data: Mapping[str, Any]) -> OptionInfo:
-    spec, run, sim = (_section(data, key) for key in ("spec", "run", "simulation"))
-    seed, episodes = run.get("seed"), sim.get("episodes")
+def _info(label: str, path: Path, a: Assessment) -> OptionInfo:
     return OptionInfo(
         label=label,
         path=str(path),
-        spec_name=str(spec.get("name", "?")),
-        spec_path=str(spec.get("path", "?")),
-        sha256=str(spec.get("sha256", "")),
-        seed=seed if isinstance(seed, int) else None,
-        episodes=episodes if isinstance(episodes, int) else None,
-        verdict=str(data.get("verdict", "?")),
+        spec_name=a.spec_info.name,
+        spec_path=a.spec_info.path,
+        sha256=a.spec_info.sha256,
+        seed=a.run.seed,
+        episodes=None if a.simulation is None else a.simulation.episodes,
+        verdict=a.verdict,
     )
 
 
 # ----------------------------------------------------------------------------- criteria
-def _cell(row: Mapping[str, Any]) -> CriterionCell:
-    needed = row.get("episodes_needed")
-    confidence, length = row.get("confidence"), row.get("length_m")
-    return CriterionCell(
-        kind=row["kind"],
-        limit=float(row["limit"]),
-        confidence=float(confidence) if isinstance(confidence, (int, float)) else None,
-        length_m=float(length) if isinstance(length, (int, float)) else None,
-        value=None if row["value"] is None else float(row["value"]),
-        bound=None if row["bound"] is None else float(row["bound"]),
-        status=row["status"],
-        episodes_needed=needed if isinstance(needed, int) else None,
-    )
-
-
-def _keyed(rows: Iterable[Mapping[str, Any]]) -> dict[tuple[str, str, int, int], CriterionCell]:
-    keyed: dict[tuple[str, str, int, int], CriterionCell] = {}
+def _keyed(
+    rows: Sequence[CriterionResult],
+) -> dict[tuple[str, str, int, int], CriterionResult]:
+    seen: Counter[tuple[str, str, int]] = Counter()
+    keyed = {}
     for row in rows:
-        base = (row["metric"], row["source"], row["mission"])
-        occurrence = sum(key[:3] == base for key in keyed)
-        keyed[(*base, occurrence)] = _cell(row)
+        base = (row.metric, row.source, row.mission)
+        keyed[(*base, seen[base])] = row
+        seen[base] += 1
     return keyed
 
 
@@ -231,15 +132,17 @@ def _delta(new: float | None, old: float | None) -> float | None:
     return new - old
 
 
-def _status_change(old: CriterionCell | None, new: CriterionCell | None) -> str:
+def _status_change(old: CriterionResult | None, new: CriterionResult | None) -> str:
     before = "absent" if old is None else old.status
     after = "absent" if new is None else new.status
     return after if before == after else f"{before} -> {after}"
 
 
-def criteria_changes(files: Sequence[Mapping[str, Any]]) -> tuple[CriterionChange, ...]:
-    """Every criterion key of any file (baseline's order first), across every file."""
-    keyed = [_keyed(data["criteria"]) for data in files]
+def criteria_changes(
+    files: Sequence[Sequence[CriterionResult]],
+) -> tuple[CriterionChange, ...]:
+    """Every criterion key of any file's rows (baseline's order first), across every file."""
+    keyed = [_keyed(rows) for rows in files]
     keys = list(dict.fromkeys(key for table in keyed for key in table))
     changes = []
     for key in keys:
@@ -263,37 +166,16 @@ def criteria_changes(files: Sequence[Mapping[str, Any]]) -> tuple[CriterionChang
 
 
 # ----------------------------------------------------------------------------- ranking
-def _rankings(path: str, data: Mapping[str, Any]) -> dict[str, dict[str, int]]:
-    """``{ranking name: {sensor: rank}}``: one list is named ``ranking``."""
-    ranking = data.get("ranking")
-    if ranking is None:
+def rank_table(rankings: Rankings | None) -> dict[str, dict[str, int]]:
+    """``{ranking name: {sensor: rank}}`` of one file; empty without a sensitivity stage."""
+    if rankings is None:
         return {}
-    named = {"ranking": ranking} if isinstance(ranking, list) else ranking
-    if not isinstance(named, dict):
-        raise OptionError(f"{path}: ranking: neither a list nor an object of lists")
-    out: dict[str, dict[str, int]] = {}
-    for name, entries in named.items():
-        if not isinstance(entries, list):
-            continue  # e.g. a flag beside the rankings
-        ranks = {}
-        for entry in entries:
-            sensor, rank = (
-                (entry.get("sensor"), entry.get("rank"))
-                if isinstance(entry, dict)
-                else (None, None)
-            )
-            if not isinstance(sensor, str) or not isinstance(rank, int):
-                raise OptionError(f"{path}: ranking.{name}: entries need 'sensor' and 'rank'")
-            ranks[sensor] = rank
-        out[str(name)] = ranks
-    return out
+    return {g.group: {e.sensor: e.rank for e in g.entries} for g in rankings.groups}
 
 
-def ranking_changes(
-    options: Sequence[OptionInfo], files: Sequence[Mapping[str, Any]]
-) -> tuple[RankChange, ...]:
-    """Every sensor of every named ranking, its rank per file and change from the baseline."""
-    tables = [_rankings(o.path, data) for o, data in zip(options, files, strict=True)]
+def ranking_changes(tables: Sequence[Mapping[str, Mapping[str, int]]]) -> tuple[RankChange, ...]:
+    """Every sensor of every named ranking (:func:`rank_table` per file), its rank per file
+    and change from the baseline."""
     names = list(dict.fromkeys(name for table in tables for name in table))
     changes = []
     for name in names:
@@ -324,9 +206,10 @@ def _leaves(value: Any, path: str) -> dict[str, Any]:
     return {}  # text (a note, a limiting criterion's name) is not a margin
 
 
-def margin_changes(files: Sequence[Mapping[str, Any]]) -> tuple[MarginChange, ...]:
-    """Every margin of any file, by key path, with its change from the baseline."""
-    tables = [_leaves(data.get("margins") or {}, "") for data in files]
+def margin_changes(files: Sequence[Mapping[str, Any] | None]) -> tuple[MarginChange, ...]:
+    """Every margin of any file (its ``margins`` entry, as in the file), by key path, with
+    its change from the baseline."""
+    tables = [_leaves(margins or {}, "") for margins in files]
     keys = list(dict.fromkeys(key for table in tables for key in table))
     changes = []
     for key in keys:
@@ -349,12 +232,11 @@ def compare_files(paths: Sequence[Path]) -> Comparison:
     Raises
     ------
     OptionError
-        Fewer than two files, more than 26, or a file that is not a results file of the
-        current schema.
+        Fewer than two files, more than 26, or a file :func:`load_results` refuses.
     """
     if not 2 <= len(paths) <= len(LABELS):
         raise OptionError(f"compare needs 2 to {len(LABELS)} results files, got {len(paths)}")
-    files = [read_results(Path(p)) for p in paths]
+    files = [load_results(p) for p in paths]
     options = tuple(
         _info(LABELS[i], Path(p), d) for i, (p, d) in enumerate(zip(paths, files, strict=True))
     )
@@ -363,9 +245,9 @@ def compare_files(paths: Sequence[Path]) -> Comparison:
         notes.append(
             "the files assess different specs: criteria are matched by metric, source and mission"
         )
-    ranking = ranking_changes(options, files)
-    margins = margin_changes(files)
-    criteria = criteria_changes(files)
+    ranking = ranking_changes([rank_table(a.ranking) for a in files])
+    margins = margin_changes([None if a.margins is None else a.margins.to_dict() for a in files])
+    criteria = criteria_changes([a.criteria for a in files])
     for change in criteria:
         lengths = {c.length_m for c in change.cells if c is not None}
         if len(lengths) > 1:

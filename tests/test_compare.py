@@ -2,12 +2,14 @@
 
 Sources of truth: the results files themselves (every delta printed must equal the
 difference of the two files' JSON numbers, formatted as the console formats numbers), and
-hand-made files with known differences for the matching rules.
+hand-made criteria rows, rank tables and margins with known differences for the matching
+rules.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -15,10 +17,11 @@ import pypdf
 import pytest
 
 from safetykit.cli import main
-from safetykit.compare import compare_files
+from safetykit.compare import compare_files, criteria_changes, margin_changes, ranking_changes
+from safetykit.errors import OptionError
 from safetykit.report.comparison import signed
 from safetykit.report.text import fmt
-from safetykit.results import ASSESSMENT_SCHEMA
+from safetykit.results import ASSESSMENT_SCHEMA, CriterionResult
 
 DATA = Path(__file__).parent / "data"
 MINIMAL = (DATA / "minimal.yaml").read_text()
@@ -47,37 +50,21 @@ def row(
     limit=0.9,
     kind="min",
 ):
-    return {
-        "metric": metric,
-        "source": source,
-        "kind": kind,
-        "limit": limit,
-        "confidence": 0.95,
-        "mission": mission,
-        "length_m": 3.0,
-        "value": value,
-        "bound": bound,
-        "opposite_bound": 0.95,
-        "status": status,
-        "pass": status == "pass",
-        "episodes_needed": needed,
-        "note": "",
-    }
-
-
-def results(criteria, *, ranking=None, margins=None, sha="a" * 64, seed=0):
-    data = {
-        "schema": ASSESSMENT_SCHEMA,
-        "spec": {"name": "R", "path": "r.yaml", "sha256": sha},
-        "run": {"seed": seed},
-        "simulation": {"episodes": 100},
-        "ranking": ranking,
-        "criteria": criteria,
-        "verdict": "inconclusive",
-    }
-    if margins is not None:
-        data["margins"] = margins
-    return data
+    return CriterionResult(
+        metric=metric,
+        source=source,
+        kind=kind,
+        limit=limit,
+        confidence=0.95,
+        mission=mission,
+        length_m=3.0,
+        value=value,
+        bound=bound,
+        opposite_bound=0.95,
+        status=status,
+        passed=status == "pass",
+        episodes_needed=needed,
+    )
 
 
 def write(tmp_path: Path, name: str, data) -> Path:
@@ -87,41 +74,15 @@ def write(tmp_path: Path, name: str, data) -> Path:
 
 
 # ----------------------------------------------------------------------------- matching
-def test_criteria_match_by_metric_source_mission_and_give_deltas(tmp_path):
-    a = results(
-        [
-            row(value=0.9, bound=0.85),
-            row(
-                metric="p_miss",
-                source="model",
-                kind="max",
-                limit=0.01,
-                value=0.002,
-                bound=0.002,
-                status="pass",
-                needed=None,
-            ),
-        ]
-    )
-    b = results(
-        [
-            row(
-                metric="p_miss",
-                source="model",
-                kind="max",
-                limit=0.01,
-                value=0.02,
-                bound=0.02,
-                status="fail",
-                needed=None,
-            ),
-            row(value=0.96, bound=0.93, status="pass", needed=None),
-            row(mission=1, value=1.0, bound=0.97, status="pass", needed=None),
-        ],
-        sha="b" * 64,
-    )
-    comparison = compare_files([write(tmp_path, "a.json", a), write(tmp_path, "b.json", b)])
-    by_key = {(c.metric, c.mission): c for c in comparison.criteria}
+def test_criteria_match_by_metric_source_mission_and_give_deltas():
+    p_miss = {"metric": "p_miss", "source": "model", "kind": "max", "limit": 0.01}
+    a = [row(value=0.9, bound=0.85), row(**p_miss, value=0.002, bound=0.002, status="pass")]
+    b = [
+        row(**p_miss, value=0.02, bound=0.02, status="fail", needed=None),
+        row(value=0.96, bound=0.93, status="pass", needed=None),
+        row(mission=1, value=1.0, bound=0.97, status="pass", needed=None),
+    ]
+    by_key = {(c.metric, c.mission): c for c in criteria_changes([a, b])}
     success = by_key[("success_rate", 0)]
     assert success.value_deltas[1] == pytest.approx(0.96 - 0.9)
     assert success.bound_deltas[1] == pytest.approx(0.93 - 0.85)
@@ -131,62 +92,77 @@ def test_criteria_match_by_metric_source_mission_and_give_deltas(tmp_path):
     only_b = by_key[("success_rate", 1)]
     assert only_b.cells[0] is None and only_b.value_deltas[1] is None
     assert only_b.status_changes[1] == "absent -> pass"
-    assert any("different specs" in n for n in comparison.notes)
-    assert comparison.margins == ()  # neither file has margins
 
 
-def test_ranking_and_margin_changes(tmp_path):
-    rank_a = [{"sensor": "s1", "rank": 1}, {"sensor": "s2", "rank": 2}]
-    rank_b = {"safety": [{"sensor": "s2", "rank": 1}, {"sensor": "s1", "rank": 3}]}
+def test_a_key_judged_twice_matches_the_kth_row_with_the_kth():
+    a = [row(value=0.9), row(value=0.8)]
+    b = [row(value=0.95)]
+    first, second = criteria_changes([a, b])
+    assert (first.occurrence, second.occurrence) == (0, 1)
+    assert first.value_deltas[1] == pytest.approx(0.05)
+    assert second.cells[1] is None and second.status_changes[1] == "inconclusive -> absent"
+
+
+def test_ranking_and_margin_changes():
+    rank_a = {"safety": {"s1": 1, "s2": 2}, "efficiency": {"s1": 1}}
+    rank_b = {"safety": {"s2": 1, "s1": 3}}
     margins_a = {
         "model": {"s1": {"sigma_max_m": 0.05, "bias_max_m": None, "limiting_criterion": "p_miss"}},
         "simulation": {"s1": {"sigma_max_m": [0.03, 0.06]}},
     }
     margins_b = {"model": {"s1": {"sigma_max_m": 0.08, "bias_max_m": 0.01}}}
-    a = write(tmp_path, "a.json", results([row()], ranking=rank_a, margins=margins_a))
-    b = write(tmp_path, "b.json", results([row()], ranking=rank_b, margins=margins_b))
-    comparison = compare_files([a, b])
-    ranks = {(r.ranking, r.sensor): r for r in comparison.ranking}
-    # A list ranking is named "ranking"; named rankings are compared name by name.
-    assert ranks[("ranking", "s1")].ranks == (1, None)
-    assert ranks[("safety", "s1")].ranks == (None, 3)
-    margins = {m.key: m for m in comparison.margins}
+    ranks = {(r.ranking, r.sensor): r for r in ranking_changes([rank_a, rank_b])}
+    assert ranks[("safety", "s1")].ranks == (1, 3) and ranks[("safety", "s1")].rank_deltas[1] == 2
+    assert ranks[("efficiency", "s1")].ranks == (1, None)
+    assert ranks[("efficiency", "s1")].rank_deltas[1] is None
+    margins = {m.key: m for m in margin_changes([margins_a, margins_b])}
     assert margins["model.s1.sigma_max_m"].deltas[1] == pytest.approx(0.03)
     assert margins["model.s1.bias_max_m"].values == (None, 0.01)
     assert margins["simulation.s1.sigma_max_m"].values == ([0.03, 0.06], None)
     assert "model.s1.limiting_criterion" not in margins  # text is not a margin
+    assert margin_changes([None, None]) == ()
 
 
 # ----------------------------------------------------------------------------- refusals
 NOT_RESULTS = {
-    "not JSON": "{not json",
-    "no 'schema' key": json.dumps({"criteria": []}),
-    "is not the one compare reads": json.dumps({"schema": "safetykit.sensitivity/1"}),
+    "not a JSON results file": "{not json",
+    "schema None": json.dumps({"criteria": []}),
+    "is not 'safetykit.assessment/3'": json.dumps({"schema": "safetykit.assessment/2"}),
     "a list": json.dumps([1, 2]),
-    "criteria[0].status": json.dumps(
+    "does not match the results schema at tool.version": json.dumps(
         {"schema": ASSESSMENT_SCHEMA, "criteria": [{"metric": "p_miss", "pass": True}]}
     ),
+    "a 5000-digit number": '{"schema": ' + "9" * 5000 + "}",
 }
 
 
 @pytest.mark.parametrize("words", sorted(NOT_RESULTS))
 def test_files_that_are_not_results_files_are_exit_2_with_one_error_line(tmp_path, capsys, words):
-    good = write(tmp_path, "good.json", results([row()]))
+    # compare reads every file through load_results before anything else: the first file
+    # refused ends the run, so the second needs no valid content.
     bad = write(tmp_path, "bad.json", NOT_RESULTS[words])
-    code, out, err = run(capsys, "compare", good, bad, "--out", tmp_path / "o")
+    other = write(tmp_path, "other.json", "{}")
+    code, out, err = run(capsys, "compare", bad, other, "--out", tmp_path / "o")
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and lines[0].startswith("error: ")
     assert str(bad) in lines[0]
-    if words != "a list":
+    if not words.startswith("a "):
         assert words in lines[0]
     assert out == "" and not (tmp_path / "o").exists()  # nothing written
 
 
+def test_a_fifo_and_a_device_are_refused_unread(tmp_path, capsys):
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)  # nobody writes: opening it for reading would block
+    for path in (fifo, Path("/dev/zero")):
+        code, _, err = run(capsys, "compare", path, path)
+        assert code == 2 and f"{path}: not a regular file" in err
+
+
 def test_a_missing_file_and_a_single_file_are_exit_2(tmp_path, capsys):
-    good = write(tmp_path, "good.json", results([row()]))
-    code, _, err = run(capsys, "compare", good, tmp_path / "nowhere.json")
-    assert code == 2 and "nowhere.json" in err and "cannot read" in err
-    code, _, err = run(capsys, "compare", good)
+    code, _, err = run(capsys, "compare", tmp_path / "nowhere.json", tmp_path / "x.json")
+    assert code == 2 and "nowhere.json: no such results file" in err
+    code, _, err = run(capsys, "compare", tmp_path / "x.json")
     assert code == 2 and "2 to 26 results files" in err
 
 
@@ -258,3 +234,20 @@ def test_the_same_file_twice_changes_nothing(two_sigmas, capsys):
     assert code == 0 and "->" not in out
     comparison = compare_files([two_sigmas[0], two_sigmas[0]])
     assert all(d in (0.0, None) for c in comparison.criteria for d in c.value_deltas)
+
+
+@pytest.mark.slow
+def test_files_of_different_specs_compare_without_their_spec_files(two_sigmas, tmp_path):
+    # Each file carries its spec's text: the spec file may be edited or gone since.
+    moved = []
+    for path in two_sigmas:
+        data = json.loads(path.read_text())
+        data["spec"]["path"] = str(tmp_path / "gone.yaml")
+        moved.append(write(tmp_path, path.name, data))
+    comparison = compare_files(moved)
+    assert any("different specs" in n for n in comparison.notes)
+    assert comparison.criteria == compare_files(two_sigmas).criteria
+    data = json.loads(moved[1].read_text())
+    data["spec"]["text"] += "# edited\n"
+    with pytest.raises(OptionError, match="spec text does not have the recorded sha256"):
+        compare_files([moved[0], write(tmp_path, "edited.json", data)])

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import pytest
 
+from safetykit.compare import rank_table, ranking_changes
 from safetykit.results import FactorIndices, OutputIndices, SobolResult
 from safetykit.results.ranking import GROUPS
 from safetykit.sensitivity import ranking
@@ -228,47 +229,14 @@ def test_json_has_the_contract_keys_for_every_group():
 
 
 # ----------------------------------------------------------------------------- compare
-def _results_file(tmp_path, name, ranking, schema=None):
-    from safetykit.results import ASSESSMENT_SCHEMA
-
-    data = {
-        "schema": schema or ASSESSMENT_SCHEMA,
-        "spec": {"name": "R", "path": "r.yaml", "sha256": "a" * 64},
-        "run": {"seed": 0},
-        "simulation": None,
-        "criteria": [],
-        "verdict": "none",
-        "ranking": ranking,
-    }
-    path = tmp_path / name
-    path.write_text(json.dumps(data))
-    return path
-
-
-def test_compare_reads_the_three_rankings_group_by_group(tmp_path):
-    from safetykit.compare import compare_files
-
+def test_compare_reads_the_three_rankings_group_by_group():
     before = build_rankings(SENSORS, model_evidence(), simulator_evidence())
     swapped = {"front": (0.02, 0.0, 0.05), "left": (0.3, 0.2, 0.4), "right": (0.7, 0.6, 0.8)}
     after = build_rankings(SENSORS, model_evidence(), simulator_evidence(safety=swapped))
-    a = _results_file(tmp_path, "a.json", before.to_dict())
-    b = _results_file(tmp_path, "b.json", after.to_dict())
-    changes = {(c.ranking, c.sensor): c for c in compare_files([a, b]).ranking}
+    tables = [rank_table(before), rank_table(after)]
+    changes = {(c.ranking, c.sensor): c for c in ranking_changes(tables)}
     assert {name for name, _ in changes} == set(GROUPS)
     # Safety: front goes from rank 1 ([0.4, 0.6] above all) to 3 ([0, 0.05] below all).
     assert changes[("safety", "front")].ranks == (1, 3)
     assert changes[("safety", "front")].rank_deltas[1] == 2
     assert changes[("efficiency", "front")].rank_deltas[1] == 0  # efficiency unchanged
-
-
-def test_compare_refuses_a_version_1_file_with_one_error_line(tmp_path, capsys):
-    from safetykit.cli import main
-
-    good = _results_file(tmp_path, "a.json", build_rankings(SENSORS, model_evidence()).to_dict())
-    old = _results_file(
-        tmp_path, "b.json", [{"sensor": "front", "rank": 1}], schema="safetykit.assessment/1"
-    )
-    code = main(["compare", str(good), str(old), "--out", str(tmp_path / "o")])
-    lines = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(lines) == 1 and lines[0].startswith("error: ")
-    assert "safetykit.assessment/1" in lines[0] and "assess it again" in lines[0]

@@ -34,13 +34,13 @@ Version 2 made ``ranking`` three rankings (safety, availability, efficiency), wi
 
 @dataclass(frozen=True)
 class SpecInfo(Record):
-    """Where the spec came from: its name, path, sha256 and the exact text read (not in
-    the file, which has the digest)."""
+    """Where the spec came from: its name, path, the sha256 of the exact text read, and that
+    text (so a results file says what was assessed and reads back without the spec file)."""
 
     name: str
     path: str
     sha256: str
-    text: Annotated[str, Field(exclude=True)] = field(default="", compare=False)
+    text: str = field(default="", compare=False)
 
 
 def site_provenance(spec: RobotSpec) -> dict[str, Any] | None:

@@ -10,10 +10,10 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager, contextmanager, nullcontext, suppress
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +21,10 @@ from pydantic import ValidationError
 
 from safetykit import __version__
 from safetykit.errors import OptionError, SafetykitError
-from safetykit.results.assessment import ASSESSMENT_SCHEMA, Assessment, SpecInfo
+from safetykit.results.assessment import ASSESSMENT_SCHEMA, Assessment, SpecInfo, site_provenance
 from safetykit.results.indices import SensitivityResult
 from safetykit.results.record import adapter, to_jsonable
-from safetykit.spec import RobotSpec, builtin_robot_dir, load_spec
+from safetykit.spec import RobotSpec, builtin_robot_dir, load_spec, parse_spec
 
 #: The ``schema`` of the file ``safetykit sensitivity --out`` writes.
 SENSITIVITY_SCHEMA = "safetykit.sensitivity/2"
@@ -47,30 +47,34 @@ def results_json_schema() -> dict[str, Any]:
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title} | schema
 
 
+#: Larger files are refused unread: a results file is a few megabytes at most.
+MAX_RESULTS_BYTES = 256 * 2**20
+
+
+#: The file's keys of the fields that the reader fills from elsewhere in the file.
+FILE_KEYS = {"tool_version": "tool.version", "robot_spec": "spec"}
+
+
 def load_results(path: str | os.PathLike[str]) -> Assessment:
     """The :class:`Assessment` a results file holds, equal (``==``) to the one written.
 
-    The spec is read again from the path the file records (a built-in robot by its name) and
-    must still have the digest the file records. Values the file does not hold (per-episode
-    arrays, trajectories, the paired campaign's fitted surrogates) take no part in ``==``
-    and come back empty.
+    The file must be a regular file of at most :data:`MAX_RESULTS_BYTES` (a FIFO or a
+    device is refused unread). The spec is parsed from the text the file records
+    (``spec.text``), which must still have the recorded sha256; a file written without the
+    text reads its spec again from the recorded path (a built-in robot by its name). A site
+    map is read from beside that path. Values the file does not hold (per-episode arrays,
+    trajectories, the paired campaign's fitted surrogates) take no part in ``==`` and come
+    back empty.
 
     Raises
     ------
     OptionError
-        The file is missing, is not JSON, has another ``schema`` than
-        :data:`ASSESSMENT_SCHEMA`, does not match the results schema, or its spec cannot
-        be read again or has changed; the message names the file.
+        The file is missing, not a regular file, too large, not JSON, has another
+        ``schema`` than :data:`ASSESSMENT_SCHEMA`, does not match the results schema, or its
+        spec cannot be read again or has changed; the message names the file.
     """
     file = Path(path)
-    try:
-        data = json.loads(file.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise OptionError(f"{file}: no such results file") from None
-    except OSError as exc:
-        raise OptionError(f"{file}: cannot read the results file: {exc.strerror}") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise OptionError(f"{file}: not a JSON results file ({exc})") from None
+    data = _read_json(file)
     schema = data.get("schema") if isinstance(data, dict) else None
     if schema != ASSESSMENT_SCHEMA:
         raise OptionError(
@@ -82,28 +86,54 @@ def load_results(path: str | os.PathLike[str]) -> Assessment:
         found: Assessment = adapter(Assessment).validate_python({**data, "robot_spec": spec})
     except ValidationError as exc:
         error = exc.errors()[0]
-        where = ".".join(
-            str(part) for part in error["loc"] if part != "function-before[json_in(), ...]"
-        )
+        parts = [str(p) for p in error["loc"] if p != "function-before[json_in(), ...]"]
+        where = ".".join(FILE_KEYS.get(p, p) for p in parts)
         raise OptionError(
             f"{file}: does not match the results schema at {where or 'the top'}: {error['msg']}"
         ) from None
-    return replace(found, spec_info=replace(found.spec_info, text=found.spec.source_text))
+    return found
+
+
+def _read_json(file: Path) -> Any:
+    """The parsed JSON of a regular file of at most :data:`MAX_RESULTS_BYTES`."""
+    try:
+        info = os.stat(file)
+        if not stat.S_ISREG(info.st_mode):
+            raise OptionError(f"{file}: not a regular file, so not a results file")
+        if info.st_size > MAX_RESULTS_BYTES:
+            raise OptionError(f"{file}: {info.st_size:,} bytes is too large for a results file")
+        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+        with os.fdopen(os.open(file, flags), "rb") as handle:
+            raw = handle.read(MAX_RESULTS_BYTES + 1)
+    except FileNotFoundError:
+        raise OptionError(f"{file}: no such results file") from None
+    except OSError as exc:
+        raise OptionError(f"{file}: cannot read the results file: {exc.strerror}") from None
+    if len(raw) > MAX_RESULTS_BYTES:  # grew since the stat
+        raise OptionError(f"{file}: too large for a results file")
+    try:
+        return json.loads(raw)
+    except (ValueError, RecursionError) as exc:  # bad UTF-8 or JSON, a huge integer, nesting
+        raise OptionError(f"{file}: not a JSON results file ({exc})") from None
 
 
 def _spec_of(file: Path, block: Mapping[str, Any]) -> RobotSpec:
-    """The spec a results file was made from, read again and checked against its digest."""
+    """The spec a results file was made from, checked against its recorded digest."""
     recorded = str(block.get("path"))
     builtin = builtin_robot_dir() / Path(recorded).name
-    source: str | Path = (
-        builtin if recorded.startswith("robots/") and builtin.exists() else recorded
-    )
+    source = str(builtin if recorded.startswith("robots/") and builtin.exists() else recorded)
+    text = block.get("text")
     try:
-        spec = load_spec(source)
+        spec = load_spec(source) if not isinstance(text, str) else parse_spec(text, source)
     except SafetykitError as exc:
         raise OptionError(f"{file}: its spec cannot be read again: {exc}") from None
     if spec.sha256 != block.get("sha256"):
-        raise OptionError(f"{file}: its spec {recorded} has changed since (sha256 differs)")
+        what = "spec text" if isinstance(text, str) else f"spec {recorded}"
+        raise OptionError(f"{file}: its {what} does not have the recorded sha256")
+    site = block.get("site")
+    recorded_map = site.get("map_sha256") if isinstance(site, dict) else None
+    if recorded_map is not None and (site_provenance(spec) or {}).get("map_sha256") != recorded_map:
+        raise OptionError(f"{file}: the site map of its spec has changed since (sha256 differs)")
     return spec
 
 
