@@ -320,6 +320,6 @@ class SensitivityResult(Record):
 
     @classmethod
     def json_in(cls, data: Any) -> Any:
-        # The paired campaign's fitted surrogates belong to the sensitivity layer: the file
-        # keeps what they found, and a results file reads back without them.
+        # The paired campaign's per-point arrays are not in the file (its entry is a
+        # summary of them, with the fitted indices), so a results file reads back without it.
         return {**data, "paired": None} if isinstance(data, dict) else data

@@ -21,7 +21,8 @@ import numpy as np
 from pydantic import Field
 
 from safetykit.results.criteria import CriterionResult
-from safetykit.results.record import Array, Foreign, Record
+from safetykit.results.record import Array, Measured, MeasuredArray, Record
+from safetykit.spec.sensors import Fault
 
 #: The outputs of a design point, in the order they are reported: name -> (unit, group,
 #: what it is). ``timeout_rate`` is ``1 - success_rate`` (an episode ends at its goal or at
@@ -69,8 +70,59 @@ class PairedFactor(Record):
     scaling: str
     bounds: tuple[float, float]
     source: str
-    fault: Annotated[Foreign, Field(exclude=True)] = None  # a spec Fault model at severity 1
+    fault: Annotated[Fault | None, Field(exclude=True)] = None  # the spec's fault at severity 1
     path: str | None = None
+
+
+# ----------------------------------------------------------------------------- surrogates
+@dataclass(frozen=True)
+class LackOfFit(Record):
+    """Test of the polynomial surrogate's residuals against the known noise of the per-point
+    means (docs/sensitivity-paired.md, "Surrogate")."""
+
+    statistic: Measured  # chi^2 = sum(r_i^2 / noise_var_i), or that / dof for the F test
+    dof: int
+    p_value: Measured
+    rejected: bool  # p_value < ALPHA
+    test: str
+
+
+@dataclass(frozen=True, eq=False)
+class SurrogateIndices(Record):
+    """Sobol indices of the noiseless response, read from a surrogate, with bootstrap CIs
+    (:func:`safetykit.sensitivity.surrogate.fit_indices`)."""
+
+    names: tuple[str, ...]
+    first: MeasuredArray  # (d,) first-order indices
+    total: MeasuredArray  # (d,) total indices
+    first_ci: MeasuredArray  # (d, 2) percentile bootstrap CI at conf_level, within [0, 1]
+    total_ci: MeasuredArray  # (d, 2)
+    method: str  # "pce" | "additive" (a PCE without cross terms) | "gp"
+    degree: int | None  # total degree of the polynomial used; None for "gp" or constant
+    lack_of_fit: LackOfFit  # of the polynomial surrogate (the one tried first)
+    r2: Measured  # coefficient of determination of the surrogate at the design points
+    n_points: int
+    conf_level: float
+    explained_variance: Measured  # variance of the noiseless surrogate over the box [y^2]
+    noise_variance: Measured  # mean per-point noise variance given [y units^2]
+    note: str  # "" or why the indices are not informative
+    basis_size: int = 0  # number of polynomial terms (of the polynomial tried first)
+    truncation: float | None = None  # hyperbolic exponent q of that basis
+    resamples_used: int = 0  # bootstrap resamples that gave indices
+
+
+@dataclass(frozen=True, eq=False)
+class Convergence(Record):
+    """Total indices refitted on the first half of the design against the whole design
+    (:func:`safetykit.sensitivity.surrogate.halving_check`); a fit that could not run has
+    ``converged`` false, NaN moves and ``half`` ``None``, and ``note`` says why."""
+
+    converged: bool  # every |move| <= max(its full-budget CI half-width, CONVERGENCE_ABS)
+    max_move: Measured  # largest |total_half - total_full| [-]
+    max_ratio: Measured  # largest move / max(CI half-width, CONVERGENCE_ABS) [-]
+    moves: MeasuredArray  # (d,) |total_half - total_full|
+    half: SurrogateIndices | None  # None when the half design is too small to fit
+    note: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,7 +139,7 @@ class PairedOutput(Record):
         adds no variance between points): the noise the surrogate is fitted against.
     informative : false for a constant output or one with fewer than 10 (and 1 %) points
         off its most common value; ``indices`` is then ``None`` and ``note`` says why.
-    indices : the surrogate's :class:`~safetykit.sensitivity.surrogate.SurrogateIndices`.
+    indices : the surrogate's :class:`SurrogateIndices`.
     convergence : the halving check's result (the first half of the Sobol points).
     """
 
@@ -98,14 +150,14 @@ class PairedOutput(Record):
     noise_var: Annotated[Array, Field(exclude=True)]
     paired_noise_var: Annotated[Array, Field(exclude=True)]
     informative: bool
-    indices: Foreign = None
-    convergence: Foreign = None
+    indices: SurrogateIndices | None = None
+    convergence: Convergence | None = None
     note: str = ""
 
     @property
     def converged(self) -> bool:
         """The halving check passed (true for an output that was not fitted)."""
-        return self.convergence is None or bool(self.convergence.converged)
+        return self.convergence is None or self.convergence.converged
 
     JSON_ADDS_KEYS: ClassVar[bool] = True
 
@@ -344,7 +396,7 @@ class PairedSensitivity(Record):
             return {s: (0.0, 0.0, 0.0) for s in self.sensors}
         return self._shares(out.indices)
 
-    def _shares(self, indices: Any) -> dict[str, tuple[float, float, float]]:
+    def _shares(self, indices: SurrogateIndices) -> dict[str, tuple[float, float, float]]:
         total = dict(zip(indices.names, indices.total, strict=True))
         ci = dict(zip(indices.names, indices.total_ci, strict=True))
         shares = {}
@@ -368,7 +420,7 @@ class PairedSensitivity(Record):
         out = self.outputs[name]
         if not out.informative or out.convergence is None:
             return True, ""
-        half = getattr(out.convergence, "half", None)
+        half = out.convergence.half
         if out.indices is None or half is None:
             return False, f"{name}: the half design could not be fitted"
         full, halved = self._shares(out.indices), self._shares(half)

@@ -15,11 +15,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
-from types import SimpleNamespace
 from typing import Annotated, Any, ClassVar
 
 import numpy as np
 from pydantic import (
+    BeforeValidator,
     GetCoreSchemaHandler,
     PlainSerializer,
     PlainValidator,
@@ -67,10 +67,6 @@ def to_jsonable(value: Any, path: str = "", warnings: list[str] | None = None) -
             warnings.append(f"{path} was not finite ({number}) and is written as null")
             return None
         return number
-    if hasattr(value, "to_dict"):  # a record of a layer above (the surrogate's fits)
-        return to_jsonable(value.to_dict(), path, warnings)
-    if isinstance(value, SimpleNamespace):  # a stand-in result (a fit that could not run)
-        return to_jsonable(vars(value), path, warnings)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return to_jsonable(
             {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}, path, warnings
@@ -78,12 +74,31 @@ def to_jsonable(value: Any, path: str = "", warnings: list[str] | None = None) -
     return value
 
 
-#: A value of a layer above :mod:`safetykit.results` (the surrogate's fitted indices), which
-#: writes itself with its own ``to_dict``; read back as the plain JSON it was written as.
-Foreign = Annotated[
-    Any,
-    PlainSerializer(to_jsonable),
-    WithJsonSchema({"type": ["object", "null"]}),
+def _finite_or_none(value: Any) -> Any:
+    """Floats (or nested lists of them) with every non-finite number as ``None``."""
+    if isinstance(value, list):
+        return [_finite_or_none(v) for v in value]
+    return float(value) if math.isfinite(value) else None
+
+
+def _nan_for_none(value: Any) -> Any:
+    return math.nan if value is None else value
+
+
+#: A fitted statistic that is NaN or infinite where it is undefined (no dof left, a fit that
+#: could not run): written as ``null`` without a warning, read back as NaN.
+Measured = Annotated[
+    float,
+    BeforeValidator(_nan_for_none),
+    PlainSerializer(_finite_or_none),
+    WithJsonSchema({"type": ["number", "null"]}),
+]
+#: An array of such statistics, written as nested lists with ``null`` for NaN.
+MeasuredArray = Annotated[
+    np.ndarray,
+    PlainValidator(lambda v: np.asarray(v if v is not None else [], dtype=float)),
+    PlainSerializer(lambda a: _finite_or_none(np.asarray(a, dtype=float).tolist())),
+    WithJsonSchema({"type": "array"}),
 ]
 
 

@@ -238,8 +238,8 @@ def plan_curves(spec: RobotSpec, factors: Sequence[PairedFactor]) -> list[CurveP
         mine = [f for f in factors if f.kind == "fault" and f.sensor_index == i]
         by_mode = {f.mode: f.fault for f in mine}
         noise, bias = by_mode.get("noise"), by_mode.get("bias")
-        noise_m = noise is not None and noise.units == "m"
-        bias_m = bias is not None and bias.units == "m" and bias.value > 0
+        noise_m = isinstance(noise, NoiseFault) and noise.units == "m"
+        bias_m = isinstance(bias, BiasFault) and bias.units == "m" and bias.value > 0
         for f in mine:
             margin = (f.mode == "noise" and noise_m) or (f.mode == "bias" and bias_m)
             role = "factor+margin" if margin else "factor"

@@ -28,13 +28,18 @@ import pickle
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 from scipy.stats import qmc
 
 from safetykit.errors import OptionError
-from safetykit.results.paired import OUTPUTS, PairedFactor, PairedOutput, PairedSensitivity
+from safetykit.results.paired import (
+    OUTPUTS,
+    Convergence,
+    PairedFactor,
+    PairedOutput,
+    PairedSensitivity,
+)
 from safetykit.sensitivity.dose import (
     SCALING,
     CurvePlan,
@@ -276,7 +281,7 @@ def fit_output(name, X, per_episode, names, *, seed, resamples, conf_level) -> P
         indices = fit_indices(X, means, pooled, list(names), seed=fit_seed, **options)
     except ValueError as exc:  # too few points for the factors: no indices, never converged
         reason = f"surrogate not fitted: {exc}"
-        failed = SimpleNamespace(converged=False, note=reason)
+        failed = Convergence(False, math.nan, math.nan, np.empty(0), None, reason)
         return PairedOutput(name, unit, group, means, naive, paired, True, None, failed, reason)
     check = halving_check(X, means, pooled, list(names), seed=half_seed, full=indices, **options)
     # The rankings' convergence is the check on the sensor shares (PairedSensitivity.

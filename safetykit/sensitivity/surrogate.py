@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, fields, is_dataclass
 from typing import Any
 
 import numpy as np
 from scipy import linalg, special, stats
 
+from safetykit.results.paired import Convergence, LackOfFit, SurrogateIndices
 from safetykit.sensitivity.factors import child_seed
 
 ALPHA = 0.01
@@ -44,77 +44,6 @@ GP_MAX_ITER = 50
 """Iterations of the marginal-likelihood optimiser."""
 GP_MC_POINTS = 32768
 """Budget of GP predictions for the pick-freeze estimator: N (d + 2) <= this, N a power of 2."""
-
-
-# ----------------------------------------------------------------------------- results
-@dataclass(frozen=True)
-class LackOfFit:
-    """Test of the polynomial's residuals against the known noise of the per-point means."""
-
-    statistic: float  # chi^2 = sum(r_i^2 / noise_var_i), or that / dof for the F test
-    dof: int
-    p_value: float
-    rejected: bool  # p_value < ALPHA
-    test: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return _json(self)
-
-
-@dataclass(frozen=True)
-class SurrogateIndices:
-    """Sobol indices of the noiseless response, read from a surrogate, with bootstrap CIs."""
-
-    names: tuple[str, ...]
-    first: np.ndarray  # (d,) first-order indices
-    total: np.ndarray  # (d,) total indices
-    first_ci: np.ndarray  # (d, 2) percentile bootstrap CI at conf_level, within [0, 1]
-    total_ci: np.ndarray  # (d, 2)
-    method: str  # "pce" | "additive" (a PCE without cross terms) | "gp"
-    degree: int | None  # total degree of the polynomial used; None for "gp" or constant
-    lack_of_fit: LackOfFit  # of the polynomial surrogate (the one tried first)
-    r2: float  # coefficient of determination of the surrogate at the design points
-    n_points: int
-    conf_level: float
-    explained_variance: float  # variance of the noiseless surrogate over the box [y units^2]
-    noise_variance: float  # mean per-point noise variance given [y units^2]
-    note: str  # "" or why the indices are not informative
-    basis_size: int = 0  # number of polynomial terms (of the polynomial tried first)
-    truncation: float | None = None  # hyperbolic exponent q of that basis
-    resamples_used: int = 0  # bootstrap resamples that gave indices
-
-    def to_dict(self) -> dict[str, Any]:
-        return _json(self)
-
-
-@dataclass(frozen=True)
-class Convergence:
-    """Total indices on the first half of the design against the whole design."""
-
-    converged: bool  # every |move| <= max(its full-budget CI half-width, CONVERGENCE_ABS)
-    max_move: float  # largest |total_half - total_full| [-]
-    max_ratio: float  # largest move / max(CI half-width, CONVERGENCE_ABS) [-]
-    moves: np.ndarray  # (d,) |total_half - total_full|
-    half: SurrogateIndices | None  # None when the half design is too small to fit
-    note: str = ""
-
-    def to_dict(self) -> dict[str, Any]:
-        return _json(self)
-
-
-def _json(value: Any) -> Any:
-    """JSON-ready copy: dataclasses as dicts, arrays as lists, non-finite floats as None."""
-    if is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _json(getattr(value, f.name)) for f in fields(value)}
-    if isinstance(value, np.ndarray | tuple | list):
-        return [_json(v) for v in value]
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    if isinstance(value, int | np.integer):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        return float(value) if math.isfinite(value) else None
-    return value
 
 
 # ----------------------------------------------------------------------------- inputs
