@@ -186,13 +186,11 @@ def evaluate(inputs: ModelInputs, variant: str = "corrected") -> ModelOutputs:
         p_oy = p_obstacle_yellow(mu_O, mu_R, R, k, variant)
         if variant == "persistent":  # the array form: one fused channel, head-on
             p_raw = persistence.channel_miss(b_Y, v, tau, mu_f, sigma_f, inputs.ar_coefficient)
-            p_used = p_raw
         elif variant != "paper":
             p_raw = p_miss_corrected(b_Y, mu_f, sigma_f)
-            p_used = p_raw
         else:
             p_raw = p_miss_paper_raw(b_Y, sigma_f, p_oy)
-            p_used = np.clip(p_raw, 0.0, 1.0)
+        p_used = np.clip(p_raw, 0.0, 1.0) if variant == "paper" else p_raw
         D = sweep_denominator(mu_O, R, b_Y, p_used, variant)
         e_t = expected_time(d, v, D)
         e_cc = expected_collisions(d, mu_O, R, p_used, D)
@@ -231,16 +229,12 @@ def broadcast_inputs(inputs: ModelInputs) -> tuple[dict[str, np.ndarray], np.nda
 
 
 def validity_reasons(outputs: ModelOutputs) -> Validity:
-    """Human-readable reasons why one model point is invalid, and warnings that are not.
+    """Human-readable reasons why one model point is invalid, and warnings that are not
+    (a ValueError for ``outputs`` of more than one point).
 
     Invalid (docs/model.md, validity domain): ``1 - pi mu_O R^2 <= 0``, ``D <= 0``,
     ``p = pi v tau R mu_O > 1``, non-finite results. Warnings: ``R / d > 0.1``, a clipped
     ``paper`` miss probability.
-
-    Raises
-    ------
-    ValueError
-        ``outputs`` holds more than one point.
     """
     if np.size(outputs.valid) != 1:
         raise ValueError("validity_reasons takes the outputs of a single model point")

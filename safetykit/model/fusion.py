@@ -82,28 +82,14 @@ class FusedErrors:
 
 # ----------------------------------------------------------------------------- correlation
 def correlation_matrix(kind: str, values, n: int) -> np.ndarray:
-    """Build and validate the ``(n, n)`` correlation matrix of a spec's ``fusion.correlation``.
+    """The ``(n, n)`` correlation matrix of a spec's ``fusion.correlation`` for n sensors:
+    symmetric, unit diagonal, entries in [-1, 1] (else :class:`CorrelationError`); PSD not yet
+    checked.
 
-    Parameters
-    ----------
-    kind
-        ``independent`` (identity), ``matrix`` (``values`` is the full matrix),
-        ``circulant`` (``C[i, j] = row[(j - i) mod n]``, the paper's "rotational
-        permutations") or ``toeplitz`` (``C[i, j] = row[|i - j|]``).
-    values
-        ``None``, a first row of length ``n``, or an ``(n, n)`` nested sequence.
-    n
-        Number of sensors.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(n, n)`` symmetric, unit diagonal, entries in [-1, 1]; PSD not yet checked.
-
-    Raises
-    ------
-    CorrelationError
-        Wrong size, non-finite, outside [-1, 1], non-unit diagonal or non-symmetric.
+    ``kind`` ``independent`` is the identity (``values`` None), ``matrix`` the full matrix
+    ``values``; from a first row ``values`` of length n, ``circulant`` is
+    ``C[i, j] = row[(j - i) mod n]`` (the paper's "rotational permutations") and ``toeplitz``
+    ``C[i, j] = row[|i - j|]``.
     """
     if kind == "independent":
         return np.eye(n)
@@ -173,18 +159,9 @@ def nearest_correlation(
     correction on the (non-affine) PSD projection, N. J. Higham, "Computing the nearest
     correlation matrix - a problem from finance", IMA J. Numer. Anal. 22 (2002), Alg. 3.3.
     The last iterate is projected onto the PSD cone and rescaled to a unit diagonal, so the
-    result is PSD and unit-diagonal to rounding even if ``max_iterations`` is reached.
-
-    Parameters
-    ----------
-    matrix : ``(n, n)`` symmetric matrix [-].
-    tol : relative change between iterates at which to stop.
-    max_iterations : upper bound on the number of iterations.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(n, n)`` correlation matrix; ``matrix`` itself (to rounding) if it already is one.
+    result is PSD and unit-diagonal to rounding even if ``max_iterations`` is reached; it is
+    ``matrix`` itself (to rounding) if that already is one. Iterations stop at a relative
+    change of ``tol`` between iterates.
     """
     target = 0.5 * (matrix + matrix.T)
     y = target.copy()
@@ -220,15 +197,10 @@ def _project_psd(matrix: np.ndarray) -> np.ndarray:
 
 
 def check_correlation(matrix: np.ndarray, repair: str = "none") -> Correlation:
-    """Check a correlation matrix for positive semi-definiteness; repair it if asked.
+    """Check a matrix that passed :func:`validate_correlation` for positive semi-definiteness.
 
-    Parameters
-    ----------
-    matrix
-        ``(n, n)`` matrix that passed :func:`validate_correlation`.
-    repair
-        ``none``: smallest eigenvalue below ``-PSD_TOL`` raises :class:`CorrelationError`;
-        ``nearest``: such a matrix is replaced by :func:`nearest_correlation`.
+    A smallest eigenvalue below ``-PSD_TOL`` raises :class:`CorrelationError` with ``repair``
+    ``none``; with ``nearest`` the matrix is replaced by :func:`nearest_correlation`.
     """
     if repair not in ("none", "nearest"):
         raise CorrelationError(f"unknown repair {repair!r}; use 'none' or 'nearest'")
@@ -302,10 +274,8 @@ def error_covariance(sigma: np.ndarray, rho: np.ndarray, injection: str) -> np.n
 
 
 def fused_bias(weights: np.ndarray, bias: np.ndarray) -> np.ndarray:
-    """Fused error mean ``mu_f = w . mu`` [m] (docs/model.md, "Sensor fusion").
-
-    ``bias`` is ``(..., n)`` [m]; the result is ``(...)``.
-    """
+    """Fused error mean ``mu_f = w . mu`` [m], ``bias`` ``(..., n)`` -> ``(...)`` (docs/model.md,
+    "Sensor fusion")."""
     return np.asarray(bias, dtype=float) @ np.asarray(weights, dtype=float)
 
 
@@ -331,17 +301,8 @@ def fused_variance(
 def fused_sigma(weights: np.ndarray, sigma: np.ndarray, rho: np.ndarray, injection: str):
     """Fused error standard deviation ``sigma_f = sqrt(w^T Cov w)`` [m] (docs/model.md, E9).
 
-    Parameters
-    ----------
-    weights : ``(n,)`` fusion weights [-] (normalised or raw, as the model variant says).
-    sigma : ``(..., n)`` per-sensor standard deviations [m].
-    rho : ``(n, n)`` correlation matrix [-].
-    injection : ``cholesky`` or ``scaling`` (docs/model.md E11).
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(...)`` fused standard deviation [m].
+    ``weights`` ``(n,)`` [-] normalised or raw, as the model variant says; ``sigma``
+    ``(..., n)`` [m]; ``rho`` ``(n, n)`` [-]; the result is ``(...)`` [m].
     """
     return np.sqrt(fused_variance(weights, sigma, rho, injection))
 
@@ -381,23 +342,12 @@ def sample_errors(
     injection: str,
     size: int,
 ) -> np.ndarray:
-    """Draw correlated Gaussian sensor errors (docs/model.md E11).
+    """``size`` draws ``(size, n)`` [m] of correlated Gaussian sensor errors (docs/model.md E11).
 
-    Parameters
-    ----------
-    rng : source of randomness; one ``standard_normal((size, n))`` call is made.
-    bias : ``(n,)`` per-sensor mean error [m].
-    sigma : ``(n,)`` per-sensor standard deviation, or ``(size, n)``, one row per draw [m].
-    rho : ``(n, n)`` PSD correlation matrix [-].
-    injection
-        ``cholesky``: ``e = bias + sigma * (L z)``, ``L L^T = rho``, covariance ``D rho D``;
-        ``scaling``: ``e_j = bias_j + sum_i rho[i, j] sigma_i z_i``, cov. ``rho D^2 rho``.
-    size : number of draws.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(size, n)`` errors [m].
+    ``bias`` ``(n,)`` [m]; ``sigma`` ``(n,)`` or ``(size, n)``, one row per draw [m]; ``rho``
+    ``(n, n)`` PSD [-]. ``cholesky``: ``e = bias + sigma * (L z)``, ``L L^T = rho``, covariance
+    ``D rho D``; ``scaling``: ``e_j = bias_j + sum_i rho[i, j] sigma_i z_i``, covariance
+    ``rho D^2 rho``. One ``rng.standard_normal((size, n))`` call is made.
     """
     _check_injection(injection)
     b = np.asarray(bias, dtype=float)
@@ -411,14 +361,9 @@ def sample_errors(
 
 # ----------------------------------------------------------------------------- spec level
 def resolve(spec: RobotSpec) -> FusedErrors:
-    """Resolve a spec's sensors and ``fusion`` section into :class:`FusedErrors`.
-
-    Raises
-    ------
-    SpecError
-        The correlation is malformed, or not PSD without ``repair: nearest``; key
-        ``fusion.correlation`` with its YAML line.
-    """
+    """A spec's sensors and ``fusion`` section as :class:`FusedErrors`; a correlation that is
+    malformed, or not PSD without ``repair: nearest``, is a :class:`SpecError` at
+    ``fusion.correlation``."""
     n = len(spec.sensors)
     try:
         matrix = correlation_matrix(spec.fusion.correlation_kind, spec.fusion.correlation_values, n)
@@ -428,9 +373,7 @@ def resolve(spec: RobotSpec) -> FusedErrors:
         raise SpecError(str(exc), file=spec.source_file, key=key, line=spec.locate(key)) from exc
     raw = np.asarray(spec.weights, dtype=float)  # the spec guarantees a positive sum
     normalised, total = normalised_weights(raw)
-    warnings = []
-    if (note := weight_sum_warning(total)) is not None:
-        warnings.append(note)
+    warnings = [note] if (note := weight_sum_warning(total)) is not None else []
     if correlation.repaired:
         warnings.append(
             "fusion.correlation was not positive semi-definite; replaced by the nearest correlation"

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import (
-    Field,
-    model_validator,
-)
+from pydantic import Field, model_validator
 
 from safetykit.spec.fields import Bounded, ErrorSize, Frozen, Limit, Name, Probability, TimeFactor
 

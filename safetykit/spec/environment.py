@@ -117,10 +117,7 @@ class SitePolygon(Frozen):
 
     @model_validator(mode="after")
     def _shape(self) -> SitePolygon:
-        polygon = geometry.vertex_polygon(self.points)
-        problem = geometry.polygon_problem(polygon, "the polygon")
-        if problem is not None:
-            raise ValueError(problem)
+        geometry.checked_polygon(self.points, "the polygon")
         return self
 
 

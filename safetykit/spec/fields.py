@@ -8,11 +8,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-)
+from pydantic import BaseModel, ConfigDict, Field
 
 SPEC_SCHEMA = "safetykit.robot/1"
 METRICS = ("collisions_per_km", "time_overhead", "p_miss", "success_rate")

@@ -82,36 +82,15 @@ def max_straight_length(arena_w: float, arena_h: float, margin: float) -> float:
     return ENDPOINT_FIT * math.hypot(w, h)
 
 
-def inside_margin(x: float, y: float, arena_w: float, arena_h: float, margin: float) -> bool:
-    """Whether the point (x, y) keeps ``margin`` from every wall of the arena."""
-    return margin <= x <= arena_w - margin and margin <= y <= arena_h - margin
-
-
-# ----------------------------------------------------------------------------- robot
-def mount_limit(radius: float) -> float:
-    """Farthest a sensor's mount point may be from the body centre [m]."""
-    return radius * (1.0 + MOUNT_TOLERANCE)
-
-
 # ----------------------------------------------------------------------------- obstacles
 def obstacle_footprint(mean_radius: float, cylinders: bool) -> float:
     """Floor area of one obstacle of the mean size [m^2]: pi rho^2, or (2 rho)^2 for a box."""
     return math.pi * mean_radius**2 if cylinders else 4.0 * mean_radius**2
 
 
-def largest_obstacle_radius(mean_radius: float, size_spread: float) -> float:
-    """Radius (half side) of the largest obstacle the world generator draws [m]."""
-    return mean_radius * (1.0 + size_spread)
-
-
 def max_obstacle_radius(arena_w: float, arena_h: float) -> float:
     """Largest obstacle radius (half side) that fits the arena [m]; see :data:`OBSTACLE_FIT`."""
     return OBSTACLE_FIT * min(arena_w, arena_h)
-
-
-def obstacle_coverage(count: float, mean_radius: float, cylinders: bool, area: float) -> float:
-    """Fraction of the floor the obstacles would cover side by side [-]."""
-    return count * obstacle_footprint(mean_radius, cylinders) / area
 
 
 # ----------------------------------------------------------------------------- outlines
@@ -125,13 +104,15 @@ def rectangle_polygon(length: float, width: float) -> Polygon:
     return shapely.box(-length / 2, -width / 2, length / 2, width / 2)
 
 
-def polygon_problem(polygon: Polygon, what: str) -> str | None:
-    """Why ``polygon`` is not a usable outline (invalid, degenerate), or None."""
+def checked_polygon(points: Iterable[tuple[float, float]], what: str) -> Polygon:
+    """The polygon of ``points``, or a ValueError saying why ``what`` is not a usable outline
+    (invalid, degenerate)."""
+    polygon = vertex_polygon(points)
     if not polygon.is_valid:
-        return f"{what} is not a valid polygon: {shapely.is_valid_reason(polygon)}"
+        raise ValueError(f"{what} is not a valid polygon: {shapely.is_valid_reason(polygon)}")
     if polygon.area < 1e-6:
-        return f"{what} is degenerate (area {polygon.area:.3g} m^2, below 1e-6 m^2)"
-    return None
+        raise ValueError(f"{what} is degenerate (area {polygon.area:.3g} m^2, below 1e-6 m^2)")
+    return polygon
 
 
 def circumscribed_radius(polygon: Polygon) -> float:
@@ -175,7 +156,7 @@ def _robot_problems(spec: RobotSpec) -> Iterator[tuple[str, str]]:
             f"an axle track of {body.axle_track:g} m puts the wheels outside the disc footprint "
             f"(diameter {2 * body.radius:g} m)",
         )
-    limit = mount_limit(body.radius)
+    limit = body.radius * (1.0 + MOUNT_TOLERANCE)
     for i, sensor in enumerate(spec.sensors):
         distance = math.hypot(sensor.x, sensor.y)
         if distance > limit:
@@ -198,7 +179,7 @@ def _obstacle_problems(spec: RobotSpec) -> Iterator[tuple[str, str]]:
     key = "environment.obstacles"
     sizes = ("side", "diameter", "mean_radius")
     size_key = next(k for k in sizes if getattr(obstacles, k) is not None)
-    rho = largest_obstacle_radius(obstacles.mean_radius_m, obstacles.size_spread)
+    rho = obstacles.mean_radius_m * (1.0 + obstacles.size_spread)  # the largest one drawn
     fit = max_obstacle_radius(arena.width, arena.height)
     if rho > fit:
         yield (
@@ -218,7 +199,8 @@ def _obstacle_problems(spec: RobotSpec) -> Iterator[tuple[str, str]]:
         )
         return
     cylinders = obstacles.shape == "cylinder"
-    coverage = obstacle_coverage(expected, obstacles.mean_radius_m, cylinders, spec.arena_area)
+    footprint = obstacle_footprint(obstacles.mean_radius_m, cylinders)
+    coverage = expected * footprint / spec.arena_area  # of the floor, side by side
     if coverage > 1.0 + 1e-9:  # a density given as exactly 1 / footprint is not refused
         yield (
             count_key,
@@ -237,7 +219,7 @@ def _mission_problems(spec: RobotSpec) -> Iterator[tuple[str, str]]:
     for i, mission in enumerate(spec.missions):
         if mission.waypoints is not None:
             for j, (x, y) in enumerate(mission.waypoints):
-                if not inside_margin(x, y, arena.width, arena.height, inner):
+                if not (inner <= x <= arena.width - inner and inner <= y <= arena.height - inner):
                     yield (
                         f"missions[{i}].waypoints[{j}]",
                         f"waypoint ({x:g}, {y:g}) is not inside the {arena.width:g} x "

@@ -73,10 +73,7 @@ class PolygonFootprint(Frozen):
 
     @model_validator(mode="after")
     def _shape(self) -> PolygonFootprint:
-        polygon = self.polygon()
-        problem = geometry.polygon_problem(polygon, "the footprint")
-        if problem is not None:
-            raise ValueError(problem)
+        polygon = geometry.checked_polygon(self.points, "the footprint")
         if not polygon.covers(Point(0.0, 0.0)):
             raise ValueError("the footprint must contain the body centre (0, 0)")
         return self

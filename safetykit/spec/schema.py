@@ -19,12 +19,7 @@ from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import (
-    ConfigDict,
-    Field,
-    PrivateAttr,
-    ValidationError,
-)
+from pydantic import ConfigDict, Field, PrivateAttr, ValidationError
 
 from safetykit.errors import SpecError
 from safetykit.spec import footprint, geometry, keypaths, site

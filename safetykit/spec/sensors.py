@@ -1,16 +1,5 @@
-"""Sensors as instruments: measurement models, fault modes and the declared controller.
-
-The spec models of docs/sensors.md, referenced from :mod:`safetykit.spec.schema`:
-
-- :data:`Response` (``sensors[i].response``): how a true distance becomes what the sensor
-  delivers: ``range`` (metres), ``range_proportional`` (metres, noise growing with range) or
-  ``lookup_table`` (raw values through a distance -> value table with relative noise, the
-  Webots ``DistanceSensor`` form), each with quantisation and a minimum range (no return);
-- :data:`Fault` (``sensors[i].faults``): what a fault campaign injects, in the sensor's own
-  terms (noise, bias, drift, stuck, dropout, blind sector), each with a severity and a
-  persistence (an onset, a duration and, for noise and dropout, a correlation time);
-- :class:`Controller` (``controller``): the perception rule and the add-ons beyond the
-  paper's Algorithm 1.
+"""Sensors as instruments (docs/sensors.md): the measurement models (:data:`Response`), the
+fault modes a campaign injects (:data:`Fault`) and the declared :class:`Controller`.
 
 Also the table arithmetic every layer shares (:func:`table_value`, :func:`table_slope`) and
 the cross-field checks (:func:`problems`), so the spec and the simulator agree on them.
@@ -22,23 +11,23 @@ import math
 from collections.abc import Iterator
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
+
+from safetykit.spec.fields import CorrelationTime, ErrorSize, Frozen
 
 #: Largest magnitude of any raw sensor value or table entry [raw] (a 32-bit ADC is 4e9).
 MAX_RAW = 1e9
-#: Longest length or time accepted here [m] or [s] (as the rest of the spec: 10 km).
-MAX_SIZE = 1e4
 Addon = Literal["memory", "speed_cap", "turn_commit", "progress_escape"]
 #: The add-ons beyond Algorithm 1, in their canonical order (docs/sensors.md, "Controller").
 ADDONS: tuple[Addon, ...] = ("memory", "speed_cap", "turn_commit", "progress_escape")
 
-# Finite floats (ints accepted, bools not) within bounds.
-Size = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=MAX_SIZE)]
+# Finite floats (ints accepted, bools not) within bounds; a length or a time is at most 10 km
+# or 1e4 s, as in the rest of the spec.
+Size = ErrorSize
 Signed = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-MAX_RAW, le=MAX_RAW)]
 Fraction = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=10)]
 RelativeNoise = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=100)]
 Duration = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=1e6)]
-CorrelationTime = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1e6)]
 Severity = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=MAX_RAW)]
 Share = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=1)]
 Position = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)]
@@ -47,12 +36,8 @@ RawRange = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=MAX
 Units = Literal["m", "raw"]
 
 
-class _Frozen(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
 # ----------------------------------------------------------------------------- responses
-class _ResponseBase(_Frozen):
+class _ResponseBase(Frozen):
     quantisation: Size = Field(
         default=0.0,
         description="[m or raw] Resolution: every delivered value is rounded to a multiple of "
@@ -126,7 +111,7 @@ Response = Annotated[
 
 
 # ----------------------------------------------------------------------------- faults
-class _FaultBase(_Frozen):
+class _FaultBase(Frozen):
     onset: Size = Field(
         default=0.0,
         description="[s] Time from the start of the episode at which the fault appears.",
@@ -219,7 +204,7 @@ Fault = Annotated[
 
 
 # ----------------------------------------------------------------------------- controller
-class Braitenberg(_Frozen):
+class Braitenberg(Frozen):
     """Webots' Braitenberg wheel speeds for raw-valued sensors (braitenberg.c)."""
 
     speed_unit: Gain = Field(
@@ -234,7 +219,7 @@ class Braitenberg(_Frozen):
     )
 
 
-class Controller(_Frozen):
+class Controller(Frozen):
     """How the controller perceives and which add-ons beyond Algorithm 1 it uses."""
 
     perception: Literal["nearest", "fused"] = Field(
@@ -275,20 +260,24 @@ def table_segment(xs, value: float) -> int:
     return k
 
 
-def table_value(table, distance: float) -> float:
-    """The table's raw value at ``distance`` [m] (linear, flat beyond the ends) [raw]."""
+def _segment(table, distance: float) -> tuple[float, float, float, float, float]:
+    """``distance`` clamped to the table's ends, and the ends (x0, y0, x1, y1) of its segment."""
     xs = [row[0] for row in table]
     d = min(max(distance, xs[0]), xs[-1])
     k = table_segment(xs, d)
     (x0, y0, _), (x1, y1, _) = table[k], table[k + 1]
+    return d, x0, y0, x1, y1
+
+
+def table_value(table, distance: float) -> float:
+    """The table's raw value at ``distance`` [m] (linear, flat beyond the ends) [raw]."""
+    d, x0, y0, x1, y1 = _segment(table, distance)
     return y0 + (d - x0) * ((y1 - y0) / (x1 - x0))
 
 
 def table_slope(table, distance: float) -> float:
     """Local slope of the table at ``distance`` [raw/m]: that of the segment holding it."""
-    xs = [row[0] for row in table]
-    k = table_segment(xs, min(max(distance, xs[0]), xs[-1]))
-    (x0, y0, _), (x1, y1, _) = table[k], table[k + 1]
+    _, x0, y0, x1, y1 = _segment(table, distance)
     return (y1 - y0) / (x1 - x0)
 
 
@@ -356,11 +345,9 @@ def problems(spec) -> Iterator[tuple[str, str]]:
         if lookup and sensor.steering is not None and controller.braitenberg is None:
             yield (
                 "controller.braitenberg",
-                (
-                    f"sensor {sensor.name!r} delivers raw values (lookup_table) and has steering "
-                    "weights: give controller.braitenberg (speed_unit, value_range) for the "
-                    "Webots Braitenberg form"
-                ),
+                f"sensor {sensor.name!r} delivers raw values (lookup_table) and has steering "
+                "weights: give controller.braitenberg (speed_unit, value_range) for the "
+                "Webots Braitenberg form",
             )
     if controller.braitenberg is not None:
         if spec.body.drive != "differential":
@@ -370,5 +357,5 @@ def problems(spec) -> Iterator[tuple[str, str]]:
         ):
             yield (
                 "controller.braitenberg",
-                ("no sensor uses it: it applies to lookup_table sensors with steering weights"),
+                "no sensor uses it: it applies to lookup_table sensors with steering weights",
             )

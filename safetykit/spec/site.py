@@ -8,16 +8,13 @@ with the row), cell ``(i, j)`` covering ``[x0 + j res, x0 + (j + 1) res] x [y0 +
 where ``(x0, y0)`` is the map's origin. :class:`Site` joins the map (or an empty grid over the
 arena) and the polygons; its ``grid`` is the one occupancy grid the simulator marches rays on
 (:meth:`SiteMap.march_arrays`). The missions are checked on the site at ``validate`` by
-:func:`safetykit.spec.footprint.problems`.
-
-Map format (ROS map_server): occupancy p = (255 - pixel) / 255, or pixel / 255 with
-``negate: 1``; occupied when p > occupied_thresh, free when p < free_thresh, unknown between
-(``mode: trinary``, the default, and ``scale``; ``raw`` reads p = pixel / 100). Colour pixels
-are averaged; a fully transparent pixel is unknown.
+:func:`safetykit.spec.footprint.problems`; the map format is :mod:`safetykit.spec.mapfile`'s.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
 import os
 from collections.abc import Mapping
@@ -39,7 +36,10 @@ DEFAULT_RESOLUTION = 0.05
 
 @dataclass(frozen=True)
 class SiteMap:
-    """An occupancy grid in the map frame; row 0 is the bottom row (see the module docs)."""
+    """An occupancy grid in the map frame; row 0 is the bottom row (see the module docs).
+
+    The three layers are made C-contiguous bool arrays and read-only on construction.
+    """
 
     occupied: np.ndarray
     unknown: np.ndarray
@@ -49,6 +49,14 @@ class SiteMap:
     source: str = "<grid>"
     sha256: str = ""
     """Digest of the map YAML and image bytes read (provenance; empty for a drawn grid)."""
+
+    def __post_init__(self) -> None:
+        for name in ("occupied", "unknown", "keep_out"):
+            layer = np.ascontiguousarray(getattr(self, name), dtype=bool)
+            layer.flags.writeable = False
+            object.__setattr__(self, name, layer)
+        object.__setattr__(self, "resolution", float(self.resolution))
+        object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -80,23 +88,12 @@ class SiteMap:
         """Cells a route must avoid: solid or keep-out."""
         return self.solid | self.keep_out
 
-    @property
-    def free_area(self) -> float:
-        """Area of the known free, not keep-out cells [m^2]."""
-        return float(np.count_nonzero(~self.blocked)) * self.resolution**2
-
     def cell_of(self, points: Any) -> tuple[np.ndarray, np.ndarray]:
         """(row, column) indices of the cells holding ``points`` (n, 2); may be out of range."""
         xy = np.atleast_2d(np.asarray(points, dtype=float))
         cols = np.floor((xy[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
         rows = np.floor((xy[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
         return rows, cols
-
-    def cell_centre(self, row: Any, col: Any) -> np.ndarray:
-        """World coordinates [m] of the centres of cells (row, col), shape (n, 2)."""
-        x = self.origin[0] + (np.asarray(col, dtype=float) + 0.5) * self.resolution
-        y = self.origin[1] + (np.asarray(row, dtype=float) + 0.5) * self.resolution
-        return np.column_stack([np.atleast_1d(x), np.atleast_1d(y)])
 
     def is_free(self, points: Any, clearance: float = 0.0, chunk: int = 4096) -> np.ndarray:
         """Whether the disc of radius ``clearance`` [m] about each point lies in known free space.
@@ -188,14 +185,9 @@ class SiteMap:
 
     def _window(self, bounds: tuple[float, ...], pad: float) -> tuple[np.ndarray, np.ndarray]:
         """Indices of the blocked cells within ``pad`` of a bounding box."""
-        res, (x0, y0) = self.resolution, self.origin
-        n_rows, n_cols = self.shape
-        c0 = max(int(math.floor((bounds[0] - pad - x0) / res)), 0)
-        c1 = min(int(math.ceil((bounds[2] + pad - x0) / res)), n_cols)
-        r0 = max(int(math.floor((bounds[1] - pad - y0) / res)), 0)
-        r1 = min(int(math.ceil((bounds[3] + pad - y0) / res)), n_rows)
-        rows, cols = np.nonzero(self.blocked[r0:r1, c0:c1])
-        return rows + r0, cols + c0
+        rows, cols = _cell_range(bounds, pad, self.shape, self.resolution, self.origin)
+        found_rows, found_cols = np.nonzero(self.blocked[rows, cols])
+        return found_rows + rows.start, found_cols + cols.start
 
     def march_arrays(self) -> tuple[np.ndarray, float, float, float]:
         """``(occ, resolution, origin_x, origin_y)`` for the simulator's ``march_grid``: occ is
@@ -213,15 +205,7 @@ class SiteMap:
         for _, kind, polygon in shapes:
             layer = keep_out if kind == "keep_out" else occupied
             layer |= rasterise(polygon, self.shape, self.resolution, self.origin)
-        return _frozen_map(
-            occupied,
-            self.unknown,
-            keep_out,
-            self.resolution,
-            self.origin,
-            self.source,
-            self.sha256,
-        )
+        return dataclasses.replace(self, occupied=occupied, keep_out=keep_out)
 
 
 def rasterise(
@@ -232,39 +216,27 @@ def rasterise(
 ) -> np.ndarray:
     """Bool grid (rows, columns) of the cells that overlap ``polygon`` with positive area."""
     mask = np.zeros(shape, dtype=bool)
-    x0, y0 = origin
-    minx, miny, maxx, maxy = polygon.bounds
-    c0 = max(int(math.floor((minx - x0) / resolution)), 0)
-    c1 = min(int(math.ceil((maxx - x0) / resolution)), shape[1])
-    r0 = max(int(math.floor((miny - y0) / resolution)), 0)
-    r1 = min(int(math.ceil((maxy - y0) / resolution)), shape[0])
-    if c1 <= c0 or r1 <= r0:
+    rows, cols = _cell_range(polygon.bounds, 0.0, shape, resolution, origin)
+    if cols.stop <= cols.start or rows.stop <= rows.start:
         return mask
-    rows, cols = np.mgrid[r0:r1, c0:c1]
-    left, bottom = x0 + cols * resolution, y0 + rows * resolution
+    row, col = np.mgrid[rows, cols]
+    left, bottom = origin[0] + col * resolution, origin[1] + row * resolution
     boxes = shapely.box(left, bottom, left + resolution, bottom + resolution)
     shapely.prepare(polygon)
-    overlap = shapely.intersects(polygon, boxes) & ~shapely.touches(polygon, boxes)
-    mask[r0:r1, c0:c1] = overlap
+    mask[rows, cols] = shapely.intersects(polygon, boxes) & ~shapely.touches(polygon, boxes)
     return mask
 
 
-def _frozen_map(
-    occupied: np.ndarray,
-    unknown: np.ndarray,
-    keep_out: np.ndarray,
-    resolution: float,
-    origin: tuple[float, float],
-    source: str,
-    sha256: str = "",
-) -> SiteMap:
-    occupied, unknown, keep_out = (
-        np.ascontiguousarray(a, dtype=bool) for a in (occupied, unknown, keep_out)
-    )
-    for layer in (occupied, unknown, keep_out):
-        layer.flags.writeable = False
-    xy = (float(origin[0]), float(origin[1]))
-    return SiteMap(occupied, unknown, keep_out, float(resolution), xy, source, sha256)
+def _cell_range(
+    bounds: tuple[float, ...], pad: float, shape: tuple[int, int], res: float, origin: Any
+) -> tuple[slice, slice]:
+    """Rows and columns of the cells within ``pad`` of a bounding box, clipped to the grid."""
+    x0, y0 = origin
+    c0 = max(int(math.floor((bounds[0] - pad - x0) / res)), 0)
+    c1 = min(int(math.ceil((bounds[2] + pad - x0) / res)), shape[1])
+    r0 = max(int(math.floor((bounds[1] - pad - y0) / res)), 0)
+    r1 = min(int(math.ceil((bounds[3] + pad - y0) / res)), shape[0])
+    return slice(r0, r1), slice(c0, c1)
 
 
 def empty_map(width: float, height: float, resolution: float = DEFAULT_RESOLUTION) -> SiteMap:
@@ -273,24 +245,16 @@ def empty_map(width: float, height: float, resolution: float = DEFAULT_RESOLUTIO
     resolution = max(resolution, math.sqrt(width * height / MAX_MAP_CELLS))
     shape = (max(math.ceil(height / resolution), 1), max(math.ceil(width / resolution), 1))
     blank = np.zeros(shape, dtype=bool)
-    return _frozen_map(blank, blank, blank, resolution, (0.0, 0.0), "<arena>")
+    return SiteMap(blank, blank, blank, resolution, (0.0, 0.0), "<arena>")
 
 
 # ----------------------------------------------------------------------------- reading
 def load_map(path: str | os.PathLike[str]) -> SiteMap:
     """Read a ROS map_server YAML and its image into a :class:`SiteMap`
     (:func:`safetykit.spec.mapfile.read_map`: every problem one :class:`SpecError`)."""
-    grids = read_map(path)
-    blank = np.zeros_like(grids.occupied)
-    return _frozen_map(
-        grids.occupied,
-        grids.unknown,
-        blank,
-        grids.resolution,
-        grids.origin,
-        grids.source,
-        grids.sha256,
-    )
+    g = read_map(path)
+    blank = np.zeros_like(g.occupied)
+    return SiteMap(g.occupied, g.unknown, blank, g.resolution, g.origin, g.source, g.sha256)
 
 
 # ----------------------------------------------------------------------------- the site
@@ -372,8 +336,6 @@ def _same_points(given: Any, resolved: list[Any]) -> bool:
 def _stations(
     route: list[str], stations: Any, i: int, file: str, lines: Mapping[str, int]
 ) -> list[Any]:
-    import difflib
-
     known = stations if isinstance(stations, Mapping) else {}
     for j, name in enumerate(route):
         if name not in known:
