@@ -1,7 +1,8 @@
 """The spec's field types: physical ranges, bounded number types and the frozen base model.
 
 Every number of a spec has a range (docs/spec-reference.md), so that no value that validates
-can overflow, underflow or exhaust the model or the simulator.
+can overflow, underflow or exhaust the model or the simulator (1e300 obstacles per m^2, a
+speed of 1e-300 m/s, weights of 1e308 summing to inf).
 """
 
 from __future__ import annotations
@@ -13,10 +14,6 @@ from pydantic import BaseModel, ConfigDict, Field
 SPEC_SCHEMA = "safetykit.robot/1"
 METRICS = ("collisions_per_km", "time_overhead", "p_miss", "success_rate")
 
-
-# Physical ranges (docs/spec-reference.md). Every number of a spec has one, so that no value
-# that validates can overflow, underflow or exhaust the model or the simulator (1e300 obstacles
-# per m^2, a speed of 1e-300 m/s, weights of 1e308 summing to inf).
 MIN_LENGTH = 1e-3
 """Shortest length of a spec [m]: a millimetre, below what a proximity sensor resolves."""
 MAX_LENGTH = 1e4

@@ -26,10 +26,7 @@ def join_path(parent: str, key: str | int) -> str:
 
 def split_path(path: str) -> list[str | int]:
     """``"sensors[3].error.sigma"`` -> ``["sensors", 3, "error", "sigma"]``."""
-    parts: list[str | int] = []
-    for name, index in _PART.findall(path):
-        parts.append(int(index) if index else name)
-    return parts
+    return [int(index) if index else name for name, index in _PART.findall(path)]
 
 
 def set_path(data: Any, path: str, value: Any) -> None:

@@ -101,9 +101,9 @@ def _os_reason(exc: OSError) -> str:
 def read_spec_text(spec: str | os.PathLike[str]) -> tuple[Path, str]:
     """Resolve a spec argument and read its text, as a :class:`SpecError` on failure.
 
-    Only a regular file is opened (checked with ``stat`` first, so a FIFO never blocks, and
-    again on the open descriptor); at most ``MAX_SPEC_BYTES + 1`` bytes are read. The text
-    must be UTF-8 without the control characters YAML refuses (a binary file).
+    The file is checked with ``stat`` before it is opened (so a FIFO never blocks) and again
+    on the open descriptor; the text must be UTF-8 without the control characters YAML
+    refuses (a binary file).
     """
     path = resolve_spec_path(spec)
     file = str(path)
@@ -211,12 +211,8 @@ def load_spec(spec: str | os.PathLike[str] | Mapping[str, Any] | RobotSpec) -> R
 
     A mapping is validated exactly as the parsed YAML would be; its errors name ``<dict>`` as
     the file and the key path (there is no line). A :class:`RobotSpec` is returned as it is.
-
-    Raises
-    ------
-    SpecError
-        For a missing, unreadable, special or binary file, malformed or hostile YAML, or a
-        spec that does not validate; the message names the file, the key path and the line.
+    Every failure (a missing, unreadable, special or binary file, malformed or hostile YAML,
+    a spec that does not validate) is a :class:`SpecError`.
     """
     if isinstance(spec, RobotSpec):
         return spec

@@ -1,18 +1,10 @@
 """The spec reference, docs/spec-reference.md, generated from the pydantic schema.
 
-:func:`spec_fields` walks ``RobotSpec.model_json_schema(by_alias=True)`` (following
-``$ref`` into ``$defs``) and returns one :class:`FieldDoc` per key path, e.g.
-``sensors[].error.sigma``; :func:`spec_reference_markdown` renders them as Markdown, one table
-per top-level section. A field's unit is the bracketed prefix of its pydantic
-``description`` (``"[m] Body radius ..."``, ``"[-]"`` for a dimensionless number); its
-examples come from ``Field(examples=[...])``. A field without a description is rendered
-with ``-`` in place of what is missing. The output depends on the schema alone, so
-``scripts/spec_reference.py`` writes the same file every time and ``tests/test_docs.py``
-checks that the committed file is current.
-
-This module holds the cross-field rules and the Markdown; the schema walk (:class:`FieldDoc`,
-:func:`spec_fields`, :func:`yaml_flow`, :func:`split_unit`, :data:`MISSING`,
-:data:`TOP_LEVEL`) is :mod:`safetykit.spec.reference_fields`, re-exported here.
+:func:`spec_reference_markdown` renders the key paths that
+:func:`~safetykit.spec.reference_fields.spec_fields` walks from the schema as Markdown, one
+table per top-level section, and the cross-field rules. The output depends on the schema
+alone, so ``scripts/spec_reference.py`` writes the same file every time and
+``tests/test_docs.py`` checks that the committed file is current.
 """
 
 from __future__ import annotations
@@ -23,8 +15,6 @@ from typing import Any
 from safetykit.spec import geometry
 from safetykit.spec.fields import MIN_WEIGHT, SPEC_SCHEMA
 from safetykit.spec.reference_fields import MISSING, TOP_LEVEL, FieldDoc, spec_fields
-from safetykit.spec.reference_fields import split_unit as split_unit
-from safetykit.spec.reference_fields import yaml_flow as yaml_flow
 from safetykit.spec.schema import RobotSpec
 
 
@@ -77,11 +67,6 @@ def cross_field_rules() -> tuple[str, ...]:
     )
 
 
-def _markdown_text(text: str) -> str:
-    """reST inline literals (````x````) as Markdown code, and no table-breaking pipes."""
-    return text.replace("``", "`").replace("|", "\\|")
-
-
 # ----------------------------------------------------------------------------- markdown
 _COLUMNS = ("key", "type", "unit", "default", "bounds", "allowed values", "description", "example")
 _INTRO = """\
@@ -111,7 +96,8 @@ How to read the tables:
 
 
 def _cell(text: str) -> str:
-    return _markdown_text(text) if text else MISSING
+    """reST literals (````x````) as Markdown code, no table-breaking pipes; ``-`` if empty."""
+    return text.replace("``", "`").replace("|", "\\|") if text else MISSING
 
 
 def _row(field: FieldDoc) -> str:

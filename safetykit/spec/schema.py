@@ -1,14 +1,10 @@
-"""The robot spec's schema: frozen pydantic models and their cross-field checks.
+"""The whole robot spec (:class:`RobotSpec`), its cross-field checks and its JSON Schema.
 
-Parse, then trust: every field is validated here once, unknown keys are rejected with a
-"did you mean" hint, and every error is one :class:`~safetykit.errors.SpecError` naming the
-file, the key path and the YAML line. Derived quantities of the model (mu_O, mu_R, R, b_Y)
-are properties of :class:`RobotSpec`, computed from the validated fields.
-
-
-The parts are in :mod:`~safetykit.spec.fields` (number types, ranges), :mod:`~safetykit.spec.robot`,
-:mod:`~safetykit.spec.environment` and :mod:`~safetykit.spec.config`; this module holds the whole
-spec, its cross-field checks and its JSON Schema.
+Unknown keys are rejected with a "did you mean" hint and every error is one
+:class:`~safetykit.errors.SpecError` naming the file, the key path and the YAML line. The parts
+are in :mod:`~safetykit.spec.fields` (number types, ranges), :mod:`~safetykit.spec.robot`,
+:mod:`~safetykit.spec.environment` and :mod:`~safetykit.spec.config`; the derived quantities of
+the model (mu_O, mu_R, R, b_Y) are properties of :class:`RobotSpec`.
 """
 
 from __future__ import annotations

@@ -53,15 +53,7 @@ def noisy_sensors(spec: RobotSpec) -> tuple[str, ...]:
 def perfect_sensing(spec: RobotSpec) -> RobotSpec:
     """The spec with perfect sensing: every sensor's error and response noise zero.
 
-    Parameters
-    ----------
-    spec
-        A validated robot spec.
-
-    Returns
-    -------
-    RobotSpec
-        A validated copy (:meth:`RobotSpec.with_values`) keeping the spec's source; for the
-        closed-form model it is Eq. 3 (fused sigma 0, ``p_miss`` 0).
+    A validated copy (:meth:`RobotSpec.with_values`) keeping the spec's source; for the
+    closed-form model it is Eq. 3 (fused sigma 0, ``p_miss`` 0).
     """
     return spec.with_values(noise_free_updates(spec))

@@ -41,7 +41,7 @@ class Geometry:
 
 def geometry_for_spec(spec) -> Geometry:
     """Beams as the simulator casts them (docs/simulator.md, "Rays")."""
-    xs, ys, angles, reach, exits, owner = [], [], [], [], [], []
+    rays = []  # (x, y, angle, reach, exit, sensor) of every ray
     for i, s in enumerate(spec.sensors):
         if s.rays == 1 or s.fov_deg == 0:
             a = np.array([math.radians(s.heading_deg)])
@@ -50,23 +50,17 @@ def geometry_for_spec(spec) -> Geometry:
             a = np.radians(s.heading_deg + offsets)
         for angle in a:
             e = exit_distance(s.x, s.y, float(angle), spec.body.radius)
-            xs.append(s.x)
-            ys.append(s.y)
-            angles.append(float(angle))
-            exits.append(e)
-            reach.append(s.range - e)
-            owner.append(i)
-    owner_a, reach_a = np.array(owner), np.array(reach)
-    n = len(spec.sensors)
+            rays.append((s.x, s.y, float(angle), s.range - e, e, i))
+    xs, ys, angles, reach, exits, owner = (np.array(column) for column in zip(*rays, strict=True))
     return Geometry(
-        ray_x=np.array(xs),
-        ray_y=np.array(ys),
-        ray_angle=np.array(angles),
-        ray_reach=reach_a,
-        ray_exit=np.array(exits),
-        ray_sensor=owner_a,
+        ray_x=xs,
+        ray_y=ys,
+        ray_angle=angles,
+        ray_reach=reach,
+        ray_exit=exits,
+        ray_sensor=owner,
         fan=np.radians([min(s.fov_deg, 360.0) if s.rays > 1 else 0.0 for s in spec.sensors]),
-        reach=np.array([reach_a[owner_a == i].mean() for i in range(n)]),
+        reach=np.array([reach[owner == i].mean() for i in range(len(spec.sensors))]),
         body_radius=spec.body.radius,
     )
 

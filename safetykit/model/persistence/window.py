@@ -162,6 +162,12 @@ def orthant_gradient(b: np.ndarray, corr: np.ndarray) -> np.ndarray:
     return grad
 
 
+def _flat(*arrays) -> tuple[tuple[int, ...], list[np.ndarray]]:
+    """The broadcast shape of ``arrays`` and each of them broadcast to it, flat, as floats."""
+    shape = np.broadcast_shapes(*(np.shape(x) for x in arrays))
+    return shape, [np.broadcast_to(np.asarray(x, dtype=float), shape).ravel() for x in arrays]
+
+
 def _channel_thresholds(b_Y, v, tau, mu_f, sigma_f) -> tuple[np.ndarray, np.ndarray]:
     """Standardized head-on thresholds ``(N, max m)`` (-inf padding first) and ``a`` [m]."""
     m = np.floor(b_Y / (v * tau) + 1e-12).astype(int) + 1
@@ -177,11 +183,7 @@ def channel_miss(b_Y, v, tau, mu_f, sigma_f, phi) -> np.ndarray:
     ``m = floor(b_Y / (v tau)) + 1`` cycles, thresholds ``b_Y - j v tau`` (j = m-1 .. 0, the
     last at the red edge); m = 1 is ``corrected``'s ``P(e > b_Y)``. Closed forms white and
     fully persistent, else the grid recursion (vectorised). Inputs broadcast."""
-    shape = np.broadcast_shapes(*(np.shape(x) for x in (b_Y, v, tau, mu_f, sigma_f, phi)))
-    b_Y, v, tau, mu_f, sigma_f, phi = (
-        np.broadcast_to(np.asarray(x, dtype=float), shape).ravel()
-        for x in (b_Y, v, tau, mu_f, sigma_f, phi)
-    )
+    shape, (b_Y, v, tau, mu_f, sigma_f, phi) = _flat(b_Y, v, tau, mu_f, sigma_f, phi)
     b, a = _channel_thresholds(b_Y, v, tau, mu_f, sigma_f)
     out = np.all((mu_f[:, None] > a) | ~np.isfinite(a), axis=1) * 1.0
     pos = sigma_f > 0
@@ -202,11 +204,7 @@ def channel_miss_dsigma(b_Y, v, tau, mu_f, sigma_f, phi) -> np.ndarray:
     """``d channel_miss / d sigma_f`` [1/m], exact for the value :func:`channel_miss` returns:
     closed forms white and fully persistent, forward mode through the grid recursion
     otherwise; 0 at ``sigma_f = 0`` (the limit from above)."""
-    shape = np.broadcast_shapes(*(np.shape(x) for x in (b_Y, v, tau, mu_f, sigma_f, phi)))
-    b_Y, v, tau, mu_f, sigma_f, phi = (
-        np.broadcast_to(np.asarray(x, dtype=float), shape).ravel()
-        for x in (b_Y, v, tau, mu_f, sigma_f, phi)
-    )
+    shape, (b_Y, v, tau, mu_f, sigma_f, phi) = _flat(b_Y, v, tau, mu_f, sigma_f, phi)
     b, _ = _channel_thresholds(b_Y, v, tau, mu_f, sigma_f)
     out = np.zeros(b.shape[0])
     pos = sigma_f > 0
