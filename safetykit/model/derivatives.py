@@ -41,23 +41,14 @@ def local_sensitivities(
     factor (errata E7, E8): this is *not* the derivative of the paper's E[T]. The paper prints
     no collision sensitivity; here the same printed chain (``w_i``, printed dPm/dsigma_f) is
     applied to the paper's Eq. 6, ``dE[CC]/dPm = 2 d mu_O R (1 - mu_O R^2) / D^2``. Both are 0
-    where Pr(miss) was clipped and at ``sigma_f = 0``.
+    where Pr(miss) was clipped and at ``sigma_f = 0``. ``calibrated`` and ``persistent`` are
+    exact, like ``corrected``.
 
-    Parameters
-    ----------
-    inputs : model inputs; ``inputs.sigma_f`` is replaced by
-        ``fused_sigma(weights, sigmas, rho, injection)`` so that value and gradient agree.
-    variant : ``corrected``, ``paper`` or ``calibrated`` (exact, like ``corrected``).
-    weights : ``(n,)`` weights as the variant uses them (normalised / raw) [-].
-    sigmas : ``(..., n)`` per-sensor standard deviations [m], broadcast against ``inputs``.
-    rho : ``(n, n)`` correlation matrix [-].
-    injection : ``cholesky`` or ``scaling`` (docs/model.md E11); unused by ``paper``.
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        ``(dET_dsigma, dECC_dsigma)``, each ``(..., n)``; raw values, mask them with
-        ``evaluate(...).valid``.
+    ``weights`` ``(n,)`` [-] as the variant uses them (normalised / raw); ``sigmas``
+    ``(..., n)`` [m] broadcast against ``inputs``, whose ``sigma_f`` is replaced by
+    ``fused_sigma(weights, sigmas, rho, injection)`` so that value and gradient agree;
+    ``injection`` (docs/model.md E11) is unused by ``paper``. Returns ``(dET_dsigma,
+    dECC_dsigma)``, each ``(..., n)``: raw values, to be masked with ``evaluate(...).valid``.
     """
     check_variant(variant)
     w = np.asarray(weights, dtype=float)

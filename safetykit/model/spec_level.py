@@ -180,20 +180,11 @@ def model_outputs_for_sigmas(
 ) -> ModelOutputs:
     """The model of one mission for many sensor-sigma vectors at once (for Sobol analysis).
 
-    Parameters
-    ----------
-    spec : a validated robot spec; its correlation, injection and weights are used.
-    sigmas : ``(m, n)`` per-sensor standard deviations [m], one row per evaluation.
-    variant : ``corrected`` or ``paper``; defaults to ``spec.model.variant``.
-    mission_index : which of ``spec.missions``.
-    overrides : optional ``(m,)`` arrays (or scalars) replacing :class:`ModelInputs` fields
-        other than ``sigma_f``, e.g. ``{"mu_O": counts / spec.arena_area}``.
-    fused : the spec's resolved fusion, computed if not given.
-
-    Returns
-    -------
-    ModelOutputs
-        Arrays of shape ``(m,)``.
+    ``sigmas`` ``(m, n)`` [m] is one row per evaluation, fused with the spec's weights,
+    correlation and injection; ``overrides`` are ``(m,)`` arrays (or scalars) replacing
+    :class:`ModelInputs` fields other than ``sigma_f``, e.g. ``{"mu_O": counts /
+    spec.arena_area}``; ``fused`` (the spec's resolved fusion) is computed if not given. The
+    outputs are arrays of shape ``(m,)``.
     """
     variant = variant or spec.model.variant
     fused = fused or fusion.resolve(spec)

@@ -324,8 +324,6 @@ def _nearest(site: Site, geometry: BaseGeometry, limit: float) -> tuple[float, s
     for name, kind, polygon in site.shapes:
         gap = float(shapely.distance(polygon, geometry))
         if gap < d:
-            d, what = (
-                gap,
-                f"{kind.replace('_', '-')} {'area' if kind == 'keep_out' else ''} {name!r}",
-            )
+            area = "area" if kind == "keep_out" else ""
+            d, what = gap, f"{kind.replace('_', '-')} {area} {name!r}"
     return d, " ".join(what.split())

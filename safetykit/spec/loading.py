@@ -36,7 +36,6 @@ from safetykit.spec.yamlsafe import (
 #: The file name errors and ``source_file`` give a spec built from a mapping.
 DICT_SOURCE = "<dict>"
 
-_TOO_LARGE = f"the file is larger than {MAX_SPEC_BYTES // 1024} KiB"
 # What PyYAML refuses to read (its Reader.NON_PRINTABLE): C0 and C1 controls but tab, line
 # feed, carriage return and NEL, DEL, surrogates and the non-characters U+FFFE and U+FFFF.
 _NOT_TEXT = re.compile("[^\t\n\r\x20-\x7e\x85\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
@@ -117,7 +116,7 @@ def read_spec_text(spec: str | os.PathLike[str]) -> tuple[Path, str]:
     except OSError as exc:
         raise SpecError(_os_reason(exc), file=file) from None
     if len(raw) > MAX_SPEC_BYTES:
-        raise SpecError(_TOO_LARGE, file=file)
+        raise SpecError(f"the file is larger than {MAX_SPEC_BYTES // 1024} KiB", file=file)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -166,12 +166,9 @@ class _Converter:
 def parse_yaml(text: str) -> ParsedYaml:
     """Parse one YAML document safely into plain data and a key-path -> line map.
 
-    Raises
-    ------
-    YamlError
-        For malformed YAML, more than one document, anchors, aliases, merge keys, custom
-        tags, duplicate keys, nesting deeper than ``MAX_DEPTH`` or text over
-        ``MAX_SPEC_BYTES``.
+    A :class:`YamlError` for malformed YAML, more than one document, anchors, aliases, merge
+    keys, custom tags, duplicate keys, nesting deeper than ``MAX_DEPTH`` or text over
+    ``MAX_SPEC_BYTES``.
     """
     if len(text.encode("utf-8")) > MAX_SPEC_BYTES:
         raise YamlError(f"the file is larger than {MAX_SPEC_BYTES // 1024} KiB")
