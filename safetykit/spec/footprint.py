@@ -2,14 +2,9 @@
 
 A footprint is a disc (the default, ``body.radius``), a rectangle or a polygon in the robot
 frame (x forward, y left, the body centre at the origin; docs/sites.md). The zones are
-offsets of the footprint: an obstacle is in the yellow zone when its distance from the
-footprint's outline is below r_Y (:func:`zone_outline` is that region, shapely's buffer).
-:func:`footprint_clearance` is the one reference distance of validation and of the
-simulator's polygon footprints; shapely does the polygon operations, never a hot loop.
-
-Braking (docs/sites.md): a robot at speed v with reaction time t_r (sensing to actuation)
-and largest deceleration a needs :func:`braking_distance` ``v t_r + v^2 / (2 a)`` to stop; a
-speed-dependent protective field is that plus a margin (:func:`protective_band`).
+offsets of the footprint (:func:`zone_outline`); :func:`footprint_clearance` is the one
+reference distance of validation and of the simulator's polygon footprints. Shapely does the
+polygon operations, never a hot loop. Braking: docs/sites.md.
 """
 
 from __future__ import annotations

@@ -3,9 +3,8 @@
 ``safetykit validate`` (the cross-field checks of :mod:`safetykit.spec.schema`) and the
 simulator's world generator (:mod:`safetykit.sim.world`, :mod:`safetykit.sim.params`) use
 these same functions and constants, so a spec that validates is a spec the simulator can run
-(docs/spec-reference.md, docs/simulator.md "World"). Each function takes plain numbers of a
-spec, in metres, or the vertices of an outline (a polygon footprint, a site polygon), so the
-spec's models can use them in their own validators.
+(docs/spec-reference.md, docs/simulator.md "World"); the spec's models use the outline
+helpers in their own validators.
 
 The margins, from the inside out:
 

@@ -3,10 +3,10 @@ and mappings built in Python.
 
 Every failure is one :class:`~safetykit.errors.SpecError` naming the file (``<dict>`` for a
 mapping), the key path and, for YAML, the line; validation itself is
-:mod:`safetykit.spec.schema`'s. A spec file is read only if it is a regular file, and at most
-:data:`~safetykit.spec.yamlsafe.MAX_SPEC_BYTES` + 1 bytes of it: devices (``/dev/zero``),
-FIFOs, sockets and folders are refused before they are opened, so nothing blocks or reads
-without end. Errors about a file's content never quote it.
+:mod:`safetykit.spec.schema`'s. Only a regular file is read, and at most
+:data:`~safetykit.spec.yamlsafe.MAX_SPEC_BYTES` + 1 bytes of it (devices such as ``/dev/zero``,
+FIFOs, sockets and folders are refused), so nothing blocks or reads without end. Errors about
+a file's content never quote it.
 """
 
 from __future__ import annotations
@@ -98,12 +98,8 @@ def _os_reason(exc: OSError) -> str:
 
 
 def read_spec_text(spec: str | os.PathLike[str]) -> tuple[Path, str]:
-    """Resolve a spec argument and read its text, as a :class:`SpecError` on failure.
-
-    The file is checked with ``stat`` before it is opened (so a FIFO never blocks) and again
-    on the open descriptor; the text must be UTF-8 without the control characters YAML
-    refuses (a binary file).
-    """
+    """Resolve a spec argument and read its text (checked with ``stat`` before the open and
+    again on the descriptor): UTF-8 without the control characters YAML refuses."""
     path = resolve_spec_path(spec)
     file = str(path)
     try:

@@ -28,10 +28,9 @@ APPROACH_SPEED_FRACTION = 0.901
 of the model-validation grid by ``safetykit reproduce --model-grid`` (docs/model-validation.md)
 on the simulator :data:`APPROACH_FIT_SIMULATOR_DIGEST`; re-fit it when the simulator changes."""
 APPROACH_FIT_SIMULATOR_DIGEST = "cb808f7a4aaf"
-""":func:`safetykit.sim.behaviour_digest` (the outcomes of a fixed reference batch) of the
-simulator that :data:`APPROACH_SPEED_FRACTION` was fitted on; a test fails when today's simulator
-differs. The fit was made when the digest hashed the simulator's source (``eea4fba9b5db``);
-the episodes have stayed bit-identical since, so this is the same simulator's new digest."""
+""":func:`safetykit.sim.behaviour_digest` of the simulator that :data:`APPROACH_SPEED_FRACTION`
+was fitted on; a test fails when today's simulator differs (the history of the digest is that
+of :data:`safetykit.model.variants.CALIBRATION_SIMULATOR_DIGEST`)."""
 
 
 @dataclass(frozen=True)
