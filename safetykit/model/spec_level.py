@@ -124,7 +124,7 @@ def simulator_only_warnings(spec: RobotSpec) -> tuple[str, ...]:
             f"body.footprint: the model sweeps the {body.footprint.kind}'s circumscribed disc "
             "(conservative); the simulator uses the outline (docs/sites.md)"
         )
-    if getattr(env, "moving_obstacles", ()):
+    if env.moving_obstacles:
         found.append(
             "environment.moving_obstacles: the model assumes static obstacles; moving ones "
             "are outside its domain, the simulator governs (docs/simulator.md)"

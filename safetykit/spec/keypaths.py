@@ -103,7 +103,7 @@ def message(root: type[BaseModel], error: Mapping[str, Any]) -> str:
     message = str(error["msg"])
     for prefix in ("Value error, ", "Assertion failed, "):
         message = message.removeprefix(prefix)
-    if kind not in ("value_error",) and "input" in error and not isinstance(error["input"], dict):
+    if kind != "value_error" and "input" in error and not isinstance(error["input"], dict):
         found = _shown(error["input"])
         message += f" (found {found if len(found) <= 60 else found[:57] + '...'})"
     return message

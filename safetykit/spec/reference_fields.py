@@ -305,11 +305,9 @@ def _field_doc(raw, defs, path: str, section: str, required: bool, branches) -> 
     unit, text = split_unit(node.get("description") or fallback)
     if branches:
         unit = MISSING  # a model's docstring may name several units; its fields carry them
+    default, value = "", node.get("default")
     if "default" in node and not required:
-        default = "(see its keys)" if isinstance(node["default"], Mapping) else None
-        default = default or f"`{yaml_flow(node['default'])}`"
-    else:
-        default = ""
+        default = "(see its keys)" if isinstance(value, Mapping) else f"`{yaml_flow(value)}`"
     return FieldDoc(
         path=path,
         section=section,

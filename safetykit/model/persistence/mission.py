@@ -152,9 +152,8 @@ def approach_terms(spec, err: Errors, gradient: bool = False, approach_speed=Non
     mu_O = spec.obstacle_density
     (q, dq), (qr, dqr) = (false_alarms(t, err, geom, rho, mu_O, r_Y) for t in (r_Y, r_R))
     window = approach_readings(geom, 0.0, rho, r_R, r_Y, v_w, tau).shape[1]
-    if not gradient:
-        return ApproachTerms(float(p_miss), q, qr, window, None, None, None)
-    return ApproachTerms(float(p_miss), q, qr, window, dp, dq, dqr)
+    gradients = (dp, dq, dqr) if gradient else (None, None, None)
+    return ApproachTerms(float(p_miss), q, qr, window, *gradients)
 
 
 def evaluate_spec(
