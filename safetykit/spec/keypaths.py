@@ -26,10 +26,7 @@ def join_path(parent: str, key: str | int) -> str:
 
 def split_path(path: str) -> list[str | int]:
     """``"sensors[3].error.sigma"`` -> ``["sensors", 3, "error", "sigma"]``."""
-    parts: list[str | int] = []
-    for name, index in _PART.findall(path):
-        parts.append(int(index) if index else name)
-    return parts
+    return [int(index) if index else name for name, index in _PART.findall(path)]
 
 
 def set_path(data: Any, path: str, value: Any) -> None:
@@ -106,7 +103,7 @@ def message(root: type[BaseModel], error: Mapping[str, Any]) -> str:
     message = str(error["msg"])
     for prefix in ("Value error, ", "Assertion failed, "):
         message = message.removeprefix(prefix)
-    if kind not in ("value_error",) and "input" in error and not isinstance(error["input"], dict):
+    if kind != "value_error" and "input" in error and not isinstance(error["input"], dict):
         found = _shown(error["input"])
         message += f" (found {found if len(found) <= 60 else found[:57] + '...'})"
     return message

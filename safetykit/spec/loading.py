@@ -3,10 +3,10 @@ and mappings built in Python.
 
 Every failure is one :class:`~safetykit.errors.SpecError` naming the file (``<dict>`` for a
 mapping), the key path and, for YAML, the line; validation itself is
-:mod:`safetykit.spec.schema`'s. A spec file is read only if it is a regular file, and at most
-:data:`~safetykit.spec.yamlsafe.MAX_SPEC_BYTES` + 1 bytes of it: devices (``/dev/zero``),
-FIFOs, sockets and folders are refused before they are opened, so nothing blocks or reads
-without end. Errors about a file's content never quote it.
+:mod:`safetykit.spec.schema`'s. Only a regular file is read, and at most
+:data:`~safetykit.spec.yamlsafe.MAX_SPEC_BYTES` + 1 bytes of it (devices such as ``/dev/zero``,
+FIFOs, sockets and folders are refused), so nothing blocks or reads without end. Errors about
+a file's content never quote it.
 """
 
 from __future__ import annotations
@@ -36,7 +36,6 @@ from safetykit.spec.yamlsafe import (
 #: The file name errors and ``source_file`` give a spec built from a mapping.
 DICT_SOURCE = "<dict>"
 
-_TOO_LARGE = f"the file is larger than {MAX_SPEC_BYTES // 1024} KiB"
 # What PyYAML refuses to read (its Reader.NON_PRINTABLE): C0 and C1 controls but tab, line
 # feed, carriage return and NEL, DEL, surrogates and the non-characters U+FFFE and U+FFFF.
 _NOT_TEXT = re.compile("[^\t\n\r\x20-\x7e\x85\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
@@ -99,12 +98,8 @@ def _os_reason(exc: OSError) -> str:
 
 
 def read_spec_text(spec: str | os.PathLike[str]) -> tuple[Path, str]:
-    """Resolve a spec argument and read its text, as a :class:`SpecError` on failure.
-
-    Only a regular file is opened (checked with ``stat`` first, so a FIFO never blocks, and
-    again on the open descriptor); at most ``MAX_SPEC_BYTES + 1`` bytes are read. The text
-    must be UTF-8 without the control characters YAML refuses (a binary file).
-    """
+    """Resolve a spec argument and read its text (checked with ``stat`` before the open and
+    again on the descriptor): UTF-8 without the control characters YAML refuses."""
     path = resolve_spec_path(spec)
     file = str(path)
     try:
@@ -117,7 +112,7 @@ def read_spec_text(spec: str | os.PathLike[str]) -> tuple[Path, str]:
     except OSError as exc:
         raise SpecError(_os_reason(exc), file=file) from None
     if len(raw) > MAX_SPEC_BYTES:
-        raise SpecError(_TOO_LARGE, file=file)
+        raise SpecError(f"the file is larger than {MAX_SPEC_BYTES // 1024} KiB", file=file)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -211,12 +206,8 @@ def load_spec(spec: str | os.PathLike[str] | Mapping[str, Any] | RobotSpec) -> R
 
     A mapping is validated exactly as the parsed YAML would be; its errors name ``<dict>`` as
     the file and the key path (there is no line). A :class:`RobotSpec` is returned as it is.
-
-    Raises
-    ------
-    SpecError
-        For a missing, unreadable, special or binary file, malformed or hostile YAML, or a
-        spec that does not validate; the message names the file, the key path and the line.
+    Every failure (a missing, unreadable, special or binary file, malformed or hostile YAML,
+    a spec that does not validate) is a :class:`SpecError`.
     """
     if isinstance(spec, RobotSpec):
         return spec

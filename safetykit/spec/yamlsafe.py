@@ -26,13 +26,7 @@ MAX_INTEGER = 10**15
 be too long to print (Python's int-to-str limit is 4300 digits)."""
 
 _STANDARD_TAGS = {
-    "tag:yaml.org,2002:str",
-    "tag:yaml.org,2002:int",
-    "tag:yaml.org,2002:float",
-    "tag:yaml.org,2002:bool",
-    "tag:yaml.org,2002:null",
-    "tag:yaml.org,2002:map",
-    "tag:yaml.org,2002:seq",
+    f"tag:yaml.org,2002:{kind}" for kind in ("str", "int", "float", "bool", "null", "map", "seq")
 }
 
 _TOO_LONG = object()
@@ -172,12 +166,9 @@ class _Converter:
 def parse_yaml(text: str) -> ParsedYaml:
     """Parse one YAML document safely into plain data and a key-path -> line map.
 
-    Raises
-    ------
-    YamlError
-        For malformed YAML, more than one document, anchors, aliases, merge keys, custom
-        tags, duplicate keys, nesting deeper than ``MAX_DEPTH`` or text over
-        ``MAX_SPEC_BYTES``.
+    A :class:`YamlError` for malformed YAML, more than one document, anchors, aliases, merge
+    keys, custom tags, duplicate keys, nesting deeper than ``MAX_DEPTH`` or text over
+    ``MAX_SPEC_BYTES``.
     """
     if len(text.encode("utf-8")) > MAX_SPEC_BYTES:
         raise YamlError(f"the file is larger than {MAX_SPEC_BYTES // 1024} KiB")

@@ -28,10 +28,9 @@ APPROACH_SPEED_FRACTION = 0.901
 of the model-validation grid by ``safetykit reproduce --model-grid`` (docs/model-validation.md)
 on the simulator :data:`APPROACH_FIT_SIMULATOR_DIGEST`; re-fit it when the simulator changes."""
 APPROACH_FIT_SIMULATOR_DIGEST = "cb808f7a4aaf"
-""":func:`safetykit.sim.behaviour_digest` (the outcomes of a fixed reference batch) of the
-simulator that :data:`APPROACH_SPEED_FRACTION` was fitted on; a test fails when today's simulator
-differs. The fit was made when the digest hashed the simulator's source (``eea4fba9b5db``);
-the episodes have stayed bit-identical since, so this is the same simulator's new digest."""
+""":func:`safetykit.sim.behaviour_digest` of the simulator that :data:`APPROACH_SPEED_FRACTION`
+was fitted on; a test fails when today's simulator differs (the history of the digest is that
+of :data:`safetykit.model.variants.CALIBRATION_SIMULATOR_DIGEST`)."""
 
 
 @dataclass(frozen=True)
@@ -153,9 +152,8 @@ def approach_terms(spec, err: Errors, gradient: bool = False, approach_speed=Non
     mu_O = spec.obstacle_density
     (q, dq), (qr, dqr) = (false_alarms(t, err, geom, rho, mu_O, r_Y) for t in (r_Y, r_R))
     window = approach_readings(geom, 0.0, rho, r_R, r_Y, v_w, tau).shape[1]
-    if not gradient:
-        return ApproachTerms(float(p_miss), q, qr, window, None, None, None)
-    return ApproachTerms(float(p_miss), q, qr, window, dp, dq, dqr)
+    gradients = (dp, dq, dqr) if gradient else (None, None, None)
+    return ApproachTerms(float(p_miss), q, qr, window, *gradients)
 
 
 def evaluate_spec(
