@@ -50,15 +50,17 @@ from safetykit.results import MorrisResult, SobolResult
 
 # ----------------------------------------------------------------------------- cover, summary
 def _cover(a: Any) -> dict[str, Any]:
-    description, note = cut(a.spec.description.strip(), DESCRIPTION_MAX, "description")
+    spec = a.spec
+    description, note = cut(spec.description.strip(), DESCRIPTION_MAX, "description")
     inconclusive = inconclusive_lines(a)
+    mapped = spec.site is not None and spec.environment.map is not None
     return {
-        "robot": a.spec.name,
+        "robot": spec.name,
         "description": description,
         "description_note": note + "; the spec listing (appendix) has it all" if note else "",
         "spec_path": a.spec_info.path,
         "sha256": a.spec_info.sha256,
-        "site_map": _site_map(a.spec),
+        "site_map": (spec.environment.map, spec.site.map.sha256) if mapped else None,
         "tool_version": a.tool_version,
         "date": a.run.started,
         "seed": a.run.seed,
@@ -69,41 +71,32 @@ def _cover(a: Any) -> dict[str, Any]:
     }
 
 
-def _site_map(spec: Any) -> tuple[str, str] | None:
-    """The site map file (as the spec names it) and its sha256, or None without a map."""
-    site = getattr(spec, "site", None)
-    if site is None or spec.environment.map is None:
-        return None
-    return spec.environment.map, site.map.sha256
-
-
 def criterion_rows(a: Any) -> list[dict[str, Any]]:
     """One display row per judged criterion (metric, source, mission, limit, value, bound)."""
-    rows = []
-    for c in a.criteria:
-        if c.confidence is None:
-            bound_label = "= value"
-        else:
-            side = "upper" if c.kind == "max" else "lower"
-            bound_label = f"{c.confidence:.0%} {side}"
-        rows.append(
-            {
-                "metric": METRIC_LABELS.get(c.metric, c.metric),
-                "metric_key": c.metric,
-                "source": c.source,
-                "mission": mission_label(c.mission, c.length_m),
-                "limit": limit_text(c.kind, c.limit),
-                "value": fmt(c.value),
-                "bound": fmt(c.bound),
-                "bound_label": bound_label,
-                "passed": c.passed,
-                "status": c.status,
-                "result": STATUS_LABELS[c.status],
-                "episodes_needed": _episodes_needed(c),
-                "note": c.note,
-            }
-        )
-    return rows
+    return [
+        {
+            "metric": METRIC_LABELS.get(c.metric, c.metric),
+            "source": c.source,
+            "mission": mission_label(c.mission, c.length_m),
+            "limit": limit_text(c.kind, c.limit),
+            "value": fmt(c.value),
+            "bound": fmt(c.bound),
+            "bound_label": "= value" if c.confidence is None else _bound_side(c),
+            "passed": c.passed,
+            "status": c.status,
+            "result": STATUS_LABELS[c.status],
+            "episodes_needed": _episodes_needed(c),
+            "note": c.note,
+        }
+        for c in a.criteria
+    ]
+
+
+def _bound_side(c: Any) -> str:
+    """The bound that judges a row: ``95% upper`` for a maximum, ``lower`` for a minimum
+    without a confidence level."""
+    side = "upper" if c.kind == "max" else "lower"
+    return side if c.confidence is None else f"{c.confidence:.0%} {side}"
 
 
 def _episodes_needed(c: Any) -> str:
@@ -133,12 +126,10 @@ def inconclusive_lines(a: Any) -> list[str]:
             reason = c.note.removeprefix("not evaluated: ") or "not evaluated"
             unevaluated.setdefault(reason, []).append(f"{metric} ({c.source}, mission {c.mission})")
             continue
-        side = "upper" if c.kind == "max" else "lower"
-        level = "" if c.confidence is None else f"{c.confidence:.0%} "
         text = (
-            f"{metric}, {c.source}, mission {mission_label(c.mission, c.length_m)}: {level}{side} "
-            f"bound {fmt(c.bound)} against {limit_text(c.kind, c.limit)} (value {fmt(c.value)}, "
-            f"opposite bound {fmt(c.opposite_bound)}); "
+            f"{metric}, {c.source}, mission {mission_label(c.mission, c.length_m)}: "
+            f"{_bound_side(c)} bound {fmt(c.bound)} against {limit_text(c.kind, c.limit)} "
+            f"(value {fmt(c.value)}, opposite bound {fmt(c.opposite_bound)}); "
         )
         if c.episodes_needed is None:
             text += "more episodes would not decide (the estimate is at the limit)"
@@ -150,19 +141,9 @@ def inconclusive_lines(a: Any) -> list[str]:
     return lines
 
 
-def ranking_rows(a: Any) -> dict[str, Any] | None:
-    """The three sensor rankings as display tables (safety first, the headline), or
-    ``None`` when they were not run (:func:`rankings`)."""
-    return rankings(a.ranking)
-
-
-def _summary(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
-    ranking = ranking_rows(a)
-    top = critical = safety = None
-    if ranking is not None:  # safety's top three; the three rankings in the sensitivity section
-        safety = ranking["safety"]
-        top = safety["rows"][:3]
-        critical = sum(r["critical"] for r in safety["rows"])
+def _summary(a: Any, rows: list[dict[str, Any]], ranking: dict | None) -> dict[str, Any]:
+    # Safety's top three here; the three rankings are in the sensitivity section.
+    safety = None if ranking is None else ranking["safety"]
     return {
         "criteria": rows,
         "passed": sum(r["passed"] for r in rows),
@@ -170,8 +151,8 @@ def _summary(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "inconclusive": sum(r["status"] == "inconclusive" for r in rows),
         "total": len(rows),
         "spec_criteria": len(a.spec.acceptance),
-        "top_sensors": top,
-        "critical_count": critical,
+        "top_sensors": None if safety is None else safety["rows"][:3],
+        "critical_count": None if safety is None else sum(r["critical"] for r in safety["rows"]),
         "safety_ranking": safety,
         "severity_ceiling_m": float(a.spec.sensitivity.sigma_bounds[1]),
         "dense": len(rows) + sum(bool(r["note"]) for r in rows) > 34,
@@ -194,7 +175,7 @@ def diagnosis_part(a: Any) -> dict[str, Any] | None:
     """Page 1's diagnosis sentence (``sentence``) and whether the failures are about sensing
     (``not_sensing``: every diagnosed failing row fails with perfect sensing too), or
     ``None`` when the run has no diagnosis (docs/results.md, ``diagnosis``)."""
-    d = getattr(a, "diagnosis", None)
+    d = a.diagnosis
     if d is None:
         return None
     env, sensing = d.by_cause("environment_or_controller"), d.by_cause("sensing")
@@ -224,13 +205,7 @@ def diagnosis_part(a: Any) -> dict[str, Any] | None:
     return {
         "sentence": sentence[:1].upper() + sentence[1:],
         "not_sensing": bool(env) and not sensing,
-        "simulated": d.simulated,
     }
-
-
-def _sweep(assessment: Any) -> Any:
-    # Assessment gains a ``sweep`` field once assess.py runs the sweep (see sweep.py).
-    return getattr(assessment, "sweep", None)
 
 
 # ----------------------------------------------------------------------------- system, domain
@@ -275,7 +250,6 @@ def _system(a: Any) -> dict[str, Any]:
             (f"fused sigma ({a.model.variant})", f"{fmt(a.model.fused_sigma_m)} m"),
             (f"fused bias ({a.model.variant})", f"{fmt(a.model.fused_bias_m)} m"),
         ],
-        "has_correlation": _sweep(a) is not None,
         "fixed_layout": any(
             len(word) > LONG_WORD for s in spec.sensors for word in f"{s.name} {s.kind}".split()
         ),
@@ -363,53 +337,44 @@ def _model_rows(result: Any) -> list[dict[str, Any]]:
     ]
 
 
-def _local_rows(a: Any) -> dict[str, Any]:
-    missions = [
-        (mission_label(i, m.length_m), m.sensitivity) for i, m in enumerate(a.model.missions)
-    ]
+def _derivative_rows(names: Any, tables: Any) -> list[dict[str, Any]]:
+    """Per sensor its local derivatives of E[T] and E[CC] in each mission's table (a dash
+    where a table has no entry for it)."""
     rows = []
-    for name in a.spec.sensor_names:
+    for name in names:
         cells = []
-        for _, table in missions:
+        for table in tables:
             entry = table.get(name)
-            cells += [
-                fmt(None if entry is None else entry.time),
-                fmt(None if entry is None else entry.collisions),
-            ]
+            cells += ["–", "–"] if entry is None else [fmt(entry.time), fmt(entry.collisions)]
         rows.append({"sensor": name, "cells": cells})
-    return {"missions": [label for label, _ in missions], "rows": rows}
+    return rows
+
+
+def _local_rows(a: Any) -> dict[str, Any]:
+    missions = a.model.missions
+    return {
+        "missions": [mission_label(i, m.length_m) for i, m in enumerate(missions)],
+        "rows": _derivative_rows(a.spec.sensor_names, [m.sensitivity for m in missions]),
+    }
 
 
 def _analytic(a: Any) -> dict[str, Any]:
-    sweep = _sweep(a)
+    sweep = a.sweep
     return {
         "variant": a.model.variant,
         "alternative": a.alternative_model.variant,
         "rows": _model_rows(a.model),
         "alternative_rows": _model_rows(a.alternative_model),
-        "sweep": None if sweep is None else sweep_summary(sweep, a.spec),
+        "sweep": None if sweep is None else sweep_summary(sweep),
     }
 
 
 # ----------------------------------------------------------------------------- figures
-FIGURE_ORDER = (
-    "gsn",
-    "robot",
-    "correlation",
-    "curves",
-    "margins",
-    "arena",
-    "times",
-    "sobol",
-    "morris",
-)
-
-
 def figure_list(a: Any) -> dict[str, dict[str, Any]]:
     """The figures this report shows, numbered in document order, with their captions."""
     name = a.spec.name
-    sweep, sim, sens = _sweep(a), a.simulation, a.sensitivity
-    captions = {
+    sweep, sim, sens = a.sweep, a.simulation, a.sensitivity
+    captions = {  # in document order
         "gsn": (True, f"Safety argument for {name} in Goal Structuring Notation."),
         "robot": (True, robot_caption(a)),
         "correlation": (
@@ -418,7 +383,7 @@ def figure_list(a: Any) -> dict[str, dict[str, Any]]:
         ),
         "curves": (sweep is not None, curves_caption(sweep)),
         "margins": (
-            getattr(a, "margins", None) is not None,
+            a.margins is not None,
             "Model margins per sensor (others nominal): the largest sigma and positive bias at "
             "which every model criterion passes (bars; hatched: beyond the searched range) "
             "against the nominal (black tick).",
@@ -434,10 +399,10 @@ def figure_list(a: Any) -> dict[str, dict[str, Any]]:
             "Morris screening: mean absolute elementary effect mu* against its spread sigma.",
         ),
     }
-    shown = [key for key in FIGURE_ORDER if captions[key][0]]
+    shown = [(key, caption) for key, (on, caption) in captions.items() if on]
     return {
-        key: {"number": n, "caption": captions[key][1], "label": f"Figure {n}"}
-        for n, key in enumerate(shown, start=1)
+        key: {"number": n, "caption": caption, "label": f"Figure {n}"}
+        for n, (key, caption) in enumerate(shown, start=1)
     }
 
 
@@ -546,7 +511,7 @@ def argument(a: Any, rows: list[dict[str, Any]], figures: dict[str, Any]) -> dic
 
 
 # ----------------------------------------------------------------------------- sweep
-def sweep_summary(sweep: Any, spec: Any) -> dict[str, Any]:
+def sweep_summary(sweep: Any) -> dict[str, Any]:
     """What the fused-sigma sweep covered, and its simulated points next to the model's."""
     mission = sweep.missions[0]
     points = []
@@ -661,7 +626,6 @@ def simulation(sim: Any) -> dict[str, Any] | None:
         {
             "mission": mission_label(i, m.length_m),
             "success": fmt(m.success_rate, 4),
-            "successes": m.successes,
             "timeouts": m.timeouts,
             "time": fmt(m.time_mean_s),
             "time_ci": fmt_ci(m.time_ci95),
@@ -687,18 +651,18 @@ def simulation(sim: Any) -> dict[str, Any] | None:
     }
 
 
-def _margin(value: float | None, searched_to: float) -> str:
-    return f"> {fmt(searched_to, 3)}" if value is None else fmt(value, 4)
+def _margin(value: float | None, m: Any, criteria: Any) -> str:
+    """A model margin; ``> x`` when no criterion fails up to x, the searched range's end."""
+    if value is None:
+        return f"> {fmt(m.searched_to_m, 3)}" if criteria else "–"
+    return fmt(value, 4)
 
 
 def _bracket(entry: Any, key: str) -> str:
     """A simulator bracket ``[lo, hi]``: lo the largest level that passed, hi the smallest
     that failed; ``–`` for an end not found (the notes say why)."""
     found = (entry or {}).get(key)
-    if not found:
-        return "–"
-    lo, hi = found
-    return f"[{'–' if lo is None else fmt(lo, 3)}, {'–' if hi is None else fmt(hi, 3)}]"
+    return fmt_ci(found, 3) if found else "–"
 
 
 def margins(result: Any) -> dict[str, Any] | None:
@@ -709,13 +673,9 @@ def margins(result: Any) -> dict[str, Any] | None:
         {
             "sensor": m.sensor,
             "sigma_nominal": fmt(m.sigma_nominal_m, 4),
-            "sigma_max": _margin(m.sigma_max_m, m.searched_to_m)
-            if m.sigma_max_m is not None or result.criteria
-            else "–",
+            "sigma_max": _margin(m.sigma_max_m, m, result.criteria),
             "bias_nominal": fmt(m.bias_nominal_m, 4),
-            "bias_max": _margin(m.bias_max_m, m.searched_to_m)
-            if m.bias_max_m is not None or result.criteria
-            else "–",
+            "bias_max": _margin(m.bias_max_m, m, result.criteria),
             "limiting": m.limiting_criterion or "–",
             "bias_limiting": m.bias_limiting_criterion or "–",
             "sim_sigma": _bracket(result.simulation.get(m.sensor), "sigma_max_m"),
@@ -729,16 +689,13 @@ def margins(result: Any) -> dict[str, Any] | None:
         "criteria": ", ".join(result.criteria) or "none",
         "has_criteria": bool(result.criteria),
         "rows": rows,
-        "fused_sigma_max": "–" if fused.sigma_max_m is None else fmt(fused.sigma_max_m, 4),
+        "fused_sigma_max": fmt(fused.sigma_max_m, 4),
         "fused_nominal": fmt(fused.sigma_nominal_m, 4),
-        "fused_scale": "–" if fused.scale is None else fmt(fused.scale, 3),
+        "fused_scale": fmt(fused.scale, 3),
         "fused_limiting": fused.limiting_criterion or "–",
         "fused_notes": list(fused.notes),
         "notes": list(result.notes),
         "simulated": bool(result.simulation),
-        "sim_notes": sorted(
-            {f"{s}: {n}" for s, e in result.simulation.items() for n in e.get("notes", ())}
-        ),
     }
 
 
@@ -757,10 +714,9 @@ def _row(r: Any) -> dict[str, str]:
         "metric": METRIC_NAMES.get(r.metric, r.metric),
         "model": fmt(r.model, 4),
         "simulation": fmt(r.simulation, 4),
-        "ci": f"[{fmt(r.ci95[0], 4)}, {fmt(r.ci95[1], 4)}]",
-        "accepted": f"[{fmt(r.accepted[0], 4)}, {fmt(r.accepted[1], 4)}]",
+        "ci": fmt_ci(r.ci95),
+        "accepted": fmt_ci(r.accepted),
         "agree": "yes" if r.agree else "no",
-        "note": r.note,
     }
 
 
@@ -781,7 +737,6 @@ def validation(result: Any, variant: str) -> dict[str, Any] | None:
     return {
         "sentence": sentence,
         "total": len(rows),
-        "agreeing": len(rows) - len(bad),
         "rows": [_row(r) for r in shown],
         "hidden": len(rows) - len(shown),
         "variant": variant,
@@ -804,26 +759,24 @@ def _crude(simulation: Any, mission: int, confidence: float = 0.95) -> dict[str,
 
 def rare_event(a: Any) -> dict[str, Any] | None:
     """The block's context, or ``None`` when no rare-event estimate ran."""
-    results = getattr(a, "rare_event", None)
+    results = a.rare_event
     if not results:
         return None
     rows = []
     for r in results:
-        low, high = r.ci95 if r.converged else (None, None)
-        klow, khigh = r.collisions_per_km_ci95 if r.converged else (None, None)
+        ok = r.converged  # an unconverged run has no estimate and no interval
         rows.append(
             {
                 "mission": str(r.mission + 1),
-                "p": fmt(r.p_collision_per_episode if r.converged else None, 3),
-                "ci": f"[{fmt(low, 3)}, {fmt(high, 3)}]",
-                "cov": fmt(r.cov if r.converged else None, 2),
-                "per_km": fmt(r.collisions_per_km if r.converged else None, 3),
-                "per_km_ci": f"[{fmt(klow, 3)}, {fmt(khigh, 3)}]",
+                "p": fmt(r.p_collision_per_episode if ok else None, 3),
+                "ci": fmt_ci(r.ci95 if ok else (None, None), 3),
+                "cov": fmt(r.cov if ok else None, 2),
+                "per_km": fmt(r.collisions_per_km if ok else None, 3),
+                "per_km_ci": fmt_ci(r.collisions_per_km_ci95 if ok else (None, None), 3),
                 "episodes": f"{r.result.evaluations + r.rerun_evaluations:,}",
                 "levels": str(len(r.result.levels)),
                 "method": r.result.method.replace("_", " "),
-                "converged": "yes" if r.converged else "no (see below)",
-                "reason": getattr(r.result, "reason", ""),
+                "converged": "yes" if ok else "no (see below)",
                 "crude": _crude(a.simulation, r.mission),
             }
         )
@@ -832,9 +785,7 @@ def rare_event(a: Any) -> dict[str, Any] | None:
         for r in results
         if not r.converged
     ]
-    fallbacks = [
-        f"mission {r.mission + 1}: {r.fallback}" for r in results if getattr(r, "fallback", "")
-    ]
+    fallbacks = [f"mission {r.mission + 1}: {r.fallback}" for r in results if r.fallback]
     return {
         "rows": rows,
         "figure": rare_figure(results),
@@ -898,23 +849,17 @@ def _morris_table(label: str, result: MorrisResult) -> dict[str, Any]:
 
 
 def _local(sens: Any) -> list[dict[str, Any]]:
-    tables = []
-    for entry in sens.local:
-        labels = [mission_label(i, d) for i, d in enumerate(entry.lengths_m)]
-        names = list(dict.fromkeys(n for m in entry.missions for n in m))
-        rows = []
-        for name in names:
-            cells = []
-            for table in entry.missions:
-                value = table.get(name)
-                cells += [
-                    fmt(None if value is None else value.time),
-                    fmt(None if value is None else value.collisions),
-                ]
-            rows.append({"sensor": name, "cells": cells})
-        sigmas = ", ".join(fmt(s, 3) for s in entry.sigmas_m)
-        tables.append({"point": entry.point, "sigmas": sigmas, "missions": labels, "rows": rows})
-    return tables
+    return [
+        {
+            "point": entry.point,
+            "sigmas": ", ".join(fmt(s, 3) for s in entry.sigmas_m),
+            "missions": [mission_label(i, d) for i, d in enumerate(entry.lengths_m)],
+            "rows": _derivative_rows(
+                dict.fromkeys(n for m in entry.missions for n in m), entry.missions
+            ),
+        }
+        for entry in sens.local
+    ]
 
 
 def _faults(campaign: Any) -> dict[str, Any] | None:
@@ -1008,7 +953,6 @@ def _ranking_row(e: Any) -> dict[str, Any]:
         "sim_rank": "" if e.simulation is None or e.simulation.rank is None else e.simulation.rank,
         "agree": AGREE_LABELS[e.agree],
         "disagree": e.agree is False,
-        "basis": e.basis,
     }
 
 
@@ -1017,22 +961,21 @@ def rankings(r: Any) -> dict[str, Any] | None:
     provisional flag and the validation findings; ``None`` when the ranking was not run."""
     if r is None:
         return None
-    groups = []
-    for g in r.groups:
-        groups.append(
-            {
-                "name": g.group,
-                "title": GROUP_TITLES[g.group],
-                "basis": g.basis,
-                "model_output": output_label(g.model_output) if g.model_output else "",
-                "simulation_output": g.simulation_output or "",
-                "provisional": not g.converged,
-                "note": g.note,
-                "rule": g.rule,
-                "critical": list(g.critical),
-                "rows": [_ranking_row(e) for e in g.entries],
-            }
-        )
+    groups = [
+        {
+            "name": g.group,
+            "title": GROUP_TITLES[g.group],
+            "basis": g.basis,
+            "model_output": output_label(g.model_output) if g.model_output else "",
+            "simulation_output": g.simulation_output or "",
+            "provisional": not g.converged,
+            "note": g.note,
+            "rule": g.rule,
+            "critical": list(g.critical),
+            "rows": [_ranking_row(e) for e in g.entries],
+        }
+        for g in r.groups
+    ]
     return {
         "groups": groups,
         "safety": groups[0],
@@ -1059,27 +1002,21 @@ def _depends(k: int, c: Any, full: Any) -> str:
 
 
 def _rows(configurations) -> list[dict[str, Any]]:
-    rows = []
-    for k, c in enumerate(configurations):
-        ranked = [
-            {"sensor": s, "score": fmt(c.scores[s], 3), "fault": c.worst[s]}
-            for s in c.order[:SHOWN]
-        ]
-        base = c.baseline
-        rows.append(
-            {
-                "configuration": c.configuration,
-                "baseline": (
-                    f"{fmt(base['time_s'], 3)} s, {fmt(base['collisions'], 3)} entries, "
-                    f"success {fmt(base['success_rate'], 3)}"
-                ),
-                "ranked": ranked,
-                "rest": len(c.order) - SHOWN if len(c.order) > SHOWN else 0,
-                "rho": "–" if c.rank_correlation is None else fmt(c.rank_correlation, 2),
-                "depends": _depends(k, c, configurations[0]),
-            }
-        )
-    return rows
+    return [
+        {
+            "configuration": c.configuration,
+            "baseline": f"{fmt(c.baseline['time_s'], 3)} s, {fmt(c.baseline['collisions'], 3)} "
+            f"entries, success {fmt(c.baseline['success_rate'], 3)}",
+            "ranked": [
+                {"sensor": s, "score": fmt(c.scores[s], 3), "fault": c.worst[s]}
+                for s in c.order[:SHOWN]
+            ],
+            "rest": max(0, len(c.order) - SHOWN),
+            "rho": fmt(c.rank_correlation, 2),
+            "depends": _depends(k, c, configurations[0]),
+        }
+        for k, c in enumerate(configurations)
+    ]
 
 
 def fault_modes(study: Any) -> dict[str, Any] | None:
@@ -1132,7 +1069,7 @@ def build_context(a: Any) -> dict[str, Any]:
         Plain data for ``templates/safety_case.html.j2`` (figures are added by the renderer,
         keyed like ``figures``).
     """
-    rows = criterion_rows(a)
+    rows, ranking = criterion_rows(a), rankings(a.ranking)
     figures = figure_list(a)
     spec_text, listing_note = listing(a.spec_info.text)
     context = {
@@ -1143,19 +1080,19 @@ def build_context(a: Any) -> dict[str, Any]:
         "sections": SECTIONS,
         "figures": figures,
         "cover": _cover(a),
-        "summary": _summary(a, rows),
+        "summary": _summary(a, rows, ranking),
         "diagnosis": diagnosis_part(a),
         "argument": argument(a, rows, figures),
         "system": _system(a),
         "domain": _domain(a),
         "analytic": _analytic(a),
-        "margins": margins(getattr(a, "margins", None)),
-        "validation": validation(getattr(a, "validation", None), a.model.variant),
+        "margins": margins(a.margins),
+        "validation": validation(a.validation, a.model.variant),
         "rare_event": rare_event(a),
         "local": _local_rows(a),
         "simulation": simulation(a.simulation),
         "sensitivity": sensitivity(a.sensitivity),
-        "ranking": ranking_rows(a),
+        "ranking": ranking,
         "limitations": {
             "assumptions": ASSUMPTIONS,
             "errata": applied_errata(a.model.variant),
@@ -1164,7 +1101,7 @@ def build_context(a: Any) -> dict[str, Any]:
                 for part, result in (
                     ("the simulation", a.simulation),
                     ("the sensitivity analysis", a.sensitivity),
-                    ("the fused-sigma sweep", _sweep(a)),
+                    ("the fused-sigma sweep", a.sweep),
                 )
                 if result is None
             ],

@@ -204,15 +204,14 @@ def correlation_figure(sweep: Any) -> str:
         for i in range(n):
             for j in range(n):
                 colour = "white" if abs(matrix[i][j]) > 0.6 else "black"
-                ax.text(
-                    j, i, f"{matrix[i][j]:.2g}", ha="center", va="center", fontsize=6, color=colour
-                )
+                ax.text(j, i, f"{matrix[i][j]:.2g}", **CENTRED, fontsize=6, color=colour)
     fig.colorbar(image, ax=ax, shrink=0.8, label="correlation")
     ax.set_title(f"smallest eigenvalue {sweep.correlation_min_eigenvalue:.3g}")
     return finish(fig)
 
 
 CENTRED = {"ha": "center", "va": "center"}
+OFFSET = {"textcoords": "offset points"}  # annotations placed xytext points from their anchor
 SIM_STYLE = {"fmt": "o", "ms": 4, "color": "tab:red", "capsize": 3}
 
 
@@ -236,14 +235,8 @@ def curves_figure(sweep: Any) -> str:
         legend = f"model ({sweep.variant}), mission {index} ({mission.length_m:g} m)"
         ax.plot(grid, _nan(model), lw=1.8, color="tab:blue", label=legend)
         if all(v is None for v in model):
-            ax.text(
-                0.5,
-                0.5,
-                "outside the model's\nvalidity domain",
-                **CENTRED,
-                color="#c62828",
-                transform=ax.transAxes,
-            )
+            note = "outside the model's\nvalidity domain"
+            ax.text(0.5, 0.5, note, **CENTRED, color="#c62828", transform=ax.transAxes)
         means, cis = getattr(mission, sim_key), getattr(mission, ci_key)
         if means is not None:  # a point where no episode succeeded has no mean time
             shown = [j for j, m in enumerate(means) if m is not None and cis[j] is not None]
@@ -393,6 +386,10 @@ LEGEND_HEIGHT = 0.45
 """Room below the panels for the legend's two rows [in]."""
 OBSTACLE: dict[str, Any] = {"fc": "#e8a33d", "ec": "#8a5a00", "lw": 0.5}
 """The episode's random obstacles, apart from the site's own solids."""
+STATION_LABEL: dict[str, Any] = {"fontsize": 4.5, "color": "tab:purple", "zorder": 3}
+SOLID: dict[str, Any] = {"fc": "#424242", "ec": "#222", "lw": 0.5}
+"""The site's walls and racks; keep-out areas are hatched outlines."""
+KEEP_OUT: dict[str, Any] = {"fill": False, "ec": "#c62828", "hatch": "////", "lw": 0.6}
 
 
 def pooled(grid: np.ndarray, limit: int = MAX_MAP_PIXELS) -> tuple[np.ndarray, int]:
@@ -447,35 +444,18 @@ def _draw_site(ax, site: Any, stations: dict, image: np.ndarray, extent: tuple) 
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Rectangle
 
-    cmap = ListedColormap(MAP_COLOURS)
-    ax.imshow(
-        image,
-        cmap=cmap,
-        vmin=0,
-        vmax=2,
-        origin="lower",
-        extent=extent,
-        interpolation="none",
-        zorder=0,
-    )
+    image_style = {"vmin": 0, "vmax": 2, "origin": "lower", "interpolation": "none", "zorder": 0}
+    ax.imshow(image, cmap=ListedColormap(MAP_COLOURS), extent=extent, **image_style)
     for name, kind, polygon in site.shapes:
         if kind == "keep_out":
-            _outline(ax, polygon, fill=False, ec="#c62828", hatch="////", lw=0.6, zorder=1)
+            _outline(ax, polygon, **KEEP_OUT, zorder=1)
             x, y = polygon.representative_point().coords[0]
             ax.text(x, y, _safe(name), fontsize=4.5, color="#c62828", ha="center", va="center")
         else:
-            _outline(ax, polygon, fc="#424242", ec="#222", lw=0.5, zorder=1)
+            _outline(ax, polygon, **SOLID, zorder=1)
     for name, (x, y) in stations.items():
         ax.plot(x, y, "s", color="tab:purple", ms=2.0, zorder=3)
-        ax.annotate(
-            _safe(name),
-            (x, y),
-            xytext=(2, 2),
-            textcoords="offset points",
-            fontsize=4.5,
-            color="tab:purple",
-            zorder=3,
-        )
+        ax.annotate(_safe(name), (x, y), xytext=(2, 2), **OFFSET, **STATION_LABEL)
     x0, y0, x1, y1 = site.grid.extent
     ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="#333", lw=1.2))
 
@@ -510,23 +490,15 @@ def _legend_proxies(site: Any, image: np.ndarray, stations: dict, shown: list) -
     from matplotlib.patches import Patch
 
     kinds = {kind for _, kind, _ in site.shapes}
-    has = {
-        "occupied": bool(np.any(image == OCCUPIED)),
-        "unknown": bool(np.any(image == UNKNOWN)),
-        "wall, rack": bool(kinds - {"keep_out"}),
-        "keep-out": "keep_out" in kinds,
-        "station": bool(stations),
-        "obstacle": any(len(t.circles) or len(t.boxes) for t in shown),
-    }
-    proxies = {
-        "occupied": Patch(fc=MAP_COLOURS[OCCUPIED], ec="none"),
-        "unknown": Patch(fc=MAP_COLOURS[UNKNOWN], ec="none"),
-        "wall, rack": Patch(fc="#424242", ec="#222", lw=0.5),
-        "keep-out": Patch(fill=False, ec="#c62828", hatch="////", lw=0.6),
-        "station": Patch(fc="tab:purple", ec="none"),
-        "obstacle": Patch(**OBSTACLE),
-    }
-    return {label: proxy for label, proxy in proxies.items() if has[label]}
+    entries = (
+        ("occupied", np.any(image == OCCUPIED), {"fc": MAP_COLOURS[OCCUPIED], "ec": "none"}),
+        ("unknown", np.any(image == UNKNOWN), {"fc": MAP_COLOURS[UNKNOWN], "ec": "none"}),
+        ("wall, rack", kinds - {"keep_out"}, SOLID),
+        ("keep-out", "keep_out" in kinds, KEEP_OUT),
+        ("station", stations, {"fc": "tab:purple", "ec": "none"}),
+        ("obstacle", any(len(t.circles) or len(t.boxes) for t in shown), OBSTACLE),
+    )
+    return {label: Patch(**style) for label, present, style in entries if present}
 
 
 def site_figure(spec: Any, sim: Any) -> str:
@@ -592,30 +564,19 @@ def sobol_figure(sens: Any) -> str:
     same = len({r.factors for _, r, _ in panels}) <= 1  # one factor list: label it once
     fig, axes = _panels(max(1, len(panels)), 0.9 + 0.2 * factors, sharey=same)
     for ax, (label, result, name) in zip(axes, panels, strict=False):
-        out = result.outputs[name]
+        indices = [result.outputs[name].indices[f] for f in result.factors]
         ys = list(range(len(result.factors)))
-        s1 = [_none0(out.indices[f].S1) for f in result.factors]
-        st = [_none0(out.indices[f].ST) for f in result.factors]
-        s1e = [_none0(out.indices[f].S1_conf) for f in result.factors]
-        ste = [_none0(out.indices[f].ST_conf) for f in result.factors]
-        ax.barh(
-            [y - 0.2 for y in ys],
-            s1,
-            0.4,
-            xerr=s1e,
-            color="tab:blue",
-            label="S1",
-            error_kw={"lw": 0.8, "capsize": 2},
-        )
-        ax.barh(
-            [y + 0.2 for y in ys],
-            st,
-            0.4,
-            xerr=ste,
-            color="tab:orange",
-            label="ST",
-            error_kw={"lw": 0.8, "capsize": 2},
-        )
+        s1 = [_none0(idx.S1) for idx in indices]
+        for shift, key, colour in ((-0.2, "S1", "tab:blue"), (0.2, "ST", "tab:orange")):
+            ax.barh(
+                [y + shift for y in ys],
+                [_none0(getattr(idx, key)) for idx in indices],
+                0.4,
+                xerr=[_none0(getattr(idx, f"{key}_conf")) for idx in indices],
+                color=colour,
+                label=key,
+                error_kw={"lw": 0.8, "capsize": 2},
+            )
         ax.set_yticks(ys, [_safe(f) for f in result.factors], fontsize=6.5)
         if not same or ax is axes[0]:
             ax.invert_yaxis()
@@ -645,11 +606,7 @@ def morris_figure(sens: Any) -> str:
         top = sorted(range(len(mu)), key=lambda i: -mu[i])[:3]
         for i in top:
             ax.annotate(
-                _safe(result.factors[i]),
-                (mu[i], sigma[i]),
-                fontsize=6,
-                xytext=(3, 3),
-                textcoords="offset points",
+                _safe(result.factors[i]), (mu[i], sigma[i]), fontsize=6, xytext=(3, 3), **OFFSET
             )
         peak = max(mu + sigma + [1e-12])
         ax.plot([0, peak], [0, peak], color="0.6", lw=0.8, ls="--", label="sigma = mu*")
