@@ -17,6 +17,7 @@ from contextlib import nullcontext
 from datetime import UTC, datetime
 from enum import StrEnum
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import typer
@@ -90,6 +91,20 @@ def output_stems(out: Path, given: list[str], loaded, suffixes, fleet: bool) -> 
     return [output_stem(spec.source_file) for spec in loaded]
 
 
+def command_line() -> str:
+    """This run's command line as a shell would take it, for the results' provenance."""
+    return shlex.join(["safetykit", *sys.argv[1:]])
+
+
+def answering_scheduler(address: str | None) -> str | None:
+    """The Dask scheduler's address, checked to look like one and to answer (else exit 2)."""
+    if address is None:
+        return None
+    address = scheduler_address(address)
+    check_scheduler(address)
+    return address
+
+
 def publish(folder: Path, files: dict[str, bytes], stale: list[str]) -> list[Path]:
     """Publish the run's files together (:func:`safetykit.results.io.publish`)."""
     try:
@@ -131,7 +146,7 @@ def assess(
         quick=quick,
         workers=workers,
         scheduler=scheduler,
-        command=shlex.join(["safetykit", *sys.argv[1:]]),
+        command=command_line(),
         max_robot_steps=max_robot_steps,
         rare_event=rare_event,
     )
@@ -150,10 +165,8 @@ def assess(
     console = ui.new_console()
     progress, factory = ui.progress_factory(console)
     with created_folder(out) as folder:
-        assessments = []
         with progress:
-            for spec in loaded:
-                assessments.append(run_assessment(spec, options, factory))
+            assessments = [run_assessment(spec, options, factory) for spec in loaded]
         files: dict[str, bytes] = {}
         for assessment, stem in zip(assessments, stems, strict=True):
             files[f"{stem}.json"] = assessment_json(assessment).encode()
@@ -183,18 +196,11 @@ def _episodes_needed(c) -> str:
 
 def print_verdicts(console, assessments, written: list[Path]) -> None:
     for assessment in assessments:
-        title = f"{literal(assessment.spec.name)}: {assessment.verdict.upper()}"
-        columns = [
-            ("metric", False),
-            ("source", False),
-            ("mission", False),
-            ("limit", True),
-            ("value", True),
-            ("bound", True),
-            ("status", True),
-            ("episodes needed", True),
-        ]
-        table = ui.new_table(title, columns)
+        table = ui.new_table(
+            f"{literal(assessment.spec.name)}: {assessment.verdict.upper()}",
+            ["metric", "source", "mission", "limit", "value", "bound", "status", "episodes needed"],
+            text=("metric", "source", "mission"),
+        )
         for c in assessment.criteria:
             table.add_row(
                 literal(c.metric),
@@ -244,14 +250,8 @@ def _print_comparison(console, comparison) -> None:
     labels = [o.label for o in comparison.options]
     files = ui.new_table(
         "Results files",
-        [
-            ("file", False),
-            ("path", False),
-            ("robot", False),
-            ("seed", True),
-            ("episodes", True),
-            ("verdict", True),
-        ],
+        ["file", "path", "robot", "seed", "episodes", "verdict"],
+        text=("file", "path", "robot"),
     )
     for o in comparison.options:
         files.add_row(
@@ -266,19 +266,8 @@ def _print_comparison(console, comparison) -> None:
     base = labels[0]
     for k, label in enumerate(labels[1:], start=1):
         # No column folds: a metric name or a status cut in pieces reads as another word.
-        columns = [
-            ("metric", True),
-            ("source", True),
-            ("mission", True),
-            ("limit", True),
-            (f"value {base}", True),
-            (f"value {label}", True),
-            ("change", True),
-            (f"bound {base}", True),
-            (f"bound {label}", True),
-            ("change", True),
-            ("status", True),
-        ]
+        columns = ["metric", "source", "mission", "limit", f"value {base}", f"value {label}"]
+        columns += ["change", f"bound {base}", f"bound {label}", "change", "status"]
         table = ui.new_table(f"Criteria: {label} against {base}", columns)
         for change in comparison.criteria:
             old, new = change.cells[0], change.cells[k]
@@ -305,12 +294,8 @@ def _print_comparison(console, comparison) -> None:
         ui.print_table(console, table)
     _print_rank_changes(console, comparison, labels)
     if comparison.margins:
-        table = ui.new_table(
-            "Margins",
-            [("margin", False)]
-            + [(x, True) for x in labels]
-            + [(f"change {x}", True) for x in labels[1:]],
-        )
+        changes = [f"change {x}" for x in labels[1:]]
+        table = ui.new_table("Margins", ["margin", *labels, *changes], text=("margin",))
         for m in comparison.margins:
             values = [
                 number(v)
@@ -330,11 +315,9 @@ def _print_comparison(console, comparison) -> None:
 
 
 def _print_rank_changes(console, comparison, labels: list[str]) -> None:
-    names = list(dict.fromkeys(change.ranking for change in comparison.ranking))
-    for name in names:
-        columns = [("sensor", False)] + [(f"rank {x}", True) for x in labels]
-        columns += [(f"change {x}", True) for x in labels[1:]]
-        table = ui.new_table(f"Sensor ranking ({literal(name)})", columns)
+    columns = ["sensor", *(f"rank {x}" for x in labels), *(f"change {x}" for x in labels[1:])]
+    for name in dict.fromkeys(change.ranking for change in comparison.ranking):
+        table = ui.new_table(f"Sensor ranking ({literal(name)})", columns, text=("sensor",))
         for change in comparison.ranking:
             if change.ranking == name:
                 ranks = [number(r) for r in change.ranks]
@@ -347,14 +330,11 @@ def margins(*, spec: str, variant: StrEnum | None) -> None:
     """The work of ``safetykit margins``."""
     loaded = load_spec(spec)
     result = model_margins(loaded, None if variant is None else variant.value)
-    columns = [
-        ("sensor", False),
-        ("nominal sigma m", True),
-        ("sigma_max m", True),
-        ("bias_max m", True),
-        ("limiting criterion", False),
-    ]
-    table = ui.new_table(f"Model margins ({result.variant} variant, others nominal)", columns)
+    table = ui.new_table(
+        f"Model margins ({result.variant} variant, others nominal)",
+        ["sensor", "nominal sigma m", "sigma_max m", "bias_max m", "limiting criterion"],
+        text=("sensor", "limiting criterion"),
+    )
 
     def cell(value) -> str:
         return "null" if value is None else number(value)
@@ -407,9 +387,7 @@ def sensitivity(
     if samples is not None:
         check_samples(samples, "--samples")
     loaded = load_spec(spec)
-    if scheduler is not None:  # it must look like a Dask address and answer, before any work
-        scheduler = scheduler_address(scheduler)
-        check_scheduler(scheduler)
+    scheduler = answering_scheduler(scheduler)  # before any work
     stem = None
     if out is not None:
         (stem,) = output_stems(out, [spec], [loaded], SENSITIVITY_SUFFIXES, fleet=False)
@@ -418,38 +396,27 @@ def sensitivity(
     sim = target == "sim"
     started = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     clock = time.perf_counter()
-    work = estimate_sensitivity(
-        loaded,
-        quick=False,
-        with_simulation=sim,
-        method=method,
-        samples=None if sim else samples,
-        sim_samples=samples if sim else None,
-        workers=workers,
-    )
-    check_budget(work, max_robot_steps)
+    shared: dict[str, Any] = {  # the same analysis for the budget and for the run
+        "with_simulation": sim,
+        "method": method,
+        "samples": None if sim else samples,
+        "sim_samples": samples if sim else None,
+        "workers": workers,
+    }
+    check_budget(estimate_sensitivity(loaded, quick=False, **shared), max_robot_steps)
     with created_folder(out) if out is not None else nullcontext() as folder, progress:
         result = analyse(
             loaded,
             seed=np.random.SeedSequence(seed).spawn(2)[1],  # the stream assess gives this stage
-            with_simulation=sim,
-            method=method,
-            samples=None if sim else samples,
-            sim_samples=samples if sim else None,
             progress=factory if sim else None,
-            workers=workers,
             scheduler=scheduler if sim else None,
             judge=judge_dose_level,
+            **shared,
         )
         written = []
         if folder is not None:
             wall_s = round(time.perf_counter() - clock, 3)
-            run = {
-                "started": started,
-                "seed": seed,
-                "wall_s": wall_s,
-                "command": shlex.join(["safetykit", *sys.argv[1:]]),
-            }
+            run = {"started": started, "seed": seed, "wall_s": wall_s, "command": command_line()}
             written = _write_sensitivity(folder, f"{stem}.sensitivity.json", loaded, result, run)
     with ui.stdout_may_close():
         _print_sensitivity(console, loaded, result, method, sim)
@@ -469,10 +436,8 @@ def _print_sensitivity(console, spec, result, method: str, sim: bool) -> None:
     analyses = [result.global_model] + ([result.simulation] if sim else [])
     for analysis in [a for a in analyses if a is not None]:
         outputs = analysis.indices_dict()
-        table = ui.new_table(
-            f"{method} {index} on the {analysis.target}",
-            [("factor", False)] + [(name, True) for name in outputs],
-        )
+        title = f"{method} {index} on the {analysis.target}"
+        table = ui.new_table(title, ["factor", *outputs], text=("factor",))
         for factor in analysis.factors:
             cells = [outputs[name][factor] for name in outputs]
             text = [
@@ -486,28 +451,22 @@ def _print_sensitivity(console, spec, result, method: str, sim: bool) -> None:
         console.print(literal(note))
 
 
+def _share(share, ci95) -> str:
+    lo, hi = ci95
+    return f"{number(share, 3)} [{number(lo, 3)}, {number(hi, 3)}]"
+
+
 def _side(side, missing: str) -> str:
     if side is None:
         return missing
-    if side.share is None:
-        return "did not vary"
-    lo, hi = side.ci95
-    return f"{number(side.share, 3)} [{number(lo, 3)}, {number(hi, 3)}]"
+    return "did not vary" if side.share is None else _share(side.share, side.ci95)
 
 
 def print_rankings(console, name: str, rankings) -> None:
     """The safety, availability and efficiency rankings, one table each: the score's
     source, the model's and the simulator's shares side by side, ``agree``; then the
     validation findings and the rules (docs/results.md, ``ranking``)."""
-    columns = [
-        ("rank", True),
-        ("sensor", False),
-        ("share [95 % CI]", True),
-        ("critical", True),
-        ("model", True),
-        ("simulator", True),
-        ("agree", True),
-    ]
+    columns = ["rank", "sensor", "share [95 % CI]", "critical", "model", "simulator", "agree"]
     agree = {True: "yes", False: "NO", None: "-"}
     for group in rankings.groups:
         flag = "" if group.converged else " (PROVISIONAL: not converged)"
@@ -515,15 +474,12 @@ def print_rankings(console, name: str, rankings) -> None:
         if not group.entries:
             console.print(literal(f"{title}: {group.note}"))
             continue
-        title = literal(title)
-        table = ui.new_table(title, columns)
+        table = ui.new_table(literal(title), columns, text=("sensor",))
         for e in group.entries:
-            lo, hi = e.ci95
-            share = f"{number(e.score, 3)} [{number(lo, 3)}, {number(hi, 3)}]"
             table.add_row(
                 str(e.rank),
                 literal(e.sensor),
-                share,
+                _share(e.score, e.ci95),
                 "yes" if e.critical else "",
                 _side(e.model, "not modelled"),
                 _side(e.simulation, "not run"),
@@ -551,9 +507,7 @@ def reproduce(
     count = episodes or (validation.QUICK_EPISODES if quick else validation.FULL_EPISODES)
     if count < 2:
         raise UsageError(f"--episodes must be at least 2 (for confidence intervals), got {count}")
-    if scheduler is not None:  # it must look like a Dask address and answer, before any work
-        scheduler = scheduler_address(scheduler)
-        check_scheduler(scheduler)
+    scheduler = answering_scheduler(scheduler)  # before any work
     console = ui.new_console()
     progress, factory = ui.progress_factory(console)
     with created_folder(out) as folder, progress:
@@ -565,7 +519,7 @@ def reproduce(
             workers=workers,
             scheduler=scheduler,
             progress=factory,
-            command=shlex.join(["safetykit", *sys.argv[1:]]),
+            command=command_line(),
         )
         grid = None
         if model_grid:
@@ -575,7 +529,7 @@ def reproduce(
                 quick=quick,
                 workers=workers,
                 progress=factory,
-                command=shlex.join(["safetykit", *sys.argv[1:]]),
+                command=command_line(),
             )
         written = validation.write_outputs(result, folder, model_grid=grid)
     with ui.stdout_may_close():
@@ -583,14 +537,11 @@ def reproduce(
 
 
 def _print_claims(console, result, kind: str, count: int, written, grid=None) -> None:
-    columns = [
-        ("#", True),
-        ("claim", False),
-        ("corrected", True),
-        ("paper", True),
-        ("Algorithm 1", True),
-    ]
-    table = ui.new_table(f"The paper's claims ({kind} run, {count} episodes per point)", columns)
+    table = ui.new_table(
+        f"The paper's claims ({kind} run, {count} episodes per point)",
+        ["#", "claim", "corrected", "paper", "Algorithm 1"],
+        text=("claim",),
+    )
     for claim in result.claims:
         table.add_row(
             str(claim.number),

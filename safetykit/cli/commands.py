@@ -43,6 +43,7 @@ MaxStepsOpt = Annotated[
 SchedulerOpt = Annotated[
     str | None, typer.Option(help="Address of a Dask scheduler to run the simulator on.")
 ]
+VariantOpt = Annotated[Variant | None, typer.Option(help="Model variant (default: the spec's).")]
 WorkersOpt = Annotated[
     int | None, typer.Option(min=1, help="Simulator processes (default: all cores).")
 ]
@@ -73,9 +74,7 @@ def assess(
     ] = False,
     no_pdf: Annotated[bool, typer.Option("--no-pdf", help="Write the JSON only.")] = False,
     html: Annotated[bool, typer.Option("--html", help="Also write the report's HTML.")] = False,
-    variant: Annotated[
-        Variant | None, typer.Option(help="Model variant (default: the spec's).")
-    ] = None,
+    variant: VariantOpt = None,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     max_robot_steps: MaxStepsOpt = None,
@@ -109,12 +108,7 @@ def compare(
 
 
 @app.command()
-def margins(
-    spec: SpecArg,
-    variant: Annotated[
-        Variant | None, typer.Option(help="Model variant (default: the spec's).")
-    ] = None,
-) -> None:
+def margins(spec: SpecArg, variant: VariantOpt = None) -> None:
     """Print each sensor's model margins: the largest sigma and bias at which every model
     criterion still passes (docs/margins.md)."""
     actions_module().margins(**locals())

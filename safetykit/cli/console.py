@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from contextlib import contextmanager
 
 from rich.console import Console
@@ -56,10 +56,11 @@ def new_console():
     return console if console.is_terminal else plain(120)
 
 
-def new_table(title: str, columns: list[tuple[str, bool]]):
-    """A table whose ``True`` (number) columns never wrap; the others fold if narrow."""
+def new_table(title: str, columns: list[str], text: Collection[str] = ()):
+    """A table whose number columns never wrap; the ``text`` columns fold if narrow."""
     table = Table(title=Text(title))
-    for name, number in columns:
+    for name in columns:
+        number = name not in text
         table.add_column(name, no_wrap=number, overflow="ellipsis" if number else "fold")
     return table
 

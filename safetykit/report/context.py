@@ -427,7 +427,7 @@ def _where(spec: Any) -> str:
     return site_label(spec)
 
 
-def argument(a: Any, rows: list[dict[str, Any]], figures: dict[str, Any]) -> dict[str, Any]:
+def argument(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Goal Structuring Notation nodes of the safety argument of one assessment."""
     spec, env = a.spec, a.spec.environment
     obstacles = env.obstacles
@@ -456,14 +456,12 @@ def argument(a: Any, rows: list[dict[str, Any]], figures: dict[str, Any]) -> dic
         groups.setdefault((criterion.metric, criterion.kind, criterion.limit), []).append(row)
     for n, ((metric, kind, limit), group) in enumerate(groups.items(), start=2):
         sources = list(dict.fromkeys(r["source"] for r in group))
-        status = _claim_status(group)
         claims.append(
             {
                 "id": f"G{n}",
                 "text": f"{METRIC_LABELS.get(metric, metric)} {limit_text(kind, limit)} on every "
                 f"mission ({', '.join(sources)})",
-                "status": status,
-                "passed": status == "met",
+                "status": _claim_status(group),
                 "rows": f"{sum(r['passed'] for r in group)} of {len(group)} rows pass",
                 "evidence": [solutions[s] for s in sources if s in solutions],
             }
@@ -506,7 +504,6 @@ def argument(a: Any, rows: list[dict[str, Any]], figures: dict[str, Any]) -> dic
         "claims": claims,
         "solutions": list(solutions.values()),
         "no_criteria": not claims,
-        "figure": figures["gsn"],
     }
 
 
@@ -1082,7 +1079,7 @@ def build_context(a: Any) -> dict[str, Any]:
         "cover": _cover(a),
         "summary": _summary(a, rows, ranking),
         "diagnosis": diagnosis_part(a),
-        "argument": argument(a, rows, figures),
+        "argument": argument(a, rows),
         "system": _system(a),
         "domain": _domain(a),
         "analytic": _analytic(a),
@@ -1094,7 +1091,7 @@ def build_context(a: Any) -> dict[str, Any]:
         "sensitivity": sensitivity(a.sensitivity),
         "ranking": ranking,
         "limitations": {
-            "assumptions": ASSUMPTIONS,
+            "assumptions": list(ASSUMPTIONS.items()),
             "errata": applied_errata(a.model.variant),
             "not_run": [
                 part

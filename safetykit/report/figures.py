@@ -50,6 +50,8 @@ RC: dict[RcKeyType, Any] = {
     "text.usetex": False,
 }
 """matplotlib settings of every figure, applied in a ``rc_context`` (never globally)."""
+CENTRED = {"ha": "center", "va": "center"}
+OFFSET = {"textcoords": "offset points"}  # annotations placed xytext points from their anchor
 
 
 class Figures:
@@ -210,8 +212,6 @@ def correlation_figure(sweep: Any) -> str:
     return finish(fig)
 
 
-CENTRED = {"ha": "center", "va": "center"}
-OFFSET = {"textcoords": "offset points"}  # annotations placed xytext points from their anchor
 SIM_STYLE = {"fmt": "o", "ms": 4, "color": "tab:red", "capsize": 3}
 
 
@@ -246,8 +246,7 @@ def curves_figure(sweep: Any) -> str:
             ax.errorbar(xs, ys, yerr=[low, high], **SIM_STYLE, label="simulator mean, 95 % CI")
         ax.axvline(sweep.yellow_band_m, color="#d4a600", ls="--", lw=1, label="yellow band b_Y")
         ax.axvline(sweep.spec_fused_sigma_m, color="k", ls=":", lw=1, label="this spec")
-        ax.set_xlabel("fused sigma [m]")
-        ax.set_ylabel(label)
+        ax.set(xlabel="fused sigma [m]", ylabel=label)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
@@ -274,8 +273,9 @@ def margins_figure(margins: Any) -> str:
                 ax.barh(y, value, color="tab:blue", alpha=0.8)
             ax.plot([getattr(m, nominal_key)] * 2, [y - 0.4, y + 0.4], color="k", lw=1.5)
         ax.set_yticks(range(n), names, fontsize=7)
-        ax.set_xlabel(f"{label} [m]")
-        ax.set_title(f"largest {label} at which every model criterion passes")
+        ax.set(
+            xlabel=f"{label} [m]", title=f"largest {label} at which every model criterion passes"
+        )
         ax.set_xlim(left=0)
     axes[0].invert_yaxis()  # shared: once for both panels, the first sensor on top
     fig.tight_layout()
@@ -366,8 +366,7 @@ def times_figure(sim: Any) -> str:
         ax.hist(times[~success], bins=bins, color="tab:red", label="timed out")
     if mission.time_mean_s is not None:
         ax.axvline(mission.time_mean_s, color="k", ls="--", lw=1, label="mean (successful)")
-    ax.set_xlabel("traversal time [s]")
-    ax.set_ylabel("episodes")
+    ax.set(xlabel="traversal time [s]", ylabel="episodes")
     ax.legend(fontsize=7)
     return finish(fig)
 
@@ -611,8 +610,7 @@ def morris_figure(sens: Any) -> str:
         peak = max(mu + sigma + [1e-12])
         ax.plot([0, peak], [0, peak], color="0.6", lw=0.8, ls="--", label="sigma = mu*")
         ax.set_title(_safe(f"{output_label(name)} ({label})"), fontsize=7.5)
-        ax.set_xlabel("mu*")
-        ax.set_ylabel("sigma")
+        ax.set(xlabel="mu*", ylabel="sigma")
     if panels:
         axes[0].legend(fontsize=6.5, loc="upper left")
     fig.tight_layout()
@@ -643,11 +641,9 @@ def rare_figure(results: Any) -> str:
         for ax in (left, right):
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         left.axhline(0.0, color="tab:red", lw=0.8)
-        left.set_xlabel("level")
-        left.set_ylabel("threshold b [m]")
+        left.set(xlabel="level", ylabel="threshold b [m]")
         left.set_title("threshold on min clearance - r_R (0: collision)")
-        right.set_xlabel("level")
-        right.set_ylabel("probability")
+        right.set(xlabel="level", ylabel="probability")
         right.set_title("P(g <= b) (o) and conditional P per level (x)")
         left.legend(fontsize=7)
         fig.tight_layout()

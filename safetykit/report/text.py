@@ -80,41 +80,23 @@ SECTIONS = {
     "limitations": 8,
 }
 
-ASSUMPTIONS = (
-    (
-        "A1",
-        "Obstacles are static, unknown to the planner and placed as a Poisson process (or "
-        "gamma-clustered with shape k); the robot drives a planned path of length d at the "
-        "cruise speed v and only deviates to avoid obstacles.",
-    ),
-    (
-        "A2",
-        "Each sensor's range error is Gaussian, N(bias, sigma²), fresh every duty cycle, "
-        "correlated across sensors by the stated correlation matrix; the fused error is the "
-        "weighted sum with normalised weights (paper Sec. III-E, IV-C.4).",
-    ),
-    (
-        "A3",
-        "A miss is a fused reading that overshoots the yellow band b_Y; every miss in the "
-        "region of interest leads to a red-zone entry (Eq. 5, 6).",
-    ),
-    (
-        "A4",
-        "The region of interest is small against the path (R << d); the model underestimates "
-        "the time of short paths (erratum E4).",
-    ),
-    (
-        "A5",
-        "The model holds only inside its validity domain: 1 − π mu_O R² > 0, D > 0 and at most "
-        "one obstacle encounter per duty cycle (p = π v tau R mu_O ≤ 1).",
-    ),
-    (
-        "A6",
-        "The simulator is a 2D geometric world (rigid discs, exact ray casting, the zone "
-        "controller of Algorithm 1), not a physics engine; it is evidence for the model, not a "
-        "test of the real robot.",
-    ),
-)
+ASSUMPTIONS = {
+    "A1": "Obstacles are static, unknown to the planner and placed as a Poisson process (or "
+    "gamma-clustered with shape k); the robot drives a planned path of length d at the "
+    "cruise speed v and only deviates to avoid obstacles.",
+    "A2": "Each sensor's range error is Gaussian, N(bias, sigma²), fresh every duty cycle, "
+    "correlated across sensors by the stated correlation matrix; the fused error is the "
+    "weighted sum with normalised weights (paper Sec. III-E, IV-C.4).",
+    "A3": "A miss is a fused reading that overshoots the yellow band b_Y; every miss in the "
+    "region of interest leads to a red-zone entry (Eq. 5, 6).",
+    "A4": "The region of interest is small against the path (R << d); the model underestimates "
+    "the time of short paths (erratum E4).",
+    "A5": "The model holds only inside its validity domain: 1 − π mu_O R² > 0, D > 0 and at most "
+    "one obstacle encounter per duty cycle (p = π v tau R mu_O ≤ 1).",
+    "A6": "The simulator is a 2D geometric world (rigid discs, exact ray casting, the zone "
+    "controller of Algorithm 1), not a physics engine; it is evidence for the model, not a "
+    "test of the real robot.",
+}
 
 ERRATA = (
     ("E1", "Eq. 5/6 drop the π of Eq. 3; corrected keeps it.", ("corrected",)),
