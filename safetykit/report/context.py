@@ -1053,19 +1053,9 @@ def fault_modes(study: Any) -> dict[str, Any] | None:
 
 
 def build_context(a: Any) -> dict[str, Any]:
-    """The full template context of the safety-case report of one Assessment.
-
-    Parameters
-    ----------
-    a
-        A frozen :class:`safetykit.results.Assessment`.
-
-    Returns
-    -------
-    dict
-        Plain data for ``templates/safety_case.html.j2`` (figures are added by the renderer,
-        keyed like ``figures``).
-    """
+    """The template context of the safety-case report of one frozen
+    :class:`safetykit.results.Assessment`: plain data for ``templates/safety_case.html.j2``
+    (the renderer adds the figures, keyed like ``figures``)."""
     rows, ranking = criterion_rows(a), rankings(a.ranking)
     figures = figure_list(a)
     spec_text, listing_note = listing(a.spec_info.text)

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from safetykit.report.context import criterion_rows
 from safetykit.report.text import (
     METRIC_LABELS,
-    STATUS_LABELS,
     VERDICT_LABELS,
     fmt,
     limit_text,
@@ -36,20 +36,14 @@ def _needed(c: Any) -> str:
 
 
 def _criteria(a: Any) -> list[dict[str, Any]]:
-    return [
-        {
-            "criterion": criterion_statement(c),
-            "source": c.source,
-            "mission": mission_label(c.mission, c.length_m),
-            "value": fmt(c.value),
-            "bound": fmt(c.bound),
-            "opposite": fmt(c.opposite_bound),
-            "status": c.status,
-            "result": STATUS_LABELS[c.status],
-            "needed": _needed(c),
-        }
-        for c in a.criteria
-    ]
+    """The safety case's criterion rows, each also with its criterion in full, the opposite
+    bound and the episodes needed as the fleet table shows them."""
+    rows = criterion_rows(a)
+    for c, row in zip(a.criteria, rows, strict=True):
+        row.update(
+            criterion=criterion_statement(c), opposite=fmt(c.opposite_bound), needed=_needed(c)
+        )
+    return rows
 
 
 def _missions(a: Any) -> list[dict[str, Any]]:

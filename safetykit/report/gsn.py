@@ -17,7 +17,6 @@ WIDTH = 1000
 FONT = 13
 LINE = 16
 CHAR_W = 0.56 * FONT  # average DejaVu Sans glyph width at FONT, for wrapping
-NO_CLAIM = "No acceptance criteria were given: the assessment makes no safety claim"
 COLOURS = {
     "met": "#1a7f37",
     "not met": "#c62828",
@@ -147,14 +146,15 @@ def gsn_svg(arg: dict[str, Any]) -> str:
     parts.append(
         _arrow(strat_x + strat_w - 9, y_strategy + strat_h / 2, a_x, y_strategy + strat_h / 2, True)
     )
-    unclaimed = {
-        "id": "G2",
-        "text": NO_CLAIM,
-        "status": "not evaluated",
-        "rows": "",
-        "evidence": [],
-    }
-    claims = arg["claims"] or [unclaimed]
+    claims = arg["claims"] or [
+        {
+            "id": "G2",
+            "text": "No acceptance criteria were given: the assessment makes no safety claim",
+            "status": "not evaluated",
+            "rows": "",
+            "evidence": [],
+        }
+    ]
     y_claims = y_strategy + max(strat_h, 90) + 40
     n = len(claims)
     gap = 14
