@@ -36,7 +36,7 @@ from safetykit.pipeline import display_path
 from safetykit.pipeline import run as run_assessment
 from safetykit.report import render_compare_pdf, render_fleet_pdf, render_html, render_pdf
 from safetykit.report.comparison import signed
-from safetykit.report.text import DISPLAY_FLOOR, fmt
+from safetykit.report.text import DISPLAY_FLOOR, STATUS_LABELS, fmt
 from safetykit.report.text import literal as report_literal
 from safetykit.results import SpecInfo, results_json_schema
 from safetykit.results.io import (
@@ -209,7 +209,7 @@ def print_verdicts(console, assessments, written: list[Path]) -> None:
                 f"{c.kind} {number(c.limit, floor=0.0)}",
                 number(c.value),
                 number(c.bound),
-                ui.STATUS_TEXT[c.status],
+                STATUS_LABELS[c.status],
                 _episodes_needed(c),
             )
         ui.print_table(console, table)
@@ -238,7 +238,7 @@ def compare(*, files: list[Path], out: Path | None) -> None:
 def _cell_status(cell) -> str:
     if cell is None:
         return "absent"
-    text = ui.STATUS_TEXT[cell.status]
+    text = STATUS_LABELS[cell.status]
     if cell.status == "inconclusive" and cell.episodes_needed is not None:
         text += f" ({cell.episodes_needed:,})"  # docs/cli.md: episodes needed
     return text

@@ -16,9 +16,6 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemaining
 from rich.table import Table
 from rich.text import Text
 
-#: How the verdict table shows a row's status (a failure stands out).
-STATUS_TEXT = {"pass": "pass", "fail": "FAIL", "inconclusive": "inconclusive"}
-
 
 def silence_stdout() -> None:
     """Stdout was closed (``| head``): send the rest to devnull, as the Python docs advise."""

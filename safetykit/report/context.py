@@ -55,7 +55,6 @@ def _cover(a: Any) -> dict[str, Any]:
     inconclusive = inconclusive_lines(a)
     mapped = spec.site is not None and spec.environment.map is not None
     return {
-        "robot": spec.name,
         "description": description,
         "description_note": note + "; the spec listing (appendix) has it all" if note else "",
         "spec_path": a.spec_info.path,

@@ -13,13 +13,10 @@ the Morris screening; :func:`rare_figure` draws the rare-event levels. The paper
 the same setup (:data:`RC`, :class:`Figures`, :func:`finish`).
 
 A spec with a site (``spec.site``: a ROS map_server map, polygons or both) gets
-:func:`site_figure` in place of the walled arena: the map's solid cells (occupied dark,
-unknown mid grey) as one small image in the map frame (row 0 at the bottom, so
-``origin="lower"``), max-pooled to at most :data:`MAX_MAP_PIXELS` on its long side so that a
-one-cell wall survives; the racks and walls as filled polygons, the keep-out areas hatched;
-the named stations; and per shown episode its random obstacles, the planned route, the driven
-path, the red-zone entries and the robot's footprint at the start pose (turned to the heading
-of the path's first move) so its size shows against the aisles.
+:func:`site_figure` in place of the walled arena: the map image (:func:`map_image`), the racks
+and walls filled, the keep-out areas hatched, the named stations, and per shown episode its
+obstacles, route, path, red-zone entries and the robot's footprint at the start pose (turned
+to the heading of the path's first move) so its size shows against the aisles.
 """
 
 from __future__ import annotations

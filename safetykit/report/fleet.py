@@ -89,11 +89,9 @@ def fleet_robot(a: Any) -> dict[str, Any]:
         "passed": statuses.count("pass"),
         "failed": statuses.count("fail"),
         "inconclusive": statuses.count("inconclusive"),
-        "total": len(statuses),
         "fused_sigma": fmt(a.model.fused_sigma_m),
         "top_sensor": _top_sensor(a.ranking),
         "simulated": "not run" if a.simulation is None else f"{a.simulation.episodes:,}",
-        "valid": all(m.valid for m in a.model.missions),
         "missions": _missions(a),
         "criteria": _criteria(a),
     }
