@@ -46,13 +46,10 @@ def main(argv: list[str] | None = None) -> int:
         except interrupt.Interrupted as exc:
             interrupt.report(exc)
             return exc.exit_code
-        try:
+        # A closed pipe is silenced; no stdout to flush (closed, or an in-process caller) is fine.
+        with suppress(OSError, ValueError), ui.stdout_may_close():
             if sys.stdout is not None:
                 sys.stdout.flush()
-        except BrokenPipeError:
-            ui.silence_stdout()
-        except (OSError, ValueError):  # no stdout to flush (closed, or an in-process caller)
-            pass
     return code
 
 

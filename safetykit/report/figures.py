@@ -270,9 +270,8 @@ def margins_figure(margins: Any) -> str:
                 ax.barh(y, value, color="tab:blue", alpha=0.8)
             ax.plot([getattr(m, nominal_key)] * 2, [y - 0.4, y + 0.4], color="k", lw=1.5)
         ax.set_yticks(range(n), names, fontsize=7)
-        ax.set(
-            xlabel=f"{label} [m]", title=f"largest {label} at which every model criterion passes"
-        )
+        ax.set_xlabel(f"{label} [m]")
+        ax.set_title(f"largest {label} at which every model criterion passes")
         ax.set_xlim(left=0)
     axes[0].invert_yaxis()  # shared: once for both panels, the first sensor on top
     fig.tight_layout()
