@@ -126,7 +126,6 @@ def render_html(assessment: Any, templates: Path | None = None) -> str:
     ReportError
         A template is missing or broken, or a figure cannot be drawn.
     """
-
     folder = templates or templates_dir()
     try:
         context = build_context(assessment)
