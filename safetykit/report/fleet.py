@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from safetykit.report.context import criterion_rows
 from safetykit.report.text import (
     METRIC_LABELS,
-    STATUS_LABELS,
     VERDICT_LABELS,
     fmt,
     limit_text,
@@ -36,20 +36,14 @@ def _needed(c: Any) -> str:
 
 
 def _criteria(a: Any) -> list[dict[str, Any]]:
-    return [
-        {
-            "criterion": criterion_statement(c),
-            "source": c.source,
-            "mission": mission_label(c.mission, c.length_m),
-            "value": fmt(c.value),
-            "bound": fmt(c.bound),
-            "opposite": fmt(c.opposite_bound),
-            "status": c.status,
-            "result": STATUS_LABELS[c.status],
-            "needed": _needed(c),
-        }
-        for c in a.criteria
-    ]
+    """The safety case's criterion rows, each also with its criterion in full, the opposite
+    bound and the episodes needed as the fleet table shows them."""
+    rows = criterion_rows(a)
+    for c, row in zip(a.criteria, rows, strict=True):
+        row.update(
+            criterion=criterion_statement(c), opposite=fmt(c.opposite_bound), needed=_needed(c)
+        )
+    return rows
 
 
 def _missions(a: Any) -> list[dict[str, Any]]:
@@ -95,11 +89,9 @@ def fleet_robot(a: Any) -> dict[str, Any]:
         "passed": statuses.count("pass"),
         "failed": statuses.count("fail"),
         "inconclusive": statuses.count("inconclusive"),
-        "total": len(statuses),
         "fused_sigma": fmt(a.model.fused_sigma_m),
         "top_sensor": _top_sensor(a.ranking),
         "simulated": "not run" if a.simulation is None else f"{a.simulation.episodes:,}",
-        "valid": all(m.valid for m in a.model.missions),
         "missions": _missions(a),
         "criteria": _criteria(a),
     }
