@@ -744,7 +744,7 @@ def _crude(simulation: Any, mission: int, confidence: float = 0.95) -> dict[str,
     if simulation is None or mission >= len(simulation.missions):
         return {"p": "–", "upper": "–", "per_km": "–", "episodes": "–"}
     m = simulation.missions[mission]
-    k, n = int(sum(1 for c in m.collisions if c > 0)), int(m.episodes)
+    k, n = m.collision_episodes, m.episodes
     return {
         "p": fmt(k / n, 3),
         "upper": fmt(clopper_pearson_upper(k, n, confidence), 3),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Annotated, Any, ClassVar
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import Field
@@ -71,7 +71,10 @@ class MissionSimulation(Record):
     contact (the time counts in ``times_s``; contact never enters the safety accounting,
     which counts red-zone entries). ``collisions_moving`` is each episode's red-zone entries
     with a moving obstacle within r_R of the outline (a subset of ``collisions``; zeros
-    without movers).
+    without movers). The file holds their summaries: ``blocked_episodes`` (episodes with any
+    blocked time), the mean and largest blocked time [s], the total and mean per episode of
+    ``collisions_moving``, and ``collision_episodes``, the episodes with at least one red-zone
+    entry (the crude estimate of the per-episode collision probability is its share).
     """
 
     length_m: float
@@ -89,6 +92,12 @@ class MissionSimulation(Record):
     contacts_total: int
     min_clearance_m: float
     timeout_s: float
+    blocked_episodes: int = 0
+    blocked_time_mean_s: float = 0.0
+    blocked_time_max_s: float = 0.0
+    collisions_moving_total: int = 0
+    collisions_moving_mean: float = 0.0
+    collision_episodes: int = 0
     times_s: Episodes = field(default_factory=_none, compare=False)
     collisions: Episodes = field(default_factory=_none, compare=False)
     success: Episodes = field(default_factory=_none, compare=False)
@@ -97,19 +106,6 @@ class MissionSimulation(Record):
     collisions_moving: Annotated[Array | None, Field(exclude=True)] = field(
         default=None, compare=False
     )
-
-    JSON_ADDS_KEYS: ClassVar[bool] = True
-
-    def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
-        blocked = np.zeros(0) if self.blocked_s is None else np.asarray(self.blocked_s, float)
-        moving = np.zeros(0, int) if self.collisions_moving is None else self.collisions_moving
-        return data | {
-            "blocked_episodes": int(np.count_nonzero(blocked)),
-            "blocked_time_mean_s": float(blocked.mean()) if blocked.size else 0.0,
-            "blocked_time_max_s": float(blocked.max()) if blocked.size else 0.0,
-            "collisions_moving_total": int(np.sum(moving)),
-            "collisions_moving_mean": float(np.mean(moving)) if moving.size else 0.0,
-        }
 
 
 @dataclass(frozen=True)

@@ -196,6 +196,7 @@ def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed:
     n = steps.size
     rng = np.random.default_rng(np.random.SeedSequence([seed, mission, _CI_KEY]))
     ok = times[success]
+    blocked = contacts * params.tau
     return MissionSimulation(
         length_m=d,
         episodes=n,
@@ -212,11 +213,17 @@ def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed:
         contacts_total=int(contacts.sum()),
         min_clearance_m=float(clearance.min()),
         timeout_s=params.max_steps(mission) * params.tau,
+        blocked_episodes=int(np.count_nonzero(blocked)),
+        blocked_time_mean_s=float(blocked.mean()),
+        blocked_time_max_s=float(blocked.max()),
+        collisions_moving_total=int(moving.sum()),
+        collisions_moving_mean=float(moving.mean()),
+        collision_episodes=int(np.count_nonzero(collisions)),
         times_s=times,
         collisions=collisions,
         success=success,
         travelled_m=travelled,
-        blocked_s=contacts * params.tau,
+        blocked_s=blocked,
         collisions_moving=moving,
     )
 
