@@ -8,7 +8,7 @@ for an executor: any callable with the signature of the builtin :func:`map` (for
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -20,42 +20,21 @@ PerformanceFunction = Callable[[np.ndarray], np.ndarray]
 MapFunction = Callable[[PerformanceFunction, Iterable[np.ndarray]], Iterable[np.ndarray]]
 
 
-def split_batches(u: np.ndarray, batch_size: int | None) -> Iterator[np.ndarray]:
-    """Consecutive row blocks of ``u`` ``(n, dim)``, each of at most ``batch_size`` rows."""
-    step = len(u) if batch_size is None else batch_size
-    for start in range(0, len(u), max(step, 1)):
-        yield u[start : start + step]
-
-
 def evaluate(
     g: PerformanceFunction,
     u: np.ndarray,
     map_fn: MapFunction | None = None,
     batch_size: int | None = None,
 ) -> np.ndarray:
-    """Performance values of a population, checked for shape and finiteness.
-
-    Parameters
-    ----------
-    g
-        Batched performance function, ``(n, dim) -> (n,)``; failure where ``g <= 0``.
-    u
-        ``(n, dim)`` latent points (standard normal coordinates).
-    map_fn
-        ``None`` calls ``g(u)`` once; otherwise ``map_fn(g, batches)`` with ``u`` split into
-        row blocks of ``batch_size`` (order preserved, so results do not depend on it).
-    batch_size
-        Rows per block handed to ``map_fn``; ``None`` is one block.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(n,)`` float values.
-    """
+    """Performance values ``(n,)`` of the latent points ``u`` ``(n, dim)``, checked for shape
+    and finiteness: ``g(u)`` once without ``map_fn``, else ``map_fn(g, blocks)`` over row
+    blocks of ``batch_size`` (``None``: one block; order preserved, so the values do not
+    depend on it)."""
     if map_fn is None:
         values = np.asarray(g(u), dtype=float)
     else:
-        blocks = list(split_batches(u, batch_size))
+        step = max(len(u) if batch_size is None else batch_size, 1)
+        blocks = [u[start : start + step] for start in range(0, len(u), step)]
         parts = [
             check_values(part, len(block))
             for block, part in zip(blocks, map_fn(g, blocks), strict=True)
@@ -65,10 +44,8 @@ def evaluate(
 
 
 def check_values(values: np.ndarray, n: int) -> np.ndarray:
-    """``values`` as a float array ``(n,)``; refuse another shape or a non-finite value.
-
-    A column ``(n, 1)`` is accepted and flattened.
-    """
+    """``values`` as a float array ``(n,)`` (a column ``(n, 1)`` is flattened); refuse
+    another shape or a non-finite value."""
     values = np.asarray(values, dtype=float)
     values = values.reshape(-1) if values.ndim == 2 and values.shape[1] == 1 else values
     if values.shape != (n,):

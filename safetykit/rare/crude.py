@@ -40,18 +40,10 @@ def crude_monte_carlo(
 
     Parameters
     ----------
-    g
-        Batched performance function, ``(m, dim) -> (m,)``; failure where ``g <= 0``.
-    dim
-        Dimension of the latent space.
-    n
-        Number of draws (= evaluations).
-    rng
-        Source of the draws; the only randomness.
     batch_size
         Points drawn and evaluated together (bounds memory at ``batch_size * dim``
-        floats); ``None`` draws all ``n`` at once. Results depend on it only through the
-        order of the draws, which is the same for any value.
+        floats); ``None`` draws all ``n`` at once. The draws are in the same order for any
+        value, so the result does not depend on it.
     map_fn
         Optional executor hook, ``map_fn(g, blocks)`` like :func:`map`, outputs in order;
         the blocks of ``batch_size`` draws are generated lazily as it consumes them.

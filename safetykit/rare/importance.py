@@ -83,23 +83,15 @@ def importance_sampling(
 
     Parameters
     ----------
-    g
-        Batched performance function, ``(n, dim) -> (n,)``; failure where ``g <= 0``;
-        deterministic in ``u``.
-    dim
-        Dimension of the latent space.
-    rng
-        The only randomness: same generator state, same result, whatever ``map_fn``.
+    g, rng, map_fn, batch_size
+        As in :func:`~safetykit.rare.subset_simulation` (``g`` deterministic in ``u``).
     shift
         Indices of the coordinates whose mean is shifted; ``None`` shifts all of them.
-    n_per_level
-        Draws per cross-entropy level.
-    n_final
-        Draws of the final stage, the only ones the estimate uses.
+    n_per_level, n_final
+        Draws per cross-entropy level, and of the final stage (the only ones the estimate
+        uses).
     rho
         Fraction of a level's draws below its threshold (the elite).
-    max_levels
-        Cross-entropy levels at most.
     defensive
         Share ``alpha`` of the final stage drawn from the standard normal (``0 <= alpha <
         1``; 0 is plain importance sampling with unbounded weights).
@@ -110,8 +102,6 @@ def importance_sampling(
         Fewest failures in the final stage for a converged estimate.
     progress
         ``progress(level, record)`` after each level and after the final stage.
-    map_fn, batch_size
-        Executor hook (:func:`safetykit.rare.batching.evaluate`).
 
     Returns
     -------
@@ -163,22 +153,29 @@ def importance_sampling(
             break
     if reason:  # no final stage: its draws could not make the run converge
         return _result(u, w, parts, values, records, reason, dim, rho)
-    return _final(
-        g,
-        dim,
-        rng,
-        idx,
-        means,
-        shares,
-        records,
-        n_final,
-        defensive,
-        min_failures,
-        rho,
-        progress,
-        map_fn,
-        batch_size,
-    )
+    # The final stage, from the defensive mixture.
+    mix_means = np.vstack([np.zeros((1, len(idx))), means])
+    mix_shares = np.concatenate([[defensive], (1.0 - defensive) * shares])
+    u, w, parts = _draw(rng, n_final, dim, idx, mix_means, mix_shares)
+    values = evaluate(g, u, map_fn, batch_size)
+    failed = values <= 0.0
+    tail = pareto_tail(w[failed])
+    limit = min(1.0 - 1.0 / math.log10(n_final), MAX_TAIL)
+    if failed.sum() < min_failures:
+        reason = (
+            f"the final stage has {int(failed.sum())} failures in {n_final} draws (minimum "
+            f"{min_failures}): too few to estimate its variance"
+        )
+    elif tail > limit:
+        reason = (
+            f"the final stage's weights are heavy-tailed (Pareto shape {tail:.2f} > "
+            f"{limit:.2f}): its CoV would understate the spread; failure depends on more "
+            "than the shifted coordinates, or on a region the mixture missed"
+        )
+    records.append(_level_record(len(records), 0.0, w * failed, parts, means, records))
+    if progress is not None:
+        progress(records[-1].level, records[-1])
+    return _result(u, w, parts, values, records, reason, dim, rho, tail)
 
 
 def _draw(
@@ -280,49 +277,6 @@ def _stratified_cov(x: np.ndarray, parts: np.ndarray, p: float) -> float:
         if len(part) > 1:
             var += (len(part) / n) ** 2 * float(part.var(ddof=1)) / len(part)
     return math.sqrt(var) / p if p > 0 else math.inf
-
-
-def _final(
-    g: PerformanceFunction,
-    dim: int,
-    rng: np.random.Generator,
-    idx: np.ndarray,
-    means: np.ndarray,
-    shares: np.ndarray,
-    records: list[LevelRecord],
-    n: int,
-    alpha: float,
-    min_failures: int,
-    rho: float,
-    progress: ProgressCallback | None,
-    map_fn: MapFunction | None,
-    batch_size: int | None,
-) -> RareEventResult:
-    """The final stage from the defensive mixture, its checks, and the result."""
-    mix_means = np.vstack([np.zeros((1, len(idx))), means])
-    mix_shares = np.concatenate([[alpha], (1.0 - alpha) * shares])
-    u, w, parts = _draw(rng, n, dim, idx, mix_means, mix_shares)
-    values = evaluate(g, u, map_fn, batch_size)
-    failed = values <= 0.0
-    tail = pareto_tail(w[failed])
-    limit = min(1.0 - 1.0 / math.log10(n), MAX_TAIL)
-    reason = ""
-    if failed.sum() < min_failures:
-        reason = (
-            f"the final stage has {int(failed.sum())} failures in {n} draws (minimum "
-            f"{min_failures}): too few to estimate its variance"
-        )
-    elif tail > limit:
-        reason = (
-            f"the final stage's weights are heavy-tailed (Pareto shape {tail:.2f} > "
-            f"{limit:.2f}): its CoV would understate the spread; failure depends on more "
-            "than the shifted coordinates, or on a region the mixture missed"
-        )
-    x = w * failed
-    records = [*records, _level_record(len(records), 0.0, x, parts, means, records)]
-    if progress is not None:
-        progress(records[-1].level, records[-1])
-    return _result(u, w, parts, values, records, reason, dim, rho, tail)
 
 
 def _result(

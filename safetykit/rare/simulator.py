@@ -61,13 +61,8 @@ RERUN_CAP = 200
 
 @dataclass(frozen=True, eq=False)
 class EpisodePerformance:
-    """``g(u)`` of one mission's episodes: picklable; called in-process it runs one chunk.
-
-    Attributes
-    ----------
-    params, mission
-        The resolved spec and the mission index.
-    """
+    """``g(u)`` of one mission's episodes of the resolved spec ``params``: picklable; called
+    in-process it runs one chunk."""
 
     params: SimParams
     mission: int
@@ -141,16 +136,11 @@ def latent_blocks(
     layout: LatentLayout, persistent: Sequence[int] | np.ndarray = ()
 ) -> tuple[np.ndarray, ...]:
     """The sampler's blocks, moved in turn, each with its own aCS scaling (docs/rare-events.md,
-    "On the simulator"):
-
-    - the world placement (``world.*`` sections: few coordinates, each able to move an
-      obstacle across the path);
-    - the starts of the persistent errors: row 0 of ``noise`` for the sensors in
-      ``persistent`` (:func:`lasting_errors`), the error each carries through the episode;
-    - everything else drawn per duty cycle (control, noise innovations, response, faults:
-      many coordinates, each of small effect).
-
-    Empty blocks are left out, so without persistent sensors there are the two of old.
+    "On the simulator"): the world placement (``world.*`` sections: few coordinates, each able
+    to move an obstacle across the path); the starts of the persistent errors
+    (:func:`persistent_starts`); everything else drawn per duty cycle (control, noise
+    innovations, response, faults: many coordinates, each of small effect). Empty blocks are
+    left out, so without persistent sensors there are the two of old.
     """
     world = [np.arange(a, a + n) for name, a, n in layout.sections if name.startswith("world.")]
     rest = [np.arange(a, a + n) for name, a, n in layout.sections if not name.startswith("world.")]

@@ -82,10 +82,10 @@ class _Population:
     u: np.ndarray
     g: np.ndarray
     chains: int
-    acceptance: float | None
-    scale: float | None
     scaling: tuple[float, ...]
     ancestors: np.ndarray
+    acceptance: float | None = None
+    scale: float | None = None
     moved: float | None = None
     evaluations: int | None = None
     block_acceptance: tuple[float, ...] | None = None
@@ -102,33 +102,17 @@ def conditional_sampling(
     batch_size: int | None = None,
     thin: int = 1,
 ) -> _Population:
-    """Run one Markov chain per seed for ``steps`` states (seed included), all in lockstep.
+    """Run one Markov chain per seed (``seeds``, below ``threshold``, with each block's
+    starting ``lambda`` in ``scaling``) for ``steps`` states, seed included, all in lockstep;
+    a candidate ``v`` is accepted iff ``g(v) <= threshold``.
 
-    Parameters
-    ----------
-    g
-        Batched performance function, ``(chains, dim) -> (chains,)``.
-    seeds
-        The ``chains`` seeds below ``threshold`` (``u``, ``g``, ``ancestors``) and the
-        per-block ``lambda`` to start from (``scaling``).
-    threshold
-        The level ``b``: a candidate is accepted iff ``g(v) <= b``.
-    steps
-        States per chain ``L``, seed included (``steps - 1`` calls of ``g``).
-    rng
-        Source of the proposals.
-    blocks
-        Index arrays that partition the coordinates; move ``m`` (from 0) changes block ``m %
-        len(blocks)`` only. Each block's ``lambda`` is adapted after each of its moves,
-        ``lambda *= ((a + 0.05) / (0.44 + 0.05)) ** (1 / sqrt(i))`` at its ``i``-th update,
-        ``a`` the move's acceptance rate (Papaioannou et al. 2015 use ``ln lambda += (a -
-        0.44) / sqrt(i)``; docs/rare-events.md says why not). Each block move leaves the
-        conditional distribution invariant, so their cycle does too.
-    map_fn, batch_size
-        Executor hook, see :func:`safetykit.rare.batching.evaluate`.
-    thin
-        Moves per kept state (``(steps - 1) * thin`` calls of ``g``); the blocks cycle over
-        moves, so ``thin = len(blocks)`` moves every block once between kept states.
+    Move ``m`` (from 0) changes block ``m % len(blocks)`` only, and that block's ``lambda``
+    is adapted after each of its moves, ``lambda *= ((a + 0.05) / (0.44 + 0.05)) ** (1 /
+    sqrt(i))`` at its ``i``-th update, ``a`` the move's acceptance rate (Papaioannou et al.
+    2015 use ``ln lambda += (a - 0.44) / sqrt(i)``; docs/rare-events.md says why not). Each
+    block move leaves the conditional distribution invariant, so their cycle does too.
+    ``thin`` moves per kept state (``(steps - 1) * thin`` calls of ``g``): ``thin =
+    len(blocks)`` moves every block once between kept states.
     """
     chains, dim = seeds.u.shape
     # Per-component spread of the seeds: a narrow direction (towards the failure domain)
@@ -181,11 +165,8 @@ def conditional_sampling(
 
 
 def level_shape(n_per_level: int, p0: float) -> tuple[int, int]:
-    """``(chains, steps)`` of a level: ``chains = p0 * N`` seeds, ``steps = N / chains``.
-
-    Raises :class:`~safetykit.errors.OptionError` unless ``0 < p0 <= 0.5`` and ``p0 * N`` is
-    a whole number of at least 2 that divides ``N``.
-    """
+    """``(chains, steps)`` of a level: ``chains = p0 * N`` seeds (a whole number >= 2 that
+    divides ``N``, ``0 < p0 <= 0.5``, else :class:`OptionError`), ``steps = N / chains``."""
     chains = round(p0 * n_per_level)
     if not 0.0 < p0 <= 0.5 or chains < 2 or abs(p0 * n_per_level - chains) > 1e-9:
         raise OptionError(
@@ -227,37 +208,28 @@ def subset_simulation(
     Parameters
     ----------
     g
-        Batched performance function, ``(n, dim) -> (n,)``, continuous in ``u``; failure
-        where ``g <= 0``. It must be deterministic in ``u`` (all randomness in ``u``).
-    dim
-        Dimension of the latent space.
+        Batched performance function, continuous and deterministic in ``u`` (all randomness
+        in ``u``); failure where ``g <= 0``.
     rng
         The only randomness (level-0 draws, seed choice, proposals): same generator state,
         same result, whatever ``map_fn`` and ``batch_size``.
-    n_per_level
-        Population ``N`` of every level; ``p0 * N`` chains of ``1 / p0`` states each.
-    p0
-        Target conditional probability of the intermediate levels.
-    max_levels
-        Levels at most, level 0 included (reaches about ``p0 ** max_levels``).
-    blocks
-        Index arrays partitioning ``range(dim)``, each moved on its own with its own aCS
-        scaling (:func:`conditional_sampling`); ``None`` is one block.
+    n_per_level, p0, max_levels
+        Population ``N`` of every level (``p0 * N`` chains of ``1 / p0`` states), the target
+        conditional probability, the levels at most, level 0 included (reaches about ``p0 **
+        max_levels``).
+    blocks, thin
+        Index arrays partitioning ``range(dim)``, each moved with its own aCS scaling
+        (``None``: one block), and the moves per kept state (:func:`conditional_sampling`).
     min_distinct
         A conditional level with fewer than ``min_distinct * N`` distinct states has
         stalled (copies of a few states its chains could not leave): not converged.
     min_ancestors
-        A level whose samples below its threshold descend from fewer than ``min_ancestors``
-        level-0 draws has collapsed onto them: the estimate and both CoVs would rest on that
-        few independent draws (the genealogical CoV is then a floor of 1, not an estimate),
-        so the run is not converged.
-    thin
-        Markov chain moves per kept state (:func:`conditional_sampling`).
-    progress
-        ``progress(level, record)`` after each level (for a progress display).
-    map_fn, batch_size
-        Executor hook: ``map_fn(g, blocks)`` like :func:`map` (outputs in input order) over
-        row blocks of ``batch_size``; see :func:`safetykit.rare.batching.evaluate`.
+        A level whose samples below its threshold descend from fewer level-0 draws has
+        collapsed onto them: the estimate and both CoVs would rest on that few independent
+        draws (the genealogical CoV is then a floor of 1, not an estimate): not converged.
+    progress, map_fn, batch_size
+        ``progress(level, record)`` after each level; the executor hook
+        (:func:`safetykit.rare.batching.evaluate`).
 
     Returns
     -------
@@ -278,14 +250,9 @@ def subset_simulation(
     parts = check_blocks(blocks, dim)
     chains, steps = level_shape(n_per_level, p0)
     u0 = rng.standard_normal((n_per_level, dim))
+    g0 = evaluate(g, u0, map_fn, batch_size)
     population = _Population(
-        u0,
-        evaluate(g, u0, map_fn, batch_size),
-        n_per_level,
-        None,
-        None,
-        (INITIAL_SCALE,) * len(parts),
-        np.arange(n_per_level),
+        u0, g0, n_per_level, (INITIAL_SCALE,) * len(parts), np.arange(n_per_level)
     )
     records: list[LevelRecord] = []
     previous = math.inf
@@ -362,15 +329,8 @@ def _seeds(
     below = np.flatnonzero(population.g <= threshold)
     if len(below) > chains:
         below = np.sort(rng.choice(below, size=chains, replace=False))
-    return _Population(
-        population.u[below],
-        population.g[below],
-        len(below),
-        None,
-        None,
-        population.scaling,
-        population.ancestors[below],
-    )
+    u, g = population.u[below], population.g[below]
+    return _Population(u, g, len(below), population.scaling, population.ancestors[below])
 
 
 def _record(
@@ -467,21 +427,13 @@ def lognormal_bounds(probability: float, cov: float, confidence: float) -> tuple
 
 
 def chain_gamma(hits: np.ndarray) -> float:
-    """Au & Beck's (2001) correlation factor of the indicator along the chains.
+    """Au & Beck's (2001) correlation factor of the indicators ``hits`` ``(steps, chains)``
+    ``g <= b`` along the chains (row ``t`` the ``t``-th state of every chain, seeds in row 0).
 
-    Parameters
-    ----------
-    hits
-        ``(steps, chains)`` indicators ``g <= b`` of the level's samples, row ``t`` the
-        ``t``-th state of every chain (seeds in row 0).
-
-    Returns
-    -------
-    float
-        ``gamma = 2 sum_{k=1}^{L-1} (1 - k / L) rho(k)``, ``L = steps``, with ``rho(k)`` the
-        indicator's lag-``k`` correlation pooled over chains; ``Var(P_hat) = P (1 - P) / N *
-        (1 + gamma)``. Clipped at 0 (a negative value is sampling noise and would claim
-        better than independent sampling), and 0 when every indicator is equal.
+    ``gamma = 2 sum_{k=1}^{L-1} (1 - k / L) rho(k)``, ``L = steps``, with ``rho(k)`` the
+    indicator's lag-``k`` correlation pooled over chains; ``Var(P_hat) = P (1 - P) / N * (1 +
+    gamma)``. Clipped at 0 (a negative value is sampling noise and would claim better than
+    independent sampling), and 0 when every indicator is equal.
     """
     steps, chains = hits.shape
     x = hits.astype(float)
@@ -498,27 +450,15 @@ def chain_gamma(hits: np.ndarray) -> float:
 
 
 def ancestral_cov(ancestors: np.ndarray, hits: np.ndarray, prior: float, n0: int) -> float:
-    """CoV of ``p_hat`` from the genealogy of the final level (Chan & Lai 2013).
+    """CoV of ``p_hat`` from the genealogy of the final level (Chan & Lai 2013): ``ancestors``
+    ``(N,)`` the level-0 draw (of ``n0``) each final-level sample descends from, ``hits``
+    ``(N,)`` its failures ``g <= 0``, ``prior`` the earlier levels' product.
 
-    Parameters
-    ----------
-    ancestors
-        ``(N,)`` index of the level-0 draw each final-level sample descends from.
-    hits
-        ``(N,)`` failure indicators ``g <= 0`` of the final level.
-    prior
-        Product of the earlier levels' conditional probabilities.
-    n0
-        Level-0 population size.
-
-    Returns
-    -------
-    float
-        ``p_hat = mean_a X_a`` exactly, with ``X_a = prior * F_a`` and ``F_a`` the failures
-        descending from draw ``a``; the ``X_a`` are taken as independent (the level-0 draws
-        are, and each lineage evolves by its own chains), so ``Var(p_hat) = sum_a (X_a -
-        p_hat)^2 / (n0 (n0 - 1))``. ``inf`` without failures; 1 when all descend from one
-        draw, which is what such an estimate is worth.
+    ``p_hat = mean_a X_a`` exactly, with ``X_a = prior * F_a`` and ``F_a`` the failures
+    descending from draw ``a``; the ``X_a`` are taken as independent (the level-0 draws are,
+    and each lineage evolves by its own chains), so ``Var(p_hat) = sum_a (X_a - p_hat)^2 /
+    (n0 (n0 - 1))``. ``inf`` without failures; 1 when all descend from one draw, which is what
+    such an estimate is worth.
     """
     counts = np.bincount(ancestors[hits], minlength=n0).astype(float)
     x = prior * counts
