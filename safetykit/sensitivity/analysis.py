@@ -6,13 +6,10 @@ the fault campaigns and the rankings. :func:`sobol_analysis` and :func:`morris_a
 generic (factor names, bounds, a vectorised function); the seed streams
 (:func:`~safetykit.sensitivity.factors.child_seed`, :func:`salib_seed`) root every design and
 bootstrap. SALib is imported inside the functions only, so ``safetykit --help`` stays fast.
-The factors, the design sizes and the model's evaluator are in
-:mod:`safetykit.sensitivity.factors`.
 
 The model's outputs are E[T], E[CC] and Pr(miss) of the *first* mission: d only scales E[T]
 and E[CC] (Eq. 5/6) and Pr(miss) does not depend on it, so the indices are the same for every
-mission unless a factor is a mission's length. Local derivatives and the rankings are in
-:mod:`safetykit.sensitivity.ranking`, the fault campaigns in :mod:`safetykit.sensitivity.faults`.
+mission unless a factor is a mission's length.
 """
 
 from __future__ import annotations
@@ -22,6 +19,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
@@ -305,25 +303,20 @@ def analyse(
     """The sensitivity stage: local, Morris, Sobol (model and simulator), faults, rankings.
 
     ``seed`` roots every stream here (SALib designs and bootstraps, simulator seeds);
-    ``with_simulation`` adds the simulator's global analysis (sensor sigmas, first mission)
-    and the simulator half of the fault campaigns; ``quick`` shrinks every design (N <= 256
-    on the model, 16 on the simulator, fewer episodes); ``progress(stage, total)`` ->
-    ``advance(n)`` is called once, for the simulator work; ``method`` is ``sobol`` (Morris
-    as the screening pass) or ``morris`` alone; ``samples`` and ``sim_samples`` override
-    the Sobol base N (or Morris trajectories) of the model and the simulator: powers of 2,
-    else :class:`OptionError`. Defaults: ``sensitivity.samples`` and :data:`SIM_SAMPLES`.
-    The caller checks the work first (:func:`safetykit.budget.estimate_sensitivity`,
-    :func:`safetykit.budget.check_budget`: the pipeline and the command line do). The
-    simulator's global analysis is the paired-world campaign
-    (:func:`safetykit.sensitivity.paired.paired_sensitivity`,
-    ``sim_samples`` its Sobol points, with its dose-response), which the three rankings read
-    (:func:`safetykit.sensitivity.ranking.build_rankings`) beside the model over the sensors'
-    sigmas alone (``model_like_sim``, like for like: the paired design varies only the
-    sensors' faults); ``paired`` passes a campaign the caller ran already (not run again);
-    ``judge`` judges its dose-response levels (needed when the campaign runs; the
-    project's rules are :func:`safetykit.judge.criteria.judge_dose_level`).
-    Every simulator campaign here runs through one executor: ``workers`` local processes, or
-    the Dask cluster at ``scheduler`` (the same results for the same seed).
+    ``method`` is ``sobol`` (Morris as the screening pass) or ``morris`` alone; ``samples``
+    and ``sim_samples`` override the Sobol base N (or Morris trajectories) of the model and
+    the simulator's Sobol points (powers of 2, else :class:`OptionError`; defaults
+    ``sensitivity.samples`` and :data:`SIM_SAMPLES`); ``quick`` shrinks every design (N <= 256
+    on the model, 16 on the simulator, fewer episodes). ``with_simulation`` adds the
+    paired-world campaign (:func:`safetykit.sensitivity.paired.paired_sensitivity`, its
+    dose-response levels judged by ``judge``, e.g. the project's
+    :func:`safetykit.judge.criteria.judge_dose_level`; ``paired``: one the caller ran
+    already), which the rankings read beside the model over the sensors' sigmas alone
+    (``model_like_sim``, like for like: the paired design varies only the sensors' faults),
+    and the simulator half of the fault campaigns. ``progress(stage, total)`` ->
+    ``advance(n)`` is called once, for the simulator work, which runs through one executor:
+    ``workers`` local processes or the Dask cluster at ``scheduler`` (the same results for the
+    same seed). The caller checks the work first (:func:`safetykit.budget.check_budget`).
     """
     if method not in METHODS:
         raise OptionError(f"unknown sensitivity method {method!r}; use one of {METHODS}")
@@ -368,27 +361,18 @@ def analyse(
                     scheduler=scheduler,
                 )
     fault_seed = int(child_seed(seed, 4).generate_state(1)[0]) if with_simulation else None
+    campaign: dict[str, Any] = {
+        "seed": fault_seed,
+        "episodes": budget.fault_episodes,
+        "workers": workers,
+        "advance": advance,
+        "scheduler": scheduler,
+    }
     with _timed(stage_s, "faults"):
-        single, correlated = faults.fault_campaigns(
-            spec,
-            fused,
-            variant,
-            seed=fault_seed,
-            episodes=budget.fault_episodes,
-            workers=workers,
-            advance=advance,
-            scheduler=scheduler,
-        )
+        single, correlated = faults.fault_campaigns(spec, fused, variant, **campaign)
     # The declared fault modes, with every add-on and each one off (docs/sensors.md).
     with _timed(stage_s, "fault_modes"):
-        modes = faults.fault_mode_study(
-            spec,
-            seed=fault_seed,
-            episodes=budget.fault_episodes,
-            workers=workers,
-            advance=advance,
-            scheduler=scheduler,
-        )
+        modes = faults.fault_mode_study(spec, **campaign)
     agreements: tuple[Agreement, ...] = ()
     if with_simulation:
         agreements = ranking.agreement(single, spec.sensor_names)

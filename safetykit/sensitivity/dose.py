@@ -2,7 +2,7 @@
 (docs/sensitivity-paired.md, "Dose-response" and "Margins").
 
 A curve injects one fault into one sensor, the others nominal, at a ladder of severities
-(multiples of the fault as declared, :data:`SEVERITIES`, up to :data:`CAP` times it); every
+(multiples of the fault as declared, :data:`SEVERITIES`, up to three times it); every
 level drives the same episodes as severity 0 (the nominal robot), so each level's change
 is a paired difference. Curves: one per design factor (:func:`plan_curves`), and a metre
 noise and a positive metre bias for every sensor that declares none (the margins need
@@ -55,13 +55,13 @@ LevelJudge = Callable[
 SEVERITIES = (0.0, 0.25, 0.5, 1.0, 2.0, 3.0)
 """Default ladder: multiples of the declared fault [-]."""
 QUICK_SEVERITIES = (0.0, 0.5, 1.0, 2.0)
-CAP = 3.0
-"""The largest default severity: three times the declared fault."""
 DOSE_EPISODES, QUICK_DOSE_EPISODES = 16, 8
 """Paired episodes per level."""
 
 EXPOSURE_MODES = ("stuck", "blind")
 """Modes without a magnitude to scale: their severity is the share of the time exposed."""
+MAGNITUDES = {"noise": "sigma", "bias": "value", "drift": "rate", "dropout": "p"}
+"""The field a severity scales in every other mode (a dropout's ``p`` at most 1)."""
 SCALING = {
     "noise": "sigma x severity",
     "bias": "value x severity",
@@ -97,15 +97,9 @@ def scaled_fault(fault, severity: float, traversal_s: float):
     s = float(severity)
     if s <= 0.0:
         return None
-    mode = fault.mode
-    if mode == "noise":
-        return fault.model_copy(update={"sigma": fault.sigma * s})
-    if mode == "bias":
-        return fault.model_copy(update={"value": fault.value * s})
-    if mode == "drift":
-        return fault.model_copy(update={"rate": fault.rate * s})
-    if mode == "dropout":
-        return fault.model_copy(update={"p": min(1.0, fault.p * s)})
+    if (field := MAGNITUDES.get(fault.mode)) is not None:
+        value = getattr(fault, field) * s
+        return fault.model_copy(update={field: min(1.0, value) if field == "p" else value})
     if s >= 1.0:  # exposure modes: as declared
         return fault
     return fault.model_copy(update={"onset": fault.onset + (1.0 - s) * traversal_s})
@@ -118,16 +112,13 @@ def traversal_time(params: SimParams, mission: int) -> float:
 
 def magnitude(fault, severity: float) -> tuple[float, str]:
     """The fault's size at ``severity`` and its unit (exposure modes: the share of time)."""
-    units = getattr(fault, "units", "m")
-    if fault.mode == "noise":
-        return fault.sigma * severity, units
-    if fault.mode in ("bias",):
-        return fault.value * severity, units
-    if fault.mode == "drift":
-        return fault.rate * severity, f"{units}/s"
-    if fault.mode == "dropout":
-        return min(1.0, fault.p * severity), "p"
-    return min(1.0, severity), "share of time"
+    field = MAGNITUDES.get(fault.mode)
+    if field is None:
+        return min(1.0, severity), "share of time"
+    value, units = getattr(fault, field) * severity, getattr(fault, "units", "m")
+    if field == "p":
+        return min(1.0, value), "p"
+    return value, f"{units}/s" if field == "rate" else units
 
 
 # ----------------------------------------------------------------------------- running
@@ -163,13 +154,10 @@ class Episodes:
 
     def values(self, output: str) -> np.ndarray:
         """Per-episode values of one of :data:`~safetykit.results.paired.OUTPUTS`."""
-        if output == "min_clearance_m":
-            return self.min_clearance
         if output == "timeout_rate":
             return 1.0 - self.success
-        if output == "success_rate":
-            return self.success
-        return self.time_s if output == "time_s" else self.collisions
+        named = {"min_clearance_m": self.min_clearance, "success_rate": self.success}
+        return named.get(output, self.time_s if output == "time_s" else self.collisions)
 
 
 def run_variants(
@@ -182,14 +170,9 @@ def run_variants(
     scheduler: str | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> tuple[list[Episodes], int]:
-    """Every variant's episodes ``0 .. episodes - 1`` of ``mission``, as one parallel batch.
-
-    Keyed as :func:`safetykit.sim.simulate` keys them, so variant ``k`` is what
-    ``simulate(spec, params=variants[k], seed=seed, episodes=episodes)`` runs; chunked as
-    :func:`safetykit.sim.campaign.simulate_variants` does, through the one executor
-    (:func:`safetykit.sim.campaign.run_variant_chunks`; ``scheduler``: a Dask cluster).
-    Returns the per-variant episodes and the worker count used.
-    """
+    """Every variant's episodes ``0 .. episodes - 1`` of ``mission``, as one parallel batch
+    (:func:`safetykit.sim.campaign.run_variant_chunks`, keyed as :func:`safetykit.sim.simulate`
+    keys them), and the worker count used."""
     chunks, count = run_variant_chunks(
         variants,
         seed=seed,
@@ -390,23 +373,13 @@ def dose_response(
     curves = []
     for k, plan in enumerate(plans):
         ref, unit = magnitude(plan.fault, 1.0)
-        curves.append(
-            DoseCurve(
-                plan.sensor,
-                plan.mode,
-                plan.label,
-                unit,
-                float(ref),
-                plan.role,
-                episodes,
-                tuple(levels[k]),
-            )
-        )
-    margins = []
-    for curve in curves:
-        if "margin" in curve.role:
-            kind = "sigma_max_m" if curve.mode.startswith("noise") else "bias_max_m"
-            margins.append(bracket(curve, kind))
+        shown = (plan.sensor, plan.mode, plan.label, unit, float(ref), plan.role)
+        curves.append(DoseCurve(*shown, episodes, tuple(levels[k])))
+    margins = [
+        bracket(curve, "sigma_max_m" if curve.mode.startswith("noise") else "bias_max_m")
+        for curve in curves
+        if "margin" in curve.role
+    ]
     notes = (
         f"levels judged on the first mission's simulator criteria at {episodes} episodes per "
         "level; an inconclusive level lies between the bracket's ends",

@@ -122,19 +122,12 @@ def _model_faults(spec, fused, rows, variant):
     return effects, baseline
 
 
-def _sim_faults(spec, rows, base, missions, *, seed, episodes, workers, advance, scheduler):
+def _sim_faults(spec, rows, base, missions, simulate_case) -> list[FaultEffect]:
+    """The paired simulator effects of each sensor's fault row against ``base``;
+    ``simulate_case(spec, row)`` runs the campaign's episodes with the sigmas ``row``."""
     effects = []
     for p, name in enumerate(spec.sensor_names):
-        sigmas = np.tile(rows[p], (episodes, 1))
-        run = run_simulator(
-            spec,
-            seed=seed,
-            episodes=episodes,
-            sigmas=sigmas,
-            workers=workers,
-            advance=advance,
-            scheduler=scheduler,
-        )
+        run = simulate_case(spec, rows[p])
         for k, index in enumerate(missions):
             fault, perfect = run.missions[k], base.missions[k]
             dt = np.asarray(fault.times_s, float) - np.asarray(perfect.times_s, float)
@@ -177,16 +170,20 @@ def fault_campaigns(
     independent = bool(np.allclose(fused.correlation.matrix, np.eye(len(spec.sensors))))
     single_spec = correlated_spec.with_values({"fusion.correlation": "independent"})
     readings = _readings(sigma, spec.fusion.injection)
-    base = None
-    if seed is not None:
-        base = run_simulator(
-            mission_subset(single_spec, sim_missions),
+
+    def simulate_case(case: RobotSpec, row: np.ndarray | None = None):
+        assert seed is not None
+        return run_simulator(
+            case,
             seed=seed,
             episodes=episodes,
+            sigmas=None if row is None else np.tile(row, (episodes, 1)),
             workers=workers,
             advance=advance,
             scheduler=scheduler,
         )
+
+    base = None if seed is None else simulate_case(mission_subset(single_spec, sim_missions))
     campaigns: list[FaultCampaign | None] = []
     for kind, case, reading in (
         ("single", single_spec, readings[0]),
@@ -202,17 +199,7 @@ def fault_campaigns(
         effects, baseline = _model_faults(case, case_fused, rows, variant)
         if base is not None:
             sub = mission_subset(case, sim_missions)
-            effects += _sim_faults(
-                sub,
-                rows,
-                base,
-                sim_missions,
-                seed=seed,
-                episodes=episodes,
-                workers=workers,
-                advance=advance,
-                scheduler=scheduler,
-            )
+            effects += _sim_faults(sub, rows, base, sim_missions, simulate_case)
             for k, index in enumerate(sim_missions):
                 m = base.missions[k]
                 baseline[f"simulator:{index}"] = (

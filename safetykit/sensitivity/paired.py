@@ -29,6 +29,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 from scipy.stats import qmc
@@ -145,11 +146,8 @@ def paired_factors(
                 fault_label(fault),
                 SCALING[fault.mode],
             )
-            factors.append(
-                PairedFactor(
-                    name, "fault", sensor.name, i, fault.mode, label, how, (0.0, 1.0), source, fault
-                )
-            )
+            shown = (name, "fault", sensor.name, i, fault.mode, label, how)
+            factors.append(PairedFactor(*shown, (0.0, 1.0), source, fault))
         if source == "default":
             notes.append(f"{sensor.name} lists no faults: default factor {fault_label(listed[0])}")
     for item in spec.sensitivity.extra_factors if extra != "none" else ():
@@ -182,34 +180,22 @@ def sobol_design(dimensions: int, points: int, seed: np.random.SeedSequence) -> 
     return sampler.random_base2(int(math.log2(points)))
 
 
-def _base_params(spec, factors, values, mission, cache) -> SimParams:
-    """The nominal parameters with the extra factors at ``values`` (cached per value)."""
-    updates = {
-        f.path: typed_value(spec, f.path, v)
-        for f, v in zip(factors, values, strict=True)
-        if f.kind == "path" and f.path is not None
-    }
-    key = tuple(sorted(updates.items()))
-    if key not in cache:
-        changed = spec.with_values(updates) if updates else spec
-        cache[key] = params_from_spec(changed)
-    return cache[key]
-
-
 def point_params(spec, factors, row, mission: int = 0, cache=None) -> tuple[SimParams, np.ndarray]:
     """The parameters of one design ``row`` (unit cube) and the row as simulated (an extra
-    factor's value rounded for an integer field, rescaled to the unit cube)."""
+    factor's value rounded for an integer field, rescaled to the unit cube); the nominal
+    parameters with the extra factors' values are cached per value in ``cache``."""
     cache = {} if cache is None else cache
-    values, used = [], np.array(row, dtype=float)
+    updates, used = {}, np.array(row, dtype=float)
     for j, f in enumerate(factors):
         if f.kind == "path" and f.path is not None:
             low, high = f.bounds
             value = typed_value(spec, f.path, low + row[j] * (high - low))
-            values.append(value)
+            updates[f.path] = value
             used[j] = (value - low) / (high - low) if high > low else 0.0
-        else:
-            values.append(row[j])
-    params = _base_params(spec, factors, values, mission, cache)
+    key = tuple(sorted(updates.items()))
+    if key not in cache:
+        cache[key] = params_from_spec(spec.with_values(updates) if updates else spec)
+    params = cache[key]
     traversal = traversal_time(params, mission)
     faults = [
         (f.sensor_index, scaled)
@@ -423,14 +409,9 @@ def paired_sensitivity(
     cache: dict = {}
     built = [point_params(spec, factors, row, mission, cache) for row in X]
     X = np.array([used for _, used in built])
+    executor: dict[str, Any] = {"workers": workers, "scheduler": scheduler, "progress": progress}
     runs, count = run_variants(
-        [p for p, _ in built],
-        seed=seed_int,
-        episodes=e,
-        mission=mission,
-        workers=workers,
-        scheduler=scheduler,
-        progress=progress,
+        [p for p, _ in built], seed=seed_int, episodes=e, mission=mission, **executor
     )
     names = [f.name for f in factors]
     outputs = {
@@ -457,9 +438,7 @@ def paired_sensitivity(
             seed=seed_int,
             judge=judge,
             mission=mission,
-            workers=workers,
-            scheduler=scheduler,
-            progress=progress,
+            **executor,
         )
     return PairedSensitivity(
         factors=factors,

@@ -47,8 +47,14 @@ GP_MC_POINTS = 32768
 
 
 # ----------------------------------------------------------------------------- results
+class _Record:
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready copy: dataclasses as dicts, arrays as lists, non-finite floats as None."""
+        return _json(self)
+
+
 @dataclass(frozen=True)
-class LackOfFit:
+class LackOfFit(_Record):
     """Test of the polynomial's residuals against the known noise of the per-point means."""
 
     statistic: float  # chi^2 = sum(r_i^2 / noise_var_i), or that / dof for the F test
@@ -57,12 +63,9 @@ class LackOfFit:
     rejected: bool  # p_value < ALPHA
     test: str
 
-    def to_dict(self) -> dict[str, Any]:
-        return _json(self)
-
 
 @dataclass(frozen=True)
-class SurrogateIndices:
+class SurrogateIndices(_Record):
     """Sobol indices of the noiseless response, read from a surrogate, with bootstrap CIs."""
 
     names: tuple[str, ...]
@@ -83,12 +86,9 @@ class SurrogateIndices:
     truncation: float | None = None  # hyperbolic exponent q of that basis
     resamples_used: int = 0  # bootstrap resamples that gave indices
 
-    def to_dict(self) -> dict[str, Any]:
-        return _json(self)
-
 
 @dataclass(frozen=True)
-class Convergence:
+class Convergence(_Record):
     """Total indices on the first half of the design against the whole design."""
 
     converged: bool  # every |move| <= max(its full-budget CI half-width, CONVERGENCE_ABS)
@@ -97,9 +97,6 @@ class Convergence:
     moves: np.ndarray  # (d,) |total_half - total_full|
     half: SurrogateIndices | None  # None when the half design is too small to fit
     note: str = ""
-
-    def to_dict(self) -> dict[str, Any]:
-        return _json(self)
 
 
 def _json(value: Any) -> Any:
@@ -301,14 +298,8 @@ def _lbfgs(objective, theta, bounds):
     """sklearn's L-BFGS-B, capped at GP_MAX_ITER iterations (the optimum is flat there)."""
     from scipy.optimize import minimize
 
-    found = minimize(
-        objective,
-        theta,
-        jac=True,
-        method="L-BFGS-B",
-        bounds=bounds,
-        options={"maxiter": GP_MAX_ITER},
-    )
+    options = {"maxiter": GP_MAX_ITER}
+    found = minimize(objective, theta, jac=True, method="L-BFGS-B", bounds=bounds, options=options)
     return found.x, found.fun
 
 
@@ -392,14 +383,11 @@ def fit_indices(
 
     Parameters
     ----------
-    X
-        ``(n, d)`` design in the unit cube (uniform factors), ideally scrambled Sobol points.
-    y
-        ``(n,)`` per-point means of the output.
+    X, y, names
+        ``(n, d)`` design in the unit cube (uniform factors), ideally scrambled Sobol points;
+        ``(n,)`` per-point means of the output; the ``d`` factor names.
     noise_var
         Scalar or ``(n,)`` variance of each mean [y units^2] (per-episode variance / episodes).
-    names
-        The ``d`` factor names.
     seed
         All randomness (bootstrap, GP sample) comes from it.
     degree
