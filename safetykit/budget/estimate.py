@@ -71,20 +71,9 @@ MEMORY_FRACTION = 0.5
 
 
 def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstimate:
-    """The work of :func:`safetykit.pipeline` on ``spec`` with ``options``, before running it.
-
-    Parameters
-    ----------
-    spec
-        A validated robot spec.
-    options
-        A :class:`safetykit.pipeline.Options` (default: everything, the spec's episodes).
-
-    Returns
-    -------
-    WorkEstimate
-        Robot-steps, tests, memory and wall time, per stage and in total; closed form, so it
-        takes milliseconds however large the run.
+    """The work of :func:`safetykit.pipeline` on ``spec`` with ``options`` (default:
+    everything, the spec's episodes), before running it: robot-steps, tests, memory and wall
+    time, per stage and in total; closed form, so it takes milliseconds however large the run.
     """
     options = options or Options()
     workers = workers_of(options.workers)
@@ -129,24 +118,11 @@ def check_budget(
     max_robot_steps: int | None = None,
     memory_limit_bytes: int | None = None,
 ) -> WorkEstimate:
-    """Refuse a run above the limits; return the estimate otherwise.
-
-    Parameters
-    ----------
-    estimate
-        From :func:`estimate_work` or :func:`estimate_sensitivity`.
-    max_robot_steps
-        Weighted robot-steps accepted (default :data:`DEFAULT_MAX_ROBOT_STEPS`); the command
-        line's ``--max-robot-steps``.
-    memory_limit_bytes
-        Memory accepted [B] (default :data:`MEMORY_FRACTION` of :func:`physical_memory`).
-
-    Raises
-    ------
-    BudgetError
-        The weighted robot-steps or the memory are above their limit; the message states the
-        estimate and the option that accepts it (exit code 2 at the command line).
-    """
+    """The ``estimate``, or :class:`BudgetError` (exit code 2 at the command line, the
+    message stating the estimate and the option that accepts it) when its weighted
+    robot-steps are above ``max_robot_steps`` (default :data:`DEFAULT_MAX_ROBOT_STEPS`, the
+    command line's ``--max-robot-steps``) or its memory above ``memory_limit_bytes`` [B]
+    (default :data:`MEMORY_FRACTION` of :func:`physical_memory`)."""
     limit = DEFAULT_MAX_ROBOT_STEPS if max_robot_steps is None else int(max_robot_steps)
     if estimate.weighted_steps > limit:
         heavy = estimate.weighted_steps > estimate.robot_steps

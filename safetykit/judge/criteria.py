@@ -297,14 +297,8 @@ def _tighter_rare_row(criterion, crude: CriterionResult, rare) -> CriterionResul
         return replace(crude, note=crude.note + "; rare-event estimate not converged: unused")
     factor = rare.per_km_factor()
     low, high = lognormal_bounds(rare.p_collision_per_episode, rare.cov, criterion.confidence)
-    row = _row(
-        criterion,
-        "simulation",
-        crude.mission,
-        crude.length_m,
-        rare.collisions_per_km,
-        (low * factor, high * factor),
-    )
+    where, interval = (crude.mission, crude.length_m), (low * factor, high * factor)
+    row = _row(criterion, "simulation", *where, rare.collisions_per_km, interval)
     assert row.bound is not None
     tighter = crude.bound is None or (
         row.bound != crude.bound and meets(criterion.kind, crude.bound, row.bound)

@@ -34,14 +34,6 @@ CENSORED_SHARE = 0.05
 """A time row gets a note when more than this share of the episodes timed out."""
 
 
-def accepted_interval(
-    ci95: tuple[float, float], simulation: float, tolerance: float, floor: float
-) -> tuple[float, float]:
-    """``ci95`` widened on each side by ``max(tolerance * |simulation|, floor)``."""
-    widen = max(tolerance * abs(simulation), floor)
-    return ci95[0] - widen, ci95[1] + widen
-
-
 def compare(
     mission: int,
     length_m: float,
@@ -54,8 +46,10 @@ def compare(
     floor: float,
     note: str = "",
 ) -> ValidationRow:
-    """One :class:`ValidationRow`: does ``model`` lie in the widened ``ci95``?"""
-    lo, hi = accepted_interval(ci95, simulation, tolerance, floor)
+    """One :class:`ValidationRow`: does ``model`` lie in ``ci95`` widened on each side by
+    ``max(tolerance * |simulation|, floor)``?"""
+    widen = max(tolerance * abs(simulation), floor)
+    lo, hi = ci95[0] - widen, ci95[1] + widen
     return ValidationRow(
         mission=mission,
         length_m=length_m,
@@ -93,36 +87,22 @@ def _mission_rows(index, m, s, variant, tolerance, duty_cycle) -> list[Validatio
         ci95 = wilson_interval(s.successes, s.episodes)
         note = "the model assumes every mission arrives"
         found.append(("success", 1.0, s.success_rate, ci95, note))
-    return [
-        compare(
-            index,
-            m.length_m,
-            metric,
-            variant,
-            model,
-            simulated,
-            ci95,
-            getattr(tolerance, metric),
-            floors[metric],
-            note,
+    rows = []
+    for metric, model, simulated, ci95, note in found:
+        limits = (getattr(tolerance, metric), floors[metric])
+        rows.append(
+            compare(index, m.length_m, metric, variant, model, simulated, ci95, *limits, note)
         )
-        for metric, model, simulated, ci95, note in found
-    ]
+    return rows
 
 
 def validate(
     model: ModelResult, simulation: Any | None, tolerance: Any, duty_cycle: float
 ) -> ValidationResult | None:
-    """Compare ``model`` with ``simulation`` per mission and metric; ``None`` without one.
-
-    Parameters
-    ----------
-    model : the judged variant's :class:`~safetykit.results.ModelResult`.
-    simulation : a :class:`~safetykit.results.SimulationResult`, or ``None`` (``--no-sim``).
-    tolerance : the spec's ``model.validation_tolerance`` (attributes ``time``,
-        ``collisions``, ``success``: relative tolerances [-]).
-    duty_cycle : the spec's duty cycle tau [s], the absolute floor of the time comparison.
-    """
+    """Compare the judged variant's ``model`` with ``simulation`` per mission and metric;
+    ``None`` without one (``--no-sim``). ``tolerance`` is the spec's
+    ``model.validation_tolerance`` (relative, per metric [-]), ``duty_cycle`` the spec's tau
+    [s], the absolute floor of the time comparison."""
     if simulation is None:
         return None
     rows: list[ValidationRow] = []

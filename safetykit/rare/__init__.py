@@ -10,12 +10,7 @@ hook. Both return a :class:`~safetykit.results.rare.RareEventResult`.
 
 from safetykit.rare.crude import crude_monte_carlo
 from safetykit.rare.importance import importance_sampling
-from safetykit.rare.subset import (
-    ancestral_cov,
-    chain_gamma,
-    lognormal_ci,
-    subset_simulation,
-)
+from safetykit.rare.subset import ancestral_cov, chain_gamma, lognormal_ci, subset_simulation
 
 __all__ = [
     "ancestral_cov",

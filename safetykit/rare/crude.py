@@ -15,12 +15,7 @@ import numpy as np
 from scipy import stats
 
 from safetykit.errors import DomainError
-from safetykit.rare.batching import (
-    MapFunction,
-    PerformanceFunction,
-    check_options,
-    check_values,
-)
+from safetykit.rare.batching import MapFunction, PerformanceFunction, check_options, check_values
 from safetykit.results.rare import CRUDE_MONTE_CARLO, LevelRecord, RareEventResult
 
 #: Latent points drawn and evaluated per call of the performance function by default.

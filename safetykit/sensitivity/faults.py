@@ -202,15 +202,9 @@ def fault_campaigns(
             effects += _sim_faults(sub, rows, base, sim_missions, simulate_case)
             for k, index in enumerate(sim_missions):
                 m = base.missions[k]
-                baseline[f"simulator:{index}"] = (
-                    float(np.mean(m.times_s)),
-                    float(m.collisions_mean),
-                )
-        campaigns.append(
-            FaultCampaign(
-                kind, sigma, reading, episodes if base else None, seed, baseline, tuple(effects)
-            )
-        )
+                baseline[f"simulator:{index}"] = float(np.mean(m.times_s)), float(m.collisions_mean)
+        ran = episodes if base else None
+        campaigns.append(FaultCampaign(kind, sigma, reading, ran, seed, baseline, tuple(effects)))
     single, correlated = campaigns
     assert single is not None  # only the correlated campaign is skipped
     return single, correlated
@@ -296,18 +290,9 @@ def _ranking(label, addons, base, effects, sensors, metric) -> ConfigurationRank
         "success_rate": float(base.success_rate),
         "blocked_s": 0.0 if base.blocked_s is None else float(np.mean(base.blocked_s)),
     }
+    found = (label, addons, baseline, order, scores, worst)
     resolved = any(bounds[s][0] > 0 for s in sensors)
-    return ConfigurationRanking(
-        label,
-        addons,
-        baseline,
-        order,
-        scores,
-        worst,
-        ranks=ranks,
-        intervals=bounds,
-        resolved=resolved,
-    )
+    return ConfigurationRanking(*found, ranks=ranks, intervals=bounds, resolved=resolved)
 
 
 def _top(r: ConfigurationRanking) -> set[str]:

@@ -150,26 +150,14 @@ def _search(slacks: Slacks, rows: Sequence[_Row], upper: float, what: str) -> _F
     values = slacks(grid)
     passing = np.all(values >= 0, axis=1)
     if not passing[0]:
-        j = int(np.argmin(values[0]))
-        return _Found(
-            None,
-            None,
-            None,
-            (
-                f"{what}: {rows[j].criterion.metric} (mission {rows[j].mission}) fails even "
-                "at zero severity; no margin",
-            ),
-        )
+        row = rows[int(np.argmin(values[0]))]
+        note = f"{what}: {row.criterion.metric} (mission {row.mission}) fails even at zero severity"
+        return _Found(None, None, None, (note + "; no margin",))
     if passing.all():
-        return _Found(
-            None,
-            None,
-            None,
-            (
-                f"{what}: beyond the searched range: every model criterion passes up to "
-                f"{upper:.4g} m",
-            ),
+        note = (
+            f"{what}: beyond the searched range: every model criterion passes up to {upper:.4g} m"
         )
+        return _Found(None, None, None, (note,))
     k = int(np.argmin(passing))  # the first failing grid point
     low, high = float(grid[k - 1]), float(grid[k])
     best, best_j = math.inf, -1
@@ -216,20 +204,10 @@ def _fault_notes(sensor) -> tuple[str, ...]:
 def margins(
     spec: RobotSpec, variant: str | None = None, fused: fusion.FusedErrors | None = None
 ) -> MarginsResult:
-    """Model margins of every sensor and the fused margin of a spec (docs/margins.md).
-
-    Parameters
-    ----------
-    spec : a validated robot spec; its acceptance criteria give the limits.
-    variant : model variant (default ``spec.model.variant``).
-    fused : the spec's :func:`safetykit.model.fusion.resolve`, computed if not given.
-
-    Returns
-    -------
-    MarginsResult
-        Per sensor ``sigma_max_m`` and ``bias_max_m`` over ``[0, sensor range]``, the fused
-        ``sigma_max_m`` over ``[0, 10 b_Y]``; ``None`` with a note where there is none.
-    """
+    """Model margins of every sensor and the fused margin of a spec (docs/margins.md), against
+    its acceptance criteria: per sensor ``sigma_max_m`` and ``bias_max_m`` over ``[0, sensor
+    range]``, the fused ``sigma_max_m`` over ``[0, 10 b_Y]``; ``None`` with a note where there
+    is none. ``variant`` defaults to ``spec.model.variant``."""
     variant = variant or spec.model.variant
     fused = fused or fusion.resolve(spec)
     criteria = model_criteria(spec)
@@ -249,19 +227,10 @@ def margins(
             "no model-source criterion (p_miss, time_overhead, collisions_per_km) in "
             "acceptance: no margin",
         )
+        # Neither margin has a value, a limiting criterion or a limiting mission.
         sensors = tuple(
             SensorMargin(
-                s.name,
-                float(sigmas[i]),
-                float(biases[i]),
-                None,
-                None,
-                None,
-                None,
-                None,
-                None,
-                float(s.range),
-                none,
+                s.name, float(sigmas[i]), float(biases[i]), *(None,) * 6, float(s.range), none
             )
             for i, s in enumerate(spec.sensors)
         )

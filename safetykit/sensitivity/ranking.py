@@ -209,17 +209,12 @@ def _sides(output: str, shares, sensors, note: str = "", also=None) -> dict[str,
     if shares is None:
         return {s: Side(output, None, None, None, note) for s in sensors}
     ranks = _ranks(sensors, {s: shares[s][1:] for s in sensors})
-    return {
-        s: Side(
-            output,
-            shares[s][0],
-            shares[s][1:],
-            ranks[s],
-            note,
-            {} if also is None else {k: v[s] for k, v in also.items()},
-        )
-        for s in sensors
-    }
+
+    def side(s: str) -> Side:
+        beside = {} if also is None else {k: v[s] for k, v in also.items()}
+        return Side(output, shares[s][0], shares[s][1:], ranks[s], note, beside)
+
+    return {s: side(s) for s in sensors}
 
 
 def _ranks(sensors, cis: Mapping[str, tuple[float, float]]) -> dict[str, int]:
@@ -363,36 +358,19 @@ def _group(group, sensors, model_result, simulated) -> tuple[GroupRanking, list[
         )
     sim_output = SIM_OUTPUT[group] if simulated is not None else None
     rule = _rule(basis, model_output, sim_output, isinstance(model_result, MorrisResult))
-    ranking = GroupRanking(
-        group,
-        basis,
-        model_output or None,
-        sim_output,
-        entries,
-        converged,
-        rule,
-        "; ".join(notes),
-    )
+    outputs = (model_output or None, sim_output)
+    ranking = GroupRanking(group, basis, *outputs, entries, converged, rule, "; ".join(notes))
     return ranking, findings
 
 
 def build_rankings(
     sensors: Sequence[str], model_result, simulated: SimulatedShares | None = None
 ) -> Rankings:
-    """The safety, availability and efficiency rankings (module docstring, "Rankings").
-
-    Parameters
-    ----------
-    sensors
-        Sensor names in spec order; model factors named ``sensors[i].<field>`` belong to
-        ``sensors[i]``.
-    model_result
-        The model's global analysis (:class:`SobolResult` or :class:`MorrisResult`), or
-        ``None``.
-    simulated
-        The simulator's paired campaign (:class:`SimulatedShares`), or ``None`` (``--no-sim``:
-        the rankings are the model's, ``basis`` ``model``; availability is then empty).
-    """
+    """The safety, availability and efficiency rankings (module docstring) of the ``sensors``
+    (in spec order; a model factor ``sensors[i].<field>`` belongs to ``sensors[i]``) from the
+    model's global analysis (:class:`SobolResult` or :class:`MorrisResult`, or ``None``) and
+    the simulator's paired campaign (``None``, ``--no-sim``: the rankings are the model's,
+    ``basis`` ``model``, and availability is empty)."""
     sensors = tuple(sensors)
     groups, findings = {}, []
     for name in GROUPS:

@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, fields, is_dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 from scipy import linalg, special, stats
 
+from safetykit.results.record import to_jsonable
 from safetykit.sensitivity.factors import child_seed
 
 ALPHA = 0.01
@@ -47,10 +48,12 @@ GP_MC_POINTS = 32768
 
 
 # ----------------------------------------------------------------------------- results
+@dataclass(frozen=True)
 class _Record:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready copy: dataclasses as dicts, arrays as lists, non-finite floats as None."""
-        return _json(self)
+        entries = {f.name: getattr(self, f.name) for f in fields(self)}
+        return to_jsonable(entries, warnings=[])
 
 
 @dataclass(frozen=True)
@@ -97,21 +100,6 @@ class Convergence(_Record):
     moves: np.ndarray  # (d,) |total_half - total_full|
     half: SurrogateIndices | None  # None when the half design is too small to fit
     note: str = ""
-
-
-def _json(value: Any) -> Any:
-    """JSON-ready copy: dataclasses as dicts, arrays as lists, non-finite floats as None."""
-    if is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _json(getattr(value, f.name)) for f in fields(value)}
-    if isinstance(value, np.ndarray | tuple | list):
-        return [_json(v) for v in value]
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    if isinstance(value, int | np.integer):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        return float(value) if math.isfinite(value) else None
-    return value
 
 
 # ----------------------------------------------------------------------------- inputs

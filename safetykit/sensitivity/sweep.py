@@ -49,10 +49,8 @@ ProgressFactory = Callable[[str, int], Callable[[int], None]]
 
 
 def sigma_profile(spec: RobotSpec) -> tuple[np.ndarray, str]:
-    """The per-sensor sigmas that the sweep scales, ``(n,)`` [m], and where they come from.
-
-    The spec's sigmas if any is positive (``spec``), else 1 m for every sensor (``uniform``).
-    """
+    """The per-sensor sigmas ``(n,)`` [m] the sweep scales, and where they come from: the
+    spec's if any is positive (``spec``), else 1 m for every sensor (``uniform``)."""
     sigmas = np.asarray(spec.sigmas, dtype=float)
     if np.any(sigmas > 0):
         return sigmas, "spec"
@@ -72,10 +70,8 @@ def _optional(values: np.ndarray, valid: np.ndarray) -> tuple[float | None, ...]
 
 
 def _mean_ci(samples: np.ndarray) -> tuple[float | None, tuple[float, float] | None]:
-    """Mean of ``(episodes,)`` non-negative samples and its 95 % normal interval.
-
-    The interval is clipped at 0 (times and counts cannot be negative); ``None`` if empty.
-    """
+    """Mean of ``(episodes,)`` non-negative samples and its 95 % normal interval, clipped at
+    0 (times and counts cannot be negative); ``None`` if empty."""
     values = np.asarray(samples, dtype=float)
     if values.size == 0:
         return None, None
@@ -129,10 +125,8 @@ def _simulated(
     progress: ProgressFactory | None,
     scheduler: str | None = None,
 ) -> _SimulatedStats:
-    """Simulate the first mission at every factor of ``scales`` in one batched call.
-
-    Episode block ``j`` (``episodes`` rows) runs with sigmas ``scales[j] * profile``.
-    """
+    """Simulate the first mission at every factor of ``scales`` in one batched call: episode
+    block ``j`` (``episodes`` rows) runs with sigmas ``scales[j] * profile``."""
     first = spec.model_copy(update={"missions": spec.missions[:1]})
     sigmas = np.repeat(scales[:, None] * profile[None, :], episodes, axis=0)
     total = sigmas.shape[0]
@@ -176,32 +170,12 @@ def sigma_sweep(
     progress: ProgressFactory | None = None,
     scheduler: str | None = None,
 ) -> SweepResult:
-    """Model (and simulator) metrics against the fused sigma, every sensor's sigma scaled.
-
-    Parameters
-    ----------
-    spec
-        A validated robot spec.
-    fused
-        Its resolved fusion (:func:`safetykit.model.fusion.resolve`).
-    variant
-        Model variant of the curves, ``corrected`` or ``paper``.
-    seed
-        Seed of the simulator's episodes (each keyed by (seed, mission, episode)).
-    with_simulation
-        Also simulate the first mission at ``SIM_POINTS`` points.
-    quick
-        Fewer episodes per simulated point.
-    workers, scheduler
-        Simulator processes (default: the simulator's), or the Dask cluster to run on.
-    progress
-        Optional progress reporter; called once with ``("sigma sweep", episodes)``.
-
-    Returns
-    -------
-    SweepResult
-        Curves on a fused-sigma grid from 0 to ``TOP_OVER_BAND * b_Y`` [m], and the
-        correlation matrix used.
+    """Model (and simulator) metrics against the fused sigma, every sensor's sigma scaled:
+    curves of ``variant`` on a fused-sigma grid from 0 to ``TOP_OVER_BAND * b_Y`` [m], and the
+    correlation matrix used. ``with_simulation`` also simulates the first mission at
+    ``SIM_POINTS`` points (``quick``: fewer episodes), episodes keyed by (``seed``, mission,
+    episode) as in :func:`safetykit.sim.simulate`, like ``workers`` and ``scheduler``;
+    ``progress`` is called once with ``("sigma sweep", episodes)``.
     """
     profile, source = sigma_profile(spec)
     injection = spec.fusion.injection
