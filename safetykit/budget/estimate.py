@@ -72,8 +72,13 @@ MEMORY_FRACTION = 0.5
 
 def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstimate:
     """The work of :func:`safetykit.pipeline` on ``spec`` with ``options`` (default:
-    everything, the spec's episodes), before running it: robot-steps, tests, memory and wall
-    time, per stage and in total; closed form, so it takes milliseconds however large the run.
+    everything, the spec's episodes), before running it.
+
+    Returns
+    -------
+    WorkEstimate
+        Robot-steps, tests, memory and wall time, per stage and in total; closed form, so it
+        takes milliseconds however large the run.
     """
     options = options or Options()
     workers = workers_of(options.workers)
@@ -118,11 +123,22 @@ def check_budget(
     max_robot_steps: int | None = None,
     memory_limit_bytes: int | None = None,
 ) -> WorkEstimate:
-    """The ``estimate``, or :class:`BudgetError` (exit code 2 at the command line, the
-    message stating the estimate and the option that accepts it) when its weighted
-    robot-steps are above ``max_robot_steps`` (default :data:`DEFAULT_MAX_ROBOT_STEPS`, the
-    command line's ``--max-robot-steps``) or its memory above ``memory_limit_bytes`` [B]
-    (default :data:`MEMORY_FRACTION` of :func:`physical_memory`)."""
+    """Refuse a run above the limits; return the estimate otherwise.
+
+    Parameters
+    ----------
+    max_robot_steps
+        Weighted robot-steps accepted (default :data:`DEFAULT_MAX_ROBOT_STEPS`); the command
+        line's ``--max-robot-steps``.
+    memory_limit_bytes
+        Memory accepted [B] (default :data:`MEMORY_FRACTION` of :func:`physical_memory`).
+
+    Raises
+    ------
+    BudgetError
+        Either is exceeded; the message states the estimate and the option that accepts it
+        (exit code 2 at the command line).
+    """
     limit = DEFAULT_MAX_ROBOT_STEPS if max_robot_steps is None else int(max_robot_steps)
     if estimate.weighted_steps > limit:
         heavy = estimate.weighted_steps > estimate.robot_steps

@@ -98,10 +98,18 @@ def diagnose(
     noisy: Sequence[str] = (),
     weighted: Sequence[str] = (),
 ) -> Diagnosis:
-    """Pair each criterion row (the spec's sensing) with its row in ``perfect`` (the same
-    criteria judged on the perfect-sensing variant, ``simulated`` or not) and name its cause,
-    from the single-fault ``campaign`` (:class:`FaultCampaign`, if run), the ``noisy``
-    sensors (nominal error) and those of them ``weighted`` (nonzero fusion weight)."""
+    """Pair each criterion row (the spec's sensing) with its perfect-sensing row and name its
+    cause.
+
+    Parameters
+    ----------
+    perfect, simulated
+        The same criteria judged on the perfect-sensing variant, and whether it was simulated.
+    campaign
+        The sensitivity analysis' single-fault campaign (:class:`FaultCampaign`), if run.
+    noisy, weighted
+        The sensors with nominal error, and those of them with a nonzero fusion weight.
+    """
     paired = {_key(c): c for c in perfect}
     rows = []
     for c in criteria:

@@ -100,9 +100,14 @@ def validate(
     model: ModelResult, simulation: Any | None, tolerance: Any, duty_cycle: float
 ) -> ValidationResult | None:
     """Compare the judged variant's ``model`` with ``simulation`` per mission and metric;
-    ``None`` without one (``--no-sim``). ``tolerance`` is the spec's
-    ``model.validation_tolerance`` (relative, per metric [-]), ``duty_cycle`` the spec's tau
-    [s], the absolute floor of the time comparison."""
+    ``None`` without one (``--no-sim``).
+
+    Parameters
+    ----------
+    tolerance : the spec's ``model.validation_tolerance`` (attributes ``time``,
+        ``collisions``, ``success``: relative tolerances [-]).
+    duty_cycle : the spec's duty cycle tau [s], the absolute floor of the time comparison.
+    """
     if simulation is None:
         return None
     rows: list[ValidationRow] = []

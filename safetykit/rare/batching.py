@@ -27,9 +27,15 @@ def evaluate(
     batch_size: int | None = None,
 ) -> np.ndarray:
     """Performance values ``(n,)`` of the latent points ``u`` ``(n, dim)``, checked for shape
-    and finiteness: ``g(u)`` once without ``map_fn``, else ``map_fn(g, blocks)`` over row
-    blocks of ``batch_size`` (``None``: one block; order preserved, so the values do not
-    depend on it)."""
+    and finiteness.
+
+    Parameters
+    ----------
+    map_fn
+        ``None`` calls ``g(u)`` once; otherwise ``map_fn(g, batches)`` with ``u`` split into
+        row blocks of ``batch_size`` (``None``: one block; order preserved, so the values do
+        not depend on it).
+    """
     if map_fn is None:
         values = np.asarray(g(u), dtype=float)
     else:

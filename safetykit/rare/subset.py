@@ -102,17 +102,24 @@ def conditional_sampling(
     batch_size: int | None = None,
     thin: int = 1,
 ) -> _Population:
-    """Run one Markov chain per seed (``seeds``, below ``threshold``, with each block's
-    starting ``lambda`` in ``scaling``) for ``steps`` states, seed included, all in lockstep;
-    a candidate ``v`` is accepted iff ``g(v) <= threshold``.
+    """Run one Markov chain per seed for ``steps`` states (seed included), all in lockstep.
 
-    Move ``m`` (from 0) changes block ``m % len(blocks)`` only, and that block's ``lambda``
-    is adapted after each of its moves, ``lambda *= ((a + 0.05) / (0.44 + 0.05)) ** (1 /
-    sqrt(i))`` at its ``i``-th update, ``a`` the move's acceptance rate (Papaioannou et al.
-    2015 use ``ln lambda += (a - 0.44) / sqrt(i)``; docs/rare-events.md says why not). Each
-    block move leaves the conditional distribution invariant, so their cycle does too.
-    ``thin`` moves per kept state (``(steps - 1) * thin`` calls of ``g``): ``thin =
-    len(blocks)`` moves every block once between kept states.
+    Parameters
+    ----------
+    seeds
+        The ``chains`` seeds below ``threshold`` (``u``, ``g``, ``ancestors``) and the
+        per-block ``lambda`` to start from (``scaling``); a candidate ``v`` is accepted iff
+        ``g(v) <= threshold``.
+    blocks
+        Index arrays that partition the coordinates; move ``m`` (from 0) changes block ``m %
+        len(blocks)`` only. Each block's ``lambda`` is adapted after each of its moves,
+        ``lambda *= ((a + 0.05) / (0.44 + 0.05)) ** (1 / sqrt(i))`` at its ``i``-th update,
+        ``a`` the move's acceptance rate (Papaioannou et al. 2015 use ``ln lambda += (a -
+        0.44) / sqrt(i)``; docs/rare-events.md says why not). Each block move leaves the
+        conditional distribution invariant, so their cycle does too.
+    thin
+        Moves per kept state (``(steps - 1) * thin`` calls of ``g``): ``thin = len(blocks)``
+        moves every block once between kept states.
     """
     chains, dim = seeds.u.shape
     # Per-component spread of the seeds: a narrow direction (towards the failure domain)
@@ -430,10 +437,13 @@ def chain_gamma(hits: np.ndarray) -> float:
     """Au & Beck's (2001) correlation factor of the indicators ``hits`` ``(steps, chains)``
     ``g <= b`` along the chains (row ``t`` the ``t``-th state of every chain, seeds in row 0).
 
-    ``gamma = 2 sum_{k=1}^{L-1} (1 - k / L) rho(k)``, ``L = steps``, with ``rho(k)`` the
-    indicator's lag-``k`` correlation pooled over chains; ``Var(P_hat) = P (1 - P) / N * (1 +
-    gamma)``. Clipped at 0 (a negative value is sampling noise and would claim better than
-    independent sampling), and 0 when every indicator is equal.
+    Returns
+    -------
+    float
+        ``gamma = 2 sum_{k=1}^{L-1} (1 - k / L) rho(k)``, ``L = steps``, with ``rho(k)`` the
+        indicator's lag-``k`` correlation pooled over chains; ``Var(P_hat) = P (1 - P) / N *
+        (1 + gamma)``. Clipped at 0 (a negative value is sampling noise and would claim
+        better than independent sampling), and 0 when every indicator is equal.
     """
     steps, chains = hits.shape
     x = hits.astype(float)
@@ -454,11 +464,14 @@ def ancestral_cov(ancestors: np.ndarray, hits: np.ndarray, prior: float, n0: int
     ``(N,)`` the level-0 draw (of ``n0``) each final-level sample descends from, ``hits``
     ``(N,)`` its failures ``g <= 0``, ``prior`` the earlier levels' product.
 
-    ``p_hat = mean_a X_a`` exactly, with ``X_a = prior * F_a`` and ``F_a`` the failures
-    descending from draw ``a``; the ``X_a`` are taken as independent (the level-0 draws are,
-    and each lineage evolves by its own chains), so ``Var(p_hat) = sum_a (X_a - p_hat)^2 /
-    (n0 (n0 - 1))``. ``inf`` without failures; 1 when all descend from one draw, which is what
-    such an estimate is worth.
+    Returns
+    -------
+    float
+        ``p_hat = mean_a X_a`` exactly, with ``X_a = prior * F_a`` and ``F_a`` the failures
+        descending from draw ``a``; the ``X_a`` are taken as independent (the level-0 draws
+        are, and each lineage evolves by its own chains), so ``Var(p_hat) = sum_a (X_a -
+        p_hat)^2 / (n0 (n0 - 1))``. ``inf`` without failures; 1 when all descend from one
+        draw, which is what such an estimate is worth.
     """
     counts = np.bincount(ancestors[hits], minlength=n0).astype(float)
     x = prior * counts

@@ -207,10 +207,6 @@ def ladder(quick: bool = False, severities: Sequence[float] | None = None) -> tu
     return tuple(values)
 
 
-def episodes_default(quick: bool) -> int:
-    return QUICK_DOSE_EPISODES if quick else DOSE_EPISODES
-
-
 def plan_curves(spec: RobotSpec, factors: Sequence[PairedFactor]) -> list[CurvePlan]:
     """A curve per fault factor; plus, per sensor, a metre noise (:func:`default_noise`)
     unless its noise factor is in metres, and a bias of the yellow band ``b_Y`` (reads

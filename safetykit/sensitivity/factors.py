@@ -117,12 +117,10 @@ def factors_for_spec(
     extra: bool = True,
     mission: int = 0,
 ) -> tuple[tuple[Factor, ...], tuple[str, ...]]:
-    """The global analysis' factors of a spec, and notes about them.
-
-    Every sensor's sigma on ``sensitivity.sigma_bounds``; with ``extra`` the spec's
-    ``extra_factors``; with ``correlation`` (default: when the correlation is not the
-    identity) ``correlation_lambda`` on [0, 1].
-    """
+    """The global analysis' factors of a spec, and notes about them: every sensor's sigma on
+    ``sensitivity.sigma_bounds``; with ``extra`` the spec's ``extra_factors``; with
+    ``correlation`` (default: when the correlation is not the identity) ``correlation_lambda``
+    on [0, 1]."""
     low, high = spec.sensitivity.sigma_bounds
     sigma_bounds = (float(low), float(high))
     factors = [Factor(n, "sigma", sigma_bounds, sensor=i) for i, n in enumerate(spec.sensor_names)]
@@ -231,12 +229,8 @@ def model_evaluator(spec, factors, *, variant, fused, mission: int = 0) -> Evalu
 
     def evaluate(X: np.ndarray) -> dict[str, np.ndarray]:
         out = model_outputs(spec, factors, X, variant=variant, fused=fused, mission=mission)
-        keep = lambda a: np.where(out.valid, a, np.nan)  # noqa: E731
-        return {
-            "expected_time": keep(out.expected_time),
-            "expected_collisions": keep(out.expected_collisions),
-            "p_miss": keep(out.p_miss),
-        }
+        names = ("expected_time", "expected_collisions", "p_miss")
+        return {name: np.where(out.valid, getattr(out, name), np.nan) for name in names}
 
     return evaluate
 

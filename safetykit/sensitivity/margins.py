@@ -204,10 +204,15 @@ def _fault_notes(sensor) -> tuple[str, ...]:
 def margins(
     spec: RobotSpec, variant: str | None = None, fused: fusion.FusedErrors | None = None
 ) -> MarginsResult:
-    """Model margins of every sensor and the fused margin of a spec (docs/margins.md), against
-    its acceptance criteria: per sensor ``sigma_max_m`` and ``bias_max_m`` over ``[0, sensor
-    range]``, the fused ``sigma_max_m`` over ``[0, 10 b_Y]``; ``None`` with a note where there
-    is none. ``variant`` defaults to ``spec.model.variant``."""
+    """Model margins of every sensor and the fused margin of a spec (docs/margins.md) against
+    its acceptance criteria, in ``variant`` (default ``spec.model.variant``).
+
+    Returns
+    -------
+    MarginsResult
+        Per sensor ``sigma_max_m`` and ``bias_max_m`` over ``[0, sensor range]``, the fused
+        ``sigma_max_m`` over ``[0, 10 b_Y]``; ``None`` with a note where there is none.
+    """
     variant = variant or spec.model.variant
     fused = fused or fusion.resolve(spec)
     criteria = model_criteria(spec)

@@ -37,6 +37,8 @@ from scipy.stats import qmc
 from safetykit.errors import OptionError
 from safetykit.results.paired import OUTPUTS, PairedFactor, PairedOutput, PairedSensitivity
 from safetykit.sensitivity.dose import (
+    DOSE_EPISODES,
+    QUICK_DOSE_EPISODES,
     SCALING,
     CurvePlan,
     LevelJudge,
@@ -44,7 +46,6 @@ from safetykit.sensitivity.dose import (
     dose_response,
     dose_runs,
     dose_work,
-    episodes_default,
     ladder,
     plan_curves,
     run_variants,
@@ -335,7 +336,7 @@ def plan_paired(
     """The factors, design size and dose-response curves of ``spec`` (keywords as in
     :func:`paired_sensitivity`); :class:`OptionError` for a bad size."""
     e = int(episodes or (QUICK_EPISODES if quick else EPISODES))
-    d_e = int(dose_episodes or episodes_default(quick))
+    d_e = int(dose_episodes or (QUICK_DOSE_EPISODES if quick else DOSE_EPISODES))
     if min(e, d_e) < 2:
         raise OptionError(f"episodes per point and per level must be at least 2, got {e}, {d_e}")
     factors, notes = paired_factors(spec, mission=mission, extra=extra)

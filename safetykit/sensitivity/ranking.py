@@ -78,13 +78,8 @@ def local_tables(spec: RobotSpec, fused, variant: str) -> tuple[LocalSensitivity
                 missions.append({})
                 continue
             dt, dc = model.local_sensitivities(inputs, variant, weights, sigmas, rho, injection)
-            names = spec.sensor_names
-            missions.append(
-                {
-                    n: SensorSensitivity(float(t), float(c))
-                    for n, t, c in zip(names, dt, dc, strict=True)
-                }
-            )
+            rows = zip(spec.sensor_names, dt, dc, strict=True)
+            missions.append({n: SensorSensitivity(float(t), float(c)) for n, t, c in rows})
         tables.append(LocalSensitivity(point, tuple(map(float, sigmas)), lengths, tuple(missions)))
     return tuple(tables)
 
@@ -366,11 +361,19 @@ def _group(group, sensors, model_result, simulated) -> tuple[GroupRanking, list[
 def build_rankings(
     sensors: Sequence[str], model_result, simulated: SimulatedShares | None = None
 ) -> Rankings:
-    """The safety, availability and efficiency rankings (module docstring) of the ``sensors``
-    (in spec order; a model factor ``sensors[i].<field>`` belongs to ``sensors[i]``) from the
-    model's global analysis (:class:`SobolResult` or :class:`MorrisResult`, or ``None``) and
-    the simulator's paired campaign (``None``, ``--no-sim``: the rankings are the model's,
-    ``basis`` ``model``, and availability is empty)."""
+    """The safety, availability and efficiency rankings (module docstring, "Rankings").
+
+    Parameters
+    ----------
+    sensors
+        Sensor names in spec order; a model factor ``sensors[i].<field>`` belongs to
+        ``sensors[i]``.
+    model_result
+        :class:`SobolResult`, :class:`MorrisResult` or ``None``.
+    simulated
+        The simulator's paired campaign, or ``None`` (``--no-sim``: the rankings are the
+        model's, ``basis`` ``model``; availability is then empty).
+    """
     sensors = tuple(sensors)
     groups, findings = {}, []
     for name in GROUPS:

@@ -170,12 +170,21 @@ def sigma_sweep(
     progress: ProgressFactory | None = None,
     scheduler: str | None = None,
 ) -> SweepResult:
-    """Model (and simulator) metrics against the fused sigma, every sensor's sigma scaled:
-    curves of ``variant`` on a fused-sigma grid from 0 to ``TOP_OVER_BAND * b_Y`` [m], and the
-    correlation matrix used. ``with_simulation`` also simulates the first mission at
-    ``SIM_POINTS`` points (``quick``: fewer episodes), episodes keyed by (``seed``, mission,
-    episode) as in :func:`safetykit.sim.simulate`, like ``workers`` and ``scheduler``;
-    ``progress`` is called once with ``("sigma sweep", episodes)``.
+    """Model (and simulator) metrics against the fused sigma, every sensor's sigma scaled.
+
+    Parameters
+    ----------
+    with_simulation, quick
+        Also simulate the first mission at ``SIM_POINTS`` points (``quick``: fewer episodes
+        per point), episodes keyed by (``seed``, mission, episode).
+    progress
+        Optional progress reporter; called once with ``("sigma sweep", episodes)``.
+
+    Returns
+    -------
+    SweepResult
+        Curves of ``variant`` on a fused-sigma grid from 0 to ``TOP_OVER_BAND * b_Y`` [m],
+        and the correlation matrix used.
     """
     profile, source = sigma_profile(spec)
     injection = spec.fusion.injection
