@@ -30,12 +30,8 @@ Counting (per stage, the stages as :func:`safetykit.pipeline` runs them):
   ``(N, resamples)`` indices and gathers about :data:`BOOTSTRAP_ARRAYS` float arrays of that
   shape) besides its design; the simulator one chunk of worlds and errors per worker.
 
-Each stage states its work where it runs: the simulator's counts, the cost constants and the
-records (:class:`~safetykit.sim.work.StageWork`, :class:`~safetykit.sim.work.WorkEstimate`)
-in :mod:`safetykit.sim.work`, the sensitivity analysis's in :mod:`safetykit.sensitivity.work`,
-the rare-event estimate's in :mod:`safetykit.rare.work`. This module holds the limits, the
-estimate of a run (:func:`estimate_work`, :func:`estimate_sensitivity`) and the check
-(:func:`check_budget`).
+The cost constants and the records (:class:`~safetykit.sim.work.StageWork`,
+:class:`~safetykit.sim.work.WorkEstimate`) are in :mod:`safetykit.sim.work`.
 """
 
 from __future__ import annotations

@@ -44,6 +44,7 @@ from safetykit.sensitivity.factors import (
     child_seed,
     factors_for_spec,
     model_evaluator,
+    rare_events,
 )
 from safetykit.sensitivity.paired import paired_sensitivity, plan_paired
 from safetykit.spec import RobotSpec
@@ -58,8 +59,6 @@ CONVERGENCE_ABS = 0.01
 """Index moves between N/2 and N below this never count as unconverged [-]."""
 CONSTANT_SPREAD = 1e-9
 """An output whose range is at most this fraction of its largest magnitude is constant."""
-MIN_DIFFERING = 10
-"""An output needs at least this many (and 1 %) design points off its most common value."""
 MORRIS_LEVELS = 4
 
 
@@ -87,14 +86,7 @@ def _not_informative(y: np.ndarray) -> str:
             f"constant ({y.flat[0]:.4g}) over the factor box: zero variance, "
             "indices not informative"
         )
-    values, counts = np.unique(y, return_counts=True)
-    differ = y.size - int(counts.max())
-    if differ < max(MIN_DIFFERING, 0.01 * y.size):
-        return (
-            f"only {differ} of {y.size} design points differ from the most common "
-            f"value {values[np.argmax(counts)]:.4g} (rare events): indices not informative"
-        )
-    return ""
+    return rare_events(y, "design points", "indices not informative")
 
 
 def _sobol(problem: dict, y: np.ndarray, seed: int, conf_level: float, resamples: int):

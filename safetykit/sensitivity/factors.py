@@ -27,6 +27,8 @@ MORRIS_TRAJECTORIES, QUICK_MORRIS_TRAJECTORIES = 64, 16
 SIM_SAMPLES, QUICK_SIM_SAMPLES = 64, 16
 FAULT_EPISODES, QUICK_FAULT_EPISODES = 200, 40
 LAMBDA = "correlation_lambda"
+MIN_DIFFERING = 10
+"""An output needs at least this many (and 1 %) design points off its most common value."""
 
 #: ``(points, factors)`` design -> ``{output: (points,)}``, NaN at unusable points.
 Evaluator = Callable[[np.ndarray], Mapping[str, np.ndarray]]
@@ -236,6 +238,19 @@ def model_evaluator(spec, factors, *, variant, fused, mission: int = 0) -> Evalu
 
 
 # ----------------------------------------------------------------------------- design
+def rare_events(y: np.ndarray, points: str, verdict: str) -> str:
+    """Why the design's outputs ``y`` are too few events for indices (fewer than
+    :data:`MIN_DIFFERING`, and 1 %, of its ``points`` off the most common value), or ``""``."""
+    values, counts = np.unique(y, return_counts=True)
+    differ = y.size - int(counts.max())
+    if differ < max(MIN_DIFFERING, 0.01 * y.size):
+        return (
+            f"only {differ} of {y.size} {points} differ from the most common value "
+            f"{values[np.argmax(counts)]:.4g} (rare events): {verdict}"
+        )
+    return ""
+
+
 def child_seed(seed: np.random.SeedSequence | int | None, index: int) -> np.random.SeedSequence:
     """The ``index``-th independent stream of ``seed``; unlike ``spawn()`` it mutates nothing,
     so the same seed always gives the same streams."""

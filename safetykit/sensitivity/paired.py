@@ -52,7 +52,7 @@ from safetykit.sensitivity.dose import (
     scaled_fault,
     traversal_time,
 )
-from safetykit.sensitivity.factors import check_samples, child_seed, typed_value
+from safetykit.sensitivity.factors import check_samples, child_seed, rare_events, typed_value
 from safetykit.sensitivity.faults import mission_subset
 from safetykit.sensitivity.surrogate import fit_indices, halving_check
 from safetykit.sim.engine import ENGINE
@@ -71,9 +71,6 @@ rounded up to a power of 2: the surrogate's basis may use a third of the points.
 EPISODES, QUICK_EPISODES = 16, 4
 """Paired episodes per design point."""
 CONF_LEVEL, RESAMPLES = 0.95, 200
-
-MIN_DIFFERING = 10
-"""An output needs this many (and 1 %) points off its most common value to be fitted."""
 FITTED = ("min_clearance_m", "collisions", "success_rate", "time_s")
 """Outputs the surrogate is fitted to (``timeout_rate`` is ``1 - success_rate``)."""
 
@@ -229,14 +226,7 @@ def not_informative(y: np.ndarray) -> str:
     """Why the per-point means ``y`` cannot give indices, or ``""``."""
     if np.ptp(y) <= 1e-9 * max(float(np.max(np.abs(y))), 1e-300):
         return f"constant ({float(y[0]):.4g}) over the design: no indices"
-    values, counts = np.unique(y, return_counts=True)
-    differ = y.size - int(counts.max())
-    if differ < max(MIN_DIFFERING, 0.01 * y.size):
-        return (
-            f"only {differ} of {y.size} points differ from the most common value "
-            f"{values[np.argmax(counts)]:.4g} (rare events): no indices"
-        )
-    return ""
+    return rare_events(y, "points", "no indices")
 
 
 def fit_output(name, X, per_episode, names, *, seed, resamples, conf_level) -> PairedOutput:
@@ -254,11 +244,8 @@ def fit_output(name, X, per_episode, names, *, seed, resamples, conf_level) -> P
     # few dozen episodes are too noisy to weight by (and 0 for an all-success point).
     points, episodes = per_episode.shape
     pooled = np.full(points, float(np.mean(paired)))
-    options = {
-        "resamples": resamples,
-        "conf_level": conf_level,
-        "noise_dof": (points - 1) * (episodes - 1),
-    }
+    dof = (points - 1) * (episodes - 1)
+    options = {"resamples": resamples, "conf_level": conf_level, "noise_dof": dof}
     try:
         indices = fit_indices(X, means, pooled, list(names), seed=fit_seed, **options)
     except ValueError as exc:  # too few points for the factors: no indices, never converged
@@ -313,11 +300,8 @@ class PairedPlan:
             simulator_stage(spec, "sensitivity: paired design", design, (self.mission,), count)
         ]
         if self.curves:
-            found.append(
-                dose_work(
-                    spec, self.curves, self.severities, self.dose_episodes, count, self.mission
-                )
-            )
+            levels = (self.curves, self.severities, self.dose_episodes)
+            found.append(dose_work(spec, *levels, count, self.mission))
         return found
 
 
