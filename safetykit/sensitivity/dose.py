@@ -272,11 +272,8 @@ def _judged(judge: LevelJudge, spec_one, run: Episodes, mission: int, seed: int,
 
 # ----------------------------------------------------------------------------- margins
 def bracket(curve: DoseCurve, quantity: str) -> MarginBracket:
-    """The margin bracket ``[lo, hi]`` [m] of a metre noise or bias curve.
-
-    ``hi``: the smallest magnitude whose level fails; ``lo``: the largest below ``hi``
-    whose level passes. Levels between are inconclusive at the curve's episodes.
-    """
+    """The margin bracket ``[lo, hi]`` [m] of a metre noise or bias curve (module docstring);
+    levels between are inconclusive at the curve's episodes."""
     mags = tuple(level.magnitude for level in curve.levels)
     statuses = tuple(level.status for level in curve.levels)
     searched = float(max(mags))

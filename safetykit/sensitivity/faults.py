@@ -153,13 +153,10 @@ def fault_campaigns(
     sim_missions: Sequence[int] = (0,),
     scheduler: str | None = None,
 ) -> tuple[FaultCampaign, FaultCampaign | None]:
-    """Single-fault injection (Exp. III) and its correlated version (Exp. IV).
-
-    The faulty sensor gets ``sigma_bounds[1]`` (see :func:`fault_sigmas`); every bias is 0.
-    The model covers every mission; the simulator (``seed`` not ``None``) the missions
-    ``sim_missions``, ``episodes`` episodes per fault, against one perfect-sensing baseline run
-    with the same seed: the same worlds and streams, so differences are paired (common random
-    numbers). The correlated campaign is ``None`` for an independent spec.
+    """Single-fault injection (Exp. III) and its correlated version (Exp. IV), module
+    docstring: sigmas as :func:`fault_sigmas`, every bias 0. The model covers every mission;
+    the simulator (``seed`` not ``None``) the missions ``sim_missions``, ``episodes`` episodes
+    per fault. The correlated campaign is ``None`` for an independent spec.
     """
     sigma = float(spec.sensitivity.sigma_bounds[1])
     fields = [

@@ -114,15 +114,12 @@ def _simulator_changes(spec: RobotSpec, path: str, bounds, mission: int) -> tupl
 def paired_factors(
     spec: RobotSpec, *, mission: int = 0, extra: str = "paired"
 ) -> tuple[tuple[PairedFactor, ...], tuple[str, ...]]:
-    """The design's factors and notes about them.
+    """The design's factors (module docstring) and notes about them.
 
-    One factor per sensor and fault mode the sensor lists (``<sensor>.<mode>``, the first
-    fault of a mode listed twice: two faults of one mode cannot be on together, see
-    docs/sensors.md); a sensor listing none gets :func:`default_noise`. ``extra``
-    (:data:`EXTRA`): every ``sensitivity.extra_factors`` path whose bounds change the
-    simulator's parameters but not its worlds (``paired``), also those changing the worlds
-    (``all``: an obstacle count draws other worlds at every point, so the points no longer
-    share their worlds' effect), or none.
+    A fault mode listed twice by one sensor enters once, as its first fault (two faults of one
+    mode cannot be on together, docs/sensors.md). ``extra`` (:data:`EXTRA`) also admits the
+    extra factors that change the worlds (``all``: the points no longer share their worlds'
+    effect), or none.
     """
     if extra not in EXTRA:
         raise OptionError(f"extra must be one of {EXTRA}, got {extra!r}")
