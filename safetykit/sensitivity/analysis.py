@@ -149,13 +149,9 @@ def sobol_output(
         return OutputIndices(name, False, variance, blank, False, reason)
     full = _sobol(problem, y, seed, conf_level, resamples)
     problems = _convergence(problem, y, samples, full, seed, conf_level, resamples)
+    keys = ("S1", "S1_conf", "ST", "ST_conf")
     indices = {
-        factor: FactorIndices(
-            float(full["S1"][j]),
-            float(full["S1_conf"][j]),
-            float(full["ST"][j]),
-            float(full["ST_conf"][j]),
-        )
+        factor: FactorIndices(*(float(full[k][j]) for k in keys))
         for j, factor in enumerate(problem["names"])
     }
     note = "may not have converged: " + "; ".join(problems) if problems else ""

@@ -136,13 +136,9 @@ def paired_factors(
                 )
                 continue
             seen.add(fault.mode)
-            name, label, how = (
-                f"{sensor.name}.{fault.mode}",
-                fault_label(fault),
-                SCALING[fault.mode],
-            )
-            shown = (name, "fault", sensor.name, i, fault.mode, label, how)
-            factors.append(PairedFactor(*shown, (0.0, 1.0), source, fault))
+            label, how = fault_label(fault), SCALING[fault.mode]
+            named = (f"{sensor.name}.{fault.mode}", "fault", sensor.name, i, fault.mode, label, how)
+            factors.append(PairedFactor(*named, (0.0, 1.0), source, fault))
         if source == "default":
             notes.append(f"{sensor.name} lists no faults: default factor {fault_label(listed[0])}")
     for item in spec.sensitivity.extra_factors if extra != "none" else ():
@@ -158,11 +154,8 @@ def paired_factors(
             )
             continue
         label, how = f"{item.path} on {list(bounds)}", "the field's value, uniform on its bounds"
-        factors.append(
-            PairedFactor(
-                item.path, "path", None, None, None, label, how, bounds, "extra", path=item.path
-            )
-        )
+        described = (item.path, "path", None, None, None, label, how)
+        factors.append(PairedFactor(*described, bounds, "extra", path=item.path))
     return tuple(factors), tuple(notes)
 
 
@@ -395,19 +388,11 @@ def paired_sensitivity(
     runs, count = run_variants(
         [p for p, _ in built], seed=seed_int, episodes=e, mission=mission, **executor
     )
-    names = [f.name for f in factors]
-    outputs = {
-        name: fit_output(
-            name,
-            X,
-            np.stack([r.values(name) for r in runs]),
-            names,
-            seed=child_seed(root, 2 + k),
-            resamples=resamples,
-            conf_level=conf_level,
-        )
-        for k, name in enumerate(OUTPUTS)
-    }
+    names, fit = [f.name for f in factors], {"resamples": resamples, "conf_level": conf_level}
+    outputs = {}
+    for k, name in enumerate(OUTPUTS):
+        per_episode = np.stack([r.values(name) for r in runs])
+        outputs[name] = fit_output(name, X, per_episode, names, seed=child_seed(root, 2 + k), **fit)
     steps, wall = sum(r.steps for r in runs), time.perf_counter() - start
     log.info("paired design: %d points x %d episodes, %d steps in %.1f s", n, e, steps, wall)
     response = None
