@@ -194,18 +194,14 @@ def _draw(
     parts = np.repeat(np.arange(len(shares)), counts)
     u = rng.standard_normal((n, dim))
     u[:, idx] += means[parts]
-    return u, np.exp(-_log_ratio(u[:, idx], means, counts / n)), parts
+    log_ratio = special.logsumexp(_log_terms(u[:, idx], means, counts / n), axis=1)  # log(h / phi)
+    return u, np.exp(-log_ratio), parts
 
 
 def _log_terms(z: np.ndarray, means: np.ndarray, shares: np.ndarray) -> np.ndarray:
     """``log(shares_k N(z; means_k, I) / phi(z))`` for each row and component."""
     with np.errstate(divide="ignore"):
         return z @ means.T - 0.5 * np.sum(means**2, axis=1) + np.log(shares)
-
-
-def _log_ratio(z: np.ndarray, means: np.ndarray, shares: np.ndarray) -> np.ndarray:
-    """``log(h(z) / phi(z))`` of the mixture ``sum_k shares_k N(means_k, I)``, row-wise."""
-    return special.logsumexp(_log_terms(z, means, shares), axis=1)
 
 
 def fit_mixture(

@@ -69,17 +69,9 @@ def _optional(values: np.ndarray, valid: np.ndarray) -> tuple[float | None, ...]
     return tuple(float(x) if ok else None for x, ok in zip(values, valid, strict=True))
 
 
-def _mean_ci(samples: np.ndarray) -> tuple[float | None, tuple[float, float] | None]:
-    """Mean of ``(episodes,)`` non-negative samples and its 95 % normal interval, clipped at
-    0 (times and counts cannot be negative); ``None`` if empty."""
-    values = np.asarray(samples, dtype=float)
-    if values.size == 0:
-        return None, None
-    return _filled_mean_ci(values)
-
-
-def _filled_mean_ci(values: np.ndarray) -> tuple[float, tuple[float, float]]:
-    """:func:`_mean_ci` of at least one sample."""
+def _mean_ci(values: np.ndarray) -> tuple[float, tuple[float, float]]:
+    """Mean of ``(episodes,)`` non-negative samples (at least one) and its 95 % normal
+    interval, clipped at 0 (times and counts cannot be negative)."""
     mean = float(values.mean())
     half = Z95 * float(values.std(ddof=1)) / math.sqrt(values.size) if values.size > 1 else 0.0
     return mean, (max(0.0, mean - half), mean + half)
@@ -147,8 +139,11 @@ def _simulated(
     success = np.asarray(mission.success, dtype=bool).reshape(len(scales), episodes)
     # As in the simulator's own summary, times are over the successful episodes only: a
     # timeout is censored, not a traversal time.
-    time_stats = [_mean_ci(row[ok]) for row, ok in zip(times, success, strict=True)]
-    collision_stats = [_filled_mean_ci(row) for row in collisions]  # episodes >= 2 per row
+    time_stats = [
+        _mean_ci(row[ok]) if ok.any() else (None, None)
+        for row, ok in zip(times, success, strict=True)
+    ]
+    collision_stats = [_mean_ci(row) for row in collisions]  # episodes >= 2 per row
     return {
         "sim_time_mean_s": tuple(m for m, _ in time_stats),
         "sim_time_ci95": tuple(ci for _, ci in time_stats),
