@@ -30,12 +30,8 @@ Counting (per stage, the stages as :func:`safetykit.pipeline` runs them):
   ``(N, resamples)`` indices and gathers about :data:`BOOTSTRAP_ARRAYS` float arrays of that
   shape) besides its design; the simulator one chunk of worlds and errors per worker.
 
-Each stage states its work where it runs: the simulator's counts, the cost constants and the
-records (:class:`~safetykit.sim.work.StageWork`, :class:`~safetykit.sim.work.WorkEstimate`)
-in :mod:`safetykit.sim.work`, the sensitivity analysis's in :mod:`safetykit.sensitivity.work`,
-the rare-event estimate's in :mod:`safetykit.rare.work`. This module holds the limits, the
-estimate of a run (:func:`estimate_work`, :func:`estimate_sensitivity`) and the check
-(:func:`check_budget`).
+The cost constants and the records (:class:`~safetykit.sim.work.StageWork`,
+:class:`~safetykit.sim.work.WorkEstimate`) are in :mod:`safetykit.sim.work`.
 """
 
 from __future__ import annotations
@@ -71,14 +67,8 @@ MEMORY_FRACTION = 0.5
 
 
 def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstimate:
-    """The work of :func:`safetykit.pipeline` on ``spec`` with ``options``, before running it.
-
-    Parameters
-    ----------
-    spec
-        A validated robot spec.
-    options
-        A :class:`safetykit.pipeline.Options` (default: everything, the spec's episodes).
+    """The work of :func:`safetykit.pipeline` on ``spec`` with ``options`` (default:
+    everything, the spec's episodes), before running it.
 
     Returns
     -------
@@ -133,8 +123,6 @@ def check_budget(
 
     Parameters
     ----------
-    estimate
-        From :func:`estimate_work` or :func:`estimate_sensitivity`.
     max_robot_steps
         Weighted robot-steps accepted (default :data:`DEFAULT_MAX_ROBOT_STEPS`); the command
         line's ``--max-robot-steps``.
@@ -144,8 +132,8 @@ def check_budget(
     Raises
     ------
     BudgetError
-        The weighted robot-steps or the memory are above their limit; the message states the
-        estimate and the option that accepts it (exit code 2 at the command line).
+        Either is exceeded; the message states the estimate and the option that accepts it
+        (exit code 2 at the command line).
     """
     limit = DEFAULT_MAX_ROBOT_STEPS if max_robot_steps is None else int(max_robot_steps)
     if estimate.weighted_steps > limit:

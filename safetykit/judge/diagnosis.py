@@ -98,16 +98,13 @@ def diagnose(
     noisy: Sequence[str] = (),
     weighted: Sequence[str] = (),
 ) -> Diagnosis:
-    """Pair each criterion row with its perfect-sensing row and name its cause.
+    """Pair each criterion row (the spec's sensing) with its perfect-sensing row and name its
+    cause.
 
     Parameters
     ----------
-    criteria
-        The assessment's rows (the spec's sensing).
-    perfect
-        The same criteria judged on the perfect-sensing variant.
-    simulated
-        Whether the perfect-sensing variant was simulated.
+    perfect, simulated
+        The same criteria judged on the perfect-sensing variant, and whether it was simulated.
     campaign
         The sensitivity analysis' single-fault campaign (:class:`FaultCampaign`), if run.
     noisy, weighted

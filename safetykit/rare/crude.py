@@ -15,12 +15,7 @@ import numpy as np
 from scipy import stats
 
 from safetykit.errors import DomainError
-from safetykit.rare.batching import (
-    MapFunction,
-    PerformanceFunction,
-    check_options,
-    check_values,
-)
+from safetykit.rare.batching import MapFunction, PerformanceFunction, check_options, check_values
 from safetykit.results.rare import CRUDE_MONTE_CARLO, LevelRecord, RareEventResult
 
 #: Latent points drawn and evaluated per call of the performance function by default.
@@ -40,18 +35,10 @@ def crude_monte_carlo(
 
     Parameters
     ----------
-    g
-        Batched performance function, ``(m, dim) -> (m,)``; failure where ``g <= 0``.
-    dim
-        Dimension of the latent space.
-    n
-        Number of draws (= evaluations).
-    rng
-        Source of the draws; the only randomness.
     batch_size
         Points drawn and evaluated together (bounds memory at ``batch_size * dim``
-        floats); ``None`` draws all ``n`` at once. Results depend on it only through the
-        order of the draws, which is the same for any value.
+        floats); ``None`` draws all ``n`` at once. The draws are in the same order for any
+        value, so the result does not depend on it.
     map_fn
         Optional executor hook, ``map_fn(g, blocks)`` like :func:`map`, outputs in order;
         the blocks of ``batch_size`` draws are generated lazily as it consumes them.

@@ -6,13 +6,10 @@ the fault campaigns and the rankings. :func:`sobol_analysis` and :func:`morris_a
 generic (factor names, bounds, a vectorised function); the seed streams
 (:func:`~safetykit.sensitivity.factors.child_seed`, :func:`salib_seed`) root every design and
 bootstrap. SALib is imported inside the functions only, so ``safetykit --help`` stays fast.
-The factors, the design sizes and the model's evaluator are in
-:mod:`safetykit.sensitivity.factors`.
 
 The model's outputs are E[T], E[CC] and Pr(miss) of the *first* mission: d only scales E[T]
 and E[CC] (Eq. 5/6) and Pr(miss) does not depend on it, so the indices are the same for every
-mission unless a factor is a mission's length. Local derivatives and the rankings are in
-:mod:`safetykit.sensitivity.ranking`, the fault campaigns in :mod:`safetykit.sensitivity.faults`.
+mission unless a factor is a mission's length.
 """
 
 from __future__ import annotations
@@ -22,6 +19,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
@@ -46,6 +44,7 @@ from safetykit.sensitivity.factors import (
     child_seed,
     factors_for_spec,
     model_evaluator,
+    rare_events,
 )
 from safetykit.sensitivity.paired import paired_sensitivity, plan_paired
 from safetykit.spec import RobotSpec
@@ -60,8 +59,6 @@ CONVERGENCE_ABS = 0.01
 """Index moves between N/2 and N below this never count as unconverged [-]."""
 CONSTANT_SPREAD = 1e-9
 """An output whose range is at most this fraction of its largest magnitude is constant."""
-MIN_DIFFERING = 10
-"""An output needs at least this many (and 1 %) design points off its most common value."""
 MORRIS_LEVELS = 4
 
 
@@ -89,14 +86,7 @@ def _not_informative(y: np.ndarray) -> str:
             f"constant ({y.flat[0]:.4g}) over the factor box: zero variance, "
             "indices not informative"
         )
-    values, counts = np.unique(y, return_counts=True)
-    differ = y.size - int(counts.max())
-    if differ < max(MIN_DIFFERING, 0.01 * y.size):
-        return (
-            f"only {differ} of {y.size} design points differ from the most common "
-            f"value {values[np.argmax(counts)]:.4g} (rare events): indices not informative"
-        )
-    return ""
+    return rare_events(y, "design points", "indices not informative")
 
 
 def _sobol(problem: dict, y: np.ndarray, seed: int, conf_level: float, resamples: int):
@@ -159,13 +149,9 @@ def sobol_output(
         return OutputIndices(name, False, variance, blank, False, reason)
     full = _sobol(problem, y, seed, conf_level, resamples)
     problems = _convergence(problem, y, samples, full, seed, conf_level, resamples)
+    keys = ("S1", "S1_conf", "ST", "ST_conf")
     indices = {
-        factor: FactorIndices(
-            float(full["S1"][j]),
-            float(full["S1_conf"][j]),
-            float(full["ST"][j]),
-            float(full["ST_conf"][j]),
-        )
+        factor: FactorIndices(*(float(full[k][j]) for k in keys))
         for j, factor in enumerate(problem["names"])
     }
     note = "may not have converged: " + "; ".join(problems) if problems else ""
@@ -305,25 +291,20 @@ def analyse(
     """The sensitivity stage: local, Morris, Sobol (model and simulator), faults, rankings.
 
     ``seed`` roots every stream here (SALib designs and bootstraps, simulator seeds);
-    ``with_simulation`` adds the simulator's global analysis (sensor sigmas, first mission)
-    and the simulator half of the fault campaigns; ``quick`` shrinks every design (N <= 256
-    on the model, 16 on the simulator, fewer episodes); ``progress(stage, total)`` ->
-    ``advance(n)`` is called once, for the simulator work; ``method`` is ``sobol`` (Morris
-    as the screening pass) or ``morris`` alone; ``samples`` and ``sim_samples`` override
-    the Sobol base N (or Morris trajectories) of the model and the simulator: powers of 2,
-    else :class:`OptionError`. Defaults: ``sensitivity.samples`` and :data:`SIM_SAMPLES`.
-    The caller checks the work first (:func:`safetykit.budget.estimate_sensitivity`,
-    :func:`safetykit.budget.check_budget`: the pipeline and the command line do). The
-    simulator's global analysis is the paired-world campaign
-    (:func:`safetykit.sensitivity.paired.paired_sensitivity`,
-    ``sim_samples`` its Sobol points, with its dose-response), which the three rankings read
-    (:func:`safetykit.sensitivity.ranking.build_rankings`) beside the model over the sensors'
-    sigmas alone (``model_like_sim``, like for like: the paired design varies only the
-    sensors' faults); ``paired`` passes a campaign the caller ran already (not run again);
-    ``judge`` judges its dose-response levels (needed when the campaign runs; the
-    project's rules are :func:`safetykit.judge.criteria.judge_dose_level`).
-    Every simulator campaign here runs through one executor: ``workers`` local processes, or
-    the Dask cluster at ``scheduler`` (the same results for the same seed).
+    ``method`` is ``sobol`` (Morris as the screening pass) or ``morris`` alone; ``samples``
+    and ``sim_samples`` override the Sobol base N (or Morris trajectories) of the model and
+    the simulator's Sobol points (powers of 2, else :class:`OptionError`; defaults
+    ``sensitivity.samples`` and :data:`SIM_SAMPLES`); ``quick`` shrinks every design (N <= 256
+    on the model, 16 on the simulator, fewer episodes). ``with_simulation`` adds the
+    paired-world campaign (:func:`safetykit.sensitivity.paired.paired_sensitivity`, its
+    dose-response levels judged by ``judge``, e.g. the project's
+    :func:`safetykit.judge.criteria.judge_dose_level`; ``paired``: one the caller ran
+    already), which the rankings read beside the model over the sensors' sigmas alone
+    (``model_like_sim``, like for like: the paired design varies only the sensors' faults),
+    and the simulator half of the fault campaigns. ``progress(stage, total)`` ->
+    ``advance(n)`` is called once, for the simulator work, which runs through one executor:
+    ``workers`` local processes or the Dask cluster at ``scheduler`` (the same results for the
+    same seed). The caller checks the work first (:func:`safetykit.budget.check_budget`).
     """
     if method not in METHODS:
         raise OptionError(f"unknown sensitivity method {method!r}; use one of {METHODS}")
@@ -368,27 +349,18 @@ def analyse(
                     scheduler=scheduler,
                 )
     fault_seed = int(child_seed(seed, 4).generate_state(1)[0]) if with_simulation else None
+    campaign: dict[str, Any] = {
+        "seed": fault_seed,
+        "episodes": budget.fault_episodes,
+        "workers": workers,
+        "advance": advance,
+        "scheduler": scheduler,
+    }
     with _timed(stage_s, "faults"):
-        single, correlated = faults.fault_campaigns(
-            spec,
-            fused,
-            variant,
-            seed=fault_seed,
-            episodes=budget.fault_episodes,
-            workers=workers,
-            advance=advance,
-            scheduler=scheduler,
-        )
+        single, correlated = faults.fault_campaigns(spec, fused, variant, **campaign)
     # The declared fault modes, with every add-on and each one off (docs/sensors.md).
     with _timed(stage_s, "fault_modes"):
-        modes = faults.fault_mode_study(
-            spec,
-            seed=fault_seed,
-            episodes=budget.fault_episodes,
-            workers=workers,
-            advance=advance,
-            scheduler=scheduler,
-        )
+        modes = faults.fault_mode_study(spec, **campaign)
     agreements: tuple[Agreement, ...] = ()
     if with_simulation:
         agreements = ranking.agreement(single, spec.sensor_names)

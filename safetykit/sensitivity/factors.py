@@ -27,6 +27,8 @@ MORRIS_TRAJECTORIES, QUICK_MORRIS_TRAJECTORIES = 64, 16
 SIM_SAMPLES, QUICK_SIM_SAMPLES = 64, 16
 FAULT_EPISODES, QUICK_FAULT_EPISODES = 200, 40
 LAMBDA = "correlation_lambda"
+MIN_DIFFERING = 10
+"""An output needs at least this many (and 1 %) design points off its most common value."""
 
 #: ``(points, factors)`` design -> ``{output: (points,)}``, NaN at unusable points.
 Evaluator = Callable[[np.ndarray], Mapping[str, np.ndarray]]
@@ -117,12 +119,10 @@ def factors_for_spec(
     extra: bool = True,
     mission: int = 0,
 ) -> tuple[tuple[Factor, ...], tuple[str, ...]]:
-    """The global analysis' factors of a spec, and notes about them.
-
-    Every sensor's sigma on ``sensitivity.sigma_bounds``; with ``extra`` the spec's
-    ``extra_factors``; with ``correlation`` (default: when the correlation is not the
-    identity) ``correlation_lambda`` on [0, 1].
-    """
+    """The global analysis' factors of a spec, and notes about them: every sensor's sigma on
+    ``sensitivity.sigma_bounds``; with ``extra`` the spec's ``extra_factors``; with
+    ``correlation`` (default: when the correlation is not the identity) ``correlation_lambda``
+    on [0, 1]."""
     low, high = spec.sensitivity.sigma_bounds
     sigma_bounds = (float(low), float(high))
     factors = [Factor(n, "sigma", sigma_bounds, sensor=i) for i, n in enumerate(spec.sensor_names)]
@@ -231,17 +231,26 @@ def model_evaluator(spec, factors, *, variant, fused, mission: int = 0) -> Evalu
 
     def evaluate(X: np.ndarray) -> dict[str, np.ndarray]:
         out = model_outputs(spec, factors, X, variant=variant, fused=fused, mission=mission)
-        keep = lambda a: np.where(out.valid, a, np.nan)  # noqa: E731
-        return {
-            "expected_time": keep(out.expected_time),
-            "expected_collisions": keep(out.expected_collisions),
-            "p_miss": keep(out.p_miss),
-        }
+        names = ("expected_time", "expected_collisions", "p_miss")
+        return {name: np.where(out.valid, getattr(out, name), np.nan) for name in names}
 
     return evaluate
 
 
 # ----------------------------------------------------------------------------- design
+def rare_events(y: np.ndarray, points: str, verdict: str) -> str:
+    """Why the design's outputs ``y`` are too few events for indices (fewer than
+    :data:`MIN_DIFFERING`, and 1 %, of its ``points`` off the most common value), or ``""``."""
+    values, counts = np.unique(y, return_counts=True)
+    differ = y.size - int(counts.max())
+    if differ < max(MIN_DIFFERING, 0.01 * y.size):
+        return (
+            f"only {differ} of {y.size} {points} differ from the most common value "
+            f"{values[np.argmax(counts)]:.4g} (rare events): {verdict}"
+        )
+    return ""
+
+
 def child_seed(seed: np.random.SeedSequence | int | None, index: int) -> np.random.SeedSequence:
     """The ``index``-th independent stream of ``seed``; unlike ``spawn()`` it mutates nothing,
     so the same seed always gives the same streams."""

@@ -122,19 +122,12 @@ def _model_faults(spec, fused, rows, variant):
     return effects, baseline
 
 
-def _sim_faults(spec, rows, base, missions, *, seed, episodes, workers, advance, scheduler):
+def _sim_faults(spec, rows, base, missions, simulate_case) -> list[FaultEffect]:
+    """The paired simulator effects of each sensor's fault row against ``base``;
+    ``simulate_case(spec, row)`` runs the campaign's episodes with the sigmas ``row``."""
     effects = []
     for p, name in enumerate(spec.sensor_names):
-        sigmas = np.tile(rows[p], (episodes, 1))
-        run = run_simulator(
-            spec,
-            seed=seed,
-            episodes=episodes,
-            sigmas=sigmas,
-            workers=workers,
-            advance=advance,
-            scheduler=scheduler,
-        )
+        run = simulate_case(spec, rows[p])
         for k, index in enumerate(missions):
             fault, perfect = run.missions[k], base.missions[k]
             dt = np.asarray(fault.times_s, float) - np.asarray(perfect.times_s, float)
@@ -160,13 +153,10 @@ def fault_campaigns(
     sim_missions: Sequence[int] = (0,),
     scheduler: str | None = None,
 ) -> tuple[FaultCampaign, FaultCampaign | None]:
-    """Single-fault injection (Exp. III) and its correlated version (Exp. IV).
-
-    The faulty sensor gets ``sigma_bounds[1]`` (see :func:`fault_sigmas`); every bias is 0.
-    The model covers every mission; the simulator (``seed`` not ``None``) the missions
-    ``sim_missions``, ``episodes`` episodes per fault, against one perfect-sensing baseline run
-    with the same seed: the same worlds and streams, so differences are paired (common random
-    numbers). The correlated campaign is ``None`` for an independent spec.
+    """Single-fault injection (Exp. III) and its correlated version (Exp. IV), module
+    docstring: sigmas as :func:`fault_sigmas`, every bias 0. The model covers every mission;
+    the simulator (``seed`` not ``None``) the missions ``sim_missions``, ``episodes`` episodes
+    per fault. The correlated campaign is ``None`` for an independent spec.
     """
     sigma = float(spec.sensitivity.sigma_bounds[1])
     fields = [
@@ -177,16 +167,20 @@ def fault_campaigns(
     independent = bool(np.allclose(fused.correlation.matrix, np.eye(len(spec.sensors))))
     single_spec = correlated_spec.with_values({"fusion.correlation": "independent"})
     readings = _readings(sigma, spec.fusion.injection)
-    base = None
-    if seed is not None:
-        base = run_simulator(
-            mission_subset(single_spec, sim_missions),
+
+    def simulate_case(case: RobotSpec, row: np.ndarray | None = None):
+        assert seed is not None
+        return run_simulator(
+            case,
             seed=seed,
             episodes=episodes,
+            sigmas=None if row is None else np.tile(row, (episodes, 1)),
             workers=workers,
             advance=advance,
             scheduler=scheduler,
         )
+
+    base = None if seed is None else simulate_case(mission_subset(single_spec, sim_missions))
     campaigns: list[FaultCampaign | None] = []
     for kind, case, reading in (
         ("single", single_spec, readings[0]),
@@ -202,28 +196,12 @@ def fault_campaigns(
         effects, baseline = _model_faults(case, case_fused, rows, variant)
         if base is not None:
             sub = mission_subset(case, sim_missions)
-            effects += _sim_faults(
-                sub,
-                rows,
-                base,
-                sim_missions,
-                seed=seed,
-                episodes=episodes,
-                workers=workers,
-                advance=advance,
-                scheduler=scheduler,
-            )
+            effects += _sim_faults(sub, rows, base, sim_missions, simulate_case)
             for k, index in enumerate(sim_missions):
                 m = base.missions[k]
-                baseline[f"simulator:{index}"] = (
-                    float(np.mean(m.times_s)),
-                    float(m.collisions_mean),
-                )
-        campaigns.append(
-            FaultCampaign(
-                kind, sigma, reading, episodes if base else None, seed, baseline, tuple(effects)
-            )
-        )
+                baseline[f"simulator:{index}"] = float(np.mean(m.times_s)), float(m.collisions_mean)
+        ran = episodes if base else None
+        campaigns.append(FaultCampaign(kind, sigma, reading, ran, seed, baseline, tuple(effects)))
     single, correlated = campaigns
     assert single is not None  # only the correlated campaign is skipped
     return single, correlated
@@ -309,18 +287,9 @@ def _ranking(label, addons, base, effects, sensors, metric) -> ConfigurationRank
         "success_rate": float(base.success_rate),
         "blocked_s": 0.0 if base.blocked_s is None else float(np.mean(base.blocked_s)),
     }
+    found = (label, addons, baseline, order, scores, worst)
     resolved = any(bounds[s][0] > 0 for s in sensors)
-    return ConfigurationRanking(
-        label,
-        addons,
-        baseline,
-        order,
-        scores,
-        worst,
-        ranks=ranks,
-        intervals=bounds,
-        resolved=resolved,
-    )
+    return ConfigurationRanking(*found, ranks=ranks, intervals=bounds, resolved=resolved)
 
 
 def _top(r: ConfigurationRanking) -> set[str]:

@@ -28,6 +28,7 @@ import pickle
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.stats import qmc
@@ -41,6 +42,8 @@ from safetykit.results.paired import (
     PairedSensitivity,
 )
 from safetykit.sensitivity.dose import (
+    DOSE_EPISODES,
+    QUICK_DOSE_EPISODES,
     SCALING,
     CurvePlan,
     LevelJudge,
@@ -48,14 +51,13 @@ from safetykit.sensitivity.dose import (
     dose_response,
     dose_runs,
     dose_work,
-    episodes_default,
     ladder,
     plan_curves,
     run_variants,
     scaled_fault,
     traversal_time,
 )
-from safetykit.sensitivity.factors import check_samples, child_seed, typed_value
+from safetykit.sensitivity.factors import check_samples, child_seed, rare_events, typed_value
 from safetykit.sensitivity.faults import mission_subset
 from safetykit.sensitivity.surrogate import fit_indices, halving_check
 from safetykit.sim.engine import ENGINE
@@ -74,9 +76,6 @@ rounded up to a power of 2: the surrogate's basis may use a third of the points.
 EPISODES, QUICK_EPISODES = 16, 4
 """Paired episodes per design point."""
 CONF_LEVEL, RESAMPLES = 0.95, 200
-
-MIN_DIFFERING = 10
-"""An output needs this many (and 1 %) points off its most common value to be fitted."""
 FITTED = ("min_clearance_m", "collisions", "success_rate", "time_s")
 """Outputs the surrogate is fitted to (``timeout_rate`` is ``1 - success_rate``)."""
 
@@ -120,15 +119,12 @@ def _simulator_changes(spec: RobotSpec, path: str, bounds, mission: int) -> tupl
 def paired_factors(
     spec: RobotSpec, *, mission: int = 0, extra: str = "paired"
 ) -> tuple[tuple[PairedFactor, ...], tuple[str, ...]]:
-    """The design's factors and notes about them.
+    """The design's factors (module docstring) and notes about them.
 
-    One factor per sensor and fault mode the sensor lists (``<sensor>.<mode>``, the first
-    fault of a mode listed twice: two faults of one mode cannot be on together, see
-    docs/sensors.md); a sensor listing none gets :func:`default_noise`. ``extra``
-    (:data:`EXTRA`): every ``sensitivity.extra_factors`` path whose bounds change the
-    simulator's parameters but not its worlds (``paired``), also those changing the worlds
-    (``all``: an obstacle count draws other worlds at every point, so the points no longer
-    share their worlds' effect), or none.
+    A fault mode listed twice by one sensor enters once, as its first fault (two faults of one
+    mode cannot be on together, docs/sensors.md). ``extra`` (:data:`EXTRA`) also admits the
+    extra factors that change the worlds (``all``: the points no longer share their worlds'
+    effect), or none.
     """
     if extra not in EXTRA:
         raise OptionError(f"extra must be one of {EXTRA}, got {extra!r}")
@@ -145,16 +141,9 @@ def paired_factors(
                 )
                 continue
             seen.add(fault.mode)
-            name, label, how = (
-                f"{sensor.name}.{fault.mode}",
-                fault_label(fault),
-                SCALING[fault.mode],
-            )
-            factors.append(
-                PairedFactor(
-                    name, "fault", sensor.name, i, fault.mode, label, how, (0.0, 1.0), source, fault
-                )
-            )
+            label, how = fault_label(fault), SCALING[fault.mode]
+            named = (f"{sensor.name}.{fault.mode}", "fault", sensor.name, i, fault.mode, label, how)
+            factors.append(PairedFactor(*named, (0.0, 1.0), source, fault))
         if source == "default":
             notes.append(f"{sensor.name} lists no faults: default factor {fault_label(listed[0])}")
     for item in spec.sensitivity.extra_factors if extra != "none" else ():
@@ -170,11 +159,8 @@ def paired_factors(
             )
             continue
         label, how = f"{item.path} on {list(bounds)}", "the field's value, uniform on its bounds"
-        factors.append(
-            PairedFactor(
-                item.path, "path", None, None, None, label, how, bounds, "extra", path=item.path
-            )
-        )
+        described = (item.path, "path", None, None, None, label, how)
+        factors.append(PairedFactor(*described, bounds, "extra", path=item.path))
     return tuple(factors), tuple(notes)
 
 
@@ -187,34 +173,22 @@ def sobol_design(dimensions: int, points: int, seed: np.random.SeedSequence) -> 
     return sampler.random_base2(int(math.log2(points)))
 
 
-def _base_params(spec, factors, values, mission, cache) -> SimParams:
-    """The nominal parameters with the extra factors at ``values`` (cached per value)."""
-    updates = {
-        f.path: typed_value(spec, f.path, v)
-        for f, v in zip(factors, values, strict=True)
-        if f.kind == "path" and f.path is not None
-    }
-    key = tuple(sorted(updates.items()))
-    if key not in cache:
-        changed = spec.with_values(updates) if updates else spec
-        cache[key] = params_from_spec(changed)
-    return cache[key]
-
-
 def point_params(spec, factors, row, mission: int = 0, cache=None) -> tuple[SimParams, np.ndarray]:
     """The parameters of one design ``row`` (unit cube) and the row as simulated (an extra
-    factor's value rounded for an integer field, rescaled to the unit cube)."""
+    factor's value rounded for an integer field, rescaled to the unit cube); the nominal
+    parameters with the extra factors' values are cached per value in ``cache``."""
     cache = {} if cache is None else cache
-    values, used = [], np.array(row, dtype=float)
+    updates, used = {}, np.array(row, dtype=float)
     for j, f in enumerate(factors):
         if f.kind == "path" and f.path is not None:
             low, high = f.bounds
             value = typed_value(spec, f.path, low + row[j] * (high - low))
-            values.append(value)
+            updates[f.path] = value
             used[j] = (value - low) / (high - low) if high > low else 0.0
-        else:
-            values.append(row[j])
-    params = _base_params(spec, factors, values, mission, cache)
+    key = tuple(sorted(updates.items()))
+    if key not in cache:
+        cache[key] = params_from_spec(spec.with_values(updates) if updates else spec)
+    params = cache[key]
     traversal = traversal_time(params, mission)
     faults = [
         (f.sensor_index, scaled)
@@ -247,14 +221,7 @@ def not_informative(y: np.ndarray) -> str:
     """Why the per-point means ``y`` cannot give indices, or ``""``."""
     if np.ptp(y) <= 1e-9 * max(float(np.max(np.abs(y))), 1e-300):
         return f"constant ({float(y[0]):.4g}) over the design: no indices"
-    values, counts = np.unique(y, return_counts=True)
-    differ = y.size - int(counts.max())
-    if differ < max(MIN_DIFFERING, 0.01 * y.size):
-        return (
-            f"only {differ} of {y.size} points differ from the most common value "
-            f"{values[np.argmax(counts)]:.4g} (rare events): no indices"
-        )
-    return ""
+    return rare_events(y, "points", "no indices")
 
 
 def fit_output(name, X, per_episode, names, *, seed, resamples, conf_level) -> PairedOutput:
@@ -272,11 +239,8 @@ def fit_output(name, X, per_episode, names, *, seed, resamples, conf_level) -> P
     # few dozen episodes are too noisy to weight by (and 0 for an all-success point).
     points, episodes = per_episode.shape
     pooled = np.full(points, float(np.mean(paired)))
-    options = {
-        "resamples": resamples,
-        "conf_level": conf_level,
-        "noise_dof": (points - 1) * (episodes - 1),
-    }
+    dof = (points - 1) * (episodes - 1)
+    options = {"resamples": resamples, "conf_level": conf_level, "noise_dof": dof}
     try:
         indices = fit_indices(X, means, pooled, list(names), seed=fit_seed, **options)
     except ValueError as exc:  # too few points for the factors: no indices, never converged
@@ -331,11 +295,8 @@ class PairedPlan:
             simulator_stage(spec, "sensitivity: paired design", design, (self.mission,), count)
         ]
         if self.curves:
-            found.append(
-                dose_work(
-                    spec, self.curves, self.severities, self.dose_episodes, count, self.mission
-                )
-            )
+            levels = (self.curves, self.severities, self.dose_episodes)
+            found.append(dose_work(spec, *levels, count, self.mission))
         return found
 
 
@@ -354,7 +315,7 @@ def plan_paired(
     """The factors, design size and dose-response curves of ``spec`` (keywords as in
     :func:`paired_sensitivity`); :class:`OptionError` for a bad size."""
     e = int(episodes or (QUICK_EPISODES if quick else EPISODES))
-    d_e = int(dose_episodes or episodes_default(quick))
+    d_e = int(dose_episodes or (QUICK_DOSE_EPISODES if quick else DOSE_EPISODES))
     if min(e, d_e) < 2:
         raise OptionError(f"episodes per point and per level must be at least 2, got {e}, {d_e}")
     factors, notes = paired_factors(spec, mission=mission, extra=extra)
@@ -428,28 +389,15 @@ def paired_sensitivity(
     cache: dict = {}
     built = [point_params(spec, factors, row, mission, cache) for row in X]
     X = np.array([used for _, used in built])
+    executor: dict[str, Any] = {"workers": workers, "scheduler": scheduler, "progress": progress}
     runs, count = run_variants(
-        [p for p, _ in built],
-        seed=seed_int,
-        episodes=e,
-        mission=mission,
-        workers=workers,
-        scheduler=scheduler,
-        progress=progress,
+        [p for p, _ in built], seed=seed_int, episodes=e, mission=mission, **executor
     )
-    names = [f.name for f in factors]
-    outputs = {
-        name: fit_output(
-            name,
-            X,
-            np.stack([r.values(name) for r in runs]),
-            names,
-            seed=child_seed(root, 2 + k),
-            resamples=resamples,
-            conf_level=conf_level,
-        )
-        for k, name in enumerate(OUTPUTS)
-    }
+    names, fit = [f.name for f in factors], {"resamples": resamples, "conf_level": conf_level}
+    outputs = {}
+    for k, name in enumerate(OUTPUTS):
+        per_episode = np.stack([r.values(name) for r in runs])
+        outputs[name] = fit_output(name, X, per_episode, names, seed=child_seed(root, 2 + k), **fit)
     steps, wall = sum(r.steps for r in runs), time.perf_counter() - start
     log.info("paired design: %d points x %d episodes, %d steps in %.1f s", n, e, steps, wall)
     response = None
@@ -462,9 +410,7 @@ def paired_sensitivity(
             seed=seed_int,
             judge=judge,
             mission=mission,
-            workers=workers,
-            scheduler=scheduler,
-            progress=progress,
+            **executor,
         )
     return PairedSensitivity(
         factors=factors,

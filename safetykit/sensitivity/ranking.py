@@ -78,13 +78,8 @@ def local_tables(spec: RobotSpec, fused, variant: str) -> tuple[LocalSensitivity
                 missions.append({})
                 continue
             dt, dc = model.local_sensitivities(inputs, variant, weights, sigmas, rho, injection)
-            names = spec.sensor_names
-            missions.append(
-                {
-                    n: SensorSensitivity(float(t), float(c))
-                    for n, t, c in zip(names, dt, dc, strict=True)
-                }
-            )
+            rows = zip(spec.sensor_names, dt, dc, strict=True)
+            missions.append({n: SensorSensitivity(float(t), float(c)) for n, t, c in rows})
         tables.append(LocalSensitivity(point, tuple(map(float, sigmas)), lengths, tuple(missions)))
     return tuple(tables)
 
@@ -209,17 +204,12 @@ def _sides(output: str, shares, sensors, note: str = "", also=None) -> dict[str,
     if shares is None:
         return {s: Side(output, None, None, None, note) for s in sensors}
     ranks = _ranks(sensors, {s: shares[s][1:] for s in sensors})
-    return {
-        s: Side(
-            output,
-            shares[s][0],
-            shares[s][1:],
-            ranks[s],
-            note,
-            {} if also is None else {k: v[s] for k, v in also.items()},
-        )
-        for s in sensors
-    }
+
+    def side(s: str) -> Side:
+        beside = {} if also is None else {k: v[s] for k, v in also.items()}
+        return Side(output, shares[s][0], shares[s][1:], ranks[s], note, beside)
+
+    return {s: side(s) for s in sensors}
 
 
 def _ranks(sensors, cis: Mapping[str, tuple[float, float]]) -> dict[str, int]:
@@ -363,16 +353,8 @@ def _group(group, sensors, model_result, simulated) -> tuple[GroupRanking, list[
         )
     sim_output = SIM_OUTPUT[group] if simulated is not None else None
     rule = _rule(basis, model_output, sim_output, isinstance(model_result, MorrisResult))
-    ranking = GroupRanking(
-        group,
-        basis,
-        model_output or None,
-        sim_output,
-        entries,
-        converged,
-        rule,
-        "; ".join(notes),
-    )
+    outputs = (model_output or None, sim_output)
+    ranking = GroupRanking(group, basis, *outputs, entries, converged, rule, "; ".join(notes))
     return ranking, findings
 
 
@@ -384,14 +366,13 @@ def build_rankings(
     Parameters
     ----------
     sensors
-        Sensor names in spec order; model factors named ``sensors[i].<field>`` belong to
+        Sensor names in spec order; a model factor ``sensors[i].<field>`` belongs to
         ``sensors[i]``.
     model_result
-        The model's global analysis (:class:`SobolResult` or :class:`MorrisResult`), or
-        ``None``.
+        :class:`SobolResult`, :class:`MorrisResult` or ``None``.
     simulated
-        The simulator's paired campaign (:class:`SimulatedShares`), or ``None`` (``--no-sim``:
-        the rankings are the model's, ``basis`` ``model``; availability is then empty).
+        The simulator's paired campaign, or ``None`` (``--no-sim``: the rankings are the
+        model's, ``basis`` ``model``; availability is then empty).
     """
     sensors = tuple(sensors)
     groups, findings = {}, []

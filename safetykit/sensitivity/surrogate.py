@@ -230,14 +230,8 @@ def _lbfgs(objective, theta, bounds):
     """sklearn's L-BFGS-B, capped at GP_MAX_ITER iterations (the optimum is flat there)."""
     from scipy.optimize import minimize
 
-    found = minimize(
-        objective,
-        theta,
-        jac=True,
-        method="L-BFGS-B",
-        bounds=bounds,
-        options={"maxiter": GP_MAX_ITER},
-    )
+    options = {"maxiter": GP_MAX_ITER}
+    found = minimize(objective, theta, jac=True, method="L-BFGS-B", bounds=bounds, options=options)
     return found.x, found.fun
 
 
@@ -321,14 +315,11 @@ def fit_indices(
 
     Parameters
     ----------
-    X
-        ``(n, d)`` design in the unit cube (uniform factors), ideally scrambled Sobol points.
-    y
-        ``(n,)`` per-point means of the output.
+    X, y, names
+        ``(n, d)`` design in the unit cube (uniform factors), ideally scrambled Sobol points;
+        ``(n,)`` per-point means of the output; the ``d`` factor names.
     noise_var
         Scalar or ``(n,)`` variance of each mean [y units^2] (per-episode variance / episodes).
-    names
-        The ``d`` factor names.
     seed
         All randomness (bootstrap, GP sample) comes from it.
     degree

@@ -49,10 +49,8 @@ ProgressFactory = Callable[[str, int], Callable[[int], None]]
 
 
 def sigma_profile(spec: RobotSpec) -> tuple[np.ndarray, str]:
-    """The per-sensor sigmas that the sweep scales, ``(n,)`` [m], and where they come from.
-
-    The spec's sigmas if any is positive (``spec``), else 1 m for every sensor (``uniform``).
-    """
+    """The per-sensor sigmas ``(n,)`` [m] the sweep scales, and where they come from: the
+    spec's if any is positive (``spec``), else 1 m for every sensor (``uniform``)."""
     sigmas = np.asarray(spec.sigmas, dtype=float)
     if np.any(sigmas > 0):
         return sigmas, "spec"
@@ -71,19 +69,9 @@ def _optional(values: np.ndarray, valid: np.ndarray) -> tuple[float | None, ...]
     return tuple(float(x) if ok else None for x, ok in zip(values, valid, strict=True))
 
 
-def _mean_ci(samples: np.ndarray) -> tuple[float | None, tuple[float, float] | None]:
-    """Mean of ``(episodes,)`` non-negative samples and its 95 % normal interval.
-
-    The interval is clipped at 0 (times and counts cannot be negative); ``None`` if empty.
-    """
-    values = np.asarray(samples, dtype=float)
-    if values.size == 0:
-        return None, None
-    return _filled_mean_ci(values)
-
-
-def _filled_mean_ci(values: np.ndarray) -> tuple[float, tuple[float, float]]:
-    """:func:`_mean_ci` of at least one sample."""
+def _mean_ci(values: np.ndarray) -> tuple[float, tuple[float, float]]:
+    """Mean of ``(episodes,)`` non-negative samples (at least one) and its 95 % normal
+    interval, clipped at 0 (times and counts cannot be negative)."""
     mean = float(values.mean())
     half = Z95 * float(values.std(ddof=1)) / math.sqrt(values.size) if values.size > 1 else 0.0
     return mean, (max(0.0, mean - half), mean + half)
@@ -129,10 +117,8 @@ def _simulated(
     progress: ProgressFactory | None,
     scheduler: str | None = None,
 ) -> _SimulatedStats:
-    """Simulate the first mission at every factor of ``scales`` in one batched call.
-
-    Episode block ``j`` (``episodes`` rows) runs with sigmas ``scales[j] * profile``.
-    """
+    """Simulate the first mission at every factor of ``scales`` in one batched call: episode
+    block ``j`` (``episodes`` rows) runs with sigmas ``scales[j] * profile``."""
     first = spec.model_copy(update={"missions": spec.missions[:1]})
     sigmas = np.repeat(scales[:, None] * profile[None, :], episodes, axis=0)
     total = sigmas.shape[0]
@@ -153,8 +139,11 @@ def _simulated(
     success = np.asarray(mission.success, dtype=bool).reshape(len(scales), episodes)
     # As in the simulator's own summary, times are over the successful episodes only: a
     # timeout is censored, not a traversal time.
-    time_stats = [_mean_ci(row[ok]) for row, ok in zip(times, success, strict=True)]
-    collision_stats = [_filled_mean_ci(row) for row in collisions]  # episodes >= 2 per row
+    time_stats = [
+        _mean_ci(row[ok]) if ok.any() else (None, None)
+        for row, ok in zip(times, success, strict=True)
+    ]
+    collision_stats = [_mean_ci(row) for row in collisions]  # episodes >= 2 per row
     return {
         "sim_time_mean_s": tuple(m for m, _ in time_stats),
         "sim_time_ci95": tuple(ci for _, ci in time_stats),
@@ -180,28 +169,17 @@ def sigma_sweep(
 
     Parameters
     ----------
-    spec
-        A validated robot spec.
-    fused
-        Its resolved fusion (:func:`safetykit.model.fusion.resolve`).
-    variant
-        Model variant of the curves, ``corrected`` or ``paper``.
-    seed
-        Seed of the simulator's episodes (each keyed by (seed, mission, episode)).
-    with_simulation
-        Also simulate the first mission at ``SIM_POINTS`` points.
-    quick
-        Fewer episodes per simulated point.
-    workers, scheduler
-        Simulator processes (default: the simulator's), or the Dask cluster to run on.
+    with_simulation, quick
+        Also simulate the first mission at ``SIM_POINTS`` points (``quick``: fewer episodes
+        per point), episodes keyed by (``seed``, mission, episode).
     progress
         Optional progress reporter; called once with ``("sigma sweep", episodes)``.
 
     Returns
     -------
     SweepResult
-        Curves on a fused-sigma grid from 0 to ``TOP_OVER_BAND * b_Y`` [m], and the
-        correlation matrix used.
+        Curves of ``variant`` on a fused-sigma grid from 0 to ``TOP_OVER_BAND * b_Y`` [m],
+        and the correlation matrix used.
     """
     profile, source = sigma_profile(spec)
     injection = spec.fusion.injection
