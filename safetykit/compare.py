@@ -201,7 +201,11 @@ def _leaves(value: Any, path: str) -> dict[str, Any]:
         return out
     if value is None or isinstance(value, (int, float)) and not isinstance(value, bool):
         return {path: value}
-    if isinstance(value, list) and all(isinstance(v, (int, float, type(None))) for v in value):
+    if (
+        isinstance(value, list)
+        and value
+        and all(isinstance(v, (int, float, type(None))) for v in value)
+    ):
         return {path: list(value)}
     return {}  # text (a note, a limiting criterion's name) is not a margin
 

@@ -109,6 +109,7 @@ def test_ranking_and_margin_changes():
     margins_a = {
         "model": {"s1": {"sigma_max_m": 0.05, "bias_max_m": None, "limiting_criterion": "p_miss"}},
         "simulation": {"s1": {"sigma_max_m": [0.03, 0.06]}},
+        "fused": {"notes": []},
     }
     margins_b = {"model": {"s1": {"sigma_max_m": 0.08, "bias_max_m": 0.01}}}
     ranks = {(r.ranking, r.sensor): r for r in ranking_changes([rank_a, rank_b])}
@@ -120,6 +121,7 @@ def test_ranking_and_margin_changes():
     assert margins["model.s1.bias_max_m"].values == (None, 0.01)
     assert margins["simulation.s1.sigma_max_m"].values == ([0.03, 0.06], None)
     assert "model.s1.limiting_criterion" not in margins  # text is not a margin
+    assert "fused.notes" not in margins  # nor is an empty list of notes
     assert margin_changes([None, None]) == ()
 
 
