@@ -321,6 +321,9 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
         for name, (flag, width, fill) in inputs.items()
     }
     z = np.zeros((e, k_steps if q[kn.Q_ZNOISE] else 1, params.n_rays), dtype=np.float32)
+    state, sensing = (fs, ist, mem), (rays, sens, lut, ilut)
+    world = (wb.circles, wb.n_circles, wb.boxes, wb.n_boxes, wb.waypoints, wb.n_waypoints)
+    world += (site_grid,)
     t0 = 0
     while not ist[:, kn.DONE].all():
         live = np.flatnonzero(ist[:, kn.DONE] == 0)
@@ -341,36 +344,9 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
         before = ist[:, kn.STEPS].copy()
         rec_xy = np.zeros((len(rec_ids), k_steps, 2))
         rec_hit = np.zeros((len(rec_ids), k_steps), dtype=np.bool_)
-        kn.run_block(
-            t0,
-            k_steps,
-            fs,
-            ist,
-            mem,
-            wb.circles,
-            wb.n_circles,
-            wb.boxes,
-            wb.n_boxes,
-            wb.waypoints,
-            wb.n_waypoints,
-            arrays["err_m"],
-            arrays["err_raw"],
-            z,
-            arrays["override"],
-            unif,
-            rays,
-            sens,
-            lut,
-            ilut,
-            p,
-            q,
-            rec_slot,
-            rec_xy,
-            rec_hit,
-            site_grid,
-            mov_xy,
-            mov_base,
-        )
+        drawn = (arrays["err_m"], arrays["err_raw"], z, arrays["override"], unif)
+        record = (rec_slot, rec_xy, rec_hit)
+        kn.run_block(t0, k_steps, state, world, drawn, sensing, p, q, record, (mov_xy, mov_base))
         for j in rec_ids:
             n = int(ist[j, kn.STEPS] - before[j])
             paths[j].append(rec_xy[rec_slot[j], :n])

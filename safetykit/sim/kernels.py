@@ -299,11 +299,14 @@ def body_clearance(x, y, th, p, circles, nc, boxes, nb, site, cand_c, cand_b, co
 
 
 @njit(cache=True)
-def settle(x, y, th, nx, ny, nth, old, p, circles, nc, boxes, nb, site, cand_c, cand_b, counts):
+def settle(x, y, th, nx, ny, nth, old, p, episode, scratch):
     """The pose after a move from ``(x, y, th)`` to ``(nx, ny, nth)``: ``(x, y, th, clearance,
     contact)``. A move into contact is cancelled: a disc keeps the turn (it turns freely) and
     its last clearance ``old``; a polygon keeps the turn only if the turn alone is clear. The
-    candidates are left at the final position."""
+    candidates are left at the final position. ``episode`` and ``scratch`` as in
+    :func:`_one_step`."""
+    circles, nc, boxes, nb, _, _, site = episode
+    _, cand_c, cand_b, counts, _ = scratch
     clr = body_clearance(nx, ny, nth, p, circles, nc, boxes, nb, site, cand_c, cand_b, counts)
     if clr >= 0.0:
         return nx, ny, nth, clr, False
@@ -695,29 +698,13 @@ def sense(
 
 
 @njit(cache=True)
-def sense_plain(
-    x,
-    y,
-    th,
-    p,
-    rays,
-    sens,
-    circles,
-    nc,
-    boxes,
-    nb,
-    err_m,
-    use_err,
-    fused,
-    out,
-    cand_c,
-    cand_b,
-    counts,
-    site=None,
-):
+def sense_plain(x, y, th, p, rays, sens, episode, err_m, use_err, fused, scratch):
     """:func:`sense` for metre readings without shaping, raw errors, overrides or blind rays
     (``clip(d + e, 0, range)``, or ``d``): the same numbers by a shorter loop, which the
-    compiler keeps in registers (a robot/1 spec runs as fast as before measurement models)."""
+    compiler keeps in registers (a robot/1 spec runs as fast as before measurement models).
+    ``episode`` and ``scratch`` as in :func:`_one_step`."""
+    circles, _, boxes, _, _, _, site = episode
+    out, cand_c, cand_b, counts, _ = scratch
     ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site)
     for j in range(rays.shape[0]):
         d = out[j, B_TRUE]
@@ -760,23 +747,12 @@ def _cap(gap, factor, t_turn, cap):
 
 
 @njit(cache=True)
-def _command(
-    zone,
-    err,
-    cos_a,
-    backing,
-    signal,
-    frontal,
-    ahead,
-    behind,
-    turn_dir,
-    hold,
-    yv_base,
-    webots_w,
-    p,
-    q,
-):
-    """Commanded (v, omega) and committed turn direction, as :func:`control.command`."""
+def _command(zone, err, cos_a, backing, drive, turn_dir, p, q):
+    """Commanded (v, omega) and committed turn direction, as :func:`control.command`.
+
+    ``drive`` is ``(signal, frontal, ahead, behind, hold, yv_base, webots_w)`` of :func:`_one_step`.
+    """
+    signal, frontal, ahead, behind, hold, yv_base, webots_w = drive
     wmax = p[P_WMAX]
     back_speed = p[P_BFRAC] * p[P_CRUISE]
     if zone == GREEN:
@@ -851,34 +827,9 @@ def _field(speed, p):
 
 
 @njit(cache=True, inline="always")
-def _signature_and_move(
-    e,
-    t,
-    zone,
-    signal,
-    frontal,
-    ahead,
-    behind,
-    hold,
-    yv_base,
-    webots_w,
-    u,
-    fs,
-    ist,
-    circ,
-    nc,
-    box,
-    nb,
-    wps,
-    nw,
-    p,
-    q,
-    cand_c,
-    cand_b,
-    counts,
-    site,
-):
+def _signature_and_move(e, t, zone, drive, u, fs, ist, episode, p, q, scratch):
     """Signature and trap logic, command, motion and events of one duty cycle."""
+    wps, nw = episode[4], episode[5]
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
     escape = q[Q_ESCAPE] != 0
     entry = zone == RED and ist[e, ZONE] != RED
@@ -902,22 +853,7 @@ def _signature_and_move(
     cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
     err = sin_a if cos_a >= 0.0 else (1.0 if sin_a >= 0.0 else -1.0)
     backing = ist[e, BACK] > 0
-    v, omega, fs[e, TDIR] = _command(
-        zone,
-        err,
-        cos_a,
-        backing,
-        signal,
-        frontal,
-        ahead,
-        behind,
-        fs[e, TDIR],
-        hold,
-        yv_base,
-        webots_w,
-        p,
-        q,
-    )
+    v, omega, fs[e, TDIR] = _command(zone, err, cos_a, backing, drive, fs[e, TDIR], p, q)
     v, omega = _limit(v, omega, p, q[Q_HOLO] != 0)
     if q[Q_NREACT] > 0:  # the reaction delay: the command of t - n_r acts now
         c = N_FSTATE + 2 * (t % q[Q_NREACT])
@@ -943,22 +879,7 @@ def _signature_and_move(
     ny = y + v * tau * math.sin(mid)
     # Contact cancels the move (a disc keeps the turn; a polygon only a clear turn).
     nx, ny, fs[e, TH], clr, contact = settle(
-        x,
-        y,
-        th,
-        nx,
-        ny,
-        th + omega * tau,
-        fs[e, CLR],
-        p,
-        circ,
-        nc,
-        box,
-        nb,
-        site,
-        cand_c,
-        cand_b,
-        counts,
+        x, y, th, nx, ny, th + omega * tau, fs[e, CLR], p, episode, scratch
     )
     if contact:
         ist[e, CONT] += 1
@@ -1052,52 +973,31 @@ def _mover_gap(x, y, p, circ, base, n_mov):
 
 
 @njit(cache=True)
-def run_block(
-    t0,
-    n_steps,
-    fs,
-    ist,
-    mem,
-    circles,
-    n_circ,
-    boxes,
-    n_box,
-    waypoints,
-    n_wp,
-    err_m,
-    err_raw,
-    z,
-    override,
-    unif,
-    rays,
-    sens,
-    lut,
-    ilut,
-    p,
-    q,
-    rec_slot,
-    rec_xy,
-    rec_hit,
-    site,
-    mov_xy,
-    mov_base,
-):
+def run_block(t0, n_steps, state, world, inputs, sensing, p, q, record, moving):
     """Advance every unfinished episode by up to ``n_steps`` duty cycles from step ``t0``.
 
-    ``fs`` ``(episodes, N_FSTATE)`` and ``ist`` ``(episodes, N_ISTATE)`` are the state (see
-    the column constants), ``mem`` ``(episodes, slots, 3)`` the obstacle memory; ``err_m``,
+    ``state`` is ``(fs, ist, mem)``: ``fs`` ``(episodes, N_FSTATE)`` and ``ist`` ``(episodes,
+    N_ISTATE)`` (see the column constants), ``mem`` ``(episodes, slots, 3)`` the obstacle
+    memory. ``world`` is ``(circles, n_circ, boxes, n_box, waypoints, n_wp, site)``, the
+    padded world batch and the site grid (:class:`safetykit.sim.site.SimSite`; a (1, 1) dummy
+    when ``p[P_SITE]`` is 0). ``inputs`` is ``(err_m, err_raw, z, override, unif)``: ``err_m``,
     ``err_raw``, ``override`` ``(episodes, n_steps, sensors)`` and ``z`` ``(episodes, n_steps,
     rays)`` (float32) the sensing inputs of :class:`safetykit.sim.batch.SensingBlock` (each
-    read only when its flag in ``q`` is set; an unused one may have a single step); ``unif``
-    ``(episodes, n_steps)``; ``rays``, ``sens``, ``lut``, ``ilut`` as in
-    :func:`sense`; ``p``, ``q`` the float and integer parameters. Episodes
-    with ``rec_slot >= 0`` write their positions to ``rec_xy[slot, k]`` and collisions to
-    ``rec_hit[slot, k]``. ``site`` is the site grid (:class:`safetykit.sim.site.SimSite`;
-    a (1, 1) dummy when ``p[P_SITE]`` is 0). ``mov_xy`` ``(episodes, n_steps, movers, 2)``
-    are the movers' positions, written each cycle into the circle slots from ``mov_base[e]``
-    (``q[Q_NMOV]`` movers; :mod:`safetykit.sim.movers`). Everything is updated in place.
+    read only when its flag in ``q`` is set; an unused one may have a single step), ``unif``
+    ``(episodes, n_steps)``. ``sensing`` is ``(rays, sens, lut, ilut)`` as in :func:`sense`;
+    ``p``, ``q`` the float and integer parameters. ``record`` is ``(rec_slot, rec_xy,
+    rec_hit)``: episodes with ``rec_slot >= 0`` write their positions to ``rec_xy[slot, k]``
+    and collisions to ``rec_hit[slot, k]``. ``moving`` is ``(mov_xy, mov_base)``: ``mov_xy``
+    ``(episodes, n_steps, movers, 2)`` are the movers' positions, written each cycle into the
+    circle slots from ``mov_base[e]`` (``q[Q_NMOV]`` movers; :mod:`safetykit.sim.movers`).
+    Everything is updated in place.
     """
-    n_rays = rays.shape[0]
+    fs, ist, mem = state
+    circles, n_circ, boxes, n_box, waypoints, n_wp, site = world
+    err_m, err_raw, z, override, unif = inputs
+    rec_slot, rec_xy, rec_hit = record
+    mov_xy, mov_base = moving
+    n_rays = sensing[0].shape[0]
     buf = np.empty((n_rays, N_BUF))
     hints = np.zeros((n_rays, 2), np.int64)
     flags = q[Q_NOISE : Q_FUSED + 1].copy()
@@ -1105,75 +1005,32 @@ def run_block(
     cand_c = np.empty(max(circles.shape[1], 1), np.int64)
     cand_b = np.empty(max(boxes.shape[1], 1), np.int64)
     counts = np.zeros(2, np.int64)
+    scratch = (buf, cand_c, cand_b, counts, hints)
     for e in range(fs.shape[0]):
         if ist[e, DONE]:
             continue
         # Views of this episode's arrays, made once (each view costs reference counts).
-        circ, box, wps = circles[e], boxes[e], waypoints[e]
+        circ, box, nc, nb = circles[e], boxes[e], n_circ[e], n_box[e]
+        episode = (circ, nc, box, nb, waypoints[e], n_wp[e], site)
         em_all, er_all, z_all, o_all = err_m[e], err_raw[e], z[e], override[e]
         mv_all, n_mov, m_base = mov_xy[e], q[Q_NMOV], mov_base[e]
-        body_clearance(
-            fs[e, X],
-            fs[e, Y],
-            fs[e, TH],
-            p,
-            circ,
-            n_circ[e],
-            box,
-            n_box[e],
-            site,
-            cand_c,
-            cand_b,
-            counts,
-        )
+        x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
+        body_clearance(x, y, th, p, circ, nc, box, nb, site, cand_c, cand_b, counts)
         for k in range(n_steps):
             t = t0 + k
-            # At most 30 arguments and no expressions in the call: beyond that CPython passes
-            # them as one tuple (CALL_FUNCTION_EX), which numba builds and unpacks every step.
-            k_m, k_raw, k_z, k_o = (
-                (k if m_on else 0),
-                (k if raw_on else 0),
-                (k if z_on else 0),
-                (k if o_on else 0),
-            )
-            em_row, er_row, z_row, o_row = em_all[k_m], er_all[k_raw], z_all[k_z], o_all[k_o]
+            # Few arguments and no expressions in the call: beyond 30 CPython passes them as
+            # one tuple (CALL_FUNCTION_EX), which numba builds and unpacks every step.
+            k_m, k_raw = (k if m_on else 0), (k if raw_on else 0)
+            k_z, k_o = (k if z_on else 0), (k if o_on else 0)
+            rows = (em_all[k_m], er_all[k_raw], z_all[k_z], o_all[k_o])
             if n_mov > 0:  # this cycle's mover positions, seen and collidable as cylinders
                 for j in range(n_mov):
                     circ[m_base + j, 0] = mv_all[k, j, 0]
                     circ[m_base + j, 1] = mv_all[k, j, 1]
                 _mover_candidates(fs[e, X], fs[e, Y], p, circ, m_base, n_mov, cand_c, counts)
             coll0 = ist[e, COLL]
-            _one_step(
-                e,
-                t,
-                fs,
-                ist,
-                mem,
-                circ,
-                n_circ[e],
-                box,
-                n_box[e],
-                wps,
-                n_wp[e],
-                em_row,
-                er_row,
-                z_row,
-                o_row,
-                flags,
-                unif[e, k],
-                rays,
-                sens,
-                lut,
-                ilut,
-                p,
-                q,
-                buf,
-                cand_c,
-                cand_b,
-                counts,
-                hints,
-                site,
-            )
+            u = unif[e, k]
+            _one_step(e, t, fs, ist, mem, episode, rows, flags, u, sensing, p, q, scratch)
             entered = n_mov > 0 and ist[e, COLL] > coll0  # a red entry: is a mover in red?
             if entered and _mover_gap(fs[e, X], fs[e, Y], p, circ, m_base, n_mov) < p[P_RRED]:
                 ist[e, COLLMV] += 1
@@ -1189,38 +1046,17 @@ def run_block(
 
 
 @njit(cache=True, inline="always")
-def _one_step(
-    e,
-    t,
-    fs,
-    ist,
-    mem,
-    circ,
-    nc,
-    box,
-    nb,
-    wps,
-    nw,
-    em_row,
-    er_row,
-    z_row,
-    o_row,
-    flags,
-    u,
-    rays,
-    sens,
-    lut,
-    ilut,
-    p,
-    q,
-    buf,
-    cand_c,
-    cand_b,
-    counts,
-    hints,
-    site,
-):
-    """One duty cycle of one episode (the order of :func:`safetykit.sim.reference.step`)."""
+def _one_step(e, t, fs, ist, mem, episode, rows, flags, u, sensing, p, q, scratch):
+    """One duty cycle of one episode (the order of :func:`safetykit.sim.reference.step`).
+
+    ``episode`` is ``(circles, nc, boxes, nb, waypoints, n_wp, site)`` of the episode,
+    ``rows`` this cycle's ``(err_m, err_raw, z, override)``, ``scratch`` ``(buf, cand_c,
+    cand_b, counts, hints)`` (see :func:`sense`); the rest as in :func:`run_block`.
+    """
+    circ, nc, box, nb, _, _, site = episode
+    em_row, er_row, z_row, o_row = rows
+    rays, sens, lut, ilut = sensing
+    buf, cand_c, cand_b, counts, hints = scratch
     band = p[P_RYEL] - p[P_RRED]
     stride, slots = q[Q_MSTRIDE], q[Q_MSLOTS]
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
@@ -1252,26 +1088,8 @@ def _one_step(
             site,
         )
     else:
-        sense_plain(
-            x,
-            y,
-            th,
-            p,
-            rays,
-            sens,
-            circ,
-            nc,
-            box,
-            nb,
-            em_row,
-            q[Q_NOISE] != 0,
-            q[Q_FUSED] != 0,
-            buf,
-            cand_c,
-            cand_b,
-            counts,
-            site,
-        )
+        use_err, fused = q[Q_NOISE] != 0, q[Q_FUSED] != 0
+        sense_plain(x, y, th, p, rays, sens, episode, em_row, use_err, fused, scratch)
     # Webots' Braitenberg wheel speeds from the delivered raw values (control.webots_wheels).
     yv_base, webots_w = p[P_CRUISE] * p[P_YFRAC], 0.0
     if q[Q_WEBOTS] != 0:
@@ -1364,33 +1182,8 @@ def _one_step(
         ahead = _cap(gap, front, t_turn, ahead)
         behind = _cap(gap, max(-cos_phi, 0.0), t_turn, behind)
     zone = RED if min_rel < r_red else (YELLOW if min_act < r_fy else GREEN)
-    _signature_and_move(
-        e,
-        t,
-        zone,
-        signal,
-        frontal,
-        ahead,
-        behind,
-        hold,
-        yv_base,
-        webots_w,
-        u,
-        fs,
-        ist,
-        circ,
-        nc,
-        box,
-        nb,
-        wps,
-        nw,
-        p,
-        q,
-        cand_c,
-        cand_b,
-        counts,
-        site,
-    )
+    drive = (signal, frontal, ahead, behind, hold, yv_base, webots_w)
+    _signature_and_move(e, t, zone, drive, u, fs, ist, episode, p, q, scratch)
 
 
 def compile_seconds() -> float:
@@ -1399,35 +1192,14 @@ def compile_seconds() -> float:
     fs = np.zeros((1, N_FSTATE))
     ist = np.zeros((1, N_ISTATE), np.int64)
     ist[0, DONE] = 1
-    one = np.zeros((1, 1, 1))
-    run_block(
-        0,
-        1,
-        fs,
-        ist,
-        np.zeros((1, 1, 3)),
-        np.zeros((1, 1, 3)),
-        np.zeros(1, np.int64),
-        np.zeros((1, 1, 4)),
-        np.zeros(1, np.int64),
-        np.zeros((1, 2, 2)),
-        np.ones(1, np.int64),
-        one,
-        one,
-        one.astype(np.float32),
-        one,
-        np.zeros((1, 1)),
-        np.zeros((1, N_RAY_COLS)),
-        np.zeros((1, 3)),
-        np.zeros((2, 5)),
-        np.zeros((2, 3)),
-        np.zeros(N_PARAMS),
-        np.zeros(N_QPARAMS, np.int64),
-        np.full(1, -1, np.int64),
-        np.zeros((1, 1, 2)),
-        np.zeros((1, 1), np.bool_),
-        np.zeros((1, 1)),
-        np.zeros((1, 1, 1, 2)),
-        np.zeros(1, np.int64),
-    )
+    one, one_i = np.zeros((1, 1, 1)), np.zeros(1, np.int64)
+    mem = np.zeros((1, 1, 3))
+    world = (np.zeros((1, 1, 3)), one_i, np.zeros((1, 1, 4)), one_i, np.zeros((1, 2, 2)))
+    world += (np.ones(1, np.int64), np.zeros((1, 1)))
+    inputs = (one, one, one.astype(np.float32), one, np.zeros((1, 1)))
+    sensing = (np.zeros((1, N_RAY_COLS)), np.zeros((1, 3)), np.zeros((2, 5)), np.zeros((2, 3)))
+    record = (np.full(1, -1, np.int64), np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_))
+    moving = (np.zeros((1, 1, 1, 2)), one_i)
+    p, q = np.zeros(N_PARAMS), np.zeros(N_QPARAMS, np.int64)
+    run_block(0, 1, (fs, ist, mem), world, inputs, sensing, p, q, record, moving)
     return time.perf_counter() - start
