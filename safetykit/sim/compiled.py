@@ -300,7 +300,7 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
     mov_xy = np.zeros((len(worlds), 1, 1, 2))
     rays, sens = pack_rays(params), pack_sensors(params)
     lut, ilut = pack_tables(params)
-    site_grid = site_array(params)
+    grid = site_array(params)
     fs, ist = _initial(params, wb)
     e, k_steps = fs.shape[0], BLOCK_STEPS
     mem = np.full((e, 4 * max(params.gains.memory_slots, 1), 3), FAR)
@@ -322,8 +322,7 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
     }
     z = np.zeros((e, k_steps if q[kn.Q_ZNOISE] else 1, params.n_rays), dtype=np.float32)
     state, sensing = (fs, ist, mem), (rays, sens, lut, ilut)
-    world = (wb.circles, wb.n_circles, wb.boxes, wb.n_boxes, wb.waypoints, wb.n_waypoints)
-    world += (site_grid,)
+    world = (wb.circles, wb.n_circles, wb.boxes, wb.n_boxes, wb.waypoints, wb.n_waypoints, grid)
     t0 = 0
     while not ist[:, kn.DONE].all():
         live = np.flatnonzero(ist[:, kn.DONE] == 0)

@@ -1193,9 +1193,8 @@ def compile_seconds() -> float:
     ist = np.zeros((1, N_ISTATE), np.int64)
     ist[0, DONE] = 1
     one, one_i = np.zeros((1, 1, 1)), np.zeros(1, np.int64)
-    mem = np.zeros((1, 1, 3))
-    world = (np.zeros((1, 1, 3)), one_i, np.zeros((1, 1, 4)), one_i, np.zeros((1, 2, 2)))
-    world += (np.ones(1, np.int64), np.zeros((1, 1)))
+    mem, circles, boxes = np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), np.zeros((1, 1, 4))
+    world = (circles, one_i, boxes, one_i, np.zeros((1, 2, 2)), np.ones(1, np.int64), one[0])
     inputs = (one, one, one.astype(np.float32), one, np.zeros((1, 1)))
     sensing = (np.zeros((1, N_RAY_COLS)), np.zeros((1, 3)), np.zeros((2, 5)), np.zeros((2, 3)))
     record = (np.full(1, -1, np.int64), np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_))

@@ -58,17 +58,9 @@ def wall_distance(ox, oy, ux, uy, arena_w: float, arena_h: float) -> np.ndarray:
 
 
 def circle_distance(ox, oy, ux, uy, circles: np.ndarray) -> np.ndarray:
-    """Nearest ray-circle hit over all circles [m]; ``inf`` where none is hit.
+    """Nearest ray-circle hit over all circles ``(episodes, c, 3)`` (centre x, y, radius) of
+    the rays ``(episodes, rays)`` [m]; ``inf`` where none is hit.
 
-    Parameters
-    ----------
-    ox, oy, ux, uy
-        ``(episodes, rays)`` ray origins [m] and unit directions.
-    circles
-        ``(episodes, c, 3)`` centre x, centre y, radius [m].
-
-    Notes
-    -----
     With ``b = u . (c - o)`` and ``q = |c - o|^2 - r^2`` the entry distance is
     ``b - sqrt(b^2 - q) = q / (b + sqrt(b^2 - q))``; the second form has no cancellation for
     grazing or distant hits. An origin on or inside a circle gives 0.
@@ -114,22 +106,8 @@ def ray_origins(x, y, theta, params) -> tuple[np.ndarray, ...]:
 
 
 def true_ranges(x, y, theta, params, circles, boxes) -> np.ndarray:
-    """Exact distance from each ray's mount to the nearest surface, capped at its range [m].
-
-    Parameters
-    ----------
-    x, y, theta
-        ``(episodes,)`` robot poses [m, m, rad].
-    params
-        :class:`~safetykit.sim.params.SimParams`.
-    circles, boxes
-        ``(episodes, c, 3)`` and ``(episodes, b, 4)`` padded obstacles.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(episodes, rays)`` [m].
-    """
+    """Exact distance ``(episodes, rays)`` from each ray's mount to the nearest surface, capped
+    at its range [m], from the poses ``(episodes,)`` among the padded obstacles."""
     ox, oy, ux, uy = ray_origins(x, y, theta, params)
     return ranges_from(ox, oy, ux, uy, params, circles, boxes)
 
@@ -150,7 +128,7 @@ def measured(true: np.ndarray, errors: np.ndarray | None, params) -> np.ndarray:
     """Readings: true range plus the owning sensor's error, clipped to ``[0, range]`` [m].
 
     ``true`` is ``(episodes, rays)``; ``errors`` is ``(episodes, sensors)`` (every beam of a
-    sensor shares that sensor's error for the duty cycle) or ``None`` for perfect
+    sensor shares that sensor's error for the duty cycle) or ``None`` for perfect readings.
     """
     if errors is None:
         return true
@@ -295,56 +273,30 @@ def limit(v: np.ndarray, omega: np.ndarray, params) -> tuple[np.ndarray, np.ndar
     return 0.5 * (left + right), (right - left) / params.axle_track
 
 
-def command(
-    rel,
-    rel_act,
-    turn,
-    front,
-    rear,
-    path,
-    zone,
-    err,
-    cos_a,
-    backing,
-    turn_dir,
-    hold,
-    params,
-    wheels=None,
-    field=None,
-):
+def command(beams, zone, err, cos_a, backing, turn_dir, hold, params, wheels=None, field=None):
     """Commanded and limited ``(v, omega)`` and the committed turn direction, per episode.
 
     Algorithm 1 (no add-ons): green aligns with the waypoint and drives
     (:func:`green_command`); yellow applies the Braitenberg vehicle: the Webots wheel speeds
-    ``wheels`` (raw-valued sensors) plus the metric turn ``w_max S`` at the cruise speed;
-    red moves straight backward at ``backup_speed_frac`` of the cruise speed. The add-ons:
-    ``turn_commit`` replaces the yellow turn by :func:`committed_turn` (on
-    ``S + omega_webots / w_max``) and keeps turning while backing out of red; ``speed_cap``
-    caps both speeds by :func:`speed_caps`. ``backing`` ``(episodes,)`` marks a
-    ``progress_escape`` backtrack (straight back, whatever the zone); ``hold`` as in
-    :func:`green_command`. Green clears the commitment.
+    ``wheels`` (:func:`webots_wheels`, raw-valued sensors, or None) plus the metric turn
+    ``w_max S`` at the cruise speed; red moves straight backward at ``backup_speed_frac`` of
+    the cruise speed. The add-ons: ``turn_commit`` replaces the yellow turn by
+    :func:`committed_turn` (on ``S + omega_webots / w_max``) and keeps turning while backing
+    out of red; ``speed_cap`` caps both speeds by :func:`speed_caps`. ``backing``
+    ``(episodes,)`` marks a ``progress_escape`` backtrack (straight back, whatever the zone);
+    ``hold`` as in :func:`green_command`; ``field`` is :func:`protective_field` or None.
+    Green clears the commitment.
 
-    Parameters
-    ----------
-    rel, rel_act
-        ``(episodes, beams)`` outline-relative readings [m] (the rays, then the memory beam):
-        distances, which cap the speeds, and the readings that drive the activation.
-    turn, front, rear
-        ``(episodes, beams)`` or ``(beams,)``: metric Braitenberg turn weight (positive =
-        left), frontal factor ``max(cos phi, 0)`` and rear factor ``max(-cos phi, 0)`` [-].
-    path
-        ``(episodes, beams)``: 1 where the beam's hit point lies ahead inside the corridor the
-        body sweeps, widened by r_R and a share of the band, else 0.
-    err, cos_a
-        ``(episodes,)`` heading error to the target (:func:`heading_error`) and the cosine of
-        the angle to it.
-    turn_dir
-        ``(episodes,)`` committed turn direction (+1 left, -1 right, 0 none yet).
-    wheels
-        Webots wheel speeds ``(left, right)`` [rad/s] (:func:`webots_wheels`) or None.
-    field
-        The speed-dependent field (:func:`protective_field`) or None.
+    ``beams`` is ``(rel, rel_act, turn, front, rear, path)``, each ``(episodes, beams)`` (the
+    rays, then the memory beam) or ``(beams,)``: the outline-relative distances [m], which cap
+    the speeds, and the readings that drive the activation; the metric Braitenberg turn weight
+    (positive = left), the frontal factor ``max(cos phi, 0)`` and the rear factor ``max(-cos
+    phi, 0)`` [-]; 1 where the beam's hit point lies ahead inside the corridor the body sweeps
+    (widened by r_R and a share of the band), else 0. ``err``, ``cos_a`` ``(episodes,)``: the
+    heading error to the target (:func:`heading_error`) and the cosine of the angle to it;
+    ``turn_dir`` the committed turn direction (+1 left, -1 right, 0 none yet).
     """
+    rel, rel_act, turn, front, rear, path = beams
     gv, gw = green_command(err, cos_a, hold, params)
     act = activation(rel_act, params, field)
     signal = np.cumsum(act * turn, axis=1)[:, -1]  # sequential, as the compiled loop
@@ -523,48 +475,36 @@ def empty_memory(episodes: int, slots: int) -> np.ndarray:
     return mem
 
 
-def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, np.ndarray]:
+def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, Any]:
     """Chunk state at t = 0: at the start, facing the first waypoint, clearance measured."""
     e = batch.waypoints.shape[0]
     start, first = batch.waypoints[:, 0], batch.waypoints[:, 1]
     x, y = start[:, 0].copy(), start[:, 1].copy()
     th = np.arctan2(first[:, 1] - y, first[:, 0] - x)
     clr = body_clearance(x, y, th, params, batch.circles, batch.boxes)
-    zeros_i = np.zeros(e, dtype=np.int64)
-    return {
-        "id": np.arange(e),
-        "x": x,
-        "y": y,
-        "th": th,
-        "wp": np.ones(e, dtype=np.int64),
-        "steps": zeros_i.copy(),
-        "coll": zeros_i.copy(),
-        "cont": zeros_i.copy(),
-        "esc": zeros_i.copy(),
-        "zone": zeros_i.copy(),
-        "sig_t": zeros_i.copy(),
-        "best_t": zeros_i.copy(),
-        "back": zeros_i.copy(),
-        "dir": np.zeros(e),
-        "ntrap": zeros_i.copy(),
-        "best": np.full(e, np.inf),
-        "clr": clr,
-        "min_clr": clr.copy(),
-        "was_red": clr < params.r_red,
-        "travelled": np.zeros(e),
-        "sig_x": np.zeros(e),
-        "sig_y": np.zeros(e),
-        "has_sig": np.zeros(e, dtype=bool),
-        "esc_head": np.zeros(e),
-        "circles": batch.circles,
-        "boxes": batch.boxes,
-        "waypoints": batch.waypoints,
-        "n_wp": batch.n_waypoints,
-        "mem": empty_memory(e, params.gains.memory_slots),
-        "spd": np.zeros(e),
-        "coll_mv": zeros_i.copy(),
-        "dline": np.zeros((e, params.reaction_cycles, 2)) if params.reaction_cycles else None,
-    }
+    counters = "steps coll cont esc zone sig_t best_t back ntrap coll_mv".split()
+    s: dict[str, Any] = {name: np.zeros(e, dtype=np.int64) for name in counters}
+    for name in "dir travelled sig_x sig_y esc_head spd".split():
+        s[name] = np.zeros(e)
+    s.update(
+        id=np.arange(e),
+        x=x,
+        y=y,
+        th=th,
+        wp=np.ones(e, dtype=np.int64),
+        best=np.full(e, np.inf),
+        clr=clr,
+        min_clr=clr.copy(),
+        was_red=clr < params.r_red,
+        has_sig=np.zeros(e, dtype=bool),
+        circles=batch.circles,
+        boxes=batch.boxes,
+        waypoints=batch.waypoints,
+        n_wp=batch.n_waypoints,
+        mem=empty_memory(e, params.gains.memory_slots),
+        dline=np.zeros((e, params.reaction_cycles, 2)) if params.reaction_cycles else None,
+    )
+    return s
 
 
 def perceive(s: dict, params: SimParams, t: int, inputs):
@@ -640,23 +580,8 @@ def step(s: dict, params: SimParams, t: int, inputs, uniforms, n_escape: int) ->
     cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
     err = heading_error(sin_a, cos_a)
     backing = s["back"] > 0
-    rel, rel_act, turn, front, rear, path = beams
     v, omega, s["dir"] = command(
-        rel,
-        rel_act,
-        turn,
-        front,
-        rear,
-        path,
-        zone,
-        err,
-        cos_a,
-        backing,
-        s["dir"],
-        hold,
-        params,
-        wheels,
-        field,
+        beams, zone, err, cos_a, backing, s["dir"], hold, params, wheels, field
     )
     # Braking (docs/simulator.md): the command acts n_r cycles late, the speed changes by at
     # most a tau per cycle.
