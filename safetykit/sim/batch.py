@@ -214,12 +214,16 @@ def prepare(task: ChunkTask):
             EpisodeSensing(sensing.ErrorStream(noise_rng), response_rng, FaultState(seqs[4]))
         )
         control_rngs.append(control_rng)
-    k = len(worlds)
+    return worlds, stack_worlds(worlds), streams, control_rngs, _sigma(task, len(worlds))
+
+
+def _sigma(task: ChunkTask, k: int) -> np.ndarray:
+    """``(k, sensors)`` error std in the sensors' own units (docstring of :func:`prepare`)."""
     if task.sigma is None:
         sigma = np.tile(task.params.sigma, (k, 1))
     else:
         sigma = np.asarray(task.sigma, float) * task.params.instruments.raw_per_metre
-    return worlds, stack_worlds(worlds), streams, control_rngs, np.asarray(sigma, float)
+    return np.asarray(sigma, float)
 
 
 def prepare_latent(task):
@@ -248,9 +252,4 @@ def prepare_latent(task):
             )
         )
         controls.append(src["control"])
-    k = len(worlds)
-    if task.sigma is None:
-        sigma = np.tile(params.sigma, (k, 1))
-    else:
-        sigma = np.asarray(task.sigma, float) * params.instruments.raw_per_metre
-    return worlds, stack_worlds(worlds), streams, controls, np.asarray(sigma, float)
+    return worlds, stack_worlds(worlds), streams, controls, _sigma(task, len(worlds))

@@ -65,23 +65,14 @@ def simulate_variants(
     progress: Callable[[int], None] | None = None,
     scheduler: str | None = None,
 ) -> list[MissionSimulation]:
-    """One mission of every variant, ``episodes`` episodes each, as one parallel batch.
+    """One mission of every variant, ``episodes`` episodes each, as one parallel batch: a
+    :class:`MissionSimulation` per variant, in the order of ``variants``.
 
-    Parameters
-    ----------
-    variants
-        Resolved parameters (:func:`~safetykit.sim.params.params_from_spec`, then
-        ``with_faults`` / ``with_controller``), all of the same spec's missions.
-    seed, episodes, mission
-        As in :func:`safetykit.sim.simulate` (episode ``i`` keyed by ``(seed, mission, i)``).
-    workers, progress, scheduler
-        As in :func:`safetykit.sim.simulate`; ``progress`` receives increments; with
-        ``scheduler`` the chunks run on that Dask cluster (the same results).
-
-    Returns
-    -------
-    list of MissionSimulation
-        In the order of ``variants``.
+    ``variants`` are resolved parameters (:func:`~safetykit.sim.params.params_from_spec`,
+    then ``with_faults`` / ``with_controller``) of the same spec's missions; the rest as in
+    :func:`safetykit.sim.simulate` (episode ``i`` keyed by ``(seed, mission, i)``;
+    ``progress`` receives increments; with ``scheduler`` the chunks run on that Dask cluster,
+    with the same results).
     """
     chunks, _ = run_variant_chunks(
         variants,

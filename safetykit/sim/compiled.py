@@ -18,29 +18,31 @@ from safetykit.sim.params import BLOCK_STEPS, SimParams, noise_needed
 from safetykit.sim.world import FAR
 
 
+def _cycles(params: SimParams, length_frac: float, speed_frac: float = 1.0) -> int:
+    """Duty cycles to travel ``length_frac (R + r_Y)`` at ``speed_frac`` of the cruise speed."""
+    length = length_frac * (params.radius + params.r_yellow)
+    return int(math.ceil(length / (speed_frac * params.cruise_speed * params.tau)))
+
+
 def escape_steps(params: SimParams) -> int:
     """Duty cycles a random re-alignment is held (``escape_length_frac`` of travel)."""
-    length = params.gains.escape_length_frac * (params.radius + params.r_yellow)
-    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+    return _cycles(params, params.gains.escape_length_frac)
 
 
 def progress_steps(params: SimParams) -> int:
     """Duty cycles without progress toward the waypoint before the robot counts as trapped."""
-    length = params.gains.progress_time_frac * (params.radius + params.r_yellow)
-    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+    return _cycles(params, params.gains.progress_time_frac)
 
 
 def backtrack_steps(params: SimParams) -> int:
     """Duty cycles of backtracking out of a barricade."""
-    length = params.gains.backtrack_length_frac * (params.radius + params.r_yellow)
-    speed = params.gains.backup_speed_frac * params.cruise_speed
-    return int(math.ceil(length / (speed * params.tau)))
+    g = params.gains
+    return _cycles(params, g.backtrack_length_frac, g.backup_speed_frac)
 
 
 def signature_steps(params: SimParams) -> int:
     """Duty cycles after which a recurrence near the signature counts as a trap."""
-    length = params.gains.signature_time_frac * (params.radius + params.r_yellow)
-    return int(math.ceil(length / (params.cruise_speed * params.tau)))
+    return _cycles(params, params.gains.signature_time_frac)
 
 
 def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -129,41 +131,13 @@ def pack_rays(params: SimParams) -> np.ndarray:
     a, b, c, quantisation, min range, table start and rows, no-return value and sign, output
     range, Webots wheel weights), the blind-sector flag and window, and the fans of
     :func:`fans`."""
+    geometry = [params.ray_x, params.ray_y, params.ray_angle, params.ray_range, params.ray_sensor]
+    roles = [params.ray_exit, params.ray_turn, params.ray_front, params.ray_rear, params.ray_side]
     ins = params.instruments
-    blind, blind_start, blind_end = params.blind
-    cols = (
-        params.ray_x,
-        params.ray_y,
-        params.ray_angle,
-        params.ray_range,
-        params.ray_sensor,
-        params.ray_exit,
-        params.ray_turn,
-        params.ray_front,
-        params.ray_rear,
-        params.ray_side,
-        params.ray_outer,
-        np.cos(params.ray_angle),
-        np.sin(params.ray_angle),
-        ins.lookup,
-        ins.noise_a,
-        ins.noise_b,
-        ins.noise_c,
-        ins.quant,
-        ins.min_range,
-        ins.lut_start,
-        ins.lut_n,
-        ins.far_value,
-        ins.far_sign,
-        ins.out_lo,
-        ins.out_hi,
-        ins.webots_l,
-        ins.webots_r,
-        blind,
-        blind_start,
-        blind_end,
-        *fans(params),
-    )
+    noise = [ins.lookup, ins.noise_a, ins.noise_b, ins.noise_c, ins.quant, ins.min_range]
+    output = [ins.lut_start, ins.lut_n, ins.far_value, ins.far_sign, ins.out_lo, ins.out_hi]
+    cols = [*geometry, *roles, params.ray_outer, np.cos(params.ray_angle), np.sin(params.ray_angle)]
+    cols += [*noise, *output, ins.webots_l, ins.webots_r, *params.blind, *fans(params)]
     rays = np.stack([np.asarray(c, float) for c in cols], axis=1)
     assert rays.shape[1] == kn.N_RAY_COLS
     return np.ascontiguousarray(rays)
@@ -251,20 +225,9 @@ def body_clearance(x, y, theta, params, circles, boxes) -> np.ndarray:
     counts = np.zeros(2, np.int64)
     out = np.empty(np.shape(x))
     for e in range(out.shape[0]):
-        out[e] = kn.body_clearance(
-            float(x[e]),
-            float(y[e]),
-            float(theta[e]),
-            p,
-            circles[e],
-            circles.shape[1],
-            boxes[e],
-            boxes.shape[1],
-            grid,
-            cand_c,
-            cand_b,
-            counts,
-        )
+        pose = float(x[e]), float(y[e]), float(theta[e])
+        obstacles = circles[e], circles.shape[1], boxes[e], boxes.shape[1], grid
+        out[e] = kn.body_clearance(*pose, p, *obstacles, cand_c, cand_b, counts)
     return out
 
 

@@ -475,17 +475,12 @@ def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site=
                 d = out[j, B_TRUE]
                 for m in range(n_cc):
                     k = cand_c[m]
-                    d = min(
-                        d, _hit_circle(ox, oy, ux, uy, circles[k, 0], circles[k, 1], circles[k, 2])
-                    )
+                    cx, cy, r = circles[k, 0], circles[k, 1], circles[k, 2]
+                    d = min(d, _hit_circle(ox, oy, ux, uy, cx, cy, r))
                 for m in range(n_cb):
                     k = cand_b[m]
-                    d = min(
-                        d,
-                        _hit_box(
-                            ox, oy, ux, uy, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3]
-                        ),
-                    )
+                    x0, y0, x1, y1 = boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3]
+                    d = min(d, _hit_box(ox, oy, ux, uy, x0, y0, x1, y1))
                 out[j, B_TRUE] = d
             j0 += n
             continue
@@ -522,15 +517,8 @@ def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site=
         if p[P_SITE] != 0.0:
             res = p[P_SRES]
             for j in range(rays.shape[0]):
-                out[j, B_TRUE] = march_site(
-                    site,
-                    res,
-                    out[j, B_OX],
-                    out[j, B_OY],
-                    out[j, B_UX],
-                    out[j, B_UY],
-                    out[j, B_TRUE],
-                )
+                ox, oy, ux, uy = out[j, B_OX], out[j, B_OY], out[j, B_UX], out[j, B_UY]
+                out[j, B_TRUE] = march_site(site, res, ox, oy, ux, uy, out[j, B_TRUE])
 
 
 @njit(cache=True, inline="always")

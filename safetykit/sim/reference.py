@@ -482,9 +482,9 @@ def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, Any]:
     x, y = start[:, 0].copy(), start[:, 1].copy()
     th = np.arctan2(first[:, 1] - y, first[:, 0] - x)
     clr = body_clearance(x, y, th, params, batch.circles, batch.boxes)
-    counters = "steps coll cont esc zone sig_t best_t back ntrap coll_mv".split()
-    s: dict[str, Any] = {name: np.zeros(e, dtype=np.int64) for name in counters}
-    for name in "dir travelled sig_x sig_y esc_head spd".split():
+    ints = ("steps", "coll", "cont", "esc", "zone", "sig_t", "best_t", "back", "ntrap", "coll_mv")
+    s: dict[str, Any] = {name: np.zeros(e, dtype=np.int64) for name in ints}
+    for name in ("dir", "travelled", "sig_x", "sig_y", "esc_head", "spd"):
         s[name] = np.zeros(e)
     s.update(
         id=np.arange(e),
