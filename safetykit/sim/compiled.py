@@ -251,6 +251,13 @@ def _initial(params: SimParams, world_batch) -> tuple[np.ndarray, np.ndarray]:
     return fs, ist
 
 
+def empty_memory(episodes: int, slots: int) -> np.ndarray:
+    """``(episodes, 4 slots, 3)`` memory: hit x, hit y [m] (far away when empty), stored rel [m]."""
+    mem = np.full((episodes, 4 * max(slots, 1), 3), FAR)
+    mem[:, :, 2] = np.inf
+    return mem
+
+
 def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
     """Simulate one chunk with the compiled kernel."""
     params = task.params
@@ -266,8 +273,7 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
     grid = site_array(params)
     fs, ist = _initial(params, wb)
     e, k_steps = fs.shape[0], BLOCK_STEPS
-    mem = np.full((e, 4 * max(params.gains.memory_slots, 1), 3), FAR)
-    mem[:, :, 2] = np.inf
+    mem = empty_memory(e, params.gains.memory_slots)
     rec_ids = [j for j in range(e) if int(task.episodes[j]) in task.record]
     rec_slot = np.full(e, -1, dtype=np.int64)
     rec_slot[rec_ids] = np.arange(len(rec_ids))

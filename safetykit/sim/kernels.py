@@ -556,17 +556,6 @@ def _finish(value, e_raw, lo, hi, q, no_return, far, stuck):
     return value
 
 
-@njit(cache=True, inline="always")
-def _deliver_metres(d, e_m, e_raw, z, use_z, lost, stuck, na, nb, nc, lo, hi, q, min_r, far):
-    """What a ray without a lookup table delivers from the true distance ``d`` (its
-    controller estimate is the same value). Scalars only: see :func:`sense`."""
-    value = d + e_m
-    if use_z:
-        sd = na + d * (nb + nc * d)
-        value = value + sd * z
-    return _finish(value, e_raw, lo, hi, q, lost or d < min_r, far, stuck)
-
-
 @njit(cache=True)
 def sense(
     x,
@@ -610,7 +599,7 @@ def sense(
     more from its decision distance (the error there, instruments.fused_estimate). The
     helpers called in this loop take scalars (an array argument of an inlined call here
     costs atomic reference-count updates on every ray, more than the rest of the ray); the
-    lookup-table branch is therefore written out.
+    responses are therefore written out.
     """
     use_err, shaped, use_z, use_raw = flags[0] != 0, flags[1] != 0, flags[2] != 0, flags[3] != 0
     use_over, use_blind, fused = flags[4] != 0, flags[5] != 0, flags[6] != 0
@@ -624,31 +613,21 @@ def sense(
         z_j = z[j] if use_z else 0.0
         stuck = override[i] if use_over else math.nan
         lost = use_blind and rays[j, R_BLIND] != 0.0 and rays[j, R_BLIND0] <= t < rays[j, R_BLIND1]
+        lo, hi, quant = rays[j, R_LO], rays[j, R_HI], rays[j, R_QUANT]
+        min_r, far = rays[j, R_MINR], rays[j, R_FAR]
         for decision in range(2 if fused else 1):
             dist = min(d, rays[j, R_EXIT] + p[P_RYEL]) if decision else d
             if not general:
                 reading = min(max(dist + e_m, 0.0), rays[j, R_RANGE]) if use_err else dist
                 value = reading
-            elif rays[j, R_LOOKUP] == 0.0:
-                value = _deliver_metres(
-                    dist,
-                    e_m,
-                    e_raw,
-                    z_j,
-                    use_z,
-                    lost,
-                    stuck,
-                    rays[j, R_NA],
-                    rays[j, R_NB],
-                    rays[j, R_NC],
-                    rays[j, R_LO],
-                    rays[j, R_HI],
-                    rays[j, R_QUANT],
-                    rays[j, R_MINR],
-                    rays[j, R_FAR],
-                )
+            elif rays[j, R_LOOKUP] == 0.0:  # steps 1-5 of safetykit.sim.instruments
+                value = dist + e_m
+                if use_z:
+                    sd = rays[j, R_NA] + dist * (rays[j, R_NB] + rays[j, R_NC] * dist)
+                    value = value + sd * z_j
+                value = _finish(value, e_raw, lo, hi, quant, lost or dist < min_r, far, stuck)
                 reading = value
-            else:  # a lookup table (safetykit.sim.instruments, steps 1-5), written out
+            else:  # a lookup table (safetykit.sim.instruments, steps 1-5)
                 d_m = dist + e_m
                 s, n = int(rays[j, R_LUT0]), int(rays[j, R_LUTN])
                 last = s + n - 1
@@ -660,18 +639,9 @@ def sense(
                     y_t = lut[k, 1] + (dc - lut[k, 0]) * lut[k, 2]
                     rel = lut[k, 3] + (dc - lut[k, 0]) * lut[k, 4]
                 value = y_t + (rel * y_t) * z_j if use_z else y_t
-                value = _finish(
-                    value,
-                    e_raw,
-                    rays[j, R_LO],
-                    rays[j, R_HI],
-                    rays[j, R_QUANT],
-                    lost or dist < rays[j, R_MINR],
-                    rays[j, R_FAR],
-                    stuck,
-                )
+                value = _finish(value, e_raw, lo, hi, quant, lost or dist < min_r, far, stuck)
                 reading = rays[j, R_RANGE]  # no return: nothing within range
-                if rays[j, R_FARSIGN] * (value - rays[j, R_FAR]) > 0.0:
+                if rays[j, R_FARSIGN] * (value - far) > 0.0:
                     vc = min(max(value, ilut[s, 0]), ilut[last, 0])
                     k = s + _segment(ilut, s, n, 0, vc, hints, j, 1)
                     back = ilut[k, 1] + (vc - ilut[k, 0]) * ilut[k, 2]
@@ -952,7 +922,7 @@ def _mover_candidates(x, y, p, circ, base, n_mov, cand_c, counts):
 
 @njit(cache=True)
 def _mover_gap(x, y, p, circ, base, n_mov):
-    """Distance from the outline to the nearest mover [m], as :func:`movers.mover_clearance`."""
+    """Distance from the outline to the nearest mover [m], as :func:`reference.moving_entries`."""
     best = np.inf
     for k in range(base, base + n_mov):
         dx, dy = circ[k, 0] - x, circ[k, 1] - y

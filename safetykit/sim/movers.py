@@ -175,16 +175,8 @@ def _episode_movers(params: SimParams, seq: np.random.SeedSequence, waypoints: n
                 xy = np.array([r + (w - 2 * r) * rng.random(), r + (h - 2 * r) * rng.random()])
                 if math.hypot(*(xy - start)) >= clear:
                     break
-            walker = _Walker(
-                rng,
-                r,
-                entry.speed,
-                float(motion.turn_rate),
-                0.0,
-                xy,
-                float(rng.uniform(-math.pi, math.pi)),
-                0.0,
-            )
+            heading = float(rng.uniform(-math.pi, math.pi))
+            walker = _Walker(rng, r, entry.speed, float(motion.turn_rate), 0.0, xy, heading, 0.0)
             walker.t_next = walker._next_turn()
             movers.append(walker)
     return movers

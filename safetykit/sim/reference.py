@@ -32,9 +32,11 @@ from safetykit.sim.batch import ChunkOutput, ChunkTask, prepare, sensing_block
 from safetykit.sim.compiled import (
     backtrack_steps,
     body_clearance,
+    empty_memory,
     escape_steps,
     progress_steps,
     signature_steps,
+    start_poses,
 )
 from safetykit.sim.grid import march_many
 from safetykit.sim.kernels import GREEN, RED, TINY, YELLOW
@@ -166,11 +168,6 @@ def protective_field(speed: np.ndarray, params) -> tuple[np.ndarray, np.ndarray]
     return np.where(below, params.r_red + need, params.r_yellow), np.where(below, need, band)
 
 
-def heading_error(sin_a: np.ndarray, cos_a: np.ndarray) -> np.ndarray:
-    """``sin alpha`` ahead, ``+-1`` behind: the green zone's steering error [-]."""
-    return np.where(cos_a >= 0.0, sin_a, np.where(sin_a >= 0.0, 1.0, -1.0))
-
-
 def green_command(err, cos_a, hold, params) -> tuple[np.ndarray, np.ndarray]:
     """Green zone: align with the waypoint and move forward (v [m/s], omega [rad/s]).
 
@@ -293,8 +290,8 @@ def command(beams, zone, err, cos_a, backing, turn_dir, hold, params, wheels=Non
     (positive = left), the frontal factor ``max(cos phi, 0)`` and the rear factor ``max(-cos
     phi, 0)`` [-]; 1 where the beam's hit point lies ahead inside the corridor the body sweeps
     (widened by r_R and a share of the band), else 0. ``err``, ``cos_a`` ``(episodes,)``: the
-    heading error to the target (:func:`heading_error`) and the cosine of the angle to it;
-    ``turn_dir`` the committed turn direction (+1 left, -1 right, 0 none yet).
+    heading error to the target (``sin alpha`` ahead, ``+-1`` behind) and the cosine of the
+    angle to it; ``turn_dir`` the committed turn direction (+1 left, -1 right, 0 none yet).
     """
     rel, rel_act, turn, front, rear, path = beams
     gv, gw = green_command(err, cos_a, hold, params)
@@ -468,20 +465,10 @@ def memory_beam(s: dict, params: SimParams, t: int, rays):
     return rel, rel_act, turn, front, np.maximum(-cos_phi, 0.0), path * 1.0, hold
 
 
-def empty_memory(episodes: int, slots: int) -> np.ndarray:
-    """``(episodes, 4 slots, 3)`` memory: hit x, hit y [m] (far away when empty), stored rel [m]."""
-    mem = np.full((episodes, 4 * max(slots, 1), 3), FAR)
-    mem[:, :, 2] = np.inf
-    return mem
-
-
 def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, Any]:
-    """Chunk state at t = 0: at the start, facing the first waypoint, clearance measured."""
+    """Chunk state at t = 0 (:func:`safetykit.sim.compiled.start_poses`)."""
     e = batch.waypoints.shape[0]
-    start, first = batch.waypoints[:, 0], batch.waypoints[:, 1]
-    x, y = start[:, 0].copy(), start[:, 1].copy()
-    th = np.arctan2(first[:, 1] - y, first[:, 0] - x)
-    clr = body_clearance(x, y, th, params, batch.circles, batch.boxes)
+    x, y, th, clr = start_poses(params, batch)
     ints = ("steps", "coll", "cont", "esc", "zone", "sig_t", "best_t", "back", "ntrap", "coll_mv")
     s: dict[str, Any] = {name: np.zeros(e, dtype=np.int64) for name in ints}
     for name in ("dir", "travelled", "sig_x", "sig_y", "esc_head", "spd"):
@@ -578,7 +565,7 @@ def step(s: dict, params: SimParams, t: int, inputs, uniforms, n_escape: int) ->
     norm = np.maximum(np.sqrt(tx * tx + ty * ty), TINY)
     ct, st = np.cos(th), np.sin(th)
     cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
-    err = heading_error(sin_a, cos_a)
+    err = np.where(cos_a >= 0.0, sin_a, np.where(sin_a >= 0.0, 1.0, -1.0))  # +-1 behind
     backing = s["back"] > 0
     v, omega, s["dir"] = command(
         beams, zone, err, cos_a, backing, s["dir"], hold, params, wheels, field
@@ -714,19 +701,14 @@ def no_return_mask(params, t: int, episodes: int) -> np.ndarray | None:
     return np.broadcast_to(on, (episodes, on.shape[0]))
 
 
-def mover_clearance(x, y, radius: float, circles, base, n: int) -> np.ndarray:
-    """``(episodes,)`` distance from the body outline to the nearest mover [m] (the
-    arithmetic of the compiled kernel's, operation for operation)."""
-    rows = np.arange(circles.shape[0])[:, None]
-    slots = circles[rows, base[:, None] + np.arange(n)]
-    dx, dy = slots[:, :, 0] - x[:, None], slots[:, :, 1] - y[:, None]
-    gap = np.sqrt(dx * dx + dy * dy) - slots[:, :, 2]
-    return gap.min(axis=1) - radius
-
-
 def moving_entries(s: dict, params: SimParams, entered: np.ndarray) -> np.ndarray:
     """Which of this cycle's red-zone entries ``entered`` have a mover within r_R of the
-    outline (numpy state ``s`` with ``circles`` and ``mbase``): collisions with movers."""
+    outline (numpy state ``s`` with ``circles`` and ``mbase``): collisions with movers (the
+    arithmetic of the compiled kernel's ``_mover_gap``, operation for operation)."""
     n = sum(m.count for m in params.movers)
-    gap = mover_clearance(s["x"], s["y"], params.radius, s["circles"], s["mbase"], n)
+    circles = s["circles"]
+    rows = np.arange(circles.shape[0])[:, None]
+    slots = circles[rows, s["mbase"][:, None] + np.arange(n)]
+    dx, dy = slots[:, :, 0] - s["x"][:, None], slots[:, :, 1] - s["y"][:, None]
+    gap = (np.sqrt(dx * dx + dy * dy) - slots[:, :, 2]).min(axis=1) - params.radius
     return entered & (gap < params.r_red)
