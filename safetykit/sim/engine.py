@@ -224,19 +224,15 @@ def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed:
 def _trajectories(mission: int, outputs: list[ChunkOutput], site=None) -> list[Trajectory]:
     """The recorded episodes, in the map frame on a site (the simulator's site frame is the
     map frame less the map's origin: :mod:`safetykit.sim.site`)."""
-    ox, oy = (0.0, 0.0) if site is None else site.origin
     kept = []
     for out in outputs:
         for episode, (xy, hits, world) in sorted(out.trajectories.items()):
             row = int(np.flatnonzero(out.episodes == episode)[0])
-            if (ox, oy) != (0.0, 0.0):
-                shift, corners = np.array([ox, oy]), np.array([ox, oy, ox, oy])
-                circles = world.circles + np.r_[shift, 0.0]
-                xy, hits, world = (
-                    xy + shift,
-                    hits + shift,
-                    type(world)(circles, world.boxes + corners, world.waypoints + shift),
-                )
+            if site is not None and tuple(site.origin) != (0.0, 0.0):
+                ox, oy = site.origin
+                circles, boxes = world.circles + [ox, oy, 0.0], world.boxes + [ox, oy, ox, oy]
+                world = type(world)(circles, boxes, site.to_map(world.waypoints))
+                xy, hits = site.to_map(xy), site.to_map(hits)
             kept.append(
                 Trajectory(
                     mission=mission,
