@@ -299,14 +299,11 @@ def body_clearance(x, y, th, p, circles, nc, boxes, nb, site, cand_c, cand_b, co
 
 
 @njit(cache=True)
-def settle(x, y, th, nx, ny, nth, old, p, episode, scratch):
+def settle(x, y, th, nx, ny, nth, old, p, circles, nc, boxes, nb, site, cand_c, cand_b, counts):
     """The pose after a move from ``(x, y, th)`` to ``(nx, ny, nth)``: ``(x, y, th, clearance,
     contact)``. A move into contact is cancelled: a disc keeps the turn (it turns freely) and
     its last clearance ``old``; a polygon keeps the turn only if the turn alone is clear. The
-    candidates are left at the final position. ``episode`` and ``scratch`` as in
-    :func:`_one_step`."""
-    circles, nc, boxes, nb, _, _, site = episode
-    _, cand_c, cand_b, counts, _ = scratch
+    candidates are left at the final position."""
     clr = body_clearance(nx, ny, nth, p, circles, nc, boxes, nb, site, cand_c, cand_b, counts)
     if clr >= 0.0:
         return nx, ny, nth, clr, False
@@ -656,13 +653,29 @@ def sense(
 
 
 @njit(cache=True)
-def sense_plain(x, y, th, p, rays, sens, episode, err_m, use_err, fused, scratch):
+def sense_plain(
+    x,
+    y,
+    th,
+    p,
+    rays,
+    sens,
+    circles,
+    nc,
+    boxes,
+    nb,
+    err_m,
+    use_err,
+    fused,
+    out,
+    cand_c,
+    cand_b,
+    counts,
+    site=None,
+):
     """:func:`sense` for metre readings without shaping, raw errors, overrides or blind rays
     (``clip(d + e, 0, range)``, or ``d``): the same numbers by a shorter loop, which the
-    compiler keeps in registers (a robot/1 spec runs as fast as before measurement models).
-    ``episode`` and ``scratch`` as in :func:`_one_step`."""
-    circles, _, boxes, _, _, _, site = episode
-    out, cand_c, cand_b, counts, _ = scratch
+    compiler keeps in registers (a robot/1 spec runs as fast as before measurement models)."""
     ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site)
     for j in range(rays.shape[0]):
         d = out[j, B_TRUE]
@@ -785,9 +798,11 @@ def _field(speed, p):
 
 
 @njit(cache=True, inline="always")
-def _signature_and_move(e, t, zone, drive, u, fs, ist, episode, p, q, scratch):
-    """Signature and trap logic, command, motion and events of one duty cycle."""
-    wps, nw = episode[4], episode[5]
+def _signature_and_move(
+    e, t, zone, drive, u, fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b, counts, site
+):
+    """Signature and trap logic, command, motion and events of one duty cycle (``drive`` as
+    in :func:`_command`)."""
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
     escape = q[Q_ESCAPE] != 0
     entry = zone == RED and ist[e, ZONE] != RED
@@ -837,7 +852,22 @@ def _signature_and_move(e, t, zone, drive, u, fs, ist, episode, p, q, scratch):
     ny = y + v * tau * math.sin(mid)
     # Contact cancels the move (a disc keeps the turn; a polygon only a clear turn).
     nx, ny, fs[e, TH], clr, contact = settle(
-        x, y, th, nx, ny, th + omega * tau, fs[e, CLR], p, episode, scratch
+        x,
+        y,
+        th,
+        nx,
+        ny,
+        th + omega * tau,
+        fs[e, CLR],
+        p,
+        circ,
+        nc,
+        box,
+        nb,
+        site,
+        cand_c,
+        cand_b,
+        counts,
     )
     if contact:
         ist[e, CONT] += 1
@@ -963,32 +993,61 @@ def run_block(t0, n_steps, state, world, inputs, sensing, p, q, record, moving):
     cand_c = np.empty(max(circles.shape[1], 1), np.int64)
     cand_b = np.empty(max(boxes.shape[1], 1), np.int64)
     counts = np.zeros(2, np.int64)
-    scratch = (buf, cand_c, cand_b, counts, hints)
+    rays, sens, lut, ilut = sensing
     for e in range(fs.shape[0]):
         if ist[e, DONE]:
             continue
         # Views of this episode's arrays, made once (each view costs reference counts).
-        circ, box, nc, nb = circles[e], boxes[e], n_circ[e], n_box[e]
-        episode = (circ, nc, box, nb, waypoints[e], n_wp[e], site)
+        circ, box, wps = circles[e], boxes[e], waypoints[e]
         em_all, er_all, z_all, o_all = err_m[e], err_raw[e], z[e], override[e]
         mv_all, n_mov, m_base = mov_xy[e], q[Q_NMOV], mov_base[e]
-        x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
+        x, y, th, nc, nb = fs[e, X], fs[e, Y], fs[e, TH], n_circ[e], n_box[e]
         body_clearance(x, y, th, p, circ, nc, box, nb, site, cand_c, cand_b, counts)
         for k in range(n_steps):
             t = t0 + k
-            # Few arguments and no expressions in the call: beyond 30 CPython passes them as
-            # one tuple (CALL_FUNCTION_EX), which numba builds and unpacks every step.
+            # At most 30 arguments and no expressions in the call: beyond that CPython passes
+            # them as one tuple (CALL_FUNCTION_EX), which numba builds and unpacks every step;
+            # arrays packed in tuples cost reference counts on every step as well.
             k_m, k_raw = (k if m_on else 0), (k if raw_on else 0)
             k_z, k_o = (k if z_on else 0), (k if o_on else 0)
-            rows = (em_all[k_m], er_all[k_raw], z_all[k_z], o_all[k_o])
+            em_row, er_row, z_row, o_row = em_all[k_m], er_all[k_raw], z_all[k_z], o_all[k_o]
             if n_mov > 0:  # this cycle's mover positions, seen and collidable as cylinders
                 for j in range(n_mov):
                     circ[m_base + j, 0] = mv_all[k, j, 0]
                     circ[m_base + j, 1] = mv_all[k, j, 1]
                 _mover_candidates(fs[e, X], fs[e, Y], p, circ, m_base, n_mov, cand_c, counts)
             coll0 = ist[e, COLL]
-            u = unif[e, k]
-            _one_step(e, t, fs, ist, mem, episode, rows, flags, u, sensing, p, q, scratch)
+            _one_step(
+                e,
+                t,
+                fs,
+                ist,
+                mem,
+                circ,
+                nc,
+                box,
+                nb,
+                wps,
+                n_wp[e],
+                em_row,
+                er_row,
+                z_row,
+                o_row,
+                flags,
+                unif[e, k],
+                rays,
+                sens,
+                lut,
+                ilut,
+                p,
+                q,
+                buf,
+                cand_c,
+                cand_b,
+                counts,
+                hints,
+                site,
+            )
             entered = n_mov > 0 and ist[e, COLL] > coll0  # a red entry: is a mover in red?
             if entered and _mover_gap(fs[e, X], fs[e, Y], p, circ, m_base, n_mov) < p[P_RRED]:
                 ist[e, COLLMV] += 1
@@ -1004,17 +1063,38 @@ def run_block(t0, n_steps, state, world, inputs, sensing, p, q, record, moving):
 
 
 @njit(cache=True, inline="always")
-def _one_step(e, t, fs, ist, mem, episode, rows, flags, u, sensing, p, q, scratch):
-    """One duty cycle of one episode (the order of :func:`safetykit.sim.reference.step`).
-
-    ``episode`` is ``(circles, nc, boxes, nb, waypoints, n_wp, site)`` of the episode,
-    ``rows`` this cycle's ``(err_m, err_raw, z, override)``, ``scratch`` ``(buf, cand_c,
-    cand_b, counts, hints)`` (see :func:`sense`); the rest as in :func:`run_block`.
-    """
-    circ, nc, box, nb, _, _, site = episode
-    em_row, er_row, z_row, o_row = rows
-    rays, sens, lut, ilut = sensing
-    buf, cand_c, cand_b, counts, hints = scratch
+def _one_step(
+    e,
+    t,
+    fs,
+    ist,
+    mem,
+    circ,
+    nc,
+    box,
+    nb,
+    wps,
+    nw,
+    em_row,
+    er_row,
+    z_row,
+    o_row,
+    flags,
+    u,
+    rays,
+    sens,
+    lut,
+    ilut,
+    p,
+    q,
+    buf,
+    cand_c,
+    cand_b,
+    counts,
+    hints,
+    site,
+):
+    """One duty cycle of one episode (the order of :func:`safetykit.sim.reference.step`)."""
     band = p[P_RYEL] - p[P_RRED]
     stride, slots = q[Q_MSTRIDE], q[Q_MSLOTS]
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
@@ -1046,8 +1126,26 @@ def _one_step(e, t, fs, ist, mem, episode, rows, flags, u, sensing, p, q, scratc
             site,
         )
     else:
-        use_err, fused = q[Q_NOISE] != 0, q[Q_FUSED] != 0
-        sense_plain(x, y, th, p, rays, sens, episode, em_row, use_err, fused, scratch)
+        sense_plain(
+            x,
+            y,
+            th,
+            p,
+            rays,
+            sens,
+            circ,
+            nc,
+            box,
+            nb,
+            em_row,
+            q[Q_NOISE] != 0,
+            q[Q_FUSED] != 0,
+            buf,
+            cand_c,
+            cand_b,
+            counts,
+            site,
+        )
     # Webots' Braitenberg wheel speeds from the delivered raw values (control.webots_wheels).
     yv_base, webots_w = p[P_CRUISE] * p[P_YFRAC], 0.0
     if q[Q_WEBOTS] != 0:
@@ -1141,7 +1239,27 @@ def _one_step(e, t, fs, ist, mem, episode, rows, flags, u, sensing, p, q, scratc
         behind = _cap(gap, max(-cos_phi, 0.0), t_turn, behind)
     zone = RED if min_rel < r_red else (YELLOW if min_act < r_fy else GREEN)
     drive = (signal, frontal, ahead, behind, hold, yv_base, webots_w)
-    _signature_and_move(e, t, zone, drive, u, fs, ist, episode, p, q, scratch)
+    _signature_and_move(
+        e,
+        t,
+        zone,
+        drive,
+        u,
+        fs,
+        ist,
+        circ,
+        nc,
+        box,
+        nb,
+        wps,
+        nw,
+        p,
+        q,
+        cand_c,
+        cand_b,
+        counts,
+        site,
+    )
 
 
 def compile_seconds() -> float:
