@@ -472,17 +472,12 @@ def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site=
                 d = out[j, B_TRUE]
                 for m in range(n_cc):
                     k = cand_c[m]
-                    d = min(
-                        d, _hit_circle(ox, oy, ux, uy, circles[k, 0], circles[k, 1], circles[k, 2])
-                    )
+                    cx, cy, r = circles[k, 0], circles[k, 1], circles[k, 2]
+                    d = min(d, _hit_circle(ox, oy, ux, uy, cx, cy, r))
                 for m in range(n_cb):
                     k = cand_b[m]
-                    d = min(
-                        d,
-                        _hit_box(
-                            ox, oy, ux, uy, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3]
-                        ),
-                    )
+                    x0, y0, x1, y1 = boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3]
+                    d = min(d, _hit_box(ox, oy, ux, uy, x0, y0, x1, y1))
                 out[j, B_TRUE] = d
             j0 += n
             continue
@@ -519,15 +514,8 @@ def ranges(x, y, th, p, rays, circles, boxes, cand_c, cand_b, counts, out, site=
         if p[P_SITE] != 0.0:
             res = p[P_SRES]
             for j in range(rays.shape[0]):
-                out[j, B_TRUE] = march_site(
-                    site,
-                    res,
-                    out[j, B_OX],
-                    out[j, B_OY],
-                    out[j, B_UX],
-                    out[j, B_UY],
-                    out[j, B_TRUE],
-                )
+                ox, oy, ux, uy = out[j, B_OX], out[j, B_OY], out[j, B_UX], out[j, B_UY]
+                out[j, B_TRUE] = march_site(site, res, ox, oy, ux, uy, out[j, B_TRUE])
 
 
 @njit(cache=True, inline="always")
@@ -563,17 +551,6 @@ def _finish(value, e_raw, lo, hi, q, no_return, far, stuck):
     if not math.isnan(stuck):
         value = stuck
     return value
-
-
-@njit(cache=True, inline="always")
-def _deliver_metres(d, e_m, e_raw, z, use_z, lost, stuck, na, nb, nc, lo, hi, q, min_r, far):
-    """What a ray without a lookup table delivers from the true distance ``d`` (its
-    controller estimate is the same value). Scalars only: see :func:`sense`."""
-    value = d + e_m
-    if use_z:
-        sd = na + d * (nb + nc * d)
-        value = value + sd * z
-    return _finish(value, e_raw, lo, hi, q, lost or d < min_r, far, stuck)
 
 
 @njit(cache=True)
@@ -619,7 +596,7 @@ def sense(
     more from its decision distance (the error there, instruments.fused_estimate). The
     helpers called in this loop take scalars (an array argument of an inlined call here
     costs atomic reference-count updates on every ray, more than the rest of the ray); the
-    lookup-table branch is therefore written out.
+    responses are therefore written out.
     """
     use_err, shaped, use_z, use_raw = flags[0] != 0, flags[1] != 0, flags[2] != 0, flags[3] != 0
     use_over, use_blind, fused = flags[4] != 0, flags[5] != 0, flags[6] != 0
@@ -633,31 +610,21 @@ def sense(
         z_j = z[j] if use_z else 0.0
         stuck = override[i] if use_over else math.nan
         lost = use_blind and rays[j, R_BLIND] != 0.0 and rays[j, R_BLIND0] <= t < rays[j, R_BLIND1]
+        lo, hi, quant = rays[j, R_LO], rays[j, R_HI], rays[j, R_QUANT]
+        min_r, far = rays[j, R_MINR], rays[j, R_FAR]
         for decision in range(2 if fused else 1):
             dist = min(d, rays[j, R_EXIT] + p[P_RYEL]) if decision else d
             if not general:
                 reading = min(max(dist + e_m, 0.0), rays[j, R_RANGE]) if use_err else dist
                 value = reading
-            elif rays[j, R_LOOKUP] == 0.0:
-                value = _deliver_metres(
-                    dist,
-                    e_m,
-                    e_raw,
-                    z_j,
-                    use_z,
-                    lost,
-                    stuck,
-                    rays[j, R_NA],
-                    rays[j, R_NB],
-                    rays[j, R_NC],
-                    rays[j, R_LO],
-                    rays[j, R_HI],
-                    rays[j, R_QUANT],
-                    rays[j, R_MINR],
-                    rays[j, R_FAR],
-                )
+            elif rays[j, R_LOOKUP] == 0.0:  # steps 1-5 of safetykit.sim.instruments
+                value = dist + e_m
+                if use_z:
+                    sd = rays[j, R_NA] + dist * (rays[j, R_NB] + rays[j, R_NC] * dist)
+                    value = value + sd * z_j
+                value = _finish(value, e_raw, lo, hi, quant, lost or dist < min_r, far, stuck)
                 reading = value
-            else:  # a lookup table (safetykit.sim.instruments, steps 1-5), written out
+            else:  # a lookup table (safetykit.sim.instruments, steps 1-5)
                 d_m = dist + e_m
                 s, n = int(rays[j, R_LUT0]), int(rays[j, R_LUTN])
                 last = s + n - 1
@@ -669,18 +636,9 @@ def sense(
                     y_t = lut[k, 1] + (dc - lut[k, 0]) * lut[k, 2]
                     rel = lut[k, 3] + (dc - lut[k, 0]) * lut[k, 4]
                 value = y_t + (rel * y_t) * z_j if use_z else y_t
-                value = _finish(
-                    value,
-                    e_raw,
-                    rays[j, R_LO],
-                    rays[j, R_HI],
-                    rays[j, R_QUANT],
-                    lost or dist < rays[j, R_MINR],
-                    rays[j, R_FAR],
-                    stuck,
-                )
+                value = _finish(value, e_raw, lo, hi, quant, lost or dist < min_r, far, stuck)
                 reading = rays[j, R_RANGE]  # no return: nothing within range
-                if rays[j, R_FARSIGN] * (value - rays[j, R_FAR]) > 0.0:
+                if rays[j, R_FARSIGN] * (value - far) > 0.0:
                     vc = min(max(value, ilut[s, 0]), ilut[last, 0])
                     k = s + _segment(ilut, s, n, 0, vc, hints, j, 1)
                     back = ilut[k, 1] + (vc - ilut[k, 0]) * ilut[k, 2]
@@ -760,23 +718,12 @@ def _cap(gap, factor, t_turn, cap):
 
 
 @njit(cache=True)
-def _command(
-    zone,
-    err,
-    cos_a,
-    backing,
-    signal,
-    frontal,
-    ahead,
-    behind,
-    turn_dir,
-    hold,
-    yv_base,
-    webots_w,
-    p,
-    q,
-):
-    """Commanded (v, omega) and committed turn direction, as :func:`control.command`."""
+def _command(zone, err, cos_a, backing, drive, turn_dir, p, q):
+    """Commanded (v, omega) and committed turn direction, as :func:`control.command`.
+
+    ``drive`` is ``(signal, frontal, ahead, behind, hold, yv_base, webots_w)`` of :func:`_one_step`.
+    """
+    signal, frontal, ahead, behind, hold, yv_base, webots_w = drive
     wmax = p[P_WMAX]
     back_speed = p[P_BFRAC] * p[P_CRUISE]
     if zone == GREEN:
@@ -852,33 +799,10 @@ def _field(speed, p):
 
 @njit(cache=True, inline="always")
 def _signature_and_move(
-    e,
-    t,
-    zone,
-    signal,
-    frontal,
-    ahead,
-    behind,
-    hold,
-    yv_base,
-    webots_w,
-    u,
-    fs,
-    ist,
-    circ,
-    nc,
-    box,
-    nb,
-    wps,
-    nw,
-    p,
-    q,
-    cand_c,
-    cand_b,
-    counts,
-    site,
+    e, t, zone, drive, u, fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b, counts, site
 ):
-    """Signature and trap logic, command, motion and events of one duty cycle."""
+    """Signature and trap logic, command, motion and events of one duty cycle (``drive`` as
+    in :func:`_command`)."""
     x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
     escape = q[Q_ESCAPE] != 0
     entry = zone == RED and ist[e, ZONE] != RED
@@ -902,22 +826,7 @@ def _signature_and_move(
     cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
     err = sin_a if cos_a >= 0.0 else (1.0 if sin_a >= 0.0 else -1.0)
     backing = ist[e, BACK] > 0
-    v, omega, fs[e, TDIR] = _command(
-        zone,
-        err,
-        cos_a,
-        backing,
-        signal,
-        frontal,
-        ahead,
-        behind,
-        fs[e, TDIR],
-        hold,
-        yv_base,
-        webots_w,
-        p,
-        q,
-    )
+    v, omega, fs[e, TDIR] = _command(zone, err, cos_a, backing, drive, fs[e, TDIR], p, q)
     v, omega = _limit(v, omega, p, q[Q_HOLO] != 0)
     if q[Q_NREACT] > 0:  # the reaction delay: the command of t - n_r acts now
         c = N_FSTATE + 2 * (t % q[Q_NREACT])
@@ -1043,7 +952,7 @@ def _mover_candidates(x, y, p, circ, base, n_mov, cand_c, counts):
 
 @njit(cache=True)
 def _mover_gap(x, y, p, circ, base, n_mov):
-    """Distance from the outline to the nearest mover [m], as :func:`movers.mover_clearance`."""
+    """Distance from the outline to the nearest mover [m], as :func:`reference.moving_entries`."""
     best = np.inf
     for k in range(base, base + n_mov):
         dx, dy = circ[k, 0] - x, circ[k, 1] - y
@@ -1052,52 +961,31 @@ def _mover_gap(x, y, p, circ, base, n_mov):
 
 
 @njit(cache=True)
-def run_block(
-    t0,
-    n_steps,
-    fs,
-    ist,
-    mem,
-    circles,
-    n_circ,
-    boxes,
-    n_box,
-    waypoints,
-    n_wp,
-    err_m,
-    err_raw,
-    z,
-    override,
-    unif,
-    rays,
-    sens,
-    lut,
-    ilut,
-    p,
-    q,
-    rec_slot,
-    rec_xy,
-    rec_hit,
-    site,
-    mov_xy,
-    mov_base,
-):
+def run_block(t0, n_steps, state, world, inputs, sensing, p, q, record, moving):
     """Advance every unfinished episode by up to ``n_steps`` duty cycles from step ``t0``.
 
-    ``fs`` ``(episodes, N_FSTATE)`` and ``ist`` ``(episodes, N_ISTATE)`` are the state (see
-    the column constants), ``mem`` ``(episodes, slots, 3)`` the obstacle memory; ``err_m``,
+    ``state`` is ``(fs, ist, mem)``: ``fs`` ``(episodes, N_FSTATE)`` and ``ist`` ``(episodes,
+    N_ISTATE)`` (see the column constants), ``mem`` ``(episodes, slots, 3)`` the obstacle
+    memory. ``world`` is ``(circles, n_circ, boxes, n_box, waypoints, n_wp, site)``, the
+    padded world batch and the site grid (:class:`safetykit.sim.site.SimSite`; a (1, 1) dummy
+    when ``p[P_SITE]`` is 0). ``inputs`` is ``(err_m, err_raw, z, override, unif)``: ``err_m``,
     ``err_raw``, ``override`` ``(episodes, n_steps, sensors)`` and ``z`` ``(episodes, n_steps,
     rays)`` (float32) the sensing inputs of :class:`safetykit.sim.batch.SensingBlock` (each
-    read only when its flag in ``q`` is set; an unused one may have a single step); ``unif``
-    ``(episodes, n_steps)``; ``rays``, ``sens``, ``lut``, ``ilut`` as in
-    :func:`sense`; ``p``, ``q`` the float and integer parameters. Episodes
-    with ``rec_slot >= 0`` write their positions to ``rec_xy[slot, k]`` and collisions to
-    ``rec_hit[slot, k]``. ``site`` is the site grid (:class:`safetykit.sim.site.SimSite`;
-    a (1, 1) dummy when ``p[P_SITE]`` is 0). ``mov_xy`` ``(episodes, n_steps, movers, 2)``
-    are the movers' positions, written each cycle into the circle slots from ``mov_base[e]``
-    (``q[Q_NMOV]`` movers; :mod:`safetykit.sim.movers`). Everything is updated in place.
+    read only when its flag in ``q`` is set; an unused one may have a single step), ``unif``
+    ``(episodes, n_steps)``. ``sensing`` is ``(rays, sens, lut, ilut)`` as in :func:`sense`;
+    ``p``, ``q`` the float and integer parameters. ``record`` is ``(rec_slot, rec_xy,
+    rec_hit)``: episodes with ``rec_slot >= 0`` write their positions to ``rec_xy[slot, k]``
+    and collisions to ``rec_hit[slot, k]``. ``moving`` is ``(mov_xy, mov_base)``: ``mov_xy``
+    ``(episodes, n_steps, movers, 2)`` are the movers' positions, written each cycle into the
+    circle slots from ``mov_base[e]`` (``q[Q_NMOV]`` movers; :mod:`safetykit.sim.movers`).
+    Everything is updated in place.
     """
-    n_rays = rays.shape[0]
+    fs, ist, mem = state
+    circles, n_circ, boxes, n_box, waypoints, n_wp, site = world
+    err_m, err_raw, z, override, unif = inputs
+    rec_slot, rec_xy, rec_hit = record
+    mov_xy, mov_base = moving
+    n_rays = sensing[0].shape[0]
     buf = np.empty((n_rays, N_BUF))
     hints = np.zeros((n_rays, 2), np.int64)
     flags = q[Q_NOISE : Q_FUSED + 1].copy()
@@ -1105,6 +993,7 @@ def run_block(
     cand_c = np.empty(max(circles.shape[1], 1), np.int64)
     cand_b = np.empty(max(boxes.shape[1], 1), np.int64)
     counts = np.zeros(2, np.int64)
+    rays, sens, lut, ilut = sensing
     for e in range(fs.shape[0]):
         if ist[e, DONE]:
             continue
@@ -1112,30 +1001,15 @@ def run_block(
         circ, box, wps = circles[e], boxes[e], waypoints[e]
         em_all, er_all, z_all, o_all = err_m[e], err_raw[e], z[e], override[e]
         mv_all, n_mov, m_base = mov_xy[e], q[Q_NMOV], mov_base[e]
-        body_clearance(
-            fs[e, X],
-            fs[e, Y],
-            fs[e, TH],
-            p,
-            circ,
-            n_circ[e],
-            box,
-            n_box[e],
-            site,
-            cand_c,
-            cand_b,
-            counts,
-        )
+        x, y, th, nc, nb = fs[e, X], fs[e, Y], fs[e, TH], n_circ[e], n_box[e]
+        body_clearance(x, y, th, p, circ, nc, box, nb, site, cand_c, cand_b, counts)
         for k in range(n_steps):
             t = t0 + k
             # At most 30 arguments and no expressions in the call: beyond that CPython passes
-            # them as one tuple (CALL_FUNCTION_EX), which numba builds and unpacks every step.
-            k_m, k_raw, k_z, k_o = (
-                (k if m_on else 0),
-                (k if raw_on else 0),
-                (k if z_on else 0),
-                (k if o_on else 0),
-            )
+            # them as one tuple (CALL_FUNCTION_EX), which numba builds and unpacks every step;
+            # arrays packed in tuples cost reference counts on every step as well.
+            k_m, k_raw = (k if m_on else 0), (k if raw_on else 0)
+            k_z, k_o = (k if z_on else 0), (k if o_on else 0)
             em_row, er_row, z_row, o_row = em_all[k_m], er_all[k_raw], z_all[k_z], o_all[k_o]
             if n_mov > 0:  # this cycle's mover positions, seen and collidable as cylinders
                 for j in range(n_mov):
@@ -1150,9 +1024,9 @@ def run_block(
                 ist,
                 mem,
                 circ,
-                n_circ[e],
+                nc,
                 box,
-                n_box[e],
+                nb,
                 wps,
                 n_wp[e],
                 em_row,
@@ -1364,17 +1238,12 @@ def _one_step(
         ahead = _cap(gap, front, t_turn, ahead)
         behind = _cap(gap, max(-cos_phi, 0.0), t_turn, behind)
     zone = RED if min_rel < r_red else (YELLOW if min_act < r_fy else GREEN)
+    drive = (signal, frontal, ahead, behind, hold, yv_base, webots_w)
     _signature_and_move(
         e,
         t,
         zone,
-        signal,
-        frontal,
-        ahead,
-        behind,
-        hold,
-        yv_base,
-        webots_w,
+        drive,
         u,
         fs,
         ist,
@@ -1399,35 +1268,13 @@ def compile_seconds() -> float:
     fs = np.zeros((1, N_FSTATE))
     ist = np.zeros((1, N_ISTATE), np.int64)
     ist[0, DONE] = 1
-    one = np.zeros((1, 1, 1))
-    run_block(
-        0,
-        1,
-        fs,
-        ist,
-        np.zeros((1, 1, 3)),
-        np.zeros((1, 1, 3)),
-        np.zeros(1, np.int64),
-        np.zeros((1, 1, 4)),
-        np.zeros(1, np.int64),
-        np.zeros((1, 2, 2)),
-        np.ones(1, np.int64),
-        one,
-        one,
-        one.astype(np.float32),
-        one,
-        np.zeros((1, 1)),
-        np.zeros((1, N_RAY_COLS)),
-        np.zeros((1, 3)),
-        np.zeros((2, 5)),
-        np.zeros((2, 3)),
-        np.zeros(N_PARAMS),
-        np.zeros(N_QPARAMS, np.int64),
-        np.full(1, -1, np.int64),
-        np.zeros((1, 1, 2)),
-        np.zeros((1, 1), np.bool_),
-        np.zeros((1, 1)),
-        np.zeros((1, 1, 1, 2)),
-        np.zeros(1, np.int64),
-    )
+    one, one_i = np.zeros((1, 1, 1)), np.zeros(1, np.int64)
+    mem, circles, boxes = np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), np.zeros((1, 1, 4))
+    world = (circles, one_i, boxes, one_i, np.zeros((1, 2, 2)), np.ones(1, np.int64), one[0])
+    inputs = (one, one, one.astype(np.float32), one, np.zeros((1, 1)))
+    sensing = (np.zeros((1, N_RAY_COLS)), np.zeros((1, 3)), np.zeros((2, 5)), np.zeros((2, 3)))
+    record = (np.full(1, -1, np.int64), np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_))
+    moving = (np.zeros((1, 1, 1, 2)), one_i)
+    p, q = np.zeros(N_PARAMS), np.zeros(N_QPARAMS, np.int64)
+    run_block(0, 1, (fs, ist, mem), world, inputs, sensing, p, q, record, moving)
     return time.perf_counter() - start
