@@ -33,14 +33,15 @@ TREND_RHO = 0.8
 RANKING_RHO = 0.6
 """Claim 6: correlated errors rank the sensors like independent ones at this Spearman rho."""
 CLAIM_TEXTS = (
-    # (number, claim, where in the paper, the verdict rule), in paper_claims' order
+    # (number, claim, where in the paper, the verdict rule), in judge_claims' order
     (
         1,
         "The model underestimates the traversal time, less so on longer paths.",
         "Sec. IV-C.1, Fig. 4a",
         "holds: the model is below the simulator's 95 % CI at every point and |error| shrinks "
-        "with d (Spearman < 0, longest < shortest) for every robot; partly: at least half below "
-        "or shrinking for one robot",
+        "with d (Spearman < 0, longest < shortest) for every robot; partly: below at least at half "
+        "the points (the direction right); otherwise (e.g. above the CI at most points) does not "
+        "hold",
     ),
     (
         2,
@@ -54,28 +55,32 @@ CLAIM_TEXTS = (
         "Under single-sensor errors E[T] and E[CC] follow the simulator's trend.",
         "Sec. IV-C.2, Fig. 5, 6",
         f"holds: Spearman rho(model, simulator) >= {TREND_RHO} for E[T] and E[CC] in Fig. 5 "
-        "(over d) and Fig. 6 (over sigma); partly: for some of the four",
+        "(over d) and Fig. 6 (over sigma); partly: for some; a series constant on both sides (no "
+        "trend) is left out, all left out: not evaluable",
     ),
     (
         4,
         "E[CC] matches the simulated collision count after rounding.",
         "Sec. IV-C.2, Fig. 5b",
-        "holds: round(model) = round(simulator) at every Fig. 5 and 6 point; partly: at least half",
+        "holds: round(model) = round(simulator) at every non-trivial Fig. 5 and 6 point; "
+        "partly: at least half; trivial points (both round to zero within the CI) left out, all "
+        "trivial: not evaluable",
     ),
     (
         5,
         "A faulty ds3 or ds4 (front, highest weights) costs the most extra time.",
         "Sec. IV-C.3, Fig. 7c",
-        "holds: the two largest simulated extra times are ds3 and ds4 and their CIs lie above "
-        "the third's; partly: one of them, or both without separation (simulator only)",
+        "holds: the two largest simulated extra times (paired, episodes that arrived in both "
+        "runs) are ds3 and ds4 and their CIs lie above the third's; partly: one of them, or both "
+        "without separation (simulator only; again under Algorithm 1 without add-ons)",
     ),
     (
         6,
         "Correlated errors behave like independent ones, ds3 the most influential.",
         "Sec. IV-C.4, Fig. 7a, b",
-        f"holds (scaling injection): ds3 has the largest extra time, separated from the "
-        f"runner-up, and rho(correlated, independent extra times) >= {RANKING_RHO}; partly: "
-        "one of the two (simulator only)",
+        "holds (scaling injection): ds3 has the largest paired extra time, separated from the "
+        f"runner-up, and rho(correlated, independent extra times) >= {RANKING_RHO}; partly: one "
+        "of the two (simulator only; again under Algorithm 1 without add-ons)",
     ),
 )
 
@@ -89,24 +94,6 @@ GENERAL_RULES = (
     "direction-dependent claim earns 'partly holds' only with the direction right at least at "
     "half its points; the wrong direction at most points does not hold, whatever else agrees."
 )
-RULES = {
-    1: "holds: the model is below the simulator's 95 % CI at every point and |error| shrinks "
-    "with d (Spearman < 0, longest < shortest) for every robot; partly: below at least at half "
-    "the points (the direction right); otherwise (e.g. above the CI at most points) does not "
-    "hold",
-    3: "holds: Spearman rho(model, simulator) >= 0.8 for E[T] and E[CC] in Fig. 5 (over d) "
-    "and Fig. 6 (over sigma); partly: for some; a series constant on both sides (no trend) is "
-    "left out, all left out: not evaluable",
-    4: "holds: round(model) = round(simulator) at every non-trivial Fig. 5 and 6 point; "
-    "partly: at least half; trivial points (both round to zero within the CI) left out, all "
-    "trivial: not evaluable",
-    5: "holds: the two largest simulated extra times (paired, episodes that arrived in both "
-    "runs) are ds3 and ds4 and their CIs lie above the third's; partly: one of them, or both "
-    "without separation (simulator only; again under Algorithm 1 without add-ons)",
-    6: "holds (scaling injection): ds3 has the largest paired extra time, separated from the "
-    "runner-up, and rho(correlated, independent extra times) >= 0.6; partly: one of the two "
-    "(simulator only; again under Algorithm 1 without add-ons)",
-}
 CONTROLLERS = {
     "addons": "the robot's controller (add-ons on)",
     "algorithm1": "Algorithm 1 without add-ons",
@@ -173,8 +160,8 @@ def spearman(a: Sequence[float], b: Sequence[float]) -> float:
     return float(stats.spearmanr(x, y).statistic)
 
 
-def _points(points, figure, reported=True):
-    return [p for p in points if p.figure == figure and (p.reported or not reported)]
+def _points(points, figure):
+    return [p for p in points if p.figure == figure and p.reported]
 
 
 def _fmt(x: float | None, digits: int = 3) -> str:
@@ -205,48 +192,30 @@ def _ranking(extra) -> list[str]:
 
 def _listing(extra) -> str:
     def timeouts(row) -> str:
-        added = getattr(row, "extra_timeouts", None)
-        return f" (+{added} timeouts)" if added else ""
+        return f" (+{row.extra_timeouts} timeouts)" if row.extra_timeouts else ""
 
     return ", ".join(f"{s} {extra[s][0]:+.3g} s{timeouts(extra[s][2])}" for s in _ranking(extra))
 
 
-def _faults(
-    points,
-    figure,
-    reading="band",
-    injection=None,
-    arena="5x5",
-    persistence="white",
-    controller="addons",
-):
+def _faults(points, figure, reading="band", injection=None, persistence="white", ctrl="addons"):
+    """The faulty-sensor points of one figure and reading (5x5 arena, half-side radius)."""
     return [
         p
         for p in points
         if p.figure == figure
         and p.faulty
-        and p.sigma_reading == reading
-        and p.arena == arena
-        and p.radius == "half-side"
+        and (p.sigma_reading, p.arena, p.radius) == (reading, "5x5", "half-side")
         and (injection is None or p.injection == injection)
-        and p.persistence == persistence
-        and getattr(p, "controller", "addons") == controller
+        and (p.persistence, p.controller) == (persistence, ctrl)
     ]
 
 
 def _extra_rows(setting: str, extra) -> list[ExtraRow]:
-    return [
-        ExtraRow(
-            setting,
-            sensor,
-            value,
-            ci,
-            getattr(row, "extra_pairs", None),
-            getattr(row, "extra_timeouts", None),
-            getattr(row, "extra_time_restricted_s", None),
-        )
-        for sensor, (value, ci, row) in extra.items()
-    ]
+    out = []
+    for sensor, (value, ci, row) in extra.items():
+        columns = (row.extra_pairs, row.extra_timeouts, row.extra_time_restricted_s)
+        out.append(ExtraRow(setting, sensor, value, ci, *columns))
+    return out
 
 
 def _rule_5(extra) -> tuple[str, list[str], bool]:
@@ -293,7 +262,7 @@ def _claim_5(points, rows: Rows):
             f"'{alt_verdict}'"
         )
     table = _extra_rows(CONTROLLERS["addons"], extra)
-    plain = _extra(_faults(points, "7c", controller="algorithm1"), rows)
+    plain = _extra(_faults(points, "7c", ctrl="algorithm1"), rows)
     verdict_a1 = UNKNOWN
     if len(plain) >= 3:
         verdict_a1, top, sep = _rule_5(plain)
@@ -325,13 +294,11 @@ def _rule_6(extra, independent) -> tuple[str, list[str], bool, float]:
 def _claim_6_reading(points, rows: Rows, persistence: str, controller: str = "addons"):
     """Claim 6's verdict (scaling injection), text per injection and the scaling extra times
     for one persistence and controller."""
-    independent = _extra(
-        _faults(points, "7c", persistence=persistence, controller=controller), rows
-    )
+    independent = _extra(_faults(points, "7c", persistence=persistence, ctrl=controller), rows)
     parts, verdict, scaling = [], UNKNOWN, {}
     for injection in ("scaling", "cholesky"):
         chosen = _faults(
-            points, "7ab", injection=injection, persistence=persistence, controller=controller
+            points, "7ab", injection=injection, persistence=persistence, ctrl=controller
         )
         extra = _extra(chosen, rows)
         if len(extra) < 3:
@@ -421,11 +388,7 @@ def _claim_2(points, rows: Rows, variant: str) -> tuple[str, str]:
         for side in sides:
             times = [rows[p.key, source].time_s for p in chosen if p.box_side_m == side]
             t = [x for x in times if x is not None]
-            values.append(
-                float(np.mean(t))
-                if len(t) == sum(p.box_side_m == side for p in chosen)
-                else math.nan
-            )
+            values.append(float(np.mean(t)) if len(t) == len(times) else math.nan)
         means[source] = values
     grows = {s: bool(np.all(np.diff(v) > 0)) for s, v in means.items()}
     a, b = grows["simulator"], grows[variant]
@@ -536,7 +499,6 @@ def judge_claims(points, rows: Rows) -> tuple[Claim, ...]:
     """Judge the six claims on the reported readings (``rows`` keyed (point key, source))."""
     out = []
     for number, text, where, test, rule in CLAIMS:
-        test = RULES.get(number, test)
         if rule is None:
             verdict, numbers, plain, extra = (_claim_5 if number == 5 else _claim_6)(points, rows)
             out.append(Claim(number, text, where, test, verdict, verdict, numbers, plain, extra))

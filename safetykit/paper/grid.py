@@ -11,7 +11,7 @@ read". A point is a built-in robot plus ``(path, value)`` updates of its spec
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from itertools import product
 from typing import Any
@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from safetykit import SpecError
-from safetykit.spec import RobotSpec, load_spec
+from safetykit.spec import RobotSpec
 
 KHEPERA_BAND = 0.086 - 0.026
 """Khepera III yellow band b_Y [m] (Table I)."""
@@ -181,13 +181,32 @@ class GridPoint:
         return f"{self.robot}|{self.updates!r}"
 
 
-def _environment(arena: str, count: int, side: float) -> tuple[tuple[str, Any], ...]:
+def _environment(
+    arena: str, count: int, side: float, d: float, controller: str = "addons"
+) -> tuple[tuple[str, Any], ...]:
+    """The spec updates of an arena with ``count`` boxes of side ``side`` [m], one mission of
+    ``d`` [m] and a controller reading (``algorithm1``: ``controller.addons: []``, the sensors
+    keeping their Webots lookup-table model, docs/sensors.md)."""
     width, height = ARENAS[arena]
-    return (
+    updates: tuple[tuple[str, Any], ...] = (
         ("environment.arena", {"width": width, "height": height}),
         ("environment.obstacles.count", count),
         ("environment.obstacles.side", side),
+        ("missions", [{"length": float(d)}]),
     )
+    return updates if controller == "addons" else updates + (("controller.addons", []),)
+
+
+_READINGS: dict[str, Any] = {
+    "radius": "half-side",
+    "sigma_reading": "none",
+    "injection": "independent",
+    "persistence": "none",
+    "faulty": None,
+    "baseline": None,
+    "controller": "addons",
+}
+"""The :class:`GridPoint` fields a point leaves at their default (no reading applies)."""
 
 
 def _point(
@@ -196,65 +215,45 @@ def _point(
     robot,
     updates,
     *,
-    group,
-    x_label,
     x_value,
-    arena,
     side,
-    radius="half-side",
-    sigma_reading="none",
-    injection="independent",
-    faulty=None,
-    persistence="none",
-    baseline=None,
     reported_arena,
     reported_sigma="band",
-    controller="addons",
+    **fields,
 ) -> GridPoint:
-    reported = (
-        controller == "addons"
-        and arena == reported_arena
-        and radius == "half-side"
-        and sigma_reading in ("none", reported_sigma)
-        and injection in ("independent", "scaling")
-        and persistence in ("none", "white")
-    )
-    what = faulty if x_label == "faulty" and faulty else f"{x_label}={x_value:g}"
-    label = "" if group in ("", robot) else group
-    parts = [f"fig{figure}", robot, label, what, f"arena={arena}", f"r={radius}"]
-    if sigma_reading != "none":
-        parts.append(f"sigma={sigma_reading}")
-    if injection != "independent":
-        parts.append(f"inj={injection}")
-    if persistence == "persistent":
-        parts.append("err=persistent")
-    if controller != "addons":
-        parts.append(f"ctrl={controller}")
-    parts = [part for part in parts if part]
-    return GridPoint(
-        key="/".join(parts),
+    """One grid point; ``fields`` are :class:`GridPoint`'s (``group``, ``x_label``, ``arena``
+    and every reading not at its :data:`_READINGS` default). Its key and ``reported`` follow."""
+    p = GridPoint(
+        key="",
         experiment=experiment,
         figure=figure,
         robot=robot,
         updates=tuple(updates),
-        group=group,
-        x_label=x_label,
         x_value=float(x_value),
-        arena=arena,
-        radius=radius,
-        sigma_reading=sigma_reading,
-        injection=injection,
-        persistence=persistence,
-        faulty=faulty,
         box_side_m=side,
-        baseline=baseline,
-        reported=reported,
-        controller=controller,
+        reported=False,
+        **(_READINGS | fields),
     )
-
-
-def _length(d: float) -> tuple[tuple[str, Any], ...]:
-    return (("missions", [{"length": float(d)}]),)
+    reported = (
+        p.controller == "addons"
+        and p.arena == reported_arena
+        and p.radius == "half-side"
+        and p.sigma_reading in ("none", reported_sigma)
+        and p.injection in ("independent", "scaling")
+        and p.persistence in ("none", "white")
+    )
+    what = p.faulty if p.x_label == "faulty" and p.faulty else f"{p.x_label}={p.x_value:g}"
+    label = "" if p.group in ("", robot) else p.group
+    parts = [f"fig{figure}", robot, label, what, f"arena={p.arena}", f"r={p.radius}"]
+    if p.sigma_reading != "none":
+        parts.append(f"sigma={p.sigma_reading}")
+    if p.injection != "independent":
+        parts.append(f"inj={p.injection}")
+    if p.persistence == "persistent":
+        parts.append("err=persistent")
+    if p.controller != "addons":
+        parts.append(f"ctrl={p.controller}")
+    return replace(p, key="/".join(part for part in parts if part), reported=reported)
 
 
 def _experiment_1() -> list[GridPoint]:
@@ -268,13 +267,13 @@ def _experiment_1() -> list[GridPoint]:
     for robot, (home, lengths) in robots.items():
         fig4a = partial(_point, "I", "4a", robot, group=robot, x_label="d", reported_arena=home)
         for arena, radius, d in product(ARENAS, RADIUS_FACTORS, lengths):
-            updates = _environment(arena, 20, 0.6) + _length(d)
+            updates = _environment(arena, 20, 0.6, d)
             points.append(fig4a(updates, x_value=d, arena=arena, side=0.6, radius=radius))
     fig4b = partial(_point, "I", "4b", "khepera3", x_label="n", reported_arena="5x5")
     for arena, radius, side, n in product(
         ARENAS, RADIUS_FACTORS, (0.2, 0.4, 0.6, 0.8), (5, 10, 15, 20)
     ):
-        updates = _environment(arena, n, side) + _length(3.0)
+        updates = _environment(arena, n, side, 3.0)
         points.append(
             fig4b(updates, group=f"s={side:g}", x_value=n, arena=arena, side=side, radius=radius)
         )
@@ -286,37 +285,23 @@ def _experiment_2() -> list[GridPoint]:
     points = []
     kinect = partial(
         _point,
+        "II",
         group="",
         sigma_reading="metres",
         faulty="kinect",
         persistence="white",
-        reported_arena="25x25",
         reported_sigma="metres",
+        reported_arena="25x25",
     )
     for arena in ARENAS:
+        fig5 = partial(kinect, "5", "pioneer3dx", x_label="d", arena=arena, side=0.6)
         for d in (5.0, 10.0, 15.0, 20.0):
-            updates = _environment(arena, 20, 0.6) + _length(d)
-            updates += (("sensors[0].error.sigma", 1.0),)
-            points.append(
-                kinect(
-                    "II", "5", "pioneer3dx", updates, x_label="d", x_value=d, arena=arena, side=0.6
-                )
-            )
-        for sigma in (0.1, 0.2, 0.3, 0.4, 0.5):
-            updates = _environment(arena, 15, 0.4) + _length(10.0)
-            updates += (("sensors[0].error.sigma", sigma),)
-            points.append(
-                kinect(
-                    "II",
-                    "6",
-                    "pioneer3dx",
-                    updates,
-                    x_label="sigma",
-                    x_value=sigma,
-                    arena=arena,
-                    side=0.4,
-                )
-            )
+            sigma = (("sensors[0].error.sigma", 1.0),)
+            points.append(fig5(_environment(arena, 20, 0.6, d) + sigma, x_value=d))
+        fig6 = partial(kinect, "6", "pioneer3dx", x_label="sigma", arena=arena, side=0.4)
+        for s in (0.1, 0.2, 0.3, 0.4, 0.5):
+            sigma = (("sensors[0].error.sigma", s),)
+            points.append(fig6(_environment(arena, 15, 0.4, 10.0) + sigma, x_value=s))
     return points
 
 
@@ -325,29 +310,19 @@ FAULT_RUNS = (("III", "7c", "independent"), ("IV", "7ab", "scaling"), ("IV", "7a
 
 
 def _khepera_fault(
-    experiment,
-    figure,
-    arena,
-    reading,
-    injection,
-    primary,
-    baseline,
-    persistence="white",
-    controller="addons",
+    experiment, figure, arena, reading, injection, primary, baseline, persistence, controller
 ) -> GridPoint:
     sigma = SIGMA_READINGS[reading]
-    updates = _environment(arena, 15, 0.4) + _length(3.0) + _controller(controller)
+    updates = _environment(arena, 15, 0.4, 3.0, controller)
     p = KHEPERA_SENSORS.index(primary)
-    if injection == "independent":
-        sigmas = [sigma if i == p else 0.0 for i in range(9)]
-    elif injection == "scaling":
-        sigmas = [sigma if i == p else 0.0 for i in range(9)]
-        updates += (("fusion.injection", "scaling"),)
-    else:  # cholesky: sensor j's marginal sigma fades with its correlation to the primary
+    if injection == "cholesky":  # sensor j's marginal sigma fades with its correlation to p
         sigmas = [sigma * CIRCULANT_ROW[(j - p) % 9] for j in range(9)]
-        updates += (("fusion.injection", "cholesky"),)
+    else:
+        sigmas = [sigma if i == p else 0.0 for i in range(9)]
     if injection == "independent":
         updates += (("fusion.correlation", "independent"),)
+    else:
+        updates += (("fusion.injection", injection),)
     updates += tuple((f"sensors[{i}].error.sigma", float(s)) for i, s in enumerate(sigmas))
     if persistence == "persistent":  # every sensor that errs: with correlation, all nine
         erring = [p] if injection == "independent" else range(9)
@@ -372,20 +347,13 @@ def _khepera_fault(
     )
 
 
-def _controller(controller: str) -> tuple[tuple[str, Any], ...]:
-    """The spec updates of a controller reading: none for the robot's own, no add-ons for
-    ``algorithm1`` (the sensors keep their Webots lookup-table model, docs/sensors.md)."""
-    return () if controller == "addons" else (("controller.addons", []),)
-
-
-def _fault_free(arena: str, controller: str = "addons") -> GridPoint:
+def _fault_free(arena: str, controller: str) -> GridPoint:
     """The fault-free baseline of Exp. III and IV (15 boxes of 0.4 m, d = 3 m)."""
-    updates = _environment(arena, 15, 0.4) + _length(3.0) + _controller(controller)
     return _point(
         "III",
         "7c",
         "khepera3",
-        updates,
+        _environment(arena, 15, 0.4, 3.0, controller),
         group="baseline",
         x_label="faulty",
         x_value=-1,
@@ -396,31 +364,29 @@ def _fault_free(arena: str, controller: str = "addons") -> GridPoint:
     )
 
 
+FAULT_READINGS = (
+    ("5x5", "addons", (*((r, "white") for r in SIGMA_READINGS), ("band", "persistent"))),
+    ("25x25", "addons", (("band", "white"),)),
+    ("5x5", "algorithm1", (("band", "white"),)),
+)
+"""Arena, controller and ``(sigma reading, persistence)`` pairs of the faulty-sensor runs, each
+arena and controller with its own fault-free baseline. The last runs Fig. 7c and 7a, b again
+under the declared Algorithm 1 without add-ons (the Webots sensor model): claims 5 and 6 are
+judged on both."""
+
+
 def _experiments_3_4() -> list[GridPoint]:
     """Fig. 7c (one faulty sensor at a time) and Fig. 7a, b (correlated errors), Khepera III."""
     points = []
-    for arena in ARENAS:
-        base = _fault_free(arena)
+    for arena, controller, readings in FAULT_READINGS:
+        base = _fault_free(arena, controller)
         points.append(base)
-        readings = [(r, "white") for r in SIGMA_READINGS] if arena == "5x5" else []
-        readings = readings + [("band", "persistent" if arena == "5x5" else "white")]
-        for reading, persistence in readings:
-            points += [
-                _khepera_fault(e, f, arena, reading, injection, sensor, base.key, persistence)
-                for (e, f, injection), sensor in product(FAULT_RUNS, KHEPERA_SENSORS)
-            ]
-    points += _algorithm_1()
+        for (reading, persistence), (e, f, inj), sensor in product(
+            readings, FAULT_RUNS, KHEPERA_SENSORS
+        ):
+            fault = (e, f, arena, reading, inj, sensor, base.key, persistence, controller)
+            points.append(_khepera_fault(*fault))
     return points
-
-
-def _algorithm_1() -> list[GridPoint]:
-    """Fig. 7c and 7a, b again under the declared Algorithm 1 without add-ons (5x5, band
-    reading, white errors, the Webots sensor model): claims 5 and 6 are judged on both."""
-    base = _fault_free("5x5", "algorithm1")
-    return [base] + [
-        _khepera_fault(e, f, "5x5", "band", injection, sensor, base.key, controller="algorithm1")
-        for (e, f, injection), sensor in product(FAULT_RUNS, KHEPERA_SENSORS)
-    ]
 
 
 def paper_grid() -> tuple[GridPoint, ...]:
@@ -441,18 +407,6 @@ def paper_grid() -> tuple[GridPoint, ...]:
     return tuple(points)
 
 
-def point_spec(point: GridPoint, base: RobotSpec | None = None) -> RobotSpec:
-    """The validated spec of one grid point (the built-in robot with the point's updates).
-
-    Raises
-    ------
-    SpecError
-        The point's configuration is not a valid spec (e.g. its mission does not fit the arena).
-    """
-    base = base or load_spec(point.robot)
-    return base.with_values(dict(point.updates))
-
-
 def model_spec(point: GridPoint, base: RobotSpec) -> tuple[RobotSpec | None, RobotSpec]:
     """``(spec to simulate or None, spec to model)`` of a point.
 
@@ -461,7 +415,7 @@ def model_spec(point: GridPoint, base: RobotSpec) -> tuple[RobotSpec | None, Rob
     set from the point's arena (:attr:`GridPoint.density`).
     """
     try:
-        spec = point_spec(point, base)
+        spec = base.with_values(dict(point.updates))
         return spec, spec
     except SpecError:
         updates = dict(point.updates)
