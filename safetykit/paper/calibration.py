@@ -174,26 +174,14 @@ def _observations(points, models, sims) -> tuple[np.ndarray, np.ndarray, np.ndar
 
 
 def _fit(points, models, sims) -> SweepFit:
-    if not points:
-        return SweepFit(math.nan, math.nan, 0, math.nan)
     return fit_sweep_constant(*_observations(points, models, sims))
-
-
-def _time_errors(points, models, sims, constant_for) -> list[tuple[str, float]]:
-    """(experiment, time error %) of the calibrated variant, constant chosen per point."""
-    out = []
-    for p in points:
-        c = constant_for(p)
-        t, _, ok = calibrated_time(models[p.key].inputs, float(models[p.key].corrected.p_miss), c)
-        if ok:
-            out.append((p.experiment, 100.0 * (t - sims[p.key].time_s) / sims[p.key].time_s))
-    return out
 
 
 def calibrate(points, models, sims, corrected_cv_mape: float | None) -> Calibration:
     """Fit c over the grid, per experiment and leave-one-experiment-out; judge the need."""
     usable = _fit_points(points, models, sims)
-    fit = _fit(usable, models, sims)
+    x, y, se_y = _observations(usable, models, sims)
+    fit = fit_sweep_constant(x, y, se_y)
     per, held = [], []
     for experiment in EXPERIMENTS:
         inside = [p for p in usable if p.experiment == experiment]
@@ -213,9 +201,14 @@ def calibrate(points, models, sims, corrected_cv_mape: float | None) -> Calibrat
         return Calibration(
             None, None, None, 0, None, None, (), (), False, rule, "no usable simulated point"
         )
-    cv = dict(held)
-    errors = _time_errors(usable, models, sims, lambda p: cv.get(p.experiment, fit.constant))
-    cv_mape = float(np.mean([abs(e) for _, e in errors])) if errors else math.nan
+    cv, errors = dict(held), []  # |time error| [%] of calibrated, each experiment held out
+    for p in usable:
+        mp, sim = models[p.key], sims[p.key]
+        c = cv.get(p.experiment, fit.constant)
+        t, _, ok = calibrated_time(mp.inputs, float(mp.corrected.p_miss), c)
+        if ok:
+            errors.append(abs(100.0 * (t - sim.time_s) / sim.time_s))
+    cv_mape = float(np.mean(errors)) if errors else math.nan
     z = (fit.constant - math.pi) / fit.std_error if fit.std_error > 0 else math.inf
     better = corrected_cv_mape is not None and cv_mape <= (1 - CLEAR_REDUCTION) * corrected_cv_mape
     p_value, agree = fit_p_value(fit), constants_agree(per)
@@ -231,7 +224,6 @@ def calibrate(points, models, sims, corrected_cv_mape: float | None) -> Calibrat
     if not adequate:
         note += "; the one-constant family is rejected"
     half = Z95 * fit.std_error
-    x, y, se_y = _observations(usable, models, sims)
     observations = tuple(
         (p.experiment, float(a), float(b), float(c))
         for p, a, b, c in zip(usable, x, y, se_y, strict=True)
@@ -290,7 +282,7 @@ class _ModelPoint:
 
 
 def _model_point(point: paper_grid.GridPoint, spec: RobotSpec) -> _ModelPoint:
-    mu_R = point.box_side_m * (0.5 if point.radius == "half-side" else math.sqrt(0.5))
+    mu_R = point.box_side_m * paper_grid.RADIUS_FACTORS[point.radius]
     outputs = {}
     for variant in ("corrected", "paper"):
         inputs = model.model_inputs_for_spec(spec, variant)
@@ -318,29 +310,29 @@ def _values(point: paper_grid.GridPoint, mp: _ModelPoint, source: str, constant:
     return (time if ok else None), (cc if ok else None), float(out.p_miss), ok, note
 
 
-def model_row(point, mp, source, constant, sim: SourceRow, base_time) -> SourceRow:
-    """One model source's row, with its errors against the simulator row ``sim``."""
+def model_row(point, mp, source, constant, sim: SourceRow, base_time=None) -> SourceRow:
+    """One model source's row, with its errors against the simulator row ``sim``.
+
+    Extra time = E[T] (Eq. 5) of the point minus ``base_time``, that of its fault-free
+    baseline in the same variant: the printed variant's Eq. 5 at Pr(miss) = 0 is not Eq. 3's
+    T0 (erratum E1), so mixing the two would give it negative extra times.
+    """
     time, cc, p_miss, ok, note = _values(point, mp, source, constant)
     comparable = sim.valid and not sim.censored
     error = 100.0 * (time - sim.time_s) / sim.time_s if comparable and ok else None
     cc_error = cc - sim.collisions if comparable and cc is not None else None
-    extra = time - base_time if time is not None and base_time is not None else None
+    eq5 = _eq5_time(mp, source, constant) if ok and base_time is not None else None
+    extra = None if eq5 is None else eq5 - base_time
     return SourceRow(
-        point=point.key,
-        source=source,
-        valid=ok,
-        censored=False,
-        note=note,
+        point.key,
+        source,
+        ok,
+        False,
+        note,
         time_s=time,
-        time_ci95=None,
         collisions=cc,
-        collisions_ci95=None,
         extra_time_s=extra,
-        extra_time_ci95=None,
         p_miss=p_miss,
-        success_rate=None,
-        timeouts=None,
-        episodes=None,
         time_error_pct=error,
         collisions_error=cc_error,
     )
@@ -357,19 +349,12 @@ def _eq5_time(mp: _ModelPoint, source: str, constant: float | None) -> float | N
 
 
 def _model_rows(points, models, sims, constant) -> dict[tuple[str, str], SourceRow]:
-    """Every model source's row. Extra time = E[T] (Eq. 5) of the point minus that of its
-    fault-free baseline, in the same variant: the printed variant's Eq. 5 at Pr(miss) = 0 is
-    not Eq. 3's T0 (erratum E1), so mixing the two would give it negative extra times."""
+    """Every model source's row, keyed ``(point key, source)``."""
     rows: dict[tuple[str, str], SourceRow] = {}
     for source in MODEL_SOURCES:
         for p in points:
             base = _eq5_time(models[p.baseline], source, constant) if p.baseline else None
             rows[p.key, source] = model_row(p, models[p.key], source, constant, sims[p.key], base)
-            if base is not None and rows[p.key, source].valid:
-                extra = _eq5_time(models[p.key], source, constant)
-                rows[p.key, source] = dataclasses.replace(
-                    rows[p.key, source], extra_time_s=None if extra is None else extra - base
-                )
     return rows
 
 
@@ -437,7 +422,7 @@ def variant_errors(points, rows, models, sims, held_out) -> tuple[VariantError, 
         for source in MODEL_SOURCES:
             out.append(_summary(source, scope, "in-sample", [rows[p.key, source] for p in chosen]))
         cv_rows = [
-            model_row(p, models[p.key], "calibrated", cv[p.experiment], sims[p.key], None)
+            model_row(p, models[p.key], "calibrated", cv[p.experiment], sims[p.key])
             for p in chosen
             if p.experiment in cv
         ]

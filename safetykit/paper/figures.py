@@ -56,10 +56,8 @@ CAPTIONS = {
 }
 
 
-def _reported(result: Any, figure: str, group: str | None = None) -> list[Any]:
+def _reported(result: Any, figure: str) -> list[Any]:
     points = [p for p in result.points if p.figure == figure and p.reported]
-    if group is not None:
-        points = [p for p in points if p.group == group]
     return sorted(points, key=lambda p: p.x_value)
 
 
@@ -83,16 +81,9 @@ def _sim_errorbar(
         ]
         if not chosen:
             continue
-        x = [c[0] for c in chosen]
-        y = [_num(getattr(r, attr)) for _, r in chosen]
-        bounds = [getattr(r, ci) or (math.nan, math.nan) for _, r in chosen]
-        err = [
-            [max(v - b[0], 0) for v, b in zip(y, bounds, strict=True)],
-            [max(b[1] - v, 0) for v, b in zip(y, bounds, strict=True)],
-        ]
         face = "white" if censored else SIM_STYLE["color"]
         name = f"{label} (>5 % timeouts)" if censored else label
-        ax.errorbar(x, y, yerr=err, mfc=face, label=name, **SIM_STYLE)
+        _errorbar(ax, [c[0] for c in chosen], [r for _, r in chosen], attr, ci, face, name)
     if rows and all(getattr(r, attr) is None for r in rows):
         ax.text(
             0.5,
@@ -103,6 +94,17 @@ def _sim_errorbar(
             fontsize=7,
             color="#b26a00",
         )
+
+
+def _errorbar(ax, xs, rows, attr: str, ci: str, face: Any, label: str) -> None:
+    """Simulator rows' ``attr`` at ``xs`` with their 95 % CIs ``ci`` as error bars."""
+    y = [_num(getattr(r, attr)) for r in rows]
+    bounds = [getattr(r, ci) or (math.nan, math.nan) for r in rows]
+    err = [
+        [max(v - lo, 0) for v, (lo, _) in zip(y, bounds, strict=True)],
+        [max(hi - v, 0) for v, (_, hi) in zip(y, bounds, strict=True)],
+    ]
+    ax.errorbar(xs, y, yerr=err, mfc=face, label=label, **SIM_STYLE)
 
 
 def _models(ax, xs, result, points, attr="time_s", sources=("corrected", "paper", "calibrated")):
@@ -125,15 +127,12 @@ def _error_panel(ax, xs, result, points, attr="time_error_pct", label="error [%]
     ax.set_ylabel(label, fontsize=7)
 
 
-def _axes(columns: int, width: float = 7.2, height: float = 3.6, errors=None):
-    """``columns`` (main, error) axis pairs; ``errors[j]`` False leaves column j single."""
-    fig = Figures.figure(figsize=(width, height))
+def _axes(columns: int):
+    """A 7.2 x 3.6 in figure of ``columns`` (main, error) axis pairs."""
+    fig = Figures.figure(figsize=(7.2, 3.6))
     grid = fig.add_gridspec(2, columns, height_ratios=[3.0, 1.1], hspace=0.08, wspace=0.3)
     pairs = []
     for j in range(columns):
-        if errors is not None and not errors[j]:
-            pairs.append((fig.add_subplot(grid[:, j]), None))
-            continue
         main = fig.add_subplot(grid[0, j])
         pairs.append((main, fig.add_subplot(grid[1, j], sharex=main)))
         main.tick_params(labelbottom=False)
@@ -168,19 +167,11 @@ def fig4b(result: Any) -> str:
         xs.append(x)
         labels.append(f"{p.x_value:g}")
         x += 1.0
-    fig, [(ax, err)] = _axes(1, height=3.6)
+    fig, [(ax, err)] = _axes(1)
     _sim_errorbar(ax, xs, [rows[p.key, "simulator"] for p in points])
-    for source in MODEL_STYLE:
+    for source, style in MODEL_STYLE.items():
         y = [_num(rows[p.key, source].time_s) for p in points]
-        ax.plot(
-            xs,
-            y,
-            lw=0,
-            ms=4,
-            label=source,
-            color=MODEL_STYLE[source]["color"],
-            marker=MODEL_STYLE[source]["marker"],
-        )
+        ax.plot(xs, y, lw=0, ms=4, label=source, color=style["color"], marker=style["marker"])
     for side in sorted({p.box_side_m for p in points}):
         at = [x for x, p in zip(xs, points, strict=True) if p.box_side_m == side]
         ax.text(
@@ -225,45 +216,22 @@ def fig7ab(result: Any) -> str:
     fig, (a, b) = Figures.subplots(1, 2, figsize=(7.2, 3.0))
     panels = ((a, "extra_time_s", "extra_time_ci95"), (b, "collisions", "collisions_ci95"))
     for injection, shift, face in (("scaling", -0.15, None), ("cholesky", 0.15, "white")):
+        reading = (injection, "5x5", "band", "white")
         points = [
             p
             for p in result.points
             if p.figure == "7ab"
-            and p.injection == injection
-            and p.arena == "5x5"
-            and p.sigma_reading == "band"
-            and p.persistence == "white"
+            and (p.injection, p.arena, p.sigma_reading, p.persistence) == reading
         ]
         points.sort(key=lambda p: p.x_value)
         xs = [p.x_value + shift for p in points]
         for ax, attr, ci in panels:
             sims = [rows[p.key, "simulator"] for p in points]
-            y = [_num(getattr(r, attr)) for r in sims]
-            bounds = [getattr(r, ci) or (math.nan, math.nan) for r in sims]
-            err = [
-                [max(v - lo, 0) for v, (lo, _) in zip(y, bounds, strict=True)],
-                [max(hi - v, 0) for v, (_, hi) in zip(y, bounds, strict=True)],
-            ]
-            ax.errorbar(
-                xs,
-                y,
-                yerr=err,
-                mfc=face or SIM_STYLE["color"],
-                label=f"simulator, {injection}",
-                **SIM_STYLE,
-            )
+            sim_face = face or SIM_STYLE["color"]
+            _errorbar(ax, xs, sims, attr, ci, sim_face, f"simulator, {injection}")
             m = [_num(getattr(rows[p.key, "corrected"], attr)) for p in points]
-            colour = MODEL_STYLE["corrected"]["color"]
-            ax.plot(
-                xs,
-                m,
-                lw=0,
-                marker="o",
-                color=colour,
-                mfc=face or colour,
-                ms=4,
-                label=f"corrected, {injection}",
-            )
+            colour, label = MODEL_STYLE["corrected"]["color"], f"corrected, {injection}"
+            ax.plot(xs, m, lw=0, marker="o", color=colour, mfc=face or colour, ms=4, label=label)
     labels = ("(a)", "extra traversal time [s]"), ("(b)", "red-zone entries per mission")
     for ax, (tag, label) in zip((a, b), labels, strict=True):
         ax.set_xticks(range(9), KHEPERA_SENSORS)
@@ -288,9 +256,7 @@ def fig7c(result: Any) -> str:
         "simulator (paired)",
         hollow_censored=False,
     )
-    for source in ("corrected", "paper"):
-        y = [_num(rows[p.key, source].extra_time_s) for p in points]
-        ax.plot(xs, y, ms=4, lw=1, label=source, **MODEL_STYLE[source])
+    _models(ax, xs, result, points, "extra_time_s", ("corrected", "paper"))
     ax.set_xticks(range(9), KHEPERA_SENSORS)
     ax.set_xlabel("faulty sensor")
     ax.set_ylabel("extra traversal time [s]")
@@ -461,17 +427,18 @@ def validation_pdf(result: Any, templates=None, model_grid: Any = None) -> bytes
     return render_pdf(validation_html(result, templates, model_grid), templates)
 
 
-def pdf_section(result) -> dict[str, Any]:
-    """The validation PDF's section on the grid: display strings, no computation."""
-    held, total = success_holds_one(result.outcomes, "held-out")
+def error_rows(result, half: str = "held-out", prefix: str = "") -> list[dict[str, Any]]:
+    """The model grid's error table of one half as display strings, one dict per variant;
+    ``prefix`` opens the note of a success rate no variant models."""
+    held, total = success_holds_one(result.outcomes, half)
     rows = []
     for e in result.errors:
-        if e.half != "held-out":
+        if e.half != half:
             continue
         success = (
             f"inside CI at {e.success_inside} of {e.success_points}"
             if e.success_inside is not None
-            else f"not modelled (CI holds 1 at {held} of {total})"
+            else f"not modelled ({prefix}CI holds 1 at {held} of {total})"
         )
         rows.append(
             {
@@ -484,6 +451,11 @@ def pdf_section(result) -> dict[str, Any]:
                 "success": success,
             }
         )
+    return rows
+
+
+def pdf_section(result) -> dict[str, Any]:
+    """The validation PDF's section on the grid: display strings, no computation."""
     choice = result.default
     return {
         "points": len(result.outcomes),
@@ -492,7 +464,7 @@ def pdf_section(result) -> dict[str, Any]:
         "seed": result.seed,
         "digest": result.simulator_digest,
         "fit": result.fit.note,
-        "rows": rows,
+        "rows": error_rows(result),
         "rule": choice.rule,
         "outcome": (
             f"{choice.variant} is the default: {choice.reason}."

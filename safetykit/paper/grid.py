@@ -444,12 +444,13 @@ class ReadingError:
 
 
 READING_FIELDS = {
-    "arena": "arena",
-    "radius": "radius",
-    "sigma units": "sigma_reading",
-    "injection": "injection",
-    "persistence": "persistence",
-    "controller": "controller",
+    # topic: (the GridPoint field that holds its reading, the experiments it is read in)
+    "arena": ("arena", EXPERIMENTS),
+    "radius": ("radius", ("I",)),
+    "sigma units": ("sigma_reading", ("III", "IV")),
+    "injection": ("injection", ("IV",)),
+    "persistence": ("persistence", ("III", "IV")),
+    "controller": ("controller", ("III", "IV")),
 }
 
 
@@ -472,24 +473,17 @@ def reported_reading(p: GridPoint, field: str) -> str:
 
 def reading_errors(points, rows, sims) -> tuple[ReadingError, ...]:
     """Each reading of each ambiguity, with every other reading held at the reported one."""
-    scope = {
-        "radius": ("I",),
-        "sigma units": ("III", "IV"),
-        "injection": ("IV",),
-        "persistence": ("III", "IV"),
-        "controller": ("III", "IV"),
-    }
     out = []
-    for topic, field in READING_FIELDS.items():
+    for topic, (field, scope) in READING_FIELDS.items():
         groups: dict[str, list[GridPoint]] = {}
+        others = [f for f, _ in READING_FIELDS.values() if f != field]
         for p in points:
             if (
-                p.experiment not in scope.get(topic, EXPERIMENTS)
+                p.experiment not in scope
                 or p.sigma_reading == "none"
                 and topic in ("sigma units", "persistence")
             ):
                 continue
-            others = [f for f in READING_FIELDS.values() if f != field]
             if all(getattr(p, f) == reported_reading(p, f) for f in others):
                 reading = getattr(p, field)
                 if topic == "arena":

@@ -5,15 +5,10 @@ compared with the simulator on one fixed grid of error structures: sensor sigma 
 correlation time x sensor bias x obstacle density, both perception rules, two built-in
 robots, each point a built-in spec changed by :meth:`RobotSpec.with_values`. The grid is split
 into a *fitting* and a *held-out* half by :func:`split` (a seeded permutation within each
-robot and perception rule, :data:`SPLIT_SEED`), written down before the first run. The only
-fitted number, the persistent variant's approach-speed fraction, is fitted on the fitting half
-alone (:func:`fit_approach_fraction`); every variant is reported on the held-out
-half. :func:`run_model_grid` simulates every point, evaluates the variants and returns one
-frozen :class:`ModelGridResult`.
-
-The analysis:
-
-Everything here is fixed before the first run (docs/model-validation.md):
+robot and perception rule, :data:`SPLIT_SEED`), written down before the first run; every
+variant is reported on the held-out half. :func:`run_model_grid` simulates every point,
+evaluates the variants and returns one frozen :class:`ModelGridResult`. Everything here is
+fixed before the first run:
 
 - **What is fitted.** Only the persistent variant's approach-speed fraction f (docs/model.md,
   "The persistent variant"): the approach window is traversed at ``v_cap + f (v - v_cap)``,
@@ -349,8 +344,6 @@ def run_model_grid(
 
 MIN_COLLISIONS = 0.02
 """E[CC] errors are relative, so only points with a simulated E[CC] at least this count."""
-"""Time errors skip points where more than this share of the episodes timed out (the
-simulated mean time then describes only the easier worlds; as in the paper study)."""
 GOAL_COLLISIONS_PCT = 25.0
 GOAL_TIME_PCT = 10.0
 CANDIDATES = ("corrected", "paper", "calibrated", "persistent")
@@ -480,13 +473,10 @@ def _mean(values: list[float]) -> float | None:
 
 def variant_errors(outcomes, variant: str, half: str) -> VariantErrors:
     """:class:`VariantErrors` of one variant over the outcomes of one half."""
+    mine = [o for o in outcomes if o.point.half == half]
     rel_cc, rel_t, outside = [], [], 0
-    success_points = 0
-    for o in outcomes:
-        if o.point.half != half:
-            continue
+    for o in mine:
         pred, sim = o.predictions[variant], o.sim
-        success_points += 1
         if pred.collisions is None or pred.time_s is None:
             outside += 1
         if pred.collisions is not None and sim.collisions >= MIN_COLLISIONS:
@@ -496,13 +486,8 @@ def variant_errors(outcomes, variant: str, half: str) -> VariantErrors:
             rel_t.append(100.0 * (pred.time_s - sim.time_s) / sim.time_s)
     inside = None
     if any(o.predictions[variant].success is not None for o in outcomes):
-        inside = sum(
-            1
-            for o in outcomes
-            if o.point.half == half
-            and o.predictions[variant].success is not None
-            and o.sim.success_ci95[0] <= o.predictions[variant].success <= o.sim.success_ci95[1]
-        )
+        ci_and_model = [(o.sim.success_ci95, o.predictions[variant].success) for o in mine]
+        inside = sum(s is not None and lo <= s <= hi for (lo, hi), s in ci_and_model)
     return VariantErrors(
         variant=variant,
         half=half,
@@ -513,7 +498,7 @@ def variant_errors(outcomes, variant: str, half: str) -> VariantErrors:
         time_mape_pct=_mean([abs(e) for e in rel_t]),
         time_bias_pct=_mean(rel_t),
         outside=outside,
-        success_points=success_points,
+        success_points=len(mine),
         success_inside=inside,
     )
 

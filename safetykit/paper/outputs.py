@@ -9,14 +9,12 @@ files are written from a :class:`~safetykit.paper.modelgrid.ModelGridResult`.
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 from safetykit.paper.claims import GENERAL_RULES
-from safetykit.paper.figures import fmt, validation_pdf
+from safetykit.paper.figures import error_rows, fmt, validation_pdf
 from safetykit.paper.modelgrid import (
     CORRELATION_TIMES,
     DEFAULT_RULE,
@@ -25,11 +23,10 @@ from safetykit.paper.modelgrid import (
     VARIANTS,
     pct,
     stratum_errors,
-    success_holds_one,
 )
 from safetykit.paper.results import ValidationResult
 from safetykit.paper.run import validation_csv
-from safetykit.results import write_atomic
+from safetykit.results import to_jsonable, write_atomic
 
 
 def validation_markdown(result, model_grid=None) -> str:
@@ -172,25 +169,13 @@ def _extra_markdown(claims) -> list[str]:
 
 def error_table(result, half: str = "held-out") -> list[str]:
     """The error table of one half as Markdown lines (one row per variant)."""
-    held, total = success_holds_one(result.outcomes, half)
     lines = [
         "| variant | E[CC] error % (points) | E[CC] bias % | time error % (points) | "
         "time bias % | outside domain | success |",
         "|---|---|---|---|---|---|---|",
     ]
-    for e in result.errors:
-        if e.half != half:
-            continue
-        success = (
-            f"inside CI at {e.success_inside} of {e.success_points}"
-            if e.success_inside is not None
-            else f"not modelled (assumes 1; the CI holds 1 at {held} of {total})"
-        )
-        lines.append(
-            f"| {e.variant} | {pct(e.collisions_mre_pct)} ({e.collisions_points}) | "
-            f"{pct(e.collisions_bias_pct)} | {pct(e.time_mape_pct)} ({e.time_points}) | "
-            f"{pct(e.time_bias_pct)} | {e.outside} | {success} |"
-        )
+    for row in error_rows(result, half, "assumes 1; the "):
+        lines.append("| " + " | ".join(str(cell) for cell in row.values()) + " |")
     return lines
 
 
@@ -290,22 +275,10 @@ def model_grid_markdown(result) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _plain(value: Any) -> Any:
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def model_grid_json(result) -> str:
     """``model-validation.json``: the whole result (points, simulator values, predictions,
     fit, errors, rule), with the simulator digest at the top level."""
-    data = _plain(result)
+    data = to_jsonable(result, warnings=[])  # non-finite numbers as null
     data["schema"] = "safetykit.model-validation/1"
     data["default_rule"] = DEFAULT_RULE
     return json.dumps(data, indent=1, sort_keys=True) + "\n"

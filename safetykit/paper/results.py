@@ -48,18 +48,18 @@ class SourceRow:
     valid: bool
     censored: bool
     note: str
-    time_s: float | None
-    time_ci95: tuple[float, float] | None
-    collisions: float | None
-    collisions_ci95: tuple[float, float] | None
-    extra_time_s: float | None
-    extra_time_ci95: tuple[float, float] | None
-    p_miss: float | None
-    success_rate: float | None
-    timeouts: int | None
-    episodes: int | None
-    time_error_pct: float | None
-    collisions_error: float | None
+    time_s: float | None = None
+    time_ci95: tuple[float, float] | None = None
+    collisions: float | None = None
+    collisions_ci95: tuple[float, float] | None = None
+    extra_time_s: float | None = None
+    extra_time_ci95: tuple[float, float] | None = None
+    p_miss: float | None = None
+    success_rate: float | None = None
+    timeouts: int | None = None
+    episodes: int | None = None
+    time_error_pct: float | None = None
+    collisions_error: float | None = None
     extra_pairs: int | None = None
     extra_timeouts: int | None = None
     extra_time_restricted_s: float | None = None
@@ -98,10 +98,3 @@ class ValidationResult:
     claims: tuple[Any, ...]
     decisions: tuple[Decision, ...]
     run: RunSummary
-
-    def row(self, point: str, source: str) -> SourceRow:
-        """The row of one point and source."""
-        for row in self.rows:
-            if row.point == point and row.source == source:
-                return row
-        raise KeyError((point, source))

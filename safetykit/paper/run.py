@@ -18,10 +18,9 @@ from __future__ import annotations
 
 import csv
 import io
-import logging
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,8 +32,6 @@ from safetykit.paper.grid import DECISIONS, GridPoint, model_spec, paper_grid
 from safetykit.paper.results import Z95, RunSummary, SourceRow, ValidationResult
 from safetykit.sim import behaviour_digest, simulate
 from safetykit.spec import RobotSpec, load_spec
-
-log = logging.getLogger(__name__)
 
 FULL_EPISODES = 1000
 """Episodes per simulated point in the full run (the paper ran 10)."""
@@ -64,46 +61,20 @@ class SimOutcome:
     robot_steps: int
 
 
-def _simulate_configurations(
-    points: tuple[GridPoint, ...],
-    specs: Mapping[str, RobotSpec | None],
-    *,
-    seed: int,
-    episodes: int,
-    workers: int | None,
-    progress: ProgressFactory | None,
-    scheduler: str | None = None,
-) -> dict[str, SimOutcome]:
-    """Simulate every distinct configuration once (same seed: common random numbers)."""
-    unique: dict[str, RobotSpec | None] = {}
-    for point in points:
-        unique.setdefault(point.sim_key, specs[point.key])
-    advance = progress("simulator", episodes * len(unique)) if progress else None
-    outcomes = {}
-    for key, spec in unique.items():
-        if spec is None:
-            note = "not simulated: the mission does not fit this arena"
-            outcomes[key] = SimOutcome(None, note, 0)
-            if advance:
-                advance(episodes)
-            continue
+def _outcome(spec: RobotSpec | None, advance, **options: Any) -> SimOutcome:
+    """One configuration simulated (``options``: :func:`~safetykit.sim.simulate`'s), or why
+    it was not."""
+    note = "not simulated: the mission does not fit this arena"
+    if spec is not None:
         try:
-            result = simulate(
-                spec,
-                seed=seed,
-                episodes=episodes,
-                workers=workers,
-                scheduler=scheduler,
-                keep_trajectories=0,
-                progress=advance,
-            )
+            result = simulate(spec, keep_trajectories=0, progress=advance, **options)
         except DomainError as exc:
-            outcomes[key] = SimOutcome(None, f"not simulated: {exc}", 0)
-            if advance:
-                advance(episodes)
-            continue
-        outcomes[key] = SimOutcome(result.missions[0], "", int(result.robot_steps))
-    return outcomes
+            note = f"not simulated: {exc}"
+        else:
+            return SimOutcome(result.missions[0], "", int(result.robot_steps))
+    if advance:
+        advance(options["episodes"])
+    return SimOutcome(None, note, 0)
 
 
 def mean_ci(samples: np.ndarray) -> tuple[float, tuple[float, float]]:
@@ -135,7 +106,7 @@ def simulator_row(point: GridPoint, outcome: SimOutcome, base: SimOutcome | None
     """
     mission = outcome.mission
     if mission is None:
-        return SourceRow(point.key, "simulator", False, False, outcome.note, *([None] * 12))
+        return SourceRow(point.key, "simulator", False, False, outcome.note)
     censored = mission.timeouts > CENSORED_LIMIT * mission.episodes
     extra = extra_ci = pairs = added = restricted = None
     if base is not None and base.mission is not None:
@@ -159,12 +130,9 @@ def simulator_row(point: GridPoint, outcome: SimOutcome, base: SimOutcome | None
         collisions_ci95=tuple(mission.collisions_ci95),
         extra_time_s=extra,
         extra_time_ci95=extra_ci,
-        p_miss=None,
         success_rate=mission.success_rate,
         timeouts=mission.timeouts,
         episodes=mission.episodes,
-        time_error_pct=None,
-        collisions_error=None,
         extra_pairs=pairs,
         extra_timeouts=added,
         extra_time_restricted_s=restricted,
@@ -225,16 +193,12 @@ def run_validation(
     points = tuple(points if points is not None else paper_grid())
     bases = {robot: load_spec(robot) for robot in sorted({p.robot for p in points})}
     resolved = {p.key: model_spec(p, bases[p.robot]) for p in points}
-    sim_specs = {k: v[0] for k, v in resolved.items()}
-    outcomes = _simulate_configurations(
-        points,
-        sim_specs,
-        seed=seed,
-        episodes=episodes,
-        workers=workers,
-        progress=progress,
-        scheduler=scheduler,
-    )
+    unique: dict[str, RobotSpec | None] = {}  # every distinct configuration once
+    for p in points:
+        unique.setdefault(p.sim_key, resolved[p.key][0])
+    advance = progress("simulator", episodes * len(unique)) if progress else None
+    options = {"seed": seed, "episodes": episodes, "workers": workers, "scheduler": scheduler}
+    outcomes = {key: _outcome(spec, advance, **options) for key, spec in unique.items()}
     by_key = {p.key: p for p in points}
     sim_rows = {}
     for p in points:
@@ -266,46 +230,13 @@ def run_validation(
 
 # ----------------------------------------------------------------------------- CSV
 CSV_COLUMNS = (
-    "experiment",
-    "figure",
-    "point",
-    "robot",
-    "reported",
-    "arena",
-    "radius",
-    "sigma_reading",
-    "injection",
-    "persistence",
-    "faulty",
-    "group",
-    "x_label",
-    "x_value",
-    "path_length_m",
-    "obstacles",
-    "box_side_m",
-    "source",
-    "valid",
-    "censored",
-    "time_s",
-    "time_ci_low",
-    "time_ci_high",
-    "time_error_pct",
-    "collisions",
-    "collisions_ci_low",
-    "collisions_ci_high",
-    "collisions_error",
-    "extra_time_s",
-    "extra_time_ci_low",
-    "extra_time_ci_high",
-    "extra_pairs",
-    "extra_timeouts",
-    "extra_time_restricted_s",
-    "p_miss",
-    "success_rate",
-    "timeouts",
-    "episodes",
-    "controller",
-    "note",
+    *("experiment", "figure", "point", "robot", "reported", "arena", "radius", "sigma_reading"),
+    *("injection", "persistence", "faulty", "group", "x_label", "x_value", "path_length_m"),
+    *("obstacles", "box_side_m", "source", "valid", "censored", "time_s", "time_ci_low"),
+    *("time_ci_high", "time_error_pct", "collisions", "collisions_ci_low", "collisions_ci_high"),
+    *("collisions_error", "extra_time_s", "extra_time_ci_low", "extra_time_ci_high"),
+    *("extra_pairs", "extra_timeouts", "extra_time_restricted_s", "p_miss", "success_rate"),
+    *("timeouts", "episodes", "controller", "note"),
 )
 
 
