@@ -98,6 +98,11 @@ CONTROLLERS = {
     "addons": "the robot's controller (add-ons on)",
     "algorithm1": "Algorithm 1 without add-ons",
 }
+PERSISTENT = (
+    f"Persistent errors (correlation_time {PERSISTENCE_S:g} s, side by side, not the reported "
+    "reading)"
+)
+"""How claims 5 and 6 name the persistent reading (:data:`~safetykit.paper.grid.DECISIONS`)."""
 ROBOT_NAMES = {
     "khepera3": "Khepera III",
     "pioneer3dx": "Pioneer 3-DX",
@@ -254,25 +259,25 @@ def _claim_5(points, rows: Rows):
     text += "; " + "; ".join(others) if others else ""
     persistent = _extra(_faults(points, "7c", persistence="persistent"), rows)
     if len(persistent) >= 3:
-        alt_verdict, top, alt_separated = _rule_5(persistent)
-        text += (
-            f". Persistent errors (correlation_time {PERSISTENCE_S:g} s, side by side, not "
-            f"the reported reading): {_listing(persistent)}; top two {', '.join(top[:2])} "
-            f"({'separated' if alt_separated else 'not separated'}); the same rule gives "
-            f"'{alt_verdict}'"
-        )
+        text += _rule_5_text(persistent, PERSISTENT, "; the same rule gives")
     table = _extra_rows(CONTROLLERS["addons"], extra)
     plain = _extra(_faults(points, "7c", ctrl="algorithm1"), rows)
     verdict_a1 = UNKNOWN
     if len(plain) >= 3:
-        verdict_a1, top, sep = _rule_5(plain)
-        text += (
-            f". {CONTROLLERS['algorithm1']} (Webots sensor model, band reading, white errors): "
-            f"{_listing(plain)}; top two {', '.join(top[:2])} "
-            f"({'separated' if sep else 'not separated'}): '{verdict_a1}'"
-        )
+        verdict_a1 = _rule_5(plain)[0]
+        setting = f"{CONTROLLERS['algorithm1']} (Webots sensor model, band reading, white errors)"
+        text += _rule_5_text(plain, setting, ":")
         table += _extra_rows(CONTROLLERS["algorithm1"], plain)
     return verdict, text, verdict_a1, tuple(table)
+
+
+def _rule_5_text(extra, setting: str, gives: str) -> str:
+    """Claim 5's rule in words on another setting's extra times."""
+    verdict, top, separated = _rule_5(extra)
+    state = "separated" if separated else "not separated"
+    return (
+        f". {setting}: {_listing(extra)}; top two {', '.join(top[:2])} ({state}){gives} '{verdict}'"
+    )
 
 
 def _rule_6(extra, independent) -> tuple[str, list[str], bool, float]:
@@ -323,10 +328,7 @@ def _claim_6(points, rows: Rows):
     text = "white errors (paired extra times): " + "; ".join(parts)
     alt_verdict, alt, _ = _claim_6_reading(points, rows, "persistent")
     if alt:
-        text += (
-            f". Persistent errors (correlation_time {PERSISTENCE_S:g} s, side by side, not the "
-            f"reported reading): " + "; ".join(alt) + f"; the same rule gives '{alt_verdict}'"
-        )
+        text += f". {PERSISTENT}: " + "; ".join(alt) + f"; the same rule gives '{alt_verdict}'"
     table = _extra_rows(f"scaling, {CONTROLLERS['addons']}", scaling)
     verdict_a1, plain, plain_scaling = _claim_6_reading(points, rows, "white", "algorithm1")
     if plain:
