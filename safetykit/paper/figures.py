@@ -313,11 +313,11 @@ TEMPLATE = "paper_validation.html.j2"
 
 
 # ----------------------------------------------------------------------------- documents
-def fmt(value: float | None, digits: int = 3, suffix: str = "") -> str:
+def fmt(value: float | None, digits: int = 3) -> str:
     """A number for display: ``digits`` significant digits, ``-`` for missing or NaN."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
-    return f"{value:.{digits}g}{suffix}"
+    return f"{value:.{digits}g}"
 
 
 def _ci(ci: tuple[float, float] | None, digits: int = 3) -> str:

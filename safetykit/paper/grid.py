@@ -309,58 +309,44 @@ FAULT_RUNS = (("III", "7c", "independent"), ("IV", "7ab", "scaling"), ("IV", "7a
 """Experiment, figure and error injection of the faulty-sensor runs (Fig. 7c, Fig. 7a, b)."""
 
 
+def _khepera(experiment, figure, arena, controller, updates=(), **fields) -> GridPoint:
+    """A Khepera III point of Exp. III or IV (15 boxes of 0.4 m, d = 3 m): the fault-free
+    baseline, or with ``updates`` and ``fields`` a faulty sensor's (:func:`_khepera_fault`)."""
+    updates = _environment(arena, 15, 0.4, 3.0, controller) + tuple(updates)
+    fields |= {"x_label": "faulty", "arena": arena, "side": 0.4, "controller": controller}
+    return _point(experiment, figure, "khepera3", updates, reported_arena="5x5", **fields)
+
+
 def _khepera_fault(
     experiment, figure, arena, reading, injection, primary, baseline, persistence, controller
 ) -> GridPoint:
     sigma = SIGMA_READINGS[reading]
-    updates = _environment(arena, 15, 0.4, 3.0, controller)
     p = KHEPERA_SENSORS.index(primary)
     if injection == "cholesky":  # sensor j's marginal sigma fades with its correlation to p
         sigmas = [sigma * CIRCULANT_ROW[(j - p) % 9] for j in range(9)]
     else:
         sigmas = [sigma if i == p else 0.0 for i in range(9)]
     if injection == "independent":
-        updates += (("fusion.correlation", "independent"),)
+        updates: tuple[tuple[str, Any], ...] = (("fusion.correlation", "independent"),)
     else:
-        updates += (("fusion.injection", injection),)
+        updates = (("fusion.injection", injection),)
     updates += tuple((f"sensors[{i}].error.sigma", float(s)) for i, s in enumerate(sigmas))
     if persistence == "persistent":  # every sensor that errs: with correlation, all nine
         erring = [p] if injection == "independent" else range(9)
         updates += tuple((f"sensors[{i}].error.correlation_time", PERSISTENCE_S) for i in erring)
-    return _point(
+    return _khepera(
         experiment,
         figure,
-        "khepera3",
+        arena,
+        controller,
         updates,
         group=injection,
-        x_label="faulty",
         x_value=p,
-        arena=arena,
-        side=0.4,
         sigma_reading=reading,
         injection=injection,
         faulty=primary,
         persistence=persistence,
         baseline=baseline,
-        reported_arena="5x5",
-        controller=controller,
-    )
-
-
-def _fault_free(arena: str, controller: str) -> GridPoint:
-    """The fault-free baseline of Exp. III and IV (15 boxes of 0.4 m, d = 3 m)."""
-    return _point(
-        "III",
-        "7c",
-        "khepera3",
-        _environment(arena, 15, 0.4, 3.0, controller),
-        group="baseline",
-        x_label="faulty",
-        x_value=-1,
-        arena=arena,
-        side=0.4,
-        reported_arena="5x5",
-        controller=controller,
     )
 
 
@@ -379,7 +365,7 @@ def _experiments_3_4() -> list[GridPoint]:
     """Fig. 7c (one faulty sensor at a time) and Fig. 7a, b (correlated errors), Khepera III."""
     points = []
     for arena, controller, readings in FAULT_READINGS:
-        base = _fault_free(arena, controller)
+        base = _khepera("III", "7c", arena, controller, group="baseline", x_value=-1)
         points.append(base)
         for (reading, persistence), (e, f, inj), sensor in product(
             readings, FAULT_RUNS, KHEPERA_SENSORS

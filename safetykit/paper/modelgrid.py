@@ -438,13 +438,8 @@ def fit_approach_fraction(
     """
     x = np.asarray(nodes, dtype=float)
     if not records:
-        return ApproachFit(
-            1.0,
-            None,
-            0,
-            (),
-            f"no fitting point with a simulated E[CC] >= {MIN_COLLISIONS:g}: f = 1 (cruise speed)",
-        )
+        note = f"no fitting point with a simulated E[CC] >= {MIN_COLLISIONS:g}"
+        return ApproachFit(1.0, None, 0, (), f"{note}: f = 1 (cruise speed)")
     sims = np.array([s for s, _ in records], dtype=float)
     curves = [interpolate.PchipInterpolator(x, np.asarray(v, float)) for _, v in records]
     scan = np.linspace(x[0], x[-1], 201)

@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from safetykit.paper.calibration import MODEL_SOURCES
 from safetykit.paper.claims import GENERAL_RULES
 from safetykit.paper.figures import error_rows, fmt, validation_pdf
 from safetykit.paper.modelgrid import (
@@ -80,12 +81,8 @@ def validation_markdown(result, model_grid=None) -> str:
         "| variant | all | Exp. I | Exp. II | Exp. III | Exp. IV | bias % | E[CC] |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for variant, evaluation in (
-        ("corrected", "in-sample"),
-        ("paper", "in-sample"),
-        ("calibrated", "in-sample"),
-        ("calibrated", "cross-validated"),
-    ):
+    rows = [(v, "in-sample") for v in MODEL_SOURCES] + [("calibrated", "cross-validated")]
+    for variant, evaluation in rows:
         cells = {
             e.scope: e for e in result.errors if (e.variant, e.evaluation) == (variant, evaluation)
         }
