@@ -6,12 +6,10 @@ constant fitted to this run, :mod:`safetykit.paper.calibration`) at every point,
 claims (:mod:`safetykit.paper.claims`) and returns one frozen :class:`ValidationResult` that
 the report, the CSV and the Markdown summary only read.
 
-Where the paper is ambiguous, every reading is a point of its own and exactly one reading per
-ambiguity is *reported* (used by the claims, the fit and the headline errors); the others are
-shown side by side (:data:`safetykit.paper.grid.DECISIONS`). Every point shares one seed,
-so episode ``i`` of two points with the same arena, obstacles and path length drives through
-the same world: extra times of a faulty sensor are paired differences against the fault-free
-baseline.
+Every point (every reading of the paper's ambiguities, :data:`~safetykit.paper.grid.DECISIONS`)
+shares one seed, so episode ``i`` of two points with the same arena, obstacles and path length
+drives through the same world: extra times of a faulty sensor are paired differences against
+the fault-free baseline.
 """
 
 from __future__ import annotations
