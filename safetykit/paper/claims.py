@@ -299,13 +299,11 @@ def _rule_6(extra, independent) -> tuple[str, list[str], bool, float]:
 def _claim_6_reading(points, rows: Rows, persistence: str, controller: str = "addons"):
     """Claim 6's verdict (scaling injection), text per injection and the scaling extra times
     for one persistence and controller."""
-    independent = _extra(_faults(points, "7c", persistence=persistence, ctrl=controller), rows)
+    reading = {"persistence": persistence, "ctrl": controller}
+    independent = _extra(_faults(points, "7c", **reading), rows)
     parts, verdict, scaling = [], UNKNOWN, {}
     for injection in ("scaling", "cholesky"):
-        chosen = _faults(
-            points, "7ab", injection=injection, persistence=persistence, ctrl=controller
-        )
-        extra = _extra(chosen, rows)
+        extra = _extra(_faults(points, "7ab", injection=injection, **reading), rows)
         if len(extra) < 3:
             continue
         rule, top, separated, rho = _rule_6(extra, independent)
@@ -332,11 +330,8 @@ def _claim_6(points, rows: Rows):
     table = _extra_rows(f"scaling, {CONTROLLERS['addons']}", scaling)
     verdict_a1, plain, plain_scaling = _claim_6_reading(points, rows, "white", "algorithm1")
     if plain:
-        text += (
-            f". {CONTROLLERS['algorithm1']} (Webots sensor model, white errors): "
-            + "; ".join(plain)
-            + f": '{verdict_a1}'"
-        )
+        setting = f"{CONTROLLERS['algorithm1']} (Webots sensor model, white errors)"
+        text += f". {setting}: " + "; ".join(plain) + f": '{verdict_a1}'"
         table += _extra_rows(f"scaling, {CONTROLLERS['algorithm1']}", plain_scaling)
     return verdict, text, verdict_a1, tuple(table)
 
