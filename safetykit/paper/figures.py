@@ -271,16 +271,10 @@ def calibration_figure(result: Any) -> str:
     for experiment in colours:
         obs = [o for o in cal.observations if o[0] == experiment]
         if obs:
+            x, y, yerr = [o[1] for o in obs], [o[2] for o in obs], [Z95 * o[3] for o in obs]
+            style = {"lw": 0, "elinewidth": 0.8, "marker": "o", "ms": 3}
             ax.errorbar(
-                [o[1] for o in obs],
-                [o[2] for o in obs],
-                yerr=[Z95 * o[3] for o in obs],
-                lw=0,
-                elinewidth=0.8,
-                marker="o",
-                ms=3,
-                color=colours[experiment],
-                label=f"Exp. {experiment}",
+                x, y, yerr=yerr, color=colours[experiment], label=f"Exp. {experiment}", **style
             )
     top = max((o[1] for o in cal.observations), default=0.1) * 1.1
     if cal.constant is not None:
