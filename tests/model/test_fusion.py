@@ -25,7 +25,7 @@ RHO_5 = [0.2, 0.4, 0.6, 0.8, 1.0, 0.8, 0.6, 0.4, 0.2]
 # The paper's Khepera III fusion weights (Sec. IV-C.3), summing to 0.996 (docs/model.md E10).
 KHEPERA_WEIGHTS = np.array([0.016, 0.1, 0.133, 0.233, 0.216, 0.149, 0.1, 0.016, 0.033])
 SIGMAS = np.array([0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09])
-ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+ROBOTS = Path(__file__).resolve().parents[2] / "robots"
 
 
 @pytest.fixture

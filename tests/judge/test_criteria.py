@@ -36,7 +36,7 @@ from safetykit.model.fusion import resolve
 from safetykit.results import MissionSimulation, verdict_of
 from safetykit.spec import parse_spec
 
-MINIMAL = (Path(__file__).parent / "data" / "minimal.yaml").read_text()
+MINIMAL = (Path(__file__).resolve().parents[1] / "data" / "minimal.yaml").read_text()
 
 
 def test_poisson_upper_bound_of_zero_events_is_minus_log_alpha():

@@ -19,7 +19,7 @@ from scipy import special
 from safetykit import model
 from safetykit.model import ModelInputs, fusion
 
-ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+ROBOTS = Path(__file__).resolve().parents[2] / "robots"
 KHEPERA_ROW = [1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8]
 KHEPERA_WEIGHTS = np.array([0.016, 0.1, 0.133, 0.233, 0.216, 0.149, 0.1, 0.016, 0.033])
 

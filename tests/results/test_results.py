@@ -25,7 +25,7 @@ from safetykit.results import (
     write_json,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "docs" / "results-schema.json"
 
 

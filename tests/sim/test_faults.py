@@ -120,7 +120,7 @@ def test_a_stuck_near_rear_sensor_stalls_nearest_but_not_fused(khepera):
 def test_a_persistent_error_raises_collisions_above_perfect_sensing(khepera, nominal):
     """sigma = 0.05 m on every sensor, correlated (the spec's circulant matrix): persistent
     (T = 2 s) it keeps reading long through an encounter and lets obstacles into the red
-    zone; white, the same sigma only costs time (tests/test_sim_persistence.py)."""
+    zone; white, the same sigma only costs time (tests/sim/test_sim_persistence.py)."""
     params, base = nominal
     updates = {}
     for i in range(9):

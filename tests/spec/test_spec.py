@@ -33,7 +33,7 @@ from safetykit.spec import robot as robot_module
 from safetykit.spec import schema as schema_module
 from safetykit.spec.yamlsafe import MAX_SPEC_BYTES
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 MINIMAL = (DATA / "minimal.yaml").read_text()
 
 

@@ -27,7 +27,7 @@ from safetykit.cli import main
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 EXE = Path(sys.executable).with_name("safetykit")
 STOP_S = 5.0  # the bound, from the signal to the exit
 SLACK = 2.0  # scheduling on two shared cores

@@ -2,7 +2,7 @@
 
 Also the console and exit-code rules of docs/cli.md (spec text shown literally, tables that
 never cut a number, bad option values, a closed stdout, the exact exit codes). Interruption is
-in test_signals.py, output names and publishing in test_outputs.py.
+in cli/test_signals.py, output names and publishing in results/test_outputs.py.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from scipy.stats import norm
 
 from safetykit.cli import main
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 MINIMAL = (DATA / "minimal.yaml").read_text()
 FAST = ["--no-sim", "--no-sensitivity", "--no-pdf"]
 # MINIMAL's p_miss (corrected model, erratum E6): P(e > b_Y) for the fused error

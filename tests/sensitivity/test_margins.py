@@ -22,7 +22,7 @@ from safetykit.model import model_for_spec
 from safetykit.sensitivity.margins import margins
 from safetykit.spec.yamlsafe import parse_yaml
 
-MINIMAL = Path(__file__).parent / "data" / "minimal.yaml"
+MINIMAL = Path(__file__).resolve().parents[1] / "data" / "minimal.yaml"
 B_Y = 0.1 - 0.03  # minimal.yaml's zones: yellow - red
 LIMIT = 0.01
 

@@ -42,7 +42,7 @@ from safetykit.results.simulated import SimulationResult, Trajectory
 from safetykit.spec import load_spec, spec_json_schema
 from safetykit.spec.site import load_map
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 WAREHOUSE = ROOT / "robots" / "warehouse_amr.yaml"
 
 

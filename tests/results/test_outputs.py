@@ -21,7 +21,7 @@ from safetykit.cli import main
 from safetykit.errors import OptionError
 from safetykit.results import io
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 MINIMAL = (DATA / "minimal.yaml").read_text()
 FAST = ["--no-sim", "--no-sensitivity"]
 

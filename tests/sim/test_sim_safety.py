@@ -72,7 +72,7 @@ def test_noise_on_every_khepera_sensor_costs_success_and_time():
     the drop is about 0.07.) These errors are white (``correlation_time`` 0, drawn afresh
     every 32 ms cycle): a low reading lasts one cycle and only triggers a back-up, so
     collisions stay at the perfect-sensing level (about 0). A persistent error of the same
-    sigma does the opposite and causes collisions (tests/test_sim_persistence.py).
+    sigma does the opposite and causes collisions (tests/sim/test_sim_persistence.py).
     """
     spec = load_spec("khepera3")
     n = 600

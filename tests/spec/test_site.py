@@ -27,7 +27,7 @@ from safetykit.spec.footprint import (
     reaction_cycles,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 WAREHOUSE = ROOT / "robots" / "warehouse_amr.yaml"
 
 # A 4 x 3 test image (image row 0 is the top): 0 = black (p = 1, occupied), 254 = white

@@ -3,7 +3,7 @@
 Per sensor ``e_t = bias + x_t``, ``x_t = a x_{t-1} + sqrt(1 - a^2) w_t``, ``a = exp(-tau / T)``,
 ``w_t`` the spec's cross-correlated N(0, Sigma) draws and ``x_0 = w_0``: every cycle is still
 N(bias, Sigma) marginally, only the persistence changes. ``correlation_time`` 0 (white noise)
-is today's behaviour bit for bit; the engine tests and tests/test_sim_safety.py guard that.
+is today's behaviour bit for bit; the engine tests and tests/sim/test_sim_safety.py guard that.
 
 The statistical bounds use Bartlett's large-sample variances for an AR(1) series, at 6
 standard errors, so they hold (failure probability below 1e-7 per check) for any seed; the
@@ -174,7 +174,7 @@ def test_persistent_results_match_the_reference_and_ignore_chunking_and_sigmas_o
 def test_persistent_khepera_errors_cause_collisions():
     """Khepera III, sigma = 0.05 m on all nine IR sensors, correlation time 2 s: collisions.
 
-    White noise at this sigma (tests/test_sim_safety.py) only costs time: a low reading
+    White noise at this sigma (tests/sim/test_sim_safety.py) only costs time: a low reading
     lasts one cycle, puts the robot in the red zone, and it backs up. A persistent fault
     does what the closed-form model assumes, one error draw per obstacle encounter: the
     yellow band (0.06 m) is crossed in about 0.3 s at 0.21 m/s, over which a 2 s error keeps
