@@ -1,13 +1,14 @@
 """Interrupting a run (docs/cli.md, "Interrupting a run"; safetykit/cli/interrupt.py).
 
-Issue 10's probes on a real process pool and a real Dask LocalCluster: SIGINT or SIGTERM
-while chunks run stops the command within 5 s with one line and exit 130 or 143, writes
+Probes on a real process pool and a real Dask LocalCluster: SIGINT or SIGTERM while chunks
+run stops the command within 5 s with one line and exit 130 or 143 (docs/cli.md), writes
 nothing (no output folder, no temporary file) and leaves no process behind; two Ctrl-C in a
 row do not deadlock; workers die with a parent that is killed outright. The PDF renderer,
 the in-process simulator and the publishing step are interrupted in-process.
 
-The time bound is the issue's 5 s from the signal to the exit, plus :data:`SLACK` for two
-shared cores; processes are found through /proc (Linux), by the run's process group.
+The time bound is 5 s from the signal to the exit (docs/cli.md: the cleanup is cut off after
+4 s), plus :data:`SLACK` for two shared cores; processes are found through /proc (Linux), by
+the run's process group.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="ne
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 EXE = Path(sys.executable).with_name("safetykit")
-STOP_S = 5.0  # the issue's bound, from the signal to the exit
+STOP_S = 5.0  # from the signal to the exit: docs/cli.md's 4 s cleanup cap plus 1 s
 SLACK = 2.0  # scheduling on two shared cores
 # About 20 s of simulation on 2 workers (3 missions x 20,000 episodes of the Khepera III).
 LONG_RUN = [

@@ -97,7 +97,8 @@ def test_beta4_costs_about_one_percent_of_crude_monte_carlo(beta4_runs):
 
 
 def test_p1e5_costs_at_most_one_percent_of_crude_monte_carlo():
-    """Issue 14: near 1e-5, CoV <= 0.3 with at most 1 % of crude MC's evaluations (~0.5 %)."""
+    """docs/rare-events.md: near 1e-5, CoV <= 0.3 with at most 1 % of crude MC's evaluations
+    (the cost ratio E p cov^2 / (1 - p) is 0.6 % there)."""
     beta = -norm.ppf(1e-5)
     runs = [subset_simulation(linear(beta), DIM, np.random.default_rng(s)) for s in range(10)]
     assert np.mean([r.cov for r in runs]) <= 0.3

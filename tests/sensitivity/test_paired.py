@@ -367,10 +367,11 @@ def test_an_unconverged_ranked_output_makes_the_ranking_provisional():
 
 @pytest.mark.slow
 def test_two_seeds_give_the_same_khepera_safety_top_set_within_cis():
-    # Issue 12: the safety headline must not be an artefact of one seed. Two independent
-    # seeds (other Sobol scrambling, other worlds) at the quick budget: a sensor one seed
-    # calls critical (share CI above CRITICAL_SHARE) is never excluded by the other seed's
-    # CI, and the two share estimates of every sensor overlap within their CIs.
+    # The safety headline ranks on this campaign (docs/sensitivity-paired.md): it must not be
+    # an artefact of one seed. Two independent seeds (other Sobol scrambling, other worlds)
+    # at the quick budget: a sensor one seed calls critical (share CI above CRITICAL_SHARE)
+    # is never excluded by the other seed's CI, and the two share estimates of every sensor
+    # overlap within their CIs.
     from safetykit.sensitivity.ranking import CRITICAL_SHARE
 
     spec = load_spec("khepera3")
