@@ -19,6 +19,7 @@ import threading
 from pathlib import Path
 
 import pytest
+from conftest import QUICK, robot_group
 
 import safetykit
 from safetykit.cli import main
@@ -28,20 +29,22 @@ from safetykit.results import assessment_json, frames
 from safetykit.spec import builtin_robots, load_spec, parse_spec, read_spec_text
 from safetykit.spec.yamlsafe import MAX_SPEC_BYTES, parse_yaml
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[1]
 DOCTEST_FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
-# One short run with every stage on: the keyword API and the frames are checked on it.
-SMALL = {"seed": 1, "episodes": 30, "quick": True, "workers": 1}
+KHEPERA = robot_group("khepera3")  # the tests that read the shared quick run of khepera3
 
 
-@pytest.fixture(scope="module")
-def full():
-    return safetykit.assess("khepera3", **SMALL)
+@pytest.fixture
+def full(robots):
+    """One short run with every stage on, ``safetykit.assess("khepera3", **QUICK)`` (the
+    session's shared one): the keyword API and the frames are checked on it."""
+    return robots.quick("khepera3")
 
 
-@pytest.fixture(scope="module")
-def model_only():
-    return safetykit.assess("khepera3", simulate=False, sensitivity=False)
+@pytest.fixture
+def model_only(robots):
+    """``safetykit.assess("khepera3", simulate=False, sensitivity=False)``, shared."""
+    return robots.model_only("khepera3")
 
 
 def spec_data(name: str) -> object:
@@ -143,22 +146,24 @@ def test_load_spec_refuses_what_is_not_a_spec():
 
 # ----------------------------------------------------------------------------- assess
 @pytest.mark.slow
+@KHEPERA
 def test_keyword_api_equals_the_options_path(full):
     assert full.run.command == (
-        "safetykit.assess('robots/khepera3.yaml', seed=1, episodes=30, quick=True, workers=1)"
+        "safetykit.assess('robots/khepera3.yaml', seed=3, episodes=16, quick=True, workers=1)"
     )
     # The same keywords and the same Options give the same results file (the sensitivity
-    # stage left out: it reads the same options, and doubles the run).
-    by_keywords = safetykit.assess("khepera3", **SMALL, sensitivity=False)
-    via_options = run(load_spec("khepera3"), Options(**SMALL, sensitivity=False))
+    # stage left out: it reads the same options, and is nearly all of the run's work).
+    by_keywords = safetykit.assess("khepera3", **QUICK, sensitivity=False)
+    via_options = run(load_spec("khepera3"), Options(**QUICK, sensitivity=False))
     assert without_run(by_keywords) == without_run(via_options)
     assert by_keywords.run.command == (
-        "safetykit.assess('robots/khepera3.yaml', seed=1, episodes=30, sensitivity=False, "
+        "safetykit.assess('robots/khepera3.yaml', seed=3, episodes=16, sensitivity=False, "
         "quick=True, workers=1)"
     )
 
 
 @pytest.mark.slow
+@KHEPERA
 def test_assessed_margins_carry_the_simulator_brackets(full):
     # CONTRACTS: margins.simulation[sensor] = {"sigma_max_m": [lo, hi], "bias_max_m": [lo, hi]}
     # from the dose-response; lo passes, hi fails, so lo < hi where both ends were found.
@@ -240,6 +245,7 @@ FRAMES |= {"validation", "rare_event"}
 
 
 @pytest.mark.slow
+@KHEPERA
 def test_frames_have_one_row_per_record(full):
     tables = full.to_frames()
     assert set(tables) == FRAMES
@@ -264,6 +270,7 @@ def test_frames_have_one_row_per_record(full):
 
 
 @pytest.mark.slow
+@KHEPERA
 def test_sensitivity_frames_are_long_format(full):
     tables, s = full.to_frames(), full.sensitivity
     sobol = [("model", s.global_model), ("model_like_sim", s.model_like_sim)]

@@ -2,30 +2,26 @@
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import re
 
 import pytest
-from pypdf import PdfReader
+from conftest import robot_group
 
-from safetykit.pipeline import Options, run
-from safetykit.report import render_html, render_pdf
 from safetykit.results import assessment_json
 from safetykit.spec import builtin_robots, load_spec
 
-QUICK = Options(seed=3, episodes=16, quick=True)
-MODEL_ONLY = Options(seed=3, simulate=False, sensitivity=False)
+NAMES = sorted(builtin_robots())
 
 
-@pytest.mark.parametrize("name", sorted(builtin_robots()))
-def test_every_robot_loads_and_its_model_rows_are_judged(name):
+@pytest.mark.parametrize("name", NAMES)
+def test_every_robot_loads_and_its_model_rows_are_judged(robots, name):
     """The fast tier's share of this file: the model alone, judged on every criterion it can
     decide; with perfect sensing Eq. 5 gives Eq. 3's T0 (the slow tests add the simulator,
     the sensitivity stage and the PDF)."""
     spec = load_spec(name)
-    data = json.loads(assessment_json(run(spec, MODEL_ONLY)))
+    data = json.loads(assessment_json(robots.model_only(name)))
     model_rows = [c for c in data["criteria"] if c["source"] == "model"]
     model_metrics = {"p_miss", "time_overhead", "collisions_per_km"}
     expected = sum(c.metric in model_metrics for c in spec.acceptance) * len(spec.missions)
@@ -37,15 +33,15 @@ def test_every_robot_loads_and_its_model_rows_are_judged(name):
         assert mission["expected_time_s"] == pytest.approx(t0, rel=1e-12)
 
 
-@pytest.fixture(scope="module", params=sorted(builtin_robots()))
-def assessed(request):
-    spec = load_spec(request.param)
-    return spec, run(spec, QUICK)
+@pytest.fixture(params=[pytest.param(name, marks=robot_group(name)) for name in NAMES])
+def assessed(request, robots):
+    """(name, spec, the robot's shared quick assessment: conftest.QUICK, 16 episodes)."""
+    return request.param, load_spec(request.param), robots.quick(request.param)
 
 
 @pytest.mark.slow
 def test_assessment_is_complete_and_consistent(assessed):
-    spec, a = assessed
+    _, spec, a = assessed
     data = json.loads(assessment_json(a))
     assert data["spec"]["path"] == f"robots/{spec.source_file.rsplit('/', 1)[-1]}"
     assert data["simulation"]["episodes"] == 16
@@ -74,14 +70,13 @@ def test_assessment_is_complete_and_consistent(assessed):
 
 
 @pytest.mark.slow
-def test_report_renders_with_name_verdict_hash_and_whole_spec(assessed):
-    spec, a = assessed
-    pdf = PdfReader(io.BytesIO(render_pdf(render_html(a))))
-    text = " ".join(page.extract_text() for page in pdf.pages)
+def test_report_renders_with_name_verdict_hash_and_whole_spec(assessed, robots):
+    name, spec, a = assessed
+    text, pages = robots.quick_pdf(name)
     assert spec.name in text
     assert a.verdict.upper() in text
     assert a.spec_info.sha256[:16] in text.replace("\n", "").replace(" ", "")
-    assert 6 <= len(pdf.pages) <= 40
+    assert 6 <= pages <= 40
     # The appendix lists the spec file line by line.
     listed = re.sub(r"\s+", " ", text)
     lines = [re.sub(r"\s+", " ", line).strip() for line in a.spec_info.text.splitlines()]

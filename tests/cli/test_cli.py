@@ -110,7 +110,10 @@ def test_quick_khepera3_is_inconclusive_with_episodes_needed(tmp_path, capsys):
     # short missions: zero collisions over 0.6 km bound the rate at -ln(0.05) / 0.6 = 5 per km.
     # That is lack of evidence, not failure: exit 4, and each such row states the episodes
     # that would decide it, n = ceil(-ln(1 - c) / (limit d)) for a zero count (500 at 3 m).
-    code, out, _ = run(capsys, "assess", "khepera3", "--quick", "--no-pdf", "--out", str(tmp_path))
+    # The criteria are judged on the model and the simulation only (pipeline.run), so the
+    # sensitivity stage, nearly all of a quick run's work, is switched off.
+    argv = ["assess", "khepera3", "--quick", "--no-sensitivity", "--no-pdf"]
+    code, out, _ = run(capsys, *argv, "--out", str(tmp_path))
     data = json.loads((tmp_path / "khepera3.json").read_text())
     rows = data["criteria"]
     failed = [r for r in rows if r["status"] == "fail"]

@@ -12,6 +12,7 @@ from io import BytesIO
 from typing import Any
 
 import pytest
+from conftest import robot_group
 
 from safetykit.errors import ReportError
 from safetykit.model.fusion import resolve
@@ -158,8 +159,9 @@ def flat(text: str) -> str:
 
 # ----------------------------------------------------------------------------- fixtures
 @pytest.fixture(scope="module")
-def khepera() -> Assessment:
-    return quick_assessment(load_spec("khepera3"))
+def khepera(robots) -> Assessment:
+    """The session's model-only Khepera III (``quick_assessment`` of it, shared)."""
+    return robots.model_only("khepera3")
 
 
 @pytest.fixture(scope="module")
@@ -182,8 +184,23 @@ def full_pdf(full) -> tuple[str, int, dict]:
 
 
 @pytest.fixture(scope="module")
-def bare_pdf(khepera) -> tuple[str, int]:
-    return pdf_text(render_pdf(render_html(khepera)))
+def bare_pdf(robots) -> tuple[str, int, str]:
+    """The model-only Khepera III's PDF: (text, pages, page 1's text, whitespace made one
+    space), with its first simulated row replaced by hand by an undecided row with evidence:
+    no collision yet, the bound 4.993/km (200 x 3 m) does not meet 2/km and the opposite
+    bound 0 does not violate it; 500 episodes would decide (criteria.py)."""
+    khepera = robots.model_only("khepera3")
+    rows = list(khepera.criteria)
+    k = next(i for i, c in enumerate(rows) if c.source == "simulation")
+    note = "0 collisions in 0.6 km planned"
+    rows[k] = dataclasses.replace(
+        rows[k], value=0.0, bound=4.993, opposite_bound=0.0, episodes_needed=500, note=note
+    )
+    a = dataclasses.replace(khepera, criteria=tuple(rows))
+    reader = pypdf.PdfReader(BytesIO(render_pdf(render_html(a))))
+    text = "\n".join(page.extract_text() for page in reader.pages)
+    page_1 = flat(reader.pages[0].extract_text())
+    return re.sub(r"[ \t]+", " ", text), len(reader.pages), page_1
 
 
 # ----------------------------------------------------------------------------- context
@@ -242,17 +259,10 @@ def test_criterion_rows_state_limit_and_bound(khepera):
 
 
 @pytest.mark.slow
-def test_page_1_states_inconclusive_rows_with_the_episodes_needed(khepera):
-    # A simulated row with no collision yet: the bound 4.993/km (200 x 3 m) does not meet 2/km
-    # and the opposite bound 0 does not violate it; 500 episodes would decide (criteria.py).
-    rows = list(khepera.criteria)
-    k = next(i for i, c in enumerate(rows) if c.source == "simulation")
-    note = "0 collisions in 0.6 km planned"
-    rows[k] = dataclasses.replace(
-        rows[k], value=0.0, bound=4.993, opposite_bound=0.0, episodes_needed=500, note=note
-    )
-    a = dataclasses.replace(khepera, criteria=tuple(rows))
-    page_1 = flat(pypdf.PdfReader(BytesIO(render_pdf(render_html(a)))).pages[0].extract_text())
+def test_page_1_states_inconclusive_rows_with_the_episodes_needed(bare_pdf):
+    # The simulated row made undecided by hand (bare_pdf): bound 4.993/km against 2/km,
+    # opposite bound 0, 500 episodes needed (criteria.py).
+    page_1 = bare_pdf[2]
     assert "INCONCLUSIVE" in page_1
     assert "95% upper bound 4.993 against ≤ 2" in page_1
     assert "about 500 episodes per mission would decide" in page_1
@@ -303,7 +313,7 @@ def test_pdf_shows_the_ranking_and_every_figure_caption(full_pdf, full):
 
 @pytest.mark.slow
 def test_pdf_without_optional_parts_says_not_run(bare_pdf):
-    text, pages = bare_pdf
+    text, pages, _ = bare_pdf
     lines = flat(text)
     assert 6 <= pages <= 40
     assert "The simulation was not run in this assessment." in lines
@@ -423,8 +433,8 @@ def test_a_missing_templates_folder_raises_report_error(tmp_path, khepera):
 
 
 @pytest.mark.slow
-def test_fleet_pdf_states_every_criterion_of_every_mission_in_full(khepera):
-    other = quick_assessment(load_spec("pioneer3dx"))
+def test_fleet_pdf_states_every_criterion_of_every_mission_in_full(khepera, robots):
+    other = robots.model_only("pioneer3dx")
     text, pages = pdf_text(render_fleet_pdf([khepera, other]))
     lines = flat(text)
     assert "Khepera III" in lines and "Pioneer 3-DX" in lines and "Fleet comparison" in lines
@@ -438,21 +448,12 @@ def test_fleet_pdf_states_every_criterion_of_every_mission_in_full(khepera):
 
 
 # ----------------------------------------------------------------------------- full pipeline
-@pytest.fixture(scope="module")
-def simulated() -> Any:
-    """A small but complete Khepera III run: simulator, sensitivity, sweep with simulation."""
-    spec = load_spec("khepera3")
-    a = run(spec, Options(episodes=40, quick=True))
-    if getattr(a, "sweep", None) is not None:
-        return a
-    sweep = sigma_sweep(
-        spec, fused=resolve(spec), variant="corrected", seed=0, with_simulation=True, quick=True
-    )
-    return with_sweep(a, sweep)
-
-
 @pytest.mark.slow
-def test_simulated_report_shows_every_section(simulated):
+@robot_group("khepera3")
+def test_simulated_report_shows_every_section(robots):
+    # The session's small but complete Khepera III run (conftest.QUICK): simulator,
+    # sensitivity, sweep with simulation; its PDF is the one tests/test_robots.py reads.
+    simulated = robots.quick("khepera3")
     ctx = build_context(simulated)
     assert list(ctx["figures"]) == [
         "gsn",
@@ -465,8 +466,7 @@ def test_simulated_report_shows_every_section(simulated):
         "sobol",
         "morris",
     ]
-    pdf = render_pdf(render_html(simulated))
-    text, pages = pdf_text(pdf)
+    text, pages = robots.quick_pdf("khepera3")
     lines = flat(text)
     assert 6 <= pages <= 40
     assert "not run in this assessment" not in lines

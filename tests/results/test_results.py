@@ -13,6 +13,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+from conftest import robot_group
 
 import safetykit
 from safetykit.cli import main
@@ -29,9 +30,10 @@ ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "docs" / "results-schema.json"
 
 
-@pytest.fixture(scope="module")
-def model_only():
-    return safetykit.assess("khepera3", simulate=False, sensitivity=False)
+@pytest.fixture
+def model_only(robots):
+    """``safetykit.assess("khepera3", simulate=False, sensitivity=False)``, shared."""
+    return robots.model_only("khepera3")
 
 
 def written(assessment, folder: Path) -> Path:
@@ -63,8 +65,9 @@ def test_a_written_file_validates_and_reads_back_equal(model_only, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_quick_run_validates_and_reads_back_equal(tmp_path):
-    a = safetykit.assess("khepera3", quick=True)
+@robot_group("khepera3")
+def test_a_quick_run_validates_and_reads_back_equal(robots, tmp_path):
+    a = robots.quick("khepera3")  # every stage on: simulation, sensitivity, sweep, dose
     path = written(a, tmp_path)
     jsonschema.Draft202012Validator(results_json_schema()).validate(json.loads(path.read_text()))
     back = load_results(path)
