@@ -6,6 +6,12 @@ passes or fails by the code, not by the draw) with no example database, and keep
 ``.hypothesis/``. ``HYPOTHESIS_STORAGE_DIRECTORY``, if set, still chooses where they go. A test's
 own ``@settings(max_examples=...)`` overrides the profile's budget.
 
+BLAS and OpenMP run one thread per test process (``OPENBLAS_NUM_THREADS`` and friends, set
+before numpy loads; a value already in the environment is kept). The suite runs one process
+per core (``-n 2``), and a threaded OpenBLAS spins its idle threads: on two busy cores a
+surrogate fit's bootstrap QR decompositions took 30 times the CPU with its default threads,
+for the same numbers. Subprocesses and worker processes inherit the setting.
+
 Shared robots load once per session: the fixture :func:`robots` runs each built-in robot's
 assessments at most once per process and every test reads the same frozen ``Assessment``.
 Under pytest-xdist a session is one worker, so the tests that read a robot's quick assessment
@@ -26,10 +32,14 @@ from types import SimpleNamespace
 import pytest
 from hypothesis import settings
 from hypothesis.configuration import set_hypothesis_home_dir
-from pypdf import PdfReader
 
-import safetykit
-from safetykit.report import render_html, render_pdf
+for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_threads, "1")  # before numpy loads (pypdf and safetykit load it)
+
+from pypdf import PdfReader  # noqa: E402
+
+import safetykit  # noqa: E402
+from safetykit.report import render_html, render_pdf  # noqa: E402
 
 HYPOTHESIS_HOME = Path(tempfile.gettempdir()) / "safetykit-hypothesis"
 """Hypothesis' storage (caches only: the profile has no database), outside the tree."""

@@ -166,10 +166,15 @@ def probe(request, khepera):
     return request.param, PROBES[request.param](khepera)
 
 
+@pytest.fixture(scope="module")
+def probe_work(probe):
+    """``estimate_work(spec, Options())`` of the probe (seconds for 256 x 4,096 rays), once."""
+    return estimate_work(probe[1], Options())
+
+
 @pytest.mark.slow
-def test_probe_is_refused_naming_the_option(probe):
-    name, spec = probe
-    found = estimate_work(spec, Options())
+def test_probe_is_refused_naming_the_option(probe, probe_work):
+    name, found = probe[0], probe_work
     with pytest.raises(BudgetError, match="--max-robot-steps") as caught:
         check_budget(found)
     # The message states the estimate, and the number it names is the one that accepts it.
@@ -197,9 +202,8 @@ def test_probe_stops_the_pipeline_before_any_work(probe, monkeypatch):
 
 
 @pytest.mark.slow
-def test_heavy_steps_count_as_several(probe):
-    name, spec = probe
-    found = estimate_work(spec, Options())
+def test_heavy_steps_count_as_several(probe, probe_work):
+    (name, spec), found = probe, probe_work
     if name in ("100,000 obstacles", "256 sensors x 4,096 rays"):
         # Ordinary step counts (a few 1e7), each step costing 1e5 or more tests.
         assert found.robot_steps < budget.DEFAULT_MAX_ROBOT_STEPS

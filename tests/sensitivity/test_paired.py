@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import robot_group
 
 from safetykit.judge.criteria import judge_dose_level
 from safetykit.results.io import to_jsonable
@@ -366,20 +367,21 @@ def test_an_unconverged_ranked_output_makes_the_ranking_provisional():
 
 
 @pytest.mark.slow
-def test_two_seeds_give_the_same_khepera_safety_top_set_within_cis():
+@robot_group("khepera3")
+def test_two_seeds_give_the_same_khepera_safety_top_set_within_cis(robots):
     # The safety headline ranks on this campaign (docs/sensitivity-paired.md): it must not be
     # an artefact of one seed. Two independent seeds (other Sobol scrambling, other worlds)
     # at the quick budget: a sensor one seed calls critical (share CI above CRITICAL_SHARE)
     # is never excluded by the other seed's CI, and the two share estimates of every sensor
-    # overlap within their CIs.
+    # overlap within their CIs. One campaign is the shared quick assessment's (quick budget,
+    # seeded from SeedSequence(3)'s sensitivity stream; the dose-response it adds runs after
+    # the shares are fitted), the other is seeded 1.
     from safetykit.sensitivity.ranking import CRITICAL_SHARE
 
     spec = load_spec("khepera3")
-    a, b = (
-        paired.paired_sensitivity(spec, seed=s, quick=True, dose=False, workers=2).sensor_shares(
-            "safety"
-        )
-        for s in (1, 2)
+    a = robots.quick("khepera3").sensitivity.paired.sensor_shares("safety")
+    b = paired.paired_sensitivity(spec, seed=1, quick=True, dose=False, workers=1).sensor_shares(
+        "safety"
     )
     for first, second in ((a, b), (b, a)):
         critical = {s for s, (_, lo, _) in first.items() if lo >= CRITICAL_SHARE}

@@ -280,6 +280,13 @@ def fake_simulate(spec, *, seed, episodes, workers=None, sigmas=None, progress=N
     return SimpleNamespace(missions=tuple(missions))
 
 
+def no_fault_mode_study(*_, **__):
+    """Stands in for the declared fault modes' study, which runs the real simulator
+    (tests/sim/test_faults.py holds it, and the real-simulator tests below run it through
+    ``analyse``): None, its result without a simulator."""
+    return None
+
+
 class FaithfulPaired:
     """A stand-in for the paired campaign (safetykit.sensitivity.ranking.SimulatedShares)
     whose shares are the given ones, +/- 0.02, in every group."""
@@ -299,6 +306,7 @@ def test_simulator_stage_confirms_the_model_with_a_faithful_simulator(khepera, m
     # alone, like for like) agrees on every sensor: the safety ranking is the simulator's,
     # ds3 and ds4 (the largest weights) first, no finding.
     monkeypatch.setattr(faults, "simulate", fake_simulate)
+    monkeypatch.setattr(faults, "fault_mode_study", no_fault_mode_study)
     blind = FaithfulPaired(dict.fromkeys(SENSORS, 0.0))
     first = sensitivity.analyse(khepera, seed=2, quick=True, paired=blind)
     out = first.model_like_sim.outputs["expected_collisions"]
@@ -326,6 +334,7 @@ def test_morris_on_the_simulator_uses_the_same_wiring(khepera, monkeypatch):
     # With Morris the model's share is mu* over the sum of every factor's mu*: the sensors'
     # shares sum to at most 1 and the largest is a front sensor (largest weights).
     monkeypatch.setattr(faults, "simulate", fake_simulate)
+    monkeypatch.setattr(faults, "fault_mode_study", no_fault_mode_study)
     paired = FaithfulPaired(dict.fromkeys(SENSORS, 0.1))
     result = sensitivity.analyse(khepera, seed=3, quick=True, method="morris", paired=paired)
     assert result.global_model is result.screening
@@ -339,6 +348,26 @@ def test_morris_on_the_simulator_uses_the_same_wiring(khepera, monkeypatch):
 @pytest.fixture(scope="module")
 def small(khepera):
     return khepera.with_values({"simulation.episodes": 6})
+
+
+def analyse_small(small, workers):
+    """The whole stage on the real simulator, small budgets (6 episodes per fault run, 32
+    paired points), seeded by ``SeedSequence(8)``, on ``workers`` processes."""
+    return sensitivity.analyse(
+        small,
+        seed=np.random.SeedSequence(8),
+        quick=True,
+        samples=64,
+        workers=workers,
+        sim_samples=32,
+        judge=judge_dose_level,
+    )
+
+
+@pytest.fixture(scope="module")
+def small_result(small):
+    """:func:`analyse_small` in-process (``workers=1``)."""
+    return analyse_small(small, 1)
 
 
 @pytest.mark.slow
@@ -355,14 +384,12 @@ def test_real_simulator_faults_are_paired_on_common_random_numbers(small):
 
 
 @pytest.mark.slow
-def test_real_simulator_stage_runs_and_reports_its_noise(small):
+def test_real_simulator_stage_runs_and_reports_its_noise(small_result):
     # The brief: per-point means are noisy; the noise enters the interpretation. The paired
     # campaign's intervals carry it, and its halving check decides "provisional".
     from safetykit.sensitivity import paired as campaign
 
-    result = sensitivity.analyse(
-        small, seed=6, quick=True, samples=64, sim_samples=32, judge=judge_dose_level
-    )
+    result = small_result
     assert result.paired.points == 32 and result.paired.episodes == campaign.QUICK_EPISODES
     assert result.ranking.converged is result.paired.converged
     for group in result.ranking.groups:
@@ -378,24 +405,12 @@ def test_real_simulator_stage_runs_and_reports_its_noise(small):
 
 
 @pytest.mark.slow
-def test_equal_seeds_give_equal_results_whatever_the_workers(small):
-    # docs/cli.md: same spec + same seed = the same JSON (timestamps aside).
+def test_equal_seeds_give_equal_results_whatever_the_workers(small, small_result):
+    # docs/cli.md: same spec + same seed = the same JSON (timestamps aside): in-process
+    # (small_result) and on every core.
     runs = [
-        json.dumps(
-            to_jsonable(
-                sensitivity.analyse(
-                    small,
-                    seed=np.random.SeedSequence(8),
-                    quick=True,
-                    workers=w,
-                    sim_samples=32,
-                    judge=judge_dose_level,
-                ).to_dict(),
-                "",
-                [],
-            )
-        )
-        for w in (1, None)
+        json.dumps(to_jsonable(result.to_dict(), "", []))
+        for result in (small_result, analyse_small(small, None))
     ]
     assert runs[0] == runs[1]
 
