@@ -2,7 +2,7 @@
 
 Also the console and exit-code rules of docs/cli.md (spec text shown literally, tables that
 never cut a number, bad option values, a closed stdout, the exact exit codes). Interruption is
-in test_signals.py, output names and publishing in test_outputs.py.
+in cli/test_signals.py, output names and publishing in results/test_outputs.py.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from scipy.stats import norm
 
 from safetykit.cli import main
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 MINIMAL = (DATA / "minimal.yaml").read_text()
 FAST = ["--no-sim", "--no-sensitivity", "--no-pdf"]
 # MINIMAL's p_miss (corrected model, erratum E6): P(e > b_Y) for the fused error
@@ -110,7 +110,10 @@ def test_quick_khepera3_is_inconclusive_with_episodes_needed(tmp_path, capsys):
     # short missions: zero collisions over 0.6 km bound the rate at -ln(0.05) / 0.6 = 5 per km.
     # That is lack of evidence, not failure: exit 4, and each such row states the episodes
     # that would decide it, n = ceil(-ln(1 - c) / (limit d)) for a zero count (500 at 3 m).
-    code, out, _ = run(capsys, "assess", "khepera3", "--quick", "--no-pdf", "--out", str(tmp_path))
+    # The criteria are judged on the model and the simulation only (pipeline.run), so the
+    # sensitivity stage, nearly all of a quick run's work, is switched off.
+    argv = ["assess", "khepera3", "--quick", "--no-sensitivity", "--no-pdf"]
+    code, out, _ = run(capsys, *argv, "--out", str(tmp_path))
     data = json.loads((tmp_path / "khepera3.json").read_text())
     rows = data["criteria"]
     failed = [r for r in rows if r["status"] == "fail"]
