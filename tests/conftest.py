@@ -90,3 +90,11 @@ def robots() -> SimpleNamespace:
     ``robots.model_only(name)``, ``robots.quick_pdf(name)`` (read them, never change them:
     the assessments are frozen)."""
     return SimpleNamespace(quick=quick, model_only=model_only, quick_pdf=quick_pdf)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The tests of the robot groups first (their quick assessments are the suite's longest
+    units of work): with ``-n`` the scheduler hands the groups out before the single tests,
+    which then fill the other worker, instead of a group arriving last on a worker alone.
+    Stable otherwise: within the groups and among the rest, collection order is kept."""
+    items.sort(key=lambda item: item.get_closest_marker("xdist_group") is None)
