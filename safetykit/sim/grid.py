@@ -7,7 +7,7 @@ is the top, is flipped on loading). Cells outside the grid are free. :func:`marc
 visits the cells a ray crosses in order (J. Amanatides and A. Woo, "A fast voxel traversal
 algorithm for ray tracing", Eurographics 1987) and returns the distance at which it enters
 the first occupied one: the exact distance to the union of the occupied squares, up to
-rounding (``tests/test_raycast.py`` holds it to polygon ray casting with shapely). The cost
+rounding (``tests/sim/test_raycast.py`` holds it to polygon ray casting with shapely). The cost
 is proportional to the cells crossed, not to the map's size. Used by the simulator's map
 environments (docs/simulator.md, "Speed").
 """

@@ -32,7 +32,7 @@ circles, boxes and cells:
 The site's part is exact up to the cap ``P_SCAP`` (the yellow radius): beyond it a lower
 bound from the cell's distance value, within about 1.5 cells of the truth, is returned
 (only near-zero clearances decide contacts and red-zone entries).
-``tests/test_sim_site.py`` holds every case to shapely's distance.
+``tests/sim/test_sim_site.py`` holds every case to shapely's distance.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 The product is the compiled engine (:mod:`safetykit.sim.compiled`); this module steps the same
 dynamics with plain numpy arrays, clear rather than fast, so that the tests can check the
-engine on a handful of episodes (tests/test_sim_engine.py) and probe single mechanisms
+engine on a handful of episodes (tests/sim/test_sim_engine.py) and probe single mechanisms
 (one duty cycle of :func:`step`, one controller rule). It reads the same prepared chunk
 (:func:`safetykit.sim.batch.prepare`: worlds, error, response, fault and control streams) as
 the engine, so the two see the same random numbers; nothing in the package imports it.

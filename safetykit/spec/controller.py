@@ -16,7 +16,7 @@ class ControllerGains:
     """Tuning of the Algorithm 1 controller (dimensionless unless stated).
 
     The defaults were tuned so that every built-in robot with perfect sensors reaches its goal
-    without red-zone entries (``tests/test_sim_safety.py``); change them through
+    without red-zone entries (``tests/sim/test_sim_safety.py``); change them through
     :meth:`SimParams.with_gains` and ``simulate(..., params=...)``.
 
     Attributes

@@ -5,7 +5,7 @@
 the Toeplitz / space-time correlation, closed forms in one dimension and in the white
 (product) and fully persistent (one tail) limits, and a grid recursion of the Markov chain for
 long windows and for dropouts (:func:`channel_recursion`, tested against scipy and Monte
-Carlo in tests/test_persistence.py). :func:`channel_miss` is the array form ``model.evaluate``
+Carlo in tests/model/test_persistence.py). :func:`channel_miss` is the array form ``model.evaluate``
 uses: one fused channel meeting an obstacle head-on.
 """
 
@@ -88,7 +88,7 @@ def channel_recursion(b, phi: float, loss=0.0, db=None):
     ``N(phi z, 1 - phi^2)`` and, per cycle, the share of each cell above ``b_k`` (mass taken
     uniform in a cell), kept with probability ``loss + (1 - loss) share`` (a lost reading
     misses). ``b`` is ``(N, m)`` (or ``(m,)``), -inf for a cycle that cannot detect; returns
-    ``(N,)``. Absolute error about 1e-4 (tests/test_persistence.py). With ``db`` (the
+    ``(N,)``. Absolute error about 1e-4 (tests/model/test_persistence.py). With ``db`` (the
     derivative of ``b`` along a parameter, shaped like ``b``) it returns ``(p, dp)``, ``dp``
     the exact derivative of the grid value (forward mode through the same recursion).
     """
