@@ -22,4 +22,7 @@ PYTHON="${PYTHON:-python3}"
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q -e ".[test,dist]"
+# Compile the simulator's numba kernel into its on-disk cache once, here, rather than in the
+# first assessment (or in every test process of a fresh clone): about 25 s on 2 cores.
+.venv/bin/python -c "from safetykit.sim.engine import warm_up; print(f'setup: simulator kernel compiled in {warm_up():.0f} s')"
 echo "setup: done; the command line is .venv/bin/safetykit"
