@@ -22,8 +22,11 @@ import multiprocessing
 import os
 import re
 import signal
+import socket
+import struct
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
@@ -39,6 +42,11 @@ CONNECT_TIMEOUT_S = 5.0
 #: Seconds the watchdog of a worker waits between checks that its parent is alive.
 WATCHDOG_PERIOD_S = 0.5
 _SCHEDULER = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]\S*$")
+#: The largest first message a Dask peer may announce on connecting: its handshake is a
+#: few hundred bytes; a larger length is not a Dask peer (an HTTP server's bytes read as one).
+HANDSHAKE_MAX_BYTES = 1 << 20
+#: The most frames a handshake message may have.
+HANDSHAKE_MAX_FRAMES = 64
 
 
 def resolve_workers(workers: int | None) -> int:
@@ -168,28 +176,108 @@ def scheduler_address(scheduler: str) -> str:
 def check_scheduler(scheduler: str, timeout: float = CONNECT_TIMEOUT_S) -> int:
     """Connect to the Dask scheduler at ``scheduler`` and return its worker thread count.
 
+    The whole check has one deadline, ``timeout`` seconds from the call, whatever the peer
+    does (docs/cli.md, "Running on a Dask cluster"). A ``tcp://`` address is first probed
+    with a plain socket (:func:`probe_handshake`): a Dask peer sends its handshake as soon
+    as it accepts, so a peer that accepts and stays silent (or an HTTP server, which waits
+    for a request) runs into the deadline, and one that sends other bytes is refused before
+    dask.distributed reads them. The client itself then runs on a daemon thread that is
+    abandoned at the deadline.
+
     Raises
     ------
     OptionError
         The address is not a scheduler URL (``tcp://host:port``), dask.distributed is not
-        installed, nothing answers within ``timeout`` seconds, or the cluster has no workers.
+        installed, nothing answers as a Dask scheduler within ``timeout`` seconds, or the
+        cluster has no workers.
     """
     address = scheduler_address(scheduler)
     Client = _dask_client(address)
-    try:
-        client = Client(address, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    deadline = time.monotonic() + timeout
+    if address.startswith("tcp://"):
+        probe_handshake(address, deadline)
+    answer: list[object] = []
+
+    def connect() -> None:
+        try:
+            client = Client(
+                address, timeout=max(0.1, deadline - time.monotonic()), set_as_default=False
+            )
+            try:
+                answer.append(int(sum(client.nthreads().values())))
+            finally:
+                client.close(timeout=max(0.1, deadline - time.monotonic()))
+        except Exception as exc:  # whatever a broken peer makes the client raise
+            answer.append(exc)
+
+    thread = threading.Thread(target=connect, name="safetykit-scheduler-check", daemon=True)
+    thread.start()
+    thread.join(max(0.0, deadline - time.monotonic()))
+    if not answer:
+        raise OptionError(f"scheduler {address}: no Dask scheduler answered within {timeout:g} s")
+    (result,) = answer
+    if isinstance(result, Exception):
+        reason = str(result).splitlines()[0] if str(result) else type(result).__name__
         raise OptionError(
             f"scheduler {address}: no Dask scheduler answered within {timeout:g} s ({reason})"
-        ) from None
-    try:
-        threads = int(sum(client.nthreads().values()))
-    finally:
-        client.close(timeout=timeout)
+        )
+    threads = int(result)  # type: ignore[call-overload]
     if threads < 1:
         raise OptionError(f"scheduler {address}: the cluster has no workers")
     return threads
+
+
+def probe_handshake(address: str, deadline: float) -> None:
+    """Check that the peer at ``tcp://host:port`` speaks first as a Dask comm does, before
+    ``deadline`` (:func:`time.monotonic`), else :class:`OptionError`.
+
+    A Dask TCP comm frames every message as an 8-byte length, then the frame count and one
+    8-byte length per frame (``distributed.comm.tcp``; native byte order, as Dask writes
+    it); the peer writes its handshake on accepting. Only that header is read: a length
+    beyond :data:`HANDSHAKE_MAX_BYTES`, a frame count beyond :data:`HANDSHAKE_MAX_FRAMES` or
+    frames longer than the message is not Dask."""
+    host, _, port = address.removeprefix("tcp://").rpartition(":")
+    host = host.strip("[]")  # an IPv6 literal
+    if not port.isdigit() or not host:
+        raise OptionError(f"scheduler {address}: expected tcp://host:port")
+
+    def left() -> float:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            raise TimeoutError("no answer")
+        return remaining
+
+    def exactly(sock: socket.socket, n: int) -> bytes:
+        data = b""
+        while len(data) < n:
+            sock.settimeout(left())
+            chunk = sock.recv(n - len(data))
+            if not chunk:
+                raise ConnectionError("the peer closed the connection")
+            data += chunk
+        return data
+
+    try:
+        with socket.create_connection((host, int(port)), timeout=left()) as sock:
+            (nbytes,) = struct.unpack("Q", exactly(sock, 8))
+            if not 16 <= nbytes <= HANDSHAKE_MAX_BYTES:
+                raise ValueError(f"a first message of {nbytes} bytes")
+            body = exactly(sock, min(nbytes, 8 * (HANDSHAKE_MAX_FRAMES + 1)))
+            (frames,) = struct.unpack_from("Q", body)
+            if not 1 <= frames <= min(HANDSHAKE_MAX_FRAMES, (nbytes - 8) // 8):
+                raise ValueError(f"{frames} frames")
+            lengths = struct.unpack_from(f"{frames}Q", body, 8)
+            if sum(lengths) > nbytes - 8 * (frames + 1):
+                raise ValueError("frames longer than the message")
+    except (OSError, TimeoutError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise OptionError(
+            f"scheduler {address}: no Dask scheduler answered within the deadline ({reason})"
+        ) from None
+    except ValueError as exc:
+        raise OptionError(
+            f"scheduler {address}: the peer does not speak the Dask protocol ({exc})"
+        ) from None
 
 
 def _dask_client(scheduler: str):

@@ -1,0 +1,105 @@
+"""The Dask scheduler check has one deadline whatever the peer does (docs/cli.md, "Running on
+a Dask cluster"): a real scheduler answers with its worker count; a silent peer, an HTTP
+server and a peer sending other bytes are each one OptionError before the deadline."""
+
+from __future__ import annotations
+
+import http.server
+import socket
+import struct
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+import pytest
+
+from safetykit.errors import OptionError
+from safetykit.sim.parallel import check_scheduler
+
+TIMEOUT_S = 1.0
+"""The check's deadline in these tests [s]."""
+SLACK_S = 3.0
+"""Time beyond the deadline the check may take to give up: thread start-up and the error's
+formatting, never another connect attempt (dask's own default is 30 s)."""
+
+
+@contextmanager
+def peer(behaviour: Callable[[socket.socket], None]) -> Iterator[str]:
+    """A TCP server on a free local port whose every accepted connection gets ``behaviour``;
+    yields its ``tcp://`` address."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    stop = threading.Event()
+    conns: list[socket.socket] = []
+
+    def serve() -> None:
+        server.settimeout(0.1)
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except TimeoutError:
+                continue
+            conns.append(conn)
+            behaviour(conn)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    finally:
+        stop.set()
+        thread.join(2)
+        for conn in conns:
+            conn.close()
+        server.close()
+
+
+def refused_quickly(address: str, match: str) -> float:
+    start = time.monotonic()
+    with pytest.raises(OptionError, match=match):
+        check_scheduler(address, timeout=TIMEOUT_S)
+    return time.monotonic() - start
+
+
+def test_a_peer_that_accepts_and_never_answers_meets_the_deadline():
+    with peer(lambda conn: None) as address:
+        took = refused_quickly(address, "no Dask scheduler answered")
+    assert TIMEOUT_S * 0.9 <= took < TIMEOUT_S + SLACK_S
+
+
+def test_a_peer_that_announces_a_huge_message_is_not_dask():
+    # An HTTP status line read as Dask's 8-byte length is about 5e18 bytes: the check reads
+    # only the header and refuses it, it never allocates what the bytes announce.
+    with peer(lambda conn: conn.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n")) as address:
+        took = refused_quickly(address, "does not speak the Dask protocol")
+    assert took < SLACK_S
+
+
+def test_a_plausible_header_then_silence_meets_the_deadline():
+    header = struct.pack("Q", 64) + struct.pack("QQ", 1, 48)[:12]  # 4 bytes short
+    with peer(lambda conn: conn.sendall(header)) as address:
+        took = refused_quickly(address, "no Dask scheduler answered")
+    assert took < TIMEOUT_S + SLACK_S
+
+
+def test_an_http_server_waits_for_a_request_and_meets_the_deadline():
+    server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        took = refused_quickly(f"tcp://127.0.0.1:{server.server_port}", "no Dask scheduler")
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert took < TIMEOUT_S + SLACK_S
+
+
+def test_a_real_scheduler_passes_the_probe_and_reports_its_threads():
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, protocol="tcp", dashboard_address=None
+    ) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://")
+        assert check_scheduler(cluster.scheduler_address, timeout=10) == 2
