@@ -2,7 +2,7 @@
 
 The command line catches :class:`SafetykitError` once and turns it into a single ``error:``
 line and an exit code: 2 for the user's input (:class:`SpecError`, :class:`OptionError`,
-:class:`UsageError`), 3 for failures that are not the user's fault (:class:`ReportError`,
+:class:`UsageError`), 3 for failures that are not the user's fault (:class:`ReportError`, :class:`WorkerError`,
 anything else).
 """
 
@@ -83,5 +83,11 @@ class DomainError(SafetykitError):
 
 class ReportError(SafetykitError):
     """The report could not be rendered (a template or renderer failure, not the user's)."""
+
+    exit_code = 3
+
+
+class WorkerError(SafetykitError):
+    """A work unit's worker process died more often than the executor reruns it."""
 
     exit_code = 3

@@ -17,6 +17,7 @@ watchdog thread that exits once the parent is gone.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import multiprocessing
 import os
@@ -29,14 +30,19 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 
-from safetykit.errors import OptionError
+from safetykit.errors import OptionError, WorkerError
 from safetykit.sim.batch import ChunkOutput, ChunkTask
 from safetykit.sim.compiled import run_chunk
 
 #: Chunks queued per worker process beyond the one it runs (bounds the work an interrupt
 #: has to throw away, and the memory of queued results).
 LOOKAHEAD = 2
+#: Times a chunk is started on local worker processes before a worker's death while it was
+#: queued or running ends the run (a dead worker breaks the pool: every chunk it held is
+#: rerun on a fresh pool, with the same seeds, so the results do not change).
+MAX_ATTEMPTS = 3
 #: Seconds to wait for a Dask scheduler to answer before the address is refused.
 CONNECT_TIMEOUT_S = 5.0
 #: Seconds the watchdog of a worker waits between checks that its parent is alive.
@@ -78,8 +84,33 @@ def run_tasks(
 
 
 def _run_pool(tasks, workers: int, progress) -> list[ChunkOutput]:
-    """Run ``tasks`` on ``workers`` local processes, keeping a bounded queue."""
+    """Run ``tasks`` on ``workers`` local processes, keeping a bounded queue.
+
+    A worker that dies (killed, out of memory) breaks the pool: the chunks it and the others
+    held are run again on a fresh pool, each at most :data:`MAX_ATTEMPTS` times in all, then
+    :class:`~safetykit.errors.WorkerError` names the chunk and the cause. A chunk's result
+    depends only on its task, so a rerun changes nothing but the wall time.
+    """
     results: list[ChunkOutput | None] = [None] * len(tasks)
+    attempts = [0] * len(tasks)
+    todo = list(range(len(tasks)))  # chunks not finished yet, in submission order
+    while todo:
+        todo, cause = _pool_pass(tasks, todo, workers, results, attempts, progress)
+        worst = max(todo, key=lambda i: attempts[i], default=None)
+        if worst is not None and attempts[worst] >= MAX_ATTEMPTS:
+            task = tasks[worst]
+            first, last = int(task.episodes[0]), int(task.episodes[-1])
+            raise WorkerError(
+                f"worker processes died {attempts[worst]} times while chunk {worst} (mission "
+                f"{task.mission}, episodes {first}-{last}) was queued or running: {cause}"
+            )
+    return results  # type: ignore[return-value]
+
+
+def _pool_pass(tasks, todo, workers, results, attempts, progress) -> tuple[list[int], str]:
+    """Run the chunks ``todo`` on one pool until they finish or the pool breaks; returns
+    the chunks still to run (all of them that had started or were queued when it broke,
+    and those not yet submitted) and why the pool broke."""
     # PR_SET_PDEATHSIG fires when the *thread* that forked a worker ends; only the main
     # thread lives as long as the process, so only then is it safe to ask for it.
     pdeathsig = threading.current_thread() is threading.main_thread()
@@ -87,30 +118,53 @@ def _run_pool(tasks, workers: int, progress) -> list[ChunkOutput]:
     # A forked worker's parent is this process; with spawn or forkserver it is not.
     creator = os.getpid() if context.get_start_method() == "fork" else None
     pool = ProcessPoolExecutor(
-        workers, mp_context=context, initializer=_worker_init, initargs=(pdeathsig, creator)
+        min(workers, len(todo)),
+        mp_context=context,
+        initializer=_worker_init,
+        initargs=(pdeathsig, creator),
     )
     pending: dict[Future[ChunkOutput], int] = {}
-    queue = iter(enumerate(tasks))
+    queue = collections.deque(todo)
     try:
         while True:
-            while len(pending) < workers * (1 + LOOKAHEAD):
-                item = next(queue, None)
-                if item is None:
-                    break
-                pending[pool.submit(run_chunk, item[1])] = item[0]
+            while queue and len(pending) < workers * (1 + LOOKAHEAD):
+                future = pool.submit(run_chunk, tasks[queue[0]])  # raises on a broken pool
+                i = queue.popleft()
+                attempts[i] += 1
+                pending[future] = i
             if not pending:
                 break
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
-                i = pending.pop(future)
+                i = pending[future]
                 results[i] = future.result()
+                del pending[future]
                 if progress:
                     progress(len(tasks[i].episodes))
         pool.shutdown(wait=True)
+    except BrokenProcessPool:  # from a result, or from submitting to the broken pool
+        cause = _exit_codes(pool)
+        _kill_pool(pool, pending)
+        return [*sorted(pending.values()), *queue], cause
     except BaseException:
         _kill_pool(pool, pending)
         raise
-    return results  # type: ignore[return-value]
+    return [], ""
+
+
+def _exit_codes(pool: ProcessPoolExecutor) -> str:
+    """How the pool's dead workers ended, e.g. ``"killed by signal SIGKILL"``."""
+    causes = []
+    for process in (getattr(pool, "_processes", None) or {}).values():
+        code = process.exitcode
+        if code is None or code == 0:
+            continue
+        if code < 0:
+            name = signal.Signals(-code).name if -code in signal.valid_signals() else -code
+            causes.append(f"killed by signal {name}")
+        else:
+            causes.append(f"exit code {code}")
+    return ", ".join(sorted(set(causes))) or "the worker process ended abruptly"
 
 
 def _kill_pool(pool: ProcessPoolExecutor, pending) -> None:
@@ -293,10 +347,15 @@ def _dask_client(scheduler: str):
 def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
     """Submit the tasks to an existing Dask cluster at ``scheduler``.
 
-    An exception while waiting (an interrupt) cancels every future before it propagates.
+    A lost worker's chunks are rerun by the scheduler on another worker (the chunk's result
+    depends only on its task, so nothing changes); past the scheduler's
+    ``allowed-failures`` the run ends with :class:`~safetykit.errors.WorkerError` naming the
+    chunk. An exception while waiting (an interrupt) cancels every future before it
+    propagates.
     """
     scheduler = scheduler_address(scheduler)
     Client = _dask_client(scheduler)
+    from dask.distributed import KilledWorker
     from dask.distributed import as_completed as dask_completed
 
     results: list[ChunkOutput | None] = [None] * len(tasks)
@@ -310,7 +369,16 @@ def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
         index = {f.key: i for i, f in enumerate(futures)}
         for future in dask_completed(futures):
             i = index[future.key]
-            results[i] = future.result()
+            try:
+                results[i] = future.result()
+            except KilledWorker as exc:  # the scheduler's retries are used up
+                task = tasks[i]
+                first, last = int(task.episodes[0]), int(task.episodes[-1])
+                raise WorkerError(
+                    f"scheduler {scheduler}: workers died while running chunk {i} (mission "
+                    f"{task.mission}, episodes {first}-{last}) more often than the scheduler "
+                    f"retries it (distributed.scheduler.allowed-failures): {exc}"
+                ) from None
             if progress:
                 progress(len(tasks[i].episodes))
     except BaseException:

@@ -1,10 +1,13 @@
 """The Dask scheduler check has one deadline whatever the peer does (docs/cli.md, "Running on
 a Dask cluster"): a real scheduler answers with its worker count; a silent peer, an HTTP
-server and a peer sending other bytes are each one OptionError before the deadline."""
+server and a peer sending other bytes are each one OptionError before the deadline. A local
+worker that dies is replaced and its chunks rerun (docs/cli.md, "Worker loss")."""
 
 from __future__ import annotations
 
 import http.server
+import os
+import signal
 import socket
 import struct
 import threading
@@ -12,10 +15,16 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+import numpy as np
 import pytest
 
-from safetykit.errors import OptionError
-from safetykit.sim.parallel import check_scheduler
+from safetykit import load_spec
+from safetykit.errors import OptionError, WorkerError
+from safetykit.sim import parallel
+from safetykit.sim.batch import ChunkTask
+from safetykit.sim.compiled import run_chunk
+from safetykit.sim.parallel import check_scheduler, run_tasks
+from safetykit.sim.params import params_from_spec
 
 TIMEOUT_S = 1.0
 """The check's deadline in these tests [s]."""
@@ -103,3 +112,56 @@ def test_a_real_scheduler_passes_the_probe_and_reports_its_threads():
     ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://")
         assert check_scheduler(cluster.scheduler_address, timeout=10) == 2
+
+
+# ----------------------------------------------------------------------------- worker loss
+#: The chunk index a worker dies on, and a marker file: with a path, the worker dies only
+#: while the file does not exist yet (it creates it first); without, every time. Set before
+#: the pool forks, so the workers inherit them.
+DOOMED: dict[str, object] = {"chunk": None, "once": None}
+
+
+def dying_run_chunk(task):
+    """``run_chunk``, except that the worker running the doomed chunk kills itself."""
+    if task.seed == DOOMED["chunk"]:
+        once = DOOMED["once"]
+        if once is None or not once.exists():  # type: ignore[union-attr]
+            if once is not None:
+                once.touch()  # type: ignore[union-attr]
+            os.kill(os.getpid(), signal.SIGKILL)
+    return run_chunk(task)
+
+
+@pytest.fixture()
+def chunks():
+    """Six two-episode chunks of the Khepera III's first mission, seeds 0-5."""
+    params = params_from_spec(load_spec("khepera3"))
+    return [ChunkTask(params, 0, seed, np.arange(2), None) for seed in range(6)]
+
+
+def test_a_killed_worker_is_replaced_and_the_results_do_not_change(chunks, monkeypatch, tmp_path):
+    # docs/cli.md, "Worker loss": the chunks a dead worker broke the pool for are rerun on
+    # a fresh pool; each chunk's result depends only on its task, so they equal a
+    # sequential run, and progress counts every episode once.
+    sequential = run_tasks(chunks, workers=1)
+    monkeypatch.setattr(parallel, "run_chunk", dying_run_chunk)
+    monkeypatch.setitem(DOOMED, "chunk", 2)
+    monkeypatch.setitem(DOOMED, "once", tmp_path / "died")
+    done: list[int] = []
+    rerun = run_tasks(chunks, workers=2, progress=done.append)
+    assert (tmp_path / "died").exists()  # the worker did die once
+    assert sum(done) == sum(len(c.episodes) for c in chunks)
+    for a, b in zip(sequential, rerun, strict=True):
+        for name in ("steps", "collisions", "success"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_a_chunk_that_always_kills_its_worker_ends_the_run_naming_it(chunks, monkeypatch):
+    monkeypatch.setattr(parallel, "run_chunk", dying_run_chunk)
+    monkeypatch.setitem(DOOMED, "chunk", 4)
+    monkeypatch.setitem(DOOMED, "once", None)
+    with pytest.raises(WorkerError) as caught:
+        run_tasks(chunks, workers=2)
+    message = str(caught.value)
+    assert f"died {parallel.MAX_ATTEMPTS} times" in message and "SIGKILL" in message
+    assert "mission 0, episodes 0-1" in message
