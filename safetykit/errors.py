@@ -2,8 +2,8 @@
 
 The command line catches :class:`SafetykitError` once and turns it into a single ``error:``
 line and an exit code: 2 for the user's input (:class:`SpecError`, :class:`OptionError`,
-:class:`UsageError`), 3 for failures that are not the user's fault (:class:`ReportError`, :class:`WorkerError`,
-anything else).
+:class:`UsageError`), 3 for failures that are not the user's fault (:class:`ReportError`,
+:class:`WorkerError`, anything else).
 """
 
 from __future__ import annotations

@@ -614,6 +614,11 @@ def site_label(spec: Any) -> str:
     return f"{size} site map {env.map} (sha256 {site.map.sha256[:12]}…) with {polygons}"
 
 
+def _impact(speed: Any) -> str:
+    """``"0.21 / 0.23"``: the mean and largest impact speed [m/s], ``–`` without entries."""
+    return "–" if speed is None else f"{fmt(speed.mean, 3)} / {fmt(speed.max, 3)}"
+
+
 def simulation(sim: Any) -> dict[str, Any] | None:
     """The simulation section, or ``None`` when the simulator was not run."""
     if sim is None:
@@ -629,6 +634,7 @@ def simulation(sim: Any) -> dict[str, Any] | None:
             "collisions_ci": fmt_ci(m.collisions_ci95),
             "total": m.collisions_total,
             "per_km": fmt(m.collisions_per_km),
+            "impact": _impact(m.impact_speed_mps),
             "contacts": m.contacts_total,
             "clearance": fmt(m.min_clearance_m, 3),
             "timeout": fmt(m.timeout_s),

@@ -59,6 +59,24 @@ class Trajectory(Record):
 
 
 @dataclass(frozen=True)
+class ImpactSpeed(Record):
+    """The robot's speed at its red-zone entries in one mission's episodes [m/s].
+
+    Each entry counts the speed of the move that entered the red zone, ``|v|`` of that duty
+    cycle (also when contact cancelled the move: the robot was driving at ``v`` into it);
+    a mover that walks into a standing robot counts 0.
+
+    Attributes
+    ----------
+    mean : the mean over every red-zone entry of the mission [m/s].
+    max : the largest [m/s].
+    """
+
+    mean: float
+    max: float
+
+
+@dataclass(frozen=True)
 class MissionSimulation(Record):
     """Monte Carlo outcomes of one mission.
 
@@ -75,6 +93,8 @@ class MissionSimulation(Record):
     blocked time), the mean and largest blocked time [s], the total and mean per episode of
     ``collisions_moving``, and ``collision_episodes``, the episodes with at least one red-zone
     entry (the crude estimate of the per-episode collision probability is its share).
+    ``impact_speed_mps`` is the robot's speed at those entries (:class:`ImpactSpeed`), ``None``
+    without any.
     """
 
     length_m: float
@@ -98,6 +118,7 @@ class MissionSimulation(Record):
     collisions_moving_total: int = 0
     collisions_moving_mean: float = 0.0
     collision_episodes: int = 0
+    impact_speed_mps: ImpactSpeed | None = None
     times_s: Episodes = field(default_factory=_none, compare=False)
     collisions: Episodes = field(default_factory=_none, compare=False)
     success: Episodes = field(default_factory=_none, compare=False)

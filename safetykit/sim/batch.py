@@ -92,6 +92,8 @@ class ChunkOutput:
     min_clearance: np.ndarray
     trajectories: dict
     collisions_moving: np.ndarray | None = None  # red-zone entries with a mover in red
+    impact_speed_sum: np.ndarray | None = None  # sum of |v| at the red-zone entries [m/s]
+    impact_speed_max: np.ndarray | None = None  # largest |v| at a red-zone entry [m/s]
 
 
 def episode_seeds(seed: int, mission: int, episode: int) -> list[np.random.SeedSequence]:

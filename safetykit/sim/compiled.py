@@ -334,4 +334,6 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
         min_clearance=fs[:, kn.MINCLR].copy(),
         trajectories=trajectories,
         collisions_moving=ist[:, kn.COLLMV].copy(),
+        impact_speed_sum=fs[:, kn.IMPSUM].copy(),
+        impact_speed_max=fs[:, kn.IMPMAX].copy(),
     )

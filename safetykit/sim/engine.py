@@ -24,6 +24,7 @@ import numpy as np
 
 from safetykit.errors import DomainError
 from safetykit.results import MissionSimulation, SimulationResult, Trajectory
+from safetykit.results.simulated import ImpactSpeed
 from safetykit.sim.batch import ChunkOutput, ChunkTask
 from safetykit.sim.kernels import compile_seconds
 from safetykit.sim.parallel import cluster_workers, resolve_workers, run_tasks
@@ -176,6 +177,17 @@ def mean_ci(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float]
     return (float(low), float(high))
 
 
+def _impact_speed(outputs: list[ChunkOutput], collisions: np.ndarray) -> ImpactSpeed | None:
+    """The robot's speed at the chunks' red-zone entries, ``None`` without any entry (or
+    from chunks that did not record it)."""
+    total = int(collisions.sum())
+    if total == 0 or any(o.impact_speed_sum is None for o in outputs):
+        return None
+    sums = np.concatenate([o.impact_speed_sum for o in outputs])  # type: ignore[misc]
+    largest = np.concatenate([o.impact_speed_max for o in outputs])  # type: ignore[misc]
+    return ImpactSpeed(mean=float(sums.sum() / total), max=float(largest.max()))
+
+
 def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed: int):
     """One :class:`MissionSimulation` from the chunks of one mission."""
     order = np.argsort(np.concatenate([o.episodes for o in outputs]))
@@ -191,6 +203,7 @@ def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed:
             for o in outputs
         ]
     )[order]
+    impact = _impact_speed(outputs, collisions)
     times = steps * params.tau
     d = params.missions[mission].length_m
     n = steps.size
@@ -219,6 +232,7 @@ def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed:
         collisions_moving_total=int(moving.sum()),
         collisions_moving_mean=float(moving.mean()),
         collision_episodes=int(np.count_nonzero(collisions)),
+        impact_speed_mps=impact,
         times_s=times,
         collisions=collisions,
         success=success,

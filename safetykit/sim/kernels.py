@@ -51,7 +51,8 @@ from safetykit.sim.world import FAR
 TINY = 1e-12
 # Float state columns.
 X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR, SPD = range(12)
-N_FSTATE = 12
+IMPSUM, IMPMAX = range(12, 14)  # the robot's speed at its red-zone entries: sum, largest
+N_FSTATE = 14
 # Beyond N_FSTATE: the reaction delay line, (v, omega) of the last Q_NREACT cycles.
 # Integer state columns.
 WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC = range(13)
@@ -878,6 +879,8 @@ def _signature_and_move(
     if red and ist[e, WASRED] == 0:
         ist[e, COLL] += 1
         ist[e, WASRED] = 2  # 2 = entered this step (the recorder resets it to 1)
+        fs[e, IMPSUM] += abs(v)  # the speed of the move that entered (also a cancelled one)
+        fs[e, IMPMAX] = max(fs[e, IMPMAX], abs(v))
     elif not red:
         ist[e, WASRED] = 0
     fs[e, CLR] = clr

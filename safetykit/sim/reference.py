@@ -471,7 +471,7 @@ def initial_state(params: SimParams, batch: WorldBatch) -> dict[str, Any]:
     x, y, th, clr = start_poses(params, batch)
     ints = ("steps", "coll", "cont", "esc", "zone", "sig_t", "best_t", "back", "ntrap", "coll_mv")
     s: dict[str, Any] = {name: np.zeros(e, dtype=np.int64) for name in ints}
-    for name in ("dir", "travelled", "sig_x", "sig_y", "esc_head", "spd"):
+    for name in ("dir", "travelled", "sig_x", "sig_y", "esc_head", "spd", "imp_sum", "imp_max"):
         s[name] = np.zeros(e)
     s.update(
         id=np.arange(e),
@@ -612,7 +612,11 @@ def step(s: dict, params: SimParams, t: int, inputs, uniforms, n_escape: int) ->
     s["travelled"] += np.hypot(nx - x, ny - y)
     s["x"], s["y"] = nx, ny
     red = clr < params.r_red
-    s["coll"] += red & ~s["was_red"]
+    entered = red & ~s["was_red"]
+    s["coll"] += entered
+    speed = np.where(entered, np.abs(v), 0.0)  # the move that entered, also a cancelled one
+    s["imp_sum"] += speed
+    s["imp_max"] = np.maximum(s["imp_max"], speed)
     s["was_red"], s["clr"] = red, clr
     s["min_clr"] = np.minimum(s["min_clr"], clr)
     s["steps"] += 1
@@ -635,6 +639,7 @@ def run_chunk(task: ChunkTask) -> ChunkOutput:
         n: np.zeros(k, dtype=np.int64) for n in ("steps", "coll", "cont", "coll_mv")
     }
     out.update(success=np.zeros(k, bool), travelled=np.zeros(k), min_clr=np.zeros(k))
+    out.update(imp_sum=np.zeros(k), imp_max=np.zeros(k))
     record: dict[int, list] = {j: [] for j in range(k) if int(task.episodes[j]) in task.record}
     s: dict[str, Any] = initial_state(params, batch)
     s["mbase"] = mbase
@@ -667,6 +672,7 @@ def run_chunk(task: ChunkTask) -> ChunkOutput:
             out["cont"][ids], out["success"][ids] = s["cont"][fin], success[fin]
             out["travelled"][ids], out["min_clr"][ids] = s["travelled"][fin], s["min_clr"][fin]
             out["coll_mv"][ids] = s["coll_mv"][fin]
+            out["imp_sum"][ids], out["imp_max"][ids] = s["imp_sum"][fin], s["imp_max"][fin]
             s = {name: (v if v is None else v[~done]) for name, v in s.items()}
             block = block.keep(~done)
     return ChunkOutput(
@@ -679,6 +685,8 @@ def run_chunk(task: ChunkTask) -> ChunkOutput:
         min_clearance=out["min_clr"],
         trajectories=_trajectories(task, worlds, record),
         collisions_moving=out["coll_mv"],
+        impact_speed_sum=out["imp_sum"],
+        impact_speed_max=out["imp_max"],
     )
 
 

@@ -16,6 +16,7 @@ import pytest
 from safetykit.errors import DomainError
 from safetykit.sim import compiled, digest, reference, simulate
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.engine import summarise
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import load_spec
 
@@ -105,6 +106,9 @@ def test_the_engine_reproduces_the_reference_under_every_fault_mode(khepera, per
         for name in ("steps", "collisions", "contacts", "success"):
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=fault.mode)
         np.testing.assert_allclose(a.travelled, b.travelled, rtol=0, atol=1e-9)
+        # The speed at each red-zone entry is |v| of the same cycle in both steppings.
+        for name in ("impact_speed_sum", "impact_speed_max"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12)
 
 
 def test_dask_cluster_gives_the_same_results(khepera):
@@ -215,3 +219,29 @@ def test_the_digest_is_twelve_hex_digits_of_the_reference_batch():
     value = digest.behaviour_digest()
     assert len(value) == 12 and int(value, 16) >= 0
     assert digest.behaviour_digest() == value
+
+
+def test_impact_speed_is_the_speed_of_the_moves_that_enter_the_red_zone(khepera):
+    """docs/simulator.md, "Impact speed": with every sensor reading 0.2 m long the robot
+    drives into its obstacles; each red-zone entry counts |v| of the cycle that entered, so
+    the mission's mean lies between 0 and its largest, which no wheel command exceeds; a
+    mission without an entry has none."""
+    biased = [{"mode": "bias", "value": 0.2}]
+    spec = khepera.with_values({f"sensors[{i}].faults": biased for i in range(9)})
+    params = params_from_spec(spec)
+    params = params.with_faults([(i, spec.sensors[i].faults[0]) for i in range(9)])
+    out = compiled.run_chunk(ChunkTask(params, 0, 5, np.arange(6), None))
+    assert out.collisions.sum() > 0
+    hit = out.collisions > 0
+    assert np.all(out.impact_speed_sum[~hit] == 0) and np.all(out.impact_speed_max[~hit] == 0)
+    per_entry = out.impact_speed_sum[hit] / out.collisions[hit]
+    assert np.all(per_entry > 0) and np.all(per_entry <= out.impact_speed_max[hit] + 1e-15)
+    assert out.impact_speed_max.max() <= params.max_speed + 1e-12
+    summary = summarise(params, 0, [out], seed=5)
+    total = out.impact_speed_sum.sum() / out.collisions.sum()
+    assert summary.impact_speed_mps is not None
+    assert summary.impact_speed_mps.mean == pytest.approx(total, rel=1e-12)
+    assert summary.impact_speed_mps.max == out.impact_speed_max.max()
+    clean = compiled.run_chunk(ChunkTask(params_from_spec(khepera), 0, 5, np.arange(2), None))
+    assert clean.collisions.sum() == 0  # perfect sensing on these two episodes
+    assert summarise(params_from_spec(khepera), 0, [clean], seed=5).impact_speed_mps is None
