@@ -21,9 +21,9 @@ from __future__ import annotations
 from typing import Any
 
 from safetykit.judge.intervals import clopper_pearson_upper
+from safetykit.report.assumptions import check_assumptions, summary
 from safetykit.report.figures import rare_figure
 from safetykit.report.text import (
-    ASSUMPTIONS,
     DESCRIPTION_MAX,
     DISPLAY_FLOOR,
     LONG_WORD,
@@ -426,6 +426,25 @@ def _where(spec: Any) -> str:
     return site_label(spec)
 
 
+def _movers(spec: Any) -> str:
+    """``", plus 2 moving people"`` when the spec has moving obstacles, else ``""``."""
+    movers = spec.environment.moving_obstacles
+    if not movers:
+        return ""
+    count = sum(m.count for m in movers)
+    people = all(m.kind == "person" for m in movers)
+    noun = ("person" if count == 1 else "people") if people else "moving obstacles"
+    return f", plus {count} moving {noun}" if people else f", plus {count} {noun}"
+
+
+def _corroboration(a: Any) -> str:
+    """How far the simulator corroborates the model, in a few words."""
+    if a.validation is None:
+        return "no simulation ran"
+    rows = a.validation.rows
+    return f"model vs simulator: {sum(r.agree for r in rows)} of {len(rows)} rows agree"
+
+
 def argument(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Goal Structuring Notation nodes of the safety argument of one assessment."""
     spec, env = a.spec, a.spec.environment
@@ -436,6 +455,7 @@ def argument(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
         else f"{obstacles.shape} obstacles at {fmt(obstacles.density)} per m²"
     )
     missions = ", ".join(fmt(m.length_m) + " m" for m in spec.missions)
+    checks = check_assumptions(a)
     solutions = {
         "model": {
             "id": "Sn1",
@@ -475,8 +495,8 @@ def argument(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
             {
                 "id": "C1",
                 "text": f"Operating domain: {_where(spec)}, {amount} (mu_R "
-                f"{fmt(spec.obstacle_mean_radius)} m), static and unknown; cruise speed "
-                f"{fmt(spec.body.cruise_speed)} m/s",
+                f"{fmt(spec.obstacle_mean_radius)} m), static and unknown{_movers(spec)}; "
+                f"cruise speed {fmt(spec.body.cruise_speed)} m/s",
             },
             {
                 "id": "C2",
@@ -496,9 +516,14 @@ def argument(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
             "that evaluates it (closed-form model, simulator)",
         },
         "assumption": {
-            "id": "A1–A6",
-            "text": f"The model's assumptions and validity domain hold (Section "
+            "id": "A1–A5",
+            "text": f"Model assumptions and validity domain: {summary(checks[:5])} (Section "
             f"{SECTIONS['limitations']}); variant {a.model.variant}",
+        },
+        "fidelity": {
+            "id": "A6",
+            "text": f"Simulator fidelity: {checks[5].status}; {_corroboration(a)} (Section "
+            f"{SECTIONS['limitations']})",
         },
         "claims": claims,
         "solutions": list(solutions.values()),
@@ -1080,7 +1105,7 @@ def build_context(a: Any) -> dict[str, Any]:
         "sensitivity": sensitivity(a.sensitivity),
         "ranking": ranking,
         "limitations": {
-            "assumptions": list(ASSUMPTIONS.items()),
+            "assumptions": [vars(c) for c in check_assumptions(a)],
             "errata": applied_errata(a.model.variant),
             "not_run": [
                 part

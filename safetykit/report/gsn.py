@@ -146,6 +146,16 @@ def gsn_svg(arg: dict[str, Any]) -> str:
     parts.append(
         _arrow(strat_x + strat_w - 9, y_strategy + strat_h / 2, a_x, y_strategy + strat_h / 2, True)
     )
+    ovals = [a_lines]
+    if "fidelity" in arg:  # the simulator-fidelity assumption, left of the strategy
+        f_lines = _node_lines(arg["fidelity"], side_w - 40)
+        ovals.append(f_lines)
+        parts.append(_oval(5, y_strategy - 10, side_w, f_lines, "A"))
+        parts.append(
+            _arrow(
+                strat_x + 9, y_strategy + strat_h / 2, 5 + side_w, y_strategy + strat_h / 2, True
+            )
+        )
     claims = arg["claims"] or [
         {
             "id": "G2",
@@ -155,7 +165,8 @@ def gsn_svg(arg: dict[str, Any]) -> str:
             "evidence": [],
         }
     ]
-    y_claims = y_strategy + max(strat_h, 90) + 40
+    oval_bottom = y_strategy - 10 + max(_height(lines) + 14 for lines in ovals)
+    y_claims = max(y_strategy + max(strat_h, 90) + 40, oval_bottom + 24)
     n = len(claims)
     gap = 14
     claim_w = min(260, (WIDTH - 10 - gap * (n - 1)) / n)
