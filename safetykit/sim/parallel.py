@@ -155,7 +155,9 @@ def _pool_pass(tasks, todo, workers, results, attempts, progress) -> tuple[list[
 def _exit_codes(pool: ProcessPoolExecutor) -> str:
     """How the pool's dead workers ended, e.g. ``"killed by signal SIGKILL"``."""
     causes = []
-    for process in (getattr(pool, "_processes", None) or {}).values():
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            process.join(timeout=WATCHDOG_PERIOD_S)  # reap it: its exit code is known then
         code = process.exitcode
         if code is None or code == 0:
             continue
