@@ -108,9 +108,10 @@ environment:
   moving_obstacles:
     # [choice] two pickers (0.3 m discs, 1 m/s) walking across the route in every mission: at
     # 30 % of it after 8 s, a few metres ahead of the robot, and at 70 % after 21 s from the
-    # other side (docs/simulator.md, "Moving obstacles"). Timed a second later the first one
-    # meets the robot on the south lane, where it brakes and waits, but in about 1 episode
-    # in 200 walks into its side: a collision no sensor can prevent.
+    # other side (docs/simulator.md, "Moving obstacles"). On the map each walks only the free
+    # stretch of its line: it waits at a rack face or wall beside the aisle, crosses, and
+    # stands at the far side (it never walks through a rack), so it narrows the aisle the
+    # robot has to pass.
     - {kind: person, radius: 0.3, speed: 1.0,
        motion: {kind: crossing, at: 0.3, time: 8.0, angle_deg: 90}}
     - {kind: person, radius: 0.3, speed: 1.0,

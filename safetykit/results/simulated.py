@@ -94,7 +94,9 @@ class MissionSimulation(Record):
     ``collisions_moving``, and ``collision_episodes``, the episodes with at least one red-zone
     entry (the crude estimate of the per-episode collision probability is its share).
     ``impact_speed_mps`` is the robot's speed at those entries (:class:`ImpactSpeed`), ``None``
-    without any.
+    without any. ``person_in_occupied_cells`` counts the duty cycles x movers with a mover's
+    centre in an occupied cell of the site map (0 when the motions keep to free space, and
+    always 0 in an arena).
     """
 
     length_m: float
@@ -119,6 +121,7 @@ class MissionSimulation(Record):
     collisions_moving_mean: float = 0.0
     collision_episodes: int = 0
     impact_speed_mps: ImpactSpeed | None = None
+    person_in_occupied_cells: int = 0
     times_s: Episodes = field(default_factory=_none, compare=False)
     collisions: Episodes = field(default_factory=_none, compare=False)
     success: Episodes = field(default_factory=_none, compare=False)

@@ -94,6 +94,7 @@ class ChunkOutput:
     collisions_moving: np.ndarray | None = None  # red-zone entries with a mover in red
     impact_speed_sum: np.ndarray | None = None  # sum of |v| at the red-zone entries [m/s]
     impact_speed_max: np.ndarray | None = None  # largest |v| at a red-zone entry [m/s]
+    person_in_occupied_cells: np.ndarray | None = None  # mover-cycles inside a solid cell
 
 
 def episode_seeds(seed: int, mission: int, episode: int) -> list[np.random.SeedSequence]:

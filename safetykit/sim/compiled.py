@@ -336,4 +336,5 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
         collisions_moving=ist[:, kn.COLLMV].copy(),
         impact_speed_sum=fs[:, kn.IMPSUM].copy(),
         impact_speed_max=fs[:, kn.IMPMAX].copy(),
+        person_in_occupied_cells=None if crowd is None else crowd.occupied_cells(ist[:, kn.STEPS]),
     )

@@ -233,6 +233,11 @@ def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed:
         collisions_moving_mean=float(moving.mean()),
         collision_episodes=int(np.count_nonzero(collisions)),
         impact_speed_mps=impact,
+        person_in_occupied_cells=sum(
+            int(o.person_in_occupied_cells.sum())
+            for o in outputs
+            if o.person_in_occupied_cells is not None
+        ),
         times_s=times,
         collisions=collisions,
         success=success,

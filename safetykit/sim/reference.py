@@ -687,6 +687,7 @@ def run_chunk(task: ChunkTask) -> ChunkOutput:
         collisions_moving=out["coll_mv"],
         impact_speed_sum=out["imp_sum"],
         impact_speed_max=out["imp_max"],
+        person_in_occupied_cells=None if crowd is None else crowd.occupied_cells(out["steps"]),
     )
 
 

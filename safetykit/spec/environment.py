@@ -172,7 +172,64 @@ class Crossing(Frozen):
         return self
 
 
-MoverMotion = Annotated[RandomWalk | Crossing, Field(discriminator="kind")]
+class AisleWalk(Frozen):
+    """Walks from one random free point of the site map to the next along free-space paths."""
+
+    kind: Literal["aisle_walk"] = Field(
+        description="[-] Motion model (needs `environment.map`): walk at `speed` along the "
+        "shortest free-space path to a random free point of the map, pause, walk on to the "
+        "next; never through a rack or wall."
+    )
+    pause: Duration = Field(
+        default=0.0,
+        description="[s] Time the mover stands at each point it reaches before walking on.",
+        examples=[2.0],
+    )
+
+
+class StepOut(Frozen):
+    """Steps out of a rack gap or doorway into the robot's aisle at a given time."""
+
+    kind: Literal["step_out"] = Field(
+        description="[-] Motion model: wait in the free space beside the route (a rack gap, a "
+        "doorway), step out at `speed` along a line through a point of the route, reach it at "
+        "`time`, then stand there (`stop`) or walk on across; never through a rack or wall."
+    )
+    at: Fraction | Point = Field(
+        description="[m] The route point stepped onto: a fraction of the planned path from the "
+        "start (0 to 1), or a point [x, y] in the map (or arena) frame.",
+        examples=[0.4, [14.0, 6.1]],
+    )
+    time: Duration = Field(
+        description="[s] Time after the episode's start at which the mover's centre reaches `at`.",
+        examples=[6.0],
+    )
+    angle_deg: Angle = Field(
+        default=90.0,
+        description="[deg] Direction of the step from the route's heading, counter-clockwise "
+        "(90: out of the route's right side toward its left); not along the route.",
+        examples=[90.0, -90.0],
+    )
+    depth: Length = Field(
+        default=2.0,
+        description="[m] How far back from the route the mover waits (less where the free "
+        "space ends first: the back of the gap).",
+        examples=[1.5],
+    )
+    stop: bool = Field(
+        default=True,
+        description="[-] Stand at the route point after stepping out (true) or walk on across "
+        "the aisle until the free space ends (false).",
+    )
+
+    @model_validator(mode="after")
+    def _across(self) -> StepOut:
+        if abs(np.sin(np.radians(self.angle_deg))) < 1e-3:
+            raise ValueError(f"angle_deg {self.angle_deg:g} steps along the route, not out of it")
+        return self
+
+
+MoverMotion = Annotated[RandomWalk | Crossing | AisleWalk | StepOut, Field(discriminator="kind")]
 
 
 class MovingObstacle(Frozen):
@@ -190,14 +247,16 @@ class MovingObstacle(Frozen):
     radius: Length = Field(description="[m] Radius of the disc the mover occupies.", examples=[0.3])
     speed: Speed = Field(description="[m/s] Walking or driving speed.", examples=[1.2])
     motion: MoverMotion = Field(
-        description="[-] Motion model: `random_walk` (turn_rate) or `crossing` (at, time, "
-        "angle_deg)."
+        description="[-] Motion model: `random_walk` (turn_rate), `crossing` (at, time, "
+        "angle_deg), `aisle_walk` (pause; needs a map) or `step_out` (at, time, angle_deg, "
+        "depth, stop). On a site map every motion keeps the mover's disc in free space."
     )
 
     @model_validator(mode="after")
     def _one_crossing(self) -> MovingObstacle:
-        if self.motion.kind == "crossing" and self.count != 1:
-            raise ValueError("a crossing is one mover (count 1); list one entry per crossing")
+        if self.motion.kind in ("crossing", "step_out") and self.count != 1:
+            kind = self.motion.kind.replace("_", " ")
+            raise ValueError(f"a {kind} is one mover (count 1); list one entry per {kind}")
         return self
 
 
@@ -239,6 +298,13 @@ class Environment(Frozen):
     def _site(self) -> Environment:
         if self.arena is None and self.map is None:
             raise ValueError("give an arena (or a map)")
+        if self.map is None:
+            for i, mover in enumerate(self.moving_obstacles):
+                if mover.motion.kind == "aisle_walk":
+                    raise ValueError(
+                        f"moving_obstacles[{i}]: aisle_walk walks the free space of a site "
+                        "map: give environment.map (or use random_walk in an arena)"
+                    )
         return self
 
 

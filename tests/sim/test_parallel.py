@@ -163,5 +163,8 @@ def test_a_chunk_that_always_kills_its_worker_ends_the_run_naming_it(chunks, mon
     with pytest.raises(WorkerError) as caught:
         run_tasks(chunks, workers=2)
     message = str(caught.value)
-    assert f"died {parallel.MAX_ATTEMPTS} times" in message and "SIGKILL" in message
+    assert f"died {parallel.MAX_ATTEMPTS} times" in message
+    # How the workers ended, when the pool still knows it (under some schedulers the table
+    # of its processes is gone by then and the message says so).
+    assert "killed by signal SIGKILL" in message or "ended abruptly" in message
     assert "mission 0, episodes 0-1" in message
