@@ -8,7 +8,9 @@ and every other file is set against it.
   k-th, should a spec judge one metric twice), so files of different specs compare on the
   criteria they share; a key missing from a file is ``absent`` there. Per key and file:
   value, bound, status and ``episodes_needed``, and against the baseline the value and bound
-  deltas (this file minus the baseline) and the status change.
+  deltas (this file minus the baseline) and the status change; a row that does not count in
+  its file's verdict shows its status with ``(not counted)`` (docs/results.md, "Which rows
+  count"), and the files' verdicts, from the counting rows alone, head the comparison.
 - Rankings: the rank of every sensor in each of the three rankings (``safety``,
   ``availability``, ``efficiency``; sensors matched by name), and its change.
 - Margins: every number under ``margins`` by its key path, with its change; files without
@@ -132,9 +134,17 @@ def _delta(new: float | None, old: float | None) -> float | None:
     return new - old
 
 
+def status_label(row: CriterionResult | None) -> str:
+    """A row's status as compared: ``absent`` without the row, ``(not counted)`` appended for
+    a row that does not count in its file's verdict (docs/results.md, "Which rows count"), so
+    a model row that stops or starts counting shows as a change."""
+    if row is None:
+        return "absent"
+    return row.status if row.counts_in_verdict else f"{row.status} (not counted)"
+
+
 def _status_change(old: CriterionResult | None, new: CriterionResult | None) -> str:
-    before = "absent" if old is None else old.status
-    after = "absent" if new is None else new.status
+    before, after = status_label(old), status_label(new)
     return after if before == after else f"{before} -> {after}"
 
 

@@ -195,6 +195,7 @@ def run(
         simulation,
         np.random.default_rng(criteria_stream),
         rare_event,
+        validation,
     )
     diagnosis = timed(
         "perfect sensing",

@@ -56,6 +56,7 @@ from safetykit.judge.intervals import (
 from safetykit.rare.subset import lognormal_bounds
 from safetykit.results import CriterionResult, MissionSimulation, ModelResult, verdict_of
 from safetykit.results.criteria import MODEL_METRICS, SIMULATION_METRICS, Status
+from safetykit.results.validation import ValidationResult
 from safetykit.spec import Criterion, RobotSpec
 
 BOOTSTRAP_RESAMPLES = 2000
@@ -350,12 +351,85 @@ def _simulation_row(spec, criterion, index, mission, rng) -> CriterionResult:
     return _row(criterion, "simulation", index, d, value, interval, note, planning, n)
 
 
+# ----------------------------------------------------------------------------- counting
+#: The validation metrics (:mod:`safetykit.judge.validation`) that must agree, on the row's
+#: mission, for a model row of each criteria metric to count in the verdict: the model's E[T]
+#: for ``time_overhead``, its E[CC] for ``collisions_per_km``, and both for ``p_miss``, which
+#: is no simulator quantity but the input that drives the two (docs/results.md, "Which rows
+#: count").
+CORROBORATED_BY: dict[str, tuple[str, ...]] = {
+    "time_overhead": ("time",),
+    "collisions_per_km": ("collisions",),
+    "p_miss": ("time", "collisions"),
+}
+#: Model variants that never judge: ``calibrated`` is rejected by its own paper study
+#: (chi^2/dof about 200; docs/paper-validation.md, docs/model.md).
+NEVER_JUDGES = ("calibrated",)
+
+
+def _uncounted_reason(
+    row: CriterionResult, variant: str, validation: ValidationResult | None
+) -> str | None:
+    """Why a model row does not count in the verdict, or ``None`` if it counts."""
+    if variant in NEVER_JUDGES:
+        return (
+            f"the {variant} variant judges nothing (rejected by its own paper study, "
+            "docs/paper-validation.md)"
+        )
+    if validation is None:
+        return "no validation against the simulator (the simulation was switched off)"
+    found = {(v.mission, v.metric): v for v in validation.rows if v.variant == variant}
+    missing, disagree = [], []
+    for metric in CORROBORATED_BY[row.metric]:
+        v = found.get((row.mission, metric))
+        if v is None:
+            missing.append(metric)
+        elif not v.agree:
+            disagree.append(metric)
+    if not missing and not disagree:
+        return None
+    parts = []
+    if disagree:
+        parts.append(f"the simulator does not corroborate the model's {' and '.join(disagree)}")
+    if missing:
+        parts.append(f"no validation of {' and '.join(missing)}")
+    return f"{'; '.join(parts)} on mission {row.mission}"
+
+
+def count_in_verdict(
+    rows: Iterable[CriterionResult], variant: str, validation: ValidationResult | None
+) -> tuple[CriterionResult, ...]:
+    """``rows`` with ``counts_in_verdict`` set: simulator rows count (they are the
+    evidence); a model row counts only where the ``validation`` rows of ``variant`` agree
+    on its mission for every metric of :data:`CORROBORATED_BY`, never in a variant of
+    :data:`NEVER_JUDGES`, never without a validation (``--no-sim``). A row that does not
+    count keeps its status; its note says why."""
+    out = []
+    for row in rows:
+        reason = None if row.source != "model" else _uncounted_reason(row, variant, validation)
+        if reason is None:
+            out.append(replace(row, counts_in_verdict=True))
+            continue
+        note = f"not counted in the verdict: {reason}"
+        out.append(
+            replace(row, counts_in_verdict=False, note=f"{row.note}; {note}" if row.note else note)
+        )
+    return tuple(out)
+
+
 def judge(
-    spec: RobotSpec, model: ModelResult, simulation, rng: np.random.Generator, rare_event=None
+    spec: RobotSpec,
+    model: ModelResult,
+    simulation,
+    rng: np.random.Generator,
+    rare_event=None,
+    validation: ValidationResult | None = None,
 ) -> tuple[CriterionResult, ...]:
     """Every acceptance criterion of ``spec`` judged on the model and the simulator (and the
-    rare-event estimates, if any: module docstring)."""
-    return tuple(model_rows(spec, model) + simulation_rows(spec, simulation, rng, rare_event))
+    rare-event estimates, if any: module docstring), each row marked whether it counts in
+    the verdict (:func:`count_in_verdict` against ``validation``)."""
+    rows = model_rows(spec, model) + simulation_rows(spec, simulation, rng, rare_event)
+    return count_in_verdict(rows, model.variant, validation)
 
 
 def exit_code(criteria: tuple[CriterionResult, ...]) -> int:

@@ -3,7 +3,10 @@
 Every assessment also judges its criteria on the spec with perfect sensing
 (:func:`safetykit.spec.variants.perfect_sensing`) in the same worlds; :func:`diagnose` pairs
 each criterion row with its perfect-sensing row. The rules are the records' module,
-:mod:`safetykit.results.diagnosis` (docs/results.md, ``diagnosis``).
+:mod:`safetykit.results.diagnosis` (docs/results.md, ``diagnosis``), and one more: a row
+that fails or is inconclusive but does not count in the verdict (``counts_in_verdict``
+false: a model row the validation does not corroborate) has cause ``none`` and a note, since
+no cause is named from what is not evidence.
 """
 
 from __future__ import annotations
@@ -75,6 +78,10 @@ def _cause(
         return fails, "none", (), "not evaluated: no evidence to diagnose"
     if c.status == "pass":
         return fails, "none", (), ""
+    if not c.counts_in_verdict:
+        # Not evidence the verdict rests on (a model row the validation does not corroborate):
+        # naming a cause from it would state what the evidence does not show.
+        return fails, "none", (), "not counted in the verdict: not diagnosed"
     if twin_status is None:
         return fails, "none", (), "perfect sensing not evaluated: no diagnosis"
     if fails:

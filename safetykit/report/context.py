@@ -46,6 +46,7 @@ from safetykit.report.text import (
     sobol_results,
 )
 from safetykit.results import MorrisResult, SobolResult
+from safetykit.results.criteria import decided_by, uncounted_criteria
 
 
 # ----------------------------------------------------------------------------- cover, summary
@@ -84,6 +85,7 @@ def criterion_rows(a: Any) -> list[dict[str, Any]]:
             "passed": c.passed,
             "status": c.status,
             "result": STATUS_LABELS[c.status],
+            "counted": c.counts_in_verdict,
             "episodes_needed": _episodes_needed(c),
             "note": c.note,
         }
@@ -138,6 +140,32 @@ def inconclusive_lines(a: Any) -> list[str]:
     for reason, rows in unevaluated.items():
         lines.append(f"{len(rows)} rows not evaluated ({reason}): {', '.join(rows)}")
     return lines
+
+
+def _row_name(c: Any) -> str:
+    """``simulation collisions per km, mission 0 (3 m) (fail)``: a row named on page 1."""
+    metric = METRIC_LABELS.get(c.metric, c.metric)
+    return f"{c.source} {metric}, mission {mission_label(c.mission, c.length_m)} ({c.status})"
+
+
+def verdict_basis(a: Any) -> dict[str, Any]:
+    """Page 1's statement of what the verdict rests on (docs/results.md, "Which rows
+    count"): the counting rows that decided it (``decided_by``), the criteria no counting row
+    judges (``undecided``), and the rows that did not count, each with why (``not_counted``)."""
+    undecided = [
+        f"{METRIC_LABELS.get(metric, metric)} {limit_text(kind, limit)}, mission {mission}"
+        for metric, kind, limit, mission in uncounted_criteria(a.criteria)
+    ]
+    not_counted = [
+        f"{_row_name(c)}: {c.note.rpartition('not counted in the verdict: ')[2]}"
+        for c in a.criteria
+        if not c.counts_in_verdict
+    ]
+    return {
+        "decided_by": [_row_name(c) for c in decided_by(a.criteria)],
+        "undecided": undecided,
+        "not_counted": not_counted,
+    }
 
 
 def _summary(a: Any, rows: list[dict[str, Any]], ranking: dict | None) -> dict[str, Any]:
@@ -1066,6 +1094,7 @@ def build_context(a: Any) -> dict[str, Any]:
         "sections": SECTIONS,
         "figures": figures,
         "cover": _cover(a),
+        "verdict_basis": verdict_basis(a),
         "summary": _summary(a, rows, ranking),
         "diagnosis": diagnosis_part(a),
         "argument": argument(a, rows),

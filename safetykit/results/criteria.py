@@ -35,6 +35,10 @@ class CriterionResult(Record):
     set only for an inconclusive row: the episodes per mission at which the observed
     estimate's bounds would decide, or ``None`` when more episodes cannot decide it
     (not evaluated, the estimate on the limit, more than the search's cap).
+    ``counts_in_verdict`` says whether the row is evidence the verdict rests on
+    (docs/results.md, "Which rows count"): every simulator row does; a model row only where
+    the ``validation`` rows corroborate the model for its mission and metric, never in the
+    ``calibrated`` variant. A row that does not count keeps its status and its note says why.
     """
 
     metric: str
@@ -51,14 +55,48 @@ class CriterionResult(Record):
     passed: Annotated[bool, Field(alias="pass")]
     episodes_needed: int | None
     note: str = ""
+    counts_in_verdict: bool = True
+
+
+#: A criterion on one mission, whatever the source: ``(metric, kind, limit, mission)``.
+CriterionKey = tuple[str, str, float, int]
+
+
+def criterion_key(row: CriterionResult) -> CriterionKey:
+    """The criterion and mission a row judges (the model and simulator rows of one
+    criterion on one mission share it)."""
+    return (row.metric, row.kind, row.limit, row.mission)
+
+
+def uncounted_criteria(criteria: tuple[CriterionResult, ...]) -> tuple[CriterionKey, ...]:
+    """The criteria (per mission) without any row that counts in the verdict, in row order."""
+    counted = {criterion_key(c) for c in criteria if c.counts_in_verdict}
+    keys = dict.fromkeys(criterion_key(c) for c in criteria)
+    return tuple(k for k in keys if k not in counted)
 
 
 def verdict_of(criteria: tuple[CriterionResult, ...]) -> Verdict:
-    """The run's verdict from its rows (docs/results.md): ``fail`` if any row fails, else
-    ``inconclusive`` if any row is inconclusive, else ``pass``; ``none`` without criteria."""
+    """The run's verdict from the rows that count in it (docs/results.md, "Which rows
+    count"): ``fail`` if a counting row fails, else ``inconclusive`` if a counting row is
+    inconclusive or a criterion has no counting row for a mission, else ``pass``; ``none``
+    without criteria. A row that does not count (a model row the validation does not
+    corroborate) sets nothing, whether it passes or fails."""
     if not criteria:
         return "none"
-    statuses = {c.status for c in criteria}
+    statuses = {c.status for c in criteria if c.counts_in_verdict}
     if "fail" in statuses:
         return "fail"
-    return "inconclusive" if "inconclusive" in statuses else "pass"
+    if "inconclusive" in statuses or uncounted_criteria(criteria):
+        return "inconclusive"
+    return "pass"
+
+
+def decided_by(criteria: tuple[CriterionResult, ...]) -> tuple[CriterionResult, ...]:
+    """The counting rows that set the verdict: the failing ones of a ``fail``, the
+    inconclusive ones of an ``inconclusive`` (with :func:`uncounted_criteria`, the criteria
+    no row decides), every counting row of a ``pass``; none of ``none``."""
+    verdict = verdict_of(criteria)
+    counting = [c for c in criteria if c.counts_in_verdict]
+    if verdict in ("fail", "inconclusive"):
+        return tuple(c for c in counting if c.status == verdict)
+    return tuple(counting)

@@ -76,18 +76,36 @@ def test_assess_writes_the_contract_json(tmp_path, capsys):
     (row,) = data["criteria"]
     assert row["metric"] == "p_miss" and row["source"] == "model" and row["kind"] == "max"
     assert row["value"] == pytest.approx(MINIMAL_P_MISS, rel=1e-6) and row["pass"] is True
-    # exit 0: every criterion passed (docs/cli.md)
-    assert code == 0 and data["verdict"] == "pass"
+    # The row passes but, without a simulation, no validation corroborates the model: it does
+    # not count, so no row decides the criterion: exit 4 (docs/results.md, "Which rows count")
+    assert row["counts_in_verdict"] is False and "not counted in the verdict" in row["note"]
+    assert code == 4 and data["verdict"] == "inconclusive"
     assert "NaN" not in (tmp_path / "o" / "robot.json").read_text()
 
 
-def test_failing_criterion_exits_1(tmp_path, capsys):
+def test_failing_uncorroborated_model_row_is_inconclusive_exit_4(tmp_path, capsys):
+    # The model row fails, but without a simulation no validation corroborates the model:
+    # it keeps its status and does not count, so it cannot make the verdict fail either.
     spec = write(tmp_path, MINIMAL.replace("sigma: 0.01,", "sigma: 0.2,"))
     code, out, _ = run(capsys, "assess", str(spec), "--out", str(tmp_path), *FAST)
     data = json.loads((tmp_path / "robot.json").read_text())
     assert data["criteria"][0]["value"] > 0.01  # sigma_f of 0.12 m against b_Y = 0.07 m
-    assert code == 1 and data["verdict"] == "fail" and "FAIL" in out
+    assert code == 4 and data["verdict"] == "inconclusive" and "FAIL" in out
     assert data["criteria"][0]["status"] == "fail" and data["criteria"][0]["pass"] is False
+    assert data["criteria"][0]["counts_in_verdict"] is False
+
+
+def test_failing_simulator_criterion_exits_1(tmp_path, capsys):
+    # The robot cannot beat its cruise speed along the planned path, so its simulated time
+    # overhead is above 0 in every episode: the lower bound violates max 0 and the row, which
+    # counts (simulator rows are the evidence), fails the verdict.
+    text = MINIMAL + "  - {metric: time_overhead, max: 0.0}\n"
+    extra = ["--no-sensitivity", "--no-pdf", "--episodes", "8", "--workers", "1"]
+    code, out, _ = run(capsys, "assess", str(write(tmp_path, text)), "--out", str(tmp_path), *extra)
+    data = json.loads((tmp_path / "robot.json").read_text())
+    sim = next(r for r in data["criteria"] if r["source"] == "simulation")
+    assert sim["status"] == "fail" and sim["counts_in_verdict"] is True
+    assert code == 1 and data["verdict"] == "fail" and "FAIL" in out
 
 
 def test_no_sim_with_a_simulator_criterion_is_inconclusive_exit_4(tmp_path, capsys):
@@ -407,7 +425,8 @@ def test_rich_markup_in_a_name_is_shown_as_typed(tmp_path, capsys, command):
         "sensitivity": ["--samples", "16"],
     }[command]
     code, out, err = run(capsys, command, str(spec), *extra)
-    assert code == 0 and err == "" and "R [/bold]" in out
+    # assess --no-sim: the model row does not count, so inconclusive (exit 4)
+    assert code == (4 if command == "assess" else 0) and err == "" and "R [/bold]" in out
 
 
 def test_a_name_cannot_hide_the_verdict(tmp_path, capsys):
@@ -416,7 +435,8 @@ def test_a_name_cannot_hide_the_verdict(tmp_path, capsys):
         tmp_path, text.replace("name: Test robot", 'name: "Robot: PASS[conceal black on black]"')
     )
     code, out, _ = run(capsys, "assess", str(spec), *FAST, "--out", str(tmp_path / "o"))
-    assert code == 1 and "Robot: PASS[conceal black on black]: FAIL" in out
+    # --no-sim: the failing model row does not count, so the verdict is inconclusive (exit 4)
+    assert code == 4 and "Robot: PASS[conceal black on black]: INCONCLUSIVE" in out
 
 
 @pytest.mark.parametrize("command", ["validate", "assess", "sensitivity"])
@@ -429,7 +449,8 @@ def test_terminal_escapes_in_names_are_shown_as_escapes(tmp_path, capsys, comman
         "sensitivity": ["--samples", "16"],
     }[command]
     code, out, err = run(capsys, command, str(spec), *extra)
-    assert code == 0 and err == ""
+    # assess --no-sim: the model row does not count, so inconclusive (exit 4)
+    assert code == (4 if command == "assess" else 0) and err == ""
     assert "\x1b" not in out and "\x07" not in out and "\u202e" not in out
     assert r"Bad\x1b]0;pwned\x07\x1b[2J\x1b[31mred\u202egnp.exe :warning:" in out
     if command == "sensitivity":

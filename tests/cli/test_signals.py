@@ -287,5 +287,6 @@ def test_a_signal_while_publishing_lets_the_run_finish(tmp_path, capsys, monkeyp
         ]
     )
     out, err = capsys.readouterr()
-    assert code == 0 and err == "" and "wrote" in out  # MINIMAL passes (test_cli.py)
+    # MINIMAL's model row does not count without a simulation: inconclusive (test_cli.py)
+    assert code == 4 and err == "" and "wrote" in out
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json"]

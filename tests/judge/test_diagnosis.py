@@ -7,12 +7,14 @@ a ``sensing`` row names are every sensor with nominal error: the rule without a 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from io import BytesIO
 
 import pypdf
 import pytest
 
 import safetykit
+from safetykit.judge import diagnose
 from safetykit.report import render_html, render_pdf
 from safetykit.spec import builtin_robots, load_spec
 from safetykit.spec.variants import noisy_sensors, perfect_sensing
@@ -105,12 +107,20 @@ def test_a_long_bias_on_the_front_sensors_fails_only_through_sensing(khepera):
 def test_p_miss_fails_for_sigma_and_passes_at_zero_by_construction(khepera):
     # Model only (--no-sim): p_miss is 0 with perfect sensing (Eq. 3), so a failing p_miss row
     # is sensing, naming the noisy sensors with a fusion weight; simulator rows not evaluated.
+    # Without a simulation no validation corroborates the model, so the row does not count in
+    # the verdict and is not diagnosed (docs/results.md, "Which rows count"); marked as
+    # counting, the same rows are diagnosed as sensing.
     limits = [{"metric": "p_miss", "max": 1e-6}, {"metric": "success_rate", "min": 0.9}]
     sigmas = {f"sensors[{i}].error.sigma": 0.05 for i in (3, 4)}
     noisy = khepera.with_values(sigmas | {"acceptance": limits})
     a = safetykit.assess(noisy, simulate=False, sensitivity=False)
     rows = {(r.metric, r.source, r.mission): r for r in a.diagnosis.criteria}
     row = rows["p_miss", "model", 0]
+    assert (row.status, row.perfect_status, row.cause) == ("fail", "pass", "none")
+    assert row.note == "not counted in the verdict: not diagnosed"
+    counted = tuple(replace(c, counts_in_verdict=True) for c in a.criteria)
+    d = diagnose(counted, a.diagnosis.perfect_sensing, simulated=False, noisy=("ds3", "ds4"))
+    row = {(r.metric, r.source, r.mission): r for r in d.criteria}["p_miss", "model", 0]
     assert (row.status, row.perfect_status, row.cause) == ("fail", "pass", "sensing")
     assert set(row.sensors) <= set(noisy_sensors(noisy)) and {"ds3", "ds4"} <= set(row.sensors)
     assert all(r.cause == "none" for k, r in rows.items() if k[1] == "simulation")

@@ -92,7 +92,8 @@ def test_a_spec_named_fleet_beside_the_fleet_report_is_refused(tmp_path, capsys)
     assert not (tmp_path / "o").exists()
     # Without PDFs there is no fleet report, so the name is free.
     code, _, _ = run(capsys, "assess", fleet, other, *FAST, "--no-pdf", "--out", tmp_path / "o")
-    assert code == 0 and tree(tmp_path / "o") == ["fleet.json", "other.json"]
+    # --no-sim: the model rows do not count, so each verdict is inconclusive (exit 4)
+    assert code == 4 and tree(tmp_path / "o") == ["fleet.json", "other.json"]
 
 
 def test_a_json_spec_is_never_overwritten_by_its_results(tmp_path, capsys):
