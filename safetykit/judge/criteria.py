@@ -15,10 +15,13 @@ The model is a point value: both bounds are its value, so its rows pass or fail 
 The simulator's bounds, per metric:
 
 - ``success_rate``: exact Clopper-Pearson bounds of the binomial proportion.
-- ``collisions_per_km``: the exact Poisson bounds of the total count (chi-square form), and
-  the percentile bootstrap of the per-episode mean; the upper bound is the larger of the two
-  upper bounds and the lower the smaller of the two lower ones (collisions come in bursts,
-  so a pure Poisson interval can be too narrow).
+- ``collisions_per_km``: burst-aware bounds (collisions come in bursts: one contact episode
+  makes several red-zone entries). The episodes are the independent units: the rate is
+  ``P(an episode collides) x E[collisions | it collides] / km``, bounded by the product of
+  the Clopper-Pearson bounds of the colliding episodes and the t bounds of the mean burst
+  size, each at ``1 - (1 - c) / 2`` (Bonferroni). Without a collision the upper bound is the
+  Clopper-Pearson bound at ``c`` of colliding episodes, one collision each (the rule of three
+  on episodes, ``3 / (n d)`` per km): no burst was seen to size.
 - ``time_overhead``: percentile bootstrap bounds of the mean. Timed-out episodes enter at the
   timeout, which understates their time: such rows say so.
 
@@ -31,11 +34,15 @@ is the tighter of the two (the smaller upper bound of a ``max`` criterion); both
 bounds of the same rate, and the note says which one judged the row and by which method.
 
 An inconclusive simulator row gets ``episodes_needed``: the smallest number of episodes per
-mission (same design, the episodes already run included) at which the same bounds, computed
-with the observed rate, proportion or mean and spread unchanged, would decide, by the search
-of :func:`smallest_deciding_n` over :func:`success_bounds_at`, :func:`collision_bounds_at`
-and :func:`mean_bounds_at`. ``None`` when no number of episodes decides (the estimate lies on
-the limit, or beyond :data:`MAX_EPISODES_NEEDED`) or the row was not evaluated.
+mission of a fresh run (judged alone: another seed) at which the row passes with probability
+:data:`POWER` (80 %) if the true value were the criterion's :func:`alternative` (half the
+limit of a ``max`` criterion; for a ``min`` one the midpoint of the limit and the best
+value), computed from the row's own bound: exact binomial sums for success and for the
+colliding episodes (the bursts keeping the observed mean and spread), the normal form of
+the bootstrap for a mean (the observed spread kept); :func:`smallest_powered_n` over
+:func:`success_power_at`, :func:`collision_power_at` and :func:`mean_power_at`. ``None``
+when no number of episodes reaches the power (the alternative on the limit, or beyond
+:data:`MAX_EPISODES_NEEDED`) or the row was not evaluated.
 """
 
 from __future__ import annotations
@@ -48,10 +55,10 @@ import numpy as np
 from scipy import stats
 
 from safetykit.judge.intervals import (
+    burst_mean_bounds,
+    burst_rate_bounds,
     clopper_pearson_lower,
     clopper_pearson_upper,
-    poisson_lower,
-    poisson_upper,
 )
 from safetykit.rare.subset import lognormal_bounds
 from safetykit.results import CriterionResult, MissionSimulation, ModelResult, verdict_of
@@ -66,8 +73,10 @@ MAX_EPISODES_NEEDED = 10**9
 #: docs/cli.md, "Exit codes": of a verdict.
 EXIT_CODES = {"pass": 0, "none": 0, "fail": 1, "inconclusive": 4}
 
-#: ``(lower, upper)`` one-sided bounds at the criterion's confidence, for ``n`` episodes.
-BoundsAt = Callable[[int], tuple[float, float]]
+#: The probability that a fresh run of ``n`` episodes per mission passes the row.
+PowerAt = Callable[[int], float]
+#: The power ``episodes_needed`` plans for (docs/results.md, "Episodes needed").
+POWER = 0.8
 
 
 # ----------------------------------------------------------------------------- status rules
@@ -118,62 +127,118 @@ def _bootstrap_bounds(
 
 
 # ----------------------------------------------------------------------------- planning
-def success_bounds_at(rate: float, confidence: float) -> BoundsAt:
-    """Clopper-Pearson bounds at ``n`` episodes with the observed success ``rate`` kept
-    (``rate * n`` successes, fractional)."""
-    return lambda n: (
-        clopper_pearson_lower(rate * n, n, confidence),
-        clopper_pearson_upper(rate * n, n, confidence),
-    )
+def alternative(metric: str, kind: str, limit: float) -> float:
+    """The true value ``episodes_needed`` plans for (docs/results.md, "Episodes needed"):
+    half the limit of a ``max`` criterion; for a ``min`` criterion the midpoint of the limit
+    and the best value (1 for ``success_rate``; twice the limit for another metric, the
+    mirror of half the limit)."""
+    if kind == "max":
+        return limit / 2.0
+    return (limit + 1.0) / 2.0 if metric == "success_rate" else 2.0 * limit
 
 
-def mean_bounds_at(mean: float, sd: float, confidence: float) -> BoundsAt:
-    """The normal approximation of the bootstrap bounds of a mean at ``n`` episodes with the
-    observed mean and standard deviation kept: ``mean -/+ z_c sd / sqrt(n)``."""
+def _binomial_power(n: int, p: float, passing: Callable[[np.ndarray, int], np.ndarray]) -> float:
+    """``P(passing(K, n))`` for ``K ~ Binomial(n, p)``: the exact sum over every ``k`` with
+    probability above 1e-12 on either tail (the rest cannot move the power's second digit)."""
+    p = min(max(p, 0.0), 1.0)
+    lo = max(int(stats.binom.ppf(1e-12, n, p)) - 1, 0)
+    hi = min(int(stats.binom.isf(1e-12, n, p)) + 1, n)
+    k = np.arange(lo, hi + 1)
+    return float(np.sum(stats.binom.pmf(k, n, p) * passing(k, n)))
+
+
+def _cp_lower(k: np.ndarray, n: int, confidence: float) -> np.ndarray:
+    """:func:`clopper_pearson_lower` of an array of counts."""
+    with np.errstate(invalid="ignore"):
+        return np.where(k <= 0, 0.0, stats.beta.ppf(1 - confidence, k, n - k + 1))
+
+
+def _cp_upper(k: np.ndarray, n: int, confidence: float) -> np.ndarray:
+    """:func:`clopper_pearson_upper` of an array of counts."""
+    with np.errstate(invalid="ignore"):
+        return np.where(k >= n, 1.0, stats.beta.ppf(confidence, k + 1, n - k))
+
+
+def success_power_at(kind: str, limit: float, confidence: float, truth: float) -> PowerAt:
+    """The probability that the Clopper-Pearson conservative bound of ``n`` episodes meets
+    the limit when the true success rate is ``truth``: an exact binomial sum."""
+
+    def passing(k: np.ndarray, n: int) -> np.ndarray:
+        if kind == "min":
+            return _cp_lower(k, n, confidence) >= limit
+        return _cp_upper(k, n, confidence) <= limit
+
+    return lambda n: _binomial_power(n, truth, passing)
+
+
+def collision_power_at(
+    kind: str,
+    limit: float,
+    confidence: float,
+    truth_per_km: float,
+    length_m: float,
+    burst_mean: float,
+    burst_sd: float,
+) -> PowerAt:
+    """The probability that the burst-aware conservative bound (:func:`burst_rate_bounds`)
+    of ``n`` episodes meets the limit when the true rate is ``truth_per_km``, the bursts
+    having the observed mean and spread: colliding episodes ``K ~ Binomial(n, truth d /
+    burst_mean)``, summed exactly over ``k``; the burst-size bounds at ``k`` colliding
+    episodes are the t bounds with the observed mean and spread (:func:`burst_mean_bounds`)."""
+    km = length_m / 1000.0
+    each = 1.0 - (1.0 - confidence) / 2.0
+    p = truth_per_km * km / burst_mean
+
+    def passing(k: np.ndarray, n: int) -> np.ndarray:
+        kk = np.maximum(k, 2)
+        half = stats.t.ppf(each, kk - 1) * burst_sd / np.sqrt(kk)
+        half = np.where(k >= 2, half, 0.0)
+        if kind == "max":
+            rate = np.where(
+                k <= 0,
+                _cp_upper(k, n, confidence),
+                _cp_upper(k, n, each) * (burst_mean + half),
+            )
+            return rate / km <= limit
+        low = _cp_lower(k, n, each) * np.where(k >= 1, np.maximum(1.0, burst_mean - half), 1.0)
+        return low / km >= limit
+
+    return lambda n: _binomial_power(n, p, passing)
+
+
+def mean_power_at(kind: str, limit: float, confidence: float, truth: float, sd: float) -> PowerAt:
+    """The probability that the bound of a mean of ``n`` episodes, in the normal form of the
+    bootstrap (``mean +/- z_c sd / sqrt(n)``), meets the limit when the true mean is
+    ``truth``: ``Phi(|limit - truth| sqrt(n) / sd - z_c)`` on the limit's good side, else 0."""
     z = float(stats.norm.ppf(confidence))
-    return lambda n: (mean - z * sd / math.sqrt(n), mean + z * sd / math.sqrt(n))
+    gap = limit - truth if kind == "max" else truth - limit
+
+    def power(n: int) -> float:
+        if gap <= 0:
+            return 0.0
+        if sd <= 0:
+            return 1.0
+        return float(stats.norm.cdf(gap * math.sqrt(n) / sd - z))
+
+    return power
 
 
-def collision_bounds_at(
-    per_episode: float, length_m: float, sd_per_km: float, confidence: float
-) -> BoundsAt:
-    """Collisions-per-km bounds at ``n`` episodes of ``length_m`` with the observed rate of
-    ``per_episode`` collisions and per-km spread kept: the exact Poisson bounds of
-    ``per_episode * n`` events over ``n d`` metres combined (outer ends) with the normal
-    approximation of the bootstrap (:func:`mean_bounds_at`)."""
-    rate_per_km = per_episode / (length_m / 1000)
-    normal = mean_bounds_at(rate_per_km, sd_per_km, confidence)
+def smallest_powered_n(power_at: PowerAt, start: int = 2) -> int | None:
+    """The smallest ``n >= start`` at which ``power_at(n)`` reaches :data:`POWER`, or
+    ``None`` up to :data:`MAX_EPISODES_NEEDED`.
 
-    def bounds(n: int) -> tuple[float, float]:
-        km = n * length_m / 1000
-        low, high = normal(n)
-        count = per_episode * n
-        return (
-            min(poisson_lower(count, confidence) / km, low),
-            max(poisson_upper(count, confidence) / km, high),
-        )
-
-    return bounds
-
-
-def smallest_deciding_n(kind: str, limit: float, bounds_at: BoundsAt, start: int) -> int | None:
-    """The smallest ``n >= start`` whose bounds decide (:func:`status_of` is not
-    ``inconclusive``), or ``None`` up to :data:`MAX_EPISODES_NEEDED`.
-
-    Doubling then bisection: the bounds narrow as ``n`` grows, so once decided, decided.
+    Doubling then bisection; the power of a discrete count saw-tooths slightly in ``n``, so
+    the result is the first ``n`` the bisection finds with the power reached (it holds
+    there, computed exactly), not always the very smallest.
     """
-
-    def decides(n: int) -> bool:
-        return status_of(kind, limit, *ends(kind, *bounds_at(n))) != "inconclusive"
-
-    low, high = start - 1, max(start, 1)
-    while not decides(high):
+    low, high = start - 1, start
+    while power_at(high) < POWER:
         if high >= MAX_EPISODES_NEEDED:
             return None
         low, high = high, min(2 * high, MAX_EPISODES_NEEDED)
     while high - low > 1:
         mid = (low + high) // 2
-        low, high = (low, mid) if decides(mid) else (mid, high)
+        low, high = (low, mid) if power_at(mid) >= POWER else (mid, high)
     return high
 
 
@@ -186,12 +251,14 @@ def _row(
     value: float | None,
     interval: tuple[float, float] | None,
     note: str = "",
-    planning: BoundsAt | None = None,
-    episodes: int = 0,
+    planning: PowerAt | None = None,
+    seed: int | None = None,
 ) -> CriterionResult:
     """A row from the estimate and its ``(lower, upper)`` bounds (``None``: not evaluated).
 
-    ``planning`` (bounds at ``n`` episodes) gives ``episodes_needed`` of an inconclusive row.
+    ``planning`` (the power of a fresh run of ``n`` episodes at the criterion's
+    :func:`alternative`) gives ``episodes_needed`` of an inconclusive row, and its note says
+    what it plans for and, with ``seed``, which seed this evidence used.
     """
     kind, limit = criterion.kind, criterion.limit
     bound = opposite = None
@@ -200,7 +267,19 @@ def _row(
     status: Status = "inconclusive" if value is None else status_of(kind, limit, bound, opposite)
     needed = None
     if status == "inconclusive" and planning is not None:
-        needed = smallest_deciding_n(kind, limit, planning, episodes + 1)
+        needed = smallest_powered_n(planning)
+        truth = alternative(criterion.metric, kind, limit)
+        plan = (
+            f"episodes needed: {POWER:.0%} power to pass if the true value were {truth:.3g}"
+            if needed is not None
+            else f"no number of episodes gives {POWER:.0%} power at a true value of {truth:.3g}"
+        )
+        if needed is not None and seed is not None:
+            plan += (
+                f", in a fresh run judged alone: rerun with a seed other than {seed} (the same "
+                "seed repeats these episodes)"
+            )
+        note = f"{note}; {plan}" if note else plan
     return CriterionResult(
         metric=criterion.metric,
         source=source,
@@ -262,7 +341,7 @@ def simulation_rows(
                 note = "not evaluated: the simulation was switched off"
                 rows.append(_row(criterion, "simulation", i, d, None, None, note))
                 continue
-            row = _simulation_row(spec, criterion, i, simulation.missions[i], rng)
+            row = _simulation_row(spec, criterion, i, simulation.missions[i], rng, simulation.seed)
             if criterion.metric == "collisions_per_km" and i in rare:
                 row = _tighter_rare_row(criterion, row, rare[i])
             rows.append(row)
@@ -318,37 +397,47 @@ def _sd(samples: np.ndarray) -> float:
     return float(samples.std(ddof=1)) if samples.size > 1 else 0.0
 
 
-def _simulation_row(spec, criterion, index, mission, rng) -> CriterionResult:
+def _simulation_row(spec, criterion, index, mission, rng, seed=None) -> CriterionResult:
     c = criterion.confidence
+    kind, limit = criterion.kind, criterion.limit
+    truth = alternative(criterion.metric, kind, limit)
     d = mission.length_m
     n = int(mission.episodes)
+    planning: PowerAt
     if criterion.metric == "success_rate":
         k = int(mission.successes)
         value = k / n
         interval = (clopper_pearson_lower(k, n, c), clopper_pearson_upper(k, n, c))
-        planning = success_bounds_at(value, c)
+        planning = success_power_at(kind, limit, c, truth)
         note = f"Clopper-Pearson bounds, {k}/{n} episodes"
     elif criterion.metric == "collisions_per_km":
         km = n * d / 1000
+        counts = np.asarray(mission.collisions, dtype=float)
         total = int(mission.collisions_total)
         value = total / km
-        per_km = np.asarray(mission.collisions, dtype=float) / (d / 1000)
-        low, high = _bootstrap_bounds(per_km, c, rng)
-        interval = (min(poisson_lower(total, c) / km, low), max(poisson_upper(total, c) / km, high))
-        planning = collision_bounds_at(total / n, d, _sd(per_km), c)
+        bursts = counts[counts > 0]
+        each = 1.0 - (1.0 - c) / 2.0
+        burst = burst_mean_bounds(bursts, each)
+        low, high = burst_rate_bounds(bursts.size, n, burst, c)
+        interval = (low / (d / 1000), high / (d / 1000))
+        mean_burst = float(bursts.mean()) if bursts.size else 1.0
+        planning = collision_power_at(kind, limit, c, truth, d, mean_burst, _sd(bursts))
         note = (
-            f"{total} collisions in {km:.3g} km planned; outer bounds of exact Poisson, bootstrap"
+            f"{total} collisions in {bursts.size} of {n} episodes ({km:.3g} km planned); "
+            "burst-aware bounds: colliding episodes (Clopper-Pearson) x mean burst size (t)"
         )
+        if not bursts.size:
+            note += "; no collision: the bound counts colliding episodes, one collision each"
     else:
         nominal = d / spec.body.cruise_speed
         overhead = np.asarray(mission.times_s, dtype=float) / nominal - 1
         value = float(overhead.mean())
         interval = _bootstrap_bounds(overhead, c, rng)
-        planning = mean_bounds_at(value, _sd(overhead), c)
+        planning = mean_power_at(kind, limit, c, truth, _sd(overhead))
         note = "bootstrap percentile bounds of the mean"
         if mission.timeouts:
             note += f"; {mission.timeouts} timed-out episodes enter at the timeout (understated)"
-    return _row(criterion, "simulation", index, d, value, interval, note, planning, n)
+    return _row(criterion, "simulation", index, d, value, interval, note, planning, seed)
 
 
 # ----------------------------------------------------------------------------- counting

@@ -89,7 +89,10 @@ def _cause(
     if twin_status == "inconclusive":
         needed = ""
         if twin is not None and twin.episodes_needed is not None:
-            needed = f"; about {twin.episodes_needed} episodes per mission would decide it"
+            needed = (
+                f"; a fresh run of about {twin.episodes_needed} episodes per mission passes it "
+                "with 80% power at the planning value"
+            )
         note = "undiagnosed: inconclusive with perfect sensing too, the evidence decides neither"
         return fails, "none", (), note + needed
     sensors, note = blamed_sensors(c, campaign, noisy, weighted)

@@ -105,7 +105,7 @@ def _episodes_needed(c: Any) -> str:
     if c.status != "inconclusive" or c.value is None:
         return ""
     if c.episodes_needed is None:
-        return "more episodes would not decide"
+        return "no number of episodes reaches 80% power"
     return f"{c.episodes_needed:,} episodes needed"
 
 
@@ -133,9 +133,12 @@ def inconclusive_lines(a: Any) -> list[str]:
             f"(value {fmt(c.value)}, opposite bound {fmt(c.opposite_bound)}); "
         )
         if c.episodes_needed is None:
-            text += "more episodes would not decide (the estimate is at the limit)"
+            text += "no number of episodes gives 80% power (the planning value is the limit)"
         else:
-            text += f"about {c.episodes_needed:,} episodes per mission would decide"
+            text += (
+                f"a fresh run (another seed) of about {c.episodes_needed:,} episodes per "
+                "mission passes it with 80% power at the planning value (half a maximum's limit)"
+            )
         lines.append(text)
     for reason, rows in unevaluated.items():
         lines.append(f"{len(rows)} rows not evaluated ({reason}): {', '.join(rows)}")

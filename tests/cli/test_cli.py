@@ -22,6 +22,7 @@ import pytest
 from scipy.stats import norm
 
 from safetykit.cli import main
+from safetykit.judge.criteria import collision_power_at
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 MINIMAL = (DATA / "minimal.yaml").read_text()
@@ -126,8 +127,8 @@ def test_no_sim_with_a_simulator_criterion_is_inconclusive_exit_4(tmp_path, caps
 def test_quick_khepera3_is_inconclusive_with_episodes_needed(tmp_path, capsys):
     # 200 episodes per mission (--quick) are too few to bound collisions below 2 per km on the
     # short missions: zero collisions over 0.6 km bound the rate at -ln(0.05) / 0.6 = 5 per km.
-    # That is lack of evidence, not failure: exit 4, and each such row states the episodes
-    # that would decide it, n = ceil(-ln(1 - c) / (limit d)) for a zero count (500 at 3 m).
+    # That is lack of evidence, not failure: exit 4, and each such row states the episodes a
+    # fresh run needs to pass it with 80 % power at half the limit (docs/results.md).
     # The criteria are judged on the model and the simulation only (pipeline.run), so the
     # sensitivity stage, nearly all of a quick run's work, is switched off.
     argv = ["assess", "khepera3", "--quick", "--no-sensitivity", "--no-pdf"]
@@ -142,10 +143,11 @@ def test_quick_khepera3_is_inconclusive_with_episodes_needed(tmp_path, capsys):
     assert all(r["pass"] == (r["status"] == "pass") for r in rows)
     for r in inconclusive:
         if r["metric"] == "collisions_per_km" and r["value"] == 0:
-            km = data["simulation"]["episodes"] * r["length_m"] / 1000
-            assert r["bound"] == pytest.approx(-math.log(1 - r["confidence"]) / km)
-            needed = -math.log(1 - r["confidence"]) / (r["limit"] * r["length_m"] / 1000)
-            assert r["episodes_needed"] == math.ceil(needed)
+            # The rule of three on episodes: Clopper-Pearson of 0 colliding episodes in n.
+            n, c, km = data["simulation"]["episodes"], r["confidence"], r["length_m"] / 1000
+            assert r["bound"] == pytest.approx((1 - (1 - c) ** (1 / n)) / km)
+            power = collision_power_at("max", r["limit"], c, r["limit"] / 2, r["length_m"], 1, 0)
+            assert power(r["episodes_needed"]) >= 0.8
 
 
 def test_same_seed_same_json_timestamps_aside(tmp_path, capsys):

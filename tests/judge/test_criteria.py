@@ -18,6 +18,7 @@ import pytest
 from scipy import stats
 
 from safetykit.judge.criteria import (
+    collision_power_at,
     exit_code,
     fleet_exit_code,
     model_rows,
@@ -202,67 +203,126 @@ def _mission(episodes: int, successes: int | None = None, collisions=None, times
 
 def _judge(criterion: str, mission: MissionSimulation):
     spec = _spec(f"  - {criterion}\n")
-    (row,) = simulation_rows(spec, SimpleNamespace(missions=[mission]), np.random.default_rng(0))
+    simulation = SimpleNamespace(missions=[mission], seed=7)
+    (row,) = simulation_rows(spec, simulation, np.random.default_rng(0))
     return row
 
 
-def test_zero_collisions_bound_is_the_exact_poisson_bound_and_episodes_needed_its_inverse():
-    # 0 events in n episodes of d metres: P(N = 0 | mu) = 1 - c gives mu = -ln(1 - c), so the
-    # bound is -ln(1 - c) / (n d) per km (about 3 / (n d) at 95 %), and it meets the limit L
-    # from n = ceil(-ln(1 - c) / (L d)) episodes: 200 x 3 m at L = 2/km needs 500.
+def _success_power(n: int, truth: float, limit: float, c: float = 0.95) -> float:
+    """P(the Clopper-Pearson lower bound of n episodes >= limit | success rate truth),
+    summed term by term over every count (the definition, independently of the code)."""
+    k = np.arange(n + 1)
+    lower = np.array([clopper_pearson_lower(int(j), n, c) for j in k])
+    return float(stats.binom.pmf(k, n, truth)[lower >= limit].sum())
+
+
+def test_zero_collisions_bound_is_the_rule_of_three_on_episodes():
+    # 0 colliding episodes in n: the exact binomial bound of colliding episodes,
+    # 1 - (1 - c)^(1/n) (Clopper-Pearson at 0), one collision each, over d metres: about
+    # 3 / (n d) per km at 95 %.
     c, limit = 0.95, 2.0
     row = _judge(f"{{metric: collisions_per_km, max: {limit}, confidence: {c}}}", _mission(200))
     assert row.value == 0.0 and row.opposite_bound == 0.0
-    assert row.bound == pytest.approx(-math.log(1 - c) / (200 * LENGTH / 1000), rel=1e-12)
+    assert row.bound == pytest.approx((1 - (1 - c) ** (1 / 200)) / (LENGTH / 1000), rel=1e-12)
     assert row.status == "inconclusive" and not row.passed
-    needed = math.ceil(-math.log(1 - c) / (limit * LENGTH / 1000))
-    assert row.episodes_needed == needed == 500
-    # Re-judged at that many episodes with the same (zero) rate: it passes; one fewer does not.
+    assert "seed other than 7" in row.note and "80% power" in row.note
+
+
+def test_zero_collisions_episodes_needed_has_its_power_and_the_old_rule_had_not():
+    # Planned for a true rate of half the limit (1 per km, one collision per colliding
+    # episode, as observed): colliding episodes K ~ Bin(n, L/2 d), and the row passes iff the
+    # burst-aware bound of K meets L. The power at episodes_needed is >= 0.8 by the exact
+    # sum, and a Monte Carlo of fresh runs judged by the row itself agrees (200 runs: the
+    # estimate's sd is at most 0.029, so >= 0.7 fails only 3.5 sd below a power of 0.8).
+    # The old rule (bounds at the observed zero rate: n = ceil(-ln(1 - c) / (L d)) = 500)
+    # passes only with no collision at all: exp(-500 x 0.003 x 1) = exp(-1.5) = 0.22.
+    c, limit = 0.95, 2.0
     criterion = f"{{metric: collisions_per_km, max: {limit}, confidence: {c}}}"
-    assert _judge(criterion, _mission(needed)).status == "pass"
-    assert _judge(criterion, _mission(needed - 1)).status == "inconclusive"
+    needed = _judge(criterion, _mission(200)).episodes_needed
+    km = LENGTH / 1000
+    p = limit / 2 * km
+    power = collision_power_at("max", limit, c, limit / 2, LENGTH, 1.0, 0.0)
+    assert power(needed) >= 0.8
+    rng = np.random.default_rng(11)
+    passed = [
+        _judge(criterion, _mission(needed, collisions=rng.random(needed) < p)).status == "pass"
+        for _ in range(200)
+    ]
+    assert np.mean(passed) >= 0.7
+    old = math.ceil(-math.log(1 - c) / (limit * km))
+    assert old == 500 and math.exp(-old * km * limit / 2) == pytest.approx(0.2231, abs=1e-4)
+    assert power(old) < 0.5 < 0.8 <= power(needed)
 
 
-def test_bursty_collisions_take_the_outer_ends_of_poisson_and_bootstrap():
-    # 5 episodes of 100 with 4 collisions each: 20 events. Bursts make the bootstrap wider
-    # than Poisson on both sides; the row keeps the wider interval.
+def test_bursty_collisions_widen_the_bound_beyond_poisson():
+    # 5 of 100 episodes with 4 collisions each: 20 events. Bonferroni at 0.975 each: the
+    # colliding episodes' Clopper-Pearson bound times the mean burst 4 (no spread: t term 0).
+    # Wider than the exact Poisson bound of 20 independent events, which bursts invalidate.
     collisions = np.array([4] * 5 + [0] * 95)
     row = _judge("{metric: collisions_per_km, max: 30.0}", _mission(100, collisions=collisions))
     km = 100 * LENGTH / 1000
     assert row.value == pytest.approx(20 / km)
+    assert row.bound == pytest.approx(clopper_pearson_upper(5, 100, 0.975) * 4 / (LENGTH / 1000))
+    assert row.opposite_bound == pytest.approx(
+        clopper_pearson_lower(5, 100, 0.975) * 4 / (LENGTH / 1000)
+    )
     assert row.bound >= poisson_upper(20, 0.95) / km
-    assert row.opposite_bound <= poisson_lower(20, 0.95) / km
     assert row.opposite_bound <= row.value <= row.bound
 
 
-def test_straddling_clopper_pearson_bounds_are_inconclusive_until_episodes_needed():
+def _clustered(rng, n: int, p: float, burst: float) -> np.ndarray:
+    """Per-episode collisions: an episode collides with probability p and then has a
+    geometric burst of mean ``burst`` (one contact, several red-zone entries)."""
+    return np.where(rng.random(n) < p, rng.geometric(1 / burst, n), 0)
+
+
+def test_burst_aware_bound_covers_clustered_collisions_where_poisson_does_not():
+    # 200 episodes of 3 m, colliding with p = 0.02, geometric bursts of mean 4: true rate
+    # p x 4 / 0.003 = 26.7 per km. The one-sided 95 % bound covers it in each replication
+    # independently; with coverage >= 0.93 (1000-replication runs give 0.935 and 0.94) the
+    # count over 40 is Bin(40, >= 0.93), below 32 (0.8) with probability < 0.01. The exact
+    # Poisson bound of the total count treats the collisions as independent and covers about
+    # 0.67 (1000 replications): Bin(40, 0.67) reaches 32 with probability 0.04; it stays
+    # below the new bound's count in every replication (the new bound is the wider here).
+    rng = np.random.default_rng(2024)
+    n, p, burst = 200, 0.02, 4.0
+    truth = p * burst / (LENGTH / 1000)
+    criterion = "{metric: collisions_per_km, max: 30.0}"
+    new = old = 0
+    for _ in range(40):
+        collisions = _clustered(rng, n, p, burst)
+        row = _judge(criterion, _mission(n, collisions=collisions))
+        new += row.bound >= truth
+        old += poisson_upper(collisions.sum(), 0.95) / (n * LENGTH / 1000) >= truth
+    assert new >= 32
+    assert old < new and old < 32
+
+
+def test_straddling_clopper_pearson_bounds_are_inconclusive_with_the_powered_episodes():
     # 50 of 50 successes: lower bound (1 - c)^(1/50) = 0.9418 < 0.95 <= upper 1: neither.
-    # With every episode a success the lower bound is (1 - c)^(1/n), which meets 0.95 from
-    # n = ceil(ln(1 - c) / ln(0.95)) = ceil(58.4) = 59.
+    # episodes_needed plans for the midpoint of the limit and 1, a true rate of 0.975: the
+    # smallest n found where P(CP lower >= 0.95 | 0.975) >= 0.8, by the exact sum.
     criterion = "{metric: success_rate, min: 0.95, confidence: 0.95}"
     row = _judge(criterion, _mission(50))
     assert row.bound == pytest.approx(0.05 ** (1 / 50)) and row.opposite_bound == 1.0
     assert row.status == "inconclusive"
-    assert row.episodes_needed == math.ceil(math.log(0.05) / math.log(0.95)) == 59
-    assert _judge(criterion, _mission(59)).status == "pass"
-    assert _judge(criterion, _mission(58)).status == "inconclusive"
+    n = row.episodes_needed
+    assert _success_power(n, 0.975, 0.95) >= 0.8
+    # The bisection's n is the smallest up to the saw-tooth of a discrete count: well below
+    # it (n / 1.25) the power is clearly short.
+    assert _success_power(int(n / 1.25), 0.975, 0.95) < 0.8
+    assert "true value were 0.975" in row.note
 
 
 def test_a_rate_below_the_limit_is_inconclusive_until_it_fails():
     # 85 of 100 against min 0.9: the upper bound (0.906) still reaches the limit, so no fail
-    # yet; the observed rate is below it, so more episodes at 0.85 would fail it. At the
-    # stated n the upper bound of 0.85 n successes is below 0.9, one episode fewer it is not.
+    # yet. At 200 episodes and the same rate the upper bound is below 0.9: it fails.
     criterion = "{metric: success_rate, min: 0.9}"
     row = _judge(criterion, _mission(100, successes=85))
     assert row.opposite_bound == pytest.approx(clopper_pearson_upper(85, 100, 0.95))
     assert row.opposite_bound > 0.9 > row.bound and row.status == "inconclusive"
-    n = row.episodes_needed
-    assert n is not None and n > 100
-    assert clopper_pearson_upper(0.85 * n, n, 0.95) < 0.9
-    assert clopper_pearson_upper(0.85 * (n - 1), n - 1, 0.95) >= 0.9
-    # Re-judged at a whole number of successes past n (a multiple of 20): it fails.
-    m = 20 * math.ceil(n / 20)
-    assert _judge(criterion, _mission(m, successes=m * 17 // 20)).status == "fail"
+    assert clopper_pearson_upper(170, 200, 0.95) < 0.9
+    assert _judge(criterion, _mission(200, successes=170)).status == "fail"
 
 
 def test_a_clearly_low_success_rate_fails():
@@ -275,25 +335,22 @@ def _overheads(n: int) -> np.ndarray:
     return np.linspace(0.1, 0.7, n)
 
 
-def test_time_episodes_needed_is_the_normal_closed_form():
-    # Overheads spread over [0.1, 0.7] (mean 0.4, sd s): the bootstrap bound of the mean is
-    # about 0.4 + z s / sqrt(n), which meets the limit 0.45 from n = ceil((z s / 0.05)^2).
+def test_time_episodes_needed_is_the_normal_power_closed_form():
+    # Overheads spread over [0.1, 0.7] (mean 0.4, sd s) against max 0.45: inconclusive.
+    # Planned for a true overhead of half the limit, 0.225: the bound mean + z_c s / sqrt(n)
+    # meets the limit with probability Phi(0.225 sqrt(n) / s - z_c) >= 0.8 from
+    # n = ceil(((z_c + z_0.8) s / 0.225)^2).
     criterion = "{metric: time_overhead, max: 0.45}"
     row = _judge(criterion, _mission(20, times=(1 + _overheads(20)) * 12))
     assert row.value == pytest.approx(0.4)
     assert row.status == "inconclusive"
     z, s = stats.norm.ppf(0.95), _overheads(20).std(ddof=1)
-    n = row.episodes_needed
-    assert n == math.ceil((z * s / 0.05) ** 2)
-    # The same design at that size: the bootstrap bound lands on the limit (the normal form
-    # approximates the bootstrap, within 1 % here); 10 % more episodes pass it.
-    again = _judge(criterion, _mission(n, times=(1 + _overheads(n)) * 12))
-    assert again.bound == pytest.approx(0.45, rel=0.01)
-    more = math.ceil(1.1 * n)
-    assert _judge(criterion, _mission(more, times=(1 + _overheads(more)) * 12)).status == "pass"
+    assert row.episodes_needed == math.ceil(((z + stats.norm.ppf(0.8)) * s / 0.225) ** 2)
 
 
-def test_an_estimate_on_the_limit_never_decides():
-    # Exactly 90 % success against min 0.9: the bounds straddle the limit at every n.
-    row = _judge("{metric: success_rate, min: 0.9}", _mission(100, successes=90))
+def test_an_alternative_on_the_limit_never_decides():
+    # min 1.0 success: the midpoint of the limit and the best value is the limit itself, and
+    # the Clopper-Pearson lower bound is below 1 at every n: no power anywhere.
+    row = _judge("{metric: success_rate, min: 1.0}", _mission(100, successes=100))
     assert row.status == "inconclusive" and row.episodes_needed is None
+    assert "no number of episodes" in row.note

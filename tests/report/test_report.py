@@ -188,7 +188,7 @@ def bare_pdf(robots) -> tuple[str, int, str]:
     """The model-only Khepera III's PDF: (text, pages, page 1's text, whitespace made one
     space), with its first simulated row replaced by hand by an undecided row with evidence:
     no collision yet, the bound 4.993/km (200 x 3 m) does not meet 2/km and the opposite
-    bound 0 does not violate it; 500 episodes would decide (criteria.py)."""
+    bound 0 does not violate it; 500 episodes needed (set by hand)."""
     khepera = robots.model_only("khepera3")
     rows = list(khepera.criteria)
     k = next(i for i, c in enumerate(rows) if c.source == "simulation")
@@ -265,7 +265,7 @@ def test_page_1_states_inconclusive_rows_with_the_episodes_needed(bare_pdf):
     page_1 = bare_pdf[2]
     assert "INCONCLUSIVE" in page_1
     assert "95% upper bound 4.993 against ≤ 2" in page_1
-    assert "about 500 episodes per mission would decide" in page_1
+    assert "a fresh run (another seed) of about 500 episodes per mission passes it" in page_1
     # The rows the --no-sim run could not evaluate: one sentence with their reason.
     assert "8 rows not evaluated (the simulation was switched off)" in page_1
 
