@@ -25,13 +25,17 @@ The simulator's bounds, per metric:
 - ``time_overhead``: percentile bootstrap bounds of the mean. Timed-out episodes enter at the
   timeout, which understates their time: such rows say so.
 
-Rare-event evidence (docs/rare-events.md): when a rare-event estimate (subset simulation
-or importance sampling) of a mission's collisions ran (``method: rare_event`` or
-``--rare-event``) and converged, a ``collisions_per_km`` simulator row is judged on its
-bounds instead, the lognormal one-sided bounds of the collision probability at the
-criterion's confidence times ``E[collisions | collision] / km``, if its conservative bound
-is the tighter of the two (the smaller upper bound of a ``max`` criterion); both are valid
-bounds of the same rate, and the note says which one judged the row and by which method.
+Rare-event evidence (docs/rare-events.md, "Criteria"): each ``collisions_per_km`` row has
+one estimator, chosen before the run by its criterion: ``method: rare_event`` plans the
+rare-event estimate (subset simulation or importance sampling) of its mission, and the row
+is judged on it, the lognormal one-sided bounds of the collision probability (Student t
+quantiles for the estimated CoV) at the criterion's confidence times ``E[collisions |
+collision] / km``, whenever that estimate met its own validity checks (converged, with a
+conditional collision count); otherwise, and for ``method: crude``, on the crude bounds.
+The other estimate, where there is one (``--rare-event`` runs it for a crude criterion), is
+a check only: its interval is in the note, which says ``DISAGREE`` where the two intervals
+do not overlap. Never the smaller of the two: picking the tighter of two bounds after seeing
+both under-covers.
 
 An inconclusive simulator row gets ``episodes_needed``: the smallest number of episodes per
 mission of a fresh run (judged alone: another seed) at which the row passes with probability
@@ -343,7 +347,7 @@ def simulation_rows(
                 continue
             row = _simulation_row(spec, criterion, i, simulation.missions[i], rng, simulation.seed)
             if criterion.metric == "collisions_per_km" and i in rare:
-                row = _tighter_rare_row(criterion, row, rare[i])
+                row = _rare_event_row(criterion, row, rare[i])
             rows.append(row)
     return rows
 
@@ -371,24 +375,45 @@ def judge_dose_level(
     return rows, "pass" if statuses == {"pass"} else "inconclusive"
 
 
-def _tighter_rare_row(criterion, crude: CriterionResult, rare) -> CriterionResult:
-    """The row judged on the rare-event bounds if they converged and are tighter."""
-    if not rare.converged or rare.collisions_given_collision is None:
-        return replace(crude, note=crude.note + "; rare-event estimate not converged: unused")
-    factor = rare.per_km_factor()
-    low, high = lognormal_bounds(rare.p_collision_per_episode, rare.cov, criterion.confidence)
-    where, interval = (crude.mission, crude.length_m), (low * factor, high * factor)
-    row = _row(criterion, "simulation", *where, rare.collisions_per_km, interval)
-    assert row.bound is not None
-    tighter = crude.bound is None or (
-        row.bound != crude.bound and meets(criterion.kind, crude.bound, row.bound)
-    )
-    if not tighter:
-        return replace(crude, note=crude.note + f"; rare-event bound {row.bound:.3g} not tighter")
+def _rare_event_row(criterion, crude: CriterionResult, rare) -> CriterionResult:
+    """The row judged on the one estimator chosen before the run (module docstring): the
+    rare-event estimate where the criterion plans it (``method: rare_event``) and it met its
+    own validity checks (converged, with a conditional collision count), else the crude
+    row; the other estimate's bounds are reported in the note as a check, flagged where
+    the two intervals do not overlap."""
+    usable = rare.converged and rare.collisions_given_collision is not None
+    planned = criterion.method == "rare_event"
     method = rare.result.method.replace("_", " ")
+    if not usable:
+        why = "rare-event estimate not converged"
+        tail = "judged on the crude bound" if planned else "no check"
+        return replace(crude, note=f"{crude.note}; {why}: {tail}")
+    factor = rare.per_km_factor()
+    low, high = lognormal_bounds(
+        rare.p_collision_per_episode, rare.cov, criterion.confidence, rare.result.cov_dof
+    )
+    rare_interval = (low * factor, high * factor)
+    crude_interval = (crude.opposite_bound, crude.bound)
+    if criterion.kind == "min":
+        crude_interval = (crude.bound, crude.opposite_bound)
+    apart = crude_interval[0] is not None and (
+        rare_interval[0] > crude_interval[1] or rare_interval[1] < crude_interval[0]
+    )
+    flag = "; DISAGREE: the two intervals do not overlap" if apart else ""
+    if not planned:
+        check = (
+            f"check: rare-event bounds ({method}, CoV {rare.cov:.2f}) "
+            f"[{rare_interval[0]:.3g}, {rare_interval[1]:.3g}]{flag}"
+        )
+        return replace(crude, note=f"{crude.note}; {check}")
+    where = (crude.mission, crude.length_m)
+    row = _row(criterion, "simulation", *where, rare.collisions_per_km, rare_interval)
+    lo, hi = crude_interval
+    crude_text = "not evaluated" if lo is None or hi is None else f"[{lo:.3g}, {hi:.3g}]"
     note = (
-        f"rare-event bound ({method}, {rare.result.evaluations} episodes, CoV "
-        f"{rare.cov:.2f}); crude bound {crude.bound:.3g}"
+        f"rare-event bound ({method}, {rare.result.evaluations} episodes, CoV {rare.cov:.2f}, "
+        f"t with {rare.result.cov_dof or math.inf:.3g} degrees of freedom), chosen by the "
+        f"plan (method: rare_event); check: crude bounds {crude_text}{flag}"
     )
     return replace(row, note=note)
 

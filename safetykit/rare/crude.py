@@ -71,6 +71,15 @@ def crude_monte_carlo(
     failures = sum(len(block) for block in failed)
     probability = failures / n
     cov = math.sqrt((1.0 - probability) / (n * probability)) if failures else math.inf
+    # cov_dof of the n indicators, in closed form: 2 n p (1 - p) / (1 - 2 p)^2, at most n - 1.
+    spread = (1.0 - 2.0 * probability) ** 2
+    dof = (
+        math.inf
+        if failures in (0, n)
+        else min(n - 1.0, 2.0 * failures * (1.0 - probability) / spread)
+        if spread > 0
+        else n - 1.0
+    )
     interval = stats.binomtest(failures, n).proportion_ci(confidence_level=0.95, method="exact")
     level = LevelRecord(
         level=0,
@@ -97,4 +106,5 @@ def crude_monte_carlo(
         samples_per_level=n,
         p0=None,
         failure_samples=np.concatenate(failed),
+        cov_dof=dof,
     )

@@ -40,7 +40,7 @@ from scipy import special, stats
 
 from safetykit.errors import OptionError
 from safetykit.rare.batching import MapFunction, PerformanceFunction, check_options, evaluate
-from safetykit.rare.subset import ProgressCallback, lognormal_ci, quantile_threshold
+from safetykit.rare.subset import ProgressCallback, cov_dof, lognormal_ci, quantile_threshold
 from safetykit.results.rare import IMPORTANCE_SAMPLING, LevelRecord, RareEventResult
 
 log = logging.getLogger(__name__)
@@ -292,6 +292,7 @@ def _result(
     x = w * failed
     probability = float(x.mean())
     cov = _stratified_cov(x, parts, probability)
+    dof = cov_dof(x)  # the final stage's independent weighted indicators
     converged = not reason
     if reason:
         log.warning("importance sampling not converged: %s", reason)
@@ -299,7 +300,7 @@ def _result(
         method=IMPORTANCE_SAMPLING,
         probability=probability,
         cov=cov,
-        ci95=lognormal_ci(probability, cov) if converged and probability > 0 else (0.0, 1.0),
+        ci95=lognormal_ci(probability, cov, dof) if converged and probability > 0 else (0.0, 1.0),
         ci_method="lognormal",
         evaluations=sum(r.evaluations for r in records),
         levels=tuple(records),
@@ -311,6 +312,7 @@ def _result(
         failure_weights=w[failed],
         reason=reason,
         tail_index=tail,
+        cov_dof=dof,
     )
 
 

@@ -40,6 +40,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 from scipy.special import ndtri
 
 from safetykit.errors import OptionError
@@ -388,10 +389,12 @@ def _result(
     levelwise = math.sqrt(sum(r.cov**2 for r in levels)) if probability > 0 else math.inf
     ancestral = ancestral_cov(population.ancestors, hits, prior, n0)
     cov = max(levelwise, ancestral)
+    # The lineages are the independent units (the level-0 draws): the CoV rests on them.
+    dof = cov_dof(np.bincount(population.ancestors[hits], minlength=n0))
     converged = not reason
     # Not converged: no bound. P(g <= last threshold) bounds P(F) only as far as the chains
     # mixed, and on the simulator chains trapped in one lineage made it false (docs).
-    ci95 = lognormal_ci(probability, cov) if converged else (0.0, 1.0)
+    ci95 = lognormal_ci(probability, cov, dof) if converged else (0.0, 1.0)
     if reason:
         log.warning("subset simulation not converged: %s", reason)
     return RareEventResult(
@@ -410,27 +413,61 @@ def _result(
         reason=reason,
         cov_levels=levelwise,
         cov_ancestral=ancestral,
+        cov_dof=dof,
     )
 
 
 # ----------------------------------------------------------------------------- uncertainty
-def lognormal_ci(probability: float, cov: float) -> tuple[float, float]:
+def lognormal_ci(probability: float, cov: float, dof: float | None = None) -> tuple[float, float]:
     """95 % interval for ``p`` from an estimate taken as lognormal with mean ``p``, CoV ``cov``.
 
     ``ln p_hat ~ N(ln p - s^2 / 2, s^2)`` with ``s^2 = ln(1 + cov^2)``, inverted for ``p``:
-    ``p_hat * exp(s^2 / 2 -+ 1.96 s)``. A product of level estimates is close to lognormal,
-    and the interval stays positive and right-skewed as the estimate's distribution is.
+    ``p_hat * exp(s^2 / 2 -+ q s)``. A product of level estimates is close to lognormal,
+    and the interval stays positive and right-skewed as the estimate's distribution is. The
+    quantile ``q`` is Student's t with ``dof`` degrees of freedom (:func:`cov_dof`: the CoV is
+    estimated, not known), the normal 1.96 without.
     """
-    return lognormal_bounds(probability, cov, 0.975)
+    return lognormal_bounds(probability, cov, 0.975, dof)
 
 
-def lognormal_bounds(probability: float, cov: float, confidence: float) -> tuple[float, float]:
+def lognormal_bounds(
+    probability: float, cov: float, confidence: float, dof: float | None = None
+) -> tuple[float, float]:
     """One-sided ``(lower, upper)`` bounds at ``confidence`` of the lognormal model of
-    :func:`lognormal_ci`: ``p_hat * exp(s^2 / 2 -+ z_c s)``, ``z_c = Phi^-1(confidence)``."""
+    :func:`lognormal_ci`: ``p_hat * exp(s^2 / 2 -+ q_c s)``, ``q_c`` the ``confidence``
+    quantile of Student's t with ``dof`` degrees of freedom (the CoV estimated from that many
+    effective terms, :func:`cov_dof`), or of the standard normal when ``dof`` is ``None`` or
+    infinite (a CoV taken as known)."""
     s2 = math.log1p(cov * cov)
-    s, z = math.sqrt(s2), float(ndtri(confidence))
+    known = dof is None or not math.isfinite(dof)
+    z = float(ndtri(confidence)) if known else float(stats.t.ppf(confidence, dof))
+    s = math.sqrt(s2)
     centre = probability * math.exp(0.5 * s2)
     return centre * math.exp(-z * s), centre * math.exp(z * s)
+
+
+def cov_dof(terms: np.ndarray) -> float:
+    """Effective degrees of freedom of the CoV of a mean of the independent ``(n,)`` terms
+    ``terms``: the variance estimate's own relative variance is ``(kappa - 1) / n`` with
+    ``kappa`` the terms' kurtosis (not excess), that of a chi-square variance with ``nu`` =
+    ``2 n / (kappa - 1)`` degrees of freedom (Satterthwaite's matching), at most ``n - 1``.
+
+    Normal terms (kappa 3) give ``n - 1``, as Student's t has it; crude Monte Carlo
+    indicators with ``k`` hits of ``n`` give ``2 n p (1 - p) / (1 - 2 p)^2``, about ``2 k``
+    (a rare event's CoV rests on its few hits, not on ``n``). ``inf`` when the terms do not
+    vary (nothing to estimate), ``nan`` with fewer than 2 terms."""
+    x = np.asarray(terms, dtype=float)
+    n = x.size
+    if n < 2:
+        return math.nan
+    if np.all(x == x[0]):
+        return math.inf
+    d = x - x.mean()
+    m2 = float(np.mean(d * d))
+    kappa = float(np.mean(d**4)) / (m2 * m2)
+    if kappa <= 1.0:
+        return float(n - 1)
+    return min(float(n - 1), 2.0 * n / (kappa - 1.0))
 
 
 def chain_gamma(hits: np.ndarray) -> float:

@@ -137,6 +137,13 @@ class RareEventResult(Record):
         Subset simulation's two CoV estimates: the levels' Au & Beck CoVs in quadrature, and
         the genealogical one (:func:`safetykit.rare.subset.ancestral_cov`); ``None`` for
         crude Monte Carlo.
+    cov_dof
+        Effective degrees of freedom of the CoV estimate (:func:`safetykit.rare.subset.cov_dof`
+        over the estimator's independent terms: the lineages' failure counts of a subset
+        simulation, the final stage's weighted indicators of importance sampling, the
+        indicators of crude Monte Carlo, about twice the failures): the lognormal bounds use
+        Student t quantiles with this many degrees of freedom (the CoV is estimated, not
+        known); ``None`` in older files: normal quantiles.
     """
 
     method: str
@@ -160,6 +167,7 @@ class RareEventResult(Record):
     cov_levels: float | None = None
     cov_ancestral: float | None = None
     tail_index: float | None = None
+    cov_dof: float | None = None
 
 
 #: Keys of one mission's entry in the results file's ``rare_event`` list (CONTRACTS).
@@ -250,7 +258,7 @@ class MissionRareEvent(Record):
             **data,
             **{k: r[k] for k in ("cov", "ci95", "levels", "method", "ci_method", "converged")},
             **{k: r[k] for k in ("dim", "samples_per_level", "p0", "cov_levels")},
-            **{k: r[k] for k in ("cov_ancestral", "tail_index", "reason")},
+            **{k: r[k] for k in ("cov_ancestral", "tail_index", "reason", "cov_dof")},
             "evaluations": r["evaluations"] + self.rerun_evaluations,
             "subset_evaluations": r["evaluations"],
             "note": "",
@@ -259,7 +267,7 @@ class MissionRareEvent(Record):
             return entry
         note = IS_NOT_CONVERGED_NOTE if r["method"] == IMPORTANCE_SAMPLING else NOT_CONVERGED_NOTE
         unknown = ["p_collision_per_episode", "collisions_per_km", "cov", "ci95"]
-        unknown += ["collisions_per_km_ci95", "cov_levels", "cov_ancestral"]
+        unknown += ["collisions_per_km_ci95", "cov_levels", "cov_ancestral", "cov_dof"]
         reason = r["reason"]
         return entry | dict.fromkeys(unknown) | {"note": f"{note} ({reason})" if reason else note}
 

@@ -35,6 +35,7 @@ from safetykit.judge.intervals import (
 from safetykit.model import model_for_spec
 from safetykit.model.fusion import resolve
 from safetykit.results import MissionSimulation, verdict_of
+from safetykit.results.rare import MissionRareEvent, RareEventResult
 from safetykit.spec import parse_spec
 
 MINIMAL = (Path(__file__).resolve().parents[1] / "data" / "minimal.yaml").read_text()
@@ -354,3 +355,67 @@ def test_an_alternative_on_the_limit_never_decides():
     row = _judge("{metric: success_rate, min: 1.0}", _mission(100, successes=100))
     assert row.status == "inconclusive" and row.episodes_needed is None
     assert "no number of episodes" in row.note
+
+
+# ----------------------------------------------------------------------------- rare-event rows
+def _rare(p: float, cov: float, dof: float, converged: bool = True) -> MissionRareEvent:
+    """A mission's rare-event estimate with one collision per colliding episode."""
+    result = RareEventResult(
+        method="importance_sampling",
+        probability=p,
+        cov=cov,
+        ci95=(0.0, 1.0),
+        ci_method="lognormal",
+        evaluations=1000,
+        levels=(),
+        converged=converged,
+        dim=3,
+        samples_per_level=500,
+        p0=0.1,
+        cov_dof=dof,
+    )
+    return MissionRareEvent(
+        mission=0,
+        length_m=LENGTH,
+        p_collision_per_episode=p,
+        collisions_per_km=p / (LENGTH / 1000),
+        collisions_per_km_ci95=(0.0, 0.0),
+        collisions_given_collision=1.0,
+        collisions_given_collision_sd=0.0,
+        rerun_evaluations=0,
+        seed=0,
+        wall_s=0.0,
+        result=result,
+    )
+
+
+def _rare_row(method: str, rare: MissionRareEvent):
+    spec = _spec(f"  - {{metric: collisions_per_km, max: 2.0, method: {method}}}\n")
+    sim = SimpleNamespace(missions=[_mission(200)], seed=0)
+    (row,) = simulation_rows(spec, sim, np.random.default_rng(0), (rare,))
+    return row
+
+
+def test_the_plan_chooses_the_rare_event_estimator_never_the_smaller_bound():
+    # The crude row of 0 in 200 x 3 m: bound 4.96 per km (rule of three on episodes). A
+    # converged estimate of 1e-4 per episode, CoV 0.2 on 20 degrees of freedom: the lognormal
+    # upper bound with t_20 at 0.95.
+    crude = _judge("{metric: collisions_per_km, max: 2.0}", _mission(200))
+    s = math.sqrt(math.log1p(0.04))
+    upper = 1e-4 * math.exp(s * s / 2 + stats.t.ppf(0.95, 20) * s) / (LENGTH / 1000)
+    planned = _rare_row("rare_event", _rare(1e-4, 0.2, 20.0))
+    assert planned.bound == pytest.approx(upper) and planned.status == "pass"
+    assert "chosen by the plan" in planned.note and "check: crude bounds [0, 4.96]" in planned.note
+    # A crude criterion stays crude, even where the rare-event bound is the tighter one: the
+    # rare-event interval is a check in its note.
+    unplanned = _rare_row("crude", _rare(1e-4, 0.2, 20.0))
+    assert unplanned.bound == crude.bound and unplanned.status == "inconclusive"
+    assert "check: rare-event bounds" in unplanned.note and "DISAGREE" not in unplanned.note
+    # The planned estimator judges even where its bound is the looser one, and where its
+    # interval lies beyond the crude one the note flags the disagreement.
+    loose = _rare_row("rare_event", _rare(0.2, 0.1, 50.0))
+    assert loose.bound > crude.bound and loose.status == "fail"
+    assert "DISAGREE" in loose.note
+    # An estimate that failed its own checks is not used: the crude bound judges.
+    failed = _rare_row("rare_event", _rare(1e-4, 0.2, 20.0, converged=False))
+    assert failed.bound == crude.bound and "not converged: judged on the crude bound" in failed.note

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from safetykit.errors import DomainError, SpecError
 from safetykit.judge.criteria import simulation_rows
@@ -224,7 +225,7 @@ def tiny_rare(noisy):
 
 
 @pytest.mark.slow
-def test_criterion_uses_the_rare_event_bound_only_when_tighter(noisy, tiny_rare):
+def test_criterion_is_judged_on_the_estimator_its_plan_chose(noisy, tiny_rare):
     spec, _ = noisy
     sim = simulate(spec, seed=0, episodes=20, missions=(0,), workers=1, keep_trajectories=0)
     sim = dataclasses.replace(sim, missions=sim.missions * len(spec.missions))
@@ -235,19 +236,27 @@ def test_criterion_uses_the_rare_event_bound_only_when_tighter(noisy, tiny_rare)
         p_collision_per_episode=1e-4,
         collisions_per_km=1e-4 / 0.003,
         collisions_given_collision=1.0,
-        result=dataclasses.replace(tiny_rare.result, converged=True, cov=0.2),
+        result=dataclasses.replace(tiny_rare.result, converged=True, cov=0.2, cov_dof=10.0),
     )
+    # A crude criterion (the spec's): the crude row judges, the rare-event bounds a check.
     rows = simulation_rows(spec, sim, np.random.default_rng(0), (fake,))
     row = [r for r in rows if r.metric == "collisions_per_km" and r.mission == 0][0]
-    # Lognormal one-sided upper bound at 0.95 of p = 1e-4, CoV 0.2, per 3 m.
+    assert row.bound == crude.bound and "check: rare-event bounds (subset simulation" in row.note
+    # method: rare_event: the row is judged on the lognormal one-sided upper bound at 0.95 of
+    # p = 1e-4, CoV 0.2 (t with 10 degrees of freedom), per 3 m, whichever bound is smaller.
+    planned = spec.with_values({"acceptance[0].method": "rare_event"})
+    assert planned.acceptance[0].metric == "collisions_per_km"
     s = math.sqrt(math.log1p(0.04))
-    upper = 1e-4 * math.exp(s * s / 2 + 1.6448536269514722 * s) / 0.003
-    assert row.bound == pytest.approx(upper) and row.bound < crude.bound
-    assert row.note.startswith("rare-event bound (subset simulation, ")
-    loose = dataclasses.replace(fake, p_collision_per_episode=0.9, collisions_per_km=300.0)
-    rows = simulation_rows(spec, sim, np.random.default_rng(0), (loose,))
+    upper = 1e-4 * math.exp(s * s / 2 + stats.t.ppf(0.95, 10) * s) / 0.003
+    for p, better in ((1e-4, True), (0.9, False)):
+        estimate = dataclasses.replace(fake, p_collision_per_episode=p)
+        rows = simulation_rows(planned, sim, np.random.default_rng(0), (estimate,))
+        row = [r for r in rows if r.metric == "collisions_per_km" and r.mission == 0][0]
+        assert row.note.startswith("rare-event bound (subset simulation, ")
+        assert (row.bound < crude.bound) is better
+    rows = simulation_rows(planned, sim, np.random.default_rng(0), (fake,))
     row = [r for r in rows if r.metric == "collisions_per_km" and r.mission == 0][0]
-    assert row.bound == crude.bound and "not tighter" in row.note
+    assert row.bound == pytest.approx(upper)
 
 
 @pytest.mark.slow
