@@ -22,8 +22,15 @@ The simulator's bounds, per metric:
   size, each at ``1 - (1 - c) / 2`` (Bonferroni). Without a collision the upper bound is the
   Clopper-Pearson bound at ``c`` of colliding episodes, one collision each (the rule of three
   on episodes, ``3 / (n d)`` per km): no burst was seen to size.
-- ``time_overhead``: percentile bootstrap bounds of the mean. Timed-out episodes enter at the
-  timeout, which understates their time: such rows say so.
+- ``time_overhead``: percentile bootstrap bounds of the mean. A timed-out episode's time is
+  censored at the timeout (the simulator stops it there): the row then judges the mean time
+  restricted to the timeout (``E[min(T, timeout)]``, the restricted mean of a Kaplan-Meier
+  curve censored at the timeout, whose nonparametric estimate is the mean of the capped
+  times), a lower bound of the mean time to arrive; ``censored`` counts those episodes and
+  the note says so. A ``max`` row passes on censored data only where that restricted
+  bound meets the limit; its opposite (lower) bound is a valid lower bound of the
+  unrestricted mean too, so a fail stands. Whether missions arrive at all is the
+  ``success_rate`` criterion's question.
 
 Rare-event evidence (docs/rare-events.md, "Criteria"): each ``collisions_per_km`` row has
 one estimator, chosen before the run by its criterion: ``method: rare_event`` plans the
@@ -460,8 +467,15 @@ def _simulation_row(spec, criterion, index, mission, rng, seed=None) -> Criterio
         interval = _bootstrap_bounds(overhead, c, rng)
         planning = mean_power_at(kind, limit, c, truth, _sd(overhead))
         note = "bootstrap percentile bounds of the mean"
-        if mission.timeouts:
-            note += f"; {mission.timeouts} timed-out episodes enter at the timeout (understated)"
+        censored = int(mission.timeouts)
+        if censored:
+            note += (
+                f"; {censored} of {n} episodes timed out: their times are censored at the "
+                f"timeout ({mission.timeout_s:.3g} s), so the value and bounds are of the mean "
+                "time restricted to the timeout, a lower bound of the mean time to arrive"
+            )
+        row = _row(criterion, "simulation", index, d, value, interval, note, planning, seed)
+        return replace(row, censored=censored)
     return _row(criterion, "simulation", index, d, value, interval, note, planning, seed)
 
 

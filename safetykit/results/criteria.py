@@ -39,6 +39,10 @@ class CriterionResult(Record):
     (docs/results.md, "Which rows count"): every simulator row does; a model row only where
     the ``validation`` rows corroborate the model for its mission and metric, never in the
     ``calibrated`` variant. A row that does not count keeps its status and its note says why.
+    ``censored`` (simulator ``time_overhead`` rows) counts the episodes that timed out: their
+    times are censored at the timeout, so ``value`` and the bounds are of the mean time
+    restricted to the timeout, a lower bound of the mean time to arrive; ``None`` for the
+    other rows.
     """
 
     metric: str
@@ -56,6 +60,7 @@ class CriterionResult(Record):
     episodes_needed: int | None
     note: str = ""
     counts_in_verdict: bool = True
+    censored: int | None = None
 
 
 #: A criterion on one mission, whatever the source: ``(metric, kind, limit, mission)``.

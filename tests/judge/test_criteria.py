@@ -419,3 +419,16 @@ def test_the_plan_chooses_the_rare_event_estimator_never_the_smaller_bound():
     # An estimate that failed its own checks is not used: the crude bound judges.
     failed = _rare_row("rare_event", _rare(1e-4, 0.2, 20.0, converged=False))
     assert failed.bound == crude.bound and "not converged: judged on the crude bound" in failed.note
+
+
+def test_timed_out_episodes_are_censored_and_the_row_says_so():
+    # 20 episodes: 18 arrive with overheads over [0.1, 0.7], 2 time out at 5 x the nominal
+    # 12 s (overhead 4): their times are censored there. The row judges the restricted mean
+    # E[min(T, 60 s)] / 12 - 1 (the mean of the capped times) and counts the censored.
+    times = np.r_[(1 + _overheads(18)) * 12, [60.0, 60.0]]
+    mission = dataclasses.replace(_mission(20, successes=18, times=times), timeouts=2)
+    row = _judge("{metric: time_overhead, max: 2.0}", mission)
+    assert row.censored == 2 and row.value == pytest.approx(times.mean() / 12 - 1)
+    assert "2 of 20 episodes timed out" in row.note and "lower bound of the mean" in row.note
+    assert _judge("{metric: success_rate, min: 0.5}", mission).censored is None
+    assert _judge("{metric: time_overhead, max: 2.0}", _mission(20)).censored == 0
