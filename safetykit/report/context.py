@@ -146,9 +146,9 @@ def inconclusive_lines(a: Any) -> list[str]:
 
 
 def _row_name(c: Any) -> str:
-    """``simulation collisions per km, mission 0 (3 m) (fail)``: a row named on page 1."""
-    metric = METRIC_LABELS.get(c.metric, c.metric)
-    return f"{c.source} {metric}, mission {mission_label(c.mission, c.length_m)} ({c.status})"
+    """``simulation collisions_per_km, mission 0 (3 m) (fail)``: a row named on page 1 by its
+    results-file names."""
+    return f"{c.source} {c.metric}, mission {mission_label(c.mission, c.length_m)} ({c.status})"
 
 
 def verdict_basis(a: Any) -> dict[str, Any]:
@@ -156,7 +156,7 @@ def verdict_basis(a: Any) -> dict[str, Any]:
     count"): the counting rows that decided it (``decided_by``), the criteria no counting row
     judges (``undecided``), and the rows that did not count, each with why (``not_counted``)."""
     undecided = [
-        f"{METRIC_LABELS.get(metric, metric)} {limit_text(kind, limit)}, mission {mission}"
+        f"{metric} {limit_text(kind, limit)}, mission {mission}"
         for metric, kind, limit, mission in uncounted_criteria(a.criteria)
     ]
     not_counted = [

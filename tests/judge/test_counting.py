@@ -9,10 +9,12 @@ taken over the counting rows, and a criterion with no counting row is inconclusi
 from __future__ import annotations
 
 import dataclasses
+from types import SimpleNamespace
 
 import pytest
 
 from safetykit.judge.criteria import CORROBORATED_BY, count_in_verdict, exit_code
+from safetykit.report.context import verdict_basis
 from safetykit.results import CriterionResult, verdict_of
 from safetykit.results.criteria import MODEL_METRICS, decided_by, uncounted_criteria
 from safetykit.results.validation import ValidationResult, ValidationRow
@@ -116,3 +118,15 @@ def test_the_verdict_is_taken_over_the_counting_rows():
     sim_fail = row(source="simulation", status="fail")
     assert verdict_of((p_miss, sim_pass, sim_fail)) == "fail"
     assert decided_by((p_miss, sim_pass, sim_fail)) == (sim_fail,)
+
+
+def test_page_1_names_the_deciding_rows_and_the_uncounted_ones():
+    # The report's page 1 reads the rows alone: the counting failure decided, the model row
+    # that does not count is listed with its reason (the note's tail).
+    sim_fail = row(source="simulation", status="fail")
+    (model,) = count_in_verdict([row()], "corrected", None)
+    basis = verdict_basis(SimpleNamespace(criteria=(model, sim_fail)))
+    assert basis["decided_by"] == ["simulation time_overhead, mission 0 (3 m) (fail)"]
+    assert basis["undecided"] == []
+    (line,) = basis["not_counted"]
+    assert line.startswith("model time_overhead, mission 0 (3 m) (pass): no validation")
