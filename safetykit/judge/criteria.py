@@ -58,12 +58,13 @@ when no number of episodes reaches the power (the alternative on the limit, or b
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import replace
 
 import numpy as np
-from scipy import stats
+from scipy import special, stats
 
 from safetykit.judge.intervals import (
     burst_mean_bounds,
@@ -86,6 +87,8 @@ EXIT_CODES = {"pass": 0, "none": 0, "fail": 1, "inconclusive": 4}
 
 #: The probability that a fresh run of ``n`` episodes per mission passes the row.
 PowerAt = Callable[[int], float]
+#: A row's ``episodes_needed``, computed when asked (only inconclusive rows ask).
+Plan = Callable[[], int | None]
 #: The power ``episodes_needed`` plans for (docs/results.md, "Episodes needed").
 POWER = 0.8
 
@@ -152,22 +155,33 @@ def _binomial_power(n: int, p: float, passing: Callable[[np.ndarray, int], np.nd
     """``P(passing(K, n))`` for ``K ~ Binomial(n, p)``: the exact sum over every ``k`` with
     probability above 1e-12 on either tail (the rest cannot move the power's second digit)."""
     p = min(max(p, 0.0), 1.0)
-    lo = max(int(stats.binom.ppf(1e-12, n, p)) - 1, 0)
-    hi = min(int(stats.binom.isf(1e-12, n, p)) + 1, n)
+    # Ten standard deviations and five counts either side hold all but < 1e-12 of the mass
+    # (the Poisson-like right tail of a small mean included); cheaper than binom.ppf.
+    mean, sd = n * p, math.sqrt(n * p * (1.0 - p))
+    lo = max(int(mean - 10.0 * sd) - 5, 0)
+    hi = min(int(mean + 10.0 * sd) + 5, n)
     k = np.arange(lo, hi + 1)
-    return float(np.sum(stats.binom.pmf(k, n, p) * passing(k, n)))
+    # The pmf from log-gamma ufuncs: the same numbers as stats.binom.pmf without its
+    # per-call argument checks, which dominate inside a search of many sums.
+    if p in (0.0, 1.0):
+        pmf = (k == (0 if p == 0.0 else n)).astype(float)
+    else:
+        log = special.gammaln(n + 1) - special.gammaln(k + 1) - special.gammaln(n - k + 1)
+        pmf = np.exp(log + k * math.log(p) + (n - k) * math.log1p(-p))
+    return float(np.sum(pmf * passing(k, n)))
 
 
 def _cp_lower(k: np.ndarray, n: int, confidence: float) -> np.ndarray:
-    """:func:`clopper_pearson_lower` of an array of counts."""
+    """:func:`clopper_pearson_lower` of an array of counts (the beta quantile as
+    ``betaincinv``, the inverse it is)."""
     with np.errstate(invalid="ignore"):
-        return np.where(k <= 0, 0.0, stats.beta.ppf(1 - confidence, k, n - k + 1))
+        return np.where(k <= 0, 0.0, special.betaincinv(k, n - k + 1, 1 - confidence))
 
 
 def _cp_upper(k: np.ndarray, n: int, confidence: float) -> np.ndarray:
     """:func:`clopper_pearson_upper` of an array of counts."""
     with np.errstate(invalid="ignore"):
-        return np.where(k >= n, 1.0, stats.beta.ppf(confidence, k + 1, n - k))
+        return np.where(k >= n, 1.0, special.betaincinv(k + 1, n - k, confidence))
 
 
 def success_power_at(kind: str, limit: float, confidence: float, truth: float) -> PowerAt:
@@ -202,7 +216,7 @@ def collision_power_at(
 
     def passing(k: np.ndarray, n: int) -> np.ndarray:
         kk = np.maximum(k, 2)
-        half = stats.t.ppf(each, kk - 1) * burst_sd / np.sqrt(kk)
+        half = special.stdtrit(kk - 1, each) * burst_sd / np.sqrt(kk)
         half = np.where(k >= 2, half, 0.0)
         if kind == "max":
             rate = np.where(
@@ -234,6 +248,19 @@ def mean_power_at(kind: str, limit: float, confidence: float, truth: float, sd: 
     return power
 
 
+@functools.lru_cache(maxsize=4096)
+def _needed_success(kind: str, limit: float, confidence: float, truth: float) -> int | None:
+    """:func:`smallest_powered_n` of :func:`success_power_at`, once per set of arguments (the
+    dose-response judges many levels with the same criterion)."""
+    return smallest_powered_n(success_power_at(kind, limit, confidence, truth))
+
+
+@functools.lru_cache(maxsize=4096)
+def _needed_collisions(*args: float | str) -> int | None:
+    """:func:`smallest_powered_n` of :func:`collision_power_at` (same arguments), cached."""
+    return smallest_powered_n(collision_power_at(*args))  # type: ignore[arg-type]
+
+
 def smallest_powered_n(power_at: PowerAt, start: int = 2) -> int | None:
     """The smallest ``n >= start`` at which ``power_at(n)`` reaches :data:`POWER`, or
     ``None`` up to :data:`MAX_EPISODES_NEEDED`.
@@ -262,12 +289,12 @@ def _row(
     value: float | None,
     interval: tuple[float, float] | None,
     note: str = "",
-    planning: PowerAt | None = None,
+    planning: Plan | None = None,
     seed: int | None = None,
 ) -> CriterionResult:
     """A row from the estimate and its ``(lower, upper)`` bounds (``None``: not evaluated).
 
-    ``planning`` (the power of a fresh run of ``n`` episodes at the criterion's
+    ``planning`` (the episodes a fresh run needs for :data:`POWER` at the criterion's
     :func:`alternative`) gives ``episodes_needed`` of an inconclusive row, and its note says
     what it plans for and, with ``seed``, which seed this evidence used.
     """
@@ -278,7 +305,7 @@ def _row(
     status: Status = "inconclusive" if value is None else status_of(kind, limit, bound, opposite)
     needed = None
     if status == "inconclusive" and planning is not None:
-        needed = smallest_powered_n(planning)
+        needed = planning()
         truth = alternative(criterion.metric, kind, limit)
         plan = (
             f"episodes needed: {POWER:.0%} power to pass if the true value were {truth:.3g}"
@@ -435,12 +462,12 @@ def _simulation_row(spec, criterion, index, mission, rng, seed=None) -> Criterio
     truth = alternative(criterion.metric, kind, limit)
     d = mission.length_m
     n = int(mission.episodes)
-    planning: PowerAt
+    planning: Plan
     if criterion.metric == "success_rate":
         k = int(mission.successes)
         value = k / n
         interval = (clopper_pearson_lower(k, n, c), clopper_pearson_upper(k, n, c))
-        planning = success_power_at(kind, limit, c, truth)
+        planning = functools.partial(_needed_success, kind, limit, c, truth)
         note = f"Clopper-Pearson bounds, {k}/{n} episodes"
     elif criterion.metric == "collisions_per_km":
         km = n * d / 1000
@@ -453,7 +480,9 @@ def _simulation_row(spec, criterion, index, mission, rng, seed=None) -> Criterio
         low, high = burst_rate_bounds(bursts.size, n, burst, c)
         interval = (low / (d / 1000), high / (d / 1000))
         mean_burst = float(bursts.mean()) if bursts.size else 1.0
-        planning = collision_power_at(kind, limit, c, truth, d, mean_burst, _sd(bursts))
+        planning = functools.partial(
+            _needed_collisions, kind, limit, c, truth, d, mean_burst, _sd(bursts)
+        )
         note = (
             f"{total} collisions in {bursts.size} of {n} episodes ({km:.3g} km planned); "
             "burst-aware bounds: colliding episodes (Clopper-Pearson) x mean burst size (t)"
@@ -465,7 +494,8 @@ def _simulation_row(spec, criterion, index, mission, rng, seed=None) -> Criterio
         overhead = np.asarray(mission.times_s, dtype=float) / nominal - 1
         value = float(overhead.mean())
         interval = _bootstrap_bounds(overhead, c, rng)
-        planning = mean_power_at(kind, limit, c, truth, _sd(overhead))
+        power = mean_power_at(kind, limit, c, truth, _sd(overhead))
+        planning = functools.partial(smallest_powered_n, power)
         note = "bootstrap percentile bounds of the mean"
         censored = int(mission.timeouts)
         if censored:
