@@ -438,8 +438,12 @@ def figure_list(a: Any) -> dict[str, dict[str, Any]]:
 
 # ----------------------------------------------------------------------------- argument
 def _claim_status(rows: list[dict[str, Any]]) -> str:
-    """``not met`` if a row fails, ``met`` if all pass, ``not evaluated`` if every other row
-    was not evaluated, else ``inconclusive``."""
+    """Over the rows that count in the verdict (docs/results.md, "Which rows count"):
+    ``not met`` if a row fails, ``met`` if all pass, ``not evaluated`` if every other row
+    was not evaluated, else ``inconclusive`` (also when no row counts)."""
+    rows = [r for r in rows if r["counted"]]
+    if not rows:
+        return "inconclusive"
     if any(r["status"] == "fail" for r in rows):
         return "not met"
     if all(r["passed"] for r in rows):

@@ -240,7 +240,9 @@ def test_context_numbers_figures_in_document_order(full):
     assert [g["name"] for g in ctx["ranking"]["groups"]] == ["safety", "availability", "efficiency"]
     claims = ctx["argument"]["claims"]
     assert [c["id"] for c in claims] == ["G2", "G3", "G4", "G5"]
-    assert claims[2]["status"] == "met"  # p_miss is 0 at perfect sensing
+    # p_miss is 0 at perfect sensing, but without a simulation no validation corroborates
+    # the model, so its rows do not count: no counting row, the claim is inconclusive.
+    assert claims[2]["status"] == "inconclusive"
     assert claims[3]["status"] == "not evaluated"  # success rate needs the simulator
 
 
