@@ -135,9 +135,10 @@ def inconclusive_lines(a: Any) -> list[str]:
         if c.episodes_needed is None:
             text += "no number of episodes gives 80% power (the planning value is the limit)"
         else:
+            planned = "half the limit" if c.kind == "max" else "midway from the limit to the best"
             text += (
                 f"a fresh run (another seed) of about {c.episodes_needed:,} episodes per "
-                "mission passes it with 80% power at the planning value (half a maximum's limit)"
+                f"mission passes it with 80% power if the true value were {planned}"
             )
         lines.append(text)
     for reason, rows in unevaluated.items():
@@ -155,9 +156,11 @@ def verdict_basis(a: Any) -> dict[str, Any]:
     """Page 1's statement of what the verdict rests on (docs/results.md, "Which rows
     count"): the counting rows that decided it (``decided_by``), the criteria no counting row
     judges (``undecided``), and the rows that did not count, each with why (``not_counted``)."""
+    # The criteria no counting row judges decide an inconclusive verdict, nothing else.
     undecided = [
         f"{metric} {limit_text(kind, limit)}, mission {mission}"
         for metric, kind, limit, mission in uncounted_criteria(a.criteria)
+        if a.verdict == "inconclusive"
     ]
     not_counted = [
         f"{_row_name(c)}: {c.note.rpartition('not counted in the verdict: ')[2]}"

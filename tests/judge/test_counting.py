@@ -125,7 +125,7 @@ def test_page_1_names_the_deciding_rows_and_the_uncounted_ones():
     # that does not count is listed with its reason (the note's tail).
     sim_fail = row(source="simulation", status="fail")
     (model,) = count_in_verdict([row()], "corrected", None)
-    basis = verdict_basis(SimpleNamespace(criteria=(model, sim_fail)))
+    basis = verdict_basis(SimpleNamespace(criteria=(model, sim_fail), verdict="fail"))
     assert basis["decided_by"] == ["simulation time_overhead, mission 0 (3 m) (fail)"]
     assert basis["undecided"] == []
     (line,) = basis["not_counted"]
