@@ -290,9 +290,11 @@ def _diagnose(spec, options, variant, criteria, sensitivity, rng, progress) -> D
         simulation = _simulate(perfect, spec, options, progress, "perfect sensing")
     noisy = noisy_sensors(spec)
     weights = dict(zip(spec.sensor_names, spec.weights, strict=True))
+    # The twin's model rows count where the simulator corroborates the twin's model.
+    validation = validate(model, simulation, perfect.model.validation_tolerance, perfect.duty_cycle)
     return diagnose(
         criteria,
-        judge(perfect, model, simulation, rng),
+        judge(perfect, model, simulation, rng, validation=validation),
         simulated=simulation is not None,
         campaign=None if sensitivity is None else sensitivity.single_fault,
         noisy=noisy,

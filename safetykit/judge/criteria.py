@@ -80,7 +80,7 @@ from safetykit.spec import Criterion, RobotSpec
 
 BOOTSTRAP_RESAMPLES = 2000
 #: Beyond this many episodes per mission ``episodes_needed`` is ``None`` (more episodes
-#: than any campaign runs: the estimate is, for practical purposes, on the limit).
+#: than any campaign runs: the planning value is, for practical purposes, on the limit).
 MAX_EPISODES_NEEDED = 10**9
 #: docs/cli.md, "Exit codes": of a verdict.
 EXIT_CODES = {"pass": 0, "none": 0, "fail": 1, "inconclusive": 4}

@@ -230,7 +230,7 @@ def diagnosis_part(a: Any) -> dict[str, Any] | None:
     if undiagnosed and not (env or sensing):
         parts.append(
             "no failing row is diagnosed: with perfect sensing the rows stay inconclusive, "
-            "so run more episodes before looking for a cause"
+            "so run more episodes (a fresh run with another seed) before looking for a cause"
         )
     elif undiagnosed:
         parts.append(f"{len(undiagnosed)} other row(s) undiagnosed (inconclusive either way)")

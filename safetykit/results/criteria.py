@@ -32,9 +32,11 @@ class CriterionResult(Record):
     ``value``. ``status`` is ``pass`` (``bound`` meets the limit), ``fail``
     (``opposite_bound`` violates it) or ``inconclusive`` (neither, or not evaluated:
     ``value`` is then ``None``). ``passed`` is ``status == "pass"``. ``episodes_needed`` is
-    set only for an inconclusive row: the episodes per mission at which the observed
-    estimate's bounds would decide, or ``None`` when more episodes cannot decide it
-    (not evaluated, the estimate on the limit, more than the search's cap).
+    set only for an inconclusive simulator row: the episodes per mission a fresh run (another
+    seed, judged alone) needs to pass it with 80 % power if the true value were half the
+    limit (a ``min`` criterion: midway from the limit to the best value; docs/results.md,
+    "Episodes needed"), or ``None`` when no number reaches that power (not evaluated, the
+    planning value on the limit, more than the search's cap).
     ``counts_in_verdict`` says whether the row is evidence the verdict rests on
     (docs/results.md, "Which rows count"): every simulator row does; a model row only where
     the ``validation`` rows corroborate the model for its mission and metric, never in the
