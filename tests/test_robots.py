@@ -63,7 +63,14 @@ def test_assessment_is_complete_and_consistent(assessed):
     sources = {"p_miss": 1, "success_rate": 1, "time_overhead": 2, "collisions_per_km": 2}
     expected_rows = sum(sources[c.metric] for c in spec.acceptance) * len(spec.missions)
     assert len(data["criteria"]) == expected_rows
-    statuses = {c["status"] for c in data["criteria"]}  # fail, else inconclusive, else pass
+    # Over the rows that count (docs/results.md, "Which rows count"): fail, else inconclusive
+    # (also for a criterion and mission no counting row judges), else pass.
+    counted = [c for c in data["criteria"] if c["counts_in_verdict"]]
+    statuses = {c["status"] for c in counted}
+    key = ("metric", "kind", "limit", "mission")
+    judged = {tuple(c[k] for k in key) for c in counted}
+    if {tuple(c[k] for k in key) for c in data["criteria"]} - judged:
+        statuses.add("inconclusive")
     expected = next(v for v in ("fail", "inconclusive", "pass") if v in statuses | {"pass"})
     assert data["verdict"] == expected
     assert all(c["pass"] == (c["status"] == "pass") for c in data["criteria"])
