@@ -229,8 +229,9 @@ def test_assess_writes_the_pdf_beside_the_json(tmp_path, capsys):
     spec = write(tmp_path, MINIMAL)
     code, out, _ = _pdf_run(capsys, spec, tmp_path / "o")
     pdf = (tmp_path / "o" / "robot.pdf").read_bytes()
-    # MINIMAL passes its one criterion (p_miss 4.4e-9 against 0.01, MINIMAL_P_MISS): exit 0.
-    assert pdf.startswith(b"%PDF-") and code == 0
+    # MINIMAL passes its one criterion (p_miss 4.4e-9 against 0.01, MINIMAL_P_MISS), but the
+    # model row does not count without a simulation to validate it: inconclusive, exit 4.
+    assert pdf.startswith(b"%PDF-") and code == 4
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json", "robot.pdf"]
 
 
@@ -400,9 +401,10 @@ def test_a_scheduler_nothing_answers_on_is_exit_2_after_the_connect_timeout(tmp_
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("sigma", "expected"), [("0.01", 0), ("0.2", 1)])
+@pytest.mark.parametrize(("sigma", "expected"), [("0.01", 4), ("0.2", 4)])
 def test_a_closed_stdout_keeps_the_verdicts_exit_code(tmp_path, sigma, expected):
-    # `safetykit assess ... | head -1`: the reader goes away; the verdict's code stands.
+    # `safetykit assess ... | head -1`: the reader goes away; the verdict's code stands. With
+    # --no-sim the p_miss row (passing at 0.01, failing at 0.2) does not count: inconclusive.
     spec = write(tmp_path, MINIMAL.replace("sigma: 0.01,", f"sigma: {sigma},"))
     exe = Path(sys.executable).with_name("safetykit")
     argv = [str(exe), "assess", str(spec), *FAST, "--out", str(tmp_path / "o")]

@@ -98,8 +98,11 @@ def test_a_long_bias_on_the_front_sensors_fails_only_through_sensing(khepera):
     sim = by["collisions_per_km", "simulation"]
     assert (sim.status, sim.perfect_status, sim.cause) == ("fail", "pass", "sensing")
     assert sim.sensors == ("ds3", "ds4") and not sim.fails_with_perfect_sensing
+    # The model predicts several times the simulated red-zone entries (the validation's
+    # collisions row disagrees), so its failing row does not count and is not diagnosed.
     model = by["collisions_per_km", "model"]
-    assert (model.cause, model.sensors) == ("sensing", ("ds3", "ds4"))
+    assert (model.cause, model.sensors) == ("none", ())
+    assert model.note == "not counted in the verdict: not diagnosed"
     text = page_1(a)
     assert "fails only through sensing: ds3, ds4" in text
 

@@ -75,11 +75,15 @@ def test_dotted_stems_keep_everything_but_the_last_extension(tmp_path, capsys):
     v1 = spec_file(tmp_path, "robot.v1.yaml")
     v2 = spec_file(tmp_path, "robot.v2.yaml", MINIMAL.replace("sigma: 0.01,", "sigma: 0.2,"))
     code, out, _ = run(capsys, "assess", v1, v2, *FAST, "--out", tmp_path / "o")
-    assert code == 1  # robot.v2 fails its p_miss criterion (test_failing_criterion_exits_1)
+    # --no-sim: the model rows (v1 passes p_miss, v2 fails it) do not count without a
+    # validation, so both verdicts are inconclusive: exit 4 (docs/results.md, "Which rows count")
+    assert code == 4
     names = ["fleet.pdf", "robot.v1.json", "robot.v1.pdf", "robot.v2.json", "robot.v2.pdf"]
     assert tree(tmp_path / "o") == names
-    assert json.loads((tmp_path / "o" / "robot.v1.json").read_text())["verdict"] == "pass"
-    assert json.loads((tmp_path / "o" / "robot.v2.json").read_text())["verdict"] == "fail"
+    v1 = json.loads((tmp_path / "o" / "robot.v1.json").read_text())
+    v2 = json.loads((tmp_path / "o" / "robot.v2.json").read_text())
+    assert (v1["verdict"], v2["verdict"]) == ("inconclusive", "inconclusive")
+    assert (v1["criteria"][0]["status"], v2["criteria"][0]["status"]) == ("pass", "fail")
     assert "wrote " in out
 
 
@@ -118,7 +122,7 @@ def test_a_250_character_spec_name_runs_and_a_too_long_output_name_is_refused(tm
     stem = "r" * 250  # robot file name of 255 bytes: NAME_MAX on Linux
     spec = spec_file(tmp_path, f"{stem}.yaml")
     code, _, _ = run(capsys, "assess", spec, *FAST, "--html", "--out", tmp_path / "o")
-    assert code == 0
+    assert code == 4  # --no-sim: the model row does not count, inconclusive
     assert tree(tmp_path / "o") == [f"{stem}.html", f"{stem}.json", f"{stem}.pdf"]
     # The sensitivity file's longer suffix does not fit: refused before the analysis runs.
     code, _, err = run(capsys, "sensitivity", spec, "--samples", "16", "--out", tmp_path / "s")
@@ -154,9 +158,10 @@ def test_a_json_only_run_removes_the_older_pdf_of_its_set(tmp_path, capsys):
     # A PDF of an earlier run beside this run's JSON would describe another run.
     spec = spec_file(tmp_path, "robot.yaml")
     out = tmp_path / "o"
-    assert run(capsys, "assess", spec, *FAST, "--out", out)[0] == 0
+    # --no-sim: the model row does not count, so each run is inconclusive (exit 4)
+    assert run(capsys, "assess", spec, *FAST, "--out", out)[0] == 4
     (out / "notes.txt").write_text("mine")
-    assert run(capsys, "assess", spec, *FAST, "--no-pdf", "--out", out)[0] == 0
+    assert run(capsys, "assess", spec, *FAST, "--no-pdf", "--out", out)[0] == 4
     assert tree(out) == ["notes.txt", "robot.json"]
 
 
