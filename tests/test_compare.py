@@ -8,6 +8,7 @@ rules.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -17,7 +18,13 @@ import pypdf
 import pytest
 
 from safetykit.cli import main
-from safetykit.compare import compare_files, criteria_changes, margin_changes, ranking_changes
+from safetykit.compare import (
+    compare_files,
+    criteria_changes,
+    margin_changes,
+    ranking_changes,
+    status_label,
+)
 from safetykit.errors import OptionError
 from safetykit.report.comparison import signed
 from safetykit.report.text import fmt
@@ -92,6 +99,18 @@ def test_criteria_match_by_metric_source_mission_and_give_deltas():
     only_b = by_key[("success_rate", 1)]
     assert only_b.cells[0] is None and only_b.value_deltas[1] is None
     assert only_b.status_changes[1] == "absent -> pass"
+
+
+def test_a_row_that_stops_counting_is_a_status_change():
+    # The same passing model row, counted in A (validation corroborates), not in B: the
+    # verdicts rest on different evidence, so the comparison shows the change
+    # (docs/results.md, "Which rows count").
+    p_miss = {"metric": "p_miss", "source": "model", "kind": "max", "limit": 0.01}
+    a = [row(**p_miss, value=0.002, bound=0.002, status="pass", needed=None)]
+    b = [dataclasses.replace(a[0], counts_in_verdict=False)]
+    (change,) = criteria_changes([a, b])
+    assert change.status_changes == ("pass", "pass -> pass (not counted)")
+    assert status_label(None) == "absent" and status_label(a[0]) == "pass"
 
 
 def test_a_key_judged_twice_matches_the_kth_row_with_the_kth():
