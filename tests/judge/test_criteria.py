@@ -278,25 +278,25 @@ def _clustered(rng, n: int, p: float, burst: float) -> np.ndarray:
 
 
 def test_burst_aware_bound_covers_clustered_collisions_where_poisson_does_not():
-    # 200 episodes of 3 m, colliding with p = 0.02, geometric bursts of mean 4: true rate
-    # p x 4 / 0.003 = 26.7 per km. The one-sided 95 % bound covers it in each replication
-    # independently; with coverage >= 0.93 (1000-replication runs give 0.935 and 0.94) the
-    # count over 40 is Bin(40, >= 0.93), below 32 (0.8) with probability < 0.01. The exact
-    # Poisson bound of the total count treats the collisions as independent and covers about
-    # 0.67 (1000 replications): Bin(40, 0.67) reaches 32 with probability 0.04; it stays
-    # below the new bound's count in every replication (the new bound is the wider here).
+    # 200 episodes of 3 m, colliding with p = 0.03, geometric bursts of mean 6: true rate
+    # p x 6 / 0.003 = 60 per km. Each replication's one-sided 95 % bound covers it or not,
+    # independently: the count over 80 replications is binomial. The burst-aware bound covers
+    # with probability about 0.98 (2,000 replications: 0.978), so fewer than 64 (0.8) has
+    # probability < 1e-6; the exact Poisson bound of the total count, which treats the
+    # collisions as independent, covers about 0.65 (2,000 replications: 0.654), so 64 or more
+    # has probability about 0.003. Bursts, not the bound's nominal level, decide its coverage.
     rng = np.random.default_rng(2024)
-    n, p, burst = 200, 0.02, 4.0
+    n, p, burst, reps = 200, 0.03, 6.0, 80
     truth = p * burst / (LENGTH / 1000)
-    criterion = "{metric: collisions_per_km, max: 30.0}"
+    criterion = "{metric: collisions_per_km, max: 100.0}"
     new = old = 0
-    for _ in range(40):
+    for _ in range(reps):
         collisions = _clustered(rng, n, p, burst)
         row = _judge(criterion, _mission(n, collisions=collisions))
         new += row.bound >= truth
         old += poisson_upper(collisions.sum(), 0.95) / (n * LENGTH / 1000) >= truth
-    assert new >= 32
-    assert old < new and old < 32
+    assert new >= 0.8 * reps
+    assert old < 0.8 * reps
 
 
 def test_straddling_clopper_pearson_bounds_are_inconclusive_with_the_powered_episodes():
