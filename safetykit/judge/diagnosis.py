@@ -3,7 +3,10 @@
 Every assessment also judges its criteria on the spec with perfect sensing
 (:func:`safetykit.spec.variants.perfect_sensing`) in the same worlds; :func:`diagnose` pairs
 each criterion row with its perfect-sensing row. The rules are the records' module,
-:mod:`safetykit.results.diagnosis` (docs/results.md, ``diagnosis``).
+:mod:`safetykit.results.diagnosis` (docs/results.md, ``diagnosis``), and one more: a row
+that fails or is inconclusive but does not count in the verdict (``counts_in_verdict``
+false: a model row the validation does not corroborate) has cause ``none`` and a note, since
+no cause is named from what is not evidence.
 """
 
 from __future__ import annotations
@@ -75,6 +78,10 @@ def _cause(
         return fails, "none", (), "not evaluated: no evidence to diagnose"
     if c.status == "pass":
         return fails, "none", (), ""
+    if not c.counts_in_verdict:
+        # Not evidence the verdict rests on (a model row the validation does not corroborate):
+        # naming a cause from it would state what the evidence does not show.
+        return fails, "none", (), "not counted in the verdict: not diagnosed"
     if twin_status is None:
         return fails, "none", (), "perfect sensing not evaluated: no diagnosis"
     if fails:
@@ -82,7 +89,10 @@ def _cause(
     if twin_status == "inconclusive":
         needed = ""
         if twin is not None and twin.episodes_needed is not None:
-            needed = f"; about {twin.episodes_needed} episodes per mission would decide it"
+            needed = (
+                f"; a fresh run of about {twin.episodes_needed} episodes per mission passes it "
+                "with 80% power at the planning value"
+            )
         note = "undiagnosed: inconclusive with perfect sensing too, the evidence decides neither"
         return fails, "none", (), note + needed
     sensors, note = blamed_sensors(c, campaign, noisy, weighted)

@@ -46,6 +46,7 @@ from safetykit.report.text import (
     sobol_results,
 )
 from safetykit.results import MorrisResult, SobolResult
+from safetykit.results.criteria import decided_by, uncounted_criteria
 
 
 # ----------------------------------------------------------------------------- cover, summary
@@ -84,6 +85,7 @@ def criterion_rows(a: Any) -> list[dict[str, Any]]:
             "passed": c.passed,
             "status": c.status,
             "result": STATUS_LABELS[c.status],
+            "counted": c.counts_in_verdict,
             "episodes_needed": _episodes_needed(c),
             "note": c.note,
         }
@@ -103,7 +105,7 @@ def _episodes_needed(c: Any) -> str:
     if c.status != "inconclusive" or c.value is None:
         return ""
     if c.episodes_needed is None:
-        return "more episodes would not decide"
+        return "no number of episodes reaches 80% power"
     return f"{c.episodes_needed:,} episodes needed"
 
 
@@ -131,13 +133,45 @@ def inconclusive_lines(a: Any) -> list[str]:
             f"(value {fmt(c.value)}, opposite bound {fmt(c.opposite_bound)}); "
         )
         if c.episodes_needed is None:
-            text += "more episodes would not decide (the estimate is at the limit)"
+            text += "no number of episodes gives 80% power (the planning value is the limit)"
         else:
-            text += f"about {c.episodes_needed:,} episodes per mission would decide"
+            planned = "half the limit" if c.kind == "max" else "midway from the limit to the best"
+            text += (
+                f"a fresh run (another seed) of about {c.episodes_needed:,} episodes per "
+                f"mission passes it with 80% power if the true value were {planned}"
+            )
         lines.append(text)
     for reason, rows in unevaluated.items():
         lines.append(f"{len(rows)} rows not evaluated ({reason}): {', '.join(rows)}")
     return lines
+
+
+def _row_name(c: Any) -> str:
+    """``simulation collisions_per_km, mission 0 (3 m) (fail)``: a row named on page 1 by its
+    results-file names."""
+    return f"{c.source} {c.metric}, mission {mission_label(c.mission, c.length_m)} ({c.status})"
+
+
+def verdict_basis(a: Any) -> dict[str, Any]:
+    """Page 1's statement of what the verdict rests on (docs/results.md, "Which rows
+    count"): the counting rows that decided it (``decided_by``), the criteria no counting row
+    judges (``undecided``), and the rows that did not count, each with why (``not_counted``)."""
+    # The criteria no counting row judges decide an inconclusive verdict, nothing else.
+    undecided = [
+        f"{metric} {limit_text(kind, limit)}, mission {mission}"
+        for metric, kind, limit, mission in uncounted_criteria(a.criteria)
+        if a.verdict == "inconclusive"
+    ]
+    not_counted = [
+        f"{_row_name(c)}: {c.note.rpartition('not counted in the verdict: ')[2]}"
+        for c in a.criteria
+        if not c.counts_in_verdict
+    ]
+    return {
+        "decided_by": [_row_name(c) for c in decided_by(a.criteria)],
+        "undecided": undecided,
+        "not_counted": not_counted,
+    }
 
 
 def _summary(a: Any, rows: list[dict[str, Any]], ranking: dict | None) -> dict[str, Any]:
@@ -196,7 +230,7 @@ def diagnosis_part(a: Any) -> dict[str, Any] | None:
     if undiagnosed and not (env or sensing):
         parts.append(
             "no failing row is diagnosed: with perfect sensing the rows stay inconclusive, "
-            "so run more episodes before looking for a cause"
+            "so run more episodes (a fresh run with another seed) before looking for a cause"
         )
     elif undiagnosed:
         parts.append(f"{len(undiagnosed)} other row(s) undiagnosed (inconclusive either way)")
@@ -407,8 +441,12 @@ def figure_list(a: Any) -> dict[str, dict[str, Any]]:
 
 # ----------------------------------------------------------------------------- argument
 def _claim_status(rows: list[dict[str, Any]]) -> str:
-    """``not met`` if a row fails, ``met`` if all pass, ``not evaluated`` if every other row
-    was not evaluated, else ``inconclusive``."""
+    """Over the rows that count in the verdict (docs/results.md, "Which rows count"):
+    ``not met`` if a row fails, ``met`` if all pass, ``not evaluated`` if every other row
+    was not evaluated, else ``inconclusive`` (also when no row counts)."""
+    rows = [r for r in rows if r["counted"]]
+    if not rows:
+        return "inconclusive"
     if any(r["status"] == "fail" for r in rows):
         return "not met"
     if all(r["passed"] for r in rows):
@@ -1097,6 +1135,7 @@ def build_context(a: Any) -> dict[str, Any]:
         "sections": SECTIONS,
         "figures": figures,
         "cover": _cover(a),
+        "verdict_basis": verdict_basis(a),
         "summary": _summary(a, rows, ranking),
         "diagnosis": diagnosis_part(a),
         "argument": argument(a, rows),

@@ -22,6 +22,7 @@ import pytest
 from scipy.stats import norm
 
 from safetykit.cli import main
+from safetykit.judge.criteria import collision_power_at
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 MINIMAL = (DATA / "minimal.yaml").read_text()
@@ -76,18 +77,36 @@ def test_assess_writes_the_contract_json(tmp_path, capsys):
     (row,) = data["criteria"]
     assert row["metric"] == "p_miss" and row["source"] == "model" and row["kind"] == "max"
     assert row["value"] == pytest.approx(MINIMAL_P_MISS, rel=1e-6) and row["pass"] is True
-    # exit 0: every criterion passed (docs/cli.md)
-    assert code == 0 and data["verdict"] == "pass"
+    # The row passes but, without a simulation, no validation corroborates the model: it does
+    # not count, so no row decides the criterion: exit 4 (docs/results.md, "Which rows count")
+    assert row["counts_in_verdict"] is False and "not counted in the verdict" in row["note"]
+    assert code == 4 and data["verdict"] == "inconclusive"
     assert "NaN" not in (tmp_path / "o" / "robot.json").read_text()
 
 
-def test_failing_criterion_exits_1(tmp_path, capsys):
+def test_failing_uncorroborated_model_row_is_inconclusive_exit_4(tmp_path, capsys):
+    # The model row fails, but without a simulation no validation corroborates the model:
+    # it keeps its status and does not count, so it cannot make the verdict fail either.
     spec = write(tmp_path, MINIMAL.replace("sigma: 0.01,", "sigma: 0.2,"))
     code, out, _ = run(capsys, "assess", str(spec), "--out", str(tmp_path), *FAST)
     data = json.loads((tmp_path / "robot.json").read_text())
     assert data["criteria"][0]["value"] > 0.01  # sigma_f of 0.12 m against b_Y = 0.07 m
-    assert code == 1 and data["verdict"] == "fail" and "FAIL" in out
+    assert code == 4 and data["verdict"] == "inconclusive" and "FAIL" in out
     assert data["criteria"][0]["status"] == "fail" and data["criteria"][0]["pass"] is False
+    assert data["criteria"][0]["counts_in_verdict"] is False
+
+
+def test_failing_simulator_criterion_exits_1(tmp_path, capsys):
+    # The robot cannot beat its cruise speed along the planned path, so its simulated time
+    # overhead is above 0 in every episode: the lower bound violates max 0 and the row, which
+    # counts (simulator rows are the evidence), fails the verdict.
+    text = MINIMAL + "  - {metric: time_overhead, max: 0.0}\n"
+    extra = ["--no-sensitivity", "--no-pdf", "--episodes", "8", "--workers", "1"]
+    code, out, _ = run(capsys, "assess", str(write(tmp_path, text)), "--out", str(tmp_path), *extra)
+    data = json.loads((tmp_path / "robot.json").read_text())
+    sim = next(r for r in data["criteria"] if r["source"] == "simulation")
+    assert sim["status"] == "fail" and sim["counts_in_verdict"] is True
+    assert code == 1 and data["verdict"] == "fail" and "FAIL" in out
 
 
 def test_no_sim_with_a_simulator_criterion_is_inconclusive_exit_4(tmp_path, capsys):
@@ -108,8 +127,8 @@ def test_no_sim_with_a_simulator_criterion_is_inconclusive_exit_4(tmp_path, caps
 def test_quick_khepera3_is_inconclusive_with_episodes_needed(tmp_path, capsys):
     # 200 episodes per mission (--quick) are too few to bound collisions below 2 per km on the
     # short missions: zero collisions over 0.6 km bound the rate at -ln(0.05) / 0.6 = 5 per km.
-    # That is lack of evidence, not failure: exit 4, and each such row states the episodes
-    # that would decide it, n = ceil(-ln(1 - c) / (limit d)) for a zero count (500 at 3 m).
+    # That is lack of evidence, not failure: exit 4, and each such row states the episodes a
+    # fresh run needs to pass it with 80 % power at half the limit (docs/results.md).
     # The criteria are judged on the model and the simulation only (pipeline.run), so the
     # sensitivity stage, nearly all of a quick run's work, is switched off.
     argv = ["assess", "khepera3", "--quick", "--no-sensitivity", "--no-pdf"]
@@ -124,10 +143,11 @@ def test_quick_khepera3_is_inconclusive_with_episodes_needed(tmp_path, capsys):
     assert all(r["pass"] == (r["status"] == "pass") for r in rows)
     for r in inconclusive:
         if r["metric"] == "collisions_per_km" and r["value"] == 0:
-            km = data["simulation"]["episodes"] * r["length_m"] / 1000
-            assert r["bound"] == pytest.approx(-math.log(1 - r["confidence"]) / km)
-            needed = -math.log(1 - r["confidence"]) / (r["limit"] * r["length_m"] / 1000)
-            assert r["episodes_needed"] == math.ceil(needed)
+            # The rule of three on episodes: Clopper-Pearson of 0 colliding episodes in n.
+            n, c, km = data["simulation"]["episodes"], r["confidence"], r["length_m"] / 1000
+            assert r["bound"] == pytest.approx((1 - (1 - c) ** (1 / n)) / km)
+            power = collision_power_at("max", r["limit"], c, r["limit"] / 2, r["length_m"], 1, 0)
+            assert power(r["episodes_needed"]) >= 0.8
 
 
 def test_same_seed_same_json_timestamps_aside(tmp_path, capsys):
@@ -209,8 +229,9 @@ def test_assess_writes_the_pdf_beside_the_json(tmp_path, capsys):
     spec = write(tmp_path, MINIMAL)
     code, out, _ = _pdf_run(capsys, spec, tmp_path / "o")
     pdf = (tmp_path / "o" / "robot.pdf").read_bytes()
-    # MINIMAL passes its one criterion (p_miss 4.4e-9 against 0.01, MINIMAL_P_MISS): exit 0.
-    assert pdf.startswith(b"%PDF-") and code == 0
+    # MINIMAL passes its one criterion (p_miss 4.4e-9 against 0.01, MINIMAL_P_MISS), but the
+    # model row does not count without a simulation to validate it: inconclusive, exit 4.
+    assert pdf.startswith(b"%PDF-") and code == 4
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json", "robot.pdf"]
 
 
@@ -380,9 +401,10 @@ def test_a_scheduler_nothing_answers_on_is_exit_2_after_the_connect_timeout(tmp_
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("sigma", "expected"), [("0.01", 0), ("0.2", 1)])
+@pytest.mark.parametrize(("sigma", "expected"), [("0.01", 4), ("0.2", 4)])
 def test_a_closed_stdout_keeps_the_verdicts_exit_code(tmp_path, sigma, expected):
-    # `safetykit assess ... | head -1`: the reader goes away; the verdict's code stands.
+    # `safetykit assess ... | head -1`: the reader goes away; the verdict's code stands. With
+    # --no-sim the p_miss row (passing at 0.01, failing at 0.2) does not count: inconclusive.
     spec = write(tmp_path, MINIMAL.replace("sigma: 0.01,", f"sigma: {sigma},"))
     exe = Path(sys.executable).with_name("safetykit")
     argv = [str(exe), "assess", str(spec), *FAST, "--out", str(tmp_path / "o")]
@@ -407,7 +429,8 @@ def test_rich_markup_in_a_name_is_shown_as_typed(tmp_path, capsys, command):
         "sensitivity": ["--samples", "16"],
     }[command]
     code, out, err = run(capsys, command, str(spec), *extra)
-    assert code == 0 and err == "" and "R [/bold]" in out
+    # assess --no-sim: the model row does not count, so inconclusive (exit 4)
+    assert code == (4 if command == "assess" else 0) and err == "" and "R [/bold]" in out
 
 
 def test_a_name_cannot_hide_the_verdict(tmp_path, capsys):
@@ -416,7 +439,8 @@ def test_a_name_cannot_hide_the_verdict(tmp_path, capsys):
         tmp_path, text.replace("name: Test robot", 'name: "Robot: PASS[conceal black on black]"')
     )
     code, out, _ = run(capsys, "assess", str(spec), *FAST, "--out", str(tmp_path / "o"))
-    assert code == 1 and "Robot: PASS[conceal black on black]: FAIL" in out
+    # --no-sim: the failing model row does not count, so the verdict is inconclusive (exit 4)
+    assert code == 4 and "Robot: PASS[conceal black on black]: INCONCLUSIVE" in out
 
 
 @pytest.mark.parametrize("command", ["validate", "assess", "sensitivity"])
@@ -429,7 +453,8 @@ def test_terminal_escapes_in_names_are_shown_as_escapes(tmp_path, capsys, comman
         "sensitivity": ["--samples", "16"],
     }[command]
     code, out, err = run(capsys, command, str(spec), *extra)
-    assert code == 0 and err == ""
+    # assess --no-sim: the model row does not count, so inconclusive (exit 4)
+    assert code == (4 if command == "assess" else 0) and err == ""
     assert "\x1b" not in out and "\x07" not in out and "\u202e" not in out
     assert r"Bad\x1b]0;pwned\x07\x1b[2J\x1b[31mred\u202egnp.exe :warning:" in out
     if command == "sensitivity":
