@@ -85,11 +85,14 @@ sensors:
               [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
               [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
     faults:
-      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
-      - {mode: bias, value: 0.06}
-      - {mode: stuck, value: 0.5}
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}
-      - {mode: noise, sigma: 30, units: raw}
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0,
+         source: "choice: a dirty or misaligned sensor, 0.05 m persistent for 1 s [SENS]"}
+      - {mode: bias, value: 0.06, source: "choice: the whole yellow band b_Y read long [SENS]"}
+      - {mode: stuck, value: 0.5, source: "choice: frozen at the 0.5 m range, sees nothing"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the readings lost in bursts of about 0.5 s [SENS]"}
+      - {mode: noise, sigma: 30, units: raw,
+         source: "choice: a noisy receiver, 30 raw units white (12 mm at r_Y)"}
   - name: ds1
     kind: infrared
     x: 0.0148
@@ -111,11 +114,14 @@ sensors:
               [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
               [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
     faults:
-      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
-      - {mode: bias, value: 0.06}
-      - {mode: stuck, value: 0.5}
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}
-      - {mode: noise, sigma: 30, units: raw}
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0,
+         source: "choice: a dirty or misaligned sensor, 0.05 m persistent for 1 s [SENS]"}
+      - {mode: bias, value: 0.06, source: "choice: the whole yellow band b_Y read long [SENS]"}
+      - {mode: stuck, value: 0.5, source: "choice: frozen at the 0.5 m range, sees nothing"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the readings lost in bursts of about 0.5 s [SENS]"}
+      - {mode: noise, sigma: 30, units: raw,
+         source: "choice: a noisy receiver, 30 raw units white (12 mm at r_Y)"}
   - name: ds2
     kind: infrared
     x: 0.0488
@@ -137,11 +143,14 @@ sensors:
               [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
               [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
     faults:
-      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
-      - {mode: bias, value: 0.06}
-      - {mode: stuck, value: 0.5}
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}
-      - {mode: noise, sigma: 30, units: raw}
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0,
+         source: "choice: a dirty or misaligned sensor, 0.05 m persistent for 1 s [SENS]"}
+      - {mode: bias, value: 0.06, source: "choice: the whole yellow band b_Y read long [SENS]"}
+      - {mode: stuck, value: 0.5, source: "choice: frozen at the 0.5 m range, sees nothing"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the readings lost in bursts of about 0.5 s [SENS]"}
+      - {mode: noise, sigma: 30, units: raw,
+         source: "choice: a noisy receiver, 30 raw units white (12 mm at r_Y)"}
   - name: ds3
     kind: infrared
     x: 0.0656
@@ -163,11 +172,14 @@ sensors:
               [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
               [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
     faults:
-      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
-      - {mode: bias, value: 0.06}
-      - {mode: stuck, value: 0.5}
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}
-      - {mode: noise, sigma: 30, units: raw}
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0,
+         source: "choice: a dirty or misaligned sensor, 0.05 m persistent for 1 s [SENS]"}
+      - {mode: bias, value: 0.06, source: "choice: the whole yellow band b_Y read long [SENS]"}
+      - {mode: stuck, value: 0.5, source: "choice: frozen at the 0.5 m range, sees nothing"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the readings lost in bursts of about 0.5 s [SENS]"}
+      - {mode: noise, sigma: 30, units: raw,
+         source: "choice: a noisy receiver, 30 raw units white (12 mm at r_Y)"}
   - name: ds4
     kind: infrared
     x: 0.0656
@@ -189,11 +201,14 @@ sensors:
               [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
               [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
     faults:
-      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
-      - {mode: bias, value: 0.06}
-      - {mode: stuck, value: 0.5}
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}
-      - {mode: noise, sigma: 30, units: raw}
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0,
+         source: "choice: a dirty or misaligned sensor, 0.05 m persistent for 1 s [SENS]"}
+      - {mode: bias, value: 0.06, source: "choice: the whole yellow band b_Y read long [SENS]"}
+      - {mode: stuck, value: 0.5, source: "choice: frozen at the 0.5 m range, sees nothing"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the readings lost in bursts of about 0.5 s [SENS]"}
+      - {mode: noise, sigma: 30, units: raw,
+         source: "choice: a noisy receiver, 30 raw units white (12 mm at r_Y)"}
   - name: ds5
     kind: infrared
     x: 0.0488
@@ -215,11 +230,14 @@ sensors:
               [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
               [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
     faults:
-      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
-      - {mode: bias, value: 0.06}
-      - {mode: stuck, value: 0.5}
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}
-      - {mode: noise, sigma: 30, units: raw}
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0,
+         source: "choice: a dirty or misaligned sensor, 0.05 m persistent for 1 s [SENS]"}
+      - {mode: bias, value: 0.06, source: "choice: the whole yellow band b_Y read long [SENS]"}
+      - {mode: stuck, value: 0.5, source: "choice: frozen at the 0.5 m range, sees nothing"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the readings lost in bursts of about 0.5 s [SENS]"}
+      - {mode: noise, sigma: 30, units: raw,
+         source: "choice: a noisy receiver, 30 raw units white (12 mm at r_Y)"}
   - name: ds6
     kind: infrared
     x: 0.0148
@@ -241,11 +259,14 @@ sensors:
               [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
               [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
     faults:
-      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
-      - {mode: bias, value: 0.06}
-      - {mode: stuck, value: 0.5}
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}
-      - {mode: noise, sigma: 30, units: raw}
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0,
+         source: "choice: a dirty or misaligned sensor, 0.05 m persistent for 1 s [SENS]"}
+      - {mode: bias, value: 0.06, source: "choice: the whole yellow band b_Y read long [SENS]"}
+      - {mode: stuck, value: 0.5, source: "choice: frozen at the 0.5 m range, sees nothing"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the readings lost in bursts of about 0.5 s [SENS]"}
+      - {mode: noise, sigma: 30, units: raw,
+         source: "choice: a noisy receiver, 30 raw units white (12 mm at r_Y)"}
   - name: ds7
     kind: infrared
     x: -0.0404
@@ -267,11 +288,14 @@ sensors:
               [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
               [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
     faults:
-      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
-      - {mode: bias, value: 0.06}
-      - {mode: stuck, value: 0.5}
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}
-      - {mode: noise, sigma: 30, units: raw}
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0,
+         source: "choice: a dirty or misaligned sensor, 0.05 m persistent for 1 s [SENS]"}
+      - {mode: bias, value: 0.06, source: "choice: the whole yellow band b_Y read long [SENS]"}
+      - {mode: stuck, value: 0.5, source: "choice: frozen at the 0.5 m range, sees nothing"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the readings lost in bursts of about 0.5 s [SENS]"}
+      - {mode: noise, sigma: 30, units: raw,
+         source: "choice: a noisy receiver, 30 raw units white (12 mm at r_Y)"}
   - name: ds8
     kind: infrared
     x: -0.0550
@@ -293,11 +317,14 @@ sensors:
               [0.0945, 78, 0.1478], [0.1035, 60, 0.2162], [0.1530, 23, 0.5235],
               [0.2520, 11, 0.8371], [0.3510, 10, 0.9243], [0.4455, 7, 1.0]]
     faults:
-      - {mode: noise, sigma: 0.05, correlation_time: 1.0}
-      - {mode: bias, value: 0.06}
-      - {mode: stuck, value: 0.5}
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}
-      - {mode: noise, sigma: 30, units: raw}
+      - {mode: noise, sigma: 0.05, correlation_time: 1.0,
+         source: "choice: a dirty or misaligned sensor, 0.05 m persistent for 1 s [SENS]"}
+      - {mode: bias, value: 0.06, source: "choice: the whole yellow band b_Y read long [SENS]"}
+      - {mode: stuck, value: 0.5, source: "choice: frozen at the 0.5 m range, sees nothing"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the readings lost in bursts of about 0.5 s [SENS]"}
+      - {mode: noise, sigma: 30, units: raw,
+         source: "choice: a noisy receiver, 30 raw units white (12 mm at r_Y)"}
 
 controller:
   # Stated explicitly [SENS]: Algorithm 1 decides the zone from the nearest reading; its yellow

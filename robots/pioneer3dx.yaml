@@ -67,10 +67,13 @@ sensors:
     response: {kind: range_proportional, a: 0.0, b: 0.0, c: 0.0016}
     error: {sigma: 0.0, bias: 0.0}  # no error beyond the response's noise [choice]
     faults:  # injected one at a time by the fault campaigns [SENS, choice]
-      - {mode: noise, sigma: 0.5, correlation_time: 1.0}  # Fig. 6's range, persistent
-      - {mode: bias, value: 0.5}                          # reads the yellow band b_Y long
-      - {mode: dropout, p: 0.5, correlation_time: 0.5}    # frames lost in bursts
-      - {mode: blind, fraction: 0.5, position: 0.5}       # the central half of the row
+      - {mode: noise, sigma: 0.5, correlation_time: 1.0,
+         source: "choice: the paper's Fig. 6 range, 0.5 m persistent for 1 s"}
+      - {mode: bias, value: 0.5, source: "choice: the yellow band b_Y read long"}
+      - {mode: dropout, p: 0.5, correlation_time: 0.5,
+         source: "choice: half the frames lost in bursts of about 0.5 s"}
+      - {mode: blind, fraction: 0.5, position: 0.5,
+         source: "choice: the central half of the image row blind"}
 
 controller:
   # Stated explicitly [SENS]: Algorithm 1 decides the zone from the nearest reading; the yellow

@@ -39,7 +39,10 @@ from safetykit.rare.simulator import MAX_LEVELS, collision_rate
 from safetykit.results import Assessment, RunInfo, SpecInfo, verdict_of
 from safetykit.results.diagnosis import Diagnosis
 from safetykit.sensitivity.analysis import analyse
+from safetykit.sensitivity.criticality import criticality as criticality_of
+from safetykit.sensitivity.criticality import ranking_stability, stability_runs
 from safetykit.sensitivity.margins import margins as model_margins
+from safetykit.sensitivity.ranking import rank_by_criticality
 from safetykit.sensitivity.sweep import sigma_sweep
 from safetykit.sim import simulate
 from safetykit.spec import RobotSpec, builtin_robot_dir, load_spec
@@ -166,6 +169,12 @@ def run(
             judge=judge_dose_level,
         )
         ranking = sensitivity.ranking
+    criticality = stability = None
+    if sensitivity is not None and sensitivity.paired is not None:
+        criticality, stability, sensitivity = timed(
+            "criticality", _criticality, spec, options, sensitivity, progress
+        )
+        ranking = sensitivity.ranking
 
     sweep = timed(
         "sweep",
@@ -240,7 +249,34 @@ def run(
         margins=margins,
         validation=validation,
         rare_event=rare_event,
+        criticality=criticality,
+        ranking_stability=stability,
     )
+
+
+def _criticality(spec: RobotSpec, options: Options, sensitivity, progress):
+    """Each sensor's fault modes against their envelopes (from the dose-response), the
+    safety ranking ordered by them, and that ranking's critical set on fresh seeds
+    (docs/sensitivity-paired.md, "Criticality"): ``(criticality, stability, sensitivity)``."""
+    paired = sensitivity.paired
+    found = criticality_of(paired)
+    if found is None:
+        return None, None, sensitivity
+    ranking = rank_by_criticality(sensitivity.ranking, found)
+    advance = None
+    if progress is not None:
+        advance = progress("ranking stability", stability_runs(spec, options.quick))
+    stability = ranking_stability(
+        spec,
+        paired,
+        found,
+        judge=judge_dose_level,
+        quick=options.quick,
+        workers=options.workers,
+        scheduler=options.scheduler,
+        progress=advance,
+    )
+    return found, stability, replace(sensitivity, ranking=ranking)
 
 
 def wants_rare_event(spec: RobotSpec, options: Options) -> bool:

@@ -42,6 +42,7 @@ import os
 from safetykit.budget.options import Options
 from safetykit.errors import BudgetError
 from safetykit.rare.work import rare_event_stage
+from safetykit.sensitivity.criticality import stability_work
 from safetykit.sensitivity.work import sensitivity_stages, sweep_stage
 from safetykit.sim.work import (
     KEPT_TRAJECTORIES,
@@ -89,6 +90,8 @@ def estimate_work(spec: RobotSpec, options: Options | None = None) -> WorkEstima
         stages += sensitivity_stages(
             spec, quick=options.quick, with_simulation=options.simulate, workers=workers
         )
+        if options.simulate:  # the safety ranking's critical set on fresh seeds
+            stages.append(stability_work(spec, options.quick, workers))
     if options.simulate:
         stages.append(sweep_stage(spec, options.quick, workers))
         # The diagnosis: the same episodes again with perfect sensing (paired worlds).

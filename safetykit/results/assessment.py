@@ -10,6 +10,7 @@ from pydantic import Field
 
 from safetykit.results.analytic import ModelResult
 from safetykit.results.criteria import CriterionResult, Verdict
+from safetykit.results.criticality import Criticality, RankingStability
 from safetykit.results.diagnosis import Diagnosis
 from safetykit.results.frames import assessment_frames
 from safetykit.results.indices import SensitivityResult
@@ -83,6 +84,9 @@ class Assessment(Record):
     stage was switched off; ``ranking`` holds the three rankings (iterating it gives the
     headline safety ranking). The report renders from this object alone. ``spec``, the
     parsed spec, is not in the file (its name, path and digest are, as ``spec_info``).
+    ``criticality`` (one entry per sensor and fault mode, against its sourced envelope) and
+    ``ranking_stability`` (the critical set on independent seeds) are ``None`` without the
+    simulator's dose-response.
     """
 
     tool_version: str
@@ -102,6 +106,8 @@ class Assessment(Record):
     margins: MarginsResult | None = None
     validation: ValidationResult | None = None
     rare_event: tuple[MissionRareEvent, ...] | None = None
+    criticality: tuple[Criticality, ...] | None = None
+    ranking_stability: RankingStability | None = None
 
     def json_out(self, data: dict[str, Any]) -> dict[str, Any]:
         ranking = self.ranking

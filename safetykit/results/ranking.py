@@ -73,7 +73,10 @@ class RankedSensor(Record):
     sensors whose intervals overlap this one's); ``critical`` and ``agree`` follow the
     rules in :attr:`GroupRanking.rule`; ``agree`` is ``None`` when there is nothing to
     compare (one side missing or not informative). ``provisional``: the ranking did not
-    pass its convergence check.
+    pass its convergence check. In the safety ranking, when the simulator's dose-response
+    ran, ``criticality`` is the status of the sensor's worst fault mode (``worst_mode``,
+    ``margin_ratio``; docs/results.md ``criticality``), which orders the entries and sets
+    ``critical``; ``None`` elsewhere.
     """
 
     sensor: str
@@ -87,6 +90,9 @@ class RankedSensor(Record):
     basis: Basis
     provisional: bool
     tied_with: tuple[str, ...] = ()
+    criticality: str | None = None
+    worst_mode: str | None = None
+    margin_ratio: float | None = None
 
 
 @dataclass(frozen=True)

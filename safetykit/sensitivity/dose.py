@@ -13,8 +13,8 @@ a sensor's noise sigma (bias) is ``[lo, hi]``: ``hi`` the smallest searched magn
 fails, ``lo`` the largest below it that passes (:func:`bracket`).
 
 What the paired design shares with the curves is here too: a fault at a severity
-(:func:`scaled_fault`, :func:`magnitude`), the default noise (:func:`default_noise`) and the
-paired runner (:func:`run_variants`, per-episode outcomes of many variants in one batch).
+(:func:`scaled_fault`, :func:`magnitude`), the margins' default noise (:func:`default_noise`)
+and the paired runner (:func:`run_variants`, per-episode outcomes of many variants in one batch).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ from safetykit.sim.engine import summarise
 from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.sim.work import simulator_stage
 from safetykit.spec import RobotSpec
-from safetykit.spec.sensors import BiasFault, NoiseFault, fault_label
+from safetykit.spec.sensors import KIND_ENVELOPES, BiasFault, NoiseFault, fault_label
 
 #: Judges one level: ``(spec with the one mission, the level's simulation, mission, rng)``
 #: -> ``(criteria rows, status)``; :func:`safetykit.judge.criteria.judge_dose_level`.
@@ -78,12 +78,19 @@ _CRITERIA_KEY = 2**31 - 2  # the criteria bootstraps' seed key (no episode uses 
 
 # ----------------------------------------------------------------------------- faults at a severity
 def default_noise(spec: RobotSpec, sensor: int):
-    """The noise fault a sensor listing no faults gets: ``sigma_bounds[1]`` metres (the
-    fault campaigns' default) with the persistence of the sensor's own error model
-    (``error.correlation_time``)."""
-    sigma = float(spec.sensitivity.sigma_bounds[1])
-    tau = float(spec.sensors[sensor].error.correlation_time)
-    return NoiseFault(mode="noise", sigma=sigma, correlation_time=tau)
+    """The metre noise a margin curve searches for a sensor whose faults have none: its
+    kind's envelope noise (:data:`~safetykit.spec.sensors.KIND_ENVELOPES`), else white noise
+    of the yellow band ``b_Y``; with the persistence of the sensor's own error model
+    (``error.correlation_time``). No global ceiling sets it (docs/sensors.md, "Fault
+    envelopes")."""
+    item = spec.sensors[sensor]
+    tau = float(item.error.correlation_time)
+    kind = [f for f in KIND_ENVELOPES.get(item.kind, ()) if isinstance(f, NoiseFault)]
+    if kind:
+        return kind[0].model_copy(update={"correlation_time": tau})
+    band = float(spec.zones.yellow - spec.zones.red)
+    source = "choice: the yellow band b_Y, the margin search's reference noise"
+    return NoiseFault(mode="noise", sigma=band, correlation_time=tau, source=source)
 
 
 def scaled_fault(fault, severity: float, traversal_s: float):
@@ -263,8 +270,10 @@ def _level(severity, fault, run, base, rows, status) -> DoseLevel:
     )
 
 
-def _judged(judge: LevelJudge, spec_one, run: Episodes, mission: int, seed: int, key: int):
-    """``judge`` on one level's simulation, its bootstraps seeded by the level's ``key``."""
+def judge_level(judge: LevelJudge, spec_one, run: Episodes, mission: int, seed: int, key: int):
+    """``judge`` on one level's simulation (``spec_one``: the spec with the one mission,
+    :func:`~safetykit.sensitivity.faults.mission_subset`), its bootstraps seeded by the
+    level's ``key``: ``(rows, status)``."""
     summary = summarise(run.params, mission, list(run.chunks), seed)
     rng = np.random.default_rng(np.random.SeedSequence([seed, mission, _CRITERIA_KEY, key]))
     return judge(spec_one, summary, mission, rng)
@@ -355,13 +364,13 @@ def dose_response(
         progress=progress,
     )
     one = mission_subset(spec, [mission])
-    base_rows, base_status = _judged(judge, one, runs[0], mission, seed, 0)
+    base_rows, base_status = judge_level(judge, one, runs[0], mission, seed, 0)
     levels: dict[int, list[DoseLevel]] = {
         k: [_level(0.0, p.fault, runs[0], runs[0], base_rows, base_status)]
         for k, p in enumerate(plans)
     }
     for j, ((k, s), run) in enumerate(zip(index, runs[1:], strict=True)):
-        rows, status = _judged(judge, one, run, mission, seed, j + 1)
+        rows, status = judge_level(judge, one, run, mission, seed, j + 1)
         levels[k].append(_level(s, plans[k].fault, run, runs[0], rows, status))
     curves = []
     for k, plan in enumerate(plans):

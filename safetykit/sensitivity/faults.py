@@ -30,7 +30,7 @@ from safetykit.sim import simulate
 from safetykit.sim.campaign import simulate_variants
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import RobotSpec
-from safetykit.spec.sensors import NoiseFault, fault_label
+from safetykit.spec.sensors import envelope_faults, fault_label
 
 
 # ----------------------------------------------------------------------------- faults
@@ -232,13 +232,11 @@ METRIC_LABELS = {
 
 
 def declared_faults(spec: RobotSpec) -> list[tuple[int, object]]:
-    """``(sensor index, fault)`` for every fault the spec lists; a sensor listing none gets
-    white noise at the top of ``sensitivity.sigma_bounds`` (today's single fault)."""
-    sigma = float(spec.sensitivity.sigma_bounds[1])
+    """``(sensor index, fault)`` for every fault of every sensor's envelope: the faults it
+    lists, else its kind's (:func:`~safetykit.spec.sensors.envelope_faults`)."""
     found: list[tuple[int, object]] = []
     for i, sensor in enumerate(spec.sensors):
-        listed = sensor.faults or (NoiseFault(mode="noise", sigma=sigma),)
-        found += [(i, f) for f in listed]
+        found += [(i, f) for f in envelope_faults(sensor)]
     return found
 
 

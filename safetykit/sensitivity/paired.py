@@ -47,7 +47,6 @@ from safetykit.sensitivity.dose import (
     SCALING,
     CurvePlan,
     LevelJudge,
-    default_noise,
     dose_response,
     dose_runs,
     dose_work,
@@ -64,7 +63,7 @@ from safetykit.sim.engine import ENGINE
 from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.sim.work import StageWork, simulator_stage, workers_of
 from safetykit.spec import RobotSpec
-from safetykit.spec.sensors import fault_label
+from safetykit.spec.sensors import envelope_faults, fault_label
 
 log = logging.getLogger(__name__)
 
@@ -130,7 +129,7 @@ def paired_factors(
         raise OptionError(f"extra must be one of {EXTRA}, got {extra!r}")
     factors, notes = [], []
     for i, sensor in enumerate(spec.sensors):
-        listed = list(sensor.faults) or [default_noise(spec, i)]
+        listed = list(envelope_faults(sensor))  # declared, else the kind's (docs/sensors.md)
         source = "declared" if sensor.faults else "default"
         seen: set[str] = set()
         for fault in listed:
@@ -145,7 +144,8 @@ def paired_factors(
             named = (f"{sensor.name}.{fault.mode}", "fault", sensor.name, i, fault.mode, label, how)
             factors.append(PairedFactor(*named, (0.0, 1.0), source, fault))
         if source == "default":
-            notes.append(f"{sensor.name} lists no faults: default factor {fault_label(listed[0])}")
+            shown = ", ".join(fault_label(f) for f in listed)
+            notes.append(f"{sensor.name} lists no faults: its kind's envelope, {shown}")
     for item in spec.sensitivity.extra_factors if extra != "none" else ():
         bounds = (float(item.bounds[0]), float(item.bounds[1]))
         changes, world = _simulator_changes(spec, item.path, bounds, mission)

@@ -20,6 +20,13 @@ model's and the simulator's intervals lie on opposite sides of :data:`CRITICAL_S
 says critical, the other rules it out): a validation finding, listed, never averaged away.
 A ranking whose source failed its convergence check (the simulator's halving check, the
 model Sobol's N/2 check; Morris has none) is ``provisional``.
+
+Where the simulator's dose-response ran, :func:`rank_by_criticality` reorders the safety
+ranking by criticality (docs/results.md ``criticality``): a sensor's worst fault mode
+decides (critical before inconclusive before not_critical, then the smaller margin ratio,
+then the larger Sobol share), ``critical`` is that mode's status, ``rank`` 1 + the number of
+sensors strictly before it by (status, margin ratio), ``tied_with`` the sensors of the same
+status and margin ratio; score and interval stay the Sobol share (supporting evidence).
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ from safetykit.results import (
     SensorSensitivity,
     SobolResult,
 )
+from safetykit.results.criticality import STATUS_ORDER, Criticality, worst_mode
 from safetykit.results.ranking import (
     GROUPS,
     Basis,
@@ -382,3 +390,51 @@ def build_rankings(
     converged = all(g.converged for g in groups.values() if g.basis != "none")
     notes = () if converged else ("the ranking did not pass its convergence check: provisional",)
     return Rankings(**groups, converged=converged, findings=tuple(findings), notes=notes)
+
+
+# ----------------------------------------------------------------------------- criticality
+CRITICALITY_RULE = (
+    "order: the sensor's worst fault mode by criticality (critical, then inconclusive, then "
+    "not_critical; then the smaller margin_ratio; then the larger simulator share); rank = 1 + "
+    "the number of sensors strictly before it by (status, margin_ratio); critical: its worst "
+    "mode is critical (a fault at or below its sourced envelope fails a safety criterion); "
+    "score and interval: the simulator's Sobol share of min clearance, supporting evidence "
+    "only"
+)
+
+
+def rank_by_criticality(rankings: Rankings, found: Sequence[Criticality] | None) -> Rankings:
+    """``rankings`` with the safety ranking ordered by ``found`` (module docstring); the
+    availability and efficiency rankings unchanged; as given without criticality entries."""
+    safety = rankings.safety
+    if not found or not safety.entries:
+        return rankings
+    worst = {e.sensor: worst_mode(found, e.sensor) for e in safety.entries}
+    inf = float("inf")
+
+    def key(entry: RankedSensor) -> tuple[int, float]:
+        mode = worst[entry.sensor]
+        if mode is None:  # no fault judged: after every judged sensor
+            return len(STATUS_ORDER), inf
+        return mode.order
+
+    spec_order = {e.sensor: i for i, e in enumerate(safety.entries)}
+    ordered = sorted(safety.entries, key=lambda e: (key(e), -e.score, spec_order[e.sensor]))
+    entries = []
+    for entry in ordered:
+        mode = worst[entry.sensor]
+        before = sum(key(o) < key(entry) for o in ordered)
+        tied = tuple(o.sensor for o in ordered if o is not entry and key(o) == key(entry))
+        entries.append(
+            replace(
+                entry,
+                rank=1 + before,
+                critical=mode is not None and mode.status == "critical",
+                tied_with=tied,
+                criticality=None if mode is None else mode.status,
+                worst_mode=None if mode is None else mode.mode,
+                margin_ratio=None if mode is None else mode.margin_ratio,
+            )
+        )
+    rule = f"{CRITICALITY_RULE}; the share's own rule: {safety.rule}"
+    return replace(rankings, safety=replace(safety, entries=tuple(entries), rule=rule))

@@ -327,8 +327,8 @@ class Sensor(Frozen):
     faults: tuple[instruments.Fault, ...] = Field(
         default=(),
         description="[-] Fault modes the fault campaigns inject into this sensor, one at a time "
-        "(noise, bias, drift, stuck, dropout, blind); none = noise at sensitivity.sigma_bounds' "
-        "top.",
+        "(noise, bias, drift, stuck, dropout, blind), each with its source; none = the "
+        'envelope of the sensor\'s kind (docs/sensors.md, "Fault envelopes").',
     )
 
     @field_validator("weight")

@@ -111,7 +111,21 @@ Response = Annotated[
 
 
 # ----------------------------------------------------------------------------- faults
+SOURCE_KINDS = ("datasheet:", "measured:", "choice:")
+"""How a fault's ``source`` must start: where its size comes from (docs/sensors.md)."""
+UNSTATED_SOURCE = "choice: not stated in the spec"
+"""The source reported for a declared fault that states none."""
+
+
 class _FaultBase(Frozen):
+    source: str | None = Field(
+        default=None,
+        max_length=500,
+        description="[-] Where the fault's size comes from: `datasheet: ...` (a manufacturer's "
+        "figure), `measured: ...` (a measurement on this robot or sensor) or `choice: ...` (an "
+        "engineering choice); omitted = `choice: not stated in the spec`.",
+        examples=["datasheet: 1-sigma statistical error", "measured: 2024 field log"],
+    )
     onset: Size = Field(
         default=0.0,
         description="[s] Time from the start of the episode at which the fault appears.",
@@ -119,6 +133,14 @@ class _FaultBase(Frozen):
     duration: Duration | None = Field(
         default=None, description="[s] How long the fault lasts once it appears; null = to the end."
     )
+
+    @field_validator("source")
+    @classmethod
+    def _sourced(cls, source):
+        if source is not None and not source.strip().startswith(SOURCE_KINDS):
+            kinds = ", ".join(f"`{k} ...`" for k in SOURCE_KINDS)
+            raise ValueError(f"a fault's source must start with one of {kinds}, got {source!r}")
+        return source
 
 
 class NoiseFault(_FaultBase):
@@ -201,6 +223,83 @@ Fault = Annotated[
     NoiseFault | BiasFault | DriftFault | StuckFault | DropoutFault | BlindFault,
     Field(discriminator="mode"),
 ]
+
+
+# ----------------------------------------------------------------------------- envelopes
+def _noise(sigma: float, source: str) -> NoiseFault:
+    return NoiseFault(mode="noise", sigma=sigma, source=source)
+
+
+def _dropout(p: float, source: str) -> DropoutFault:
+    return DropoutFault(mode="dropout", p=p, source=source)
+
+
+_NO_LOSS_FIGURE = (
+    "choice: no datasheet states a probability of losing a reading; {why}, a "
+    "placeholder to replace by a measured figure"
+)
+KIND_ENVELOPES: dict[str, tuple[Fault, ...]] = {
+    "lidar": (
+        _noise(
+            0.02,
+            "datasheet: 1-sigma statistical error of an indoor 2D laser scanner, 20 mm (SICK "
+            "TiM5xx; the SICK LMS 291 states 10 mm, Hokuyo UST-10LX an accuracy of 40 mm)",
+        ),
+        _dropout(0.02, _NO_LOSS_FIGURE.format(why="2 % of scans lost on dark or glossy surfaces")),
+    ),
+    "sonar": (
+        _noise(
+            0.02,
+            "datasheet: ranging accuracy of ultrasonic rangers, 1 % of the reading (Polaroid "
+            "6500 / SensComp 600-series; MaxBotix MB1xxx 1 inch resolution): 20 mm at 2 m",
+        ),
+        _dropout(0.1, _NO_LOSS_FIGURE.format(why="10 % of echoes lost to specular reflection")),
+    ),
+    "infrared": (
+        _noise(
+            0.01,
+            "datasheet: Sharp GP2Y0A21YK0F output spread, about 10 % of the distance: 10 mm "
+            "at 0.1 m",
+        ),
+        _dropout(0.05, _NO_LOSS_FIGURE.format(why="5 % of readings lost on dark surfaces")),
+    ),
+    "tof": (
+        _noise(
+            0.02,
+            "datasheet: ST VL53L1X ranging accuracy, 20 mm (short distance mode, indoor), "
+            "taken as 1 sigma",
+        ),
+        _dropout(0.05, _NO_LOSS_FIGURE.format(why="5 % of readings flagged invalid")),
+    ),
+    "depth_camera": (
+        _noise(
+            0.04,
+            "datasheet: Intel RealSense D4xx depth RMS error, 2 % of the distance at 2 m: 40 mm",
+        ),
+        _dropout(0.05, _NO_LOSS_FIGURE.format(why="5 % of depth frames with holes")),
+    ),
+}
+"""The fault envelope a sensor that lists no ``faults`` gets from its ``kind``: extra noise
+(white, or as persistent as the sensor's own ``error``) and lost readings, each with its
+source (docs/sensors.md, "Fault envelopes")."""
+
+
+def envelope_faults(sensor) -> tuple[Fault, ...]:
+    """The sensor's fault envelope: its declared ``faults``, else its kind's
+    (:data:`KIND_ENVELOPES`; the noise with the persistence of the sensor's ``error``);
+    ``KeyError`` for another kind without faults (a spec error, :func:`problems`)."""
+    if sensor.faults:
+        return tuple(sensor.faults)
+    tau = float(sensor.error.correlation_time)
+    return tuple(
+        f.model_copy(update={"correlation_time": tau}) if f.mode == "noise" else f
+        for f in KIND_ENVELOPES[sensor.kind]
+    )
+
+
+def fault_source(fault) -> str:
+    """Where the fault's size comes from: its ``source``, or :data:`UNSTATED_SOURCE`."""
+    return fault.source or UNSTATED_SOURCE
 
 
 # ----------------------------------------------------------------------------- controller
@@ -333,6 +432,14 @@ def problems(spec) -> Iterator[tuple[str, str]]:
     for i, sensor in enumerate(spec.sensors):
         key = f"sensors[{i}]"
         lookup = sensor.response.kind == "lookup_table"
+        if not sensor.faults and sensor.kind not in KIND_ENVELOPES:
+            kinds = ", ".join(KIND_ENVELOPES)
+            yield (
+                f"{key}.faults",
+                f"sensor {sensor.name!r} of kind {sensor.kind!r} lists no faults: declare its "
+                f"fault envelope (each fault with a source), or use a kind with default "
+                f"figures ({kinds}; docs/sensors.md)",
+            )
         if sensor.error.units == "raw" and not lookup:
             yield f"{key}.error.units", "units raw needs a lookup_table response (raw values)"
         for j, fault in enumerate(sensor.faults):
