@@ -981,6 +981,70 @@ def rankings(r: Any) -> dict[str, Any] | None:
     }
 
 
+# ----------------------------------------------------------------------------- criticality
+CRITICALITY_LABELS = {
+    "critical": "CRITICAL",
+    "not_critical": "not critical",
+    "inconclusive": "inconclusive",
+}
+
+
+def _effect_text(effect: Any, digits: int = 3) -> str:
+    if effect is None:
+        return "–"
+    return f"{effect.value:+.{digits}g} {fmt_ci(effect.ci95, digits)}"
+
+
+def _criticality_row(c: Any) -> dict[str, Any]:
+    if c.margin is None:
+        margin = "–"
+    else:
+        hi = "beyond " + fmt(c.searched_to, 3) if c.margin[1] is None else fmt(c.margin[1], 3)
+        margin = f"[{fmt(c.margin[0], 3)}, {hi}]"
+    return {
+        "sensor": c.sensor,
+        "mode": c.mode,
+        "envelope": f"{fmt(c.envelope, 3)} {c.unit}",
+        "source": c.source,
+        "margin": margin,
+        "ratio": "–" if c.margin_ratio is None else fmt(c.margin_ratio, 3),
+        "collisions": _effect_text(c.effect.get("collisions")),
+        "clearance": _effect_text(c.effect.get("min_clearance_m")),
+        "status": CRITICALITY_LABELS[c.status],
+        "critical": c.status == "critical",
+        "note": c.note,
+    }
+
+
+def criticality_part(a: Any) -> dict[str, Any] | None:
+    """The criticality table (per sensor and fault mode, against its sourced envelope) and
+    the ranking-stability finding; ``None`` when the dose-response did not run."""
+    entries = getattr(a, "criticality", None)
+    if entries is None:
+        return None
+    stability = getattr(a, "ranking_stability", None)
+    counts = {k: sum(e.status == k for e in entries) for k in CRITICALITY_LABELS}
+    needed = [e.episodes_needed for e in entries if e.episodes_needed]
+    part: dict[str, Any] = {
+        "rows": [_criticality_row(e) for e in entries],
+        "counts": counts,
+        "episodes": entries[0].episodes if entries else 0,
+        "needed": max(needed) if needed else None,
+        "stability": None,
+    }
+    if stability is not None:
+        sets = [", ".join(s) or "none" for s in stability.critical_sets]
+        part["stability"] = {
+            "stable": stability.stable,
+            "moved": ", ".join(stability.moved),
+            "seeds": list(zip(stability.seeds, sets, strict=True)),
+            "episodes": stability.episodes,
+            "note": stability.note,
+            "undecided": counts["inconclusive"],
+        }
+    return part
+
+
 METRIC_UNITS = {
     "extra_collisions": "extra red-zone entries per mission",
     "success_loss": "lost success rate",
@@ -1079,6 +1143,7 @@ def build_context(a: Any) -> dict[str, Any]:
         "simulation": simulation(a.simulation),
         "sensitivity": sensitivity(a.sensitivity),
         "ranking": ranking,
+        "criticality": criticality_part(a),
         "limitations": {
             "assumptions": list(ASSUMPTIONS.items()),
             "errata": applied_errata(a.model.variant),

@@ -56,7 +56,7 @@ class PairedFactor(Record):
     scaling : how the severity acts (docs/sensitivity-paired.md, "Factors").
     bounds : ``(0, 1)`` for a fault; the path's bounds.
     source : ``"declared"`` (the spec's ``faults``) or ``"default"`` (a sensor listing no
-        fault: white noise at the top of ``sensitivity.sigma_bounds``), ``"extra"`` for a path.
+        fault: its kind's envelope, docs/sensors.md), ``"extra"`` for a path.
     fault : the spec fault model at severity 1 (not in :meth:`to_dict`).
     path : the spec path of an extra factor.
     """

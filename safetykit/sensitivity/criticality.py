@@ -208,6 +208,23 @@ def stability_work(spec: RobotSpec, quick: bool, workers: int) -> StageWork:
     return simulator_stage(spec, "ranking stability", stability_runs(spec, quick), (0,), workers)
 
 
+def compare_sets(
+    names: Sequence[str], sets: Sequence[Sequence[str]]
+) -> tuple[bool, tuple[str, ...], str]:
+    """Whether the critical ``sets`` (one per seed) agree, the sensors that move (in some
+    sets but not all, in the order of ``names``) and the finding in words."""
+    union = set().union(*map(set, sets))
+    moved = tuple(s for s in names if s in union and not all(s in x for x in sets))
+    if not moved:
+        shown = ", ".join(n for n in names if n in union) or "none"
+        return True, moved, f"the same critical set on all {len(sets)} seeds ({shown})"
+    note = (
+        f"the critical set differs between the {len(sets)} seeds: {', '.join(moved)} "
+        f"move{'s' if len(moved) == 1 else ''}; the safety ranking is not settled"
+    )
+    return False, moved, note
+
+
 def ranking_stability(
     spec: RobotSpec,
     paired: PairedSensitivity,
@@ -254,21 +271,11 @@ def ranking_stability(
                 if safety_status(rows) == "fail":
                     critical.add(str(f.sensor))
         sets.append(tuple(sorted(critical, key=order.__getitem__)))
-    union = set().union(*map(set, sets))
-    moved = tuple(s for s in spec.sensor_names if s in union and not all(s in x for x in sets))
-    stable = not moved
-    if stable:
-        shown = ", ".join(sets[0]) or "none"
-        note = f"the same critical set on all {len(seeds)} seeds ({shown})"
-    else:
-        note = (
-            f"the critical set differs between the {len(seeds)} seeds: {', '.join(moved)} "
-            "move; the safety ranking is not settled"
-        )
+    stable, moved, note = compare_sets(spec.sensor_names, sets)
     if any(nominal_fails):
         note += "; on a fresh seed the nominal robot already fails a safety criterion"
     rule = (
-        "seed 1: the ranking's critical set (the dose-response ladder); each fresh seed: the "
+        "the first seed: the ranking's critical set (the dose-response ladder); each fresh seed: the "
         f"nominal robot and every fault at its envelope, {episodes} paired episodes in fresh "
         "worlds, a sensor critical where a fault's envelope level fails a safety criterion"
     )

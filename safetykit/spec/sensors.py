@@ -251,7 +251,7 @@ KIND_ENVELOPES: dict[str, tuple[Fault, ...]] = {
         _noise(
             0.02,
             "datasheet: ranging accuracy of ultrasonic rangers, 1 % of the reading (Polaroid "
-            "6500 / SensComp 600-series; MaxBotix MB1xxx 1 inch resolution): 20 mm at 2 m",
+            "6500 / SensComp 600-series; MaxBotix MB1xxx: 1 inch resolution): 20 mm at 2 m",
         ),
         _dropout(0.1, _NO_LOSS_FIGURE.format(why="10 % of echoes lost to specular reflection")),
     ),
