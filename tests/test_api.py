@@ -241,7 +241,7 @@ def test_public_names_resolve_in_any_import_order(code):
 # ----------------------------------------------------------------------------- to_frames
 FRAMES = {"criteria", "ranking", "model", "model_alternative", "local_sensitivity"}
 FRAMES |= {"simulation", "sobol", "morris", "faults", "sweep", "diagnosis", "margins"}
-FRAMES |= {"validation", "rare_event"}
+FRAMES |= {"validation", "rare_event", "criticality"}
 
 
 @pytest.mark.slow
@@ -300,6 +300,7 @@ def test_switched_off_sections_are_empty_frames_with_columns(model_only):
         "sobol": frames.SOBOL_COLUMNS,
         "morris": frames.MORRIS_COLUMNS,
         "faults": frames.FAULT_COLUMNS,
+        "criticality": frames.CRITICALITY_COLUMNS,
     }
     for name, columns in empty.items():
         assert tables[name].empty and tuple(tables[name].columns) == columns, name

@@ -12,6 +12,7 @@ from safetykit.results.ablation import ConfigurationRanking, FaultModeEffect, Fa
 from safetykit.results.analytic import MissionModel, ModelResult, SensorSensitivity
 from safetykit.results.assessment import ASSESSMENT_SCHEMA, Assessment, RunInfo, SpecInfo
 from safetykit.results.criteria import STATUSES, CriterionResult, verdict_of
+from safetykit.results.criticality import Criticality, Effect, RankingStability
 from safetykit.results.indices import (
     Agreement,
     FactorIndices,
@@ -43,6 +44,8 @@ __all__ = [
     "Agreement",
     "Assessment",
     "CriterionResult",
+    "Criticality",
+    "Effect",
     "ConfigurationRanking",
     "FactorIndices",
     "FaultCampaign",
@@ -61,6 +64,7 @@ __all__ = [
     "Finding",
     "GroupRanking",
     "RankedSensor",
+    "RankingStability",
     "Rankings",
     "Side",
     "RunInfo",

@@ -148,7 +148,8 @@ class Assessment(Record):
 
         Keys: ``criteria``, ``ranking``, ``model``, ``model_alternative``,
         ``local_sensitivity``, ``simulation``, ``sobol``, ``morris``, ``faults``,
-        ``sweep``, ``diagnosis``, ``margins``, ``validation`` and ``rare_event`` (columns in
+        ``sweep``, ``diagnosis``, ``margins``, ``validation``, ``rare_event`` and
+        ``criticality`` (columns in
         :mod:`safetykit.results.frames`).
         A stage that was switched off gives an empty frame with its columns, never a missing
         key.

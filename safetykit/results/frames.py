@@ -23,6 +23,8 @@ diagnosis : one row per criterion row: its cause, the perfect-sensing status and
 margins : one row per sensor (and one ``fused``): the model margins of docs/margins.md.
 validation : one row per mission and metric: model against simulator (docs/results.md).
 rare_event : one row per mission: the subset-simulation collision estimate (docs/rare-events.md).
+criticality : one row per sensor and fault mode: envelope, source, margin bracket, ratio,
+    status and the paired effects at the envelope (docs/results.md, ``criticality``).
 """
 
 from __future__ import annotations
@@ -106,7 +108,33 @@ def assessment_frames(assessment: Assessment) -> dict[str, pd.DataFrame]:
         "margins": _frame(_margin_rows(assessment), MARGIN_COLUMNS),
         "validation": _frame(_validation_rows(assessment), VALIDATION_COLUMNS),
         "rare_event": _frame(_rare_rows(assessment), RARE_EVENT_COLUMNS),
+        "criticality": _frame(_criticality_rows(assessment), CRITICALITY_COLUMNS),
     }
+
+
+CRITICALITY_COLUMNS = _columns(
+    "sensor mode envelope unit source margin_lo margin_hi margin_ratio status "
+    "collisions_change collisions_change_ci95_lo collisions_change_ci95_hi "
+    "clearance_change_m clearance_change_ci95_lo_m clearance_change_ci95_hi_m "
+    "episodes episodes_needed note"
+)
+
+
+def _criticality_rows(assessment: Assessment) -> list[dict[str, Any]]:
+    rows = []
+    for c in getattr(assessment, "criticality", None) or ():
+        row = {k: getattr(c, k) for k in ("sensor", "mode", "envelope", "unit", "source")}
+        row |= _interval("margin", c.margin) | {"margin_ratio": c.margin_ratio}
+        row["status"] = c.status
+        hits, clearance = c.effect.get("collisions"), c.effect.get("min_clearance_m")
+        row["collisions_change"] = None if hits is None else hits.value
+        row |= _interval("collisions_change_ci95", None if hits is None else hits.ci95)
+        row["clearance_change_m"] = None if clearance is None else clearance.value
+        ci = None if clearance is None else clearance.ci95
+        row |= _interval("clearance_change_ci95", ci, "_m")
+        rows.append(row | {"episodes": c.episodes, "episodes_needed": c.episodes_needed})
+        rows[-1]["note"] = c.note
+    return rows
 
 
 RARE_EVENT_COLUMNS = _columns(

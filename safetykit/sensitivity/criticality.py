@@ -275,9 +275,10 @@ def ranking_stability(
     if any(nominal_fails):
         note += "; on a fresh seed the nominal robot already fails a safety criterion"
     rule = (
-        "the first seed: the ranking's critical set (the dose-response ladder); each fresh seed: the "
-        f"nominal robot and every fault at its envelope, {episodes} paired episodes in fresh "
-        "worlds, a sensor critical where a fault's envelope level fails a safety criterion"
+        "the first seed: the ranking's critical set (the dose-response ladder); each fresh "
+        f"seed: the nominal robot and every fault at its envelope, {episodes} paired episodes "
+        "in fresh worlds, a sensor critical where a fault's envelope level fails a safety "
+        "criterion"
     )
     return RankingStability(
         seeds=seeds,

@@ -93,9 +93,14 @@ def test_sensitivity_stage_counts_the_design(small):
         "sensitivity: paired design",
         "sensitivity: dose-response",
         "sensitivity: faults",
+        "ranking stability",
         "sweep",
         "perfect sensing",
     ]
+    # two fresh seeds x (the nominal and every fault at its envelope) x the dose episodes
+    fault_factors = sum(f.kind == "fault" for f in plan.factors)
+    stability = stage(found, "ranking stability").episodes
+    assert stability == 2 * (1 + fault_factors) * plan.dose_episodes
 
 
 def test_rays_and_obstacles_weigh_a_step(khepera):

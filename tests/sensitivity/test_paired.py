@@ -80,9 +80,12 @@ def test_factors_are_the_declared_modes_and_a_default_noise():
     ]
     bare = load_spec(_small(faults=False))
     factors, notes = paired.paired_factors(bare)
-    # No declared fault: white noise at the top of sigma_bounds (0.05 m for Khepera III).
-    assert [(f.name, f.source, f.fault.sigma) for f in factors] == [
-        (f"{s}.noise", "default", 0.05) for s in ("ds2", "ds3", "ds4")
+    # No declared fault: the infrared kind's envelope (docs/sensors.md, "Fault envelopes"),
+    # a 0.01 m noise and a 0.05 dropout, not the top of sigma_bounds.
+    assert [(f.name, f.source, getattr(f.fault, "sigma", None)) for f in factors] == [
+        (f"{s}.{m}", "default", 0.01 if m == "noise" else None)
+        for s in ("ds2", "ds3", "ds4")
+        for m in ("noise", "dropout")
     ]
     assert len(notes) == 3
 
