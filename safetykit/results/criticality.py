@@ -90,11 +90,21 @@ class Criticality(Record):
         return STATUS_ORDER[self.status], ratio
 
 
+def _harm(entry: Criticality) -> tuple[float, float]:
+    """More collisions, then less clearance, at the envelope: the worse of two equal modes."""
+    hits, clearance = entry.effect.get("collisions"), entry.effect.get("min_clearance_m")
+    return (
+        -(hits.value if hits is not None else 0.0),
+        clearance.value if clearance is not None else 0.0,
+    )
+
+
 def worst_mode(entries: Sequence[Criticality], sensor: str) -> Criticality | None:
-    """The sensor's worst mode (critical first, then the smallest margin ratio), or
+    """The sensor's worst mode (critical first, then the smallest margin ratio; between
+    modes equal on both, the larger collision and then clearance effect at the envelope), or
     ``None`` when it has no entry."""
     mine = [e for e in entries if e.sensor == sensor]
-    return min(mine, key=lambda e: e.order) if mine else None
+    return min(mine, key=lambda e: (e.order, _harm(e))) if mine else None
 
 
 def critical_sensors(entries: Sequence[Criticality]) -> tuple[str, ...]:

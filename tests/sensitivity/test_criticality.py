@@ -320,3 +320,11 @@ def test_ranking_stability_reruns_the_envelopes_on_fresh_seeds():
     assert first.stable == (len(set(first.critical_sets)) == 1)
     assert first.episodes == 8  # the quick dose-response's episodes
     assert stability_runs(spec, quick=True) == 2 * (1 + 4) * 8
+
+
+def test_between_equal_modes_the_worse_effect_at_the_envelope_is_the_worst_mode():
+    ladder = [(0, "inconclusive", "pass"), (1.0, "inconclusive", "pass")]
+    mild = judge_curve(curve(NOISE, ladder, clearance=-0.01), NOISE, 8)
+    harsh = judge_curve(curve(DROPOUT, ladder, clearance=-0.05), DROPOUT, 8)
+    assert mild.order == harsh.order  # neither decided: the same status and no ratio
+    assert worst_mode((mild, harsh), "s") is harsh  # it takes more clearance at its envelope
