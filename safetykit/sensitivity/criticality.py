@@ -148,8 +148,9 @@ def judge_curve(curve: DoseCurve, fault, episodes: int) -> Criticality:
         status, note = "not_critical", f"the safety criteria hold up to {lo_s:g} x the envelope"
         needed = None
     else:
-        where = "beyond the searched range" if hi is None else f"fails at {hi:g} {unit}"
-        note = f"the bracket straddles the envelope (passes up to {lo_s:g} x, {where})"
+        where = "none fails in the searched range" if hi is None else f"fails at {hi:g} {unit}"
+        held = f"passes up to {lo_s:g} x" if lo_s > 0 else "no level passes below"
+        note = f"the bracket straddles the envelope ({held}, {where})"
     if first is not None and any(s == "pass" for s in statuses[first + 1 :]):
         note += "; non-monotone: a larger level passes again"
     # The ladder scales the envelope, so lo / envelope is lo's severity.
