@@ -14,7 +14,7 @@ This module holds the design's outputs and factors, the dose-response results
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated, Any, ClassVar, Literal, get_args
 
 import numpy as np
@@ -39,6 +39,9 @@ PRIMARY = {"safety": "min_clearance_m", "availability": "success_rate", "efficie
 GROUPS = tuple(PRIMARY)
 SHARE_MOVE_ABS = 0.01
 """A share move between N/2 and N below this never counts as unconverged [-]."""
+SHARE_TOLERANCE = 1.0
+"""A share may move by this many times its full-budget CI half-width between a half of the
+design (points or worlds) and the whole [-]."""
 
 
 # ----------------------------------------------------------------------------- design
@@ -109,6 +112,12 @@ class SurrogateIndices(Record):
     basis_size: int = 0  # number of polynomial terms (of the polynomial tried first)
     truncation: float | None = None  # hyperbolic exponent q of that basis
     resamples_used: int = 0  # bootstrap resamples that gave indices
+    # What the bootstrap resamples: "points" (design points alone) or "points+worlds" (design
+    # points and the episodes' worlds together, the same worlds at every point).
+    interval: str = "points"
+    worlds: int = 0  # episodes per point resampled as worlds (0 for "points")
+    # (R, d) the bootstrap replicates of the total indices (not in the file).
+    total_replicates: Annotated[Array | None, Field(exclude=True)] = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,11 +127,16 @@ class Convergence(Record):
     ``converged`` false, NaN moves and ``half`` ``None``, and ``note`` says why."""
 
     converged: bool  # every |move| <= max(its full-budget CI half-width, CONVERGENCE_ABS)
-    max_move: Measured  # largest |total_half - total_full| [-]
-    max_ratio: Measured  # largest move / max(CI half-width, CONVERGENCE_ABS) [-]
-    moves: MeasuredArray  # (d,) |total_half - total_full|
+    max_move: Measured  # largest |total_half - total_full| [-], of either half
+    max_ratio: Measured  # largest move / max(CI half-width, CONVERGENCE_ABS) [-], either half
+    moves: MeasuredArray  # (d,) |total_half - total_full|, the first half of the points
     half: SurrogateIndices | None  # None when the half design is too small to fit
     note: str = ""
+    # The refit on the first half of the worlds (episodes) at every point; None when the
+    # per-episode outputs were not given or fewer than 4 episodes per point were run.
+    half_worlds: SurrogateIndices | None = None
+    # (d,) |total_half_worlds - total_full| (empty without the worlds' half).
+    world_moves: MeasuredArray = field(default_factory=lambda: np.empty(0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,7 +154,12 @@ class PairedOutput(Record):
     informative : false for a constant output or one with fewer than 10 (and 1 %) points
         off its most common value; ``indices`` is then ``None`` and ``note`` says why.
     indices : the surrogate's :class:`SurrogateIndices`.
-    convergence : the halving check's result (the first half of the Sobol points).
+    convergence : the halving check's result (the first half of the Sobol points, and of
+        the worlds).
+    share_ci : per sensor, the interval of its share (the sum of its factors' total
+        indices) read from the bootstrap replicates of the sums (design points and worlds
+        resampled together, docs/sensitivity-paired.md, "Intervals"); empty when the
+        output was not fitted.
     """
 
     name: str
@@ -153,6 +172,7 @@ class PairedOutput(Record):
     indices: SurrogateIndices | None = None
     convergence: Convergence | None = None
     note: str = ""
+    share_ci: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def converged(self) -> bool:
@@ -384,29 +404,38 @@ class PairedSensitivity(Record):
     ) -> dict[str, tuple[float, float, float]]:
         """Per sensor ``(score, lo, hi)``: its share of the ``group`` output's variance.
 
-        The score is the sum of the total Sobol indices of the sensor's factors; the
-        interval sums their interval ends, clipped to [0, 1]. For an additive surrogate the
-        sum is the sensor's group index exactly; with interactions it bounds it from above
-        (an interaction between two of the sensor's factors is counted in both totals). An
-        output that is not informative gives ``(0, 0, 0)`` for every sensor (see
+        The score is the sum of the total Sobol indices of the sensor's factors, clipped to
+        [0, 1]. The interval is the output's ``share_ci`` (the percentile interval of that sum
+        over the bootstrap replicates, design points and worlds resampled together:
+        docs/sensitivity-paired.md, "Intervals"), widened to hold the score; an output without
+        it (a record built by hand) sums its factors' interval ends. For an additive
+        surrogate the sum is the sensor's group index exactly; with interactions it bounds it
+        from above (an interaction between two of the sensor's factors is counted in both
+        totals). An output that is not informative gives ``(0, 0, 0)`` for every sensor (see
         :meth:`informative`). ``output`` picks another output of the group (``collisions``).
         """
         out = self.outputs[output or self.group_output(group)]
         if not out.informative or out.indices is None:
             return {s: (0.0, 0.0, 0.0) for s in self.sensors}
-        return self._shares(out.indices)
+        return self._shares(out.indices, out.share_ci)
 
-    def _shares(self, indices: SurrogateIndices) -> dict[str, tuple[float, float, float]]:
+    def _shares(
+        self, indices: SurrogateIndices, share_ci: Mapping[str, tuple[float, float]] | None = None
+    ) -> dict[str, tuple[float, float, float]]:
         total = dict(zip(indices.names, indices.total, strict=True))
         ci = dict(zip(indices.names, indices.total_ci, strict=True))
         shares = {}
         for sensor in self.sensors:
             mine = [f.name for f in self.factors if f.sensor == sensor]
-            score = sum(float(total[n]) for n in mine)
-            lo = sum(float(ci[n][0]) for n in mine)
-            hi = sum(float(ci[n][1]) for n in mine)
+            score = float(np.clip(sum(float(total[n]) for n in mine), 0.0, 1.0))
+            if share_ci and sensor in share_ci:
+                lo, hi = share_ci[sensor]
+                lo, hi = min(lo, score), max(hi, score)
+            else:
+                lo = sum(float(ci[n][0]) for n in mine)
+                hi = sum(float(ci[n][1]) for n in mine)
             shares[sensor] = (
-                float(np.clip(score, 0.0, 1.0)),
+                score,
                 float(np.clip(lo, 0.0, 1.0)),
                 float(np.clip(hi, 0.0, 1.0)),
             )
@@ -415,25 +444,33 @@ class PairedSensitivity(Record):
     def share_convergence(self, name: str) -> tuple[bool, str]:
         """The halving check on the sensor shares the rankings read (docs/sensitivity-paired.md,
         "Convergence"): converged when no sensor's share, refitted on the first half of the
-        design, moves by more than its full-budget CI half-width (or :data:`SHARE_MOVE_ABS`).
+        design or (when the check ran one) on the first half of the worlds, moves by more than
+        :data:`SHARE_TOLERANCE` times its full-budget CI half-width (or :data:`SHARE_MOVE_ABS`).
         An output that was not fitted passes; one whose half could not be fitted fails."""
         out = self.outputs[name]
         if not out.informative or out.convergence is None:
             return True, ""
-        half = out.convergence.half
-        if out.indices is None or half is None:
+        check = out.convergence
+        if out.indices is None or check.half is None:
             return False, f"{name}: the half design could not be fitted"
-        full, halved = self._shares(out.indices), self._shares(half)
+        halves = {"N/2 to N (points)": check.half}
+        if getattr(out.indices, "worlds", 0):  # the worlds were resampled: check them too
+            if check.half_worlds is None:
+                return False, f"{name}: no half of the worlds could be fitted ({check.note})"
+            halves["E/2 to E (worlds)"] = check.half_worlds
+        full = self._shares(out.indices, out.share_ci)
         worst, text = 0.0, ""
-        for sensor, (score, lo, hi) in full.items():
-            move = abs(halved[sensor][0] - score)
-            allowed = max((hi - lo) / 2, SHARE_MOVE_ABS)
-            if move / allowed > worst:
-                worst = move / allowed
-                text = (
-                    f"{name}: the share of {sensor} moved {move:.3f} from N/2 to N "
-                    f"(CI half-width {(hi - lo) / 2:.3f})"
-                )
+        for label, half in halves.items():
+            halved = self._shares(half)
+            for sensor, (score, lo, hi) in full.items():
+                move = abs(halved[sensor][0] - score)
+                allowed = max(SHARE_TOLERANCE * (hi - lo) / 2, SHARE_MOVE_ABS)
+                if move / allowed > worst:
+                    worst = move / allowed
+                    text = (
+                        f"{name}: the share of {sensor} moved {move:.3f} from {label} "
+                        f"(CI half-width {(hi - lo) / 2:.3f})"
+                    )
         return worst <= 1.0, text
 
     @property

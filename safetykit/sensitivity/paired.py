@@ -59,7 +59,7 @@ from safetykit.sensitivity.dose import (
 )
 from safetykit.sensitivity.factors import check_samples, child_seed, rare_events, typed_value
 from safetykit.sensitivity.faults import mission_subset
-from safetykit.sensitivity.surrogate import fit_indices, halving_check
+from safetykit.sensitivity.surrogate import fit_indices, group_intervals, halving_check
 from safetykit.sim.engine import ENGINE
 from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.sim.work import StageWork, simulator_stage, workers_of
@@ -224,9 +224,13 @@ def not_informative(y: np.ndarray) -> str:
     return rare_events(y, "points", "no indices")
 
 
-def fit_output(name, X, per_episode, names, *, seed, resamples, conf_level) -> PairedOutput:
+def fit_output(
+    name, X, per_episode, names, *, seed, resamples, conf_level, groups=None
+) -> PairedOutput:
     """One output: per-point means and noise, and (if it varies) the surrogate's indices
-    and the halving check, fitted against the paired noise."""
+    and the halving check, fitted against the paired noise with the per-episode outputs
+    (intervals over design points and worlds together); ``groups`` (sensor -> design
+    columns) gives each sensor's share interval (``share_ci``)."""
     unit, group, _ = OUTPUTS[name]
     means = per_episode.mean(axis=1)
     naive, paired = point_noise(per_episode)
@@ -240,7 +244,12 @@ def fit_output(name, X, per_episode, names, *, seed, resamples, conf_level) -> P
     points, episodes = per_episode.shape
     pooled = np.full(points, float(np.mean(paired)))
     dof = (points - 1) * (episodes - 1)
-    options = {"resamples": resamples, "conf_level": conf_level, "noise_dof": dof}
+    options = {
+        "resamples": resamples,
+        "conf_level": conf_level,
+        "noise_dof": dof,
+        "per_episode": per_episode,
+    }
     try:
         indices = fit_indices(X, means, pooled, list(names), seed=fit_seed, **options)
     except ValueError as exc:  # too few points for the factors: no indices, never converged
@@ -248,10 +257,13 @@ def fit_output(name, X, per_episode, names, *, seed, resamples, conf_level) -> P
         failed = Convergence(False, math.nan, math.nan, np.empty(0), None, reason)
         return PairedOutput(name, unit, group, means, naive, paired, True, None, failed, reason)
     check = halving_check(X, means, pooled, list(names), seed=half_seed, full=indices, **options)
+    share_ci = group_intervals(indices, groups or {})
     # The rankings' convergence is the check on the sensor shares (PairedSensitivity.
     # share_convergence); a single factor's move is a diagnostic.
     note = "" if check.converged else f"per-factor halving check: {check.note}"
-    return PairedOutput(name, unit, group, means, naive, paired, True, indices, check, note)
+    return PairedOutput(
+        name, unit, group, means, naive, paired, True, indices, check, note, share_ci
+    )
 
 
 # ----------------------------------------------------------------------------- budget
@@ -394,10 +406,16 @@ def paired_sensitivity(
         [p for p, _ in built], seed=seed_int, episodes=e, mission=mission, **executor
     )
     names, fit = [f.name for f in factors], {"resamples": resamples, "conf_level": conf_level}
+    groups = {
+        sensor: tuple(j for j, f in enumerate(factors) if f.sensor == sensor)
+        for sensor in dict.fromkeys(f.sensor for f in factors if f.sensor is not None)
+    }
     outputs = {}
     for k, name in enumerate(OUTPUTS):
         per_episode = np.stack([r.values(name) for r in runs])
-        outputs[name] = fit_output(name, X, per_episode, names, seed=child_seed(root, 2 + k), **fit)
+        outputs[name] = fit_output(
+            name, X, per_episode, names, seed=child_seed(root, 2 + k), groups=groups, **fit
+        )
     steps, wall = sum(r.steps for r in runs), time.perf_counter() - start
     log.info("paired design: %d points x %d episodes, %d steps in %.1f s", n, e, steps, wall)
     response = None

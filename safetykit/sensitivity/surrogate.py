@@ -8,7 +8,10 @@ share from every squared coefficient (so the indices are those of the noiseless 
 tests the residuals against the known noise (chi-square, or F when the noise variance is an
 estimate with known degrees of freedom) and, when that test rejects, falls back to a Gaussian
 process whose posterior mean is read by a pick-freeze estimator. Confidence intervals come from
-a bootstrap over design points. :func:`halving_check` refits on the first half of the design.
+a bootstrap over design points or, given the per-episode outputs (``per_episode``), over design
+points and worlds together: the same resample of episode columns at every point, so the
+pairing stays and the spread from one set of worlds to the next is in the interval.
+:func:`halving_check` refits on the first half of the design (and of the worlds).
 The method, its rules and its limits are in docs/sensitivity-surrogate.md.
 """
 
@@ -16,10 +19,12 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from scipy import linalg, special, stats
+from threadpoolctl import threadpool_limits
 
 from safetykit.results.paired import Convergence, LackOfFit, SurrogateIndices
 from safetykit.sensitivity.factors import child_seed
@@ -110,24 +115,47 @@ def _candidates(n: int, d: int) -> list[tuple[int, float, np.ndarray]]:
 
 
 # ----------------------------------------------------------------------------- PCE
+def _solver(A: np.ndarray, w: np.ndarray, counts: np.ndarray | None = None):
+    """``(H, s, Q)`` of the weighted least squares ``coef = H @ (s * y)``, ``None`` if rank
+    deficient. ``counts`` are bootstrap multiplicities of the rows (weights ``counts * w``)."""
+    if A.shape[0] < A.shape[1]:
+        return None
+    m = np.ones(A.shape[0]) if counts is None else counts
+    s = np.sqrt(m * w)
+    Q, R = linalg.qr(A * s[:, None], mode="economic")
+    diag = np.abs(np.diag(R))
+    if diag.min() <= 1e-10 * diag.max():
+        return None
+    return linalg.solve_triangular(R, Q.T), s, Q  # H: (p, n)
+
+
 def _wls(A: np.ndarray, y: np.ndarray, w: np.ndarray, counts: np.ndarray | None = None):
     """Weighted least squares: coefficients, their noise variances and weighted residuals.
 
     ``counts`` are bootstrap multiplicities of the rows; the variance is then the sandwich
     form, since a repeated point repeats its noise. Returns ``None`` if rank deficient.
     """
-    if A.shape[0] < A.shape[1]:
+    solved = _solver(A, w, counts)
+    if solved is None:
         return None
+    H, s, Q = solved
     m = np.ones(len(y)) if counts is None else counts
-    s = np.sqrt(m * w)
-    Q, R = linalg.qr(A * s[:, None], mode="economic")
-    diag = np.abs(np.diag(R))
-    if diag.min() <= 1e-10 * diag.max():
-        return None
-    H = linalg.solve_triangular(R, Q.T)  # (p, n): coef = H @ (s y)
     coef = H @ (s * y)
     coef_var = (H**2) @ m
     return coef, coef_var, Q, s * y - Q @ (Q.T @ (s * y))
+
+
+def _episode_coefficients(H: np.ndarray, s: np.ndarray, Y: np.ndarray):
+    """Coefficients of the per-point means and their variance over the worlds.
+
+    ``Y`` is ``(n, E)``, one column per episode (world); the basis is fitted to every column
+    with the same weights, so the mean of the ``E`` per-episode coefficients is the fit to the
+    means, and their variance / E is the coefficient's noise whatever its structure over the
+    points: white noise, or a world that tilts the whole response (a smooth world-by-factor
+    interaction, which every point of that world shares).
+    """
+    C = H @ (s[:, None] * Y)  # (p, E)
+    return C.mean(axis=1), C.var(axis=1, ddof=1) / Y.shape[1]
 
 
 def _loo(A: np.ndarray, y: np.ndarray, w: np.ndarray) -> float:
@@ -211,18 +239,63 @@ def _ci(replicates: np.ndarray, conf_level: float) -> np.ndarray:
     return np.clip(np.percentile(good, tails, axis=0).T, 0, 1)
 
 
-def _pce_bootstrap(alpha, A, y, w, resamples, seed) -> tuple[np.ndarray, np.ndarray]:
-    """(R, d) first and total indices of refits on design points drawn with replacement."""
+def _resampled_worlds(rng: np.random.Generator | None, Y: np.ndarray | None):
+    """Episode columns of ``Y`` drawn with replacement (the same draw at every point), or
+    ``None`` for a bootstrap over design points alone."""
+    if rng is None or Y is None:
+        return None
+    return Y[:, rng.integers(Y.shape[1], size=Y.shape[1])]
+
+
+def _pce_bootstrap(alpha, A, y, w, resamples, seed, Y=None) -> tuple[np.ndarray, np.ndarray]:
+    """(R, d) first and total indices of refits on design points drawn with replacement and,
+    given the per-episode outputs ``Y`` (n, E), on worlds drawn with replacement too: the same
+    episode columns at every point (the pairing stays), the coefficients' noise then read
+    from the resampled episodes' own fits (:func:`_episode_coefficients`)."""
     rng = np.random.default_rng(child_seed(seed, 0))
+    worlds = None if Y is None else np.random.default_rng(child_seed(seed, 3))
     n, d = len(y), alpha.shape[1]
     first, total = np.full((resamples, d), np.nan), np.full((resamples, d), np.nan)
     for b in range(resamples):
         counts = np.bincount(rng.integers(n, size=n), minlength=n).astype(float)
         keep = np.flatnonzero(counts)
-        fit = _wls(A[keep], y[keep], w[keep], counts[keep])
-        if fit is not None:
-            first[b], total[b], _ = _pce_sobol(alpha, fit[0], fit[1])
+        Yb = _resampled_worlds(worlds, Y)
+        if Yb is None:
+            fit = _wls(A[keep], y[keep], w[keep], counts[keep])
+            if fit is not None:
+                first[b], total[b], _ = _pce_sobol(alpha, fit[0], fit[1])
+            continue
+        solved = _solver(A[keep], w[keep], counts[keep])
+        if solved is not None:
+            coef, coef_var = _episode_coefficients(solved[0], solved[1], Yb[keep])
+            first[b], total[b], _ = _pce_sobol(alpha, coef, coef_var)
     return first, total
+
+
+def group_intervals(
+    indices: SurrogateIndices, groups: Mapping[str, Sequence[int]]
+) -> dict[str, tuple[float, float]]:
+    """Per group of factors (columns of the design), the percentile interval at the indices'
+    ``conf_level`` of the *sum* of the group's total indices over the bootstrap replicates,
+    each sum clipped to [0, 1]; ``{}`` without replicates (a record read back from a file).
+
+    Summing the replicates keeps the factors' dependence (two factors that trade variance in
+    one resample do not both sit at their upper ends), which the sum of the factors' own
+    interval ends ignores.
+    """
+    replicates = indices.total_replicates
+    if replicates is None or len(replicates) == 0:
+        return {}
+    good = replicates[np.all(np.isfinite(replicates), axis=1)]
+    if len(good) == 0:
+        return {name: (0.0, 1.0) for name in groups}
+    tails = 100 * np.array([(1 - indices.conf_level) / 2, (1 + indices.conf_level) / 2])
+    found = {}
+    for name, columns in groups.items():
+        sums = np.clip(good[:, list(columns)].sum(axis=1), 0.0, 1.0)
+        lo, hi = np.percentile(sums, tails)
+        found[name] = (float(lo), float(hi))
+    return found
 
 
 # ----------------------------------------------------------------------------- Gaussian process
@@ -266,8 +339,11 @@ def _gp_weights(K, y, noise, counts) -> np.ndarray:
     return beta
 
 
-def gp_indices(X, y, v, resamples, seed):
-    """GP indices and bootstrap CIs (hyperparameters fixed): first, total, CIs, variance, r2."""
+def gp_indices(X, y, v, resamples, seed, Y=None):
+    """GP indices and bootstrap CIs (hyperparameters fixed): first, total, CIs, variance, r2.
+
+    Given the per-episode outputs ``Y`` (n, E), each resample also draws the worlds (the same
+    episode columns at every point) and conditions the posterior mean on those means."""
     from SALib.analyze.sobol import first_order, total_order
 
     n, d = X.shape
@@ -279,7 +355,14 @@ def gp_indices(X, y, v, resamples, seed):
     counts = [np.ones(n)] + [
         np.bincount(rng.integers(n, size=n), minlength=n).astype(float) for _ in range(resamples)
     ]
-    beta = np.column_stack([_gp_weights(K, ys, noise, c) for c in counts])  # (n, 1 + R)
+    worlds = None if Y is None else np.random.default_rng(child_seed(seed, 3))
+    targets = [ys]
+    for _ in range(resamples):
+        Yb = _resampled_worlds(worlds, Y)
+        targets.append(ys if Yb is None else (Yb.mean(axis=1) - mean) / scale)
+    beta = np.column_stack(
+        [_gp_weights(K, t, noise, c) for t, c in zip(targets, counts, strict=True)]
+    )  # (n, 1 + R)
     base = 2 ** int(np.clip(np.log2(GP_MC_POINTS / (d + 2)), 8, 12))
     AB = stats.qmc.Sobol(2 * d, seed=np.random.default_rng(child_seed(seed, 2))).random(base)
     A, B = AB[:, :d], AB[:, d:]
@@ -299,6 +382,21 @@ def gp_indices(X, y, v, resamples, seed):
     return first[:, 0], total[:, 0], first[:, 1:].T, total[:, 1:].T, variance, r2
 
 
+def _episodes(per_episode, y: np.ndarray) -> np.ndarray | None:
+    """The ``(n, E)`` per-episode outputs whose row means are ``y``, or ValueError."""
+    if per_episode is None:
+        return None
+    Y = np.asarray(per_episode, dtype=float)
+    if Y.ndim != 2 or Y.shape[0] != len(y) or Y.shape[1] < 2:
+        raise ValueError(f"per_episode must be ({len(y)}, E) with E >= 2, got {Y.shape}")
+    if not np.all(np.isfinite(Y)):
+        raise ValueError("per_episode must be finite")
+    scale = max(float(np.max(np.abs(y))), 1e-300)
+    if not np.allclose(Y.mean(axis=1), y, rtol=1e-9, atol=1e-9 * scale):
+        raise ValueError("y must be the row means of per_episode")
+    return Y
+
+
 def fit_indices(
     X,
     y,
@@ -310,6 +408,7 @@ def fit_indices(
     resamples: int = NUM_RESAMPLES,
     conf_level: float = CONF_LEVEL,
     noise_dof: int | None = None,
+    per_episode=None,
 ) -> SurrogateIndices:
     """Sobol indices of the noiseless response behind noisy per-point means.
 
@@ -327,6 +426,14 @@ def fit_indices(
     noise_dof
         Degrees of freedom of ``noise_var`` when it is an estimate (pooled over replicates);
         the lack-of-fit test is then an F test instead of chi-square.
+    per_episode
+        ``(n, E)`` the outputs of the ``E`` episodes behind each mean, episode ``e`` in the
+        same world at every point (common random numbers), ``y`` their row means. Given, the
+        target is the indices of the response averaged over infinitely many worlds: each
+        squared coefficient is corrected by its variance over the worlds (the spread of the
+        per-episode fits) and the bootstrap draws design points and worlds together
+        (``interval`` ``"points+worlds"``); without, the points' noises are taken as
+        independent (``noise_var``) and the bootstrap draws design points only.
 
     Returns
     -------
@@ -335,12 +442,31 @@ def fit_indices(
         from a Gaussian process when none does. ValueError on bad shapes, non-finite values,
         too few points (fewer than d + 3) or a bad ``conf_level`` / ``resamples``.
     """
+    # Hundreds of small least-squares fits gain nothing from BLAS threads, and on a loaded
+    # machine their spinning made them ten to twenty times slower (measured, docs).
+    with threadpool_limits(limits=1):
+        return _fitted(
+            X, y, noise_var, names, seed, degree, resamples, conf_level, noise_dof, per_episode
+        )
+
+
+def _fitted(
+    X, y, noise_var, names, seed, degree, resamples, conf_level, noise_dof, per_episode
+) -> SurrogateIndices:
+    """The body of :func:`fit_indices` (same arguments)."""
     if not (0 < conf_level < 1 and resamples >= 1):
         raise ValueError(f"need 0 < conf_level < 1 and resamples >= 1: {conf_level}, {resamples}")
     X, y, v = _checked(X, y, noise_var, names)
+    Y = _episodes(per_episode, y)
     n, d = X.shape
+    interval, worlds = ("points", 0) if Y is None else ("points+worlds", Y.shape[1])
     common: dict[str, Any] = dict(
-        names=tuple(names), n_points=n, conf_level=conf_level, noise_variance=float(v.mean())
+        names=tuple(names),
+        n_points=n,
+        conf_level=conf_level,
+        noise_variance=float(v.mean()),
+        interval=interval,
+        worlds=worlds,
     )
     if np.ptp(y) <= CONSTANT_SPREAD * float(np.max(np.abs(y))):
         zeros, box = np.zeros(d), np.zeros((d, 2))
@@ -363,11 +489,17 @@ def fit_indices(
     deg, q, alpha, A, coef, coef_var, lof = _polynomial(X, y, w, degree, noise_dof)
     common.update(basis_size=len(alpha), truncation=q, lack_of_fit=lof)
     if lof.rejected:
-        first, total, rep_first, rep_total, variance, r2 = gp_indices(X, y, 1 / w, resamples, seed)
+        first, total, rep_first, rep_total, variance, r2 = gp_indices(
+            X, y, 1 / w, resamples, seed, Y
+        )
         method, used = "gp", None
     else:
+        if Y is not None:
+            solved = _solver(A, w)
+            if solved is not None:  # _polynomial fitted this basis, so it is full rank
+                coef, coef_var = _episode_coefficients(solved[0], solved[1], Y)
         first, total, variance = _pce_sobol(alpha, coef, coef_var)
-        rep_first, rep_total = _pce_bootstrap(alpha, A, y, w, resamples, seed)
+        rep_first, rep_total = _pce_bootstrap(alpha, A, y, w, resamples, seed, Y)
         r2 = 1 - float(np.sum((y - A @ coef) ** 2) / np.sum((y - y.mean()) ** 2))
         crossed = bool(np.any(np.count_nonzero(alpha, axis=1) > 1))
         method, used = ("pce" if crossed or d == 1 else "additive"), deg
@@ -383,8 +515,41 @@ def fit_indices(
         explained_variance=max(variance, 0.0),
         note=note,
         resamples_used=int(np.sum(np.all(np.isfinite(rep_total), axis=1))),
+        total_replicates=rep_total,
         **common,
     )
+
+
+def pooled_paired_noise(per_episode) -> tuple[float, int]:
+    """The pooled noise variance of a per-point mean of ``per_episode`` (n, E) after removing
+    each episode's mean over the points (a world's effect common to every point), scaled by
+    ``n / (n - 1)`` for that mean, and its degrees of freedom ``(n - 1)(E - 1)``."""
+    Y = np.asarray(per_episode, dtype=float)
+    n, episodes = Y.shape
+    centred = Y - Y.mean(axis=0, keepdims=True)
+    scale = n / (n - 1) if n > 1 else 1.0
+    variance = float(np.mean(centred.var(axis=1, ddof=1))) * scale / episodes
+    return variance, (n - 1) * (episodes - 1)
+
+
+def world_half(per_episode):
+    """``(noise_var, per_episode, noise_dof)`` of the first half of the worlds (episode
+    columns), the noise from those episodes alone (:func:`pooled_paired_noise`); ``None``
+    when fewer than 2 episodes are left."""
+    Y = np.asarray(per_episode, dtype=float)
+    half = Y.shape[1] // 2
+    if half < 2:
+        return None
+    variance, dof = pooled_paired_noise(Y[:, :half])
+    return np.full(Y.shape[0], variance), Y[:, :half], dof
+
+
+def _moves(full: SurrogateIndices, half: SurrogateIndices, tolerance: float):
+    """``|total_half - total_full|`` and each move over its allowance (``tolerance`` times
+    the full-budget CI half-width, at least :data:`CONVERGENCE_ABS`)."""
+    moves = np.abs(half.total - full.total)
+    allowed = tolerance * np.maximum(np.diff(full.total_ci, axis=1)[:, 0] / 2, CONVERGENCE_ABS)
+    return moves, moves / allowed, allowed
 
 
 def halving_check(
@@ -396,38 +561,77 @@ def halving_check(
     seed: np.random.SeedSequence | int,
     full: SurrogateIndices | None = None,
     tolerance: float = 1.0,
+    per_episode=None,
     **kw,
 ) -> Convergence:
-    """Refit on the first half of the (scrambled Sobol) design and compare the total indices.
+    """Refit on the first half of the (scrambled Sobol) design and compare the total indices;
+    given ``per_episode`` (n, E), also on the first half of the worlds (episodes) at every point.
 
     Converged when no total index moves by more than ``tolerance`` times its full-budget CI
-    half-width (or :data:`CONVERGENCE_ABS`). A move between N/2 and N has a standard deviation
-    of about the full budget's own, so each factor exceeds its 95 % half-width with about 5 %
-    probability: :func:`familywise_tolerance` gives a 5 % rate over all factors instead. A half
-    too small to fit is not converged (``half`` is None). ``kw`` go to :func:`fit_indices`.
+    half-width (or :data:`CONVERGENCE_ABS`), in either half. A move between N/2 and N has a
+    standard deviation of about the full budget's own, so each factor exceeds its 95 %
+    half-width with about 5 % probability: :func:`familywise_tolerance` gives a 5 % rate over
+    all factors instead. The same holds for the worlds' half when the intervals include the
+    worlds' spread (``per_episode`` given to :func:`fit_indices`); an interval that leaves it
+    out is contradicted by the worlds' half. The worlds' half is fitted against the paired
+    noise of its own episodes (:func:`pooled_paired_noise`). A half too small to fit (or
+    fewer than 4 episodes per point: no worlds' half) is not converged (``half`` or
+    ``half_worlds`` None).
+    ``kw`` go to :func:`fit_indices`.
     """
     if full is None:
-        full = fit_indices(X, y, noise_var, names, seed=seed, **kw)
+        full = fit_indices(X, y, noise_var, names, seed=seed, per_episode=per_episode, **kw)
     X, y = np.asarray(X, dtype=float), np.asarray(y, dtype=float)
     half_n = len(y) // 2
     v = noise_var if np.ndim(noise_var) == 0 else np.asarray(noise_var)[:half_n]
+    Y = None if per_episode is None else np.asarray(per_episode, dtype=float)
+    nan = np.full(len(full.names), np.nan)
     try:
-        half = fit_indices(X[:half_n], y[:half_n], v, names, seed=child_seed(seed, 1), **kw)
+        rows = None if Y is None else Y[:half_n]
+        half = fit_indices(
+            X[:half_n], y[:half_n], v, names, seed=child_seed(seed, 1), per_episode=rows, **kw
+        )
     except ValueError as err:
-        nan = np.full(len(full.names), np.nan)
         return Convergence(False, math.nan, math.inf, nan, None, f"half design: {err}")
-    moves = np.abs(half.total - full.total)
-    allowed = tolerance * np.maximum(np.diff(full.total_ci, axis=1)[:, 0] / 2, CONVERGENCE_ABS)
-    ratios = moves / allowed
+    moves, ratios, allowed = _moves(full, half, tolerance)
     j = int(np.argmax(ratios))
-    note = (
-        ""
-        if ratios[j] <= 1
-        else f"total index of {full.names[j]} moved {moves[j]:.3f} from N/2 = {half_n} to "
-        f"N = {len(y)}, more than its CI half-width {allowed[j]:.3f}"
-    )
+    notes = []
+    if ratios[j] > 1:
+        notes.append(
+            f"total index of {full.names[j]} moved {moves[j]:.3f} from N/2 = {half_n} to "
+            f"N = {len(y)}, more than its CI half-width {allowed[j]:.3f}"
+        )
+    worst = float(ratios[j])
+    half_worlds, world_moves = None, np.empty(0)
+    if Y is not None:
+        halved = world_half(Y)
+        if halved is None:
+            worst = math.inf
+            notes.append(f"{Y.shape[1]} episodes per point: no half of the worlds to refit on")
+        else:
+            hv, hY, hdof = halved
+            options = kw | {"noise_dof": hdof}
+            half_worlds = fit_indices(
+                X, hY.mean(axis=1), hv, names, seed=child_seed(seed, 2), per_episode=hY, **options
+            )
+            world_moves, w_ratios, w_allowed = _moves(full, half_worlds, tolerance)
+            k = int(np.argmax(w_ratios))
+            if w_ratios[k] > 1:
+                notes.append(
+                    f"total index of {full.names[k]} moved {world_moves[k]:.3f} from E/2 = "
+                    f"{hY.shape[1]} to E = {Y.shape[1]} worlds, more than its CI half-width "
+                    f"{w_allowed[k]:.3f}"
+                )
+            worst = max(worst, float(w_ratios[k]))
     return Convergence(
-        bool(ratios[j] <= 1), float(moves.max()), float(ratios[j]), moves, half, note
+        bool(worst <= 1),
+        float(max(moves.max(), world_moves.max(initial=0.0))),
+        worst,
+        moves,
+        half,
+        "; ".join(notes),
+        half_worlds=half_worlds,
+        world_moves=world_moves,
     )
 
 
