@@ -366,6 +366,51 @@ def test_an_unconverged_ranked_output_makes_the_ranking_provisional():
     assert not _synthetic({"collisions": False}, True).converged
 
 
+def test_sensor_shares_read_the_replicate_sum_intervals():
+    # With share_ci (the percentile interval of each sensor's summed totals over the joint
+    # bootstrap) the interval is that one, widened to hold the score; without, the ends sum.
+    from dataclasses import replace
+
+    base = _synthetic({}, False)
+    out = replace(base.outputs["min_clearance_m"], share_ci={"a": (0.35, 0.4), "b": (0.2, 0.45)})
+    found = replace(base, outputs={**base.outputs, "min_clearance_m": out}).sensor_shares("safety")
+    assert found["a"] == pytest.approx((0.3, 0.3, 0.4))  # 0.3 below 0.35: widened to it
+    assert found["b"] == pytest.approx((0.3, 0.2, 0.45))
+
+
+def test_the_worlds_half_counts_in_the_share_check():
+    # A fit whose interval resampled the worlds (indices.worlds > 0) is checked on the first
+    # half of the worlds too: missing, it is not converged; a share that moves there by more
+    # than its CI half-width is not converged either.
+    from types import SimpleNamespace
+
+    base = _synthetic({}, False)
+    out = base.outputs["min_clearance_m"]
+    indices = SimpleNamespace(**vars(out.indices), worlds=16)
+    steady = out.convergence.half
+    moved = SimpleNamespace(
+        names=indices.names, total=np.array([0.6, 0.1, 0.3, 0.4]), total_ci=indices.total_ci
+    )
+    for half_worlds, ok, text in ((steady, True, ""), (None, False, "no half of the worlds")):
+        check = SimpleNamespace(converged=False, half=steady, half_worlds=half_worlds, note="")
+        fitted = PairedOutput(*vars(out).values())
+        object.__setattr__(fitted, "indices", indices)
+        object.__setattr__(fitted, "convergence", check)
+        result = PairedSensitivity(
+            *[getattr(base, f) for f in ("factors", "design", "episodes", "mission", "seed")],
+            {**base.outputs, "min_clearance_m": fitted},
+            *[getattr(base, f) for f in ("dose", "robot_steps", "wall_s", "workers", "engine")],
+            0.95,
+        )
+        converged, note = result.share_convergence("min_clearance_m")
+        assert converged is ok and text in note
+    check = SimpleNamespace(converged=False, half=steady, half_worlds=moved, note="")
+    object.__setattr__(fitted, "convergence", check)
+    converged, note = result.share_convergence("min_clearance_m")
+    # a: 0.6 + 0.1 against 0.3 +- 0.2: moved 0.4 between E/2 and E worlds.
+    assert not converged and "share of a moved 0.400 from E/2 to E (worlds)" in note
+
+
 @pytest.mark.slow
 @robot_group("khepera3")
 def test_two_seeds_give_the_same_khepera_safety_top_set_within_cis(robots):
@@ -373,9 +418,12 @@ def test_two_seeds_give_the_same_khepera_safety_top_set_within_cis(robots):
     # an artefact of one seed. Two independent seeds (other Sobol scrambling, other worlds)
     # at the quick budget: a sensor one seed calls critical (share CI above CRITICAL_SHARE)
     # is never excluded by the other seed's CI, and the two share estimates of every sensor
-    # overlap within their CIs. One campaign is the shared quick assessment's (quick budget,
-    # seeded from SeedSequence(3)'s sensitivity stream; the dose-response it adds runs after
-    # the shares are fitted), the other is seeded 1.
+    # overlap within their CIs. The intervals resample the worlds as well as the design
+    # points ("Intervals"), so a second design's worlds are inside them; at the quick
+    # budget's 4 worlds per point they are wide and may resolve no critical sensor at all
+    # (the default budget's 16 do, docs). One campaign is the shared quick assessment's
+    # (quick budget, seeded from SeedSequence(3)'s sensitivity stream; the dose-response it
+    # adds runs after the shares are fitted), the other is seeded 1.
     from safetykit.sensitivity.ranking import CRITICAL_SHARE
 
     spec = load_spec("khepera3")
@@ -385,7 +433,6 @@ def test_two_seeds_give_the_same_khepera_safety_top_set_within_cis(robots):
     )
     for first, second in ((a, b), (b, a)):
         critical = {s for s, (_, lo, _) in first.items() if lo >= CRITICAL_SHARE}
-        assert critical, "the quick budget still resolves a critical sensor"
         assert all(second[s][2] >= CRITICAL_SHARE for s in critical)
     for sensor in a:
         assert a[sensor][1] <= b[sensor][2] and b[sensor][1] <= a[sensor][2], sensor
