@@ -15,7 +15,10 @@ or the Dask cluster).
 
 Per point, the means of :data:`~safetykit.results.paired.OUTPUTS` and their noise; the
 indices are the surrogate estimator's (:func:`safetykit.sensitivity.surrogate.fit_indices`),
-with its halving check, on each output that varies. The dose-response curves and the
+with its halving check, on each output that varies. The estimator gets the per-episode
+outputs: the indices are those of the response averaged over infinitely many worlds, and their
+intervals (and each sensor's share interval, ``PairedOutput.share_ci``) come from a bootstrap
+over the design points and the worlds together (docs/sensitivity-paired.md, "Intervals"). The dose-response curves and the
 simulator margins are :mod:`safetykit.sensitivity.dose`.
 
 """
