@@ -18,8 +18,8 @@ indices are the surrogate estimator's (:func:`safetykit.sensitivity.surrogate.fi
 with its halving check, on each output that varies. The estimator gets the per-episode
 outputs: the indices are those of the response averaged over infinitely many worlds, and their
 intervals (and each sensor's share interval, ``PairedOutput.share_ci``) come from a bootstrap
-over the design points and the worlds together (docs/sensitivity-paired.md, "Intervals"). The dose-response curves and the
-simulator margins are :mod:`safetykit.sensitivity.dose`.
+over the design points and the worlds together (docs/sensitivity-paired.md, "Intervals").
+The dose-response curves and the simulator margins are :mod:`safetykit.sensitivity.dose`.
 
 """
 
