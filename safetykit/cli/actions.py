@@ -14,6 +14,7 @@ import shlex
 import sys
 import time
 from contextlib import nullcontext
+from dataclasses import replace
 from datetime import UTC, datetime
 from enum import StrEnum
 from pathlib import Path
@@ -51,7 +52,9 @@ from safetykit.results.io import (
 )
 from safetykit.results.io import publish as publish_files
 from safetykit.sensitivity.analysis import analyse, check_samples
+from safetykit.sensitivity.criticality import criticality
 from safetykit.sensitivity.margins import margins as model_margins
+from safetykit.sensitivity.ranking import rank_by_criticality
 from safetykit.sim.parallel import check_scheduler, scheduler_address
 from safetykit.spec import builtin_robots, load_spec, spec_json_schema
 
@@ -413,6 +416,9 @@ def sensitivity(
             judge=judge_dose_level,
             **shared,
         )
+        if result.paired is not None:  # the safety ranking by criticality, as assess ranks it
+            found = criticality(result.paired)
+            result = replace(result, ranking=rank_by_criticality(result.ranking, found))
         written = []
         if folder is not None:
             wall_s = round(time.perf_counter() - clock, 3)

@@ -314,7 +314,12 @@ def bracket(curve: DoseCurve, quantity: str) -> MarginBracket:
         else:
             needed = [r.episodes_needed for r in base.criteria if r.status == "inconclusive"]
             known = [n for n in needed if n is not None]
-            more = f" (the nominal rows decide at about {max(known)} episodes)" if known else ""
+            more = (
+                f" (the nominal rows pass with 80 % power at about {max(known)} episodes: "
+                "docs/results.md, Episodes needed)"
+                if known
+                else ""
+            )
             notes.append(
                 f"no level passes every criterion at {curve.episodes} episodes per level{more}"
             )

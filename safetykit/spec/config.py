@@ -134,7 +134,8 @@ class Criterion(Frozen):
         description="[-] How the simulator evidence is gathered: crude (the campaign's "
         "episodes) or rare_event (also a rare-event estimate per mission: importance sampling "
         "of sensor errors that outlast the mission, else subset simulation; "
-        "docs/rare-events.md; the row is judged on its bound when that is tighter). "
+        "docs/rare-events.md; the row is judged on that estimate when it ran and passed its "
+        "own checks, else on the crude bound, which is otherwise only a check). "
         "rare_event: collisions_per_km only.",
         examples=["rare_event"],
     )
