@@ -480,9 +480,9 @@ def test_simulated_report_shows_every_section(robots):
         assert f"{row['mission']} {row['success']} {mission.timeouts} {row['time']}" in lines
     for entry in simulated.ranking.headline:
         assert f"{entry.rank} {entry.sensor}" in lines
-    # The ranking is conditional on the declared severity range, and the summary says so.
-    ceiling = simulated.spec.sensitivity.sigma_bounds[1]
-    assert f"white noise of {ceiling:g} m, sensitivity.sigma_bounds, for a sensor" in lines
+    # The ranking is conditional on the declared severity range (each sensor's faults or its
+    # kind's envelope, never one global ceiling), and the summary says so.
+    assert "declared fault modes, or its kind's envelope for a sensor without them" in lines
     for r in ctx["summary"]["criteria"]:
         row = f"{r['metric']} {r['source']} {r['mission']} {r['limit']} {r['value']} {r['bound']}"
         assert row in lines, row
