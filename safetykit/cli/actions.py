@@ -40,6 +40,7 @@ from safetykit.report.comparison import signed
 from safetykit.report.text import DISPLAY_FLOOR, STATUS_LABELS, fmt
 from safetykit.report.text import literal as report_literal
 from safetykit.results import SpecInfo, results_json_schema
+from safetykit.results.criteria import criterion_key, uncounted_criteria
 from safetykit.results.io import (
     ASSESS_SUFFIXES,
     FLEET_REPORT,
@@ -212,14 +213,41 @@ def print_verdicts(console, assessments, written: list[Path]) -> None:
                 f"{c.kind} {number(c.limit, floor=0.0)}",
                 number(c.value),
                 number(c.bound),
-                STATUS_LABELS[c.status],
+                STATUS_LABELS[c.status] + ("" if c.counts_in_verdict else " *"),
                 _episodes_needed(c),
             )
         ui.print_table(console, table)
+        for line in _uncounted_lines(assessment.criteria):
+            console.print(literal(line))
         for warning in assessment.warnings:
             console.print(f"warning: {literal(warning)}")
     for path in written:
         console.print(f"wrote {literal(path)}")
+
+
+def _uncounted_lines(criteria) -> list[str]:
+    """Under the verdict table: what ``*`` means, each criterion without a counting row
+    (the verdict cannot pass then) and why its rows do not count (docs/results.md, "Which
+    rows count")."""
+    lines = []
+    if any(not c.counts_in_verdict for c in criteria):
+        lines.append(
+            "* not counted in the verdict: a model row the simulator does not corroborate "
+            "(docs/results.md, 'Which rows count')"
+        )
+    for metric, kind, limit, mission in uncounted_criteria(criteria):
+        why = sorted(
+            {
+                c.note.split("not counted in the verdict: ", 1)[-1]
+                for c in criteria
+                if criterion_key(c) == (metric, kind, limit, mission) and not c.counts_in_verdict
+            }
+        )
+        lines.append(
+            f"no counting row judges {metric} {kind} {number(limit, floor=0.0)} on mission "
+            f"{mission}, so the verdict cannot be pass ({'; '.join(why)})"
+        )
+    return lines
 
 
 def compare(*, files: list[Path], out: Path | None) -> None:

@@ -443,6 +443,19 @@ def test_a_name_cannot_hide_the_verdict(tmp_path, capsys):
     assert code == 4 and "Robot: PASS[conceal black on black]: INCONCLUSIVE" in out
 
 
+def test_the_console_says_which_rows_do_not_count_and_why(tmp_path, capsys):
+    # docs/cli.md, "What the console shows": --no-sim leaves every model row uncounted (no
+    # validation), marked *, and each criterion without a counting row is named with why.
+    spec = write(tmp_path, MINIMAL)
+    code, out, _ = run(capsys, "assess", str(spec), *FAST, "--out", str(tmp_path / "o"))
+    flat = " ".join(out.split())
+    assert code == 4 and "pass *" in flat
+    assert "* not counted in the verdict" in flat
+    assert "no counting row judges p_miss max 0.01 on mission 0, so the verdict cannot be pass" in (
+        flat
+    )
+
+
 @pytest.mark.parametrize("command", ["validate", "assess", "sensitivity"])
 def test_terminal_escapes_in_names_are_shown_as_escapes(tmp_path, capsys, command):
     text = MINIMAL.replace("name: Test robot", f'name: "{ESCAPES}"')
