@@ -13,6 +13,7 @@ import json
 import os
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import pypdf
 import pytest
@@ -26,7 +27,7 @@ from safetykit.compare import (
     status_label,
 )
 from safetykit.errors import OptionError
-from safetykit.report.comparison import signed
+from safetykit.report.comparison import criteria_tables, signed
 from safetykit.report.text import fmt
 from safetykit.results import ASSESSMENT_SCHEMA, CriterionResult
 
@@ -111,6 +112,12 @@ def test_a_row_that_stops_counting_is_a_status_change():
     (change,) = criteria_changes([a, b])
     assert change.status_changes == ("pass", "pass -> pass (not counted)")
     assert status_label(None) == "absent" and status_label(a[0]) == "pass"
+    # The comparison PDF says so in the option's status cell (docs/cli.md, compare).
+    options = [SimpleNamespace(label="A"), SimpleNamespace(label="B")]
+    (table,) = criteria_tables(SimpleNamespace(options=options, criteria=(change,)))
+    (shown,) = table["rows"]
+    assert (shown["base_status"], shown["status"]) == ("pass", "pass, not counted")
+    assert shown["changed"]
 
 
 def test_a_key_judged_twice_matches_the_kth_row_with_the_kth():

@@ -272,7 +272,7 @@ def _cell_status(cell) -> str:
     text = STATUS_LABELS[cell.status]
     if cell.status == "inconclusive" and cell.episodes_needed is not None:
         text += f" ({cell.episodes_needed:,})"  # docs/cli.md: episodes needed
-    return text
+    return text if cell.counts_in_verdict else f"{text} *"  # * not counted, as assess shows
 
 
 def _print_comparison(console, comparison) -> None:

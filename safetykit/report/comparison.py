@@ -33,7 +33,7 @@ def _status(cell: Any) -> str:
     text = STATUS_LABELS[cell.status]
     if cell.status == "inconclusive" and cell.episodes_needed is not None:
         text += f" ({cell.episodes_needed:,} episodes needed)"
-    return text
+    return text if cell.counts_in_verdict else f"{text}, not counted"
 
 
 def _criterion(change: Any, labels: list[str]) -> str:
