@@ -1079,6 +1079,7 @@ def _criticality_row(c: Any) -> dict[str, Any]:
         "ratio": "–" if c.margin_ratio is None else fmt(c.margin_ratio, 3),
         "collisions": _effect_text(c.effect.get("collisions")),
         "clearance": _effect_text(c.effect.get("min_clearance_m")),
+        "impact": _effect_text(c.effect.get("impact_speed_mps")),
         "status": CRITICALITY_LABELS[c.status],
         "critical": c.status == "critical",
         "note": c.note,

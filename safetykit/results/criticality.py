@@ -21,9 +21,9 @@ STATUS_ORDER: Mapping[str, int] = {"critical": 0, "inconclusive": 1, "not_critic
 """The safety ranking's order of a sensor's worst mode: critical first."""
 SAFETY_METRICS = ("collisions_per_km",)
 """The simulator criteria a margin is judged on: safety only (not time, not success)."""
-EFFECT_OUTPUTS = ("collisions", "min_clearance_m")
-"""The paired changes at the envelope each entry reports (the simulator records no impact
-speed yet: it is not among them)."""
+EFFECT_OUTPUTS = ("collisions", "min_clearance_m", "impact_speed_mps")
+"""The paired changes at the envelope each entry reports: red-zone entries per episode, the
+least clearance [m] and each episode's largest impact speed [m/s] (0 without a collision)."""
 
 
 @dataclass(frozen=True)

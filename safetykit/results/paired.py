@@ -220,7 +220,8 @@ class DoseLevel(Record):
     ----------
     severity : the multiple of the reference fault [-] (0 = nominal).
     magnitude : the fault's size at this severity in the curve's ``unit``.
-    outputs : per output of :data:`OUTPUTS`, the mean and its interval.
+    outputs : per output of :data:`OUTPUTS`, and ``impact_speed_mps`` (each episode's
+        largest impact speed [m/s], 0 without a collision), the mean and its interval.
     differences : the paired difference from severity 0 (same episodes) and its interval.
     status : every simulator criterion of the first mission passes (``pass``), one fails,
         neither (``inconclusive``), or ``none`` (no such criterion), by

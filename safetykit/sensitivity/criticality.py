@@ -89,7 +89,7 @@ def _effects(level: DoseLevel | None) -> dict[str, Effect]:
     if level is None:
         return {}
     found = {}
-    for name in EFFECT_OUTPUTS:
+    for name in (n for n in EFFECT_OUTPUTS if n in level.differences):  # all, since 2026-12
         d = level.differences[name]
         found[name] = Effect(float(d.mean), (float(d.lo), float(d.hi)))
     return found

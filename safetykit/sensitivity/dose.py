@@ -52,6 +52,11 @@ LevelJudge = Callable[
     tuple[tuple[CriterionResult, ...], str],
 ]
 
+IMPACT = "impact_speed_mps"
+"""The paired difference a level also reports beside :data:`~safetykit.results.paired.OUTPUTS`:
+each episode's largest impact speed [m/s] (0 without a collision; docs/simulator.md, "Impact
+speed"), the hazard's severity beside its count."""
+
 SEVERITIES = (0.0, 0.25, 0.5, 1.0, 2.0, 3.0)
 """Default ladder: multiples of the declared fault [-]."""
 QUICK_SEVERITIES = (0.0, 0.5, 1.0, 2.0)
@@ -140,6 +145,7 @@ class Episodes:
     min_clearance: np.ndarray
     time_s: np.ndarray
     steps: int
+    impact_speed: np.ndarray | None = None
 
     @classmethod
     def of(cls, params: SimParams, chunks: Sequence[ChunkOutput]) -> Episodes:
@@ -149,6 +155,7 @@ class Episodes:
             return np.concatenate([getattr(c, name) for c in chunks])[order]
 
         steps = cat("steps")
+        recorded = all(c.impact_speed_max is not None for c in chunks)
         return cls(
             params,
             tuple(chunks),
@@ -157,12 +164,17 @@ class Episodes:
             cat("min_clearance").astype(float),
             steps * params.tau,
             int(steps.sum()),
+            cat("impact_speed_max").astype(float) if recorded else None,
         )
 
     def values(self, output: str) -> np.ndarray:
-        """Per-episode values of one of :data:`~safetykit.results.paired.OUTPUTS`."""
+        """Per-episode values of one of :data:`~safetykit.results.paired.OUTPUTS`, or of
+        :data:`IMPACT` (each episode's largest impact speed, 0 without a collision)."""
         if output == "timeout_rate":
             return 1.0 - self.success
+        if output == IMPACT:
+            zeros = np.zeros_like(self.collisions)
+            return zeros if self.impact_speed is None else self.impact_speed
         named = {"min_clearance_m": self.min_clearance, "success_rate": self.success}
         return named.get(output, self.time_s if output == "time_s" else self.collisions)
 
@@ -263,8 +275,9 @@ def dose_work(spec, plans, severities, episodes: int, workers: int, mission: int
 
 
 def _level(severity, fault, run, base, rows, status) -> DoseLevel:
-    outputs = {name: estimate(run.values(name)) for name in OUTPUTS}
-    differences = {name: estimate(run.values(name) - base.values(name)) for name in OUTPUTS}
+    names = (*OUTPUTS, IMPACT)
+    outputs = {name: estimate(run.values(name)) for name in names}
+    differences = {name: estimate(run.values(name) - base.values(name)) for name in names}
     return DoseLevel(
         float(severity), float(magnitude(fault, severity)[0]), outputs, differences, status, rows
     )

@@ -62,6 +62,7 @@ def curve(fault, ladder, mode=None, sensor="s", clearance=-0.01) -> DoseCurve:
         diff = {
             "collisions": Estimate(0.5 * severity, 0.0, severity),
             "min_clearance_m": Estimate(clearance * severity, 2 * clearance, 0.0),
+            "impact_speed_mps": Estimate(0.1 * severity, 0.0, 0.2 * severity),
         }
         levels.append(DoseLevel(severity, severity, {}, diff, safety, rows))  # type: ignore[arg-type]
     mode = mode or fault.mode
@@ -94,6 +95,8 @@ def test_a_failure_at_or_below_the_envelope_is_critical_with_the_bracket_below_i
     assert c.limiting_criterion == "collisions_per_km"
     # the effect is the paired difference at severity 1 (the envelope), signed
     assert c.effect["collisions"].value == 0.5 and c.effect["min_clearance_m"].value < 0
+    assert c.effect["impact_speed_mps"].value == pytest.approx(0.1)  # the envelope's level
+    assert c.effect["impact_speed_mps"].ci95 == pytest.approx((0.0, 0.2))
 
 
 def test_lo_at_the_envelope_is_not_critical_and_a_straddle_is_inconclusive():

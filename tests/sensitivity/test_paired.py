@@ -200,6 +200,7 @@ def test_dose_levels_are_paired_with_severity_zero(result):
         first = curve.levels[0]
         assert first.severity == 0.0 and first.magnitude == 0.0
         assert all(d.mean == 0.0 for d in first.differences.values())
+        assert "impact_speed_mps" in first.differences  # the hazard's severity beside its count
         for level in curve.levels[1:]:  # a paired difference's mean is the difference of means
             for name, diff in level.differences.items():
                 expected = level.outputs[name].mean - first.outputs[name].mean
