@@ -13,7 +13,12 @@ import yaml
 
 from safetykit.judge.criteria import judge_dose_level
 from safetykit.results import CriterionResult
-from safetykit.results.criticality import STATUS_ORDER, critical_sensors, worst_mode
+from safetykit.results.criticality import (
+    EFFECT_OUTPUTS,
+    STATUS_ORDER,
+    critical_sensors,
+    worst_mode,
+)
 from safetykit.results.paired import DoseCurve, DoseLevel, Estimate
 from safetykit.results.ranking import GroupRanking, RankedSensor, Rankings
 from safetykit.sensitivity.criticality import (
@@ -295,7 +300,7 @@ def test_warehouse_scanners_dropout_and_noise_get_sourced_criticality_entries():
         assert (c.status == "critical") == (ratio_below and below)
         if c.status == "inconclusive" and c.margin_ratio is not None:
             assert ratio_below and not below
-        assert set(c.effect) == {"collisions", "min_clearance_m"}
+        assert set(c.effect) == set(EFFECT_OUTPUTS)  # collisions, clearance, impact speed
     rankings = rank_by_criticality(build_rankings(spec.sensor_names, None, paired), found)
     keys = [(worst_mode(found, e.sensor).order, -e.score) for e in rankings.safety.entries]
     assert keys == sorted(keys)
