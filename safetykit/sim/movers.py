@@ -121,6 +121,18 @@ def route_point(waypoints: np.ndarray, at) -> tuple[np.ndarray, float]:
 
 
 # ----------------------------------------------------------------------------- free space
+def cell_values(grid: np.ndarray, resolution: float, xy: np.ndarray, outside: float):
+    """The site grid's values (:attr:`SimSite.grid`: 1.0 solid, else minus the clearance's
+    lower bound) at the cells of points ``(..., 2)`` [m]; ``outside`` off the map."""
+    rows, cols = grid.shape
+    c = np.floor(xy[..., 0] / resolution).astype(np.int64)
+    r = np.floor(xy[..., 1] / resolution).astype(np.int64)
+    inside = (c >= 0) & (c < cols) & (r >= 0) & (r < rows)
+    out = np.full(c.shape, outside)
+    out[inside] = grid[r[inside], c[inside]]
+    return out
+
+
 @dataclass(eq=False)
 class FreeSpace:
     """Where a disc of radius ``radius`` may stand on a site: its centre where the site
@@ -137,14 +149,7 @@ class FreeSpace:
     def clearance(self, xy: np.ndarray) -> np.ndarray:
         """Lower bound of the distance from points ``(..., 2)`` to the nearest solid [m]
         (negative on solid cells and outside the map)."""
-        grid, res = self.site.grid, self.site.resolution
-        rows, cols = grid.shape
-        c = np.floor(xy[..., 0] / res).astype(np.int64)
-        r = np.floor(xy[..., 1] / res).astype(np.int64)
-        inside = (c >= 0) & (c < cols) & (r >= 0) & (r < rows)
-        out = np.full(c.shape, -1.0)
-        out[inside] = -grid[r[inside], c[inside]]
-        return out
+        return -cell_values(self.site.grid, self.site.resolution, xy, outside=1.0)
 
     def free(self, xy: np.ndarray, radius: float | None = None) -> np.ndarray:
         """Whether a disc of ``radius`` (default the mover's) fits at the points."""
@@ -270,10 +275,11 @@ class _Walker:
 
     def _free_heading(self) -> None:
         """A random heading with room to walk, or stand until the next turn."""
-        step = self.space.site.resolution if self.space is not None else 0.0
+        assert self.space is not None  # only on a site
+        step = self.space.site.resolution
         for _ in range(TURN_TRIES):
             self.heading = float(self.rng.uniform(-math.pi, math.pi))
-            if self.space is None or self.space.free_run(self.xy, self.heading, step) >= step:
+            if self.space.free_run(self.xy, self.heading, step) >= step:
                 self.standing = False
                 return
         self.standing = True
@@ -474,7 +480,7 @@ class ChunkMovers:
             _episode_movers(params, sq, np.asarray(wp, float), spaces)
             for sq, wp in zip(seeds, waypoints, strict=True)
         ]
-        self.solid = None if site is None else site.solid
+        self.grid = None if site is None else site.grid
         self.resolution = 1.0 if site is None else site.resolution
         self.occupied: list[list[tuple[int, np.ndarray]]] = [[] for _ in self.episodes]
 
@@ -488,20 +494,15 @@ class ChunkMovers:
         for k, row in enumerate(rows):
             for j, mover in enumerate(self.episodes[row]):
                 out[k, :, j] = mover.positions(times, w, h)
-            if count and self.solid is not None:
+            if count and self.grid is not None:
                 self.occupied[row].append((t0, self._in_solid(out[k])))
         return out
 
     def _in_solid(self, xy: np.ndarray) -> np.ndarray:
         """``(steps,)`` how many movers stand with their centre in a solid cell (or off the
         map), of positions ``(steps, movers, 2)``."""
-        rows, cols = self.solid.shape  # type: ignore[union-attr]
-        c = np.floor(xy[..., 0] / self.resolution).astype(np.int64)
-        r = np.floor(xy[..., 1] / self.resolution).astype(np.int64)
-        inside = (c >= 0) & (c < cols) & (r >= 0) & (r < rows)
-        solid = np.ones(c.shape, dtype=bool)
-        solid[inside] = self.solid[r[inside], c[inside]]  # type: ignore[index]
-        return solid.sum(axis=1)
+        assert self.grid is not None  # only counted on a site
+        return (cell_values(self.grid, self.resolution, xy, outside=1.0) > 0.0).sum(axis=1)
 
     def occupied_cells(self, steps: np.ndarray) -> np.ndarray:
         """``(episodes,)`` mover-cycles with a mover's centre in a solid cell over each

@@ -252,7 +252,7 @@ def check_scheduler(scheduler: str, timeout: float = CONNECT_TIMEOUT_S) -> int:
     deadline = time.monotonic() + timeout
     if address.startswith("tcp://"):
         probe_handshake(address, deadline)
-    answer: list[object] = []
+    answer: list[int | Exception] = []
 
     def connect() -> None:
         try:
@@ -277,7 +277,7 @@ def check_scheduler(scheduler: str, timeout: float = CONNECT_TIMEOUT_S) -> int:
         raise OptionError(
             f"scheduler {address}: no Dask scheduler answered within {timeout:g} s ({reason})"
         )
-    threads = int(result)  # type: ignore[call-overload]
+    threads = result
     if threads < 1:
         raise OptionError(f"scheduler {address}: the cluster has no workers")
     return threads

@@ -172,43 +172,14 @@ class Crossing(Frozen):
         return self
 
 
-class AisleWalk(Frozen):
-    """Walks from one random free point of the site map to the next along free-space paths."""
+class StepOut(Crossing):
+    """Steps out of a rack gap or doorway into the robot's aisle: a :class:`Crossing`'s line
+    (``at``, ``time``, ``angle_deg``), walked only from ``depth`` back to the route point."""
 
-    kind: Literal["aisle_walk"] = Field(
-        description="[-] Motion model (needs `environment.map`): walk at `speed` along the "
-        "shortest free-space path to a random free point of the map, pause, walk on to the "
-        "next; never through a rack or wall."
-    )
-    pause: Duration = Field(
-        default=0.0,
-        description="[s] Time the mover stands at each point it reaches before walking on.",
-        examples=[2.0],
-    )
-
-
-class StepOut(Frozen):
-    """Steps out of a rack gap or doorway into the robot's aisle at a given time."""
-
-    kind: Literal["step_out"] = Field(
+    kind: Literal["step_out"] = Field(  # type: ignore[assignment]
         description="[-] Motion model: wait in the free space beside the route (a rack gap, a "
         "doorway), step out at `speed` along a line through a point of the route, reach it at "
         "`time`, then stand there (`stop`) or walk on across; never through a rack or wall."
-    )
-    at: Fraction | Point = Field(
-        description="[m] The route point stepped onto: a fraction of the planned path from the "
-        "start (0 to 1), or a point [x, y] in the map (or arena) frame.",
-        examples=[0.4, [14.0, 6.1]],
-    )
-    time: Duration = Field(
-        description="[s] Time after the episode's start at which the mover's centre reaches `at`.",
-        examples=[6.0],
-    )
-    angle_deg: Angle = Field(
-        default=90.0,
-        description="[deg] Direction of the step from the route's heading, counter-clockwise "
-        "(90: out of the route's right side toward its left); not along the route.",
-        examples=[90.0, -90.0],
     )
     depth: Length = Field(
         default=2.0,
@@ -222,11 +193,20 @@ class StepOut(Frozen):
         "the aisle until the free space ends (false).",
     )
 
-    @model_validator(mode="after")
-    def _across(self) -> StepOut:
-        if abs(np.sin(np.radians(self.angle_deg))) < 1e-3:
-            raise ValueError(f"angle_deg {self.angle_deg:g} steps along the route, not out of it")
-        return self
+
+class AisleWalk(Frozen):
+    """Walks from one random free point of the site map to the next along free-space paths."""
+
+    kind: Literal["aisle_walk"] = Field(
+        description="[-] Motion model (needs `environment.map`): walk at `speed` along the "
+        "shortest free-space path to a random free point of the map, pause, walk on to the "
+        "next; never through a rack or wall."
+    )
+    pause: Duration = Field(
+        default=0.0,
+        description="[s] Time the mover stands at each point it reaches before walking on.",
+        examples=[2.0],
+    )
 
 
 MoverMotion = Annotated[RandomWalk | Crossing | AisleWalk | StepOut, Field(discriminator="kind")]

@@ -112,7 +112,7 @@ def test_the_counter_sees_a_walker_that_ignores_the_map(crowd):
     for episode in chunk.episodes:
         for mover in episode:
             if isinstance(mover, movers._Walker):
-                mover.space = None
+                mover.space, mover.t_block = None, math.inf
     steps = int(120.0 / params.tau)
     chunk.block(range(6), 0, steps)
     assert chunk.occupied_cells(np.full(6, steps)).sum() > 0
