@@ -55,10 +55,54 @@ zones:
 # two at the front and two at the rear for glass and low loads the scanners' plane misses,
 # 30-degree cones of 3 beams, 2 m range [choice]; the sides are the scanners'.
 sensors:
-  - {name: scanner_fl, kind: lidar, x: 0.445, y: 0.29, heading_deg: 45, range: 8.0,
-     fov_deg: 270, rays: 55, weight: 0.4, error: {sigma: 0.02}}
-  - {name: scanner_rr, kind: lidar, x: -0.445, y: -0.29, heading_deg: -135, range: 8.0,
-     fov_deg: 270, rays: 55, weight: 0.4, error: {sigma: 0.02}}
+  - name: scanner_fl
+    kind: lidar
+    x: 0.445
+    y: 0.29
+    heading_deg: 45
+    range: 8.0
+    fov_deg: 270
+    rays: 55
+    weight: 0.4
+    error: {sigma: 0.02}
+    field_set:
+      frame: robot
+      protective: [[-0.545, -0.34], [1.895, -0.34], [1.895, 0.34], [-0.545, 0.34]]
+      warning: [[-0.745, -0.49], [2.945, -0.49], [2.945, 0.49], [-0.745, 0.49]]
+      cases:
+        - below_speed: 0.05
+          protective: [[-0.495, -0.34], [0.495, -0.34], [0.495, 0.34], [-0.495, 0.34]]
+          warning: [[-0.745, -0.49], [0.745, -0.49], [0.745, 0.49], [-0.745, 0.49]]
+        - below_speed: 0.35
+          protective: [[-0.545, -0.34], [0.695, -0.34], [0.695, 0.34], [-0.545, 0.34]]
+          warning: [[-0.745, -0.49], [1.295, -0.49], [1.295, 0.49], [-0.745, 0.49]]
+        - below_speed: 0.85
+          protective: [[-0.545, -0.34], [1.045, -0.34], [1.045, 0.34], [-0.545, 0.34]]
+          warning: [[-0.745, -0.49], [1.845, -0.49], [1.845, 0.49], [-0.745, 0.49]]
+  - name: scanner_rr
+    kind: lidar
+    x: -0.445
+    y: -0.29
+    heading_deg: -135
+    range: 8.0
+    fov_deg: 270
+    rays: 55
+    weight: 0.4
+    error: {sigma: 0.02}
+    field_set:
+      frame: robot
+      protective: [[-0.545, -0.34], [1.895, -0.34], [1.895, 0.34], [-0.545, 0.34]]
+      warning: [[-0.745, -0.49], [2.945, -0.49], [2.945, 0.49], [-0.745, 0.49]]
+      cases:
+        - below_speed: 0.05
+          protective: [[-0.495, -0.34], [0.495, -0.34], [0.495, 0.34], [-0.495, 0.34]]
+          warning: [[-0.745, -0.49], [0.745, -0.49], [0.745, 0.49], [-0.745, 0.49]]
+        - below_speed: 0.35
+          protective: [[-0.545, -0.34], [0.695, -0.34], [0.695, 0.34], [-0.545, 0.34]]
+          warning: [[-0.745, -0.49], [1.295, -0.49], [1.295, 0.49], [-0.745, 0.49]]
+        - below_speed: 0.85
+          protective: [[-0.545, -0.34], [1.045, -0.34], [1.045, 0.34], [-0.545, 0.34]]
+          warning: [[-0.745, -0.49], [1.845, -0.49], [1.845, 0.49], [-0.745, 0.49]]
   - {name: us_front_l, kind: sonar, x: 0.445, y: 0.145, heading_deg: 0, range: 2.0,
      fov_deg: 30, rays: 3, weight: 0.05, error: {sigma: 0.03}}
   - {name: us_front_r, kind: sonar, x: 0.445, y: -0.145, heading_deg: 0, range: 2.0,
@@ -69,10 +113,16 @@ sensors:
      fov_deg: 30, rays: 3, weight: 0.05, error: {sigma: 0.03}}
 
 controller:
-  # Stated explicitly: the zone from the nearest reading, every add-on beyond Algorithm 1 on
-  # [choice: the controller the built-in robots were tuned with].
+  # [choice] the controller AMRs ship with: a route planned on the map (A* on the map's cells,
+  # inflated by the footprint), tracked by pure pursuit at cruise speed; the scanners' field
+  # sets (above) stop the robot on a protective field and slow it to 0.3 m/s on a warning
+  # field; after 5 s without progress the route is replanned around what the robot sees
+  # (docs/simulator.md, "Path following"). The sonars have no field set: they monitor the
+  # zones below.
+  kind: path_follow
   perception: nearest
-  addons: [memory, speed_cap, turn_commit, progress_escape]
+  addons: [protective_stop, warning_slow, field_switching, replan]
+  tracking: {lookahead: 1.0, warning_speed: 0.3, blocked_wait: 5.0}
 
 environment:
   map: maps/warehouse_map.yaml  # [SITES] relative to this file; the arena is the map's 30 x 20 m
@@ -106,16 +156,18 @@ environment:
     shape: box
     side: 0.8
   moving_obstacles:
-    # [choice] two pickers (0.3 m discs, 1 m/s) walking across the route in every mission: at
-    # 30 % of it after 8 s, a few metres ahead of the robot, and at 70 % after 21 s from the
-    # other side (docs/simulator.md, "Moving obstacles"). On the map each walks only the free
-    # stretch of its line: it waits at a rack face or wall beside the aisle, crosses, and
-    # stands at the far side (it never walks through a rack), so it narrows the aisle the
-    # robot has to pass.
+    # [choice] two pickers (0.3 m discs, 1 m/s) on every mission (docs/simulator.md, "Moving
+    # obstacles"). One walks across the route at 30 % of it after 8 s, a few metres ahead of
+    # the robot; on the map it walks only the free stretch of its line (it waits at a rack
+    # face, crosses, and stands at the far side). The other steps out of the free space beside
+    # the route into the robot's path at half the route, 16.6 s in (as the robot gets there
+    # at cruise speed on mission 0, the one the sensitivity designs drive), and walks on
+    # across the aisle: the hazard a protective field exists for (the robot must slow or stop
+    # and let the person pass; blind, it hits the person at cruise speed).
     - {kind: person, radius: 0.3, speed: 1.0,
        motion: {kind: crossing, at: 0.3, time: 8.0, angle_deg: 90}}
     - {kind: person, radius: 0.3, speed: 1.0,
-       motion: {kind: crossing, at: 0.7, time: 21.0, angle_deg: -90}}
+       motion: {kind: step_out, at: 0.5, time: 16.6, angle_deg: -90, depth: 1.5, stop: false}}
 
 missions:
   # [choice] three pick runs: along the south lane and up the east staging area; from the dock

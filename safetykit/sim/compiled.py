@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from safetykit.sim import batch, movers, sensing
+from safetykit.sim import batch, movers, planner, routes, sensing
 from safetykit.sim import kernels as kn
 from safetykit.sim.params import BLOCK_STEPS, SimParams, noise_needed
 from safetykit.sim.world import FAR
@@ -98,7 +98,46 @@ def pack_params(params: SimParams, mission: int, noisy: bool) -> tuple[np.ndarra
     q[kn.Q_ESCAPE] = int(params.has("progress_escape"))
     q[kn.Q_NREACT], q[kn.Q_DECEL] = params.reaction_cycles, int(params.max_deceleration > 0.0)
     q[kn.Q_FIELD], q[kn.Q_NMOV] = int(params.speed_field), 0
+    p[kn.P_LOOK], p[kn.P_WSPEED] = params.lookahead, params.warning_speed
+    p[kn.P_ROTATE] = params.rotate_rad
+    q[kn.Q_PATH] = int(params.path_follow)
+    q[kn.Q_PSTOP] = int(params.has("protective_stop"))
+    q[kn.Q_WSLOW] = int(params.has("warning_slow"))
+    q[kn.Q_SWITCH] = int(params.has("field_switching"))
+    q[kn.Q_REPLAN] = int(params.has("replan"))
+    q[kn.Q_WAIT] = max(1, int(math.ceil(params.blocked_wait / params.tau)))
+    q[kn.Q_ZONEF] = int(not any(params.field_sets))
     return p, q
+
+
+def pack_fields(params: SimParams) -> tuple[np.ndarray, ...]:
+    """The safety fields for :func:`safetykit.sim.kernels.field_hits`: per sensor its cases'
+    polygons ``(sensors, cases, 2, vertices, 2)`` (protective, warning; sensor frame), vertex
+    counts (0: no such field), the speed below which each case holds (``inf`` for the last)
+    and the number of cases (0: no field set, the zones decide); per ray its direction in its
+    sensor's frame."""
+    sets = params.field_sets or ((),) * params.n_sensors
+    n_cases = max([len(c) for c in sets] + [1])
+    n_vert = max(
+        [len(poly) for c in sets for _, pr, w in c for poly in (pr, w) if poly is not None] + [3]
+    )
+    fpoly = np.zeros((params.n_sensors, n_cases, 2, n_vert, 2))
+    fnv = np.zeros((params.n_sensors, n_cases, 2), np.int64)
+    fspeed = np.full((params.n_sensors, n_cases), np.inf)
+    fcases = np.array([len(c) for c in sets], np.int64)
+    for i, cases in enumerate(sets):
+        for c, (below, protective, warning) in enumerate(cases):
+            fspeed[i, c] = below
+            for k, poly in enumerate((protective, warning)):
+                if poly is not None:
+                    fpoly[i, c, k, : len(poly)] = poly
+                    fnv[i, c, k] = len(poly)
+    heading = params.sensor_heading
+    if heading is None:
+        heading = np.zeros(params.n_sensors)
+    relative = params.ray_angle - heading[params.ray_sensor]
+    rdir = np.stack([np.cos(relative), np.sin(relative)], axis=1)
+    return fpoly, fnv, fspeed, fcases, np.ascontiguousarray(rdir)
 
 
 def pack_site(params: SimParams, p: np.ndarray) -> np.ndarray:
@@ -248,6 +287,7 @@ def _initial(params: SimParams, world_batch) -> tuple[np.ndarray, np.ndarray]:
     fs[:, kn.X], fs[:, kn.Y], fs[:, kn.TH] = x, y, th
     fs[:, kn.CLR], fs[:, kn.MINCLR], fs[:, kn.BEST] = clr, clr, np.inf
     ist[:, kn.WP], ist[:, kn.WASRED] = 1, clr < params.r_red
+    fs[:, kn.PMX], fs[:, kn.PMY] = x, y
     return fs, ist
 
 
@@ -271,6 +311,11 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
     rays, sens = pack_rays(params), pack_sensors(params)
     lut, ilut = pack_tables(params)
     grid = site_array(params)
+    fields = pack_fields(params)
+    stations, plan_grid = wb, None  # path_follow: the mission's waypoints; the planner's grid
+    passed = np.zeros(len(worlds), np.int64)  # stations behind each episode's route
+    if params.path_follow:
+        wb = routes.initial(params, task.mission, wb)
     fs, ist = _initial(params, wb)
     e, k_steps = fs.shape[0], BLOCK_STEPS
     mem = empty_memory(e, params.gains.memory_slots)
@@ -314,7 +359,23 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
         rec_hit = np.zeros((len(rec_ids), k_steps), dtype=np.bool_)
         drawn = (arrays["err_m"], arrays["err_raw"], z, arrays["override"], unif)
         record = (rec_slot, rec_xy, rec_hit)
-        kn.run_block(t0, k_steps, state, world, drawn, sensing, p, q, record, (mov_xy, mov_base))
+        kn.run_block(
+            t0, k_steps, state, world, drawn, sensing, p, q, record, (mov_xy, mov_base), fields
+        )
+        if params.path_follow and ist[:, kn.REPLAN].any():
+            plan_grid = plan_grid or planner.grid_for(params)
+            wb = routes.replan(
+                params,
+                stations.waypoints,
+                stations.n_waypoints,
+                wb,
+                fs,
+                ist,
+                plan_grid,
+                passed,
+            )
+            world = (wb.circles, wb.n_circles, wb.boxes, wb.n_boxes, wb.waypoints, wb.n_waypoints)
+            world = (*world, grid)
         for j in rec_ids:
             n = int(ist[j, kn.STEPS] - before[j])
             paths[j].append(rec_xy[rec_slot[j], :n])

@@ -52,18 +52,21 @@ TINY = 1e-12
 # Float state columns.
 X, Y, TH, CLR, MINCLR, TRAV, SIGX, SIGY, ESCH, BEST, TDIR, SPD = range(12)
 IMPSUM, IMPMAX = range(12, 14)  # the robot's speed at its red-zone entries: sum, largest
-N_FSTATE = 14
+PMX, PMY = range(14, 16)  # path_follow: where the robot last made progress
+N_FSTATE = 16
 # Beyond N_FSTATE: the reaction delay line, (v, omega) of the last Q_NREACT cycles.
 # Integer state columns.
 WP, STEPS, COLL, CONT, ESC, ZONE, SIGT, BESTT, BACK, WASRED, HASSIG, DONE, SUCC = range(13)
 NTRAP, COLLMV = range(13, 15)
-N_ISTATE = 15
+PMT, REPLAN = range(15, 17)  # path_follow: step of the last progress; a replanning request
+N_ISTATE = 17
 # Float parameters.
 P_RADIUS, P_TAU, P_RRED, P_RYEL, P_CRUISE, P_VMAX, P_AXLE, P_WMAX, P_HGAIN, P_YFRAC = range(10)
 P_BRAKE, P_BFRAC, P_SIGR, P_GOALTOL, P_TTURN, P_W, P_H, P_REACH, P_PEPS, P_CARVE = range(10, 20)
 P_YHOME, P_CORR, P_SUNIT, P_VRANGE, P_WHEELR, P_TREACT, P_DECEL, P_FMARGIN, P_SITE = range(20, 29)
 P_SRES, P_NFOOT, P_FOOTAT, P_SCAP = range(29, 33)
-N_PARAMS = 33
+P_LOOK, P_WSPEED, P_ROTATE = range(33, 36)  # path_follow: look-ahead, warning speed, turn angle
+N_PARAMS = 36
 # The footprint's vertices follow the N_PARAMS columns (P_FOOTAT: where), see compiled.
 # P_SITE: a site grid is marched (1); P_SRES its cell side [m]; P_NFOOT the footprint's vertex
 # count (0: a disc); P_SCAP the clearance up to which the site's part is exact [m].
@@ -72,7 +75,10 @@ N_PARAMS = 33
 Q_HOLO, Q_MSTRIDE, Q_MSLOTS, Q_NESC, Q_SIGSTEPS, Q_PSTEPS, Q_BSTEPS, Q_MAXSTEPS, Q_NOISE = range(9)
 Q_SHAPED, Q_ZNOISE, Q_RAW, Q_OVERRIDE, Q_BLIND, Q_FUSED, Q_ESCCAP, Q_WEBOTS, Q_CAP = range(9, 18)
 Q_COMMIT, Q_ESCAPE, Q_NREACT, Q_DECEL, Q_FIELD, Q_NMOV = range(18, 24)
-N_QPARAMS = 24
+# path_follow (Q_PATH) and its mechanisms; Q_WAIT: cycles without progress before a replan.
+Q_PATH, Q_PSTOP, Q_WSLOW, Q_SWITCH, Q_REPLAN, Q_WAIT = range(24, 30)
+Q_ZONEF = 30  # path_follow without any field set: every sensor monitors the zones
+N_QPARAMS = 31
 
 GREEN, YELLOW, RED = 0, 1, 2
 # Ray columns (safetykit.sim.compiled.pack_rays).
@@ -799,35 +805,9 @@ def _field(speed, p):
 
 
 @njit(cache=True, inline="always")
-def _signature_and_move(
-    e, t, zone, drive, u, fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b, counts, site
-):
-    """Signature and trap logic, command, motion and events of one duty cycle (``drive`` as
-    in :func:`_command`)."""
-    x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
-    escape = q[Q_ESCAPE] != 0
-    entry = zone == RED and ist[e, ZONE] != RED
-    near = ist[e, HASSIG] != 0 and math.hypot(x - fs[e, SIGX], y - fs[e, SIGY]) < p[P_SIGR]
-    trigger = entry and near and (t - ist[e, SIGT] >= q[Q_SIGSTEPS])
-    if trigger:
-        fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
-        ist[e, ESC] = q[Q_NESC]
-    fresh = (not near) if escape else ist[e, HASSIG] == 0
-    if entry and (fresh or trigger):
-        fs[e, SIGX], fs[e, SIGY], ist[e, SIGT], ist[e, HASSIG] = x, y, t, 1
-    ist[e, ZONE] = zone
-    w = ist[e, WP]
-    gx, gy = wps[w, 0], wps[w, 1]
-    if ist[e, ESC] > 0:
-        tx, ty = math.cos(fs[e, ESCH]), math.sin(fs[e, ESCH])
-    else:
-        tx, ty = gx - x, gy - y
-    norm = max(math.sqrt(tx * tx + ty * ty), TINY)
-    ct, st = math.cos(th), math.sin(th)
-    cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
-    err = sin_a if cos_a >= 0.0 else (1.0 if sin_a >= 0.0 else -1.0)
-    backing = ist[e, BACK] > 0
-    v, omega, fs[e, TDIR] = _command(zone, err, cos_a, backing, drive, fs[e, TDIR], p, q)
+def _actuate(e, t, v, omega, fs, p, q):
+    """The commanded (v, omega) as the drive executes it: the drive's limits, the reaction
+    delay line and the deceleration limit; the speed is kept in ``fs[e, SPD]``."""
     v, omega = _limit(v, omega, p, q[Q_HOLO] != 0)
     if q[Q_NREACT] > 0:  # the reaction delay: the command of t - n_r acts now
         c = N_FSTATE + 2 * (t % q[Q_NREACT])
@@ -835,18 +815,13 @@ def _signature_and_move(
     if q[Q_DECEL] != 0:
         v, omega = _decelerate(v, omega, fs[e, SPD], p, q[Q_HOLO] != 0)
     fs[e, SPD] = v
-    ist[e, BACK] = max(ist[e, BACK] - 1, 0)
-    if not backing:
-        ist[e, ESC] = max(ist[e, ESC] - 1, 0)
-    dist = math.hypot(gx - x, gy - y)
-    if dist < fs[e, BEST] - p[P_PEPS]:
-        fs[e, BEST], ist[e, BESTT] = dist, t
-        ist[e, NTRAP] = 0
-    if escape and t - ist[e, BESTT] >= q[Q_PSTEPS]:
-        ist[e, BACK], ist[e, ESC] = q[Q_BSTEPS], q[Q_NESC] * (1 + min(ist[e, NTRAP], q[Q_ESCCAP]))
-        ist[e, NTRAP] += 1
-        fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
-        fs[e, BEST], ist[e, BESTT] = dist, t
+    return v, omega
+
+
+@njit(cache=True, inline="always")
+def _move(e, x, y, th, v, omega, fs, ist, circ, nc, box, nb, p, cand_c, cand_b, counts, site):
+    """One duty cycle's motion from ``(x, y, th)`` and its events: contact, travel, red-zone
+    entries with the impact speed, clearance, the step count."""
     tau = p[P_TAU]
     mid = th + 0.5 * omega * tau
     nx = x + v * tau * math.cos(mid)
@@ -886,7 +861,53 @@ def _signature_and_move(
     fs[e, CLR] = clr
     fs[e, MINCLR] = min(fs[e, MINCLR], clr)
     ist[e, STEPS] += 1
-    if math.hypot(nx - gx, ny - gy) < p[P_GOALTOL]:
+
+
+@njit(cache=True, inline="always")
+def _signature_and_move(
+    e, t, zone, drive, u, fs, ist, circ, nc, box, nb, wps, nw, p, q, cand_c, cand_b, counts, site
+):
+    """Signature and trap logic, command, motion and events of one duty cycle (``drive`` as
+    in :func:`_command`)."""
+    x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
+    escape = q[Q_ESCAPE] != 0
+    entry = zone == RED and ist[e, ZONE] != RED
+    near = ist[e, HASSIG] != 0 and math.hypot(x - fs[e, SIGX], y - fs[e, SIGY]) < p[P_SIGR]
+    trigger = entry and near and (t - ist[e, SIGT] >= q[Q_SIGSTEPS])
+    if trigger:
+        fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
+        ist[e, ESC] = q[Q_NESC]
+    fresh = (not near) if escape else ist[e, HASSIG] == 0
+    if entry and (fresh or trigger):
+        fs[e, SIGX], fs[e, SIGY], ist[e, SIGT], ist[e, HASSIG] = x, y, t, 1
+    ist[e, ZONE] = zone
+    w = ist[e, WP]
+    gx, gy = wps[w, 0], wps[w, 1]
+    if ist[e, ESC] > 0:
+        tx, ty = math.cos(fs[e, ESCH]), math.sin(fs[e, ESCH])
+    else:
+        tx, ty = gx - x, gy - y
+    norm = max(math.sqrt(tx * tx + ty * ty), TINY)
+    ct, st = math.cos(th), math.sin(th)
+    cos_a, sin_a = (ct * tx + st * ty) / norm, (ct * ty - st * tx) / norm
+    err = sin_a if cos_a >= 0.0 else (1.0 if sin_a >= 0.0 else -1.0)
+    backing = ist[e, BACK] > 0
+    v, omega, fs[e, TDIR] = _command(zone, err, cos_a, backing, drive, fs[e, TDIR], p, q)
+    v, omega = _actuate(e, t, v, omega, fs, p, q)
+    ist[e, BACK] = max(ist[e, BACK] - 1, 0)
+    if not backing:
+        ist[e, ESC] = max(ist[e, ESC] - 1, 0)
+    dist = math.hypot(gx - x, gy - y)
+    if dist < fs[e, BEST] - p[P_PEPS]:
+        fs[e, BEST], ist[e, BESTT] = dist, t
+        ist[e, NTRAP] = 0
+    if escape and t - ist[e, BESTT] >= q[Q_PSTEPS]:
+        ist[e, BACK], ist[e, ESC] = q[Q_BSTEPS], q[Q_NESC] * (1 + min(ist[e, NTRAP], q[Q_ESCCAP]))
+        ist[e, NTRAP] += 1
+        fs[e, ESCH] = math.pi * (2.0 * u - 1.0)
+        fs[e, BEST], ist[e, BESTT] = dist, t
+    _move(e, x, y, th, v, omega, fs, ist, circ, nc, box, nb, p, cand_c, cand_b, counts, site)
+    if math.hypot(fs[e, X] - gx, fs[e, Y] - gy) < p[P_GOALTOL]:
         ist[e, WP] += 1
         fs[e, BEST] = np.inf
         ist[e, NTRAP] = 0
@@ -963,8 +984,205 @@ def _mover_gap(x, y, p, circ, base, n_mov):
     return best - p[P_RADIUS]
 
 
+# ----------------------------------------------------------------------------- path_follow
+@njit(cache=True, inline="always")
+def _inside(poly, n, px, py):
+    """Point ``(px, py)`` inside the polygon ``poly[:n]`` (crossing number)."""
+    inside = False
+    jx, jy = poly[n - 1, 0], poly[n - 1, 1]
+    for k in range(n):
+        kx, ky = poly[k, 0], poly[k, 1]
+        if (ky > py) != (jy > py) and px < (jx - kx) * (py - ky) / (jy - ky) + kx:
+            inside = not inside
+        jx, jy = kx, ky
+    return inside
+
+
 @njit(cache=True)
-def run_block(t0, n_steps, state, world, inputs, sensing, p, q, record, moving):
+def field_hits(buf, rays, p, q, fields, speed):
+    """``(protective, warning)``: some reading lies in a protective / warning field.
+
+    ``fields`` is ``(fpoly, fnv, fspeed, fcases, rdir)`` of
+    :func:`safetykit.sim.compiled.pack_fields`: per sensor its field cases (polygons in the
+    sensor frame, vertex counts, the speed below which each holds, the number of cases; 0: the
+    sensor has no field set) and per ray its direction in the sensor frame. A reading counts
+    when it is a return (nearer than the range). On a robot where no sensor has a field set
+    (``q[Q_ZONEF]``), every sensor monitors the zones: protective within the protective
+    field's r_Y of the outline (at ``speed`` with a speed-dependent field), warning within one
+    yellow band more; otherwise only the sensors with field sets stop or slow the robot.
+    ``q[Q_SWITCH]`` 0 keeps the fields of the highest speed.
+    """
+    fpoly, fnv, fspeed, fcases, rdir = fields
+    r_fy, band = p[P_RYEL], p[P_RYEL] - p[P_RRED]
+    if q[Q_FIELD] != 0:
+        r_fy = _field(speed, p)[0]
+    prot, warn = False, False
+    for j in range(rays.shape[0]):
+        d = buf[j, B_READ]
+        if d >= rays[j, R_RANGE]:
+            continue
+        i = int(rays[j, R_SENSOR])
+        n_cases = fcases[i]
+        if n_cases == 0:
+            if q[Q_ZONEF] == 0:
+                continue  # not part of the safety function (others carry the fields)
+            rel = d - rays[j, R_EXIT]
+            prot = prot or rel < r_fy
+            warn = warn or rel < r_fy + band
+            continue
+        c = n_cases - 1
+        if q[Q_SWITCH] != 0:
+            c = 0
+            while c < n_cases - 1 and abs(speed) >= fspeed[i, c]:
+                c += 1
+        px, py = d * rdir[j, 0], d * rdir[j, 1]
+        if fnv[i, c, 0] > 0 and _inside(fpoly[i, c, 0], fnv[i, c, 0], px, py):
+            prot = True
+        if fnv[i, c, 1] > 0 and _inside(fpoly[i, c, 1], fnv[i, c, 1], px, py):
+            warn = True
+    return prot, warn
+
+
+@njit(cache=True)
+def pursue(x, y, th, wps, nw, w, p, holonomic):
+    """Pure pursuit of the route ``wps[:nw]`` (vertex 0 the start) from vertex ``w``.
+
+    Returns ``(v, omega, w)``: the target vertex advances while the next one is within the
+    look-ahead ``L`` (never past the last); the look-ahead point is where the circle of
+    radius ``L`` about the robot leaves the segment ``wps[w - 1] -> wps[w]`` (the segment's
+    nearest point when the circle misses it, its end when the end is within ``L``). The
+    command is the arc through that point, ``kappa = 2 y_l / (x_l^2 + y_l^2)`` in the robot
+    frame, at the cruise speed, slower where the turn-rate limit needs it (``v = w_max /
+    |kappa|``) and on the last segment so that braking at ``a`` stops at the goal
+    (``v <= sqrt(2 a d)``); a differential robot turns in place while the point is more than
+    ``P_ROTATE`` off its heading.
+    """
+    look = p[P_LOOK]
+    while w < nw - 1 and math.hypot(wps[w, 0] - x, wps[w, 1] - y) < look:
+        w += 1
+    ax, ay, bx, by = wps[w - 1, 0], wps[w - 1, 1], wps[w, 0], wps[w, 1]
+    dx, dy = bx - ax, by - ay
+    fx, fy = ax - x, ay - y
+    a2 = dx * dx + dy * dy
+    if math.hypot(bx - x, by - y) <= look or a2 == 0.0:
+        cx, cy = bx, by
+    else:
+        b_half = fx * dx + fy * dy
+        c0 = fx * fx + fy * fy - look * look
+        disc = b_half * b_half - a2 * c0
+        if disc >= 0.0:
+            u = min(max((-b_half + math.sqrt(disc)) / a2, 0.0), 1.0)
+        else:
+            u = min(max(-b_half / a2, 0.0), 1.0)
+        cx, cy = ax + u * dx, ay + u * dy
+    ct, st = math.cos(th), math.sin(th)
+    ex, ey = cx - x, cy - y
+    lx, ly = ct * ex + st * ey, ct * ey - st * ex
+    wmax = p[P_WMAX]
+    if not holonomic and abs(math.atan2(ly, lx)) > p[P_ROTATE]:
+        return 0.0, (wmax if ly >= 0.0 else -wmax), w
+    d2 = max(lx * lx + ly * ly, TINY)
+    kappa = 2.0 * ly / d2
+    v = p[P_CRUISE]
+    if abs(kappa) * v > wmax:
+        v = wmax / abs(kappa)
+    if w == nw - 1 and p[P_DECEL] > 0.0:
+        remaining = math.hypot(bx - x, by - y)
+        v = min(v, max(math.sqrt(2.0 * p[P_DECEL] * remaining), 0.25 * p[P_CRUISE]))
+    return v, v * kappa, w
+
+
+@njit(cache=True, inline="always")
+def _path_step(
+    e,
+    t,
+    fs,
+    ist,
+    circ,
+    nc,
+    box,
+    nb,
+    wps,
+    nw,
+    em_row,
+    er_row,
+    z_row,
+    o_row,
+    flags,
+    rays,
+    sens,
+    lut,
+    ilut,
+    p,
+    q,
+    buf,
+    cand_c,
+    cand_b,
+    counts,
+    hints,
+    site,
+    fields,
+):
+    """One duty cycle of the path_follow controller (docs/simulator.md, "Path following"):
+    perceive, test the safety fields at the current speed, pursue the route, stop on a
+    protective field (``Q_PSTOP``), keep to the warning speed in a warning field
+    (``Q_WSLOW``), request a replan after ``Q_WAIT`` cycles without progress (``Q_REPLAN``),
+    then the drive's delay and deceleration and the motion. While ``BACK`` counts down (set
+    with a replanned route), the robot backs off straight at a quarter of the cruise speed."""
+    x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
+    _perceive(
+        x,
+        y,
+        th,
+        t,
+        p,
+        q,
+        rays,
+        sens,
+        lut,
+        ilut,
+        circ,
+        nc,
+        box,
+        nb,
+        em_row,
+        er_row,
+        z_row,
+        o_row,
+        flags,
+        buf,
+        cand_c,
+        cand_b,
+        counts,
+        hints,
+        site,
+    )
+    prot, warn = field_hits(buf, rays, p, q, fields, fs[e, SPD])
+    v, omega, w = pursue(x, y, th, wps, nw, ist[e, WP], p, q[Q_HOLO] != 0)
+    ist[e, WP] = w
+    if ist[e, BACK] > 0:  # backing off before a replanned route (room to turn)
+        v, omega = -0.25 * p[P_CRUISE], 0.0
+        ist[e, BACK] -= 1
+    if warn and q[Q_WSLOW] != 0 and v > p[P_WSPEED]:
+        omega, v = omega * (p[P_WSPEED] / v), p[P_WSPEED]
+    if prot and q[Q_PSTOP] != 0:
+        v, omega = 0.0, 0.0
+    if math.hypot(x - fs[e, PMX], y - fs[e, PMY]) > p[P_RADIUS]:
+        fs[e, PMX], fs[e, PMY], ist[e, PMT] = x, y, t
+    elif q[Q_REPLAN] != 0 and t - ist[e, PMT] >= q[Q_WAIT]:
+        ist[e, REPLAN] = 1
+    v, omega = _actuate(e, t, v, omega, fs, p, q)
+    _move(e, x, y, th, v, omega, fs, ist, circ, nc, box, nb, p, cand_c, cand_b, counts, site)
+    gx, gy = wps[nw - 1, 0], wps[nw - 1, 1]
+    if w == nw - 1 and math.hypot(fs[e, X] - gx, fs[e, Y] - gy) < p[P_GOALTOL]:
+        ist[e, WP] = nw
+        ist[e, DONE], ist[e, SUCC] = 1, 1
+    elif ist[e, STEPS] >= q[Q_MAXSTEPS]:
+        ist[e, DONE] = 1
+
+
+@njit(cache=True)
+def run_block(t0, n_steps, state, world, inputs, sensing, p, q, record, moving, fields):
     """Advance every unfinished episode by up to ``n_steps`` duty cycles from step ``t0``.
 
     ``state`` is ``(fs, ist, mem)``: ``fs`` ``(episodes, N_FSTATE)`` and ``ist`` ``(episodes,
@@ -981,7 +1199,8 @@ def run_block(t0, n_steps, state, world, inputs, sensing, p, q, record, moving):
     and collisions to ``rec_hit[slot, k]``. ``moving`` is ``(mov_xy, mov_base)``: ``mov_xy``
     ``(episodes, n_steps, movers, 2)`` are the movers' positions, written each cycle into the
     circle slots from ``mov_base[e]`` (``q[Q_NMOV]`` movers; :mod:`safetykit.sim.movers`).
-    Everything is updated in place.
+    ``fields`` the safety fields of :func:`field_hits` (read only by ``path_follow``,
+    ``q[Q_PATH]``). Everything is updated in place.
     """
     fs, ist, mem = state
     circles, n_circ, boxes, n_box, waypoints, n_wp, site = world
@@ -1020,37 +1239,69 @@ def run_block(t0, n_steps, state, world, inputs, sensing, p, q, record, moving):
                     circ[m_base + j, 1] = mv_all[k, j, 1]
                 _mover_candidates(fs[e, X], fs[e, Y], p, circ, m_base, n_mov, cand_c, counts)
             coll0 = ist[e, COLL]
-            _one_step(
-                e,
-                t,
-                fs,
-                ist,
-                mem,
-                circ,
-                nc,
-                box,
-                nb,
-                wps,
-                n_wp[e],
-                em_row,
-                er_row,
-                z_row,
-                o_row,
-                flags,
-                unif[e, k],
-                rays,
-                sens,
-                lut,
-                ilut,
-                p,
-                q,
-                buf,
-                cand_c,
-                cand_b,
-                counts,
-                hints,
-                site,
-            )
+            if q[Q_PATH] != 0:
+                _path_step(
+                    e,
+                    t,
+                    fs,
+                    ist,
+                    circ,
+                    nc,
+                    box,
+                    nb,
+                    wps,
+                    n_wp[e],
+                    em_row,
+                    er_row,
+                    z_row,
+                    o_row,
+                    flags,
+                    rays,
+                    sens,
+                    lut,
+                    ilut,
+                    p,
+                    q,
+                    buf,
+                    cand_c,
+                    cand_b,
+                    counts,
+                    hints,
+                    site,
+                    fields,
+                )
+            else:
+                _one_step(
+                    e,
+                    t,
+                    fs,
+                    ist,
+                    mem,
+                    circ,
+                    nc,
+                    box,
+                    nb,
+                    wps,
+                    n_wp[e],
+                    em_row,
+                    er_row,
+                    z_row,
+                    o_row,
+                    flags,
+                    unif[e, k],
+                    rays,
+                    sens,
+                    lut,
+                    ilut,
+                    p,
+                    q,
+                    buf,
+                    cand_c,
+                    cand_b,
+                    counts,
+                    hints,
+                    site,
+                )
             entered = n_mov > 0 and ist[e, COLL] > coll0  # a red entry: is a mover in red?
             if entered and _mover_gap(fs[e, X], fs[e, Y], p, circ, m_base, n_mov) < p[P_RRED]:
                 ist[e, COLLMV] += 1
@@ -1066,30 +1317,26 @@ def run_block(t0, n_steps, state, world, inputs, sensing, p, q, record, moving):
 
 
 @njit(cache=True, inline="always")
-def _one_step(
-    e,
+def _perceive(
+    x,
+    y,
+    th,
     t,
-    fs,
-    ist,
-    mem,
+    p,
+    q,
+    rays,
+    sens,
+    lut,
+    ilut,
     circ,
     nc,
     box,
     nb,
-    wps,
-    nw,
     em_row,
     er_row,
     z_row,
     o_row,
     flags,
-    u,
-    rays,
-    sens,
-    lut,
-    ilut,
-    p,
-    q,
     buf,
     cand_c,
     cand_b,
@@ -1097,10 +1344,8 @@ def _one_step(
     hints,
     site,
 ):
-    """One duty cycle of one episode (the order of :func:`safetykit.sim.reference.step`)."""
-    band = p[P_RYEL] - p[P_RRED]
-    stride, slots = q[Q_MSTRIDE], q[Q_MSLOTS]
-    x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
+    """This cycle's readings into ``buf``: :func:`sense`, or :func:`sense_plain` where no
+    measurement model, raw error, override or blind ray needs the general loop."""
     if q[Q_SHAPED] or q[Q_RAW] or q[Q_OVERRIDE] or q[Q_BLIND]:
         sense(
             x,
@@ -1149,6 +1394,71 @@ def _one_step(
             counts,
             site,
         )
+
+
+@njit(cache=True, inline="always")
+def _one_step(
+    e,
+    t,
+    fs,
+    ist,
+    mem,
+    circ,
+    nc,
+    box,
+    nb,
+    wps,
+    nw,
+    em_row,
+    er_row,
+    z_row,
+    o_row,
+    flags,
+    u,
+    rays,
+    sens,
+    lut,
+    ilut,
+    p,
+    q,
+    buf,
+    cand_c,
+    cand_b,
+    counts,
+    hints,
+    site,
+):
+    """One duty cycle of one episode (the order of :func:`safetykit.sim.reference.step`)."""
+    band = p[P_RYEL] - p[P_RRED]
+    stride, slots = q[Q_MSTRIDE], q[Q_MSLOTS]
+    x, y, th = fs[e, X], fs[e, Y], fs[e, TH]
+    _perceive(
+        x,
+        y,
+        th,
+        t,
+        p,
+        q,
+        rays,
+        sens,
+        lut,
+        ilut,
+        circ,
+        nc,
+        box,
+        nb,
+        em_row,
+        er_row,
+        z_row,
+        o_row,
+        flags,
+        buf,
+        cand_c,
+        cand_b,
+        counts,
+        hints,
+        site,
+    )
     # Webots' Braitenberg wheel speeds from the delivered raw values (control.webots_wheels).
     yv_base, webots_w = p[P_CRUISE] * p[P_YFRAC], 0.0
     if q[Q_WEBOTS] != 0:
@@ -1265,6 +1575,17 @@ def _one_step(
     )
 
 
+def no_fields(sensors: int, rays: int) -> tuple[np.ndarray, ...]:
+    """:func:`field_hits`' arrays for sensors without field sets (the zones decide)."""
+    return (
+        np.zeros((sensors, 1, 2, 3, 2)),
+        np.zeros((sensors, 1, 2), np.int64),
+        np.full((sensors, 1), np.inf),
+        np.zeros(sensors, np.int64),
+        np.zeros((rays, 2)),
+    )
+
+
 def compile_seconds() -> float:
     """Time to compile (or load from numba's cache) the kernel on a tiny problem [s]."""
     start = time.perf_counter()
@@ -1279,5 +1600,5 @@ def compile_seconds() -> float:
     record = (np.full(1, -1, np.int64), np.zeros((1, 1, 2)), np.zeros((1, 1), np.bool_))
     moving = (np.zeros((1, 1, 1, 2)), one_i)
     p, q = np.zeros(N_PARAMS), np.zeros(N_QPARAMS, np.int64)
-    run_block(0, 1, (fs, ist, mem), world, inputs, sensing, p, q, record, moving)
+    run_block(0, 1, (fs, ist, mem), world, inputs, sensing, p, q, record, moving, no_fields(1, 1))
     return time.perf_counter() - start

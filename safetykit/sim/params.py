@@ -21,13 +21,14 @@ import numpy as np
 
 from safetykit.errors import DomainError
 from safetykit.model.fusion import normalised_weights, resolve
+from safetykit.sim import planner
 from safetykit.sim.faultmodes import ActiveFault, blind_mask, check_faults
 from safetykit.sim.instruments import Instruments, pack_instruments
 from safetykit.sim.site import footprint_vertices, polygon_exit, sim_site
 from safetykit.spec import geometry
 from safetykit.spec.controller import ControllerGains, max_turn_rate, quarter_turn_time
 from safetykit.spec.footprint import reaction_cycles
-from safetykit.spec.sensors import ADDONS
+from safetykit.spec.sensors import ADDONS, PATH_ADDONS
 from safetykit.spec.sensors import exit_distance as sensor_exit_distance
 
 #: Duty cycles per block of pre-drawn errors, uniforms and mover positions (the streams of
@@ -46,10 +47,15 @@ class MissionPlan:
     waypoints
         ``(points, 2)`` fixed polyline [m], or ``None``: a random start and goal ``length_m``
         apart are drawn in each episode's world.
+    route
+        For ``path_follow``: the route planned through the waypoints on the site's static
+        map (:mod:`safetykit.sim.planner`), vertex 0 the start; ``None`` otherwise (the
+        straight legs between the waypoints are the route).
     """
 
     length_m: float
     waypoints: np.ndarray | None
+    route: np.ndarray | None = None  # path_follow on fixed waypoints: the planned polyline
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,6 +126,16 @@ class SimParams:
     # and a rectangle or polygon footprint's (n, 2) vertices (None: the disc of radius).
     site: Any = None
     footprint: np.ndarray | None = None
+    # path_follow (docs/simulator.md, "Path following"): the controller kind, its tuning and
+    # each sensor's safety fields as (below_speed, protective, warning) cases in the sensor
+    # frame, the last one for every higher speed (() for a sensor without a field set).
+    controller_kind: str = "reactive"
+    lookahead: float = 0.0  # [m]
+    warning_speed: float = 0.0  # [m/s]
+    blocked_wait: float = 0.0  # [s]
+    rotate_rad: float = math.pi  # [rad]
+    field_sets: tuple[tuple[tuple[float, np.ndarray, np.ndarray | None], ...], ...] = ()
+    sensor_heading: np.ndarray | None = None  # (sensors,) [rad]
 
     @property
     def n_sensors(self) -> int:
@@ -177,6 +193,11 @@ class SimParams:
         errors = np.any(self.sigma != 0.0) or np.any(self.bias != 0.0)
         return not (errors or self.instruments.response_noise or self.faults)
 
+    @property
+    def path_follow(self) -> bool:
+        """The path_follow controller drives (``controller.kind``)."""
+        return self.controller_kind == "path_follow"
+
     def has(self, addon: str) -> bool:
         """The controller uses this add-on (``controller.addons``)."""
         return addon in self.addons
@@ -199,15 +220,16 @@ class SimParams:
         self, *, perception: str | None = None, addons: tuple[str, ...] | None = None
     ) -> SimParams:
         """A copy with another perception rule or set of add-ons (an ablation)."""
-        unknown = set(addons or ()) - set(ADDONS)
+        own = PATH_ADDONS if self.path_follow else ADDONS
+        unknown = set(addons or ()) - set(own)
         if unknown:
-            raise DomainError(f"unknown add-on(s) {sorted(unknown)}; known: {list(ADDONS)}")
+            raise DomainError(f"unknown add-on(s) {sorted(unknown)}; known: {list(own)}")
         if perception not in (None, "nearest", "fused"):
             raise DomainError(f"unknown perception {perception!r}; use 'nearest' or 'fused'")
         return replace(
             self,
             perception=perception or self.perception,
-            addons=self.addons if addons is None else tuple(a for a in ADDONS if a in addons),
+            addons=self.addons if addons is None else tuple(a for a in own if a in addons),
         )
 
     def with_faults(self, faults) -> SimParams:
@@ -318,7 +340,7 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
         MissionPlan(length_m=m.length_m, waypoints=_waypoints(m.waypoints, site))
         for m in spec.missions
     )
-    return SimParams(
+    params = SimParams(
         radius=body.radius,
         holonomic=body.drive == "holonomic",
         axle_track=axle,
@@ -368,7 +390,31 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
         **_braking(spec),
         site=site,
         footprint=vertices,
+        **_path_follow(spec),
     )
+    return with_routes(params)
+
+
+def with_routes(params: SimParams) -> SimParams:
+    """``params`` with each fixed-waypoint mission's route planned on the site's static map
+    for ``path_follow`` (:mod:`safetykit.sim.planner`); unchanged otherwise (without a site
+    map, the straight legs between the waypoints are the route)."""
+    if not params.path_follow or params.site is None:
+        return params
+    grid = planner.grid_for(params)
+    missions = []
+    for m, plan in enumerate(params.missions):
+        if plan.waypoints is None:
+            missions.append(plan)
+            continue
+        route = planner.plan_route(grid, plan.waypoints[0], plan.waypoints[1:])
+        if route is None:
+            raise DomainError(
+                f"mission {m}: no route on the map through its waypoints for this footprint "
+                f"(the robot's centre keeps {grid.inflation_m:.2f} m from every solid cell)"
+            )
+        missions.append(replace(plan, route=route))
+    return replace(params, missions=tuple(missions))
 
 
 def _waypoints(waypoints, site) -> np.ndarray | None:
@@ -389,3 +435,48 @@ def _braking(spec) -> dict[str, Any]:
         "field_margin": float(getattr(field_, "margin", 0.0)),
         "movers": tuple(getattr(spec.environment, "moving_obstacles", ())),
     }
+
+
+def _path_follow(spec) -> dict[str, Any]:
+    """The path_follow fields of :class:`SimParams` (docs/simulator.md, "Path following")."""
+    controller, body = spec.controller, spec.body
+    tracking = controller.tracking
+    lookahead = tracking.lookahead
+    if lookahead is None:  # twice the body radius, or one second at cruise speed
+        lookahead = max(2.0 * body.radius, body.cruise_speed * 1.0)
+    sets = []
+    for sensor in spec.sensors:
+        fs = sensor.field_set
+        if fs is None:
+            sets.append(())
+            continue
+        cases = [(c.below_speed, c.protective, c.warning) for c in fs.cases]
+        cases.append((math.inf, fs.protective, fs.warning))
+        frame = (sensor.x, sensor.y, math.radians(sensor.heading_deg), fs.frame == "robot")
+        sets.append(
+            tuple(
+                (float(b), _sensor_frame(pr, frame), None if w is None else _sensor_frame(w, frame))
+                for b, pr, w in cases
+            )
+        )
+    return {
+        "controller_kind": controller.kind,
+        "lookahead": float(lookahead),
+        "warning_speed": float(tracking.warning_speed),
+        "blocked_wait": float(tracking.blocked_wait),
+        "rotate_rad": math.radians(tracking.rotate_deg),
+        "field_sets": tuple(sets),
+        "sensor_heading": np.radians([s.heading_deg for s in spec.sensors]),
+    }
+
+
+def _sensor_frame(points, frame) -> np.ndarray:
+    """A field polygon ``(n, 2)`` in the sensor frame; ``frame`` is the mount ``(x, y,
+    heading)`` and whether the points are in the robot frame (else already the sensor's)."""
+    xy = np.asarray(points, dtype=float)
+    mx, my, heading, robot = frame
+    if not robot:
+        return xy
+    c, s = math.cos(heading), math.sin(heading)
+    dx, dy = xy[:, 0] - mx, xy[:, 1] - my
+    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=1)

@@ -262,6 +262,87 @@ class SensorError(Frozen):
     )
 
 
+FieldPolygon = Annotated[tuple[Vertex, ...], Field(min_length=3, max_length=64)]
+
+
+def _field_polygon(points, what: str):
+    """``points`` as a checked polygon (ValueError naming ``what`` otherwise)."""
+    return geometry.checked_polygon(points, what)
+
+
+class FieldCase(Frozen):
+    """The fields a scanner switches to below a speed (docs/sensors.md, "Safety fields")."""
+
+    below_speed: Speed = Field(
+        description="[m/s] The case holds while the robot's speed is below this.",
+        examples=[0.3],
+    )
+    protective: FieldPolygon = Field(
+        description="[m] Protective field in the sensor frame (x along the beam axis, y left): "
+        "an object inside stops the robot.",
+        examples=[[[0.0, -0.4], [0.3, -0.4], [0.3, 0.4], [0.0, 0.4]]],
+    )
+    warning: FieldPolygon | None = Field(
+        default=None,
+        description="[m] Warning field in the sensor frame: an object inside slows the robot.",
+    )
+
+    @model_validator(mode="after")
+    def _shapes(self) -> FieldCase:
+        protective = _field_polygon(self.protective, "the protective field")
+        if self.warning is not None:
+            warning = _field_polygon(self.warning, "the warning field")
+            if not warning.buffer(1e-9).covers(protective):
+                raise ValueError("the warning field must contain the protective field")
+        return self
+
+
+class FieldSet(Frozen):
+    """A safety scanner's field set: the protective and warning fields it monitors.
+
+    Read by the ``path_follow`` controller (docs/sensors.md, "Safety fields"): an object
+    inside the protective field stops the robot, one inside the warning field slows it to
+    ``controller.tracking.warning_speed``. ``cases`` switch to smaller fields at lower speeds
+    (as scanners switch field sets with the speed); the top-level fields hold at any speed
+    above the last case.
+    """
+
+    protective: FieldPolygon = Field(
+        description="[m] Protective field (in `frame`) at speeds above every case: an object "
+        "inside stops the robot.",
+        examples=[[[0.0, -0.4], [1.2, -0.4], [1.2, 0.4], [0.0, 0.4]]],
+    )
+    warning: FieldPolygon | None = Field(
+        default=None,
+        description="[m] Warning field in the sensor frame: an object inside slows the robot.",
+    )
+    frame: Literal["sensor", "robot"] = Field(
+        default="sensor",
+        description="[-] Frame of the polygons: `sensor` (x along the beam axis, y left, origin "
+        "at the mount; the default) or `robot` (x forward, y left, origin at the body centre).",
+    )
+    cases: tuple[FieldCase, ...] = Field(
+        default=(),
+        max_length=16,
+        description="[-] Smaller fields at lower speeds, in increasing `below_speed`.",
+    )
+
+    @model_validator(mode="after")
+    def _shapes(self) -> FieldSet:
+        FieldCase(below_speed=1.0, protective=self.protective, warning=self.warning)
+        speeds = [c.below_speed for c in self.cases]
+        if any(b <= a for a, b in zip(speeds, speeds[1:], strict=False)):
+            raise ValueError(f"field cases must have increasing below_speed, got {speeds}")
+        return self
+
+    def case_at(self, speed: float) -> tuple[tuple, tuple | None]:
+        """The (protective, warning) polygons that hold at ``speed`` [m/s]."""
+        for case in self.cases:
+            if abs(speed) < case.below_speed:
+                return case.protective, case.warning
+        return self.protective, self.warning
+
+
 class Sensor(Frozen):
     """One proximity sensor: mount pose, beam, fusion weight, steering and error."""
 
@@ -329,6 +410,11 @@ class Sensor(Frozen):
         description="[-] Fault modes the fault campaigns inject into this sensor, one at a time "
         "(noise, bias, drift, stuck, dropout, blind), each with its source; none = the "
         'envelope of the sensor\'s kind (docs/sensors.md, "Fault envelopes").',
+    )
+    field_set: FieldSet | None = Field(
+        default=None,
+        description="[-] Safety fields of a scanner (protective, warning, speed cases), in the "
+        'sensor frame; read by the path_follow controller (docs/sensors.md, "Safety fields").',
     )
 
     @field_validator("weight")

@@ -11,15 +11,28 @@ import math
 from collections.abc import Iterator
 from typing import Annotated, Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from safetykit.spec.fields import CorrelationTime, ErrorSize, Frozen
 
 #: Largest magnitude of any raw sensor value or table entry [raw] (a 32-bit ADC is 4e9).
 MAX_RAW = 1e9
-Addon = Literal["memory", "speed_cap", "turn_commit", "progress_escape"]
+Addon = Literal[
+    "memory",
+    "speed_cap",
+    "turn_commit",
+    "progress_escape",
+    "protective_stop",
+    "warning_slow",
+    "field_switching",
+    "replan",
+]
 #: The add-ons beyond Algorithm 1, in their canonical order (docs/sensors.md, "Controller").
 ADDONS: tuple[Addon, ...] = ("memory", "speed_cap", "turn_commit", "progress_escape")
+#: The path_follow controller's mechanisms, each of which an ablation can switch off
+#: (docs/simulator.md, "Path following").
+PATH_ADDONS: tuple[Addon, ...] = ("protective_stop", "warning_slow", "field_switching", "replan")
+ControllerKind = Literal["reactive", "path_follow"]
 
 # Finite floats (ints accepted, bools not) within bounds; a length or a time is at most 10 km
 # or 1e4 s, as in the rest of the spec.
@@ -318,9 +331,45 @@ class Braitenberg(Frozen):
     )
 
 
-class Controller(Frozen):
-    """How the controller perceives and which add-ons beyond Algorithm 1 it uses."""
+class Tracking(Frozen):
+    """The path_follow controller's tuning (docs/simulator.md, "Path following")."""
 
+    lookahead: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=100)] | None = (
+        Field(
+            default=None,
+            description="[m] Pure-pursuit look-ahead distance; default: the larger of twice "
+            "the body radius and one second of travel at cruise speed.",
+            examples=[1.0],
+        )
+    )
+    warning_speed: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=100)] = Field(
+        default=0.3,
+        description="[m/s] Speed limit while an object is in a warning field.",
+        examples=[0.3],
+    )
+    blocked_wait: Duration = Field(
+        default=5.0,
+        description="[s] Standing time on a protective stop after which the route is "
+        "replanned around the obstacles the robot has seen (add-on `replan`).",
+        examples=[5.0],
+    )
+    rotate_deg: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=180)] = Field(
+        default=60.0,
+        description="[deg] A differential robot turns in place while the look-ahead point is "
+        "more than this off its heading.",
+        examples=[60.0],
+    )
+
+
+class Controller(Frozen):
+    """Which controller drives, how it perceives and which add-ons it uses."""
+
+    kind: ControllerKind = Field(
+        default="reactive",
+        description="[-] `reactive` (Algorithm 1 and its add-ons, the default) or "
+        "`path_follow` (a route planned on the map, tracked by pure pursuit; stops on a "
+        "protective field, slows on a warning field, waits when blocked and replans).",
+    )
     perception: Literal["nearest", "fused"] = Field(
         default="nearest",
         description="[-] What decides the zone: `nearest` (Algorithm 1: any reading) or "
@@ -329,8 +378,14 @@ class Controller(Frozen):
     )
     addons: tuple[Addon, ...] = Field(
         default=ADDONS,
-        description="[-] Mechanisms beyond Algorithm 1, any subset; [] = Algorithm 1 exactly.",
-        examples=[list(ADDONS), []],
+        description="[-] Mechanisms beyond the bare controller, any subset of its kind's: "
+        "reactive memory, speed_cap, turn_commit, progress_escape (default all; [] = "
+        "Algorithm 1 exactly); path_follow protective_stop, warning_slow, field_switching, "
+        "replan (default all).",
+        examples=[list(ADDONS), list(PATH_ADDONS), []],
+    )
+    tracking: Tracking = Field(
+        default=Tracking(), description="[-] The path_follow controller's tuning."
     )
     braitenberg: Braitenberg | None = Field(
         default=None,
@@ -338,13 +393,31 @@ class Controller(Frozen):
         "weights; required when there are such sensors.",
     )
 
+    @model_validator(mode="before")
+    @classmethod
+    def _kind_defaults(cls, data):
+        if isinstance(data, dict) and data.get("kind") == "path_follow" and "addons" not in data:
+            return {**data, "addons": list(PATH_ADDONS)}
+        return data
+
     @field_validator("addons")
     @classmethod
     def _unique(cls, addons):
         seen = [a for i, a in enumerate(addons) if a in addons[:i]]
         if seen:
             raise ValueError(f"add-on {seen[0]!r} is listed twice")
-        return tuple(a for a in ADDONS if a in addons)  # canonical order
+        return tuple(a for a in ADDONS + PATH_ADDONS if a in addons)  # canonical order
+
+    @model_validator(mode="after")
+    def _addons_of_kind(self) -> Controller:
+        own = PATH_ADDONS if self.kind == "path_follow" else ADDONS
+        foreign = [a for a in self.addons if a not in own]
+        if foreign:
+            raise ValueError(
+                f"add-on {foreign[0]!r} is not one of the {self.kind} controller's "
+                f"({', '.join(own)})"
+            )
+        return self
 
     def has(self, addon: str) -> bool:
         return addon in self.addons
