@@ -302,18 +302,19 @@ def _search_cell(grid: PlanGrid, point: np.ndarray) -> tuple[int, int]:
 def _shortcut(grid: PlanGrid, path: np.ndarray) -> np.ndarray:
     """``path`` ``(n, 2)`` shortened by line-of-sight shortcuts between its points.
 
-    Greedy first: from each kept point, straight to the farthest point before the first one
-    out of sight. Then each kept interior point moves to the point between its neighbours'
-    that makes the two segments shortest while both stay in sight, or goes when its
-    neighbours see each other (:data:`SHORTCUT_PASSES` passes at most): the greedy bend lies
-    where the cell path leaves the obstacle's side, this one at its corner. A shortcut from
-    point i to point j is in sight when every cell it crosses is free with a clearance of at
-    least min(preferred, the least clearance of the points i..j it replaces), so it never
-    comes nearer the solid cells than the path did (an adjacent pair is in sight as it is).
+    Greedy first: from each kept point, straight to the farthest point along the path still
+    in sight (:func:`_reach`). Then, :data:`SHORTCUT_PASSES` times at most, each kept interior
+    point goes if its neighbours see each other, else moves to the point that makes the two
+    segments shortest among those both neighbours see (the greedy bend lies where the path
+    leaves an obstacle's side, the moved one at its corner). A shortcut from point i to
+    point j is in sight when every cell it crosses is free with a clearance of at least
+    min(preferred, the least clearance of the points i..j it replaces), so it never comes
+    nearer the solid cells than the path did (neighbours on the path see each other).
     """
     clear = grid.clearance[_cells_of(grid, path)]
 
     def sees(i: int, j: int) -> bool:
+        i, j = min(i, j), max(i, j)
         if j == i + 1:
             return True
         need = min(grid.preferred_m, float(np.min(clear[i : j + 1])))
@@ -322,10 +323,7 @@ def _shortcut(grid: PlanGrid, path: np.ndarray) -> np.ndarray:
     n = len(path)
     kept = [0]
     while kept[-1] < n - 1:
-        j = kept[-1] + 1
-        while j + 1 < n and sees(kept[-1], j + 1):
-            j += 1
-        kept.append(j)
+        kept.append(_reach(sees, kept[-1], n - 1))
     for _ in range(SHORTCUT_PASSES):
         moved, k = False, 1
         while k < len(kept) - 1:
@@ -334,18 +332,37 @@ def _shortcut(grid: PlanGrid, path: np.ndarray) -> np.ndarray:
                 del kept[k]
                 moved = True
                 continue
-            c = np.arange(a + 1, b)
-            total = np.hypot(*(path[c] - path[a]).T) + np.hypot(*(path[b] - path[c]).T)
-            for best in c[np.argsort(total, kind="stable")]:
-                if best == kept[k]:
-                    break
-                if sees(a, int(best)) and sees(int(best), b):
-                    kept[k], moved = int(best), True
-                    break
+            lo, hi = _reach(sees, b, a + 1), _reach(sees, a, b - 1)
+            if lo <= hi:
+                c = np.arange(lo, hi + 1)
+                total = np.hypot(*(path[c] - path[a]).T) + np.hypot(*(path[b] - path[c]).T)
+                best = int(c[np.argmin(total)])
+                if best != kept[k] and sees(a, best) and sees(best, b):
+                    kept[k], moved = best, True
             k += 1
         if not moved:
             break
     return path[kept]
+
+
+def _reach(sees: Any, i: int, end: int) -> int:
+    """The farthest point from ``i`` towards ``end`` (either way along the path) that ``i``
+    sees, galloping (the step doubles while in sight) and bisecting between the last point
+    in sight and the first out of it: exact where sight along the path ends once, as it does
+    along an aisle to a corner; a point in sight in any case. Its neighbour when ``i`` sees
+    nothing farther."""
+    way = 1 if end >= i else -1
+    span = abs(end - i)
+    if span <= 1:
+        return end
+    seen, step = 1, 1
+    while seen + step <= span and sees(i, i + way * (seen + step)):
+        seen, step = seen + step, 2 * step
+    hidden = min(seen + step, span + 1)
+    while hidden - seen > 1:
+        mid = (seen + hidden) // 2
+        seen, hidden = (mid, hidden) if sees(i, i + way * mid) else (seen, mid)
+    return i + way * seen
 
 
 def _cells_of(grid: PlanGrid, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -6,7 +6,10 @@ round seen obstacles, and warehouse_amr's missions."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -213,3 +216,38 @@ def test_warehouse_missions_have_routes_close_to_the_straight_legs(warehouse):
         assert 1.0 - 1e-12 <= ratio <= 1.3, ratio
         assert np.all(blocked.is_free(_samples(route, 0.02), grid.inflation_m - grid.resolution))
         assert elapsed < 2.0  # a loose bound for a busy machine; the aim is 0.5 s
+
+
+UNSEEN = Path(__file__).resolve().parents[1] / "data" / "unseen"
+
+
+def test_the_unseen_map_is_what_its_script_writes():
+    script = Path(__file__).resolve().parents[2] / "scripts" / "unseen_map.py"
+    result = subprocess.run([sys.executable, str(script), "--check"], capture_output=True)
+    assert result.returncode == 0, result.stderr
+
+
+def test_the_unseen_maps_stub_leaves_0_31_m_and_its_routes_pass_it():
+    # The stub's face is at y = 3.6 m; the 0.58 m wide robot on the first aisle's centre line
+    # (y = 4.2 m) has its side 0.29 m off it, so 0.31 m to the stub: a disc of 0.6 m about
+    # the centre line's point beside the stub touches it (the map's exact disc test), and one
+    # of 0.59 m does not. Both missions' routes exist, keep the inflation less a cell from the
+    # map's cells, pass the stub in the first aisle (3.6 < y < 5.4 at x = 10 m) with more
+    # room than the centre line gives (the clearance cost), and stay within 1.3 x the legs.
+    spec = load_spec(UNSEEN / "unseen_amr.yaml")
+    params = params_from_spec(spec)
+    cells = params.site.placement
+    assert not cells.is_free([[10.0, 4.2]], 0.29 + 0.31 + 1e-9)[0]
+    assert cells.is_free([[10.0, 4.2]], 0.29 + 0.31 - 0.01)[0]
+    grid = grid_for(params)
+    assert grid.resolution == pytest.approx(0.05)  # 400 x 240 cells: no merging
+    for mission in params.missions:
+        w = mission.waypoints
+        route = plan_route(grid, w[0], w[1:])
+        assert route is not None
+        assert 1.0 - 1e-12 <= route_length(route) / route_length(w) <= 1.3
+        xy = _samples(route, 0.02)
+        assert np.all(cells.is_free(xy, grid.inflation_m - grid.resolution))
+        beside = xy[np.abs(xy[:, 0] - 10.0) < 0.01]
+        first_aisle = beside[(beside[:, 1] > 3.6) & (beside[:, 1] < 5.4)]
+        assert first_aisle.size and np.all(first_aisle[:, 1] - 3.6 > 0.6)

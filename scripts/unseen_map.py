@@ -1,0 +1,105 @@
+"""Write the unseen warehouse map: tests/data/unseen/unseen_map.{pgm,yaml}.
+
+A second warehouse floor plan, not the one the shipped warehouse_amr was tuned on, for the
+path-following controller's test on a map it has not seen (docs/simulator.md, "Route
+planning"). A 20 x 12 m hall at 0.05 m per cell (400 x 240 pixels, ROS map_server
+conventions: 254 free, 0 occupied), drawn from rectangles so the map is reproducible:
+
+- outer walls 0.2 m thick;
+- three racks 1.2 m deep along x, from x = 4 to 16 m, with 2.4 m aisles between them (centre
+  lines y = 4.2 and 7.8 m), 1.6 m lanes along the south and north walls and 3.8 m staging
+  areas at both ends;
+- one wall stub (a building column's fire wall) 0.4 m wide at x = 9.8-10.2 m, standing 0.6 m
+  out of the south rack's face into the first aisle (to y = 3.6 m): a robot of 0.58 m
+  width on the aisle's centre line (its side at y = 4.2 - 0.29 = 3.91 m) passes it with
+  0.31 m between its side and the stub.
+
+Every edge lies on a multiple of 0.1 m, so the planner's 2 x 2 merged cells
+(:func:`safetykit.sim.planner.grid_for`) show the racks and the stub where they are.
+tests/data/unseen/unseen_amr.yaml drives warehouse_amr's body and sensors on it.
+
+Run ``.venv/bin/python scripts/unseen_map.py`` (``--check`` compares with the committed
+files instead, exit 1 if they differ).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+TARGET = Path(__file__).resolve().parent.parent / "tests" / "data" / "unseen"
+WIDTH, HEIGHT, RESOLUTION = 20.0, 12.0, 0.05
+FREE, OCCUPIED = 254, 0
+
+WALL = 0.2
+RACKS = ((4.0, 1.8, 16.0, 3.0), (4.0, 5.4, 16.0, 6.6), (4.0, 9.0, 16.0, 10.2))
+"""x_min, y_min, x_max, y_max of each rack [m]: aisles 3.0-5.4 and 6.6-9.0 m (2.4 m)."""
+STUB = (9.8, 3.0, 10.2, 3.6)
+"""The wall stub on the first aisle's south side [m]: 0.6 m into the aisle, 0.6 m from its
+centre line (y = 4.2 m)."""
+
+MAP_YAML = """\
+# ROS map_server map of an unseen warehouse for the path_follow test (scripts/unseen_map.py).
+image: unseen_map.pgm
+resolution: 0.05
+origin: [0.0, 0.0, 0.0]
+negate: 0
+occupied_thresh: 0.65
+free_thresh: 0.196
+mode: trinary
+"""
+
+
+def _fill(grid: np.ndarray, box: tuple[float, float, float, float], value: int) -> None:
+    """Set the cells of a world box (x0, y0, x1, y1) [m]; grid row 0 is y = 0 (bottom)."""
+    x0, y0, x1, y1 = (round(v / RESOLUTION) for v in box)
+    grid[y0:y1, x0:x1] = value
+
+
+def floor_plan() -> np.ndarray:
+    """The map as image rows (row 0 at the top, the north wall), uint8."""
+    cols, rows = round(WIDTH / RESOLUTION), round(HEIGHT / RESOLUTION)
+    grid = np.full((rows, cols), FREE, dtype=np.uint8)  # row 0 = south, flipped at the end
+    for box in ((0, 0, WIDTH, WALL), (0, HEIGHT - WALL, WIDTH, HEIGHT)):
+        _fill(grid, box, OCCUPIED)
+    for box in ((0, 0, WALL, HEIGHT), (WIDTH - WALL, 0, WIDTH, HEIGHT)):
+        _fill(grid, box, OCCUPIED)
+    for box in (*RACKS, STUB):
+        _fill(grid, box, OCCUPIED)
+    return np.flipud(grid)
+
+
+def pgm_bytes() -> bytes:
+    """The binary PGM (P5) of :func:`floor_plan`, as Pillow writes it."""
+    out = BytesIO()
+    Image.fromarray(floor_plan(), mode="L").save(out, format="PPM")
+    return out.getvalue()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="compare only; exit 1 if stale")
+    args = parser.parse_args(argv)
+    files = {
+        TARGET / "unseen_map.pgm": pgm_bytes(),
+        TARGET / "unseen_map.yaml": MAP_YAML.encode(),
+    }
+    if args.check:
+        stale = [p for p, data in files.items() if not p.exists() or p.read_bytes() != data]
+        for path in stale:
+            print(f"{path} is out of date: run scripts/unseen_map.py", file=sys.stderr)
+        return 1 if stale else 0
+    TARGET.mkdir(parents=True, exist_ok=True)
+    for path, data in files.items():
+        path.write_bytes(data)
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
