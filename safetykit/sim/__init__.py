@@ -11,8 +11,8 @@ streams), :mod:`~safetykit.sim.batch` (an episode's random streams, a chunk's in
 :mod:`~safetykit.sim.kernels` and :mod:`~safetykit.sim.compiled` (the one engine),
 :mod:`~safetykit.sim.parallel` (processes, Dask), :mod:`~safetykit.sim.engine` and
 :mod:`~safetykit.sim.campaign` (summaries), :mod:`~safetykit.sim.planner` (routes on the site's
-grid), :mod:`~safetykit.sim.digest` (the version digest from behaviour), and :mod:`~safetykit.sim.reference` (the slow stepping the tests check the
-engine against).
+grid), :mod:`~safetykit.sim.digest` (the version digest from behaviour), and
+:mod:`~safetykit.sim.reference` (the slow stepping the tests check the engine against).
 """
 
 from safetykit.sim.campaign import simulate_variants
