@@ -249,12 +249,12 @@ def plan_route(
     """The route [m] from ``start`` through ``waypoints`` ``(n, 2)`` in order, in the site frame.
 
     ``(points, 2)`` float: begins at ``start``, every waypoint is a vertex, shortened by
-    line-of-sight shortcuts; None if some leg has no route. The cheapest 8-connected path of
-    free cells per leg (scipy's Dijkstra on :attr:`PlanGrid.graph`); a point in a cell that is
-    not free (a start beside a rack) is searched from its nearest free cell and joined to it
-    by a straight segment. ``boxes`` ``(k, 4)`` (x0, y0, x1, y1) and ``circles`` ``(k, 3)``
-    (x, y, r) are obstacles seen on the way (replanning when blocked), solid before the
-    inflation (:func:`with_obstacles`).
+    line-of-sight shortcuts, no two successive points equal; None if some leg has no route.
+    The cheapest 8-connected path of free cells per leg (scipy's Dijkstra on
+    :attr:`PlanGrid.graph`); a point in a cell that is not free (a start beside a rack) is
+    searched from its nearest free cell and joined to it by a straight segment. ``boxes``
+    ``(k, 4)`` (x0, y0, x1, y1) and ``circles`` ``(k, 3)`` (x, y, r) are obstacles seen on
+    the way (replanning when blocked), solid before the inflation (:func:`with_obstacles`).
     """
     grid = with_obstacles(grid, boxes, circles)
     points = np.vstack([np.reshape(np.asarray(start, float), (1, 2)), np.asarray(waypoints, float)])
@@ -278,7 +278,9 @@ def plan_route(
             chain.append(int(pred[row, chain[-1]]))
         centres = (free_cells[chain[::-1]][:, ::-1] + 0.5) * grid.resolution
         path = np.vstack([points[leg], centres, points[leg + 1]])
-        route.extend(_shortcut(grid, path)[1:])
+        for point in _shortcut(grid, path)[1:]:
+            if np.any(point != route[-1]):  # a repeated waypoint adds no zero-length segment
+                route.append(point)
     return np.asarray(route, dtype=float)
 
 

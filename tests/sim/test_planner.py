@@ -170,6 +170,11 @@ def test_every_waypoint_is_a_vertex_in_order_and_a_start_off_the_free_cells_is_k
     np.testing.assert_allclose(route[1], [0.375, 3.025])
     at = [int(np.flatnonzero(np.all(route == w, axis=1))[0]) for w in waypoints]
     assert at == sorted(at) and at[-1] == len(route) - 1
+    # A waypoint given twice (a zero-length leg) is one vertex: no segment of length 0.
+    again = plan_route(grid, start, np.vstack([waypoints[:2], waypoints[1:]]))
+    assert again is not None
+    assert np.all(np.hypot(*np.diff(again, axis=0).T) > 0.0)
+    assert np.sum(np.all(again == waypoints[1], axis=1)) == 1
 
 
 def test_crossed_cells_are_every_cell_a_segment_passes():
