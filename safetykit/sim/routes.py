@@ -54,7 +54,12 @@ def initial(params: SimParams, mission: int, wb: WorldBatch) -> WorldBatch:
     plan = params.missions[mission]
     if plan.route is None:
         return replace(wb, waypoints=_padded([w[:n] for w, n in _rows(wb)]))
-    return replace(wb, waypoints=_padded([plan.route] * len(wb.n_waypoints)))
+    n = len(wb.n_waypoints)
+    return replace(
+        wb,
+        waypoints=_padded([plan.route] * n),
+        n_waypoints=np.full(n, len(plan.route), dtype=np.int64),
+    )
 
 
 def _rows(wb: WorldBatch):
