@@ -23,7 +23,7 @@ moves with the simulator (earlier simulator versions gave 0.615, 1.07 and 1.45):
 the simulator changes."""
 CALIBRATED_SWEEP_CONSTANT_SE = 0.28
 """Standard error of :data:`CALIBRATED_SWEEP_CONSTANT` (inflated by sqrt(chi^2/dof)) [-]."""
-CALIBRATION_SIMULATOR_DIGEST = "82a78d2b9029"
+CALIBRATION_SIMULATOR_DIGEST = "93c1a03ebed1"
 """:func:`safetykit.sim.behaviour_digest` (the outcomes of a fixed reference batch) of the
 simulator that :data:`CALIBRATED_SWEEP_CONSTANT` was fitted on; a test fails when today's simulator
 differs. The fit was made when the digest hashed the simulator's source (``eea4fba9b5db``);

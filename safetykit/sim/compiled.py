@@ -374,8 +374,15 @@ def run_chunk(task: batch.ChunkTask) -> batch.ChunkOutput:
                 plan_grid,
                 passed,
             )
-            world = (wb.circles, wb.n_circles, wb.boxes, wb.n_boxes, wb.waypoints, wb.n_waypoints)
-            world = (*world, grid)
+            world = (
+                wb.circles,
+                wb.n_circles,
+                wb.boxes,
+                wb.n_boxes,
+                wb.waypoints,
+                wb.n_waypoints,
+                grid,
+            )
         for j in rec_ids:
             n = int(ist[j, kn.STEPS] - before[j])
             paths[j].append(rec_xy[rec_slot[j], :n])

@@ -444,7 +444,7 @@ def _path_follow(spec) -> dict[str, Any]:
     lookahead = tracking.lookahead
     if lookahead is None:  # twice the body radius, or one second at cruise speed
         lookahead = max(2.0 * body.radius, body.cruise_speed * 1.0)
-    sets = []
+    sets: list[tuple[tuple[float, np.ndarray, np.ndarray | None], ...]] = []
     for sensor in spec.sensors:
         fs = sensor.field_set
         if fs is None:

@@ -121,7 +121,7 @@ def replan(
         at = station_vertices(waypoints[e, : n_wp[e]], stations)
         ahead = int(np.argmax(at >= ist[e, kn.WP]))  # the target is at or before the goal
         remaining = stations[ahead:]
-        boxes, circles = seen_obstacles(params, wb, e, x, y)
+        boxes, circles = seen_obstacles(params, wb, int(e), x, y)
         new = planner.plan_route(grid, (x, y), remaining, boxes=boxes, circles=circles)
         if new is None:
             continue
