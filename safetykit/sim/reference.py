@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from safetykit.errors import DomainError
 from safetykit.sim import instruments, movers
 from safetykit.sim.batch import ChunkOutput, ChunkTask, prepare, sensing_block
 from safetykit.sim.compiled import (
@@ -627,8 +628,14 @@ def step(s: dict, params: SimParams, t: int, inputs, uniforms, n_escape: int) ->
 
 
 def run_chunk(task: ChunkTask) -> ChunkOutput:
-    """Simulate one chunk with the plain numpy stepping (the outcomes of the compiled engine)."""
+    """Simulate one chunk with the plain numpy stepping (the outcomes of the compiled engine).
+
+    The reactive controller only: ``path_follow`` is held to closed forms instead
+    (tests/sim/test_path_follow.py).
+    """
     params = task.params
+    if params.path_follow:
+        raise DomainError("the reference stepping has the reactive controller only")
     worlds, batch, streams, control_rngs, sigma = prepare(task)
     crowd, batch, mbase = movers.for_chunk(task, worlds, batch)
     max_steps = params.max_steps(task.mission)

@@ -18,6 +18,7 @@ from safetykit.sim.params import params_from_spec
 from safetykit.sim.world import FAR, generate_world
 from safetykit.spec import load_spec
 from safetykit.spec.footprint import footprint_clearance, outline_of
+from safetykit.spec.sensors import ADDONS
 
 pytest.importorskip("numba")
 
@@ -209,8 +210,12 @@ def test_pallets_stand_on_free_space_off_the_route_legs(warehouse, params):
 def test_the_engine_reproduces_the_reference_stepping_on_the_site(warehouse):
     """The slow reference stepping and the compiled kernel on the map with the rectangle
     footprint: the same episodes, with perfect and with noisy sensors (docs/simulator.md,
-    "Engines"); path lengths to 1e-9 m (sums of ~1e3 steps equal to a few ulps)."""
-    params = params_from_spec(warehouse.with_values({"simulation.max_time_factor": 1.3}))
+    "Engines"); path lengths to 1e-9 m (sums of ~1e3 steps equal to a few ulps). The
+    reference steps the reactive controller, so the AMR drives it here."""
+    reactive = {"controller.kind": "reactive", "controller.addons": list(ADDONS)}
+    params = params_from_spec(
+        warehouse.with_values({"simulation.max_time_factor": 1.3, **reactive})
+    )
     for sigma in (None, np.full((2, params.n_sensors), 0.05)):
         task = ChunkTask(params, 0, 4, np.arange(2), sigma)
         a, b = reference.run_chunk(task), compiled.run_chunk(task)
