@@ -129,6 +129,26 @@ def simulator_only_warnings(spec: RobotSpec) -> tuple[str, ...]:
             "environment.moving_obstacles: the model assumes static obstacles; moving ones "
             "are outside its domain, the simulator governs (docs/simulator.md)"
         )
+    if spec.controller.kind == "path_follow":
+        found.append(
+            "controller.kind: the model describes the reactive zone controller (Algorithm 1); "
+            "path following, its safety fields and replanning are outside its domain, the "
+            "simulator governs (docs/simulator.md)"
+        )
+    r_y, left_out = float(spec.zones.yellow), {}
+    for i, sensor in enumerate(spec.sensors):
+        response = sensor.response
+        if response.kind == "range_proportional" and (response.a or response.b or response.c):
+            left_out[i] = response.a + response.b * r_y + response.c * r_y * r_y
+    if left_out:
+        which = ", ".join(f"sensors[{i}]" for i in left_out)
+        low, high = min(left_out.values()), max(left_out.values())
+        size = f"{low:.3g} m" if low == high else f"{low:.3g} to {high:.3g} m"
+        found.append(
+            f"{which}: the range-proportional noise of the response ({size} at r_Y) is not in "
+            "the model's fused sigma, which holds error.sigma only; the simulator includes it "
+            "(docs/sensors.md)"
+        )
     return tuple(found)
 
 

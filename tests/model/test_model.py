@@ -18,6 +18,8 @@ from scipy import special
 
 from safetykit import model
 from safetykit.model import ModelInputs, fusion
+from safetykit.model.spec_level import simulator_only_warnings
+from safetykit.spec import load_spec
 
 ROBOTS = Path(__file__).resolve().parents[2] / "robots"
 KHEPERA_ROW = [1.0, 0.8, 0.6, 0.4, 0.2, 0.2, 0.4, 0.6, 0.8]
@@ -469,3 +471,18 @@ def test_model_outputs_for_sigmas_equals_rowwise_model():
         assert out.expected_collisions[row] == pytest.approx(float(single.expected_collisions))
     with pytest.raises(ValueError, match="cannot override"):
         model.model_outputs_for_sigmas(spec, sigmas, overrides={"sigma_f": 1.0})
+
+
+def test_the_model_names_what_its_domain_leaves_to_the_simulator():
+    """A path-following controller and range-proportional noise are outside the model: its
+    warnings say so (the fused sigma holds error.sigma only), with the noise at r_Y,
+    a + b r_Y + c r_Y^2, of the responses as declared."""
+    assert not simulator_only_warnings(load_spec("khepera3"))
+    warehouse = simulator_only_warnings(load_spec("warehouse_amr"))
+    assert any(w.startswith("controller.kind: the model describes the reactive") for w in warehouse)
+    double3 = load_spec("double3")
+    found = [w for w in simulator_only_warnings(double3) if "range-proportional" in w]
+    assert len(found) == 1
+    r_y = double3.zones.yellow
+    sizes = [s.response.a + s.response.b * r_y + s.response.c * r_y**2 for s in double3.sensors]
+    assert f"{min(sizes):.3g} to {max(sizes):.3g} m at r_Y" in found[0]
