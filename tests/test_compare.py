@@ -120,6 +120,24 @@ def test_a_row_that_stops_counting_is_a_status_change():
     assert shown["changed"]
 
 
+def test_impact_speed_rows_compare_in_metres_per_second():
+    # An impact-speed row's value and bound are speeds [m/s] (docs/results.md, "Impact
+    # speed"): A passes with its largest impact 0.21 m/s as the bound; B saw 0.8 m/s, a
+    # counterexample, with no bound (too few episodes to pass) but a failing opposite bound.
+    impact = {"metric": "impact_speed_mps", "kind": "max", "limit": 0.3, "needed": None}
+    a = [row(**impact, value=0.21, bound=0.21, status="pass")]
+    b = [dataclasses.replace(row(**impact, value=0.8, bound=None, status="fail"), exceeding=2)]
+    (change,) = criteria_changes([a, b])
+    assert change.value_deltas[1] == pytest.approx(0.8 - 0.21) and change.bound_deltas[1] is None
+    assert change.status_changes[1] == "pass -> fail"
+    options = [SimpleNamespace(label="A"), SimpleNamespace(label="B")]
+    (table,) = criteria_tables(SimpleNamespace(options=options, criteria=(change,)))
+    (shown,) = table["rows"]
+    assert shown["criterion"] == "impact speed [m/s] ≤ 0.3"
+    assert (shown["base_value"], shown["value"], shown["value_delta"]) == ("0.21", "0.8", "+0.59")
+    assert (shown["base_bound"], shown["bound"]) == ("0.21", "–")
+
+
 def test_a_key_judged_twice_matches_the_kth_row_with_the_kth():
     a = [row(value=0.9), row(value=0.8)]
     b = [row(value=0.95)]

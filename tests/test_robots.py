@@ -61,6 +61,7 @@ def test_assessment_is_complete_and_consistent(assessed):
         assert mission["expected_time_s"] == pytest.approx(t0, rel=1e-12)
     # One criterion row per criterion, mission and source that provides the metric.
     sources = {"p_miss": 1, "success_rate": 1, "time_overhead": 2, "collisions_per_km": 2}
+    sources["impact_speed_mps"] = 1  # the simulator's alone: the model has no impact speed
     expected_rows = sum(sources[c.metric] for c in spec.acceptance) * len(spec.missions)
     assert len(data["criteria"]) == expected_rows
     # Over the rows that count (docs/results.md, "Which rows count"): fail, else inconclusive

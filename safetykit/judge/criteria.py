@@ -77,6 +77,7 @@ from safetykit.results import CriterionResult, MissionSimulation, ModelResult, v
 from safetykit.results.criteria import MODEL_METRICS, SIMULATION_METRICS, Status
 from safetykit.results.validation import ValidationResult
 from safetykit.spec import Criterion, RobotSpec
+from safetykit.spec.config import IMPACT_METRIC
 
 BOOTSTRAP_RESAMPLES = 2000
 #: Beyond this many episodes per mission ``episodes_needed`` is ``None`` (more episodes
@@ -91,6 +92,10 @@ PowerAt = Callable[[int], float]
 Plan = Callable[[], int | None]
 #: The power ``episodes_needed`` plans for (docs/results.md, "Episodes needed").
 POWER = 0.8
+#: The simulator metrics a dose-response level is judged on: every one but impact speed,
+#: whose fail is one counterexample, which on a level's few paired episodes says nothing
+#: about the fault (the nominal robot makes them too; docs/results.md, "Impact speed").
+DOSE_METRICS = tuple(m for m in SIMULATION_METRICS if m != IMPACT_METRIC)
 
 
 # ----------------------------------------------------------------------------- status rules
@@ -104,19 +109,21 @@ def passes(kind: str, limit: float, bound: float | None) -> bool:
     return bound is not None and not math.isnan(bound) and meets(kind, limit, bound)
 
 
-def ends(kind: str, lower: float, upper: float) -> tuple[float, float]:
+def ends(kind: str, lower: float | None, upper: float | None) -> tuple[float | None, float | None]:
     """``(conservative, opposite)`` of a one-sided pair: the upper bound first for ``max``."""
     return (upper, lower) if kind == "max" else (lower, upper)
 
 
 def status_of(kind: str, limit: float, bound: float | None, opposite: float | None) -> Status:
     """``pass`` if ``bound`` meets the limit, ``fail`` if ``opposite`` strictly violates it,
-    else ``inconclusive`` (also when either bound is missing)."""
-    if bound is None or opposite is None or math.isnan(bound) or math.isnan(opposite):
-        return "inconclusive"
-    if meets(kind, limit, bound):
+    else ``inconclusive``. A missing (``None`` or NaN) bound decides nothing: without a
+    conservative bound a row cannot pass (an ``impact_speed_mps`` row on too few episodes),
+    without an opposite one it cannot fail."""
+    if bound is not None and not math.isnan(bound) and meets(kind, limit, bound):
         return "pass"
-    return "inconclusive" if meets(kind, limit, opposite) else "fail"
+    if opposite is not None and not math.isnan(opposite) and not meets(kind, limit, opposite):
+        return "fail"
+    return "inconclusive"
 
 
 def _bootstrap_bounds(
@@ -248,6 +255,28 @@ def mean_power_at(kind: str, limit: float, confidence: float, truth: float, sd: 
     return power
 
 
+def impact_power_at(confidence: float, p_max: float, truth: float = 0.0) -> PowerAt:
+    """The probability that an ``impact_speed_mps`` row of ``n`` episodes passes when each
+    episode exceeds the limit with probability ``truth``: no episode may exceed it and the
+    Clopper-Pearson upper bound of 0 in ``n`` (``1 - (1 - c)^(1/n)``) must be at most
+    ``p_max``, so ``(1 - truth)^n`` from ``n >= ln(1 - c) / ln(1 - p_max)``, else 0. The
+    planning alternative (half the limit: every impact slower than it) has ``truth`` 0."""
+
+    def power(n: int) -> float:
+        if clopper_pearson_upper(0, n, confidence) > p_max:
+            return 0.0
+        return (1.0 - truth) ** n
+
+    return power
+
+
+@functools.lru_cache(maxsize=4096)
+def _needed_impact(confidence: float, p_max: float) -> int | None:
+    """:func:`smallest_powered_n` of :func:`impact_power_at` at the planning alternative
+    (no exceedance): the smallest ``n`` with ``(1 - p_max)^n <= 1 - c``, cached."""
+    return smallest_powered_n(impact_power_at(confidence, p_max), start=1)
+
+
 @functools.lru_cache(maxsize=4096)
 def _needed_success(kind: str, limit: float, confidence: float, truth: float) -> int | None:
     """:func:`smallest_powered_n` of :func:`success_power_at`, once per set of arguments (the
@@ -287,7 +316,7 @@ def _row(
     mission: int,
     length: float,
     value: float | None,
-    interval: tuple[float, float] | None,
+    interval: tuple[float | None, float | None] | None,
     note: str = "",
     planning: Plan | None = None,
     seed: int | None = None,
@@ -301,7 +330,7 @@ def _row(
     kind, limit = criterion.kind, criterion.limit
     bound = opposite = None
     if interval is not None:
-        bound, opposite = (float(x) for x in ends(kind, *interval))
+        bound, opposite = (None if x is None else float(x) for x in ends(kind, *interval))
     status: Status = "inconclusive" if value is None else status_of(kind, limit, bound, opposite)
     needed = None
     if status == "inconclusive" and planning is not None:
@@ -392,14 +421,15 @@ def judge_dose_level(
     """The simulator rows of one dose-response level and the level's status.
 
     ``spec`` has the one simulated mission, ``summary`` is its simulation; the rows are
-    labelled ``mission``. The status is ``fail`` when a row fails, ``pass`` when every row
-    passes, ``none`` without a simulator criterion and ``inconclusive`` otherwise (the
+    labelled ``mission``, one per criterion of :data:`DOSE_METRICS` (not impact speed). The
+    status is ``fail`` when a row fails, ``pass`` when every row passes, ``none`` without a
+    simulator criterion and ``inconclusive`` otherwise (the
     :data:`safetykit.sensitivity.dose.LevelJudge` of the dose-response).
     """
     rows = tuple(
         replace(_simulation_row(spec, criterion, 0, summary, rng), mission=mission)
         for criterion in spec.acceptance
-        if criterion.metric in SIMULATION_METRICS
+        if criterion.metric in DOSE_METRICS
     )
     statuses = {r.status for r in rows}
     if not rows:
@@ -489,6 +519,8 @@ def _simulation_row(spec, criterion, index, mission, rng, seed=None) -> Criterio
         )
         if not bursts.size:
             note += "; no collision: the bound counts colliding episodes, one collision each"
+    elif criterion.metric == IMPACT_METRIC:
+        return _impact_row(criterion, index, mission, seed)
     else:
         nominal = d / spec.body.cruise_speed
         overhead = np.asarray(mission.times_s, dtype=float) / nominal - 1
@@ -507,6 +539,52 @@ def _simulation_row(spec, criterion, index, mission, rng, seed=None) -> Criterio
         row = _row(criterion, "simulation", index, d, value, interval, note, planning, seed)
         return replace(row, censored=censored)
     return _row(criterion, "simulation", index, d, value, interval, note, planning, seed)
+
+
+def _impact_row(criterion, index: int, mission, seed: int | None) -> CriterionResult:
+    """An ``impact_speed_mps`` row (docs/results.md, "Impact speed"): ``value`` the largest
+    impact speed observed [m/s] (0 without a red-zone entry); the evidence is ``k``, the
+    episodes whose largest impact is above the limit, of ``n``. The opposite bound is the
+    largest observed speed (the robot certainly reached it), so any ``k > 0`` fails: an
+    observed impact above the limit is a counterexample. The conservative bound is that same
+    speed once ``n`` episodes suffice to bound the probability of exceeding it by ``p_max``
+    (the Clopper-Pearson upper bound of 0 in ``n`` at ``c`` at most ``p_max``), else
+    ``None``: too few episodes, the row cannot pass (inconclusive at ``k = 0``)."""
+    c, limit, p_max = criterion.confidence, criterion.limit, criterion.tolerated
+    d, n = mission.length_m, int(mission.episodes)
+    largest = mission.impact_speed_max
+    if largest is None and int(mission.collisions_total) == 0:
+        largest = np.zeros(n)  # no red-zone entry at all: nothing to exceed the limit
+    if largest is None:
+        note = "not evaluated: the simulation did not record impact speeds"
+        return _row(criterion, "simulation", index, d, None, None, note)
+    largest = np.asarray(largest, dtype=float)
+    k = int(np.count_nonzero(largest > limit))
+    worst = float(largest.max()) if largest.size else 0.0
+    upper = clopper_pearson_upper(k, n, c)
+    enough = clopper_pearson_upper(0, n, c) <= p_max
+    entries = int(mission.collisions_total)
+    seen = (
+        f"largest impact speed {worst:.3g} m/s over {entries} red-zone entries"
+        if entries
+        else "no red-zone entry"
+    )
+    prob = f"Clopper-Pearson {c:.0%} upper bound of that probability {upper:.3g}"
+    if k:
+        verdict = (
+            f"{k} of {n} episodes with an impact above {limit:g} m/s: a counterexample; {prob}"
+        )
+    else:
+        side = "<=" if upper <= p_max else ">"
+        verdict = (
+            f"0 of {n} episodes with an impact above {limit:g} m/s; {prob} {side} p_max {p_max:.3g}"
+        )
+    planning = functools.partial(_needed_impact, c, p_max)
+    interval = (worst, worst if enough else None)
+    row = _row(
+        criterion, "simulation", index, d, worst, interval, f"{seen}; {verdict}", planning, seed
+    )
+    return replace(row, exceeding=k, exceedance_bound=upper, p_max=p_max)
 
 
 # ----------------------------------------------------------------------------- counting

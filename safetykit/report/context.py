@@ -95,7 +95,11 @@ def criterion_rows(a: Any) -> list[dict[str, Any]]:
 
 def _bound_side(c: Any) -> str:
     """The bound that judges a row: ``95% upper`` for a maximum, ``lower`` for a minimum
-    without a confidence level."""
+    without a confidence level; an impact-speed row's is the largest impact seen, once the
+    episodes bound the probability of exceeding it by ``p_max`` (docs/results.md, "Impact
+    speed")."""
+    if c.p_max is not None:
+        return f"largest seen, P(above) ≤ {fmt(c.p_max)} at {c.confidence:.0%}"
     side = "upper" if c.kind == "max" else "lower"
     return side if c.confidence is None else f"{c.confidence:.0%} {side}"
 
@@ -132,6 +136,13 @@ def inconclusive_lines(a: Any) -> list[str]:
             f"{_bound_side(c)} bound {fmt(c.bound)} against {limit_text(c.kind, c.limit)} "
             f"(value {fmt(c.value)}, opposite bound {fmt(c.opposite_bound)}); "
         )
+        if c.p_max is not None:  # impact speed: no exceedance yet, too few episodes
+            text = (
+                f"{metric}, {c.source}, mission {mission_label(c.mission, c.length_m)}: "
+                f"no impact above {fmt(c.limit)} m/s (largest {fmt(c.value)} m/s), but the "
+                f"{c.confidence:.0%} upper bound of its probability per episode, "
+                f"{fmt(c.exceedance_bound)}, is above p_max {fmt(c.p_max)}; "
+            )
         if c.episodes_needed is None:
             text += "no number of episodes gives 80% power (the planning value is the limit)"
         else:

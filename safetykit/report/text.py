@@ -67,6 +67,7 @@ METRIC_LABELS = {
     "time_overhead": "time overhead E[T]/(d/v) − 1",
     "p_miss": "Pr(miss)",
     "success_rate": "success rate",
+    "impact_speed_mps": "impact speed [m/s]",
 }
 
 SECTIONS = {

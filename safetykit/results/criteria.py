@@ -13,7 +13,7 @@ from safetykit.results.record import Record
 
 #: The metrics the closed-form model judges, and those the simulator judges.
 MODEL_METRICS = ("p_miss", "time_overhead", "collisions_per_km")
-SIMULATION_METRICS = ("success_rate", "time_overhead", "collisions_per_km")
+SIMULATION_METRICS = ("success_rate", "time_overhead", "collisions_per_km", "impact_speed_mps")
 
 #: The three outcomes of a criterion row (docs/results.md, ``criteria``).
 Status = Literal["pass", "fail", "inconclusive"]
@@ -45,6 +45,11 @@ class CriterionResult(Record):
     times are censored at the timeout, so ``value`` and the bounds are of the mean time
     restricted to the timeout, a lower bound of the mean time to arrive; ``None`` for the
     other rows.
+    ``exceeding``, ``exceedance_bound`` and ``p_max`` (simulator ``impact_speed_mps`` rows;
+    ``None`` for the others, docs/results.md, "Impact speed") are the episodes whose largest
+    impact speed is above the limit, the one-sided Clopper-Pearson upper bound at
+    ``confidence`` of the per-episode probability of such an impact, and the probability the
+    criterion tolerates; ``value`` is then the largest impact speed observed [m/s].
     """
 
     metric: str
@@ -63,6 +68,9 @@ class CriterionResult(Record):
     note: str = ""
     counts_in_verdict: bool = True
     censored: int | None = None
+    exceeding: int | None = None
+    exceedance_bound: float | None = None
+    p_max: float | None = None
 
 
 #: A criterion on one mission, whatever the source: ``(metric, kind, limit, mission)``.

@@ -94,9 +94,11 @@ class MissionSimulation(Record):
     ``collisions_moving``, and ``collision_episodes``, the episodes with at least one red-zone
     entry (the crude estimate of the per-episode collision probability is its share).
     ``impact_speed_mps`` is the robot's speed at those entries (:class:`ImpactSpeed`), ``None``
-    without any. ``person_in_occupied_cells`` counts the duty cycles x movers with a mover's
-    centre in an occupied cell of the site map (0 when the motions keep to free space, and
-    always 0 in an arena).
+    without any; the per-episode ``impact_speed_max`` (each episode's largest, 0 without an
+    entry; ``None`` from chunks that did not record it) is what an ``impact_speed_mps``
+    criterion counts its exceedances in. ``person_in_occupied_cells`` counts the duty cycles
+    x movers with a mover's centre in an occupied cell of the site map (0 when the motions
+    keep to free space, and always 0 in an arena).
     """
 
     length_m: float
@@ -128,6 +130,9 @@ class MissionSimulation(Record):
     travelled_m: Episodes = field(default_factory=_none, compare=False)
     blocked_s: Annotated[Array | None, Field(exclude=True)] = field(default=None, compare=False)
     collisions_moving: Annotated[Array | None, Field(exclude=True)] = field(
+        default=None, compare=False
+    )
+    impact_speed_max: Annotated[Array | None, Field(exclude=True)] = field(
         default=None, compare=False
     )
 

@@ -204,6 +204,7 @@ def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed:
         ]
     )[order]
     impact = _impact_speed(outputs, collisions)
+    recorded = all(o.impact_speed_max is not None for o in outputs)
     times = steps * params.tau
     d = params.missions[mission].length_m
     n = steps.size
@@ -244,6 +245,7 @@ def summarise(params: SimParams, mission: int, outputs: list[ChunkOutput], seed:
         travelled_m=travelled,
         blocked_s=blocked,
         collisions_moving=moving,
+        impact_speed_max=cat("impact_speed_max").astype(float) if recorded else None,
     )
 
 

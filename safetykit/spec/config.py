@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from safetykit.spec.fields import Bounded, ErrorSize, Frozen, Limit, Name, Probability, TimeFactor
 
@@ -107,22 +107,33 @@ class SensitivityConfig(Frozen):
         return self
 
 
+#: The metric whose ``max`` is a speed and whose evidence is an exceedance count
+#: (docs/results.md, "Impact speed").
+IMPACT_METRIC = "impact_speed_mps"
+
+
 class Criterion(Frozen):
     """One acceptance criterion: a metric and its ``max`` or ``min`` limit."""
 
-    metric: Literal["collisions_per_km", "time_overhead", "p_miss", "success_rate"] = Field(
+    metric: Literal[
+        "collisions_per_km", "time_overhead", "p_miss", "success_rate", "impact_speed_mps"
+    ] = Field(
         description="[-] The metric judged: collisions_per_km [1/km], time_overhead E[T] / "
-        "(d / v) - 1 [-], p_miss [-] or success_rate [-].",
+        "(d / v) - 1 [-], p_miss [-], success_rate [-] or impact_speed_mps [m/s] (the robot's "
+        "speed when it enters the red zone: `max` bounds the per-episode probability of an "
+        'entry faster than `max`, see `p_max`; docs/results.md, "Impact speed").',
         examples=["p_miss"],
     )
     max: Limit | None = Field(
         default=None,
         description="[metric unit] Upper limit (exactly one of max and min); at most 1 for a "
-        "probability.",
+        "probability; positive for impact_speed_mps [m/s].",
         examples=[0.01],
     )
     min: Limit | None = Field(
-        default=None, description="[metric unit] Lower limit.", examples=[0.99]
+        default=None,
+        description="[metric unit] Lower limit; not for impact_speed_mps.",
+        examples=[0.99],
     )
     confidence: Probability = Field(
         default=0.95,
@@ -139,18 +150,65 @@ class Criterion(Frozen):
         "rare_event: collisions_per_km only.",
         examples=["rare_event"],
     )
+    p_max: Probability | None = Field(
+        default=None,
+        description="[-] For impact_speed_mps only: the tolerated per-episode probability "
+        "of a red-zone entry faster than `max`, in (0, 1); the row passes when no episode exceeds "
+        "`max` and the Clopper-Pearson upper bound of that probability at `confidence` is at "
+        "most `p_max`. Default 1 - confidence (the 95/95 convention of a one-sided tolerance "
+        "bound: 59 episodes without an exceedance at 0.95).",
+        examples=[0.01],
+    )
+
+    @field_validator("max")
+    @classmethod
+    def _positive_speed(cls, value: float | None, info: ValidationInfo) -> float | None:
+        if info.data.get("metric") == IMPACT_METRIC and value is not None and value <= 0:
+            raise ValueError(
+                f"{IMPACT_METRIC} max is a speed [m/s]: it must be positive, got {value}"
+            )
+        return value
+
+    @field_validator("min")
+    @classmethod
+    def _no_impact_minimum(cls, value: float | None, info: ValidationInfo) -> float | None:
+        if info.data.get("metric") == IMPACT_METRIC and value is not None:
+            raise ValueError(
+                f"{IMPACT_METRIC} takes max only (the speed [m/s] an entry into the red zone "
+                "may not exceed); a lower limit on impact speeds bounds no hazard: use max"
+            )
+        return value
+
+    @field_validator("method")
+    @classmethod
+    def _rare_event_on_rates(cls, value: str, info: ValidationInfo) -> str:
+        metric = info.data.get("metric")
+        if value == "rare_event" and metric is not None and metric != "collisions_per_km":
+            raise ValueError(
+                f"method rare_event estimates collision rates only: use it on "
+                f"collisions_per_km, not {metric}"
+            )
+        return value
+
+    @field_validator("p_max")
+    @classmethod
+    def _p_max_on_impact(cls, value: float | None, info: ValidationInfo) -> float | None:
+        metric = info.data.get("metric")
+        if value is not None and metric is not None and metric != IMPACT_METRIC:
+            raise ValueError(
+                f"p_max is the tolerated probability of an impact above max: use it on "
+                f"{IMPACT_METRIC}, not {metric}"
+            )
+        return value
 
     @model_validator(mode="after")
     def _one_of(self) -> Criterion:
+        if self.metric == IMPACT_METRIC and self.max is None:
+            raise ValueError(f"{IMPACT_METRIC} needs max, the speed [m/s] an impact may not exceed")
         if (self.max is None) == (self.min is None):
             raise ValueError("give exactly one of max and min")
         if self.metric in ("p_miss", "success_rate") and (self.max or self.min or 0) > 1:
             raise ValueError(f"{self.metric} is a probability: its limit must be within [0, 1]")
-        if self.method == "rare_event" and self.metric != "collisions_per_km":
-            raise ValueError(
-                f"method rare_event estimates collision rates only: use it on "
-                f"collisions_per_km, not {self.metric}"
-            )
         return self
 
     @property
@@ -160,3 +218,11 @@ class Criterion(Frozen):
     @property
     def limit(self) -> float:
         return float(self.max if self.max is not None else self.min)  # type: ignore[arg-type]
+
+    @property
+    def tolerated(self) -> float:
+        """The tolerated per-episode probability of an impact above ``max``
+        (:data:`IMPACT_METRIC`): ``p_max``, default ``1 - confidence``."""
+        if self.p_max is not None:
+            return float(self.p_max)
+        return round(1.0 - float(self.confidence), 12)  # 0.05, not 0.050000000000000044

@@ -12,7 +12,7 @@ from typing import Annotated
 from pydantic import BaseModel, ConfigDict, Field
 
 SPEC_SCHEMA = "safetykit.robot/1"
-METRICS = ("collisions_per_km", "time_overhead", "p_miss", "success_rate")
+METRICS = ("collisions_per_km", "time_overhead", "p_miss", "success_rate", "impact_speed_mps")
 
 MIN_LENGTH = 1e-3
 """Shortest length of a spec [m]: a millimetre, below what a proximity sensor resolves."""

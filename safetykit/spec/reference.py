@@ -63,7 +63,9 @@ def cross_field_rules() -> tuple[str, ...]:
         "`path` must name a number of the robot or its environment (not `sensitivity` or "
         "`acceptance`).",
         "An acceptance criterion takes exactly one of `max` and `min`; the limit of `p_miss` "
-        "and `success_rate` lies within [0, 1].",
+        "and `success_rate` lies within [0, 1]; `impact_speed_mps` takes a positive `max` "
+        "only, and `p_max` belongs to it alone; `method: rare_event` is for "
+        "`collisions_per_km` only.",
     )
 
 

@@ -179,6 +179,53 @@ def test_bad_spec_one_error_line_exit_2_nothing_written(tmp_path, capsys, mutati
     assert not out_dir.exists()
 
 
+@pytest.mark.parametrize(
+    ("criterion", "words"),
+    [
+        ("{metric: impact_speed_mps, min: 0.1}", "acceptance[1].min: impact_speed_mps takes max"),
+        ("{metric: impact_speed_mps, max: 0.0}", "acceptance[1].max: impact_speed_mps max is a"),
+        (
+            "{metric: impact_speed_mps, max: 0.3, method: rare_event}",
+            "acceptance[1].method: method rare_event estimates collision rates only",
+        ),
+        ("{metric: success_rate, min: 0.9, p_max: 0.01}", "acceptance[1].p_max: p_max is the"),
+        ("{metric: impact_speed_mps}", "acceptance[1]: impact_speed_mps needs max"),
+    ],
+)
+def test_impact_speed_criterion_errors_are_one_line_with_the_key_path(
+    tmp_path, capsys, criterion, words
+):
+    # docs/results.md, "Impact speed": max only, a positive speed, crude evidence only;
+    # p_max belongs to impact_speed_mps alone. The acceptance list is the file's last lines.
+    spec = write(tmp_path, MINIMAL + f"  - {criterion}\n")
+    line = len(MINIMAL.splitlines()) + 1
+    code, out, err = run(capsys, "validate", str(spec))
+    lines = err.strip().splitlines()
+    assert code == 2 and not out
+    assert len(lines) == 1 and lines[0].startswith(f"error: {spec}:{line}: "), lines
+    assert words in lines[0]
+
+
+def test_assess_judges_an_impact_speed_criterion_on_the_simulator(tmp_path, capsys):
+    # MINIMAL's reactive controller never commands more than its 0.25 m/s cruise speed, so
+    # no episode can enter the red zone faster than 0.3 m/s: k = 0, and 64 episodes bound
+    # the probability of one at 1 - 0.05^(1/64) = 0.0457 <= p_max 0.05: pass (the
+    # inconclusive and failing cases: tests/judge/test_criteria.py). The model has no impact
+    # speed: a simulator row only, counted in the verdict.
+    text = MINIMAL + "  - {metric: impact_speed_mps, max: 0.3, confidence: 0.95}\n"
+    extra = ["--no-sensitivity", "--no-pdf", "--episodes", "64", "--workers", "1"]
+    code, out, _ = run(capsys, "assess", str(write(tmp_path, text)), "--out", str(tmp_path), *extra)
+    data = json.loads((tmp_path / "robot.json").read_text())
+    (row,) = [r for r in data["criteria"] if r["metric"] == "impact_speed_mps"]
+    impact = data["simulation"]["missions"][0]["impact_speed_mps"]
+    assert row["source"] == "simulation" and row["counts_in_verdict"] is True
+    assert row["value"] == (0.0 if impact is None else impact["max"]) <= 0.25 + 1e-12
+    assert row["exceeding"] == 0 and row["p_max"] == 0.05
+    assert row["exceedance_bound"] == pytest.approx(1 - 0.05 ** (1 / 64))
+    assert row["status"] == "pass" and row["bound"] == row["value"]
+    assert row["episodes_needed"] is None and "impact_speed_mps" in out
+
+
 def test_a_bad_spec_among_several_stops_everything(tmp_path, capsys):
     good = write(tmp_path, MINIMAL, "good.yaml")
     bad = write(tmp_path, MINIMAL.replace("radius: 0.1", "radius: -1"), "bad.yaml")

@@ -21,6 +21,7 @@ from safetykit.judge.criteria import (
     collision_power_at,
     exit_code,
     fleet_exit_code,
+    judge_dose_level,
     model_rows,
     passes,
     simulation_rows,
@@ -146,6 +147,10 @@ def test_clopper_pearson_upper_is_exact():
         ("min", 0.5, 1.2, "inconclusive"),
         ("min", 0.5, 0.8, "fail"),  # even the upper bound is below the limit
         ("max", None, None, "inconclusive"),  # not evaluated
+        # No conservative bound (an impact-speed row on too few episodes) cannot pass, but
+        # an opposite bound beyond the limit still fails.
+        ("max", None, 0.8, "inconclusive"),
+        ("max", None, 1.2, "fail"),
     ],
 )
 def test_status_rules(kind, bound, opposite, status):
@@ -432,3 +437,93 @@ def test_timed_out_episodes_are_censored_and_the_row_says_so():
     assert "2 of 20 episodes timed out" in row.note and "lower bound of the mean" in row.note
     assert _judge("{metric: success_rate, min: 0.5}", mission).censored is None
     assert _judge("{metric: time_overhead, max: 2.0}", _mission(20)).censored == 0
+
+
+# ----------------------------------------------------------------------------- impact speed
+IMPACT = "{metric: impact_speed_mps, max: 0.3, confidence: 0.95}"
+
+
+def _impacts(largest) -> MissionSimulation:
+    """A mission whose episodes' largest impact speeds [m/s] are ``largest`` (0: no entry)."""
+    largest = np.asarray(largest, dtype=float)
+    collisions = (largest > 0).astype(int)
+    return dataclasses.replace(
+        _mission(largest.size, collisions=collisions), impact_speed_max=largest
+    )
+
+
+def test_impact_row_without_an_exceedance_in_enough_episodes_passes():
+    # 100 episodes, 10 with an impact, the fastest at 0.25 m/s < 0.3: k = 0. The
+    # Clopper-Pearson upper bound of 0 in 100 at 0.95 is 1 - 0.05^(1/100) = 0.0295 <= the
+    # default p_max 1 - 0.95: pass, the bound the largest impact seen.
+    largest = np.r_[np.linspace(0.05, 0.25, 10), np.zeros(90)]
+    row = _judge(IMPACT, _impacts(largest))
+    assert row.status == "pass" and row.passed and row.episodes_needed is None
+    assert row.value == row.bound == row.opposite_bound == pytest.approx(0.25)
+    assert row.exceeding == 0 and row.p_max == 0.05
+    assert row.exceedance_bound == pytest.approx(1 - 0.05 ** (1 / 100), rel=1e-12)
+    # The same evidence against a smaller tolerated probability (0.01 needs 299 episodes).
+    strict = _judge(IMPACT.replace("}", ", p_max: 0.01}"), _impacts(largest))
+    assert strict.status == "inconclusive" and strict.bound is None
+
+
+@pytest.mark.parametrize(
+    ("c", "p_max", "expected"), [(0.95, None, 59), (0.95, 0.01, 299), (0.99, 0.05, 90)]
+)
+def test_impact_row_on_too_few_episodes_is_inconclusive_with_the_closed_form_n(c, p_max, expected):
+    # k = 0 in 20 episodes: the upper bound 1 - (1 - c)^(1/20) is above p_max. Planned at
+    # half the limit (no impact above it), a fresh run passes with probability 1 from the
+    # smallest n with (1 - p_max)^n <= 1 - c: n = ceil(ln(1 - c) / ln(1 - p_max)) (59 for
+    # 0.05 at 0.95, 299 for 0.01 at 0.95, 90 for 0.05 at 0.99), and that many episodes
+    # without an exceedance pass while one fewer do not.
+    tolerated = 1 - c if p_max is None else p_max
+    text = f"{{metric: impact_speed_mps, max: 0.3, confidence: {c}"
+    text += "}" if p_max is None else f", p_max: {p_max}}}"
+    row = _judge(text, _impacts(np.zeros(20)))
+    assert row.status == "inconclusive" and row.bound is None and row.value == 0.0
+    needed = math.ceil(math.log(1 - c) / math.log(1 - tolerated))
+    assert row.episodes_needed == needed == expected
+    assert _judge(text, _impacts(np.full(needed, 0.2))).status == "pass"
+    assert _judge(text, _impacts(np.full(needed - 1, 0.2))).status == "inconclusive"
+
+
+def test_an_impact_above_the_limit_fails_whatever_the_episodes():
+    # One episode of 1000 entered the red zone at 0.5 m/s > 0.3: a counterexample. The
+    # probability bound, 0.0047, is below p_max 0.05, but "no impact above 0.3 m/s" is
+    # refuted by the observation itself: fail. So it is on 10 episodes, too few to pass.
+    largest = np.r_[0.5, 0.2, np.zeros(998)]
+    row = _judge(IMPACT, _impacts(largest))
+    assert row.status == "fail" and row.value == row.opposite_bound == 0.5
+    assert row.exceeding == 1 and row.exceedance_bound == pytest.approx(
+        clopper_pearson_upper(1, 1000, 0.95)
+    )
+    assert row.exceedance_bound < row.p_max and "counterexample" in row.note
+    few = _judge(IMPACT, _impacts(np.r_[0.5, np.zeros(9)]))
+    assert few.status == "fail" and few.bound is None and few.episodes_needed is None
+    # Exactly at the limit is not above it.
+    assert _judge(IMPACT, _impacts(np.r_[0.3, np.zeros(99)])).status == "pass"
+
+
+def test_impact_row_without_recorded_speeds():
+    # No red-zone entry and nothing recorded: no episode can exceed the limit (k = 0);
+    # entries without their speeds: not evaluated, inconclusive, nothing planned.
+    assert _judge(IMPACT, _mission(100)).status == "pass"
+    row = _judge(IMPACT, _mission(100, collisions=np.r_[1, np.zeros(99, int)]))
+    assert row.status == "inconclusive" and row.value is None and row.episodes_needed is None
+
+
+def test_impact_speed_has_no_model_row():
+    spec = _spec(f"  - {IMPACT}\n")
+    assert model_rows(spec, model_for_spec(spec, "corrected", resolve(spec))) == []
+
+
+def test_dose_levels_are_not_judged_on_impact_speed():
+    # One impact above the limit in a dose level's few paired episodes is a counterexample to
+    # the robot, not evidence against the fault (docs/results.md, "Impact speed"): a level is
+    # judged on the other simulator criteria alone, here success, which 40 of 40 pass.
+    spec = _spec(f"  - {IMPACT}\n  - {{metric: success_rate, min: 0.5}}\n")
+    mission = _impacts(np.r_[0.5, np.zeros(39)])
+    assert _judge(IMPACT, mission).status == "fail"
+    rows, status = judge_dose_level(spec, mission, 2, np.random.default_rng(0))
+    assert [r.metric for r in rows] == ["success_rate"] and rows[0].mission == 2
+    assert status == "pass"

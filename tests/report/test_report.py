@@ -9,6 +9,7 @@ import dataclasses
 import re
 import shutil
 from io import BytesIO
+from types import SimpleNamespace
 from typing import Any
 
 import pytest
@@ -18,11 +19,12 @@ from safetykit.errors import ReportError
 from safetykit.model.fusion import resolve
 from safetykit.pipeline import Options, run
 from safetykit.report import check_url, make_url_fetcher, render_html, render_pdf, templates_dir
-from safetykit.report.context import build_context, criterion_rows
+from safetykit.report.context import build_context, criterion_rows, inconclusive_lines
 from safetykit.report.fleet import build_fleet_context, criterion_statement
 from safetykit.report.render import RefusedURL, render_fleet_pdf
 from safetykit.results import (
     Assessment,
+    CriterionResult,
     FactorIndices,
     FaultCampaign,
     FaultEffect,
@@ -258,6 +260,42 @@ def test_criterion_rows_state_limit_and_bound(khepera):
     sim = [r for r in rows if r["source"] == "simulation"]
     assert all(r["result"] == "inconclusive" and r["value"] == "–" for r in sim)
     assert sim[-1]["bound_label"] == "95% lower"
+
+
+def test_impact_speed_rows_show_metres_per_second_and_their_evidence():
+    # An inconclusive impact-speed row (no impact above 0.3 m/s in 20 episodes, 59 needed at
+    # p_max 0.05): its label carries the unit, its bound is absent, and page 1 says why.
+    row = CriterionResult(
+        metric="impact_speed_mps",
+        source="simulation",
+        kind="max",
+        limit=0.3,
+        confidence=0.95,
+        mission=0,
+        length_m=3.0,
+        value=0.12,
+        bound=None,
+        opposite_bound=0.12,
+        status="inconclusive",
+        passed=False,
+        episodes_needed=59,
+        exceeding=0,
+        exceedance_bound=1 - 0.05 ** (1 / 20),
+        p_max=0.05,
+    )
+    (shown,) = criterion_rows(SimpleNamespace(criteria=[row]))
+    assert (shown["metric"], shown["limit"], shown["value"], shown["bound"]) == (
+        "impact speed [m/s]",
+        "≤ 0.3",
+        "0.12",
+        "–",
+    )
+    assert shown["bound_label"] == "largest seen, P(above) ≤ 0.05 at 95%"
+    assert shown["episodes_needed"] == "59 episodes needed"
+    (line,) = inconclusive_lines(SimpleNamespace(criteria=[row]))
+    assert "no impact above 0.3 m/s (largest 0.12 m/s)" in line
+    assert "upper bound of its probability per episode, 0.1391, is above p_max 0.05" in line
+    assert "about 59 episodes per mission" in line
 
 
 @pytest.mark.slow
