@@ -139,3 +139,9 @@ acceptance:
   - {metric: collisions_per_km, max: 0.5, confidence: 0.95}
   - {metric: p_miss, max: 0.01}
   - {metric: success_rate, min: 0.95, confidence: 0.95}
+  # [choice] no red-zone entry faster than 0.3 m/s: a bump below 0.3 m/s is treated as a
+  # non-injurious touch in this example (a choice, not a figure from a standard). Judged per
+  # episode: any episode above it fails the row; none passes once the episodes bound the
+  # probability of one by p_max, default 1 - confidence = 0.05 (59 episodes; docs/results.md,
+  # "Impact speed").
+  - {metric: impact_speed_mps, max: 0.3, confidence: 0.95}
