@@ -6,23 +6,26 @@ own derived properties); the report never re-runs a model. Sections that a run s
 come out as ``None`` and the templates say "not run in this assessment".
 
 :func:`build_context` assembles, in page order: the cover, the criterion rows and the
-summary of page 1 with the diagnosis; the safety argument (GSN); the system, the operating
-domain and the analytic model; the model margins (docs/margins.md); the model against the
-simulator (docs/results.md, ``validation``: where the model disagrees on any mission and
-metric, page 1 says that the simulator's evidence governs); the rare-event block
-(docs/rare-events.md: per mission the estimate and its 95 % CI beside the crude Monte Carlo
-estimate, and the level-by-level figure); the simulation; the sensitivity section (local
-derivatives, Sobol and Morris indices, single-fault deltas, the fault-mode and ablation table
-of docs/sensors.md) and the three sensor rankings.
+summary of page 1 with the diagnosis; the safety argument (GSN) and the hazard log
+(docs/guide.md, "The hazard log"); the system, the operating domain and the analytic model;
+the model margins (docs/margins.md); the model against the simulator (docs/results.md,
+``validation``: where the model disagrees on any mission and metric, page 1 says that the
+simulator's evidence governs); the rare-event block (docs/rare-events.md: per mission the
+estimate and its 95 % CI beside the crude Monte Carlo estimate, and the level-by-level
+figure); the simulation; the sensitivity section (local derivatives, Sobol and Morris
+indices, single-fault deltas, the fault-mode and ablation table of docs/sensors.md) and the
+three sensor rankings.
 """
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from typing import Any
 
 from safetykit.judge.intervals import clopper_pearson_upper
 from safetykit.report.assumptions import check_assumptions, summary
 from safetykit.report.figures import rare_figure
+from safetykit.report.hazards import RESIDUAL_LABELS, hazard_log
 from safetykit.report.text import (
     DESCRIPTION_MAX,
     DISPLAY_FLOOR,
@@ -566,6 +569,20 @@ def argument(a: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "claims": claims,
         "solutions": list(solutions.values()),
         "no_criteria": not claims,
+    }
+
+
+# ----------------------------------------------------------------------------- hazard log
+def hazards_part(a: Any) -> dict[str, Any]:
+    """The hazard log (:func:`safetykit.report.hazards.hazard_log`) as template data, with
+    the residual-risk labels and the count of hazards per residual status."""
+    log = hazard_log(a)
+    counts = {k: sum(h.residual == k for h in log.hazards) for k in RESIDUAL_LABELS}
+    return {
+        **asdict(log),
+        "labels": RESIDUAL_LABELS,
+        "counts": [(RESIDUAL_LABELS[k], n) for k, n in counts.items() if n],
+        "stopping": fmt(log.stopping_distance_m, 3),
     }
 
 
@@ -1204,6 +1221,7 @@ def build_context(a: Any) -> dict[str, Any]:
         "summary": _summary(a, rows, ranking),
         "diagnosis": diagnosis_part(a),
         "argument": argument(a, rows),
+        "hazards": hazards_part(a),
         "system": _system(a),
         "domain": _domain(a),
         "analytic": _analytic(a),
