@@ -84,12 +84,11 @@ def test_report_renders_with_name_verdict_hash_and_whole_spec(assessed, robots):
     assert a.verdict.upper() in text
     assert a.spec_info.sha256[:16] in text.replace("\n", "").replace(" ", "")
     assert 6 <= pages <= 40
-    # The hazard log: persons, fixed structure and one hazard per sensor (docs/guide.md).
-    flat = re.sub(r"\s+", " ", text)
-    assert "Hazard log (ISO 3691-4, ISO 13849)" in flat
-    assert all(f"Loss or degradation of {s}" in flat for s in spec.sensor_names)
-    # The appendix lists the spec file line by line.
     listed = re.sub(r"\s+", " ", text)
+    # The hazard log: persons, fixed structure and one hazard per sensor (docs/guide.md).
+    assert "Hazard log (ISO 3691-4, ISO 13849)" in listed
+    assert all(f"Loss or degradation of {s}" in listed for s in spec.sensor_names)
+    # The appendix lists the spec file line by line.
     lines = [re.sub(r"\s+", " ", line).strip() for line in a.spec_info.text.splitlines()]
     lines = [line for line in lines if line]
     assert len(lines) > 50 and [line for line in lines if line not in listed] == []
