@@ -62,14 +62,6 @@ DEGREE = 1.0
 """Resolution [deg] of the sensor sectors compared for redundancy."""
 
 
-CRITICALITY_WORDS = {
-    "critical": "critical (breaks a safety criterion)",
-    "not_critical": "not critical",
-    "inconclusive": "inconclusive",
-}
-"""A criticality status as a cause's words."""
-
-
 # ----------------------------------------------------------------------------- records
 @dataclass(frozen=True)
 class Mitigation:
@@ -422,7 +414,7 @@ def _collision_hazard(
     count = _moving if kind == "person_in_path" else _fixed
     what = "with a moving obstacle" if kind == "person_in_path" else "with fixed structure"
     if sim is None:
-        return (), "not_assessed", "not assessed: the simulator did not run in this assessment"
+        return (), "not_assessed", "the simulator did not run in this assessment"
     evidence = [_criterion_evidence(c) for c in _collision_rows(a)]
     for i, m in enumerate(sim.missions):
         k = count(m)
@@ -453,7 +445,7 @@ def _collision_hazard(
             default=None,
         )
         text = (
-            f"occurs in simulation: {_plural(total, 'collision')} {what} in "
+            f"in simulation: {_plural(total, 'collision')} {what} in "
             f"{_plural(episodes, 'episode')}"
             + ("" if worst is None else f", impact speed up to {fmt(worst, 3)} m/s")
         )
@@ -555,7 +547,7 @@ def _person(a: Assessment, mitigations: tuple[Mitigation, ...]) -> Hazard:
             _against(mitigations, "person_in_path"),
             (),
             "not_assessed",
-            "not assessed: the spec declares no person or other moving obstacle, so no "
+            "the spec declares no person or other moving obstacle, so no "
             "simulated episode puts one in the path; the assessment gives no evidence on people",
         )
     causes = [Cause(_mover(m), "spec") for m in movers]
@@ -622,44 +614,44 @@ def _criticality_evidence(c: Criticality) -> Evidence:
         margin = "–"
     else:
         hi = f"beyond {fmt(c.searched_to, 3)}" if c.margin[1] is None else fmt(c.margin[1], 3)
-        margin = f"[{fmt(c.margin[0], 3)}, {hi}]"
-    effects = "; ".join(
-        f"{EFFECT_WORDS.get(name, name)} {e.value:+.3g} {_ci(e.ci95)}"
+        margin = f"[{fmt(c.margin[0], 3)}, {hi}] {c.unit}"
+    effects = ", ".join(
+        f"{EFFECT_WORDS[name]} {e.value:+.3g} {_ci(e.ci95)}"
         for name, e in c.effect.items()
+        if name in EFFECT_WORDS
     )
-    finding = (
-        f"envelope {fmt(c.envelope, 3)} {c.unit} ({c.source}); margin {margin}, ratio "
-        f"{fmt(c.margin_ratio, 3)}; change at the envelope: {effects or 'none'} "
-        f"({c.episodes} paired episodes per level)"
-    )
-    return Evidence("criticality", f"criticality, {c.sensor} {c.mode}", finding, c.status)
+    finding = f"margin {margin}, ratio {fmt(c.margin_ratio, 3)}; {effects}"
+    return Evidence("criticality", f"{c.mode} at {fmt(c.envelope, 3)} {c.unit}", finding, c.status)
 
 
 EFFECT_WORDS = {
-    "collisions": "red-zone entries per episode",
-    "min_clearance_m": "least clearance [m]",
-    "impact_speed_mps": "largest impact speed [m/s]",
+    "collisions": "entries",
+    "impact_speed_mps": "impact speed [m/s]",
 }
-"""The criticality effects' names in words (docs/results.md, ``criticality``)."""
+"""The criticality effects a sensor hazard shows, in words (docs/results.md,
+``criticality``; the least clearance is in the criticality table)."""
 
 
 def _campaign_evidence(a: Assessment, sensor: str) -> list[Evidence]:
-    """The fault-mode campaign's effects on ``sensor`` in the spec's own configuration."""
+    """The fault-mode campaign's effects on ``sensor`` in the spec's own configuration, as
+    one row (docs/sensors.md, "Ablation")."""
     study = None if a.sensitivity is None else a.sensitivity.fault_modes
     if study is None or not study.configurations:
         return []
     first = study.configurations[0].configuration
+    effects = [e for e in study.effects if e.sensor == sensor and e.configuration == first]
+    if not effects:
+        return []
+    finding = "; ".join(
+        f"{e.fault}: {e.extra_collisions:+.3g} {_ci(e.extra_collisions_ci95)}" for e in effects
+    )
     return [
         Evidence(
             "fault_campaign",
-            f"fault campaign, {e.sensor} {e.fault}",
-            f"{e.extra_collisions:+.3g} red-zone entries per mission {_ci(e.extra_collisions_ci95)}"
-            f", success {e.success_change:+.3g} (mission {e.mission}, {study.episodes} paired "
-            f"episodes, {first})",
+            f"fault campaign, mission {effects[0].mission} ({study.episodes} paired, {first})",
+            f"extra entries per mission: {finding}",
             "observed",
         )
-        for e in study.effects
-        if e.sensor == sensor and e.configuration == first
     ]
 
 
@@ -681,7 +673,8 @@ def _sensor(a: Assessment, index: int, name: str, mitigations: tuple[Mitigation,
     if entries:
         causes = tuple(
             Cause(
-                f"{c.label} at its envelope: {CRITICALITY_WORDS[c.status]}",
+                c.label
+                + (": critical (breaks a safety criterion)" if c.status == "critical" else ""),
                 "criticality",
                 name,
                 c.mode,
@@ -694,9 +687,9 @@ def _sensor(a: Assessment, index: int, name: str, mitigations: tuple[Mitigation,
     evidence = tuple([_criticality_evidence(c) for c in entries] + _campaign_evidence(a, name))
     if a.criticality is None:
         residual: Residual = "not_assessed"
-        text = "not assessed: the criticality study (dose-response) did not run"
+        text = "the criticality study (dose-response) did not run"
     elif not entries:
-        residual, text = "not_assessed", "not assessed: no fault mode of this sensor was studied"
+        residual, text = "not_assessed", "no fault mode of this sensor was studied"
     else:
         critical = [c for c in entries if c.status == "critical"]
         open_ = [c for c in entries if c.status == "inconclusive"]
@@ -711,7 +704,7 @@ def _sensor(a: Assessment, index: int, name: str, mitigations: tuple[Mitigation,
             residual = "inconclusive"
             needed = [c.episodes_needed for c in open_ if c.episodes_needed]
             text = (
-                f"inconclusive: {len(open_)} of {len(entries)} fault modes undecided at "
+                f"{len(open_)} of {len(entries)} fault modes undecided at "
                 f"{entries[0].episodes} paired episodes per level"
                 + (f" (about {max(needed):,} would decide)" if needed else "")
             )

@@ -149,7 +149,7 @@ def test_collisions_with_people_are_the_person_hazards_evidence(robots):
     assert sim[0].finding.startswith("2 red-zone entries with a moving obstacle in 16 episodes")
     assert "of 3 in all" in sim[0].finding and "max 0.55 m/s" in sim[0].finding
     assert person.residual == "occurs"
-    assert person.residual_text.startswith("occurs in simulation: 2 collisions with a moving")
+    assert person.residual_text.startswith("in simulation: 2 collisions with a moving")
     # The criterion row is evidence with its own status and whether it counts.
     rows = [e for e in person.evidence if e.source == "criterion"]
     assert [(e.status, e.counts_in_verdict) for e in rows] == [("fail", True)]
