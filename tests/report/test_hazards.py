@@ -19,6 +19,7 @@ from safetykit.report.hazards import (
     hazard_log,
     stopping_distance,
 )
+from safetykit.report.text import SECTIONS
 from safetykit.results import (
     Criticality,
     Effect,
@@ -190,7 +191,8 @@ def test_without_people_or_a_simulation_nothing_is_claimed(robots):
 @pytest.mark.parametrize("name", NAMES)
 def test_every_robot_renders_its_hazard_log(robots, name):
     a = robots.model_only(name)
-    html = render_template("_hazards.html.j2", templates_dir(), {"hazards": hazards_part(a)})
+    context = {"hazards": hazards_part(a), "S": SECTIONS}
+    html = render_template("_hazards.html.j2", templates_dir(), context)
     text = " ".join(re.sub(r"<[^>]+>", " ", html).split())
     assert "Hazard log (ISO 3691-4, ISO 13849)" in text
     assert "H1. Person in the path" in text and "H2. Collision with fixed structure" in text
