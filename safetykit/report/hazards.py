@@ -217,7 +217,8 @@ def _zones(spec: RobotSpec) -> Mitigation:
     z = spec.zones
     text = (
         f"red zone r_R = {fmt(z.red)} m from the outline (an obstacle inside it counts as a "
-        f"collision: the hazard zone of contact), yellow zone r_Y = {fmt(z.yellow)} m"
+        f"collision), yellow zone r_Y = {fmt(z.yellow)} m (the controller avoids what it sees "
+        "inside it)"
     )
     return Mitigation("", "hazard zones", text, ("person_in_path", "fixed_structure"))
 
@@ -502,14 +503,14 @@ def _sensing_causes(a: Assessment) -> list[Cause]:
         for row in a.diagnosis.criteria:
             if row.metric not in COLLISION_METRICS or row.cause == "none":
                 continue
-            where = f"the collision rate on mission {row.mission} ({row.status})"
+            where = (
+                f"diagnosis: the collision rate on mission {row.mission} is {row.status} (with "
+                f"perfect sensing: {row.perfect_status or 'not judged'})"
+            )
             if row.cause == "sensing":
-                text = f"diagnosis: {where} fails only through sensing: {', '.join(row.sensors)}"
+                text = f"{where}: sensing causes it ({', '.join(row.sensors)})"
             else:
-                text = (
-                    f"diagnosis: {where} fails with perfect sensing too: the environment or "
-                    "the controller, not the sensors"
-                )
+                text = f"{where}: the environment or the controller causes it, not the sensors"
             causes.append(Cause(text, "diagnosis"))
     return causes
 
@@ -782,12 +783,21 @@ def _safety_functions(
             f"{fmt(spec.body.cruise_speed)} m/s"
             + ("" if fastest is None else f"; largest impact speed {fmt(fastest, 3)} m/s")
         )
-        stopping = (
-            f"exercised in simulation: the command acts after the reaction time, the speed "
-            f"changes by at most a tau per duty cycle; spec check: stopping distance "
-            f"{fmt(stopping_distance(spec), 3)} m at cruise against b_Y "
-            f"{fmt(_protective_band(spec), 3)} m"
+        check = (
+            f"spec check: stopping distance {fmt(stopping_distance(spec), 3)} m at cruise "
+            f"against b_Y {fmt(_protective_band(spec), 3)} m"
         )
+        body = spec.body
+        if body.reaction_time is None and body.max_deceleration is None:
+            stopping = (
+                "not exercised: the spec declares no reaction time and no deceleration, so the "
+                f"simulated robot stops at once; {check}"
+            )
+        else:
+            stopping = (
+                "exercised in simulation: the command acts after the reaction time, the speed "
+                f"changes by at most a tau per duty cycle; {check}"
+            )
     entries = a.criticality
     if entries is None:
         faults = "not exercised: the criticality study did not run"
