@@ -23,6 +23,7 @@ validated spec and the frozen :class:`~safetykit.results.Assessment`; nothing is
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -266,6 +267,10 @@ ADDON_ROLES = {
     "the role of a warning field's slow-down)",
     "turn_commit": "commits to one side of an obstacle in its path",
     "progress_escape": "escapes traps where it makes no progress",
+    "protective_stop": "stops (protective stop) on any reading inside a protective field",
+    "warning_slow": "slows to the warning speed on any reading inside a warning field",
+    "field_switching": "switches each scanner's field case with the speed",
+    "replan": "replans the route around what it sees after standing blocked",
 }
 """What each controller add-on does for safety, in a few words (docs/simulator.md)."""
 
@@ -277,10 +282,64 @@ def _controller(spec: RobotSpec) -> Mitigation:
         "fused": "reacts to the weighted fused reading",
     }[c.perception]
     addons = "; ".join(f"{name}: {ADDON_ROLES[name]}" for name in c.addons)
-    text = f"zone controller (Algorithm 1), {perception}; " + (
-        f"add-ons {addons}" if addons else "no add-ons (Algorithm 1 exactly)"
-    )
+    if c.kind == "path_follow":
+        t = c.tracking
+        text = (
+            "path following: a route planned on the map, tracked by pure pursuit at cruise "
+            f"speed (look-ahead {'default' if t.lookahead is None else fmt(t.lookahead) + ' m'}"
+            f", warning speed {fmt(t.warning_speed)} m/s, replan after "
+            f"{fmt(t.blocked_wait)} s blocked); "
+            + (f"mechanisms {addons}" if addons else "no field mechanism (ablation)")
+        )
+    else:
+        text = f"zone controller (Algorithm 1), {perception}; " + (
+            f"add-ons {addons}" if addons else "no add-ons (Algorithm 1 exactly)"
+        )
     return Mitigation("", "controller", text, ("person_in_path", "fixed_structure"))
+
+
+def _reach(polygon) -> float:
+    """How far a field polygon reaches from its frame's origin [m]."""
+    return max(math.hypot(x, y) for x, y in polygon)
+
+
+def _field_sets(spec: RobotSpec) -> list[Mitigation]:
+    """Per sensor with a field set (read by path_follow): its protective and warning fields
+    and their speed cases, and the sensors that are not part of the safety function."""
+    if spec.controller.kind != "path_follow":
+        return []
+    out = []
+    declared = [(s, s.field_set) for s in spec.sensors if s.field_set is not None]
+    for s, fs in declared:
+        cases = ", ".join(f"below {fmt(c.below_speed)} m/s" for c in fs.cases)
+        text = (
+            f"safety fields of {s.name} ({fs.frame} frame): protective field reaching "
+            f"{fmt(_reach(fs.protective), 3)} m from the {fs.frame} origin at the top speed"
+            + ("" if fs.warning is None else f", warning {fmt(_reach(fs.warning), 3)} m")
+            + (f"; {len(fs.cases)} speed cases ({cases})" if fs.cases else "; one case")
+        )
+        out.append(
+            Mitigation(
+                "",
+                f"protective field set of {s.name}",
+                text,
+                ("person_in_path", "fixed_structure"),
+                (),
+            )
+        )
+    if declared:
+        others = [s.name for s in spec.sensors if s.field_set is None]
+        if others:
+            text = (
+                f"{', '.join(others)}: no field set; with field sets declared on other "
+                "sensors they stop or slow nothing (not part of the safety function)"
+            )
+            out.append(
+                Mitigation(
+                    "", "sensors outside the safety function", text, ("sensor_loss",), tuple(others)
+                )
+            )
+    return out
 
 
 def _sector(heading_deg: float, fov_deg: float) -> np.ndarray:
@@ -329,6 +388,7 @@ def declared_mitigations(spec: RobotSpec) -> tuple[Mitigation, ...]:
         _speed(spec),
         _stopping(spec),
         _controller(spec),
+        *_field_sets(spec),
         *_redundancy(spec),
     ]
     return tuple(

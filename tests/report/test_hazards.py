@@ -205,3 +205,17 @@ def test_the_report_includes_the_hazard_log(robots):
     html = render_html(robots.model_only("warehouse_amr"))
     argument, system = html.index('id="argument"'), html.index('id="system"')
     assert argument < html.index('id="hazards"') < system
+
+
+def test_a_path_follower_declares_its_field_sets_and_who_is_outside_the_safety_function():
+    """warehouse_amr (path_follow): each scanner's field set is a mitigation of its own,
+    reaching as far as its top-speed protective polygon's farthest vertex from the body
+    centre (robot frame: 1.895 m ahead, 0.34 m aside), and the ultrasonic sensors, which
+    carry no field set, are named as outside the safety function."""
+    found = {m.name: m for m in declared_mitigations(load_spec("warehouse_amr"))}
+    fields = found["protective field set of scanner_fl"]
+    assert f"{(1.895**2 + 0.34**2) ** 0.5:.3g} m" in fields.declared
+    assert "3 speed cases" in fields.declared
+    outside = found["sensors outside the safety function"]
+    assert outside.sensors == ("us_front_l", "us_front_r", "us_rear_l", "us_rear_r")
+    assert "path following" in found["controller"].declared
