@@ -54,6 +54,14 @@ zones:
 # pallet at 8 m and 9 at the 0.6 m yellow zone's distance of 2 m]. Four ultrasonic sensors,
 # two at the front and two at the rear for glass and low loads the scanners' plane misses,
 # 30-degree cones of 3 beams, 2 m range [choice]; the sides are the scanners'.
+# Safety fields [S3][choice] (docs/sensors.md, "Safety fields"), the same on both scanners in
+# the robot frame (each sees its own 270 degrees of them), switched with the speed. Ahead of
+# the body the protective field covers the stopping distance 0.12 v + v^2 / 2 plus a margin:
+# 1.45 m at and above 0.85 m/s (1.405 m at the 1.5 m/s top speed), 0.6 m below 0.85 m/s
+# (0.56 m), 0.25 m below 0.35 m/s (0.20 m), and at standstill 0.12 m ahead and behind (past
+# the 0.05 m red zone); 0.05 m beside the body (the planner keeps 0.1 m more from racks).
+# The warning fields reach 0.8-1 m farther ahead and 0.2 m wider: inside them the robot
+# slows to 0.3 m/s. The ultrasonic sensors carry no fields: not part of the safety function.
 sensors:
   - name: scanner_fl
     kind: lidar
@@ -71,7 +79,7 @@ sensors:
       warning: [[-0.745, -0.49], [2.945, -0.49], [2.945, 0.49], [-0.745, 0.49]]
       cases:
         - below_speed: 0.05
-          protective: [[-0.495, -0.34], [0.495, -0.34], [0.495, 0.34], [-0.495, 0.34]]
+          protective: [[-0.565, -0.34], [0.565, -0.34], [0.565, 0.34], [-0.565, 0.34]]
           warning: [[-0.745, -0.49], [0.745, -0.49], [0.745, 0.49], [-0.745, 0.49]]
         - below_speed: 0.35
           protective: [[-0.545, -0.34], [0.695, -0.34], [0.695, 0.34], [-0.545, 0.34]]
@@ -95,7 +103,7 @@ sensors:
       warning: [[-0.745, -0.49], [2.945, -0.49], [2.945, 0.49], [-0.745, 0.49]]
       cases:
         - below_speed: 0.05
-          protective: [[-0.495, -0.34], [0.495, -0.34], [0.495, 0.34], [-0.495, 0.34]]
+          protective: [[-0.565, -0.34], [0.565, -0.34], [0.565, 0.34], [-0.565, 0.34]]
           warning: [[-0.745, -0.49], [0.745, -0.49], [0.745, 0.49], [-0.745, 0.49]]
         - below_speed: 0.35
           protective: [[-0.545, -0.34], [0.695, -0.34], [0.695, 0.34], [-0.545, 0.34]]

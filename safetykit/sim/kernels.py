@@ -999,7 +999,7 @@ def _inside(poly, n, px, py):
 
 
 @njit(cache=True)
-def field_hits(buf, rays, p, q, fields, speed):
+def field_hits(buf, rays, p, q, fields, speed, backing=False, turning=False):
     """``(protective, warning)``: some reading lies in a protective / warning field.
 
     ``fields`` is ``(fpoly, fnv, fspeed, fcases, rdir)`` of
@@ -1010,16 +1010,24 @@ def field_hits(buf, rays, p, q, fields, speed):
     (``q[Q_ZONEF]``), every sensor monitors the zones: protective within the protective
     field's r_Y of the outline (at ``speed`` with a speed-dependent field), warning within one
     yellow band more; otherwise only the sensors with field sets stop or slow the robot.
-    ``q[Q_SWITCH]`` 0 keeps the fields of the highest speed.
+    ``q[Q_SWITCH]`` 0 keeps the fields of the highest speed. ``backing``: the robot backs off
+    straight, and only readings behind its centre (robot frame x < 0) can stop it (the
+    direction it moves in). ``turning``: the robot turns in place, and the fields of
+    standstill hold (the first case; for the zones, the red zone r_R: a turn in place
+    approaches nothing but what its outline sweeps).
     """
     fpoly, fnv, fspeed, fcases, rdir = fields
     r_fy, band = p[P_RYEL], p[P_RYEL] - p[P_RRED]
     if q[Q_FIELD] != 0:
         r_fy = _field(speed, p)[0]
+    if turning:
+        r_fy = p[P_RRED]
     prot, warn = False, False
     for j in range(rays.shape[0]):
         d = buf[j, B_READ]
         if d >= rays[j, R_RANGE]:
+            continue
+        if backing and rays[j, R_X] + d * rays[j, R_COS] >= 0.0:
             continue
         i = int(rays[j, R_SENSOR])
         n_cases = fcases[i]
@@ -1033,7 +1041,7 @@ def field_hits(buf, rays, p, q, fields, speed):
         c = n_cases - 1
         if q[Q_SWITCH] != 0:
             c = 0
-            while c < n_cases - 1 and abs(speed) >= fspeed[i, c]:
+            while not turning and c < n_cases - 1 and abs(speed) >= fspeed[i, c]:
                 c += 1
         px, py = d * rdir[j, 0], d * rdir[j, 1]
         if fnv[i, c, 0] > 0 and _inside(fpoly[i, c, 0], fnv[i, c, 0], px, py):
@@ -1157,10 +1165,12 @@ def _path_step(
         hints,
         site,
     )
-    prot, warn = field_hits(buf, rays, p, q, fields, fs[e, SPD])
+    backing = ist[e, BACK] > 0  # backing off before a replanned route (room to turn)
     v, omega, w = pursue(x, y, th, wps, nw, ist[e, WP], p, q[Q_HOLO] != 0)
     ist[e, WP] = w
-    if ist[e, BACK] > 0:  # backing off before a replanned route (room to turn)
+    turning = not backing and v == 0.0 and omega != 0.0
+    prot, warn = field_hits(buf, rays, p, q, fields, fs[e, SPD], backing, turning)
+    if backing:
         v, omega = -0.25 * p[P_CRUISE], 0.0
         ist[e, BACK] -= 1
     if warn and q[Q_WSLOW] != 0 and v > p[P_WSPEED]:

@@ -274,3 +274,22 @@ def test_a_warehouse_map_it_has_not_seen():
     for m in result.missions:
         assert m.success_rate >= 0.6
         assert m.collisions_total == 0
+
+
+def test_a_blocked_robot_replans_around_the_box_it_sees(monkeypatch):
+    """With every mechanism on, the robot stops at the box across its route, waits
+    ``blocked_wait`` without progress, and reaches the goal on a route planned round the box
+    (no red-zone entry); without ``replan`` it stands at the box until the timeout."""
+    monkeypatch.setattr(batch, "generate_world", box_ahead)
+    everything = ("protective_stop", "warning_slow", "field_switching", "replan")
+    spec = robot(addons=everything, **{"controller.tracking": {"blocked_wait": 2.0}})
+    params = params_from_spec(load_spec(spec))
+    task = batch.ChunkTask(params, 0, 1, np.asarray([0]), None, (0,))
+    out = compiled.run_chunk(task)
+    assert bool(out.success[0]) and int(out.collisions[0]) == 0
+    xy = out.trajectories[0][0]
+    beside = (xy[:, 0] > BOX_X) & (xy[:, 0] < BOX_X + 0.4)
+    assert np.all(np.abs(xy[beside, 1] - 3.0) > 0.2 + 0.2)  # passed beside the box, not over
+    waiting = replace(params, addons=everything[:3])
+    out = compiled.run_chunk(batch.ChunkTask(waiting, 0, 1, np.asarray([0]), None, (0,)))
+    assert not bool(out.success[0]) and int(out.collisions[0]) == 0
