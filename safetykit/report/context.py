@@ -465,14 +465,24 @@ def _where(spec: Any) -> str:
 
 
 def _movers(spec: Any) -> str:
-    """``", plus 2 moving people"`` when the spec has moving obstacles, else ``""``."""
+    """``", plus 2 moving people"`` (and ``" and 1 parked pallet"``, ...) when the spec has
+    moving obstacles, else ``""``."""
     movers = spec.environment.moving_obstacles
     if not movers:
         return ""
-    count = sum(m.count for m in movers)
-    people = all(m.kind == "person" for m in movers)
-    noun = ("person" if count == 1 else "people") if people else "moving obstacles"
-    return f", plus {count} moving {noun}" if people else f", plus {count} {noun}"
+    parked = sum(m.count for m in movers if m.motion.kind == "parked")
+    moving = [m for m in movers if m.motion.kind != "parked"]
+    count = sum(m.count for m in moving)
+    people = all(m.kind == "person" for m in moving)
+    parts = []
+    if count:
+        noun = ("person" if count == 1 else "people") if people else "obstacles"
+        parts.append(f"{count} moving {noun}")
+    if parked:
+        kinds = {m.kind for m in movers if m.motion.kind == "parked"}
+        noun = "pallet" if kinds == {"pallet"} else "obstacle"
+        parts.append(f"{parked} parked {noun}{'' if parked == 1 else 's'} (for a while)")
+    return ", plus " + " and ".join(parts)
 
 
 def _corroboration(a: Any) -> str:

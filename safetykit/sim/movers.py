@@ -17,7 +17,11 @@ model:
 - ``step_out``: the same line, but the mover waits ``depth`` back from the route, steps out
   to reach the route point at ``time`` and stands there (``stop``) or walks on;
 - ``aisle_walk`` (sites only): from a random landmark of the map's free space to the next
-  along the shortest free-space path (:class:`FreeSpace`), pausing ``pause`` at each.
+  along the shortest free-space path (:class:`FreeSpace`), pausing ``pause`` at each;
+- ``parked``: a pallet put down at a point of the route (``at``, moved ``offset`` across the
+  route's heading to its left), standing from ``time`` until ``time + duration`` and absent
+  (at :data:`~safetykit.sim.world.FAR`, where the padding obstacles are) before and after.
+  It draws nothing.
 
 On a site every motion keeps the mover's disc in free space (docs/simulator.md, "Moving
 obstacles"): its centre stays where the site grid's lower bound of the distance to the nearest
@@ -25,7 +29,9 @@ solid cell is at least the radius (:meth:`FreeSpace.free_run`). A random walker 
 new random heading where its straight line would leave free space (as well as at its Poisson
 turns; no billiard folding then); a crossing and a step-out move only along the free stretch
 of their line around the route point (before it the mover waits at its start, after it stands
-at its end: out of a rack gap, through a doorway); an aisle walker follows the roadmap.
+at its end: out of a rack gap, through a doorway); an aisle walker follows the roadmap; a
+parked mover's offset is cut to the free stretch of its line across the route (and a point
+``at`` in a solid cell is moved to the nearest free cell first).
 
 Positions depend only on time, never on the robot, so they are computed per block of duty
 cycles (the position of cycle ``t`` is the one at time ``t tau``) and written into extra
@@ -363,6 +369,70 @@ class _AisleWalker:
         return np.stack([np.interp(times, t, xy[:, 0]), np.interp(times, t, xy[:, 1])], axis=-1)
 
 
+@dataclass(frozen=True, eq=False)
+class _Parked:
+    """Stands at ``point`` for ``start <= t < end``, absent (at ``FAR``) otherwise."""
+
+    point: np.ndarray
+    start: float
+    end: float
+
+    def positions(self, times: np.ndarray, w: float, h: float) -> np.ndarray:
+        here = (times >= self.start) & (times < self.end)
+        return np.where(here[:, None], self.point, FAR)
+
+
+def absent(xy: np.ndarray) -> np.ndarray:
+    """Whether movers at positions ``(..., 2)`` are out of the world (a parked mover before
+    it is put down or after it is taken away: at ``FAR``)."""
+    return xy[..., 0] >= 0.5 * FAR
+
+
+def _nearest_free_cell(space: FreeSpace, point: np.ndarray) -> np.ndarray:
+    """``point`` if its cell is not solid, else the centre of the nearest cell where the disc
+    fits (of the nearest cell that is not solid, where it fits nowhere)."""
+    if float(space.clearance(point)) >= 0.0:
+        return point
+    res, room = space.site.resolution, -space.site.grid
+    fits = room >= space.radius
+    rows, cols = np.nonzero(fits if fits.any() else room >= 0.0)
+    centres = np.stack([(cols + 0.5) * res, (rows + 0.5) * res], axis=1)
+    return centres[int(np.argmin(np.hypot(*(centres - point).T)))]
+
+
+def _parked_point(params: SimParams, space: FreeSpace | None, waypoints, motion, r: float):
+    """Where a parked mover stands: the route point ``at`` (a map point in the site frame; on
+    a site moved out of a solid cell), then ``offset`` to the left of the route's heading,
+    cut to the free stretch of that line (on a site, :func:`_line_stretch`) or to the arena
+    shrunk by the radius."""
+    at = motion.at
+    if not isinstance(at, int | float) and params.site is not None:
+        at = params.site.from_map(at)
+    point, heading = route_point(waypoints, at)
+    if space is not None:
+        point = _nearest_free_cell(space, point)
+    across = heading + 0.5 * math.pi
+    unit = np.array([math.cos(across), math.sin(across)])
+    if space is not None:
+        lo, hi = _line_stretch(space, point, across)
+    else:
+        lo, hi = _box_stretch(point, unit, r, params.arena_w - r, r, params.arena_h - r)
+    return point + float(np.clip(float(motion.offset), lo, hi)) * unit
+
+
+def _box_stretch(point, unit, x0: float, x1: float, y0: float, y1: float):
+    """``(lo, hi)``: the stretch of ``point + s unit`` inside ``[x0, x1] x [y0, y1]`` (both 0
+    when the point is outside it)."""
+    lo, hi = -math.inf, math.inf
+    for p, u, a, b in ((point[0], unit[0], x0, x1), (point[1], unit[1], y0, y1)):
+        if not a <= p <= b:
+            return 0.0, 0.0
+        if abs(u) > 1e-12:
+            s0, s1 = (a - p) / u, (b - p) / u
+            lo, hi = max(lo, min(s0, s1)), min(hi, max(s0, s1))
+    return lo, hi
+
+
 def mover_radii(params: SimParams) -> np.ndarray:
     """``(movers,)`` the radius of every mover slot, entries in order, ``count`` each [m]."""
     return np.array([m.radius for m in params.movers for _ in range(m.count)], dtype=float)
@@ -399,12 +469,18 @@ def _episode_movers(params: SimParams, seq, waypoints: np.ndarray, spaces: dict)
     rngs = iter([np.random.Generator(np.random.PCG64(c)) for c in seq.spawn(n)])
     w, h = params.arena_w, params.arena_h
     start = waypoints[0]
-    movers: list[_Walker | _Crosser | _AisleWalker] = []
+    movers: list[_Walker | _Crosser | _AisleWalker | _Parked] = []
     for entry in params.movers:
         motion = entry.motion
         space = spaces.get(entry.radius)
         for _ in range(entry.count):
             rng = next(rngs)
+            if motion.kind == "parked":
+                point = _parked_point(params, space, waypoints, motion, float(entry.radius))
+                start = float(motion.time)
+                end = math.inf if motion.duration is None else start + float(motion.duration)
+                movers.append(_Parked(point, start, end))
+                continue
             if motion.kind in ("crossing", "step_out"):
                 at = motion.at
                 if not isinstance(at, int | float) and params.site is not None:
@@ -500,9 +576,10 @@ class ChunkMovers:
 
     def _in_solid(self, xy: np.ndarray) -> np.ndarray:
         """``(steps,)`` how many movers stand with their centre in a solid cell (or off the
-        map), of positions ``(steps, movers, 2)``."""
+        map; an absent parked mover is in no cell), of positions ``(steps, movers, 2)``."""
         assert self.grid is not None  # only counted on a site
-        return (cell_values(self.grid, self.resolution, xy, outside=1.0) > 0.0).sum(axis=1)
+        solid = cell_values(self.grid, self.resolution, xy, outside=1.0) > 0.0
+        return (solid & ~absent(xy)).sum(axis=1)
 
     def occupied_cells(self, steps: np.ndarray) -> np.ndarray:
         """``(episodes,)`` mover-cycles with a mover's centre in a solid cell over each

@@ -209,34 +209,89 @@ class AisleWalk(Frozen):
     )
 
 
-MoverMotion = Annotated[RandomWalk | Crossing | AisleWalk | StepOut, Field(discriminator="kind")]
+PositiveDuration = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=1e6)]
+
+
+class Parked(Frozen):
+    """Stands still at a point of the route for a while: a pallet put down in an aisle."""
+
+    kind: Literal["parked"] = Field(
+        description="[-] Motion model: stand at a point of the route (moved across it by "
+        "`offset`, never into a rack or wall) from `time` for `duration` seconds; absent "
+        "before and after (put down and taken away)."
+    )
+    at: Fraction | Point = Field(
+        description="[m] Where it stands: a fraction of the planned path from the start (a "
+        "number from 0 to 1), or a point [x, y] in the map (or arena) frame (the route's "
+        "heading there is that of the nearest leg).",
+        examples=[0.5, [12.0, 6.1]],
+    )
+    offset: Coordinate = Field(
+        default=0.0,
+        description="[m] Distance across the route from `at`, to the left of the route's "
+        "heading (negative: to its right); shortened where the free space ends first, so the "
+        "disc stays off every rack and wall.",
+        examples=[0.0, -0.6],
+    )
+    time: Duration = Field(
+        default=0.0,
+        description="[s] Time after the episode's start at which it is put down.",
+        examples=[0.0, 20.0],
+    )
+    duration: PositiveDuration | None = Field(
+        default=None,
+        description="[s] How long it stands before it is taken away (null: until the episode "
+        "ends).",
+        examples=[30.0],
+    )
+
+
+MoverMotion = Annotated[
+    RandomWalk | Crossing | AisleWalk | StepOut | Parked, Field(discriminator="kind")
+]
 
 
 class MovingObstacle(Frozen):
     """People or vehicles moving independently of the robot, as discs (docs/simulator.md)."""
 
-    kind: Literal["person", "vehicle"] = Field(
+    kind: Literal["person", "vehicle", "pallet"] = Field(
         default="person",
-        description="[-] What moves: `person` or `vehicle` (a label; the size is `radius`).",
+        description="[-] What it is: `person`, `vehicle` or `pallet` (a label; the size is "
+        "`radius`).",
     )
     count: Annotated[int, Field(strict=True, ge=1, le=100)] = Field(
         default=1,
         description="[-] How many move like this in every episode (a crossing is one mover).",
         examples=[3],
     )
-    radius: Length = Field(description="[m] Radius of the disc the mover occupies.", examples=[0.3])
-    speed: Speed = Field(description="[m/s] Walking or driving speed.", examples=[1.2])
+    radius: Length = Field(
+        description="[m] Radius of the disc the mover occupies (a pallet: half its diagonal, "
+        "the disc that covers it).",
+        examples=[0.3, 0.72],
+    )
+    speed: Speed | None = Field(
+        default=None,
+        description="[m/s] Walking or driving speed; required by every motion but `parked` "
+        "(which does not move and takes none).",
+        examples=[1.2],
+    )
     motion: MoverMotion = Field(
         description="[-] Motion model: `random_walk` (turn_rate), `crossing` (at, time, "
-        "angle_deg), `aisle_walk` (pause; needs a map) or `step_out` (at, time, angle_deg, "
-        "depth, stop). On a site map every motion keeps the mover's disc in free space."
+        "angle_deg), `aisle_walk` (pause; needs a map), `step_out` (at, time, angle_deg, "
+        "depth, stop) or `parked` (at, offset, time, duration). On a site map every motion "
+        "keeps the mover's disc in free space."
     )
 
     @model_validator(mode="after")
     def _one_crossing(self) -> MovingObstacle:
-        if self.motion.kind in ("crossing", "step_out") and self.count != 1:
-            kind = self.motion.kind.replace("_", " ")
-            raise ValueError(f"a {kind} is one mover (count 1); list one entry per {kind}")
+        kind = self.motion.kind
+        if kind in ("crossing", "step_out", "parked") and self.count != 1:
+            words = "parked mover" if kind == "parked" else kind.replace("_", " ")
+            raise ValueError(f"a {words} is one mover (count 1); list one entry per {words}")
+        if kind == "parked" and self.speed is not None:
+            raise ValueError("a parked mover stands still: omit speed")
+        if kind != "parked" and self.speed is None:
+            raise ValueError(f"give the speed of a {kind} mover")
         return self
 
 

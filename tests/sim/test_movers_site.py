@@ -130,3 +130,102 @@ def test_an_aisle_walk_needs_a_map():
     data["environment"]["moving_obstacles"] = [walker]
     with pytest.raises(SpecError, match="aisle_walk walks the free space of a site map"):
         load_spec(data)
+
+
+# ------------------------------------------------------------------------------ parked
+PALLET = 0.72
+"""A EUR pallet's disc (1.2 x 0.8 m): half its diagonal, sqrt(0.6^2 + 0.4^2) = 0.721 m."""
+
+
+def parked(**motion) -> dict:
+    return {"kind": "pallet", "radius": PALLET, "motion": {"kind": "parked", **motion}}
+
+
+def test_a_parked_pallet_stands_at_the_route_point_during_its_window_only(tmp_path):
+    """The position law: at the route point at fraction ``at`` (here the middle of the
+    straight route from (1.5, 2) to (10.5, 2): (6, 2)), moved ``offset`` to the route's left
+    (+y), for time <= t < time + duration; at FAR (out of the world) before and after."""
+    spec = gap_spec(tmp_path, [parked(at=0.5, offset=0.4, time=3.0, duration=10.0)])
+    params = params_from_spec(spec)
+    chunk = movers.ChunkMovers(params, 7, 0, range(1), [np.array([[1.5, 2.0], [10.5, 2.0]])])
+    times = np.array([0.0, 2.99, 3.0, 8.0, 12.99, 13.0, 60.0])
+    where = chunk.episodes[0][0].positions(times, params.arena_w, params.arena_h)
+    np.testing.assert_array_equal(movers.absent(where), [1, 1, 0, 0, 0, 1, 1])
+    np.testing.assert_allclose(where[2:5], [[6.0, 2.4]] * 3, atol=1e-12)
+    # Absent is out of every sensor's reach and in no cell: not counted as occupied.
+    steps = int(20.0 / params.tau)
+    chunk.block(range(1), 0, steps)
+    assert chunk.occupied_cells(np.array([steps])).sum() == 0
+
+
+def test_a_parked_pallet_is_never_put_into_a_rack(tmp_path):
+    """On the narrow-gap map (rack row y 3.5-4.5 m, aisle below it down to the wall cell at
+    y 0.05 m) an offset that would put the pallet into the rack or through the wall is cut
+    where its disc meets them (within the grid's conservatism, two cells' diagonal), and a
+    point ``at`` inside the rack is moved to the nearest cell where the disc fits."""
+    moving = [
+        parked(at=0.25, offset=5.0),  # towards the rack, at x = 3.75 m (no gap above)
+        parked(at=0.25, offset=-5.0),  # towards the south wall
+        parked(at=[3.0, 4.0]),  # inside the rack
+    ]
+    spec = gap_spec(tmp_path, moving)
+    params = params_from_spec(spec)
+    chunk = movers.ChunkMovers(params, 7, 0, range(1), [np.array([[1.5, 2.0], [10.5, 2.0]])])
+    xy = chunk.block(range(1), 0, 1)[0, 0]
+    res = params.site.resolution
+    slack = 2.0 * math.sqrt(2.0) * res
+    assert xy[0, 0] == pytest.approx(3.75) and xy[1, 0] == pytest.approx(3.75)
+    assert 3.5 - PALLET - slack <= xy[0, 1] <= 3.5 - PALLET
+    assert 0.05 + PALLET <= xy[1, 1] <= 0.05 + PALLET + slack
+    # The nearest cell centre where the disc fits: straight below the rack, x = 3 m.
+    assert xy[2] == pytest.approx([3.0 + res / 2, 3.5 - PALLET], abs=slack)
+    space = movers.FreeSpace(params.site, PALLET)
+    assert space.clearance(xy).min() >= PALLET - slack
+    assert chunk.occupied_cells(np.array([1])).sum() == 0
+
+
+@pytest.mark.parametrize(
+    ("change", "where", "message"),
+    [
+        ({"duration": 0.0}, ".motion.parked.duration: ", "greater than 0"),
+        ({"time": -1.0}, ".motion.parked.time: ", "greater than or equal to 0"),
+        ({"at": 1.5}, ".motion.parked.at", ""),
+        ({"offset": "left"}, ".motion.parked.offset: ", ""),
+        ({"count": 2}, ": ", "a parked mover is one mover (count 1)"),
+        ({"speed": 1.0}, ": ", "a parked mover stands still: omit speed"),
+    ],
+)
+def test_bad_parked_values_are_errors_with_their_key_path(tmp_path, change, where, message):
+    entry = parked(at=0.5)
+    for key, value in change.items():
+        (entry if key in ("count", "speed") else entry["motion"])[key] = value
+    with pytest.raises(SpecError) as err:
+        gap_spec(tmp_path, [entry])
+    assert f"environment.moving_obstacles[0]{where}" in str(err.value)
+    assert message in str(err.value)
+
+
+def test_a_moving_mover_needs_its_speed(tmp_path):
+    walker = {"radius": RADIUS, "motion": {"kind": "aisle_walk"}}
+    with pytest.raises(SpecError, match="give the speed of a aisle_walk mover"):
+        gap_spec(tmp_path, [walker])
+
+
+def test_path_follow_waits_behind_a_parked_pallet_and_drives_on_once_it_is_taken_away(tmp_path):
+    """warehouse_amr (path_follow, field sets) on the narrow-gap map's aisle, a pallet parked
+    on the middle of its route (x = 6 m) from the start for 20 s: the protective field stops
+    the robot before the pallet (no red-zone entry faster than the 0.3 m/s warning speed), it
+    stands there (the pallet stays in its protective field, so it cannot back off to replan)
+    and reaches the goal after the pallet is taken away. Its centre cannot pass the pallet's
+    near face less its front overhang (6 - 0.72 - 0.445 m) before 20 s, so it arrives no
+    earlier than 20 s + the rest of the way at cruise speed (0.8 m/s), less the goal
+    tolerance."""
+    spec = gap_spec(tmp_path, [parked(at=0.5, time=0.0, duration=20.0)])
+    spec = spec.with_values({"simulation.max_time_factor": 4.0})
+    result = simulate(spec, seed=1, episodes=2, workers=1)
+    m = result.missions[0]
+    assert m.success_rate == 1.0 and m.person_in_occupied_cells == 0
+    assert m.impact_speed_mps is None or m.impact_speed_mps.max <= 0.3
+    tolerance = params_from_spec(spec).goal_tolerance
+    stand = 6.0 - PALLET - 0.445
+    assert m.time_mean_s >= 20.0 + (10.5 - stand - tolerance) / 0.8
