@@ -14,7 +14,7 @@ from PIL import Image
 from safetykit.errors import SpecError
 from safetykit.sim import movers, simulate
 from safetykit.sim.params import params_from_spec
-from safetykit.spec import load_spec
+from safetykit.spec import builtin_robots, load_spec
 
 RADIUS = 0.3
 """The people's radius [m]."""
@@ -229,3 +229,20 @@ def test_path_follow_waits_behind_a_parked_pallet_and_drives_on_once_it_is_taken
     tolerance = params_from_spec(spec).goal_tolerance
     stand = 6.0 - PALLET - 0.445
     assert m.time_mean_s >= 20.0 + (10.5 - stand - tolerance) / 0.8
+
+
+SITE_ROBOTS = [n for n in sorted(builtin_robots()) if load_spec(n).site is not None]
+
+
+@pytest.mark.parametrize("name", SITE_ROBOTS)
+def test_no_mover_of_a_shipped_site_spec_enters_an_occupied_cell(name):
+    """Every shipped site spec's movers (people, pallets), 8 episodes of every mission over
+    its whole timeout: no mover-cycle with a centre in an occupied cell."""
+    params = params_from_spec(load_spec(name))
+    assert params.movers
+    for m, plan in enumerate(params.missions):
+        steps = params.max_steps(m)
+        chunk = movers.ChunkMovers(params, 3, m, range(8), [plan.waypoints] * 8)
+        for t0 in range(0, steps, 256):
+            chunk.block(range(8), t0, min(256, steps - t0))
+        assert chunk.occupied_cells(np.full(8, steps)).sum() == 0

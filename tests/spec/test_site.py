@@ -297,10 +297,27 @@ def test_the_warehouse_example_validates_on_its_map(capsys):
     assert "Warehouse AMR is a valid spec" in capsys.readouterr().out
 
 
-def test_the_committed_map_is_what_the_script_writes():
-    script = ROOT / "scripts" / "warehouse_map.py"
-    result = subprocess.run([sys.executable, str(script), "--check"], capture_output=True)
+@pytest.mark.parametrize("script", ["warehouse_map.py", "crossdock_map.py"])
+def test_the_committed_map_is_what_the_script_writes(script):
+    path = ROOT / "scripts" / script
+    result = subprocess.run([sys.executable, str(path), "--check"], capture_output=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_the_crossdock_example_validates_on_its_map(capsys):
+    """robots/crossdock_amr.yaml on its 24 x 16 m map (scripts/crossdock_map.py): the racks,
+    the partition and its 2.4 m doorway, the picker's gap and the 3 m aisle where the script
+    draws them."""
+    spec = load_spec(ROOT / "robots" / "crossdock_amr.yaml")
+    assert (spec.environment.arena.width, spec.environment.arena.height) == (24.0, 16.0)
+    grid = spec.site.grid
+    assert not grid.is_free([[10.0, 3.0]])[0]  # rack row A (2.6 <= y <= 3.6)
+    assert grid.is_free([[12.0, 3.1]], 0.45)[0]  # the 1.0 m picker's gap through it
+    assert grid.is_free([[12.0, 5.1]], 1.45)[0]  # the middle of the 3 m aisle
+    assert not grid.is_free([[9.0, 9.9]])[0]  # the partition wall
+    assert grid.is_free([[12.0, 9.9]], 1.15)[0]  # its 2.4 m doorway
+    assert main(["validate", str(ROOT / "robots" / "crossdock_amr.yaml")]) == 0
+    assert "Cross-dock AMR is a valid spec" in capsys.readouterr().out
 
 
 def test_a_route_through_a_rack_is_rejected_naming_the_leg():
@@ -353,7 +370,7 @@ def test_polygons_on_a_plain_arena_block_waypoints():
 def test_existing_specs_keep_their_behaviour():
     for name in builtin_robots():
         spec = load_spec(name)
-        if name == "warehouse_amr":  # the one built-in on a site
+        if name in ("warehouse_amr", "crossdock_amr"):  # the built-ins on a site
             continue
         assert spec.site is None and spec.body.footprint.kind == "disc"
         assert spec.zones.protective_field.kind == "fixed" and spec.warnings == ()

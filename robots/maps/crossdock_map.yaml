@@ -1,0 +1,8 @@
+# ROS map_server map of the safetykit cross-dock example (scripts/crossdock_map.py).
+image: crossdock_map.pgm
+resolution: 0.05
+origin: [0.0, 0.0, 0.0]
+negate: 0
+occupied_thresh: 0.65
+free_thresh: 0.196
+mode: trinary
