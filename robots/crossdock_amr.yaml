@@ -58,7 +58,7 @@ zones:
 # 0.6 m below 0.85 m/s (0.51 m), 0.25 m below 0.35 m/s (0.15 m), and 0.15 m at standstill,
 # ahead and behind: r_R plus the overshoot of a robot that restarts at walking pace behind a
 # standing obstacle (about 0.03 m before its stop acts), so that behind a pallet it stops out
-# of its red zone (warehouse_amr's 0.05 m standstill field lets it creep in; [SIM], "parked").
+# of its red zone ([SIM], "parked").
 # 0.15 m behind in every case (the back-off before a replanned route). The warning fields
 # reach 0.15-1.05 m farther ahead and 0.2 m wider.
 sensors:

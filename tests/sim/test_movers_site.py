@@ -211,24 +211,28 @@ def test_a_moving_mover_needs_its_speed(tmp_path):
         gap_spec(tmp_path, [walker])
 
 
-def test_path_follow_waits_behind_a_parked_pallet_and_drives_on_once_it_is_taken_away(tmp_path):
+def test_path_follow_waits_behind_a_parked_pallet_or_replans_round_it(tmp_path):
     """warehouse_amr (path_follow, field sets) on the narrow-gap map's aisle, a pallet parked
     on the middle of its route (x = 6 m) from the start for 20 s: the protective field stops
-    the robot before the pallet (no red-zone entry faster than the 0.3 m/s warning speed), it
-    stands there (the pallet stays in its protective field, so it cannot back off to replan)
-    and reaches the goal after the pallet is taken away. Its centre cannot pass the pallet's
-    near face less its front overhang (6 - 0.72 - 0.445 m) before 20 s, so it arrives no
-    earlier than 20 s + the rest of the way at cruise speed (0.8 m/s), less the goal
-    tolerance."""
+    the robot before the pallet (no red-zone entry faster than the 0.3 m/s warning speed).
+    Without ``replan`` it stands there and reaches the goal after the pallet is taken away:
+    its centre cannot pass the pallet's near face less its front overhang (6 - 0.72 - 0.445
+    m) before 20 s, so it arrives no earlier than 20 s + the rest of the way at cruise speed
+    (0.8 m/s), less the goal tolerance. With ``replan`` it backs off, drives round the pallet
+    on a new route and arrives before that."""
     spec = gap_spec(tmp_path, [parked(at=0.5, time=0.0, duration=20.0)])
     spec = spec.with_values({"simulation.max_time_factor": 4.0})
-    result = simulate(spec, seed=1, episodes=2, workers=1)
-    m = result.missions[0]
-    assert m.success_rate == 1.0 and m.person_in_occupied_cells == 0
-    assert m.impact_speed_mps is None or m.impact_speed_mps.max <= 0.3
     tolerance = params_from_spec(spec).goal_tolerance
     stand = 6.0 - PALLET - 0.445
-    assert m.time_mean_s >= 20.0 + (10.5 - stand - tolerance) / 0.8
+    after_removal = 20.0 + (10.5 - stand - tolerance) / 0.8
+    waiting = spec.with_values(
+        {"controller.addons": ["protective_stop", "warning_slow", "field_switching"]}
+    )
+    for variant, waits in ((waiting, True), (spec, False)):
+        m = simulate(variant, seed=1, episodes=2, workers=1).missions[0]
+        assert m.success_rate == 1.0 and m.person_in_occupied_cells == 0
+        assert m.impact_speed_mps is None or m.impact_speed_mps.max <= 0.3
+        assert (m.time_mean_s >= after_removal) == waits
 
 
 SITE_ROBOTS = [n for n in sorted(builtin_robots()) if load_spec(n).site is not None]
