@@ -8,11 +8,23 @@ Run on demand (not part of the test suite; about a minute on 2 cores)::
 
 Prints, per variant, the mean red-zone entries per episode, the mean least clearance [m], the
 success rate and the mean episode time [s], every variant in the same worlds
-(:func:`safetykit.sensitivity.dose.run_variants`). Measured 2026-12-25 (48 episodes, seed 3):
-no variant collides, and losing every scanner reading *raises* the least clearance (0.543 ->
-0.609 m): nothing stands on the route (the pallets are kept off the route legs), and the
-reactive controller swerves toward what it sees, so no sensor fault can be critical on this
-scenario (docs/sensitivity-paired.md, "Criticality").
+(:func:`safetykit.sensitivity.dose.run_variants`). Measured 2026-12-25 (48 episodes, seed 3),
+warehouse_amr as a path-following AMR with scanner field sets and a picker who steps out of
+the free space beside the route into its path at half of mission 0 (docs/simulator.md,
+"Path following"):
+
+    variant                       collisions/ep  min clear [m]  success  time [s]
+    nominal                               0.000          0.488    1.000      35.7
+    scanner_fl dropout 0.9                1.000          0.009    1.000      35.1
+    scanner_fl dropout 1.0                1.000          0.001    1.000      35.0
+    both scanners dropout 1.0             1.000          0.019    1.000      35.0
+    scanner_rr noise 2 mm                 0.000          0.488    1.000      35.7
+
+The picker comes from the robot's left, which the front-left scanner covers: with 90 % of
+its readings lost the protective field fires too late and the robot hits the picker in every
+episode, while 2 mm of noise on the rear-right scanner changes nothing. (Before, with the
+reactive controller and nothing on the route, no variant collided and losing every scanner
+reading raised the least clearance.)
 """
 
 from __future__ import annotations
