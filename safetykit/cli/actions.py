@@ -57,6 +57,7 @@ from safetykit.sensitivity.criticality import criticality
 from safetykit.sensitivity.margins import margins as model_margins
 from safetykit.sensitivity.ranking import rank_by_criticality
 from safetykit.sim.parallel import check_scheduler, scheduler_address
+from safetykit.sim.params import params_from_spec
 from safetykit.spec import builtin_robots, load_spec, spec_json_schema
 
 _SINGLE_LINE = str.maketrans({"\t": "\\t", "\n": "\\n"})
@@ -601,6 +602,8 @@ def _print_claims(console, result, kind: str, count: int, written, grid=None) ->
 def validate(*, spec: str) -> None:
     """The work of ``safetykit validate``."""
     loaded = load_spec(spec)
+    if loaded.controller.kind == "path_follow":
+        params_from_spec(loaded)  # plans the routes: a mission without one is a spec error
     fused = resolve(loaded)
     model = model_for_spec(loaded, None, fused)
     console = ui.new_console()

@@ -392,13 +392,14 @@ def params_from_spec(spec, gains: ControllerGains | None = None) -> SimParams:
         footprint=vertices,
         **_path_follow(spec),
     )
-    return with_routes(params)
+    return with_routes(params, spec)
 
 
-def with_routes(params: SimParams) -> SimParams:
+def with_routes(params: SimParams, spec) -> SimParams:
     """``params`` with each fixed-waypoint mission's route planned on the site's static map
     for ``path_follow`` (:mod:`safetykit.sim.planner`); unchanged otherwise (without a site
-    map, the straight legs between the waypoints are the route)."""
+    map, the straight legs between the waypoints are the route). A mission without a route is
+    a :class:`~safetykit.errors.SpecError` at its key path in ``spec``'s file."""
     if not params.path_follow or params.site is None:
         return params
     grid = planner.grid_for(params)
@@ -409,9 +410,12 @@ def with_routes(params: SimParams) -> SimParams:
             continue
         route = planner.plan_route(grid, plan.waypoints[0], plan.waypoints[1:])
         if route is None:
-            raise DomainError(
-                f"mission {m}: no route on the map through its waypoints for this footprint "
-                f"(the robot's centre keeps {grid.inflation_m:.2f} m from every solid cell)"
+            key = f"missions[{m}].route" if spec.missions[m].route else f"missions[{m}].waypoints"
+            raise spec.error(
+                key,
+                f"mission {m}: path_follow finds no route on the map through its points for "
+                f"this footprint (its centre keeps {grid.inflation_m:.2f} m, the inscribed "
+                "half-width + r_R + one planning cell, from every blocked cell)",
             )
         missions.append(replace(plan, route=route))
     return replace(params, missions=tuple(missions))

@@ -253,6 +253,9 @@ def _mission_on_site(
     points = [(float(x), float(y)) for x, y in mission.waypoints]  # type: ignore[union-attr]
     r_red, r_yellow = spec.zones.red, spec.zones.yellow
     route = mission.route
+    # path_follow drives a route planned on the map (the simulator checks one exists), not
+    # the straight legs between the points: only the points themselves are checked then.
+    planned = spec.controller.kind == "path_follow"
 
     def key(j: int) -> str:
         return f"missions[{i}].route[{j}]" if route else f"missions[{i}].waypoints[{j}]"
@@ -279,6 +282,8 @@ def _mission_on_site(
                     "free space with the footprint plus r_Y clear",
                 )
                 break
+        if planned:  # path_follow plans its own route: no straight leg or turn is driven
+            continue
         if 0 < j < len(points) - 1 and not outline.is_disc:
             d, what = site_clearance(site, Outline(outline.radius), (x, y, 0.0), r_red)
             if d < r_red:
@@ -288,7 +293,7 @@ def _mission_on_site(
                     f"disc of the footprint to {d:.3g} m from {what}, inside the red zone "
                     f"({r_red:g} m)",
                 )
-    for k, a, b in legs:
+    for k, a, b in [] if planned else legs:
         d, what = _nearest(site, swept(outline, a, b), r_red)
         if d < r_red:
             how = "through" if d == 0 else f"within {d:.3g} m of"

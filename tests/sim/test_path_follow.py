@@ -293,3 +293,31 @@ def test_a_blocked_robot_replans_around_the_box_it_sees(monkeypatch):
     waiting = replace(params, addons=everything[:3])
     out = compiled.run_chunk(batch.ChunkTask(waiting, 0, 1, np.asarray([0]), None, (0,)))
     assert not bool(out.success[0]) and int(out.collisions[0]) == 0
+
+
+def test_a_path_follower_is_checked_on_its_planned_route_not_on_straight_legs():
+    """On the unseen map a mission straight from the west end of aisle 1 to the east end of
+    aisle 2 crosses a rack: the reactive controller, which drives the straight leg, is refused
+    (the leg check), path_follow plans round the rack and validates. Stations walled in leave
+    no route: a spec error at the mission's key path with the spec's file and line."""
+    path = ROOT / "tests/data/unseen/unseen_amr.yaml"
+    across = {"missions": [{"route": ["aisle1_west", "aisle2_east"]}]}
+    reactive = {**_site_spec(path, kind="reactive", addons=[]), **across}
+    with pytest.raises(SpecError, match="passes through"):
+        load_spec(reactive)
+    planned = load_spec({**_site_spec(path, kind="path_follow"), **across})
+    route = params_from_spec(planned).missions[0].route
+    assert route is not None and len(route) > 2  # round the rack, not the straight leg
+    walled = _site_spec(path, kind="path_follow")
+    x, y = walled["environment"]["stations"]["aisle1_east"]
+    walls = [
+        [[x - 1.2, y - 1.0], [x + 1.2, y - 1.0], [x + 1.2, y - 0.9], [x - 1.2, y - 0.9]],
+        [[x - 1.2, y + 0.9], [x + 1.2, y + 0.9], [x + 1.2, y + 1.0], [x - 1.2, y + 1.0]],
+        [[x - 1.2, y - 1.0], [x - 1.1, y - 1.0], [x - 1.1, y + 1.0], [x - 1.2, y + 1.0]],
+    ]
+    walled["environment"]["polygons"] = [
+        {"name": f"cage{k}", "kind": "wall", "points": p} for k, p in enumerate(walls)
+    ]
+    with pytest.raises(SpecError, match="finds no route") as found:
+        params_from_spec(load_spec(walled))
+    assert found.value.key == "missions[0].route"
