@@ -41,6 +41,11 @@ CRITERIA = """  - {metric: p_miss, max: 0.01}
 """
 
 
+def errors(err: str) -> list[str]:
+    """Standard error without the progress lines of a non-terminal run (docs/cli.md)."""
+    return [line for line in err.splitlines() if not line.startswith("safetykit: ")]
+
+
 def run(capsys, *argv):
     code = main([str(a) for a in argv])
     out, err = capsys.readouterr()
@@ -233,7 +238,7 @@ def test_compare_prints_deltas_equal_to_the_json_differences(two_sigmas, capsys,
     a_path, b_path = two_sigmas
     a, b = (json.loads(p.read_text()) for p in two_sigmas)
     code, out, err = run(capsys, "compare", a_path, b_path, "--out", tmp_path / "o")
-    assert code == 0 and err == ""
+    assert code == 0 and errors(err) == []
     table = [line for line in out.splitlines() if line.startswith("│")]
     for old, new in zip(a["criteria"], b["criteria"], strict=True):
         assert (old["metric"], old["source"]) == (new["metric"], new["source"])

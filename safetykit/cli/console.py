@@ -1,12 +1,14 @@
 """The console of the command line: where its output goes and how it is laid out (rich
-tables that never cut a number, a progress display on a terminal, a closed stdout that is not
-a failure). Only the command line writes to the console (docs/cli.md).
+tables that never cut a number, a progress display on a terminal and progress lines on
+standard error elsewhere, a closed stdout that is not a failure). Only the command line
+writes to the console (docs/cli.md).
 """
 
 from __future__ import annotations
 
 import os
 import sys
+import time
 from collections.abc import Collection, Iterator
 from contextlib import contextmanager
 
@@ -82,8 +84,60 @@ def print_table(console, table) -> None:
         console.width = width
 
 
-def progress_factory(console):
-    """A rich progress display for the long stages, shown only on a terminal."""
+#: The shares of a stage's work at which a non-terminal run reports it (one line each).
+REPORT_AT = (0.25, 0.5, 0.75, 1.0)
+
+
+class LineProgress:
+    """Progress of the long stages as plain lines, for output that is not a terminal.
+
+    Each stage writes one line to ``stream`` as it passes a quarter of its work, and one when
+    it is done: ``safetykit: sensitivity 50 % (2,048 of 4,096 episodes), 31 s elapsed, about
+    31 s left``, the time left extrapolated from the rate so far. ``clock`` returns seconds
+    (``time.monotonic``; a test passes its own).
+    """
+
+    def __init__(self, stream, clock=time.monotonic):
+        self.stream, self.clock = stream, clock
+
+    def __enter__(self) -> LineProgress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def stage(self, name: str, total: int):
+        """``advance(n)`` for a stage of ``total`` units."""
+        start, state = self.clock(), {"done": 0, "next": 0}
+
+        def advance(n: int = 1) -> None:
+            state["done"] += n
+            done, total_ = state["done"], max(total, 1)
+            share = done / total_
+            if state["next"] >= len(REPORT_AT) or share < REPORT_AT[state["next"]]:
+                return
+            while state["next"] < len(REPORT_AT) and share >= REPORT_AT[state["next"]]:
+                state["next"] += 1
+            elapsed = self.clock() - start
+            if done >= total_:
+                line = f"safetykit: {name} done ({total:,} episodes) in {elapsed:.0f} s"
+            else:
+                left = elapsed * (total_ - done) / done
+                line = (
+                    f"safetykit: {name} {share:.0%} ({done:,} of {total:,} episodes), "
+                    f"{elapsed:.0f} s elapsed, about {left:.0f} s left"
+                )
+            print(line, file=self.stream, flush=True)
+
+        return advance
+
+
+def progress_factory(console, stream=None):
+    """The progress of the long stages: a rich display on a terminal, else
+    :class:`LineProgress` lines on ``stream`` (standard error by default)."""
+    if not console.is_terminal:
+        lines = LineProgress(stream if stream is not None else sys.stderr)
+        return lines, lines.stage
     progress = Progress(
         "[progress.description]{task.description}",
         BarColumn(),
@@ -91,7 +145,6 @@ def progress_factory(console):
         TimeRemainingColumn(),
         console=console,
         transient=True,
-        disable=not console.is_terminal,
     )
 
     def factory(stage: str, total: int):

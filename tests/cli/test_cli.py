@@ -34,6 +34,11 @@ MINIMAL_SIGMA_F = math.sqrt(0.6**2 * 0.01**2 + 0.4**2 * 0.02**2 + 2 * 0.6 * 0.4 
 MINIMAL_P_MISS = float(norm.sf(0.07 / MINIMAL_SIGMA_F))
 
 
+def errors(err: str) -> list[str]:
+    """Standard error without the progress lines of a non-terminal run (docs/cli.md)."""
+    return [line for line in err.splitlines() if not line.startswith("safetykit: ")]
+
+
 def run(capsys, *argv):
     code = main(list(argv))
     out, err = capsys.readouterr()
@@ -459,7 +464,7 @@ def test_a_closed_stdout_keeps_the_verdicts_exit_code(tmp_path, sigma, expected)
     assert child.stdout is not None and child.stderr is not None
     child.stdout.close()  # before the child prints anything
     err = child.stderr.read().decode()
-    assert child.wait(timeout=120) == expected and err == ""
+    assert child.wait(timeout=120) == expected and errors(err) == []
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json"]
 
 
@@ -477,7 +482,7 @@ def test_rich_markup_in_a_name_is_shown_as_typed(tmp_path, capsys, command):
     }[command]
     code, out, err = run(capsys, command, str(spec), *extra)
     # assess --no-sim: the model row does not count, so inconclusive (exit 4)
-    assert code == (4 if command == "assess" else 0) and err == "" and "R [/bold]" in out
+    assert code == (4 if command == "assess" else 0) and errors(err) == [] and "R [/bold]" in out
 
 
 def test_a_name_cannot_hide_the_verdict(tmp_path, capsys):
@@ -514,7 +519,7 @@ def test_terminal_escapes_in_names_are_shown_as_escapes(tmp_path, capsys, comman
     }[command]
     code, out, err = run(capsys, command, str(spec), *extra)
     # assess --no-sim: the model row does not count, so inconclusive (exit 4)
-    assert code == (4 if command == "assess" else 0) and err == ""
+    assert code == (4 if command == "assess" else 0) and errors(err) == []
     assert "\x1b" not in out and "\x07" not in out and "\u202e" not in out
     assert r"Bad\x1b]0;pwned\x07\x1b[2J\x1b[31mred\u202egnp.exe :warning:" in out
     if command == "sensitivity":

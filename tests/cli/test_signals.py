@@ -45,6 +45,11 @@ LONG_RUN = [
 ]
 
 
+def errors(err: str) -> list[str]:
+    """Standard error without the progress lines of a non-terminal run (docs/cli.md)."""
+    return [line for line in err.splitlines() if not line.startswith("safetykit: ")]
+
+
 def _stat(pid: str) -> tuple[str, int, int] | None:
     """(state, parent pid, process group) of a process, from /proc/<pid>/stat."""
     try:
@@ -146,7 +151,7 @@ def test_a_signal_stops_the_process_pool_cleanly(tmp_path, signum, code, group):
         elapsed, err = _stop(child, [(0.0, signum)], group=group)
         assert child.returncode == code and elapsed < STOP_S + SLACK
         name = signal.Signals(signum).name
-        assert err.splitlines() == [f"error: interrupted by {name}: stopped, no results written"]
+        assert errors(err) == [f"error: interrupted by {name}: stopped, no results written"]
         _assert_clean(tmp_path, child)
 
 
@@ -191,7 +196,7 @@ def test_an_interrupt_cancels_the_dask_futures(tmp_path):
             time.sleep(0.5)
             elapsed, err = _stop(child, [(0.0, signal.SIGINT)], group=True)
             assert child.returncode == 130 and elapsed < STOP_S + SLACK
-            assert err.splitlines() == ["error: interrupted by SIGINT: stopped, no results written"]
+            assert errors(err) == ["error: interrupted by SIGINT: stopped, no results written"]
             _assert_clean(tmp_path, child)
         _wait_for(lambda: tasks() == 0, 10.0, "the scheduler to forget the cancelled chunks")
     finally:
@@ -224,7 +229,7 @@ def test_an_interrupt_while_the_pdf_renders(tmp_path, capsys, monkeypatch):
     code = main(["assess", str(spec), "--no-sim", "--no-sensitivity", "--out", str(tmp_path / "o")])
     out, err = capsys.readouterr()
     assert code == 130 and time.monotonic() - start < 25  # the run itself, and no 30 s sleep
-    assert err.splitlines() == ["error: interrupted by SIGINT: stopped, no results written"]
+    assert errors(err) == ["error: interrupted by SIGINT: stopped, no results written"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.yaml"]
     assert signal.getsignal(signal.SIGINT) is before  # the caller's handler is back
 
@@ -258,7 +263,7 @@ def test_sigterm_in_the_in_process_simulator(tmp_path, capsys, monkeypatch):
     )
     _, err = capsys.readouterr()
     assert code == 143 and len(calls) == 3
-    assert err.splitlines() == ["error: interrupted by SIGTERM: stopped, no results written"]
+    assert errors(err) == ["error: interrupted by SIGTERM: stopped, no results written"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.yaml"]
 
 
@@ -288,5 +293,5 @@ def test_a_signal_while_publishing_lets_the_run_finish(tmp_path, capsys, monkeyp
     )
     out, err = capsys.readouterr()
     # MINIMAL's model row does not count without a simulation: inconclusive (test_cli.py)
-    assert code == 4 and err == "" and "wrote" in out
+    assert code == 4 and errors(err) == [] and "wrote" in out
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.json"]
