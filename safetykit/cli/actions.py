@@ -160,15 +160,19 @@ def assess(
     budget_log = logging.getLogger("safetykit.budget")
     level = budget_log.level
     budget_log.setLevel(logging.ERROR)
+    forecasts = []
     try:
         for spec in loaded:
-            check_budget(estimate_work(spec, options), max_robot_steps)
+            estimate = check_budget(estimate_work(spec, options), max_robot_steps)
+            forecasts.append(f"safetykit: {spec.name}: {estimate.forecast()}")
     finally:
         budget_log.setLevel(level)
     if scheduler is not None and options.simulate:
         check_scheduler(scheduler)  # an address nothing answers on: exit 2 within 5 s
     console = ui.new_console()
     progress, factory = ui.progress_factory(console)
+    for line in forecasts:  # before the work, on standard error (docs/cli.md, "Progress")
+        print(line, file=sys.stderr, flush=True)
     with created_folder(out) as folder:
         with progress:
             assessments = [run_assessment(spec, options, factory) for spec in loaded]

@@ -111,6 +111,21 @@ class WorkEstimate:
         """True when the typical wall time exceeds :data:`LONG_RUN_S` (worth printing)."""
         return self.wall_s_typical > LONG_RUN_S
 
+    def forecast(self) -> str:
+        """One line before the work: the time at both ends and the stages that take most of
+        it (``about 46 s to 3.5 min on 2 workers: sensitivity 30 s-2.6 min, ...``)."""
+        ranked = sorted(self.stages, key=lambda st: st.wall_s, reverse=True)[:3]
+        parts = ", ".join(
+            f"{st.name} {duration_text(st.wall_s_typical)}-{duration_text(st.wall_s)}"
+            for st in ranked
+            if st.wall_s > 0
+        )
+        return (
+            f"about {duration_text(self.wall_s_typical)} to {duration_text(self.wall_s)} on "
+            f"{self.workers} worker{'s' if self.workers != 1 else ''}"
+            + (f" ({parts})" if parts else "")
+        )
+
     def summary(self) -> str:
         """One line for the console: steps, tests, memory and time, each at both ends."""
         return (

@@ -22,6 +22,7 @@ from safetykit.pipeline import Options, run
 from safetykit.sensitivity import faults, sweep
 from safetykit.sensitivity.paired import plan_paired
 from safetykit.sim import work
+from safetykit.sim.work import duration_text
 from safetykit.spec import builtin_robots, load_spec
 
 SIM_ONLY = Options(sensitivity=False)
@@ -288,3 +289,15 @@ def test_a_rare_event_run_is_counted_before_it_starts(khepera):
     assert "rare event" not in [s.name for s in plain.stages]
     found = stage(estimate_work(khepera, Options(rare_event=True)), "rare event")
     assert found.episodes == 9200 * len(khepera.missions)
+
+
+def test_the_forecast_names_both_ends_and_the_longest_stages():
+    """The line printed before the work: the estimate's typical and longest wall times and
+    its three longest stages with theirs (the same numbers the budget check reads)."""
+    estimate = estimate_work(load_spec("khepera3"), Options())
+    line = estimate.forecast()
+    assert line.startswith(
+        f"about {duration_text(estimate.wall_s_typical)} to {duration_text(estimate.wall_s)}"
+    )
+    longest = max(estimate.stages, key=lambda st: st.wall_s)
+    assert f"{longest.name} {duration_text(longest.wall_s_typical)}" in line
