@@ -62,6 +62,9 @@ from safetykit.spec import builtin_robots, load_spec, spec_json_schema
 
 _SINGLE_LINE = str.maketrans({"\t": "\\t", "\n": "\\n"})
 
+FORECAST_FROM_S = 10.0
+"""Shortest estimated run [s] (its typical end) that `assess` forecasts before the work."""
+
 
 def literal(text: object) -> str:
     r"""``text`` as the console shows it, on one line (docs/cli.md, "What the console shows").
@@ -164,7 +167,8 @@ def assess(
     try:
         for spec in loaded:
             estimate = check_budget(estimate_work(spec, options), max_robot_steps)
-            forecasts.append(f"safetykit: {spec.name}: {estimate.forecast()}")
+            if estimate.wall_s_typical >= FORECAST_FROM_S:
+                forecasts.append(f"safetykit: {spec.name}: {estimate.forecast()}")
     finally:
         budget_log.setLevel(level)
     if scheduler is not None and options.simulate:

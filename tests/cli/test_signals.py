@@ -163,7 +163,8 @@ def test_two_interrupts_in_a_row_do_not_deadlock(tmp_path, gap):
         _running_workers(child, 2)
         elapsed, err = _stop(child, [(0.0, signal.SIGINT), (gap, signal.SIGINT)], group=True)
         assert child.returncode == 130 and elapsed < STOP_S + SLACK + gap
-        assert len(err.splitlines()) == 1 and err.startswith("error: interrupted by SIGINT")
+        lines = errors(err)
+        assert len(lines) == 1 and lines[0].startswith("error: interrupted by SIGINT")
         _assert_clean(tmp_path, child)
 
 

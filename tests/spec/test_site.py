@@ -26,6 +26,7 @@ from safetykit.spec.footprint import (
     protective_band,
     reaction_cycles,
 )
+from safetykit.spec.sensors import ADDONS
 
 ROOT = Path(__file__).resolve().parents[2]
 WAREHOUSE = ROOT / "robots" / "warehouse_amr.yaml"
@@ -321,7 +322,11 @@ def test_the_crossdock_example_validates_on_its_map(capsys):
 
 
 def test_a_route_through_a_rack_is_rejected_naming_the_leg():
-    spec = load_spec(WAREHOUSE)
+    """The reactive controller drives the straight legs, so they are checked (path_follow
+    plans its own route: tests/sim/test_path_follow.py)."""
+    spec = load_spec(WAREHOUSE).with_values(
+        {"controller.kind": "reactive", "controller.addons": list(ADDONS)}
+    )
     with pytest.raises(SpecError) as caught:  # a1_west -> a2_cross cuts rack row 2
         spec.with_values({"missions[1].route": ["a3_west", "a1_west", "a2_cross"]})
     error = caught.value
