@@ -248,6 +248,24 @@ def _warnings(*results) -> list[str]:
     return found
 
 
+#: What a quick run's convergence warnings become: one line (the designs are small on purpose).
+QUICK_RANKING = (
+    "quick: the designs are too small for the indices to converge (model Sobol N = {n}): not "
+    "enough evidence to rank; run without --quick"
+)
+
+
+def quick_warnings(warned: Sequence[str], samples: int) -> list[str]:
+    """``warned`` with every convergence warning (a Sobol output that may not have converged,
+    a provisional ranking) replaced by one :data:`QUICK_RANKING` line: under ``--quick`` they
+    are artefacts of the small budget, not findings. Each output's own note stays in the
+    results."""
+    kept = [w for w in warned if "may not have converged" not in w and "provisional" not in w]
+    if len(kept) < len(warned):
+        kept.append(QUICK_RANKING.format(n=samples))
+    return kept
+
+
 @contextmanager
 def _timed(stage_s: dict[str, float], name: str) -> Iterator[None]:
     """Time the block into ``stage_s[name]`` [s]."""
@@ -370,8 +388,10 @@ def analyse(
     rankings = ranking.build_rankings(
         spec.sensor_names, model_side, paired if with_simulation else None
     )
-    warned = _warnings(primary, screening, reference)
-    found = tuple(dict.fromkeys([*notes, *warned, *rankings.notes]))
+    warned = [*_warnings(primary, screening, reference), *rankings.notes]
+    if quick:
+        warned = quick_warnings(warned, budget.samples)
+    found = tuple(dict.fromkeys([*notes, *warned]))
     for message in found:
         log.warning("%s", message)
     return SensitivityResult(

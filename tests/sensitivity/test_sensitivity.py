@@ -446,3 +446,13 @@ def test_cli_sensitivity_rejects_bad_usage(capsys, argv):
     code = main(["sensitivity", "khepera3", *argv])
     _, err = capsys.readouterr()
     assert code == 2 and err.startswith("error:") and len(err.strip().splitlines()) == 1
+
+
+def test_a_quick_run_says_once_that_it_cannot_rank():
+    """Under --quick the model's small Sobol design cannot converge: its per-output warnings
+    and the provisional ranking become one line naming N, and the outputs keep their notes."""
+    result = sensitivity.analyse(load_spec("khepera3"), seed=3, with_simulation=False, quick=True)
+    assert not [w for w in result.warnings if "may not have converged" in w]
+    line = sensitivity.QUICK_RANKING.format(n=result.samples)
+    assert result.warnings.count(line) == 1
+    assert any(o.note for o in result.global_model.outputs.values())  # kept in the results
