@@ -26,19 +26,16 @@ files instead, exit 1 if they differ). docs/sites.md describes the example.
 
 from __future__ import annotations
 
-import argparse
 import sys
-from io import BytesIO
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
+from map_tools import FREE, OCCUPIED, UNKNOWN, fill, pgm_bytes, write_or_check
 
 TARGET = Path(__file__).resolve().parent.parent / "robots" / "maps"
 """In a folder of its own: robots/*.yaml are robot specs, and a map YAML beside them would be
 taken for one."""
 WIDTH, HEIGHT, RESOLUTION = 24.0, 16.0, 0.05
-FREE, OCCUPIED, UNKNOWN = 254, 0, 205
 
 WALL = 0.2
 BUMPERS = (3.0, 8.0, 13.0, 18.0, 23.0)
@@ -67,62 +64,37 @@ mode: trinary
 """
 
 
-def _fill(grid: np.ndarray, box: tuple[float, float, float, float], value: int) -> None:
-    """Set the cells of a world box (x0, y0, x1, y1) [m]; grid row 0 is y = 0 (bottom)."""
-    x0, y0, x1, y1 = (round(v / RESOLUTION) for v in box)
-    grid[y0:y1, x0:x1] = value
-
-
 def floor_plan() -> np.ndarray:
     """The map as image rows (row 0 at the top, the north wall), uint8."""
     cols, rows = round(WIDTH / RESOLUTION), round(HEIGHT / RESOLUTION)
     grid = np.full((rows, cols), FREE, dtype=np.uint8)  # row 0 = south, flipped at the end
     for box in ((0, 0, WIDTH, WALL), (0, HEIGHT - WALL, WIDTH, HEIGHT)):
-        _fill(grid, box, OCCUPIED)
+        fill(grid, box, OCCUPIED, RESOLUTION)
     for box in ((0, 0, WALL, HEIGHT), (WIDTH - WALL, 0, WIDTH, HEIGHT)):
-        _fill(grid, box, OCCUPIED)
+        fill(grid, box, OCCUPIED, RESOLUTION)
     top = HEIGHT - WALL
     half = 0.5 * BUMPER_WIDTH
     for x in BUMPERS:
-        _fill(grid, (x - half, top - BUMPER_DEPTH, x + half, top), OCCUPIED)
+        fill(grid, (x - half, top - BUMPER_DEPTH, x + half, top), OCCUPIED, RESOLUTION)
     x0, y0, x1, y1 = PARTITION
-    _fill(grid, (x0, y0, DOORWAY[0], y1), OCCUPIED)
-    _fill(grid, (DOORWAY[1], y0, x1, y1), OCCUPIED)
+    fill(grid, (x0, y0, DOORWAY[0], y1), OCCUPIED, RESOLUTION)
+    fill(grid, (DOORWAY[1], y0, x1, y1), OCCUPIED, RESOLUTION)
     ox0, oy0, ox1, oy1 = OFFICE
-    _fill(grid, (ox0, oy0, ox1, oy1), OCCUPIED)
-    _fill(grid, (ox0 + WALL, oy0 + WALL, ox1 - WALL, oy1 - WALL), UNKNOWN)
+    fill(grid, (ox0, oy0, ox1, oy1), OCCUPIED, RESOLUTION)
+    fill(grid, (ox0 + WALL, oy0 + WALL, ox1 - WALL, oy1 - WALL), UNKNOWN, RESOLUTION)
     for x0, y0, x1, y1 in RACKS:
-        _fill(grid, (x0, y0, x1, y1), OCCUPIED)
+        fill(grid, (x0, y0, x1, y1), OCCUPIED, RESOLUTION)
     gx0, gx1 = PICKERS_GAP
-    _fill(grid, (gx0, RACKS[0][1], gx1, RACKS[0][3]), FREE)
+    fill(grid, (gx0, RACKS[0][1], gx1, RACKS[0][3]), FREE, RESOLUTION)
     return np.flipud(grid)
 
 
-def pgm_bytes() -> bytes:
-    """The binary PGM (P5) of :func:`floor_plan`, as Pillow writes it."""
-    out = BytesIO()
-    Image.fromarray(floor_plan(), mode="L").save(out, format="PPM")
-    return out.getvalue()
-
-
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="compare only; exit 1 if stale")
-    args = parser.parse_args(argv)
     files = {
-        TARGET / "crossdock_map.pgm": pgm_bytes(),
+        TARGET / "crossdock_map.pgm": pgm_bytes(floor_plan()),
         TARGET / "crossdock_map.yaml": MAP_YAML.encode(),
     }
-    if args.check:
-        stale = [p for p, data in files.items() if not p.exists() or p.read_bytes() != data]
-        for path in stale:
-            print(f"{path} is out of date: run scripts/crossdock_map.py", file=sys.stderr)
-        return 1 if stale else 0
-    TARGET.mkdir(parents=True, exist_ok=True)
-    for path, data in files.items():
-        path.write_bytes(data)
-        print(f"wrote {path}")
-    return 0
+    return write_or_check(files, "scripts/crossdock_map.py", argv)
 
 
 if __name__ == "__main__":

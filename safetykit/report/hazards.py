@@ -34,7 +34,7 @@ from safetykit.report.text import fmt, limit_text, mission_label
 from safetykit.results import Assessment, CriterionResult, Criticality, MissionSimulation
 from safetykit.spec import RobotSpec
 from safetykit.spec.environment import Crossing, MovingObstacle
-from safetykit.spec.footprint import braking_distance
+from safetykit.spec.footprint import braking_distance, protective_band
 
 HazardKind = Literal["person_in_path", "fixed_structure", "sensor_loss"]
 CauseSource = Literal["spec", "simulation", "criticality", "diagnosis"]
@@ -191,7 +191,11 @@ def _protective_band(spec: RobotSpec) -> float:
     field = spec.zones.protective_field
     if field.kind == "fixed":
         return spec.yellow_band
-    return min(stopping_distance(spec) + field.margin, spec.yellow_band)
+    body = spec.body
+    band = protective_band(
+        body.cruise_speed, body.max_deceleration, body.reaction_time, field.margin
+    )
+    return min(float(band), spec.yellow_band)
 
 
 def _field(spec: RobotSpec) -> Mitigation:
@@ -382,13 +386,18 @@ def declared_mitigations(spec: RobotSpec) -> tuple[Mitigation, ...]:
     protective field, the hazard zones, the speed limitation, the stopping distance at
     cruise speed, the controller with its add-ons, and per sensor the others covering its
     directions (the one list of the spec's mitigations; the hazards take theirs from it)."""
+    # A path follower with field sets stops on those, not on the zones' field.
+    fields = _field_sets(spec)
+    zone_field = (
+        [] if any(m.name.startswith("protective field set") for m in fields) else [_field(spec)]
+    )
     found = [
-        _field(spec),
+        *zone_field,
         _zones(spec),
         _speed(spec),
         _stopping(spec),
         _controller(spec),
-        *_field_sets(spec),
+        *fields,
         *_redundancy(spec),
     ]
     return tuple(
@@ -869,11 +878,12 @@ def _safety_functions(
             f"{per} paired episodes per level"
         )
     redundancy = tuple(m.id for m in mitigations if m.name.startswith("redundancy"))
+    fields = tuple(m.id for m in mitigations if m.name.startswith("protective field"))
     return (
         SafetyFunction(
             "personnel and obstacle detection with protective stop or avoidance in the "
             "protective field",
-            (ids["protective field"], ids["hazard zones"], ids["controller"]),
+            (*fields, ids["hazard zones"], ids["controller"]),
             detection,
         ),
         SafetyFunction("speed limitation", (ids["speed limitation"],), speed),
