@@ -1,0 +1,327 @@
+"""Checkpoints: the finished chunks of a run kept on disk, so an interrupted run resumes.
+
+Every campaign of an assessment (the simulation, the paired sensitivity worlds, the
+dose-response levels, the fault campaigns, the sweep, the rare-event levels) runs as chunks
+(:class:`~safetykit.sim.batch.ChunkTask`) through :func:`safetykit.sim.parallel.run_tasks`.
+A :class:`ChunkStore` handed to it keeps each finished chunk as one Parquet file
+(``units/<key>.parquet``) and gives it back when the same chunk is asked for again: a chunk's
+result depends only on its task, so a resumed run reproduces the undisturbed one bit for bit.
+
+The key is the sha256 of the task's content (:func:`task_key`): the resolved spec, the
+mission, the seed, the episode indices, the per-episode sigmas, the recorded episodes and the
+latent points, hashed field by field in a fixed order (pickle is not used: its bytes depend on
+the process, e.g. on the order of a set). A chunk of another spec, seed or setting has another
+key and is never mistaken for this one.
+
+A unit is written to a temporary name in the same folder and renamed into place, so it is
+either whole or absent; a unit that cannot be read back (a crash of the machine between
+the write and the rename reaching the disk) is treated as absent and run again. The folder's
+``manifest.json`` (:func:`open_run`) records what the run was started with, and a resume
+with other inputs is refused naming what differs (docs/campaigns.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import enum
+import hashlib
+import json
+import os
+import shutil
+import struct
+from collections.abc import Mapping, Sequence
+from pathlib import Path, PurePath
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel
+
+from safetykit.errors import UsageError
+from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.world import EpisodeWorld
+
+#: The format of a unit file (Parquet schema metadata) and of the manifest.
+UNIT_FORMAT = "safetykit.chunk/1"
+MANIFEST_FORMAT = "safetykit.checkpoints/1"
+MANIFEST = "manifest.json"
+UNITS = "units"
+#: Per-episode columns every unit has, and those a chunk may leave out (``None``).
+COLUMNS = ("episodes", "steps", "collisions", "contacts", "success", "travelled", "min_clearance")
+OPTIONAL = ("collisions_moving", "impact_speed_sum", "impact_speed_max", "person_in_occupied_cells")
+#: A recorded episode's trajectory and world as flat float64 lists, with their row widths.
+TRAJECTORY = (("traj_xy", 2), ("traj_hits", 2), ("circles", 3), ("boxes", 4), ("waypoints", 2))
+
+
+def feed(h: Any, value: Any) -> None:
+    """Feed ``value`` into the hash ``h`` canonically: the same content gives the same bytes
+    in every process (type tags, lengths, numbers as IEEE-754 or decimal digits, arrays as
+    dtype, shape and C-order bytes; dataclass fields and model fields in declaration order,
+    mapping items by sorted key). A type not listed is a :class:`TypeError`, not a guess."""
+    if value is None:
+        h.update(b"N")
+    elif isinstance(value, bool | np.bool_):
+        h.update(b"T" if value else b"F")
+    elif isinstance(value, int | np.integer):
+        h.update(b"i%d;" % int(value))
+    elif isinstance(value, float | np.floating):
+        h.update(b"f" + struct.pack("<d", float(value)))
+    elif isinstance(value, str):
+        data = value.encode("utf-8")
+        h.update(b"s%d:" % len(data) + data)
+    elif isinstance(value, bytes):
+        h.update(b"b%d:" % len(value) + value)
+    elif isinstance(value, np.ndarray):
+        array = np.ascontiguousarray(value)
+        h.update(f"a{array.dtype.str}{array.shape}:".encode())
+        h.update(array.tobytes())
+    elif isinstance(value, enum.Enum):
+        h.update(b"e")
+        feed(h, value.value)
+    elif isinstance(value, PurePath):
+        feed(h, str(value))
+    elif isinstance(value, BaseModel):
+        h.update(f"m{type(value).__qualname__}:".encode())
+        for name in type(value).model_fields:
+            feed(h, name)
+            feed(h, getattr(value, name))
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        h.update(f"d{type(value).__qualname__}:".encode())
+        for f in dataclasses.fields(value):
+            feed(h, f.name)
+            feed(h, getattr(value, f.name))
+    elif isinstance(value, tuple | list):
+        h.update(b"l%d:" % len(value))
+        for item in value:
+            feed(h, item)
+    elif isinstance(value, Mapping):
+        h.update(b"m%d:" % len(value))
+        for key in sorted(value, key=repr):
+            feed(h, key)
+            feed(h, value[key])
+    elif isinstance(value, set | frozenset):
+        h.update(b"S%d:" % len(value))
+        for item in sorted(value, key=repr):
+            feed(h, item)
+    else:
+        raise TypeError(f"no canonical digest for {type(value).__qualname__}")
+
+
+def digest(value: Any) -> str:
+    """The canonical sha256 (hex) of ``value`` (:func:`feed`)."""
+    h = hashlib.sha256()
+    feed(h, value)
+    return h.hexdigest()
+
+
+def task_key(task: ChunkTask, params_digests: dict[int, str] | None = None) -> str:
+    """The sha256 (hex) of a chunk's content (module docstring).
+
+    ``params_digests`` caches the digest of each params object by ``id`` for the length of
+    one call of :func:`~safetykit.sim.parallel.run_tasks` (the tasks hold the objects, so
+    an id is not reused meanwhile): a campaign's chunks share a few params objects."""
+    cache = {} if params_digests is None else params_digests
+    pid = id(task.params)
+    if pid not in cache:
+        cache[pid] = digest(task.params)
+    h = hashlib.sha256()
+    feed(h, UNIT_FORMAT)
+    feed(h, cache[pid])
+    for name in ("mission", "seed", "episodes", "sigma", "record", "latent"):
+        feed(h, name)
+        value = getattr(task, name)
+        feed(h, np.asarray(value) if name == "episodes" else value)
+    return h.hexdigest()
+
+
+class ChunkStore:
+    """The finished chunks of one run, as Parquet files in ``folder/units`` (module
+    docstring). ``reused`` and ``written`` count the chunks read back and kept by this
+    object (a resumed run reports them)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+        self.units = self.folder / UNITS
+        self.reused = 0
+        self.written = 0
+
+    def keys(self, tasks: Sequence[ChunkTask]) -> list[str]:
+        cache: dict[int, str] = {}
+        return [task_key(t, cache) for t in tasks]
+
+    def path(self, key: str) -> Path:
+        return self.units / f"{key}.parquet"
+
+    def get(self, key: str) -> ChunkOutput | None:
+        """The kept output of the chunk ``key``, or ``None`` (absent or unreadable)."""
+        path = self.path(key)
+        if not path.is_file():
+            return None
+        try:
+            output = read_unit(path, key)
+        except Exception:  # noqa: BLE001 - a torn or foreign file: run the chunk again
+            with contextlib.suppress(OSError):
+                path.unlink()
+            return None
+        self.reused += 1
+        return output
+
+    def put(self, key: str, task: ChunkTask, output: ChunkOutput) -> None:
+        """Keep ``output`` as the unit ``key``: whole or not at all.
+
+        Raises
+        ------
+        UsageError
+            The unit cannot be written (a full disk, a read-only folder): the run stops
+            there, every unit kept before stays and ``--resume`` continues from them.
+        """
+        path = self.path(key)
+        temporary = self.units / f".{key}.{os.getpid()}.tmp"
+        try:
+            self.units.mkdir(parents=True, exist_ok=True)
+            write_unit(temporary, key, task, output)
+            os.replace(temporary, path)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                temporary.unlink()
+            raise UsageError(
+                f"{self.folder}: cannot write a checkpoint: {exc.strerror or exc}; the "
+                f"{self.written + self.reused} finished chunks kept there are intact and "
+                "--resume continues from them"
+            ) from None
+        self.written += 1
+
+
+def write_unit(path: Path, key: str, task: ChunkTask, output: ChunkOutput) -> None:
+    """One chunk's outcomes as a Parquet table, one row per episode (module docstring).
+
+    The schema metadata holds the key, the seed and mission (the episode's random streams
+    are ``SeedSequence([seed, mission, episode])``, :mod:`safetykit.sim.batch`) and whether
+    latent points replaced those streams."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns: dict[str, Any] = {name: np.asarray(getattr(output, name)) for name in COLUMNS}
+    for name in OPTIONAL:
+        value = getattr(output, name)
+        if value is not None:
+            columns[name] = np.asarray(value)
+    episodes = [int(e) for e in output.episodes]
+    for index, (name, _) in enumerate(TRAJECTORY):
+        cells: list[list[float] | None] = []
+        for e in episodes:
+            kept = output.trajectories.get(e)
+            if kept is None:
+                cells.append(None)
+                continue
+            xy, hits, world = kept
+            array = (xy, hits, world.circles, world.boxes, world.waypoints)[index]
+            cells.append(np.asarray(array, dtype=float).ravel().tolist())
+        columns[name] = pa.array(cells, type=pa.list_(pa.float64()))
+    metadata = {
+        "format": UNIT_FORMAT,
+        "key": key,
+        "seed": str(task.seed),
+        "mission": str(task.mission),
+        "streams": "latent"
+        if task.latent is not None
+        else "SeedSequence([seed, mission, episode])",
+    }
+    table = pa.table(columns).replace_schema_metadata(metadata)
+    pq.write_table(table, path, compression="zstd")
+
+
+def read_unit(path: Path, key: str) -> ChunkOutput:
+    """The :class:`ChunkOutput` a unit file holds (ValueError if it is not unit ``key``)."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    metadata = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+    if metadata.get("format") != UNIT_FORMAT or metadata.get("key") != key:
+        raise ValueError(f"{path} is not the unit {key}")
+    values: dict[str, Any] = {
+        name: np.array(table.column(name).to_numpy())
+        for name in COLUMNS + OPTIONAL
+        if name in table.schema.names
+    }
+    trajectories: dict[int, tuple[np.ndarray, np.ndarray, EpisodeWorld]] = {}
+    cells = [table.column(name).to_pylist() for name, _ in TRAJECTORY]
+    for row, e in enumerate(values["episodes"]):
+        if cells[0][row] is None:
+            continue
+        xy, hits, circles, boxes, waypoints = (
+            np.asarray(cells[i][row], dtype=float).reshape(-1, width)
+            for i, (_, width) in enumerate(TRAJECTORY)
+        )
+        trajectories[int(e)] = (xy, hits, EpisodeWorld(circles, boxes, waypoints))
+    return ChunkOutput(trajectories=trajectories, **values)
+
+
+def open_run(folder: Path, identity: Mapping[str, Any], resume: bool) -> ChunkStore:
+    """The checkpoint store of a run in ``folder`` (``DIR/<stem>.run``), made or resumed.
+
+    ``identity`` is what the results depend on besides the chunks' own content (the spec's
+    sha256, the options, the simulator digest, the code): it is written to the manifest of
+    a new folder and compared with that of a folder being resumed.
+
+    Raises
+    ------
+    UsageError
+        Without ``resume``, the folder holds an unfinished run (it is never discarded
+        silently); with it, the folder was made with another identity (the message names
+        each entry that differs), or its manifest is unreadable.
+    """
+    folder = Path(folder)
+    manifest = folder / MANIFEST
+    if os.path.lexists(folder):
+        if not resume:
+            raise UsageError(
+                f"{folder}: the checkpoints of an unfinished run are there; continue it with "
+                "--resume, or remove the folder to start afresh"
+            )
+        try:
+            recorded = json.loads(manifest.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise UsageError(f"{manifest}: not a checkpoint manifest ({exc})") from None
+        wanted = {"format": MANIFEST_FORMAT, **_plain(identity)}
+        differ = [
+            f"{name} {_short(recorded.get(name))} there, {_short(wanted.get(name))} now"
+            for name in sorted(
+                set(wanted) | set(recorded) if isinstance(recorded, dict) else wanted
+            )
+            if not isinstance(recorded, dict) or recorded.get(name) != wanted.get(name)
+        ]
+        if differ:
+            raise UsageError(
+                f"{folder}: cannot resume: the checkpoints were made with other inputs ("
+                + "; ".join(differ)
+                + "); remove the folder to start afresh"
+            )
+        return ChunkStore(folder)
+    try:
+        (folder / UNITS).mkdir(parents=True)
+        text = json.dumps({"format": MANIFEST_FORMAT, **_plain(identity)}, indent=1, sort_keys=True)
+        temporary = folder / f".{MANIFEST}.tmp"
+        temporary.write_text(text + "\n", encoding="utf-8")
+        os.replace(temporary, manifest)
+    except OSError as exc:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise UsageError(
+            f"{folder}: cannot keep checkpoints there: {exc.strerror or exc}"
+        ) from None
+    return ChunkStore(folder)
+
+
+def remove_run(store: ChunkStore) -> None:
+    """Remove a finished run's checkpoint folder (its results are written)."""
+    shutil.rmtree(store.folder, ignore_errors=True)
+
+
+def _plain(identity: Mapping[str, Any]) -> dict[str, Any]:
+    """``identity`` as JSON values (what the manifest holds and is compared as)."""
+    return json.loads(json.dumps(dict(identity), sort_keys=True))
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value, sort_keys=True)
+    return text if len(text) <= 80 else text[:77] + "..."
