@@ -34,6 +34,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from safetykit.errors import OptionError, WorkerError
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.compiled import run_chunk
 
 #: Chunks queued per worker process beyond the one it runs (bounds the work an interrupt
@@ -65,6 +66,7 @@ def run_tasks(
     workers: int,
     scheduler: str | None = None,
     progress: Callable[[int], None] | None = None,
+    checkpoints: ChunkStore | None = None,
 ) -> list[ChunkOutput]:
     """Run every task; results come back in task order.
 
