@@ -99,6 +99,7 @@ def _simulate(
         episodes=episodes,
         workers=options.workers,
         scheduler=options.scheduler,
+        checkpoints=options.checkpoints,
         progress=advance,
     )
 
@@ -165,6 +166,7 @@ def run(
             quick=options.quick,
             workers=options.workers,
             scheduler=options.scheduler,
+            checkpoints=options.checkpoints,
             progress=progress,
             judge=judge_dose_level,
         )
@@ -187,6 +189,7 @@ def run(
         quick=options.quick,
         workers=options.workers,
         scheduler=options.scheduler,
+        checkpoints=options.checkpoints,
         progress=progress,
     )
     margins = timed("margins", model_margins, spec, variant, fused)
@@ -275,6 +278,7 @@ def _criticality(spec: RobotSpec, options: Options, sensitivity, progress):
         quick=options.quick,
         workers=options.workers,
         scheduler=options.scheduler,
+        checkpoints=options.checkpoints,
         progress=advance,
     )
     return found, stability, replace(sensitivity, ranking=ranking)
@@ -307,6 +311,7 @@ def _rare_event(spec: RobotSpec, options: Options, progress: ProgressFactory | N
                 mission=mission,
                 workers=options.workers,
                 scheduler=options.scheduler,
+                checkpoints=options.checkpoints,
                 progress=step,
             )
         )

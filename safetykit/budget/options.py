@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.spec import RobotSpec
 
 QUICK_EPISODES = 200
@@ -22,6 +23,9 @@ class Options:
     quick: bool = False
     workers: int | None = None
     scheduler: str | None = None
+    checkpoints: ChunkStore | None = None
+    """Where finished chunks are kept so an interrupted run resumes (docs/campaigns.md);
+    None keeps none."""
     command: str = ""
     max_robot_steps: int | None = None
     rare_event: bool = False

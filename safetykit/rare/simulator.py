@@ -33,6 +33,7 @@ from safetykit.rare.importance import importance_sampling
 from safetykit.rare.subset import ProgressCallback, subset_simulation
 from safetykit.results.rare import IMPORTANCE_SAMPLING, SUBSET_SIMULATION, MissionRareEvent
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.compiled import run_chunk
 from safetykit.sim.engine import warm_up
 from safetykit.sim.latent import LatentLayout, latent_layout
@@ -96,15 +97,18 @@ def performance(out: ChunkOutput, r_red: float) -> np.ndarray:
     return np.where(collided, np.minimum(g, 0.0), np.maximum(g, np.finfo(float).tiny))
 
 
-def executor_map(workers: int, scheduler: str | None = None) -> MapFunction:
+def executor_map(
+    workers: int, scheduler: str | None = None, checkpoints: ChunkStore | None = None
+) -> MapFunction:
     """A ``map_fn`` for :func:`subset_simulation` of an :class:`EpisodePerformance`: every
     block of latent points a chunk, all of one population sent to
-    :func:`~safetykit.sim.parallel.run_tasks` at once."""
+    :func:`~safetykit.sim.parallel.run_tasks` at once (``checkpoints`` keeps the finished
+    chunks so an interrupted run resumes; ``None`` keeps none)."""
 
     def map_fn(g: PerformanceFunction, blocks: Iterable[np.ndarray]) -> list[np.ndarray]:
         assert isinstance(g, EpisodePerformance)
         tasks = [g.task(b) for b in blocks]
-        return [g.values(o) for o in run_tasks(tasks, workers, scheduler)]
+        return [g.values(o) for o in run_tasks(tasks, workers, scheduler, checkpoints=checkpoints)]
 
     return map_fn
 
@@ -157,10 +161,12 @@ def simulate_latent(
     workers: int = 1,
     scheduler: str | None = None,
     block: int = 64,
+    checkpoints: ChunkStore | None = None,
 ) -> list[ChunkOutput]:
-    """The chunk outputs of the episodes of ``u`` ``(k, dim)``, in blocks of ``block``."""
+    """The chunk outputs of the episodes of ``u`` ``(k, dim)``, in blocks of ``block``
+    (``checkpoints`` keeps the finished chunks so an interrupted run resumes)."""
     tasks = [g.task(u[i : i + block]) for i in range(0, u.shape[0], block)]
-    return run_tasks(tasks, workers, scheduler)
+    return run_tasks(tasks, workers, scheduler, checkpoints=checkpoints)
 
 
 def collision_rate(
@@ -176,6 +182,7 @@ def collision_rate(
     method: str = AUTO,
     workers: int | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
     progress: ProgressCallback | None = None,
 ) -> MissionRareEvent:
     """Probability of at least one collision per episode, and collisions per km, of one
@@ -200,6 +207,8 @@ def collision_rate(
         it does not converge (``fallback`` says why), else subset simulation.
     workers, scheduler
         The executor (as :func:`safetykit.sim.simulate`); ``workers=1`` runs in-process.
+    checkpoints
+        Where finished chunks are kept so an interrupted run resumes; ``None`` keeps none.
     progress
         ``progress(level, record)`` after each level.
     """
@@ -211,7 +220,9 @@ def collision_rate(
     n_workers = resolve_workers(workers) if scheduler is None else 1
     chains = max(1, round(p0 * n_per_level))
     batch = max(1, -(-chains // max(n_workers, 1)))
-    map_fn = executor_map(n_workers, scheduler) if (scheduler or n_workers > 1) else None
+    # In-process without checkpoints, g is called directly; the values do not depend on it.
+    use_map = scheduler or n_workers > 1 or checkpoints is not None
+    map_fn = executor_map(n_workers, scheduler, checkpoints) if use_map else None
     rng = np.random.default_rng(np.random.SeedSequence([seed, mission, RARE_KEY]))
     persistent = lasting_errors(params, mission)
     chosen = method
@@ -245,7 +256,7 @@ def collision_rate(
         if spent:
             result = dataclasses.replace(result, evaluations=result.evaluations + spent)
     given, given_sd, reruns = _collisions_given_collision(
-        g, result.failure_samples, result.failure_weights, n_workers, scheduler
+        g, result.failure_samples, result.failure_weights, n_workers, scheduler, checkpoints
     )
     km = params.missions[mission].length_m / 1000.0
     factor = (given or 0.0) / km
@@ -280,6 +291,7 @@ def _collisions_given_collision(
     weights: np.ndarray | None,
     workers: int,
     scheduler: str | None,
+    checkpoints: ChunkStore | None = None,
 ) -> tuple[float | None, float | None, int]:
     """Mean and sd of the collision count over the failure samples, and the episodes that
     took: each distinct point run once, weighted by its repeats (subset simulation), or at
@@ -293,7 +305,7 @@ def _collisions_given_collision(
         unique, counts = samples[pick], weights[pick]
     else:
         unique, counts = np.unique(samples, axis=0, return_counts=True)
-    outputs = simulate_latent(g, unique, workers, scheduler)
+    outputs = simulate_latent(g, unique, workers, scheduler, checkpoints=checkpoints)
     hits = np.concatenate([np.asarray(o.collisions, dtype=float) for o in outputs])
     mean = float(np.average(hits, weights=counts))
     sd = math.sqrt(float(np.average((hits - mean) ** 2, weights=counts)))

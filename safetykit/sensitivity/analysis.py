@@ -47,6 +47,7 @@ from safetykit.sensitivity.factors import (
     rare_events,
 )
 from safetykit.sensitivity.paired import paired_sensitivity, plan_paired
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.spec import RobotSpec
 
 log = logging.getLogger(__name__)
@@ -304,6 +305,7 @@ def analyse(
     sim_samples: int | None = None,
     paired: PairedSensitivity | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
     judge: LevelJudge | None = None,
 ) -> SensitivityResult:
     """The sensitivity stage: local, Morris, Sobol (model and simulator), faults, rankings.
@@ -322,7 +324,8 @@ def analyse(
     and the simulator half of the fault campaigns. ``progress(stage, total)`` ->
     ``advance(n)`` is called once, for the simulator work, which runs through one executor:
     ``workers`` local processes or the Dask cluster at ``scheduler`` (the same results for the
-    same seed). The caller checks the work first (:func:`safetykit.budget.check_budget`).
+    same seed); ``checkpoints`` keeps its finished chunks so an interrupted run resumes
+    (``None``: none). The caller checks the work first (:func:`safetykit.budget.check_budget`).
     """
     if method not in METHODS:
         raise OptionError(f"unknown sensitivity method {method!r}; use one of {METHODS}")
@@ -365,6 +368,7 @@ def analyse(
                     workers=workers,
                     progress=advance,
                     scheduler=scheduler,
+                    checkpoints=checkpoints,
                 )
     fault_seed = int(child_seed(seed, 4).generate_state(1)[0]) if with_simulation else None
     campaign: dict[str, Any] = {
@@ -373,6 +377,7 @@ def analyse(
         "workers": workers,
         "advance": advance,
         "scheduler": scheduler,
+        "checkpoints": checkpoints,
     }
     with _timed(stage_s, "faults"):
         single, correlated = faults.fault_campaigns(spec, fused, variant, **campaign)

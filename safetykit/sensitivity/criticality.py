@@ -47,6 +47,7 @@ from safetykit.sensitivity.dose import (
 )
 from safetykit.sensitivity.faults import mission_subset
 from safetykit.sensitivity.paired import paired_factors
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.params import params_from_spec
 from safetykit.sim.work import StageWork, simulator_stage
 from safetykit.spec import RobotSpec
@@ -235,10 +236,12 @@ def ranking_stability(
     quick: bool = False,
     workers: int | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> RankingStability:
     """The critical set on the ranking's seed (``found``) and on fresh seeds (module
-    docstring), and whether they agree."""
+    docstring), and whether they agree; ``checkpoints`` keeps the finished chunks so an
+    interrupted run resumes (``None``: none)."""
     assert paired.dose is not None, "the stability check needs the dose-response's seed"
     mission, episodes = paired.dose.mission, stability_episodes(quick)
     seeds = stability_seeds(paired.dose.seed)
@@ -261,6 +264,7 @@ def ranking_stability(
             mission=mission,
             workers=workers,
             scheduler=scheduler,
+            checkpoints=checkpoints,
             progress=progress,
         )
         base = safety_status(judge_level(judge, one, runs[0], mission, seed, 0)[0])

@@ -39,6 +39,7 @@ from safetykit.results.paired import (
 from safetykit.sensitivity.faults import estimate, mission_subset
 from safetykit.sim.batch import ChunkOutput
 from safetykit.sim.campaign import run_variant_chunks
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.engine import summarise
 from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.sim.work import simulator_stage
@@ -187,11 +188,13 @@ def run_variants(
     mission: int = 0,
     workers: int | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> tuple[list[Episodes], int]:
     """Every variant's episodes ``0 .. episodes - 1`` of ``mission``, as one parallel batch
     (:func:`safetykit.sim.campaign.run_variant_chunks`, keyed as :func:`safetykit.sim.simulate`
-    keys them), and the worker count used."""
+    keys them), and the worker count used; ``checkpoints`` keeps the finished chunks so an
+    interrupted run resumes (``None``: none)."""
     chunks, count = run_variant_chunks(
         variants,
         seed=seed,
@@ -199,6 +202,7 @@ def run_variants(
         mission=mission,
         workers=workers,
         scheduler=scheduler,
+        checkpoints=checkpoints,
         progress=progress,
     )
     return [Episodes.of(p, c) for p, c in zip(variants, chunks, strict=True)], count
@@ -353,12 +357,14 @@ def dose_response(
     mission: int = 0,
     workers: int | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> DoseResponse:
     """Every curve of ``plans`` at ``severities`` (:func:`levels_for`), ``episodes`` paired
     episodes per level, seeded as the design (``seed``, ``mission``), in one batch, each
     level judged by ``judge``; and the metre noise and bias margins of every sensor
-    (:func:`bracket`)."""
+    (:func:`bracket`). ``checkpoints`` keeps the finished chunks so an interrupted run resumes
+    (``None``: none)."""
     if episodes < 2:
         raise OptionError(f"dose-response episodes must be at least 2, got {episodes}")
     start = time.perf_counter()
@@ -379,6 +385,7 @@ def dose_response(
         mission=mission,
         workers=workers,
         scheduler=scheduler,
+        checkpoints=checkpoints,
         progress=progress,
     )
     one = mission_subset(spec, [mission])

@@ -28,6 +28,7 @@ from safetykit.results import (
 from safetykit.results.paired import Estimate
 from safetykit.sim import simulate
 from safetykit.sim.campaign import simulate_variants
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import RobotSpec
 from safetykit.spec.sensors import envelope_faults, fault_label
@@ -43,10 +44,19 @@ def mission_subset(spec: RobotSpec, missions: Sequence[int]) -> RobotSpec:
 
 
 def run_simulator(
-    spec, *, seed: int, episodes: int, sigmas=None, workers=None, advance=None, scheduler=None
+    spec,
+    *,
+    seed: int,
+    episodes: int,
+    sigmas=None,
+    workers=None,
+    advance=None,
+    scheduler=None,
+    checkpoints: ChunkStore | None = None,
 ):
     """One ``simulate`` call keeping no trajectories; ``advance(n)`` receives increments;
-    local processes or the Dask cluster of ``scheduler`` (the one executor)."""
+    local processes or the Dask cluster of ``scheduler`` (the one executor); ``checkpoints``
+    keeps the finished chunks so an interrupted run resumes (``None``: none)."""
     return simulate(
         spec,
         seed=seed,
@@ -56,6 +66,7 @@ def run_simulator(
         keep_trajectories=0,
         progress=advance,
         scheduler=scheduler,
+        checkpoints=checkpoints,
     )
 
 
@@ -152,11 +163,13 @@ def fault_campaigns(
     advance: Callable[[int], None] | None = None,
     sim_missions: Sequence[int] = (0,),
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
 ) -> tuple[FaultCampaign, FaultCampaign | None]:
     """Single-fault injection (Exp. III) and its correlated version (Exp. IV), module
     docstring: sigmas as :func:`fault_sigmas`, every bias 0. The model covers every mission;
     the simulator (``seed`` not ``None``) the missions ``sim_missions``, ``episodes`` episodes
-    per fault. The correlated campaign is ``None`` for an independent spec.
+    per fault. The correlated campaign is ``None`` for an independent spec. ``checkpoints``
+    keeps the finished chunks so an interrupted run resumes (``None``: none).
     """
     sigma = float(spec.sensitivity.sigma_bounds[1])
     fields = [
@@ -178,6 +191,7 @@ def fault_campaigns(
             workers=workers,
             advance=advance,
             scheduler=scheduler,
+            checkpoints=checkpoints,
         )
 
     base = None if seed is None else simulate_case(mission_subset(single_spec, sim_missions))
@@ -355,6 +369,7 @@ def fault_mode_study(
     advance: Callable[[int], None] | None = None,
     mission: int = 0,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
 ) -> FaultModeStudy | None:
     """Every declared fault alone, under every controller configuration (the ablation).
 
@@ -364,7 +379,8 @@ def fault_mode_study(
     simulator). The sensors are ranked by the worst of their faults on each metric of
     :data:`RANKED_METRICS` that some fault moves measurably in some configuration (safety:
     extra red-zone entries; availability: lost successes), else on the extra time; the
-    first ranked metric is the study's ``metric``.
+    first ranked metric is the study's ``metric``. ``checkpoints`` keeps the finished chunks
+    so an interrupted run resumes (``None``: none).
     """
     if seed is None:
         return None
@@ -382,6 +398,7 @@ def fault_mode_study(
         workers=workers,
         progress=advance,
         scheduler=scheduler,
+        checkpoints=checkpoints,
     )
     length = float(spec.missions[mission].length_m)
     per_config, width = [], 1 + len(faults)

@@ -62,6 +62,7 @@ from safetykit.sensitivity.dose import (
 from safetykit.sensitivity.factors import check_samples, child_seed, rare_events, typed_value
 from safetykit.sensitivity.faults import mission_subset
 from safetykit.sensitivity.surrogate import fit_indices, group_intervals, halving_check
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.engine import ENGINE
 from safetykit.sim.params import SimParams, params_from_spec
 from safetykit.sim.work import StageWork, simulator_stage, workers_of
@@ -354,6 +355,7 @@ def paired_sensitivity(
     judge: LevelJudge | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
     progress: Callable[[int], None] | None = None,
     resamples: int = RESAMPLES,
     conf_level: float = CONF_LEVEL,
@@ -380,6 +382,8 @@ def paired_sensitivity(
     workers, scheduler, progress
         As in :func:`safetykit.sim.simulate`; ``progress`` receives episode increments
         (total :attr:`PairedPlan.total_episodes`).
+    checkpoints
+        Where finished chunks are kept so an interrupted run resumes; ``None`` keeps none.
     extra
         Which ``sensitivity.extra_factors`` enter the design (:func:`paired_factors`).
     """
@@ -404,7 +408,12 @@ def paired_sensitivity(
     cache: dict = {}
     built = [point_params(spec, factors, row, mission, cache) for row in X]
     X = np.array([used for _, used in built])
-    executor: dict[str, Any] = {"workers": workers, "scheduler": scheduler, "progress": progress}
+    executor: dict[str, Any] = {
+        "workers": workers,
+        "scheduler": scheduler,
+        "progress": progress,
+        "checkpoints": checkpoints,
+    }
     runs, count = run_variants(
         [p for p, _ in built], seed=seed_int, episodes=e, mission=mission, **executor
     )

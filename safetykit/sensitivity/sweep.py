@@ -27,6 +27,7 @@ from safetykit import model
 from safetykit.model import fusion
 from safetykit.results import SweepMission, SweepResult
 from safetykit.sim import simulate
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.spec import RobotSpec
 
 log = logging.getLogger(__name__)
@@ -116,9 +117,11 @@ def _simulated(
     workers: int | None,
     progress: ProgressFactory | None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
 ) -> _SimulatedStats:
     """Simulate the first mission at every factor of ``scales`` in one batched call: episode
-    block ``j`` (``episodes`` rows) runs with sigmas ``scales[j] * profile``."""
+    block ``j`` (``episodes`` rows) runs with sigmas ``scales[j] * profile``; ``checkpoints``
+    keeps the finished chunks so an interrupted run resumes (``None``: none)."""
     first = spec.model_copy(update={"missions": spec.missions[:1]})
     sigmas = np.repeat(scales[:, None] * profile[None, :], episodes, axis=0)
     total = sigmas.shape[0]
@@ -130,6 +133,7 @@ def _simulated(
         sigmas=sigmas,
         workers=workers,
         scheduler=scheduler,
+        checkpoints=checkpoints,
         keep_trajectories=0,
         progress=report,
     )
@@ -164,6 +168,7 @@ def sigma_sweep(
     workers: int | None = None,
     progress: ProgressFactory | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
 ) -> SweepResult:
     """Model (and simulator) metrics against the fused sigma, every sensor's sigma scaled.
 
@@ -174,6 +179,8 @@ def sigma_sweep(
         per point), episodes keyed by (``seed``, mission, episode).
     progress
         Optional progress reporter; called once with ``("sigma sweep", episodes)``.
+    checkpoints
+        Where finished chunks are kept so an interrupted run resumes; ``None`` keeps none.
 
     Returns
     -------
@@ -207,6 +214,7 @@ def sigma_sweep(
             workers=workers,
             progress=progress,
             scheduler=scheduler,
+            checkpoints=checkpoints,
         )
         missions[0] = dataclasses.replace(missions[0], **stats)
         sim_mission = 0

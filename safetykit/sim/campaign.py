@@ -18,6 +18,7 @@ import numpy as np
 from safetykit.errors import DomainError
 from safetykit.results import MissionSimulation
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.engine import CHUNK_EPISODES, summarise, warm_up
 from safetykit.sim.parallel import cluster_workers, resolve_workers, run_tasks
 from safetykit.sim.params import SimParams
@@ -36,12 +37,14 @@ def run_variant_chunks(
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
 ) -> tuple[list[list[ChunkOutput]], int]:
     """Every variant's episodes ``0 .. episodes - 1`` of ``mission`` as one parallel batch:
     per variant its chunks' raw outputs (in episode order), and the worker count used.
 
     The one executor of every campaign: local processes (``workers``) or the Dask cluster
     at ``scheduler``, the same chunks either way, so the same results for the same seed.
+    ``checkpoints`` keeps the finished chunks so an interrupted run resumes (``None``: none).
     """
     if episodes < 1:
         raise DomainError(f"episodes must be at least 1, got {episodes}")
@@ -50,7 +53,7 @@ def run_variant_chunks(
     splits = np.array_split(np.arange(episodes), max(1, -(-episodes // size)))
     tasks = [ChunkTask(p, mission, seed, idx, None) for p in variants for idx in splits]
     count = cluster_workers(scheduler) if scheduler else resolve_workers(workers)
-    outputs = run_tasks(tasks, count, scheduler, progress)
+    outputs = run_tasks(tasks, count, scheduler, progress, checkpoints=checkpoints)
     per = len(splits)
     return [outputs[k * per : (k + 1) * per] for k in range(len(variants))], count
 
@@ -64,6 +67,7 @@ def simulate_variants(
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
 ) -> list[MissionSimulation]:
     """One mission of every variant, ``episodes`` episodes each, as one parallel batch: a
     :class:`MissionSimulation` per variant, in the order of ``variants``.
@@ -72,7 +76,8 @@ def simulate_variants(
     then ``with_faults`` / ``with_controller``) of the same spec's missions; the rest as in
     :func:`safetykit.sim.simulate` (episode ``i`` keyed by ``(seed, mission, i)``;
     ``progress`` receives increments; with ``scheduler`` the chunks run on that Dask cluster,
-    with the same results).
+    with the same results; ``checkpoints`` keeps the finished chunks so an interrupted run
+    resumes).
     """
     chunks, _ = run_variant_chunks(
         variants,
@@ -82,5 +87,6 @@ def simulate_variants(
         workers=workers,
         progress=progress,
         scheduler=scheduler,
+        checkpoints=checkpoints,
     )
     return [summarise(p, mission, c, seed) for p, c in zip(variants, chunks, strict=True)]

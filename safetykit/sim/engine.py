@@ -26,6 +26,7 @@ from safetykit.errors import DomainError
 from safetykit.results import MissionSimulation, SimulationResult, Trajectory
 from safetykit.results.simulated import ImpactSpeed
 from safetykit.sim.batch import ChunkOutput, ChunkTask
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.kernels import compile_seconds
 from safetykit.sim.parallel import cluster_workers, resolve_workers, run_tasks
 from safetykit.sim.params import SimParams, params_from_spec
@@ -52,6 +53,7 @@ def simulate(
     episodes: int | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
+    checkpoints: ChunkStore | None = None,
     sigmas: np.ndarray | None = None,
     keep_trajectories: int = 4,
     progress: Callable[[int], None] | None = None,
@@ -73,6 +75,8 @@ def simulate(
         Local processes; ``None`` = every core, 1 = in this process.
     scheduler
         Address of an existing Dask scheduler (``tcp://host:port``); overrides ``workers``.
+    checkpoints
+        Where finished chunks are kept so an interrupted run resumes; ``None`` keeps none.
     sigmas
         ``(episodes, sensors)`` per-episode error std [m] overriding the spec's sigmas (a
         sensitivity analysis runs many settings in one batch); row ``i`` is used by episode
@@ -111,7 +115,7 @@ def simulate(
         for idx in np.array_split(np.arange(n), max(1, -(-n // size)))
     ]
     n_workers = cluster_workers(scheduler) if scheduler else resolve_workers(workers)
-    outputs = run_tasks(tasks, n_workers, scheduler, progress)
+    outputs = run_tasks(tasks, n_workers, scheduler, progress, checkpoints=checkpoints)
     summaries: list[MissionSimulation] = []
     trajectories: list[Trajectory] = []
     for m in chosen:
