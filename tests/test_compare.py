@@ -152,6 +152,17 @@ def test_a_key_judged_twice_matches_the_kth_row_with_the_kth():
     assert second.cells[1] is None and second.status_changes[1] == "inconclusive -> absent"
 
 
+def test_twenty_thousand_repeats_of_one_key_pair_up_in_order():
+    # A hostile results file repeats one key 20,000 times; each repeat is paired with the
+    # same repeat of the other file by counting, once over the rows (a rescan per row took
+    # minutes at this size).
+    a = [row(value=i / 20_000) for i in range(20_000)]
+    b = [row(value=i / 20_000 + 0.5) for i in range(20_000)]
+    changes = criteria_changes([a, b])
+    assert [c.occurrence for c in changes] == list(range(20_000))
+    assert all(c.value_deltas[1] == pytest.approx(0.5) for c in changes)
+
+
 def test_ranking_and_margin_changes():
     rank_a = {"safety": {"s1": 1, "s2": 2}, "efficiency": {"s1": 1}}
     rank_b = {"safety": {"s2": 1, "s1": 3}}

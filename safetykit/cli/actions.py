@@ -27,6 +27,7 @@ from safetykit import paper as validation
 from safetykit.budget import Options, check_budget, estimate_sensitivity, estimate_work
 from safetykit.cli import console as ui
 from safetykit.cli import interrupt
+from safetykit.cli.checkpoints import close_runs, open_runs
 from safetykit.compare import COMPARE_REPORT, compare_files
 from safetykit.errors import UsageError
 from safetykit.judge.criteria import fleet_exit_code, judge_dose_level
@@ -56,6 +57,7 @@ from safetykit.sensitivity.analysis import analyse, check_samples
 from safetykit.sensitivity.criticality import criticality
 from safetykit.sensitivity.margins import margins as model_margins
 from safetykit.sensitivity.ranking import rank_by_criticality
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.parallel import check_scheduler, scheduler_address
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import builtin_robots, load_spec, spec_json_schema
@@ -138,6 +140,7 @@ def assess(
     scheduler: str | None,
     max_robot_steps: int | None,
     rare_event: bool,
+    resume: bool,
 ) -> None:
     """The work of ``safetykit assess``."""
     if scheduler is not None:  # it must look like a Dask address before anything is tried
@@ -178,23 +181,35 @@ def assess(
     for line in forecasts:  # before the work, on standard error (docs/cli.md, "Progress")
         print(line, file=sys.stderr, flush=True)
     with created_folder(out) as folder:
-        with progress:
-            assessments = [run_assessment(spec, options, factory) for spec in loaded]
-        files: dict[str, bytes] = {}
-        for assessment, stem in zip(assessments, stems, strict=True):
-            files[f"{stem}.json"] = assessment_json(assessment).encode()
-            if not no_pdf or html:
-                page = render_html(assessment)
-                if html:
-                    files[f"{stem}.html"] = page.encode()
-                if not no_pdf:
-                    files[f"{stem}.pdf"] = render_pdf(page)
-        if fleet:
-            files[FLEET_REPORT] = render_fleet_pdf(assessments)
-        # A spec's set is all of ASSESS_SUFFIXES: members this run does not write (an older
-        # PDF beside a --no-pdf JSON) would describe another run, so they go.
-        stale = [stem + suffix for stem in stems for suffix in ASSESS_SUFFIXES]
-        written = publish(folder, files, stale)
+        # Each spec's finished chunks are kept in DIR/<stem>.run until its results are
+        # written (docs/campaigns.md); an earlier run's are continued only with --resume.
+        stores: list[ChunkStore] = []
+        try:
+            stores.extend(open_runs(folder, loaded, stems, options, resume))
+            with progress:
+                assessments = [
+                    run_assessment(spec, replace(options, checkpoints=store), factory)
+                    for spec, store in zip(loaded, stores, strict=True)
+                ]
+            files: dict[str, bytes] = {}
+            for assessment, stem in zip(assessments, stems, strict=True):
+                files[f"{stem}.json"] = assessment_json(assessment).encode()
+                if not no_pdf or html:
+                    page = render_html(assessment)
+                    if html:
+                        files[f"{stem}.html"] = page.encode()
+                    if not no_pdf:
+                        files[f"{stem}.pdf"] = render_pdf(page)
+            if fleet:
+                files[FLEET_REPORT] = render_fleet_pdf(assessments)
+            # A spec's set is all of ASSESS_SUFFIXES: members this run does not write (an
+            # older PDF beside a --no-pdf JSON) would describe another run, so they go.
+            stale = [stem + suffix for stem in stems for suffix in ASSESS_SUFFIXES]
+            written = publish(folder, files, stale)
+        except BaseException as exc:
+            close_runs(stores, exc)
+            raise
+        close_runs(stores, None)
     with ui.stdout_may_close():
         print_verdicts(console, assessments, written)
     raise typer.Exit(fleet_exit_code(a.verdict for a in assessments))

@@ -86,6 +86,13 @@ def assess(
             "(importance sampling of lasting sensor errors, else subset simulation).",
         ),
     ] = False,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            "--resume",
+            help="Continue an interrupted run from its checkpoints in OUT/<stem>.run/.",
+        ),
+    ] = False,
 ) -> None:
     """Assess robot specs: model, simulation, sensitivity, criteria, JSON and PDF."""
     actions_module().assess(**locals())

@@ -144,6 +144,7 @@ class ChunkStore:
         self.units = self.folder / UNITS
         self.reused = 0
         self.written = 0
+        self._made = False
 
     def keys(self, tasks: Sequence[ChunkTask]) -> list[str]:
         cache: dict[int, str] = {}
@@ -178,7 +179,9 @@ class ChunkStore:
         path = self.path(key)
         temporary = self.units / f".{key}.{os.getpid()}.tmp"
         try:
-            self.units.mkdir(parents=True, exist_ok=True)
+            if not self._made:
+                self.units.mkdir(parents=True, exist_ok=True)
+                self._made = True
             write_unit(temporary, key, task, output)
             os.replace(temporary, path)
         except OSError as exc:
@@ -228,7 +231,8 @@ def write_unit(path: Path, key: str, task: ChunkTask, output: ChunkOutput) -> No
         else "SeedSequence([seed, mission, episode])",
     }
     table = pa.table(columns).replace_schema_metadata(metadata)
-    pq.write_table(table, path, compression="zstd")
+    # Per-episode numbers: dictionaries and column statistics would only cost time and bytes.
+    pq.write_table(table, path, compression="zstd", use_dictionary=False, write_statistics=False)
 
 
 def read_unit(path: Path, key: str) -> ChunkOutput:
@@ -310,6 +314,23 @@ def open_run(folder: Path, identity: Mapping[str, Any], resume: bool) -> ChunkSt
             f"{folder}: cannot keep checkpoints there: {exc.strerror or exc}"
         ) from None
     return ChunkStore(folder)
+
+
+def code_digest() -> str:
+    """sha256 (hex) of this package's Python sources, by relative path: a resume is refused
+    across any change of the code (stricter than the simulator's behaviour digest, which a
+    change outside the simulator keeps)."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        feed(h, path.relative_to(root).as_posix())
+        feed(h, path.read_bytes())
+    return h.hexdigest()
+
+
+def kept_units(store: ChunkStore) -> int:
+    """How many finished chunks the store's folder holds."""
+    return sum(1 for _ in store.units.glob("*.parquet")) if store.units.is_dir() else 0
 
 
 def remove_run(store: ChunkStore) -> None:

@@ -71,33 +71,56 @@ def run_tasks(
     """Run every task; results come back in task order.
 
     ``progress`` is called after each chunk with the number of episodes it finished (an
-    increment, as a progress bar's ``advance`` takes it).
+    increment, as a progress bar's ``advance`` takes it). With ``checkpoints``, a chunk
+    kept there by an earlier attempt of the run is read back instead of run (and counts as
+    finished at once), and every chunk that finishes is kept there as it arrives
+    (:mod:`safetykit.sim.checkpoint`): the results are the same either way.
     """
-    if scheduler is not None:
-        return _run_dask(tasks, scheduler, progress)
+    keys: list[str] = []
     results: list[ChunkOutput | None] = [None] * len(tasks)
-    if workers == 1 or len(tasks) <= 1:
-        for i, task in enumerate(tasks):
-            results[i] = run_chunk(task)
-            if progress:
-                progress(len(task.episodes))
+    if checkpoints is not None:
+        keys = checkpoints.keys(tasks)
+        results = [checkpoints.get(key) for key in keys]
+    todo = [i for i, r in enumerate(results) if r is None]
+    if progress:
+        for i, r in enumerate(results):
+            if r is not None:
+                progress(len(tasks[i].episodes))
+
+    def finished(j: int, output: ChunkOutput) -> None:
+        i = todo[j]
+        results[i] = output
+        if checkpoints is not None:
+            checkpoints.put(keys[i], tasks[i], output)
+        if progress:
+            progress(len(tasks[i].episodes))
+
+    pending = [tasks[i] for i in todo]
+    if not pending:
         return results  # type: ignore[return-value]
-    return _run_pool(tasks, min(workers, len(tasks)), progress)
+    if scheduler is not None:
+        _run_dask(pending, scheduler, finished)
+    elif workers == 1 or len(pending) <= 1:
+        for j, task in enumerate(pending):
+            finished(j, run_chunk(task))
+    else:
+        _run_pool(pending, min(workers, len(pending)), finished)
+    return results  # type: ignore[return-value]
 
 
-def _run_pool(tasks, workers: int, progress) -> list[ChunkOutput]:
-    """Run ``tasks`` on ``workers`` local processes, keeping a bounded queue.
+def _run_pool(tasks, workers: int, finished) -> None:
+    """Run ``tasks`` on ``workers`` local processes, keeping a bounded queue; each result
+    goes to ``finished(index, output)`` as it arrives.
 
     A worker that dies (killed, out of memory) breaks the pool: the chunks it and the others
     held are run again on a fresh pool, each at most :data:`MAX_ATTEMPTS` times in all, then
     :class:`~safetykit.errors.WorkerError` names the chunk and the cause. A chunk's result
     depends only on its task, so a rerun changes nothing but the wall time.
     """
-    results: list[ChunkOutput | None] = [None] * len(tasks)
     attempts = [0] * len(tasks)
     todo = list(range(len(tasks)))  # chunks not finished yet, in submission order
     while todo:
-        todo, cause = _pool_pass(tasks, todo, workers, results, attempts, progress)
+        todo, cause = _pool_pass(tasks, todo, workers, attempts, finished)
         worst = max(todo, key=lambda i: attempts[i], default=None)
         if worst is not None and attempts[worst] >= MAX_ATTEMPTS:
             task = tasks[worst]
@@ -106,10 +129,9 @@ def _run_pool(tasks, workers: int, progress) -> list[ChunkOutput]:
                 f"worker processes died {attempts[worst]} times while chunk {worst} (mission "
                 f"{task.mission}, episodes {first}-{last}) was queued or running: {cause}"
             )
-    return results  # type: ignore[return-value]
 
 
-def _pool_pass(tasks, todo, workers, results, attempts, progress) -> tuple[list[int], str]:
+def _pool_pass(tasks, todo, workers, attempts, finished) -> tuple[list[int], str]:
     """Run the chunks ``todo`` on one pool until they finish or the pool breaks; returns
     the chunks still to run (all of them that had started or were queued when it broke,
     and those not yet submitted) and why the pool broke."""
@@ -138,11 +160,8 @@ def _pool_pass(tasks, todo, workers, results, attempts, progress) -> tuple[list[
                 break
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
-                i = pending[future]
-                results[i] = future.result()
-                del pending[future]
-                if progress:
-                    progress(len(tasks[i].episodes))
+                output = future.result()
+                finished(pending.pop(future), output)
         pool.shutdown(wait=True)
     except BrokenProcessPool:  # from a result, or from submitting to the broken pool
         cause = _exit_codes(pool)
@@ -348,21 +367,20 @@ def _dask_client(scheduler: str):
     return Client
 
 
-def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
+def _run_dask(tasks, scheduler: str, finished) -> None:
     """Submit the tasks to an existing Dask cluster at ``scheduler``.
 
     A lost worker's chunks are rerun by the scheduler on another worker (the chunk's result
     depends only on its task, so nothing changes); past the scheduler's
     ``allowed-failures`` the run ends with :class:`~safetykit.errors.WorkerError` naming the
-    chunk. An exception while waiting (an interrupt) cancels every future before it
-    propagates.
+    chunk. Each result goes to ``finished(index, output)`` as it arrives. An exception while
+    waiting (an interrupt) cancels every future before it propagates.
     """
     scheduler = scheduler_address(scheduler)
     Client = _dask_client(scheduler)
     from dask.distributed import KilledWorker
     from dask.distributed import as_completed as dask_completed
 
-    results: list[ChunkOutput | None] = [None] * len(tasks)
     try:
         client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:
@@ -374,7 +392,7 @@ def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
         for future in dask_completed(futures):
             i = index[future.key]
             try:
-                results[i] = future.result()
+                output = future.result()
             except KilledWorker as exc:  # the scheduler's retries are used up
                 task = tasks[i]
                 first, last = int(task.episodes[0]), int(task.episodes[-1])
@@ -383,8 +401,7 @@ def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
                     f"{task.mission}, episodes {first}-{last}) more often than the scheduler "
                     f"retries it (distributed.scheduler.allowed-failures): {exc}"
                 ) from None
-            if progress:
-                progress(len(tasks[i].episodes))
+            finished(i, output)
     except BaseException:
         try:
             client.cancel(futures, force=True)
@@ -392,7 +409,6 @@ def _run_dask(tasks, scheduler: str, progress) -> list[ChunkOutput]:
             client.close(timeout=1)
         raise
     client.close(timeout=CONNECT_TIMEOUT_S)
-    return results  # type: ignore[return-value]
 
 
 def cluster_workers(scheduler: str) -> int:

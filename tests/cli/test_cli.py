@@ -572,3 +572,34 @@ def test_numbers_below_the_display_floor_print_as_0():
     cells = [c.strip() for c in row.split("│")[1:-1]]
     assert cells[3:6] == ["max 0.01", "0", "0"] and DISPLAY_FLOOR > 8.341e-266 * 1.5
     assert "e-266" not in out
+
+
+@pytest.mark.slow
+def test_a_failed_final_write_keeps_the_checkpoints_for_resume(tmp_path, capsys, monkeypatch):
+    # docs/campaigns.md: the results cannot be written (a full disk): the earlier results
+    # stay, and so do the finished chunks, which a --resume reads back instead of running.
+    from safetykit.results import io as results_io
+
+    spec = write(tmp_path, MINIMAL)
+    out_dir = tmp_path / "o"
+    out_dir.mkdir()
+    (out_dir / "robot.json").write_text("old json")
+    args = ["assess", str(spec), "--out", str(out_dir), "--quick", "--no-pdf", "--workers", "1"]
+
+    def disk_full(path, payload):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(results_io, "_write_staged", disk_full)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    errors = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "No space left on device" in errors[0]
+    assert (out_dir / "robot.json").read_text() == "old json"
+    kept = len(list((out_dir / "robot.run" / "units").glob("*.parquet")))
+    assert kept > 0
+    monkeypatch.undo()
+    code = main([*args, "--resume"])
+    assert code in (0, 1, 4)
+    assert f"resuming from the {kept:,} finished chunks" in capsys.readouterr().err
+    assert json.loads((out_dir / "robot.json").read_text())["spec"]["name"]
+    assert not (out_dir / "robot.run").exists()

@@ -265,7 +265,10 @@ def test_sigterm_in_the_in_process_simulator(tmp_path, capsys, monkeypatch):
     _, err = capsys.readouterr()
     assert code == 143 and len(calls) == 3
     assert errors(err) == ["error: interrupted by SIGTERM: stopped, no results written"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.yaml"]
+    # The two chunks that finished are kept for --resume (docs/campaigns.md), nothing else.
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["robot.run"]
+    assert len(list((tmp_path / "o" / "robot.run" / "units").glob("*.parquet"))) == 2
+    assert "2 finished chunks kept in" in err
 
 
 def test_a_signal_while_publishing_lets_the_run_finish(tmp_path, capsys, monkeypatch):

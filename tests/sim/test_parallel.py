@@ -168,3 +168,38 @@ def test_a_chunk_that_always_kills_its_worker_ends_the_run_naming_it(chunks, mon
     # of its processes is gone by then and the message says so).
     assert "killed by signal SIGKILL" in message or "ended abruptly" in message
     assert "mission 0, episodes 0-1" in message
+
+
+@pytest.mark.slow
+def test_a_dask_worker_killed_mid_campaign_leaves_the_results_unchanged():
+    # docs/campaigns.md, "What is retried": the scheduler reruns a lost worker's chunks on
+    # the other (and on the worker the nanny restarts); each chunk's result depends only on
+    # its task, so the campaign equals a sequential run.
+    distributed = pytest.importorskip("dask.distributed")
+    params = params_from_spec(load_spec("khepera3"))
+    tasks = [ChunkTask(params, 0, 11, np.arange(8 * i, 8 * i + 8), None) for i in range(12)]
+    sequential = run_tasks(tasks, workers=1)
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            protocol="tcp",
+            dashboard_address=None,
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        pids = sorted(client.run(os.getpid).values())
+        assert len(pids) == 2
+        killed: list[int] = []
+
+        def kill_one(episodes: int) -> None:  # after the first chunk comes back
+            if not killed:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+
+        on_dask = run_tasks(tasks, 2, cluster.scheduler_address, progress=kill_one)
+        assert killed and pids[0] not in client.run(os.getpid).values()
+    for a, b in zip(sequential, on_dask, strict=True):
+        for name in ("steps", "collisions", "contacts", "success", "travelled", "min_clearance"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
