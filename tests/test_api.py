@@ -404,8 +404,8 @@ def test_unreadable_paths_are_spec_errors_even_as_root(tmp_path):
     assert "SECRET" not in str(error)
     loop = tmp_path / "loop.yaml"
     loop.symlink_to(loop)
-    refused(loop, "cannot read the file")
-    refused("x" * 5000, "cannot read the file")  # a name longer than the file system takes
+    refused(loop, "cannot read the spec file")
+    refused("x" * 5000, "cannot read the spec file")  # a name longer than the file system takes
     with pytest.raises(SpecError, match="NUL"):
         load_spec("robot\0.yaml")
 

@@ -195,6 +195,12 @@ NOT_RESULTS = {
         {"schema": ASSESSMENT_SCHEMA, "criteria": [{"metric": "p_miss", "pass": True}]}
     ),
     "a 5000-digit number": '{"schema": ' + "9" * 5000 + "}",
+    # A float field given an integer no float holds (Python's float() raises OverflowError).
+    "a 401-digit number in a float field": '{"schema": "'
+    + ASSESSMENT_SCHEMA
+    + '", "criteria": [{"value": '
+    + "9" * 401
+    + "}]}",
 }
 
 
@@ -218,7 +224,7 @@ def test_a_fifo_and_a_device_are_refused_unread(tmp_path, capsys):
     os.mkfifo(fifo)  # nobody writes: opening it for reading would block
     for path in (fifo, Path("/dev/zero")):
         code, _, err = run(capsys, "compare", path, path)
-        assert code == 2 and f"{path}: not a regular file" in err
+        assert code == 2 and f"{path}: is a " in err and "not a regular results file" in err
 
 
 def test_a_missing_file_and_a_single_file_are_exit_2(tmp_path, capsys):

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import stat
 import tempfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager, contextmanager, nullcontext, suppress
@@ -21,6 +20,7 @@ from pydantic import ValidationError
 
 from safetykit import __version__
 from safetykit.errors import OptionError, SafetykitError
+from safetykit.files import FileRefused, read_capped
 from safetykit.results.assessment import ASSESSMENT_SCHEMA, Assessment, SpecInfo, site_provenance
 from safetykit.results.indices import SensitivityResult
 from safetykit.results.record import adapter, to_jsonable
@@ -97,20 +97,9 @@ def load_results(path: str | os.PathLike[str]) -> Assessment:
 def _read_json(file: Path) -> Any:
     """The parsed JSON of a regular file of at most :data:`MAX_RESULTS_BYTES`."""
     try:
-        info = os.stat(file)
-        if not stat.S_ISREG(info.st_mode):
-            raise OptionError(f"{file}: not a regular file, so not a results file")
-        if info.st_size > MAX_RESULTS_BYTES:
-            raise OptionError(f"{file}: {info.st_size:,} bytes is too large for a results file")
-        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
-        with os.fdopen(os.open(file, flags), "rb") as handle:
-            raw = handle.read(MAX_RESULTS_BYTES + 1)
-    except FileNotFoundError:
-        raise OptionError(f"{file}: no such results file") from None
-    except OSError as exc:
-        raise OptionError(f"{file}: cannot read the results file: {exc.strerror}") from None
-    if len(raw) > MAX_RESULTS_BYTES:  # grew since the stat
-        raise OptionError(f"{file}: too large for a results file")
+        raw = read_capped(file, MAX_RESULTS_BYTES, "results file")
+    except FileRefused as exc:
+        raise OptionError(f"{file}: {exc.reason}") from None
     try:
         return json.loads(raw)
     except (ValueError, RecursionError) as exc:  # bad UTF-8 or JSON, a huge integer, nesting

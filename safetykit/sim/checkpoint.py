@@ -38,6 +38,7 @@ import numpy as np
 from pydantic import BaseModel
 
 from safetykit.errors import UsageError
+from safetykit.files import FileRefused, read_capped
 from safetykit.sim.batch import ChunkOutput, ChunkTask
 from safetykit.sim.world import EpisodeWorld
 
@@ -45,6 +46,8 @@ from safetykit.sim.world import EpisodeWorld
 UNIT_FORMAT = "safetykit.chunk/1"
 MANIFEST_FORMAT = "safetykit.checkpoints/1"
 MANIFEST = "manifest.json"
+#: The largest manifest read (one is a few hundred bytes).
+MANIFEST_BYTES = 1 << 20
 UNITS = "units"
 #: Per-episode columns every unit has, and those a chunk may leave out (``None``).
 COLUMNS = ("episodes", "steps", "collisions", "contacts", "success", "travelled", "min_clearance")
@@ -284,8 +287,10 @@ def open_run(folder: Path, identity: Mapping[str, Any], resume: bool) -> ChunkSt
                 "--resume, or remove the folder to start afresh"
             )
         try:
-            recorded = json.loads(manifest.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
+            recorded = json.loads(read_capped(manifest, MANIFEST_BYTES, "checkpoint manifest"))
+        except FileRefused as exc:
+            raise UsageError(f"{manifest}: {exc.reason}") from None
+        except (ValueError, RecursionError) as exc:
             raise UsageError(f"{manifest}: not a checkpoint manifest ({exc})") from None
         wanted = {"format": MANIFEST_FORMAT, **_plain(identity)}
         differ = [

@@ -3,26 +3,24 @@ and mappings built in Python.
 
 Every failure is one :class:`~safetykit.errors.SpecError` naming the file (``<dict>`` for a
 mapping), the key path and, for YAML, the line; validation itself is
-:mod:`safetykit.spec.schema`'s. Only a regular file is read, and at most
-:data:`~safetykit.spec.yamlsafe.MAX_SPEC_BYTES` + 1 bytes of it (devices such as ``/dev/zero``,
-FIFOs, sockets and folders are refused), so nothing blocks or reads without end. Errors about
-a file's content never quote it.
+:mod:`safetykit.spec.schema`'s. The file is read through :func:`safetykit.files.read_capped`
+(regular files only, at most :data:`~safetykit.spec.yamlsafe.MAX_SPEC_BYTES`), so nothing
+blocks or reads without end. Errors about a file's content never quote it.
 """
 
 from __future__ import annotations
 
 import difflib
-import errno
 import json
 import numbers
 import os
 import re
-import stat
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from safetykit.errors import SpecError
+from safetykit.files import FileRefused, os_reason, read_capped
 from safetykit.spec.schema import RobotSpec, validate_data
 from safetykit.spec.yamlsafe import (
     MAX_DEPTH,
@@ -39,13 +37,6 @@ DICT_SOURCE = "<dict>"
 # What PyYAML refuses to read (its Reader.NON_PRINTABLE): C0 and C1 controls but tab, line
 # feed, carriage return and NEL, DEL, surrogates and the non-characters U+FFFE and U+FFFF.
 _NOT_TEXT = re.compile("[^\t\n\r\x20-\x7e\x85\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
-_SPECIAL_FILES = (
-    (stat.S_ISDIR, "is a folder, not a spec file"),
-    (stat.S_ISFIFO, "is a FIFO (named pipe), not a regular spec file"),
-    (stat.S_ISSOCK, "is a socket, not a regular spec file"),
-    (stat.S_ISCHR, "is a character device, not a regular spec file"),
-    (stat.S_ISBLK, "is a block device, not a regular spec file"),
-)
 
 
 def builtin_robot_dir() -> Path:
@@ -71,7 +62,7 @@ def resolve_spec_path(spec: str | os.PathLike[str]) -> Path:
     try:
         exists = path.exists()
     except OSError as exc:  # e.g. a name too long for the file system
-        raise SpecError(_os_reason(exc), file=str(path)) from None
+        raise SpecError(os_reason(exc, "spec file"), file=str(path)) from None
     if exists or path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
         return path
     robots = builtin_robots()
@@ -86,33 +77,15 @@ def resolve_spec_path(spec: str | os.PathLike[str]) -> Path:
     )
 
 
-def _os_reason(exc: OSError) -> str:
-    """What an OS error on the spec path means, in the user's terms (never the content)."""
-    if exc.errno == errno.ENOENT:
-        return "no such file"
-    if exc.errno == errno.ENOTDIR:
-        return "no such file (a part of the path is a file, not a folder)"
-    if exc.errno == errno.EISDIR:
-        return "is a folder, not a spec file"
-    return f"cannot read the file: {exc.strerror or type(exc).__name__}"
-
-
 def read_spec_text(spec: str | os.PathLike[str]) -> tuple[Path, str]:
     """Resolve a spec argument and read its text (checked with ``stat`` before the open and
     again on the descriptor): UTF-8 without the control characters YAML refuses."""
     path = resolve_spec_path(spec)
     file = str(path)
     try:
-        _refuse_special(os.stat(path).st_mode, file)
-        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
-        fd = os.open(path, flags | getattr(os, "O_CLOEXEC", 0))
-        with os.fdopen(fd, "rb") as handle:
-            _refuse_special(os.fstat(handle.fileno()).st_mode, file)  # replaced since stat?
-            raw = handle.read(MAX_SPEC_BYTES + 1)
-    except OSError as exc:
-        raise SpecError(_os_reason(exc), file=file) from None
-    if len(raw) > MAX_SPEC_BYTES:
-        raise SpecError(f"the file is larger than {MAX_SPEC_BYTES // 1024} KiB", file=file)
+        raw = read_capped(path, MAX_SPEC_BYTES, "spec file")
+    except FileRefused as exc:
+        raise SpecError(exc.reason, file=file) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -126,14 +99,6 @@ def read_spec_text(spec: str | os.PathLike[str]) -> tuple[Path, str]:
             file=file,
         )
     return path, text
-
-
-def _refuse_special(mode: int, file: str) -> None:
-    for is_kind, message in _SPECIAL_FILES:
-        if is_kind(mode):
-            raise SpecError(message, file=file)
-    if not stat.S_ISREG(mode):
-        raise SpecError("is not a regular file", file=file)
 
 
 def parse_spec(text: str, file: str = "<spec>") -> RobotSpec:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import stat
 from collections.abc import Mapping
 from dataclasses import dataclass
 from io import BytesIO
@@ -23,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from safetykit.errors import SpecError
+from safetykit.files import FileRefused, read_capped
 from safetykit.spec.fields import MAX_LENGTH, MIN_LENGTH
 from safetykit.spec.yamlsafe import YamlError, parse_yaml
 
@@ -52,21 +52,10 @@ class MapGrids:
 
 def _read_file(path: Path, cap: int, what: str) -> bytes:
     """The bytes of a regular file of at most ``cap`` bytes, or a :class:`SpecError`."""
-    file = str(path)
     try:
-        mode = os.stat(path).st_mode
-        if not stat.S_ISREG(mode):
-            raise SpecError(f"the {what} is not a regular file", file=file)
-        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
-        with os.fdopen(os.open(path, flags), "rb") as handle:
-            raw = handle.read(cap + 1)
-    except FileNotFoundError:
-        raise SpecError(f"no such {what}", file=file) from None
-    except OSError as exc:
-        raise SpecError(f"cannot read the {what}: {exc.strerror}", file=file) from None
-    if len(raw) > cap:
-        raise SpecError(f"the {what} is larger than {cap >> 20} MiB", file=file)
-    return raw
+        return read_capped(path, cap, what)
+    except FileRefused as exc:
+        raise SpecError(exc.reason, file=str(path)) from None
 
 
 def read_map(path: str | os.PathLike[str]) -> MapGrids:

@@ -241,7 +241,7 @@ def test_a_bad_spec_among_several_stops_everything(tmp_path, capsys):
 
 def test_missing_file_and_unknown_robot(capsys, tmp_path):
     code, _, err = run(capsys, "validate", str(tmp_path / "none.yaml"))
-    assert code == 2 and err.startswith("error: ") and "no such file" in err
+    assert code == 2 and err.startswith("error: ") and "no such spec file" in err
     code, _, err = run(capsys, "assess", "pioneer3", *FAST)
     assert code == 2 and "built-in robot" in err
 

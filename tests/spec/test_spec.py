@@ -230,7 +230,7 @@ def test_oversized_file_is_refused(tmp_path):
 
 
 def test_missing_unreadable_and_binary_files(tmp_path):
-    with pytest.raises(SpecError, match="no such file") as caught:
+    with pytest.raises(SpecError, match="no such spec file") as caught:
         load_spec(tmp_path / "nope.yaml")
     assert caught.value.file == str(tmp_path / "nope.yaml")
     with pytest.raises(SpecError, match="folder"):
@@ -241,7 +241,7 @@ def test_missing_unreadable_and_binary_files(tmp_path):
         load_spec(binary)
     link = tmp_path / "dangling.yaml"
     link.symlink_to(tmp_path / "gone.yaml")
-    with pytest.raises(SpecError, match="no such file"):
+    with pytest.raises(SpecError, match="no such spec file"):
         load_spec(link)
 
 
