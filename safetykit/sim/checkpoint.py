@@ -214,6 +214,9 @@ def write_unit(path: Path, key: str, task: ChunkTask, output: ChunkOutput) -> No
             columns[name] = np.asarray(value)
     episodes = [int(e) for e in output.episodes]
     for index, (name, _) in enumerate(TRAJECTORY):
+        if not output.trajectories:  # most chunks record no path: typed nulls, no Python lists
+            columns[name] = pa.nulls(len(episodes), type=pa.list_(pa.float64()))
+            continue
         cells: list[list[float] | None] = []
         for e in episodes:
             kept = output.trajectories.get(e)

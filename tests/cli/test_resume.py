@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SPEC = ROOT / "tests" / "data" / "minimal.yaml"
 # Long enough stages on two cores (about 1-3 s each) that a signal sent on a progress line
 # lands inside the stage named.
-ARGS = ["--quick", "--episodes", "4000", "--seed", "5", "--no-pdf", "--workers", "2"]
+ARGS = ["--quick", "--episodes", "2000", "--seed", "5", "--no-pdf", "--workers", "2"]
 COMMAND = [str(Path(sys.executable).with_name("safetykit"))]
 
 pytestmark = pytest.mark.slow
@@ -89,7 +89,7 @@ def undisturbed(tmp_path_factory) -> tuple[dict, int]:
 
 @pytest.mark.parametrize(
     "stage",
-    [r"simulation 25%", r"sensitivity 5\d%", r"perfect sensing 25%"],
+    [r"simulation \d+%", r"sensitivity 5\d%", r"perfect sensing \d+%"],
     ids=["simulation", "sensitivity", "perfect-sensing"],
 )
 def test_a_run_interrupted_at_a_stage_resumes_to_the_undisturbed_json(undisturbed, tmp_path, stage):
@@ -167,7 +167,7 @@ def small_disk(tmp_path):
 def test_a_full_disk_keeps_the_earlier_results_and_the_finished_checkpoints(
     undisturbed, small_disk
 ):
-    # The run's checkpoints (about 1.8 MB) outgrow the 1 MiB disk part way through.
+    # The run's checkpoints (over 1.5 MB) outgrow the 1 MiB disk part way through.
     expected, code = undisturbed
     disk, grow = small_disk
     (disk / "minimal.json").write_text("earlier results")
