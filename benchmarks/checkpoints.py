@@ -8,8 +8,11 @@ Run on demand (not part of the test suite)::
 Each case runs the same work with no store, with a fresh store (every finished chunk written
 as a Parquet unit) and resumed from that store (every chunk read back), alternating the
 first two ``--repeats`` times in one process so that the machine's load hits both alike. It
-prints the median wall times, the overhead of writing (fresh / none - 1) and the time of a
-resume relative to the run. The cases: the plain simulation of the Khepera III (256-episode
+prints the median wall times, the wall overhead of writing (fresh / none - 1: on a shared
+machine its run-to-run noise is a few per cent), the seconds the command's process spent in
+the store (keying, reading, writing: ``ChunkStore.seconds``) and their share of the wall
+time, which is the cost itself without the noise, and the time of a resume relative to the
+run. The cases: the plain simulation of the Khepera III (256-episode
 chunks), a fault campaign (64-episode chunks, the smallest units an assessment writes),
 warehouse_amr on its site map, and a whole quick assessment of the Khepera III.
 """
@@ -78,20 +81,27 @@ def main() -> None:
     rows = []
     for label, case in cases(args.workers):
         case(None)  # caches, routes, first-use costs
-        none, fresh, resumed, units = [], [], [], 0
+        none, fresh, resumed, spent, units = [], [], [], [], 0
         for _ in range(args.repeats):
             none.append(timed(case, None))
             with tempfile.TemporaryDirectory() as folder:
                 store = ChunkStore(Path(folder))
                 fresh.append(timed(case, store))
+                spent.append(store.seconds)
                 units = kept_units(store)
                 resumed.append(timed(case, ChunkStore(Path(folder))))
-        t0, t1, t2 = (statistics.median(x) for x in (none, fresh, resumed))
-        rows.append((label, units, t0, t1, t2))
+        t0, t1, t2, ts = (statistics.median(x) for x in (none, fresh, resumed, spent))
+        rows.append((label, units, t0, t1, t2, ts))
     print(f"checkpoint cost, {args.workers} workers, median of {args.repeats} alternating runs")
-    print(f"{'case':<58} {'units':>6} {'none s':>8} {'kept s':>8} {'cost':>7} {'resume':>7}")
-    for label, units, t0, t1, t2 in rows:
-        print(f"{label:<58} {units:>6} {t0:>8.2f} {t1:>8.2f} {t1 / t0 - 1:>+7.1%} {t2 / t0:>7.1%}")
+    print(
+        f"{'case':<52} {'units':>5} {'none s':>7} {'kept s':>7} {'wall':>7} "
+        f"{'store s':>7} {'share':>6} {'resume':>7}"
+    )
+    for label, units, t0, t1, t2, ts in rows:
+        print(
+            f"{label:<52} {units:>5} {t0:>7.2f} {t1:>7.2f} {t1 / t0 - 1:>+7.1%} "
+            f"{ts:>7.2f} {ts / t1:>6.1%} {t2 / t0:>7.1%}"
+        )
 
 
 if __name__ == "__main__":

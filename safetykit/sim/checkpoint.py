@@ -30,6 +30,7 @@ import json
 import os
 import shutil
 import struct
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path, PurePath
 from typing import Any
@@ -140,24 +141,36 @@ def task_key(task: ChunkTask, params_digests: dict[int, str] | None = None) -> s
 class ChunkStore:
     """The finished chunks of one run, as Parquet files in ``folder/units`` (module
     docstring). ``reused`` and ``written`` count the chunks read back and kept by this
-    object (a resumed run reports them)."""
+    object (a resumed run reports them), ``seconds`` the time spent keying, reading and
+    writing them (what checkpointing costs the run, benchmarks/checkpoints.py)."""
 
     def __init__(self, folder: Path) -> None:
         self.folder = Path(folder)
         self.units = self.folder / UNITS
         self.reused = 0
         self.written = 0
+        self.seconds = 0.0
         self._made = False
 
     def keys(self, tasks: Sequence[ChunkTask]) -> list[str]:
+        start = time.perf_counter()
         cache: dict[int, str] = {}
-        return [task_key(t, cache) for t in tasks]
+        keys = [task_key(t, cache) for t in tasks]
+        self.seconds += time.perf_counter() - start
+        return keys
 
     def path(self, key: str) -> Path:
         return self.units / f"{key}.parquet"
 
     def get(self, key: str) -> ChunkOutput | None:
         """The kept output of the chunk ``key``, or ``None`` (absent or unreadable)."""
+        start = time.perf_counter()
+        try:
+            return self._get(key)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def _get(self, key: str) -> ChunkOutput | None:
         path = self.path(key)
         if not path.is_file():
             return None
@@ -179,6 +192,13 @@ class ChunkStore:
             The unit cannot be written (a full disk, a read-only folder): the run stops
             there, every unit kept before stays and ``--resume`` continues from them.
         """
+        start = time.perf_counter()
+        try:
+            self._put(key, task, output)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def _put(self, key: str, task: ChunkTask, output: ChunkOutput) -> None:
         path = self.path(key)
         temporary = self.units / f".{key}.{os.getpid()}.tmp"
         try:
