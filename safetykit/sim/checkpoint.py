@@ -256,9 +256,20 @@ def write_unit(path: Path, key: str, task: ChunkTask, output: ChunkOutput) -> No
         if task.latent is not None
         else "SeedSequence([seed, mission, episode])",
     }
-    table = pa.table(columns).replace_schema_metadata(metadata)
-    # Per-episode numbers: dictionaries and column statistics would only cost time and bytes.
-    pq.write_table(table, path, compression="zstd", use_dictionary=False, write_statistics=False)
+    table = pa.table(columns, metadata=metadata)
+    # Encoded in memory and written with one call (no file-system layer per unit); for
+    # per-episode numbers, dictionaries, statistics and a page index only cost time and bytes.
+    sink = pa.BufferOutputStream()
+    pq.write_table(
+        table,
+        sink,
+        compression="zstd",
+        use_dictionary=False,
+        write_statistics=False,
+        write_page_index=False,
+    )
+    with open(path, "wb") as handle:
+        handle.write(sink.getvalue())
 
 
 def read_unit(path: Path, key: str) -> ChunkOutput:
