@@ -31,7 +31,7 @@ from safetykit.pipeline import run
 from safetykit.sensitivity.faults import declared_faults
 from safetykit.sim import simulate
 from safetykit.sim.campaign import simulate_variants
-from safetykit.sim.checkpoint import ChunkStore, kept_units
+from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.engine import warm_up
 from safetykit.sim.params import params_from_spec
 from safetykit.spec import load_spec
@@ -88,18 +88,18 @@ def main() -> None:
                 store = ChunkStore(Path(folder))
                 fresh.append(timed(case, store))
                 spent.append(store.seconds)
-                units = kept_units(store)
+                units = store.kept()
                 resumed.append(timed(case, ChunkStore(Path(folder))))
         t0, t1, t2, ts = (statistics.median(x) for x in (none, fresh, resumed, spent))
         rows.append((label, units, t0, t1, t2, ts))
     print(f"checkpoint cost, {args.workers} workers, median of {args.repeats} alternating runs")
     print(
-        f"{'case':<52} {'units':>5} {'none s':>7} {'kept s':>7} {'wall':>7} "
+        f"{'case':<52} {'chunks':>6} {'none s':>7} {'kept s':>7} {'wall':>7} "
         f"{'store s':>7} {'share':>6} {'resume':>7}"
     )
     for label, units, t0, t1, t2, ts in rows:
         print(
-            f"{label:<52} {units:>5} {t0:>7.2f} {t1:>7.2f} {t1 / t0 - 1:>+7.1%} "
+            f"{label:<52} {units:>6} {t0:>7.2f} {t1:>7.2f} {t1 / t0 - 1:>+7.1%} "
             f"{ts:>7.2f} {ts / t1:>6.1%} {t2 / t0:>7.1%}"
         )
 

@@ -23,7 +23,6 @@ from safetykit.sim.checkpoint import (
     ChunkStore,
     code_digest,
     digest,
-    kept_units,
     open_run,
     remove_run,
 )
@@ -68,7 +67,7 @@ def open_runs(
         yield store
         if resume:
             said = (
-                f"resuming from the {kept_units(store):,} finished chunks in {run_folder}"
+                f"resuming from the {store.kept():,} finished chunks in {run_folder}"
                 if existed
                 else f"no checkpoints in {run_folder}; the run starts from the beginning"
             )
@@ -80,7 +79,7 @@ def close_runs(stores: Sequence[ChunkStore], error: BaseException | None) -> Non
     else keep each folder that holds finished chunks and say so on standard error (a spec
     error found late, which a resume cannot mend, removes them too)."""
     for store in stores:
-        units = kept_units(store)
+        units = store.kept()
         if error is None or isinstance(error, SpecError) or units == 0:
             remove_run(store)
         else:

@@ -50,6 +50,9 @@ MANIFEST = "manifest.json"
 #: The largest manifest read (one is a few hundred bytes).
 MANIFEST_BYTES = 1 << 20
 UNITS = "units"
+#: A buffer of finished chunks is written once it holds this many episodes or chunks, or
+#: has waited this long [s] (the most a killed command loses; an interrupt loses nothing).
+FLUSH_EPISODES, FLUSH_CHUNKS, FLUSH_SECONDS = 1024, 64, 10.0
 #: Per-episode columns every unit has, and those a chunk may leave out (``None``).
 COLUMNS = ("episodes", "steps", "collisions", "contacts", "success", "travelled", "min_clearance")
 OPTIONAL = ("collisions_moving", "impact_speed_sum", "impact_speed_max", "person_in_occupied_cells")
@@ -140,9 +143,15 @@ def task_key(task: ChunkTask, params_digests: dict[int, str] | None = None) -> s
 
 class ChunkStore:
     """The finished chunks of one run, as Parquet files in ``folder/units`` (module
-    docstring). ``reused`` and ``written`` count the chunks read back and kept by this
-    object (a resumed run reports them), ``seconds`` the time spent keying, reading and
-    writing them (what checkpointing costs the run, benchmarks/checkpoints.py)."""
+    docstring).
+
+    Finished chunks are buffered and written together, one file per :data:`FLUSH_EPISODES`
+    episodes, :data:`FLUSH_CHUNKS` chunks or :data:`FLUSH_SECONDS` seconds, whichever comes
+    first, and at the end of every batch of work (:func:`~safetykit.sim.parallel.run_tasks`
+    calls :meth:`flush`, also when the batch is interrupted): small chunks would otherwise
+    cost a file each. ``reused`` and ``written`` count the chunks read back and kept by this
+    object, ``seconds`` the time spent keying, reading and writing them (what checkpointing
+    costs the run, benchmarks/checkpoints.py)."""
 
     def __init__(self, folder: Path) -> None:
         self.folder = Path(folder)
@@ -151,6 +160,10 @@ class ChunkStore:
         self.written = 0
         self.seconds = 0.0
         self._made = False
+        self._index: dict[str, Path] | None = None
+        self._read: tuple[Path, dict[str, ChunkOutput]] | None = None
+        self._pending: list[tuple[str, ChunkTask, ChunkOutput]] = []
+        self._since = time.monotonic()
 
     def keys(self, tasks: Sequence[ChunkTask]) -> list[str]:
         start = time.perf_counter()
@@ -159,8 +172,9 @@ class ChunkStore:
         self.seconds += time.perf_counter() - start
         return keys
 
-    def path(self, key: str) -> Path:
-        return self.units / f"{key}.parquet"
+    def kept(self) -> int:
+        """How many finished chunks the folder holds (written by this run or an earlier one)."""
+        return len(self._keys_on_disk())
 
     def get(self, key: str) -> ChunkOutput | None:
         """The kept output of the chunk ``key``, or ``None`` (absent or unreadable)."""
@@ -170,92 +184,145 @@ class ChunkStore:
         finally:
             self.seconds += time.perf_counter() - start
 
+    def _keys_on_disk(self) -> dict[str, Path]:
+        if self._index is None:
+            index: dict[str, Path] = {}
+            for path in sorted(self.units.glob("*.parquet")) if self.units.is_dir() else []:
+                try:
+                    chunks = unit_chunks(path)
+                except Exception:  # noqa: BLE001 - a torn or foreign file: rerun its chunks
+                    with contextlib.suppress(OSError):
+                        path.unlink()
+                    continue
+                index.update({c["key"]: path for c in chunks})
+            self._index = index
+        return self._index
+
     def _get(self, key: str) -> ChunkOutput | None:
-        path = self.path(key)
-        if not path.is_file():
+        path = self._keys_on_disk().get(key)
+        if path is None:
             return None
-        try:
-            output = read_unit(path, key)
-        except Exception:  # noqa: BLE001 - a torn or foreign file: run the chunk again
-            with contextlib.suppress(OSError):
-                path.unlink()
-            return None
-        self.reused += 1
+        if self._read is None or self._read[0] != path:
+            try:
+                self._read = (path, read_units(path))
+            except Exception:  # noqa: BLE001 - torn since the index was read: rerun
+                with contextlib.suppress(OSError):
+                    path.unlink()
+                self._index = {k: p for k, p in self._keys_on_disk().items() if p != path}
+                return None
+        output = self._read[1].get(key)
+        if output is not None:
+            self.reused += 1
         return output
 
     def put(self, key: str, task: ChunkTask, output: ChunkOutput) -> None:
-        """Keep ``output`` as the unit ``key``: whole or not at all.
+        """Keep ``output`` as the chunk ``key`` (buffered; see the class docstring).
 
         Raises
         ------
         UsageError
-            The unit cannot be written (a full disk, a read-only folder): the run stops
-            there, every unit kept before stays and ``--resume`` continues from them.
+            A flush cannot write (a full disk, a read-only folder): the run stops there,
+            every file kept before stays and ``--resume`` continues from them.
         """
         start = time.perf_counter()
         try:
-            self._put(key, task, output)
+            if self._pending and _signature(self._pending[0][2]) != _signature(output):
+                self._flush()
+            self._pending.append((key, task, output))
+            episodes = sum(len(o.episodes) for _, _, o in self._pending)
+            if (
+                episodes >= FLUSH_EPISODES
+                or len(self._pending) >= FLUSH_CHUNKS
+                or time.monotonic() - self._since >= FLUSH_SECONDS
+            ):
+                self._flush()
         finally:
             self.seconds += time.perf_counter() - start
 
-    def _put(self, key: str, task: ChunkTask, output: ChunkOutput) -> None:
-        path = self.path(key)
-        temporary = self.units / f".{key}.{os.getpid()}.tmp"
+    def flush(self) -> None:
+        """Write the buffered chunks now (:meth:`put`'s errors)."""
+        start = time.perf_counter()
+        try:
+            self._flush()
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def _flush(self) -> None:
+        self._since = time.monotonic()
+        if not self._pending:
+            return
+        items, self._pending = self._pending, []
+        name = hashlib.sha256("".join(k for k, _, _ in items).encode()).hexdigest()
+        path = self.units / f"{name}.parquet"
+        temporary = self.units / f".{name}.{os.getpid()}.tmp"
         try:
             if not self._made:
                 self.units.mkdir(parents=True, exist_ok=True)
                 self._made = True
-            write_unit(temporary, key, task, output)
+            write_units(temporary, items)
             os.replace(temporary, path)
         except OSError as exc:
             with contextlib.suppress(OSError):
                 temporary.unlink()
             raise UsageError(
                 f"{self.folder}: cannot write a checkpoint: {exc.strerror or exc}; the "
-                f"{self.written + self.reused} finished chunks kept there are intact and "
-                "--resume continues from them"
+                f"{self.kept():,} finished chunks kept there are intact and --resume "
+                "continues from them"
             ) from None
-        self.written += 1
+        index = self._keys_on_disk()
+        index.update({k: path for k, _, _ in items})
+        self.written += len(items)
 
 
-def write_unit(path: Path, key: str, task: ChunkTask, output: ChunkOutput) -> None:
-    """One chunk's outcomes as a Parquet table, one row per episode (module docstring).
+def _signature(output: ChunkOutput) -> tuple[bool, ...]:
+    """Which optional columns a chunk has, and whether it recorded paths: the chunks of one
+    file share it."""
+    return (*(getattr(output, n) is not None for n in OPTIONAL), bool(output.trajectories))
 
-    The schema metadata holds the key, the seed and mission (the episode's random streams
-    are ``SeedSequence([seed, mission, episode])``, :mod:`safetykit.sim.batch`) and whether
-    latent points replaced those streams."""
+
+def write_units(path: Path, items: Sequence[tuple[str, ChunkTask, ChunkOutput]]) -> None:
+    """Chunks' outcomes as one Parquet table, one row per episode (module docstring).
+
+    The ``chunk`` column numbers the rows' chunk; the schema metadata lists, per chunk, its
+    key, seed and mission (the episode's random streams are ``SeedSequence([seed, mission,
+    episode])``, :mod:`safetykit.sim.batch`) and whether latent points replaced them."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    columns: dict[str, Any] = {name: np.asarray(getattr(output, name)) for name in COLUMNS}
-    for name in OPTIONAL:
-        value = getattr(output, name)
-        if value is not None:
-            columns[name] = np.asarray(value)
-    episodes = [int(e) for e in output.episodes]
+    outputs = [o for _, _, o in items]
+    sizes = [len(o.episodes) for o in outputs]
+    columns: dict[str, Any] = {"chunk": np.repeat(np.arange(len(items)), sizes)}
+    for name in COLUMNS + OPTIONAL:
+        if getattr(outputs[0], name) is not None:
+            columns[name] = np.concatenate([np.asarray(getattr(o, name)) for o in outputs])
+    rows = sum(sizes)
     for index, (name, _) in enumerate(TRAJECTORY):
-        if not output.trajectories:  # most chunks record no path: typed nulls, no Python lists
-            columns[name] = pa.nulls(len(episodes), type=pa.list_(pa.float64()))
+        if not outputs[0].trajectories:  # most chunks record no path: typed nulls
+            columns[name] = pa.nulls(rows, type=pa.list_(pa.float64()))
             continue
         cells: list[list[float] | None] = []
-        for e in episodes:
-            kept = output.trajectories.get(e)
-            if kept is None:
-                cells.append(None)
-                continue
-            xy, hits, world = kept
-            array = (xy, hits, world.circles, world.boxes, world.waypoints)[index]
-            cells.append(np.asarray(array, dtype=float).ravel().tolist())
+        for o in outputs:
+            for e in o.episodes:
+                kept = o.trajectories.get(int(e))
+                if kept is None:
+                    cells.append(None)
+                    continue
+                xy, hits, world = kept
+                array = (xy, hits, world.circles, world.boxes, world.waypoints)[index]
+                cells.append(np.asarray(array, dtype=float).ravel().tolist())
         columns[name] = pa.array(cells, type=pa.list_(pa.float64()))
-    metadata = {
-        "format": UNIT_FORMAT,
-        "key": key,
-        "seed": str(task.seed),
-        "mission": str(task.mission),
-        "streams": "latent"
-        if task.latent is not None
-        else "SeedSequence([seed, mission, episode])",
-    }
+    chunks = [
+        {
+            "key": key,
+            "seed": int(task.seed),
+            "mission": int(task.mission),
+            "streams": "latent"
+            if task.latent is not None
+            else "SeedSequence([seed, mission, episode])",
+        }
+        for key, task, _ in items
+    ]
+    metadata = {"format": UNIT_FORMAT, "chunks": json.dumps(chunks)}
     table = pa.table(columns, metadata=metadata)
     # Encoded in memory and written with one call (no file-system layer per unit); for
     # per-episode numbers, dictionaries, statistics and a page index only cost time and bytes.
@@ -272,30 +339,44 @@ def write_unit(path: Path, key: str, task: ChunkTask, output: ChunkOutput) -> No
         handle.write(sink.getvalue())
 
 
-def read_unit(path: Path, key: str) -> ChunkOutput:
-    """The :class:`ChunkOutput` a unit file holds (ValueError if it is not unit ``key``)."""
+def unit_chunks(path: Path) -> list[dict[str, Any]]:
+    """The chunk list of a unit file's metadata (ValueError if it is not a unit file)."""
     import pyarrow.parquet as pq
 
+    metadata = pq.read_schema(path).metadata or {}
+    if metadata.get(b"format") != UNIT_FORMAT.encode():
+        raise ValueError(f"{path} is not a checkpoint unit")
+    chunks = json.loads(metadata[b"chunks"])
+    if not isinstance(chunks, list) or not all(isinstance(c, dict) for c in chunks):
+        raise ValueError(f"{path} lists no chunks")
+    return chunks
+
+
+def read_units(path: Path) -> dict[str, ChunkOutput]:
+    """Every chunk a unit file holds, by key."""
+    import pyarrow.parquet as pq
+
+    chunks = unit_chunks(path)
     table = pq.read_table(path)
-    metadata = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
-    if metadata.get("format") != UNIT_FORMAT or metadata.get("key") != key:
-        raise ValueError(f"{path} is not the unit {key}")
-    values: dict[str, Any] = {
-        name: np.array(table.column(name).to_numpy())
-        for name in COLUMNS + OPTIONAL
-        if name in table.schema.names
-    }
-    trajectories: dict[int, tuple[np.ndarray, np.ndarray, EpisodeWorld]] = {}
+    chunk = table.column("chunk").to_numpy()
+    present = [n for n in COLUMNS + OPTIONAL if n in table.schema.names]
+    arrays = {n: table.column(n).to_numpy() for n in present}
     cells = [table.column(name).to_pylist() for name, _ in TRAJECTORY]
-    for row, e in enumerate(values["episodes"]):
-        if cells[0][row] is None:
-            continue
-        xy, hits, circles, boxes, waypoints = (
-            np.asarray(cells[i][row], dtype=float).reshape(-1, width)
-            for i, (_, width) in enumerate(TRAJECTORY)
-        )
-        trajectories[int(e)] = (xy, hits, EpisodeWorld(circles, boxes, waypoints))
-    return ChunkOutput(trajectories=trajectories, **values)
+    found: dict[str, ChunkOutput] = {}
+    for number, entry in enumerate(chunks):
+        rows = np.flatnonzero(chunk == number)
+        values = {n: np.array(arrays[n][rows]) for n in present}
+        trajectories: dict[int, tuple[np.ndarray, np.ndarray, EpisodeWorld]] = {}
+        for row, e in zip(rows, values["episodes"], strict=True):
+            if cells[0][row] is None:
+                continue
+            xy, hits, circles, boxes, waypoints = (
+                np.asarray(cells[i][row], dtype=float).reshape(-1, width)
+                for i, (_, width) in enumerate(TRAJECTORY)
+            )
+            trajectories[int(e)] = (xy, hits, EpisodeWorld(circles, boxes, waypoints))
+        found[str(entry["key"])] = ChunkOutput(trajectories=trajectories, **values)
+    return found
 
 
 def open_run(folder: Path, identity: Mapping[str, Any], resume: bool) -> ChunkStore:
@@ -365,11 +446,6 @@ def code_digest() -> str:
         feed(h, path.relative_to(root).as_posix())
         feed(h, path.read_bytes())
     return h.hexdigest()
-
-
-def kept_units(store: ChunkStore) -> int:
-    """How many finished chunks the store's folder holds."""
-    return sum(1 for _ in store.units.glob("*.parquet")) if store.units.is_dir() else 0
 
 
 def remove_run(store: ChunkStore) -> None:

@@ -32,7 +32,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
-from safetykit.errors import OptionError, WorkerError
+from safetykit.errors import OptionError, UsageError, WorkerError
 from safetykit.sim.batch import ChunkOutput, ChunkTask
 from safetykit.sim.checkpoint import ChunkStore
 from safetykit.sim.compiled import run_chunk
@@ -96,15 +96,23 @@ def run_tasks(
             progress(len(tasks[i].episodes))
 
     pending = [tasks[i] for i in todo]
-    if not pending:
-        return results  # type: ignore[return-value]
-    if scheduler is not None:
-        _run_dask(pending, scheduler, finished)
-    elif workers == 1 or len(pending) <= 1:
-        for j, task in enumerate(pending):
-            finished(j, run_chunk(task))
-    else:
-        _run_pool(pending, min(workers, len(pending)), finished)
+    try:
+        if not pending:
+            pass
+        elif scheduler is not None:
+            _run_dask(pending, scheduler, finished)
+        elif workers == 1 or len(pending) <= 1:
+            for j, task in enumerate(pending):
+                finished(j, run_chunk(task))
+        else:
+            _run_pool(pending, min(workers, len(pending)), finished)
+    except BaseException:
+        if checkpoints is not None:  # keep what finished; the first error is the one told
+            with contextlib.suppress(UsageError):
+                checkpoints.flush()
+        raise
+    if checkpoints is not None:
+        checkpoints.flush()
     return results  # type: ignore[return-value]
 
 

@@ -12,6 +12,7 @@ import io
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -595,8 +596,9 @@ def test_a_failed_final_write_keeps_the_checkpoints_for_resume(tmp_path, capsys,
     errors = [line for line in err.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "No space left on device" in errors[0]
     assert (out_dir / "robot.json").read_text() == "old json"
-    kept = len(list((out_dir / "robot.run" / "units").glob("*.parquet")))
-    assert kept > 0
+    found = re.search(r"([\d,]+) finished chunks kept in", err)
+    assert found and int(found.group(1).replace(",", "")) > 0
+    kept = int(found.group(1).replace(",", ""))
     monkeypatch.undo()
     code = main([*args, "--resume"])
     assert code in (0, 1, 4)

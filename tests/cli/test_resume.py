@@ -143,14 +143,14 @@ def test_a_worker_killed_mid_run_changes_nothing(undisturbed, tmp_path):
 
 @pytest.fixture()
 def small_disk(tmp_path):
-    """A 1 MiB tmpfs at ``tmp_path / "disk"`` (root and a kernel that allows it, else the
+    """A 160 KiB tmpfs at ``tmp_path / "disk"`` (root and a kernel that allows it, else the
     test is skipped); yields its path and a function that grows it."""
     disk = tmp_path / "disk"
     disk.mkdir()
     if not sys.platform.startswith("linux") or os.geteuid() != 0:
         pytest.skip("mounting a tmpfs needs root on Linux")
     mounted = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(disk)], capture_output=True
+        ["mount", "-t", "tmpfs", "-o", "size=160k", "tmpfs", str(disk)], capture_output=True
     )
     if mounted.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {mounted.stderr.decode().strip()}")
@@ -167,7 +167,7 @@ def small_disk(tmp_path):
 def test_a_full_disk_keeps_the_earlier_results_and_the_finished_checkpoints(
     undisturbed, small_disk
 ):
-    # The run's checkpoints (over 1.5 MB) outgrow the 1 MiB disk part way through.
+    # The run's checkpoints (about 0.4 MB) outgrow the 160 KiB disk part way through.
     expected, code = undisturbed
     disk, grow = small_disk
     (disk / "minimal.json").write_text("earlier results")
@@ -179,8 +179,10 @@ def test_a_full_disk_keeps_the_earlier_results_and_the_finished_checkpoints(
     assert (disk / "minimal.json").read_text() == "earlier results"
     units = sorted((disk / "minimal.run" / "units").iterdir())
     assert units and all(u.suffix == ".parquet" for u in units)  # no torn temporary left
+    kept = re.search(r"the ([\d,]+) finished chunks kept there are intact", errors[0])
+    assert kept and int(kept.group(1).replace(",", "")) > 0
     grow()
     resumed = assess(SPEC, disk, "--resume")
     assert resumed.returncode == code, resumed.stderr
-    assert f"resuming from the {len(units):,} finished chunks" in resumed.stderr
+    assert f"resuming from the {kept.group(1)} finished chunks" in resumed.stderr
     assert comparable(disk / "minimal.json") == expected

@@ -52,8 +52,9 @@ def test_a_kept_chunk_reads_back_equal_trajectories_and_worlds_included(khepera,
     store = ChunkStore(tmp_path / "x.run")
     key = task_key(task)
     store.put(key, task, output)
-    assert_same_output(output, store.get(key))
-    assert (store.written, store.reused) == (1, 1)
+    store.flush()
+    assert_same_output(output, ChunkStore(tmp_path / "x.run").get(key))
+    assert store.written == 1
 
 
 def test_a_site_chunk_with_movers_reads_back_equal(tmp_path):
@@ -63,7 +64,8 @@ def test_a_site_chunk_with_movers_reads_back_equal(tmp_path):
     assert output.person_in_occupied_cells is not None
     store = ChunkStore(tmp_path / "w.run")
     store.put(task_key(task), task, output)
-    assert_same_output(output, store.get(task_key(task)))
+    store.flush()
+    assert_same_output(output, ChunkStore(tmp_path / "w.run").get(task_key(task)))
 
 
 KEY_SCRIPT = """
@@ -122,17 +124,43 @@ def test_a_resumed_run_reads_every_chunk_back_and_runs_none(khepera, tmp_path, m
         assert_same_output(a, b)
 
 
+def test_chunks_share_a_file_and_each_reads_back_as_itself(khepera, tmp_path):
+    tasks = [ChunkTask(khepera, m, 5, np.arange(i, i + 3), None) for m in (0, 1) for i in (0, 3)]
+    outputs = parallel.run_tasks(tasks, 1, checkpoints=ChunkStore(tmp_path / "s.run"))
+    again = ChunkStore(tmp_path / "s.run")
+    assert len(list(again.units.glob("*.parquet"))) == 1 and again.kept() == 4
+    for task, output in zip(tasks, outputs, strict=True):
+        assert_same_output(output, again.get(task_key(task)))
+
+
 def test_a_torn_unit_is_run_again(khepera, tmp_path):
     task = ChunkTask(khepera, 0, 5, np.arange(3), None)
     store = ChunkStore(tmp_path / "t.run")
-    key = task_key(task)
-    store.put(key, task, run_chunk(task))
-    data = store.path(key).read_bytes()
-    store.path(key).write_bytes(data[: len(data) // 2])
-    assert store.get(key) is None and not store.path(key).exists()
-    (output,) = parallel.run_tasks([task], 1, checkpoints=store)
-    assert store.written == 2 and store.path(key).exists()
+    parallel.run_tasks([task], 1, checkpoints=store)
+    (unit,) = store.units.glob("*.parquet")
+    data = unit.read_bytes()
+    unit.write_bytes(data[: len(data) // 2])
+    again = ChunkStore(tmp_path / "t.run")
+    assert again.kept() == 0 and not unit.exists()
+    (output,) = parallel.run_tasks([task], 1, checkpoints=again)
+    assert again.written == 1 and again.kept() == 1
     assert_same_output(output, run_chunk(task))
+
+
+def test_an_interrupted_batch_keeps_the_chunks_that_finished(khepera, tmp_path, monkeypatch):
+    tasks = [ChunkTask(khepera, 0, 5, np.arange(i, i + 2), None) for i in (0, 2, 4)]
+    real, calls = parallel.run_chunk, []
+
+    def third_is_interrupted(task):
+        calls.append(task)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(task)
+
+    monkeypatch.setattr(parallel, "run_chunk", third_is_interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        parallel.run_tasks(tasks, 1, checkpoints=ChunkStore(tmp_path / "i.run"))
+    assert ChunkStore(tmp_path / "i.run").kept() == 2
 
 
 def test_a_failed_write_keeps_the_earlier_units_and_leaves_no_temporary(
@@ -140,21 +168,19 @@ def test_a_failed_write_keeps_the_earlier_units_and_leaves_no_temporary(
 ):
     tasks = [ChunkTask(khepera, 0, 5, np.arange(i, i + 2), None) for i in (0, 2)]
     store = ChunkStore(tmp_path / "f.run")
-    real = checkpoint.write_unit
-    calls = []
+    parallel.run_tasks(tasks[:1], 1, checkpoints=store)  # one unit on disk
+    real = checkpoint.write_units
 
-    def full_disk(path, key, task, output):
-        calls.append(key)
-        if len(calls) == 2:
-            path.write_bytes(b"half")
-            raise OSError(errno.ENOSPC, "No space left on device")
-        real(path, key, task, output)
+    def full_disk(path, items):
+        path.write_bytes(b"half")
+        raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(checkpoint, "write_unit", full_disk)
-    with pytest.raises(UsageError, match="No space left on device.*--resume"):
+    monkeypatch.setattr(checkpoint, "write_units", full_disk)
+    with pytest.raises(UsageError, match="No space left on device.*1 finished chunks.*--resume"):
         parallel.run_tasks(tasks, 1, checkpoints=store)
-    assert [p.name for p in store.units.iterdir()] == [f"{calls[0]}.parquet"]
-    assert store.get(calls[0]) is not None
+    monkeypatch.setattr(checkpoint, "write_units", real)
+    assert [p.suffix for p in store.units.iterdir()] == [".parquet"]
+    assert ChunkStore(tmp_path / "f.run").get(task_key(tasks[0])) is not None
 
 
 IDENTITY = {"spec_sha256": "ab" * 32, "options": {"seed": 1, "quick": True}}

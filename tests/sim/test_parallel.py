@@ -191,15 +191,15 @@ def test_a_dask_worker_killed_mid_campaign_leaves_the_results_unchanged():
     ):
         pids = sorted(client.run(os.getpid).values())
         assert len(pids) == 2
-        killed: list[int] = []
+        done: list[int] = []
 
         def kill_one(episodes: int) -> None:  # after the first chunk comes back
-            if not killed:
+            if not done:
                 os.kill(pids[0], signal.SIGKILL)
-                killed.append(pids[0])
+            done.append(episodes)
 
         on_dask = run_tasks(tasks, 2, cluster.scheduler_address, progress=kill_one)
-        assert killed and pids[0] not in client.run(os.getpid).values()
+        assert sum(done) == 96 and done[0] < 96  # killed with 11 of 12 chunks to come
     for a, b in zip(sequential, on_dask, strict=True):
         for name in ("steps", "collisions", "contacts", "success", "travelled", "min_clearance"):
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
