@@ -30,7 +30,16 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from map_tools import FREE, OCCUPIED, UNKNOWN, fill, pgm_bytes, write_or_check
+from map_tools import (
+    FREE,
+    OCCUPIED,
+    UNKNOWN,
+    fill,
+    map_yaml,
+    pgm_bytes,
+    walled_grid,
+    write_or_check,
+)
 
 TARGET = Path(__file__).resolve().parent.parent / "robots" / "maps"
 """In a folder of its own: robots/*.yaml are robot specs, and a map YAML beside them would be
@@ -52,26 +61,10 @@ RACKS = ((4.0, 2.6, 20.0, 3.6), (4.0, 6.6, 20.0, 7.6))
 PICKERS_GAP = (11.5, 12.5)
 """x_min, x_max of the picker's gap in rack row A [m]."""
 
-MAP_YAML = """\
-# ROS map_server map of the safetykit cross-dock example (scripts/crossdock_map.py).
-image: crossdock_map.pgm
-resolution: 0.05
-origin: [0.0, 0.0, 0.0]
-negate: 0
-occupied_thresh: 0.65
-free_thresh: 0.196
-mode: trinary
-"""
-
 
 def floor_plan() -> np.ndarray:
     """The map as image rows (row 0 at the top, the north wall), uint8."""
-    cols, rows = round(WIDTH / RESOLUTION), round(HEIGHT / RESOLUTION)
-    grid = np.full((rows, cols), FREE, dtype=np.uint8)  # row 0 = south, flipped at the end
-    for box in ((0, 0, WIDTH, WALL), (0, HEIGHT - WALL, WIDTH, HEIGHT)):
-        fill(grid, box, OCCUPIED, RESOLUTION)
-    for box in ((0, 0, WALL, HEIGHT), (WIDTH - WALL, 0, WIDTH, HEIGHT)):
-        fill(grid, box, OCCUPIED, RESOLUTION)
+    grid = walled_grid(WIDTH, HEIGHT, WALL, RESOLUTION)  # row 0 = south, flipped at the end
     top = HEIGHT - WALL
     half = 0.5 * BUMPER_WIDTH
     for x in BUMPERS:
@@ -92,7 +85,9 @@ def floor_plan() -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     files = {
         TARGET / "crossdock_map.pgm": pgm_bytes(floor_plan()),
-        TARGET / "crossdock_map.yaml": MAP_YAML.encode(),
+        TARGET / "crossdock_map.yaml": map_yaml(
+            "crossdock_map.pgm", "the safetykit cross-dock example", RESOLUTION
+        ),
     }
     return write_or_check(files, "scripts/crossdock_map.py", argv)
 

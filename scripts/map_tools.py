@@ -1,6 +1,7 @@
 """What the map scripts share (scripts/warehouse_map.py, crossdock_map.py, unseen_map.py):
-the ROS map_server cell values, filling world boxes into a grid, the PGM bytes, and the
-write-or-check command line. Imported as a sibling module: the scripts run from this folder.
+the ROS map_server cell values, the walled empty grid, filling world boxes into it, the PGM
+bytes, the map YAML, and the write-or-check command line. Imported as a sibling module: the
+scripts run from this folder.
 """
 
 from __future__ import annotations
@@ -22,6 +23,33 @@ def fill(grid: np.ndarray, box: tuple[float, float, float, float], value: int, r
     y = 0 (bottom)."""
     x0, y0, x1, y1 = (round(v / res) for v in box)
     grid[y0:y1, x0:x1] = value
+
+
+def walled_grid(width: float, height: float, wall: float, res: float) -> np.ndarray:
+    """A free ``width`` x ``height`` [m] floor at ``res`` m per cell inside walls ``wall`` m
+    thick, uint8; grid row 0 is y = 0 (the south wall: flip it for image rows)."""
+    grid = np.full((round(height / res), round(width / res)), FREE, dtype=np.uint8)
+    for box in ((0, 0, width, wall), (0, height - wall, width, height)):
+        fill(grid, box, OCCUPIED, res)
+    for box in ((0, 0, wall, height), (width - wall, 0, width, height)):
+        fill(grid, box, OCCUPIED, res)
+    return grid
+
+
+def map_yaml(image: str, what: str, res: float) -> bytes:
+    """The map_server YAML of ``image`` (a trinary PGM beside it, origin at the map's lower
+    left corner), headed by what the map is and the script that writes it."""
+    script = Path(image).stem
+    return (
+        f"# ROS map_server map of {what} (scripts/{script}.py).\n"
+        f"image: {image}\n"
+        f"resolution: {res}\n"
+        "origin: [0.0, 0.0, 0.0]\n"
+        "negate: 0\n"
+        "occupied_thresh: 0.65\n"
+        "free_thresh: 0.196\n"
+        "mode: trinary\n"
+    ).encode()
 
 
 def pgm_bytes(image: np.ndarray) -> bytes:

@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from map_tools import FREE, OCCUPIED, fill, pgm_bytes, write_or_check
+from map_tools import OCCUPIED, fill, map_yaml, pgm_bytes, walled_grid, write_or_check
 
 TARGET = Path(__file__).resolve().parent.parent / "tests" / "data" / "unseen"
 WIDTH, HEIGHT, RESOLUTION = 20.0, 12.0, 0.05
@@ -40,26 +40,10 @@ STUB = (9.8, 3.0, 10.2, 3.6)
 """The wall stub on the first aisle's south side [m]: 0.6 m into the aisle, 0.6 m from its
 centre line (y = 4.2 m)."""
 
-MAP_YAML = """\
-# ROS map_server map of an unseen warehouse for the path_follow test (scripts/unseen_map.py).
-image: unseen_map.pgm
-resolution: 0.05
-origin: [0.0, 0.0, 0.0]
-negate: 0
-occupied_thresh: 0.65
-free_thresh: 0.196
-mode: trinary
-"""
-
 
 def floor_plan() -> np.ndarray:
     """The map as image rows (row 0 at the top, the north wall), uint8."""
-    cols, rows = round(WIDTH / RESOLUTION), round(HEIGHT / RESOLUTION)
-    grid = np.full((rows, cols), FREE, dtype=np.uint8)  # row 0 = south, flipped at the end
-    for box in ((0, 0, WIDTH, WALL), (0, HEIGHT - WALL, WIDTH, HEIGHT)):
-        fill(grid, box, OCCUPIED, RESOLUTION)
-    for box in ((0, 0, WALL, HEIGHT), (WIDTH - WALL, 0, WIDTH, HEIGHT)):
-        fill(grid, box, OCCUPIED, RESOLUTION)
+    grid = walled_grid(WIDTH, HEIGHT, WALL, RESOLUTION)  # row 0 = south, flipped at the end
     for box in (*RACKS, STUB):
         fill(grid, box, OCCUPIED, RESOLUTION)
     return np.flipud(grid)
@@ -68,7 +52,9 @@ def floor_plan() -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     files = {
         TARGET / "unseen_map.pgm": pgm_bytes(floor_plan()),
-        TARGET / "unseen_map.yaml": MAP_YAML.encode(),
+        TARGET / "unseen_map.yaml": map_yaml(
+            "unseen_map.pgm", "an unseen warehouse for the path_follow test", RESOLUTION
+        ),
     }
     return write_or_check(files, "scripts/unseen_map.py", argv)
 

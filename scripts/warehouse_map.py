@@ -19,7 +19,15 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from map_tools import FREE, OCCUPIED, UNKNOWN, fill, pgm_bytes, write_or_check
+from map_tools import (
+    OCCUPIED,
+    UNKNOWN,
+    fill,
+    map_yaml,
+    pgm_bytes,
+    walled_grid,
+    write_or_check,
+)
 
 TARGET = Path(__file__).resolve().parent.parent / "robots" / "maps"
 """In a folder of its own: robots/*.yaml are robot specs, and a map YAML beside them would be
@@ -34,26 +42,10 @@ RACK_SPANS = ((6.0, 14.0), (16.0, 24.0))
 OFFICE = (0.0, 17.5, 5.0, 20.0)
 """The unmapped office: x_min, y_min, x_max, y_max [m], walled on its open sides."""
 
-MAP_YAML = """\
-# ROS map_server map of the safetykit warehouse example (scripts/warehouse_map.py).
-image: warehouse_map.pgm
-resolution: 0.05
-origin: [0.0, 0.0, 0.0]
-negate: 0
-occupied_thresh: 0.65
-free_thresh: 0.196
-mode: trinary
-"""
-
 
 def floor_plan() -> np.ndarray:
     """The map as image rows (row 0 at the top, the north wall), uint8."""
-    cols, rows = round(WIDTH / RESOLUTION), round(HEIGHT / RESOLUTION)
-    grid = np.full((rows, cols), FREE, dtype=np.uint8)  # row 0 = south, flipped at the end
-    for box in ((0, 0, WIDTH, WALL), (0, HEIGHT - WALL, WIDTH, HEIGHT)):
-        fill(grid, box, OCCUPIED, RESOLUTION)
-    for box in ((0, 0, WALL, HEIGHT), (WIDTH - WALL, 0, WIDTH, HEIGHT)):
-        fill(grid, box, OCCUPIED, RESOLUTION)
+    grid = walled_grid(WIDTH, HEIGHT, WALL, RESOLUTION)  # row 0 = south, flipped at the end
     for y0, y1 in RACK_ROWS:
         for x0, x1 in RACK_SPANS:
             fill(grid, (x0, y0, x1, y1), OCCUPIED, RESOLUTION)
@@ -66,7 +58,9 @@ def floor_plan() -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     files = {
         TARGET / "warehouse_map.pgm": pgm_bytes(floor_plan()),
-        TARGET / "warehouse_map.yaml": MAP_YAML.encode(),
+        TARGET / "warehouse_map.yaml": map_yaml(
+            "warehouse_map.pgm", "the safetykit warehouse example", RESOLUTION
+        ),
     }
     return write_or_check(files, "scripts/warehouse_map.py", argv)
 
