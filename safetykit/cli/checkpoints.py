@@ -4,7 +4,7 @@ Each assessed spec keeps its finished chunks in ``DIR/<stem>.run/`` while it run
 (:mod:`safetykit.sim.checkpoint`). The folder is removed once the results are written; a run
 that ends any other way (an interrupt, a killed machine, a full disk, an internal error)
 leaves it, and ``--resume`` continues from it. Only what changes the results is compared on
-resuming: the spec's text and everything it resolves to (maps included), the options that
+resuming: the spec's text and its site map's files, the options that
 change the numbers, the simulator's behaviour digest and the package's code. The worker count,
 the Dask scheduler, ``--no-pdf`` and ``--html`` may differ.
 """
@@ -22,12 +22,10 @@ from safetykit.errors import SpecError
 from safetykit.sim.checkpoint import (
     ChunkStore,
     code_digest,
-    digest,
     open_run,
     remove_run,
 )
 from safetykit.sim.digest import behaviour_digest
-from safetykit.sim.params import params_from_spec
 from safetykit.spec import RobotSpec
 
 #: The suffix of a spec's checkpoint folder beside its results.
@@ -37,14 +35,17 @@ RUN_SUFFIX = ".run"
 RESULT_OPTIONS = ("seed", "episodes", "simulate", "sensitivity", "variant", "quick", "rare_event")
 
 
-def identity(spec: RobotSpec, options: Options) -> dict[str, Any]:
-    """What an assessment's results depend on besides its chunks (the manifest's entries)."""
+def identity(spec: RobotSpec, options: Options, code: str, simulator: str | None) -> dict[str, Any]:
+    """What an assessment's results depend on besides its chunks (the manifest's entries):
+    ``code`` and ``simulator`` are the run's :func:`~safetykit.sim.checkpoint.code_digest`
+    and behaviour digest, the same for every spec of it."""
+    site = spec.site
     return {
         "safetykit": __version__,
-        "code_sha256": code_digest(),
-        "simulator_digest": behaviour_digest() if options.simulate else None,
+        "code_sha256": code,
+        "simulator_digest": simulator,
         "spec_sha256": spec.sha256,
-        "resolved_sha256": digest(params_from_spec(spec)),
+        "map_sha256": None if site is None else site.map.sha256,
         "options": {name: getattr(options, name) for name in RESULT_OPTIONS},
     }
 
@@ -60,11 +61,12 @@ def open_runs(
     failure at the next leaves none unaccounted for); with ``resume`` each existing one is
     checked against this run (:func:`~safetykit.sim.checkpoint.open_run`) and what it holds
     is said on standard error."""
+    code = code_digest()
+    simulator = behaviour_digest() if options.simulate else None
     for spec, stem in zip(specs, stems, strict=True):
         run_folder = folder / f"{stem}{RUN_SUFFIX}"
         existed = run_folder.exists()
-        store = open_run(run_folder, identity(spec, options), resume)
-        yield store
+        store = open_run(run_folder, identity(spec, options, code, simulator), resume)
         if resume:
             said = (
                 f"resuming from the {store.kept():,} finished chunks in {run_folder}"
@@ -72,6 +74,7 @@ def open_runs(
                 else f"no checkpoints in {run_folder}; the run starts from the beginning"
             )
             print(f"safetykit: {spec.name}: {said}", file=sys.stderr, flush=True)
+        yield store
 
 
 def close_runs(stores: Sequence[ChunkStore], error: BaseException | None) -> None:
@@ -79,12 +82,12 @@ def close_runs(stores: Sequence[ChunkStore], error: BaseException | None) -> Non
     else keep each folder that holds finished chunks and say so on standard error (a spec
     error found late, which a resume cannot mend, removes them too)."""
     for store in stores:
-        units = store.kept()
-        if error is None or isinstance(error, SpecError) or units == 0:
+        chunks = store.kept()
+        if error is None or isinstance(error, SpecError) or chunks == 0:
             remove_run(store)
         else:
             print(
-                f"safetykit: {units:,} finished chunks kept in {store.folder}; the same command "
+                f"safetykit: {chunks:,} finished chunks kept in {store.folder}; the same command "
                 "with --resume continues the run",
                 file=sys.stderr,
                 flush=True,
