@@ -3,9 +3,10 @@
 Every campaign of an assessment (the simulation, the paired sensitivity worlds, the
 dose-response levels, the fault campaigns, the sweep, the rare-event levels) runs as chunks
 (:class:`~safetykit.sim.batch.ChunkTask`) through :func:`safetykit.sim.parallel.run_tasks`.
-A :class:`ChunkStore` handed to it keeps each finished chunk as one Parquet file
-(``units/<key>.parquet``) and gives it back when the same chunk is asked for again: a chunk's
-result depends only on its task, so a resumed run reproduces the undisturbed one bit for bit.
+A :class:`ChunkStore` handed to it keeps the finished chunks in Parquet files
+(``units/*.parquet``, several chunks to a file, each chunk under its key) and gives a chunk
+back when it is asked for again: a chunk's result depends only on its task, so a resumed run
+reproduces the undisturbed one bit for bit.
 
 The key is the sha256 of the task's content (:func:`task_key`): the resolved spec, the
 mission, the seed, the episode indices, the per-episode sigmas, the recorded episodes and the
@@ -13,9 +14,9 @@ latent points, hashed field by field in a fixed order (pickle is not used: its b
 the process, e.g. on the order of a set). A chunk of another spec, seed or setting has another
 key and is never mistaken for this one.
 
-A unit is written to a temporary name in the same folder and renamed into place, so it is
-either whole or absent; a unit that cannot be read back (a crash of the machine between
-the write and the rename reaching the disk) is treated as absent and run again. The folder's
+A file is written to a temporary name in the same folder and renamed into place, so it is
+either whole or absent; a file that cannot be read back (a crash of the machine between the
+write and the rename reaching the disk) is deleted and its chunks run again. The folder's
 ``manifest.json`` (:func:`open_run`) records what the run was started with, and a resume
 with other inputs is refused naming what differs (docs/campaigns.md).
 """
